@@ -1,0 +1,215 @@
+"""
+Alternate convex search (ACS) for the Boole + tail-bound reformulation (the paper's Algorithm 1).
+
+The U-step (:mod:`ccoc_ros.ustep`) and the lambda-step (:mod:`ccoc_ros.allocation`) alternate
+until the plan stops changing. Every plan is checked by :func:`certify` in floating point on the
+final ``U``; only certified plans are returned.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ccoc_ros.allocation import improved_step, lam_cap, paper_step
+from ccoc_ros.bounds import TailBound
+from ccoc_ros.moments import Moments
+from ccoc_ros.problem import Cost, Scenario
+from ccoc_ros.result import Allocation, Certificate, Method, Solution, Status
+from ccoc_ros.ustep import StepStatus, make_ustep, margin_of
+
+
+def objective(cost: Cost, u: np.ndarray) -> float:
+    """
+    Value of the scenario's cost for a plan.
+
+    Parameters
+    ----------
+    cost : Cost
+    u : ndarray, shape (N, m)
+    """
+    if cost is Cost.QUADRATIC:
+        return float(np.sum(u * u))
+    if cost is Cost.FUEL_L1:
+        return float(np.sum(np.abs(u)))
+    return float(np.sum(np.linalg.norm(u, axis=1)))
+
+
+def certify(moments: Moments, x0: np.ndarray, u: np.ndarray, lam: np.ndarray,
+            bound: TailBound, alpha: float) -> Certificate:
+    """
+    Check a plan against the reformulated joint chance constraint, in floating point.
+
+    Certified when, for every half-space with ``std > 0``, ``E + lam std <= h`` and
+    ``lam >= lam_min``; for every half-space with ``std == 0``, ``E <= h``; and
+    ``sum r(lam) <= alpha`` over the half-spaces with ``std > 0``.
+
+    Parameters
+    ----------
+    moments : Moments
+    x0 : ndarray, shape (n,)
+    u : ndarray, shape (N, m)
+    lam : ndarray, shape (M,)
+    bound : TailBound
+    alpha : float
+
+    Returns
+    -------
+    Certificate
+    """
+    mean = moments.mean(u, x0)
+    std = moments.std(u)
+    random = std > 0.0
+    risk = np.where(random, bound.risk(lam), 0.0)
+    total = float(np.sum(risk))
+    reason = ''
+    bad = np.nonzero(random & (mean + lam * std > moments.h))[0]
+    det = np.nonzero(~random & (mean > moments.h))[0]
+    low = np.nonzero(random & (lam < bound.lam_min))[0]
+    if not np.all(np.isfinite(u)):
+        reason = 'plan has non-finite entries'
+    elif det.size:
+        reason = f'deterministic half-space {int(det[0])} violated'
+    elif bad.size:
+        i = int(bad[0])
+        reason = (f'half-space {i} (step {int(moments.step[i])}): E + lam std exceeds h by '
+                  f'{mean[i] + lam[i] * std[i] - moments.h[i]:.3g}')
+    elif low.size:
+        reason = f'lambda below the bound minimum {bound.lam_min:.6g} at half-space {int(low[0])}'
+    elif total > alpha:
+        reason = f'risk bound {total:.6g} exceeds alpha {alpha:.6g}'
+    return Certificate(reason == '', reason, total, risk, mean, std)
+
+
+# Share of a non-binding half-space's slack that the improved lambda-step takes back. Values
+# below 1 avoid degenerate U-steps but were measured to converge more slowly on the paper's
+# scenarios.
+_SLACK_KEPT = 1.0
+
+
+class AcsSolver:
+    """
+    VP-ACS (or Cantelli / Gaussian ACS) for one scenario, compiled once.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    """
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.moments = Moments.of(scenario)
+        self.ustep = make_ustep(scenario, self.moments)
+        self._h_tight = self.moments.h - margin_of(self.moments.h)
+
+    def _rho(self, u: np.ndarray, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Std and supported multiplier ``(h - margin - E) / std`` (``inf`` where std is 0)."""
+        mean = self.moments.mean(u, x0)
+        std = self.moments.std(u)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            rho = np.where(std > 0.0, (self._h_tight - mean) / std, np.inf)
+        return std, rho
+
+    def solve(self, *, bound: TailBound, allocation: Allocation = Allocation.IMPROVED,
+              x0: np.ndarray | None = None, alpha: float | None = None,
+              max_iterations: int | None = None, tolerance: float | None = None) -> Solution:
+        """
+        Run alternate convex search.
+
+        Parameters
+        ----------
+        bound : TailBound
+        allocation : Allocation
+        x0 : ndarray, shape (n,), optional
+            Initial state (default: the scenario's).
+        alpha : float, optional
+            Joint risk level (default: the scenario's); checked against the bound's domain.
+        max_iterations, tolerance : optional
+            Override the scenario's ACS options.
+
+        Returns
+        -------
+        Solution
+        """
+        start = time.perf_counter()
+        sc = self.scenario
+        x0 = sc.x0 if x0 is None else np.asarray(x0, dtype=float)
+        alpha = sc.alpha if alpha is None else float(alpha)
+        bound.check_alpha(alpha)
+        max_it = sc.acs.max_iterations if max_iterations is None else int(max_iterations)
+        tol = sc.acs.tolerance if tolerance is None else float(tolerance)
+        cost_tol = sc.acs.cost_tolerance
+        method = {TailBound.VP: Method.VP, TailBound.CANTELLI: Method.CANTELLI,
+                  TailBound.GAUSSIAN: Method.GAUSSIAN}[bound]
+        big_m = self.moments.size
+        cap = lam_cap(bound, alpha, big_m)
+        # The authors' start: four times the budget spread evenly (not budget-feasible); the
+        # first lambda-step makes it feasible. The improved allocation starts the same way and
+        # switches to its own lambda-step at the first certified plan.
+        share = min(4.0 * alpha / big_m, bound.max_risk)
+        lam = np.full(big_m, float(bound.lam_for_risk(np.array(share))))
+        history: list[float] = []
+        best: tuple[np.ndarray, np.ndarray, Certificate] | None = None
+        u_prev: np.ndarray | None = None
+        status, reason = Status.ITERATION_LIMIT, f'no convergence in {max_it} iterations'
+        rounds = 0
+        certified_prev = False
+        step = None
+        notes: list[str] = []
+        lam_prev = lam
+        rho = np.full(big_m, np.inf)
+        for it in range(max_it):
+            rounds = it + 1
+            if step is not None and np.all(lam >= lam_prev) and np.all(lam <= rho):
+                # Every constraint only tightened and the previous plan still meets them all:
+                # it stays optimal, so the U-step is answered without calling the solver.
+                pass
+            else:
+                step = self.ustep.solve(lam, x0)
+                if step.status is not StepStatus.OPTIMAL and best is not None and allocation is Allocation.IMPROVED:
+                    # The improved search can only lower the cost from a certified plan; a
+                    # solver failure ends the search there, with that plan.
+                    status, reason = Status.SOLVED, ''
+                    notes.append(f'U-step {rounds}: {step.detail}; kept the last certified plan')
+                    break
+                if step.status is not StepStatus.OPTIMAL:
+                    status = Status.INFEASIBLE if step.status is StepStatus.INFEASIBLE else Status.SOLVER_ERROR
+                    reason = f'U-step {rounds}: {step.detail}'
+                    break
+            u = sc.inputs_project(step.u)
+            history.append(objective(sc.cost, u))
+            cert = certify(self.moments, x0, u, lam, bound, alpha)
+            if cert.certified:
+                best = (u, lam.copy(), cert)
+            if allocation is Allocation.PAPER:
+                done = u_prev is not None and np.linalg.norm(u - u_prev) <= tol
+            else:
+                # Converged once two consecutive improved iterates are certified and the plan
+                # (or the cost, which can only fall) has stopped moving.
+                done = cert.certified and certified_prev and (
+                    np.linalg.norm(u - u_prev) <= tol
+                    or history[-2] - history[-1] <= cost_tol * max(history[-1], 1e-300))
+            if done:
+                status, reason = Status.SOLVED, ''
+                break
+            certified_prev = cert.certified
+            u_prev = u
+            lam_prev = lam
+            std, rho = self._rho(u, x0)
+            if allocation is Allocation.PAPER or not cert.certified:
+                lam = paper_step(rho, bound, alpha, cap)
+            else:
+                upper = np.clip(np.maximum(lam + _SLACK_KEPT * (rho - lam), lam), bound.lam_min, cap)
+                lam = improved_step(np.maximum(step.duals, 0.0) * std, upper, bound, alpha)
+        elapsed = time.perf_counter() - start
+        if best is None:
+            if status is Status.SOLVED:
+                status = Status.NOT_CERTIFIED
+                reason = 'converged plan failed the certificate'
+            return Solution(status, False, method, allocation, float('inf'), None, None,
+                            float('nan'), None, rounds, elapsed, reason, alpha, tuple(history))
+        u, lam_b, cert = best
+        return Solution(status, True, method, allocation, objective(sc.cost, u), u, lam_b,
+                        cert.risk_bound, cert.risk, rounds, elapsed, reason, alpha, tuple(history),
+                        {'note': '; '.join(notes)} if notes else {})

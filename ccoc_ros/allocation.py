@@ -1,0 +1,182 @@
+"""
+Lambda-steps of the alternate convex search: how the risk budget is split over half-spaces.
+
+With the plan ``U`` fixed, every half-space ``i`` has a mean ``E_i``, a std ``sigma_i`` and the
+largest multiplier the plan supports, ``rho_i = (h_i - E_i) / sigma_i``. Both steps below
+choose ``lam`` with ``sum_i r(lam_i) <= alpha`` using the exact risk function ``r`` of the
+bound; each reduces to a monotone one-dimensional root search on a Lagrange multiplier ``nu``
+(scipy.optimize.brentq) around a vectorised per-half-space solve.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import brentq
+
+from ccoc_ros.bounds import TailBound, slope_inverse
+
+
+# The lambda-steps aim a hair below alpha so that the certificate, which sums the risks in
+# another order, never finds the budget exceeded by one rounding error.
+_BUDGET = 1.0 - 1e-12
+
+
+def lam_cap(bound: TailBound, alpha: float, size: int) -> float:
+    """
+    Largest multiplier used: it spends ``1e-3 alpha / M``, a negligible share of the budget.
+
+    Capping keeps the U-step well scaled when a half-space is far from binding.
+    """
+    return float(bound.lam_for_risk(np.array(1e-3 * alpha / max(size, 1))))
+
+
+def _solve_nu(total_risk, alpha: float, nu0: float) -> float:
+    """
+    Find ``nu > 0`` with ``total_risk(nu) == alpha`` (``total_risk`` decreasing in ``nu``).
+
+    Returns a ``nu`` on the feasible side (``total_risk(nu) <= alpha``).
+    """
+    def f(log_nu: float) -> float:
+        return total_risk(np.exp(log_nu)) - alpha
+
+    lo = hi = np.log(max(nu0, 1e-300))
+    while f(hi) > 0.0:
+        hi += 2.0
+        if hi > 700.0:
+            return float(np.exp(hi))
+    while f(lo) <= 0.0:
+        lo -= 2.0
+        if lo < -700.0:
+            return float(np.exp(hi))
+    root = brentq(f, lo, hi, xtol=1e-13, rtol=1e-13)
+    step = 1e-12
+    while f(root) > 0.0:
+        root = min(root + step, hi)
+        step *= 10.0
+    return float(np.exp(root))
+
+
+def paper_step(rho: np.ndarray, bound: TailBound, alpha: float, cap: float) -> np.ndarray:
+    """
+    The authors' lambda-step with the exact risk function.
+
+    ``minimise sum_i s_i^2  s.t.  E_i + (lam_i - s_i) sigma_i <= h_i, s >= 0,
+    sum_i r(lam_i) <= alpha, lam_i >= lam_min``: the least-squares violation of the current plan
+    by a budget-feasible ``lam``. At the optimum ``lam_i = rho_i + s_i`` with
+    ``2 s_i = nu |r'(lam_i)|``. When the plan already fits the budget, ``lam_i = rho_i``.
+
+    Parameters
+    ----------
+    rho : ndarray, shape (M,)
+        Multipliers the plan supports (``inf`` where the std is zero).
+    bound : TailBound
+    alpha : float
+    cap : float
+        Largest multiplier used.
+
+    Returns
+    -------
+    ndarray, shape (M,)
+    """
+    alpha = alpha * _BUDGET
+    base = np.clip(rho, bound.lam_min, cap)
+    if np.sum(bound.risk(base)) <= alpha:
+        return base
+    rho_c = np.minimum(rho, cap)
+
+    def lam_of(nu: float) -> np.ndarray:
+        # Root of phi(lam) = 2 (lam - rho) - nu g(lam) on [base, base + nu g(base) / 2].
+        lo = base.copy()
+        hi = base + 0.5 * nu * bound.slope(base)
+        lam = lo.copy()
+        for _ in range(60):
+            phi = 2.0 * (lam - rho_c) - nu * bound.slope(lam)
+            lo = np.where(phi < 0.0, lam, lo)
+            hi = np.where(phi >= 0.0, lam, hi)
+            dphi = 2.0 - nu * bound.slope_derivative(lam)
+            new = lam - phi / dphi
+            new = np.where((new <= lo) | (new >= hi), 0.5 * (lo + hi), new)
+            if np.all(np.abs(new - lam) <= 1e-14 * np.maximum(lam, 1.0)):
+                lam = new
+                break
+            lam = new
+        return np.minimum(np.where(2.0 * (base - rho_c) >= nu * bound.slope(base), base, lam), cap)
+
+    nu = _solve_nu(lambda nu: float(np.sum(bound.risk(lam_of(nu)))), alpha, 1.0)
+    return lam_of(nu)
+
+
+def improved_step(weight: np.ndarray, upper: np.ndarray, bound: TailBound,
+                  alpha: float) -> np.ndarray:
+    """
+    Move risk to the binding half-spaces without leaving the current plan infeasible.
+
+    ``minimise sum_i w_i lam_i  s.t.  sum_i r(lam_i) <= alpha,  lam_min <= lam_i <= upper_i``,
+    where ``w_i = mu_i sigma_i`` is the U-step's cost sensitivity to ``lam_i`` (dual ``mu_i`` of
+    the half-space times its std) and ``upper_i >= `` the current ``lam_i`` is the most the
+    current plan supports. As every ``lam_i`` stays at or below what the plan supports, the
+    plan stays feasible for the next U-step, so the cost cannot rise (Ono & Williams' iterative
+    risk allocation, solved exactly: ``w_i = nu |r'(lam_i)|`` on the binding set).
+
+    Parameters
+    ----------
+    weight : ndarray, shape (M,)
+        Non-negative sensitivities.
+    upper : ndarray, shape (M,)
+        Upper limits, each ``>= lam_min``.
+    bound : TailBound
+    alpha : float
+
+    Returns
+    -------
+    ndarray, shape (M,)
+    """
+    alpha = alpha * _BUDGET
+    active = weight > 1e-9 * np.max(weight, initial=0.0)   # interior-point duals are never 0
+    if not np.any(active) or np.sum(bound.risk(upper)) > alpha:
+        return upper.copy()
+
+    w_act, up_act = weight[active], upper[active]
+    base_risk = float(np.sum(bound.risk(upper[~active])))
+    lam_min = bound.lam_min
+    g_min, g_up = bound.slope(np.array(lam_min)), bound.slope(up_act)
+    log_w = np.log(w_act)
+    # Joint Newton on t = log lam (active half-spaces) and s = log nu for
+    #   log g(lam_i) = log w_i - s  (unclipped i),   sum_i r(lam_i) = alpha,
+    # with the clipped set re-read from the bounds every iteration (g is decreasing).
+    s = float(np.median(log_w - np.log(g_up)))
+    t = np.log(up_act)
+    for _ in range(60):
+        y = np.exp(log_w - s)
+        at_min, at_up = y >= g_min, y <= g_up
+        free = ~(at_min | at_up)
+        lam = np.exp(t)
+        lam = np.where(at_min, lam_min, np.where(at_up, up_act, np.clip(lam, lam_min, up_act)))
+        t = np.log(lam)
+        total = base_risk + float(np.sum(bound.risk(lam)))
+        if not np.any(free):
+            s += 1.0 if total > alpha else -1.0
+            continue
+        lf = lam[free]
+        g = bound.slope(lf)
+        resid = np.log(g) - (log_w[free] - s)                  # F_i
+        dpsi = lf * bound.slope_derivative(lf) / g               # d log g / d t  (< 0)
+        drisk = -g * lf                                          # d r / d t
+        ratio = drisk / dpsi
+        ds = (total - alpha - float(np.sum(ratio * resid))) / float(np.sum(ratio))
+        ds = float(np.clip(ds, -2.0, 2.0))
+        t_new = t.copy()
+        t_new[free] = t[free] + (-resid - ds) / dpsi
+        if abs(ds) <= 1e-13 and np.all(np.abs(resid) <= 1e-12):
+            break
+        s += ds
+        t = t_new
+    # Exact lam for the final nu, then make sure the budget holds in floating point.
+    for bump in (0.0, 1e-12, 1e-10, 1e-8, 1e-6, 1e-4, 1e-2, 1.0):
+        y = np.exp(log_w - (s + bump))
+        lam = np.clip(slope_inverse(bound, y, np.exp(t)), lam_min, up_act)
+        if base_risk + float(np.sum(bound.risk(lam))) <= alpha:
+            out = upper.copy()
+            out[active] = lam
+            return out
+    return upper.copy()   # cannot happen: risk(upper) <= alpha was checked above

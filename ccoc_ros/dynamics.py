@@ -1,0 +1,170 @@
+"""
+Discrete-time linear dynamics and the Clohessy-Wiltshire (CWH) relative-motion model.
+
+State ordering for CWH is ``(x, y, z, xdot, ydot, zdot)`` in the chief's Hill frame: x radial,
+y along-track, z cross-track; metres and metres per second. The input is a velocity change
+(impulsive, m/s) or a constant acceleration over the period (zero-order hold, m/s^2).
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm
+
+from ccoc_ros.errors import ConfigError, DimensionError
+
+
+class InputModel(enum.Enum):
+    """How the CWH input enters the dynamics over one sampling period."""
+
+    IMPULSIVE = 'impulsive'
+    """Velocity impulse at the start of the period: ``B = Phi(T) [0; I]``; units m/s."""
+
+    ZOH = 'zoh'
+    """Constant acceleration held over the period: ``B = int_0^T Phi(s) ds [0; I]``; m/s^2."""
+
+
+@dataclass(frozen=True)
+class Orbit:
+    """
+    Circular reference orbit of the chief.
+
+    Parameters
+    ----------
+    mu : float
+        Gravitational parameter, m^3/s^2.
+    radius : float
+        Orbital radius R0, m.
+    """
+
+    mu: float
+    radius: float
+
+    def __post_init__(self) -> None:
+        for name in ('mu', 'radius'):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value <= 0:
+                raise ConfigError(f'dynamics.{name}', f'expected a positive finite number, got {value!r}')
+
+    @property
+    def mean_motion(self) -> float:
+        """Orbital rate ``omega = sqrt(mu / R0^3)``, rad/s."""
+        return float(np.sqrt(self.mu / self.radius ** 3))
+
+
+def cwh_continuous(omega: float) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Continuous-time CWH matrices.
+
+    Parameters
+    ----------
+    omega : float
+        Mean motion, rad/s.
+
+    Returns
+    -------
+    A : ndarray, shape (6, 6)
+        State matrix of ``xdot = A x + B a``.
+    B : ndarray, shape (6, 3)
+        Input matrix for an acceleration ``a`` in m/s^2.
+    """
+    a = np.zeros((6, 6))
+    a[0:3, 3:6] = np.eye(3)
+    a[3, 0] = 3.0 * omega ** 2
+    a[3, 4] = 2.0 * omega
+    a[4, 3] = -2.0 * omega
+    a[5, 2] = -omega ** 2
+    b = np.zeros((6, 3))
+    b[3:6, :] = np.eye(3)
+    return a, b
+
+
+def cwh_transition(omega: float, t: float) -> np.ndarray:
+    """
+    Closed-form CWH state-transition matrix ``Phi(t) = expm(A t)``.
+
+    Parameters
+    ----------
+    omega : float
+        Mean motion, rad/s.
+    t : float
+        Elapsed time, s.
+
+    Returns
+    -------
+    ndarray, shape (6, 6)
+    """
+    nt = omega * t
+    s, c = np.sin(nt), np.cos(nt)
+    n = omega
+    return np.array([
+        [4 - 3 * c, 0, 0, s / n, 2 * (1 - c) / n, 0],
+        [6 * (s - nt), 1, 0, -2 * (1 - c) / n, (4 * s - 3 * nt) / n, 0],
+        [0, 0, c, 0, 0, s / n],
+        [3 * n * s, 0, 0, c, 2 * s, 0],
+        [-6 * n * (1 - c), 0, 0, -2 * s, 4 * c - 3, 0],
+        [0, 0, -n * s, 0, 0, c],
+    ])
+
+
+def cwh_discrete(omega: float, period: float,
+                 input_model: InputModel = InputModel.IMPULSIVE) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Discretise CWH over one sampling period.
+
+    Parameters
+    ----------
+    omega : float
+        Mean motion, rad/s.
+    period : float
+        Sampling period T, s.
+    input_model : InputModel
+        Impulsive velocity change (the paper's) or zero-order-hold acceleration.
+
+    Returns
+    -------
+    A : ndarray, shape (6, 6)
+        ``Phi(T)``.
+    B : ndarray, shape (6, 3)
+        Nominal control matrix.
+    """
+    if not np.isfinite(period) or period <= 0:
+        raise ConfigError('dynamics.period', f'expected a positive finite number of seconds, got {period!r}')
+    phi = cwh_transition(omega, period)
+    if input_model is InputModel.IMPULSIVE:
+        return phi, phi[:, 3:6].copy()
+    ac, bc = cwh_continuous(omega)
+    aug = np.zeros((9, 9))
+    aug[:6, :6] = ac
+    aug[:6, 6:] = bc
+    big = expm(aug * period)
+    return phi, big[:6, 6:].copy()
+
+
+def transition_products(a_seq: np.ndarray) -> np.ndarray:
+    """
+    All products ``Phi(k, j) = A(k-1) ... A(j)`` of a time-varying sequence.
+
+    Parameters
+    ----------
+    a_seq : ndarray, shape (N, n, n)
+        ``A(0), ..., A(N-1)``.
+
+    Returns
+    -------
+    ndarray, shape (N + 1, N + 1, n, n)
+        ``phi[k, j]`` for ``0 <= j <= k <= N`` (identity for ``j == k``); zero for ``j > k``.
+    """
+    a_seq = np.asarray(a_seq, dtype=float)
+    if a_seq.ndim != 3 or a_seq.shape[1] != a_seq.shape[2]:
+        raise DimensionError('dynamics.A', f'expected shape (N, n, n), got {a_seq.shape}')
+    horizon, n, _ = a_seq.shape
+    phi = np.zeros((horizon + 1, horizon + 1, n, n))
+    for j in range(horizon + 1):
+        phi[j, j] = np.eye(n)
+        for k in range(j + 1, horizon + 1):
+            phi[k, j] = a_seq[k - 1] @ phi[k - 1, j]
+    return phi

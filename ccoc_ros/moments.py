@@ -1,0 +1,184 @@
+"""
+Exact first and second moments of every half-space function ``g_ki = G_ki x(k)``.
+
+With ``x(k) = Phi(k,0) x0 + sum_{j<k} Phi(k,j+1) (B(j) u(j) + w(j))`` and the affine random
+model of :mod:`ccoc_ros.random_model`,
+
+    g_ki = e_x0[i] x0 + e_u[i] U + sum_{j<k} (xi_j - E xi_j)^T W[i, j] u(j) + noise,
+
+so the mean is affine in ``(x0, U)`` and, steps being independent, the standard deviation is
+``|| [F_i U ; c_i] ||_2`` with ``F_i`` stacking ``Cov(xi_j)^{1/2} W[i, j]`` (the paper's eq. for
+the std) and ``c_i^2`` the process-noise variance. Everything here is computed once per
+scenario and reused by every solve and every Monte Carlo run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ccoc_ros.dynamics import transition_products
+from ccoc_ros.problem import Scenario
+from ccoc_ros.random_model import psd_factor
+
+
+@dataclass(frozen=True)
+class Moments:
+    """
+    Moment maps of all ``M`` half-spaces of a scenario.
+
+    Attributes
+    ----------
+    step : ndarray, shape (M,)
+        Time step ``k`` (1-based, relative to the scenario) of each half-space.
+    row : ndarray, shape (M,)
+        Index ``i`` of the half-space within its step's polytope.
+    h : ndarray, shape (M,)
+        Right-hand sides.
+    e_x0 : ndarray, shape (M, n)
+        ``G_ki Phi(k, 0)``.
+    e_u : ndarray, shape (M, N m)
+        Mean sensitivity to the stacked input ``U = (u(0), ..., u(N-1))``.
+    w : ndarray, shape (M, N, p, m)
+        Random sensitivity ``W[i, j]`` (zero for ``j >= k``).
+    f : ndarray, shape (M, N p, N m)
+        Std factor: ``Std[g_i]^2 = ||f[i] U||^2 + c[i]^2``.
+    c : ndarray, shape (M,)
+        Standard deviation due to process noise alone (input independent).
+    noise_map : ndarray, shape (M, N, n)
+        ``G_ki Phi(k, j+1)`` for the process noise ``w(j)`` (zero for ``j >= k``).
+    """
+
+    step: np.ndarray
+    row: np.ndarray
+    h: np.ndarray
+    e_x0: np.ndarray
+    e_u: np.ndarray
+    w: np.ndarray
+    f: np.ndarray
+    c: np.ndarray
+    noise_map: np.ndarray
+
+    @classmethod
+    def of(cls, scenario: Scenario) -> 'Moments':
+        """Compute the moment maps of a scenario."""
+        horizon, n, m = scenario.horizon, scenario.n, scenario.m
+        p = scenario.model.dims[2]
+        phi = transition_products(scenario.a)
+        b_mean = scenario.model.mean_matrix()
+        basis = scenario.model.basis
+        factors = np.stack([psd_factor(c) for c in scenario.model.cov])  # (N, p, p)
+        steps, rows, hs, gs = [], [], [], []
+        for k in range(1, horizon + 1):
+            q = scenario.g[k - 1].shape[0]
+            steps += [k] * q
+            rows += list(range(q))
+            hs.append(scenario.h[k - 1])
+            gs.append(scenario.g[k - 1])
+        big_m = len(steps)
+        step = np.array(steps, dtype=int)
+        g_all = np.concatenate(gs, axis=0) if gs else np.zeros((0, n))
+        e_x0 = np.zeros((big_m, n))
+        e_u = np.zeros((big_m, horizon, m))
+        w = np.zeros((big_m, horizon, p, m))
+        f = np.zeros((big_m, horizon, p, horizon, m))
+        noise_map = np.zeros((big_m, horizon, n))
+        for i in range(big_m):
+            k = step[i]
+            gi = g_all[i]
+            e_x0[i] = gi @ phi[k, 0]
+            for j in range(k):
+                gphi = gi @ phi[k, j + 1]  # (n,)
+                noise_map[i, j] = gphi
+                e_u[i, j] = gphi @ b_mean[j]
+                w[i, j] = np.einsum('n,lnm->lm', gphi, basis[j])
+                f[i, j, :, j, :] = factors[j] @ w[i, j]
+        if scenario.noise_cov is None:
+            c = np.zeros(big_m)
+        else:
+            c = np.sqrt(np.maximum(np.einsum('ijn,jnq,ijq->i', noise_map, scenario.noise_cov,
+                                             noise_map), 0.0))
+        return cls(step, np.array(rows, dtype=int),
+                   np.concatenate(hs) if hs else np.zeros(0), e_x0,
+                   e_u.reshape(big_m, horizon * m), w, f.reshape(big_m, horizon * p, horizon * m),
+                   c, noise_map)
+
+    @property
+    def size(self) -> int:
+        """Number of half-spaces M."""
+        return int(self.h.shape[0])
+
+    def mean(self, u: np.ndarray, x0: np.ndarray) -> np.ndarray:
+        """
+        ``E[g_i]`` for every half-space.
+
+        Parameters
+        ----------
+        u : ndarray, shape (N, m) or (N m,)
+        x0 : ndarray, shape (n,)
+
+        Returns
+        -------
+        ndarray, shape (M,)
+        """
+        return self.e_x0 @ np.asarray(x0, float) + self.e_u @ np.ravel(u)
+
+    def std(self, u: np.ndarray) -> np.ndarray:
+        """
+        ``Std[g_i]`` for every half-space (exact, from the moments).
+
+        Parameters
+        ----------
+        u : ndarray, shape (N, m) or (N m,)
+
+        Returns
+        -------
+        ndarray, shape (M,)
+        """
+        fu = self.f @ np.ravel(u)
+        return np.sqrt(np.einsum('ij,ij->i', fu, fu) + self.c ** 2)
+
+    def realised(self, u: np.ndarray, x0: np.ndarray, xi_centered: np.ndarray,
+                 noise: np.ndarray | None = None) -> np.ndarray:
+        """
+        Values of every ``g_i`` for sampled randomness (vectorised).
+
+        Parameters
+        ----------
+        u : ndarray, shape (N, m)
+        x0 : ndarray, shape (n,)
+        xi_centered : ndarray, shape (S, N, p)
+            Draws of ``xi_j - E xi_j``.
+        noise : ndarray, shape (S, N, n), optional
+            Draws of the process noise.
+
+        Returns
+        -------
+        ndarray, shape (S, M)
+        """
+        u = np.asarray(u, float).reshape(self.w.shape[1], self.w.shape[3])
+        q = np.einsum('ijlm,jm->jli', self.w, u).reshape(-1, self.size)  # (N p, M)
+        s = xi_centered.shape[0]
+        out = xi_centered.reshape(s, -1) @ q
+        out += self.mean(u, x0)
+        if noise is not None:
+            out += noise.reshape(s, -1) @ self.noise_map.reshape(self.size, -1).T
+        return out
+
+    def scenario_rows(self, xi_centered: np.ndarray) -> np.ndarray:
+        """
+        Coefficients of ``U`` in every sampled ``g_i`` (for the scenario approach).
+
+        Parameters
+        ----------
+        xi_centered : ndarray, shape (S, N, p)
+
+        Returns
+        -------
+        ndarray, shape (S, M, N m)
+            ``g_i^{(s)} = e_x0[i] x0 + rows[s, i] @ U (+ noise)``.
+        """
+        s = xi_centered.shape[0]
+        rows = np.einsum('sjl,ijlm->sijm', xi_centered, self.w).reshape(s, self.size, -1)
+        return rows + self.e_u[None]

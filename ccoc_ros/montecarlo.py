@@ -1,0 +1,183 @@
+"""
+Validation of a plan by sampling: joint constraint satisfaction and unimodality of each g_ki.
+
+Sampling is vectorised through the moment maps (:meth:`Moments.realised`): one matrix product
+per batch of trajectories. Confidence intervals are Clopper-Pearson (scipy.stats.binomtest);
+unimodality is Hartigan's dip test (the ``diptest`` package), the test the paper cites.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.stats import binomtest
+
+from ccoc_ros.errors import ConfigError
+from ccoc_ros.moments import Moments
+from ccoc_ros.problem import Scenario
+from ccoc_ros.random_model import psd_factor
+
+_BATCH = 20000
+
+
+@dataclass(frozen=True)
+class MonteCarloResult:
+    """
+    Empirical joint constraint satisfaction of a plan.
+
+    Attributes
+    ----------
+    samples : int
+    satisfaction : float
+        Fraction of sampled trajectories meeting every half-space.
+    ci_low, ci_high : float
+        Clopper-Pearson interval at ``confidence``.
+    confidence : float
+    violation : ndarray, shape (M,)
+        Empirical violation frequency of each half-space.
+    seed : int or None
+    """
+
+    samples: int
+    satisfaction: float
+    ci_low: float
+    ci_high: float
+    confidence: float
+    violation: np.ndarray
+    seed: int | None
+
+    def to_dict(self) -> dict[str, float | int]:
+        """``{samples, satisfaction, ci_low, ci_high}`` for JSON output."""
+        return {'samples': self.samples, 'satisfaction': self.satisfaction,
+                'ci_low': self.ci_low, 'ci_high': self.ci_high}
+
+
+@dataclass(frozen=True)
+class UnimodalityReport:
+    """
+    Dip test of every half-space function ``g_ki`` under a plan.
+
+    Attributes
+    ----------
+    dip : ndarray, shape (M,)
+        Hartigan's dip statistic (``nan`` where ``g_ki`` is deterministic).
+    p_value : ndarray, shape (M,)
+        p-value of the null hypothesis "unimodal"; small values reject unimodality.
+    unimodal : ndarray of bool, shape (M,)
+        ``p_value >= level`` (True for deterministic half-spaces).
+    level : float
+    provable : bool
+        The random model is made of independent log-concave coordinates, so unimodality of
+        every ``g_ki`` also holds analytically (strong unimodality).
+    """
+
+    dip: np.ndarray
+    p_value: np.ndarray
+    unimodal: np.ndarray
+    level: float
+    provable: bool
+
+
+def _draw(scenario: Scenario, rng: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarray | None]:
+    xi = scenario.model.sample(rng, count) - scenario.model.mean[None]
+    noise = None
+    if scenario.noise_cov is not None:
+        noise = np.empty((count, scenario.horizon, scenario.n))
+        for k, cov in enumerate(scenario.noise_cov):
+            noise[:, k] = rng.standard_normal((count, scenario.n)) @ psd_factor(cov)
+    return xi, noise
+
+
+def _plan(scenario: Scenario, inputs: np.ndarray) -> np.ndarray:
+    u = np.asarray(inputs, dtype=float)
+    if u.shape != (scenario.horizon, scenario.m) or not np.all(np.isfinite(u)):
+        raise ConfigError('inputs', f'expected a finite plan of shape ({scenario.horizon}, {scenario.m}), '
+                          f'got {u.shape}')
+    return u
+
+
+def monte_carlo(scenario: Scenario, inputs: np.ndarray, *, samples: int = 100_000,
+                seed: int | None = 0, x0: np.ndarray | None = None, confidence: float = 0.95,
+                moments: Moments | None = None) -> MonteCarloResult:
+    """
+    Fraction of sampled trajectories that meet the joint constraint.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    inputs : ndarray, shape (N, m)
+        The open-loop plan.
+    samples : int
+        Number of trajectories (>= 1).
+    seed : int or None
+    x0 : ndarray, shape (n,), optional
+    confidence : float
+        Level of the Clopper-Pearson interval.
+    moments : Moments, optional
+        Precomputed moment maps of ``scenario``.
+
+    Returns
+    -------
+    MonteCarloResult
+    """
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
+        raise ConfigError('samples', f'expected an integer >= 1, got {samples!r}')
+    u = _plan(scenario, inputs)
+    x0 = scenario.x0 if x0 is None else np.asarray(x0, dtype=float)
+    moments = Moments.of(scenario) if moments is None else moments
+    rng = np.random.default_rng(seed)
+    ok = 0
+    violations = np.zeros(moments.size)
+    done = 0
+    while done < samples:
+        count = min(_BATCH, samples - done)
+        xi, noise = _draw(scenario, rng, count)
+        g = moments.realised(u, x0, xi, noise)
+        bad = g > moments.h
+        violations += bad.sum(axis=0)
+        ok += int(np.count_nonzero(~bad.any(axis=1)))
+        done += count
+    ci = binomtest(ok, samples).proportion_ci(confidence_level=confidence, method='exact')
+    return MonteCarloResult(samples, ok / samples, float(ci.low), float(ci.high), confidence,
+                            violations / samples, seed)
+
+
+def unimodality(scenario: Scenario, inputs: np.ndarray, *, samples: int = 20_000,
+                seed: int | None = 0, x0: np.ndarray | None = None, level: float = 0.05,
+                moments: Moments | None = None) -> UnimodalityReport:
+    """
+    Empirical unimodality check of every ``g_ki = G_ki x(k)`` (Assumption 2 of the paper).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    inputs : ndarray, shape (N, m)
+    samples : int
+        Draws per half-space (>= 4).
+    seed : int or None
+    x0 : ndarray, shape (n,), optional
+    level : float
+        Significance level of the dip test.
+    moments : Moments, optional
+
+    Returns
+    -------
+    UnimodalityReport
+    """
+    import diptest
+
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 4:
+        raise ConfigError('samples', f'expected an integer >= 4, got {samples!r}')
+    u = _plan(scenario, inputs)
+    x0 = scenario.x0 if x0 is None else np.asarray(x0, dtype=float)
+    moments = Moments.of(scenario) if moments is None else moments
+    xi, noise = _draw(scenario, np.random.default_rng(seed), samples)
+    g = moments.realised(u, x0, xi, noise)
+    dip = np.full(moments.size, np.nan)
+    pval = np.full(moments.size, 1.0)
+    std = moments.std(u)
+    for i in range(moments.size):
+        if std[i] > 0.0:
+            dip[i], pval[i] = diptest.diptest(g[:, i])
+    return UnimodalityReport(dip, pval, pval >= level, level, scenario.model.log_concave)

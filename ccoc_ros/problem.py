@@ -1,0 +1,274 @@
+"""
+The chance-constrained problem: dynamics, random model, input set, target sets, risk and cost.
+
+A :class:`Scenario` is the validated, immutable statement of the paper's problem (eq. for the
+joint chance constraint over time-varying polytopes). :meth:`Scenario.tail` gives the problem
+over the remaining horizon from a later step, which the receding-horizon planner re-solves.
+"""
+
+from __future__ import annotations
+
+import enum
+import hashlib
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ccoc_ros.bounds import TailBound
+from ccoc_ros.errors import ConfigError, DimensionError
+from ccoc_ros.random_model import RandomControlMatrix
+
+
+class Cost(enum.Enum):
+    """Objective over the stacked inputs ``U``."""
+
+    QUADRATIC = 'quadratic'
+    """``U^T U`` (the paper's)."""
+
+    FUEL_L1 = 'fuel_l1'
+    """``sum_k ||u(k)||_1``."""
+
+    FUEL_L2 = 'fuel_l2'
+    """``sum_k ||u(k)||_2``."""
+
+
+class InputSetKind(enum.Enum):
+    """Shape of the admissible input set of one step."""
+
+    BOX = 'box'
+    """Per-axis bounds ``lower <= u(k) <= upper``."""
+
+    NORM = 'norm'
+    """``||u(k)||_order <= bound``."""
+
+
+@dataclass(frozen=True)
+class InputSet:
+    """
+    Admissible input set ``U`` of every step.
+
+    Parameters
+    ----------
+    kind : InputSetKind
+    lower, upper : ndarray, shape (m,)
+        Box bounds (``kind == BOX``), in input units (m/s for impulses).
+    bound : float
+        Norm bound (``kind == NORM``).
+    order : float
+        Norm order for ``NORM``: 1, 2 or ``inf``.
+    """
+
+    kind: InputSetKind
+    lower: np.ndarray | None = None
+    upper: np.ndarray | None = None
+    bound: float = 0.0
+    order: float = 2.0
+
+    def project(self, u: np.ndarray) -> np.ndarray:
+        """
+        Nearest admissible input (saturation).
+
+        Parameters
+        ----------
+        u : ndarray, shape (m,)
+
+        Returns
+        -------
+        ndarray, shape (m,)
+        """
+        u = np.asarray(u, dtype=float)
+        if self.kind is InputSetKind.BOX:
+            return np.clip(u, self.lower, self.upper)
+        norm = np.linalg.norm(u, self.order)
+        if norm <= self.bound:
+            return u.copy()
+        if self.order == 2:
+            return u * (self.bound / norm)
+        if self.order == np.inf:
+            return np.clip(u, -self.bound, self.bound)
+        return _project_l1(u, self.bound)
+
+    def contains(self, u: np.ndarray, tol: float = 1e-9) -> bool:
+        """True when ``u`` (shape (m,)) is admissible up to ``tol``."""
+        u = np.asarray(u, dtype=float)
+        if not np.all(np.isfinite(u)):
+            return False
+        if self.kind is InputSetKind.BOX:
+            return bool(np.all(u >= self.lower - tol) and np.all(u <= self.upper + tol))
+        return bool(np.linalg.norm(u, self.order) <= self.bound + tol)
+
+
+def _project_l1(u: np.ndarray, radius: float) -> np.ndarray:
+    """Euclidean projection onto the l1 ball (Duchi et al. 2008)."""
+    a = np.sort(np.abs(u))[::-1]
+    cums = np.cumsum(a)
+    idx = np.nonzero(a * np.arange(1, a.size + 1) > cums - radius)[0][-1]
+    theta = (cums[idx] - radius) / (idx + 1.0)
+    return np.sign(u) * np.maximum(np.abs(u) - theta, 0.0)
+
+
+@dataclass(frozen=True)
+class AcsOptions:
+    """
+    Alternate convex search settings.
+
+    Parameters
+    ----------
+    tolerance : float
+        Stop when ``||U - U_prev||_2 <= tolerance`` (the paper: 1e-5 gamma, 1e-6 beta).
+    max_iterations : int
+        Iteration limit; reaching it is reported as a failure status.
+    cost_tolerance : float
+        The improved allocation stops when a round lowers the cost, or promises to lower it,
+        by less than this fraction.
+    """
+
+    tolerance: float = 1e-6
+    max_iterations: int = 100
+    cost_tolerance: float = 1e-4
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """
+    A fully specified chance-constrained control problem.
+
+    Parameters
+    ----------
+    name : str
+    a : ndarray, shape (N, n, n)
+        State matrices ``A(k)``.
+    model : RandomControlMatrix
+        Random ``B(k)`` for the same N steps.
+    x0 : ndarray, shape (n,)
+        Initial state.
+    inputs : InputSet
+    g : tuple of ndarray
+        ``g[k-1]`` has shape (q_k, n): half-space normals of the target set at step ``k``.
+    h : tuple of ndarray
+        ``h[k-1]`` has shape (q_k,).
+    alpha : float
+        Joint violation probability allowed.
+    bound : TailBound
+    cost : Cost
+    noise_cov : ndarray, shape (N, n, n), optional
+        Covariance of additive Gaussian process noise ``w(k)``; None for none.
+    acs : AcsOptions
+    delta : float
+        Confidence parameter of the scenario approach.
+    period : float
+        Sampling period, s (for the nodes and reports).
+    step_offset : int
+        Index of the first step in the original scenario (non-zero after :meth:`tail`).
+    """
+
+    name: str
+    a: np.ndarray
+    model: RandomControlMatrix
+    x0: np.ndarray
+    inputs: InputSet
+    g: tuple[np.ndarray, ...]
+    h: tuple[np.ndarray, ...]
+    alpha: float = 0.15
+    bound: TailBound = TailBound.VP
+    cost: Cost = Cost.QUADRATIC
+    noise_cov: np.ndarray | None = None
+    acs: AcsOptions = field(default_factory=AcsOptions)
+    delta: float = 1e-8
+    period: float = 60.0
+    step_offset: int = 0
+
+    def __post_init__(self) -> None:
+        a = np.asarray(self.a, dtype=float)
+        horizon = a.shape[0] if a.ndim == 3 else 0
+        if a.ndim != 3 or a.shape[1] != a.shape[2] or horizon < 1:
+            raise DimensionError('dynamics.A', f'expected shape (N, n, n) with N >= 1, got {a.shape}')
+        n = a.shape[1]
+        mn, mm, _ = self.model.dims
+        if self.model.horizon != horizon or mn != n:
+            raise DimensionError('random_model', f'model is for N={self.model.horizon}, n={mn}; '
+                                 f'dynamics have N={horizon}, n={n}')
+        x0 = np.asarray(self.x0, dtype=float)
+        if x0.shape != (n,) or not np.all(np.isfinite(x0)):
+            raise DimensionError('initial_state', f'expected {n} finite numbers, got {self.x0!r}')
+        if len(self.g) != horizon or len(self.h) != horizon:
+            raise DimensionError('targets', f'expected target sets for steps 1..{horizon}')
+        for k, (gk, hk) in enumerate(zip(self.g, self.h), start=1):
+            if gk.ndim != 2 or gk.shape[1] != n or hk.shape != (gk.shape[0],):
+                raise DimensionError(f'targets[step {k}]', f'G must be (q, {n}) and h (q,); '
+                                     f'got {gk.shape} and {hk.shape}')
+        if self.inputs.kind is InputSetKind.BOX and (self.inputs.lower.shape != (mm,)):
+            raise DimensionError('inputs', f'box bounds must have {mm} entries')
+        if self.noise_cov is not None and self.noise_cov.shape != (horizon, n, n):
+            raise DimensionError('process_noise.covariance', f'expected ({horizon}, {n}, {n}) or ({n}, {n})')
+        self.bound.check_alpha(self.alpha)
+        object.__setattr__(self, 'a', a)
+        object.__setattr__(self, 'x0', x0)
+
+    @property
+    def horizon(self) -> int:
+        """Number of steps N."""
+        return int(self.a.shape[0])
+
+    @property
+    def n(self) -> int:
+        """State dimension."""
+        return int(self.a.shape[1])
+
+    @property
+    def m(self) -> int:
+        """Input dimension."""
+        return self.model.dims[1]
+
+    @property
+    def num_halfspaces(self) -> int:
+        """Total number of half-spaces over the horizon (32 in the paper)."""
+        return int(sum(gk.shape[0] for gk in self.g))
+
+    def inputs_project(self, u: np.ndarray) -> np.ndarray:
+        """
+        Project every step of a plan onto the admissible set (removes solver round-off).
+
+        Parameters
+        ----------
+        u : ndarray, shape (N, m)
+        """
+        return np.stack([self.inputs.project(uk) for uk in np.asarray(u, dtype=float)])
+
+    def with_options(self, **changes: object) -> 'Scenario':
+        """Copy with some fields replaced (validated again)."""
+        return replace(self, **changes)
+
+    def tail(self, start: int, alpha: float | None = None) -> 'Scenario':
+        """
+        The problem over steps ``start .. N-1`` (targets ``start+1 .. N``).
+
+        Parameters
+        ----------
+        start : int
+            Number of steps already flown, ``0 <= start < N``.
+        alpha : float, optional
+            Risk budget for the remaining steps (default: unchanged).
+        """
+        if not 0 <= start < self.horizon:
+            raise ConfigError('start', f'expected 0 <= start < {self.horizon}, got {start}')
+        if start == 0 and alpha is None:
+            return self
+        return replace(
+            self, a=self.a[start:], model=self.model.tail(start), g=self.g[start:],
+            h=self.h[start:], alpha=self.alpha if alpha is None else alpha,
+            noise_cov=None if self.noise_cov is None else self.noise_cov[start:],
+            step_offset=self.step_offset + start)
+
+    def fingerprint(self) -> str:
+        """Content hash of everything the compiled problem depends on (not x0 or alpha)."""
+        digest = hashlib.sha256()
+        for arr in (self.a, self.model.offset, self.model.basis, self.model.mean, self.model.cov,
+                    *self.g, *self.h, self.noise_cov if self.noise_cov is not None else np.zeros(0),
+                    self.inputs.lower if self.inputs.lower is not None else np.zeros(0),
+                    self.inputs.upper if self.inputs.upper is not None else np.zeros(0)):
+            digest.update(np.ascontiguousarray(arr, dtype=float).tobytes())
+            digest.update(str(np.shape(arr)).encode())
+        digest.update(repr((self.inputs.kind, self.inputs.bound, self.inputs.order, self.cost,
+                            [len(x) for x in self.h])).encode())
+        return digest.hexdigest()

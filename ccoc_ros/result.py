@@ -1,0 +1,159 @@
+"""Result and certificate records returned by every solver of the package."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+class Status(enum.Enum):
+    """Outcome of a solve. Only ``SOLVED`` (and a certified ``ITERATION_LIMIT``) carry a plan."""
+
+    SOLVED = 'solved'
+    """A certified plan was found and the method converged."""
+
+    ITERATION_LIMIT = 'iteration_limit'
+    """The iteration limit was reached; the best certified plan so far, if any, is attached."""
+
+    INFEASIBLE = 'infeasible'
+    """The convex subproblem was infeasible: no plan meets the reformulated constraints."""
+
+    NOT_CERTIFIED = 'not_certified'
+    """A plan was computed but failed the floating-point certificate."""
+
+    SOLVER_ERROR = 'solver_error'
+    """The convex solver failed numerically."""
+
+
+class Method(enum.Enum):
+    """Solution method."""
+
+    VP = 'vp'
+    """VP-ACS: Boole + one-sided Vysochanskij-Petunin, alternate convex search (the paper's)."""
+
+    CANTELLI = 'cantelli'
+    """Cantelli-ACS: the same with Cantelli's inequality."""
+
+    GAUSSIAN = 'gaussian'
+    """ACS with the exact Gaussian quantile (Gaussian models only)."""
+
+    SCENARIO = 'scenario'
+    """Scenario approach (Campi, Garatti, Prandini)."""
+
+    UNIFORM = 'uniform'
+    """One SOCP with the risk spread evenly over the half-spaces (scenario's bound)."""
+
+
+class Allocation(enum.Enum):
+    """Risk-allocation (lambda) step of the alternate convex search."""
+
+    PAPER = 'paper'
+    """The authors' slack lambda-step and initialisation (for reproduction)."""
+
+    IMPROVED = 'improved'
+    """Risk moved to the binding half-spaces; every iterate stays certified, cost never rises."""
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """
+    Floating-point check of a plan against the reformulated chance constraint.
+
+    Attributes
+    ----------
+    certified : bool
+    reason : str
+        Empty when certified, else the first failed condition.
+    risk_bound : float
+        ``sum_i r(lam_i)`` over half-spaces with non-zero std: an upper bound on the joint
+        violation probability (Boole).
+    risk : ndarray, shape (M,)
+        Risk allocated to each half-space (0 where the std is 0).
+    mean, std : ndarray, shape (M,)
+        ``E[g_i]`` and ``Std[g_i]`` of the plan.
+    """
+
+    certified: bool
+    reason: str
+    risk_bound: float
+    risk: np.ndarray
+    mean: np.ndarray
+    std: np.ndarray
+
+
+@dataclass(frozen=True)
+class Solution:
+    """
+    Result of :func:`ccoc_ros.solve`.
+
+    Attributes
+    ----------
+    status : Status
+    certified : bool
+        True when ``inputs`` passed the certificate (chance constraint guaranteed).
+    method : Method
+    allocation : Allocation or None
+    cost : float
+        Objective value of ``inputs`` (``inf`` without a plan).
+    inputs : ndarray, shape (N, m) or None
+        The plan ``u(0) .. u(N-1)``; None unless certified.
+    lambdas : ndarray, shape (M,) or None
+        Multiplier of each half-space.
+    risk_bound : float
+        Certified bound on the joint violation probability (``nan`` without a plan).
+    risk : ndarray, shape (M,) or None
+        Risk allocated to each half-space.
+    iterations : int
+        ACS rounds after the initial U-step (0 for single-solve methods).
+    solve_time_s : float
+        Wall time of the whole solve, s.
+    reason : str
+        Why the solve failed (empty on success).
+    alpha : float
+        Joint risk level asked for.
+    history : tuple of float
+        Cost after every U-step.
+    extra : dict
+        Method-specific figures (e.g. ``samples`` for the scenario approach).
+    """
+
+    status: Status
+    certified: bool
+    method: Method
+    allocation: Allocation | None
+    cost: float
+    inputs: np.ndarray | None
+    lambdas: np.ndarray | None
+    risk_bound: float
+    risk: np.ndarray | None
+    iterations: int
+    solve_time_s: float
+    reason: str = ''
+    alpha: float = float('nan')
+    history: tuple[float, ...] = ()
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        """True when a certified plan is attached."""
+        return self.certified and self.inputs is not None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (the ``ccoc solve --json`` object)."""
+        return {
+            'status': self.status.value,
+            'certified': self.certified,
+            'method': self.method.value,
+            'allocation': None if self.allocation is None else self.allocation.value,
+            'cost': None if not np.isfinite(self.cost) else self.cost,
+            'inputs': None if self.inputs is None else self.inputs.tolist(),
+            'lambdas': None if self.lambdas is None else self.lambdas.tolist(),
+            'risk_bound': None if not np.isfinite(self.risk_bound) else self.risk_bound,
+            'iterations': self.iterations,
+            'solve_time_s': self.solve_time_s,
+            'reason': self.reason,
+            **{k: v for k, v in self.extra.items() if isinstance(v, (int, float, str, bool))},
+        }

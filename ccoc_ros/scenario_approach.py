@@ -1,0 +1,183 @@
+"""
+Baseline: the scenario approach (Campi, Garatti & Prandini 2008).
+
+``N_s = ceil(2 / alpha * (ln(1 / delta) + d))`` sampled control-matrix sequences (``d = N m``
+decision variables), every half-space enforced on every sample; the plan then violates the
+joint constraint with probability at most ``alpha`` with confidence ``1 - delta``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+
+import clarabel
+import cvxpy as cp
+import scipy.sparse as sp
+import numpy as np
+
+from ccoc_ros.moments import Moments
+from ccoc_ros.problem import Cost, InputSetKind, Scenario
+from ccoc_ros.result import Method, Solution, Status
+
+
+def sample_count(alpha: float, delta: float, decision_vars: int) -> int:
+    """
+    Number of scenarios of the paper's formula.
+
+    Parameters
+    ----------
+    alpha : float
+        Violation level.
+    delta : float
+        Confidence parameter.
+    decision_vars : int
+        ``m N``.
+
+    Returns
+    -------
+    int
+        446 for the paper's ``alpha = 0.15, delta = 1e-8, m N = 15``.
+    """
+    return int(math.ceil(2.0 / alpha * (math.log(1.0 / delta) + decision_vars)))
+
+
+def solve_scenario(scenario: Scenario, moments: Moments, *, x0: np.ndarray | None = None,
+                   alpha: float | None = None, seed: int | None = 0,
+                   samples: int | None = None) -> Solution:
+    """
+    Solve the sampled convex program.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    moments : Moments
+        Moment maps of ``scenario`` (their random sensitivities build the sampled rows).
+    x0 : ndarray, shape (n,), optional
+    alpha : float, optional
+    seed : int or None
+        Seed of the sample draw (None: fresh entropy).
+    samples : int, optional
+        Override the sample count.
+
+    Returns
+    -------
+    Solution
+        ``certified`` means every sampled constraint holds on the returned plan; ``risk_bound``
+        is ``alpha`` (at confidence ``1 - delta``, in ``extra``).
+    """
+    start = time.perf_counter()
+    x0 = scenario.x0 if x0 is None else np.asarray(x0, dtype=float)
+    alpha = scenario.alpha if alpha is None else float(alpha)
+    horizon, m = scenario.horizon, scenario.m
+    count = samples if samples is not None else sample_count(alpha, scenario.delta, horizon * m)
+    rng = np.random.default_rng(seed)
+    xi = scenario.model.sample(rng, count) - scenario.model.mean[None]
+    rows = moments.scenario_rows(xi).reshape(count * moments.size, horizon * m)
+    rhs = np.tile(moments.h - moments.e_x0 @ x0, count)
+    if scenario.noise_cov is not None:
+        noise = _sample_noise(scenario, rng, count)
+        rhs -= (noise.reshape(count, -1) @ moments.noise_map.reshape(moments.size, -1).T).ravel()
+    extra = {'samples': count, 'confidence': 1.0 - scenario.delta, 'seed': seed}
+    if scenario.inputs.kind is InputSetKind.BOX and scenario.cost is Cost.QUADRATIC:
+        found, detail, rounds = _constraint_generation(rows, rhs, np.tile(scenario.inputs.lower, horizon),
+                                                       np.tile(scenario.inputs.upper, horizon))
+        extra['working_set_rounds'] = rounds
+        return _finish(scenario, moments, found, detail, rows, rhs, alpha, start, extra)
+    u = cp.Variable(horizon * m)
+    uk = cp.reshape(u, (horizon, m), order='C')
+    cons = [rows @ u <= rhs]
+    if scenario.inputs.kind is InputSetKind.BOX:
+        cons += [u >= np.tile(scenario.inputs.lower, horizon), u <= np.tile(scenario.inputs.upper, horizon)]
+    else:
+        cons.append(cp.norm(uk, scenario.inputs.order, axis=1) <= scenario.inputs.bound)
+    objective = {Cost.QUADRATIC: lambda: cp.sum_squares(u), Cost.FUEL_L1: lambda: cp.norm1(u),
+                 Cost.FUEL_L2: lambda: cp.sum(cp.norm(uk, 2, axis=1))}[scenario.cost]()
+    problem = cp.Problem(cp.Minimize(objective), cons)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore', UserWarning)
+            problem.solve(solver=cp.CLARABEL)
+        if problem.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
+            found, detail = None, 'infeasible'
+        elif u.value is None:
+            found, detail = None, str(problem.status)
+        else:
+            found, detail = np.asarray(u.value), ''
+    except cp.SolverError as exc:
+        found, detail = None, f'error: {exc}'
+    return _finish(scenario, moments, found, detail, rows, rhs, alpha, start, extra)
+
+
+def _constraint_generation(rows: np.ndarray, rhs: np.ndarray, lower: np.ndarray,
+                           upper: np.ndarray) -> tuple[np.ndarray | None, str, int]:
+    """
+    ``min U^T U  s.t.  rows U <= rhs,  lower <= U <= upper`` by constraint generation.
+
+    Returns
+    -------
+    tuple
+        ``(U or None, detail, rounds)``; detail is ``'infeasible'`` or a solver status on failure.
+    """
+    nvar = rows.shape[1]
+    scale = float(max(np.max(np.abs(lower)), np.max(np.abs(upper)), 1e-12))
+    tol = 1e-9 * max(1.0, float(np.max(np.abs(rhs))))
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.max_threads = 1
+    p = sp.triu(2.0 * sp.identity(nvar, format='csc'), format='csc')
+    box = sp.vstack([sp.identity(nvar), -sp.identity(nvar)], format='csr')
+    box_b = np.concatenate([upper, -lower]) / scale
+    working = np.zeros(rows.shape[0], dtype=bool)
+    u = np.zeros(nvar)
+    for rounds in range(1, 200):
+        viol = rows @ u - rhs
+        bad = np.nonzero((viol > tol) & ~working)[0]
+        if bad.size == 0:
+            return u, '', rounds - 1
+        # Add the most violated constraints (at most 64 a round).
+        working[bad[np.argsort(viol[bad])[::-1][:64]]] = True
+        sel = np.nonzero(working)[0]
+        a = sp.vstack([sp.csr_matrix(rows[sel] * scale), box], format='csc')
+        b = np.concatenate([rhs[sel], box_b])
+        sol = clarabel.DefaultSolver(p, np.zeros(nvar), a, b, [clarabel.NonnegativeConeT(a.shape[0])],
+                                     settings).solve()
+        status = str(sol.status)
+        if status in ('PrimalInfeasible', 'AlmostPrimalInfeasible'):
+            return None, 'infeasible', rounds
+        if status not in ('Solved', 'AlmostSolved'):
+            return None, status, rounds
+        u = np.asarray(sol.x) * scale
+    return None, 'working set did not converge', rounds
+
+
+def _finish(scenario: Scenario, moments: Moments, found: np.ndarray | None, detail: str,
+            rows: np.ndarray, rhs: np.ndarray, alpha: float, start: float,
+            extra: dict) -> Solution:
+    """Check the sampled constraints on the plan and build the Solution."""
+    elapsed = time.perf_counter() - start
+    horizon, m = scenario.horizon, scenario.m
+    if found is None:
+        status = Status.INFEASIBLE if detail == 'infeasible' else Status.SOLVER_ERROR
+        return Solution(status, False, Method.SCENARIO, None, float('inf'), None, None,
+                        float('nan'), None, 0, elapsed, f'sampled program: {detail}', alpha, (), extra)
+    plan = scenario.inputs_project(found.reshape(horizon, m))
+    worst = float(np.max(rows @ plan.ravel() - rhs))
+    extra['max_sample_violation'] = max(worst, 0.0)
+    # Interior-point solutions meet the sampled constraints to the solver tolerance only.
+    ok = worst <= 1e-7 * max(1.0, float(np.max(np.abs(moments.h))))
+    from ccoc_ros.acs import objective as plan_cost
+    return Solution(Status.SOLVED if ok else Status.NOT_CERTIFIED, ok, Method.SCENARIO, None,
+                    plan_cost(scenario.cost, plan) if ok else float('inf'), plan if ok else None, None,
+                    alpha if ok else float('nan'), None, 0, elapsed,
+                    '' if ok else f'sampled constraint violated by {worst:.3g}', alpha, (), extra)
+
+
+def _sample_noise(scenario: Scenario, rng: np.random.Generator, count: int) -> np.ndarray:
+    """Process-noise draws, shape (count, N, n)."""
+    from ccoc_ros.random_model import psd_factor
+    out = np.empty((count, scenario.horizon, scenario.n))
+    for k, cov in enumerate(scenario.noise_cov):
+        out[:, k] = rng.standard_normal((count, scenario.n)) @ psd_factor(cov)
+    return out

@@ -1,0 +1,50 @@
+# ccoc_ros: `make test` runs the whole suite, `make demo` the main job. Both create (or reuse)
+# the virtual environment in .venv/ and install everything from requirements.txt first.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+unexport ROS_STATIC_PEERS ROS_LOCALHOST_ONLY
+
+.PHONY: all venv test demo paper bench clean
+
+all: test
+
+$(STAMP): requirements.txt setup.py
+	@if [ ! -x $(PY) ]; then \
+	  $(PYTHON) -m venv $(VENV) 2>/dev/null || { \
+	    echo "python3 -m venv failed; installing python3-venv"; \
+	    if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	      apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq python3-venv && \
+	      rm -rf $(VENV) && $(PYTHON) -m venv $(VENV); \
+	    else echo "run: sudo apt-get install python3-venv" >&2; exit 1; fi; }; \
+	fi
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -r requirements.txt
+	$(PY) -m pip install -q --no-deps -e .
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+# Tests get a ROS domain of their own and, where permitted, a network namespace with only
+# loopback, so DDS cannot reach any other host.
+test: $(STAMP)
+	@domain=$${ROS_DOMAIN_ID:-$$($(PY) -c 'import random; print(random.SystemRandom().randrange(1, 100))')}; \
+	echo "ROS_DOMAIN_ID=$$domain ROS_AUTOMATIC_DISCOVERY_RANGE=$$ROS_AUTOMATIC_DISCOVERY_RANGE"; \
+	cmd="ROS_DOMAIN_ID=$$domain $(PY) -m pytest $(PYTEST_ARGS)"; \
+	if [ "$$(id -u)" = 0 ] && command -v unshare >/dev/null && command -v ip >/dev/null \
+	   && unshare -n -- true 2>/dev/null; then \
+	  echo "running the suite in a fresh network namespace (loopback only)"; \
+	  unshare -n -- sh -c "ip link set lo up && $$cmd"; \
+	else sh -c "$$cmd"; fi
+
+demo: $(STAMP)
+	$(VENV)/bin/ccoc paper --out runs/paper
+
+bench: $(STAMP)
+	$(VENV)/bin/ccoc bench
+
+clean:
+	rm -rf $(VENV) build install log runs .pytest_cache *.egg-info

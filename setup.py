@@ -1,0 +1,33 @@
+"""ament_python / pip build script of ccoc_ros (one file for colcon and pip users)."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'ccoc_ros'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/config/scenarios', glob('config/scenarios/*.yaml')),
+    ],
+    install_requires=['setuptools', 'numpy', 'scipy', 'cvxpy', 'clarabel', 'PyYAML', 'diptest',
+                      'matplotlib'],
+    zip_safe=True,
+    maintainer='ccoc_ros developers',
+    maintainer_email='ccoc-ros@users.noreply.github.com',
+    description='Chance-constrained control with a random control matrix (VP-ACS), ROS 2 nodes',
+    license='Apache-2.0',
+    python_requires='>=3.10',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'ccoc = ccoc_ros.cli:main',
+        ],
+    },
+)

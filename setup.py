@@ -24,7 +24,6 @@ setup(
     description='Chance-constrained control with a random control matrix (VP-ACS), ROS 2 nodes',
     license='Apache-2.0',
     python_requires='>=3.10',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'ccoc = ccoc_ros.cli:main',

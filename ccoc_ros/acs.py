@@ -10,14 +10,13 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
-
 from ccoc_ros.allocation import improved_step, lam_cap, paper_step
 from ccoc_ros.bounds import TailBound
 from ccoc_ros.moments import Moments
 from ccoc_ros.problem import Cost, Scenario
 from ccoc_ros.result import Allocation, Certificate, Method, Solution, Status
-from ccoc_ros.ustep import StepStatus, make_ustep, margin_of
+from ccoc_ros.ustep import make_ustep, margin_of, StepStatus
+import numpy as np
 
 
 def objective(cost: Cost, u: np.ndarray) -> float:
@@ -27,7 +26,10 @@ def objective(cost: Cost, u: np.ndarray) -> float:
     Parameters
     ----------
     cost : Cost
+        Objective kind.
     u : ndarray, shape (N, m)
+        Plan, one row per step (input units, m/s for impulses).
+
     """
     if cost is Cost.QUADRATIC:
         return float(np.sum(u * u))
@@ -48,15 +50,22 @@ def certify(moments: Moments, x0: np.ndarray, u: np.ndarray, lam: np.ndarray,
     Parameters
     ----------
     moments : Moments
+        Moment maps of the scenario.
     x0 : ndarray, shape (n,)
+        Initial state (default: the scenario's).
     u : ndarray, shape (N, m)
+        Plan, one row per step (input units, m/s for impulses).
     lam : ndarray, shape (M,)
+        Multiplier of each half-space (standard deviations).
     bound : TailBound
+        Tail bound turning a std into a risk.
     alpha : float
+        Joint violation probability allowed.
 
     Returns
     -------
     Certificate
+
     """
     mean = moments.mean(u, x0)
     std = moments.std(u)
@@ -95,6 +104,8 @@ class AcsSolver:
     Parameters
     ----------
     scenario : Scenario
+        The problem.
+
     """
 
     def __init__(self, scenario: Scenario) -> None:
@@ -120,7 +131,9 @@ class AcsSolver:
         Parameters
         ----------
         bound : TailBound
+            Tail bound turning a std into a risk.
         allocation : Allocation
+            Lambda-step to use.
         x0 : ndarray, shape (n,), optional
             Initial state (default: the scenario's).
         alpha : float, optional
@@ -131,6 +144,7 @@ class AcsSolver:
         Returns
         -------
         Solution
+
         """
         start = time.perf_counter()
         sc = self.scenario
@@ -167,14 +181,16 @@ class AcsSolver:
                 pass
             else:
                 step = self.ustep.solve(lam, x0)
-                if step.status is not StepStatus.OPTIMAL and best is not None and allocation is Allocation.IMPROVED:
+                failed = step.status is not StepStatus.OPTIMAL
+                if failed and best is not None and allocation is Allocation.IMPROVED:
                     # The improved search can only lower the cost from a certified plan; a
                     # solver failure ends the search there, with that plan.
                     status, reason = Status.SOLVED, ''
                     notes.append(f'U-step {rounds}: {step.detail}; kept the last certified plan')
                     break
                 if step.status is not StepStatus.OPTIMAL:
-                    status = Status.INFEASIBLE if step.status is StepStatus.INFEASIBLE else Status.SOLVER_ERROR
+                    status = (Status.INFEASIBLE if step.status is StepStatus.INFEASIBLE
+                              else Status.SOLVER_ERROR)
                     reason = f'U-step {rounds}: {step.detail}'
                     break
             u = sc.inputs_project(step.u)
@@ -200,7 +216,8 @@ class AcsSolver:
             if allocation is Allocation.PAPER or not cert.certified:
                 lam = paper_step(rho, bound, alpha, cap)
             else:
-                upper = np.clip(np.maximum(lam + _SLACK_KEPT * (rho - lam), lam), bound.lam_min, cap)
+                upper = np.maximum(lam + _SLACK_KEPT * (rho - lam), lam)
+                upper = np.clip(upper, bound.lam_min, cap)
                 lam = improved_step(np.maximum(step.duals, 0.0) * std, upper, bound, alpha)
         elapsed = time.perf_counter() - start
         if best is None:

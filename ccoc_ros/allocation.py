@@ -10,10 +10,9 @@ bound; each reduces to a monotone one-dimensional root search on a Lagrange mult
 
 from __future__ import annotations
 
+from ccoc_ros.bounds import slope_inverse, TailBound
 import numpy as np
 from scipy.optimize import brentq
-
-from ccoc_ros.bounds import TailBound, slope_inverse
 
 
 # The lambda-steps aim a hair below alpha so that the certificate, which sums the risks in
@@ -58,7 +57,7 @@ def _solve_nu(total_risk, alpha: float, nu0: float) -> float:
 
 def paper_step(rho: np.ndarray, bound: TailBound, alpha: float, cap: float) -> np.ndarray:
     """
-    The authors' lambda-step with the exact risk function.
+    Take the authors' lambda-step, with the exact risk function.
 
     ``minimise sum_i s_i^2  s.t.  E_i + (lam_i - s_i) sigma_i <= h_i, s >= 0,
     sum_i r(lam_i) <= alpha, lam_i >= lam_min``: the least-squares violation of the current plan
@@ -70,13 +69,16 @@ def paper_step(rho: np.ndarray, bound: TailBound, alpha: float, cap: float) -> n
     rho : ndarray, shape (M,)
         Multipliers the plan supports (``inf`` where the std is zero).
     bound : TailBound
+        Tail bound turning a std into a risk.
     alpha : float
+        Joint violation probability allowed.
     cap : float
         Largest multiplier used.
 
     Returns
     -------
     ndarray, shape (M,)
+
     """
     alpha = alpha * _BUDGET
     base = np.clip(rho, bound.lam_min, cap)
@@ -125,11 +127,14 @@ def improved_step(weight: np.ndarray, upper: np.ndarray, bound: TailBound,
     upper : ndarray, shape (M,)
         Upper limits, each ``>= lam_min``.
     bound : TailBound
+        Tail bound turning a std into a risk.
     alpha : float
+        Joint violation probability allowed.
 
     Returns
     -------
     ndarray, shape (M,)
+
     """
     alpha = alpha * _BUDGET
     active = weight > 1e-9 * np.max(weight, initial=0.0)   # interior-point duals are never 0

@@ -7,11 +7,9 @@ not by object identity); answers are never cached.
 
 from __future__ import annotations
 
-import os
 from collections import OrderedDict
+import os
 from typing import Any, Mapping
-
-import numpy as np
 
 from ccoc_ros.acs import AcsSolver, certify, objective
 from ccoc_ros.bounds import TailBound
@@ -20,13 +18,16 @@ from ccoc_ros.problem import Scenario
 from ccoc_ros.result import Allocation, Method, Solution, Status
 from ccoc_ros.scenario import load_scenario
 from ccoc_ros.scenario_approach import solve_scenario
+from ccoc_ros.ustep import StepStatus
+from ccoc_ros.validation import finite_number
+import numpy as np
 
 _CACHE: 'OrderedDict[str, AcsSolver]' = OrderedDict()
 _CACHE_SIZE = 64
 
 
 def parse_method(value: str | Method) -> Method:
-    """Method by name; the error lists the accepted names."""
+    """Parse a method name; the error lists the accepted names."""
     if isinstance(value, Method):
         return value
     try:
@@ -37,7 +38,7 @@ def parse_method(value: str | Method) -> Method:
 
 
 def parse_allocation(value: str | Allocation) -> Allocation:
-    """Allocation by name; the error lists the accepted names."""
+    """Parse an allocation name; the error lists the accepted names."""
     if isinstance(value, Allocation):
         return value
     try:
@@ -49,15 +50,17 @@ def parse_allocation(value: str | Allocation) -> Allocation:
 
 def compiled(scenario: Scenario) -> AcsSolver:
     """
-    The compiled solver of a scenario, built on first use and kept (LRU of 64).
+    Return the compiled solver of a scenario, built on first use and kept (LRU of 64).
 
     Parameters
     ----------
     scenario : Scenario
+        The problem.
 
     Returns
     -------
     AcsSolver
+
     """
     key = scenario.fingerprint()
     solver = _CACHE.get(key)
@@ -95,6 +98,7 @@ def solve(scenario: Scenario | str | os.PathLike[str] | Mapping[str, Any], *,
     Parameters
     ----------
     scenario : Scenario, path, shipped name or mapping
+        The problem.
     method : {'vp', 'cantelli', 'gaussian', 'scenario', 'uniform'}
         ``vp`` is the paper's VP-ACS; ``uniform`` solves one SOCP with the risk spread evenly
         using the scenario's bound.
@@ -114,6 +118,7 @@ def solve(scenario: Scenario | str | os.PathLike[str] | Mapping[str, Any], *,
     Solution
         ``status``, ``certified``, ``cost``, ``inputs`` (N x m), ``lambdas``, ``risk_bound``,
         ``iterations``, ``solve_time_s``.
+
     """
     sc = _as_scenario(scenario)
     method = parse_method(method)
@@ -123,8 +128,7 @@ def solve(scenario: Scenario | str | os.PathLike[str] | Mapping[str, Any], *,
         if x0.shape != (sc.n,) or not np.all(np.isfinite(x0)):
             raise ConfigError('x0', f'expected {sc.n} finite numbers, got {x0.tolist()}')
     if alpha is not None:
-        if isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or not np.isfinite(alpha):
-            raise ConfigError('alpha', f'expected a finite number, got {alpha!r}')
+        finite_number(alpha, 'alpha')
     if method is Method.GAUSSIAN and not (sc.model.gaussian):
         raise ConfigError('method', 'the exact Gaussian quantile needs a Gaussian model (normal '
                           'multipliers or the covariance form); use vp or cantelli')
@@ -152,13 +156,26 @@ def _uniform(solver: AcsSolver, bound: TailBound, x0: np.ndarray | None,
     step = solver.ustep.solve(lam, x0)
     elapsed = time.perf_counter() - start
     if step.u is None:
-        status = Status.INFEASIBLE if step.detail and 'nfeasible' in step.detail else Status.SOLVER_ERROR
-        return Solution(status, False, Method.UNIFORM, None, float('inf'), None, None, float('nan'),
-                        None, 1, elapsed, f'uniform allocation: {step.detail}', alpha)
+        infeasible = step.status is StepStatus.INFEASIBLE
+        status = Status.INFEASIBLE if infeasible else Status.SOLVER_ERROR
+        return Solution(
+            status,
+            False,
+            Method.UNIFORM,
+            None,
+            float('inf'),
+            None,
+            None,
+            float('nan'),
+            None,
+            1,
+            elapsed,
+            f'uniform allocation: {step.detail}',
+            alpha)
     u = sc.inputs_project(step.u)
     cert = certify(solver.moments, x0, u, lam, bound, alpha)
     if not cert.certified:
-        return Solution(Status.NOT_CERTIFIED, False, Method.UNIFORM, None, float('inf'), None, None,
-                        float('nan'), None, 1, elapsed, cert.reason, alpha)
+        return Solution(Status.NOT_CERTIFIED, False, Method.UNIFORM, None, float(
+            'inf'), None, None, float('nan'), None, 1, elapsed, cert.reason, alpha)
     return Solution(Status.SOLVED, True, Method.UNIFORM, None, objective(sc.cost, u), u, lam,
                     cert.risk_bound, cert.risk, 1, elapsed, '', alpha, (objective(sc.cost, u),))

@@ -10,10 +10,9 @@ from __future__ import annotations
 
 import enum
 
+from ccoc_ros.errors import BoundError
 import numpy as np
 from scipy.stats import norm
-
-from ccoc_ros.errors import BoundError
 
 
 class TailBound(enum.Enum):
@@ -50,6 +49,7 @@ class TailBound(enum.Enum):
         Returns
         -------
         ndarray, shape (M,)
+
         """
         lam = np.asarray(lam, dtype=float)
         if self is TailBound.VP:
@@ -65,10 +65,12 @@ class TailBound(enum.Enum):
         Parameters
         ----------
         lam : ndarray, shape (M,)
+            Multiplier of each half-space (standard deviations).
 
         Returns
         -------
         ndarray, shape (M,)
+
         """
         lam = np.asarray(lam, dtype=float)
         if self is TailBound.GAUSSIAN:
@@ -78,15 +80,17 @@ class TailBound(enum.Enum):
 
     def slope_derivative(self, lam: np.ndarray) -> np.ndarray:
         """
-        Derivative of :meth:`slope` with respect to ``lam`` (negative on the convex branch).
+        Differentiate :meth:`slope` with respect to ``lam`` (negative on the convex branch).
 
         Parameters
         ----------
         lam : ndarray, shape (M,)
+            Multiplier of each half-space (standard deviations).
 
         Returns
         -------
         ndarray, shape (M,)
+
         """
         lam = np.asarray(lam, dtype=float)
         if self is TailBound.GAUSSIAN:
@@ -107,6 +111,7 @@ class TailBound(enum.Enum):
         Returns
         -------
         ndarray, shape (M,)
+
         """
         risk = np.asarray(risk, dtype=float)
         if self is TailBound.VP:
@@ -123,6 +128,7 @@ class TailBound(enum.Enum):
         ------
         BoundError
             If ``alpha`` is not in ``(0, max_risk)`` (for VP: ``alpha < 1/6``).
+
         """
         if not np.isfinite(alpha) or alpha <= 0.0 or alpha >= self.max_risk:
             limit = '1/6' if self is TailBound.VP else f'{self.max_risk:.6g}'
@@ -157,6 +163,7 @@ def slope_inverse(bound: TailBound, y: np.ndarray, guess: np.ndarray | None = No
     Parameters
     ----------
     bound : TailBound
+        Tail bound turning a std into a risk.
     y : ndarray, shape (M,)
         Positive slope magnitudes.
     guess : ndarray, shape (M,), optional
@@ -165,6 +172,7 @@ def slope_inverse(bound: TailBound, y: np.ndarray, guess: np.ndarray | None = No
     Returns
     -------
     ndarray, shape (M,)
+
     """
     y = np.maximum(np.asarray(y, dtype=float), 1e-300)
     if bound is TailBound.GAUSSIAN:

@@ -8,13 +8,12 @@ y along-track, z cross-track; metres and metres per second. The input is a veloc
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass
-
-import numpy as np
-from scipy.linalg import expm
+import enum
 
 from ccoc_ros.errors import ConfigError, DimensionError
+import numpy as np
+from scipy.linalg import expm
 
 
 class InputModel(enum.Enum):
@@ -38,6 +37,7 @@ class Orbit:
         Gravitational parameter, m^3/s^2.
     radius : float
         Orbital radius R0, m.
+
     """
 
     mu: float
@@ -47,7 +47,8 @@ class Orbit:
         for name in ('mu', 'radius'):
             value = getattr(self, name)
             if not np.isfinite(value) or value <= 0:
-                raise ConfigError(f'dynamics.{name}', f'expected a positive finite number, got {value!r}')
+                raise ConfigError(f'dynamics.{name}',
+                                  f'expected a positive finite number, got {value!r}')
 
     @property
     def mean_motion(self) -> float:
@@ -70,6 +71,7 @@ def cwh_continuous(omega: float) -> tuple[np.ndarray, np.ndarray]:
         State matrix of ``xdot = A x + B a``.
     B : ndarray, shape (6, 3)
         Input matrix for an acceleration ``a`` in m/s^2.
+
     """
     a = np.zeros((6, 6))
     a[0:3, 3:6] = np.eye(3)
@@ -96,6 +98,7 @@ def cwh_transition(omega: float, t: float) -> np.ndarray:
     Returns
     -------
     ndarray, shape (6, 6)
+
     """
     nt = omega * t
     s, c = np.sin(nt), np.cos(nt)
@@ -130,9 +133,12 @@ def cwh_discrete(omega: float, period: float,
         ``Phi(T)``.
     B : ndarray, shape (6, 3)
         Nominal control matrix.
+
     """
     if not np.isfinite(period) or period <= 0:
-        raise ConfigError('dynamics.period', f'expected a positive finite number of seconds, got {period!r}')
+        raise ConfigError(
+            'dynamics.period',
+            f'expected a positive finite number of seconds, got {period!r}')
     phi = cwh_transition(omega, period)
     if input_model is InputModel.IMPULSIVE:
         return phi, phi[:, 3:6].copy()
@@ -157,6 +163,7 @@ def transition_products(a_seq: np.ndarray) -> np.ndarray:
     -------
     ndarray, shape (N + 1, N + 1, n, n)
         ``phi[k, j]`` for ``0 <= j <= k <= N`` (identity for ``j == k``); zero for ``j > k``.
+
     """
     a_seq = np.asarray(a_seq, dtype=float)
     if a_seq.ndim != 3 or a_seq.shape[1] != a_seq.shape[2]:

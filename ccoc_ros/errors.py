@@ -21,6 +21,7 @@ class ConfigError(CcocError, ValueError):
         Dotted name of the offending field, e.g. ``random_model.distribution.family``.
     message : str
         What was wrong and what is accepted.
+
     """
 
     def __init__(self, field: str, message: str) -> None:

@@ -16,11 +16,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from ccoc_ros.dynamics import transition_products
 from ccoc_ros.problem import Scenario
 from ccoc_ros.random_model import psd_factor
+import numpy as np
 
 
 @dataclass(frozen=True)
@@ -48,6 +47,7 @@ class Moments:
         Standard deviation due to process noise alone (input independent).
     noise_map : ndarray, shape (M, N, n)
         ``G_ki Phi(k, j+1)`` for the process noise ``w(j)`` (zero for ``j >= k``).
+
     """
 
     step: np.ndarray
@@ -106,7 +106,7 @@ class Moments:
 
     @property
     def size(self) -> int:
-        """Number of half-spaces M."""
+        """Count the half-spaces (M)."""
         return int(self.h.shape[0])
 
     def mean(self, u: np.ndarray, x0: np.ndarray) -> np.ndarray:
@@ -116,11 +116,14 @@ class Moments:
         Parameters
         ----------
         u : ndarray, shape (N, m) or (N m,)
+            Plan, one row per step (input units, m/s for impulses).
         x0 : ndarray, shape (n,)
+            Initial state (default: the scenario's).
 
         Returns
         -------
         ndarray, shape (M,)
+
         """
         return self.e_x0 @ np.asarray(x0, float) + self.e_u @ np.ravel(u)
 
@@ -131,10 +134,12 @@ class Moments:
         Parameters
         ----------
         u : ndarray, shape (N, m) or (N m,)
+            Plan, one row per step (input units, m/s for impulses).
 
         Returns
         -------
         ndarray, shape (M,)
+
         """
         fu = self.f @ np.ravel(u)
         return np.sqrt(np.einsum('ij,ij->i', fu, fu) + self.c ** 2)
@@ -147,7 +152,9 @@ class Moments:
         Parameters
         ----------
         u : ndarray, shape (N, m)
+            Plan, one row per step (input units, m/s for impulses).
         x0 : ndarray, shape (n,)
+            Initial state (default: the scenario's).
         xi_centered : ndarray, shape (S, N, p)
             Draws of ``xi_j - E xi_j``.
         noise : ndarray, shape (S, N, n), optional
@@ -156,6 +163,7 @@ class Moments:
         Returns
         -------
         ndarray, shape (S, M)
+
         """
         u = np.asarray(u, float).reshape(self.w.shape[1], self.w.shape[3])
         q = np.einsum('ijlm,jm->jli', self.w, u).reshape(-1, self.size)  # (N p, M)
@@ -173,11 +181,13 @@ class Moments:
         Parameters
         ----------
         xi_centered : ndarray, shape (S, N, p)
+            Draws of ``xi_j - E xi_j``.
 
         Returns
         -------
         ndarray, shape (S, M, N m)
             ``g_i^{(s)} = e_x0[i] x0 + rows[s, i] @ U (+ noise)``.
+
         """
         s = xi_centered.shape[0]
         rows = np.einsum('sjl,ijlm->sijm', xi_centered, self.w).reshape(s, self.size, -1)

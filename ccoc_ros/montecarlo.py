@@ -10,13 +10,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-from scipy.stats import binomtest
-
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.moments import Moments
 from ccoc_ros.problem import Scenario
 from ccoc_ros.random_model import psd_factor
+import numpy as np
+from scipy.stats import binomtest
 
 _BATCH = 20000
 
@@ -37,6 +36,7 @@ class MonteCarloResult:
     violation : ndarray, shape (M,)
         Empirical violation frequency of each half-space.
     seed : int or None
+
     """
 
     samples: int
@@ -48,7 +48,7 @@ class MonteCarloResult:
     seed: int | None
 
     def to_dict(self) -> dict[str, float | int]:
-        """``{samples, satisfaction, ci_low, ci_high}`` for JSON output."""
+        """Return ``{samples, satisfaction, ci_low, ci_high}`` for JSON output."""
         return {'samples': self.samples, 'satisfaction': self.satisfaction,
                 'ci_low': self.ci_low, 'ci_high': self.ci_high}
 
@@ -70,6 +70,7 @@ class UnimodalityReport:
     provable : bool
         The random model is made of independent log-concave coordinates, so unimodality of
         every ``g_ki`` also holds analytically (strong unimodality).
+
     """
 
     dip: np.ndarray
@@ -79,7 +80,8 @@ class UnimodalityReport:
     provable: bool
 
 
-def _draw(scenario: Scenario, rng: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarray | None]:
+def _draw(scenario: Scenario, rng: np.random.Generator,
+          count: int) -> tuple[np.ndarray, np.ndarray | None]:
     xi = scenario.model.sample(rng, count) - scenario.model.mean[None]
     noise = None
     if scenario.noise_cov is not None:
@@ -92,8 +94,10 @@ def _draw(scenario: Scenario, rng: np.random.Generator, count: int) -> tuple[np.
 def _plan(scenario: Scenario, inputs: np.ndarray) -> np.ndarray:
     u = np.asarray(inputs, dtype=float)
     if u.shape != (scenario.horizon, scenario.m) or not np.all(np.isfinite(u)):
-        raise ConfigError('inputs', f'expected a finite plan of shape ({scenario.horizon}, {scenario.m}), '
-                          f'got {u.shape}')
+        raise ConfigError(
+            'inputs',
+            f'expected a finite plan of shape ({scenario.horizon}, {scenario.m}), '
+            f'got {u.shape}')
     return u
 
 
@@ -106,12 +110,15 @@ def monte_carlo(scenario: Scenario, inputs: np.ndarray, *, samples: int = 100_00
     Parameters
     ----------
     scenario : Scenario
+        The problem.
     inputs : ndarray, shape (N, m)
         The open-loop plan.
     samples : int
         Number of trajectories (>= 1).
     seed : int or None
+        Seed of the random draws (None: fresh entropy).
     x0 : ndarray, shape (n,), optional
+        Initial state (default: the scenario's).
     confidence : float
         Level of the Clopper-Pearson interval.
     moments : Moments, optional
@@ -120,6 +127,7 @@ def monte_carlo(scenario: Scenario, inputs: np.ndarray, *, samples: int = 100_00
     Returns
     -------
     MonteCarloResult
+
     """
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
         raise ConfigError('samples', f'expected an integer >= 1, got {samples!r}')
@@ -152,18 +160,24 @@ def unimodality(scenario: Scenario, inputs: np.ndarray, *, samples: int = 20_000
     Parameters
     ----------
     scenario : Scenario
+        The problem.
     inputs : ndarray, shape (N, m)
+        The open-loop plan.
     samples : int
         Draws per half-space (>= 4).
     seed : int or None
+        Seed of the random draws (None: fresh entropy).
     x0 : ndarray, shape (n,), optional
+        Initial state (default: the scenario's).
     level : float
         Significance level of the dip test.
     moments : Moments, optional
+        Moment maps of the scenario.
 
     Returns
     -------
     UnimodalityReport
+
     """
     import diptest
 

@@ -8,15 +8,14 @@ over the remaining horizon from a later step, which the receding-horizon planner
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field, replace
 import enum
 import hashlib
-from dataclasses import dataclass, field, replace
-
-import numpy as np
 
 from ccoc_ros.bounds import TailBound
 from ccoc_ros.errors import ConfigError, DimensionError
 from ccoc_ros.random_model import RandomControlMatrix
+import numpy as np
 
 
 class Cost(enum.Enum):
@@ -56,6 +55,7 @@ class InputSet:
         Norm bound (``kind == NORM``).
     order : float
         Norm order for ``NORM``: 1, 2 or ``inf``.
+
     """
 
     kind: InputSetKind
@@ -71,10 +71,12 @@ class InputSet:
         Parameters
         ----------
         u : ndarray, shape (m,)
+            Plan, one row per step (input units, m/s for impulses).
 
         Returns
         -------
         ndarray, shape (m,)
+
         """
         u = np.asarray(u, dtype=float)
         if self.kind is InputSetKind.BOX:
@@ -89,7 +91,7 @@ class InputSet:
         return _project_l1(u, self.bound)
 
     def contains(self, u: np.ndarray, tol: float = 1e-9) -> bool:
-        """True when ``u`` (shape (m,)) is admissible up to ``tol``."""
+        """Tell whether ``u`` (shape (m,)) is admissible up to ``tol``."""
         u = np.asarray(u, dtype=float)
         if not np.all(np.isfinite(u)):
             return False
@@ -121,6 +123,7 @@ class AcsOptions:
     cost_tolerance : float
         The improved allocation stops when a round lowers the cost, or promises to lower it,
         by less than this fraction.
+
     """
 
     tolerance: float = 1e-6
@@ -143,6 +146,7 @@ class Scenario:
     x0 : ndarray, shape (n,)
         Initial state.
     inputs : InputSet
+        The open-loop plan.
     g : tuple of ndarray
         ``g[k-1]`` has shape (q_k, n): half-space normals of the target set at step ``k``.
     h : tuple of ndarray
@@ -150,7 +154,9 @@ class Scenario:
     alpha : float
         Joint violation probability allowed.
     bound : TailBound
+        Tail bound turning a std into a risk.
     cost : Cost
+        Objective kind.
     noise_cov : ndarray, shape (N, n, n), optional
         Covariance of additive Gaussian process noise ``w(k)``; None for none.
     acs : AcsOptions
@@ -160,6 +166,7 @@ class Scenario:
         Sampling period, s (for the nodes and reports).
     step_offset : int
         Index of the first step in the original scenario (non-zero after :meth:`tail`).
+
     """
 
     name: str
@@ -182,7 +189,8 @@ class Scenario:
         a = np.asarray(self.a, dtype=float)
         horizon = a.shape[0] if a.ndim == 3 else 0
         if a.ndim != 3 or a.shape[1] != a.shape[2] or horizon < 1:
-            raise DimensionError('dynamics.A', f'expected shape (N, n, n) with N >= 1, got {a.shape}')
+            raise DimensionError('dynamics.A',
+                                 f'expected shape (N, n, n) with N >= 1, got {a.shape}')
         n = a.shape[1]
         mn, mm, _ = self.model.dims
         if self.model.horizon != horizon or mn != n:
@@ -200,14 +208,16 @@ class Scenario:
         if self.inputs.kind is InputSetKind.BOX and (self.inputs.lower.shape != (mm,)):
             raise DimensionError('inputs', f'box bounds must have {mm} entries')
         if self.noise_cov is not None and self.noise_cov.shape != (horizon, n, n):
-            raise DimensionError('process_noise.covariance', f'expected ({horizon}, {n}, {n}) or ({n}, {n})')
+            raise DimensionError(
+                'process_noise.covariance',
+                f'expected ({horizon}, {n}, {n}) or ({n}, {n})')
         self.bound.check_alpha(self.alpha)
         object.__setattr__(self, 'a', a)
         object.__setattr__(self, 'x0', x0)
 
     @property
     def horizon(self) -> int:
-        """Number of steps N."""
+        """Count the steps (N)."""
         return int(self.a.shape[0])
 
     @property
@@ -225,6 +235,29 @@ class Scenario:
         """Total number of half-spaces over the horizon (32 in the paper)."""
         return int(sum(gk.shape[0] for gk in self.g))
 
+    def mean_trajectory(self, u: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
+        """
+        Compute the expected states under a plan, ``E[x(k)]`` for ``k = 0 .. N``.
+
+        Parameters
+        ----------
+        u : ndarray, shape (N, m)
+            Plan, one row per step (input units, m/s for impulses).
+        x0 : ndarray, shape (n,), optional
+            Initial state (default: the scenario's).
+
+        Returns
+        -------
+        ndarray, shape (N + 1, n)
+
+        """
+        b_mean = self.model.mean_matrix()
+        x = np.empty((self.horizon + 1, self.n))
+        x[0] = self.x0 if x0 is None else x0
+        for k in range(self.horizon):
+            x[k + 1] = self.a[k] @ x[k] + b_mean[k] @ u[k]
+        return x
+
     def inputs_project(self, u: np.ndarray) -> np.ndarray:
         """
         Project every step of a plan onto the admissible set (removes solver round-off).
@@ -232,6 +265,8 @@ class Scenario:
         Parameters
         ----------
         u : ndarray, shape (N, m)
+            Plan, one row per step (input units, m/s for impulses).
+
         """
         return np.stack([self.inputs.project(uk) for uk in np.asarray(u, dtype=float)])
 
@@ -241,7 +276,7 @@ class Scenario:
 
     def tail(self, start: int, alpha: float | None = None) -> 'Scenario':
         """
-        The problem over steps ``start .. N-1`` (targets ``start+1 .. N``).
+        Restrict the problem to steps ``start .. N-1`` (targets ``start+1 .. N``).
 
         Parameters
         ----------
@@ -249,6 +284,7 @@ class Scenario:
             Number of steps already flown, ``0 <= start < N``.
         alpha : float, optional
             Risk budget for the remaining steps (default: unchanged).
+
         """
         if not 0 <= start < self.horizon:
             raise ConfigError('start', f'expected 0 <= start < {self.horizon}, got {start}')
@@ -263,10 +299,13 @@ class Scenario:
     def fingerprint(self) -> str:
         """Content hash of everything the compiled problem depends on (not x0 or alpha)."""
         digest = hashlib.sha256()
-        for arr in (self.a, self.model.offset, self.model.basis, self.model.mean, self.model.cov,
-                    *self.g, *self.h, self.noise_cov if self.noise_cov is not None else np.zeros(0),
-                    self.inputs.lower if self.inputs.lower is not None else np.zeros(0),
-                    self.inputs.upper if self.inputs.upper is not None else np.zeros(0)):
+        empty = np.zeros(0)
+        arrays = [self.a, self.model.offset, self.model.basis, self.model.mean, self.model.cov,
+                  *self.g, *self.h,
+                  self.noise_cov if self.noise_cov is not None else empty,
+                  self.inputs.lower if self.inputs.lower is not None else empty,
+                  self.inputs.upper if self.inputs.upper is not None else empty]
+        for arr in arrays:
             digest.update(np.ascontiguousarray(arr, dtype=float).tobytes())
             digest.update(str(np.shape(arr)).encode())
         digest.update(repr((self.inputs.kind, self.inputs.bound, self.inputs.order, self.cost,

@@ -17,10 +17,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
 
+from ccoc_ros.errors import ConfigError, DimensionError
+from ccoc_ros.validation import finite_number
 import numpy as np
 import scipy.stats
-
-from ccoc_ros.errors import ConfigError, DimensionError
 
 Sampler = Callable[[np.random.Generator, int], np.ndarray]
 
@@ -42,6 +42,7 @@ class Distribution:
         ``normal`` and ``lognormal`` are accepted as aliases.
     params : mapping
         Keyword arguments of the family (shape parameters, ``loc``, ``scale``).
+
     """
 
     family: str
@@ -62,26 +63,26 @@ class Distribution:
         if not isinstance(cfg, Mapping):
             raise ConfigError(where, f'expected a mapping with a "family" key, got {cfg!r}')
         if 'family' not in cfg:
-            raise ConfigError(f'{where}.family', 'missing; expected a scipy.stats name such as gamma, beta, norm')
+            raise ConfigError(f'{where}.family',
+                              'missing; expected a scipy.stats name such as gamma, beta, norm')
         params = {}
         for key, value in cfg.items():
             if key == 'family':
                 continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
-                raise ConfigError(f'{where}.{key}', f'expected a finite number, got {value!r}')
-            params[str(key)] = float(value)
+            params[str(key)] = finite_number(value, f'{where}.{key}')
         dist = cls(str(cfg['family']), params)
         dist.frozen(where)
         return dist
 
     def frozen(self, where: str = 'distribution') -> Any:
         """
-        The frozen scipy.stats object, after checking that its moments are finite.
+        Build the frozen scipy.stats object, checking that its moments are finite.
 
         Raises
         ------
         ConfigError
             Unknown family, bad parameters, or infinite/undefined mean or variance.
+
         """
         name = _ALIASES.get(self.family.lower(), self.family.lower())
         family = getattr(scipy.stats, name, None)
@@ -106,7 +107,7 @@ class Distribution:
 
     @property
     def log_concave(self) -> bool:
-        """True when the density is known to be log-concave (hence strongly unimodal)."""
+        """Tell whether the density is known to be log-concave (hence strongly unimodal)."""
         name = self.scipy_name
         if name not in _LOG_CONCAVE:
             return False
@@ -141,6 +142,7 @@ class RandomControlMatrix:
         provably unimodal.
     description : str
         Human-readable summary.
+
     """
 
     offset: np.ndarray
@@ -162,12 +164,13 @@ class RandomControlMatrix:
             raise DimensionError('random_model', f'mean {self.mean.shape} / covariance '
                                  f'{self.cov.shape} do not fit N={horizon}, p={p}')
         if len(self.samplers) != horizon:
-            raise DimensionError('random_model', f'{len(self.samplers)} samplers for {horizon} steps')
+            raise DimensionError('random_model',
+                                 f'{len(self.samplers)} samplers for {horizon} steps')
         check_covariance(self.cov, 'random_model.covariance')
 
     @property
     def horizon(self) -> int:
-        """Number of steps N."""
+        """Count the steps (N)."""
         return int(self.offset.shape[0])
 
     @property
@@ -177,11 +180,12 @@ class RandomControlMatrix:
 
     def mean_matrix(self) -> np.ndarray:
         """
-        Expected control matrices.
+        Compute the expected control matrices.
 
         Returns
         -------
         ndarray, shape (N, n, m)
+
         """
         return self.offset + np.einsum('kl,klnm->knm', self.mean, self.basis)
 
@@ -192,6 +196,7 @@ class RandomControlMatrix:
         Returns
         -------
         ndarray, shape (size, N, p)
+
         """
         return np.stack([s(rng, size) for s in self.samplers], axis=1)
 
@@ -202,15 +207,17 @@ class RandomControlMatrix:
         Parameters
         ----------
         xi : ndarray, shape (size, N, p)
+            Draws of the random coordinates.
 
         Returns
         -------
         ndarray, shape (size, N, n, m)
+
         """
         return self.offset[None] + np.einsum('skl,klnm->sknm', xi, self.basis)
 
     def tail(self, start: int) -> 'RandomControlMatrix':
-        """The model of steps ``start .. N-1`` (for a shrinking horizon)."""
+        """Restrict the model to steps ``start .. N-1`` (for a shrinking horizon)."""
         return RandomControlMatrix(self.offset[start:], self.basis[start:], self.mean[start:],
                                    self.cov[start:], self.samplers[start:], self.gaussian,
                                    self.log_concave, self.description)
@@ -257,14 +264,18 @@ def column_multipliers(nominal: np.ndarray, rows: Sequence[int],
     -------
     RandomControlMatrix
         With ``p = m``.
+
     """
     nominal = np.asarray(nominal, dtype=float)
     horizon, n, m = nominal.shape
     rows = list(rows)
     if not rows or any(not isinstance(r, (int, np.integer)) or not 0 <= r < n for r in rows):
-        raise ConfigError('random_model.rows', f'expected a non-empty list of row indices in [0, {n - 1}], got {rows}')
+        raise ConfigError(
+            'random_model.rows',
+            f'expected a non-empty list of row indices in [0, {n - 1}], got {rows}')
     if len(distributions) != horizon or any(len(d) != m for d in distributions):
-        raise DimensionError('random_model.distribution', f'expected {horizon} steps x {m} columns of distributions')
+        raise DimensionError('random_model.distribution',
+                             f'expected {horizon} steps x {m} columns of distributions')
     mask = np.zeros((n, 1))
     mask[rows] = 1.0
     offset = nominal * (1.0 - mask)
@@ -307,14 +318,16 @@ def covariance_model(mean_matrix: np.ndarray, covariance: np.ndarray) -> RandomC
     -------
     RandomControlMatrix
         With ``p = n m``; Monte Carlo samples are multivariate normal.
+
     """
     mean_matrix = np.asarray(mean_matrix, dtype=float)
     covariance = np.asarray(covariance, dtype=float)
     horizon, n, m = mean_matrix.shape
     p = n * m
     if covariance.shape != (horizon, p, p):
-        raise DimensionError('random_model.covariance',
-                             f'expected shape ({horizon}, {p}, {p}) (or ({p}, {p})), got {covariance.shape}')
+        raise DimensionError(
+            'random_model.covariance',
+            f'expected shape ({horizon}, {p}, {p}) (or ({p}, {p})), got {covariance.shape}')
     check_covariance(covariance, 'random_model.covariance')
     basis = np.zeros((horizon, p, n, m))
     for col in range(m):
@@ -331,9 +344,15 @@ def covariance_model(mean_matrix: np.ndarray, covariance: np.ndarray) -> RandomC
             return mu + rng.standard_normal((size, factor.shape[0])) @ factor
 
         samplers.append(sample)
-    return RandomControlMatrix(np.zeros_like(mean_matrix), basis, mean, covariance, tuple(samplers),
-                               gaussian=True, log_concave=True,
-                               description='Gaussian vec(B(k)) with full covariance')
+    return RandomControlMatrix(
+        np.zeros_like(mean_matrix),
+        basis,
+        mean,
+        covariance,
+        tuple(samplers),
+        gaussian=True,
+        log_concave=True,
+        description='Gaussian vec(B(k)) with full covariance')
 
 
 def psd_factor(cov: np.ndarray) -> np.ndarray:
@@ -343,11 +362,13 @@ def psd_factor(cov: np.ndarray) -> np.ndarray:
     Parameters
     ----------
     cov : ndarray, shape (p, p)
+        Symmetric positive semidefinite matrix.
 
     Returns
     -------
     ndarray, shape (p, p)
         ``R`` with ``R.T @ R == cov``.
+
     """
     w, v = np.linalg.eigh(np.asarray(cov, dtype=float))
     return (v * np.sqrt(np.clip(w, 0.0, None))).T

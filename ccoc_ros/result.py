@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass, field
+import enum
 from typing import Any
 
 import numpy as np
@@ -74,6 +74,7 @@ class Certificate:
         Risk allocated to each half-space (0 where the std is 0).
     mean, std : ndarray, shape (M,)
         ``E[g_i]`` and ``Std[g_i]`` of the plan.
+
     """
 
     certified: bool
@@ -118,6 +119,7 @@ class Solution:
         Cost after every U-step.
     extra : dict
         Method-specific figures (e.g. ``samples`` for the scenario approach).
+
     """
 
     status: Status
@@ -138,7 +140,7 @@ class Solution:
 
     @property
     def ok(self) -> bool:
-        """True when a certified plan is attached."""
+        """Tell whether a certified plan is attached."""
         return self.certified and self.inputs is not None
 
     def to_dict(self) -> dict[str, Any]:

@@ -12,15 +12,16 @@ import os
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-import numpy as np
-import yaml
-from scipy.optimize import linprog
-
 from ccoc_ros.bounds import parse_bound
-from ccoc_ros.dynamics import InputModel, Orbit, cwh_discrete
+from ccoc_ros.dynamics import cwh_discrete, InputModel, Orbit
 from ccoc_ros.errors import ConfigError, DimensionError
 from ccoc_ros.problem import AcsOptions, Cost, InputSet, InputSetKind, Scenario
-from ccoc_ros.random_model import Distribution, check_covariance, column_multipliers, covariance_model
+from ccoc_ros.random_model import (
+    check_covariance, column_multipliers, covariance_model, Distribution)
+from ccoc_ros.validation import finite_number, integer
+import numpy as np
+from scipy.optimize import linprog
+import yaml
 
 _TOP_KEYS = {'name', 'dynamics', 'horizon', 'initial_state', 'inputs', 'random_model',
              'process_noise', 'targets', 'alpha', 'bound', 'cost', 'acs', 'scenario_approach'}
@@ -50,15 +51,21 @@ def config_dir() -> Path:
 
 
 def resolve_scenario_path(name: str | os.PathLike[str]) -> Path:
-    """A path, or the name of a shipped scenario (``paper_gamma`` -> its YAML file)."""
+    """Resolve a path, or the name of a shipped scenario (``paper_gamma`` -> its file)."""
     path = Path(name)
     if path.is_file():
         return path
     shipped = config_dir() / 'scenarios' / f'{path.stem}.yaml'
     if path.suffix in ('', '.yaml', '.yml') and shipped.is_file() and not path.parent.name:
         return shipped
-    raise ConfigError('scenario', f'no scenario file {str(name)!r}; give a path or one of: '
-                      + ', '.join(sorted(p.stem for p in (config_dir() / 'scenarios').glob('*.yaml'))))
+    raise ConfigError(
+        'scenario',
+        f'no scenario file {str(name)!r}; give a path or one of: ' +
+        ', '.join(
+            sorted(
+                p.stem for p in (
+                    config_dir() /
+                    'scenarios').glob('*.yaml'))))
 
 
 def load_scenario(source: str | os.PathLike[str] | Mapping[str, Any]) -> Scenario:
@@ -78,6 +85,7 @@ def load_scenario(source: str | os.PathLike[str] | Mapping[str, Any]) -> Scenari
     ------
     ConfigError
         Naming the bad field.
+
     """
     if isinstance(source, Mapping):
         cfg = source
@@ -105,30 +113,6 @@ def _mapping(value: Any, where: str) -> Mapping[str, Any]:
     return value
 
 
-def _number(value: Any, where: str, *, low: float | None = None, high: float | None = None,
-            strict_low: bool = False) -> float:
-    if isinstance(value, str):
-        # PyYAML reads 5.9472e24 (no sign in the exponent) as a string; accept it as a number.
-        try:
-            value = float(value)
-        except ValueError:
-            pass
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
-        raise ConfigError(where, f'expected a finite number, got {value!r}')
-    value = float(value)
-    if low is not None and (value < low or (strict_low and value == low)):
-        raise ConfigError(where, f'expected a number {">" if strict_low else ">="} {low:g}, got {value:g}')
-    if high is not None and value > high:
-        raise ConfigError(where, f'expected a number <= {high:g}, got {value:g}')
-    return value
-
-
-def _integer(value: Any, where: str, *, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-        raise ConfigError(where, f'expected an integer >= {low}, got {value!r}')
-    return int(value)
-
-
 def _array(value: Any, where: str, shape: tuple[int | None, ...]) -> np.ndarray:
     try:
         arr = np.array(value, dtype=float)
@@ -146,11 +130,13 @@ def _shape_text(shape: tuple[int | None, ...]) -> str:
 
 
 def _per_step(value: Any, where: str, shape: tuple[int, ...], horizon: int) -> np.ndarray:
-    """A single array (used for every step) or a list of one per step."""
+    """Read a single array (used for every step) or a list of one per step."""
     arr = np.array(value, dtype=object)
-    if arr.ndim == len(shape) + 1 or (isinstance(value, list) and value and _depth(value) == len(shape) + 1):
+    if arr.ndim == len(shape) + 1 or (isinstance(value, list)
+                                      and value and _depth(value) == len(shape) + 1):
         if len(value) != horizon:
-            raise DimensionError(where, f'expected one entry per step ({horizon}), got {len(value)}')
+            raise DimensionError(
+                where, f'expected one entry per step ({horizon}), got {len(value)}')
         return np.stack([_array(v, f'{where}[{k}]', shape) for k, v in enumerate(value)])
     single = _array(value, where, shape)
     return np.repeat(single[None], horizon, axis=0)
@@ -173,23 +159,36 @@ def _dynamics(cfg: Mapping[str, Any], horizon: int) -> tuple[np.ndarray, np.ndar
             if 'gravitational_constant' in cfg or 'central_mass' in cfg:
                 raise ConfigError('dynamics.mu', 'give either mu or gravitational_constant and '
                                   'central_mass, not both')
-            mu = _number(cfg['mu'], 'dynamics.mu', low=0.0, strict_low=True)
+            mu = finite_number(cfg['mu'], 'dynamics.mu', low=0.0, strict_low=True)
         elif 'gravitational_constant' in cfg and 'central_mass' in cfg:
-            mu = (_number(cfg['gravitational_constant'], 'dynamics.gravitational_constant', low=0.0,
-                          strict_low=True)
-                  * _number(cfg['central_mass'], 'dynamics.central_mass', low=0.0, strict_low=True))
+            mu = (
+                finite_number(
+                    cfg['gravitational_constant'],
+                    'dynamics.gravitational_constant',
+                    low=0.0,
+                    strict_low=True) *
+                finite_number(
+                    cfg['central_mass'],
+                    'dynamics.central_mass',
+                    low=0.0,
+                    strict_low=True))
         else:
-            raise ConfigError('dynamics.mu', 'missing; give mu (m^3/s^2) or gravitational_constant '
-                              'and central_mass')
+            raise ConfigError(
+                'dynamics.mu',
+                'missing; give mu (m^3/s^2) or gravitational_constant '
+                'and central_mass')
         if 'radius' not in cfg:
             raise ConfigError('dynamics.radius', 'missing; the orbital radius R0 in metres')
-        radius = _number(cfg['radius'], 'dynamics.radius', low=0.0, strict_low=True)
-        period = _number(cfg.get('period', 60.0), 'dynamics.period', low=0.0, strict_low=True)
+        radius = finite_number(cfg['radius'], 'dynamics.radius', low=0.0, strict_low=True)
+        period = finite_number(cfg.get('period', 60.0), 'dynamics.period', low=0.0,
+                               strict_low=True)
         try:
             input_model = InputModel(cfg.get('input', 'impulsive'))
         except ValueError:
-            raise ConfigError('dynamics.input', f'unknown input model {cfg.get("input")!r}; expected '
-                              'impulsive or zoh') from None
+            raise ConfigError(
+                'dynamics.input',
+                f'unknown input model {cfg.get("input")!r}; expected '
+                'impulsive or zoh') from None
         a, b = cwh_discrete(Orbit(mu, radius).mean_motion, period, input_model)
         return (np.repeat(a[None], horizon, 0), np.repeat(b[None], horizon, 0), period,
                 f'CWH, {input_model.value}')
@@ -205,7 +204,7 @@ def _dynamics(cfg: Mapping[str, Any], horizon: int) -> tuple[np.ndarray, np.ndar
             raise DimensionError('dynamics.B', f'expected a matrix, got shape {b_first.shape}')
         a = _per_step(cfg['A'], 'dynamics.A', (n, n), horizon)
         b = _per_step(cfg['B'], 'dynamics.B', (n, b_first.shape[1]), horizon)
-        period = _number(cfg.get('period', 1.0), 'dynamics.period', low=0.0, strict_low=True)
+        period = finite_number(cfg.get('period', 1.0), 'dynamics.period', low=0.0, strict_low=True)
         return a, b, period, 'linear'
     raise ConfigError('dynamics.model', f'unknown model {model!r}; expected cwh or linear')
 
@@ -213,7 +212,8 @@ def _dynamics(cfg: Mapping[str, Any], horizon: int) -> tuple[np.ndarray, np.ndar
 def _distributions(value: Any, where: str, m: int) -> list[Distribution]:
     if isinstance(value, Sequence) and not isinstance(value, (str, Mapping)):
         if len(value) != m:
-            raise DimensionError(where, f'expected one distribution per input column ({m}), got {len(value)}')
+            raise DimensionError(
+                where, f'expected one distribution per input column ({m}), got {len(value)}')
         return [Distribution.from_config(v, f'{where}[{i}]') for i, v in enumerate(value)]
     dist = Distribution.from_config(value, where)
     return [dist] * m
@@ -225,26 +225,45 @@ def _random_model(cfg: Mapping[str, Any], nominal: np.ndarray):
     if kind == 'column_multipliers':
         _keys(cfg, {'type', 'rows', 'distribution', 'per_step'}, 'random_model')
         rows = cfg.get('rows', list(range(n)))
-        if not isinstance(rows, list) or not all(isinstance(r, int) and not isinstance(r, bool) for r in rows):
+        if not isinstance(
+            rows,
+            list) or not all(
+            isinstance(
+                r,
+                int) and not isinstance(
+                r,
+                bool) for r in rows):
             raise ConfigError('random_model.rows', f'expected a list of row indices, got {rows!r}')
         if 'per_step' in cfg:
             steps = cfg['per_step']
             if not isinstance(steps, list) or len(steps) != horizon:
-                raise DimensionError('random_model.per_step', f'expected a list of {horizon} distributions')
-            dists = [_distributions(s, f'random_model.per_step[{k}]', m) for k, s in enumerate(steps)]
+                raise DimensionError(
+                    'random_model.per_step',
+                    f'expected a list of {horizon} distributions')
+            dists = [
+                _distributions(
+                    s,
+                    f'random_model.per_step[{k}]',
+                    m) for k,
+                s in enumerate(steps)]
         elif 'distribution' in cfg:
             dists = [_distributions(cfg['distribution'], 'random_model.distribution', m)] * horizon
         else:
-            raise ConfigError('random_model.distribution', 'missing; e.g. {family: gamma, a: 1000, scale: 0.001}')
+            raise ConfigError('random_model.distribution',
+                              'missing; e.g. {family: gamma, a: 1000, scale: 0.001}')
         return column_multipliers(nominal, rows, dists)
     if kind == 'covariance':
         _keys(cfg, {'type', 'mean', 'covariance'}, 'random_model')
-        mean = nominal if 'mean' not in cfg else _per_step(cfg['mean'], 'random_model.mean', (n, m), horizon)
+        mean = nominal if 'mean' not in cfg else _per_step(
+            cfg['mean'], 'random_model.mean', (n, m), horizon)
         if 'covariance' not in cfg:
-            raise ConfigError('random_model.covariance', f'missing; the ({n * m}, {n * m}) covariance of vec(B(k))')
+            raise ConfigError('random_model.covariance',
+                              f'missing; the ({n * m}, {n * m}) covariance of vec(B(k))')
         cov = _per_step(cfg['covariance'], 'random_model.covariance', (n * m, n * m), horizon)
         return covariance_model(mean, cov)
-    raise ConfigError('random_model.type', f'unknown type {kind!r}; expected column_multipliers or covariance')
+    raise ConfigError(
+        'random_model.type',
+        f'unknown type {kind!r}; expected column_multipliers or covariance')
 
 
 def _inputs(cfg: Mapping[str, Any], m: int) -> InputSet:
@@ -268,7 +287,7 @@ def _inputs(cfg: Mapping[str, Any], m: int) -> InputSet:
     _keys(norm, {'bound', 'order'}, 'inputs.norm')
     if 'bound' not in norm:
         raise ConfigError('inputs.norm.bound', 'missing; the largest norm of u(k)')
-    bound = _number(norm['bound'], 'inputs.norm.bound', low=0.0)
+    bound = finite_number(norm['bound'], 'inputs.norm.bound', low=0.0)
     order = norm.get('order', 2)
     orders = {1: 1.0, 2: 2.0, 'inf': np.inf}
     if order not in orders:
@@ -276,7 +295,8 @@ def _inputs(cfg: Mapping[str, Any], m: int) -> InputSet:
     return InputSet(InputSetKind.NORM, bound=bound, order=orders[order])
 
 
-def _targets(value: Any, horizon: int, n: int) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+def _targets(value: Any, horizon: int,
+             n: int) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
     if not isinstance(value, list) or not value:
         raise ConfigError('targets', 'expected a non-empty list of {steps, G, h} or {steps, box}')
     g: list[list[np.ndarray]] = [[] for _ in range(horizon)]
@@ -286,9 +306,11 @@ def _targets(value: Any, horizon: int, n: int) -> tuple[tuple[np.ndarray, ...], 
         entry = _mapping(entry, where)
         _keys(entry, {'steps', 'G', 'h', 'box'}, where)
         steps = entry.get('steps')
-        if (not isinstance(steps, list) or not steps
-                or not all(isinstance(s, int) and not isinstance(s, bool) and 1 <= s <= horizon for s in steps)):
-            raise ConfigError(f'{where}.steps', f'expected a list of steps in 1..{horizon}, got {steps!r}')
+        if not isinstance(steps, list) or not steps or not all(
+                isinstance(s, int) and not isinstance(s, bool) and 1 <= s <= horizon
+                for s in steps):
+            raise ConfigError(f'{where}.steps',
+                              f'expected a list of steps in 1..{horizon}, got {steps!r}')
         if 'box' in entry:
             if 'G' in entry or 'h' in entry:
                 raise ConfigError(where, 'give either box or G and h, not both')
@@ -320,8 +342,10 @@ def _targets(value: Any, horizon: int, n: int) -> tuple[tuple[np.ndarray, ...], 
         if gk.shape[0]:
             res = linprog(np.zeros(n), A_ub=gk, b_ub=hk, bounds=[(None, None)] * n, method='highs')
             if res.status == 2:
-                raise ConfigError('targets', f'empty target set at step {k + 1}: no state satisfies all '
-                                  'its half-spaces')
+                raise ConfigError(
+                    'targets',
+                    f'empty target set at step {k + 1}: no state satisfies all '
+                    'its half-spaces')
         g_out.append(gk)
         h_out.append(hk)
     return tuple(g_out), tuple(h_out)
@@ -332,7 +356,7 @@ def _build(cfg: Mapping[str, Any]) -> Scenario:
     for key in _REQUIRED:
         if key not in cfg:
             raise ConfigError(key, 'missing (required)')
-    horizon = _integer(cfg['horizon'], 'horizon', low=1)
+    horizon = integer(cfg['horizon'], 'horizon', low=1)
     a, b_nominal, period, _ = _dynamics(_mapping(cfg['dynamics'], 'dynamics'), horizon)
     n, m = b_nominal.shape[1], b_nominal.shape[2]
     x0 = _array(cfg['initial_state'], 'initial_state', (n,))
@@ -346,7 +370,7 @@ def _build(cfg: Mapping[str, Any]) -> Scenario:
         noise = _per_step(pn.get('covariance'), 'process_noise.covariance', (n, n), horizon)
         check_covariance(noise, 'process_noise.covariance')
     bound = parse_bound(cfg.get('bound', 'vp'))
-    alpha = _number(cfg.get('alpha', 0.15), 'alpha', low=0.0, strict_low=True, high=1.0)
+    alpha = finite_number(cfg.get('alpha', 0.15), 'alpha', low=0.0, strict_low=True, high=1.0)
     try:
         cost = Cost(cfg.get('cost', 'quadratic'))
     except ValueError:
@@ -355,12 +379,35 @@ def _build(cfg: Mapping[str, Any]) -> Scenario:
     acs_cfg = _mapping(cfg.get('acs', {}), 'acs')
     _keys(acs_cfg, {'tolerance', 'max_iterations', 'cost_tolerance'}, 'acs')
     acs = AcsOptions(
-        tolerance=_number(acs_cfg.get('tolerance', 1e-6), 'acs.tolerance', low=0.0, strict_low=True),
-        max_iterations=_integer(acs_cfg.get('max_iterations', 100), 'acs.max_iterations', low=1),
-        cost_tolerance=_number(acs_cfg.get('cost_tolerance', 1e-4), 'acs.cost_tolerance', low=0.0))
+        tolerance=finite_number(
+            acs_cfg.get(
+                'tolerance',
+                1e-6),
+            'acs.tolerance',
+            low=0.0,
+            strict_low=True),
+        max_iterations=integer(
+            acs_cfg.get(
+                'max_iterations',
+                100),
+            'acs.max_iterations',
+            low=1),
+        cost_tolerance=finite_number(
+            acs_cfg.get(
+                'cost_tolerance',
+                1e-4),
+            'acs.cost_tolerance',
+            low=0.0))
     sa = _mapping(cfg.get('scenario_approach', {}), 'scenario_approach')
     _keys(sa, {'delta'}, 'scenario_approach')
-    delta = _number(sa.get('delta', 1e-8), 'scenario_approach.delta', low=0.0, strict_low=True, high=1.0)
+    delta = finite_number(
+        sa.get(
+            'delta',
+            1e-8),
+        'scenario_approach.delta',
+        low=0.0,
+        strict_low=True,
+        high=1.0)
     name = cfg.get('name', 'scenario')
     if not isinstance(name, str) or not name:
         raise ConfigError('name', f'expected a non-empty string, got {name!r}')

@@ -12,19 +12,18 @@ import math
 import time
 import warnings
 
-import clarabel
-import cvxpy as cp
-import scipy.sparse as sp
-import numpy as np
-
 from ccoc_ros.moments import Moments
 from ccoc_ros.problem import Cost, InputSetKind, Scenario
 from ccoc_ros.result import Method, Solution, Status
+import clarabel
+import cvxpy as cp
+import numpy as np
+import scipy.sparse as sp
 
 
 def sample_count(alpha: float, delta: float, decision_vars: int) -> int:
     """
-    Number of scenarios of the paper's formula.
+    Count the scenarios by the paper's formula.
 
     Parameters
     ----------
@@ -39,6 +38,7 @@ def sample_count(alpha: float, delta: float, decision_vars: int) -> int:
     -------
     int
         446 for the paper's ``alpha = 0.15, delta = 1e-8, m N = 15``.
+
     """
     return int(math.ceil(2.0 / alpha * (math.log(1.0 / delta) + decision_vars)))
 
@@ -52,10 +52,13 @@ def solve_scenario(scenario: Scenario, moments: Moments, *, x0: np.ndarray | Non
     Parameters
     ----------
     scenario : Scenario
+        The problem.
     moments : Moments
         Moment maps of ``scenario`` (their random sensitivities build the sampled rows).
     x0 : ndarray, shape (n,), optional
+        Initial state (default: the scenario's).
     alpha : float, optional
+        Joint violation probability allowed.
     seed : int or None
         Seed of the sample draw (None: fresh entropy).
     samples : int, optional
@@ -66,6 +69,7 @@ def solve_scenario(scenario: Scenario, moments: Moments, *, x0: np.ndarray | Non
     Solution
         ``certified`` means every sampled constraint holds on the returned plan; ``risk_bound``
         is ``alpha`` (at confidence ``1 - delta``, in ``extra``).
+
     """
     start = time.perf_counter()
     x0 = scenario.x0 if x0 is None else np.asarray(x0, dtype=float)
@@ -81,15 +85,18 @@ def solve_scenario(scenario: Scenario, moments: Moments, *, x0: np.ndarray | Non
         rhs -= (noise.reshape(count, -1) @ moments.noise_map.reshape(moments.size, -1).T).ravel()
     extra = {'samples': count, 'confidence': 1.0 - scenario.delta, 'seed': seed}
     if scenario.inputs.kind is InputSetKind.BOX and scenario.cost is Cost.QUADRATIC:
-        found, detail, rounds = _constraint_generation(rows, rhs, np.tile(scenario.inputs.lower, horizon),
-                                                       np.tile(scenario.inputs.upper, horizon))
+        found, detail, rounds = _constraint_generation(
+            rows, rhs, np.tile(
+                scenario.inputs.lower, horizon), np.tile(
+                scenario.inputs.upper, horizon))
         extra['working_set_rounds'] = rounds
         return _finish(scenario, moments, found, detail, rows, rhs, alpha, start, extra)
     u = cp.Variable(horizon * m)
     uk = cp.reshape(u, (horizon, m), order='C')
     cons = [rows @ u <= rhs]
     if scenario.inputs.kind is InputSetKind.BOX:
-        cons += [u >= np.tile(scenario.inputs.lower, horizon), u <= np.tile(scenario.inputs.upper, horizon)]
+        cons += [u >= np.tile(scenario.inputs.lower, horizon), u <=
+                 np.tile(scenario.inputs.upper, horizon)]
     else:
         cons.append(cp.norm(uk, scenario.inputs.order, axis=1) <= scenario.inputs.bound)
     objective = {Cost.QUADRATIC: lambda: cp.sum_squares(u), Cost.FUEL_L1: lambda: cp.norm1(u),
@@ -119,6 +126,7 @@ def _constraint_generation(rows: np.ndarray, rhs: np.ndarray, lower: np.ndarray,
     -------
     tuple
         ``(U or None, detail, rounds)``; detail is ``'infeasible'`` or a solver status on failure.
+
     """
     nvar = rows.shape[1]
     scale = float(max(np.max(np.abs(lower)), np.max(np.abs(upper)), 1e-12))
@@ -141,8 +149,10 @@ def _constraint_generation(rows: np.ndarray, rhs: np.ndarray, lower: np.ndarray,
         sel = np.nonzero(working)[0]
         a = sp.vstack([sp.csr_matrix(rows[sel] * scale), box], format='csc')
         b = np.concatenate([rhs[sel], box_b])
-        sol = clarabel.DefaultSolver(p, np.zeros(nvar), a, b, [clarabel.NonnegativeConeT(a.shape[0])],
-                                     settings).solve()
+        sol = clarabel.DefaultSolver(
+            p, np.zeros(nvar), a, b, [
+                clarabel.NonnegativeConeT(
+                    a.shape[0])], settings).solve()
         status = str(sol.status)
         if status in ('PrimalInfeasible', 'AlmostPrimalInfeasible'):
             return None, 'infeasible', rounds
@@ -160,18 +170,46 @@ def _finish(scenario: Scenario, moments: Moments, found: np.ndarray | None, deta
     horizon, m = scenario.horizon, scenario.m
     if found is None:
         status = Status.INFEASIBLE if detail == 'infeasible' else Status.SOLVER_ERROR
-        return Solution(status, False, Method.SCENARIO, None, float('inf'), None, None,
-                        float('nan'), None, 0, elapsed, f'sampled program: {detail}', alpha, (), extra)
+        return Solution(
+            status,
+            False,
+            Method.SCENARIO,
+            None,
+            float('inf'),
+            None,
+            None,
+            float('nan'),
+            None,
+            0,
+            elapsed,
+            f'sampled program: {detail}',
+            alpha,
+            (),
+            extra)
     plan = scenario.inputs_project(found.reshape(horizon, m))
     worst = float(np.max(rows @ plan.ravel() - rhs))
     extra['max_sample_violation'] = max(worst, 0.0)
     # Interior-point solutions meet the sampled constraints to the solver tolerance only.
     ok = worst <= 1e-7 * max(1.0, float(np.max(np.abs(moments.h))))
     from ccoc_ros.acs import objective as plan_cost
-    return Solution(Status.SOLVED if ok else Status.NOT_CERTIFIED, ok, Method.SCENARIO, None,
-                    plan_cost(scenario.cost, plan) if ok else float('inf'), plan if ok else None, None,
-                    alpha if ok else float('nan'), None, 0, elapsed,
-                    '' if ok else f'sampled constraint violated by {worst:.3g}', alpha, (), extra)
+    return Solution(
+        Status.SOLVED if ok else Status.NOT_CERTIFIED,
+        ok,
+        Method.SCENARIO,
+        None,
+        plan_cost(
+            scenario.cost,
+            plan) if ok else float('inf'),
+        plan if ok else None,
+        None,
+        alpha if ok else float('nan'),
+        None,
+        0,
+        elapsed,
+        '' if ok else f'sampled constraint violated by {worst:.3g}',
+        alpha,
+        (),
+        extra)
 
 
 def _sample_noise(scenario: Scenario, rng: np.random.Generator, count: int) -> np.ndarray:

@@ -24,19 +24,18 @@ Each ``F_i`` is compressed to its rank by a QR factorisation.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 import enum
 import time
 import warnings
-from dataclasses import dataclass
-
-import clarabel
-import cvxpy as cp
-import numpy as np
-import scipy.sparse as sp
 
 from ccoc_ros.errors import SolverError
 from ccoc_ros.moments import Moments
 from ccoc_ros.problem import Cost, InputSetKind, Scenario
+import clarabel
+import cvxpy as cp
+import numpy as np
+import scipy.sparse as sp
 
 
 class StepStatus(enum.Enum):
@@ -63,6 +62,7 @@ class StepResult:
         Wall time of the solve, s.
     detail : str
         Solver status text.
+
     """
 
     status: StepStatus
@@ -105,8 +105,10 @@ class CvxpyUStep:
     Parameters
     ----------
     scenario : Scenario
+        The problem.
     moments : Moments
         Moment maps of ``scenario``.
+
     """
 
     def __init__(self, scenario: Scenario, moments: Moments) -> None:
@@ -138,7 +140,8 @@ class CvxpyUStep:
         uk = cp.reshape(self.u, (horizon, m), order='C')
         inputs = scenario.inputs
         if inputs.kind is InputSetKind.BOX:
-            cons += [self.u >= np.tile(inputs.lower, horizon), self.u <= np.tile(inputs.upper, horizon)]
+            cons += [self.u >= np.tile(inputs.lower, horizon), self.u <=
+                     np.tile(inputs.upper, horizon)]
         else:
             cons.append(cp.norm(uk, inputs.order, axis=1) <= inputs.bound)
         if scenario.cost is Cost.QUADRATIC:
@@ -163,10 +166,12 @@ class CvxpyUStep:
         lam : ndarray, shape (M,)
             Non-negative multipliers.
         x0 : ndarray, shape (n,)
+            Initial state (default: the scenario's).
 
         Returns
         -------
         StepResult
+
         """
         self.lam.value = np.asarray(lam, dtype=float)
         self.x0.value = np.asarray(x0, dtype=float)
@@ -176,7 +181,8 @@ class CvxpyUStep:
                 warnings.simplefilter('ignore', UserWarning)  # inaccurate: the certificate decides
                 self.problem.solve(solver=cp.CLARABEL)
         except cp.SolverError as exc:
-            return StepResult(StepStatus.ERROR, None, None, np.inf, time.perf_counter() - start, str(exc))
+            return StepResult(StepStatus.ERROR, None, None, np.inf,
+                              time.perf_counter() - start, str(exc))
         elapsed = time.perf_counter() - start
         status = self.problem.status
         if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and self.u.value is not None:
@@ -202,6 +208,8 @@ class ClarabelUStep:
     scenario : Scenario
         Must have a box input set and the quadratic cost.
     moments : Moments
+        Moment maps of the scenario.
+
     """
 
     def __init__(self, scenario: Scenario, moments: Moments) -> None:
@@ -222,7 +230,8 @@ class ClarabelUStep:
         cones = [clarabel.NonnegativeConeT(2 * nvar)]
         self._soc_idx = []      # half-space index of each SOC, in order
         self._soc_head = []     # row of each SOC's scalar part
-        lam_rows: list[np.ndarray] = []   # for every row: half-space whose 1/lam scales it (-1: none)
+        # for every row: half-space whose 1/lam scales it (-1: none)
+        lam_rows: list[np.ndarray] = []
         noise_rows = []         # (row, half-space) for the process-noise constant
         row = 2 * nvar
         lam_rows.append(np.full(2 * nvar, -1))
@@ -302,11 +311,14 @@ class ClarabelUStep:
         Parameters
         ----------
         lam : ndarray, shape (M,)
+            Multiplier of each half-space (standard deviations).
         x0 : ndarray, shape (n,)
+            Initial state (default: the scenario's).
 
         Returns
         -------
         StepResult
+
         """
         lam = np.asarray(lam, dtype=float)
         x0 = np.asarray(x0, dtype=float)
@@ -314,7 +326,8 @@ class ClarabelUStep:
         a, b = self._data(lam, x0)
         try:
             if self._solver is None:
-                self._solver = clarabel.DefaultSolver(self._p, self._q, a, b, self._cones, self._settings)
+                self._solver = clarabel.DefaultSolver(
+                    self._p, self._q, a, b, self._cones, self._settings)
             else:
                 self._solver.update(A=a.data, b=b)
             sol = self._solver.solve()
@@ -326,7 +339,8 @@ class ClarabelUStep:
             if isinstance(exc, (KeyboardInterrupt, SystemExit)):
                 raise
             self._solver = None
-            return StepResult(StepStatus.ERROR, None, None, np.inf, time.perf_counter() - start, str(exc))
+            return StepResult(StepStatus.ERROR, None, None, np.inf,
+                              time.perf_counter() - start, str(exc))
         elapsed = time.perf_counter() - start
         status = str(sol.status)
         if status in ('Solved', 'AlmostSolved'):
@@ -336,15 +350,24 @@ class ClarabelUStep:
             if self._det_idx.size:
                 duals[self._det_idx] = z[self._det_rows]
             u = np.asarray(sol.x) * self.scale
-            return StepResult(StepStatus.OPTIMAL, u.reshape(self.scenario.horizon, self.scenario.m),
-                              duals * self.scale ** 2, float(u @ u), elapsed, status)
+            return StepResult(
+                StepStatus.OPTIMAL,
+                u.reshape(
+                    self.scenario.horizon,
+                    self.scenario.m),
+                duals *
+                self.scale ** 2,
+                float(
+                    u @ u),
+                elapsed,
+                status)
         if status in ('PrimalInfeasible', 'AlmostPrimalInfeasible'):
             return StepResult(StepStatus.INFEASIBLE, None, None, np.inf, elapsed, status)
         return StepResult(StepStatus.ERROR, None, None, np.inf, elapsed, status)
 
 
 def make_ustep(scenario: Scenario, moments: Moments) -> 'ClarabelUStep | CvxpyUStep':
-    """The fastest U-step implementation that supports the scenario."""
+    """Build the fastest U-step implementation that supports the scenario."""
     if scenario.inputs.kind is InputSetKind.BOX and scenario.cost is Cost.QUADRATIC:
         return ClarabelUStep(scenario, moments)
     return CvxpyUStep(scenario, moments)

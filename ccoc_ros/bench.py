@@ -1,0 +1,116 @@
+"""
+Solve-time benchmark: median and spread of repeated solves, and growth with the horizon.
+
+Numbers are wall times of the compiled problem (compilation is timed separately), on whatever
+machine runs it; the paper's table reports 1.87 s (VP, gamma) to 39.6 s (scenario, beta).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from ccoc_ros.api import compiled, solve
+from ccoc_ros.montecarlo import monte_carlo
+from ccoc_ros.paper import paper_scenario
+import numpy as np
+
+
+def _stats(times: list[float]) -> dict[str, float]:
+    arr = np.asarray(times) * 1e3
+    return {'median_ms': float(np.median(arr)), 'p10_ms': float(np.percentile(arr, 10)),
+            'p90_ms': float(np.percentile(arr, 90)), 'min_ms': float(arr.min()),
+            'max_ms': float(arr.max()), 'n': int(arr.size)}
+
+
+def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
+              mc_samples: int = 100_000) -> dict[str, Any]:
+    """
+    Run the benchmark.
+
+    Parameters
+    ----------
+    repeats : int
+        Solves per configuration.
+    horizons : tuple of int
+        Horizons of the growth study (VP-ACS, improved allocation, gamma case).
+    mc_samples : int
+        Trajectories of the Monte Carlo timing.
+
+    Returns
+    -------
+    dict
+        ``methods``: per case and method; ``horizon``: per N; ``monte_carlo``: timing.
+
+    """
+    out: dict[str, Any] = {'methods': [], 'horizon': [], 'monte_carlo': []}
+    configs = [('vp', 'improved'), ('vp', 'paper'), ('cantelli', 'improved'),
+               ('cantelli', 'paper'), ('uniform', 'improved'), ('scenario', 'improved')]
+    for case in ('gamma', 'beta'):
+        sc = paper_scenario(case)
+        start = time.perf_counter()
+        compiled(sc)
+        compile_ms = (time.perf_counter() - start) * 1e3
+        for method, alloc in configs:
+            times, sol = [], None
+            reps = repeats if method != 'scenario' else max(5, repeats // 5)
+            for r in range(reps):
+                sol = solve(sc, method=method, allocation=alloc, seed=r)
+                times.append(sol.solve_time_s)
+            out['methods'].append({'case': case, 'method': method,
+                                   'allocation': alloc if method in ('vp', 'cantelli') else '-',
+                                   'status': sol.status.value, 'cost': sol.cost,
+                                   'iterations': sol.iterations, 'compile_ms': compile_ms,
+                                   **_stats(times)})
+        plan = solve(sc).inputs
+        if plan is not None:
+            times = []
+            for r in range(5):
+                t0 = time.perf_counter()
+                monte_carlo(sc, plan, samples=mc_samples, seed=r)
+                times.append(time.perf_counter() - t0)
+            out['monte_carlo'].append({'case': case, 'samples': mc_samples, **_stats(times)})
+    for horizon in horizons:
+        sc = paper_scenario('gamma', horizon)
+        start = time.perf_counter()
+        compiled(sc)
+        compile_ms = (time.perf_counter() - start) * 1e3
+        times, sol = [], None
+        for _ in range(max(5, repeats // (1 + horizon // 10))):
+            sol = solve(sc)
+            times.append(sol.solve_time_s)
+        out['horizon'].append({'N': horizon,
+                               'halfspaces': sc.num_halfspaces,
+                               'status': sol.status.value,
+                               'cost': sol.cost,
+                               'iterations': sol.iterations,
+                               'compile_ms': compile_ms,
+                               **_stats(times)})
+    return out
+
+
+def format_bench(result: dict[str, Any]) -> str:
+    """Plain-text tables of :func:`run_bench` output."""
+    lines = ['Solve time of the compiled problem (ms): median [p10, p90], max',
+             f'{"case":6} {"method":9} {"alloc":9} {"status":15} {"cost":>11} {"it":>3} '
+             f'{"median":>8} {"p10":>8} {"p90":>8} {"max":>8}']
+    for r in result['methods']:
+        lines.append(
+            f'{r["case"]:6} {r["method"]:9} {r["allocation"]:9} {r["status"]:15} '
+            f'{r["cost"]:11.4e} {r["iterations"]:3d} {r["median_ms"]:8.2f} {r["p10_ms"]:8.2f} '
+            f'{r["p90_ms"]:8.2f} {r["max_ms"]:8.2f}')
+    lines += ['', 'Monte Carlo of the joint constraint (ms)']
+    for r in result['monte_carlo']:
+        lines.append(
+            f'{r["case"]:6} samples={r["samples"]} median={r["median_ms"]:.1f} '
+            f'max={r["max_ms"]:.1f}')
+    lines += ['',
+              'Horizon growth, VP-ACS improved, gamma case (ms)',
+              f'{"N":>3} {"M":>4} {"status":10} {"cost":>11} {"it":>3} {"compile":>8} '
+              f'{"median":>8} {"max":>8}']
+    for r in result['horizon']:
+        lines.append(
+            f'{r["N"]:3d} {r["halfspaces"]:4d} {r["status"]:10} {r["cost"]:11.4e} '
+            f'{r["iterations"]:3d} {r["compile_ms"]:8.1f} {r["median_ms"]:8.2f} '
+            f'{r["max_ms"]:8.2f}')
+    return '\n'.join(lines)

@@ -1,0 +1,156 @@
+"""
+Command line: ``ccoc solve | paper | bench``.
+
+Bad input exits with status 2 and one line on stderr (no traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+import sys
+from typing import Sequence
+
+from ccoc_ros.errors import CcocError
+import numpy as np
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2
+        sys.stderr.write(f'ccoc: error: {message}\n')
+        raise SystemExit(2)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected a positive integer, got {text!r}') from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'expected a positive integer, got {text!r}')
+    return value
+
+
+def _float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected a number, got {text!r}') from None
+    if not np.isfinite(value):
+        raise argparse.ArgumentTypeError(f'expected a finite number, got {text!r}')
+    return value
+
+
+def _int(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected an integer, got {text!r}') from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Build the ``ccoc`` argument parser."""
+    from ccoc_ros.result import Allocation, Method
+    parser = _Parser(
+        prog='ccoc',
+        description='Chance-constrained control with a random control matrix.')
+    sub = parser.add_subparsers(dest='command', required=True, parser_class=_Parser)
+    p = sub.add_parser('solve', help='solve a scenario')
+    p.add_argument('scenario', help='YAML file or shipped name (paper_gamma, paper_beta)')
+    p.add_argument('--method', choices=[m.value for m in Method], default='vp')
+    p.add_argument('--allocation', choices=[a.value for a in Allocation], default='improved')
+    p.add_argument('--alpha', type=_float, help="joint violation level (default: the scenario's)")
+    p.add_argument('--mc', type=_positive_int, metavar='N',
+                   help='validate with N Monte Carlo trajectories')
+    p.add_argument(
+        '--seed',
+        type=_int,
+        default=0,
+        help='seed of the scenario approach and Monte Carlo')
+    p.add_argument('--json', action='store_true', help='print one JSON object')
+    p = sub.add_parser('paper', help="rerun the paper's experiments: table and figures")
+    p.add_argument('--out', type=Path, default=Path('runs/paper'), help='output folder')
+    p.add_argument('--mc', type=_positive_int, default=100_000, metavar='N')
+    p.add_argument('--repeats', type=_positive_int, default=20)
+    p.add_argument('--draws', type=_positive_int, default=20,
+                   help='scenario-approach sample draws')
+    p = sub.add_parser('bench', help='solve-time benchmark')
+    p.add_argument('--repeats', type=_positive_int, default=50)
+    p.add_argument('--json', action='store_true')
+    return parser
+
+
+def _solve(args: argparse.Namespace) -> int:
+    from ccoc_ros import load_scenario, monte_carlo, solve
+    sc = load_scenario(args.scenario)
+    sol = solve(
+        sc,
+        method=args.method,
+        allocation=args.allocation,
+        alpha=args.alpha,
+        seed=args.seed)
+    out = sol.to_dict()
+    if args.mc and sol.ok:
+        out['mc'] = monte_carlo(sc, sol.inputs, samples=args.mc, seed=args.seed).to_dict()
+    elif args.mc:
+        out['mc'] = None
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(
+            f'scenario   {sc.name} (N={sc.horizon}, {sc.num_halfspaces} half-spaces, '
+            f'alpha={sol.alpha:g})')
+        print(
+            f'method     {sol.method.value}' + (
+                f', {sol.allocation.value} allocation' if sol.allocation and sol.method.value in (
+                    'vp',
+                    'cantelli',
+                    'gaussian') else ''))
+        print(f'status     {sol.status.value}{" (" + sol.reason + ")" if sol.reason else ""}')
+        print(f'certified  {sol.certified}')
+        if sol.ok:
+            print(f'cost       {sol.cost:.6e}')
+            print(f'risk bound {sol.risk_bound:.6g}')
+            print(f'iterations {sol.iterations}')
+            print(f'solve time {sol.solve_time_s * 1e3:.2f} ms')
+            print(
+                'inputs     ' +
+                '\n           '.join(
+                    ' '.join(
+                        f'{v:+.6f}' for v in row) for row in sol.inputs))
+            if out.get('mc'):
+                mc = out['mc']
+                print(f'MC         {mc["satisfaction"]:.5f} of {mc["samples"]} trajectories '
+                      f'[{mc["ci_low"]:.5f}, {mc["ci_high"]:.5f}] (95% CI)')
+    return 0 if sol.ok else 1
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``ccoc`` console script."""
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == 'solve':
+            return _solve(args)
+        if args.command == 'paper':
+            from ccoc_ros.paper import write_paper
+            paths = write_paper(args.out, mc_samples=args.mc, repeats=args.repeats,
+                                scenario_draws=args.draws)
+            print(paths['markdown'].read_text())
+            for kind, path in paths.items():
+                print(f'wrote {path}')
+            return 0
+        from ccoc_ros.bench import format_bench, run_bench
+        result = run_bench(repeats=args.repeats)
+        print(json.dumps(result) if args.json else format_bench(result))
+        return 0
+    except CcocError as exc:
+        sys.stderr.write(f'ccoc: error: {exc}\n')
+        return 2
+    except OSError as exc:
+        sys.stderr.write(f'ccoc: error: {exc}\n')
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())

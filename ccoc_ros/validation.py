@@ -1,0 +1,67 @@
+"""Checks of single configuration values, shared by every entry point (files, API, CLI)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ccoc_ros.errors import ConfigError
+import numpy as np
+
+
+def finite_number(value: Any, where: str, *, low: float | None = None,
+                  high: float | None = None, strict_low: bool = False) -> float:
+    """
+    Check a finite real number, optionally bounded.
+
+    Strings that parse as numbers are accepted: PyYAML reads ``5.9472e24`` (no sign in the
+    exponent) as a string.
+
+    Parameters
+    ----------
+    value : any
+        Value to check.
+    where : str
+        Dotted field name for the error message.
+    low, high : float, optional
+        Bounds.
+    strict_low : bool
+        Refuse ``low`` itself.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ConfigError
+
+    """
+    if isinstance(value, str):
+        try:
+            value = float(value)
+        except ValueError:
+            pass
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
+            or not np.isfinite(value):
+        raise ConfigError(where, f'expected a finite number, got {value!r}')
+    value = float(value)
+    if low is not None and (value < low or (strict_low and value == low)):
+        raise ConfigError(
+            where, f'expected a number {">" if strict_low else ">="} {low:g}, got {value:g}')
+    if high is not None and value > high:
+        raise ConfigError(where, f'expected a number <= {high:g}, got {value:g}')
+    return value
+
+
+def integer(value: Any, where: str, *, low: int) -> int:
+    """
+    Check an integer ``>= low`` (booleans are refused).
+
+    Raises
+    ------
+    ConfigError
+
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise ConfigError(where, f'expected an integer >= {low}, got {value!r}')
+    return int(value)

@@ -95,6 +95,9 @@ def certify(moments: Moments, x0: np.ndarray, u: np.ndarray, lam: np.ndarray,
 # below 1 avoid degenerate U-steps but were measured to converge more slowly on the paper's
 # scenarios.
 _SLACK_KEPT = 1.0
+# A half-space is "near binding" for the next U-step when the plan supports at most this
+# multiple of its new multiplier (plus one standard deviation).
+_NEAR = 1.25
 
 
 class AcsSolver:
@@ -124,7 +127,8 @@ class AcsSolver:
 
     def solve(self, *, bound: TailBound, allocation: Allocation = Allocation.IMPROVED,
               x0: np.ndarray | None = None, alpha: float | None = None,
-              max_iterations: int | None = None, tolerance: float | None = None) -> Solution:
+              max_iterations: int | None = None, tolerance: float | None = None,
+              cost_tolerance: float | None = None) -> Solution:
         """
         Run alternate convex search.
 
@@ -138,7 +142,7 @@ class AcsSolver:
             Initial state (default: the scenario's).
         alpha : float, optional
             Joint risk level (default: the scenario's); checked against the bound's domain.
-        max_iterations, tolerance : optional
+        max_iterations, tolerance, cost_tolerance : optional
             Override the scenario's ACS options.
 
         Returns
@@ -153,7 +157,7 @@ class AcsSolver:
         bound.check_alpha(alpha)
         max_it = sc.acs.max_iterations if max_iterations is None else int(max_iterations)
         tol = sc.acs.tolerance if tolerance is None else float(tolerance)
-        cost_tol = sc.acs.cost_tolerance
+        cost_tol = sc.acs.cost_tolerance if cost_tolerance is None else float(cost_tolerance)
         method = {TailBound.VP: Method.VP, TailBound.CANTELLI: Method.CANTELLI,
                   TailBound.GAUSSIAN: Method.GAUSSIAN}[bound]
         big_m = self.moments.size
@@ -170,6 +174,7 @@ class AcsSolver:
         rounds = 0
         certified_prev = False
         step = None
+        working = None          # half-spaces the next U-step starts from (None: all)
         notes: list[str] = []
         lam_prev = lam
         rho = np.full(big_m, np.inf)
@@ -180,7 +185,19 @@ class AcsSolver:
                 # it stays optimal, so the U-step is answered without calling the solver.
                 pass
             else:
-                step = self.ustep.solve(lam, x0)
+                step = self.ustep.solve(lam, x0, working)
+                if it == 0 and step.status is StepStatus.INFEASIBLE:
+                    # The authors' start can be infeasible (long horizons). Every multiplier at
+                    # the bound's minimum gives the largest feasible set any allocation can
+                    # have: start from there, or conclude that no certified plan exists.
+                    lam = np.full(big_m, max(bound.lam_min, 1e-9))
+                    step = self.ustep.solve(lam, x0)
+                    if step.status is StepStatus.INFEASIBLE:
+                        status = Status.INFEASIBLE
+                        reason = ('infeasible for every risk allocation: no plan meets '
+                                  f'E + {bound.lam_min:.4g} std <= h on all half-spaces')
+                        break
+                    notes.append("authors' start infeasible; started from lam = lam_min")
                 failed = step.status is not StepStatus.OPTIMAL
                 if failed and best is not None and allocation is Allocation.IMPROVED:
                     # The improved search can only lower the cost from a certified plan; a
@@ -219,6 +236,9 @@ class AcsSolver:
                 upper = np.maximum(lam + _SLACK_KEPT * (rho - lam), lam)
                 upper = np.clip(upper, bound.lam_min, cap)
                 lam = improved_step(np.maximum(step.duals, 0.0) * std, upper, bound, alpha)
+            # Start the next U-step from the half-spaces near binding under the new multipliers
+            # (the U-step adds any other that its answer violates, so this only saves time).
+            working = (rho <= _NEAR * lam + 1.0) | (step.duals > 1e-6 * np.max(step.duals))
         elapsed = time.perf_counter() - start
         if best is None:
             if status is Status.SOLVED:

@@ -143,13 +143,19 @@ def improved_step(weight: np.ndarray, upper: np.ndarray, bound: TailBound,
 
     w_act, up_act = weight[active], upper[active]
     base_risk = float(np.sum(bound.risk(upper[~active])))
-    lam_min = bound.lam_min
+    lam_min = max(bound.lam_min, 1e-9)   # Gaussian: lam_min = 0 would break log(lam)
     g_min, g_up = bound.slope(np.array(lam_min)), bound.slope(up_act)
     log_w = np.log(w_act)
     # Joint Newton on t = log lam (active half-spaces) and s = log nu for
     #   log g(lam_i) = log w_i - s  (unclipped i),   sum_i r(lam_i) = alpha,
     # with the clipped set re-read from the bounds every iteration (g is decreasing).
-    s = float(np.median(log_w - np.log(g_up)))
+    if bound is TailBound.GAUSSIAN:
+        s = float(np.median(log_w - np.log(g_up)))
+    else:
+        # Tail asymptotics g ~ c lam^-3, r ~ k lam^-2 give sum_i r = alpha in closed form.
+        c, k = (8.0 / 9.0, 4.0 / 9.0) if bound is TailBound.VP else (2.0, 1.0)
+        room = max(alpha - base_risk, 1e-300)
+        s = float(-1.5 * np.log(room / (k * np.sum((w_act / c) ** (2.0 / 3.0)))))
     t = np.log(up_act)
     for _ in range(60):
         y = np.exp(log_w - s)
@@ -172,6 +178,7 @@ def improved_step(weight: np.ndarray, upper: np.ndarray, bound: TailBound,
         ds = float(np.clip(ds, -2.0, 2.0))
         t_new = t.copy()
         t_new[free] = t[free] + (-resid - ds) / dpsi
+        t_new = np.clip(t_new, np.log(lam_min), np.log(up_act))
         if abs(ds) <= 1e-13 and np.all(np.abs(resid) <= 1e-12):
             break
         s += ds

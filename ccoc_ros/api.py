@@ -132,24 +132,28 @@ def solve(scenario: Scenario | str | os.PathLike[str] | Mapping[str, Any], *,
     if method is Method.GAUSSIAN and not (sc.model.gaussian):
         raise ConfigError('method', 'the exact Gaussian quantile needs a Gaussian model (normal '
                           'multipliers or the covariance form); use vp or cantelli')
+    # The compiled problem is shared by every scenario of the same structure, so everything
+    # else (initial state, alpha, ACS options) is passed from this scenario explicitly.
     solver = compiled(sc)
+    x0 = sc.x0 if x0 is None else x0
+    alpha = sc.alpha if alpha is None else alpha
     if method is Method.SCENARIO:
         return solve_scenario(sc, solver.moments, x0=x0, alpha=alpha, seed=seed)
     bound = _bound_for(method, sc)
     if method is Method.UNIFORM:
         return _uniform(solver, bound, x0, alpha)
     return solver.solve(bound=bound, allocation=allocation, x0=x0, alpha=alpha,
-                        max_iterations=max_iterations)
+                        max_iterations=sc.acs.max_iterations if max_iterations is None
+                        else max_iterations,
+                        tolerance=sc.acs.tolerance, cost_tolerance=sc.acs.cost_tolerance)
 
 
-def _uniform(solver: AcsSolver, bound: TailBound, x0: np.ndarray | None,
-             alpha: float | None) -> Solution:
+def _uniform(solver: AcsSolver, bound: TailBound, x0: np.ndarray, alpha: float) -> Solution:
     """One SOCP with ``alpha / M`` on every half-space."""
     import time
     sc = solver.scenario
     start = time.perf_counter()
-    x0 = sc.x0 if x0 is None else x0
-    alpha = sc.alpha if alpha is None else float(alpha)
+    alpha = float(alpha)
     bound.check_alpha(alpha)
     big_m = solver.moments.size
     lam = np.full(big_m, float(bound.lam_for_risk(np.array(alpha / big_m * (1.0 - 1e-12)))))

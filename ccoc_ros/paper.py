@@ -39,15 +39,18 @@ def paper_config(case: str) -> dict[str, Any]:
 
 def paper_scenario(case: str, horizon: int | None = None) -> Scenario:
     """
-    Load a paper scenario, optionally stretched to another horizon.
+    Load a paper scenario, optionally refined to another horizon.
 
-    With ``horizon = N`` the line-of-sight cone holds at steps 1..N-1 and the docking box at N,
-    as in the paper's N = 5.
+    With ``horizon = N`` the same five-minute manoeuvre is flown with N impulses, ``300 / N``
+    seconds apart: the line-of-sight cone holds at every step from the paper's first one
+    (60 s) to the last but one, and the docking box at 300 s, as in the paper's N = 5. (Keeping
+    60 s steps over a longer horizon makes the docking box unreachable with the required
+    margin, and imposing the cone before 60 s leaves too little time to enter it.)
 
     Parameters
     ----------
     case : {'gamma', 'beta'}
-        ``'gamma'`` or ``'beta'``.
+        Which experiment.
     horizon : int, optional
         Number of steps N (default: the file's).
 
@@ -55,9 +58,12 @@ def paper_scenario(case: str, horizon: int | None = None) -> Scenario:
     cfg = paper_config(case)
     if horizon is not None and horizon != cfg['horizon']:
         cfg = copy.deepcopy(cfg)
+        total = cfg['horizon'] * cfg['dynamics']['period']
         cfg['horizon'] = int(horizon)
+        cfg['dynamics']['period'] = total / horizon
         cone, box = cfg['targets']
-        cone['steps'] = list(range(1, horizon))
+        first = max(1, int(round(60.0 / cfg['dynamics']['period'])))
+        cone['steps'] = list(range(first, horizon))
         box['steps'] = [horizon]
         cfg['targets'] = [cone, box] if horizon > 1 else [box]
         cfg['name'] = f'paper_{case}_N{horizon}'

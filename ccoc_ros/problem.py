@@ -128,7 +128,7 @@ class AcsOptions:
 
     tolerance: float = 1e-6
     max_iterations: int = 100
-    cost_tolerance: float = 1e-4
+    cost_tolerance: float = 1e-3
 
 
 @dataclass(frozen=True)

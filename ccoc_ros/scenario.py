@@ -126,7 +126,8 @@ def _array(value: Any, where: str, shape: tuple[int | None, ...]) -> np.ndarray:
 
 
 def _shape_text(shape: tuple[int | None, ...]) -> str:
-    return '(' + ', '.join('any' if s is None else str(s) for s in shape) + ')'
+    parts = ['any' if s is None else str(s) for s in shape]
+    return '(' + ', '.join(parts) + (',)' if len(parts) == 1 else ')')
 
 
 def _per_step(value: Any, where: str, shape: tuple[int, ...], horizon: int) -> np.ndarray:
@@ -379,25 +380,11 @@ def _build(cfg: Mapping[str, Any]) -> Scenario:
     acs_cfg = _mapping(cfg.get('acs', {}), 'acs')
     _keys(acs_cfg, {'tolerance', 'max_iterations', 'cost_tolerance'}, 'acs')
     acs = AcsOptions(
-        tolerance=finite_number(
-            acs_cfg.get(
-                'tolerance',
-                1e-6),
-            'acs.tolerance',
-            low=0.0,
-            strict_low=True),
-        max_iterations=integer(
-            acs_cfg.get(
-                'max_iterations',
-                100),
-            'acs.max_iterations',
-            low=1),
-        cost_tolerance=finite_number(
-            acs_cfg.get(
-                'cost_tolerance',
-                1e-4),
-            'acs.cost_tolerance',
-            low=0.0))
+        tolerance=finite_number(acs_cfg.get('tolerance', 1e-6), 'acs.tolerance', low=0.0,
+                                strict_low=True),
+        max_iterations=integer(acs_cfg.get('max_iterations', 100), 'acs.max_iterations', low=1),
+        cost_tolerance=finite_number(acs_cfg.get('cost_tolerance', 1e-3), 'acs.cost_tolerance',
+                                     low=0.0))
     sa = _mapping(cfg.get('scenario_approach', {}), 'scenario_approach')
     _keys(sa, {'delta'}, 'scenario_approach')
     delta = finite_number(

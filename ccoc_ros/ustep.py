@@ -114,67 +114,83 @@ class CvxpyUStep:
     def __init__(self, scenario: Scenario, moments: Moments) -> None:
         self.scenario = scenario
         self.moments = moments
-        horizon, m, n = scenario.horizon, scenario.m, scenario.n
+        horizon, m = scenario.horizon, scenario.m
         big_m = moments.size
-        self.u = cp.Variable(horizon * m, name='U')
-        self.t = cp.Variable(big_m, name='std')
-        self.x0 = cp.Parameter(n, name='x0')
-        self.lam = cp.Parameter(big_m, nonneg=True, name='lam')
-        factors = _compressed_factors(moments)
-        cons = []
-        ranks = np.array([f.shape[0] for f in factors])
-        for rank in np.unique(ranks):
-            idx = np.nonzero(ranks == rank)[0]
-            rows = []
-            if rank > 0:
-                stacked = sp.csr_matrix(np.concatenate([factors[i] for i in idx], axis=0))
-                rows.append(cp.reshape(stacked @ self.u, (int(rank), idx.size), order='F'))
-            if np.any(moments.c[idx] > 0) or rank == 0:
-                rows.append(moments.c[idx][None, :])
-            x = rows[0] if len(rows) == 1 else cp.vstack(rows)
-            cons.append(cp.SOC(self.t[idx], x, axis=0))
-        self._margin = margin_of(moments.h)
-        self.halfspaces = (moments.e_x0 @ self.x0 + sp.csr_matrix(moments.e_u) @ self.u
-                           + cp.multiply(self.lam, self.t) <= moments.h - self._margin)
-        cons.append(self.halfspaces)
-        uk = cp.reshape(self.u, (horizon, m), order='C')
         inputs = scenario.inputs
         if inputs.kind is InputSetKind.BOX:
-            cons += [self.u >= np.tile(inputs.lower, horizon), self.u <=
-                     np.tile(inputs.upper, horizon)]
+            scale = float(max(np.max(np.abs(inputs.lower)), np.max(np.abs(inputs.upper)), 1e-12))
         else:
-            cons.append(cp.norm(uk, inputs.order, axis=1) <= inputs.bound)
+            scale = float(max(inputs.bound, 1e-12))
+        self.scale = scale
+        self.z = cp.Variable(horizon * m, name='U_scaled')        # U = scale * z
+        # Per half-space: ||F_i U; c_i|| <= (h_i - margin_i - e_x0 x0 - e_u U) / lam_i, written
+        # with rhs = (h - margin - e_x0 x0) / lam and inv_lam = 1 / lam as the parameters.
+        self.rhs = cp.Parameter(big_m, name='rhs')
+        self.inv_lam = cp.Parameter(big_m, nonneg=True, name='inv_lam')
+        factors = _compressed_factors(moments)
+        mean_u = moments.e_u * scale
+        self._halfspaces = []
+        cons = []
+        for i, fi in enumerate(factors):
+            head = self.rhs[i] - self.inv_lam[i] * (mean_u[i] @ self.z)
+            parts = []
+            if fi.shape[0]:
+                parts.append(sp.csr_matrix(fi * scale) @ self.z)
+            if moments.c[i] > 0:
+                parts.append(np.array([moments.c[i]]))
+            if parts:
+                con = cp.SOC(head, parts[0] if len(parts) == 1 else cp.hstack(parts))
+            else:
+                con = head >= 0
+            self._halfspaces.append(con)
+        cons += self._halfspaces
+        zk = cp.reshape(self.z, (horizon, m), order='C')
+        if inputs.kind is InputSetKind.BOX:
+            cons += [self.z >= np.tile(inputs.lower, horizon) / scale,
+                     self.z <= np.tile(inputs.upper, horizon) / scale]
+        else:
+            cons.append(cp.norm(zk, inputs.order, axis=1) <= inputs.bound / scale)
         if scenario.cost is Cost.QUADRATIC:
-            objective = cp.sum_squares(self.u)
+            objective, self._cost_scale = cp.sum_squares(self.z), scale ** 2
         elif scenario.cost is Cost.FUEL_L1:
-            objective = cp.norm1(self.u)
+            objective, self._cost_scale = cp.norm1(self.z), scale
         else:
-            objective = cp.sum(cp.norm(uk, 2, axis=1))
+            objective, self._cost_scale = cp.sum(cp.norm(zk, 2, axis=1)), scale
         self.problem = cp.Problem(cp.Minimize(objective), cons)
         if not self.problem.is_dpp():
             raise SolverError('U-step is not DPP; it would be recompiled at every solve')
-        self.x0.value = scenario.x0
-        self.lam.value = np.full(big_m, 3.0)
-        self.problem.solve(solver=cp.CLARABEL)  # compiles and caches the parameter map
+        self._h_tight = moments.h - margin_of(moments.h)
+        self._set(np.full(big_m, 3.0), scenario.x0)
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore', UserWarning)
+            self.problem.solve(solver=cp.CLARABEL)  # compiles and caches the parameter map
 
-    def solve(self, lam: np.ndarray, x0: np.ndarray) -> StepResult:
+    def _set(self, lam: np.ndarray, x0: np.ndarray) -> None:
+        lam = np.asarray(lam, dtype=float)
+        self.inv_lam.value = 1.0 / lam
+        self.rhs.value = (self._h_tight - self.moments.e_x0 @ np.asarray(x0, dtype=float)) / lam
+
+    def solve(self, lam: np.ndarray, x0: np.ndarray,
+              working: np.ndarray | None = None) -> StepResult:
         """
         Solve with given multipliers and initial state.
 
         Parameters
         ----------
         lam : ndarray, shape (M,)
-            Non-negative multipliers.
+            Positive multipliers.
         x0 : ndarray, shape (n,)
             Initial state (default: the scenario's).
+        working : ndarray, optional
+            Ignored (the cvxpy program always holds every half-space).
 
         Returns
         -------
         StepResult
 
         """
-        self.lam.value = np.asarray(lam, dtype=float)
-        self.x0.value = np.asarray(x0, dtype=float)
+        lam = np.asarray(lam, dtype=float)
+        self._set(lam, x0)
         start = time.perf_counter()
         try:
             with warnings.catch_warnings():
@@ -185,23 +201,41 @@ class CvxpyUStep:
                               time.perf_counter() - start, str(exc))
         elapsed = time.perf_counter() - start
         status = self.problem.status
-        if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and self.u.value is not None:
-            u = np.asarray(self.u.value).reshape(self.scenario.horizon, self.scenario.m)
-            return StepResult(StepStatus.OPTIMAL, u, np.asarray(self.halfspaces.dual_value),
-                              float(self.problem.value), elapsed, status)
+        if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and self.z.value is not None:
+            u = np.asarray(self.z.value).reshape(self.scenario.horizon, self.scenario.m)
+            u = u * self.scale
+            duals = np.array([_head_dual(c.dual_value) for c in self._halfspaces])
+            return StepResult(StepStatus.OPTIMAL, u, duals / lam * self._cost_scale,
+                              float(self.problem.value) * self._cost_scale, elapsed, status)
         if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
             return StepResult(StepStatus.INFEASIBLE, None, None, np.inf, elapsed, status)
         return StepResult(StepStatus.ERROR, None, None, np.inf, elapsed, str(status))
+
+
+def _head_dual(dual: object) -> float:
+    """Multiplier of a cone's scalar part (cvxpy gives SOC duals as [t, X])."""
+    if isinstance(dual, (list, tuple)):
+        dual = dual[0]
+    return float(np.ravel(dual)[0])
+
+
+_SOLVER_CACHE = 8        # Clarabel solvers kept per U-step (one per recent working set)
+_WORKING_SHARE = 0.6     # working sets larger than this share of all half-spaces use them all
 
 
 class ClarabelUStep:
     """
     The U-step for box inputs and ``J = U^T U`` as stored Clarabel data (fast re-solve).
 
-    Variables are the stacked inputs scaled to the box half-width, ``z = U / s``. Cones, in
-    order: the box (non-negative, ``2 N m`` rows), one second-order cone per half-space with
-    ``std`` depending on ``U`` (``((h_i - margin_i - E_i) / lam_i, F_i U, c_i)``), and
-    non-negative rows for half-spaces whose std is identically zero.
+    Variables are the stacked inputs scaled to the box half-width, ``z = U / s``. Rows: the box
+    (non-negative, ``2 N m``), then one block per half-space: a second-order cone
+    ``((h_i - margin_i - E_i) / lam_i, F_i U, c_i)`` where the std depends on ``U``, or one
+    non-negative row ``h_i - margin_i - E_i`` where it is identically zero.
+
+    A solve may be restricted to a working set of half-spaces (the ones near binding): the
+    result is checked against every half-space, violated ones are added and the program solved
+    again, so the answer is always the optimum of the full program (a relaxation's optimum that
+    meets every constraint is optimal, and unique, the cost being strictly convex).
 
     Parameters
     ----------
@@ -221,62 +255,48 @@ class ClarabelUStep:
         nvar = horizon * m
         lower = np.tile(scenario.inputs.lower, horizon)
         upper = np.tile(scenario.inputs.upper, horizon)
-        self.scale = float(max(np.max(np.abs(lower)), np.max(np.abs(upper)), 1e-12))
-        s = self.scale
+        self.scale = s = float(max(np.max(np.abs(lower)), np.max(np.abs(upper)), 1e-12))
         factors = _compressed_factors(moments)
-        h_tight = moments.h - margin_of(moments.h)
-        blocks = [sp.identity(nvar, format='csr'), -sp.identity(nvar, format='csr')]
-        b_parts = [upper / s, -lower / s]
-        cones = [clarabel.NonnegativeConeT(2 * nvar)]
-        self._soc_idx = []      # half-space index of each SOC, in order
-        self._soc_head = []     # row of each SOC's scalar part
-        # for every row: half-space whose 1/lam scales it (-1: none)
-        lam_rows: list[np.ndarray] = []
-        noise_rows = []         # (row, half-space) for the process-noise constant
-        row = 2 * nvar
-        lam_rows.append(np.full(2 * nvar, -1))
-        det = []
+        big_m = moments.size
+        self._box = sp.vstack([sp.identity(nvar), -sp.identity(nvar)], format='csr')
+        self._box_b = np.concatenate([upper, -lower]) / s
+        blocks, starts, sizes, cones = [], [], [], []
+        self._soc = np.zeros(big_m, dtype=bool)
+        noise_rows, noise_idx, row = [], [], 0
         for i, fi in enumerate(factors):
-            has_noise = moments.c[i] > 0.0
-            if fi.shape[0] == 0 and not has_noise:
-                det.append(i)
-                continue
-            head = sp.csr_matrix(moments.e_u[i] * s)
-            parts = [head]
+            parts = [sp.csr_matrix(moments.e_u[i] * s)]
             if fi.shape[0]:
                 parts.append(sp.csr_matrix(-fi * s))
-            if has_noise:
+            if moments.c[i] > 0.0:
                 parts.append(sp.csr_matrix((1, nvar)))
-                noise_rows.append((row + 1 + fi.shape[0], i))
+                noise_rows.append(row + 1 + fi.shape[0])
+                noise_idx.append(i)
             blk = sp.vstack(parts, format='csr')
+            self._soc[i] = blk.shape[0] > 1
             blocks.append(blk)
-            b_parts.append(np.zeros(blk.shape[0]))
-            lam_rows.append(np.concatenate([[i], np.full(blk.shape[0] - 1, -1)]))
-            cones.append(clarabel.SecondOrderConeT(blk.shape[0]))
-            self._soc_idx.append(i)
-            self._soc_head.append(row)
+            starts.append(row)
+            sizes.append(blk.shape[0])
+            cones.append(clarabel.SecondOrderConeT(blk.shape[0]) if self._soc[i]
+                         else clarabel.NonnegativeConeT(1))
             row += blk.shape[0]
-        self._det_idx = np.array(det, dtype=int)
-        self._det_rows = np.arange(row, row + len(det))
-        if det:
-            blocks.append(sp.csr_matrix(moments.e_u[det] * s))
-            b_parts.append(np.zeros(len(det)))
-            lam_rows.append(np.full(len(det), -1))
-            cones.append(clarabel.NonnegativeConeT(len(det)))
-        self._soc_idx = np.array(self._soc_idx, dtype=int)
-        self._soc_head = np.array(self._soc_head, dtype=int)
-        self._noise = np.array(noise_rows, dtype=int).reshape(-1, 2)
-        a = sp.vstack(blocks, format='csc')
-        a.sort_indices()
-        self._a = a
-        self._a_base = a.data.copy()
-        row_of_value = a.indices
-        lam_of_row = np.concatenate(lam_rows)
-        self._value_lam = lam_of_row[row_of_value]           # half-space scaling each value
-        self._scaled = self._value_lam >= 0
-        self._b = np.concatenate(b_parts)
-        self._h_tight = h_tight
+        self._rows = sp.vstack(blocks, format='csr')
+        self._rows.sort_indices()
+        self._base = self._rows.data.copy()
+        value_row = np.repeat(np.arange(self._rows.shape[0]), np.diff(self._rows.indptr))
+        self._head = np.array(starts, dtype=int)
+        head_owner = np.full(self._rows.shape[0], -1)
+        head_owner[self._head[self._soc]] = np.nonzero(self._soc)[0]
+        self._value_owner = head_owner[value_row]        # SOC head values are scaled by 1/lam
+        self._scaled = self._value_owner >= 0
+        self._block_rows = [np.arange(st, st + sz) for st, sz in zip(starts, sizes)]
         self._cones = cones
+        self._noise_rows = np.array(noise_rows, dtype=int)
+        self._noise_idx = np.array(noise_idx, dtype=int)
+        # Every F_i stacked, for checking the std of all half-spaces at once.
+        f_all = [f for f in factors if f.shape[0]]
+        self._f_all = sp.csr_matrix(np.concatenate(f_all)) if f_all else sp.csr_matrix((0, nvar))
+        self._f_owner = np.repeat(np.arange(big_m), [f.shape[0] for f in factors])
+        self._h_tight = moments.h - margin_of(moments.h)
         self._p = sp.triu(2.0 * sp.identity(nvar, format='csc'), format='csc')
         self._q = np.zeros(nvar)
         self._settings = clarabel.DefaultSettings()
@@ -288,23 +308,75 @@ class ClarabelUStep:
         # the data are already scaled (inputs to the box, cones by 1/lam). A failed solve is
         # retried once with equilibration on a fresh solver.
         self._settings.equilibrate_enable = False
-        self._solver: clarabel.DefaultSolver | None = None
+        # Solvers by working set: a repeated set is re-solved with update(), no new setup.
+        self._solvers: dict[bytes, clarabel.DefaultSolver] = {}
+        self.last_rounds = 0
 
-    def _data(self, lam: np.ndarray, x0: np.ndarray) -> tuple[sp.csc_matrix, np.ndarray]:
-        a = self._a
-        data = self._a_base.copy()
-        data[self._scaled] /= lam[self._value_lam[self._scaled]]
-        a.data = data
-        b = self._b.copy()
-        rhs = self._h_tight - self.moments.e_x0 @ x0
-        b[self._soc_head] = rhs[self._soc_idx] / lam[self._soc_idx]
-        if self._det_idx.size:
-            b[self._det_rows] = rhs[self._det_idx]
-        if self._noise.size:
-            b[self._noise[:, 0]] = self.moments.c[self._noise[:, 1]]
-        return a, b
+    def violated(self, u: np.ndarray, lam: np.ndarray, x0: np.ndarray) -> np.ndarray:
+        """
+        Half-spaces whose tightened constraint ``E + lam std <= h - margin`` fails.
 
-    def solve(self, lam: np.ndarray, x0: np.ndarray) -> StepResult:
+        Parameters
+        ----------
+        u : ndarray, shape (N, m)
+            Plan, one row per step (input units, m/s for impulses).
+        lam : ndarray, shape (M,)
+            Multiplier of each half-space (standard deviations).
+        x0 : ndarray, shape (n,)
+            Initial state (default: the scenario's).
+
+        Returns
+        -------
+        ndarray of bool, shape (M,)
+
+        """
+        flat = np.ravel(u)
+        fu = self._f_all @ flat
+        var = np.bincount(self._f_owner, fu * fu, minlength=self.moments.size)
+        var += self.moments.c ** 2
+        mean = self.moments.e_x0 @ x0 + self.moments.e_u @ flat
+        return mean + lam * np.sqrt(var) > self._h_tight
+
+    def _layout(self, sel: np.ndarray) -> tuple[np.ndarray, np.ndarray, sp.csc_matrix]:
+        """Rows, value permutation and CSC pattern of the program over half-spaces ``sel``."""
+        rows = np.concatenate([self._block_rows[i] for i in sel]) if sel.size else np.zeros(0, int)
+        box_nnz = self._box.nnz
+        coded_rows = self._rows.copy()
+        coded_rows.data = np.arange(box_nnz, box_nnz + coded_rows.nnz, dtype=float) + 1.0
+        coded_box = self._box.copy()
+        coded_box.data = np.arange(box_nnz, dtype=float) + 1.0
+        pattern = sp.vstack([coded_box, coded_rows[rows]], format='csc')
+        pattern.sort_indices()
+        perm = pattern.data.astype(np.int64) - 1
+        return rows, perm, pattern
+
+    def _solve_set(self, sel: np.ndarray, values: np.ndarray, b_all: np.ndarray):
+        key = sel.tobytes()
+        entry = self._solvers.pop(key, None)
+        if entry is None:
+            rows, perm, pattern = self._layout(sel)
+            pattern.data = values[perm]
+            b = np.concatenate([self._box_b, b_all[rows]])
+            cones = [clarabel.NonnegativeConeT(self._box.shape[0])] + [self._cones[i] for i in sel]
+            solver = clarabel.DefaultSolver(self._p, self._q, pattern, b, cones, self._settings)
+            entry = (solver, rows, perm, pattern, cones)
+        else:
+            solver, rows, perm, pattern, cones = entry
+            pattern.data = values[perm]
+            b = np.concatenate([self._box_b, b_all[rows]])
+            solver.update(A=pattern.data, b=b)
+        self._solvers[key] = entry               # most recent last
+        while len(self._solvers) > _SOLVER_CACHE:
+            self._solvers.pop(next(iter(self._solvers)))
+        sol = solver.solve()
+        if str(sol.status) not in ('Solved', 'AlmostSolved', 'PrimalInfeasible'):
+            retry = clarabel.DefaultSettings()
+            retry.verbose, retry.presolve_enable, retry.max_threads = False, False, 1
+            sol = clarabel.DefaultSolver(self._p, self._q, pattern, b, cones, retry).solve()
+        return sol, rows
+
+    def solve(self, lam: np.ndarray, x0: np.ndarray,
+              working: np.ndarray | None = None) -> StepResult:
         """
         Solve with given multipliers and initial state.
 
@@ -314,6 +386,9 @@ class ClarabelUStep:
             Multiplier of each half-space (standard deviations).
         x0 : ndarray, shape (n,)
             Initial state (default: the scenario's).
+        working : ndarray of bool, shape (M,), optional
+            Half-spaces to start from (default: all). The result is the same, only faster when
+            the guess holds the binding ones.
 
         Returns
         -------
@@ -323,47 +398,50 @@ class ClarabelUStep:
         lam = np.asarray(lam, dtype=float)
         x0 = np.asarray(x0, dtype=float)
         start = time.perf_counter()
-        a, b = self._data(lam, x0)
-        try:
-            if self._solver is None:
-                self._solver = clarabel.DefaultSolver(
-                    self._p, self._q, a, b, self._cones, self._settings)
-            else:
-                self._solver.update(A=a.data, b=b)
-            sol = self._solver.solve()
-            if str(sol.status) not in ('Solved', 'AlmostSolved', 'PrimalInfeasible'):
-                retry = clarabel.DefaultSettings()
-                retry.verbose, retry.presolve_enable, retry.max_threads = False, False, 1
-                sol = clarabel.DefaultSolver(self._p, self._q, a, b, self._cones, retry).solve()
-        except BaseException as exc:  # Clarabel raises PanicException, not an Exception subclass
-            if isinstance(exc, (KeyboardInterrupt, SystemExit)):
-                raise
-            self._solver = None
-            return StepResult(StepStatus.ERROR, None, None, np.inf,
-                              time.perf_counter() - start, str(exc))
-        elapsed = time.perf_counter() - start
-        status = str(sol.status)
-        if status in ('Solved', 'AlmostSolved'):
-            z = np.asarray(sol.z)
-            duals = np.zeros(self.moments.size)
-            duals[self._soc_idx] = z[self._soc_head] / lam[self._soc_idx]
-            if self._det_idx.size:
-                duals[self._det_idx] = z[self._det_rows]
+        big_m = self.moments.size
+        data = self._base.copy()
+        data[self._scaled] /= lam[self._value_owner[self._scaled]]
+        values = np.concatenate([self._box.data, data])
+        rhs = self._h_tight - self.moments.e_x0 @ x0
+        b_all = np.zeros(self._rows.shape[0])
+        b_all[self._head] = np.where(self._soc, rhs / lam, rhs)
+        if self._noise_idx.size:
+            b_all[self._noise_rows] = self.moments.c[self._noise_idx]
+        member = np.ones(big_m, dtype=bool) if working is None else np.array(working, dtype=bool)
+        if np.count_nonzero(member) > _WORKING_SHARE * big_m:
+            member[:] = True      # a small saving is not worth a second solver set-up
+        self.last_rounds = 0
+        while True:
+            self.last_rounds += 1
+            sel = np.nonzero(member)[0]
+            try:
+                sol, rows = self._solve_set(sel, values, b_all)
+            except BaseException as exc:  # Clarabel raises PanicException, no Exception subclass
+                if isinstance(exc, (KeyboardInterrupt, SystemExit)):
+                    raise
+                self._solvers.clear()
+                return StepResult(StepStatus.ERROR, None, None, np.inf,
+                                  time.perf_counter() - start, str(exc))
+            status = str(sol.status)
+            if status in ('PrimalInfeasible', 'AlmostPrimalInfeasible'):
+                return StepResult(StepStatus.INFEASIBLE, None, None, np.inf,
+                                  time.perf_counter() - start, status)
+            if status not in ('Solved', 'AlmostSolved'):
+                return StepResult(StepStatus.ERROR, None, None, np.inf,
+                                  time.perf_counter() - start, status)
             u = np.asarray(sol.x) * self.scale
-            return StepResult(
-                StepStatus.OPTIMAL,
-                u.reshape(
-                    self.scenario.horizon,
-                    self.scenario.m),
-                duals *
-                self.scale ** 2,
-                float(
-                    u @ u),
-                elapsed,
-                status)
-        if status in ('PrimalInfeasible', 'AlmostPrimalInfeasible'):
-            return StepResult(StepStatus.INFEASIBLE, None, None, np.inf, elapsed, status)
-        return StepResult(StepStatus.ERROR, None, None, np.inf, elapsed, status)
+            bad = self.violated(u, lam, x0) & ~member
+            if not np.any(bad):
+                break
+            member |= bad
+        z = np.asarray(sol.z)[self._box.shape[0]:]
+        duals = np.zeros(big_m)
+        pos = np.searchsorted(rows, self._head[sel])
+        heads = z[pos]
+        duals[sel] = np.where(self._soc[sel], heads / lam[sel], heads)
+        return StepResult(StepStatus.OPTIMAL, u.reshape(self.scenario.horizon, self.scenario.m),
+                          duals * self.scale ** 2, float(u @ u), time.perf_counter() - start,
+                          status)
 
 
 def make_ustep(scenario: Scenario, moments: Moments) -> 'ClarabelUStep | CvxpyUStep':

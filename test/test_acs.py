@@ -1,0 +1,129 @@
+"""VP-ACS reproduces the paper's tables and the improved allocation beats them."""
+
+from ccoc_ros import load_scenario, monte_carlo, solve, Status
+from ccoc_ros.acs import AcsSolver, certify
+from ccoc_ros.bounds import TailBound
+from ccoc_ros.paper import paper_config
+from ccoc_ros.result import Allocation
+import numpy as np
+import pytest
+
+MC = 20_000   # fewer than the paper's 10^5: satisfaction is far above 0.85 either way
+
+
+@pytest.mark.parametrize('name,method,published', [
+    ('paper_gamma', 'vp', 1.030e-3),
+    ('paper_gamma', 'cantelli', 1.282e-3),
+    ('paper_beta', 'vp', 1.024e-3),
+])
+def test_paper_allocation_reproduces_the_tables(name, method, published):
+    sc = load_scenario(name)
+    sol = solve(sc, method=method, allocation='paper')
+    assert sol.status is Status.SOLVED and sol.certified
+    assert sol.cost == pytest.approx(published, rel=0.015)
+    assert sol.iterations == 2            # as printed in both tables
+    assert sol.risk_bound <= sc.alpha
+    assert monte_carlo(sc, sol.inputs, samples=MC, seed=1).satisfaction >= 0.85
+
+
+@pytest.mark.parametrize('name,method,limit', [
+    ('paper_gamma', 'vp', 0.93e-3),
+    ('paper_gamma', 'cantelli', 1.10e-3),
+    ('paper_beta', 'vp', 1.01e-3),
+])
+def test_improved_allocation_beats_the_paper(name, method, limit):
+    sc = load_scenario(name)
+    sol = solve(sc, method=method)            # improved is the default
+    assert sol.allocation is Allocation.IMPROVED
+    assert sol.status is Status.SOLVED and sol.certified
+    assert sol.cost <= limit
+    assert monte_carlo(sc, sol.inputs, samples=MC, seed=2).satisfaction >= 0.85
+    # Cost never rises once the first certified plan is reached (skip the uncertified start).
+    hist = np.array(sol.history[1:])
+    assert np.all(np.diff(hist) <= 1e-9 * hist[0])
+
+
+@pytest.mark.parametrize('allocation', list(Allocation))
+@pytest.mark.parametrize('bound', [TailBound.VP, TailBound.CANTELLI])
+def test_every_returned_plan_is_certified_in_floating_point(gamma, allocation, bound):
+    solver = AcsSolver(gamma)
+    sol = solver.solve(bound=bound, allocation=allocation)
+    cert = certify(solver.moments, gamma.x0, sol.inputs, sol.lambdas, bound, gamma.alpha)
+    assert cert.certified, cert.reason
+    assert np.all(cert.mean + sol.lambdas * cert.std <= solver.moments.h)
+    assert float(np.sum(bound.risk(sol.lambdas[cert.std > 0]))) <= gamma.alpha
+    assert np.all(np.abs(sol.inputs) <= 0.1)
+
+
+def test_certificate_rejects_a_perturbed_plan(gamma):
+    solver = AcsSolver(gamma)
+    sol = solver.solve(bound=TailBound.VP)
+    bad = sol.inputs * 0.97
+    cert = certify(solver.moments, gamma.x0, bad, sol.lambdas, TailBound.VP, gamma.alpha)
+    assert not cert.certified and 'exceeds h' in cert.reason
+    cert = certify(solver.moments, gamma.x0, sol.inputs, sol.lambdas * 0.9, TailBound.VP,
+                   gamma.alpha)
+    assert not cert.certified and 'exceeds alpha' in cert.reason
+
+
+def test_infeasible_scenario_is_a_status_not_an_exception():
+    cfg = paper_config('gamma')
+    # too far to dock with 0.1 m/s impulses
+    cfg['initial_state'] = [60.0, 0.0, 25.0, 0.0, 0.0, 0.0]
+    sol = solve(load_scenario(cfg))
+    assert sol.status is Status.INFEASIBLE and not sol.certified and sol.inputs is None
+    assert 'infeasible' in sol.reason.lower()
+
+
+def test_iteration_limit_is_reported(gamma):
+    sol = solve(gamma, allocation='paper', max_iterations=1)
+    assert sol.status is Status.ITERATION_LIMIT and not sol.certified
+
+
+def test_x0_and_alpha_overrides_reuse_the_compiled_problem(gamma):
+    from ccoc_ros.api import compiled
+    before = compiled(gamma)
+    a = solve(gamma)
+    b = solve(gamma, x0=gamma.x0 + np.array([0.5, 0.5, 0.0, 0.0, 0.0, 0.0]))
+    c = solve(gamma, alpha=0.05)
+    # same content, same compiled problem
+    assert compiled(load_scenario('paper_gamma')) is before
+    assert a.ok and b.ok and c.ok
+    assert not np.allclose(a.inputs, b.inputs)                 # answers are not cached
+    assert c.cost > a.cost and c.risk_bound <= 0.05
+    assert solve(gamma).cost == pytest.approx(a.cost, rel=1e-12)
+
+
+def test_shorter_remaining_horizon(gamma):
+    full = solve(gamma)
+    x1 = gamma.mean_trajectory(full.inputs)[1]
+    tail = solve(gamma.tail(1, alpha=0.1), x0=x1)
+    assert tail.ok and tail.inputs.shape == (4, 3)
+
+
+def test_gaussian_bound_needs_a_gaussian_model(gamma):
+    from ccoc_ros import ConfigError
+    with pytest.raises(ConfigError, match='Gaussian model'):
+        solve(gamma, method='gaussian')
+    cfg = paper_config('gamma')
+    cfg['random_model']['distribution'] = {'family': 'normal', 'loc': 1.0, 'scale': 0.0316}
+    sc = load_scenario(cfg)
+    g, v = solve(sc, method='gaussian'), solve(sc, method='vp')
+    assert g.ok and v.ok and g.cost < v.cost     # the exact quantile is the least conservative
+    assert monte_carlo(sc, g.inputs, samples=MC).satisfaction >= 0.85
+
+
+@pytest.mark.parametrize('cost', ['fuel_l1', 'fuel_l2'])
+def test_fuel_costs_and_norm_inputs(cost):
+    cfg = paper_config('gamma')
+    cfg['cost'] = cost
+    cfg['inputs'] = {'norm': {'bound': 0.1, 'order': 2}}
+    sc = load_scenario(cfg)
+    sol = solve(sc)
+    assert sol.ok
+    assert np.all(np.linalg.norm(sol.inputs, axis=1) <= 0.1 + 1e-9)
+    if cost == 'fuel_l1':
+        expected = np.abs(sol.inputs).sum()
+    else:
+        expected = np.linalg.norm(sol.inputs, axis=1).sum()
+    assert sol.cost == pytest.approx(expected)

@@ -1,0 +1,38 @@
+"""
+Performance figures as pytest-benchmark benchmarks (not timed assertions).
+
+Run them with ``.venv/bin/python -m pytest test/test_benchmarks.py --benchmark-enable``; in the
+normal suite each runs once as a smoke test. ``ccoc bench`` prints the same figures.
+"""
+
+from ccoc_ros import load_scenario, monte_carlo, solve
+from ccoc_ros.api import compiled
+from ccoc_ros.paper import paper_scenario
+import pytest
+
+
+@pytest.mark.parametrize('name', ['paper_gamma', 'paper_beta'])
+@pytest.mark.parametrize('allocation', ['improved', 'paper'])
+def test_bench_vp_acs(benchmark, name, allocation):
+    sc = load_scenario(name)
+    compiled(sc)
+    sol = benchmark(solve, sc, method='vp', allocation=allocation)
+    assert sol.certified
+
+
+def test_bench_scenario_approach(benchmark, beta):
+    compiled(beta)
+    assert benchmark(solve, beta, method='scenario').certified
+
+
+def test_bench_monte_carlo(benchmark, gamma):
+    plan = solve(gamma).inputs
+    mc = benchmark(monte_carlo, gamma, plan, samples=100_000)
+    assert mc.samples == 100_000
+
+
+@pytest.mark.parametrize('horizon', [5, 10, 20, 40])
+def test_bench_horizon(benchmark, horizon):
+    sc = paper_scenario('gamma', horizon)
+    compiled(sc)
+    assert benchmark(solve, sc).certified

@@ -1,0 +1,77 @@
+"""The ``ccoc`` command: JSON output, one-line errors, paper report files."""
+
+import json
+import os
+from pathlib import Path
+import subprocess
+import sys
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def ccoc(*args, timeout=300):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.run([sys.executable, '-m', 'ccoc_ros.cli', *args], capture_output=True,
+                          text=True, timeout=timeout, env=env, cwd=ROOT)
+
+
+def test_solve_json_has_every_field():
+    run = ccoc('solve', 'paper_gamma', '--json', '--mc', '20000', '--seed', '3')
+    assert run.returncode == 0, run.stderr
+    out = json.loads(run.stdout)
+    for key in ('status', 'certified', 'cost', 'inputs', 'lambdas', 'risk_bound', 'iterations',
+                'solve_time_s', 'mc'):
+        assert key in out
+    assert out['status'] == 'solved' and out['certified'] is True
+    assert len(out['inputs']) == 5 and len(out['inputs'][0]) == 3 and len(out['lambdas']) == 32
+    assert set(out['mc']) == {'samples', 'satisfaction', 'ci_low', 'ci_high'}
+    assert out['mc']['samples'] == 20000 and out['mc']['satisfaction'] >= 0.85
+
+
+@pytest.mark.parametrize('method,allocation', [('cantelli', 'paper'), ('scenario', 'improved'),
+                                               ('uniform', 'improved')])
+def test_solve_other_methods(method, allocation):
+    name = 'paper_beta' if method == 'scenario' else 'paper_gamma'
+    run = ccoc('solve', name, '--method', method, '--allocation', allocation, '--json')
+    out = json.loads(run.stdout)
+    if method == 'uniform':   # spreading 0.15 evenly over 32 half-spaces is infeasible here
+        assert run.returncode == 1 and out['status'] == 'infeasible' and out['inputs'] is None
+    else:
+        assert run.returncode == 0 and out['certified']
+
+
+@pytest.mark.parametrize('args,match', [
+    (['solve', 'paper_gamma', '--alpha', '0.2'], 'alpha: vp bound needs 0 < alpha < 1/6'),
+    (['solve', 'no_such_file.yaml'], "no scenario file 'no_such_file.yaml'"),
+    (['solve', 'paper_gamma', '--method', 'magic'], 'invalid choice'),
+    (['solve', 'paper_gamma', '--mc', '0'], 'expected a positive integer'),
+    (['solve', 'paper_gamma', '--alpha', 'nan'], 'expected a finite number'),
+    (['bench', '--repeats', 'x'], 'expected a positive integer'),
+    ([], 'required'),
+])
+def test_bad_input_is_one_line_without_traceback(args, match):
+    run = ccoc(*args)
+    assert run.returncode == 2
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and match in lines[0] and 'Traceback' not in run.stderr
+
+
+def test_bad_scenario_file(tmp_path):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('horizon: [1, 2\n')
+    run = ccoc('solve', str(bad))
+    assert run.returncode == 2 and 'not valid YAML' in run.stderr and 'Traceback' not in run.stderr
+
+
+def test_paper_writes_table_and_figures(tmp_path):
+    run = ccoc('paper', '--out', str(tmp_path), '--mc', '2000', '--repeats', '2', '--draws', '2')
+    assert run.returncode == 0, run.stderr
+    table = (tmp_path / 'paper_results.md').read_text()
+    assert '1.030e-03' in table and '0.969e-03' not in table and '9.690e-04' in table
+    rows = json.loads((tmp_path / 'paper_results.json').read_text())
+    assert {r['method'] for r in rows} == {'vp', 'cantelli', 'scenario'}
+    for name in ('gamma_trajectories.png', 'beta_trajectories.png'):
+        data = (tmp_path / name).read_bytes()
+        assert data[:8] == b'\x89PNG\r\n\x1a\n' and len(data) > 20_000

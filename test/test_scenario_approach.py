@@ -1,0 +1,46 @@
+"""Scenario approach: the paper's sample count, its published cost, exact constraint generation."""
+
+from ccoc_ros import monte_carlo, solve, Status
+from ccoc_ros.moments import Moments
+from ccoc_ros.scenario_approach import _constraint_generation, sample_count
+import cvxpy as cp
+import numpy as np
+import pytest
+
+
+def test_sample_count_of_the_paper():
+    assert sample_count(0.15, 1e-8, 15) == 446
+
+
+def test_scenario_cost_and_satisfaction_match_the_table(beta):
+    costs, sats = [], []
+    for seed in range(5):
+        sol = solve(beta, method='scenario', seed=seed)
+        assert sol.status is Status.SOLVED and sol.certified and sol.extra['samples'] == 446
+        costs.append(sol.cost)
+        sats.append(monte_carlo(beta, sol.inputs, samples=20_000, seed=100 + seed).satisfaction)
+    assert np.median(costs) == pytest.approx(0.969e-3, rel=0.05)
+    assert np.median(sats) >= 0.98
+
+
+def test_seeded_draws_are_reproducible(beta):
+    a = solve(beta, method='scenario', seed=7)
+    b = solve(beta, method='scenario', seed=7)
+    c = solve(beta, method='scenario', seed=8)
+    np.testing.assert_array_equal(a.inputs, b.inputs)
+    assert not np.allclose(a.inputs, c.inputs)
+
+
+def test_constraint_generation_equals_the_full_program(beta):
+    mo = Moments.of(beta)
+    rng = np.random.default_rng(0)
+    xi = beta.model.sample(rng, 446) - beta.model.mean
+    rows = mo.scenario_rows(xi).reshape(-1, 15)
+    rhs = np.tile(mo.h - mo.e_x0 @ beta.x0, 446)
+    u_cg, detail, rounds = _constraint_generation(rows, rhs, -0.1 * np.ones(15), 0.1 * np.ones(15))
+    assert detail == '' and rounds >= 1
+    u = cp.Variable(15)
+    cp.Problem(cp.Minimize(cp.sum_squares(u)), [rows @ u <= rhs, cp.abs(u) <= 0.1]).solve(
+        solver=cp.CLARABEL)
+    np.testing.assert_allclose(u_cg, u.value, atol=1e-6)
+    assert np.max(rows @ u_cg - rhs) <= 1e-9

@@ -81,7 +81,7 @@ def paper_step(rho: np.ndarray, bound: TailBound, alpha: float, cap: float) -> n
 
     """
     alpha = alpha * _BUDGET
-    base = np.clip(rho, bound.lam_min, cap)
+    base = np.minimum(np.maximum(rho, bound.lam_min), cap)
     if np.sum(bound.risk(base)) <= alpha:
         return base
     rho_c = np.minimum(rho, cap)
@@ -146,6 +146,7 @@ def improved_step(weight: np.ndarray, upper: np.ndarray, bound: TailBound,
     lam_min = max(bound.lam_min, 1e-9)   # Gaussian: lam_min = 0 would break log(lam)
     g_min, g_up = bound.slope(np.array(lam_min)), bound.slope(up_act)
     log_w = np.log(w_act)
+    log_lam_min, log_up = np.log(lam_min), np.log(up_act)
     # Joint Newton on t = log lam (active half-spaces) and s = log nu for
     #   log g(lam_i) = log w_i - s  (unclipped i),   sum_i r(lam_i) = alpha,
     # with the clipped set re-read from the bounds every iteration (g is decreasing).
@@ -162,7 +163,8 @@ def improved_step(weight: np.ndarray, upper: np.ndarray, bound: TailBound,
         at_min, at_up = y >= g_min, y <= g_up
         free = ~(at_min | at_up)
         lam = np.exp(t)
-        lam = np.where(at_min, lam_min, np.where(at_up, up_act, np.clip(lam, lam_min, up_act)))
+        lam = np.where(at_min, lam_min,
+                       np.where(at_up, up_act, np.minimum(np.maximum(lam, lam_min), up_act)))
         t = np.log(lam)
         total = base_risk + float(np.sum(bound.risk(lam)))
         if not np.any(free):
@@ -175,10 +177,10 @@ def improved_step(weight: np.ndarray, upper: np.ndarray, bound: TailBound,
         drisk = -g * lf                                          # d r / d t
         ratio = drisk / dpsi
         ds = (total - alpha - float(np.sum(ratio * resid))) / float(np.sum(ratio))
-        ds = float(np.clip(ds, -2.0, 2.0))
+        ds = min(max(ds, -2.0), 2.0)
         t_new = t.copy()
         t_new[free] = t[free] + (-resid - ds) / dpsi
-        t_new = np.clip(t_new, np.log(lam_min), np.log(up_act))
+        t_new = np.minimum(np.maximum(t_new, log_lam_min), log_up)
         if abs(ds) <= 1e-13 and np.all(np.abs(resid) <= 1e-12):
             break
         s += ds
@@ -186,7 +188,7 @@ def improved_step(weight: np.ndarray, upper: np.ndarray, bound: TailBound,
     # Exact lam for the final nu, then make sure the budget holds in floating point.
     for bump in (0.0, 1e-12, 1e-10, 1e-8, 1e-6, 1e-4, 1e-2, 1.0):
         y = np.exp(log_w - (s + bump))
-        lam = np.clip(slope_inverse(bound, y, np.exp(t)), lam_min, up_act)
+        lam = np.minimum(np.maximum(slope_inverse(bound, y, np.exp(t)), lam_min), up_act)
         if base_risk + float(np.sum(bound.risk(lam))) <= alpha:
             out = upper.copy()
             out[active] = lam

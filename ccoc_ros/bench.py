@@ -33,7 +33,8 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
     repeats : int
         Solves per configuration.
     horizons : tuple of int
-        Horizons of the growth study (VP-ACS, improved allocation, gamma case).
+        Horizons of the growth study (VP-ACS, both allocations, gamma case; see
+        :func:`ccoc_ros.paper.paper_scenario`).
     mc_samples : int
         Trajectories of the Monte Carlo timing.
 
@@ -75,17 +76,15 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
         start = time.perf_counter()
         compiled(sc)
         compile_ms = (time.perf_counter() - start) * 1e3
-        times, sol = [], None
-        for _ in range(max(5, repeats // (1 + horizon // 10))):
-            sol = solve(sc)
-            times.append(sol.solve_time_s)
-        out['horizon'].append({'N': horizon,
-                               'halfspaces': sc.num_halfspaces,
-                               'status': sol.status.value,
-                               'cost': sol.cost,
-                               'iterations': sol.iterations,
-                               'compile_ms': compile_ms,
-                               **_stats(times)})
+        for alloc in ('paper', 'improved'):
+            times, sol = [], None
+            for _ in range(max(5, repeats // (1 + horizon // 10))):
+                sol = solve(sc, allocation=alloc)
+                times.append(sol.solve_time_s)
+            out['horizon'].append({'N': horizon, 'allocation': alloc,
+                                   'halfspaces': sc.num_halfspaces, 'status': sol.status.value,
+                                   'cost': sol.cost, 'iterations': sol.iterations,
+                                   'compile_ms': compile_ms, **_stats(times)})
     return out
 
 
@@ -104,13 +103,12 @@ def format_bench(result: dict[str, Any]) -> str:
         lines.append(
             f'{r["case"]:6} samples={r["samples"]} median={r["median_ms"]:.1f} '
             f'max={r["max_ms"]:.1f}')
-    lines += ['',
-              'Horizon growth, VP-ACS improved, gamma case (ms)',
-              f'{"N":>3} {"M":>4} {"status":10} {"cost":>11} {"it":>3} {"compile":>8} '
-              f'{"median":>8} {"max":>8}']
+    lines += ['', 'Horizon growth, VP-ACS, gamma case, 5-minute manoeuvre in N steps (ms)',
+              f'{"N":>3} {"M":>4} {"alloc":9} {"status":10} {"cost":>11} {"it":>3} '
+              f'{"compile":>8} {"median":>8} {"max":>8}']
     for r in result['horizon']:
         lines.append(
-            f'{r["N"]:3d} {r["halfspaces"]:4d} {r["status"]:10} {r["cost"]:11.4e} '
-            f'{r["iterations"]:3d} {r["compile_ms"]:8.1f} {r["median_ms"]:8.2f} '
-            f'{r["max_ms"]:8.2f}')
+            f'{r["N"]:3d} {r["halfspaces"]:4d} {r["allocation"]:9} {r["status"]:10} '
+            f'{r["cost"]:11.4e} {r["iterations"]:3d} {r["compile_ms"]:8.1f} '
+            f'{r["median_ms"]:8.2f} {r["max_ms"]:8.2f}')
     return '\n'.join(lines)

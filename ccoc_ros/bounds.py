@@ -185,14 +185,14 @@ def slope_inverse(bound: TailBound, y: np.ndarray, guess: np.ndarray | None = No
     # convex branch, so the iterates converge monotonically after the first step.
     lam = np.cbrt(scale / y) if guess is None else np.array(guess, dtype=float)
     t_start, t_top = np.log(start), np.log(1e8)   # callers clip far below 1e8
-    t = np.log(np.clip(lam, start, 1e8))
+    t = np.log(np.minimum(np.maximum(lam, start), 1e8))
     for _ in range(60):
         e2 = np.exp(2.0 * t)
         val = np.log(scale) + t - 2.0 * np.log1p(e2) - log_y
         der = 1.0 - 4.0 * e2 / (e2 + 1.0)
         with np.errstate(divide='ignore', invalid='ignore'):
             new = np.where(der < 0.0, t - val / der, t_start)
-        new = np.clip(new, t_start, t_top)
+        new = np.minimum(np.maximum(new, t_start), t_top)
         new[at_start] = t_start
         if np.all(np.abs(new - t) <= 1e-13):
             t = new

@@ -95,6 +95,10 @@ def certify(moments: Moments, x0: np.ndarray, u: np.ndarray, lam: np.ndarray,
 # below 1 avoid degenerate U-steps but were measured to converge more slowly on the paper's
 # scenarios.
 _SLACK_KEPT = 1.0
+# Trust region of the refined allocation: relative change of lam allowed per trial, at the
+# start and below which the search stops.
+_TRUST_START = 0.5
+_TRUST_STOP = 1e-3
 # A half-space is "near binding" for the next U-step when the plan supports at most this
 # multiple of its new multiplier (plus one standard deviation).
 _NEAR = 1.25
@@ -124,6 +128,47 @@ class AcsSolver:
         with np.errstate(divide='ignore', invalid='ignore'):
             rho = np.where(std > 0.0, (self._h_tight - mean) / std, np.inf)
         return std, rho
+
+    def _refine(self, best: tuple[np.ndarray, np.ndarray, Certificate], x0: np.ndarray,
+                bound: TailBound, alpha: float, cap: float, history: list[float],
+                max_trials: int) -> tuple[tuple[np.ndarray, np.ndarray, Certificate], int]:
+        """
+        Trust-region exchange of risk from a certified plan (the ``refined`` allocation).
+
+        The improved allocation stops where risk could only flow between binding half-spaces,
+        which would leave the current plan infeasible. Here the linearised cost
+        ``sum_i mu_i std_i lam_i`` is minimised over budget-feasible ``lam`` within
+        ``|lam_i / lam_i^0 - 1| <= delta``; the trial is kept only if its U-step plan is
+        certified and cheaper, otherwise ``delta`` is halved. Every kept plan is certified and
+        the cost never rises. Returns the best plan and the number of trials.
+        """
+        u, lam, cert = best
+        sc = self.scenario
+        cost = objective(sc.cost, u)
+        step = self.ustep.solve(lam, x0)
+        if step.status is not StepStatus.OPTIMAL:
+            return best, 0
+        delta = _TRUST_START
+        trials = 0
+        while trials < max_trials and delta >= _TRUST_STOP:
+            trials += 1
+            std = self.moments.std(step.u)
+            weight = np.maximum(step.duals, 0.0) * std
+            lower = np.maximum(lam * (1.0 - delta), bound.lam_min)
+            upper = np.minimum(lam * (1.0 + delta), cap)
+            trial_lam = improved_step(weight, upper, bound, alpha, lower)
+            trial = self.ustep.solve(trial_lam, x0)
+            if trial.status is StepStatus.OPTIMAL:
+                trial_u = sc.inputs_project(trial.u)
+                trial_cert = certify(self.moments, x0, trial_u, trial_lam, bound, alpha)
+                trial_cost = objective(sc.cost, trial_u)
+                if trial_cert.certified and trial_cost < cost * (1.0 - 1e-7):
+                    u, lam, cert, cost, step = trial_u, trial_lam, trial_cert, trial_cost, trial
+                    history.append(cost)
+                    delta = min(1.5 * delta, _TRUST_START)
+                    continue
+            delta *= 0.5
+        return (u, lam, cert), trials
 
     def solve(self, *, bound: TailBound, allocation: Allocation = Allocation.IMPROVED,
               x0: np.ndarray | None = None, alpha: float | None = None,
@@ -199,7 +244,7 @@ class AcsSolver:
                         break
                     notes.append("authors' start infeasible; started from lam = lam_min")
                 failed = step.status is not StepStatus.OPTIMAL
-                if failed and best is not None and allocation is Allocation.IMPROVED:
+                if failed and best is not None and allocation is not Allocation.PAPER:
                     # The improved search can only lower the cost from a certified plan; a
                     # solver failure ends the search there, with that plan.
                     status, reason = Status.SOLVED, ''
@@ -239,6 +284,10 @@ class AcsSolver:
             # Start the next U-step from the half-spaces near binding under the new multipliers
             # (the U-step adds any other that its answer violates, so this only saves time).
             working = (rho <= _NEAR * lam + 1.0) | (step.duals > 1e-6 * np.max(step.duals))
+        if allocation is Allocation.REFINED and best is not None and status is Status.SOLVED:
+            best, trials = self._refine(best, x0, bound, alpha, cap, history, max_it)
+            rounds += trials
+            notes.append(f'{trials} trust-region trials')
         elapsed = time.perf_counter() - start
         if best is None:
             if status is Status.SOLVED:

@@ -109,11 +109,11 @@ def paper_step(rho: np.ndarray, bound: TailBound, alpha: float, cap: float) -> n
 
 
 def improved_step(weight: np.ndarray, upper: np.ndarray, bound: TailBound,
-                  alpha: float) -> np.ndarray:
+                  alpha: float, lower: np.ndarray | None = None) -> np.ndarray:
     """
     Move risk to the binding half-spaces without leaving the current plan infeasible.
 
-    ``minimise sum_i w_i lam_i  s.t.  sum_i r(lam_i) <= alpha,  lam_min <= lam_i <= upper_i``,
+    ``minimise sum_i w_i lam_i  s.t.  sum_i r(lam_i) <= alpha,  lower_i <= lam_i <= upper_i``,
     where ``w_i = mu_i sigma_i`` is the U-step's cost sensitivity to ``lam_i`` (dual ``mu_i`` of
     the half-space times its std) and ``upper_i >= `` the current ``lam_i`` is the most the
     current plan supports. As every ``lam_i`` stays at or below what the plan supports, the
@@ -125,11 +125,13 @@ def improved_step(weight: np.ndarray, upper: np.ndarray, bound: TailBound,
     weight : ndarray, shape (M,)
         Non-negative sensitivities.
     upper : ndarray, shape (M,)
-        Upper limits, each ``>= lam_min``.
+        Upper limits, each ``>= lower``.
     bound : TailBound
         Tail bound turning a std into a risk.
     alpha : float
         Joint violation probability allowed.
+    lower : ndarray, shape (M,), optional
+        Lower limits (default: the bound's ``lam_min``); a trust region when given.
 
     Returns
     -------
@@ -142,9 +144,10 @@ def improved_step(weight: np.ndarray, upper: np.ndarray, bound: TailBound,
         return upper.copy()
 
     w_act, up_act = weight[active], upper[active]
-    base_risk = float(np.sum(bound.risk(upper[~active])))
-    lam_min = max(bound.lam_min, 1e-9)   # Gaussian: lam_min = 0 would break log(lam)
-    g_min, g_up = bound.slope(np.array(lam_min)), bound.slope(up_act)
+    base_risk = float(np.sum(bound.risk(upper[~active])))  # inactive ones sit at their upper
+    floor = max(bound.lam_min, 1e-9)   # Gaussian: lam_min = 0 would break log(lam)
+    lam_min = np.full(up_act.shape, floor) if lower is None else np.maximum(lower[active], floor)
+    g_min, g_up = bound.slope(lam_min), bound.slope(up_act)
     log_w = np.log(w_act)
     log_lam_min, log_up = np.log(lam_min), np.log(up_act)
     # Joint Newton on t = log lam (active half-spaces) and s = log nu for

@@ -45,8 +45,9 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
 
     """
     out: dict[str, Any] = {'methods': [], 'horizon': [], 'monte_carlo': []}
-    configs = [('vp', 'improved'), ('vp', 'paper'), ('cantelli', 'improved'),
-               ('cantelli', 'paper'), ('uniform', 'improved'), ('scenario', 'improved')]
+    configs = [('vp', 'improved'), ('vp', 'paper'), ('vp', 'refined'), ('cantelli', 'improved'),
+               ('cantelli', 'paper'), ('cantelli', 'refined'), ('uniform', 'improved'),
+               ('scenario', 'improved')]
     for case in ('gamma', 'beta'):
         sc = paper_scenario(case)
         start = time.perf_counter()

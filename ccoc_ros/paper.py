@@ -127,7 +127,7 @@ def run_paper(*, mc_samples: int = 100_000, repeats: int = 20, scenario_draws: i
     runs = [('gamma', 'vp'), ('gamma', 'cantelli'), ('beta', 'vp'), ('beta', 'scenario')]
     for case, method in runs:
         sc = paper_scenario(case)
-        allocations = ['paper', 'improved'] if method != 'scenario' else ['-']
+        allocations = ['paper', 'improved', 'refined'] if method != 'scenario' else ['-']
         for alloc in allocations:
             if method == 'scenario':
                 costs, sats, times = [], [], []
@@ -261,11 +261,11 @@ def write_paper(out: Path, **kwargs: Any) -> dict[str, Path]:
     plot_trajectories('gamma',
                       {'VP-ACS (paper allocation)': plans.get('gamma/vp/paper'),
                        'Cantelli-ACS (paper allocation)': plans.get('gamma/cantelli/paper'),
-                       'VP-ACS (improved)': plans.get('gamma/vp/improved')},
+                       'VP-ACS (refined)': plans.get('gamma/vp/refined')},
                       figs['gamma_png'])
     plot_trajectories('beta',
                       {'VP-ACS (paper allocation)': plans.get('beta/vp/paper'),
                        'scenario approach': plans.get('beta/scenario'),
-                       'VP-ACS (improved)': plans.get('beta/vp/improved')},
+                       'VP-ACS (refined)': plans.get('beta/vp/refined')},
                       figs['beta_png'])
     return {'markdown': md, 'json': js, **figs}

@@ -56,6 +56,10 @@ class Allocation(enum.Enum):
     IMPROVED = 'improved'
     """Risk moved to the binding half-spaces; every iterate stays certified, cost never rises."""
 
+    REFINED = 'refined'
+    """``improved``, then trust-region exchanges of risk between binding half-spaces: a trial
+    allocation is kept only if its plan is certified and cheaper (slower, cheaper plans)."""
+
 
 @dataclass(frozen=True)
 class Certificate:

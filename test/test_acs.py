@@ -43,6 +43,21 @@ def test_improved_allocation_beats_the_paper(name, method, limit):
     assert np.all(np.diff(hist) <= 1e-9 * hist[0])
 
 
+@pytest.mark.parametrize('name,method', [('paper_gamma', 'vp'), ('paper_gamma', 'cantelli'),
+                                         ('paper_beta', 'vp')])
+def test_refined_allocation_is_never_worse_and_stays_certified(name, method):
+    sc = load_scenario(name)
+    improved = solve(sc, method=method)
+    refined = solve(sc, method=method, allocation='refined')
+    assert refined.status is Status.SOLVED and refined.certified
+    assert refined.cost <= improved.cost * (1 + 1e-9)
+    hist = np.array(refined.history[1:])
+    assert np.all(np.diff(hist) <= 1e-9 * hist[0])
+    assert monte_carlo(sc, refined.inputs, samples=MC, seed=4).satisfaction >= 0.85
+    if name == 'paper_gamma':   # risk exchanged between binding half-spaces pays off here
+        assert refined.cost <= improved.cost * 0.98
+
+
 @pytest.mark.parametrize('allocation', list(Allocation))
 @pytest.mark.parametrize('bound', [TailBound.VP, TailBound.CANTELLI])
 def test_every_returned_plan_is_certified_in_floating_point(gamma, allocation, bound):

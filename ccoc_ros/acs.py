@@ -13,29 +13,10 @@ import time
 from ccoc_ros.allocation import improved_step, lam_cap, paper_step
 from ccoc_ros.bounds import TailBound
 from ccoc_ros.moments import Moments
-from ccoc_ros.problem import Cost, Scenario
+from ccoc_ros.problem import plan_cost, Scenario
 from ccoc_ros.result import Allocation, Certificate, Method, Solution, Status
 from ccoc_ros.ustep import make_ustep, margin_of, StepStatus
 import numpy as np
-
-
-def objective(cost: Cost, u: np.ndarray) -> float:
-    """
-    Value of the scenario's cost for a plan.
-
-    Parameters
-    ----------
-    cost : Cost
-        Objective kind.
-    u : ndarray, shape (N, m)
-        Plan, one row per step (input units, m/s for impulses).
-
-    """
-    if cost is Cost.QUADRATIC:
-        return float(np.sum(u * u))
-    if cost is Cost.FUEL_L1:
-        return float(np.sum(np.abs(u)))
-    return float(np.sum(np.linalg.norm(u, axis=1)))
 
 
 def certify(moments: Moments, x0: np.ndarray, u: np.ndarray, lam: np.ndarray,
@@ -144,7 +125,7 @@ class AcsSolver:
         """
         u, lam, cert = best
         sc = self.scenario
-        cost = objective(sc.cost, u)
+        cost = plan_cost(sc.cost, u)
         step = self.ustep.solve(lam, x0)
         if step.status is not StepStatus.OPTIMAL:
             return best, 0
@@ -161,7 +142,7 @@ class AcsSolver:
             if trial.status is StepStatus.OPTIMAL:
                 trial_u = sc.inputs_project(trial.u)
                 trial_cert = certify(self.moments, x0, trial_u, trial_lam, bound, alpha)
-                trial_cost = objective(sc.cost, trial_u)
+                trial_cost = plan_cost(sc.cost, trial_u)
                 if trial_cert.certified and trial_cost < cost * (1.0 - 1e-7):
                     u, lam, cert, cost, step = trial_u, trial_lam, trial_cert, trial_cost, trial
                     history.append(cost)
@@ -256,7 +237,7 @@ class AcsSolver:
                     reason = f'U-step {rounds}: {step.detail}'
                     break
             u = sc.inputs_project(step.u)
-            history.append(objective(sc.cost, u))
+            history.append(plan_cost(sc.cost, u))
             cert = certify(self.moments, x0, u, lam, bound, alpha)
             if cert.certified:
                 best = (u, lam.copy(), cert)
@@ -293,9 +274,10 @@ class AcsSolver:
             if status is Status.SOLVED:
                 status = Status.NOT_CERTIFIED
                 reason = 'converged plan failed the certificate'
-            return Solution(status, False, method, allocation, float('inf'), None, None,
-                            float('nan'), None, rounds, elapsed, reason, alpha, tuple(history))
+            return Solution.failure(status, method, reason, alpha=alpha, solve_time_s=elapsed,
+                                    allocation=allocation, iterations=rounds,
+                                    history=tuple(history))
         u, lam_b, cert = best
-        return Solution(status, True, method, allocation, objective(sc.cost, u), u, lam_b,
+        return Solution(status, True, method, allocation, plan_cost(sc.cost, u), u, lam_b,
                         cert.risk_bound, cert.risk, rounds, elapsed, reason, alpha, tuple(history),
                         {'note': '; '.join(notes)} if notes else {})

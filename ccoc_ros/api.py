@@ -11,10 +11,10 @@ from collections import OrderedDict
 import os
 from typing import Any, Mapping
 
-from ccoc_ros.acs import AcsSolver, certify, objective
+from ccoc_ros.acs import AcsSolver, certify
 from ccoc_ros.bounds import TailBound
 from ccoc_ros.errors import ConfigError
-from ccoc_ros.problem import Scenario
+from ccoc_ros.problem import plan_cost, Scenario
 from ccoc_ros.result import Allocation, Method, Solution, Status
 from ccoc_ros.scenario import load_scenario
 from ccoc_ros.scenario_approach import solve_scenario
@@ -162,24 +162,12 @@ def _uniform(solver: AcsSolver, bound: TailBound, x0: np.ndarray, alpha: float) 
     if step.u is None:
         infeasible = step.status is StepStatus.INFEASIBLE
         status = Status.INFEASIBLE if infeasible else Status.SOLVER_ERROR
-        return Solution(
-            status,
-            False,
-            Method.UNIFORM,
-            None,
-            float('inf'),
-            None,
-            None,
-            float('nan'),
-            None,
-            1,
-            elapsed,
-            f'uniform allocation: {step.detail}',
-            alpha)
+        return Solution.failure(status, Method.UNIFORM, f'uniform allocation: {step.detail}',
+                                alpha=alpha, solve_time_s=elapsed, iterations=1)
     u = sc.inputs_project(step.u)
     cert = certify(solver.moments, x0, u, lam, bound, alpha)
     if not cert.certified:
-        return Solution(Status.NOT_CERTIFIED, False, Method.UNIFORM, None, float(
-            'inf'), None, None, float('nan'), None, 1, elapsed, cert.reason, alpha)
-    return Solution(Status.SOLVED, True, Method.UNIFORM, None, objective(sc.cost, u), u, lam,
-                    cert.risk_bound, cert.risk, 1, elapsed, '', alpha, (objective(sc.cost, u),))
+        return Solution.failure(Status.NOT_CERTIFIED, Method.UNIFORM, cert.reason, alpha=alpha,
+                                solve_time_s=elapsed, iterations=1)
+    return Solution(Status.SOLVED, True, Method.UNIFORM, None, plan_cost(sc.cost, u), u, lam,
+                    cert.risk_bound, cert.risk, 1, elapsed, '', alpha, (plan_cost(sc.cost, u),))

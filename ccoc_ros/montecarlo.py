@@ -14,6 +14,7 @@ from ccoc_ros.errors import ConfigError
 from ccoc_ros.moments import Moments
 from ccoc_ros.problem import Scenario
 from ccoc_ros.random_model import psd_factor
+from ccoc_ros.validation import integer
 import numpy as np
 from scipy.stats import binomtest
 
@@ -91,14 +92,15 @@ def _draw(scenario: Scenario, rng: np.random.Generator,
     return xi, noise
 
 
-def _plan(scenario: Scenario, inputs: np.ndarray) -> np.ndarray:
+def _prepare(scenario: Scenario, inputs: np.ndarray, x0: np.ndarray | None,
+             moments: Moments | None) -> tuple[np.ndarray, np.ndarray, Moments]:
+    """Check the plan and fill in the defaults shared by the sampling functions."""
     u = np.asarray(inputs, dtype=float)
     if u.shape != (scenario.horizon, scenario.m) or not np.all(np.isfinite(u)):
-        raise ConfigError(
-            'inputs',
-            f'expected a finite plan of shape ({scenario.horizon}, {scenario.m}), '
-            f'got {u.shape}')
-    return u
+        raise ConfigError('inputs', f'expected a finite plan of shape ({scenario.horizon}, '
+                          f'{scenario.m}), got {u.shape}')
+    x0 = scenario.x0 if x0 is None else np.asarray(x0, dtype=float)
+    return u, x0, Moments.of(scenario) if moments is None else moments
 
 
 def monte_carlo(scenario: Scenario, inputs: np.ndarray, *, samples: int = 100_000,
@@ -129,11 +131,8 @@ def monte_carlo(scenario: Scenario, inputs: np.ndarray, *, samples: int = 100_00
     MonteCarloResult
 
     """
-    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
-        raise ConfigError('samples', f'expected an integer >= 1, got {samples!r}')
-    u = _plan(scenario, inputs)
-    x0 = scenario.x0 if x0 is None else np.asarray(x0, dtype=float)
-    moments = Moments.of(scenario) if moments is None else moments
+    u, x0, moments = _prepare(scenario, inputs, x0, moments)
+    samples = integer(samples, 'samples', low=1)
     rng = np.random.default_rng(seed)
     ok = 0
     violations = np.zeros(moments.size)
@@ -181,11 +180,8 @@ def unimodality(scenario: Scenario, inputs: np.ndarray, *, samples: int = 20_000
     """
     import diptest
 
-    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 4:
-        raise ConfigError('samples', f'expected an integer >= 4, got {samples!r}')
-    u = _plan(scenario, inputs)
-    x0 = scenario.x0 if x0 is None else np.asarray(x0, dtype=float)
-    moments = Moments.of(scenario) if moments is None else moments
+    u, x0, moments = _prepare(scenario, inputs, x0, moments)
+    samples = integer(samples, 'samples', low=4)
     xi, noise = _draw(scenario, np.random.default_rng(seed), samples)
     g = moments.realised(u, x0, xi, noise)
     dip = np.full(moments.size, np.nan)

@@ -41,6 +41,25 @@ class InputSetKind(enum.Enum):
     """``||u(k)||_order <= bound``."""
 
 
+def plan_cost(cost: Cost, u: np.ndarray) -> float:
+    """
+    Value of a cost for a plan.
+
+    Parameters
+    ----------
+    cost : Cost
+        Objective kind.
+    u : ndarray, shape (N, m)
+        Plan, one row per step (input units, m/s for impulses).
+
+    """
+    if cost is Cost.QUADRATIC:
+        return float(np.sum(u * u))
+    if cost is Cost.FUEL_L1:
+        return float(np.sum(np.abs(u)))
+    return float(np.sum(np.linalg.norm(u, axis=1)))
+
+
 @dataclass(frozen=True)
 class InputSet:
     """

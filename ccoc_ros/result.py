@@ -142,6 +142,43 @@ class Solution:
     history: tuple[float, ...] = ()
     extra: dict[str, Any] = field(default_factory=dict)
 
+    @classmethod
+    def failure(cls, status: Status, method: Method, reason: str, *, alpha: float,
+                solve_time_s: float, allocation: Allocation | None = None, iterations: int = 0,
+                history: tuple[float, ...] = (),
+                extra: dict[str, Any] | None = None) -> 'Solution':
+        """
+        Build the result of a solve that has no certified plan.
+
+        Parameters
+        ----------
+        status : Status
+            Why (not ``SOLVED``).
+        method : Method
+            Method that was run.
+        reason : str
+            Human-readable explanation.
+        alpha : float
+            Joint violation probability allowed.
+        solve_time_s : float
+            Wall time, s.
+        allocation : Allocation, optional
+            Lambda-step used, for ACS methods.
+        iterations : int
+            Rounds run.
+        history : tuple of float
+            Costs of the plans computed.
+        extra : dict, optional
+            Method-specific figures.
+
+        Returns
+        -------
+        Solution
+
+        """
+        return cls(status, False, method, allocation, float('inf'), None, None, float('nan'), None,
+                   iterations, solve_time_s, reason, alpha, tuple(history), dict(extra or {}))
+
     @property
     def ok(self) -> bool:
         """Tell whether a certified plan is attached."""

@@ -13,7 +13,7 @@ import time
 import warnings
 
 from ccoc_ros.moments import Moments
-from ccoc_ros.problem import Cost, InputSetKind, Scenario
+from ccoc_ros.problem import Cost, InputSetKind, plan_cost, Scenario
 from ccoc_ros.result import Method, Solution, Status
 import clarabel
 import cvxpy as cp
@@ -170,46 +170,19 @@ def _finish(scenario: Scenario, moments: Moments, found: np.ndarray | None, deta
     horizon, m = scenario.horizon, scenario.m
     if found is None:
         status = Status.INFEASIBLE if detail == 'infeasible' else Status.SOLVER_ERROR
-        return Solution(
-            status,
-            False,
-            Method.SCENARIO,
-            None,
-            float('inf'),
-            None,
-            None,
-            float('nan'),
-            None,
-            0,
-            elapsed,
-            f'sampled program: {detail}',
-            alpha,
-            (),
-            extra)
+        return Solution.failure(status, Method.SCENARIO, f'sampled program: {detail}',
+                                alpha=alpha, solve_time_s=elapsed, extra=extra)
     plan = scenario.inputs_project(found.reshape(horizon, m))
     worst = float(np.max(rows @ plan.ravel() - rhs))
     extra['max_sample_violation'] = max(worst, 0.0)
     # Interior-point solutions meet the sampled constraints to the solver tolerance only.
     ok = worst <= 1e-7 * max(1.0, float(np.max(np.abs(moments.h))))
-    from ccoc_ros.acs import objective as plan_cost
-    return Solution(
-        Status.SOLVED if ok else Status.NOT_CERTIFIED,
-        ok,
-        Method.SCENARIO,
-        None,
-        plan_cost(
-            scenario.cost,
-            plan) if ok else float('inf'),
-        plan if ok else None,
-        None,
-        alpha if ok else float('nan'),
-        None,
-        0,
-        elapsed,
-        '' if ok else f'sampled constraint violated by {worst:.3g}',
-        alpha,
-        (),
-        extra)
+    if not ok:
+        return Solution.failure(Status.NOT_CERTIFIED, Method.SCENARIO,
+                                f'sampled constraint violated by {worst:.3g}', alpha=alpha,
+                                solve_time_s=elapsed, extra=extra)
+    return Solution(Status.SOLVED, True, Method.SCENARIO, None, plan_cost(scenario.cost, plan),
+                    plan, None, alpha, None, 0, elapsed, '', alpha, (), extra)
 
 
 def _sample_noise(scenario: Scenario, rng: np.random.Generator, count: int) -> np.ndarray:

@@ -40,7 +40,11 @@ test: $(STAMP)
 	  unshare -n -- sh -c "ip link set lo up && $$cmd"; \
 	else sh -c "$$cmd"; fi
 
+# The closed-loop demo: simulator and planner as two processes over DDS on loopback.
 demo: $(STAMP)
+	$(PY) -m ccoc_ros.demo --out runs/demo
+
+paper: $(STAMP)
 	$(VENV)/bin/ccoc paper --out runs/paper
 
 bench: $(STAMP)

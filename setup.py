@@ -27,6 +27,8 @@ setup(
     entry_points={
         'console_scripts': [
             'ccoc = ccoc_ros.cli:main',
+            'planner_node = ccoc_ros.planner_node:main',
+            'sim_node = ccoc_ros.sim_node:main',
         ],
     },
 )

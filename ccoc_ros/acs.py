@@ -154,7 +154,8 @@ class AcsSolver:
     def solve(self, *, bound: TailBound, allocation: Allocation = Allocation.IMPROVED,
               x0: np.ndarray | None = None, alpha: float | None = None,
               max_iterations: int | None = None, tolerance: float | None = None,
-              cost_tolerance: float | None = None) -> Solution:
+              cost_tolerance: float | None = None,
+              time_limit: float | None = None) -> Solution:
         """
         Run alternate convex search.
 
@@ -170,6 +171,10 @@ class AcsSolver:
             Joint risk level (default: the scenario's); checked against the bound's domain.
         max_iterations, tolerance, cost_tolerance : optional
             Override the scenario's ACS options.
+        time_limit : float, optional
+            Wall-time budget, s: no new round starts after it. Every improved iterate is
+            certified, so the best plan so far is returned (status ``SOLVED`` with a note);
+            without one the status is ``ITERATION_LIMIT``.
 
         Returns
         -------
@@ -205,6 +210,14 @@ class AcsSolver:
         lam_prev = lam
         rho = np.full(big_m, np.inf)
         for it in range(max_it):
+            if time_limit is not None and it > 0 and time.perf_counter() - start > time_limit:
+                if best is not None and allocation is not Allocation.PAPER:
+                    status, reason = Status.SOLVED, ''
+                    notes.append(f'time limit {time_limit:g} s reached; kept the best '
+                                 'certified plan')
+                else:
+                    reason = f'time limit {time_limit:g} s reached without a converged plan'
+                break
             rounds = it + 1
             if step is not None and np.all(lam >= lam_prev) and np.all(lam <= rho):
                 # Every constraint only tightened and the previous plan still meets them all:
@@ -265,7 +278,8 @@ class AcsSolver:
             # Start the next U-step from the half-spaces near binding under the new multipliers
             # (the U-step adds any other that its answer violates, so this only saves time).
             working = (rho <= _NEAR * lam + 1.0) | (step.duals > 1e-6 * np.max(step.duals))
-        if allocation is Allocation.REFINED and best is not None and status is Status.SOLVED:
+        if (allocation is Allocation.REFINED and best is not None and status is Status.SOLVED
+                and (time_limit is None or time.perf_counter() - start < time_limit)):
             best, trials = self._refine(best, x0, bound, alpha, cap, history, max_it)
             rounds += trials
             notes.append(f'{trials} trust-region trials')

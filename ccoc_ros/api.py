@@ -91,7 +91,7 @@ def _bound_for(method: Method, scenario: Scenario) -> TailBound:
 def solve(scenario: Scenario | str | os.PathLike[str] | Mapping[str, Any], *,
           method: str | Method = Method.VP, allocation: str | Allocation = Allocation.IMPROVED,
           x0: np.ndarray | None = None, alpha: float | None = None, seed: int | None = 0,
-          max_iterations: int | None = None) -> Solution:
+          max_iterations: int | None = None, time_limit: float | None = None) -> Solution:
     """
     Solve the chance-constrained problem of a scenario.
 
@@ -112,6 +112,8 @@ def solve(scenario: Scenario | str | os.PathLike[str] | Mapping[str, Any], *,
         Sample seed of the scenario approach.
     max_iterations : int, optional
         ACS iteration limit overriding the scenario's.
+    time_limit : float, optional
+        ACS wall-time budget, s (the best certified plan so far is returned when it runs out).
 
     Returns
     -------
@@ -145,7 +147,8 @@ def solve(scenario: Scenario | str | os.PathLike[str] | Mapping[str, Any], *,
     return solver.solve(bound=bound, allocation=allocation, x0=x0, alpha=alpha,
                         max_iterations=sc.acs.max_iterations if max_iterations is None
                         else max_iterations,
-                        tolerance=sc.acs.tolerance, cost_tolerance=sc.acs.cost_tolerance)
+                        tolerance=sc.acs.tolerance, cost_tolerance=sc.acs.cost_tolerance,
+                        time_limit=time_limit)
 
 
 def _uniform(solver: AcsSolver, bound: TailBound, x0: np.ndarray, alpha: float) -> Solution:

@@ -1,0 +1,188 @@
+"""
+Closed-loop demo: the simulator and the planner as two processes over DDS on loopback.
+
+``python -m ccoc_ros.demo [--scenario paper_gamma] [--out runs/demo] [--seed S]`` starts
+``sim_node`` and ``planner_node`` (the same modules ``ros2 run`` starts), flies one episode in
+lockstep, prints a per-step table and a verdict, and writes ``summary.json``, the simulator's
+``episode.json`` and the planner's ``planner.jsonl`` to the output folder. The run gets its own
+``ROS_DOMAIN_ID`` and ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+import random
+import signal
+import subprocess
+import sys
+import time
+from typing import Sequence
+
+from ccoc_ros.scenario import config_dir
+import numpy as np
+
+
+def ros_env(domain: int | None = None) -> dict[str, str]:
+    """
+    Environment for a ROS run that stays on this machine.
+
+    Parameters
+    ----------
+    domain : int, optional
+        ``ROS_DOMAIN_ID`` (default: the environment's, else random in 1..99).
+
+    Returns
+    -------
+    dict
+
+    """
+    env = dict(os.environ)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env.pop('ROS_STATIC_PEERS', None)
+    env.pop('ROS_LOCALHOST_ONLY', None)
+    if domain is not None:
+        env['ROS_DOMAIN_ID'] = str(domain)
+    elif 'ROS_DOMAIN_ID' not in env:
+        env['ROS_DOMAIN_ID'] = str(random.SystemRandom().randrange(1, 100))
+    env.setdefault('PYTHONUNBUFFERED', '1')
+    return env
+
+
+def _stop(proc: subprocess.Popen, timeout: float = 10.0) -> int:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
+
+
+def run_demo(scenario: str, out: Path, *, seed: int = 0, timeout: float = 300.0,
+             domain: int | None = None, quiet: bool = False) -> dict:
+    """
+    Fly one closed-loop episode with two node processes.
+
+    Parameters
+    ----------
+    scenario : str
+        Shipped name or YAML path.
+    out : Path
+        Output folder.
+    seed : int
+        Seed of the simulator's B(k) draws.
+    timeout : float
+        Wall-time limit of the episode, s.
+    domain : int, optional
+        ROS domain id (default: random).
+    quiet : bool
+        Do not print the table.
+
+    Returns
+    -------
+    dict
+        The summary written to ``summary.json``.
+
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    episode_file, report_file = out / 'episode.json', out / 'planner.jsonl'
+    for f in (episode_file, report_file):
+        f.unlink(missing_ok=True)
+    env = ros_env(domain)
+    cfg = config_dir()
+    planner = subprocess.Popen(
+        [sys.executable, '-m', 'ccoc_ros.planner_node', '--ros-args',
+         '--params-file', str(cfg / 'planner.yaml'), '-p', f'scenario:={scenario}',
+         '-p', f'report_file:={report_file}'], env=env)
+    sim = subprocess.Popen(
+        [sys.executable, '-m', 'ccoc_ros.sim_node', '--ros-args',
+         '--params-file', str(cfg / 'sim.yaml'), '-p', f'scenario:={scenario}',
+         '-p', f'seed:={seed}', '-p', f'result_file:={episode_file}'], env=env)
+    start = time.monotonic()
+    try:
+        sim.wait(timeout)
+    except subprocess.TimeoutExpired:
+        pass
+    finally:
+        sim_rc = _stop(sim)
+        planner_rc = _stop(planner)
+    if not episode_file.exists():
+        raise RuntimeError(f'the simulator wrote no result (exit {sim_rc}); '
+                           f'planner exit {planner_rc}')
+    episode = json.loads(episode_file.read_text())['episodes'][0]
+    decisions = [json.loads(line) for line in report_file.read_text().splitlines() if line]
+    solve = np.array([d['solve_time_ms'] for d in decisions]) if decisions else np.array([np.nan])
+    lat = np.array([s['latency_ms'] for s in episode['per_step'] if s['latency_ms'] is not None]
+                   or [np.nan])
+    summary = {
+        'scenario': scenario, 'seed': seed, 'ros_domain_id': int(env['ROS_DOMAIN_ID']),
+        'success': bool(episode['success']), 'docked': bool(episode['docked']),
+        'steps': episode['steps'], 'cost': episode['cost'],
+        'constraints_held': episode['constraints_held'],
+        'certified_steps': sum(d['certified'] for d in decisions),
+        'all_certified': bool(decisions) and all(d['certified'] for d in decisions)
+        and len(decisions) == episode['steps'],
+        'solve_time_ms': {'median': float(np.median(solve)), 'max': float(np.max(solve))},
+        'latency_ms': {'median': float(np.median(lat)), 'max': float(np.max(lat))},
+        'timed_out_steps': sum(s['timed_out'] for s in episode['per_step']),
+        'wall_time_s': time.monotonic() - start,
+        'exit_codes': {'sim': sim_rc, 'planner': planner_rc},
+    }
+    (out / 'summary.json').write_text(json.dumps(summary, indent=2))
+    if not quiet:
+        print(format_table(episode, decisions, summary))
+    return summary
+
+
+def format_table(episode: dict, decisions: list[dict], summary: dict) -> str:
+    """Per-step table and verdict of one demo episode."""
+    by_step = {d['step']: d for d in decisions}
+    lines = [f'{"k":>2} {"x [m]":>8} {"y [m]":>8} {"z [m]":>8} {"dv_x":>9} {"dv_y":>9} '
+             f'{"dv_z":>9} {"solve ms":>8} {"lat ms":>7} {"cert":>5} {"risk spent":>10} '
+             f'{"risk plan":>9} {"held":>5}']
+    for s in episode['per_step']:
+        d = by_step.get(s['step'], {})
+        x, u = s['state'], s['applied']
+        lines.append(
+            f'{s["step"]:2d} {x[0]:8.3f} {x[1]:8.3f} {x[2]:8.3f} {u[0]:+9.5f} {u[1]:+9.5f} '
+            f'{u[2]:+9.5f} {d.get("solve_time_ms", float("nan")):8.2f} '
+            f'{s["latency_ms"] if s["latency_ms"] is not None else float("nan"):7.2f} '
+            f'{"yes" if d.get("certified") else "NO":>5} '
+            f'{d.get("risk_spent", float("nan")):10.4g} '
+            f'{d.get("risk_planned", float("nan")):9.4g} {"yes" if all(s["held"]) else "NO":>5}')
+    final = episode['per_step'][-1]['next_state'] if episode['per_step'] else [float('nan')] * 3
+    lines.append(f'final state x={final[0]:.3f} y={final[1]:.3f} z={final[2]:.3f} m, '
+                 f'v=({final[3]:.4f}, {final[4]:.4f}, {final[5]:.4f}) m/s')
+    verdict = 'SUCCESS' if summary['success'] and summary['all_certified'] else 'FAILURE'
+    lines.append(
+        f'{verdict}: docked={summary["docked"]}, constraints held at every step='
+        f'{all(summary["constraints_held"])}, all certified={summary["all_certified"]}, '
+        f'cost={summary["cost"]:.4e}, solve median/max={summary["solve_time_ms"]["median"]:.2f}/'
+        f'{summary["solve_time_ms"]["max"]:.2f} ms, latency median/max='
+        f'{summary["latency_ms"]["median"]:.2f}/{summary["latency_ms"]["max"]:.2f} ms')
+    return '\n'.join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``python -m ccoc_ros.demo`` (``make demo``)."""
+    parser = argparse.ArgumentParser(prog='ccoc-demo', description=__doc__.splitlines()[1])
+    parser.add_argument('--scenario', default='paper_gamma')
+    parser.add_argument('--out', type=Path, default=Path('runs/demo'))
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--timeout', type=float, default=300.0)
+    args = parser.parse_args(argv)
+    try:
+        summary = run_demo(args.scenario, args.out, seed=args.seed, timeout=args.timeout)
+    except (RuntimeError, OSError) as exc:
+        sys.stderr.write(f'demo failed: {exc}\n')
+        return 1
+    print(f'wrote {args.out / "summary.json"}')
+    return 0 if summary['success'] and summary['all_certified'] else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,323 @@
+"""
+Receding-horizon planner: re-solve the chance-constrained problem over the remaining horizon.
+
+At step ``k`` (``k`` steps flown) with state ``x(k)`` the planner solves the scenario's tail
+from ``k`` targets ``k+1 .. N`` and commands the first input of the plan. This class holds no
+ROS code: the planner node wraps exactly :meth:`RecedingHorizonPlanner.make_step`.
+
+Risk across re-plans (``RiskMode.CARRY``, the default): the plan applied at step ``j`` gave
+risk ``r_{j+1}`` to the half-spaces of step ``j+1``; once that step is flown the risk is spent,
+and the plan made at step ``k`` gets ``alpha - sum_{s <= k} r_s`` for steps ``k+1 .. N``. The
+risks given to the steps actually flown then add up to at most ``alpha`` over the closed loop,
+which is the budget of the joint constraint (Boole's inequality across the re-plans).
+``RiskMode.FRESH`` gives every re-plan the full ``alpha`` (the per-plan guarantee only).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import enum
+import time
+
+from ccoc_ros.api import compiled, parse_allocation, parse_method, solve
+from ccoc_ros.errors import CcocError, ConfigError
+from ccoc_ros.problem import Scenario
+from ccoc_ros.result import Allocation, Method, Solution
+from ccoc_ros.validation import finite_number, integer
+import numpy as np
+
+
+class RiskMode(enum.Enum):
+    """How the joint risk budget is shared across re-plans."""
+
+    CARRY = 'carry'
+    """Subtract the risk earlier plans gave to the steps already flown (joint guarantee)."""
+
+    FRESH = 'fresh'
+    """Give every re-plan the full alpha (per-plan guarantee only)."""
+
+
+class Fallback(enum.Enum):
+    """Where a command came from when the solve did not give a certified plan."""
+
+    NONE = 'none'
+    """The command is the first input of a certified plan computed for this step."""
+
+    PREVIOUS_PLAN = 'previous_plan'
+    """The next input of the last certified plan."""
+
+    ZERO = 'zero'
+    """No certified plan was ever available: coast (zero input)."""
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """
+    Planner settings (validated).
+
+    Parameters
+    ----------
+    method : Method or str
+        ``vp`` (default), ``cantelli`` or ``gaussian``.
+    allocation : Allocation or str
+        Lambda-step (default ``improved``).
+    alpha : float, optional
+        Joint violation level (default: the scenario's).
+    risk_mode : RiskMode or str
+        ``carry`` (default) or ``fresh``.
+    max_iterations : int, optional
+        ACS iteration limit (default: the scenario's).
+    time_limit : float, optional
+        ACS wall-time budget per solve, s (default: none).
+
+    """
+
+    method: Method = Method.VP
+    allocation: Allocation = Allocation.IMPROVED
+    alpha: float | None = None
+    risk_mode: RiskMode = RiskMode.CARRY
+    max_iterations: int | None = None
+    time_limit: float | None = None
+
+    def __post_init__(self) -> None:
+        method = parse_method(self.method)
+        if method not in (Method.VP, Method.CANTELLI, Method.GAUSSIAN):
+            raise ConfigError('method', 'the planner runs vp, cantelli or gaussian, not '
+                              f'{method.value}')
+        object.__setattr__(self, 'method', method)
+        object.__setattr__(self, 'allocation', parse_allocation(self.allocation))
+        try:
+            object.__setattr__(self, 'risk_mode', RiskMode(getattr(self.risk_mode, 'value',
+                                                                   self.risk_mode)))
+        except ValueError:
+            raise ConfigError('risk_mode', f'unknown risk mode {self.risk_mode!r}; expected carry '
+                              'or fresh') from None
+        if self.max_iterations is not None:
+            integer(self.max_iterations, 'max_iterations', low=1)
+        if self.time_limit is not None:
+            finite_number(self.time_limit, 'time_limit', low=0.0, strict_low=True)
+
+
+@dataclass(frozen=True)
+class PlanStep:
+    """
+    What the planner decided at one step.
+
+    Attributes
+    ----------
+    step : int
+        Index ``k`` of the step whose input is commanded (0-based).
+    command : ndarray, shape (m,)
+        Input to apply, always in the admissible set.
+    fallback : Fallback
+    solution : Solution or None
+        The solve of this step (None when the step was past the horizon).
+    plan : ndarray, shape (N - k, m) or None
+        Remaining plan the command comes from.
+    predicted : ndarray, shape (N - k + 1, n) or None
+        Mean trajectory of that plan from ``x(k)``.
+    risk_budget : float
+        Alpha given to this solve.
+    risk_spent : float
+        Risk given by earlier plans to the steps flown so far.
+    risk_planned : float
+        Risk the commanded plan gives to the remaining steps.
+    solve_time_s : float
+    reason : str
+        Why the solve failed, if it did.
+
+    """
+
+    step: int
+    command: np.ndarray
+    fallback: Fallback
+    solution: Solution | None
+    plan: np.ndarray | None
+    predicted: np.ndarray | None
+    risk_budget: float
+    risk_spent: float
+    risk_planned: float
+    solve_time_s: float
+    reason: str = ''
+
+    @property
+    def certified(self) -> bool:
+        """Tell whether the command comes from a certified plan computed for this step."""
+        return self.fallback is Fallback.NONE
+
+
+@dataclass
+class _Active:
+    """The certified plan whose inputs are being flown."""
+
+    start: int                  # step it was computed at
+    inputs: np.ndarray          # (N - start, m)
+    risk_by_step: np.ndarray    # (N - start,) risk given to the targets of steps start+1 ..
+
+
+@dataclass
+class _State:
+    spent: float = 0.0
+    accounted: int = 0          # steps whose risk has been added to ``spent``
+    active: _Active | None = None
+    history_lost: bool = False  # a step was flown without a certified plan
+    last_step: int = -1
+    solves: int = 0
+    failures: int = 0
+    log: list[str] = field(default_factory=list)
+
+
+class RecedingHorizonPlanner:
+    """
+    Shrinking-horizon MPC around VP-ACS (or another ACS bound).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The full-horizon problem; steps are counted from its start.
+    config : PlannerConfig
+    precompile : bool
+        Compile the U-step of every remaining horizon now (start-up), not on the first state.
+
+    """
+
+    def __init__(self, scenario: Scenario, config: PlannerConfig | None = None, *,
+                 precompile: bool = True) -> None:
+        self.scenario = scenario
+        self.config = config or PlannerConfig()
+        self.alpha = scenario.alpha if self.config.alpha is None else float(self.config.alpha)
+        bound = {Method.VP: 'vp', Method.CANTELLI: 'cantelli', Method.GAUSSIAN: 'gaussian'}
+        from ccoc_ros.bounds import parse_bound
+        parse_bound(bound[self.config.method]).check_alpha(self.alpha)
+        if self.config.method is Method.GAUSSIAN and not scenario.model.gaussian:
+            raise ConfigError('method', 'the exact Gaussian quantile needs a Gaussian model')
+        self._tails = [scenario.tail(k) for k in range(scenario.horizon)]
+        self._state = _State()
+        if precompile:
+            self.warm_up()
+
+    def warm_up(self) -> None:
+        """
+        Compile every remaining-horizon problem and solve each once (start-up, not first state).
+
+        The solves start from the mean trajectory of the first plan; their answers are
+        discarded and the episode state is left untouched.
+        """
+        x = self.scenario.x0
+        first = solve(self._tails[0], method=self.config.method,
+                      allocation=self.config.allocation, alpha=self.alpha)
+        path = (self.scenario.mean_trajectory(first.inputs) if first.ok
+                else np.repeat(x[None], self.horizon + 1, axis=0))
+        for k, tail in enumerate(self._tails[1:], start=1):
+            compiled(tail)
+            try:
+                solve(tail, method=self.config.method, allocation=self.config.allocation,
+                      x0=path[k], alpha=self.alpha)
+            except CcocError:
+                pass
+
+    @property
+    def horizon(self) -> int:
+        """Count the steps (N)."""
+        return self.scenario.horizon
+
+    @property
+    def risk_spent(self) -> float:
+        """Risk given by earlier plans to the steps flown so far."""
+        return self._state.spent
+
+    @property
+    def history_lost(self) -> bool:
+        """Tell whether a step was flown without a certified plan (closed-loop bound void)."""
+        return self._state.history_lost
+
+    def reset(self) -> None:
+        """Forget the episode (risk spent, last certified plan)."""
+        self._state = _State()
+
+    def _account(self, k: int) -> None:
+        """Add the risk of the steps flown up to ``k`` under the active plan."""
+        st = self._state
+        while st.accounted < k:
+            flown = st.accounted + 1          # target step just reached
+            if st.active is not None and st.active.start < flown:
+                idx = flown - st.active.start - 1
+                if idx < st.active.risk_by_step.size:
+                    st.spent += float(st.active.risk_by_step[idx])
+            else:
+                st.history_lost = True
+            st.accounted += 1
+
+    def make_step(self, k: int, x: np.ndarray) -> PlanStep:
+        """
+        Plan from state ``x`` at step ``k`` and return the command.
+
+        Parameters
+        ----------
+        k : int
+            Steps flown so far, ``0 <= k < N``.
+        x : ndarray, shape (n,)
+            Current state (m, m/s for CWH).
+
+        Returns
+        -------
+        PlanStep
+            Never raises for a bad solve: failures fall back to the last certified plan, or to
+            zero input, and say why.
+
+        Raises
+        ------
+        ConfigError
+            ``k`` outside the horizon or ``x`` of the wrong size or not finite.
+
+        """
+        k = integer(k, 'step', low=0)
+        if k >= self.horizon:
+            raise ConfigError('step', f'expected 0 <= step < {self.horizon}, got {k!r}')
+        x = np.asarray(x, dtype=float)
+        if x.shape != (self.scenario.n,) or not np.all(np.isfinite(x)):
+            raise ConfigError('state', f'expected {self.scenario.n} finite numbers')
+        st = self._state
+        if st.last_step < 0 and k > 0:
+            # Joined mid-episode (e.g. restarted): the risk of the steps flown is unknown.
+            st.accounted = k
+            st.history_lost = True
+        self._account(k)
+        st.last_step = k
+        budget = self.alpha - st.spent if self.config.risk_mode is RiskMode.CARRY else self.alpha
+        tail = self._tails[k]
+        start = time.perf_counter()
+        sol: Solution | None = None
+        reason = ''
+        try:
+            if budget <= 0.0:
+                raise ConfigError('alpha', f'risk budget exhausted ({budget:.3g} left)')
+            sol = solve(tail, method=self.config.method, allocation=self.config.allocation,
+                        x0=x, alpha=budget, max_iterations=self.config.max_iterations,
+                        time_limit=self.config.time_limit)
+            reason = sol.reason
+        except CcocError as exc:   # e.g. a budget the bound cannot certify
+            reason = str(exc)
+        elapsed = time.perf_counter() - start
+        st.solves += 1
+        if sol is not None and sol.ok:
+            risk_by_step = np.bincount(compiled(tail).moments.step - 1, weights=sol.risk,
+                                       minlength=tail.horizon)
+            st.active = _Active(k, sol.inputs, risk_by_step)
+            return PlanStep(k, self.scenario.inputs.project(sol.inputs[0]), Fallback.NONE, sol,
+                            sol.inputs, tail.mean_trajectory(sol.inputs, x), budget, st.spent,
+                            sol.risk_bound, elapsed)
+        st.failures += 1
+        if sol is not None and not reason:
+            reason = sol.status.value
+        if st.active is not None and k - st.active.start < st.active.inputs.shape[0]:
+            rest = st.active.inputs[k - st.active.start:]
+            command = self.scenario.inputs.project(rest[0])
+            return PlanStep(k, command, Fallback.PREVIOUS_PLAN, sol, rest,
+                            tail.mean_trajectory(rest, x), budget, st.spent,
+                            float(np.sum(st.active.risk_by_step[k - st.active.start:])), elapsed,
+                            reason)
+        st.active = None
+        zero = self.scenario.inputs.project(np.zeros(self.scenario.m))
+        return PlanStep(k, zero, Fallback.ZERO, sol, None, None, budget, st.spent, float('nan'),
+                        elapsed, reason)

@@ -1,0 +1,273 @@
+"""
+ROS 2 planner node: receding-horizon VP-ACS on the deputy's state.
+
+Subscribes ``nav_msgs/Odometry`` (deputy position and velocity in the chief's Hill frame,
+metres and m/s). For a state stamped at ``t = k T`` (sim time, ``T`` the scenario's period) it
+re-solves over the remaining steps and publishes the first input as
+``geometry_msgs/Vector3Stamped``: a velocity impulse in m/s (N s per kg) along the Hill axes
+``x`` radial, ``y`` along-track, ``z`` cross-track, stamped with the state's stamp. It also
+publishes the predicted mean trajectory (``nav_msgs/Path``), the target sets
+(``visualization_msgs/MarkerArray``) and ``diagnostic_msgs/DiagnosticArray`` on
+``/diagnostics``. The numerics are :class:`ccoc_ros.planner.RecedingHorizonPlanner`.
+
+Run: ``ros2 run ccoc_ros planner_node --ros-args --params-file config/planner.yaml`` or
+``python -m ccoc_ros.planner_node --ros-args -p scenario:=paper_gamma``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path as FsPath
+import sys
+import time
+
+from ccoc_ros.errors import CcocError, ConfigError
+from ccoc_ros.planner import PlannerConfig, RecedingHorizonPlanner
+from ccoc_ros.ros_common import declare, from_stamp, LATCHED, Param, RELIABLE, run
+from ccoc_ros.scenario import load_scenario
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped, Vector3Stamped
+from nav_msgs.msg import Odometry, Path
+import numpy as np
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from visualization_msgs.msg import MarkerArray
+
+PARAMS = [
+    Param('scenario', 'paper_gamma', 'Scenario YAML path or shipped name (structural)',
+          read_only=True),
+    Param('method', 'vp', 'Tail bound: vp, cantelli or gaussian'),
+    Param('allocation', 'improved', 'Lambda-step: improved, paper or refined'),
+    Param('alpha', 0.0, "Joint violation level; 0 uses the scenario's", 0.0, 1.0),
+    Param('risk_mode', 'carry', 'carry: subtract the risk of flown steps; fresh: full alpha '
+          'at every re-plan'),
+    Param('max_iterations', 0, "ACS iteration limit; 0 uses the scenario's", 0, 10000),
+    Param('solve_time_limit', 0.0, 'ACS wall-time budget per solve, s; 0 for none', 0.0, 60.0),
+    Param('max_state_age', 90.0, 'Reject states older than this on the node clock, s; 0 off',
+          0.0, 1e6),
+    Param('state_topic', '/deputy/odom', 'Deputy state (nav_msgs/Odometry)', read_only=True),
+    Param('command_topic', '/deputy/cmd_dv', 'Delta-v command (geometry_msgs/Vector3Stamped)',
+          read_only=True),
+    Param('path_topic', '/planner/path', 'Predicted mean trajectory', read_only=True),
+    Param('markers_topic', '/planner/targets', 'Target sets for RViz', read_only=True),
+    Param('frame_id', 'chief_hill', "The chief's Hill frame of states and commands",
+          read_only=True),
+    Param('report_file', '', 'Append one JSON line per decision to this file; empty for none',
+          read_only=True),
+]
+_CONFIG_PARAMS = ('method', 'allocation', 'alpha', 'risk_mode', 'max_iterations',
+                  'solve_time_limit')
+
+
+def _config(values: dict) -> PlannerConfig:
+    return PlannerConfig(method=values['method'], allocation=values['allocation'],
+                         alpha=values['alpha'] or None, risk_mode=values['risk_mode'],
+                         max_iterations=values['max_iterations'] or None,
+                         time_limit=values['solve_time_limit'] or None)
+
+
+class PlannerNode(Node):
+    """
+    Thin adapter from Odometry to :meth:`RecedingHorizonPlanner.make_step` and back.
+
+    Parameters
+    ----------
+    **kwargs
+        Passed to ``rclpy.node.Node`` (``context``, ``parameter_overrides``, ...).
+
+    """
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('planner', **kwargs)
+        self.values = declare(self, PARAMS)
+        self.scenario = load_scenario(self.values['scenario'])
+        self.config = _config(self.values)
+        start = time.perf_counter()
+        self.planner = RecedingHorizonPlanner(self.scenario, self.config)   # compiles now
+        self.compile_s = time.perf_counter() - start
+        self.add_on_set_parameters_callback(self._on_set)
+        self.cmd_pub = self.create_publisher(Vector3Stamped, self.values['command_topic'],
+                                             RELIABLE)
+        self.path_pub = self.create_publisher(Path, self.values['path_topic'], RELIABLE)
+        self.marker_pub = self.create_publisher(MarkerArray, self.values['markers_topic'], LATCHED)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE)
+        self.create_subscription(Odometry, self.values['state_topic'], self._on_state, RELIABLE)
+        self.rejected: dict[str, int] = {}
+        self.decisions = 0
+        self.last = None
+        self._last_stamp = -math.inf
+        self._report = (FsPath(self.values['report_file']).open('a')
+                        if self.values['report_file'] else None)
+        self.marker_pub.publish(self._markers())
+        self.get_logger().info(
+            f'planner ready: {self.scenario.name}, N={self.scenario.horizon}, '
+            f'{self.config.method.value}/{self.config.allocation.value}, '
+            f'alpha={self.planner.alpha:g}, compiled in {self.compile_s * 1e3:.0f} ms')
+
+    # -- parameters -------------------------------------------------------------------------
+    def _on_set(self, params) -> SetParametersResult:
+        values = dict(self.values)
+        for p in params:
+            if p.name in _CONFIG_PARAMS:
+                values[p.name] = p.value
+            elif p.name in ('max_state_age', 'use_sim_time'):
+                continue
+            elif p.name in self.values:
+                return SetParametersResult(successful=False, reason=(
+                    f'{p.name} is structural (it shapes the compiled problem or the topics): '
+                    'restart the node to change it'))
+        try:
+            config = _config(values)
+            planner = RecedingHorizonPlanner(self.scenario, config, precompile=False)
+        except (CcocError, ValueError, TypeError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self.values = values
+        self.config = config
+        planner._state = self.planner._state          # keep the episode's risk accounting
+        self.planner = planner
+        return SetParametersResult(successful=True)
+
+    # -- input checks -----------------------------------------------------------------------
+    def _reject(self, why: str, detail: str) -> None:
+        self.rejected[why] = self.rejected.get(why, 0) + 1
+        self.get_logger().warn(f'state rejected ({why}): {detail}', throttle_duration_sec=5.0)
+        self._publish_diagnostics(DiagnosticStatus.WARN, f'state rejected: {why}')
+
+    def _step_of(self, msg: Odometry) -> int | None:
+        if msg.header.frame_id != self.values['frame_id']:
+            self._reject('frame', f'frame_id {msg.header.frame_id!r}, expected '
+                         f'{self.values["frame_id"]!r}')
+            return None
+        p, v = msg.pose.pose.position, msg.twist.twist.linear
+        x = np.array([p.x, p.y, p.z, v.x, v.y, v.z], dtype=float)
+        if not np.all(np.isfinite(x)):
+            self._reject('non_finite', 'position or velocity is NaN or Inf')
+            return None
+        t = from_stamp(msg.header.stamp)
+        period = self.scenario.period
+        k = int(round(t / period))
+        if abs(t - k * period) > 1e-3 * period:
+            self._reject('stamp', f'stamp {t:.3f} s is not on a step (period {period:g} s)')
+            return None
+        if k >= self.scenario.horizon or k < 0:
+            self._reject('after_final_step', f'stamp {t:.3f} s is step {k}, the horizon has '
+                         f'{self.scenario.horizon} steps')
+            return None
+        if k == 0 and t < self._last_stamp:
+            self.planner.reset()                        # a new episode starts
+            self._last_stamp = -math.inf
+        if t <= self._last_stamp:
+            self._reject('out_of_order', f'stamp {t:.3f} s is not after {self._last_stamp:.3f} s')
+            return None
+        age = self.values['max_state_age']
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if age > 0.0 and now - t > age:
+            self._reject('stale', f'state is {now - t:.1f} s old (max_state_age {age:g} s)')
+            return None
+        self._last_stamp = t
+        self._x = x
+        return k
+
+    # -- the work ---------------------------------------------------------------------------
+    def _on_state(self, msg: Odometry) -> None:
+        try:
+            k = self._step_of(msg)
+        except Exception as exc:   # never let a malformed message kill the node
+            self._reject('malformed', str(exc))
+            return
+        if k is None:
+            return
+        step = self.planner.make_step(k, self._x)
+        self.last = step
+        self.decisions += 1
+        cmd = Vector3Stamped()
+        cmd.header.stamp = msg.header.stamp
+        cmd.header.frame_id = self.values['frame_id']
+        cmd.vector.x, cmd.vector.y, cmd.vector.z = (float(v) for v in step.command)
+        self.cmd_pub.publish(cmd)
+        if step.predicted is not None:
+            self.path_pub.publish(self._path(step.predicted, msg.header.stamp, k))
+        level = DiagnosticStatus.OK if step.certified else DiagnosticStatus.ERROR
+        message = ('certified plan' if step.certified
+                   else f'fallback {step.fallback.value}: {step.reason}')
+        if step.certified and self.planner.history_lost:
+            level, message = DiagnosticStatus.WARN, 'certified plan; earlier steps uncertified'
+        self._publish_diagnostics(level, message)
+        if not step.certified:
+            self.get_logger().error(f'step {k}: {message}', throttle_duration_sec=5.0)
+        if self._report is not None:
+            sol = step.solution
+            self._report.write(json.dumps({
+                'step': k, 'certified': step.certified, 'fallback': step.fallback.value,
+                'command': step.command.tolist(), 'solve_time_ms': step.solve_time_s * 1e3,
+                'iterations': None if sol is None else sol.iterations,
+                'cost': None if sol is None or not sol.ok else sol.cost,
+                'risk_budget': step.risk_budget, 'risk_spent': step.risk_spent,
+                'risk_planned': step.risk_planned, 'reason': step.reason}) + '\n')
+            self._report.flush()
+
+    # -- messages ---------------------------------------------------------------------------
+    def _path(self, predicted: np.ndarray, stamp, k: int) -> Path:
+        path = Path()
+        path.header.stamp = stamp
+        path.header.frame_id = self.values['frame_id']
+        base = from_stamp(stamp)
+        for j, x in enumerate(predicted):
+            pose = PoseStamped()
+            t = base + j * self.scenario.period
+            pose.header.stamp.sec = int(t)
+            pose.header.stamp.nanosec = int(round((t - int(t)) * 1e9)) % 1_000_000_000
+            pose.header.frame_id = self.values['frame_id']
+            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = (
+                float(x[0]), float(x[1]), float(x[2]))
+            pose.pose.orientation.w = 1.0
+            path.poses.append(pose)
+        return path
+
+    def _markers(self) -> MarkerArray:
+        """Line-of-sight cone (steps before the last) and the final box, as line lists."""
+        from ccoc_ros.markers import target_markers
+        return target_markers(self.scenario, self.values['frame_id'])
+
+    def _publish_diagnostics(self, level: int, message: str) -> None:
+        step = self.last
+        sol = None if step is None else step.solution
+        values = {
+            'status': 'none' if sol is None else sol.status.value,
+            'certified': str(bool(step is not None and step.certified)).lower(),
+            'fallback': 'none' if step is None else step.fallback.value,
+            'cost': '' if sol is None or not sol.ok else f'{sol.cost:.6e}',
+            'iterations': '' if sol is None else str(sol.iterations),
+            'solve_time_ms': '' if step is None else f'{step.solve_time_s * 1e3:.3f}',
+            'risk_spent': f'{self.planner.risk_spent:.6g}',
+            'risk_remaining': f'{self.planner.alpha - self.planner.risk_spent:.6g}',
+            'risk_planned': '' if step is None else f'{step.risk_planned:.6g}',
+            'step': '' if step is None else str(step.step),
+            'messages_rejected': str(sum(self.rejected.values())),
+            **{f'rejected_{k}': str(v) for k, v in sorted(self.rejected.items())},
+        }
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status.append(DiagnosticStatus(
+            level=level, name='ccoc_ros/planner', message=message, hardware_id='planner',
+            values=[KeyValue(key=k, value=v) for k, v in values.items()]))
+        self.diag_pub.publish(arr)
+
+    def close(self) -> None:
+        """Flush the report file."""
+        if self._report is not None:
+            self._report.close()
+            self._report = None
+
+
+def main(args=None) -> int:
+    """Console entry point ``planner_node``."""
+    return run(PlannerNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
+
+
+__all__ = ['PlannerNode', 'main', 'ConfigError']

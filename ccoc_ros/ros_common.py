@@ -1,0 +1,151 @@
+"""
+Pieces shared by the ROS 2 nodes: parameter tables, stamps, QoS and the process entry point.
+
+Only the node modules import this; the numerical core stays free of ROS.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+import signal
+import sys
+from typing import Any, Callable, Sequence
+
+from builtin_interfaces.msg import Time as TimeMsg
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+# Commands and states are few and must all arrive: reliable, and deep enough for a burst.
+RELIABLE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
+                      reliability=ReliabilityPolicy.RELIABLE)
+# Target-set markers are static: late joiners (RViz, Foxglove) get the last message.
+LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                     reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+@dataclass(frozen=True)
+class Param:
+    """
+    One declared parameter: name, default, description and optional numeric range.
+
+    Parameters
+    ----------
+    name : str
+    default : bool, int, float or str
+    description : str
+    low, high : float, optional
+        Inclusive range for numbers (set on the descriptor, enforced by rclpy).
+    read_only : bool
+        Structural parameters that cannot change while the node runs.
+
+    """
+
+    name: str
+    default: Any
+    description: str
+    low: float | None = None
+    high: float | None = None
+    read_only: bool = False
+
+    def descriptor(self) -> ParameterDescriptor:
+        """Build the rclpy descriptor."""
+        desc = ParameterDescriptor(name=self.name, description=self.description,
+                                   read_only=self.read_only)
+        if self.low is not None or self.high is not None:
+            if isinstance(self.default, bool):
+                pass
+            elif isinstance(self.default, int):
+                desc.integer_range = [IntegerRange(from_value=int(self.low),
+                                                   to_value=int(self.high), step=1)]
+            elif isinstance(self.default, float):
+                desc.floating_point_range = [FloatingPointRange(from_value=float(self.low),
+                                                                to_value=float(self.high),
+                                                                step=0.0)]
+        return desc
+
+
+def declare(node: Node, params: Sequence[Param]) -> dict[str, Any]:
+    """
+    Declare a table of parameters and return their values by name.
+
+    Parameters
+    ----------
+    node : Node
+        The node to declare them on.
+    params : sequence of Param
+        The table.
+
+    Returns
+    -------
+    dict
+
+    """
+    for p in params:
+        node.declare_parameter(p.name, p.default, p.descriptor())
+    return {p.name: node.get_parameter(p.name).value for p in params}
+
+
+def to_stamp(seconds: float) -> TimeMsg:
+    """Convert seconds to a ``builtin_interfaces/Time``."""
+    sec = math.floor(seconds)
+    return TimeMsg(sec=int(sec), nanosec=int(round((seconds - sec) * 1e9)) % 1_000_000_000)
+
+
+def from_stamp(stamp: TimeMsg) -> float:
+    """Convert a ``builtin_interfaces/Time`` to seconds."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def run(make_node: Callable[[], Node], args: Sequence[str] | None = None,
+        done: Callable[[Node], bool] | None = None) -> int:
+    """
+    Entry point of a node process: spin until shutdown, exit 0 on SIGINT and SIGTERM.
+
+    Parameters
+    ----------
+    make_node : callable
+        Builds the node (after ``rclpy.init``).
+    args : sequence of str, optional
+        Command line (default ``sys.argv``), including ``--ros-args ...``.
+    done : callable, optional
+        ``done(node)`` ends the spin loop when it returns True (e.g. the episode is over).
+
+    Returns
+    -------
+    int
+        The process exit status.
+
+    """
+    rclpy.init(args=list(sys.argv if args is None else args))
+    # rclpy turns SIGINT into KeyboardInterrupt; make SIGTERM end the process the same way.
+    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    node = None
+    status = 0
+    try:
+        node = make_node()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not (done is not None and done(node)):
+            executor.spin_once(timeout_sec=0.05)
+        status = getattr(node, 'exit_status', 0)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        status = 0
+    except Exception as exc:  # bad configuration: one line, non-zero status
+        from ccoc_ros.errors import CcocError
+        if not isinstance(exc, CcocError):
+            raise
+        sys.stderr.write(f'{exc}\n')
+        status = 2
+    finally:
+        if node is not None:
+            close = getattr(node, 'close', None)
+            if close is not None:
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status

@@ -1,0 +1,246 @@
+"""
+ROS 2 simulator node: CWH (or any scenario) dynamics with a freshly sampled ``B(k)`` per step.
+
+Publishes the deputy state as ``nav_msgs/Odometry`` stamped with the simulated time
+``t_k = k T`` and ``/clock`` (``rosgraph_msgs/Clock``) so that other nodes can run with
+``use_sim_time``; consumes ``geometry_msgs/Vector3Stamped`` delta-v commands (m/s, Hill frame).
+A command outside the admissible set is saturated (with a warning).
+
+Modes: ``lockstep`` (default) publishes the state, waits for the command stamped with that
+state's time (coasting with zero input after ``command_timeout`` seconds, and saying so),
+applies it and advances one period; ``realtime`` advances every ``T / real_time_factor``
+seconds with the last command received for the step. At the end of the horizon it reports per
+step which half-spaces held and whether the docking box was reached, then exits (or starts the
+next of ``episodes``). The numerics are :class:`ccoc_ros.simulator.Simulator`.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+import sys
+import time
+
+from ccoc_ros.ros_common import declare, from_stamp, Param, RELIABLE, run, to_stamp
+from ccoc_ros.scenario import load_scenario
+from ccoc_ros.simulator import Simulator
+from geometry_msgs.msg import Vector3Stamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rosgraph_msgs.msg import Clock
+
+PARAMS = [
+    Param('scenario', 'paper_gamma', 'Scenario YAML path or shipped name', read_only=True),
+    Param('seed', 0, 'Seed of the B(k) draws (episode e uses seed + e)', 0, 2 ** 31 - 1,
+          read_only=True),
+    Param('initial_state', [0.0], 'Initial state override (n numbers); [0.0] for the '
+          "scenario's", read_only=True),
+    Param('mode', 'lockstep', 'lockstep or realtime', read_only=True),
+    Param('real_time_factor', 10.0, 'Simulated seconds per wall second in realtime mode',
+          0.001, 1e6, read_only=True),
+    Param('command_timeout', 5.0, 'Lockstep: coast with zero input after this many wall '
+          'seconds without a command', 0.01, 3600.0),
+    Param('startup_timeout', 30.0, 'Wait this long (wall s) for a state subscriber and a '
+          'command publisher before the first state', 0.0, 3600.0),
+    Param('startup_settle', 0.5, 'Wall s to wait after both topics matched before the first '
+          'state', 0.0, 60.0),
+    Param('episodes', 1, 'Episodes to fly before exiting', 1, 1_000_000, read_only=True),
+    Param('exit_on_done', True, 'Exit when the episodes are flown', read_only=True),
+    Param('state_topic', '/deputy/odom', 'Deputy state (nav_msgs/Odometry)', read_only=True),
+    Param('command_topic', '/deputy/cmd_dv', 'Delta-v command (geometry_msgs/Vector3Stamped)',
+          read_only=True),
+    Param('frame_id', 'chief_hill', "The chief's Hill frame", read_only=True),
+    Param('child_frame_id', 'deputy', 'Frame of the deputy body', read_only=True),
+    Param('result_file', '', 'Write the episode results as JSON here; empty for none',
+          read_only=True),
+]
+
+
+class SimNode(Node):
+    """
+    Thin adapter around :class:`Simulator` with a lockstep or real-time clock.
+
+    Parameters
+    ----------
+    **kwargs
+        Passed to ``rclpy.node.Node``.
+
+    """
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('sim', **kwargs)
+        self.values = declare(self, PARAMS)
+        self.scenario = load_scenario(self.values['scenario'])
+        if self.values['mode'] not in ('lockstep', 'realtime'):
+            from ccoc_ros.errors import ConfigError
+            raise ConfigError('mode',
+                              f'expected lockstep or realtime, got {self.values["mode"]!r}')
+        x0 = list(self.values['initial_state'])
+        self.x0 = None if x0 == [0.0] else np.array(x0, dtype=float)
+        if self.x0 is not None and self.x0.shape != (self.scenario.n,):
+            from ccoc_ros.errors import DimensionError
+            raise DimensionError('initial_state',
+                                 f'expected {self.scenario.n} numbers, got {len(x0)}')
+        self.sim = Simulator(self.scenario, self.values['seed'])
+        self.state_pub = self.create_publisher(Odometry, self.values['state_topic'], RELIABLE)
+        self.clock_pub = self.create_publisher(Clock, '/clock', QoSProfile(depth=10))
+        self.cmd_sub = self.create_subscription(Vector3Stamped, self.values['command_topic'],
+                                                self._on_command, RELIABLE)
+        self.episode = 0
+        self.results: list[dict] = []
+        self.finished = False
+        self.exit_status = 0
+        self._command: np.ndarray | None = None
+        self._latency: list[float | None] = []
+        self._timed_out: list[bool] = []
+        self._published_at = 0.0
+        self._waiting = False
+        self._started = time.monotonic()
+        self._matched_at: float | None = None
+        self._ignored = 0
+        self.sim.reset(self.x0, seed=self.values['seed'])
+        period = (self.scenario.period / self.values['real_time_factor']
+                  if self.values['mode'] == 'realtime' else 0.002)
+        self.timer = self.create_timer(period, self._tick)
+        self.get_logger().info(f'sim ready: {self.scenario.name}, {self.values["mode"]}, '
+                               f'seed {self.values["seed"]}')
+
+    # -- commands ---------------------------------------------------------------------------
+    def _on_command(self, msg: Vector3Stamped) -> None:
+        try:
+            u = np.array([msg.vector.x, msg.vector.y, msg.vector.z], dtype=float)
+            t = from_stamp(msg.header.stamp)
+        except Exception as exc:   # never crash on a malformed message
+            self._ignore(f'malformed command: {exc}')
+            return
+        if msg.header.frame_id != self.values['frame_id']:
+            self._ignore(f'command in frame {msg.header.frame_id!r}, expected '
+                         f'{self.values["frame_id"]!r}')
+            return
+        expected = self.sim.k * self.scenario.period
+        if not self._waiting or abs(t - expected) > 1e-6 * max(1.0, self.scenario.period):
+            self._ignore(f'command stamped {t:.3f} s, waiting for {expected:.3f} s')
+            return
+        if not np.all(np.isfinite(u)):
+            self.get_logger().warn('non-finite command: applying zero on those axes',
+                                   throttle_duration_sec=5.0)
+        if self._latency[-1] is None:       # state published -> first command received
+            self._latency[-1] = (time.monotonic() - self._published_at) * 1e3
+        self._command = u
+
+    def _ignore(self, why: str) -> None:
+        self._ignored += 1
+        self.get_logger().warn(why, throttle_duration_sec=5.0)
+
+    # -- stepping ---------------------------------------------------------------------------
+    def _ready(self) -> bool:
+        """Before the first state: wait (up to startup_timeout) until the planner is there."""
+        if self.sim.k > 0 or self._waiting or self.episode > 0:
+            return True
+        # Both directions matched (not merely known in the graph): the first state and the
+        # first command are then delivered at once, not after a DDS resend.
+        matched = (self.state_pub.get_subscription_count() > 0
+                   and self.cmd_sub.get_publisher_count() > 0)
+        now = time.monotonic()
+        if matched and self._matched_at is None:
+            self._matched_at = now
+        # Discovery is not symmetric: the planner's writer may learn of our reader a little
+        # later than we learn of it (measured: the first command then takes ~150 ms).
+        settled = self._matched_at is not None and now - self._matched_at >= self.values[
+            'startup_settle']
+        return settled or now - self._started > self.values['startup_timeout']
+
+    def _publish_state(self) -> None:
+        t = self.sim.k * self.scenario.period
+        stamp = to_stamp(t)
+        self.clock_pub.publish(Clock(clock=stamp))
+        msg = Odometry()
+        msg.header.stamp = stamp
+        msg.header.frame_id = self.values['frame_id']
+        msg.child_frame_id = self.values['child_frame_id']
+        x = self.sim.x
+        msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = (
+            float(x[0]), float(x[1]), float(x[2]))
+        msg.pose.pose.orientation.w = 1.0
+        msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.linear.z = (
+            float(x[3]), float(x[4]), float(x[5]))
+        self._command = None
+        self._latency.append(None)
+        self._published_at = time.monotonic()
+        self._waiting = True
+        self.state_pub.publish(msg)
+
+    def _tick(self) -> None:
+        if self.finished or not self._ready():
+            return
+        if not self._waiting:
+            self._publish_state()
+            return
+        lockstep = self.values['mode'] == 'lockstep'
+        waited = time.monotonic() - self._published_at
+        late = waited > self.values['command_timeout']
+        timed_out = self._command is None and (not lockstep or late)
+        if lockstep and self._command is None and not timed_out:
+            return
+        if timed_out:
+            self.get_logger().warn(f'step {self.sim.k}: no command after {waited:.2f} s, '
+                                   'coasting with zero input')
+        u = np.zeros(self.scenario.m) if self._command is None else self._command
+        rec = self.sim.make_step(u)
+        self._timed_out.append(bool(timed_out))
+        if rec.saturated:
+            self.get_logger().warn(f'step {rec.step}: command {rec.requested.tolist()} saturated '
+                                   f'to {rec.applied.tolist()}')
+        self._waiting = False
+        if self.sim.done:
+            self._finish_episode()
+        else:
+            self._publish_state()
+
+    def _finish_episode(self) -> None:
+        res = self.sim.result()
+        steps = []
+        for rec, lat, late in zip(self.sim.records, self._latency, self._timed_out):
+            steps.append({'step': rec.step, 'state': rec.state.tolist(),
+                          'requested': rec.requested.tolist(), 'applied': rec.applied.tolist(),
+                          'saturated': rec.saturated, 'timed_out': late,
+                          'multipliers': rec.xi.tolist(),
+                          'next_state': rec.next_state.tolist(), 'held': rec.held.tolist(),
+                          'latency_ms': lat})
+        summary = {'episode': self.episode, 'seed': self.values['seed'] + self.episode,
+                   'success': res.success, 'docked': res.docked, 'steps': res.steps,
+                   'cost': res.cost, 'constraints_held': res.constraints_held,
+                   'commands_ignored': self._ignored, 'per_step': steps}
+        self.results.append(summary)
+        for s in steps:
+            broken = [i for i, h in enumerate(s['held']) if not h]
+            held = f'half-spaces {broken} violated' if broken else 'all half-spaces held'
+            self.get_logger().info(f'episode {self.episode} step {s["step"] + 1}: {held}')
+        self.get_logger().info(f'episode {self.episode}: success={res.success} '
+                               f'docked={res.docked} cost={res.cost:.6e}')
+        if self.values['result_file']:
+            path = Path(self.values['result_file'])
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(path.suffix + '.tmp')
+            tmp.write_text(json.dumps({'scenario': self.scenario.name, 'episodes': self.results},
+                                      indent=1))
+            tmp.replace(path)
+        self.episode += 1
+        if self.episode >= self.values['episodes']:
+            self.finished = self.values['exit_on_done']
+            if not self.finished:
+                self.timer.cancel()
+            return
+        self.sim.reset(self.x0, seed=self.values['seed'] + self.episode)
+        self._latency, self._timed_out = [], []
+
+
+def main(args=None) -> int:
+    """Console entry point ``sim_node``."""
+    return run(SimNode, args, done=lambda node: node.finished)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

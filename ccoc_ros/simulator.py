@@ -1,0 +1,284 @@
+"""
+Simulation of the scenario's dynamics with ``B(k)`` freshly sampled at every step.
+
+``Simulator.make_step(u)`` applies one (saturated) input with a new draw of the random control
+matrix (and process noise), records which half-spaces held, and advances one period. No ROS
+code: the simulator node wraps exactly these calls, and :func:`closed_loop` runs the planner
+and the simulator together for Monte Carlo studies.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ccoc_ros.errors import ConfigError
+from ccoc_ros.problem import plan_cost, Scenario
+from ccoc_ros.random_model import psd_factor
+import numpy as np
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """
+    One simulated step.
+
+    Attributes
+    ----------
+    step : int
+        Index ``k`` of the input applied (the state moves from ``x(k)`` to ``x(k+1)``).
+    state : ndarray, shape (n,)
+        ``x(k)``.
+    requested : ndarray, shape (m,)
+        Command received.
+    applied : ndarray, shape (m,)
+        Command after saturation to the admissible set.
+    saturated : bool
+    xi : ndarray, shape (p,)
+        Sampled random coordinates of ``B(k)`` (column multipliers for the paper's models).
+    b : ndarray, shape (n, m)
+        The sampled control matrix.
+    next_state : ndarray, shape (n,)
+        ``x(k+1)``.
+    held : ndarray of bool, shape (q_{k+1},)
+        Which half-spaces of step ``k+1`` hold at ``x(k+1)``.
+
+    """
+
+    step: int
+    state: np.ndarray
+    requested: np.ndarray
+    applied: np.ndarray
+    saturated: bool
+    xi: np.ndarray
+    b: np.ndarray
+    next_state: np.ndarray
+    held: np.ndarray
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """
+    Outcome of one episode.
+
+    Attributes
+    ----------
+    success : bool
+        Every half-space of every step held (the joint constraint), which includes reaching
+        the docking box at the last step.
+    steps : int
+    constraints_held : list of bool
+        Per step ``1 .. N``: all its half-spaces held.
+    docked : bool
+        The final step's half-spaces held.
+    cost : float
+        The scenario's cost of the applied inputs.
+    states : ndarray, shape (steps + 1, n)
+    inputs : ndarray, shape (steps, m)
+        Applied inputs.
+
+    """
+
+    success: bool
+    steps: int
+    constraints_held: list[bool]
+    docked: bool
+    cost: float
+    states: np.ndarray
+    inputs: np.ndarray
+
+
+class Simulator:
+    """
+    Propagate ``x(k+1) = A(k) x(k) + B(k) u(k) (+ w(k))`` with ``B(k)`` sampled every step.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The problem.
+    seed : int or None
+        Seed of the random draws.
+
+    """
+
+    def __init__(self, scenario: Scenario, seed: int | None = 0) -> None:
+        self.scenario = scenario
+        self.seed = seed
+        self._rng = np.random.default_rng(seed)
+        self._noise_factors = (None if scenario.noise_cov is None
+                               else [psd_factor(c) for c in scenario.noise_cov])
+        self.reset()
+
+    def reset(self, x0: np.ndarray | None = None, seed: int | None = None) -> np.ndarray:
+        """
+        Start a new episode.
+
+        Parameters
+        ----------
+        x0 : ndarray, shape (n,), optional
+            Initial state (default: the scenario's).
+        seed : int, optional
+            Re-seed the random draws.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+
+        """
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        x = self.scenario.x0 if x0 is None else np.asarray(x0, dtype=float)
+        if x.shape != (self.scenario.n,) or not np.all(np.isfinite(x)):
+            raise ConfigError('x0', f'expected {self.scenario.n} finite numbers')
+        self.k = 0
+        self.x = x.copy()
+        self.records: list[StepRecord] = []
+        return self.x.copy()
+
+    @property
+    def done(self) -> bool:
+        """Tell whether the horizon has been flown."""
+        return self.k >= self.scenario.horizon
+
+    def make_step(self, u: np.ndarray) -> StepRecord:
+        """
+        Apply one input and advance one period.
+
+        Parameters
+        ----------
+        u : ndarray, shape (m,)
+            Command; non-finite entries are treated as zero, the rest saturated to the
+            admissible set (``StepRecord.saturated`` says so).
+
+        Returns
+        -------
+        StepRecord
+
+        """
+        sc = self.scenario
+        if self.done:
+            raise ConfigError('step', f'the episode is over ({sc.horizon} steps flown)')
+        u = np.asarray(u, dtype=float).reshape(-1)
+        if u.shape != (sc.m,):
+            raise ConfigError('command', f'expected {sc.m} numbers, got {u.shape[0]}')
+        finite = np.where(np.isfinite(u), u, 0.0)
+        applied = sc.inputs.project(finite)
+        saturated = bool(not np.all(np.isfinite(u)) or np.any(np.abs(applied - finite) > 1e-12))
+        k = self.k
+        xi = sc.model.samplers[k](self._rng, 1)[0]
+        b = sc.model.offset[k] + np.einsum('l,lnm->nm', xi, sc.model.basis[k])
+        x_next = sc.a[k] @ self.x + b @ applied
+        if self._noise_factors is not None:
+            x_next = x_next + self._rng.standard_normal(sc.n) @ self._noise_factors[k]
+        held = sc.g[k] @ x_next <= sc.h[k]
+        rec = StepRecord(k, self.x.copy(), u.copy(), applied, saturated, xi, b, x_next.copy(),
+                         held)
+        self.records.append(rec)
+        self.x = x_next
+        self.k += 1
+        return rec
+
+    def result(self) -> EpisodeResult:
+        """Summarise the episode so far."""
+        held = [bool(np.all(r.held)) for r in self.records]
+        inputs = (np.stack([r.applied for r in self.records]) if self.records
+                  else np.zeros((0, self.scenario.m)))
+        states = np.stack([self.records[0].state] + [r.next_state for r in self.records]) \
+            if self.records else self.x[None].copy()
+        docked = bool(self.done and held and held[-1])
+        return EpisodeResult(bool(self.done and all(held)), len(self.records), held, docked,
+                             plan_cost(self.scenario.cost, inputs) if self.records else 0.0,
+                             states, inputs)
+
+
+@dataclass(frozen=True)
+class ClosedLoopResult:
+    """
+    Monte Carlo of the closed loop (planner + simulator, no ROS).
+
+    Attributes
+    ----------
+    episodes : int
+    satisfaction : float
+        Fraction of episodes meeting the joint constraint.
+    ci_low, ci_high : float
+        Clopper-Pearson 95% interval.
+    mean_cost : float
+        Mean cost of the applied inputs.
+    open_loop_cost : float
+        Cost of the first plan (the open-loop solution from ``x0``).
+    certified_steps, fallback_steps : int
+        Steps whose command came from a fresh certified plan / from a fallback.
+    solve_time_ms : dict
+        ``median`` and ``max`` of the per-step solve times.
+    fallbacks : list of str
+        Reasons of the fallbacks (deduplicated).
+
+    """
+
+    episodes: int
+    satisfaction: float
+    ci_low: float
+    ci_high: float
+    mean_cost: float
+    open_loop_cost: float
+    certified_steps: int
+    fallback_steps: int
+    solve_time_ms: dict[str, float]
+    fallbacks: list[str] = field(default_factory=list)
+
+
+def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
+                config=None) -> ClosedLoopResult:
+    """
+    Fly the scenario many times with the receding-horizon planner and sampled ``B(k)``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The problem.
+    episodes : int
+        Number of episodes.
+    seed : int
+        Episode ``e`` uses seed ``seed + e``.
+    config : PlannerConfig, optional
+        Planner settings.
+
+    Returns
+    -------
+    ClosedLoopResult
+
+    """
+    from scipy.stats import binomtest
+
+    from ccoc_ros.planner import RecedingHorizonPlanner
+    from ccoc_ros.validation import integer
+
+    episodes = integer(episodes, 'episodes', low=1)
+    planner = RecedingHorizonPlanner(scenario, config)
+    sim = Simulator(scenario, seed)
+    ok, costs, times = 0, [], []
+    certified = fallback = 0
+    reasons: set[str] = set()
+    open_loop = float('nan')
+    for e in range(episodes):
+        planner.reset()
+        x = sim.reset(seed=seed + e)
+        while not sim.done:
+            step = planner.make_step(sim.k, x)
+            times.append(step.solve_time_s * 1e3)
+            if step.certified:
+                certified += 1
+            else:
+                fallback += 1
+                reasons.add(f'{step.fallback.value}: {step.reason}')
+            if e == 0 and sim.k == 0 and step.solution is not None and step.solution.ok:
+                open_loop = step.solution.cost
+            x = sim.make_step(step.command).next_state
+        res = sim.result()
+        ok += int(res.success)
+        costs.append(res.cost)
+    ci = binomtest(ok, episodes).proportion_ci(confidence_level=0.95, method='exact')
+    return ClosedLoopResult(episodes, ok / episodes, float(ci.low), float(ci.high),
+                            float(np.mean(costs)), open_loop, certified, fallback,
+                            {'median': float(np.median(times)), 'max': float(np.max(times))},
+                            sorted(reasons))

@@ -1,0 +1,18 @@
+# Defaults of planner_node: ros2 run ccoc_ros planner_node --ros-args --params-file config/planner.yaml
+planner:
+  ros__parameters:
+    use_sim_time: true           # follow the simulator's /clock (states are stamped in sim time)
+    scenario: paper_gamma        # YAML path or shipped name (structural: fixed while running)
+    method: vp                   # vp | cantelli | gaussian
+    allocation: improved         # improved | paper | refined
+    alpha: 0.0                   # 0: the scenario's (0.15)
+    risk_mode: carry             # carry: subtract risk spent on flown steps | fresh: full alpha
+    max_iterations: 0            # 0: the scenario's
+    solve_time_limit: 0.0        # s per solve; 0: none
+    max_state_age: 90.0          # s of the node clock; 0: accept any age
+    state_topic: /deputy/odom
+    command_topic: /deputy/cmd_dv
+    path_topic: /planner/path
+    markers_topic: /planner/targets
+    frame_id: chief_hill
+    report_file: ''

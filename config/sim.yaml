@@ -1,0 +1,18 @@
+# Defaults of sim_node: ros2 run ccoc_ros sim_node --ros-args --params-file config/sim.yaml
+sim:
+  ros__parameters:
+    scenario: paper_gamma
+    seed: 0                      # B(k) draws; episode e uses seed + e
+    initial_state: [0.0]         # [0.0]: the scenario's; else n numbers
+    mode: lockstep               # lockstep | realtime
+    real_time_factor: 10.0       # realtime mode: simulated seconds per wall second
+    command_timeout: 5.0         # lockstep: wall s before coasting with zero input
+    startup_timeout: 30.0        # wall s to wait for the planner before the first state
+    startup_settle: 0.5          # wall s between both topics matching and the first state
+    episodes: 1
+    exit_on_done: true
+    state_topic: /deputy/odom
+    command_topic: /deputy/cmd_dv
+    frame_id: chief_hill
+    child_frame_id: deputy
+    result_file: ''

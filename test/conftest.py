@@ -1,7 +1,18 @@
-"""Shared fixtures: the paper's two scenarios, loaded once per session."""
+"""Shared fixtures: the paper's scenarios, and a private rclpy context per test."""
+
+import os
+import random
+import time
 
 from ccoc_ros import load_scenario
 import pytest
+
+# DDS stays on this machine, on a domain of its own (make test sets one; pytest run directly
+# gets a random one).
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.pop('ROS_STATIC_PEERS', None)
+os.environ.pop('ROS_LOCALHOST_ONLY', None)
+os.environ.setdefault('ROS_DOMAIN_ID', str(random.SystemRandom().randrange(1, 100)))
 
 
 @pytest.fixture(scope='session')
@@ -12,3 +23,24 @@ def gamma():
 @pytest.fixture(scope='session')
 def beta():
     return load_scenario('paper_beta')
+
+
+@pytest.fixture
+def ros_context():
+    """Give the test a fresh rclpy Context (no signal handlers), shut down afterwards."""
+    rclpy = pytest.importorskip('rclpy')
+    from rclpy.context import Context
+    ctx = Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    ctx.try_shutdown()
+
+
+def spin_until(executor, predicate, timeout=20.0):
+    """Spin ``executor`` until ``predicate()`` is true or ``timeout`` seconds pass."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        executor.spin_once(timeout_sec=0.02)
+    return predicate()

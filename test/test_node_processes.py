@@ -1,0 +1,161 @@
+"""The nodes as separate processes over DDS: demo, restart, signals, colcon and ros2 run."""
+
+import json
+import os
+from pathlib import Path
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+pytest.importorskip('rclpy')
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def start(module, *params, **kw):
+    args = [sys.executable, '-m', f'ccoc_ros.{module}', '--ros-args']
+    for p in params:
+        args += ['-p', p]
+    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            cwd=ROOT, **kw)
+
+
+def wait_for_line(proc, text, timeout=60.0):
+    end = time.monotonic() + timeout
+    seen = []
+    os.set_blocking(proc.stdout.fileno(), False)
+    while time.monotonic() < end:
+        line = proc.stdout.readline()
+        if line:
+            seen.append(line)
+            if text in line:
+                return seen
+        elif proc.poll() is not None:
+            break
+        else:
+            time.sleep(0.02)
+    raise AssertionError(f'{text!r} not seen; output:\n' + ''.join(seen))
+
+
+def test_demo_two_processes(tmp_path):
+    from ccoc_ros.demo import run_demo
+    summary = run_demo('paper_gamma', tmp_path, quiet=True,
+                       domain=int(os.environ['ROS_DOMAIN_ID']))
+    assert summary['success'] and summary['all_certified'] and summary['steps'] == 5
+    assert summary['exit_codes'] == {'sim': 0, 'planner': 0}
+    for key in ('cost', 'constraints_held', 'solve_time_ms', 'latency_ms'):
+        assert key in summary
+    assert summary['latency_ms']['max'] < 5000 and summary['timed_out_steps'] == 0
+    saved = json.loads((tmp_path / 'summary.json').read_text())
+    assert saved['success'] is True
+
+
+@pytest.mark.parametrize('module,ready', [('planner_node', 'planner ready'),
+                                          ('sim_node', 'sim ready')])
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_signals_exit_cleanly(module, ready, sig):
+    proc = start(module, 'startup_timeout:=600.0' if module == 'sim_node' else 'alpha:=0.0')
+    try:
+        wait_for_line(proc, ready)
+        proc.send_signal(sig)
+        assert proc.wait(20) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def test_bad_parameter_exits_with_a_one_line_error():
+    proc = start('planner_node', 'scenario:=nowhere.yaml')
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 2
+    assert 'no scenario file' in out and 'Traceback' not in out
+
+
+def test_planner_restarted_mid_episode_picks_up(tmp_path):
+    result = tmp_path / 'episode.json'
+    sim = start('sim_node', 'mode:=realtime', 'real_time_factor:=30.0',
+                f'result_file:={result}')
+    first = start('planner_node', 'use_sim_time:=true', f'report_file:={tmp_path / "a.jsonl"}')
+    second = None
+    try:
+        wait_for_line(first, 'planner ready')
+        report = tmp_path / 'a.jsonl'
+        end = time.monotonic() + 60
+
+        def planned():
+            return report.exists() and len(report.read_text().splitlines()) >= 2
+
+        while time.monotonic() < end and not planned():
+            time.sleep(0.05)
+        assert len(report.read_text().splitlines()) == 2          # steps 0 and 1 planned
+        first.send_signal(signal.SIGTERM)
+        assert first.wait(20) == 0
+        second = start('planner_node', 'use_sim_time:=true',
+                       f'report_file:={tmp_path / "b.jsonl"}')
+        assert sim.wait(120) == 0
+    finally:
+        for p in (sim, first, second):
+            if p is not None and p.poll() is None:
+                p.send_signal(signal.SIGINT)
+                p.wait(20)
+    episode = json.loads(result.read_text())['episodes'][0]
+    assert episode['steps'] == 5
+    later = [json.loads(line) for line in (tmp_path / 'b.jsonl').read_text().splitlines()]
+    assert later and later[0]['step'] >= 2 and all(d['certified'] for d in later)
+    assert later[-1]['step'] == 4
+
+
+@pytest.fixture(scope='module')
+def colcon_install(tmp_path_factory):
+    colcon = shutil.which('colcon') or str(Path(sys.executable).parent / 'colcon')
+    if not Path(colcon).exists():
+        pytest.skip('colcon is not installed')
+    ws = tmp_path_factory.mktemp('ws')
+    src = ws / 'src' / 'ccoc_ros'
+    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(
+        '.venv', '.git', 'runs', 'build', 'install', 'log', '__pycache__', '*.egg-info'))
+    env = dict(os.environ, PATH=f'{Path(sys.executable).parent}:{os.environ["PATH"]}')
+    run = subprocess.run([colcon, 'build', '--packages-select', 'ccoc_ros'], cwd=ws, env=env,
+                         capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stdout + run.stderr
+    return ws / 'install' / 'ccoc_ros'
+
+
+def test_colcon_build_gives_what_ros2_run_needs(colcon_install):
+    prefix = colcon_install
+    assert (prefix / 'share/ament_index/resource_index/packages/ccoc_ros').is_file()
+    assert (prefix / 'share/ccoc_ros/package.xml').is_file()
+    assert (prefix / 'share/ccoc_ros/config/planner.yaml').is_file()
+    assert (prefix / 'share/ccoc_ros/config/scenarios/paper_gamma.yaml').is_file()
+    # What `ros2 run ccoc_ros planner_node` does: find the prefix through the ament index,
+    # then exactly one executable file of that name under <prefix>/lib/ccoc_ros.
+    env = dict(os.environ, AMENT_PREFIX_PATH=f'{prefix}:{sys.prefix}')
+    found = subprocess.run(
+        [sys.executable, '-c', 'from ament_index_python.packages import get_package_prefix;'
+         'print(get_package_prefix("ccoc_ros"))'], env=env, capture_output=True, text=True)
+    assert Path(found.stdout.strip()) == prefix
+    for exe in ('planner_node', 'sim_node'):
+        matches = [p for p in (prefix / 'lib' / 'ccoc_ros').iterdir()
+                   if p.name == exe and os.access(p, os.X_OK) and p.is_file()]
+        assert len(matches) == 1, exe
+
+
+def test_installed_planner_node_starts(colcon_install, tmp_path):
+    prefix = colcon_install
+    site = next((prefix / 'lib').glob('python3*/site-packages'))
+    env = dict(os.environ, AMENT_PREFIX_PATH=f'{prefix}:{sys.prefix}',
+               PYTHONPATH=f'{site}:{os.environ.get("PYTHONPATH", "")}')
+    proc = subprocess.Popen([str(prefix / 'lib/ccoc_ros/planner_node'), '--ros-args',
+                             '--params-file', str(prefix / 'share/ccoc_ros/config/planner.yaml')],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=env, cwd=tmp_path)
+    try:
+        wait_for_line(proc, 'planner ready')
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(20) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()

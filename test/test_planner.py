@@ -1,0 +1,101 @@
+"""Receding-horizon planner (no ROS): risk accounting, fallbacks, validation."""
+
+from ccoc_ros import ConfigError, load_scenario
+from ccoc_ros.paper import paper_config
+from ccoc_ros.planner import Fallback, PlannerConfig, RecedingHorizonPlanner, RiskMode
+from ccoc_ros.simulator import Simulator
+import numpy as np
+import pytest
+
+
+@pytest.fixture(scope='module')
+def planner(gamma):
+    return RecedingHorizonPlanner(gamma)
+
+
+def test_first_step_is_the_open_loop_solution(gamma, planner):
+    from ccoc_ros import solve
+    planner.reset()
+    step = planner.make_step(0, gamma.x0)
+    assert step.certified and step.fallback is Fallback.NONE
+    np.testing.assert_allclose(step.command, solve(gamma).inputs[0], atol=1e-12)
+    assert step.risk_budget == pytest.approx(0.15) and step.risk_spent == 0.0
+    assert step.predicted.shape == (6, 6) and step.plan.shape == (5, 3)
+
+
+def test_risk_of_flown_steps_is_carried(gamma, planner):
+    planner.reset()
+    sim = Simulator(gamma, seed=3)
+    x = sim.reset()
+    spent = []
+    for k in range(gamma.horizon):
+        step = planner.make_step(k, x)
+        assert step.certified
+        assert step.risk_budget == pytest.approx(0.15 - step.risk_spent)
+        assert step.risk_spent + step.risk_planned <= 0.15 + 1e-12
+        spent.append(step.risk_spent)
+        x = sim.make_step(step.command).next_state
+    assert np.all(np.diff(spent) >= 0) and spent[-1] <= 0.15
+    assert not planner.history_lost
+
+
+def test_fresh_mode_gives_full_alpha(gamma):
+    p = RecedingHorizonPlanner(gamma, PlannerConfig(risk_mode='fresh'), precompile=False)
+    p.make_step(0, gamma.x0)
+    step = p.make_step(1, gamma.mean_trajectory(p.make_step(0, gamma.x0).plan)[1])
+    assert step.risk_budget == 0.15
+
+
+def test_infeasible_state_falls_back_to_zero_then_to_the_last_plan(gamma, planner):
+    planner.reset()
+    far = np.array([60.0, 0.0, 25.0, 0.0, 0.0, 0.0])
+    step = planner.make_step(0, far)
+    assert step.fallback is Fallback.ZERO and not step.certified
+    np.testing.assert_array_equal(step.command, np.zeros(3))
+    assert 'infeasible' in step.reason
+    planner.reset()
+    good = planner.make_step(0, gamma.x0)
+    bad = planner.make_step(1, far)
+    assert bad.fallback is Fallback.PREVIOUS_PLAN
+    np.testing.assert_array_equal(bad.command, good.plan[1])
+    assert gamma.inputs.contains(bad.command)
+
+
+def test_joining_mid_episode_marks_the_history_lost(gamma):
+    p = RecedingHorizonPlanner(gamma, precompile=False)
+    x2 = gamma.mean_trajectory(p.make_step(0, gamma.x0).plan)[2]
+    p.reset()
+    step = p.make_step(2, x2)
+    assert step.certified and p.history_lost and step.plan.shape == (3, 3)
+
+
+@pytest.mark.parametrize('kwargs,match', [
+    ({'method': 'scenario'}, 'planner runs vp'), ({'allocation': 'x'}, 'allocation'),
+    ({'risk_mode': 'maybe'}, 'risk mode'), ({'max_iterations': 0}, 'max_iterations'),
+    ({'time_limit': -1.0}, 'time_limit')])
+def test_bad_config(kwargs, match):
+    with pytest.raises(ConfigError, match=match):
+        PlannerConfig(**kwargs)
+
+
+def test_bad_calls(planner):
+    with pytest.raises(ConfigError, match='step'):
+        planner.make_step(5, np.zeros(6))
+    with pytest.raises(ConfigError, match='state'):
+        planner.make_step(0, np.array([np.nan] * 6))
+    with pytest.raises(ConfigError, match='alpha'):
+        RecedingHorizonPlanner(load_scenario('paper_gamma'), PlannerConfig(alpha=0.3),
+                               precompile=False)
+
+
+def test_time_limit():
+    sc = load_scenario(paper_config('gamma'))
+    # Out of time before any certified plan: a reported fallback, never an unchecked command.
+    p = RecedingHorizonPlanner(sc, PlannerConfig(time_limit=1e-6), precompile=False)
+    step = p.make_step(0, sc.x0)
+    assert step.fallback is Fallback.ZERO and 'time limit' in step.reason
+    # A budget that covers the first certified plan keeps the best one found.
+    p = RecedingHorizonPlanner(sc, PlannerConfig(allocation='refined', time_limit=0.05),
+                               precompile=False)
+    assert p.make_step(0, sc.x0).certified
+    assert RiskMode('carry') is RiskMode.CARRY

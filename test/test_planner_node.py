@@ -1,0 +1,179 @@
+"""planner_node over real rclpy and Fast DDS: closed loop, bad messages, parameters."""
+
+import math
+
+from ccoc_ros.planner_node import PlannerNode
+from ccoc_ros.ros_common import LATCHED, RELIABLE, to_stamp
+from ccoc_ros.sim_node import SimNode
+from conftest import spin_until
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import Vector3Stamped
+from nav_msgs.msg import Odometry, Path
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from visualization_msgs.msg import MarkerArray
+
+
+class Probe:
+    """A test node that plays the simulator's part by hand and records what comes back."""
+
+    def __init__(self, ctx):
+        self.node = rclpy.create_node('probe', context=ctx)
+        self.state = self.node.create_publisher(Odometry, '/deputy/odom', RELIABLE)
+        self.clock = self.node.create_publisher(Clock, '/clock', 10)
+        self.commands, self.diagnostics, self.paths, self.markers = [], [], [], []
+        self.node.create_subscription(Vector3Stamped, '/deputy/cmd_dv', self.commands.append,
+                                      RELIABLE)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics.append,
+                                      RELIABLE)
+        self.node.create_subscription(Path, '/planner/path', self.paths.append, RELIABLE)
+        self.node.create_subscription(MarkerArray, '/planner/targets', self.markers.append,
+                                      LATCHED)
+
+    def send(self, t, x, frame='chief_hill', clock=None):
+        self.clock.publish(Clock(clock=to_stamp(t if clock is None else clock)))
+        msg = Odometry()
+        msg.header.stamp = to_stamp(t)
+        msg.header.frame_id = frame
+        p, v = msg.pose.pose.position, msg.twist.twist.linear
+        p.x, p.y, p.z, v.x, v.y, v.z = (float(a) for a in x)
+        self.state.publish(msg)
+
+
+@pytest.fixture
+def setup(ros_context):
+    planner = PlannerNode(context=ros_context,
+                          parameter_overrides=[Parameter('use_sim_time', value=True)])
+    probe = Probe(ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(planner)
+    ex.add_node(probe.node)
+    assert spin_until(ex, lambda: probe.state.get_subscription_count() > 0
+                      and probe.node.count_publishers('/deputy/cmd_dv') > 0
+                      and len(probe.markers) > 0)
+    yield planner, probe, ex
+    ex.shutdown()
+    planner.destroy_node()
+    probe.node.destroy_node()
+
+
+def test_both_nodes_in_one_process_dock(ros_context):
+    planner = PlannerNode(context=ros_context,
+                          parameter_overrides=[Parameter('use_sim_time', value=True)])
+    sim = SimNode(context=ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(planner)
+    ex.add_node(sim)
+    assert spin_until(ex, lambda: sim.finished, timeout=60)
+    res = sim.results[0]
+    assert res['success'] and res['docked'] and all(res['constraints_held'])
+    assert planner.decisions == 5 and planner.rejected == {}
+    assert all(s['latency_ms'] is not None and not s['timed_out'] for s in res['per_step'])
+    ex.shutdown()
+    planner.destroy_node()
+    sim.destroy_node()
+
+
+def test_command_path_markers_and_diagnostics(setup, gamma):
+    planner, probe, ex = setup
+    probe.send(0.0, gamma.x0)
+    assert spin_until(ex, lambda: probe.commands and probe.paths and any(
+        d.status[0].level == DiagnosticStatus.OK for d in probe.diagnostics))
+    cmd = probe.commands[0]
+    assert cmd.header.frame_id == 'chief_hill' and cmd.header.stamp.sec == 0
+    u = np.array([cmd.vector.x, cmd.vector.y, cmd.vector.z])
+    assert gamma.inputs.contains(u) and np.linalg.norm(u) > 0
+    assert len(probe.paths[0].poses) == 6
+    assert probe.markers[0].markers and len(probe.markers[0].markers) == 5
+    ok = [d for d in probe.diagnostics if d.status[0].level == DiagnosticStatus.OK][-1].status[0]
+    values = {kv.key: kv.value for kv in ok.values}
+    assert values['certified'] == 'true' and float(values['solve_time_ms']) > 0
+    assert float(values['risk_remaining']) == pytest.approx(0.15)
+    for key in ('status', 'cost', 'iterations', 'risk_spent', 'messages_rejected'):
+        assert key in values
+
+
+@pytest.mark.parametrize('case,why', [
+    ('nan', 'non_finite'), ('frame', 'frame'), ('stale', 'stale'), ('final', 'after_final_step'),
+    ('off_step', 'stamp'), ('out_of_order', 'out_of_order')])
+def test_bad_states_are_rejected_and_counted(setup, gamma, case, why):
+    planner, probe, ex = setup
+    x = gamma.x0.copy()
+    if case == 'nan':
+        x[1] = math.nan
+        probe.send(0.0, x)
+    elif case == 'frame':
+        probe.send(0.0, x, frame='map')
+    elif case == 'stale':
+        probe.send(60.0, x, clock=600.0)        # 540 s old by the node's (sim) clock
+    elif case == 'final':
+        probe.send(300.0, x)
+    elif case == 'off_step':
+        probe.send(30.0, x)
+    else:
+        probe.send(120.0, gamma.mean_trajectory(np.zeros((5, 3)))[2])
+        assert spin_until(ex, lambda: len(probe.commands) == 1)
+        probe.send(60.0, x)
+    assert spin_until(ex, lambda: planner.rejected.get(why, 0) == 1)
+    expected = 1 if case == 'out_of_order' else 0
+    spin_until(ex, lambda: False, timeout=0.3)
+    assert len(probe.commands) == expected
+    # The node is alive and still plans from a good state.
+    if case == 'out_of_order':
+        probe.send(180.0, gamma.mean_trajectory(np.zeros((5, 3)))[3])
+    else:
+        probe.send(0.0, gamma.x0, clock=0.0)
+    assert spin_until(ex, lambda: len(probe.commands) == expected + 1)
+    last = [d for d in probe.diagnostics if d.status[0].name == 'ccoc_ros/planner'][-1]
+    assert {kv.key: kv.value for kv in last.status[0].values}[f'rejected_{why}'] == '1'
+
+
+def test_infeasible_state_gives_zero_thrust_and_error(setup):
+    planner, probe, ex = setup
+    probe.send(0.0, [60.0, 0.0, 25.0, 0.0, 0.0, 0.0])
+    assert spin_until(ex, lambda: probe.commands and any(
+        d.status[0].level == DiagnosticStatus.ERROR for d in probe.diagnostics))
+    cmd = probe.commands[0].vector
+    assert (cmd.x, cmd.y, cmd.z) == (0.0, 0.0, 0.0)
+    errors = [d for d in probe.diagnostics if d.status[0].level == DiagnosticStatus.ERROR]
+    err = errors[0].status[0]
+    assert 'zero' in err.message and 'infeasible' in err.message
+    assert {kv.key: kv.value for kv in err.values}['certified'] == 'false'
+
+
+def test_parameter_overrides_and_refused_changes(ros_context):
+    node = PlannerNode(context=ros_context, parameter_overrides=[
+        Parameter('method', value='cantelli'), Parameter('allocation', value='paper'),
+        Parameter('alpha', value=0.1)])
+    assert node.config.method.value == 'cantelli' and node.config.allocation.value == 'paper'
+    assert node.planner.alpha == 0.1
+    refused = {
+        'scenario': Parameter('scenario', value='paper_beta'),
+        'frame_id': Parameter('frame_id', value='map'),
+        'alpha': Parameter('alpha', value=0.9),
+        'allocation': Parameter('allocation', value='greedy'),
+        'method': Parameter('method', value='scenario'),
+    }
+    for name, param in refused.items():
+        result = node.set_parameters([param])[0]
+        assert not result.successful, name
+        assert result.reason, name
+    assert 'read-only' in node.set_parameters([refused['scenario']])[0].reason or \
+        'structural' in node.set_parameters([refused['scenario']])[0].reason
+    assert node.set_parameters([Parameter('method', value='vp')])[0].successful
+    assert node.set_parameters([Parameter('alpha', value=0.15)])[0].successful
+    assert node.config.method.value == 'vp' and node.planner.alpha == 0.15
+    vp_refused = node.set_parameters([Parameter('alpha', value=0.5)])[0]
+    assert not vp_refused.successful and '1/6' in vp_refused.reason
+    node.destroy_node()
+
+
+def test_bad_parameter_at_start_is_a_clear_error(ros_context):
+    from ccoc_ros import ConfigError
+    with pytest.raises(ConfigError, match='no scenario file'):
+        PlannerNode(context=ros_context, parameter_overrides=[
+            Parameter('scenario', value='nowhere.yaml')])

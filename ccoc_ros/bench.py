@@ -7,6 +7,7 @@ machine runs it; the paper's table reports 1.87 s (VP, gamma) to 39.6 s (scenari
 
 from __future__ import annotations
 
+import json
 import time
 from typing import Any
 
@@ -24,7 +25,7 @@ def _stats(times: list[float]) -> dict[str, float]:
 
 
 def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
-              mc_samples: int = 100_000) -> dict[str, Any]:
+              mc_samples: int = 100_000, latency_runs: int = 3) -> dict[str, Any]:
     """
     Run the benchmark.
 
@@ -37,6 +38,9 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
         :func:`ccoc_ros.paper.paper_scenario`).
     mc_samples : int
         Trajectories of the Monte Carlo timing.
+    latency_runs : int
+        Closed-loop demo runs (simulator and planner as two processes over DDS) whose
+        state-to-command latency is reported; 0 skips them.
 
     Returns
     -------
@@ -44,7 +48,7 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
         ``methods``: per case and method; ``horizon``: per N; ``monte_carlo``: timing.
 
     """
-    out: dict[str, Any] = {'methods': [], 'horizon': [], 'monte_carlo': []}
+    out: dict[str, Any] = {'methods': [], 'horizon': [], 'monte_carlo': [], 'latency': {}}
     configs = [('vp', 'improved'), ('vp', 'paper'), ('vp', 'refined'), ('cantelli', 'improved'),
                ('cantelli', 'paper'), ('cantelli', 'refined'), ('uniform', 'improved'),
                ('scenario', 'improved')]
@@ -86,7 +90,29 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
                                    'halfspaces': sc.num_halfspaces, 'status': sol.status.value,
                                    'cost': sol.cost, 'iterations': sol.iterations,
                                    'compile_ms': compile_ms, **_stats(times)})
+    if latency_runs > 0:
+        out['latency'] = _latency(latency_runs)
     return out
+
+
+def _latency(runs: int) -> dict[str, Any]:
+    """State stamp to command receipt over ``runs`` demo episodes (wall ms)."""
+    import tempfile
+    from pathlib import Path
+
+    from ccoc_ros.demo import run_demo
+    lat, solve, ok = [], [], 0
+    with tempfile.TemporaryDirectory() as tmp:
+        for r in range(runs):
+            summary = run_demo('paper_gamma', Path(tmp) / str(r), seed=r, quiet=True)
+            ok += int(summary['success'] and summary['all_certified'])
+            episode = json.loads((Path(tmp) / str(r) / 'episode.json').read_text())['episodes'][0]
+            lat += [s['latency_ms'] for s in episode['per_step'] if s['latency_ms'] is not None]
+            lines = (Path(tmp) / str(r) / 'planner.jsonl').read_text().splitlines()
+            solve += [json.loads(line)['solve_time_ms'] for line in lines]
+    return {'runs': runs, 'successful_certified_runs': ok, 'steps': len(lat),
+            'latency_median_ms': float(np.median(lat)), 'latency_max_ms': float(np.max(lat)),
+            'solve_median_ms': float(np.median(solve)), 'solve_max_ms': float(np.max(solve))}
 
 
 def format_bench(result: dict[str, Any]) -> str:
@@ -112,4 +138,12 @@ def format_bench(result: dict[str, Any]) -> str:
             f'{r["N"]:3d} {r["halfspaces"]:4d} {r["allocation"]:9} {r["status"]:10} '
             f'{r["cost"]:11.4e} {r["iterations"]:3d} {r["compile_ms"]:8.1f} '
             f'{r["median_ms"]:8.2f} {r["max_ms"]:8.2f}')
+    lat = result.get('latency')
+    if lat:
+        lines += ['', f'Planner latency, state stamp to command receipt, {lat["runs"]} demo runs '
+                  f'({lat["steps"]} steps, two processes over DDS): median '
+                  f'{lat["latency_median_ms"]:.2f} ms, max {lat["latency_max_ms"]:.2f} ms; solve '
+                  f'median {lat["solve_median_ms"]:.2f} ms, max {lat["solve_max_ms"]:.2f} ms; '
+                  f'{lat["successful_certified_runs"]}/{lat["runs"]} runs docked with every plan '
+                  'certified']
     return '\n'.join(lines)

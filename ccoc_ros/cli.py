@@ -77,6 +77,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help='scenario-approach sample draws')
     p = sub.add_parser('bench', help='solve-time benchmark')
     p.add_argument('--repeats', type=_positive_int, default=50)
+    p.add_argument('--latency-runs', type=_int, default=3, metavar='N',
+                   help='closed-loop demo runs (two node processes) for the latency '
+                   'figures; 0 skips')
+    p.add_argument('--json', action='store_true')
+    p = sub.add_parser('closed-loop', help='Monte Carlo of the receding-horizon planner (no ROS)')
+    p.add_argument('scenario', help='YAML file or shipped name')
+    p.add_argument('--episodes', type=_positive_int, default=500)
+    p.add_argument('--seed', type=_int, default=0)
+    p.add_argument('--method', choices=['vp', 'cantelli', 'gaussian'], default='vp')
+    p.add_argument('--allocation', choices=[a.value for a in Allocation], default='improved')
+    p.add_argument('--risk-mode', choices=['carry', 'fresh'], default='carry')
     p.add_argument('--json', action='store_true')
     return parser
 
@@ -126,6 +137,31 @@ def _solve(args: argparse.Namespace) -> int:
     return 0 if sol.ok else 1
 
 
+def _closed_loop(args: argparse.Namespace) -> int:
+    from dataclasses import asdict
+
+    from ccoc_ros import load_scenario
+    from ccoc_ros.planner import PlannerConfig
+    from ccoc_ros.simulator import closed_loop
+    sc = load_scenario(args.scenario)
+    res = closed_loop(sc, episodes=args.episodes, seed=args.seed, config=PlannerConfig(
+        method=args.method, allocation=args.allocation, risk_mode=args.risk_mode))
+    if args.json:
+        print(json.dumps(asdict(res)))
+        return 0
+    print(f'scenario       {sc.name}, {res.episodes} episodes, {args.method}/{args.allocation}, '
+          f'risk {args.risk_mode}')
+    print(f'satisfaction   {res.satisfaction:.4f} [{res.ci_low:.4f}, {res.ci_high:.4f}] (95% CI)')
+    print(f'steps          {res.certified_steps} certified, {res.fallback_steps} fallbacks')
+    for why in res.fallbacks:
+        print(f'  fallback     {why}')
+    print(f'cost           closed loop mean {res.mean_cost:.4e}, '
+          f'open loop {res.open_loop_cost:.4e}')
+    print(f'solve time     median {res.solve_time_ms["median"]:.2f} ms, '
+          f'max {res.solve_time_ms["max"]:.2f} ms')
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ccoc`` console script."""
     args = build_parser().parse_args(argv)
@@ -140,8 +176,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             for kind, path in paths.items():
                 print(f'wrote {path}')
             return 0
+        if args.command == 'closed-loop':
+            return _closed_loop(args)
         from ccoc_ros.bench import format_bench, run_bench
-        result = run_bench(repeats=args.repeats)
+        result = run_bench(repeats=args.repeats, latency_runs=args.latency_runs)
         print(json.dumps(result) if args.json else format_bench(result))
         return 0
     except CcocError as exc:

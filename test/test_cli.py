@@ -75,3 +75,11 @@ def test_paper_writes_table_and_figures(tmp_path):
     for name in ('gamma_trajectories.png', 'beta_trajectories.png'):
         data = (tmp_path / name).read_bytes()
         assert data[:8] == b'\x89PNG\r\n\x1a\n' and len(data) > 20_000
+
+
+def test_closed_loop_command():
+    run = ccoc('closed-loop', 'paper_gamma', '--episodes', '5', '--json')
+    assert run.returncode == 0, run.stderr
+    out = json.loads(run.stdout)
+    assert out['episodes'] == 5 and out['certified_steps'] + out['fallback_steps'] == 25
+    assert out['satisfaction'] >= 0.8 and out['mean_cost'] > 0

@@ -186,15 +186,36 @@ class RecedingHorizonPlanner:
         self.scenario = scenario
         self.config = config or PlannerConfig()
         self.alpha = scenario.alpha if self.config.alpha is None else float(self.config.alpha)
-        bound = {Method.VP: 'vp', Method.CANTELLI: 'cantelli', Method.GAUSSIAN: 'gaussian'}
-        from ccoc_ros.bounds import parse_bound
-        parse_bound(bound[self.config.method]).check_alpha(self.alpha)
-        if self.config.method is Method.GAUSSIAN and not scenario.model.gaussian:
-            raise ConfigError('method', 'the exact Gaussian quantile needs a Gaussian model')
+        self._check(self.config, self.alpha)
         self._tails = [scenario.tail(k) for k in range(scenario.horizon)]
         self._state = _State()
         if precompile:
             self.warm_up()
+
+    def reconfigure(self, config: PlannerConfig) -> None:
+        """
+        Switch to new settings mid-episode, keeping the risk accounting and compiled problems.
+
+        Parameters
+        ----------
+        config : PlannerConfig
+            New settings; checked against the scenario first (nothing changes on error).
+
+        Raises
+        ------
+        ConfigError
+            The settings do not fit the scenario (e.g. VP with alpha >= 1/6).
+
+        """
+        alpha = self.scenario.alpha if config.alpha is None else float(config.alpha)
+        self._check(config, alpha)
+        self.config, self.alpha = config, alpha
+
+    def _check(self, config: PlannerConfig, alpha: float) -> None:
+        from ccoc_ros.bounds import parse_bound
+        parse_bound(config.method.value).check_alpha(alpha)
+        if config.method is Method.GAUSSIAN and not self.scenario.model.gaussian:
+            raise ConfigError('method', 'the exact Gaussian quantile needs a Gaussian model')
 
     def warm_up(self) -> None:
         """

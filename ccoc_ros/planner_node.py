@@ -100,6 +100,9 @@ class PlannerNode(Node):
         self._report = (FsPath(self.values['report_file']).open('a')
                         if self.values['report_file'] else None)
         self.marker_pub.publish(self._markers())
+        if self.values['max_state_age'] > 0 and not self.get_parameter('use_sim_time').value:
+            self.get_logger().warn('use_sim_time is false: state stamps (simulated time) are '
+                                   'compared with the wall clock by max_state_age')
         self.get_logger().info(
             f'planner ready: {self.scenario.name}, N={self.scenario.horizon}, '
             f'{self.config.method.value}/{self.config.allocation.value}, '
@@ -119,13 +122,11 @@ class PlannerNode(Node):
                     'restart the node to change it'))
         try:
             config = _config(values)
-            planner = RecedingHorizonPlanner(self.scenario, config, precompile=False)
+            self.planner.reconfigure(config)      # keeps the episode's risk accounting
         except (CcocError, ValueError, TypeError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         self.values = values
         self.config = config
-        planner._state = self.planner._state          # keep the episode's risk accounting
-        self.planner = planner
         return SetParametersResult(successful=True)
 
     # -- input checks -----------------------------------------------------------------------

@@ -17,19 +17,23 @@ next of ``episodes``). The numerics are :class:`ccoc_ros.simulator.Simulator`.
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 import sys
 import time
 
+from ccoc_ros.bag import BagWriter
 from ccoc_ros.ros_common import declare, from_stamp, Param, RELIABLE, run, to_stamp
 from ccoc_ros.scenario import load_scenario
 from ccoc_ros.simulator import Simulator
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
-from nav_msgs.msg import Odometry
+from nav_msgs.msg import Odometry, Path as PathMsg
 import numpy as np
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 PARAMS = [
     Param('scenario', 'paper_gamma', 'Scenario YAML path or shipped name', read_only=True),
@@ -55,7 +59,13 @@ PARAMS = [
     Param('child_frame_id', 'deputy', 'Frame of the deputy body', read_only=True),
     Param('result_file', '', 'Write the episode results as JSON here; empty for none',
           read_only=True),
+    Param('log_file', '', 'MCAP log of the run (rosbag2 format); empty: runs/sim-<time>.mcap, '
+          '"off": no log', read_only=True),
 ]
+APPLIED_TOPIC = '/sim/cmd_applied'
+MULTIPLIERS_TOPIC = '/sim/b_multipliers'
+PATH_TOPIC = '/planner/path'
+DIAGNOSTICS_TOPIC = '/diagnostics'
 
 
 class SimNode(Node):
@@ -88,6 +98,15 @@ class SimNode(Node):
         self.clock_pub = self.create_publisher(Clock, '/clock', QoSProfile(depth=10))
         self.cmd_sub = self.create_subscription(Vector3Stamped, self.values['command_topic'],
                                                 self._on_command, RELIABLE)
+        self.applied_pub = self.create_publisher(Vector3Stamped, APPLIED_TOPIC, RELIABLE)
+        self.xi_pub = self.create_publisher(Float64MultiArray, MULTIPLIERS_TOPIC, RELIABLE)
+        self.bag = self._open_log()
+        if self.bag is not None:
+            # The planner's plan and diagnostics go into the same log.
+            self.create_subscription(PathMsg, PATH_TOPIC, lambda m: self._log(PATH_TOPIC, m),
+                                     RELIABLE)
+            self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC,
+                                     lambda m: self._log(DIAGNOSTICS_TOPIC, m), RELIABLE)
         self.episode = 0
         self.results: list[dict] = []
         self.finished = False
@@ -107,8 +126,44 @@ class SimNode(Node):
         self.get_logger().info(f'sim ready: {self.scenario.name}, {self.values["mode"]}, '
                                f'seed {self.values["seed"]}')
 
+    # -- logging ----------------------------------------------------------------------------
+    def _open_log(self) -> BagWriter | None:
+        name = self.values['log_file']
+        if name == 'off':
+            return None
+        path = Path(name or f'runs/sim-{time.strftime("%Y%m%d-%H%M%S")}-{os.getpid()}.mcap')
+        bag = BagWriter(path)
+        clock_qos = QoSProfile(depth=10)
+        for topic, msg_type, qos in (
+                ('/clock', Clock, clock_qos), (self.values['state_topic'], Odometry, RELIABLE),
+                (self.values['command_topic'], Vector3Stamped, RELIABLE),
+                (APPLIED_TOPIC, Vector3Stamped, RELIABLE),
+                (MULTIPLIERS_TOPIC, Float64MultiArray, RELIABLE), (PATH_TOPIC, PathMsg, RELIABLE),
+                (DIAGNOSTICS_TOPIC, DiagnosticArray, RELIABLE)):
+            bag.add_topic(topic, msg_type, qos)
+        self.get_logger().info(f'logging to {path}')
+        return bag
+
+    def _log(self, topic: str, msg, sim_time: float | None = None) -> None:
+        if self.bag is not None:
+            self.bag.write(topic, msg, publish_time_ns=None if sim_time is None
+                           else int(round(sim_time * 1e9)))
+
+    def close(self) -> None:
+        """Finalise the log (summary, statistics, index); safe to call twice."""
+        if self.bag is not None:
+            self.bag.close()
+            self.get_logger().info(f'log closed: {self.bag.path}')
+            self.bag = None
+
+    def destroy_node(self) -> None:
+        """Close the log, then destroy the node."""
+        self.close()
+        super().destroy_node()
+
     # -- commands ---------------------------------------------------------------------------
     def _on_command(self, msg: Vector3Stamped) -> None:
+        self._log(self.values['command_topic'], msg)
         try:
             u = np.array([msg.vector.x, msg.vector.y, msg.vector.z], dtype=float)
             t = from_stamp(msg.header.stamp)
@@ -155,7 +210,9 @@ class SimNode(Node):
     def _publish_state(self) -> None:
         t = self.sim.k * self.scenario.period
         stamp = to_stamp(t)
-        self.clock_pub.publish(Clock(clock=stamp))
+        clock = Clock(clock=stamp)
+        self.clock_pub.publish(clock)
+        self._log('/clock', clock, t)
         msg = Odometry()
         msg.header.stamp = stamp
         msg.header.frame_id = self.values['frame_id']
@@ -171,6 +228,7 @@ class SimNode(Node):
         self._published_at = time.monotonic()
         self._waiting = True
         self.state_pub.publish(msg)
+        self._log(self.values['state_topic'], msg, t)
 
     def _tick(self) -> None:
         if self.finished or not self._ready():
@@ -190,6 +248,20 @@ class SimNode(Node):
         u = np.zeros(self.scenario.m) if self._command is None else self._command
         rec = self.sim.make_step(u)
         self._timed_out.append(bool(timed_out))
+        t = rec.step * self.scenario.period
+        applied = Vector3Stamped()
+        applied.header.stamp = to_stamp(t)
+        applied.header.frame_id = self.values['frame_id']
+        applied.vector.x, applied.vector.y, applied.vector.z = (float(v) for v in rec.applied)
+        xi = Float64MultiArray(data=[float(v) for v in rec.xi])
+        xi.layout.dim = [MultiArrayDimension(label=f'step_{rec.step}', size=len(rec.xi),
+                                             stride=len(rec.xi))]
+        self.applied_pub.publish(applied)
+        self.xi_pub.publish(xi)
+        self._log(APPLIED_TOPIC, applied, t)
+        self._log(MULTIPLIERS_TOPIC, xi, t)
+        if self.bag is not None:
+            self.bag.flush()          # this step is on disk before the next one starts
         if rec.saturated:
             self.get_logger().warn(f'step {rec.step}: command {rec.requested.tolist()} saturated '
                                    f'to {rec.applied.tolist()}')

@@ -17,7 +17,7 @@ setup(
         ('share/' + package_name + '/config/scenarios', glob('config/scenarios/*.yaml')),
     ],
     install_requires=['setuptools', 'numpy', 'scipy', 'cvxpy', 'clarabel', 'PyYAML', 'diptest',
-                      'matplotlib'],
+                      'matplotlib', 'mcap'],
     zip_safe=True,
     maintainer='ccoc_ros developers',
     maintainer_email='ccoc-ros@users.noreply.github.com',
@@ -29,6 +29,7 @@ setup(
             'ccoc = ccoc_ros.cli:main',
             'planner_node = ccoc_ros.planner_node:main',
             'sim_node = ccoc_ros.sim_node:main',
+            'replay = ccoc_ros.replay:main',
         ],
     },
 )

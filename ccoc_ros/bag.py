@@ -248,6 +248,21 @@ class BagWriter:
         self._first = log_time if self._first is None else min(self._first, log_time)
         self._last = max(self._last, log_time)
 
+    def add_metadata(self, name: str, values: dict[str, str]) -> None:
+        """
+        Add a metadata record (e.g. the scenario the run used).
+
+        Parameters
+        ----------
+        name : str
+            Record name.
+        values : dict of str
+            Its key-value pairs.
+
+        """
+        self._check_open()
+        self._writer.add_metadata(name, {str(k): str(v) for k, v in values.items()})
+
     def flush(self) -> None:
         """Close the chunk in progress and push it to the file (and the disk)."""
         self._check_open()
@@ -353,6 +368,33 @@ def _scan(path: str | os.PathLike[str]) -> Iterator[LoggedMessage]:
             pass   # truncated at the point of the kill: everything before it is kept
     out.sort(key=lambda m: m.log_time)
     yield from out
+
+
+def read_metadata(path: str | os.PathLike[str], name: str) -> dict[str, str]:
+    """
+    Read the key-value pairs of the metadata record ``name`` (empty when absent or unreadable).
+
+    Parameters
+    ----------
+    path : str or Path
+        The MCAP file.
+    name : str
+        Record name (``ccoc_ros``, ``rosbag2``).
+
+    Returns
+    -------
+    dict
+
+    """
+    from mcap.records import Metadata
+    with open(path, 'rb') as f:
+        try:
+            for record in StreamReader(f).records:
+                if isinstance(record, Metadata) and record.name == name:
+                    return dict(record.metadata)
+        except Exception:
+            pass
+    return {}
 
 
 def decode(message: LoggedMessage) -> Any:

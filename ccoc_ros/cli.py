@@ -89,6 +89,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--allocation', choices=[a.value for a in Allocation], default='improved')
     p.add_argument('--risk-mode', choices=['carry', 'fresh'], default='carry')
     p.add_argument('--json', action='store_true')
+    p = sub.add_parser('replan', help='re-plan the logged states offline, compare the commands')
+    p.add_argument('log', type=Path, help='MCAP log written by sim_node')
+    p.add_argument('--method', choices=['vp', 'cantelli', 'gaussian'], default='vp')
+    p.add_argument('--allocation', choices=[a.value for a in Allocation], default='improved')
+    p.add_argument('--alpha', type=_float, help="joint violation level (default: the scenario's)")
+    p.add_argument('--risk-mode', choices=['carry', 'fresh'], default='carry')
+    p.add_argument('--tol', type=_float, default=1e-7, help='largest difference accepted, m/s')
+    p.add_argument('--json', action='store_true')
+    p = sub.add_parser('report', help='figures and summary of a logged run')
+    p.add_argument('log', type=Path, help='MCAP log written by sim_node')
+    p.add_argument('--out', type=Path, help='output folder (default: beside the log)')
     return parser
 
 
@@ -137,6 +148,38 @@ def _solve(args: argparse.Namespace) -> int:
     return 0 if sol.ok else 1
 
 
+def _replan(args: argparse.Namespace) -> int:
+    from ccoc_ros.planner import PlannerConfig
+    from ccoc_ros.report import load_run, replan
+    run = load_run(args.log)
+    rows = replan(run, PlannerConfig(method=args.method, allocation=args.allocation,
+                                     alpha=args.alpha, risk_mode=args.risk_mode), tol=args.tol)
+    if args.json:
+        print(json.dumps(rows))
+    else:
+        print(f'{"step":>4} {"logged command [m/s]":>36} {"re-planned [m/s]":>36} {"diff":>9}')
+        for r in rows:
+            logged = ' '.join(f'{v:+.6f}' for v in r['logged']) if r['logged'] else '(none)'
+            print(f'{r["step"]:4d} {logged:>36} '
+                  f'{" ".join(f"{v:+.6f}" for v in r["replanned"]):>36} {r["difference"]:9.2e}')
+        same = sum(r['match'] for r in rows)
+        print(f'{same} of {len(rows)} commands identical within {args.tol:g} m/s')
+    return 0 if all(r['match'] for r in rows) else 1
+
+
+def _report(args: argparse.Namespace) -> int:
+    from ccoc_ros.report import load_run, summary, write_report
+    run = load_run(args.log)
+    paths = write_report(run, args.out or args.log.parent)
+    data = summary(run)
+    print(f'{run.scenario.name}: {"success" if data["success"] else "FAILURE"}, '
+          f'{data["steps"]} steps, cost {data["cost"]:.4e}, '
+          f'{data["certified_steps"]} certified')
+    for path in paths.values():
+        print(f'wrote {path}')
+    return 0
+
+
 def _closed_loop(args: argparse.Namespace) -> int:
     from dataclasses import asdict
 
@@ -178,6 +221,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0
         if args.command == 'closed-loop':
             return _closed_loop(args)
+        if args.command == 'replan':
+            return _replan(args)
+        if args.command == 'report':
+            return _report(args)
         from ccoc_ros.bench import format_bench, run_bench
         result = run_bench(repeats=args.repeats, latency_runs=args.latency_runs)
         print(json.dumps(result) if args.json else format_bench(result))

@@ -89,8 +89,9 @@ def run_demo(scenario: str, out: Path, *, seed: int = 0, timeout: float = 300.0,
 
     """
     out.mkdir(parents=True, exist_ok=True)
-    episode_file, report_file = out / 'episode.json', out / 'planner.jsonl'
-    for f in (episode_file, report_file):
+    episode_file, report_file, log_file = (out / 'episode.json', out / 'planner.jsonl',
+                                           out / 'log.mcap')
+    for f in (episode_file, report_file, log_file):
         f.unlink(missing_ok=True)
     env = ros_env(domain)
     cfg = config_dir()
@@ -101,7 +102,8 @@ def run_demo(scenario: str, out: Path, *, seed: int = 0, timeout: float = 300.0,
     sim = subprocess.Popen(
         [sys.executable, '-m', 'ccoc_ros.sim_node', '--ros-args',
          '--params-file', str(cfg / 'sim.yaml'), '-p', f'scenario:={scenario}',
-         '-p', f'seed:={seed}', '-p', f'result_file:={episode_file}'], env=env)
+         '-p', f'seed:={seed}', '-p', f'result_file:={episode_file}',
+         '-p', f'log_file:={log_file}'], env=env)
     start = time.monotonic()
     try:
         sim.wait(timeout)
@@ -132,6 +134,10 @@ def run_demo(scenario: str, out: Path, *, seed: int = 0, timeout: float = 300.0,
         'wall_time_s': time.monotonic() - start,
         'exit_codes': {'sim': sim_rc, 'planner': planner_rc},
     }
+    if log_file.exists():
+        from ccoc_ros.report import load_run, write_report
+        summary['log'] = str(log_file)
+        summary['report'] = {k: str(v) for k, v in write_report(load_run(log_file), out).items()}
     (out / 'summary.json').write_text(json.dumps(summary, indent=2))
     if not quiet:
         print(format_table(episode, decisions, summary))

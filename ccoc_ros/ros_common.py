@@ -136,8 +136,11 @@ def run(make_node: Callable[[], Node], args: Sequence[str] | None = None,
     except (KeyboardInterrupt, ExternalShutdownException):
         status = 0
     except Exception as exc:  # bad configuration: one line, non-zero status
+        from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+
         from ccoc_ros.errors import CcocError
-        if not isinstance(exc, CcocError):
+        if not isinstance(exc, (CcocError, InvalidParameterTypeException,
+                                InvalidParameterValueException)):
             raise
         sys.stderr.write(f'{exc}\n')
         status = 2

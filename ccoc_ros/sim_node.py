@@ -24,7 +24,7 @@ import time
 
 from ccoc_ros.bag import BagWriter
 from ccoc_ros.ros_common import declare, from_stamp, Param, RELIABLE, run, to_stamp
-from ccoc_ros.scenario import load_scenario
+from ccoc_ros.scenario import load_scenario, resolve_scenario_path
 from ccoc_ros.simulator import Simulator
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
@@ -50,6 +50,7 @@ PARAMS = [
           'command publisher before the first state', 0.0, 3600.0),
     Param('startup_settle', 0.5, 'Wall s to wait after both topics matched before the first '
           'state', 0.0, 60.0),
+    Param('drain_time', 0.3, 'Wall s to keep logging after the last step', 0.0, 60.0),
     Param('episodes', 1, 'Episodes to fly before exiting', 1, 1_000_000, read_only=True),
     Param('exit_on_done', True, 'Exit when the episodes are flown', read_only=True),
     Param('state_topic', '/deputy/odom', 'Deputy state (nav_msgs/Odometry)', read_only=True),
@@ -60,7 +61,7 @@ PARAMS = [
     Param('result_file', '', 'Write the episode results as JSON here; empty for none',
           read_only=True),
     Param('log_file', '', 'MCAP log of the run (rosbag2 format); empty: runs/sim-<time>.mcap, '
-          '"off": no log', read_only=True),
+          '"none": no log', read_only=True),
 ]
 APPLIED_TOPIC = '/sim/cmd_applied'
 MULTIPLIERS_TOPIC = '/sim/b_multipliers'
@@ -118,6 +119,7 @@ class SimNode(Node):
         self._waiting = False
         self._started = time.monotonic()
         self._matched_at: float | None = None
+        self._drain_until: float | None = None
         self._ignored = 0
         self.sim.reset(self.x0, seed=self.values['seed'])
         period = (self.scenario.period / self.values['real_time_factor']
@@ -129,7 +131,7 @@ class SimNode(Node):
     # -- logging ----------------------------------------------------------------------------
     def _open_log(self) -> BagWriter | None:
         name = self.values['log_file']
-        if name == 'off':
+        if name == 'none':
             return None
         path = Path(name or f'runs/sim-{time.strftime("%Y%m%d-%H%M%S")}-{os.getpid()}.mcap')
         bag = BagWriter(path)
@@ -141,6 +143,10 @@ class SimNode(Node):
                 (MULTIPLIERS_TOPIC, Float64MultiArray, RELIABLE), (PATH_TOPIC, PathMsg, RELIABLE),
                 (DIAGNOSTICS_TOPIC, DiagnosticArray, RELIABLE)):
             bag.add_topic(topic, msg_type, qos)
+        source = resolve_scenario_path(self.values['scenario']).read_text()
+        bag.add_metadata('ccoc_ros', {'scenario': self.values['scenario'],
+                                      'scenario_source': source, 'seed': self.values['seed'],
+                                      'mode': self.values['mode']})
         self.get_logger().info(f'logging to {path}')
         return bag
 
@@ -231,6 +237,12 @@ class SimNode(Node):
         self._log(self.values['state_topic'], msg, t)
 
     def _tick(self) -> None:
+        if self._drain_until is not None:
+            if time.monotonic() >= self._drain_until:
+                self._drain_until = None
+                self.finished = self.values['exit_on_done']
+                self.timer.cancel()
+            return
         if self.finished or not self._ready():
             return
         if not self._waiting:
@@ -301,9 +313,9 @@ class SimNode(Node):
             tmp.replace(path)
         self.episode += 1
         if self.episode >= self.values['episodes']:
-            self.finished = self.values['exit_on_done']
-            if not self.finished:
-                self.timer.cancel()
+            # Keep listening a moment so that the planner's path and diagnostics of the last
+            # step, published just after its command, reach the log too.
+            self._drain_until = time.monotonic() + self.values['drain_time']
             return
         self.sim.reset(self.x0, seed=self.values['seed'] + self.episode)
         self._latency, self._timed_out = [], []

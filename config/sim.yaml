@@ -9,6 +9,7 @@ sim:
     command_timeout: 5.0         # lockstep: wall s before coasting with zero input
     startup_timeout: 30.0        # wall s to wait for the planner before the first state
     startup_settle: 0.5          # wall s between both topics matching and the first state
+    drain_time: 0.3              # wall s of logging after the last step
     episodes: 1
     exit_on_done: true
     state_topic: /deputy/odom
@@ -16,3 +17,4 @@ sim:
     frame_id: chief_hill
     child_frame_id: deputy
     result_file: ''
+    log_file: ''                 # MCAP log; '': runs/sim-<time>.mcap, none: no log

@@ -57,7 +57,8 @@ def test_demo_two_processes(tmp_path):
                                           ('sim_node', 'sim ready')])
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_signals_exit_cleanly(module, ready, sig):
-    proc = start(module, 'startup_timeout:=600.0' if module == 'sim_node' else 'alpha:=0.0')
+    proc = start(module, *(['startup_timeout:=600.0', 'log_file:=none'] if module == 'sim_node'
+                           else ['alpha:=0.0']))
     try:
         wait_for_line(proc, ready)
         proc.send_signal(sig)
@@ -77,7 +78,7 @@ def test_bad_parameter_exits_with_a_one_line_error():
 def test_planner_restarted_mid_episode_picks_up(tmp_path):
     result = tmp_path / 'episode.json'
     sim = start('sim_node', 'mode:=realtime', 'real_time_factor:=30.0',
-                f'result_file:={result}')
+                f'result_file:={result}', f'log_file:={tmp_path / "log.mcap"}')
     first = start('planner_node', 'use_sim_time:=true', f'report_file:={tmp_path / "a.jsonl"}')
     second = None
     try:
@@ -159,3 +160,9 @@ def test_installed_planner_node_starts(colcon_install, tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def test_parameter_of_the_wrong_type_is_a_one_line_error():
+    proc = start('sim_node', 'seed:=lots')
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 2 and 'seed' in out and 'Traceback' not in out

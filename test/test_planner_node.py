@@ -61,10 +61,11 @@ def setup(ros_context):
     probe.node.destroy_node()
 
 
-def test_both_nodes_in_one_process_dock(ros_context):
+def test_both_nodes_in_one_process_dock(ros_context, tmp_path):
     planner = PlannerNode(context=ros_context,
                           parameter_overrides=[Parameter('use_sim_time', value=True)])
-    sim = SimNode(context=ros_context)
+    sim = SimNode(context=ros_context, parameter_overrides=[
+        Parameter('log_file', value=str(tmp_path / 'log.mcap'))])
     ex = SingleThreadedExecutor(context=ros_context)
     ex.add_node(planner)
     ex.add_node(sim)

@@ -37,6 +37,7 @@ class FakePlanner:
 
 
 def fly(ctx, overrides, **fake):
+    overrides = {'log_file': 'none', **overrides}
     sim = SimNode(context=ctx, parameter_overrides=[Parameter(k, value=v)
                                                     for k, v in overrides.items()])
     planner = FakePlanner(ctx, **fake)

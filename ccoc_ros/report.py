@@ -1,0 +1,297 @@
+"""
+Reading a simulator log back: audit, re-plan check and the run report (figures and summary).
+
+``load_run`` decodes a log written by ``sim_node`` (states, commands as received and applied,
+sampled multipliers, planner diagnostics, the scenario it ran) and re-simulates the episode
+from the logged multipliers, which also gives the final state. ``replan`` feeds the logged
+states to a fresh planner and compares its commands with the logged ones. ``write_report``
+draws the figures and writes ``summary.md`` and ``summary.json``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from ccoc_ros.bag import decode, read_messages, read_metadata
+from ccoc_ros.errors import ConfigError
+from ccoc_ros.problem import plan_cost, Scenario
+from ccoc_ros.scenario import load_scenario
+import numpy as np
+import yaml
+
+
+@dataclass(frozen=True)
+class RunLog:
+    """
+    One episode decoded from a log (the first episode when there are several).
+
+    Attributes
+    ----------
+    scenario : Scenario
+    states : ndarray, shape (K + 1, n)
+        Logged states ``x(0) .. x(K-1)`` and the re-simulated ``x(K)``.
+    received : dict
+        Step -> command as received (m/s), shape (m,).
+    applied : ndarray, shape (K, m)
+        Commands after saturation.
+    multipliers : ndarray, shape (K, p)
+        Sampled coordinates of ``B(k)``.
+    diagnostics : dict
+        Step -> the planner's diagnostic values for that step.
+    audit_error : float
+        Largest difference between the logged and the re-simulated states (m, m/s).
+    held : list of list of bool
+        Per step ``1 .. K``: which half-spaces held.
+
+    """
+
+    scenario: Scenario
+    states: np.ndarray
+    received: dict[int, np.ndarray]
+    applied: np.ndarray
+    multipliers: np.ndarray
+    diagnostics: dict[int, dict[str, str]]
+    audit_error: float
+    held: list[list[bool]]
+
+    @property
+    def steps(self) -> int:
+        """Count the steps flown."""
+        return int(self.applied.shape[0])
+
+    @property
+    def success(self) -> bool:
+        """Tell whether every half-space of every step held over the full horizon."""
+        return self.steps == self.scenario.horizon and all(all(h) for h in self.held)
+
+
+def load_run(path: str | os.PathLike[str]) -> RunLog:
+    """
+    Decode and re-simulate the first episode of a simulator log.
+
+    Parameters
+    ----------
+    path : str or Path
+        MCAP file written by ``sim_node``.
+
+    Returns
+    -------
+    RunLog
+
+    """
+    meta = read_metadata(path, 'ccoc_ros')
+    if 'scenario_source' not in meta:
+        raise ConfigError('log', f'{path} has no ccoc_ros metadata: not a sim_node log')
+    sc = load_scenario(yaml.safe_load(meta['scenario_source']))
+    period = sc.period
+    states: dict[int, np.ndarray] = {}
+    received: dict[int, np.ndarray] = {}
+    applied: dict[int, np.ndarray] = {}
+    xi: dict[int, np.ndarray] = {}
+    diags: dict[int, dict[str, str]] = {}
+    episode_started = False
+    for m in read_messages(path):
+        if m.type_name == 'nav_msgs/msg/Odometry':
+            msg = decode(m)
+            k = int(round((msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9) / period))
+            if k == 0 and episode_started:
+                break                                   # the second episode starts
+            episode_started = True
+            p, v = msg.pose.pose.position, msg.twist.twist.linear
+            states[k] = np.array([p.x, p.y, p.z, v.x, v.y, v.z])
+        elif m.type_name == 'geometry_msgs/msg/Vector3Stamped':
+            msg = decode(m)
+            k = int(round((msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9) / period))
+            vec = np.array([msg.vector.x, msg.vector.y, msg.vector.z])
+            (applied if m.topic == '/sim/cmd_applied' else received).setdefault(k, vec)
+        elif m.type_name == 'std_msgs/msg/Float64MultiArray':
+            msg = decode(m)
+            k = int(msg.layout.dim[0].label.split('_')[-1]) if msg.layout.dim else len(xi)
+            xi.setdefault(k, np.array(msg.data))
+        elif m.type_name == 'diagnostic_msgs/msg/DiagnosticArray':
+            for status in decode(m).status:
+                if status.name != 'ccoc_ros/planner':
+                    continue
+                values = {kv.key: kv.value for kv in status.values}
+                values['level'] = str(int.from_bytes(status.level, 'little')
+                                      if isinstance(status.level, bytes) else int(status.level))
+                values['message'] = status.message
+                if values.get('step', '') != '' and 'rejected' not in status.message:
+                    diags.setdefault(int(values['step']), values)
+    steps = sorted(applied)
+    count = len(steps)
+    if steps != list(range(count)) or any(k not in xi for k in steps) or 0 not in states:
+        raise ConfigError('log', f'{path}: incomplete episode (steps {steps})')
+    u = np.stack([applied[k] for k in steps]) if count else np.zeros((0, sc.m))
+    mult = np.stack([xi[k] for k in steps]) if count else np.zeros((0, sc.model.dims[2]))
+    x = [states[0]]
+    held = []
+    for k in range(count):
+        b = sc.model.offset[k] + np.einsum('l,lnm->nm', mult[k], sc.model.basis[k])
+        x.append(sc.a[k] @ x[-1] + b @ u[k])
+        held.append((sc.g[k] @ x[-1] <= sc.h[k]).tolist())
+    sim_states = np.stack(x)
+    logged = [k for k in states if k <= count]
+    audit = max((float(np.max(np.abs(states[k] - sim_states[k]))) for k in logged), default=0.0)
+    return RunLog(sc, sim_states, received, u, mult, diags, audit, held)
+
+
+def replan(run: RunLog, config=None, tol: float = 1e-7) -> list[dict[str, Any]]:
+    """
+    Feed the logged states to a fresh planner; compare with the logged commands.
+
+    Parameters
+    ----------
+    run : RunLog
+        The decoded log.
+    config : PlannerConfig, optional
+        Planner settings (default: the planner's defaults, as the demo runs it).
+    tol : float
+        Largest difference (m/s) accepted as identical.
+
+    Returns
+    -------
+    list of dict
+        Per step: ``step``, ``logged``, ``replanned``, ``difference``, ``match``.
+
+    """
+    from ccoc_ros.planner import RecedingHorizonPlanner
+    planner = RecedingHorizonPlanner(run.scenario, config)
+    rows = []
+    for k in range(run.steps):
+        step = planner.make_step(k, run.states[k])
+        logged = run.received.get(k)
+        diff = float('nan') if logged is None else float(np.max(np.abs(step.command - logged)))
+        rows.append({'step': k, 'logged': None if logged is None else logged.tolist(),
+                     'replanned': step.command.tolist(), 'difference': diff,
+                     'match': logged is not None and diff <= tol,
+                     'certified': step.certified})
+    return rows
+
+
+def summary(run: RunLog) -> dict[str, Any]:
+    """Summarise a run: steps, fuel, delta-v per axis, constraint status, solve statistics."""
+    solve = [float(d['solve_time_ms']) for d in run.diagnostics.values()
+             if d.get('solve_time_ms')]
+    certified = sum(d.get('certified') == 'true' for d in run.diagnostics.values())
+    return {
+        'scenario': run.scenario.name, 'steps': run.steps, 'success': run.success,
+        'docked': bool(run.steps == run.scenario.horizon and run.held and all(run.held[-1])),
+        'cost': plan_cost(run.scenario.cost, run.applied) if run.steps else 0.0,
+        'delta_v_per_axis': np.abs(run.applied).sum(axis=0).tolist(),
+        'constraints_held': [bool(all(h)) for h in run.held],
+        'half_spaces_violated': {str(k + 1): [i for i, ok in enumerate(h) if not ok]
+                                 for k, h in enumerate(run.held) if not all(h)},
+        'certified_steps': certified,
+        'solve_time_ms': {'median': float(np.median(solve)) if solve else None,
+                          'max': float(np.max(solve)) if solve else None},
+        'final_state': run.states[-1].tolist(),
+        'audit_error': run.audit_error,
+    }
+
+
+def _outline(ax, scenario: Scenario, step: int, axes: tuple[int, int], **style) -> None:
+    from scipy.spatial import ConvexHull
+
+    from ccoc_ros.markers import position_hull
+    tris = position_hull(scenario.g[step - 1], scenario.h[step - 1])
+    if tris is None:
+        return
+    pts = tris.reshape(-1, 3)[:, list(axes)]
+    hull = ConvexHull(pts)
+    loop = np.append(hull.vertices, hull.vertices[0])
+    ax.fill(pts[loop, 0], pts[loop, 1], alpha=style.pop('alpha', 0.12), **style)
+
+
+def write_report(run: RunLog, out: str | os.PathLike[str]) -> dict[str, Path]:
+    """
+    Write the figures and the summary of a run.
+
+    Parameters
+    ----------
+    run : RunLog
+        The decoded log.
+    out : str or Path
+        Output folder.
+
+    Returns
+    -------
+    dict
+        Paths written, by kind.
+
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    sc = run.scenario
+    paths = {}
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    for ax, (j, name) in zip(axes, [(1, 'y (along-track)'), (2, 'z (cross-track)')]):
+        _outline(ax, sc, 1, (0, j), color='tab:green', label='target set, steps 1..N-1')
+        _outline(ax, sc, sc.horizon, (0, j), color='tab:blue', alpha=0.35,
+                 label=f'target set, step {sc.horizon} (docking)')
+        ax.plot(run.states[:, 0], run.states[:, j], 'o-', color='tab:red', label='flown')
+        ax.set_xlabel('x (radial) [m]')
+        ax.set_ylabel(f'{name} [m]')
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, loc='lower left')
+    fig.suptitle(f'{sc.name}: trajectory ({"success" if run.success else "FAILED"})')
+    fig.tight_layout()
+    paths['trajectory_png'] = out / 'trajectory.png'
+    fig.savefig(paths['trajectory_png'], dpi=110)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    k = np.arange(run.steps)
+    for i, axis in enumerate('xyz'):
+        axes[0].bar(k + (i - 1) * 0.25, run.applied[:, i], width=0.25, label=f'dv_{axis}')
+    if sc.inputs.lower is not None:
+        axes[0].axhline(float(np.max(sc.inputs.upper)), color='k', ls='--', lw=0.8,
+                        label='input bounds')
+        axes[0].axhline(float(np.min(sc.inputs.lower)), color='k', ls='--', lw=0.8)
+    axes[0].set(xlabel='step', ylabel='delta-v [m/s]', title='thrust per step')
+    axes[0].legend(fontsize=8)
+    solve = [float(run.diagnostics.get(s, {}).get('solve_time_ms') or 'nan') for s in k]
+    axes[1].bar(k, solve, color='tab:purple')
+    axes[1].set(xlabel='step', ylabel='ms', title='solve time per step')
+    spent = [float(run.diagnostics.get(s, {}).get('risk_spent') or 'nan') for s in k]
+    planned = [float(run.diagnostics.get(s, {}).get('risk_planned') or 'nan') for s in k]
+    axes[2].bar(k, spent, label='spent on flown steps', color='tab:gray')
+    axes[2].bar(k, planned, bottom=spent, label='allocated to remaining steps', color='tab:orange')
+    axes[2].axhline(sc.alpha, color='k', ls='--', lw=0.8, label='alpha')
+    axes[2].set(xlabel='step', ylabel='risk', title='risk per step')
+    axes[2].legend(fontsize=8)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    paths['steps_png'] = out / 'steps.png'
+    fig.savefig(paths['steps_png'], dpi=110)
+    plt.close(fig)
+
+    data = summary(run)
+    paths['summary_json'] = out / 'report.json'
+    paths['summary_json'].write_text(json.dumps(data, indent=2))
+    lines = [f'# Run report: {sc.name}', '',
+             f'- result: {"success" if data["success"] else "FAILURE"} '
+             f'(docked: {data["docked"]}), {data["steps"]} steps',
+             f'- fuel cost ({sc.cost.value}): {data["cost"]:.6e}',
+             '- delta-v per axis [m/s]: '
+             + ', '.join(f'{v:.5f}' for v in data['delta_v_per_axis']),
+             f'- certified steps: {data["certified_steps"]} of {data["steps"]}',
+             f'- solve time: median {data["solve_time_ms"]["median"]} ms, '
+             f'max {data["solve_time_ms"]["max"]} ms',
+             f'- audit (logged vs re-simulated states): {data["audit_error"]:.3g}', '',
+             '| step | constraints held | violated half-spaces |', '|---|---|---|']
+    for s, ok in enumerate(data['constraints_held'], start=1):
+        lines.append(f'| {s} | {"yes" if ok else "no"} | '
+                     f'{data["half_spaces_violated"].get(str(s), "")} |')
+    paths['summary_md'] = out / 'report.md'
+    paths['summary_md'].write_text('\n'.join(lines) + '\n')
+    return paths

@@ -7,7 +7,6 @@ machine runs it; the paper's table reports 1.87 s (VP, gamma) to 39.6 s (scenari
 
 from __future__ import annotations
 
-import json
 import time
 from typing import Any
 
@@ -91,28 +90,10 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
                                    'cost': sol.cost, 'iterations': sol.iterations,
                                    'compile_ms': compile_ms, **_stats(times)})
     if latency_runs > 0:
-        out['latency'] = _latency(latency_runs)
+        from ccoc_ros.bench_ros import latency, logging_overhead   # the ROS half
+        out['latency'] = latency(latency_runs)
+        out['logging'] = logging_overhead()
     return out
-
-
-def _latency(runs: int) -> dict[str, Any]:
-    """State stamp to command receipt over ``runs`` demo episodes (wall ms)."""
-    import tempfile
-    from pathlib import Path
-
-    from ccoc_ros.demo import run_demo
-    lat, solve, ok = [], [], 0
-    with tempfile.TemporaryDirectory() as tmp:
-        for r in range(runs):
-            summary = run_demo('paper_gamma', Path(tmp) / str(r), seed=r, quiet=True)
-            ok += int(summary['success'] and summary['all_certified'])
-            episode = json.loads((Path(tmp) / str(r) / 'episode.json').read_text())['episodes'][0]
-            lat += [s['latency_ms'] for s in episode['per_step'] if s['latency_ms'] is not None]
-            lines = (Path(tmp) / str(r) / 'planner.jsonl').read_text().splitlines()
-            solve += [json.loads(line)['solve_time_ms'] for line in lines]
-    return {'runs': runs, 'successful_certified_runs': ok, 'steps': len(lat),
-            'latency_median_ms': float(np.median(lat)), 'latency_max_ms': float(np.max(lat)),
-            'solve_median_ms': float(np.median(solve)), 'solve_max_ms': float(np.max(solve))}
 
 
 def format_bench(result: dict[str, Any]) -> str:
@@ -146,4 +127,10 @@ def format_bench(result: dict[str, Any]) -> str:
                   f'median {lat["solve_median_ms"]:.2f} ms, max {lat["solve_max_ms"]:.2f} ms; '
                   f'{lat["successful_certified_runs"]}/{lat["runs"]} runs docked with every plan '
                   'certified']
+    logging = result.get('logging')
+    if logging:
+        lines += [f'Simulator steps per second (lockstep, zero-command responder): '
+                  f'{logging["without_log"]:.0f} without the MCAP log, '
+                  f'{logging["with_log"]:.0f} with it (one chunk and fsync per step): '
+                  f'{logging["overhead_percent"]:.0f}% slower']
     return '\n'.join(lines)

@@ -256,7 +256,7 @@ class SimNode(Node):
             return
         if timed_out:
             self.get_logger().warn(f'step {self.sim.k}: no command after {waited:.2f} s, '
-                                   'coasting with zero input')
+                                   'coasting with zero input', throttle_duration_sec=2.0)
         u = np.zeros(self.scenario.m) if self._command is None else self._command
         rec = self.sim.make_step(u)
         self._timed_out.append(bool(timed_out))

@@ -1,0 +1,135 @@
+"""replay: every message, in order, with the recorded relative timing; rosbag2 recordings too."""
+
+import os
+from pathlib import Path
+import subprocess
+import sys
+import time
+
+from ccoc_ros.bag import BagWriter, read_messages
+from ccoc_ros.ros_common import RELIABLE
+from conftest import spin_until
+from mcap.writer import Writer
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from std_msgs.msg import String
+
+ROOT = Path(__file__).resolve().parents[1]
+FIXTURE = ROOT.parent / 'shared' / 'fixtures' / 'rosbag2' / 'talker' / 'talker.mcap'
+TOLERANCE = 0.05   # s: arrival offsets against recorded offsets / rate
+
+
+def replay(log, *args):
+    return subprocess.Popen([sys.executable, '-m', 'ccoc_ros.replay', str(log), '--wait', '10',
+                             *args], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
+
+
+@pytest.fixture(scope='module')
+def timed_log(tmp_path_factory):
+    """20 strings 100 ms apart, then a burst of 30 at the same instant."""
+    path = tmp_path_factory.mktemp('replay') / 'timed.mcap'
+    with BagWriter(path) as bag:
+        bag.add_topic('/chatter', String, RELIABLE)
+        t0 = 1_000_000_000_000
+        for i in range(20):
+            bag.write('/chatter', String(data=f'msg {i}'), log_time_ns=t0 + i * 100_000_000)
+        for i in range(20, 50):
+            bag.write('/chatter', String(data=f'msg {i}'), log_time_ns=t0 + 2_000_000_000)
+    return path
+
+
+def listen(ctx, topic, msg_type, proc, expected, timeout=60):
+    node = rclpy.create_node('listener', context=ctx)
+    got = []
+    node.create_subscription(msg_type, topic, lambda m: got.append((time.monotonic(), m)),
+                             RELIABLE)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    spin_until(ex, lambda: len(got) >= expected or proc.poll() is not None, timeout)
+    spin_until(ex, lambda: len(got) >= expected, 2.0)
+    out, _ = proc.communicate(timeout=30)
+    ex.shutdown()
+    node.destroy_node()
+    return got, out
+
+
+@pytest.mark.parametrize('rate', [1.0, 10.0])
+def test_every_message_in_order_with_relative_timing(ros_context, timed_log, rate):
+    proc = replay(timed_log, '--rate', str(rate))
+    got, out = listen(ros_context, '/chatter', String, proc, 50)
+    assert proc.returncode == 0, out
+    assert [m.data for _, m in got] == [f'msg {i}' for i in range(50)]
+    recorded = [m.log_time for m in read_messages(timed_log)]
+    for (t, _), log_time in zip(got, recorded):
+        expected = (log_time - recorded[0]) / 1e9 / rate
+        assert abs((t - got[0][0]) - expected) <= TOLERANCE
+
+
+def test_rosbag2_fixture_replays(ros_context):
+    proc = replay(FIXTURE, '--rate', '10', '--topics', '/topic')
+    got, out = listen(ros_context, '/topic', String, proc, 10)
+    assert proc.returncode == 0, out
+    assert [m.data for _, m in got] == [f'Hello, world! {i}' for i in range(10)]
+
+
+def test_demo_log_at_rate_10_is_delivered_completely(ros_context, tmp_path):
+    from ccoc_ros.bag import message_class
+    from ccoc_ros.demo import run_demo
+    run_demo('paper_gamma', tmp_path, quiet=True, domain=int(os.environ['ROS_DOMAIN_ID']))
+    log = tmp_path / 'log.mcap'
+    recorded = {}
+    for m in read_messages(log):
+        recorded.setdefault(m.topic, (m.type_name, []))[1].append(m.data)
+    node = rclpy.create_node('listener_all', context=ros_context)
+    got = {t: [] for t in recorded}
+    for topic, (type_name, _) in recorded.items():
+        node.create_subscription(message_class(type_name), topic,
+                                 lambda msg, t=topic: got[t].append(msg), RELIABLE)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(node)
+    spin_until(ex, lambda: all(node.count_publishers(t) == 0 for t in recorded), 0.5)
+    proc = replay(log, '--rate', '10')
+    total = sum(len(v) for _, v in recorded.values())
+    spin_until(ex, lambda: sum(len(v) for v in got.values()) >= total or proc.poll() is not None,
+               60)
+    spin_until(ex, lambda: sum(len(v) for v in got.values()) >= total, 3.0)
+    out, _ = proc.communicate(timeout=30)
+    ex.shutdown()
+    node.destroy_node()
+    assert proc.returncode == 0, out
+    # Every message of every topic, in order (the listener's own /rosout is not in the log).
+    for topic, (_, raws) in recorded.items():
+        assert len(got[topic]) == len(raws), topic
+    stamps = [m.header.stamp.sec for m in got['/deputy/odom']]
+    assert stamps == [0, 60, 120, 180, 240]
+    assert [c.clock.sec for c in got['/clock']] == stamps
+
+
+def test_missing_type_is_skipped_with_one_warning(ros_context, tmp_path):
+    path = tmp_path / 'foreign.mcap'
+    with open(path, 'wb') as f:
+        w = Writer(f)
+        w.start(profile='ros2', library='test')
+        foreign = w.register_schema('acme_msgs/msg/Widget', 'ros2msg', b'int32 size\n')
+        known = w.register_schema('std_msgs/msg/String', 'ros2msg', b'string data\n')
+        c1 = w.register_channel('/widget', 'cdr', foreign)
+        c2 = w.register_channel('/chatter', 'cdr', known)
+        from rclpy.serialization import serialize_message
+        for i in range(3):
+            w.add_message(c1, log_time=i, data=b'\x00\x01\x00\x00\x05\x00\x00\x00', publish_time=i)
+            w.add_message(c2, log_time=i, data=serialize_message(String(data=str(i))),
+                          publish_time=i)
+        w.finish()
+    proc = replay(path)
+    got, out = listen(ros_context, '/chatter', String, proc, 3)
+    assert proc.returncode == 0
+    assert [m.data for _, m in got] == ['0', '1', '2']
+    assert out.count('acme_msgs/msg/Widget is not installed') == 1
+
+
+def test_bad_arguments_are_one_line_errors(tmp_path):
+    proc = replay(tmp_path / 'none.mcap')
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 2 and 'no such log file' in out and 'Traceback' not in out

@@ -1,0 +1,70 @@
+"""ccoc report and ccoc replan on a recorded demo: numbers match the simulator's own result."""
+
+import json
+import os
+from pathlib import Path
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope='module')
+def demo(tmp_path_factory):
+    from ccoc_ros.demo import run_demo
+    out = tmp_path_factory.mktemp('demo')
+    summary = run_demo('paper_gamma', out, quiet=True, domain=int(os.environ['ROS_DOMAIN_ID']))
+    return out, summary, json.loads((out / 'episode.json').read_text())['episodes'][0]
+
+
+def ccoc(*args):
+    return subprocess.run([sys.executable, '-m', 'ccoc_ros.cli', *args], capture_output=True,
+                          text=True, timeout=300, cwd=ROOT)
+
+
+def test_report_matches_the_episode(demo, tmp_path):
+    out, summary, episode = demo
+    run = ccoc('report', str(out / 'log.mcap'), '--out', str(tmp_path))
+    assert run.returncode == 0, run.stderr
+    data = json.loads((tmp_path / 'report.json').read_text())
+    assert data['steps'] == episode['steps'] == 5
+    assert data['success'] == episode['success'] and data['docked'] == episode['docked']
+    assert data['constraints_held'] == episode['constraints_held']
+    assert data['cost'] == pytest.approx(episode['cost'], rel=1e-12)
+    np.testing.assert_allclose(data['final_state'], episode['per_step'][-1]['next_state'],
+                               atol=1e-12)
+    assert data['audit_error'] < 1e-9
+    assert data['certified_steps'] == 5
+    applied = np.array([s['applied'] for s in episode['per_step']])
+    np.testing.assert_allclose(data['delta_v_per_axis'], np.abs(applied).sum(axis=0))
+    for name in ('trajectory.png', 'steps.png'):
+        png = (tmp_path / name).read_bytes()
+        assert png[:8] == b'\x89PNG\r\n\x1a\n' and len(png) > 20_000
+    assert '| 5 | yes |' in (tmp_path / 'report.md').read_text()
+    # The demo already wrote the same report next to its log.
+    assert json.loads((out / 'report.json').read_text())['cost'] == data['cost']
+    assert summary['report']['trajectory_png'].endswith('trajectory.png')
+
+
+def test_replan_reproduces_the_logged_commands(demo):
+    out, _, _ = demo
+    run = ccoc('replan', str(out / 'log.mcap'), '--json')
+    assert run.returncode == 0, run.stdout + run.stderr
+    rows = json.loads(run.stdout)
+    assert len(rows) == 5 and all(r['match'] and r['certified'] for r in rows)
+
+
+def test_replan_detects_other_settings(demo):
+    out, _, _ = demo
+    run = ccoc('replan', str(out / 'log.mcap'), '--allocation', 'paper', '--json')
+    assert run.returncode == 1
+    assert not all(r['match'] for r in json.loads(run.stdout))
+
+
+def test_report_of_a_foreign_file_is_a_clear_error(tmp_path):
+    fixture = ROOT.parent / 'shared' / 'fixtures' / 'rosbag2' / 'talker' / 'talker.mcap'
+    run = ccoc('report', str(fixture), '--out', str(tmp_path))
+    assert run.returncode == 2 and 'not a sim_node log' in run.stderr

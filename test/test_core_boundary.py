@@ -9,8 +9,7 @@ PKG = Path(__file__).resolve().parents[1] / 'ccoc_ros'
 CORE = ['acs', 'allocation', 'api', 'bench', 'bounds', 'cli', 'dynamics', 'errors', 'moments',
         'montecarlo', 'paper', 'planner', 'problem', 'random_model', 'result', 'scenario',
         'scenario_approach', 'simulator', 'ustep', 'validation']
-# The ROS side: bag, bench_ros, demo, markers, planner_node, replay, report, ros_common,
-# sim_node. Every module is one or the other:
+# The thin ROS side. Every module is one or the other:
 ROS_SIDE = ['bag', 'bench_ros', 'demo', 'markers', 'planner_node', 'replay', 'report',
             'ros_common', 'sim_node']
 
@@ -18,6 +17,8 @@ ROS_SIDE = ['bag', 'bench_ros', 'demo', 'markers', 'planner_node', 'replay', 're
 def test_every_module_is_classified():
     modules = {p.stem for p in PKG.glob('*.py')} - {'__init__'}
     assert modules == set(CORE) | set(ROS_SIDE)
+
+
 ROS = ('rclpy', 'rosidl', 'rosbag2', 'std_msgs', 'geometry_msgs', 'nav_msgs', 'diagnostic_msgs',
        'visualization_msgs', 'rosgraph_msgs', 'builtin_interfaces', 'launch')
 

@@ -15,6 +15,21 @@ os.environ.pop('ROS_LOCALHOST_ONLY', None)
 os.environ.setdefault('ROS_DOMAIN_ID', str(random.SystemRandom().randrange(1, 100)))
 
 
+def shared_fixture(*parts):
+    """
+    Path of a file of the team's ``shared/`` folder (beside the repository, as CI lays it out).
+
+    ``CCOC_SHARED_DIR`` overrides the location; without the folder the test is skipped.
+    """
+    from pathlib import Path
+    root = Path(os.environ.get('CCOC_SHARED_DIR',
+                               Path(__file__).resolve().parents[2] / 'shared'))
+    path = root.joinpath(*parts)
+    if not path.exists():
+        pytest.skip(f'{path} is not here (the shared/ folder lies beside the repository in CI)')
+    return path
+
+
 @pytest.fixture(scope='session')
 def gamma():
     return load_scenario('paper_gamma')

@@ -8,7 +8,7 @@ import time
 
 from ccoc_ros.bag import BagWriter, read_messages
 from ccoc_ros.ros_common import RELIABLE
-from conftest import spin_until
+from conftest import shared_fixture, spin_until
 from mcap.writer import Writer
 import pytest
 import rclpy
@@ -16,7 +16,6 @@ from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import String
 
 ROOT = Path(__file__).resolve().parents[1]
-FIXTURE = ROOT.parent / 'shared' / 'fixtures' / 'rosbag2' / 'talker' / 'talker.mcap'
 TOLERANCE = 0.05   # s: arrival offsets against recorded offsets / rate
 
 
@@ -68,7 +67,8 @@ def test_every_message_in_order_with_relative_timing(ros_context, timed_log, rat
 
 
 def test_rosbag2_fixture_replays(ros_context):
-    proc = replay(FIXTURE, '--rate', '10', '--topics', '/topic')
+    fixture = shared_fixture('fixtures', 'rosbag2', 'talker', 'talker.mcap')
+    proc = replay(fixture, '--rate', '10', '--topics', '/topic')
     got, out = listen(ros_context, '/topic', String, proc, 10)
     assert proc.returncode == 0, out
     assert [m.data for _, m in got] == [f'Hello, world! {i}' for i in range(10)]

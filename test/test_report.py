@@ -65,6 +65,7 @@ def test_replan_detects_other_settings(demo):
 
 
 def test_report_of_a_foreign_file_is_a_clear_error(tmp_path):
-    fixture = ROOT.parent / 'shared' / 'fixtures' / 'rosbag2' / 'talker' / 'talker.mcap'
+    from conftest import shared_fixture
+    fixture = shared_fixture('fixtures', 'rosbag2', 'talker', 'talker.mcap')
     run = ccoc('report', str(fixture), '--out', str(tmp_path))
     assert run.returncode == 2 and 'not a sim_node log' in run.stderr

@@ -24,7 +24,8 @@ import time
 
 from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.planner import PlannerConfig, RecedingHorizonPlanner
-from ccoc_ros.ros_common import declare, from_stamp, LATCHED, Param, RELIABLE, run
+from ccoc_ros.ros_common import (COMMAND_TOPIC, declare, from_stamp, LATCHED, Param,
+                                 RELIABLE, run, STATE_TOPIC)
 from ccoc_ros.scenario import load_scenario
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
@@ -46,9 +47,8 @@ PARAMS = [
     Param('solve_time_limit', 0.0, 'ACS wall-time budget per solve, s; 0 for none', 0.0, 60.0),
     Param('max_state_age', 90.0, 'Reject states older than this on the node clock, s; 0 off',
           0.0, 1e6),
-    Param('state_topic', '/deputy/odom', 'Deputy state (nav_msgs/Odometry)', read_only=True),
-    Param('command_topic', '/deputy/cmd_dv', 'Delta-v command (geometry_msgs/Vector3Stamped)',
-          read_only=True),
+    STATE_TOPIC,
+    COMMAND_TOPIC,
     Param('path_topic', '/planner/path', 'Predicted mean trajectory', read_only=True),
     Param('markers_topic', '/planner/targets', 'Target sets for RViz', read_only=True),
     Param('frame_id', 'chief_hill', "The chief's Hill frame of states and commands",

@@ -69,6 +69,13 @@ class Param:
         return desc
 
 
+# The topics both nodes meet on.
+STATE_TOPIC = Param('state_topic', '/deputy/odom', 'Deputy state (nav_msgs/Odometry)',
+                    read_only=True)
+COMMAND_TOPIC = Param('command_topic', '/deputy/cmd_dv',
+                      'Delta-v command (geometry_msgs/Vector3Stamped)', read_only=True)
+
+
 def declare(node: Node, params: Sequence[Param]) -> dict[str, Any]:
     """
     Declare a table of parameters and return their values by name.

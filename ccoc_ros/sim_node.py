@@ -23,7 +23,8 @@ import sys
 import time
 
 from ccoc_ros.bag import BagWriter
-from ccoc_ros.ros_common import declare, from_stamp, Param, RELIABLE, run, to_stamp
+from ccoc_ros.ros_common import (COMMAND_TOPIC, declare, from_stamp, Param, RELIABLE, run,
+                                 STATE_TOPIC, to_stamp)
 from ccoc_ros.scenario import load_scenario, resolve_scenario_path
 from ccoc_ros.simulator import Simulator
 from diagnostic_msgs.msg import DiagnosticArray
@@ -53,9 +54,8 @@ PARAMS = [
     Param('drain_time', 0.3, 'Wall s to keep logging after the last step', 0.0, 60.0),
     Param('episodes', 1, 'Episodes to fly before exiting', 1, 1_000_000, read_only=True),
     Param('exit_on_done', True, 'Exit when the episodes are flown', read_only=True),
-    Param('state_topic', '/deputy/odom', 'Deputy state (nav_msgs/Odometry)', read_only=True),
-    Param('command_topic', '/deputy/cmd_dv', 'Delta-v command (geometry_msgs/Vector3Stamped)',
-          read_only=True),
+    STATE_TOPIC,
+    COMMAND_TOPIC,
     Param('frame_id', 'chief_hill', "The chief's Hill frame", read_only=True),
     Param('child_frame_id', 'deputy', 'Frame of the deputy body', read_only=True),
     Param('result_file', '', 'Write the episode results as JSON here; empty for none',

@@ -23,7 +23,25 @@ def start(module, *params, **kw):
                             cwd=ROOT, **kw)
 
 
+def stop(proc, sig=signal.SIGINT):
+    """Send ``sig`` and return the exit status (killing the process if it hangs)."""
+    try:
+        proc.send_signal(sig)
+        return proc.wait(20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
 def wait_for_line(proc, text, timeout=60.0):
+    try:
+        return _wait_for_line(proc, text, timeout)
+    except AssertionError:
+        proc.kill()                     # never leave a node running behind a failed test
+        raise
+
+
+def _wait_for_line(proc, text, timeout):
     end = time.monotonic() + timeout
     seen = []
     os.set_blocking(proc.stdout.fileno(), False)
@@ -59,13 +77,8 @@ def test_demo_two_processes(tmp_path):
 def test_signals_exit_cleanly(module, ready, sig):
     proc = start(module, *(['startup_timeout:=600.0', 'log_file:=none'] if module == 'sim_node'
                            else ['alpha:=0.0']))
-    try:
-        wait_for_line(proc, ready)
-        proc.send_signal(sig)
-        assert proc.wait(20) == 0
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    wait_for_line(proc, ready)
+    assert stop(proc, sig) == 0
 
 
 def test_bad_parameter_exits_with_a_one_line_error():
@@ -153,13 +166,8 @@ def test_installed_planner_node_starts(colcon_install, tmp_path):
                              '--params-file', str(prefix / 'share/ccoc_ros/config/planner.yaml')],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             env=env, cwd=tmp_path)
-    try:
-        wait_for_line(proc, 'planner ready')
-        proc.send_signal(signal.SIGINT)
-        assert proc.wait(20) == 0
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    wait_for_line(proc, 'planner ready')
+    assert stop(proc) == 0
 
 
 def test_parameter_of_the_wrong_type_is_a_one_line_error():

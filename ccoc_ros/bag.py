@@ -273,10 +273,10 @@ class BagWriter:
         """Write the rosbag2 metadata, the summary and the index, and close the file."""
         if self._closed:
             return
-        self._closed = True
         self._writer.add_metadata('rosbag2', {'serialized_metadata': self._bag_metadata()})
         self._writer.finish()
         self._file.close()
+        self._closed = True
 
     def _bag_metadata(self) -> str:
         first = self._first or 0

@@ -303,6 +303,10 @@ class RecedingHorizonPlanner:
             # Joined mid-episode (e.g. restarted): the risk of the steps flown is unknown.
             st.accounted = k
             st.history_lost = True
+        elif 0 <= st.last_step < k - 1:
+            # Steps were flown without a command from here (a state lost or rejected): their
+            # inputs were not the plan's, so its risk no longer bounds them.
+            st.history_lost = True
         self._account(k)
         st.last_step = k
         budget = self.alpha - st.spent if self.config.risk_mode is RiskMode.CARRY else self.alpha

@@ -24,8 +24,9 @@ import time
 
 from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.planner import PlannerConfig, RecedingHorizonPlanner
-from ccoc_ros.ros_common import (COMMAND_TOPIC, declare, from_stamp, LATCHED, Param,
-                                 RELIABLE, run, STATE_TOPIC)
+from ccoc_ros.ros_common import (
+    check_hill_frame, COMMAND_TOPIC, declare, from_stamp, LATCHED, Param, RELIABLE, run,
+    STATE_TOPIC, to_stamp)
 from ccoc_ros.scenario import load_scenario
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
@@ -82,6 +83,7 @@ class PlannerNode(Node):
         super().__init__('planner', **kwargs)
         self.values = declare(self, PARAMS)
         self.scenario = load_scenario(self.values['scenario'])
+        check_hill_frame(self.scenario)
         self.config = _config(self.values)
         start = time.perf_counter()
         self.planner = RecedingHorizonPlanner(self.scenario, self.config)   # compiles now
@@ -97,6 +99,8 @@ class PlannerNode(Node):
         self.decisions = 0
         self.last = None
         self._last_stamp = -math.inf
+        self._last_command: Vector3Stamped | None = None
+        self._x = np.zeros(6)
         self._report = (FsPath(self.values['report_file']).open('a')
                         if self.values['report_file'] else None)
         self.marker_pub.publish(self._markers())
@@ -112,9 +116,9 @@ class PlannerNode(Node):
     def _on_set(self, params) -> SetParametersResult:
         values = dict(self.values)
         for p in params:
-            if p.name in _CONFIG_PARAMS:
+            if p.name in _CONFIG_PARAMS or p.name == 'max_state_age':
                 values[p.name] = p.value
-            elif p.name in ('max_state_age', 'use_sim_time'):
+            elif p.name == 'use_sim_time':
                 continue
             elif p.name in self.values:
                 return SetParametersResult(successful=False, reason=(
@@ -155,7 +159,9 @@ class PlannerNode(Node):
             self._reject('after_final_step', f'stamp {t:.3f} s is step {k}, the horizon has '
                          f'{self.scenario.horizon} steps')
             return None
-        if k == 0 and t < self._last_stamp:
+        if t == self._last_stamp and self._last_command is not None and np.array_equal(x, self._x):
+            return -1                                   # the same state again: answer again
+        if k == 0 and t <= self._last_stamp:
             self.planner.reset()                        # a new episode starts
             self._last_stamp = -math.inf
         if t <= self._last_stamp:
@@ -179,6 +185,9 @@ class PlannerNode(Node):
             return
         if k is None:
             return
+        if k == -1:
+            self.cmd_pub.publish(self._last_command)     # the simulator re-sent its state
+            return
         step = self.planner.make_step(k, self._x)
         self.last = step
         self.decisions += 1
@@ -187,6 +196,7 @@ class PlannerNode(Node):
         cmd.header.frame_id = self.values['frame_id']
         cmd.vector.x, cmd.vector.y, cmd.vector.z = (float(v) for v in step.command)
         self.cmd_pub.publish(cmd)
+        self._last_command = cmd
         if step.predicted is not None:
             self.path_pub.publish(self._path(step.predicted, msg.header.stamp, k))
         level = DiagnosticStatus.OK if step.certified else DiagnosticStatus.ERROR
@@ -216,9 +226,7 @@ class PlannerNode(Node):
         base = from_stamp(stamp)
         for j, x in enumerate(predicted):
             pose = PoseStamped()
-            t = base + j * self.scenario.period
-            pose.header.stamp.sec = int(t)
-            pose.header.stamp.nanosec = int(round((t - int(t)) * 1e9)) % 1_000_000_000
+            pose.header.stamp = to_stamp(base + j * self.scenario.period)
             pose.header.frame_id = self.values['frame_id']
             pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = (
                 float(x[0]), float(x[1]), float(x[2]))

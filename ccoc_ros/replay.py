@@ -140,6 +140,9 @@ def replay(log: Path, *, rate: float = 1.0, topics: Sequence[str] | None = None,
     messages = [m for m in messages if m.log_time >= lo and (hi is None or m.log_time <= hi)
                 and (not topics or m.topic in topics)]
     node = rclpy.create_node('replay', context=context)
+    if clock and any(m.topic == '/clock' for m in messages):
+        node.get_logger().warn('--clock replaces the recorded /clock with the log time')
+        messages = [m for m in messages if m.topic != '/clock']
     try:
         counts: dict[str, int] = {}
         for m in messages:
@@ -158,6 +161,9 @@ def replay(log: Path, *, rate: float = 1.0, topics: Sequence[str] | None = None,
             qos = qos_from_yaml(m.qos, min(counts[m.topic], 10000))
             pubs[m.topic] = node.create_publisher(cls, m.topic, qos)
         clock_pub = node.create_publisher(Clock, '/clock', 10) if clock else None
+        if not pubs:
+            node.get_logger().warn(f'nothing to replay from {log} with these options')
+            return 0
         end = time.monotonic() + wait
         while time.monotonic() < end and not all(p.get_subscription_count() > 0
                                                  for p in pubs.values()):

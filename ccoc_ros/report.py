@@ -33,7 +33,7 @@ class RunLog:
     ----------
     scenario : Scenario
     states : ndarray, shape (K + 1, n)
-        Logged states ``x(0) .. x(K-1)`` and the re-simulated ``x(K)``.
+        Logged states ``x(0) .. x(K)`` (``x(K)`` re-simulated when the log lacks it).
     received : dict
         Step -> command as received (m/s), shape (m,).
     applied : ndarray, shape (K, m)
@@ -43,7 +43,8 @@ class RunLog:
     diagnostics : dict
         Step -> the planner's diagnostic values for that step.
     audit_error : float
-        Largest difference between the logged and the re-simulated states (m, m/s).
+        Largest one-step residual between logged states and the dynamics driven by the logged
+        multipliers and inputs (m, m/s); zero without process noise.
     held : list of list of bool
         Per step ``1 .. K``: which half-spaces held.
 
@@ -93,21 +94,37 @@ def load_run(path: str | os.PathLike[str]) -> RunLog:
     applied: dict[int, np.ndarray] = {}
     xi: dict[int, np.ndarray] = {}
     diags: dict[int, dict[str, str]] = {}
-    episode_started = False
+    final: np.ndarray | None = None
+    episode = -1
+
+    def step_of(stamp) -> int:
+        return int(round((stamp.sec + stamp.nanosec * 1e-9) / period))
+
+    # The first occurrence of every step wins: that is the first episode's. Messages of later
+    # episodes are skipped; late planner messages of the first one still count.
     for m in read_messages(path):
         if m.type_name == 'nav_msgs/msg/Odometry':
             msg = decode(m)
-            k = int(round((msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9) / period))
-            if k == 0 and episode_started:
-                break                                   # the second episode starts
-            episode_started = True
+            k = step_of(msg.header.stamp)
             p, v = msg.pose.pose.position, msg.twist.twist.linear
-            states[k] = np.array([p.x, p.y, p.z, v.x, v.y, v.z])
+            x = np.array([p.x, p.y, p.z, v.x, v.y, v.z])
+            if m.topic == '/sim/final_state':
+                if final is None and episode == 0:
+                    final = x
+                continue
+            if k == 0 and 0 not in states:
+                episode = 0
+            elif k == 0 and not np.array_equal(x, states[0]):
+                episode += 1                            # a later episode starts
+            if episode == 0:
+                states.setdefault(k, x)
+        elif episode != 0:
+            continue
         elif m.type_name == 'geometry_msgs/msg/Vector3Stamped':
             msg = decode(m)
-            k = int(round((msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9) / period))
             vec = np.array([msg.vector.x, msg.vector.y, msg.vector.z])
-            (applied if m.topic == '/sim/cmd_applied' else received).setdefault(k, vec)
+            target = applied if m.topic == '/sim/cmd_applied' else received
+            target.setdefault(step_of(msg.header.stamp), vec)
         elif m.type_name == 'std_msgs/msg/Float64MultiArray':
             msg = decode(m)
             k = int(msg.layout.dim[0].label.split('_')[-1]) if msg.layout.dim else len(xi)
@@ -122,21 +139,34 @@ def load_run(path: str | os.PathLike[str]) -> RunLog:
                 values['message'] = status.message
                 if values.get('step', '') != '' and 'rejected' not in status.message:
                     diags.setdefault(int(values['step']), values)
-    steps = sorted(applied)
-    count = len(steps)
-    if steps != list(range(count)) or any(k not in xi for k in steps) or 0 not in states:
-        raise ConfigError('log', f'{path}: incomplete episode (steps {steps})')
-    u = np.stack([applied[k] for k in steps]) if count else np.zeros((0, sc.m))
-    mult = np.stack([xi[k] for k in steps]) if count else np.zeros((0, sc.model.dims[2]))
-    x = [states[0]]
-    held = []
+    if 0 not in states:
+        raise ConfigError('log', f'{path}: no state of the first step')
+    # The longest prefix of complete steps (a hard-killed run may end in the middle of one).
+    count = 0
+    while count in applied and count in xi and count in states:
+        count += 1
+    u = np.stack([applied[k] for k in range(count)]) if count else np.zeros((0, sc.m))
+    mult = np.stack([xi[k] for k in range(count)]) if count else np.zeros((0, sc.model.dims[2]))
+    # Logged states x(0) .. x(K-1); x(K) logged at the end of the episode, else re-simulated
+    # (exact without process noise). The audit is the largest one-step residual between the
+    # logged next state and the dynamics with the logged multipliers: zero without noise.
+    xs = [states[k] for k in range(count)]
+    residuals = []
     for k in range(count):
         b = sc.model.offset[k] + np.einsum('l,lnm->nm', mult[k], sc.model.basis[k])
-        x.append(sc.a[k] @ x[-1] + b @ u[k])
-        held.append((sc.g[k] @ x[-1] <= sc.h[k]).tolist())
-    sim_states = np.stack(x)
-    logged = [k for k in states if k <= count]
-    audit = max((float(np.max(np.abs(states[k] - sim_states[k]))) for k in logged), default=0.0)
+        predicted = sc.a[k] @ xs[k] + b @ u[k]
+        if k + 1 < count or (k + 1 == count and k + 1 in states):
+            residuals.append(float(np.max(np.abs(states[k + 1] - predicted))))
+        elif k + 1 == count:
+            if final is not None and count == sc.horizon:
+                residuals.append(float(np.max(np.abs(final - predicted))))
+                predicted = final
+            xs.append(predicted)
+    if len(xs) == count:
+        xs.append(states[count])
+    sim_states = np.stack(xs)
+    held = [(sc.g[k] @ sim_states[k + 1] <= sc.h[k]).tolist() for k in range(count)]
+    audit = max(residuals, default=0.0)
     return RunLog(sc, sim_states, received, u, mult, diags, audit, held)
 
 

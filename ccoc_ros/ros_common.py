@@ -7,7 +7,6 @@ Only the node modules import this; the numerical core stays free of ROS.
 from __future__ import annotations
 
 from dataclasses import dataclass
-import math
 import signal
 import sys
 from typing import Any, Callable, Sequence
@@ -76,6 +75,29 @@ COMMAND_TOPIC = Param('command_topic', '/deputy/cmd_dv',
                       'Delta-v command (geometry_msgs/Vector3Stamped)', read_only=True)
 
 
+def check_hill_frame(scenario: Any) -> None:
+    """
+    Refuse a scenario that does not fit the nodes' messages (6 states, 3 inputs).
+
+    The nodes carry ``(x, y, z, xdot, ydot, zdot)`` in Odometry and a 3-axis delta-v in
+    Vector3Stamped.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The problem.
+
+    Raises
+    ------
+    DimensionError
+
+    """
+    from ccoc_ros.errors import DimensionError
+    if scenario.n != 6 or scenario.m != 3:
+        raise DimensionError('scenario', f'the nodes need 6 states and 3 inputs (Hill frame), '
+                             f'{scenario.name} has {scenario.n} and {scenario.m}')
+
+
 def declare(node: Node, params: Sequence[Param]) -> dict[str, Any]:
     """
     Declare a table of parameters and return their values by name.
@@ -99,8 +121,8 @@ def declare(node: Node, params: Sequence[Param]) -> dict[str, Any]:
 
 def to_stamp(seconds: float) -> TimeMsg:
     """Convert seconds to a ``builtin_interfaces/Time``."""
-    sec = math.floor(seconds)
-    return TimeMsg(sec=int(sec), nanosec=int(round((seconds - sec) * 1e9)) % 1_000_000_000)
+    sec, nanosec = divmod(int(round(seconds * 1e9)), 1_000_000_000)
+    return TimeMsg(sec=int(sec), nanosec=int(nanosec))
 
 
 def from_stamp(stamp: TimeMsg) -> float:
@@ -128,9 +150,9 @@ def run(make_node: Callable[[], Node], args: Sequence[str] | None = None,
         The process exit status.
 
     """
+    # rclpy's handlers for SIGINT and SIGTERM shut the context down; the loop below then ends
+    # between callbacks, so a log being written is never cut in the middle of a record.
     rclpy.init(args=list(sys.argv if args is None else args))
-    # rclpy turns SIGINT into KeyboardInterrupt; make SIGTERM end the process the same way.
-    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
     node = None
     status = 0
     try:
@@ -139,6 +161,8 @@ def run(make_node: Callable[[], Node], args: Sequence[str] | None = None,
         executor.add_node(node)
         while rclpy.ok() and not (done is not None and done(node)):
             executor.spin_once(timeout_sec=0.05)
+        if not rclpy.ok():
+            status = 0
         status = getattr(node, 'exit_status', 0)
     except (KeyboardInterrupt, ExternalShutdownException):
         status = 0
@@ -152,10 +176,16 @@ def run(make_node: Callable[[], Node], args: Sequence[str] | None = None,
         sys.stderr.write(f'{exc}\n')
         status = 2
     finally:
-        if node is not None:
-            close = getattr(node, 'close', None)
-            if close is not None:
-                close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+        # A second signal must not interrupt the log's finalisation.
+        previous = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            if node is not None:
+                close = getattr(node, 'close', None)
+                if close is not None:
+                    close()
+                node.destroy_node()
+            rclpy.try_shutdown()
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
     return status

@@ -23,8 +23,10 @@ import sys
 import time
 
 from ccoc_ros.bag import BagWriter
-from ccoc_ros.ros_common import (COMMAND_TOPIC, declare, from_stamp, Param, RELIABLE, run,
-                                 STATE_TOPIC, to_stamp)
+from ccoc_ros.errors import ConfigError
+from ccoc_ros.ros_common import (
+    check_hill_frame, COMMAND_TOPIC, declare, from_stamp, Param, RELIABLE, run, STATE_TOPIC,
+    to_stamp)
 from ccoc_ros.scenario import load_scenario, resolve_scenario_path
 from ccoc_ros.simulator import Simulator
 from diagnostic_msgs.msg import DiagnosticArray
@@ -47,6 +49,8 @@ PARAMS = [
           0.001, 1e6, read_only=True),
     Param('command_timeout', 5.0, 'Lockstep: coast with zero input after this many wall '
           'seconds without a command', 0.01, 3600.0),
+    Param('resend_interval', 0.5, 'Lockstep: publish the state again after this many wall s '
+          'without a command', 0.01, 3600.0),
     Param('startup_timeout', 30.0, 'Wait this long (wall s) for a state subscriber and a '
           'command publisher before the first state', 0.0, 3600.0),
     Param('startup_settle', 0.5, 'Wall s to wait after both topics matched before the first '
@@ -64,6 +68,7 @@ PARAMS = [
           '"none": no log', read_only=True),
 ]
 APPLIED_TOPIC = '/sim/cmd_applied'
+FINAL_TOPIC = '/sim/final_state'
 MULTIPLIERS_TOPIC = '/sim/b_multipliers'
 PATH_TOPIC = '/planner/path'
 DIAGNOSTICS_TOPIC = '/diagnostics'
@@ -84,8 +89,11 @@ class SimNode(Node):
         super().__init__('sim', **kwargs)
         self.values = declare(self, PARAMS)
         self.scenario = load_scenario(self.values['scenario'])
+        check_hill_frame(self.scenario)
+        if self.get_parameter('use_sim_time').value:
+            raise ConfigError('use_sim_time', 'the simulator is the source of /clock: run it '
+                              'with use_sim_time false')
         if self.values['mode'] not in ('lockstep', 'realtime'):
-            from ccoc_ros.errors import ConfigError
             raise ConfigError('mode',
                               f'expected lockstep or realtime, got {self.values["mode"]!r}')
         x0 = list(self.values['initial_state'])
@@ -100,6 +108,7 @@ class SimNode(Node):
         self.cmd_sub = self.create_subscription(Vector3Stamped, self.values['command_topic'],
                                                 self._on_command, RELIABLE)
         self.applied_pub = self.create_publisher(Vector3Stamped, APPLIED_TOPIC, RELIABLE)
+        self.final_pub = self.create_publisher(Odometry, FINAL_TOPIC, RELIABLE)
         self.xi_pub = self.create_publisher(Float64MultiArray, MULTIPLIERS_TOPIC, RELIABLE)
         self.bag = self._open_log()
         if self.bag is not None:
@@ -119,6 +128,7 @@ class SimNode(Node):
         self._waiting = False
         self._started = time.monotonic()
         self._matched_at: float | None = None
+        self._resent_at = 0.0
         self._drain_until: float | None = None
         self._ignored = 0
         self.sim.reset(self.x0, seed=self.values['seed'])
@@ -141,6 +151,7 @@ class SimNode(Node):
                 (self.values['command_topic'], Vector3Stamped, RELIABLE),
                 (APPLIED_TOPIC, Vector3Stamped, RELIABLE),
                 (MULTIPLIERS_TOPIC, Float64MultiArray, RELIABLE), (PATH_TOPIC, PathMsg, RELIABLE),
+                (FINAL_TOPIC, Odometry, RELIABLE),
                 (DIAGNOSTICS_TOPIC, DiagnosticArray, RELIABLE)):
             bag.add_topic(topic, msg_type, qos)
         source = resolve_scenario_path(self.values['scenario']).read_text()
@@ -213,14 +224,9 @@ class SimNode(Node):
             'startup_settle']
         return settled or now - self._started > self.values['startup_timeout']
 
-    def _publish_state(self) -> None:
-        t = self.sim.k * self.scenario.period
-        stamp = to_stamp(t)
-        clock = Clock(clock=stamp)
-        self.clock_pub.publish(clock)
-        self._log('/clock', clock, t)
+    def _odometry(self, t: float) -> Odometry:
         msg = Odometry()
-        msg.header.stamp = stamp
+        msg.header.stamp = to_stamp(t)
         msg.header.frame_id = self.values['frame_id']
         msg.child_frame_id = self.values['child_frame_id']
         x = self.sim.x
@@ -229,9 +235,19 @@ class SimNode(Node):
         msg.pose.pose.orientation.w = 1.0
         msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.linear.z = (
             float(x[3]), float(x[4]), float(x[5]))
-        self._command = None
-        self._latency.append(None)
-        self._published_at = time.monotonic()
+        return msg
+
+    def _publish_state(self, resend: bool = False) -> None:
+        t = self.sim.k * self.scenario.period
+        clock = Clock(clock=to_stamp(t))
+        self.clock_pub.publish(clock)
+        self._log('/clock', clock, t)
+        msg = self._odometry(t)
+        self._resent_at = time.monotonic()
+        if not resend:
+            self._command = None
+            self._latency.append(None)
+            self._published_at = self._resent_at
         self._waiting = True
         self.state_pub.publish(msg)
         self._log(self.values['state_topic'], msg, t)
@@ -253,6 +269,10 @@ class SimNode(Node):
         late = waited > self.values['command_timeout']
         timed_out = self._command is None and (not lockstep or late)
         if lockstep and self._command is None and not timed_out:
+            if time.monotonic() - self._resent_at > self.values['resend_interval']:
+                # A command lost to discovery or a restarting planner: ask again (the planner
+                # answers a repeated state with its command for it).
+                self._publish_state(resend=True)
             return
         if timed_out:
             self.get_logger().warn(f'step {self.sim.k}: no command after {waited:.2f} s, '
@@ -285,6 +305,12 @@ class SimNode(Node):
 
     def _finish_episode(self) -> None:
         res = self.sim.result()
+        t = self.sim.k * self.scenario.period
+        final = self._odometry(t)        # x(N): not for the planner, for the log and viewers
+        self.final_pub.publish(final)
+        self._log(FINAL_TOPIC, final, t)
+        if self.bag is not None:
+            self.bag.flush()
         steps = []
         for rec, lat, late in zip(self.sim.records, self._latency, self._timed_out):
             steps.append({'step': rec.step, 'state': rec.state.tolist(),

@@ -7,6 +7,7 @@ sim:
     mode: lockstep               # lockstep | realtime
     real_time_factor: 10.0       # realtime mode: simulated seconds per wall second
     command_timeout: 5.0         # lockstep: wall s before coasting with zero input
+    resend_interval: 0.5         # lockstep: wall s before publishing the state again
     startup_timeout: 30.0        # wall s to wait for the planner before the first state
     startup_settle: 0.5          # wall s between both topics matching and the first state
     drain_time: 0.3              # wall s of logging after the last step

@@ -99,3 +99,11 @@ def test_time_limit():
                                precompile=False)
     assert p.make_step(0, sc.x0).certified
     assert RiskMode('carry') is RiskMode.CARRY
+
+
+def test_a_skipped_step_marks_the_history_lost(gamma):
+    p = RecedingHorizonPlanner(gamma, precompile=False)
+    first = p.make_step(0, gamma.x0)
+    assert not p.history_lost
+    p.make_step(2, gamma.mean_trajectory(first.plan)[2])     # the state of step 1 never came
+    assert p.history_lost

@@ -133,6 +133,18 @@ def test_bad_states_are_rejected_and_counted(setup, gamma, case, why):
     assert {kv.key: kv.value for kv in last.status[0].values}[f'rejected_{why}'] == '1'
 
 
+def test_repeated_and_restarted_states(setup, gamma):
+    planner, probe, ex = setup
+    probe.send(0.0, gamma.x0)
+    assert spin_until(ex, lambda: len(probe.commands) == 1)
+    probe.send(0.0, gamma.x0)                     # the simulator asking again: same answer
+    assert spin_until(ex, lambda: len(probe.commands) == 2)
+    assert probe.commands[1].vector == probe.commands[0].vector and planner.decisions == 1
+    probe.send(0.0, gamma.x0 + 0.1)               # a new episode from another state
+    assert spin_until(ex, lambda: len(probe.commands) == 3)
+    assert planner.decisions == 2 and planner.rejected == {}
+
+
 def test_infeasible_state_gives_zero_thrust_and_error(setup):
     planner, probe, ex = setup
     probe.send(0.0, [60.0, 0.0, 25.0, 0.0, 0.0, 0.0])

@@ -97,3 +97,30 @@ def test_initial_state_override_and_bad_values(ros_context):
             Parameter('initial_state', value=[1.0, 2.0])])
     with pytest.raises(ConfigError, match='mode'):
         SimNode(context=ros_context, parameter_overrides=[Parameter('mode', value='warp')])
+
+
+def test_sim_refuses_sim_time(ros_context):
+    from ccoc_ros import ConfigError
+    with pytest.raises(ConfigError, match='use_sim_time'):
+        SimNode(context=ros_context, parameter_overrides=[Parameter('use_sim_time', value=True),
+                                                          Parameter('log_file', value='none')])
+
+
+def test_report_of_a_noisy_run_uses_the_logged_states(ros_context, tmp_path):
+    import yaml
+
+    from ccoc_ros.paper import paper_config
+    from ccoc_ros.report import load_run
+    cfg = paper_config('gamma')
+    cfg['process_noise'] = {'covariance': (np.eye(6) * 1e-6).tolist()}
+    scenario = tmp_path / 'noisy.yaml'
+    scenario.write_text(yaml.safe_dump(cfg))
+    log = tmp_path / 'log.mcap'
+    sim, _ = fly(ros_context, {'scenario': str(scenario), 'log_file': str(log)},
+                 command=[-0.01, 0.0, -0.01])
+    episode = sim.results[0]
+    run = load_run(log)
+    assert [all(h) for h in run.held] == episode['constraints_held']
+    np.testing.assert_allclose(run.states[-1], episode['per_step'][-1]['next_state'])
+    np.testing.assert_allclose(run.states[1], episode['per_step'][0]['next_state'])
+    assert 0 < run.audit_error < 0.01          # the noise, and nothing else

@@ -174,7 +174,12 @@ def run(make_node: Callable[[], Node], args: Sequence[str] | None = None,
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while rclpy.ok() and not (done is not None and done(node)):
-            executor.spin_once(timeout_sec=0.05)
+            try:
+                executor.spin_once(timeout_sec=0.05)
+            except Exception:
+                if rclpy.ok():
+                    raise
+                break       # a signal shut the context down while the executor was waiting
         if not rclpy.ok():
             status = 0
         status = getattr(node, 'exit_status', 0)

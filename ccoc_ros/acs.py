@@ -116,10 +116,9 @@ class AcsSolver:
         self.ustep = make_ustep(scenario, self.moments)
         self._h_tight = self.moments.h - margin_of(self.moments.h)
 
-    def _rho(self, u: np.ndarray, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _rho(self, cert: Certificate) -> tuple[np.ndarray, np.ndarray]:
         """Std and supported multiplier ``(h - margin - E) / std`` (``inf`` where std is 0)."""
-        mean = self.moments.mean(u, x0)
-        std = self.moments.std(u)
+        mean, std = cert.mean, cert.std
         with np.errstate(divide='ignore', invalid='ignore'):
             rho = np.where(std > 0.0, (self._h_tight - mean) / std, np.inf)
         return std, rho
@@ -282,7 +281,7 @@ class AcsSolver:
             certified_prev = cert.certified
             u_prev = u
             lam_prev = lam
-            std, rho = self._rho(u, x0)
+            std, rho = self._rho(cert)
             if allocation is Allocation.PAPER or not cert.certified:
                 lam = paper_step(rho, bound, alpha, cap)
             else:

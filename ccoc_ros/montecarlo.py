@@ -27,7 +27,6 @@ from dataclasses import dataclass
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.moments import Moments
 from ccoc_ros.problem import Scenario
-from ccoc_ros.random_model import psd_factor
 from ccoc_ros.validation import integer
 import numpy as np
 from scipy.stats import binomtest
@@ -98,12 +97,7 @@ class UnimodalityReport:
 def _draw(scenario: Scenario, rng: np.random.Generator,
           count: int) -> tuple[np.ndarray, np.ndarray | None]:
     xi = scenario.model.sample(rng, count) - scenario.model.mean[None]
-    noise = None
-    if scenario.noise_cov is not None:
-        noise = np.empty((count, scenario.horizon, scenario.n))
-        for k, cov in enumerate(scenario.noise_cov):
-            noise[:, k] = rng.standard_normal((count, scenario.n)) @ psd_factor(cov)
-    return xi, noise
+    return xi, scenario.sample_noise(rng, count)
 
 
 def _prepare(scenario: Scenario, inputs: np.ndarray, x0: np.ndarray | None,

@@ -29,7 +29,7 @@ which is the budget of the joint constraint (Boole's inequality across the re-pl
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import enum
 import time
 
@@ -176,9 +176,6 @@ class _State:
     active: _Active | None = None
     history_lost: bool = False  # a step was flown without a certified plan
     last_step: int = -1
-    solves: int = 0
-    failures: int = 0
-    log: list[str] = field(default_factory=list)
 
 
 class RecedingHorizonPlanner:
@@ -338,7 +335,6 @@ class RecedingHorizonPlanner:
         except CcocError as exc:   # e.g. a budget the bound cannot certify
             reason = str(exc)
         elapsed = time.perf_counter() - start
-        st.solves += 1
         if sol is not None and sol.ok:
             risk_by_step = np.bincount(compiled(tail).moments.step - 1, weights=sol.risk,
                                        minlength=tail.horizon)
@@ -346,7 +342,6 @@ class RecedingHorizonPlanner:
             return PlanStep(k, self.scenario.inputs.project(sol.inputs[0]), Fallback.NONE, sol,
                             sol.inputs, tail.mean_trajectory(sol.inputs, x), budget, st.spent,
                             sol.risk_bound, elapsed)
-        st.failures += 1
         if sol is not None and not reason:
             reason = sol.status.value
         if st.active is not None and k - st.active.start < st.active.inputs.shape[0]:

@@ -28,7 +28,7 @@ import hashlib
 
 from ccoc_ros.bounds import TailBound
 from ccoc_ros.errors import ConfigError, DimensionError
-from ccoc_ros.random_model import RandomControlMatrix
+from ccoc_ros.random_model import psd_factor, RandomControlMatrix
 import numpy as np
 
 
@@ -290,6 +290,29 @@ class Scenario:
         for k in range(self.horizon):
             x[k + 1] = self.a[k] @ x[k] + b_mean[k] @ u[k]
         return x
+
+    def sample_noise(self, rng: np.random.Generator, count: int) -> np.ndarray | None:
+        """
+        Draw the additive process noise of every step (None without noise).
+
+        Parameters
+        ----------
+        rng : numpy Generator
+            Source of the draws.
+        count : int
+            Number of draws.
+
+        Returns
+        -------
+        ndarray, shape (count, N, n) or None
+
+        """
+        if self.noise_cov is None:
+            return None
+        out = np.empty((count, self.horizon, self.n))
+        for k, cov in enumerate(self.noise_cov):
+            out[:, k] = rng.standard_normal((count, self.n)) @ psd_factor(cov)
+        return out
 
     def inputs_project(self, u: np.ndarray) -> np.ndarray:
         """

@@ -230,6 +230,24 @@ class RandomControlMatrix:
         """
         return self.offset[None] + np.einsum('skl,klnm->sknm', xi, self.basis)
 
+    def matrix(self, k: int, xi: np.ndarray) -> np.ndarray:
+        """
+        Control matrix of step ``k`` for one draw.
+
+        Parameters
+        ----------
+        k : int
+            Step.
+        xi : ndarray, shape (p,)
+            Random coordinates of that step.
+
+        Returns
+        -------
+        ndarray, shape (n, m)
+
+        """
+        return self.offset[k] + np.einsum('l,lnm->nm', xi, self.basis[k])
+
     def tail(self, start: int) -> 'RandomControlMatrix':
         """Restrict the model to steps ``start .. N-1`` (for a shrinking horizon)."""
         return RandomControlMatrix(self.offset[start:], self.basis[start:], self.mean[start:],

@@ -167,7 +167,7 @@ def load_run(path: str | os.PathLike[str]) -> RunLog:
     xs = [states[k] for k in range(count)]
     residuals = []
     for k in range(count):
-        b = sc.model.offset[k] + np.einsum('l,lnm->nm', mult[k], sc.model.basis[k])
+        b = sc.model.matrix(k, mult[k])
         predicted = sc.a[k] @ xs[k] + b @ u[k]
         if k + 1 < count or (k + 1 == count and k + 1 in states):
             residuals.append(float(np.max(np.abs(states[k + 1] - predicted))))

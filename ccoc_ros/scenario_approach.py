@@ -95,7 +95,7 @@ def solve_scenario(scenario: Scenario, moments: Moments, *, x0: np.ndarray | Non
     rows = moments.scenario_rows(xi).reshape(count * moments.size, horizon * m)
     rhs = np.tile(moments.h - moments.e_x0 @ x0, count)
     if scenario.noise_cov is not None:
-        noise = _sample_noise(scenario, rng, count)
+        noise = scenario.sample_noise(rng, count)
         rhs -= (noise.reshape(count, -1) @ moments.noise_map.reshape(moments.size, -1).T).ravel()
     extra = {'samples': count, 'confidence': 1.0 - scenario.delta, 'seed': seed}
     if scenario.inputs.kind is InputSetKind.BOX and scenario.cost is Cost.QUADRATIC:
@@ -197,12 +197,3 @@ def _finish(scenario: Scenario, moments: Moments, found: np.ndarray | None, deta
                                 solve_time_s=elapsed, extra=extra)
     return Solution(Status.SOLVED, True, Method.SCENARIO, None, plan_cost(scenario.cost, plan),
                     plan, None, alpha, None, 0, elapsed, '', alpha, (), extra)
-
-
-def _sample_noise(scenario: Scenario, rng: np.random.Generator, count: int) -> np.ndarray:
-    """Process-noise draws, shape (count, N, n)."""
-    from ccoc_ros.random_model import psd_factor
-    out = np.empty((count, scenario.horizon, scenario.n))
-    for k, cov in enumerate(scenario.noise_cov):
-        out[:, k] = rng.standard_normal((count, scenario.n)) @ psd_factor(cov)
-    return out

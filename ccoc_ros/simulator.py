@@ -179,7 +179,7 @@ class Simulator:
         saturated = bool(not np.all(np.isfinite(u)) or np.any(np.abs(applied - finite) > 1e-12))
         k = self.k
         xi = sc.model.samplers[k](self._rng, 1)[0]
-        b = sc.model.offset[k] + np.einsum('l,lnm->nm', xi, sc.model.basis[k])
+        b = sc.model.matrix(k, xi)
         x_next = sc.a[k] @ self.x + b @ applied
         if self._noise_factors is not None:
             x_next = x_next + self._rng.standard_normal(sc.n) @ self._noise_factors[k]

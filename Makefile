@@ -42,7 +42,7 @@ test: $(STAMP)
 
 # The closed-loop demo: simulator and planner as two processes over DDS on loopback.
 demo: $(STAMP)
-	$(PY) -m ccoc_ros.demo --out runs/demo
+	$(PY) -m ccoc_ros.tools.demo --out runs/demo
 
 paper: $(STAMP)
 	$(VENV)/bin/ccoc paper --out runs/paper

@@ -40,10 +40,10 @@ setup(
     python_requires='>=3.10',
     entry_points={
         'console_scripts': [
-            'ccoc = ccoc_ros.cli:main',
-            'planner_node = ccoc_ros.planner_node:main',
-            'sim_node = ccoc_ros.sim_node:main',
-            'replay = ccoc_ros.replay:main',
+            'ccoc = ccoc_ros.tools.cli:main',
+            'planner_node = ccoc_ros.ros.planner_node:main',
+            'sim_node = ccoc_ros.ros.sim_node:main',
+            'replay = ccoc_ros.ros.replay:main',
         ],
     },
 )

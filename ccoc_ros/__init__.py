@@ -16,8 +16,9 @@
 ccoc_ros: chance-constrained stochastic optimal control with a random control matrix.
 
 Reference implementation of Priore & Oishi's Boole + one-sided Vysochanskij-Petunin
-reformulation solved by alternate convex search (VP-ACS), with baselines, validation and
-(in later modules) ROS 2 nodes. The numerical core imports no ROS package.
+reformulation solved by alternate convex search (VP-ACS), with baselines, validation, MCAP logs
+and ROS 2 nodes. The names below are imported on first use (PEP 562), so importing a subpackage
+such as :mod:`ccoc_ros.bounds` does not load the convex solvers.
 
 >>> from ccoc_ros import load_scenario, solve, monte_carlo
 >>> sc = load_scenario('paper_gamma')
@@ -25,12 +26,43 @@ reformulation solved by alternate convex search (VP-ACS), with baselines, valida
 >>> mc = monte_carlo(sc, sol.inputs, samples=100_000)
 """
 
-from ccoc_ros.api import solve
-from ccoc_ros.errors import BoundError, CcocError, ConfigError, DimensionError, SolverError
-from ccoc_ros.montecarlo import monte_carlo, unimodality
-from ccoc_ros.result import Allocation, Method, Solution, Status
-from ccoc_ros.scenario import load_scenario
+from __future__ import annotations
 
-__all__ = ['load_scenario', 'solve', 'monte_carlo', 'unimodality', 'Solution', 'Status', 'Method',
-           'Allocation', 'CcocError', 'ConfigError', 'DimensionError', 'BoundError', 'SolverError']
+import importlib
+from typing import Any
+
+# Public name -> module that defines it.
+_EXPORTS = {
+    'load_scenario': 'ccoc_ros.model.scenario_file',
+    'solve': 'ccoc_ros.solvers.api',
+    'monte_carlo': 'ccoc_ros.analysis.montecarlo',
+    'unimodality': 'ccoc_ros.analysis.montecarlo',
+    'Solution': 'ccoc_ros.solvers.result',
+    'Status': 'ccoc_ros.solvers.result',
+    'Method': 'ccoc_ros.solvers.result',
+    'Allocation': 'ccoc_ros.solvers.result',
+    'CcocError': 'ccoc_ros.errors',
+    'ConfigError': 'ccoc_ros.errors',
+    'DimensionError': 'ccoc_ros.errors',
+    'BoundError': 'ccoc_ros.errors',
+    'SolverError': 'ccoc_ros.errors',
+}
+
+__all__ = list(_EXPORTS)
 __version__ = '0.1.0'
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name from its module on first use (PEP 562)."""
+    try:
+        module = _EXPORTS[name]
+    except KeyError:
+        raise AttributeError(f'module {__name__!r} has no attribute {name!r}') from None
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    """List the module's names, the lazy ones included."""
+    return sorted(set(globals()) | set(__all__))

@@ -15,10 +15,10 @@
 """VP-ACS reproduces the paper's tables and the improved allocation beats them."""
 
 from ccoc_ros import load_scenario, monte_carlo, solve, Status
-from ccoc_ros.acs import AcsSolver, certify
-from ccoc_ros.bounds import TailBound
-from ccoc_ros.paper import paper_config
-from ccoc_ros.result import Allocation
+from ccoc_ros.bounds.legacy import TailBound
+from ccoc_ros.solvers.acs import AcsSolver, certify
+from ccoc_ros.solvers.result import Allocation
+from ccoc_ros.tools.paper import paper_config
 import numpy as np
 import pytest
 
@@ -110,7 +110,7 @@ def test_iteration_limit_is_reported(gamma):
 
 
 def test_x0_and_alpha_overrides_reuse_the_compiled_problem(gamma):
-    from ccoc_ros.api import compiled
+    from ccoc_ros.solvers.api import compiled
     before = compiled(gamma)
     a = solve(gamma)
     b = solve(gamma, x0=gamma.x0 + np.array([0.5, 0.5, 0.0, 0.0, 0.0, 0.0]))

@@ -23,8 +23,8 @@ import sys
 import time
 
 from ccoc_ros import ConfigError
-from ccoc_ros.bag import BagWriter, read_messages, schema_text
-from ccoc_ros.ros_common import RELIABLE
+from ccoc_ros.logs.bag import BagWriter, read_messages, schema_text
+from ccoc_ros.ros.common import RELIABLE
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from nav_msgs.msg import Odometry
@@ -44,7 +44,7 @@ TOPICS = {'/clock': 'rosgraph_msgs/msg/Clock', '/deputy/odom': 'nav_msgs/msg/Odo
 @pytest.fixture(scope='module')
 def demo_run(tmp_path_factory):
     """One closed-loop demo (two processes) with its log, episode record and summary."""
-    from ccoc_ros.demo import run_demo
+    from ccoc_ros.tools.demo import run_demo
     out = tmp_path_factory.mktemp('demo')
     summary = run_demo('paper_gamma', out, quiet=True, domain=int(os.environ['ROS_DOMAIN_ID']))
     episode = json.loads((out / 'episode.json').read_text())['episodes'][0]
@@ -130,7 +130,7 @@ def test_writer_refuses_overwrite_and_misuse(tmp_path):
 def _slow_sim(tmp_path):
     log = tmp_path / 'log.mcap'
     proc = subprocess.Popen(
-        [sys.executable, '-m', 'ccoc_ros.sim_node', '--ros-args', '-p', 'mode:=realtime',
+        [sys.executable, '-m', 'ccoc_ros.ros.sim_node', '--ros-args', '-p', 'mode:=realtime',
          '-p', 'real_time_factor:=60.0', '-p', 'startup_timeout:=0.0', '-p', f'log_file:={log}'],
         cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     end = time.monotonic() + 60
@@ -167,5 +167,5 @@ def test_hard_killed_run_is_readable_up_to_its_last_chunk(tmp_path):
     assert summary is None                                   # never finalised
     applied = [m for m in read_messages(log) if m.topic == '/sim/cmd_applied']
     assert len(applied) >= 2                                 # every flushed step is there
-    from ccoc_ros.bag import decode
+    from ccoc_ros.logs.bag import decode
     assert all(abs(decode(m).vector.x) <= 0.1 for m in applied)

@@ -20,8 +20,8 @@ normal suite each runs once as a smoke test. ``ccoc bench`` prints the same figu
 """
 
 from ccoc_ros import load_scenario, monte_carlo, solve
-from ccoc_ros.api import compiled
-from ccoc_ros.paper import paper_scenario
+from ccoc_ros.solvers.api import compiled
+from ccoc_ros.tools.paper import paper_scenario
 import pytest
 
 

@@ -14,7 +14,7 @@
 
 """Tail bounds: risk, inverse, slopes and domains."""
 
-from ccoc_ros.bounds import parse_bound, slope_inverse, TailBound
+from ccoc_ros.bounds.legacy import parse_bound, slope_inverse, TailBound
 from ccoc_ros.errors import BoundError, ConfigError
 import numpy as np
 import pytest

@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def ccoc(*args, timeout=300):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    return subprocess.run([sys.executable, '-m', 'ccoc_ros.cli', *args], capture_output=True,
+    return subprocess.run([sys.executable, '-m', 'ccoc_ros.tools.cli', *args], capture_output=True,
                           text=True, timeout=timeout, env=env, cwd=ROOT)
 
 

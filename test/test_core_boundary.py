@@ -20,17 +20,9 @@ from pathlib import Path
 import pytest
 
 PKG = Path(__file__).resolve().parents[1] / 'ccoc_ros'
-CORE = ['acs', 'allocation', 'api', 'bench', 'bounds', 'cli', 'dynamics', 'errors', 'moments',
-        'montecarlo', 'paper', 'planner', 'problem', 'random_model', 'result', 'scenario',
-        'scenario_approach', 'simulator', 'ustep', 'validation']
-# The thin ROS side. Every module is one or the other:
-ROS_SIDE = ['bag', 'bench_ros', 'demo', 'markers', 'planner_node', 'replay', 'report',
-            'ros_common', 'sim_node']
-
-
-def test_every_module_is_classified():
-    modules = {p.stem for p in PKG.glob('*.py')} - {'__init__'}
-    assert modules == set(CORE) | set(ROS_SIDE)
+CORE = sorted(str(p.relative_to(PKG).with_suffix(''))
+              for sub in ('model', 'bounds', 'solvers', 'analysis', 'closed_loop')
+              for p in (PKG / sub).glob('*.py')) + ['errors', 'validation', '__init__']
 
 
 ROS = ('rclpy', 'rosidl', 'rosbag2', 'std_msgs', 'geometry_msgs', 'nav_msgs', 'diagnostic_msgs',

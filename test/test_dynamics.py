@@ -14,9 +14,9 @@
 
 """CWH dynamics against the matrix exponential and the paper's printed entries."""
 
-from ccoc_ros.dynamics import (
-    cwh_continuous, cwh_discrete, cwh_transition, InputModel, Orbit, transition_products)
 from ccoc_ros.errors import ConfigError
+from ccoc_ros.model.dynamics import (
+    cwh_continuous, cwh_discrete, cwh_transition, InputModel, Orbit, transition_products)
 import numpy as np
 import pytest
 from scipy.linalg import expm

@@ -15,7 +15,7 @@
 """Exact moments of every G_ki x(k) against brute-force simulation of the dynamics."""
 
 from ccoc_ros import load_scenario
-from ccoc_ros.moments import Moments
+from ccoc_ros.model.moments import Moments
 import numpy as np
 import pytest
 

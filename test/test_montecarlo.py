@@ -15,7 +15,7 @@
 """Monte Carlo validation and the unimodality check."""
 
 from ccoc_ros import ConfigError, load_scenario, monte_carlo, solve, unimodality
-from ccoc_ros.paper import paper_config
+from ccoc_ros.tools.paper import paper_config
 import numpy as np
 import pytest
 

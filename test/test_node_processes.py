@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def start(module, *params, **kw):
-    args = [sys.executable, '-m', f'ccoc_ros.{module}', '--ros-args']
+    args = [sys.executable, '-m', f'ccoc_ros.ros.{module}', '--ros-args']
     for p in params:
         args += ['-p', p]
     return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
@@ -73,7 +73,7 @@ def _wait_for_line(proc, text, timeout):
 
 
 def test_demo_two_processes(tmp_path):
-    from ccoc_ros.demo import run_demo
+    from ccoc_ros.tools.demo import run_demo
     summary = run_demo('paper_gamma', tmp_path, quiet=True,
                        domain=int(os.environ['ROS_DOMAIN_ID']))
     assert summary['success'] and summary['all_certified'] and summary['steps'] == 5

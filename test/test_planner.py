@@ -15,9 +15,9 @@
 """Receding-horizon planner (no ROS): risk accounting, fallbacks, validation."""
 
 from ccoc_ros import ConfigError, load_scenario
-from ccoc_ros.paper import paper_config
-from ccoc_ros.planner import Fallback, PlannerConfig, RecedingHorizonPlanner, RiskMode
-from ccoc_ros.simulator import Simulator
+from ccoc_ros.closed_loop.planner import Fallback, PlannerConfig, RecedingHorizonPlanner, RiskMode
+from ccoc_ros.closed_loop.simulator import Simulator
+from ccoc_ros.tools.paper import paper_config
 import numpy as np
 import pytest
 

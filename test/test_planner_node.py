@@ -16,9 +16,9 @@
 
 import math
 
-from ccoc_ros.planner_node import PlannerNode
-from ccoc_ros.ros_common import LATCHED, RELIABLE, to_stamp
-from ccoc_ros.sim_node import SimNode
+from ccoc_ros.ros.common import LATCHED, RELIABLE, to_stamp
+from ccoc_ros.ros.planner_node import PlannerNode
+from ccoc_ros.ros.sim_node import SimNode
 from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped

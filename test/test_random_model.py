@@ -15,7 +15,8 @@
 """Random control matrices: moments from scipy.stats, validation, sampling."""
 
 from ccoc_ros.errors import ConfigError, DimensionError
-from ccoc_ros.random_model import column_multipliers, covariance_model, Distribution, psd_factor
+from ccoc_ros.model.random_model import (
+    column_multipliers, covariance_model, Distribution, psd_factor)
 import numpy as np
 import pytest
 

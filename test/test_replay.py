@@ -20,8 +20,8 @@ import subprocess
 import sys
 import time
 
-from ccoc_ros.bag import BagWriter, read_messages
-from ccoc_ros.ros_common import RELIABLE
+from ccoc_ros.logs.bag import BagWriter, read_messages
+from ccoc_ros.ros.common import RELIABLE
 from conftest import shared_fixture, spin_until
 from mcap.writer import Writer
 import pytest
@@ -34,7 +34,7 @@ TOLERANCE = 0.05   # s: arrival offsets against recorded offsets / rate
 
 
 def replay(log, *args):
-    return subprocess.Popen([sys.executable, '-m', 'ccoc_ros.replay', str(log), '--wait', '10',
+    return subprocess.Popen([sys.executable, '-m', 'ccoc_ros.ros.replay', str(log), '--wait', '10',
                              *args], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True)
 
@@ -89,8 +89,8 @@ def test_rosbag2_fixture_replays(ros_context):
 
 
 def test_demo_log_at_rate_10_is_delivered_completely(ros_context, tmp_path):
-    from ccoc_ros.bag import message_class
-    from ccoc_ros.demo import run_demo
+    from ccoc_ros.logs.bag import message_class
+    from ccoc_ros.tools.demo import run_demo
     run_demo('paper_gamma', tmp_path, quiet=True, domain=int(os.environ['ROS_DOMAIN_ID']))
     log = tmp_path / 'log.mcap'
     recorded = {}

@@ -28,14 +28,14 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope='module')
 def demo(tmp_path_factory):
-    from ccoc_ros.demo import run_demo
+    from ccoc_ros.tools.demo import run_demo
     out = tmp_path_factory.mktemp('demo')
     summary = run_demo('paper_gamma', out, quiet=True, domain=int(os.environ['ROS_DOMAIN_ID']))
     return out, summary, json.loads((out / 'episode.json').read_text())['episodes'][0]
 
 
 def ccoc(*args):
-    return subprocess.run([sys.executable, '-m', 'ccoc_ros.cli', *args], capture_output=True,
+    return subprocess.run([sys.executable, '-m', 'ccoc_ros.tools.cli', *args], capture_output=True,
                           text=True, timeout=300, cwd=ROOT)
 
 

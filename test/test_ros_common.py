@@ -14,7 +14,7 @@
 
 """Stamps and parameter tables shared by the nodes."""
 
-from ccoc_ros.ros_common import from_stamp, Param, to_stamp
+from ccoc_ros.ros.common import from_stamp, Param, to_stamp
 import pytest
 
 

@@ -17,10 +17,10 @@
 import copy
 
 from ccoc_ros import load_scenario
-from ccoc_ros.bounds import TailBound
+from ccoc_ros.bounds.legacy import TailBound
 from ccoc_ros.errors import BoundError, ConfigError, DimensionError
-from ccoc_ros.paper import paper_config
-from ccoc_ros.problem import Cost, InputSetKind
+from ccoc_ros.model.problem import Cost, InputSetKind
+from ccoc_ros.tools.paper import paper_config
 import numpy as np
 import pytest
 

@@ -15,8 +15,8 @@
 """Scenario approach: the paper's sample count, its published cost, exact constraint generation."""
 
 from ccoc_ros import monte_carlo, solve, Status
-from ccoc_ros.moments import Moments
-from ccoc_ros.scenario_approach import _constraint_generation, sample_count
+from ccoc_ros.model.moments import Moments
+from ccoc_ros.solvers.scenario_approach import _constraint_generation, sample_count
 import cvxpy as cp
 import numpy as np
 import pytest

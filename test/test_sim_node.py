@@ -14,8 +14,8 @@
 
 """sim_node over real rclpy: saturation, timeouts, bad commands, real-time mode, episodes."""
 
-from ccoc_ros.ros_common import RELIABLE
-from ccoc_ros.sim_node import SimNode
+from ccoc_ros.ros.common import RELIABLE
+from ccoc_ros.ros.sim_node import SimNode
 from conftest import spin_until
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
@@ -123,8 +123,8 @@ def test_sim_refuses_sim_time(ros_context):
 def test_report_of_a_noisy_run_uses_the_logged_states(ros_context, tmp_path):
     import yaml
 
-    from ccoc_ros.paper import paper_config
-    from ccoc_ros.report import load_run
+    from ccoc_ros.tools.paper import paper_config
+    from ccoc_ros.tools.report import load_run
     cfg = paper_config('gamma')
     cfg['process_noise'] = {'covariance': (np.eye(6) * 1e-6).tolist()}
     scenario = tmp_path / 'noisy.yaml'

@@ -15,10 +15,10 @@
 """The two U-step implementations solve the same program; the cvxpy one is DPP."""
 
 from ccoc_ros import load_scenario
-from ccoc_ros.bounds import TailBound
-from ccoc_ros.moments import Moments
-from ccoc_ros.paper import paper_config
-from ccoc_ros.ustep import ClarabelUStep, CvxpyUStep, make_ustep, StepStatus
+from ccoc_ros.bounds.legacy import TailBound
+from ccoc_ros.model.moments import Moments
+from ccoc_ros.solvers.ustep import ClarabelUStep, CvxpyUStep, make_ustep, StepStatus
+from ccoc_ros.tools.paper import paper_config
 import numpy as np
 import pytest
 

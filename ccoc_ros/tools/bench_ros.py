@@ -15,7 +15,7 @@
 """
 The benchmark figures that need ROS: demo latency over DDS and the cost of MCAP logging.
 
-Kept apart from :mod:`ccoc_ros.bench` so that the numerical core imports no ROS package.
+Kept apart from :mod:`ccoc_ros.tools.bench` so that the numerical core imports no ROS package.
 """
 
 from __future__ import annotations
@@ -29,10 +29,10 @@ import numpy as np
 
 def latency(runs: int) -> dict[str, Any]:
     """State stamp to command receipt over ``runs`` demo episodes (wall ms)."""
-    import tempfile
     from pathlib import Path
+    import tempfile
 
-    from ccoc_ros.demo import run_demo
+    from ccoc_ros.tools.demo import run_demo
     lat, solve, ok = [], [], 0
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(runs):
@@ -54,16 +54,16 @@ def logging_overhead(episodes: int = 40) -> dict[str, Any]:
     A minimal node answers every state with a zero command, so the figure is the simulator
     node's own rate over DDS on loopback, with and without logging every step to disk.
     """
-    import tempfile
     from pathlib import Path
+    import tempfile
 
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
-    from ccoc_ros.ros_common import RELIABLE
-    from ccoc_ros.sim_node import SimNode
+    from ccoc_ros.ros.common import RELIABLE
+    from ccoc_ros.ros.sim_node import SimNode
     from geometry_msgs.msg import Vector3Stamped
     from nav_msgs.msg import Odometry
 

@@ -15,7 +15,8 @@
 """
 Alternate convex search (ACS) for the Boole + tail-bound reformulation (the paper's Algorithm 1).
 
-The U-step (:mod:`ccoc_ros.ustep`) and the lambda-step (:mod:`ccoc_ros.allocation`) alternate
+The U-step (:mod:`ccoc_ros.solvers.ustep`) and the lambda-step
+(:mod:`ccoc_ros.solvers.lambda_steps`) alternate
 until the plan stops changing. Every plan is checked by :func:`certify` in floating point on the
 final ``U``; only certified plans are returned.
 """
@@ -24,12 +25,12 @@ from __future__ import annotations
 
 import time
 
-from ccoc_ros.allocation import improved_step, lam_cap, paper_step
-from ccoc_ros.bounds import TailBound
-from ccoc_ros.moments import Moments
-from ccoc_ros.problem import plan_cost, Scenario
-from ccoc_ros.result import Allocation, Certificate, Method, Solution, Status
-from ccoc_ros.ustep import make_ustep, margin_of, StepStatus
+from ccoc_ros.bounds.legacy import TailBound
+from ccoc_ros.model.moments import Moments
+from ccoc_ros.model.problem import plan_cost, Scenario
+from ccoc_ros.solvers.lambda_steps import improved_step, lam_cap, paper_step
+from ccoc_ros.solvers.result import Allocation, Certificate, Method, Solution, Status
+from ccoc_ros.solvers.ustep import make_ustep, margin_of, StepStatus
 import numpy as np
 
 

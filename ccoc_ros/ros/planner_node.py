@@ -22,10 +22,10 @@ re-solves over the remaining steps and publishes the first input as
 ``x`` radial, ``y`` along-track, ``z`` cross-track, stamped with the state's stamp. It also
 publishes the predicted mean trajectory (``nav_msgs/Path``), the target sets
 (``visualization_msgs/MarkerArray``) and ``diagnostic_msgs/DiagnosticArray`` on
-``/diagnostics``. The numerics are :class:`ccoc_ros.planner.RecedingHorizonPlanner`.
+``/diagnostics``. The numerics are :class:`ccoc_ros.closed_loop.planner.RecedingHorizonPlanner`.
 
 Run: ``ros2 run ccoc_ros planner_node --ros-args --params-file config/planner.yaml`` or
-``python -m ccoc_ros.planner_node --ros-args -p scenario:=paper_gamma``.
+``python -m ccoc_ros.ros.planner_node --ros-args -p scenario:=paper_gamma``.
 """
 
 from __future__ import annotations
@@ -36,12 +36,12 @@ from pathlib import Path as FsPath
 import sys
 import time
 
+from ccoc_ros.closed_loop.planner import PlannerConfig, RecedingHorizonPlanner
 from ccoc_ros.errors import CcocError, ConfigError
-from ccoc_ros.planner import PlannerConfig, RecedingHorizonPlanner
-from ccoc_ros.ros_common import (
+from ccoc_ros.model.scenario_file import load_scenario
+from ccoc_ros.ros.common import (
     check_hill_frame, COMMAND_TOPIC, declare, from_stamp, LATCHED, Param, RELIABLE, run,
     STATE_TOPIC, to_stamp)
-from ccoc_ros.scenario import load_scenario
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
@@ -250,7 +250,7 @@ class PlannerNode(Node):
 
     def _markers(self) -> MarkerArray:
         """Line-of-sight cone (steps before the last) and the final box, as line lists."""
-        from ccoc_ros.markers import target_markers
+        from ccoc_ros.ros.markers import target_markers
         return target_markers(self.scenario, self.values['frame_id'])
 
     def _publish_diagnostics(self, level: int, message: str) -> None:

@@ -65,7 +65,7 @@ def _int(text: str) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """Build the ``ccoc`` argument parser."""
-    from ccoc_ros.result import Allocation, Method
+    from ccoc_ros.solvers.result import Allocation, Method
     parser = _Parser(
         prog='ccoc',
         description='Chance-constrained control with a random control matrix.')
@@ -163,8 +163,8 @@ def _solve(args: argparse.Namespace) -> int:
 
 
 def _replan(args: argparse.Namespace) -> int:
-    from ccoc_ros.planner import PlannerConfig
-    from ccoc_ros.report import load_run, replan
+    from ccoc_ros.closed_loop.planner import PlannerConfig
+    from ccoc_ros.tools.report import load_run, replan
     run = load_run(args.log)
     rows = replan(run, PlannerConfig(method=args.method, allocation=args.allocation,
                                      alpha=args.alpha, risk_mode=args.risk_mode), tol=args.tol)
@@ -182,7 +182,7 @@ def _replan(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from ccoc_ros.report import load_run, summary, write_report
+    from ccoc_ros.tools.report import load_run, summary, write_report
     run = load_run(args.log)
     paths = write_report(run, args.out or args.log.parent)
     data = summary(run)
@@ -198,8 +198,8 @@ def _closed_loop(args: argparse.Namespace) -> int:
     from dataclasses import asdict
 
     from ccoc_ros import load_scenario
-    from ccoc_ros.planner import PlannerConfig
-    from ccoc_ros.simulator import closed_loop
+    from ccoc_ros.closed_loop.planner import PlannerConfig
+    from ccoc_ros.closed_loop.simulator import closed_loop
     sc = load_scenario(args.scenario)
     res = closed_loop(sc, episodes=args.episodes, seed=args.seed, config=PlannerConfig(
         method=args.method, allocation=args.allocation, risk_mode=args.risk_mode))
@@ -226,7 +226,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == 'solve':
             return _solve(args)
         if args.command == 'paper':
-            from ccoc_ros.paper import write_paper
+            from ccoc_ros.tools.paper import write_paper
             paths = write_paper(args.out, mc_samples=args.mc, repeats=args.repeats,
                                 scenario_draws=args.draws)
             print(paths['markdown'].read_text())
@@ -239,7 +239,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _replan(args)
         if args.command == 'report':
             return _report(args)
-        from ccoc_ros.bench import format_bench, run_bench
+        from ccoc_ros.tools.bench import format_bench, run_bench
         result = run_bench(repeats=args.repeats, latency_runs=args.latency_runs)
         print(json.dumps(result) if args.json else format_bench(result))
         return 0

@@ -29,10 +29,10 @@ from pathlib import Path
 import time
 from typing import Any
 
-from ccoc_ros.api import compiled, solve
-from ccoc_ros.montecarlo import monte_carlo
-from ccoc_ros.problem import Scenario
-from ccoc_ros.scenario import config_dir, load_scenario
+from ccoc_ros.analysis.montecarlo import monte_carlo
+from ccoc_ros.model.problem import Scenario
+from ccoc_ros.model.scenario_file import config_dir, load_scenario
+from ccoc_ros.solvers.api import compiled, solve
 import numpy as np
 import yaml
 

@@ -26,9 +26,9 @@ from dataclasses import dataclass, field, replace
 import enum
 import hashlib
 
-from ccoc_ros.bounds import TailBound
+from ccoc_ros.bounds.legacy import TailBound
 from ccoc_ros.errors import ConfigError, DimensionError
-from ccoc_ros.random_model import psd_factor, RandomControlMatrix
+from ccoc_ros.model.random_model import psd_factor, RandomControlMatrix
 import numpy as np
 
 

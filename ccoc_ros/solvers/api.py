@@ -25,14 +25,14 @@ from collections import OrderedDict
 import os
 from typing import Any, Mapping
 
-from ccoc_ros.acs import AcsSolver, certify
-from ccoc_ros.bounds import TailBound
+from ccoc_ros.bounds.legacy import TailBound
 from ccoc_ros.errors import ConfigError
-from ccoc_ros.problem import plan_cost, Scenario
-from ccoc_ros.result import Allocation, Method, Solution, Status
-from ccoc_ros.scenario import load_scenario
-from ccoc_ros.scenario_approach import solve_scenario
-from ccoc_ros.ustep import StepStatus
+from ccoc_ros.model.problem import plan_cost, Scenario
+from ccoc_ros.model.scenario_file import load_scenario
+from ccoc_ros.solvers.acs import AcsSolver, certify
+from ccoc_ros.solvers.result import Allocation, Method, Solution, Status
+from ccoc_ros.solvers.scenario_approach import solve_scenario
+from ccoc_ros.solvers.ustep import StepStatus
 from ccoc_ros.validation import finite_number
 import numpy as np
 

@@ -44,8 +44,8 @@ import time
 import warnings
 
 from ccoc_ros.errors import SolverError
-from ccoc_ros.moments import Moments
-from ccoc_ros.problem import Cost, InputSetKind, Scenario
+from ccoc_ros.model.moments import Moments
+from ccoc_ros.model.problem import Cost, InputSetKind, Scenario
 import clarabel
 import cvxpy as cp
 import numpy as np

@@ -25,7 +25,7 @@ state's time (coasting with zero input after ``command_timeout`` seconds, and sa
 applies it and advances one period; ``realtime`` advances every ``T / real_time_factor``
 seconds with the last command received for the step. At the end of the horizon it reports per
 step which half-spaces held and whether the docking box was reached, then exits (or starts the
-next of ``episodes``). The numerics are :class:`ccoc_ros.simulator.Simulator`.
+next of ``episodes``). The numerics are :class:`ccoc_ros.closed_loop.simulator.Simulator`.
 """
 
 from __future__ import annotations
@@ -36,13 +36,13 @@ from pathlib import Path
 import sys
 import time
 
-from ccoc_ros.bag import BagWriter
+from ccoc_ros.closed_loop.simulator import Simulator
 from ccoc_ros.errors import ConfigError
-from ccoc_ros.ros_common import (
+from ccoc_ros.logs.bag import BagWriter
+from ccoc_ros.model.scenario_file import load_scenario, resolve_scenario_path
+from ccoc_ros.ros.common import (
     check_hill_frame, COMMAND_TOPIC, declare, from_stamp, Param, RELIABLE, run, STATE_TOPIC,
     to_stamp)
-from ccoc_ros.scenario import load_scenario, resolve_scenario_path
-from ccoc_ros.simulator import Simulator
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry, Path as PathMsg

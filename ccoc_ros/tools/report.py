@@ -30,10 +30,10 @@ import os
 from pathlib import Path
 from typing import Any
 
-from ccoc_ros.bag import decode, read_messages, read_metadata
 from ccoc_ros.errors import ConfigError
-from ccoc_ros.problem import plan_cost, Scenario
-from ccoc_ros.scenario import load_scenario
+from ccoc_ros.logs.bag import decode, read_messages, read_metadata
+from ccoc_ros.model.problem import plan_cost, Scenario
+from ccoc_ros.model.scenario_file import load_scenario
 import numpy as np
 import yaml
 
@@ -203,7 +203,7 @@ def replan(run: RunLog, config=None, tol: float = 1e-7) -> list[dict[str, Any]]:
         Per step: ``step``, ``logged``, ``replanned``, ``difference``, ``match``.
 
     """
-    from ccoc_ros.planner import RecedingHorizonPlanner
+    from ccoc_ros.closed_loop.planner import RecedingHorizonPlanner
     planner = RecedingHorizonPlanner(run.scenario, config)
     rows = []
     for k in range(run.steps):
@@ -241,7 +241,7 @@ def summary(run: RunLog) -> dict[str, Any]:
 def _outline(ax, scenario: Scenario, step: int, axes: tuple[int, int], **style) -> None:
     from scipy.spatial import ConvexHull
 
-    from ccoc_ros.markers import position_hull
+    from ccoc_ros.ros.markers import position_hull
     tris = position_hull(scenario.g[step - 1], scenario.h[step - 1])
     if tris is None:
         return

@@ -15,7 +15,7 @@
 """
 Closed-loop demo: the simulator and the planner as two processes over DDS on loopback.
 
-``python -m ccoc_ros.demo [--scenario paper_gamma] [--out runs/demo] [--seed S]`` starts
+``python -m ccoc_ros.tools.demo [--scenario paper_gamma] [--out runs/demo] [--seed S]`` starts
 ``sim_node`` and ``planner_node`` (the same modules ``ros2 run`` starts), flies one episode in
 lockstep, prints a per-step table and a verdict, and writes ``summary.json``, the simulator's
 ``episode.json`` and the planner's ``planner.jsonl`` to the output folder. The run gets its own
@@ -35,7 +35,7 @@ import sys
 import time
 from typing import Sequence
 
-from ccoc_ros.scenario import config_dir
+from ccoc_ros.model.scenario_file import config_dir
 import numpy as np
 
 
@@ -110,11 +110,11 @@ def run_demo(scenario: str, out: Path, *, seed: int = 0, timeout: float = 300.0,
     env = ros_env(domain)
     cfg = config_dir()
     planner = subprocess.Popen(
-        [sys.executable, '-m', 'ccoc_ros.planner_node', '--ros-args',
+        [sys.executable, '-m', 'ccoc_ros.ros.planner_node', '--ros-args',
          '--params-file', str(cfg / 'planner.yaml'), '-p', f'scenario:={scenario}',
          '-p', f'report_file:={report_file}'], env=env)
     sim = subprocess.Popen(
-        [sys.executable, '-m', 'ccoc_ros.sim_node', '--ros-args',
+        [sys.executable, '-m', 'ccoc_ros.ros.sim_node', '--ros-args',
          '--params-file', str(cfg / 'sim.yaml'), '-p', f'scenario:={scenario}',
          '-p', f'seed:={seed}', '-p', f'result_file:={episode_file}',
          '-p', f'log_file:={log_file}'], env=env)
@@ -149,7 +149,7 @@ def run_demo(scenario: str, out: Path, *, seed: int = 0, timeout: float = 300.0,
         'exit_codes': {'sim': sim_rc, 'planner': planner_rc},
     }
     if log_file.exists():
-        from ccoc_ros.report import load_run, write_report
+        from ccoc_ros.tools.report import load_run, write_report
         summary['log'] = str(log_file)
         summary['report'] = {k: str(v) for k, v in write_report(load_run(log_file), out).items()}
     (out / 'summary.json').write_text(json.dumps(summary, indent=2))
@@ -188,7 +188,7 @@ def format_table(episode: dict, decisions: list[dict], summary: dict) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``python -m ccoc_ros.demo`` (``make demo``)."""
+    """Entry point of ``python -m ccoc_ros.tools.demo`` (``make demo``)."""
     parser = argparse.ArgumentParser(prog='ccoc-demo', description=__doc__.splitlines()[1])
     parser.add_argument('--scenario', default='paper_gamma')
     parser.add_argument('--out', type=Path, default=Path('runs/demo'))

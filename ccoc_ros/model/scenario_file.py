@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-Scenario files (YAML) -> validated :class:`~ccoc_ros.problem.Scenario`.
+Scenario files (YAML) -> validated :class:`~ccoc_ros.model.problem.Scenario`.
 
 Configuration enters the package here only. Every field is checked; an error names the dotted
 field and what is accepted. Unknown keys are errors. See ``config/scenarios/paper_gamma.yaml``
@@ -26,11 +26,11 @@ import os
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from ccoc_ros.bounds import parse_bound
-from ccoc_ros.dynamics import cwh_discrete, InputModel, Orbit
+from ccoc_ros.bounds.legacy import parse_bound
 from ccoc_ros.errors import ConfigError, DimensionError
-from ccoc_ros.problem import AcsOptions, Cost, InputSet, InputSetKind, Scenario
-from ccoc_ros.random_model import (
+from ccoc_ros.model.dynamics import cwh_discrete, InputModel, Orbit
+from ccoc_ros.model.problem import AcsOptions, Cost, InputSet, InputSetKind, Scenario
+from ccoc_ros.model.random_model import (
     check_covariance, column_multipliers, covariance_model, Distribution)
 from ccoc_ros.validation import finite_number, integer
 import numpy as np
@@ -49,8 +49,7 @@ def config_dir() -> Path:
     Works for a source checkout, ``pip install -e .`` (no data files installed) and installs that
     put the data files under ``<prefix>/share/ccoc_ros/config``.
     """
-    here = Path(__file__).resolve().parent
-    candidates = [here.parent / 'config']
+    candidates = [Path(__file__).resolve().parents[2] / 'config']   # <repo>/ccoc_ros/model/
     try:
         from ament_index_python.packages import get_package_share_directory
         candidates.append(Path(get_package_share_directory('ccoc_ros')) / 'config')

@@ -21,7 +21,7 @@ scipy.spatial.HalfspaceIntersection and drawn as a translucent triangle list of 
 
 from __future__ import annotations
 
-from ccoc_ros.problem import Scenario
+from ccoc_ros.model.problem import Scenario
 from geometry_msgs.msg import Point
 import numpy as np
 from scipy.optimize import linprog

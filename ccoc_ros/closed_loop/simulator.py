@@ -26,8 +26,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from ccoc_ros.errors import ConfigError
-from ccoc_ros.problem import plan_cost, Scenario
-from ccoc_ros.random_model import psd_factor
+from ccoc_ros.model.problem import plan_cost, Scenario
+from ccoc_ros.model.random_model import psd_factor
 import numpy as np
 
 
@@ -264,7 +264,7 @@ def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
     """
     from scipy.stats import binomtest
 
-    from ccoc_ros.planner import RecedingHorizonPlanner
+    from ccoc_ros.closed_loop.planner import RecedingHorizonPlanner
     from ccoc_ros.validation import integer
 
     episodes = integer(episodes, 'episodes', low=1)

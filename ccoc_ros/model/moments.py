@@ -16,7 +16,7 @@
 Exact first and second moments of every half-space function ``g_ki = G_ki x(k)``.
 
 With ``x(k) = Phi(k,0) x0 + sum_{j<k} Phi(k,j+1) (B(j) u(j) + w(j))`` and the affine random
-model of :mod:`ccoc_ros.random_model`,
+model of :mod:`ccoc_ros.model.random_model`,
 
     g_ki = e_x0[i] x0 + e_u[i] U + sum_{j<k} (xi_j - E xi_j)^T W[i, j] u(j) + noise,
 
@@ -30,9 +30,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ccoc_ros.dynamics import transition_products
-from ccoc_ros.problem import Scenario
-from ccoc_ros.random_model import psd_factor
+from ccoc_ros.model.dynamics import transition_products
+from ccoc_ros.model.problem import Scenario
+from ccoc_ros.model.random_model import psd_factor
 import numpy as np
 
 

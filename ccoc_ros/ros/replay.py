@@ -34,8 +34,8 @@ import sys
 import time
 from typing import Sequence
 
-from ccoc_ros.bag import message_class, read_messages
 from ccoc_ros.errors import CcocError
+from ccoc_ros.logs.bag import message_class, read_messages
 from rclpy.duration import Duration
 from rclpy.qos import (
     DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy)

@@ -26,9 +26,9 @@ import math
 import time
 import warnings
 
-from ccoc_ros.moments import Moments
-from ccoc_ros.problem import Cost, InputSetKind, plan_cost, Scenario
-from ccoc_ros.result import Method, Solution, Status
+from ccoc_ros.model.moments import Moments
+from ccoc_ros.model.problem import Cost, InputSetKind, plan_cost, Scenario
+from ccoc_ros.solvers.result import Method, Solution, Status
 import clarabel
 import cvxpy as cp
 import numpy as np

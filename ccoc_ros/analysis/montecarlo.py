@@ -25,8 +25,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ccoc_ros.errors import ConfigError
-from ccoc_ros.moments import Moments
-from ccoc_ros.problem import Scenario
+from ccoc_ros.model.moments import Moments
+from ccoc_ros.model.problem import Scenario
 from ccoc_ros.validation import integer
 import numpy as np
 from scipy.stats import binomtest

@@ -24,7 +24,7 @@ bound; each reduces to a monotone one-dimensional root search on a Lagrange mult
 
 from __future__ import annotations
 
-from ccoc_ros.bounds import slope_inverse, TailBound
+from ccoc_ros.bounds.legacy import slope_inverse, TailBound
 import numpy as np
 from scipy.optimize import brentq
 

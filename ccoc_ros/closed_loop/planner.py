@@ -33,10 +33,10 @@ from dataclasses import dataclass
 import enum
 import time
 
-from ccoc_ros.api import compiled, parse_allocation, parse_method, solve
 from ccoc_ros.errors import CcocError, ConfigError
-from ccoc_ros.problem import Scenario
-from ccoc_ros.result import Allocation, Method, Solution
+from ccoc_ros.model.problem import Scenario
+from ccoc_ros.solvers.api import compiled, parse_allocation, parse_method, solve
+from ccoc_ros.solvers.result import Allocation, Method, Solution
 from ccoc_ros.validation import finite_number, integer
 import numpy as np
 
@@ -223,7 +223,7 @@ class RecedingHorizonPlanner:
         self.config, self.alpha = config, alpha
 
     def _check(self, config: PlannerConfig, alpha: float) -> None:
-        from ccoc_ros.bounds import parse_bound
+        from ccoc_ros.bounds.legacy import parse_bound
         parse_bound(config.method.value).check_alpha(alpha)
         if config.method is Method.GAUSSIAN and not self.scenario.model.gaussian:
             raise ConfigError('method', 'the exact Gaussian quantile needs a Gaussian model')

@@ -24,9 +24,9 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from ccoc_ros.api import compiled, solve
-from ccoc_ros.montecarlo import monte_carlo
-from ccoc_ros.paper import paper_scenario
+from ccoc_ros.analysis.montecarlo import monte_carlo
+from ccoc_ros.solvers.api import compiled, solve
+from ccoc_ros.tools.paper import paper_scenario
 import numpy as np
 
 
@@ -48,7 +48,7 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
         Solves per configuration.
     horizons : tuple of int
         Horizons of the growth study (VP-ACS, both allocations, gamma case; see
-        :func:`ccoc_ros.paper.paper_scenario`).
+        :func:`ccoc_ros.tools.paper.paper_scenario`).
     mc_samples : int
         Trajectories of the Monte Carlo timing.
     latency_runs : int
@@ -104,7 +104,7 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
                                    'cost': sol.cost, 'iterations': sol.iterations,
                                    'compile_ms': compile_ms, **_stats(times)})
     if latency_runs > 0:
-        from ccoc_ros.bench_ros import latency, logging_overhead   # the ROS half
+        from ccoc_ros.tools.bench_ros import latency, logging_overhead   # the ROS half
         out['latency'] = latency(latency_runs)
         out['logging'] = logging_overhead()
     return out

@@ -35,6 +35,8 @@ from typing import Any
 _EXPORTS = {
     'load_scenario': 'ccoc_ros.model.scenario_file',
     'solve': 'ccoc_ros.solvers.api',
+    'compile_problem': 'ccoc_ros.solvers.compiled',
+    'CompiledProblem': 'ccoc_ros.solvers.compiled',
     'monte_carlo': 'ccoc_ros.analysis.montecarlo',
     'unimodality': 'ccoc_ros.analysis.montecarlo',
     'Solution': 'ccoc_ros.solvers.result',

@@ -16,10 +16,13 @@
 
 from __future__ import annotations
 
-from typing import Any
+import enum
+from typing import Any, TypeVar
 
 from ccoc_ros.errors import ConfigError
 import numpy as np
+
+E = TypeVar('E', bound=enum.Enum)
 
 
 def finite_number(value: Any, where: str, *, low: float | None = None,
@@ -79,3 +82,39 @@ def integer(value: Any, where: str, *, low: int) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
         raise ConfigError(where, f'expected an integer >= {low}, got {value!r}')
     return int(value)
+
+
+def parse_enum(kind: type[E], value: Any, where: str, *, noun: str | None = None) -> E:
+    """
+    Turn a name into a member of an option enum (case-insensitive), or pass a member through.
+
+    Parameters
+    ----------
+    kind : type of Enum
+        The option enum; its members' values are the accepted names.
+    value : any
+        A member of ``kind`` or its name.
+    where : str
+        Dotted field name for the error message.
+    noun : str, optional
+        What the option is called in the message (default: ``where``).
+
+    Returns
+    -------
+    Enum
+        The member of ``kind``.
+
+    Raises
+    ------
+    ConfigError
+        Naming the field and every accepted value.
+
+    """
+    if isinstance(value, kind):
+        return value
+    try:
+        return kind(str(value).lower())
+    except ValueError:
+        accepted = ', '.join(str(m.value) for m in kind)
+        raise ConfigError(where, f'unknown {noun or where} {value!r}; expected one of '
+                          f'{accepted}') from None

@@ -15,8 +15,10 @@
 """VP-ACS reproduces the paper's tables and the improved allocation beats them."""
 
 from ccoc_ros import load_scenario, monte_carlo, solve, Status
-from ccoc_ros.bounds.legacy import TailBound
-from ccoc_ros.solvers.acs import AcsSolver, certify
+from ccoc_ros.bounds import get_bound
+from ccoc_ros.model.published import ACS_COST_RTOL, PUBLISHED
+from ccoc_ros.solvers.certificate import certify
+from ccoc_ros.solvers.compiled import compile_problem, CompiledProblem, ProblemCache
 from ccoc_ros.solvers.result import Allocation
 from ccoc_ros.tools.paper import paper_config
 import numpy as np
@@ -25,17 +27,14 @@ import pytest
 MC = 20_000   # fewer than the paper's 10^5: satisfaction is far above 0.85 either way
 
 
-@pytest.mark.parametrize('name,method,published', [
-    ('paper_gamma', 'vp', 1.030e-3),
-    ('paper_gamma', 'cantelli', 1.282e-3),
-    ('paper_beta', 'vp', 1.024e-3),
-])
-def test_paper_allocation_reproduces_the_tables(name, method, published):
-    sc = load_scenario(name)
+@pytest.mark.parametrize('case,method', [('gamma', 'vp'), ('gamma', 'cantelli'), ('beta', 'vp')])
+def test_paper_allocation_reproduces_the_tables(case, method):
+    sc = load_scenario(f'paper_{case}')
+    published = PUBLISHED[case, method]
     sol = solve(sc, method=method, allocation='paper')
     assert sol.status is Status.SOLVED and sol.certified
-    assert sol.cost == pytest.approx(published, rel=0.015)
-    assert sol.iterations == 2            # as printed in both tables
+    assert sol.cost == pytest.approx(published.cost, rel=ACS_COST_RTOL)
+    assert sol.iterations == published.iterations == 2     # as printed in both tables
     assert sol.risk_bound <= sc.alpha
     assert monte_carlo(sc, sol.inputs, samples=MC, seed=1).satisfaction >= 0.85
 
@@ -73,10 +72,11 @@ def test_refined_allocation_is_never_worse_and_stays_certified(name, method):
 
 
 @pytest.mark.parametrize('allocation', list(Allocation))
-@pytest.mark.parametrize('bound', [TailBound.VP, TailBound.CANTELLI])
-def test_every_returned_plan_is_certified_in_floating_point(gamma, allocation, bound):
-    solver = AcsSolver(gamma)
-    sol = solver.solve(bound=bound, allocation=allocation)
+@pytest.mark.parametrize('name', ['vp', 'cantelli'])
+def test_every_returned_plan_is_certified_in_floating_point(gamma, allocation, name):
+    bound = get_bound(name)
+    solver = CompiledProblem(gamma)
+    sol = solver.solve_acs(bound=bound, allocation=allocation)
     cert = certify(solver.moments, gamma.x0, sol.inputs, sol.lambdas, bound, gamma.alpha)
     assert cert.certified, cert.reason
     assert np.all(cert.mean + sol.lambdas * cert.std <= solver.moments.h)
@@ -85,13 +85,13 @@ def test_every_returned_plan_is_certified_in_floating_point(gamma, allocation, b
 
 
 def test_certificate_rejects_a_perturbed_plan(gamma):
-    solver = AcsSolver(gamma)
-    sol = solver.solve(bound=TailBound.VP)
+    solver = compile_problem(gamma)
+    vp = get_bound('vp')
+    sol = solver.solve_acs(bound=vp, allocation='improved')
     bad = sol.inputs * 0.97
-    cert = certify(solver.moments, gamma.x0, bad, sol.lambdas, TailBound.VP, gamma.alpha)
+    cert = certify(solver.moments, gamma.x0, bad, sol.lambdas, vp, gamma.alpha)
     assert not cert.certified and 'exceeds h' in cert.reason
-    cert = certify(solver.moments, gamma.x0, sol.inputs, sol.lambdas * 0.9, TailBound.VP,
-                   gamma.alpha)
+    cert = certify(solver.moments, gamma.x0, sol.inputs, sol.lambdas * 0.9, vp, gamma.alpha)
     assert not cert.certified and 'exceeds alpha' in cert.reason
 
 
@@ -110,13 +110,12 @@ def test_iteration_limit_is_reported(gamma):
 
 
 def test_x0_and_alpha_overrides_reuse_the_compiled_problem(gamma):
-    from ccoc_ros.solvers.api import compiled
-    before = compiled(gamma)
+    before = compile_problem(gamma).parts
     a = solve(gamma)
     b = solve(gamma, x0=gamma.x0 + np.array([0.5, 0.5, 0.0, 0.0, 0.0, 0.0]))
     c = solve(gamma, alpha=0.05)
     # same content, same compiled problem
-    assert compiled(load_scenario('paper_gamma')) is before
+    assert compile_problem(load_scenario('paper_gamma')).parts is before
     assert a.ok and b.ok and c.ok
     assert not np.allclose(a.inputs, b.inputs)                 # answers are not cached
     assert c.cost > a.cost and c.risk_bound <= 0.05
@@ -156,3 +155,24 @@ def test_fuel_costs_and_norm_inputs(cost):
     else:
         expected = np.linalg.norm(sol.inputs, axis=1).sum()
     assert sol.cost == pytest.approx(expected)
+
+
+def test_compiled_problem_solves_like_solve_and_the_cache_is_explicit(gamma):
+    cache = ProblemCache(size=1)
+    problem = compile_problem(gamma, cache=cache)
+    assert len(cache) == 1 and compile_problem(gamma, cache=cache).parts is problem.parts
+    x0 = gamma.x0 + np.array([0.2, -0.1, 0.0, 0.0, 0.0, 0.0])
+    mine = problem.solve(x0=x0, alpha=0.1)
+    theirs = solve(gamma, x0=x0, alpha=0.1)
+    assert mine.ok and np.array_equal(mine.inputs, theirs.inputs)
+    assert compile_problem(gamma, cache=None).parts is not problem.parts
+    compile_problem(gamma.tail(1), cache=cache)          # another structure evicts the first
+    assert len(cache) == 1 and compile_problem(gamma, cache=cache).parts is not problem.parts
+    cache.clear()
+    assert len(cache) == 0
+
+
+def test_results_are_keyword_only(gamma):
+    from ccoc_ros.solvers.result import Method, Solution
+    with pytest.raises(TypeError):
+        Solution(Status.SOLVED, True, Method.VP, None, 1.0, None, None, 0.0, None, 0, 0.0)

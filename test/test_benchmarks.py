@@ -20,7 +20,7 @@ normal suite each runs once as a smoke test. ``ccoc bench`` prints the same figu
 """
 
 from ccoc_ros import load_scenario, monte_carlo, solve
-from ccoc_ros.solvers.api import compiled
+from ccoc_ros.solvers.compiled import compile_problem
 from ccoc_ros.tools.paper import paper_scenario
 import pytest
 
@@ -29,13 +29,13 @@ import pytest
 @pytest.mark.parametrize('allocation', ['improved', 'paper'])
 def test_bench_vp_acs(benchmark, name, allocation):
     sc = load_scenario(name)
-    compiled(sc)
+    compile_problem(sc)
     sol = benchmark(solve, sc, method='vp', allocation=allocation)
     assert sol.certified
 
 
 def test_bench_scenario_approach(benchmark, beta):
-    compiled(beta)
+    compile_problem(beta)
     assert benchmark(solve, beta, method='scenario').certified
 
 
@@ -48,5 +48,5 @@ def test_bench_monte_carlo(benchmark, gamma):
 @pytest.mark.parametrize('horizon', [5, 10, 20, 40])
 def test_bench_horizon(benchmark, horizon):
     sc = paper_scenario('gamma', horizon)
-    compiled(sc)
+    compile_problem(sc)
     assert benchmark(solve, sc).certified

@@ -12,17 +12,30 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Tail bounds: risk, inverse, slopes and domains."""
+"""Tail bounds: the registry, risk, inverse, slopes and domains."""
 
-from ccoc_ros.bounds.legacy import parse_bound, slope_inverse, TailBound
+from ccoc_ros.bounds import get_bound, names, parse_bound, REGISTRY, TailBound
 from ccoc_ros.errors import BoundError, ConfigError
 import numpy as np
 import pytest
 
 
-@pytest.mark.parametrize('bound', list(TailBound))
+ALL = [get_bound(name) for name in names()]
+VP, CANTELLI, GAUSSIAN = (get_bound(n) for n in ('vp', 'cantelli', 'gaussian'))
+
+
+def test_registry_names_every_bound_module_once():
+    assert names() == ('vp', 'cantelli', 'gaussian')
+    for name, module in REGISTRY.items():
+        bound = get_bound(name)
+        assert isinstance(bound, TailBound) and bound.name == name == bound.value
+        assert module == f'ccoc_ros.bounds.{name}' and get_bound(name) is bound
+    assert parse_bound('VP') is VP and parse_bound(CANTELLI) is CANTELLI
+
+
+@pytest.mark.parametrize('bound', ALL, ids=names())
 def test_inverse_and_slopes_are_consistent(bound):
-    top = [6.0, 8.0] if bound is TailBound.GAUSSIAN else [10.0, 100.0]  # sf(100) underflows
+    top = [6.0, 8.0] if bound is GAUSSIAN else [10.0, 100.0]  # sf(100) underflows
     lam = np.array([bound.lam_min + 0.01, 1.5, 2.0, 4.765, *top])
     np.testing.assert_allclose(bound.lam_for_risk(bound.risk(lam)), lam, rtol=1e-9)
     h = 1e-6
@@ -30,25 +43,48 @@ def test_inverse_and_slopes_are_consistent(bound):
     np.testing.assert_allclose(bound.slope(lam), numeric, rtol=1e-5)
     numeric2 = (bound.slope(lam + h) - bound.slope(lam - h)) / (2 * h)
     np.testing.assert_allclose(bound.slope_derivative(lam), numeric2, rtol=1e-4, atol=1e-12)
-    np.testing.assert_allclose(slope_inverse(bound, bound.slope(lam)), lam, rtol=1e-9)
+    np.testing.assert_allclose(bound.slope_inverse(bound.slope(lam)), lam, rtol=1e-9)
 
 
 def test_published_constants():
-    assert TailBound.VP.lam_min == pytest.approx(np.sqrt(5 / 3))
-    assert TailBound.VP.max_risk == pytest.approx(1 / 6)
-    assert TailBound.CANTELLI.lam_min == pytest.approx(1 / np.sqrt(3))
+    assert VP.lam_min == pytest.approx(np.sqrt(5 / 3))
+    assert VP.max_risk == pytest.approx(1 / 6)
+    assert CANTELLI.lam_min == pytest.approx(1 / np.sqrt(3))
     # The authors' initial multiplier: four times the budget over 32 half-spaces.
-    assert TailBound.VP.lam_for_risk(
+    assert VP.lam_for_risk(
         np.array(0.6 / 32)) == pytest.approx(np.sqrt(4 / (9 * 0.6 / 32) - 1))
-    assert TailBound.GAUSSIAN.risk(np.array(1.6448536)) == pytest.approx(0.05, rel=1e-6)
+    assert GAUSSIAN.risk(np.array(1.6448536)) == pytest.approx(0.05, rel=1e-6)
 
 
 @pytest.mark.parametrize('alpha', [1 / 6, 0.2, 0.0, -0.1, float('nan')])
 def test_vp_refuses_alpha_of_one_sixth_and_above(alpha):
     with pytest.raises(BoundError, match='1/6'):
-        TailBound.VP.check_alpha(alpha)
+        VP.check_alpha(alpha)
 
 
 def test_unknown_bound_names_the_choices():
     with pytest.raises(ConfigError, match='vp, cantelli, gaussian'):
         parse_bound('chebyshev')
+
+
+@pytest.mark.parametrize('bound', ALL, ids=names())
+def test_every_bound_is_a_valid_tail_bound_by_sampling(bound):
+    """Each r(lam) bounds the tail of distributions it claims (brute-force sampling)."""
+    rng = np.random.default_rng(7)
+    samples = {
+        'gaussian': [rng.standard_normal(400_000)],
+        'vp': [rng.standard_normal(400_000), rng.uniform(-1, 1, 400_000),
+               rng.laplace(size=400_000), rng.gamma(2.0, size=400_000)],    # unimodal
+        'cantelli': [rng.standard_normal(400_000), rng.exponential(size=400_000),
+                     rng.choice([-1.0, 3.0], p=[0.75, 0.25], size=400_000)],  # any law
+    }[bound.name]
+    lam = np.array([bound.lam_min, 1.5, 2.0, 3.0])
+    for x in samples:
+        z = (x - x.mean()) / x.std()
+        tail = np.array([np.mean(z >= value) for value in lam])
+        assert np.all(tail <= bound.risk(lam) + 3e-3), (bound.name, tail, bound.risk(lam))
+
+
+def test_gaussian_bound_is_only_for_gaussian_models():
+    assert GAUSSIAN.gaussian_only and not VP.gaussian_only and GAUSSIAN.tail is None
+    assert VP.tail == pytest.approx((8 / 9, 4 / 9)) and CANTELLI.tail == (2.0, 1.0)

@@ -17,7 +17,7 @@
 import copy
 
 from ccoc_ros import load_scenario
-from ccoc_ros.bounds.legacy import TailBound
+from ccoc_ros.bounds import get_bound
 from ccoc_ros.errors import BoundError, ConfigError, DimensionError
 from ccoc_ros.model.problem import Cost, InputSetKind
 from ccoc_ros.tools.paper import paper_config
@@ -27,7 +27,7 @@ import pytest
 
 def test_paper_gamma_is_the_spec(gamma):
     assert gamma.horizon == 5 and gamma.n == 6 and gamma.m == 3
-    assert gamma.num_halfspaces == 32 and gamma.alpha == 0.15 and gamma.bound is TailBound.VP
+    assert gamma.num_halfspaces == 32 and gamma.alpha == 0.15 and gamma.bound is get_bound('vp')
     np.testing.assert_allclose(gamma.x0, [11, -4, 6, 0, 0, 0])
     c = 2.0  # the tables' cone coefficient (the text misprints 1)
     cone = np.array([[-1, 0, c, 0, 0, 0], [-1, c, 0, 0, 0, 0], [-1, 0, -c, 0, 0, 0],
@@ -121,7 +121,7 @@ def test_options_beyond_the_paper():
                                          {'family': 'uniform', 'loc': 0.95, 'scale': 0.1}]] * 5}
     sc = load_scenario(cfg)
     assert sc.cost is Cost.FUEL_L2 and sc.inputs.kind is InputSetKind.NORM
-    assert sc.bound is TailBound.CANTELLI and not sc.model.gaussian
+    assert sc.bound is get_bound('cantelli') and not sc.model.gaussian
     np.testing.assert_allclose(sc.model.mean[0], [1.0, 1.0, 1.0])
 
 

@@ -16,6 +16,7 @@
 
 from ccoc_ros import monte_carlo, solve, Status
 from ccoc_ros.model.moments import Moments
+from ccoc_ros.model.published import PUBLISHED, SCENARIO_COST_RTOL
 from ccoc_ros.solvers.scenario_approach import _constraint_generation, sample_count
 import cvxpy as cp
 import numpy as np
@@ -33,7 +34,8 @@ def test_scenario_cost_and_satisfaction_match_the_table(beta):
         assert sol.status is Status.SOLVED and sol.certified and sol.extra['samples'] == 446
         costs.append(sol.cost)
         sats.append(monte_carlo(beta, sol.inputs, samples=20_000, seed=100 + seed).satisfaction)
-    assert np.median(costs) == pytest.approx(0.969e-3, rel=0.05)
+    published = PUBLISHED['beta', 'scenario']
+    assert np.median(costs) == pytest.approx(published.cost, rel=SCENARIO_COST_RTOL)
     assert np.median(sats) >= 0.98
 
 

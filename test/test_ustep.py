@@ -15,7 +15,7 @@
 """The two U-step implementations solve the same program; the cvxpy one is DPP."""
 
 from ccoc_ros import load_scenario
-from ccoc_ros.bounds.legacy import TailBound
+from ccoc_ros.bounds import get_bound
 from ccoc_ros.model.moments import Moments
 from ccoc_ros.solvers.ustep import ClarabelUStep, CvxpyUStep, make_ustep, StepStatus
 from ccoc_ros.tools.paper import paper_config
@@ -28,7 +28,7 @@ import pytest
 def test_fast_path_equals_cvxpy(name, share):
     sc = load_scenario(name)
     mo = Moments.of(sc)
-    lam = np.full(mo.size, TailBound.VP.lam_for_risk(np.array(share)))
+    lam = np.full(mo.size, get_bound('vp').lam_for_risk(np.array(share)))
     lam[::3] *= 1.3                       # uneven multipliers
     ref = CvxpyUStep(sc, mo)
     fast = ClarabelUStep(sc, mo)

@@ -33,10 +33,12 @@ from dataclasses import dataclass
 import enum
 import time
 
+from ccoc_ros.bounds import names as bound_names, parse_bound
 from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.model.problem import Scenario
-from ccoc_ros.solvers.api import compiled, parse_allocation, parse_method, solve
-from ccoc_ros.solvers.result import Allocation, Method, Solution
+from ccoc_ros.solvers.compiled import compile_problem, CompiledProblem
+from ccoc_ros.solvers.result import (
+    Allocation, Method, parse_allocation, parse_method, Solution)
 from ccoc_ros.validation import finite_number, integer
 import numpy as np
 
@@ -95,8 +97,8 @@ class PlannerConfig:
 
     def __post_init__(self) -> None:
         method = parse_method(self.method)
-        if method not in (Method.VP, Method.CANTELLI, Method.GAUSSIAN):
-            raise ConfigError('method', 'the planner runs vp, cantelli or gaussian, not '
+        if method.value not in bound_names():
+            raise ConfigError('method', f'the planner runs {", ".join(bound_names())}, not '
                               f'{method.value}')
         object.__setattr__(self, 'method', method)
         object.__setattr__(self, 'allocation', parse_allocation(self.allocation))
@@ -199,6 +201,7 @@ class RecedingHorizonPlanner:
         self.alpha = scenario.alpha if self.config.alpha is None else float(self.config.alpha)
         self._check(self.config, self.alpha)
         self._tails = [scenario.tail(k) for k in range(scenario.horizon)]
+        self._problems: list[CompiledProblem | None] = [None] * scenario.horizon
         self._state = _State()
         if precompile:
             self.warm_up()
@@ -223,10 +226,17 @@ class RecedingHorizonPlanner:
         self.config, self.alpha = config, alpha
 
     def _check(self, config: PlannerConfig, alpha: float) -> None:
-        from ccoc_ros.bounds.legacy import parse_bound
-        parse_bound(config.method.value).check_alpha(alpha)
-        if config.method is Method.GAUSSIAN and not self.scenario.model.gaussian:
-            raise ConfigError('method', 'the exact Gaussian quantile needs a Gaussian model')
+        bound = parse_bound(config.method.value, 'method')
+        bound.check_alpha(alpha)
+        if bound.gaussian_only and not self.scenario.model.gaussian:
+            raise ConfigError('method', f'the {bound.name} bound needs a Gaussian model')
+
+    def _problem(self, k: int) -> CompiledProblem:
+        """Compiled problem of the remaining horizon from step ``k`` (compiled on first use)."""
+        problem = self._problems[k]
+        if problem is None:
+            problem = self._problems[k] = compile_problem(self._tails[k])
+        return problem
 
     def warm_up(self) -> None:
         """
@@ -236,15 +246,15 @@ class RecedingHorizonPlanner:
         discarded and the episode state is left untouched.
         """
         x = self.scenario.x0
-        first = solve(self._tails[0], method=self.config.method,
-                      allocation=self.config.allocation, alpha=self.alpha)
+        first = self._problem(0).solve(method=self.config.method,
+                                       allocation=self.config.allocation, alpha=self.alpha)
         path = (self.scenario.mean_trajectory(first.inputs) if first.ok
                 else np.repeat(x[None], self.horizon + 1, axis=0))
-        for k, tail in enumerate(self._tails[1:], start=1):
-            compiled(tail)
+        for k in range(1, self.horizon):
+            problem = self._problem(k)
             try:
-                solve(tail, method=self.config.method, allocation=self.config.allocation,
-                      x0=path[k], alpha=self.alpha)
+                problem.solve(method=self.config.method, allocation=self.config.allocation,
+                              x0=path[k], alpha=self.alpha)
             except CcocError:
                 pass
 
@@ -328,15 +338,16 @@ class RecedingHorizonPlanner:
         try:
             if budget <= 0.0:
                 raise ConfigError('alpha', f'risk budget exhausted ({budget:.3g} left)')
-            sol = solve(tail, method=self.config.method, allocation=self.config.allocation,
-                        x0=x, alpha=budget, max_iterations=self.config.max_iterations,
-                        time_limit=self.config.time_limit)
+            sol = self._problem(k).solve(
+                method=self.config.method, allocation=self.config.allocation, x0=x,
+                alpha=budget, max_iterations=self.config.max_iterations,
+                time_limit=self.config.time_limit)
             reason = sol.reason
         except CcocError as exc:   # e.g. a budget the bound cannot certify
             reason = str(exc)
         elapsed = time.perf_counter() - start
         if sol is not None and sol.ok:
-            risk_by_step = np.bincount(compiled(tail).moments.step - 1, weights=sol.risk,
+            risk_by_step = np.bincount(self._problem(k).moments.step - 1, weights=sol.risk,
                                        minlength=tail.horizon)
             st.active = _Active(k, sol.inputs, risk_by_step)
             return PlanStep(k, self.scenario.inputs.project(sol.inputs[0]), Fallback.NONE, sol,

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field, replace
 import enum
 import hashlib
 
-from ccoc_ros.bounds.legacy import TailBound
+from ccoc_ros.bounds import get_bound, TailBound
 from ccoc_ros.errors import ConfigError, DimensionError
 from ccoc_ros.model.random_model import psd_factor, RandomControlMatrix
 import numpy as np
@@ -210,7 +210,7 @@ class Scenario:
     g: tuple[np.ndarray, ...]
     h: tuple[np.ndarray, ...]
     alpha: float = 0.15
-    bound: TailBound = TailBound.VP
+    bound: TailBound = field(default_factory=lambda: get_bound('vp'))
     cost: Cost = Cost.QUADRATIC
     noise_cov: np.ndarray | None = None
     acs: AcsOptions = field(default_factory=AcsOptions)

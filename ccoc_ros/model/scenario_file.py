@@ -26,7 +26,7 @@ import os
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from ccoc_ros.bounds.legacy import parse_bound
+from ccoc_ros.bounds import parse_bound
 from ccoc_ros.errors import ConfigError, DimensionError
 from ccoc_ros.model.dynamics import cwh_discrete, InputModel, Orbit
 from ccoc_ros.model.problem import AcsOptions, Cost, InputSet, InputSetKind, Scenario

@@ -24,7 +24,7 @@ bound; each reduces to a monotone one-dimensional root search on a Lagrange mult
 
 from __future__ import annotations
 
-from ccoc_ros.bounds.legacy import slope_inverse, TailBound
+from ccoc_ros.bounds.base import TailBound
 import numpy as np
 from scipy.optimize import brentq
 
@@ -167,11 +167,11 @@ def improved_step(weight: np.ndarray, upper: np.ndarray, bound: TailBound,
     # Joint Newton on t = log lam (active half-spaces) and s = log nu for
     #   log g(lam_i) = log w_i - s  (unclipped i),   sum_i r(lam_i) = alpha,
     # with the clipped set re-read from the bounds every iteration (g is decreasing).
-    if bound is TailBound.GAUSSIAN:
+    if bound.tail is None:
         s = float(np.median(log_w - np.log(g_up)))
     else:
         # Tail asymptotics g ~ c lam^-3, r ~ k lam^-2 give sum_i r = alpha in closed form.
-        c, k = (8.0 / 9.0, 4.0 / 9.0) if bound is TailBound.VP else (2.0, 1.0)
+        c, k = bound.tail
         room = max(alpha - base_risk, 1e-300)
         s = float(-1.5 * np.log(room / (k * np.sum((w_act / c) ** (2.0 / 3.0)))))
     t = np.log(up_act)
@@ -205,7 +205,7 @@ def improved_step(weight: np.ndarray, upper: np.ndarray, bound: TailBound,
     # Exact lam for the final nu, then make sure the budget holds in floating point.
     for bump in (0.0, 1e-12, 1e-10, 1e-8, 1e-6, 1e-4, 1e-2, 1.0):
         y = np.exp(log_w - (s + bump))
-        lam = np.minimum(np.maximum(slope_inverse(bound, y, np.exp(t)), lam_min), up_act)
+        lam = np.minimum(np.maximum(bound.slope_inverse(y, np.exp(t)), lam_min), up_act)
         if base_risk + float(np.sum(bound.risk(lam))) <= alpha:
             out = upper.copy()
             out[active] = lam

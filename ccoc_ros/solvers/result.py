@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import enum
 from typing import Any
 
+from ccoc_ros.validation import parse_enum
 import numpy as np
 
 
@@ -42,23 +43,22 @@ class Status(enum.Enum):
     """The convex solver failed numerically."""
 
 
-class Method(enum.Enum):
-    """Solution method."""
+def _method_names() -> dict[str, str]:
+    """Member name -> value: one ACS method per registered tail bound, then the baselines."""
+    from ccoc_ros.bounds import names
+    return {**{name.upper(): name for name in names()}, 'SCENARIO': 'scenario',
+            'UNIFORM': 'uniform'}
 
-    VP = 'vp'
-    """VP-ACS: Boole + one-sided Vysochanskij-Petunin, alternate convex search (the paper's)."""
 
-    CANTELLI = 'cantelli'
-    """Cantelli-ACS: the same with Cantelli's inequality."""
-
-    GAUSSIAN = 'gaussian'
-    """ACS with the exact Gaussian quantile (Gaussian models only)."""
-
-    SCENARIO = 'scenario'
-    """Scenario approach (Campi, Garatti, Prandini)."""
-
-    UNIFORM = 'uniform'
-    """One SOCP with the risk spread evenly over the half-spaces (scenario's bound)."""
+# Built from the bound registry, so a new bound is a new method without touching this file.
+Method = enum.Enum('Method', _method_names(), module=__name__,  # type: ignore[misc]
+                   qualname='Method')
+Method.__doc__ = """
+Solution method: ACS with a registered tail bound (``VP`` is the paper's VP-ACS, ``CANTELLI``,
+``GAUSSIAN``: exact quantile, Gaussian models only), ``SCENARIO`` (scenario approach of Campi,
+Garatti and Prandini) or ``UNIFORM`` (one SOCP, risk spread evenly, scenario's bound).
+"""
+BASELINES = ('scenario', 'uniform')
 
 
 class Allocation(enum.Enum):
@@ -75,7 +75,41 @@ class Allocation(enum.Enum):
     allocation is kept only if its plan is certified and cheaper (slower, cheaper plans)."""
 
 
-@dataclass(frozen=True)
+def parse_method(value: Any) -> Any:
+    """
+    Parse a method name (case-insensitive); the error lists the accepted names.
+
+    Parameters
+    ----------
+    value : str or Method
+        A name or a member.
+
+    Returns
+    -------
+    Method
+
+    """
+    return parse_enum(Method, value, 'method')
+
+
+def parse_allocation(value: Any) -> Allocation:
+    """
+    Parse an allocation name (case-insensitive); the error lists the accepted names.
+
+    Parameters
+    ----------
+    value : str or Allocation
+        A name or a member.
+
+    Returns
+    -------
+    Allocation
+
+    """
+    return parse_enum(Allocation, value, 'allocation')
+
+
+@dataclass(frozen=True, kw_only=True)
 class Certificate:
     """
     Floating-point check of a plan against the reformulated chance constraint.
@@ -103,7 +137,7 @@ class Certificate:
     std: np.ndarray
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Solution:
     """
     Result of :func:`ccoc_ros.solve`.
@@ -190,8 +224,10 @@ class Solution:
         Solution
 
         """
-        return cls(status, False, method, allocation, float('inf'), None, None, float('nan'), None,
-                   iterations, solve_time_s, reason, alpha, tuple(history), dict(extra or {}))
+        return cls(status=status, certified=False, method=method, allocation=allocation,
+                   cost=float('inf'), inputs=None, lambdas=None, risk_bound=float('nan'),
+                   risk=None, iterations=iterations, solve_time_s=solve_time_s, reason=reason,
+                   alpha=alpha, history=tuple(history), extra=dict(extra or {}))
 
     @property
     def ok(self) -> bool:

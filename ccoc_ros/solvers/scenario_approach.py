@@ -195,5 +195,7 @@ def _finish(scenario: Scenario, moments: Moments, found: np.ndarray | None, deta
         return Solution.failure(Status.NOT_CERTIFIED, Method.SCENARIO,
                                 f'sampled constraint violated by {worst:.3g}', alpha=alpha,
                                 solve_time_s=elapsed, extra=extra)
-    return Solution(Status.SOLVED, True, Method.SCENARIO, None, plan_cost(scenario.cost, plan),
-                    plan, None, alpha, None, 0, elapsed, '', alpha, (), extra)
+    return Solution(status=Status.SOLVED, certified=True, method=Method.SCENARIO,
+                    allocation=None, cost=plan_cost(scenario.cost, plan), inputs=plan,
+                    lambdas=None, risk_bound=alpha, risk=None, iterations=0,
+                    solve_time_s=elapsed, alpha=alpha, extra=extra)

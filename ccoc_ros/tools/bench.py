@@ -25,7 +25,8 @@ import time
 from typing import Any
 
 from ccoc_ros.analysis.montecarlo import monte_carlo
-from ccoc_ros.solvers.api import compiled, solve
+from ccoc_ros.solvers.api import solve
+from ccoc_ros.solvers.compiled import compile_problem
 from ccoc_ros.tools.paper import paper_scenario
 import numpy as np
 
@@ -68,7 +69,7 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
     for case in ('gamma', 'beta'):
         sc = paper_scenario(case)
         start = time.perf_counter()
-        compiled(sc)
+        compile_problem(sc)
         compile_ms = (time.perf_counter() - start) * 1e3
         for method, alloc in configs:
             times, sol = [], None
@@ -92,7 +93,7 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
     for horizon in horizons:
         sc = paper_scenario('gamma', horizon)
         start = time.perf_counter()
-        compiled(sc)
+        compile_problem(sc)
         compile_ms = (time.perf_counter() - start) * 1e3
         for alloc in ('paper', 'improved'):
             times, sol = [], None

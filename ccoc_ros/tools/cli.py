@@ -65,6 +65,7 @@ def _int(text: str) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """Build the ``ccoc`` argument parser."""
+    from ccoc_ros.bounds import names as bound_names
     from ccoc_ros.solvers.result import Allocation, Method
     parser = _Parser(
         prog='ccoc',
@@ -99,13 +100,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('scenario', help='YAML file or shipped name')
     p.add_argument('--episodes', type=_positive_int, default=500)
     p.add_argument('--seed', type=_int, default=0)
-    p.add_argument('--method', choices=['vp', 'cantelli', 'gaussian'], default='vp')
+    p.add_argument('--method', choices=bound_names(), default='vp')
     p.add_argument('--allocation', choices=[a.value for a in Allocation], default='improved')
     p.add_argument('--risk-mode', choices=['carry', 'fresh'], default='carry')
     p.add_argument('--json', action='store_true')
     p = sub.add_parser('replan', help='re-plan the logged states offline, compare the commands')
     p.add_argument('log', type=Path, help='MCAP log written by sim_node')
-    p.add_argument('--method', choices=['vp', 'cantelli', 'gaussian'], default='vp')
+    p.add_argument('--method', choices=bound_names(), default='vp')
     p.add_argument('--allocation', choices=[a.value for a in Allocation], default='improved')
     p.add_argument('--alpha', type=_float, help="joint violation level (default: the scenario's)")
     p.add_argument('--risk-mode', choices=['carry', 'fresh'], default='carry')
@@ -139,10 +140,7 @@ def _solve(args: argparse.Namespace) -> int:
             f'alpha={sol.alpha:g})')
         print(
             f'method     {sol.method.value}' + (
-                f', {sol.allocation.value} allocation' if sol.allocation and sol.method.value in (
-                    'vp',
-                    'cantelli',
-                    'gaussian') else ''))
+                f', {sol.allocation.value} allocation' if sol.allocation else ''))
         print(f'status     {sol.status.value}{" (" + sol.reason + ")" if sol.reason else ""}')
         print(f'certified  {sol.certified}')
         if sol.ok:

@@ -31,18 +31,12 @@ from typing import Any
 
 from ccoc_ros.analysis.montecarlo import monte_carlo
 from ccoc_ros.model.problem import Scenario
+from ccoc_ros.model.published import PUBLISHED
 from ccoc_ros.model.scenario_file import config_dir, load_scenario
-from ccoc_ros.solvers.api import compiled, solve
+from ccoc_ros.solvers.api import solve
+from ccoc_ros.solvers.compiled import compile_problem
 import numpy as np
 import yaml
-
-# Published results (MATLAB + CVX + Gurobi, 1.8 GHz i7), see ../shared/spec/paper-problem.md.
-PUBLISHED = {
-    ('gamma', 'vp'): {'time_s': 1.8740, 'iterations': 2, 'cost': 1.030e-3, 'mc': 1.000},
-    ('gamma', 'cantelli'): {'time_s': 2.1188, 'iterations': 2, 'cost': 1.282e-3, 'mc': 1.000},
-    ('beta', 'vp'): {'time_s': 22.2034, 'iterations': 2, 'cost': 1.024e-3, 'mc': 0.9996},
-    ('beta', 'scenario'): {'time_s': 39.6245, 'iterations': None, 'cost': 0.969e-3, 'mc': 0.9893},
-}
 
 
 def paper_config(case: str) -> dict[str, Any]:
@@ -103,7 +97,7 @@ class Row:
 
 
 def _timed_solve(sc: Scenario, repeats: int, **kwargs: Any) -> tuple[Any, float]:
-    compiled(sc)
+    compile_problem(sc)
     times = []
     sol = None
     for _ in range(repeats):
@@ -184,11 +178,11 @@ def markdown_table(rows: list[Row]) -> str:
         '|---|---|---|---|---|---|---|---|---|---|---|---|---|']
     for r in rows:
         pub = PUBLISHED.get((r.case, r.method))
-        p_time = f'{pub["time_s"]:.4f} s' if pub else '-'
-        p_it = str(pub['iterations']) if pub and pub['iterations'] is not None else '-'
-        p_cost = f'{pub["cost"]:.3e}' if pub else '-'
-        p_mc = f'{pub["mc"]:.4f}' if pub else '-'
-        delta = f'{(r.cost / pub["cost"] - 1) * 100:+.2f}%' if pub and np.isfinite(r.cost) else '-'
+        p_time = f'{pub.time_s:.4f} s' if pub else '-'
+        p_it = str(pub.iterations) if pub and pub.iterations is not None else '-'
+        p_cost = f'{pub.cost:.3e}' if pub else '-'
+        p_mc = f'{pub.mc:.4f}' if pub else '-'
+        delta = f'{(r.cost / pub.cost - 1) * 100:+.2f}%' if pub and np.isfinite(r.cost) else '-'
         lines.append(
             f'| {r.case} | {r.method} | {r.allocation} | {p_time} | {r.time_s * 1e3:.2f} ms '
             f'| {p_it} | {r.iterations if r.method != "scenario" else "-"} | {p_cost} '

@@ -1,0 +1,83 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The floating-point certificate: a plan is returned only if it passes :func:`certify`.
+
+Checked on the final ``U`` in floating point, not on the solver's view of it.
+"""
+
+from __future__ import annotations
+
+from ccoc_ros.bounds.base import TailBound
+from ccoc_ros.model.moments import Moments
+from ccoc_ros.solvers.result import Certificate
+import numpy as np
+
+
+def certify(moments: Moments, x0: np.ndarray, u: np.ndarray, lam: np.ndarray,
+            bound: TailBound, alpha: float) -> Certificate:
+    """
+    Check a plan against the reformulated joint chance constraint, in floating point.
+
+    Certified when, for every half-space with ``std > 0``, ``E + lam std <= h`` and
+    ``lam >= lam_min``; for every half-space with ``std == 0``, ``E <= h``; and
+    ``sum r(lam) <= alpha`` over the half-spaces with ``std > 0``.
+
+    Parameters
+    ----------
+    moments : Moments
+        Moment maps of the scenario.
+    x0 : ndarray, shape (n,)
+        Initial state.
+    u : ndarray, shape (N, m)
+        Plan, one row per step (input units, m/s for impulses).
+    lam : ndarray, shape (M,)
+        Multiplier of each half-space (standard deviations).
+    bound : TailBound
+        Tail bound turning a std into a risk.
+    alpha : float
+        Joint violation probability allowed.
+
+    Returns
+    -------
+    Certificate
+
+    """
+    mean = moments.mean(u, x0)
+    std = moments.std(u)
+    random = std > 0.0
+    risk = np.where(random, bound.risk(lam), 0.0)
+    total = float(np.sum(risk))
+    reason = ''
+    bad = np.nonzero(random & (mean + lam * std > moments.h))[0]
+    det = np.nonzero(~random & (mean > moments.h))[0]
+    low = np.nonzero(random & (lam < bound.lam_min))[0]
+    if not np.all(np.isfinite(u)):
+        reason = 'plan has non-finite entries'
+    elif det.size:
+        reason = f'deterministic half-space {int(det[0])} violated'
+    elif bad.size:
+        i = int(bad[0])
+        reason = (f'half-space {i} (step {int(moments.step[i])}): E + lam std exceeds h by '
+                  f'{mean[i] + lam[i] * std[i] - moments.h[i]:.3g}')
+    elif low.size:
+        reason = f'lambda below the bound minimum {bound.lam_min:.6g} at half-space {int(low[0])}'
+    elif total > alpha:
+        reason = f'risk bound {total:.6g} exceeds alpha {alpha:.6g}'
+    return Certificate(certified=reason == '', reason=reason, risk_bound=total, risk=risk,
+                       mean=mean, std=std)
+
+
+# Share of a non-binding half-space's slack that the improved lambda-step takes back. Values

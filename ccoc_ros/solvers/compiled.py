@@ -1,0 +1,298 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The compiled problem: moment maps and U-step of a scenario built once, re-solved many times.
+
+``problem = compile_problem(scenario)`` then ``problem.solve(x0=..., alpha=...)``, as
+python-control's ``OptimalControlProblem``. What the compilation depends on (dynamics, random
+model, targets, input set, cost) is the scenario's
+:meth:`~ccoc_ros.model.problem.Scenario.fingerprint`; scenarios that share it share the
+compiled parts through a :class:`ProblemCache`, while their own settings (initial state, alpha,
+bound, ACS options) stay theirs. Answers are never cached.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass
+
+from ccoc_ros.bounds import parse_bound
+from ccoc_ros.bounds.base import TailBound
+from ccoc_ros.errors import ConfigError
+from ccoc_ros.model.moments import Moments
+from ccoc_ros.model.problem import Scenario
+from ccoc_ros.solvers.acs import AcsSettings, run_acs
+from ccoc_ros.solvers.result import (
+    Allocation, BASELINES, Method, parse_allocation, parse_method, Solution)
+from ccoc_ros.solvers.ustep import ClarabelUStep, CvxpyUStep, make_ustep, margin_of
+from ccoc_ros.validation import finite_number, integer
+import numpy as np
+
+
+@dataclass(frozen=True)
+class CompiledParts:
+    """
+    What compiling a scenario builds, shared by every scenario of the same fingerprint.
+
+    Attributes
+    ----------
+    moments : Moments
+        Moment maps of every half-space.
+    ustep : ClarabelUStep or CvxpyUStep
+        The U-step program, laid out once.
+    h_tight : ndarray, shape (M,)
+        Right-hand sides tightened by the certificate margin.
+
+    """
+
+    moments: Moments
+    ustep: ClarabelUStep | CvxpyUStep
+    h_tight: np.ndarray
+
+    @classmethod
+    def build(cls, scenario: Scenario) -> CompiledParts:
+        """
+        Compile a scenario.
+
+        Parameters
+        ----------
+        scenario : Scenario
+            The problem.
+
+        Returns
+        -------
+        CompiledParts
+
+        """
+        moments = Moments.of(scenario)
+        return cls(moments, make_ustep(scenario, moments), moments.h - margin_of(moments.h))
+
+
+class ProblemCache:
+    """
+    Least-recently-used store of compiled parts, keyed by scenario fingerprint.
+
+    Parameters
+    ----------
+    size : int
+        Most compiled problems kept.
+
+    """
+
+    def __init__(self, size: int = 64) -> None:
+        self.size = integer(size, 'size', low=1)
+        self._parts: OrderedDict[str, CompiledParts] = OrderedDict()
+
+    def parts(self, scenario: Scenario) -> CompiledParts:
+        """
+        Return the compiled parts of a scenario, compiling on first use.
+
+        Parameters
+        ----------
+        scenario : Scenario
+            The problem.
+
+        Returns
+        -------
+        CompiledParts
+
+        """
+        key = scenario.fingerprint()
+        parts = self._parts.get(key)
+        if parts is None:
+            parts = CompiledParts.build(scenario)
+            self._parts[key] = parts
+            if len(self._parts) > self.size:
+                self._parts.popitem(last=False)
+        else:
+            self._parts.move_to_end(key)
+        return parts
+
+    def clear(self) -> None:
+        """Forget every compiled problem."""
+        self._parts.clear()
+
+    def __len__(self) -> int:
+        """Count the compiled problems kept."""
+        return len(self._parts)
+
+
+#: The cache :func:`compile_problem` and :func:`ccoc_ros.solve` use unless given another.
+DEFAULT_CACHE = ProblemCache()
+
+
+class CompiledProblem:
+    """
+    A scenario with its compiled moment maps and U-step: solve it for any state and alpha.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The problem; its initial state, alpha, bound and ACS options are the defaults of
+        :meth:`solve`.
+    parts : CompiledParts, optional
+        Compiled parts of a scenario of the same fingerprint (default: compile now).
+
+    """
+
+    def __init__(self, scenario: Scenario, parts: CompiledParts | None = None) -> None:
+        self.scenario = scenario
+        self.parts = CompiledParts.build(scenario) if parts is None else parts
+
+    @property
+    def moments(self) -> Moments:
+        """Moment maps of every half-space."""
+        return self.parts.moments
+
+    @property
+    def ustep(self) -> ClarabelUStep | CvxpyUStep:
+        """U-step program of the scenario."""
+        return self.parts.ustep
+
+    @property
+    def h_tight(self) -> np.ndarray:
+        """Right-hand sides tightened by the certificate margin, shape (M,)."""
+        return self.parts.h_tight
+
+    def solve(self, *, method: str | Method = 'vp',
+              allocation: str | Allocation = Allocation.IMPROVED,
+              x0: np.ndarray | None = None, alpha: float | None = None, seed: int | None = 0,
+              max_iterations: int | None = None, time_limit: float | None = None) -> Solution:
+        """
+        Solve the chance-constrained problem.
+
+        Parameters
+        ----------
+        method : str or Method
+            A registered tail bound (``vp``: the paper's VP-ACS, ``cantelli``, ``gaussian``),
+            ``scenario`` (scenario approach) or ``uniform`` (one SOCP with the risk spread
+            evenly, with the scenario's bound).
+        allocation : str or Allocation
+            Lambda-step strategy of the ACS methods (``improved``, ``paper``, ``refined``).
+        x0 : ndarray, shape (n,), optional
+            Initial state overriding the scenario's.
+        alpha : float, optional
+            Joint violation level overriding the scenario's.
+        seed : int or None
+            Sample seed of the scenario approach.
+        max_iterations : int, optional
+            ACS iteration limit overriding the scenario's.
+        time_limit : float, optional
+            ACS wall-time budget, s (the best certified plan so far is returned when it runs
+            out).
+
+        Returns
+        -------
+        Solution
+            ``status``, ``certified``, ``cost``, ``inputs`` (N x m), ``lambdas``,
+            ``risk_bound``, ``iterations``, ``solve_time_s``.
+
+        Raises
+        ------
+        ConfigError
+            On a bad argument, naming it.
+
+        """
+        sc = self.scenario
+        method = parse_method(method)
+        allocation = parse_allocation(allocation)
+        x0 = sc.x0 if x0 is None else self._state(x0)
+        alpha = sc.alpha if alpha is None else finite_number(alpha, 'alpha')
+        if method.value == 'scenario':
+            from ccoc_ros.solvers.scenario_approach import solve_scenario
+            return solve_scenario(sc, self.moments, x0=x0, alpha=alpha, seed=seed)
+        bound = sc.bound if method.value in BASELINES else parse_bound(method.value, 'method')
+        if bound.gaussian_only and not sc.model.gaussian:
+            raise ConfigError('method', f'the {bound.name} bound needs a Gaussian model (normal '
+                              'multipliers or the covariance form); use vp or cantelli')
+        if method.value == 'uniform':
+            from ccoc_ros.solvers.uniform import solve_uniform
+            return solve_uniform(self, bound, x0, alpha)
+        return self.solve_acs(bound=bound, allocation=allocation, x0=x0, alpha=alpha,
+                              max_iterations=max_iterations, time_limit=time_limit)
+
+    def solve_acs(self, *, bound: str | TailBound, allocation: str | Allocation,
+                  x0: np.ndarray | None = None, alpha: float | None = None,
+                  max_iterations: int | None = None, tolerance: float | None = None,
+                  cost_tolerance: float | None = None,
+                  time_limit: float | None = None) -> Solution:
+        """
+        Run alternate convex search with a tail bound.
+
+        Parameters
+        ----------
+        bound : str or TailBound
+            Tail bound turning a std into a risk.
+        allocation : str or Allocation
+            Lambda-step strategy.
+        x0 : ndarray, shape (n,), optional
+            Initial state (default: the scenario's).
+        alpha : float, optional
+            Joint risk level (default: the scenario's); checked against the bound's domain.
+        max_iterations : int, optional
+            Override the scenario's ``acs.max_iterations``.
+        tolerance : float, optional
+            Override the scenario's ``acs.tolerance``.
+        cost_tolerance : float, optional
+            Override the scenario's ``acs.cost_tolerance``.
+        time_limit : float, optional
+            Wall-time budget, s: no new round starts after it.
+
+        Returns
+        -------
+        Solution
+
+        """
+        sc = self.scenario
+        opts = sc.acs
+        settings = AcsSettings(
+            bound=parse_bound(bound), allocation=parse_allocation(allocation),
+            x0=sc.x0 if x0 is None else self._state(x0),
+            alpha=sc.alpha if alpha is None else float(alpha),
+            max_iterations=opts.max_iterations if max_iterations is None else int(max_iterations),
+            tolerance=opts.tolerance if tolerance is None else float(tolerance),
+            cost_tolerance=opts.cost_tolerance if cost_tolerance is None
+            else float(cost_tolerance),
+            time_limit=time_limit)
+        return run_acs(self, settings)
+
+    def _state(self, x0: np.ndarray) -> np.ndarray:
+        """Check an initial state: ``n`` finite numbers."""
+        x = np.asarray(x0, dtype=float)
+        if x.shape != (self.scenario.n,) or not np.all(np.isfinite(x)):
+            raise ConfigError('x0', f'expected {self.scenario.n} finite numbers, got '
+                              f'{x.tolist()}')
+        return x
+
+
+def compile_problem(scenario: Scenario, *, cache: ProblemCache | None = DEFAULT_CACHE,
+                    ) -> CompiledProblem:
+    """
+    Compile a scenario, reusing the compiled parts of an earlier scenario of the same structure.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The problem.
+    cache : ProblemCache or None
+        Where compiled parts are kept (default: the package's); None compiles afresh.
+
+    Returns
+    -------
+    CompiledProblem
+
+    """
+    parts = CompiledParts.build(scenario) if cache is None else cache.parts(scenario)
+    return CompiledProblem(scenario, parts)

@@ -54,3 +54,11 @@ class BoundError(ConfigError):
 
 class SolverError(CcocError, RuntimeError):
     """The convex solver failed in a way that is not a property of the problem."""
+
+
+class ReaderError(CcocError, ValueError):
+    """A run log cannot be read: missing, not an MCAP file, or a message that does not decode."""
+
+
+class WriterError(CcocError, ValueError):
+    """A run log cannot be written: the file exists, a call came out of order, an unknown type."""

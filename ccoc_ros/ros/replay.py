@@ -36,61 +36,8 @@ from typing import Sequence
 
 from ccoc_ros.errors import CcocError
 from ccoc_ros.logs.bag import message_class, read_messages
+from ccoc_ros.logs.qos import qos_from_yaml
 from rclpy.duration import Duration
-from rclpy.qos import (
-    DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy)
-import yaml
-
-
-def qos_from_yaml(text: str, depth: int) -> QoSProfile:
-    """
-    Rebuild the recorded QoS (first offered profile) with at least ``depth`` history.
-
-    Parameters
-    ----------
-    text : str
-        ``offered_qos_profiles`` channel metadata (empty: reliable, volatile).
-    depth : int
-        Smallest history depth.
-
-    Returns
-    -------
-    QoSProfile
-
-    """
-    profile = QoSProfile(depth=max(depth, 1), history=HistoryPolicy.KEEP_LAST,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
-    try:
-        data = yaml.safe_load(text) if text else None
-    except yaml.YAMLError:
-        data = None
-    if not data:
-        return profile
-    rec = data[0]
-
-    def policy(enum, value, default):
-        try:
-            return enum(int(value)) if isinstance(value, int) else enum[str(value).upper()]
-        except (KeyError, ValueError):
-            return default
-
-    reliability = policy(ReliabilityPolicy, rec.get('reliability'), ReliabilityPolicy.RELIABLE)
-    if reliability not in (ReliabilityPolicy.RELIABLE, ReliabilityPolicy.BEST_EFFORT):
-        reliability = ReliabilityPolicy.RELIABLE
-    durability = policy(DurabilityPolicy, rec.get('durability'), DurabilityPolicy.VOLATILE)
-    if durability not in (DurabilityPolicy.VOLATILE, DurabilityPolicy.TRANSIENT_LOCAL):
-        durability = DurabilityPolicy.VOLATILE
-    profile.reliability, profile.durability = reliability, durability
-    liveliness = policy(LivelinessPolicy, rec.get('liveliness'), LivelinessPolicy.SYSTEM_DEFAULT)
-    if liveliness in (LivelinessPolicy.AUTOMATIC, LivelinessPolicy.MANUAL_BY_TOPIC):
-        profile.liveliness = liveliness
-    profile.depth = max(depth, int(rec.get('depth') or 0), 1)
-    lifespan = rec.get('lifespan') or {}
-    ns = int(lifespan.get('sec', 0)) * 1_000_000_000 + int(lifespan.get('nsec', 0))
-    if 0 < ns < 9_000_000_000_000_000_000:
-        profile.lifespan = Duration(nanoseconds=ns)
-    return profile
 
 
 def build_parser() -> argparse.ArgumentParser:

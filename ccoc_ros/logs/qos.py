@@ -1,0 +1,113 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+QoS profiles as rosbag2 records them: the ``offered_qos_profiles`` YAML, both ways.
+
+:func:`qos_yaml` writes a profile into a channel's metadata (a YAML list of one profile with
+integer policies and ``sec``/``nsec`` durations) and :func:`qos_from_yaml` rebuilds a profile
+from it for replay, accepting rosbag2's own recordings too (policy names as well as numbers).
+rclpy is imported only inside :func:`qos_from_yaml`, which builds a ``QoSProfile``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, TYPE_CHECKING
+
+import yaml
+
+if TYPE_CHECKING:
+    from rclpy.qos import QoSProfile
+
+
+def qos_yaml(qos: QoSProfile) -> str:
+    """
+    Write the ``offered_qos_profiles`` metadata (rosbag2's YAML list of one profile).
+
+    Parameters
+    ----------
+    qos : QoSProfile
+        The profile a topic is offered with.
+
+    Returns
+    -------
+    str
+
+    """
+    def duration(d: Any) -> dict[str, int]:
+        ns = d.nanoseconds
+        return {'sec': ns // 1_000_000_000, 'nsec': ns % 1_000_000_000}
+
+    profile = {'history': int(qos.history), 'depth': int(qos.depth),
+               'reliability': int(qos.reliability), 'durability': int(qos.durability),
+               'deadline': duration(qos.deadline), 'lifespan': duration(qos.lifespan),
+               'liveliness': int(qos.liveliness),
+               'liveliness_lease_duration': duration(qos.liveliness_lease_duration),
+               'avoid_ros_namespace_conventions': bool(qos.avoid_ros_namespace_conventions)}
+    return yaml.safe_dump([profile], sort_keys=False)
+
+
+def qos_from_yaml(text: str, depth: int) -> QoSProfile:
+    """
+    Rebuild the recorded QoS (first offered profile) with at least ``depth`` history.
+
+    Parameters
+    ----------
+    text : str
+        ``offered_qos_profiles`` channel metadata (empty: reliable, volatile).
+    depth : int
+        Smallest history depth.
+
+    Returns
+    -------
+    QoSProfile
+
+    """
+    from rclpy.duration import Duration
+    from rclpy.qos import (
+        DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy)
+
+    profile = QoSProfile(depth=max(depth, 1), history=HistoryPolicy.KEEP_LAST,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+    try:
+        data = yaml.safe_load(text) if text else None
+    except yaml.YAMLError:
+        data = None
+    if not data:
+        return profile
+    rec = data[0]
+
+    def policy(enum, value, default):
+        try:
+            return enum(int(value)) if isinstance(value, int) else enum[str(value).upper()]
+        except (KeyError, ValueError):
+            return default
+
+    reliability = policy(ReliabilityPolicy, rec.get('reliability'), ReliabilityPolicy.RELIABLE)
+    if reliability not in (ReliabilityPolicy.RELIABLE, ReliabilityPolicy.BEST_EFFORT):
+        reliability = ReliabilityPolicy.RELIABLE
+    durability = policy(DurabilityPolicy, rec.get('durability'), DurabilityPolicy.VOLATILE)
+    if durability not in (DurabilityPolicy.VOLATILE, DurabilityPolicy.TRANSIENT_LOCAL):
+        durability = DurabilityPolicy.VOLATILE
+    profile.reliability, profile.durability = reliability, durability
+    liveliness = policy(LivelinessPolicy, rec.get('liveliness'), LivelinessPolicy.SYSTEM_DEFAULT)
+    if liveliness in (LivelinessPolicy.AUTOMATIC, LivelinessPolicy.MANUAL_BY_TOPIC):
+        profile.liveliness = liveliness
+    profile.depth = max(depth, int(rec.get('depth') or 0), 1)
+    lifespan = rec.get('lifespan') or {}
+    ns = int(lifespan.get('sec', 0)) * 1_000_000_000 + int(lifespan.get('nsec', 0))
+    if 0 < ns < 9_000_000_000_000_000_000:
+        profile.lifespan = Duration(nanoseconds=ns)
+    return profile

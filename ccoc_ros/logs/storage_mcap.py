@@ -33,7 +33,7 @@ from ccoc_ros.errors import ReaderError
 from ccoc_ros.logs.storage import LoggedMessage
 from mcap.exceptions import McapError
 from mcap.reader import make_reader, SeekingReader
-from mcap.records import Channel, Header, Message, Metadata, Schema
+from mcap.records import Channel, Header, McapRecord, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.summary import Summary
 
@@ -118,7 +118,7 @@ class McapStorage:
         Raises
         ------
         ReaderError
-            When the file has no header record, or its index points at unreadable data.
+            When the file has no header record or its index points at unreadable data.
 
         """
         f = self._opened()
@@ -128,7 +128,7 @@ class McapStorage:
         if summary is not None and summary.statistics is not None:
             yield from self._indexed(reader)
         else:
-            yield from self._scan(f)
+            yield from self._scan()
 
     def metadata(self, name: str) -> dict[str, str]:
         """
@@ -144,11 +144,15 @@ class McapStorage:
         dict
             Empty when there is no such record (or the file ends before it).
 
+        Raises
+        ------
+        ReaderError
+            When the file has no header record.
+
         """
-        f = self._opened()
-        f.seek(0)
+        records = self._records()
         try:
-            for record in StreamReader(f).records:
+            for record in records:
                 if isinstance(record, Metadata) and record.name == name:
                     return dict(record.metadata)
         except CORRUPT:
@@ -164,7 +168,7 @@ class McapStorage:
     def _summary(reader: SeekingReader) -> Summary | None:
         try:
             return reader.get_summary()
-        except CORRUPT:
+        except CORRUPT + (OSError,):   # OSError: a footer offset before the start of the file
             return None    # no (readable) summary: the file was never finalised
 
     def _indexed(self, reader: SeekingReader) -> Iterator[LoggedMessage]:
@@ -181,7 +185,9 @@ class McapStorage:
                                 message.log_time, message.publish_time, message.data,
                                 channel.metadata.get('offered_qos_profiles', ''))
 
-    def _scan(self, f: BinaryIO) -> Iterator[LoggedMessage]:
+    def _records(self) -> Iterator[McapRecord]:
+        """Return the records after the header, sequentially (raises if there is no header)."""
+        f = self._opened()
         f.seek(0)
         records = StreamReader(f, skip_magic=False).records
         try:
@@ -191,6 +197,10 @@ class McapStorage:
         if not isinstance(first, Header):
             raise ReaderError(f'{self.path} is not an MCAP file (no header record after the '
                               'MCAP magic bytes)')
+        return records
+
+    def _scan(self) -> Iterator[LoggedMessage]:
+        records = self._records()
         schemas: dict[int, str] = {}
         channels: dict[int, tuple[str, str, str]] = {}
         out = []

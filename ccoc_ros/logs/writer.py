@@ -112,6 +112,10 @@ class BagWriter:
             raise WriterError(f'{self.path} is already {self._state.value}; open it only once')
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise WriterError(f'cannot create {self.path}: {exc.strerror or exc} '
+                              f'({exc.filename})') from exc
+        try:
             self._file = self.path.open('xb')
         except FileExistsError:
             raise WriterError(f'{self.path} exists; refusing to overwrite it') from None

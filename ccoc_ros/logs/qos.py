@@ -17,8 +17,9 @@ QoS profiles as rosbag2 records them: the ``offered_qos_profiles`` YAML, both wa
 
 :func:`qos_yaml` writes a profile into a channel's metadata (a YAML list of one profile with
 integer policies and ``sec``/``nsec`` durations) and :func:`qos_from_yaml` rebuilds a profile
-from it for replay, accepting rosbag2's own recordings too (policy names as well as numbers).
-rclpy is imported only inside :func:`qos_from_yaml`, which builds a ``QoSProfile``.
+from it for replay, accepting rosbag2's own recordings too (policy names as well as numbers;
+what it cannot use gives the default, reliable and volatile). rclpy is imported only inside
+:func:`qos_from_yaml`, which builds a ``QoSProfile``.
 """
 
 from __future__ import annotations
@@ -85,15 +86,21 @@ def qos_from_yaml(text: str, depth: int) -> QoSProfile:
         data = yaml.safe_load(text) if text else None
     except yaml.YAMLError:
         data = None
-    if not data:
-        return profile
-    rec = data[0]
+    rec = data[0] if isinstance(data, list) and data else None
+    if not isinstance(rec, dict):
+        return profile    # nothing recorded, or not rosbag2's list of profiles
 
     def policy(enum, value, default):
         try:
             return enum(int(value)) if isinstance(value, int) else enum[str(value).upper()]
         except (KeyError, ValueError):
             return default
+
+    def number(value) -> int:
+        try:
+            return int(value or 0)
+        except (TypeError, ValueError):
+            return 0
 
     reliability = policy(ReliabilityPolicy, rec.get('reliability'), ReliabilityPolicy.RELIABLE)
     if reliability not in (ReliabilityPolicy.RELIABLE, ReliabilityPolicy.BEST_EFFORT):
@@ -105,9 +112,10 @@ def qos_from_yaml(text: str, depth: int) -> QoSProfile:
     liveliness = policy(LivelinessPolicy, rec.get('liveliness'), LivelinessPolicy.SYSTEM_DEFAULT)
     if liveliness in (LivelinessPolicy.AUTOMATIC, LivelinessPolicy.MANUAL_BY_TOPIC):
         profile.liveliness = liveliness
-    profile.depth = max(depth, int(rec.get('depth') or 0), 1)
-    lifespan = rec.get('lifespan') or {}
-    ns = int(lifespan.get('sec', 0)) * 1_000_000_000 + int(lifespan.get('nsec', 0))
+    profile.depth = max(depth, number(rec.get('depth')), 1)
+    lifespan = rec.get('lifespan')
+    lifespan = lifespan if isinstance(lifespan, dict) else {}
+    ns = number(lifespan.get('sec')) * 1_000_000_000 + number(lifespan.get('nsec'))
     if 0 < ns < 9_000_000_000_000_000_000:
         profile.lifespan = Duration(nanoseconds=ns)
     return profile

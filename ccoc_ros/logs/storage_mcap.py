@@ -17,9 +17,9 @@ The MCAP file storage: the one :class:`~ccoc_ros.logs.storage.Storage` there is 
 
 A file that was closed properly is read through its summary and index, in log-time order. A
 file without them (a hard-killed run) is read sequentially and stops at the first incomplete
-record (``mcap.stream_reader.StreamReader``), keeping everything before it. A file that does
-not start with the MCAP magic and a header record is not a log:
-:class:`~ccoc_ros.errors.ReaderError`.
+record (``mcap.stream_reader.StreamReader``), keeping everything before it; a file cut inside
+its magic or header (an empty one, say) is a log without messages. A file that does not start
+with the MCAP magic and a header record is not a log: :class:`~ccoc_ros.errors.ReaderError`.
 """
 
 from __future__ import annotations
@@ -31,13 +31,14 @@ from typing import BinaryIO, Iterator
 
 from ccoc_ros.errors import ReaderError
 from ccoc_ros.logs.storage import LoggedMessage
-from mcap.exceptions import McapError
+from mcap.exceptions import EndOfFile, McapError
+from mcap.opcode import Opcode
 from mcap.reader import make_reader, SeekingReader
 from mcap.records import Channel, Header, McapRecord, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
-from mcap.summary import Summary
 
 MAGIC = b'\x89MCAP0\r\n'
+HEADER_OPCODE = bytes([Opcode.HEADER])
 
 
 def _corrupt_data_errors() -> tuple[type[BaseException], ...]:
@@ -95,7 +96,8 @@ class McapStorage:
             raise ReaderError(f'{self.path} is a directory, not an MCAP file') from None
         except OSError as exc:
             raise ReaderError(f'cannot read {self.path}: {exc.strerror or exc}') from exc
-        if f.read(len(MAGIC)) != MAGIC:
+        head = f.read(len(MAGIC))
+        if head != MAGIC and not (len(head) < len(MAGIC) and MAGIC.startswith(head)):
             f.close()
             raise ReaderError(f'{self.path} is not an MCAP file (it does not start with the '
                               'MCAP magic bytes)')
@@ -121,11 +123,8 @@ class McapStorage:
             When the file has no header record or its index points at unreadable data.
 
         """
-        f = self._opened()
-        f.seek(0)
-        reader = make_reader(f)
-        summary = self._summary(reader)
-        if summary is not None and summary.statistics is not None:
+        reader = self._indexed_reader()
+        if reader is not None:
             yield from self._indexed(reader)
         else:
             yield from self._scan()
@@ -164,12 +163,18 @@ class McapStorage:
             raise ReaderError(f'{self.path} is not open; open() it first')
         return self._file
 
-    @staticmethod
-    def _summary(reader: SeekingReader) -> Summary | None:
+    def _indexed_reader(self) -> SeekingReader | None:
+        """Return a reader of the summary and index, or None when the file has no statistics."""
+        f = self._opened()
+        f.seek(0)
         try:
-            return reader.get_summary()
+            reader = make_reader(f)
+            summary = reader.get_summary()
         except CORRUPT + (OSError,):   # OSError: a footer offset before the start of the file
             return None    # no (readable) summary: the file was never finalised
+        if summary is None or summary.statistics is None:
+            return None
+        return reader
 
     def _indexed(self, reader: SeekingReader) -> Iterator[LoggedMessage]:
         records = reader.iter_messages(log_time_order=True)
@@ -188,10 +193,14 @@ class McapStorage:
     def _records(self) -> Iterator[McapRecord]:
         """Return the records after the header, sequentially (raises if there is no header)."""
         f = self._opened()
+        f.seek(len(MAGIC))
+        opcode = f.read(1)
         f.seek(0)
         records = StreamReader(f, skip_magic=False).records
         try:
-            first = next(records, None)
+            first = next(records, None) if opcode in (b'', HEADER_OPCODE) else None
+        except (EndOfFile, struct.error):
+            return iter(())   # cut inside the magic or the header: no records yet
         except CORRUPT:
             first = None
         if not isinstance(first, Header):

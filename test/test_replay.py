@@ -20,7 +20,8 @@ import subprocess
 import sys
 import time
 
-from ccoc_ros.logs.bag import BagWriter, read_messages
+from ccoc_ros.logs.reader import read_messages
+from ccoc_ros.logs.writer import BagWriter
 from ccoc_ros.ros.common import RELIABLE
 from conftest import shared_fixture, spin_until
 from mcap.writer import Writer
@@ -89,7 +90,7 @@ def test_rosbag2_fixture_replays(ros_context):
 
 
 def test_demo_log_at_rate_10_is_delivered_completely(ros_context, tmp_path):
-    from ccoc_ros.logs.bag import message_class
+    from ccoc_ros.logs.reader import message_class
     from ccoc_ros.tools.demo import run_demo
     run_demo('paper_gamma', tmp_path, quiet=True, domain=int(os.environ['ROS_DOMAIN_ID']))
     log = tmp_path / 'log.mcap'

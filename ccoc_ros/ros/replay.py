@@ -34,9 +34,9 @@ import sys
 import time
 from typing import Sequence
 
-from ccoc_ros.errors import CcocError
-from ccoc_ros.logs.bag import message_class, read_messages
+from ccoc_ros.errors import CcocError, ReaderError
 from ccoc_ros.logs.qos import qos_from_yaml
+from ccoc_ros.logs.reader import message_class, read_messages
 from rclpy.duration import Duration
 
 
@@ -114,7 +114,7 @@ def replay(log: Path, *, rate: float = 1.0, topics: Sequence[str] | None = None,
                 continue
             try:
                 cls = message_class(m.type_name)
-            except CcocError:
+            except ReaderError:
                 node.get_logger().warn(f'message type {m.type_name} is not installed: '
                                        f'skipping {m.topic}')
                 skipped.add(m.topic)

@@ -38,7 +38,7 @@ import time
 
 from ccoc_ros.closed_loop.simulator import Simulator
 from ccoc_ros.errors import ConfigError
-from ccoc_ros.logs.bag import BagWriter
+from ccoc_ros.logs.writer import BagWriter
 from ccoc_ros.model.scenario_file import load_scenario, resolve_scenario_path
 from ccoc_ros.ros.common import (
     check_hill_frame, COMMAND_TOPIC, declare, from_stamp, Param, RELIABLE, run, STATE_TOPIC,
@@ -159,6 +159,7 @@ class SimNode(Node):
             return None
         path = Path(name or f'runs/sim-{time.strftime("%Y%m%d-%H%M%S")}-{os.getpid()}.mcap')
         bag = BagWriter(path)
+        bag.open()
         clock_qos = QoSProfile(depth=10)
         for topic, msg_type, qos in (
                 ('/clock', Clock, clock_qos), (self.values['state_topic'], Odometry, RELIABLE),

@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from ccoc_ros.errors import ConfigError
-from ccoc_ros.logs.bag import decode, read_messages, read_metadata
+from ccoc_ros.logs.reader import decode, read_messages, read_metadata
 from ccoc_ros.model.problem import plan_cost, Scenario
 from ccoc_ros.model.scenario_file import load_scenario
 import numpy as np

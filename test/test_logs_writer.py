@@ -12,27 +12,24 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""MCAP logs: rosbag2's format, read back by the mcap library and by rosbags; durability."""
+"""logs.writer: rosbag2's MCAP layout, read back by the mcap library and by rosbags; lifecycle."""
 
 import json
 import os
-from pathlib import Path
-import signal
-import subprocess
-import sys
-import time
 
-from ccoc_ros import ConfigError
-from ccoc_ros.logs.bag import BagWriter, read_messages, schema_text
+from ccoc_ros import CcocError
+from ccoc_ros.errors import WriterError
+from ccoc_ros.logs.reader import read_messages, read_metadata
+from ccoc_ros.logs.writer import BagWriter
 from ccoc_ros.ros.common import RELIABLE
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
+from std_msgs.msg import String
 import yaml
 
-ROOT = Path(__file__).resolve().parents[1]
 TOPICS = {'/clock': 'rosgraph_msgs/msg/Clock', '/deputy/odom': 'nav_msgs/msg/Odometry',
           '/deputy/cmd_dv': 'geometry_msgs/msg/Vector3Stamped',
           '/sim/cmd_applied': 'geometry_msgs/msg/Vector3Stamped',
@@ -101,71 +98,75 @@ def test_independent_reader_rosbags(demo_run):
     np.testing.assert_allclose(xi, [s['multipliers'] for s in episode['per_step']])
 
 
-def test_schema_text_has_every_dependency_once():
-    text = schema_text('nav_msgs/msg/Odometry')
-    sections = [line for line in text.splitlines() if line.startswith('MSG: ')]
-    assert len(sections) == len(set(sections))
-    for dep in ('std_msgs/Header', 'geometry_msgs/PoseWithCovariance', 'geometry_msgs/Pose',
-                'geometry_msgs/Point', 'geometry_msgs/Quaternion', 'builtin_interfaces/Time',
-                'geometry_msgs/TwistWithCovariance', 'geometry_msgs/Twist',
-                'geometry_msgs/Vector3'):
-        assert f'MSG: {dep}' in sections
-    assert '=' * 80 + '\nMSG: ' in text
-
-
 def test_writer_refuses_overwrite_and_misuse(tmp_path):
     path = tmp_path / 'a.mcap'
     with BagWriter(path) as bag:
         bag.add_topic('/odom', Odometry, RELIABLE)
-        with pytest.raises(ConfigError, match='not registered'):
+        with pytest.raises(WriterError, match='not registered'):
             bag.write('/other', Odometry())
         bag.write('/odom', Odometry(), log_time_ns=5)
-    with pytest.raises(ConfigError, match='refusing to overwrite'):
+    with pytest.raises(WriterError, match='refusing to overwrite'):
         BagWriter(path)
-    with pytest.raises(ConfigError, match='closed'):
+    with pytest.raises(WriterError, match='closed'):
         bag.write('/odom', Odometry())
     assert [m.log_time for m in read_messages(path)] == [5]
 
 
-def _slow_sim(tmp_path):
-    log = tmp_path / 'log.mcap'
-    proc = subprocess.Popen(
-        [sys.executable, '-m', 'ccoc_ros.ros.sim_node', '--ros-args', '-p', 'mode:=realtime',
-         '-p', 'real_time_factor:=60.0', '-p', 'startup_timeout:=0.0', '-p', f'log_file:={log}'],
-        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    end = time.monotonic() + 60
-    while time.monotonic() < end:
-        if log.exists() and sum(m.topic == '/sim/cmd_applied' for m in read_messages(log)) >= 2:
-            return proc, log
-        time.sleep(0.1)
-    proc.kill()
-    raise AssertionError('the simulator did not log two steps')
+def test_the_file_appears_at_open_and_an_existing_one_is_left_alone(tmp_path):
+    path = tmp_path / 'runs' / 'b.mcap'
+    bag = BagWriter(path)
+    assert not path.exists()                       # nothing on disk before open()
+    path.parent.mkdir()
+    path.write_bytes(b'precious')                  # someone else created it meanwhile
+    with pytest.raises(WriterError, match='refusing to overwrite'):
+        bag.open()
+    assert path.read_bytes() == b'precious'
+    other = BagWriter(tmp_path / 'new' / 'dir' / 'c.mcap')
+    other.open()                                   # parent directories are created
+    other.close()
+    assert read_metadata(other.path, 'rosbag2')['serialized_metadata']
 
 
-@pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGINT])
-def test_interrupted_run_leaves_a_valid_file(tmp_path, sig):
-    proc, log = _slow_sim(tmp_path)
-    proc.send_signal(sig)
-    assert proc.wait(20) == 0
-    with open(log, 'rb') as f:
-        s = make_reader(f).get_summary()
-    assert s is not None and s.statistics is not None
-    applied = [m for m in read_messages(log) if m.topic == '/sim/cmd_applied']
-    states = [m for m in read_messages(log) if m.topic == '/deputy/odom']
-    assert 2 <= len(applied) < 5 and len(states) >= len(applied)
+@pytest.mark.parametrize('call', ['add_topic', 'write', 'add_metadata', 'flush', 'close'])
+def test_calls_before_open_are_writer_errors(tmp_path, call):
+    bag = BagWriter(tmp_path / 'd.mcap')
+    args = {'add_topic': ('/odom', Odometry, RELIABLE), 'write': ('/odom', Odometry()),
+            'add_metadata': ('ccoc_ros', {'seed': 1}), 'flush': (), 'close': ()}[call]
+    with pytest.raises(WriterError, match=r'not open yet; call open\(\) first'):
+        getattr(bag, call)(*args)
+    assert not bag.path.exists()
 
 
-def test_hard_killed_run_is_readable_up_to_its_last_chunk(tmp_path):
-    proc, log = _slow_sim(tmp_path)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait(20)
-    with open(log, 'rb') as f:
-        try:
-            summary = make_reader(f).get_summary()
-        except Exception:
-            summary = None
-    assert summary is None                                   # never finalised
-    applied = [m for m in read_messages(log) if m.topic == '/sim/cmd_applied']
-    assert len(applied) >= 2                                 # every flushed step is there
-    from ccoc_ros.logs.bag import decode
-    assert all(abs(decode(m).vector.x) <= 0.1 for m in applied)
+@pytest.mark.parametrize('call', ['add_topic', 'write', 'add_metadata', 'flush', 'open'])
+def test_calls_after_close_are_writer_errors(tmp_path, call):
+    bag = BagWriter(tmp_path / 'e.mcap')
+    bag.open()
+    bag.add_topic('/odom', Odometry, RELIABLE)
+    bag.close()
+    bag.close()                                    # closing twice is harmless
+    args = {'add_topic': ('/x', String, RELIABLE), 'write': ('/odom', Odometry()),
+            'add_metadata': ('ccoc_ros', {'seed': 1}), 'flush': (), 'open': ()}[call]
+    with pytest.raises(WriterError, match='already closed'):
+        getattr(bag, call)(*args)
+    with pytest.raises(WriterError, match='already closed'):
+        with bag:
+            pass
+
+
+def test_open_twice_and_a_topic_with_two_types_are_writer_errors(tmp_path):
+    with BagWriter(tmp_path / 'f.mcap') as bag:
+        with pytest.raises(WriterError, match='already open'):
+            bag.open()
+        bag.add_topic('/odom', Odometry, RELIABLE)
+        bag.add_topic('/odom', Odometry, RELIABLE)      # the same registration again: fine
+        with pytest.raises(WriterError, match='already logged as nav_msgs/msg/Odometry'):
+            bag.add_topic('/odom', String, RELIABLE)
+        bag.write('/odom', Odometry(), log_time_ns=1)
+    assert [m.topic for m in read_messages(bag.path)] == ['/odom']
+
+
+def test_writer_errors_are_ccoc_errors(tmp_path):
+    (tmp_path / 'file').write_text('')
+    with pytest.raises(CcocError, match='cannot create'):
+        BagWriter(tmp_path / 'file' / 'g.mcap').open()      # its parent is a file
+    assert issubclass(WriterError, ValueError)              # as the ConfigError it replaces

@@ -15,6 +15,55 @@
 """
 Run logs in rosbag2's MCAP format: writer, reader, schemas, QoS.
 
-Owns the files the simulator records and every tool reads. It may import :mod:`ccoc_ros.errors`,
-the ``mcap`` library and PyYAML; rclpy only where messages are serialised or decoded.
+Owns the files the simulator records and every tool reads: :mod:`.writer` (``BagWriter``),
+:mod:`.reader` (``Reader`` and ``read_messages`` / ``read_metadata`` / ``decode``) over a
+:mod:`.storage` protocol whose one implementation is :mod:`.storage_mcap`, :mod:`.schemas`
+(``ros2msg`` text, type hashes) and :mod:`.qos` (QoS profiles to and from rosbag2's YAML); its
+errors are ``ReaderError`` and ``WriterError``. It may import :mod:`ccoc_ros.errors`, the
+``mcap`` library and PyYAML; rclpy and generated message classes only inside the functions that
+serialise or decode messages or build a ``QoSProfile``; never matplotlib. The names below are
+imported on first use (PEP 562), so ``import ccoc_ros.logs`` loads none of them.
 """
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+# Public name -> module that defines it.
+_EXPORTS = {
+    'BagWriter': 'ccoc_ros.logs.writer',
+    'Reader': 'ccoc_ros.logs.reader',
+    'read_messages': 'ccoc_ros.logs.reader',
+    'read_metadata': 'ccoc_ros.logs.reader',
+    'decode': 'ccoc_ros.logs.reader',
+    'message_class': 'ccoc_ros.logs.reader',
+    'LoggedMessage': 'ccoc_ros.logs.storage',
+    'Storage': 'ccoc_ros.logs.storage',
+    'McapStorage': 'ccoc_ros.logs.storage_mcap',
+    'schema_text': 'ccoc_ros.logs.schemas',
+    'type_hash': 'ccoc_ros.logs.schemas',
+    'type_name_of': 'ccoc_ros.logs.schemas',
+    'qos_yaml': 'ccoc_ros.logs.qos',
+    'qos_from_yaml': 'ccoc_ros.logs.qos',
+    'ReaderError': 'ccoc_ros.errors',
+    'WriterError': 'ccoc_ros.errors',
+}
+
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name from its module on first use (PEP 562)."""
+    try:
+        module = _EXPORTS[name]
+    except KeyError:
+        raise AttributeError(f'module {__name__!r} has no attribute {name!r}') from None
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    """List the module's names, the lazy ones included."""
+    return sorted(set(globals()) | set(__all__))

@@ -48,6 +48,8 @@ _EXPORTS = {
     'DimensionError': 'ccoc_ros.errors',
     'BoundError': 'ccoc_ros.errors',
     'SolverError': 'ccoc_ros.errors',
+    'ReaderError': 'ccoc_ros.errors',
+    'WriterError': 'ccoc_ros.errors',
 }
 
 __all__ = list(_EXPORTS)

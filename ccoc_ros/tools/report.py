@@ -34,6 +34,7 @@ from ccoc_ros.errors import ConfigError
 from ccoc_ros.logs.bag import decode, read_messages, read_metadata
 from ccoc_ros.model.problem import plan_cost, Scenario
 from ccoc_ros.model.scenario_file import load_scenario
+from ccoc_ros.model.targets import projected_outline
 import numpy as np
 import yaml
 
@@ -239,16 +240,10 @@ def summary(run: RunLog) -> dict[str, Any]:
 
 
 def _outline(ax, scenario: Scenario, step: int, axes: tuple[int, int], **style) -> None:
-    from scipy.spatial import ConvexHull
-
-    from ccoc_ros.ros.markers import position_hull
-    tris = position_hull(scenario.g[step - 1], scenario.h[step - 1])
-    if tris is None:
+    loop = projected_outline(scenario.g[step - 1], scenario.h[step - 1], axes)
+    if loop is None:
         return
-    pts = tris.reshape(-1, 3)[:, list(axes)]
-    hull = ConvexHull(pts)
-    loop = np.append(hull.vertices, hull.vertices[0])
-    ax.fill(pts[loop, 0], pts[loop, 1], alpha=style.pop('alpha', 0.12), **style)
+    ax.fill(loop[:, 0], loop[:, 1], alpha=style.pop('alpha', 0.12), **style)
 
 
 def write_report(run: RunLog, out: str | os.PathLike[str]) -> dict[str, Path]:

@@ -1,0 +1,485 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The package's layers, checked from the source: ``python -m ccoc_ros.tools.layers``.
+
+Every module's imports are read with :mod:`ast` (nothing is imported), those inside a function
+marked *deferred* (they run only when the function is called). The import graph between the
+subpackages is printed, and the exit status is 1 when an import goes against :data:`LAYERS`:
+upward, sideways between two subpackages of one layer, to a subpackage the table does not list,
+at module level where the table allows it only deferred, or to a third-party package a layer
+must not load. ``from ccoc_ros import name`` counts as an import of the module that defines
+``name`` (the lazy exports of ``ccoc_ros/__init__.py``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+from dataclasses import dataclass
+from pathlib import Path
+import sys
+from typing import NamedTuple, Sequence
+
+PACKAGE = 'ccoc_ros'
+
+# The foundation: top-level modules every layer may import.
+FOUNDATION = ('errors', 'validation', '__init__')
+
+# Third-party groups a layer may be kept from, by the top-level names that make them up.
+# 'ros' is rclpy with the rest of the ROS client and message packages (see :func:`group_of`).
+GROUPS: dict[str, tuple[str, ...]] = {
+    'ros': ('rclpy',),
+    'mcap': ('mcap', 'mcap_ros2'),
+    'matplotlib': ('matplotlib',),
+    'convex': ('cvxpy', 'clarabel'),
+}
+
+# Mode of an allowed import.
+ANYWHERE = 'anywhere'
+DEFERRED = 'deferred'      # only inside a function
+NEVER = 'never'
+
+
+class Layer(NamedTuple):
+    """
+    One row of :data:`LAYERS`.
+
+    Attributes
+    ----------
+    rank : int
+        Height of the layer (0 is the bottom); subpackages of one rank are siblings.
+    imports : dict
+        Unit -> :data:`ANYWHERE` or :data:`DEFERRED`: the other units it may import.
+    external : dict
+        Third-party group (:data:`GROUPS`) -> :data:`DEFERRED` or :data:`NEVER`; groups
+        not named are free.
+
+    """
+
+    rank: int
+    imports: dict[str, str]
+    external: dict[str, str]
+
+
+_A, _D, _N = ANYWHERE, DEFERRED, NEVER
+_NO_ROS_MCAP_PLOTS = {'ros': _N, 'mcap': _N, 'matplotlib': _N}
+
+# THE table of the package's layers, bottom to top: rank, the other units a unit may import
+# (A: anywhere, D: only inside functions) and the third-party groups it may not load (N: never,
+# D: only inside functions). A unit may always import itself; nothing else is allowed.
+LAYERS: dict[str, Layer] = {
+    'foundation': Layer(0, {}, {**_NO_ROS_MCAP_PLOTS, 'convex': _N}),
+    'bounds': Layer(1, {'foundation': _A}, {**_NO_ROS_MCAP_PLOTS, 'convex': _N}),
+    'model': Layer(2, {'foundation': _A, 'bounds': _A}, _NO_ROS_MCAP_PLOTS),
+    'solvers': Layer(3, {'foundation': _A, 'bounds': _A, 'model': _A}, _NO_ROS_MCAP_PLOTS),
+    'analysis': Layer(3, {'foundation': _A, 'bounds': _A, 'model': _A}, _NO_ROS_MCAP_PLOTS),
+    'closed_loop': Layer(4, {'foundation': _A, 'bounds': _A, 'model': _A, 'solvers': _A,
+                             'analysis': _A}, _NO_ROS_MCAP_PLOTS),
+    'logs': Layer(5, {'foundation': _A}, {'ros': _D, 'matplotlib': _N}),
+    'ros': Layer(6, {'foundation': _A, 'bounds': _A, 'model': _A, 'solvers': _A, 'analysis': _A,
+                     'closed_loop': _A, 'logs': _A}, {}),
+    'tools': Layer(7, {'foundation': _A, 'bounds': _A, 'model': _A, 'solvers': _A,
+                       'analysis': _A, 'closed_loop': _A, 'logs': _A, 'ros': _D}, {'ros': _D}),
+}
+
+# The subpackages of the numerical core (no ROS, mcap or matplotlib anywhere in them).
+CORE = ('bounds', 'model', 'solvers', 'analysis', 'closed_loop')
+
+
+@dataclass(frozen=True)
+class Import:
+    """
+    One import statement's target, as read from the source.
+
+    Attributes
+    ----------
+    module : str
+        Dotted name of the importing module.
+    path : Path
+        Its source file, relative to the folder that holds the package.
+    line : int
+        Line of the statement.
+    target : str
+        Dotted name of the imported module (for ``from ccoc_ros import name``, the module
+        that defines ``name``).
+    deferred : bool
+        The statement is inside a function (or under ``if TYPE_CHECKING``): it does not run
+        when the module is imported.
+
+    """
+
+    module: str
+    path: Path
+    line: int
+    target: str
+    deferred: bool
+
+    @property
+    def internal(self) -> bool:
+        """Tell whether the target is a module of the package."""
+        return self.target == PACKAGE or self.target.startswith(PACKAGE + '.')
+
+
+@dataclass(frozen=True)
+class Violation:
+    """
+    An import that :data:`LAYERS` does not allow.
+
+    Attributes
+    ----------
+    imp : Import
+        The offending import.
+    kind : str
+        ``upward``, ``sideways``, ``forbidden``, ``deferred-only``, ``external`` or
+        ``unknown``.
+    message : str
+        What is wrong, in words.
+
+    """
+
+    imp: Import
+    kind: str
+    message: str
+
+    def __str__(self) -> str:
+        """Format as ``path:line: [kind] message``."""
+        return f'{self.imp.path}:{self.imp.line}: [{self.kind}] {self.message}'
+
+
+def package_root() -> Path:
+    """Return the folder of the installed ``ccoc_ros`` sources."""
+    return Path(__file__).resolve().parents[1]
+
+
+def module_name(path: Path, root: Path) -> str:
+    """
+    Dotted module name of a source file.
+
+    Parameters
+    ----------
+    path : Path
+        A ``.py`` file under ``root``.
+    root : Path
+        The package folder (``.../ccoc_ros``).
+
+    Returns
+    -------
+    str
+
+    """
+    parts = list(path.relative_to(root).with_suffix('').parts)
+    if parts[-1] == '__init__':
+        parts.pop()
+    return '.'.join([root.name, *parts])
+
+
+def unit_of(module: str) -> str | None:
+    """
+    Layer unit of a module of the package: a subpackage name or ``foundation``.
+
+    Parameters
+    ----------
+    module : str
+        Dotted name starting with ``ccoc_ros``.
+
+    Returns
+    -------
+    str or None
+        None for a module that is in no unit of :data:`LAYERS`.
+
+    """
+    parts = module.split('.')
+    if parts == [PACKAGE]:
+        return 'foundation'
+    if parts[1] in FOUNDATION:
+        return 'foundation'
+    return parts[1] if parts[1] in LAYERS and parts[1] != 'foundation' else None
+
+
+def group_of(target: str) -> str | None:
+    """
+    Third-party group of an imported module (see :data:`GROUPS`).
+
+    Parameters
+    ----------
+    target : str
+        Dotted name of the imported module.
+
+    Returns
+    -------
+    str or None
+        None when the module belongs to no group.
+
+    """
+    root = target.split('.')[0]
+    for group, names in GROUPS.items():
+        if root in names:
+            return group
+    if (root.endswith(('_msgs', '_interfaces')) or root.startswith(('rosidl', 'rosbag2', 'rcl'))
+            or root in ('launch', 'launch_ros', 'rmw', 'rpyutils')):
+        return 'ros'
+    return None
+
+
+def _lazy_exports(root: Path) -> dict[str, str]:
+    """Read ``_EXPORTS`` (public name -> defining module) of the package's ``__init__.py``."""
+    init = root / '__init__.py'
+    if not init.exists():
+        return {}
+    for node in ast.parse(init.read_text(), str(init)).body:
+        targets = (node.targets if isinstance(node, ast.Assign)
+                   else [node.target] if isinstance(node, ast.AnnAssign) else [])
+        if any(isinstance(t, ast.Name) and t.id == '_EXPORTS' for t in targets):
+            value = ast.literal_eval(node.value) if node.value is not None else {}
+            return {str(k): str(v) for k, v in dict(value).items()}
+    return {}
+
+
+def _is_type_checking(test: ast.expr) -> bool:
+    return ((isinstance(test, ast.Name) and test.id == 'TYPE_CHECKING')
+            or (isinstance(test, ast.Attribute) and test.attr == 'TYPE_CHECKING'))
+
+
+class _Visitor(ast.NodeVisitor):
+    """Collect the imports of one module, each marked deferred or not."""
+
+    def __init__(self, module: str, path: Path, is_package: bool, root: Path,
+                 exports: dict[str, str]) -> None:
+        self.module, self.path, self.root, self.exports = module, path, root, exports
+        self.package = module if is_package else module.rpartition('.')[0]
+        self.depth = 0
+        self.found: list[Import] = []
+
+    def _add(self, node: ast.stmt, target: str) -> None:
+        self.found.append(Import(self.module, self.path, node.lineno, target, self.depth > 0))
+
+    def _nested(self, node: ast.AST) -> None:
+        self.depth += 1
+        self.generic_visit(node)
+        self.depth -= 1
+
+    visit_FunctionDef = visit_AsyncFunctionDef = visit_Lambda = _nested  # noqa: N815
+
+    def visit_If(self, node: ast.If) -> None:  # noqa: N802
+        """Count imports under ``if TYPE_CHECKING:`` as deferred (they never run)."""
+        if not _is_type_checking(node.test):
+            self.generic_visit(node)
+            return
+        self.depth += 1
+        for child in node.body:
+            self.visit(child)
+        self.depth -= 1
+        for child in node.orelse:
+            self.visit(child)
+
+    def visit_Import(self, node: ast.Import) -> None:  # noqa: N802
+        """Record ``import a.b``."""
+        for alias in node.names:
+            self._add(node, alias.name)
+
+    def visit_ImportFrom(self, node: ast.ImportFrom) -> None:  # noqa: N802
+        """Record ``from a import b`` (relative ones resolved, lazy exports followed)."""
+        if node.level:
+            base = self.package.split('.')
+            base = base[:len(base) - node.level + 1]
+            source = '.'.join(base + ([node.module] if node.module else []))
+        else:
+            source = node.module or ''
+        if source == '__future__':
+            return
+        if source != PACKAGE:
+            self._add(node, source)
+            return
+        for alias in node.names:
+            if alias.name in self.exports:
+                self._add(node, self.exports[alias.name])
+            elif ((self.root / alias.name).is_dir()
+                  or (self.root / f'{alias.name}.py').exists()):
+                self._add(node, f'{PACKAGE}.{alias.name}')
+            else:
+                self._add(node, PACKAGE)
+
+
+def scan(root: Path | None = None) -> list[Import]:
+    """
+    Read the imports of every module of the package.
+
+    Parameters
+    ----------
+    root : Path, optional
+        The package folder (default: the one this module belongs to).
+
+    Returns
+    -------
+    list of Import
+        In file order, then line order.
+
+    """
+    root = package_root() if root is None else root
+    exports = _lazy_exports(root)
+    found: list[Import] = []
+    for path in sorted(root.rglob('*.py')):
+        shown = path.relative_to(root.parent)
+        visitor = _Visitor(module_name(path, root), shown, path.name == '__init__.py', root,
+                           exports)
+        visitor.visit(ast.parse(path.read_text(), str(path)))
+        found += visitor.found
+    return found
+
+
+def check(imports: Sequence[Import]) -> list[Violation]:
+    """
+    Check imports against :data:`LAYERS`.
+
+    Parameters
+    ----------
+    imports : sequence of Import
+        As returned by :func:`scan`.
+
+    Returns
+    -------
+    list of Violation
+        Empty when every import is allowed.
+
+    """
+    out: list[Violation] = []
+    for imp in imports:
+        unit = unit_of(imp.module)
+        if unit is None:
+            out.append(Violation(imp, 'unknown', f'{imp.module} is in no layer of the table'))
+            continue
+        layer = LAYERS[unit]
+        where = 'inside a function' if imp.deferred else 'at module level'
+        if not imp.internal:
+            group = group_of(imp.target)
+            mode = layer.external.get(group or '', ANYWHERE)
+            if mode == NEVER or (mode == DEFERRED and not imp.deferred):
+                allowed = 'never' if mode == NEVER else 'only inside functions'
+                out.append(Violation(imp, 'external', f'{unit} imports {imp.target} ({group}) '
+                                     f'{where}; {unit} may import {group} {allowed}'))
+            continue
+        target = unit_of(imp.target)
+        if target is None:
+            out.append(Violation(imp, 'unknown', f'{imp.target} is in no layer of the table'))
+            continue
+        if target == unit:
+            continue
+        mode = layer.imports.get(target, NEVER)
+        if mode == ANYWHERE or (mode == DEFERRED and imp.deferred):
+            continue
+        rank, other = layer.rank, LAYERS[target].rank
+        if mode == DEFERRED:
+            kind, rule = 'deferred-only', f'{unit} may import {target} only inside functions'
+        elif other > rank:
+            kind, rule = 'upward', f'{target} is above {unit}'
+        elif other == rank:
+            kind, rule = 'sideways', f'{target} and {unit} are siblings of one layer'
+        else:
+            kind, rule = 'forbidden', f'the table does not let {unit} import {target}'
+        out.append(Violation(imp, kind, f'{unit} imports {imp.target} {where}; {rule}'))
+    return out
+
+
+def graph(imports: Sequence[Import]) -> dict[tuple[str, str], list[Import]]:
+    """
+    Group the imports by edge between units (self-edges left out).
+
+    Parameters
+    ----------
+    imports : sequence of Import
+        As returned by :func:`scan`.
+
+    Returns
+    -------
+    dict
+        ``(importer unit, imported unit or third-party group)`` -> its imports. Third-party
+        groups appear as ``'<group>'`` (e.g. ``'<ros>'``).
+
+    """
+    edges: dict[tuple[str, str], list[Import]] = {}
+    for imp in imports:
+        unit = unit_of(imp.module) or '?'
+        if imp.internal:
+            target = unit_of(imp.target) or '?'
+        else:
+            group = group_of(imp.target)
+            if group is None:
+                continue
+            target = f'<{group}>'
+        if target != unit:
+            edges.setdefault((unit, target), []).append(imp)
+    return edges
+
+
+def _order(unit: str) -> tuple[int, str]:
+    return (LAYERS[unit].rank if unit in LAYERS else 99, unit)
+
+
+def format_graph(imports: Sequence[Import], *, modules: bool = False) -> str:
+    """
+    Plain-text import graph between the units, lowest layer first.
+
+    Parameters
+    ----------
+    imports : sequence of Import
+        As returned by :func:`scan`.
+    modules : bool
+        Also list the module-level edges under each unit edge.
+
+    Returns
+    -------
+    str
+
+    """
+    edges = graph(imports)
+    lines = ['Import graph of ccoc_ros by layer (rank: unit -> what it imports; '
+             '"(deferred)": only inside functions, "<group>": third-party)']
+    for unit in sorted(LAYERS, key=_order):
+        targets = sorted({t for u, t in edges if u == unit},
+                         key=lambda t: (t.startswith('<'), _order(t.strip('<>'))))
+        shown = []
+        for target in targets:
+            deferred = all(i.deferred for i in edges[unit, target])
+            shown.append(target + (' (deferred)' if deferred else ''))
+        lines.append(f'  {LAYERS[unit].rank}: {unit:11} -> {", ".join(shown) or "-"}')
+        if modules:
+            for target in targets:
+                for pair in sorted({(i.module, i.target, i.deferred)
+                                    for i in edges[unit, target]}):
+                    lines.append(f'        {pair[0]} -> {pair[1]}'
+                                 + (' (deferred)' if pair[2] else ''))
+    return '\n'.join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``python -m ccoc_ros.tools.layers``: print the graph, 1 on violations."""
+    parser = argparse.ArgumentParser(prog='python -m ccoc_ros.tools.layers',
+                                     description='Check the import layers of ccoc_ros.')
+    parser.add_argument('--modules', action='store_true',
+                        help='list the module-to-module edges too')
+    args = parser.parse_args(argv)
+    imports = scan()
+    print(format_graph(imports, modules=args.modules))
+    violations = check(imports)
+    print(f'\n{len(violations)} import(s) against the layer table'
+          + (':' if violations else '.'))
+    for v in violations:
+        print(f'  {v}')
+    return 1 if violations else 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,177 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+
+"""
+The package's layers (:data:`ccoc_ros.tools.layers.LAYERS`), read from the source and imported.
+
+The static half reads every module's imports and checks them against the table. The runtime half
+imports each module of a layer in a fresh interpreter and looks at ``sys.modules``: an import
+hidden behind any indirection (a helper, ``importlib``, another module's top level) still shows
+there.
+"""
+
+from concurrent.futures import ThreadPoolExecutor
+import json
+import os
+from pathlib import Path
+import subprocess
+import sys
+
+from ccoc_ros.tools import layers
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PKG = ROOT / 'ccoc_ros'
+SOURCES = sorted(str(p.relative_to(ROOT)) for p in PKG.rglob('*.py'))
+MODULES = sorted(layers.module_name(p, PKG) for p in PKG.rglob('*.py'))
+
+# What importing a module of a unit must not load: its layer's third-party groups that are
+# 'never' or 'only inside functions' (rclpy stands for the ROS group).
+SENTINELS = {'ros': ('rclpy',), 'mcap': ('mcap',), 'matplotlib': ('matplotlib',),
+             'convex': ('cvxpy', 'clarabel')}
+
+
+def _absent(module):
+    layer = layers.LAYERS[layers.unit_of(module)]
+    return sorted(name for group, mode in layer.external.items()
+                  if mode in (layers.NEVER, layers.DEFERRED) for name in SENTINELS[group])
+
+
+RUNTIME = [m for m in MODULES if _absent(m)]
+
+# Cases that fail because of a file this change does not own: each names the file to fix.
+_BAG = ('ccoc_ros/logs/bag.py imports rclpy.qos and rclpy.serialization at module level; '
+        'logs may import rclpy only inside the functions that (de)serialise messages')
+XFAIL_STATIC = {'ccoc_ros/logs/bag.py': _BAG}
+XFAIL_RUNTIME = {
+    'ccoc_ros.logs.bag': _BAG,
+    'ccoc_ros.tools.report': 'tools/report.py imports ccoc_ros.logs.bag at module level, and '
+                             + _BAG,
+}
+
+
+def _cases(names, xfails):
+    return [pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=xfails[n]))
+            if n in xfails else n for n in names]
+
+
+def test_the_table_says_what_the_layers_are():
+    order = sorted(layers.LAYERS, key=lambda u: layers.LAYERS[u].rank)
+    assert order == ['foundation', 'bounds', 'model', 'solvers', 'analysis', 'closed_loop',
+                     'logs', 'ros', 'tools']
+    for unit, layer in layers.LAYERS.items():
+        for target in layer.imports:                  # never an edge upward
+            assert layers.LAYERS[target].rank < layer.rank, (unit, target)
+    assert 'solvers' not in layers.LAYERS['analysis'].imports
+    assert 'analysis' not in layers.LAYERS['solvers'].imports
+    assert set(layers.LAYERS['logs'].imports) == {'foundation'}
+    assert layers.LAYERS['tools'].imports['ros'] == layers.DEFERRED
+    for unit in layers.CORE:
+        assert set(_absent(f'ccoc_ros.{unit}')) >= {'matplotlib', 'mcap', 'rclpy'}
+    assert _absent('ccoc_ros.bounds') == ['clarabel', 'cvxpy', 'matplotlib', 'mcap', 'rclpy']
+    assert _absent('ccoc_ros.logs.bag') == ['matplotlib', 'rclpy']
+    assert _absent('ccoc_ros.tools.cli') == ['rclpy']
+
+
+@pytest.mark.parametrize('source', _cases(SOURCES, XFAIL_STATIC))
+def test_imports_follow_the_layer_table(source):
+    found = [i for i in layers.scan(PKG) if str(i.path) == source]
+    assert [str(v) for v in layers.check(found)] == []
+
+
+def test_every_module_is_in_a_layer():
+    assert [m for m in MODULES if layers.unit_of(m) is None] == []
+
+
+def test_lazy_exports_count_as_imports_of_their_module():
+    found = {(i.module, i.target, i.deferred) for i in layers.scan(PKG)}
+    assert ('ccoc_ros.tools.cli', 'ccoc_ros.solvers.api', True) in found
+    assert ('ccoc_ros.tools.cli', 'ccoc_ros.analysis.montecarlo', True) in found
+
+
+def _write(root, files):
+    for name, text in files.items():
+        path = root / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+
+
+def test_the_check_catches_each_kind_of_bad_import(tmp_path):
+    root = tmp_path / 'ccoc_ros'
+    _write(root, {
+        '__init__.py': "_EXPORTS = {'solve': 'ccoc_ros.solvers.api'}\n",
+        'errors.py': '',
+        'bounds/__init__.py': 'from ccoc_ros.solvers import api\n',            # upward
+        'bounds/b.py': 'import cvxpy\n',                                       # external
+        'analysis/a.py': 'def f():\n    from ccoc_ros import solve\n',         # sideways
+        'logs/w.py': 'from ..model import problem\nimport rclpy\n',            # forbidden x2
+        'logs/ok.py': 'def f():\n    import rclpy.serialization\n',
+        'tools/t.py': 'from ccoc_ros.ros import sim_node\n'                    # deferred-only
+                      'from typing import TYPE_CHECKING\n'
+                      'if TYPE_CHECKING:\n    from ccoc_ros.ros import common\n',
+        'model/m.py': 'import sys\nfrom .problem import x\nfrom . import problem\n',
+        'extra.py': 'import ccoc_ros.errors\n',                                # unknown
+    })
+    got = sorted((str(v.imp.path), v.imp.line, v.kind) for v in layers.check(layers.scan(root)))
+    assert got == [('ccoc_ros/analysis/a.py', 2, 'sideways'),
+                   ('ccoc_ros/bounds/__init__.py', 1, 'upward'),
+                   ('ccoc_ros/bounds/b.py', 1, 'external'),
+                   ('ccoc_ros/extra.py', 1, 'unknown'),
+                   ('ccoc_ros/logs/w.py', 1, 'forbidden'),
+                   ('ccoc_ros/logs/w.py', 2, 'external'),
+                   ('ccoc_ros/tools/t.py', 1, 'deferred-only')]
+
+
+def test_the_command_prints_the_graph_and_fails_on_a_violation():
+    res = subprocess.run([sys.executable, '-m', 'ccoc_ros.tools.layers'], capture_output=True,
+                         text=True, timeout=60, cwd=ROOT)
+    assert res.stdout.startswith('Import graph of ccoc_ros')
+    for unit in layers.LAYERS:
+        assert f': {unit} ' in res.stdout
+    assert 'tools       -> ' in res.stdout and 'ros (deferred)' in res.stdout
+    violations = layers.check(layers.scan())
+    assert res.returncode == (1 if violations else 0), res.stdout + res.stderr
+    assert f'{len(violations)} import(s) against the layer table' in res.stdout
+
+
+# --- runtime: import in a fresh interpreter, look at sys.modules -----------------------------
+
+_PROBE = ('import importlib, json, sys; importlib.import_module(sys.argv[1]); '
+          'print(json.dumps(sorted(sys.modules)))')
+
+
+def _loaded(module):
+    env = dict(os.environ)
+    env['PYTHONPATH'] = os.pathsep.join([str(ROOT), env.get('PYTHONPATH', '')]).rstrip(os.pathsep)
+    res = subprocess.run([sys.executable, '-c', _PROBE, module], capture_output=True, text=True,
+                         timeout=120, cwd=ROOT, env=env)
+    assert res.returncode == 0, res.stderr
+    return {m.split('.')[0] for m in json.loads(res.stdout.splitlines()[-1])}
+
+
+@pytest.fixture(scope='module')
+def loaded():
+    """Top-level names in ``sys.modules`` after importing each module alone (two at a time)."""
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        return dict(zip(RUNTIME, pool.map(_loaded, RUNTIME)))
+
+
+@pytest.mark.parametrize('module', _cases(RUNTIME, XFAIL_RUNTIME))
+def test_importing_a_module_loads_nothing_its_layer_forbids(module, loaded):
+    assert sorted(set(_absent(module)) & loaded[module]) == []
+
+
+def test_the_probe_sees_what_an_import_loads():
+    assert {'ccoc_ros', 'numpy', 'scipy', 'cvxpy'} <= _loaded('ccoc_ros.solvers.ustep')

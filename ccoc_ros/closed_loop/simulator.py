@@ -237,7 +237,7 @@ class ClosedLoopResult:
     open_loop_cost: float
     certified_steps: int
     fallback_steps: int
-    solve_time_ms: dict[str, float]
+    solve_time_ms: dict[str, float | None]
     fallbacks: list[str] = field(default_factory=list)
 
 
@@ -262,8 +262,7 @@ def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
     ClosedLoopResult
 
     """
-    from scipy.stats import binomtest
-
+    from ccoc_ros.analysis.stats import clopper_pearson, median_max
     from ccoc_ros.closed_loop.planner import RecedingHorizonPlanner
     from ccoc_ros.validation import integer
 
@@ -291,8 +290,6 @@ def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
         res = sim.result()
         ok += int(res.success)
         costs.append(res.cost)
-    ci = binomtest(ok, episodes).proportion_ci(confidence_level=0.95, method='exact')
-    return ClosedLoopResult(episodes, ok / episodes, float(ci.low), float(ci.high),
-                            float(np.mean(costs)), open_loop, certified, fallback,
-                            {'median': float(np.median(times)), 'max': float(np.max(times))},
-                            sorted(reasons))
+    low, high = clopper_pearson(ok, episodes, 0.95)
+    return ClosedLoopResult(episodes, ok / episodes, low, high, float(np.mean(costs)),
+                            open_loop, certified, fallback, median_max(times), sorted(reasons))

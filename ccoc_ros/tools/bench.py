@@ -25,16 +25,9 @@ import time
 from typing import Any
 
 from ccoc_ros.analysis.montecarlo import monte_carlo
+from ccoc_ros.analysis.stats import spread
 from ccoc_ros.solvers.api import compiled, solve
 from ccoc_ros.tools.paper import paper_scenario
-import numpy as np
-
-
-def _stats(times: list[float]) -> dict[str, float]:
-    arr = np.asarray(times) * 1e3
-    return {'median_ms': float(np.median(arr)), 'p10_ms': float(np.percentile(arr, 10)),
-            'p90_ms': float(np.percentile(arr, 90)), 'min_ms': float(arr.min()),
-            'max_ms': float(arr.max()), 'n': int(arr.size)}
 
 
 def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
@@ -80,7 +73,7 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
                                    'allocation': alloc if method in ('vp', 'cantelli') else '-',
                                    'status': sol.status.value, 'cost': sol.cost,
                                    'iterations': sol.iterations, 'compile_ms': compile_ms,
-                                   **_stats(times)})
+                                   **spread(times, scale=1e3, suffix='_ms')})
         plan = solve(sc).inputs
         if plan is not None:
             times = []
@@ -88,7 +81,8 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
                 t0 = time.perf_counter()
                 monte_carlo(sc, plan, samples=mc_samples, seed=r)
                 times.append(time.perf_counter() - t0)
-            out['monte_carlo'].append({'case': case, 'samples': mc_samples, **_stats(times)})
+            out['monte_carlo'].append({'case': case, 'samples': mc_samples,
+                                       **spread(times, scale=1e3, suffix='_ms')})
     for horizon in horizons:
         sc = paper_scenario('gamma', horizon)
         start = time.perf_counter()
@@ -102,7 +96,8 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
             out['horizon'].append({'N': horizon, 'allocation': alloc,
                                    'halfspaces': sc.num_halfspaces, 'status': sol.status.value,
                                    'cost': sol.cost, 'iterations': sol.iterations,
-                                   'compile_ms': compile_ms, **_stats(times)})
+                                   'compile_ms': compile_ms,
+                                   **spread(times, scale=1e3, suffix='_ms')})
     if latency_runs > 0:
         from ccoc_ros.tools.bench_ros import latency, logging_overhead   # the ROS half
         out['latency'] = latency(latency_runs)

@@ -24,7 +24,7 @@ import json
 import time
 from typing import Any
 
-import numpy as np
+from ccoc_ros.analysis.stats import median_max
 
 
 def latency(runs: int) -> dict[str, Any]:
@@ -42,9 +42,10 @@ def latency(runs: int) -> dict[str, Any]:
             lat += [s['latency_ms'] for s in episode['per_step'] if s['latency_ms'] is not None]
             lines = (Path(tmp) / str(r) / 'planner.jsonl').read_text().splitlines()
             solve += [json.loads(line)['solve_time_ms'] for line in lines]
+    lat_ms, solve_ms = median_max(lat), median_max(solve)
     return {'runs': runs, 'successful_certified_runs': ok, 'steps': len(lat),
-            'latency_median_ms': float(np.median(lat)), 'latency_max_ms': float(np.max(lat)),
-            'solve_median_ms': float(np.median(solve)), 'solve_max_ms': float(np.max(solve))}
+            'latency_median_ms': lat_ms['median'], 'latency_max_ms': lat_ms['max'],
+            'solve_median_ms': solve_ms['median'], 'solve_max_ms': solve_ms['max']}
 
 
 def logging_overhead(episodes: int = 40) -> dict[str, Any]:

@@ -35,8 +35,8 @@ import sys
 import time
 from typing import Sequence
 
+from ccoc_ros.analysis.stats import median_max
 from ccoc_ros.model.scenario_file import config_dir
-import numpy as np
 
 
 def ros_env(domain: int | None = None) -> dict[str, str]:
@@ -131,9 +131,8 @@ def run_demo(scenario: str, out: Path, *, seed: int = 0, timeout: float = 300.0,
                            f'planner exit {planner_rc}')
     episode = json.loads(episode_file.read_text())['episodes'][0]
     decisions = [json.loads(line) for line in report_file.read_text().splitlines() if line]
-    solve = np.array([d['solve_time_ms'] for d in decisions]) if decisions else np.array([np.nan])
-    lat = np.array([s['latency_ms'] for s in episode['per_step'] if s['latency_ms'] is not None]
-                   or [np.nan])
+    solve = [d['solve_time_ms'] for d in decisions]
+    lat = [s['latency_ms'] for s in episode['per_step'] if s['latency_ms'] is not None]
     summary = {
         'scenario': scenario, 'seed': seed, 'ros_domain_id': int(env['ROS_DOMAIN_ID']),
         'success': bool(episode['success']), 'docked': bool(episode['docked']),
@@ -142,8 +141,8 @@ def run_demo(scenario: str, out: Path, *, seed: int = 0, timeout: float = 300.0,
         'certified_steps': sum(d['certified'] for d in decisions),
         'all_certified': bool(decisions) and all(d['certified'] for d in decisions)
         and len(decisions) == episode['steps'],
-        'solve_time_ms': {'median': float(np.median(solve)), 'max': float(np.max(solve))},
-        'latency_ms': {'median': float(np.median(lat)), 'max': float(np.max(lat))},
+        'solve_time_ms': median_max(solve, empty=float('nan')),
+        'latency_ms': median_max(lat, empty=float('nan')),
         'timed_out_steps': sum(s['timed_out'] for s in episode['per_step']),
         'wall_time_s': time.monotonic() - start,
         'exit_codes': {'sim': sim_rc, 'planner': planner_rc},

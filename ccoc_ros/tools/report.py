@@ -30,6 +30,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from ccoc_ros.analysis.stats import median_max
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.logs.bag import decode, read_messages, read_metadata
 from ccoc_ros.model.problem import plan_cost, Scenario
@@ -232,8 +233,7 @@ def summary(run: RunLog) -> dict[str, Any]:
         'half_spaces_violated': {str(k + 1): [i for i, ok in enumerate(h) if not ok]
                                  for k, h in enumerate(run.held) if not all(h)},
         'certified_steps': certified,
-        'solve_time_ms': {'median': float(np.median(solve)) if solve else None,
-                          'max': float(np.max(solve)) if solve else None},
+        'solve_time_ms': median_max(solve),
         'final_state': run.states[-1].tolist(),
         'audit_error': run.audit_error,
     }

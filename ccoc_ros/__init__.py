@@ -36,7 +36,7 @@ _EXPORTS = {
     'load_scenario': 'ccoc_ros.model.scenario_file',
     'solve': 'ccoc_ros.solvers.api',
     'monte_carlo': 'ccoc_ros.analysis.montecarlo',
-    'unimodality': 'ccoc_ros.analysis.montecarlo',
+    'unimodality': 'ccoc_ros.analysis.unimodality',
     'Solution': 'ccoc_ros.solvers.result',
     'Status': 'ccoc_ros.solvers.result',
     'Method': 'ccoc_ros.solvers.result',

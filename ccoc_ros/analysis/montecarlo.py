@@ -13,23 +13,24 @@
 # limitations under the License.
 
 """
-Validation of a plan by sampling: joint constraint satisfaction and unimodality of each g_ki.
+Validation of a plan by sampling: joint constraint satisfaction.
 
 Sampling is vectorised through the moment maps (:meth:`Moments.realised`): one matrix product
-per batch of trajectories. Confidence intervals are Clopper-Pearson (scipy.stats.binomtest);
-unimodality is Hartigan's dip test (the ``diptest`` package), the test the paper cites.
+per batch of trajectories. Confidence intervals are Clopper-Pearson
+(:func:`ccoc_ros.analysis.stats.clopper_pearson`). The dip test of every ``g_ki`` is in
+:mod:`ccoc_ros.analysis.unimodality`; both draw through :func:`check_plan` and :func:`draw`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ccoc_ros.analysis.stats import clopper_pearson
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.moments import Moments
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.validation import integer
 import numpy as np
-from scipy.stats import binomtest
 
 _BATCH = 20000
 
@@ -67,42 +68,55 @@ class MonteCarloResult:
                 'ci_low': self.ci_low, 'ci_high': self.ci_high}
 
 
-@dataclass(frozen=True)
-class UnimodalityReport:
+def draw(scenario: Scenario, rng: np.random.Generator,
+         count: int) -> tuple[np.ndarray, np.ndarray | None]:
     """
-    Dip test of every half-space function ``g_ki`` under a plan.
+    Draw centred multipliers and process noise for ``count`` trajectories.
 
-    Attributes
+    Parameters
     ----------
-    dip : ndarray, shape (M,)
-        Hartigan's dip statistic (``nan`` where ``g_ki`` is deterministic).
-    p_value : ndarray, shape (M,)
-        p-value of the null hypothesis "unimodal"; small values reject unimodality.
-    unimodal : ndarray of bool, shape (M,)
-        ``p_value >= level`` (True for deterministic half-spaces).
-    level : float
-    provable : bool
-        The random model is made of independent log-concave coordinates, so unimodality of
-        every ``g_ki`` also holds analytically (strong unimodality).
+    scenario : Scenario
+        The problem.
+    rng : numpy.random.Generator
+        Source of the draws.
+    count : int
+        Number of trajectories.
+
+    Returns
+    -------
+    xi : ndarray, shape (count, N, p)
+        Multipliers minus their mean.
+    noise : ndarray or None
+        Process noise (None without it).
 
     """
-
-    dip: np.ndarray
-    p_value: np.ndarray
-    unimodal: np.ndarray
-    level: float
-    provable: bool
-
-
-def _draw(scenario: Scenario, rng: np.random.Generator,
-          count: int) -> tuple[np.ndarray, np.ndarray | None]:
     xi = scenario.model.sample(rng, count) - scenario.model.mean[None]
     return xi, scenario.sample_noise(rng, count)
 
 
-def _prepare(scenario: Scenario, inputs: np.ndarray, x0: np.ndarray | None,
-             moments: Moments | None) -> tuple[np.ndarray, np.ndarray, Moments]:
-    """Check the plan and fill in the defaults shared by the sampling functions."""
+def check_plan(scenario: Scenario, inputs: np.ndarray, x0: np.ndarray | None,
+               moments: Moments | None) -> tuple[np.ndarray, np.ndarray, Moments]:
+    """
+    Check a plan and fill in the defaults shared by the sampling functions.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The problem.
+    inputs : ndarray, shape (N, m)
+        The open-loop plan.
+    x0 : ndarray, shape (n,) or None
+        Initial state (None: the scenario's).
+    moments : Moments or None
+        Precomputed moment maps (None: computed here).
+
+    Returns
+    -------
+    inputs : ndarray, shape (N, m)
+    x0 : ndarray, shape (n,)
+    moments : Moments
+
+    """
     u = np.asarray(inputs, dtype=float)
     if u.shape != (scenario.horizon, scenario.m) or not np.all(np.isfinite(u)):
         raise ConfigError('inputs', f'expected a finite plan of shape ({scenario.horizon}, '
@@ -139,7 +153,7 @@ def monte_carlo(scenario: Scenario, inputs: np.ndarray, *, samples: int = 100_00
     MonteCarloResult
 
     """
-    u, x0, moments = _prepare(scenario, inputs, x0, moments)
+    u, x0, moments = check_plan(scenario, inputs, x0, moments)
     samples = integer(samples, 'samples', low=1)
     rng = np.random.default_rng(seed)
     ok = 0
@@ -147,55 +161,12 @@ def monte_carlo(scenario: Scenario, inputs: np.ndarray, *, samples: int = 100_00
     done = 0
     while done < samples:
         count = min(_BATCH, samples - done)
-        xi, noise = _draw(scenario, rng, count)
+        xi, noise = draw(scenario, rng, count)
         g = moments.realised(u, x0, xi, noise)
         bad = g > moments.h
         violations += bad.sum(axis=0)
         ok += int(np.count_nonzero(~bad.any(axis=1)))
         done += count
-    ci = binomtest(ok, samples).proportion_ci(confidence_level=confidence, method='exact')
-    return MonteCarloResult(samples, ok / samples, float(ci.low), float(ci.high), confidence,
-                            violations / samples, seed)
-
-
-def unimodality(scenario: Scenario, inputs: np.ndarray, *, samples: int = 20_000,
-                seed: int | None = 0, x0: np.ndarray | None = None, level: float = 0.05,
-                moments: Moments | None = None) -> UnimodalityReport:
-    """
-    Empirical unimodality check of every ``g_ki = G_ki x(k)`` (Assumption 2 of the paper).
-
-    Parameters
-    ----------
-    scenario : Scenario
-        The problem.
-    inputs : ndarray, shape (N, m)
-        The open-loop plan.
-    samples : int
-        Draws per half-space (>= 4).
-    seed : int or None
-        Seed of the random draws (None: fresh entropy).
-    x0 : ndarray, shape (n,), optional
-        Initial state (default: the scenario's).
-    level : float
-        Significance level of the dip test.
-    moments : Moments, optional
-        Moment maps of the scenario.
-
-    Returns
-    -------
-    UnimodalityReport
-
-    """
-    import diptest
-
-    u, x0, moments = _prepare(scenario, inputs, x0, moments)
-    samples = integer(samples, 'samples', low=4)
-    xi, noise = _draw(scenario, np.random.default_rng(seed), samples)
-    g = moments.realised(u, x0, xi, noise)
-    dip = np.full(moments.size, np.nan)
-    pval = np.full(moments.size, 1.0)
-    std = moments.std(u)
-    for i in range(moments.size):
-        if std[i] > 0.0:
-            dip[i], pval[i] = diptest.diptest(g[:, i])
-    return UnimodalityReport(dip, pval, pval >= level, level, scenario.model.log_concave)
+    low, high = clopper_pearson(ok, samples, confidence)
+    return MonteCarloResult(samples, ok / samples, low, high, confidence, violations / samples,
+                            seed)

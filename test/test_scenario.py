@@ -123,6 +123,13 @@ def test_options_beyond_the_paper():
     assert sc.cost is Cost.FUEL_L2 and sc.inputs.kind is InputSetKind.NORM
     assert sc.bound is TailBound.CANTELLI and not sc.model.gaussian
     np.testing.assert_allclose(sc.model.mean[0], [1.0, 1.0, 1.0])
+    with pytest.raises(ConfigError, match='no box bounds'):
+        sc.inputs.box()
+
+
+def test_box_bounds_of_a_box_input_set(gamma):
+    lower, upper = gamma.inputs.box()
+    assert lower.shape == upper.shape == (gamma.m,) and np.all(lower < upper)
 
 
 def test_yaml_exponent_without_sign_is_a_number(tmp_path):

@@ -238,7 +238,8 @@ class RecedingHorizonPlanner:
         x = self.scenario.x0
         first = solve(self._tails[0], method=self.config.method,
                       allocation=self.config.allocation, alpha=self.alpha)
-        path = (self.scenario.mean_trajectory(first.inputs) if first.ok
+        path = (self.scenario.mean_trajectory(first.inputs)
+                if first.ok and first.inputs is not None
                 else np.repeat(x[None], self.horizon + 1, axis=0))
         for k, tail in enumerate(self._tails[1:], start=1):
             compiled(tail)
@@ -335,13 +336,14 @@ class RecedingHorizonPlanner:
         except CcocError as exc:   # e.g. a budget the bound cannot certify
             reason = str(exc)
         elapsed = time.perf_counter() - start
-        if sol is not None and sol.ok:
+        if sol is not None and sol.ok and sol.inputs is not None:
+            plan = sol.inputs
             risk_by_step = np.bincount(compiled(tail).moments.step - 1, weights=sol.risk,
                                        minlength=tail.horizon)
-            st.active = _Active(k, sol.inputs, risk_by_step)
-            return PlanStep(k, self.scenario.inputs.project(sol.inputs[0]), Fallback.NONE, sol,
-                            sol.inputs, tail.mean_trajectory(sol.inputs, x), budget, st.spent,
-                            sol.risk_bound, elapsed)
+            st.active = _Active(k, plan, risk_by_step)
+            return PlanStep(k, self.scenario.inputs.project(plan[0]), Fallback.NONE, sol, plan,
+                            tail.mean_trajectory(plan, x), budget, st.spent, sol.risk_bound,
+                            elapsed)
         if sol is not None and not reason:
             reason = sol.status.value
         if st.active is not None and k - st.active.start < st.active.inputs.shape[0]:

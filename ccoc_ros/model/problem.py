@@ -25,6 +25,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 import enum
 import hashlib
+from typing import Any
 
 from ccoc_ros.bounds.legacy import TailBound
 from ccoc_ros.errors import ConfigError, DimensionError
@@ -97,6 +98,24 @@ class InputSet:
     bound: float = 0.0
     order: float = 2.0
 
+    def box(self) -> tuple[np.ndarray, np.ndarray]:
+        """
+        Return the bounds ``(lower, upper)`` of a box set.
+
+        Returns
+        -------
+        lower, upper : ndarray, shape (m,)
+
+        Raises
+        ------
+        ConfigError
+            When the set is not a box with both bounds.
+
+        """
+        if self.kind is not InputSetKind.BOX or self.lower is None or self.upper is None:
+            raise ConfigError('inputs', f'a {self.kind.value} input set has no box bounds')
+        return self.lower, self.upper
+
     def project(self, u: np.ndarray) -> np.ndarray:
         """
         Nearest admissible input (saturation).
@@ -129,7 +148,8 @@ class InputSet:
         if not np.all(np.isfinite(u)):
             return False
         if self.kind is InputSetKind.BOX:
-            return bool(np.all(u >= self.lower - tol) and np.all(u <= self.upper + tol))
+            lower, upper = self.box()
+            return bool(np.all(u >= lower - tol) and np.all(u <= upper + tol))
         return bool(np.linalg.norm(u, self.order) <= self.bound + tol)
 
 
@@ -238,7 +258,8 @@ class Scenario:
             if gk.ndim != 2 or gk.shape[1] != n or hk.shape != (gk.shape[0],):
                 raise DimensionError(f'targets[step {k}]', f'G must be (q, {n}) and h (q,); '
                                      f'got {gk.shape} and {hk.shape}')
-        if self.inputs.kind is InputSetKind.BOX and (self.inputs.lower.shape != (mm,)):
+        if self.inputs.kind is InputSetKind.BOX and any(
+                b.shape != (mm,) for b in self.inputs.box()):
             raise DimensionError('inputs', f'box bounds must have {mm} entries')
         if self.noise_cov is not None and self.noise_cov.shape != (horizon, n, n):
             raise DimensionError(
@@ -326,7 +347,7 @@ class Scenario:
         """
         return np.stack([self.inputs.project(uk) for uk in np.asarray(u, dtype=float)])
 
-    def with_options(self, **changes: object) -> 'Scenario':
+    def with_options(self, **changes: Any) -> 'Scenario':
         """Copy with some fields replaced (validated again)."""
         return replace(self, **changes)
 

@@ -54,9 +54,10 @@ def position_hull(g: np.ndarray, h: np.ndarray) -> np.ndarray | None:
     # Chebyshev centre: an interior point for the half-space intersection.
     res = linprog(np.r_[0, 0, 0, -1], A_ub=np.c_[a, norms], b_ub=b,
                   bounds=[(None, None)] * 3 + [(0, None)], method='highs')
-    if res.status != 0 or res.x[3] <= 1e-9:
+    centre = res.x
+    if res.status != 0 or centre is None or centre[3] <= 1e-9:
         return None
-    inter = HalfspaceIntersection(np.c_[a, -b], res.x[:3])
+    inter = HalfspaceIntersection(np.c_[a, -b], centre[:3])
     hull = ConvexHull(inter.intersections)
     return np.asarray(inter.intersections[hull.simplices])
 

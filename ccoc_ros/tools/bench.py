@@ -64,11 +64,9 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
         compiled(sc)
         compile_ms = (time.perf_counter() - start) * 1e3
         for method, alloc in configs:
-            times, sol = [], None
             reps = repeats if method != 'scenario' else max(5, repeats // 5)
-            for r in range(reps):
-                sol = solve(sc, method=method, allocation=alloc, seed=r)
-                times.append(sol.solve_time_s)
+            sols = [solve(sc, method=method, allocation=alloc, seed=r) for r in range(reps)]
+            times, sol = [s.solve_time_s for s in sols], sols[-1]
             out['methods'].append({'case': case, 'method': method,
                                    'allocation': alloc if method in ('vp', 'cantelli') else '-',
                                    'status': sol.status.value, 'cost': sol.cost,
@@ -89,10 +87,9 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
         compiled(sc)
         compile_ms = (time.perf_counter() - start) * 1e3
         for alloc in ('paper', 'improved'):
-            times, sol = [], None
-            for _ in range(max(5, repeats // (1 + horizon // 10))):
-                sol = solve(sc, allocation=alloc)
-                times.append(sol.solve_time_s)
+            sols = [solve(sc, allocation=alloc)
+                    for _ in range(max(5, repeats // (1 + horizon // 10)))]
+            times, sol = [s.solve_time_s for s in sols], sols[-1]
             out['horizon'].append({'N': horizon, 'allocation': alloc,
                                    'halfspaces': sc.num_halfspaces, 'status': sol.status.value,
                                    'cost': sol.cost, 'iterations': sol.iterations,

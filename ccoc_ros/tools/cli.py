@@ -24,14 +24,14 @@ import argparse
 import json
 from pathlib import Path
 import sys
-from typing import Sequence
+from typing import NoReturn, Sequence
 
 from ccoc_ros.errors import CcocError
 import numpy as np
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2
+    def error(self, message: str) -> NoReturn:  # one line, exit 2
         sys.stderr.write(f'ccoc: error: {message}\n')
         raise SystemExit(2)
 

@@ -240,11 +240,14 @@ def _lazy_exports(root: Path) -> dict[str, str]:
     if not init.exists():
         return {}
     for node in ast.parse(init.read_text(), str(init)).body:
-        targets = (node.targets if isinstance(node, ast.Assign)
-                   else [node.target] if isinstance(node, ast.AnnAssign) else [])
+        if isinstance(node, ast.Assign):
+            targets, value = node.targets, node.value
+        elif isinstance(node, ast.AnnAssign) and node.value is not None:
+            targets, value = [node.target], node.value
+        else:
+            continue
         if any(isinstance(t, ast.Name) and t.id == '_EXPORTS' for t in targets):
-            value = ast.literal_eval(node.value) if node.value is not None else {}
-            return {str(k): str(v) for k, v in dict(value).items()}
+            return {str(k): str(v) for k, v in dict(ast.literal_eval(value)).items()}
     return {}
 
 

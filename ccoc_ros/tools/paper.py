@@ -30,6 +30,7 @@ import time
 from typing import Any
 
 from ccoc_ros.analysis.montecarlo import monte_carlo
+from ccoc_ros.errors import SolverError
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.scenario_file import config_dir, load_scenario
 from ccoc_ros.solvers.api import compiled, solve
@@ -37,7 +38,7 @@ import numpy as np
 import yaml
 
 # Published results (MATLAB + CVX + Gurobi, 1.8 GHz i7), see ../shared/spec/paper-problem.md.
-PUBLISHED = {
+PUBLISHED: dict[tuple[str, str], dict[str, Any]] = {
     ('gamma', 'vp'): {'time_s': 1.8740, 'iterations': 2, 'cost': 1.030e-3, 'mc': 1.000},
     ('gamma', 'cantelli'): {'time_s': 2.1188, 'iterations': 2, 'cost': 1.282e-3, 'mc': 1.000},
     ('beta', 'vp'): {'time_s': 22.2034, 'iterations': 2, 'cost': 1.024e-3, 'mc': 0.9996},
@@ -144,17 +145,18 @@ def run_paper(*, mc_samples: int = 100_000, repeats: int = 20, scenario_draws: i
         allocations = ['paper', 'improved', 'refined'] if method != 'scenario' else ['-']
         for alloc in allocations:
             if method == 'scenario':
-                costs, sats, times = [], [], []
-                first = None
+                costs, sats, times, draws = [], [], [], []
                 for d in range(scenario_draws):
                     sol = solve(sc, method='scenario', seed=seed + d)
+                    if sol.inputs is None:
+                        raise SolverError(f'scenario approach, {case}, seed {seed + d}: '
+                                          f'{sol.status.value} ({sol.reason})')
                     mc = monte_carlo(sc, sol.inputs, samples=mc_samples, seed=seed + 1000 + d)
                     costs.append(sol.cost)
                     sats.append(mc.satisfaction)
                     times.append(sol.solve_time_s)
-                    if first is None:
-                        first = (sol, mc)
-                sol, mc = first
+                    draws.append((sol, mc))
+                sol, mc = draws[0]
                 rows.append(Row(case, method, f'seed {seed}', sol.status.value, sol.certified,
                                 sol.cost, 0, float(np.median(times)), mc.satisfaction,
                                 (mc.ci_low, mc.ci_high), sol.risk_bound))

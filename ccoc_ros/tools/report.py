@@ -33,7 +33,7 @@ from typing import Any
 from ccoc_ros.analysis.stats import median_max
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.logs.bag import decode, read_messages, read_metadata
-from ccoc_ros.model.problem import plan_cost, Scenario
+from ccoc_ros.model.problem import InputSetKind, plan_cost, Scenario
 from ccoc_ros.model.scenario_file import load_scenario
 from ccoc_ros.model.targets import projected_outline
 import numpy as np
@@ -291,17 +291,18 @@ def write_report(run: RunLog, out: str | os.PathLike[str]) -> dict[str, Path]:
     k = np.arange(run.steps)
     for i, axis in enumerate('xyz'):
         axes[0].bar(k + (i - 1) * 0.25, run.applied[:, i], width=0.25, label=f'dv_{axis}')
-    if sc.inputs.lower is not None:
-        axes[0].axhline(float(np.max(sc.inputs.upper)), color='k', ls='--', lw=0.8,
-                        label='input bounds')
-        axes[0].axhline(float(np.min(sc.inputs.lower)), color='k', ls='--', lw=0.8)
+    if sc.inputs.kind is InputSetKind.BOX:
+        lower, upper = sc.inputs.box()
+        axes[0].axhline(float(np.max(upper)), color='k', ls='--', lw=0.8, label='input bounds')
+        axes[0].axhline(float(np.min(lower)), color='k', ls='--', lw=0.8)
     axes[0].set(xlabel='step', ylabel='delta-v [m/s]', title='thrust per step')
     axes[0].legend(fontsize=8)
-    solve = [float(run.diagnostics.get(s, {}).get('solve_time_ms') or 'nan') for s in k]
+    diags = [run.diagnostics.get(s, {}) for s in range(run.steps)]
+    solve = [float(d.get('solve_time_ms') or 'nan') for d in diags]
     axes[1].bar(k, solve, color='tab:purple')
     axes[1].set(xlabel='step', ylabel='ms', title='solve time per step')
-    spent = [float(run.diagnostics.get(s, {}).get('risk_spent') or 'nan') for s in k]
-    planned = [float(run.diagnostics.get(s, {}).get('risk_planned') or 'nan') for s in k]
+    spent = [float(d.get('risk_spent') or 'nan') for d in diags]
+    planned = [float(d.get('risk_planned') or 'nan') for d in diags]
     axes[2].bar(k, spent, label='spent on flown steps', color='tab:gray')
     axes[2].bar(k, planned, bottom=spent, label='allocated to remaining steps', color='tab:orange')
     axes[2].axhline(sc.alpha, color='k', ls='--', lw=0.8, label='alpha')

@@ -51,4 +51,4 @@ bench: $(STAMP)
 	$(VENV)/bin/ccoc bench
 
 clean:
-	rm -rf $(VENV) build install log runs .pytest_cache *.egg-info
+	rm -rf $(VENV) build install log runs .pytest_cache .mypy_cache *.egg-info

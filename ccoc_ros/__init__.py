@@ -38,7 +38,7 @@ _EXPORTS = {
     'compile_problem': 'ccoc_ros.solvers.compiled',
     'CompiledProblem': 'ccoc_ros.solvers.compiled',
     'monte_carlo': 'ccoc_ros.analysis.montecarlo',
-    'unimodality': 'ccoc_ros.analysis.montecarlo',
+    'unimodality': 'ccoc_ros.analysis.unimodality',
     'Solution': 'ccoc_ros.solvers.result',
     'Status': 'ccoc_ros.solvers.result',
     'Method': 'ccoc_ros.solvers.result',

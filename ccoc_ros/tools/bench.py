@@ -25,17 +25,10 @@ import time
 from typing import Any
 
 from ccoc_ros.analysis.montecarlo import monte_carlo
+from ccoc_ros.analysis.stats import spread
 from ccoc_ros.solvers.api import solve
 from ccoc_ros.solvers.compiled import compile_problem
 from ccoc_ros.tools.paper import paper_scenario
-import numpy as np
-
-
-def _stats(times: list[float]) -> dict[str, float]:
-    arr = np.asarray(times) * 1e3
-    return {'median_ms': float(np.median(arr)), 'p10_ms': float(np.percentile(arr, 10)),
-            'p90_ms': float(np.percentile(arr, 90)), 'min_ms': float(arr.min()),
-            'max_ms': float(arr.max()), 'n': int(arr.size)}
 
 
 def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
@@ -72,16 +65,14 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
         compile_problem(sc)
         compile_ms = (time.perf_counter() - start) * 1e3
         for method, alloc in configs:
-            times, sol = [], None
             reps = repeats if method != 'scenario' else max(5, repeats // 5)
-            for r in range(reps):
-                sol = solve(sc, method=method, allocation=alloc, seed=r)
-                times.append(sol.solve_time_s)
+            sols = [solve(sc, method=method, allocation=alloc, seed=r) for r in range(reps)]
+            times, sol = [s.solve_time_s for s in sols], sols[-1]
             out['methods'].append({'case': case, 'method': method,
                                    'allocation': alloc if method in ('vp', 'cantelli') else '-',
                                    'status': sol.status.value, 'cost': sol.cost,
                                    'iterations': sol.iterations, 'compile_ms': compile_ms,
-                                   **_stats(times)})
+                                   **spread(times, scale=1e3, suffix='_ms')})
         plan = solve(sc).inputs
         if plan is not None:
             times = []
@@ -89,21 +80,22 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
                 t0 = time.perf_counter()
                 monte_carlo(sc, plan, samples=mc_samples, seed=r)
                 times.append(time.perf_counter() - t0)
-            out['monte_carlo'].append({'case': case, 'samples': mc_samples, **_stats(times)})
+            out['monte_carlo'].append({'case': case, 'samples': mc_samples,
+                                       **spread(times, scale=1e3, suffix='_ms')})
     for horizon in horizons:
         sc = paper_scenario('gamma', horizon)
         start = time.perf_counter()
         compile_problem(sc)
         compile_ms = (time.perf_counter() - start) * 1e3
         for alloc in ('paper', 'improved'):
-            times, sol = [], None
-            for _ in range(max(5, repeats // (1 + horizon // 10))):
-                sol = solve(sc, allocation=alloc)
-                times.append(sol.solve_time_s)
+            sols = [solve(sc, allocation=alloc)
+                    for _ in range(max(5, repeats // (1 + horizon // 10)))]
+            times, sol = [s.solve_time_s for s in sols], sols[-1]
             out['horizon'].append({'N': horizon, 'allocation': alloc,
                                    'halfspaces': sc.num_halfspaces, 'status': sol.status.value,
                                    'cost': sol.cost, 'iterations': sol.iterations,
-                                   'compile_ms': compile_ms, **_stats(times)})
+                                   'compile_ms': compile_ms,
+                                   **spread(times, scale=1e3, suffix='_ms')})
     if latency_runs > 0:
         from ccoc_ros.tools.bench_ros import latency, logging_overhead   # the ROS half
         out['latency'] = latency(latency_runs)

@@ -30,6 +30,7 @@ import time
 from typing import Any
 
 from ccoc_ros.analysis.montecarlo import monte_carlo
+from ccoc_ros.errors import SolverError
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.published import PUBLISHED
 from ccoc_ros.model.scenario_file import config_dir, load_scenario
@@ -138,17 +139,18 @@ def run_paper(*, mc_samples: int = 100_000, repeats: int = 20, scenario_draws: i
         allocations = ['paper', 'improved', 'refined'] if method != 'scenario' else ['-']
         for alloc in allocations:
             if method == 'scenario':
-                costs, sats, times = [], [], []
-                first = None
+                costs, sats, times, draws = [], [], [], []
                 for d in range(scenario_draws):
                     sol = solve(sc, method='scenario', seed=seed + d)
+                    if sol.inputs is None:
+                        raise SolverError(f'scenario approach, {case}, seed {seed + d}: '
+                                          f'{sol.status.value} ({sol.reason})')
                     mc = monte_carlo(sc, sol.inputs, samples=mc_samples, seed=seed + 1000 + d)
                     costs.append(sol.cost)
                     sats.append(mc.satisfaction)
                     times.append(sol.solve_time_s)
-                    if first is None:
-                        first = (sol, mc)
-                sol, mc = first
+                    draws.append((sol, mc))
+                sol, mc = draws[0]
                 rows.append(Row(case, method, f'seed {seed}', sol.status.value, sol.certified,
                                 sol.cost, 0, float(np.median(times)), mc.satisfaction,
                                 (mc.ci_low, mc.ci_high), sol.risk_bound))

@@ -51,15 +51,9 @@ def _absent(module):
 
 RUNTIME = [m for m in MODULES if _absent(m)]
 
-# Cases that fail because of a file this change does not own: each names the file to fix.
-_BAG = ('ccoc_ros/logs/bag.py imports rclpy.qos and rclpy.serialization at module level; '
-        'logs may import rclpy only inside the functions that (de)serialise messages')
-XFAIL_STATIC = {'ccoc_ros/logs/bag.py': _BAG}
-XFAIL_RUNTIME = {
-    'ccoc_ros.logs.bag': _BAG,
-    'ccoc_ros.tools.report': 'tools/report.py imports ccoc_ros.logs.bag at module level, and '
-                             + _BAG,
-}
+# Cases that fail because of a file a change does not own: module/file -> what to fix.
+XFAIL_STATIC: dict[str, str] = {}
+XFAIL_RUNTIME: dict[str, str] = {}
 
 
 def _cases(names, xfails):
@@ -81,7 +75,7 @@ def test_the_table_says_what_the_layers_are():
     for unit in layers.CORE:
         assert set(_absent(f'ccoc_ros.{unit}')) >= {'matplotlib', 'mcap', 'rclpy'}
     assert _absent('ccoc_ros.bounds') == ['clarabel', 'cvxpy', 'matplotlib', 'mcap', 'rclpy']
-    assert _absent('ccoc_ros.logs.bag') == ['matplotlib', 'rclpy']
+    assert _absent('ccoc_ros.logs.reader') == ['matplotlib', 'rclpy']
     assert _absent('ccoc_ros.tools.cli') == ['rclpy']
 
 

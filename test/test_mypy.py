@@ -33,13 +33,8 @@ _ERROR = re.compile(r'^(?P<path>[^:\s]+\.py):\d+(:\d+)?: error: ')
 # Units with errors in files this change did not own (see each reason); strict=False so the
 # test turns green, not red, as soon as they are fixed.
 _OPEN = {
-    'solvers': 'solvers/ustep.py, solvers/scenario_approach.py, solvers/acs.py: Optional '
-               'input bounds and step plans used unchecked (InputSet.box() gives both bounds), '
-               'numpy norm order typed float, list[SOC] where cvxpy wants list[Constraint]',
-    'ros': 'ros/common.py (int/float of an Optional range), ros/markers.py (its own copy of '
-           'position_hull: import it from ccoc_ros.model.targets), ros/planner_node.py:206 '
+    'ros': 'ros/common.py (int/float of an Optional range), ros/planner_node.py:206 '
            '(self.last declared None), ros/sim_node.py:366 (run() types the node as Node)',
-    'logs': 'logs/bag.py:357: channel schema may be None',
 }
 
 

@@ -88,7 +88,7 @@ class PlannerConfig:
 
     """
 
-    method: Method = Method.VP
+    method: Method = Method('vp')
     allocation: Allocation = Allocation.IMPROVED
     alpha: float | None = None
     risk_mode: RiskMode = RiskMode.CARRY

@@ -33,7 +33,7 @@ from ccoc_ros.errors import ReaderError
 from ccoc_ros.logs.storage import LoggedMessage
 from mcap.exceptions import EndOfFile, McapError
 from mcap.opcode import Opcode
-from mcap.reader import make_reader, SeekingReader
+from mcap.reader import make_reader, McapReader
 from mcap.records import Channel, Header, McapRecord, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
@@ -163,7 +163,7 @@ class McapStorage:
             raise ReaderError(f'{self.path} is not open; open() it first')
         return self._file
 
-    def _indexed_reader(self) -> SeekingReader | None:
+    def _indexed_reader(self) -> McapReader | None:
         """Return a reader of the summary and index, or None when the file has no statistics."""
         f = self._opened()
         f.seek(0)
@@ -176,7 +176,7 @@ class McapStorage:
             return None
         return reader
 
-    def _indexed(self, reader: SeekingReader) -> Iterator[LoggedMessage]:
+    def _indexed(self, reader: McapReader) -> Iterator[LoggedMessage]:
         records = reader.iter_messages(log_time_order=True)
         while True:
             try:

@@ -22,45 +22,9 @@ scipy.spatial.HalfspaceIntersection and drawn as a translucent triangle list of 
 from __future__ import annotations
 
 from ccoc_ros.model.problem import Scenario
+from ccoc_ros.model.targets import position_hull
 from geometry_msgs.msg import Point
-import numpy as np
-from scipy.optimize import linprog
-from scipy.spatial import ConvexHull, HalfspaceIntersection
 from visualization_msgs.msg import Marker, MarkerArray
-
-_BOUND = 1e3   # metres: closes polytopes that are unbounded in position
-
-
-def position_hull(g: np.ndarray, h: np.ndarray) -> np.ndarray | None:
-    """
-    Triangles of the position slice ``{p : G[:, :3] p <= h}`` of a polytope.
-
-    Parameters
-    ----------
-    g : ndarray, shape (q, n)
-        Half-space normals (the first three state entries are positions).
-    h : ndarray, shape (q,)
-        Right-hand sides.
-
-    Returns
-    -------
-    ndarray, shape (T, 3, 3) or None
-        Triangle vertices (m), None when the slice is empty or flat.
-
-    """
-    a = np.concatenate([g[:, :3], np.vstack([np.eye(3), -np.eye(3)])])
-    b = np.concatenate([h, np.full(6, _BOUND)])
-    norms = np.linalg.norm(a, axis=1)
-    keep = norms > 0
-    a, b, norms = a[keep], b[keep], norms[keep]
-    # Chebyshev centre: an interior point for the half-space intersection.
-    res = linprog(np.r_[0, 0, 0, -1], A_ub=np.c_[a, norms], b_ub=b,
-                  bounds=[(None, None)] * 3 + [(0, None)], method='highs')
-    if res.status != 0 or res.x[3] <= 1e-9:
-        return None
-    inter = HalfspaceIntersection(np.c_[a, -b], res.x[:3])
-    hull = ConvexHull(inter.intersections)
-    return inter.intersections[hull.simplices]
 
 
 def target_markers(scenario: Scenario, frame_id: str) -> MarkerArray:

@@ -206,18 +206,18 @@ class CompiledProblem:
 
         """
         sc = self.scenario
-        method = parse_method(method)
+        chosen = parse_method(method)
         allocation = parse_allocation(allocation)
         x0 = sc.x0 if x0 is None else self._state(x0)
         alpha = sc.alpha if alpha is None else finite_number(alpha, 'alpha')
-        if method.value == 'scenario':
+        if chosen.value == 'scenario':
             from ccoc_ros.solvers.scenario_approach import solve_scenario
             return solve_scenario(sc, self.moments, x0=x0, alpha=alpha, seed=seed)
-        bound = sc.bound if method.value in BASELINES else parse_bound(method.value, 'method')
+        bound = sc.bound if chosen.value in BASELINES else parse_bound(chosen.value, 'method')
         if bound.gaussian_only and not sc.model.gaussian:
             raise ConfigError('method', f'the {bound.name} bound needs a Gaussian model (normal '
                               'multipliers or the covariance form); use vp or cantelli')
-        if method.value == 'uniform':
+        if chosen.value == 'uniform':
             from ccoc_ros.solvers.uniform import solve_uniform
             return solve_uniform(self, bound, x0, alpha)
         return self.solve_acs(bound=bound, allocation=allocation, x0=x0, alpha=alpha,

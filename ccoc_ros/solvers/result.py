@@ -75,7 +75,7 @@ class Allocation(enum.Enum):
     allocation is kept only if its plan is certified and cheaper (slower, cheaper plans)."""
 
 
-def parse_method(value: Any) -> Any:
+def parse_method(value: Any) -> Method:
     """
     Parse a method name (case-insensitive); the error lists the accepted names.
 

@@ -35,6 +35,9 @@ import numpy as np
 import scipy.sparse as sp
 
 
+_METHOD = Method('scenario')
+
+
 def sample_count(alpha: float, delta: float, decision_vars: int) -> int:
     """
     Count the scenarios by the paper's formula.
@@ -96,23 +99,24 @@ def solve_scenario(scenario: Scenario, moments: Moments, *, x0: np.ndarray | Non
     rhs = np.tile(moments.h - moments.e_x0 @ x0, count)
     if scenario.noise_cov is not None:
         noise = scenario.sample_noise(rng, count)
+        assert noise is not None        # the scenario has process noise
         rhs -= (noise.reshape(count, -1) @ moments.noise_map.reshape(moments.size, -1).T).ravel()
     extra = {'samples': count, 'confidence': 1.0 - scenario.delta, 'seed': seed}
     if scenario.inputs.kind is InputSetKind.BOX and scenario.cost is Cost.QUADRATIC:
+        low, high = scenario.inputs.box()
         found, detail, rounds = _constraint_generation(
-            rows, rhs, np.tile(
-                scenario.inputs.lower, horizon), np.tile(
-                scenario.inputs.upper, horizon))
+            rows, rhs, np.tile(low, horizon), np.tile(high, horizon))
         extra['working_set_rounds'] = rounds
         return _finish(scenario, moments, found, detail, rows, rhs, alpha, start, extra)
     u = cp.Variable(horizon * m)
     uk = cp.reshape(u, (horizon, m), order='C')
     cons = [rows @ u <= rhs]
     if scenario.inputs.kind is InputSetKind.BOX:
-        cons += [u >= np.tile(scenario.inputs.lower, horizon), u <=
-                 np.tile(scenario.inputs.upper, horizon)]
+        low, high = scenario.inputs.box()
+        cons += [u >= np.tile(low, horizon), u <= np.tile(high, horizon)]
     else:
-        cons.append(cp.norm(uk, scenario.inputs.order, axis=1) <= scenario.inputs.bound)
+        cons.append(cp.norm(uk, scenario.inputs.order, axis=1)  # type: ignore[arg-type]
+                    <= scenario.inputs.bound)
     objective = {Cost.QUADRATIC: lambda: cp.sum_squares(u), Cost.FUEL_L1: lambda: cp.norm1(u),
                  Cost.FUEL_L2: lambda: cp.sum(cp.norm(uk, 2, axis=1))}[scenario.cost]()
     problem = cp.Problem(cp.Minimize(objective), cons)
@@ -184,7 +188,7 @@ def _finish(scenario: Scenario, moments: Moments, found: np.ndarray | None, deta
     horizon, m = scenario.horizon, scenario.m
     if found is None:
         status = Status.INFEASIBLE if detail == 'infeasible' else Status.SOLVER_ERROR
-        return Solution.failure(status, Method.SCENARIO, f'sampled program: {detail}',
+        return Solution.failure(status, _METHOD, f'sampled program: {detail}',
                                 alpha=alpha, solve_time_s=elapsed, extra=extra)
     plan = scenario.inputs_project(found.reshape(horizon, m))
     worst = float(np.max(rows @ plan.ravel() - rhs))
@@ -192,10 +196,10 @@ def _finish(scenario: Scenario, moments: Moments, found: np.ndarray | None, deta
     # Interior-point solutions meet the sampled constraints to the solver tolerance only.
     ok = worst <= 1e-7 * max(1.0, float(np.max(np.abs(moments.h))))
     if not ok:
-        return Solution.failure(Status.NOT_CERTIFIED, Method.SCENARIO,
+        return Solution.failure(Status.NOT_CERTIFIED, _METHOD,
                                 f'sampled constraint violated by {worst:.3g}', alpha=alpha,
                                 solve_time_s=elapsed, extra=extra)
-    return Solution(status=Status.SOLVED, certified=True, method=Method.SCENARIO,
+    return Solution(status=Status.SOLVED, certified=True, method=_METHOD,
                     allocation=None, cost=plan_cost(scenario.cost, plan), inputs=plan,
                     lambdas=None, risk_bound=alpha, risk=None, iterations=0,
                     solve_time_s=elapsed, alpha=alpha, extra=extra)

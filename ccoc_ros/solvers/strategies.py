@@ -237,6 +237,7 @@ class ImprovedStrategy(PaperStrategy):
             return paper_step(rho, bound, alpha, cap)
         upper = np.maximum(lam + _SLACK_KEPT * (rho - lam), lam)
         upper = np.clip(upper, bound.lam_min, cap)
+        assert step.duals is not None          # an optimal U-step has duals
         return improved_step(np.maximum(step.duals, 0.0) * std, upper, bound, alpha)
 
 
@@ -294,13 +295,14 @@ class RefinedStrategy(ImprovedStrategy):
         trials = 0
         while trials < max_trials and delta >= _TRUST_STOP:
             trials += 1
+            assert step.u is not None and step.duals is not None   # optimal U-steps only
             std = problem.moments.std(step.u)
             weight = np.maximum(step.duals, 0.0) * std
             lower = np.maximum(lam * (1.0 - delta), bound.lam_min)
             upper = np.minimum(lam * (1.0 + delta), cap)
             trial_lam = improved_step(weight, upper, bound, alpha, lower)
             trial = problem.ustep.solve(trial_lam, x0)
-            if trial.status is StepStatus.OPTIMAL:
+            if trial.status is StepStatus.OPTIMAL and trial.u is not None:
                 trial_u = sc.inputs_project(trial.u)
                 trial_cert = certify(problem.moments, x0, trial_u, trial_lam, bound, alpha)
                 trial_cost = plan_cost(sc.cost, trial_u)

@@ -132,7 +132,8 @@ class CvxpyUStep:
         big_m = moments.size
         inputs = scenario.inputs
         if inputs.kind is InputSetKind.BOX:
-            scale = float(max(np.max(np.abs(inputs.lower)), np.max(np.abs(inputs.upper)), 1e-12))
+            low, high = inputs.box()
+            scale = float(max(np.max(np.abs(low)), np.max(np.abs(high)), 1e-12))
         else:
             scale = float(max(inputs.bound, 1e-12))
         self.scale = scale
@@ -160,17 +161,19 @@ class CvxpyUStep:
         cons += self._halfspaces
         zk = cp.reshape(self.z, (horizon, m), order='C')
         if inputs.kind is InputSetKind.BOX:
-            cons += [self.z >= np.tile(inputs.lower, horizon) / scale,
-                     self.z <= np.tile(inputs.upper, horizon) / scale]
+            low, high = inputs.box()
+            cons += [self.z >= np.tile(low, horizon) / scale,
+                     self.z <= np.tile(high, horizon) / scale]
         else:
-            cons.append(cp.norm(zk, inputs.order, axis=1) <= inputs.bound / scale)
+            cons.append(cp.norm(zk, inputs.order, axis=1)  # type: ignore[arg-type]
+                        <= inputs.bound / scale)
         if scenario.cost is Cost.QUADRATIC:
             objective, self._cost_scale = cp.sum_squares(self.z), scale ** 2
         elif scenario.cost is Cost.FUEL_L1:
             objective, self._cost_scale = cp.norm1(self.z), scale
         else:
             objective, self._cost_scale = cp.sum(cp.norm(zk, 2, axis=1)), scale
-        self.problem = cp.Problem(cp.Minimize(objective), cons)
+        self.problem = cp.Problem(cp.Minimize(objective), list(cons))
         if not self.problem.is_dpp():
             raise SolverError('U-step is not DPP; it would be recompiled at every solve')
         self._h_tight = moments.h - margin_of(moments.h)
@@ -230,7 +233,7 @@ def _head_dual(dual: object) -> float:
     """Multiplier of a cone's scalar part (cvxpy gives SOC duals as [t, X])."""
     if isinstance(dual, (list, tuple)):
         dual = dual[0]
-    return float(np.ravel(dual)[0])
+    return float(np.ravel(np.asarray(dual))[0])
 
 
 _SOLVER_CACHE = 8        # Clarabel solvers kept per U-step (one per recent working set)
@@ -267,8 +270,9 @@ class ClarabelUStep:
         self.moments = moments
         horizon, m = scenario.horizon, scenario.m
         nvar = horizon * m
-        lower = np.tile(scenario.inputs.lower, horizon)
-        upper = np.tile(scenario.inputs.upper, horizon)
+        low, high = scenario.inputs.box()
+        lower = np.tile(low, horizon)
+        upper = np.tile(high, horizon)
         self.scale = s = float(max(np.max(np.abs(lower)), np.max(np.abs(upper)), 1e-12))
         factors = _compressed_factors(moments)
         big_m = moments.size

@@ -1,4 +1,6 @@
 # Defaults of planner_node: ros2 run ccoc_ros planner_node --ros-args --params-file config/planner.yaml
+# Topics are renamed by remapping, the same rules for both nodes, e.g.
+#   --ros-args -r deputy/odom:=/chaser/odom (README: "Topics and remapping").
 planner:
   ros__parameters:
     use_sim_time: true           # follow the simulator's /clock (states are stamped in sim time)
@@ -10,9 +12,5 @@ planner:
     max_iterations: 0            # 0: the scenario's
     solve_time_limit: 0.0        # s per solve; 0: none
     max_state_age: 90.0          # s of the node clock; 0: accept any age
-    state_topic: /deputy/odom
-    command_topic: /deputy/cmd_dv
-    path_topic: /planner/path
-    markers_topic: /planner/targets
     frame_id: chief_hill
     report_file: ''

@@ -1,4 +1,6 @@
 # Defaults of sim_node: ros2 run ccoc_ros sim_node --ros-args --params-file config/sim.yaml
+# Topics are renamed by remapping, the same rules for both nodes, e.g.
+#   --ros-args -r deputy/odom:=/chaser/odom (README: "Topics and remapping").
 sim:
   ros__parameters:
     scenario: paper_gamma
@@ -13,8 +15,6 @@ sim:
     drain_time: 0.3              # wall s of logging after the last step
     episodes: 1
     exit_on_done: true
-    state_topic: /deputy/odom
-    command_topic: /deputy/cmd_dv
     frame_id: chief_hill
     child_frame_id: deputy
     result_file: ''

@@ -39,6 +39,9 @@ RELIABLE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                      reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# /clock: rclpy's default profile (keep last 10, reliable); rclpy's time source subscribes to it
+# best effort, which a reliable publisher serves.
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10)
 
 
 @dataclass(frozen=True)
@@ -80,13 +83,6 @@ class Param:
                                                                 to_value=float(self.high),
                                                                 step=0.0)]
         return desc
-
-
-# The topics both nodes meet on.
-STATE_TOPIC = Param('state_topic', '/deputy/odom', 'Deputy state (nav_msgs/Odometry)',
-                    read_only=True)
-COMMAND_TOPIC = Param('command_topic', '/deputy/cmd_dv',
-                      'Delta-v command (geometry_msgs/Vector3Stamped)', read_only=True)
 
 
 def check_hill_frame(scenario: Any) -> None:

@@ -23,9 +23,11 @@ re-solves over the remaining steps and publishes the first input as
 publishes the predicted mean trajectory (``nav_msgs/Path``), the target sets
 (``visualization_msgs/MarkerArray``) and ``diagnostic_msgs/DiagnosticArray`` on
 ``/diagnostics``. The numerics are :class:`ccoc_ros.closed_loop.planner.RecedingHorizonPlanner`.
+Topic names, types and QoS come from :mod:`ccoc_ros.ros.topics`; rename them by remapping.
 
 Run: ``ros2 run ccoc_ros planner_node --ros-args --params-file config/planner.yaml`` or
-``python -m ccoc_ros.ros.planner_node --ros-args -p scenario:=paper_gamma``.
+``python -m ccoc_ros.ros.planner_node --ros-args -p scenario:=paper_gamma
+-r deputy/odom:=/chaser/odom``.
 """
 
 from __future__ import annotations
@@ -39,9 +41,8 @@ import time
 from ccoc_ros.closed_loop.planner import PlannerConfig, RecedingHorizonPlanner
 from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.model.scenario_file import load_scenario
-from ccoc_ros.ros.common import (
-    check_hill_frame, COMMAND_TOPIC, declare, from_stamp, LATCHED, Param, RELIABLE, run,
-    STATE_TOPIC, to_stamp)
+from ccoc_ros.ros import topics
+from ccoc_ros.ros.common import check_hill_frame, declare, from_stamp, Param, run, to_stamp
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
@@ -62,14 +63,11 @@ PARAMS = [
     Param('solve_time_limit', 0.0, 'ACS wall-time budget per solve, s; 0 for none', 0.0, 60.0),
     Param('max_state_age', 90.0, 'Reject states older than this on the node clock, s; 0 off',
           0.0, 1e6),
-    STATE_TOPIC,
-    COMMAND_TOPIC,
-    Param('path_topic', '/planner/path', 'Predicted mean trajectory', read_only=True),
-    Param('markers_topic', '/planner/targets', 'Target sets for RViz', read_only=True),
     Param('frame_id', 'chief_hill', "The chief's Hill frame of states and commands",
           read_only=True),
     Param('report_file', '', 'Append one JSON line per decision to this file; empty for none',
           read_only=True),
+    *topics.retired_parameters(topics.PLANNER),
 ]
 _CONFIG_PARAMS = ('method', 'allocation', 'alpha', 'risk_mode', 'max_iterations',
                   'solve_time_limit')
@@ -94,8 +92,9 @@ class PlannerNode(Node):
     """
 
     def __init__(self, **kwargs) -> None:
-        super().__init__('planner', **kwargs)
+        super().__init__(topics.PLANNER, **kwargs)
         self.values = declare(self, PARAMS)
+        topics.check_retired(self, self.values, topics.PLANNER)
         self.scenario = load_scenario(self.values['scenario'])
         check_hill_frame(self.scenario)
         self.config = _config(self.values)
@@ -103,12 +102,12 @@ class PlannerNode(Node):
         self.planner = RecedingHorizonPlanner(self.scenario, self.config)   # compiles now
         self.compile_s = time.perf_counter() - start
         self.add_on_set_parameters_callback(self._on_set)
-        self.cmd_pub = self.create_publisher(Vector3Stamped, self.values['command_topic'],
-                                             RELIABLE)
-        self.path_pub = self.create_publisher(Path, self.values['path_topic'], RELIABLE)
-        self.marker_pub = self.create_publisher(MarkerArray, self.values['markers_topic'], LATCHED)
-        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE)
-        self.create_subscription(Odometry, self.values['state_topic'], self._on_state, RELIABLE)
+        # Every entity from the table, under its relative name: rcl applies the remapping rules.
+        self.cmd_pub = topics.create_publisher(self, topics.COMMAND)
+        self.path_pub = topics.create_publisher(self, topics.PATH)
+        self.marker_pub = topics.create_publisher(self, topics.TARGETS)
+        self.diag_pub = topics.create_publisher(self, topics.DIAGNOSTICS)
+        self.state_sub = topics.create_subscription(self, topics.STATE, self._on_state)
         self.rejected: dict[str, int] = {}
         self.decisions = 0
         self.last = None

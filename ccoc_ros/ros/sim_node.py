@@ -26,6 +26,10 @@ applies it and advances one period; ``realtime`` advances every ``T / real_time_
 seconds with the last command received for the step. At the end of the horizon it reports per
 step which half-spaces held and whether the docking box was reached, then exits (or starts the
 next of ``episodes``). The numerics are :class:`ccoc_ros.closed_loop.simulator.Simulator`.
+
+Topic names, types and QoS come from :mod:`ccoc_ros.ros.topics`. The MCAP log records every
+logged topic of the table (the planner's path and diagnostics too) under the name its entity
+resolved to, so remapping a topic renames it in the log as well; give both nodes the same rules.
 """
 
 from __future__ import annotations
@@ -40,15 +44,12 @@ from ccoc_ros.closed_loop.simulator import Simulator
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.logs.bag import BagWriter
 from ccoc_ros.model.scenario_file import load_scenario, resolve_scenario_path
-from ccoc_ros.ros.common import (
-    check_hill_frame, COMMAND_TOPIC, declare, from_stamp, Param, RELIABLE, run, STATE_TOPIC,
-    to_stamp)
-from diagnostic_msgs.msg import DiagnosticArray
+from ccoc_ros.ros import topics
+from ccoc_ros.ros.common import check_hill_frame, declare, from_stamp, Param, run, to_stamp
 from geometry_msgs.msg import Vector3Stamped
-from nav_msgs.msg import Odometry, Path as PathMsg
+from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -72,20 +73,14 @@ PARAMS = [
     Param('drain_time', 0.3, 'Wall s to keep logging after the last step', 0.0, 60.0),
     Param('episodes', 1, 'Episodes to fly before exiting', 1, 1_000_000, read_only=True),
     Param('exit_on_done', True, 'Exit when the episodes are flown', read_only=True),
-    STATE_TOPIC,
-    COMMAND_TOPIC,
     Param('frame_id', 'chief_hill', "The chief's Hill frame", read_only=True),
     Param('child_frame_id', 'deputy', 'Frame of the deputy body', read_only=True),
     Param('result_file', '', 'Write the episode results as JSON here; empty for none',
           read_only=True),
     Param('log_file', '', 'MCAP log of the run (rosbag2 format); empty: runs/sim-<time>.mcap, '
           '"none": no log', read_only=True),
+    *topics.retired_parameters(topics.SIM),
 ]
-APPLIED_TOPIC = '/sim/cmd_applied'
-FINAL_TOPIC = '/sim/final_state'
-MULTIPLIERS_TOPIC = '/sim/b_multipliers'
-PATH_TOPIC = '/planner/path'
-DIAGNOSTICS_TOPIC = '/diagnostics'
 
 
 class SimNode(Node):
@@ -100,8 +95,9 @@ class SimNode(Node):
     """
 
     def __init__(self, **kwargs) -> None:
-        super().__init__('sim', **kwargs)
+        super().__init__(topics.SIM, **kwargs)
         self.values = declare(self, PARAMS)
+        topics.check_retired(self, self.values, topics.SIM)
         self.scenario = load_scenario(self.values['scenario'])
         check_hill_frame(self.scenario)
         if self.get_parameter('use_sim_time').value:
@@ -117,20 +113,23 @@ class SimNode(Node):
             raise DimensionError('initial_state',
                                  f'expected {self.scenario.n} numbers, got {len(x0)}')
         self.sim = Simulator(self.scenario, self.values['seed'])
-        self.state_pub = self.create_publisher(Odometry, self.values['state_topic'], RELIABLE)
-        self.clock_pub = self.create_publisher(Clock, '/clock', QoSProfile(depth=10))
-        self.cmd_sub = self.create_subscription(Vector3Stamped, self.values['command_topic'],
-                                                self._on_command, RELIABLE)
-        self.applied_pub = self.create_publisher(Vector3Stamped, APPLIED_TOPIC, RELIABLE)
-        self.final_pub = self.create_publisher(Odometry, FINAL_TOPIC, RELIABLE)
-        self.xi_pub = self.create_publisher(Float64MultiArray, MULTIPLIERS_TOPIC, RELIABLE)
+        # Every entity from the table, under its relative name: rcl applies the remapping rules
+        # at creation, and the entity tells the name it resolved to (the name it is logged as).
+        pubs = {t.key: topics.create_publisher(self, t) for t in topics.published_by(topics.SIM)}
+        self.state_pub, self.clock_pub = pubs[topics.STATE.key], pubs[topics.CLOCK.key]
+        self.applied_pub, self.final_pub = pubs[topics.APPLIED.key], pubs[topics.FINAL_STATE.key]
+        self.xi_pub = pubs[topics.MULTIPLIERS.key]
+        self.cmd_sub = topics.create_subscription(self, topics.COMMAND, self._on_command)
+        subs = {topics.COMMAND.key: self.cmd_sub}
+        log_on = self.values['log_file'] != 'none'
+        for t in topics.subscribed_by(topics.SIM):
+            if t.key not in subs and t.logged and log_on:
+                # The planner's plan and diagnostics go into the same log.
+                subs[t.key] = topics.create_subscription(
+                    self, t, lambda m, key=t.key: self._log_received(key, m))
+        self.topic_names = {key: e.topic_name for key, e in {**pubs, **subs}.items()}
+        self.received = dict.fromkeys(subs, 0)
         self.bag = self._open_log()
-        if self.bag is not None:
-            # The planner's plan and diagnostics go into the same log.
-            self.create_subscription(PathMsg, PATH_TOPIC, lambda m: self._log(PATH_TOPIC, m),
-                                     RELIABLE)
-            self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC,
-                                     lambda m: self._log(DIAGNOSTICS_TOPIC, m), RELIABLE)
         self.episode = 0
         self.results: list[dict] = []
         self.finished = False
@@ -159,26 +158,36 @@ class SimNode(Node):
             return None
         path = Path(name or f'runs/sim-{time.strftime("%Y%m%d-%H%M%S")}-{os.getpid()}.mcap')
         bag = BagWriter(path)
-        clock_qos = QoSProfile(depth=10)
-        for topic, msg_type, qos in (
-                ('/clock', Clock, clock_qos), (self.values['state_topic'], Odometry, RELIABLE),
-                (self.values['command_topic'], Vector3Stamped, RELIABLE),
-                (APPLIED_TOPIC, Vector3Stamped, RELIABLE),
-                (MULTIPLIERS_TOPIC, Float64MultiArray, RELIABLE), (PATH_TOPIC, PathMsg, RELIABLE),
-                (FINAL_TOPIC, Odometry, RELIABLE),
-                (DIAGNOSTICS_TOPIC, DiagnosticArray, RELIABLE)):
-            bag.add_topic(topic, msg_type, qos)
+        for t in topics.TOPICS:
+            if t.logged and t.key in self.topic_names:
+                bag.add_topic(self.topic_names[t.key], t.msg_type, t.profile)
         source = resolve_scenario_path(self.values['scenario']).read_text()
         bag.add_metadata('ccoc_ros', {'scenario': self.values['scenario'],
                                       'scenario_source': source, 'seed': self.values['seed'],
-                                      'mode': self.values['mode']})
+                                      'mode': self.values['mode'],
+                                      'topics': json.dumps(self.topic_names, sort_keys=True)})
         self.get_logger().info(f'logging to {path}')
         return bag
 
-    def _log(self, topic: str, msg, sim_time: float | None = None) -> None:
+    def _log(self, key: str, msg, sim_time: float | None = None) -> None:
+        """Write a message of the table topic ``key`` under the name its entity resolved to."""
         if self.bag is not None:
-            self.bag.write(topic, msg, publish_time_ns=None if sim_time is None
+            self.bag.write(self.topic_names[key], msg, publish_time_ns=None if sim_time is None
                            else int(round(sim_time * 1e9)))
+
+    def _log_received(self, key: str, msg) -> None:
+        self.received[key] += 1
+        self._log(key, msg)
+
+    def _check_logged(self) -> None:
+        """Warn when the planner's topics never arrived although its commands did."""
+        if self.bag is None or not self.received.get(topics.COMMAND.key):
+            return
+        missing = [self.topic_names[k] for k, n in self.received.items() if n == 0]
+        if missing:
+            self.get_logger().warn(
+                f'nothing received on {", ".join(missing)}, so not logged: if the planner '
+                'publishes them, give both nodes the same remapping rules (--ros-args -r ...)')
 
     def close(self) -> None:
         """Finalise the log (summary, statistics, index); safe to call twice."""
@@ -194,7 +203,8 @@ class SimNode(Node):
 
     # -- commands ---------------------------------------------------------------------------
     def _on_command(self, msg: Vector3Stamped) -> None:
-        self._log(self.values['command_topic'], msg)
+        self.received[topics.COMMAND.key] += 1
+        self._log(topics.COMMAND.key, msg)
         try:
             u = np.array([msg.vector.x, msg.vector.y, msg.vector.z], dtype=float)
             t = from_stamp(msg.header.stamp)
@@ -255,7 +265,7 @@ class SimNode(Node):
         t = self.sim.k * self.scenario.period
         clock = Clock(clock=to_stamp(t))
         self.clock_pub.publish(clock)
-        self._log('/clock', clock, t)
+        self._log(topics.CLOCK.key, clock, t)
         msg = self._odometry(t)
         self._resent_at = time.monotonic()
         if not resend:
@@ -264,12 +274,13 @@ class SimNode(Node):
             self._published_at = self._resent_at
         self._waiting = True
         self.state_pub.publish(msg)
-        self._log(self.values['state_topic'], msg, t)
+        self._log(topics.STATE.key, msg, t)
 
     def _tick(self) -> None:
         if self._drain_until is not None:
             if time.monotonic() >= self._drain_until:
                 self._drain_until = None
+                self._check_logged()
                 self.finished = self.values['exit_on_done']
                 self.timer.cancel()
             return
@@ -304,8 +315,8 @@ class SimNode(Node):
                                              stride=len(rec.xi))]
         self.applied_pub.publish(applied)
         self.xi_pub.publish(xi)
-        self._log(APPLIED_TOPIC, applied, t)
-        self._log(MULTIPLIERS_TOPIC, xi, t)
+        self._log(topics.APPLIED.key, applied, t)
+        self._log(topics.MULTIPLIERS.key, xi, t)
         if self.bag is not None:
             self.bag.flush()          # this step is on disk before the next one starts
         if rec.saturated:
@@ -322,7 +333,7 @@ class SimNode(Node):
         t = self.sim.k * self.scenario.period
         final = self._odometry(t)        # x(N): not for the planner, for the log and viewers
         self.final_pub.publish(final)
-        self._log(FINAL_TOPIC, final, t)
+        self._log(topics.FINAL_STATE.key, final, t)
         if self.bag is not None:
             self.bag.flush()
         steps = []

@@ -1,0 +1,228 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The topic table: every entity of both nodes comes from it, defaults, remapping, logging."""
+
+from contextlib import contextmanager
+import json
+from pathlib import Path
+
+from ccoc_ros import ConfigError
+# The one import of the log reader in the topic tests: re-point it here when bag.py moves.
+from ccoc_ros.logs.bag import read_messages, read_metadata
+from ccoc_ros.ros import topics
+from ccoc_ros.ros.planner_node import PlannerNode
+from ccoc_ros.ros.sim_node import SimNode
+from conftest import spin_until
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.time_source import CLOCK_TOPIC
+
+ROOT = Path(__file__).resolve().parents[1]
+# The names users see (README, earlier versions): the table must resolve to exactly these.
+DOCUMENTED = {'state': '/deputy/odom', 'command': '/deputy/cmd_dv', 'path': '/planner/path',
+              'targets': '/planner/targets', 'diagnostics': '/diagnostics', 'clock': '/clock',
+              'applied': '/sim/cmd_applied', 'multipliers': '/sim/b_multipliers',
+              'final_state': '/sim/final_state'}
+BUILT_IN = {'/parameter_events'}            # rclpy's own publisher on every node
+SIM_TIME = [Parameter('use_sim_time', value=True)]
+
+
+@contextmanager
+def context(*ros_args):
+    """Yield an rclpy Context whose global arguments are ``--ros-args *ros_args``."""
+    ctx = Context()
+    rclpy.init(context=ctx, args=['--ros-args', *ros_args] if ros_args else [])
+    try:
+        yield ctx
+    finally:
+        ctx.try_shutdown()
+
+
+def entities(node):
+    """Return the resolved names of a node's publishers and subscriptions (not rclpy's)."""
+    return ({p.topic_name for p in node.publishers} - BUILT_IN,
+            {s.topic_name for s in node.subscriptions})
+
+
+def expected(node_name, names, sim_time=False):
+    """Return the names the table says ``node_name`` publishes and subscribes to."""
+    subs = set(topics.subscribed_by(node_name))
+    if sim_time:
+        subs.add(topics.CLOCK)                # rclpy's time source, under the table's name
+    return ({names[t.key] for t in topics.published_by(node_name)},
+            {names[t.key] for t in subs})
+
+
+def fly(ctx, tmp_path, **sim_params):
+    """Fly one lockstep episode with both nodes in ``ctx``; return (planner names, sim, log)."""
+    log = tmp_path / 'log.mcap'
+    planner = PlannerNode(context=ctx, parameter_overrides=SIM_TIME)
+    sim = SimNode(context=ctx, parameter_overrides=[
+        Parameter(k, value=v) for k, v in {'log_file': str(log), **sim_params}.items()])
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(planner)
+    ex.add_node(sim)
+    try:
+        assert spin_until(ex, lambda: sim.finished, timeout=60)
+        published = entities(planner)[0]
+    finally:
+        ex.shutdown()
+        planner.destroy_node()
+        sim.destroy_node()
+    return published, sim, log
+
+
+def logged(log):
+    """Return the logged topic names with their message counts."""
+    counts = {}
+    for m in read_messages(log):
+        counts[m.topic] = counts.get(m.topic, 0) + 1
+    return counts
+
+
+def test_the_table_is_consistent():
+    keys = [t.key for t in topics.TOPICS]
+    assert sorted(keys) == sorted(DOCUMENTED) and len(set(keys)) == len(keys)
+    assert len({t.name for t in topics.TOPICS}) == len(keys)
+    for t in topics.TOPICS:
+        assert topics.by_key(t.key) is t
+        assert t.publisher in (topics.PLANNER, topics.SIM)
+        assert set(t.subscribers) <= {topics.PLANNER, topics.SIM} - {t.publisher}
+        assert t.profile is topics.QOS[t.qos]
+        assert t.default == DOCUMENTED[t.key]
+        # Relative names, except the two that are ROS-wide by convention.
+        assert t.name.startswith('/') == (t.key in ('clock', 'diagnostics')), t
+        assert t.type_name.count('/') == 2 and t.description
+        # The simulator's log holds what it publishes and everything it subscribes to.
+        if t.publisher == topics.SIM or topics.SIM in t.subscribers:
+            assert t.logged, t
+    assert topics.CLOCK.name == CLOCK_TOPIC          # the name rclpy's time source uses
+    with pytest.raises(KeyError):
+        topics.by_key('nope')
+
+
+def test_defaults_resolve_to_the_documented_names(ros_context):
+    node = rclpy.create_node('planner', context=ros_context)
+    try:
+        for t in topics.TOPICS:
+            assert node.resolve_topic_name(t.name) == DOCUMENTED[t.key] == t.default
+    finally:
+        node.destroy_node()
+
+
+def test_every_entity_of_both_nodes_comes_from_the_table(ros_context, tmp_path):
+    planner = PlannerNode(context=ros_context, parameter_overrides=SIM_TIME)
+    sim = SimNode(context=ros_context, parameter_overrides=[
+        Parameter('log_file', value=str(tmp_path / 'log.mcap'))])
+    try:
+        assert entities(planner) == expected(topics.PLANNER, DOCUMENTED, sim_time=True)
+        assert entities(sim) == expected(topics.SIM, DOCUMENTED)
+        assert sim.topic_names == {k: DOCUMENTED[k] for k in sim.topic_names}
+    finally:
+        planner.destroy_node()
+        sim.destroy_node()
+    # Without a log the simulator subscribes to the commands only.
+    sim = SimNode(context=ros_context, parameter_overrides=[Parameter('log_file', value='none')])
+    try:
+        assert entities(sim) == (expected(topics.SIM, DOCUMENTED)[0], {'/deputy/cmd_dv'})
+    finally:
+        sim.destroy_node()
+
+
+def test_remapping_moves_every_entity_and_namespaces_move_relative_names():
+    moved = {t.key: f'/moved/{t.key}' for t in topics.TOPICS}
+    rules = [a for t in topics.TOPICS for a in ('-r', f'{t.name}:={moved[t.key]}')]
+    with context(*rules) as ctx:
+        planner = PlannerNode(context=ctx, parameter_overrides=SIM_TIME)
+        sim = SimNode(context=ctx, parameter_overrides=[Parameter('log_file', value='none')])
+        probe = rclpy.create_node('probe', context=ctx)
+        try:
+            assert entities(planner) == expected(topics.PLANNER, moved, sim_time=True)
+            assert entities(sim)[0] == expected(topics.SIM, moved)[0]
+            assert entities(sim)[1] == {moved['command']}
+            # The ROS graph shows the new names and none of the defaults.
+            ex = SingleThreadedExecutor(context=ctx)
+            ex.add_node(probe)
+            graph = set()
+            assert spin_until(ex, lambda: graph.update(
+                n for n, _ in probe.get_topic_names_and_types()) or set(moved.values()) <= graph)
+            assert not graph & set(DOCUMENTED.values())
+            ex.shutdown()
+        finally:
+            for node in (planner, sim, probe):
+                node.destroy_node()
+    with context('-r', '__ns:=/sat1') as ctx:
+        sim = SimNode(context=ctx, parameter_overrides=[Parameter('log_file', value='none')])
+        try:
+            assert sim.topic_names['state'] == '/sat1/deputy/odom'
+            assert sim.topic_names['command'] == '/sat1/deputy/cmd_dv'
+            assert sim.topic_names['clock'] == '/clock'
+        finally:
+            sim.destroy_node()
+
+
+def test_a_remapped_path_is_logged_under_its_new_name(tmp_path):
+    with context('-r', 'planner/path:=/my/path') as ctx:
+        published, sim, log = fly(ctx, tmp_path)
+    assert sim.results[0]['success'] and '/my/path' in published
+    counts = logged(log)
+    assert counts.get('/my/path', 0) >= 5 and '/planner/path' not in counts
+    assert counts['/diagnostics'] >= 5 and counts['/deputy/odom'] == 5
+    names = json.loads(read_metadata(log, 'ccoc_ros')['topics'])
+    assert names['path'] == '/my/path' and names['state'] == '/deputy/odom'
+
+
+def test_a_path_remapped_for_the_planner_only_is_reported_missing(tmp_path, capfd):
+    # A rule for one node only (node:from:=to): the simulator still flies, and says that the
+    # plan never reached its log instead of dropping it silently.
+    with context('-r', 'planner:planner/path:=/elsewhere') as ctx:
+        published, sim, log = fly(ctx, tmp_path, drain_time=0.0)
+    assert sim.results[0]['success'] and sim.received['path'] == 0 and '/elsewhere' in published
+    assert '/planner/path' not in logged(log)
+    err = capfd.readouterr().err
+    assert 'nothing received on /planner/path' in err and '--ros-args -r' in err
+
+
+def test_retired_topic_parameters(tmp_path):
+    # The parameter files of earlier versions set the topics to their defaults: still loaded.
+    old = tmp_path / 'old.yaml'
+    old.write_text('planner:\n  ros__parameters:\n    state_topic: /deputy/odom\n'
+                   '    command_topic: /deputy/cmd_dv\n    path_topic: /planner/path\n'
+                   '    markers_topic: /planner/targets\n'
+                   'sim:\n  ros__parameters:\n    state_topic: /deputy/odom\n'
+                   '    command_topic: /deputy/cmd_dv\n    log_file: none\n')
+    with context('--params-file', str(old)) as ctx:
+        planner = PlannerNode(context=ctx)
+        sim = SimNode(context=ctx)
+        try:
+            assert entities(planner)[0] == expected(topics.PLANNER, DOCUMENTED)[0]
+            assert sim.state_pub.topic_name == '/deputy/odom'
+            assert planner.get_parameter('path_topic').value == '/planner/path'
+            assert not planner.set_parameters([Parameter('path_topic', value='')])[0].successful
+        finally:
+            planner.destroy_node()
+            sim.destroy_node()
+    # Any other value is refused with the remapping rule to use instead.
+    with context() as ctx:
+        with pytest.raises(ConfigError, match=r'-r planner/path:=/my/path'):
+            PlannerNode(context=ctx, parameter_overrides=[
+                Parameter('path_topic', value='/my/path')])
+        with pytest.raises(ConfigError, match=r'-r deputy/odom:=/chaser/odom'):
+            SimNode(context=ctx, parameter_overrides=[
+                Parameter('state_topic', value='/chaser/odom'),
+                Parameter('log_file', value='none')])

@@ -14,9 +14,11 @@
 
 """The topic table: every entity of both nodes comes from it, defaults, remapping, logging."""
 
+import ast
 from contextlib import contextmanager
 import json
 from pathlib import Path
+import re
 
 from ccoc_ros import ConfigError
 # The one import of the log reader in the topic tests: re-point it here when bag.py moves.
@@ -226,3 +228,29 @@ def test_retired_topic_parameters(tmp_path):
             SimNode(context=ctx, parameter_overrides=[
                 Parameter('state_topic', value='/chaser/odom'),
                 Parameter('log_file', value='none')])
+
+
+def _string_constants(tree):
+    """Yield the string constants of a module that are not docstrings."""
+    docstrings = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+            body = node.body
+            if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
+                docstrings.add(id(body[0].value))
+    for node in ast.walk(tree):
+        if (isinstance(node, ast.Constant) and isinstance(node.value, str)
+                and id(node) not in docstrings):
+            yield node
+
+
+def test_no_topic_name_is_spelled_outside_the_table():
+    names = {t.name for t in topics.TOPICS} | {t.default for t in topics.TOPICS}
+    offenders = []
+    for path in sorted((ROOT / 'ccoc_ros' / 'ros').glob('*.py')):
+        if path.name == 'topics.py':
+            continue
+        for const in _string_constants(ast.parse(path.read_text())):
+            if const.value in names or re.fullmatch(r'~?/[\w/]+', const.value):
+                offenders.append(f'{path.name}:{const.lineno}: {const.value!r}')
+    assert not offenders

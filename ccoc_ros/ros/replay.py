@@ -141,6 +141,8 @@ def replay(log: Path, *, rate: float = 1.0, topics: Sequence[str] | None = None,
     import rclpy
     from rosgraph_msgs.msg import Clock
 
+    from ccoc_ros.ros.topics import CLOCK, create_publisher
+
     if not (rate > 0.0):
         raise CcocError(f'--rate must be positive, got {rate}')
     if not log.is_file():
@@ -154,9 +156,9 @@ def replay(log: Path, *, rate: float = 1.0, topics: Sequence[str] | None = None,
     messages = [m for m in messages if m.log_time >= lo and (hi is None or m.log_time <= hi)
                 and (not topics or m.topic in topics)]
     node = rclpy.create_node('replay', context=context)
-    if clock and any(m.topic == '/clock' for m in messages):
-        node.get_logger().warn('--clock replaces the recorded /clock with the log time')
-        messages = [m for m in messages if m.topic != '/clock']
+    if clock and any(m.topic == CLOCK.default for m in messages):
+        node.get_logger().warn(f'--clock replaces the recorded {CLOCK.default} with the log time')
+        messages = [m for m in messages if m.topic != CLOCK.default]
     try:
         counts: dict[str, int] = {}
         for m in messages:
@@ -174,7 +176,7 @@ def replay(log: Path, *, rate: float = 1.0, topics: Sequence[str] | None = None,
                 continue
             qos = qos_from_yaml(m.qos, min(counts[m.topic], 10000))
             pubs[m.topic] = node.create_publisher(cls, m.topic, qos)
-        clock_pub = node.create_publisher(Clock, '/clock', 10) if clock else None
+        clock_pub = create_publisher(node, CLOCK) if clock else None
         if not pubs:
             node.get_logger().warn(f'nothing to replay from {log} with these options')
             return 0

@@ -29,10 +29,12 @@ pytest.importorskip('rclpy')
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def start(module, *params, **kw):
+def start(module, *params, remaps=(), **kw):
     args = [sys.executable, '-m', f'ccoc_ros.ros.{module}', '--ros-args']
     for p in params:
         args += ['-p', p]
+    for rule in remaps:
+        args += ['-r', rule]
     return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             cwd=ROOT, **kw)
 

@@ -200,6 +200,26 @@ def test_a_path_remapped_for_the_planner_only_is_reported_missing(tmp_path, capf
     assert 'nothing received on /planner/path' in err and '--ros-args -r' in err
 
 
+def test_remapped_state_and_path_work_between_processes(tmp_path):
+    # What the README tells users: the same rules for both processes.
+    from test_node_processes import start, stop
+    rules = ['deputy/odom:=/chaser/odom', 'planner/path:=/my/path']
+    result, log = tmp_path / 'episode.json', tmp_path / 'log.mcap'
+    sim = start('sim_node', f'result_file:={result}', f'log_file:={log}', remaps=rules)
+    planner = start('planner_node', 'use_sim_time:=true', remaps=rules)
+    try:
+        assert sim.wait(120) == 0
+    finally:
+        codes = [stop(p) if p.poll() is None else p.returncode for p in (sim, planner)]
+    assert codes == [0, 0]
+    episode = json.loads(result.read_text())['episodes'][0]
+    assert episode['success'] and not any(s['timed_out'] for s in episode['per_step'])
+    counts = logged(log)
+    assert counts['/chaser/odom'] == 5 and counts.get('/my/path', 0) >= 5
+    assert '/deputy/odom' not in counts and '/planner/path' not in counts
+    assert counts['/deputy/cmd_dv'] >= 5 and counts['/diagnostics'] >= 5
+
+
 def test_retired_topic_parameters(tmp_path):
     # The parameter files of earlier versions set the topics to their defaults: still loaded.
     old = tmp_path / 'old.yaml'

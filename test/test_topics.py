@@ -250,6 +250,23 @@ def test_retired_topic_parameters(tmp_path):
                 Parameter('log_file', value='none')])
 
 
+def test_the_readme_shows_the_table():
+    from rclpy.qos import DurabilityPolicy
+
+    def qos_text(p):
+        text = p.reliability.name.lower().replace('_', ' ')
+        if p.durability == DurabilityPolicy.TRANSIENT_LOCAL:
+            text += ', transient local (latched)'
+        return f'{text}, keep last {p.depth}'
+
+    readme = (ROOT / 'README.md').read_text()
+    for t in topics.TOPICS:
+        subscribers = ', '.join(f'{s}_node' for s in t.subscribers) or '—'
+        row = (f'| `{t.default}` | `{t.name}` | `{t.type_name}` | {qos_text(t.profile)} | '
+               f'{t.publisher}_node | {subscribers} | {"yes" if t.logged else "no"} |')
+        assert row in readme, row
+
+
 def _string_constants(tree):
     """Yield the string constants of a module that are not docstrings."""
     docstrings = set()

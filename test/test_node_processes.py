@@ -97,6 +97,35 @@ def test_signals_exit_cleanly(module, ready, sig):
     assert stop(proc, sig) == 0
 
 
+EARLY_SIGNAL = """
+import os, signal, sys, time
+import rclpy
+from ccoc_ros.ros.common import run
+from std_msgs.msg import String
+
+
+def make():
+    node = rclpy.create_node('early')
+    os.kill(os.getpid(), signal.{sig})        # as if it came just after 'ready'
+    time.sleep(0.2)
+    if {fail}:
+        node.create_publisher(String, 'late', 10)    # fails: the context is shut down
+    return node
+
+
+sys.exit(run(make, []))
+"""
+
+
+@pytest.mark.parametrize('fail', [False, True])
+@pytest.mark.parametrize('sig', ['SIGINT', 'SIGTERM'])
+def test_a_signal_while_the_node_is_set_up_exits_cleanly(sig, fail):
+    proc = subprocess.run([sys.executable, '-c', EARLY_SIGNAL.format(sig=sig, fail=fail)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert 'Traceback' not in proc.stderr and 'Exception' not in proc.stderr
+
+
 def test_bad_parameter_exits_with_a_one_line_error():
     proc = start('planner_node', 'scenario:=nowhere.yaml')
     out, _ = proc.communicate(timeout=60)

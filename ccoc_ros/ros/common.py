@@ -166,8 +166,9 @@ def run(make_node: Callable[[], Node], args: Sequence[str] | None = None,
     node = None
     status = 0
     try:
-        node = make_node()
+        # The executor first: a signal right after the node said it is ready must find it built.
         executor = SingleThreadedExecutor()
+        node = make_node()
         executor.add_node(node)
         while rclpy.ok() and not (done is not None and done(node)):
             try:
@@ -185,11 +186,14 @@ def run(make_node: Callable[[], Node], args: Sequence[str] | None = None,
         from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
         from ccoc_ros.errors import CcocError
-        if not isinstance(exc, (CcocError, InvalidParameterTypeException,
-                                InvalidParameterValueException)):
+        if not rclpy.ok():
+            status = 0      # a signal shut the context down while the node was being set up
+        elif isinstance(exc, (CcocError, InvalidParameterTypeException,
+                              InvalidParameterValueException)):
+            sys.stderr.write(f'{exc}\n')
+            status = 2
+        else:
             raise
-        sys.stderr.write(f'{exc}\n')
-        status = 2
     finally:
         # A second signal must not interrupt the log's finalisation.
         previous = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}

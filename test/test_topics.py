@@ -17,6 +17,7 @@
 import ast
 from contextlib import contextmanager
 import json
+import os
 from pathlib import Path
 import re
 
@@ -149,7 +150,8 @@ def test_every_entity_of_both_nodes_comes_from_the_table(ros_context, tmp_path):
 def test_remapping_moves_every_entity_and_namespaces_move_relative_names():
     moved = {t.key: f'/moved/{t.key}' for t in topics.TOPICS}
     rules = [a for t in topics.TOPICS for a in ('-r', f'{t.name}:={moved[t.key]}')]
-    with context(*rules) as ctx:
+    ns = f'/remap_test_{os.getpid()}'     # nodes of this test only, whatever else is around
+    with context('-r', f'__ns:={ns}', *rules) as ctx:
         planner = PlannerNode(context=ctx, parameter_overrides=SIM_TIME)
         sim = SimNode(context=ctx, parameter_overrides=[Parameter('log_file', value='none')])
         probe = rclpy.create_node('probe', context=ctx)
@@ -157,13 +159,22 @@ def test_remapping_moves_every_entity_and_namespaces_move_relative_names():
             assert entities(planner) == expected(topics.PLANNER, moved, sim_time=True)
             assert entities(sim)[0] == expected(topics.SIM, moved)[0]
             assert entities(sim)[1] == {moved['command']}
-            # The ROS graph shows the new names and none of the defaults.
+            # The ROS graph shows both nodes on the new names only.
+
+            def graph():
+                names = set()
+                for node in (topics.PLANNER, topics.SIM):
+                    try:
+                        for query in (probe.get_publisher_names_and_types_by_node,
+                                      probe.get_subscriber_names_and_types_by_node):
+                            names |= {n for n, _ in query(node, ns)}
+                    except Exception:        # not discovered yet
+                        pass
+                return names - BUILT_IN - {'/rosout'}
+
             ex = SingleThreadedExecutor(context=ctx)
             ex.add_node(probe)
-            graph = set()
-            assert spin_until(ex, lambda: graph.update(
-                n for n, _ in probe.get_topic_names_and_types()) or set(moved.values()) <= graph)
-            assert not graph & set(DOCUMENTED.values())
+            assert spin_until(ex, lambda: graph() == set(moved.values())), graph()
             ex.shutdown()
         finally:
             for node in (planner, sim, probe):

@@ -39,6 +39,9 @@ RELIABLE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                      reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# /clock: rclpy's default profile (keep last 10, reliable); rclpy's time source subscribes to it
+# best effort, which a reliable publisher serves.
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10)
 
 
 @dataclass(frozen=True)
@@ -80,13 +83,6 @@ class Param:
                                                                 to_value=float(self.high),
                                                                 step=0.0)]
         return desc
-
-
-# The topics both nodes meet on.
-STATE_TOPIC = Param('state_topic', '/deputy/odom', 'Deputy state (nav_msgs/Odometry)',
-                    read_only=True)
-COMMAND_TOPIC = Param('command_topic', '/deputy/cmd_dv',
-                      'Delta-v command (geometry_msgs/Vector3Stamped)', read_only=True)
 
 
 def check_hill_frame(scenario: Any) -> None:
@@ -170,8 +166,9 @@ def run(make_node: Callable[[], Node], args: Sequence[str] | None = None,
     node = None
     status = 0
     try:
-        node = make_node()
+        # The executor first: a signal right after the node said it is ready must find it built.
         executor = SingleThreadedExecutor()
+        node = make_node()
         executor.add_node(node)
         while rclpy.ok() and not (done is not None and done(node)):
             try:
@@ -189,11 +186,14 @@ def run(make_node: Callable[[], Node], args: Sequence[str] | None = None,
         from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
         from ccoc_ros.errors import CcocError
-        if not isinstance(exc, (CcocError, InvalidParameterTypeException,
-                                InvalidParameterValueException)):
+        if not rclpy.ok():
+            status = 0      # a signal shut the context down while the node was being set up
+        elif isinstance(exc, (CcocError, InvalidParameterTypeException,
+                              InvalidParameterValueException)):
+            sys.stderr.write(f'{exc}\n')
+            status = 2
+        else:
             raise
-        sys.stderr.write(f'{exc}\n')
-        status = 2
     finally:
         # A second signal must not interrupt the log's finalisation.
         previous = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}

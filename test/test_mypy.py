@@ -32,10 +32,7 @@ _ERROR = re.compile(r'^(?P<path>[^:\s]+\.py):\d+(:\d+)?: error: ')
 
 # Units with errors in files this change did not own (see each reason); strict=False so the
 # test turns green, not red, as soon as they are fixed.
-_OPEN = {
-    'ros': 'ros/common.py (int/float of an Optional range), ros/planner_node.py:206 '
-           '(self.last declared None), ros/sim_node.py:366 (run() types the node as Node)',
-}
+_OPEN: dict[str, str] = {}   # unit -> why it is not clean yet (none today)
 
 
 @pytest.fixture(scope='module')

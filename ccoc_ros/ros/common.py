@@ -73,14 +73,17 @@ class Param:
         desc = ParameterDescriptor(name=self.name, description=self.description,
                                    read_only=self.read_only)
         if self.low is not None or self.high is not None:
+            # A range open on one side is closed there by the type's extreme.
+            low = -sys.float_info.max if self.low is None else self.low
+            high = sys.float_info.max if self.high is None else self.high
             if isinstance(self.default, bool):
                 pass
             elif isinstance(self.default, int):
-                desc.integer_range = [IntegerRange(from_value=int(self.low),
-                                                   to_value=int(self.high), step=1)]
+                desc.integer_range = [IntegerRange(from_value=int(max(low, -2 ** 63)),
+                                                   to_value=int(min(high, 2 ** 63 - 1)), step=1)]
             elif isinstance(self.default, float):
-                desc.floating_point_range = [FloatingPointRange(from_value=float(self.low),
-                                                                to_value=float(self.high),
+                desc.floating_point_range = [FloatingPointRange(from_value=float(low),
+                                                                to_value=float(high),
                                                                 step=0.0)]
         return desc
 

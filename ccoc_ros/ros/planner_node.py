@@ -38,7 +38,7 @@ from pathlib import Path as FsPath
 import sys
 import time
 
-from ccoc_ros.closed_loop.planner import PlannerConfig, RecedingHorizonPlanner
+from ccoc_ros.closed_loop.planner import PlannerConfig, PlanStep, RecedingHorizonPlanner
 from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.model.scenario_file import load_scenario
 from ccoc_ros.ros import topics
@@ -110,7 +110,7 @@ class PlannerNode(Node):
         self.state_sub = topics.create_subscription(self, topics.STATE, self._on_state)
         self.rejected: dict[str, int] = {}
         self.decisions = 0
-        self.last = None
+        self.last: PlanStep | None = None
         self._last_stamp = -math.inf
         self._last_command: Vector3Stamped | None = None
         self._x = np.zeros(6)

@@ -34,6 +34,7 @@ resolved to, so remapping a topic renames it in the log as well; give both nodes
 
 from __future__ import annotations
 
+from functools import partial
 import json
 import os
 from pathlib import Path
@@ -126,7 +127,7 @@ class SimNode(Node):
             if t.key not in subs and t.logged and log_on:
                 # The planner's plan and diagnostics go into the same log.
                 subs[t.key] = topics.create_subscription(
-                    self, t, lambda m, key=t.key: self._log_received(key, m))
+                    self, t, partial(self._log_received, t.key))
         self.topic_names = {key: e.topic_name for key, e in {**pubs, **subs}.items()}
         self.received = dict.fromkeys(subs, 0)
         self.bag = self._open_log()
@@ -375,7 +376,7 @@ class SimNode(Node):
 
 def main(args=None) -> int:
     """Console entry point ``sim_node``."""
-    return run(SimNode, args, done=lambda node: node.finished)
+    return run(SimNode, args, done=lambda node: bool(getattr(node, 'finished')))
 
 
 if __name__ == '__main__':

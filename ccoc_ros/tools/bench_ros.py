@@ -63,6 +63,7 @@ def logging_overhead(episodes: int = 40) -> dict[str, Any]:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
+    from ccoc_ros.ros import topics
     from ccoc_ros.ros.common import RELIABLE
     from ccoc_ros.ros.sim_node import SimNode
     from geometry_msgs.msg import Vector3Stamped
@@ -78,14 +79,14 @@ def logging_overhead(episodes: int = 40) -> dict[str, Any]:
                     Parameter('episodes', value=episodes), Parameter('log_file', value=log),
                     Parameter('startup_settle', value=0.2), Parameter('drain_time', value=0.0)])
                 answer = rclpy.create_node('zero_planner', context=ctx)
-                pub = answer.create_publisher(Vector3Stamped, '/deputy/cmd_dv', RELIABLE)
+                pub = answer.create_publisher(Vector3Stamped, topics.COMMAND.name, RELIABLE)
 
                 def reply(msg: Odometry, pub=pub) -> None:
                     cmd = Vector3Stamped()
                     cmd.header = msg.header
                     pub.publish(cmd)
 
-                answer.create_subscription(Odometry, '/deputy/odom', reply, RELIABLE)
+                answer.create_subscription(Odometry, topics.STATE.name, reply, RELIABLE)
                 ex = SingleThreadedExecutor(context=ctx)
                 ex.add_node(sim)
                 ex.add_node(answer)

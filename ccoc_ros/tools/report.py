@@ -105,6 +105,9 @@ def load_run(path: str | os.PathLike[str]) -> RunLog:
         raise ConfigError('log', f'{path} has no ccoc_ros metadata: not a sim_node log')
     sc = load_scenario(yaml.safe_load(meta['scenario_source']))
     period = sc.period
+    # Topic names as the simulator resolved them (remapped or not); older logs used the defaults.
+    names = {'final_state': '/sim/final_state', 'applied': '/sim/cmd_applied',
+             **json.loads(meta.get('topics', '{}'))}
     states: dict[int, np.ndarray] = {}
     received: dict[int, np.ndarray] = {}
     applied: dict[int, np.ndarray] = {}
@@ -124,7 +127,7 @@ def load_run(path: str | os.PathLike[str]) -> RunLog:
             k = step_of(msg.header.stamp)
             p, v = msg.pose.pose.position, msg.twist.twist.linear
             x = np.array([p.x, p.y, p.z, v.x, v.y, v.z])
-            if m.topic == '/sim/final_state':
+            if m.topic == names['final_state']:
                 if final is None and episode == 0:
                     final = x
                 continue
@@ -139,7 +142,7 @@ def load_run(path: str | os.PathLike[str]) -> RunLog:
         elif m.type_name == 'geometry_msgs/msg/Vector3Stamped':
             msg = decode(m)
             vec = np.array([msg.vector.x, msg.vector.y, msg.vector.z])
-            target = applied if m.topic == '/sim/cmd_applied' else received
+            target = applied if m.topic == names['applied'] else received
             target.setdefault(step_of(msg.header.stamp), vec)
         elif m.type_name == 'std_msgs/msg/Float64MultiArray':
             msg = decode(m)

@@ -38,6 +38,7 @@ from pathlib import Path as FsPath
 import sys
 import time
 
+from ccoc_ros.bounds import names as bound_names
 from ccoc_ros.closed_loop.planner import PlannerConfig, PlanStep, RecedingHorizonPlanner
 from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.model.scenario_file import load_scenario
@@ -54,7 +55,7 @@ from visualization_msgs.msg import MarkerArray
 PARAMS = [
     Param('scenario', 'paper_gamma', 'Scenario YAML path or shipped name (structural)',
           read_only=True),
-    Param('method', 'vp', 'Tail bound: vp, cantelli or gaussian'),
+    Param('method', 'vp', 'Tail bound: ' + ', '.join(bound_names())),
     Param('allocation', 'improved', 'Lambda-step: improved, paper or refined'),
     Param('alpha', 0.0, "Joint violation level; 0 uses the scenario's", 0.0, 1.0),
     Param('risk_mode', 'carry', 'carry: subtract the risk of flown steps; fresh: full alpha '

@@ -31,7 +31,7 @@ setup(
         ('share/' + package_name + '/config/scenarios', glob('config/scenarios/*.yaml')),
     ],
     install_requires=['setuptools', 'numpy', 'scipy', 'cvxpy', 'clarabel', 'PyYAML', 'diptest',
-                      'matplotlib', 'mcap'],
+                      'matplotlib', 'mcap', 'threadpoolctl'],
     zip_safe=True,
     maintainer='ccoc_ros developers',
     maintainer_email='ccoc-ros@users.noreply.github.com',

@@ -46,7 +46,7 @@ def test_paper_allocation_reproduces_the_tables(case, method):
 ])
 def test_improved_allocation_beats_the_paper(name, method, limit):
     sc = load_scenario(name)
-    sol = solve(sc, method=method)            # improved is the default
+    sol = solve(sc, method=method, allocation='improved')
     assert sol.allocation is Allocation.IMPROVED
     assert sol.status is Status.SOLVED and sol.certified
     assert sol.cost <= limit
@@ -60,7 +60,7 @@ def test_improved_allocation_beats_the_paper(name, method, limit):
                                          ('paper_beta', 'vp')])
 def test_refined_allocation_is_never_worse_and_stays_certified(name, method):
     sc = load_scenario(name)
-    improved = solve(sc, method=method)
+    improved = solve(sc, method=method, allocation='improved')
     refined = solve(sc, method=method, allocation='refined')
     assert refined.status is Status.SOLVED and refined.certified
     assert refined.cost <= improved.cost * (1 + 1e-9)

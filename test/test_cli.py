@@ -51,7 +51,9 @@ def test_solve_other_methods(method, allocation):
     run = ccoc('solve', name, '--method', method, '--allocation', allocation, '--json')
     out = json.loads(run.stdout)
     if method == 'uniform':   # spreading 0.15 evenly over 32 half-spaces is infeasible here
-        assert run.returncode == 1 and out['status'] == 'infeasible' and out['inputs'] is None
+        assert run.returncode == 1 and out['status'] == 'no_certified_plan'
+        assert out['inputs'] is None
+        assert 'not a proof' in out['reason'] and out['least_risk'] > 0.15
     else:
         assert run.returncode == 0 and out['certified']
 

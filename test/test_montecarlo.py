@@ -31,10 +31,10 @@ def test_mc_is_seeded_and_has_a_valid_interval(gamma):
 
 
 def test_mc_detects_a_plan_pushed_off_its_margin(gamma):
-    # An 8% larger first impulse leaves the certified margin: many samples violate.
+    # A 10% larger first impulse leaves the certified margin: many samples violate.
     plan = solve(gamma).inputs
     risky = plan.copy()
-    risky[0] *= 1.08
+    risky[0] *= 1.10
     mc = monte_carlo(gamma, risky, samples=20_000)
     assert mc.satisfaction < 0.9
 

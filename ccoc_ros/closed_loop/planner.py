@@ -89,7 +89,7 @@ class PlannerConfig:
     """
 
     method: Method = Method('vp')
-    allocation: Allocation = Allocation.IMPROVED
+    allocation: Allocation = Allocation.JOINT
     alpha: float | None = None
     risk_mode: RiskMode = RiskMode.CARRY
     max_iterations: int | None = None

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING
 
 from ccoc_ros.bounds.base import TailBound
 from ccoc_ros.model.problem import plan_cost
-from ccoc_ros.solvers.certificate import certify
+from ccoc_ros.solvers.certificate import certify, proof_reason
 from ccoc_ros.solvers.lambda_steps import lam_cap
 from ccoc_ros.solvers.result import Allocation, Certificate, Method, Solution, Status
 from ccoc_ros.solvers.strategies import PaperStrategy, Plan, STRATEGIES
@@ -202,8 +202,7 @@ def _ustep(problem: CompiledProblem, s: AcsSettings, strategy: PaperStrategy, se
         step = problem.ustep.solve(lam, s.x0)
         if step.status is StepStatus.INFEASIBLE:
             search.status = Status.INFEASIBLE
-            search.reason = ('infeasible for every risk allocation: no plan meets '
-                             f'E + {s.bound.lam_min:.4g} std <= h on all half-spaces')
+            search.reason = proof_reason(max(s.bound.lam_min, 1e-9))
             return None, lam
         search.notes.append("authors' start infeasible; started from lam = lam_min")
     if step.status is StepStatus.OPTIMAL:

@@ -32,7 +32,7 @@ import numpy as np
 
 
 def solve(scenario: Scenario | str | os.PathLike[str] | Mapping[str, Any], *,
-          method: str | Method = 'vp', allocation: str | Allocation = Allocation.IMPROVED,
+          method: str | Method = 'vp', allocation: str | Allocation = Allocation.JOINT,
           x0: np.ndarray | None = None, alpha: float | None = None, seed: int | None = 0,
           max_iterations: int | None = None, time_limit: float | None = None) -> Solution:
     """
@@ -46,7 +46,8 @@ def solve(scenario: Scenario | str | os.PathLike[str] | Mapping[str, Any], *,
         A registered tail bound (``vp``: the paper's VP-ACS, ``cantelli``, ``gaussian``),
         ``scenario`` or ``uniform`` (one SOCP, risk spread evenly, the scenario's bound).
     allocation : str or Allocation
-        Lambda-step of the ACS methods: ``improved`` (default), ``paper`` or ``refined``.
+        Risk allocation: ``joint`` (default: a KKT point of the joint problem), ``improved``,
+        ``paper`` (the authors', for reproduction) or ``refined``.
     x0 : ndarray, shape (n,), optional
         Initial state overriding the scenario's.
     alpha : float, optional

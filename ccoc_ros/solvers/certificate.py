@@ -13,9 +13,11 @@
 # limitations under the License.
 
 """
-The floating-point certificate: a plan is returned only if it passes :func:`certify`.
+Certificates: of a plan (:func:`certify`), and of infeasibility (:func:`least_lam`).
 
-Checked on the final ``U`` in floating point, not on the solver's view of it.
+A plan is returned only if it passes :func:`certify`, checked on the final ``U`` in floating
+point, not on the solver's view of it. ``INFEASIBLE`` is claimed only when the program with
+every multiplier at :func:`least_lam` has no solution (:func:`proof_reason` says so).
 """
 
 from __future__ import annotations
@@ -81,3 +83,32 @@ def certify(moments: Moments, x0: np.ndarray, u: np.ndarray, lam: np.ndarray,
 
 
 # Share of a non-binding half-space's slack that the improved lambda-step takes back. Values
+
+
+def least_lam(bound: TailBound, alpha: float) -> float:
+    """
+    Smallest multiplier any certified allocation can give a half-space.
+
+    Each half-space's risk alone is at most the total: ``r(lam_i) <= alpha``, so
+    ``lam_i >= max(lam_min, r^-1(alpha))``.
+
+    Parameters
+    ----------
+    bound : TailBound
+        Tail bound turning a std into a risk.
+    alpha : float
+        Joint violation probability allowed.
+
+    Returns
+    -------
+    float
+
+    """
+    return max(bound.lam_min, float(bound.lam_for_risk(np.array(alpha))))
+
+
+def proof_reason(lam: float) -> str:
+    """Reason text of a proven infeasibility."""
+    return ('infeasible for every risk allocation: the lam_min program has no solution (no '
+            f'plan meets E + {lam:.4g} std <= h on all half-spaces, and every certified '
+            f'allocation needs lam >= {lam:.4g})')

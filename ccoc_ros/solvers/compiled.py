@@ -26,7 +26,8 @@ bound, ACS options) stay theirs. Answers are never cached.
 from __future__ import annotations
 
 from collections import OrderedDict
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 from ccoc_ros.bounds import parse_bound
 from ccoc_ros.bounds.base import TailBound
@@ -34,6 +35,7 @@ from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.moments import Moments
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.solvers.acs import AcsSettings, run_acs
+from ccoc_ros.solvers.envelope import honest, solve_joint
 from ccoc_ros.solvers.result import (
     Allocation, BASELINES, Method, parse_allocation, parse_method, Solution)
 from ccoc_ros.solvers.ustep import ClarabelUStep, CvxpyUStep, make_ustep, margin_of
@@ -54,12 +56,16 @@ class CompiledParts:
         The U-step program, laid out once.
     h_tight : ndarray, shape (M,)
         Right-hand sides tightened by the certificate margin.
+    cache : dict
+        Further compiled data built on first use by the solvers that need it (e.g. the
+        reduced risk function of the default solve).
 
     """
 
     moments: Moments
     ustep: ClarabelUStep | CvxpyUStep
     h_tight: np.ndarray
+    cache: dict[str, Any] = field(default_factory=dict, compare=False)
 
     @classmethod
     def build(cls, scenario: Scenario) -> CompiledParts:
@@ -167,7 +173,7 @@ class CompiledProblem:
         return self.parts.h_tight
 
     def solve(self, *, method: str | Method = 'vp',
-              allocation: str | Allocation = Allocation.IMPROVED,
+              allocation: str | Allocation = Allocation.JOINT,
               x0: np.ndarray | None = None, alpha: float | None = None, seed: int | None = 0,
               max_iterations: int | None = None, time_limit: float | None = None) -> Solution:
         """
@@ -180,7 +186,8 @@ class CompiledProblem:
             ``scenario`` (scenario approach) or ``uniform`` (one SOCP with the risk spread
             evenly, with the scenario's bound).
         allocation : str or Allocation
-            Lambda-step strategy of the ACS methods (``improved``, ``paper``, ``refined``).
+            Lambda-step strategy: ``joint`` (default: a KKT point of the joint problem),
+            ``improved``, ``paper`` (the authors', for reproduction) or ``refined``.
         x0 : ndarray, shape (n,), optional
             Initial state overriding the scenario's.
         alpha : float, optional
@@ -219,7 +226,9 @@ class CompiledProblem:
                               'multipliers or the covariance form); use vp or cantelli')
         if chosen.value == 'uniform':
             from ccoc_ros.solvers.uniform import solve_uniform
-            return solve_uniform(self, bound, x0, alpha)
+            settings = AcsSettings(bound=bound, allocation=Allocation.JOINT, x0=x0, alpha=alpha,
+                                   max_iterations=1, tolerance=0.0, cost_tolerance=0.0)
+            return honest(self, settings, solve_uniform(self, bound, x0, alpha))
         return self.solve_acs(bound=bound, allocation=allocation, x0=x0, alpha=alpha,
                               max_iterations=max_iterations, time_limit=time_limit)
 
@@ -266,7 +275,9 @@ class CompiledProblem:
             cost_tolerance=opts.cost_tolerance if cost_tolerance is None
             else float(cost_tolerance),
             time_limit=time_limit)
-        return run_acs(self, settings)
+        if settings.allocation is Allocation.JOINT:
+            return solve_joint(self, settings)
+        return honest(self, settings, run_acs(self, settings))
 
     def _state(self, x0: np.ndarray) -> np.ndarray:
         """Check an initial state: ``n`` finite numbers."""

@@ -34,7 +34,13 @@ class Status(enum.Enum):
     """The iteration limit was reached; the best certified plan so far, if any, is attached."""
 
     INFEASIBLE = 'infeasible'
-    """The convex subproblem was infeasible: no plan meets the reformulated constraints."""
+    """Proven: no plan meets the reformulated constraints for any risk allocation (the program
+    with every multiplier at the bound's minimum has no solution), or the method's own program
+    (the scenario approach's sampled one) has none. The reason names the proof."""
+
+    NO_CERTIFIED_PLAN = 'no_certified_plan'
+    """No certified plan was found, but infeasibility is not proven: ``least_risk`` holds the
+    least total risk bound the search reached (above alpha)."""
 
     NOT_CERTIFIED = 'not_certified'
     """A plan was computed but failed the floating-point certificate."""
@@ -69,6 +75,11 @@ class Allocation(enum.Enum):
 
     IMPROVED = 'improved'
     """Risk moved to the binding half-spaces; every iterate stays certified, cost never rises."""
+
+    JOINT = 'joint'
+    """The default: a first-order (KKT) point of the joint problem in ``(U, lam)``, reached by
+    Newton steps in the reduced space of plans from the ``lam = lam_min`` program (feasibility
+    phase first when that plan is not certified); every accepted iterate is certified."""
 
     REFINED = 'refined'
     """``improved``, then trust-region exchanges of risk between binding half-spaces: a trial
@@ -171,6 +182,9 @@ class Solution:
         Cost after every U-step.
     extra : dict
         Method-specific figures (e.g. ``samples`` for the scenario approach).
+    least_risk : float
+        Least total risk bound ``sum_i r(lam_i)`` the search reached (``nan`` where the method
+        does not search for it): above ``alpha`` with ``NO_CERTIFIED_PLAN``.
 
     """
 
@@ -189,12 +203,13 @@ class Solution:
     alpha: float = float('nan')
     history: tuple[float, ...] = ()
     extra: dict[str, Any] = field(default_factory=dict)
+    least_risk: float = float('nan')
 
     @classmethod
     def failure(cls, status: Status, method: Method, reason: str, *, alpha: float,
                 solve_time_s: float, allocation: Allocation | None = None, iterations: int = 0,
-                history: tuple[float, ...] = (),
-                extra: dict[str, Any] | None = None) -> 'Solution':
+                history: tuple[float, ...] = (), extra: dict[str, Any] | None = None,
+                least_risk: float = float('nan')) -> 'Solution':
         """
         Build the result of a solve that has no certified plan.
 
@@ -218,6 +233,8 @@ class Solution:
             Costs of the plans computed.
         extra : dict, optional
             Method-specific figures.
+        least_risk : float
+            Least total risk bound reached, if searched for.
 
         Returns
         -------
@@ -227,7 +244,8 @@ class Solution:
         return cls(status=status, certified=False, method=method, allocation=allocation,
                    cost=float('inf'), inputs=None, lambdas=None, risk_bound=float('nan'),
                    risk=None, iterations=iterations, solve_time_s=solve_time_s, reason=reason,
-                   alpha=alpha, history=tuple(history), extra=dict(extra or {}))
+                   alpha=alpha, history=tuple(history), extra=dict(extra or {}),
+                   least_risk=least_risk)
 
     @property
     def ok(self) -> bool:
@@ -248,5 +266,6 @@ class Solution:
             'iterations': self.iterations,
             'solve_time_s': self.solve_time_s,
             'reason': self.reason,
+            'least_risk': None if not np.isfinite(self.least_risk) else self.least_risk,
             **{k: v for k, v in self.extra.items() if isinstance(v, (int, float, str, bool))},
         }

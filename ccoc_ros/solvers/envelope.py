@@ -1,0 +1,216 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The default solve: certified plans wherever the local search finds one, at a KKT point.
+
+``solve_joint`` runs, on a compiled problem with box inputs:
+
+1. the lam_min program, every multiplier at the least any certified allocation can give
+   (``max(lam_min, r^-1(alpha))``): its feasible set holds every certified plan, so no
+   solution is the proof of infeasibility (status ``INFEASIBLE``);
+2. the feasibility phase of :mod:`ccoc_ros.solvers.joint` from its plan, and if that stalls
+   above alpha, from the plan of the authors' ACS; without a plan of total risk at most alpha
+   the status is ``NO_CERTIFIED_PLAN`` with the least risk bound reached;
+3. the optimality phase from the certified plan (quadratic cost), to a first-order point of the
+   joint problem in ``(U, lam)``.
+
+Other input sets and costs run the improved ACS, with the same honest statuses.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+import time
+from typing import TYPE_CHECKING
+
+from ccoc_ros.model.problem import Cost, InputSetKind, plan_cost
+from ccoc_ros.solvers.acs import AcsSettings, run_acs
+from ccoc_ros.solvers.certificate import certify, least_lam, proof_reason
+from ccoc_ros.solvers.joint import feasibility, optimality, ReducedRisk
+from ccoc_ros.solvers.result import Allocation, Method, Solution, Status
+from ccoc_ros.solvers.ustep import StepStatus
+import numpy as np
+from threadpoolctl import ThreadpoolController
+
+if TYPE_CHECKING:   # pragma: no cover
+    from ccoc_ros.solvers.compiled import CompiledProblem
+
+# BLAS threads only slow the small dense algebra of the Newton phases (and fight the other
+# processes of a loaded machine): the phases run on one thread.
+_THREADS = ThreadpoolController()
+
+
+def lam_min_program(problem: CompiledProblem, x0: np.ndarray,
+                    lam: float) -> tuple[np.ndarray | None, StepStatus, str]:
+    """
+    Solve the U-step with every multiplier at ``lam`` (working set: the last step's targets).
+
+    With ``lam`` from :func:`least_lam` its feasible set holds every certified plan: no
+    solution proves that no risk allocation can work.
+
+    Parameters
+    ----------
+    problem : CompiledProblem
+        The compiled problem.
+    x0 : ndarray, shape (n,)
+        Initial state.
+    lam : float
+        The multiplier of every half-space.
+
+    Returns
+    -------
+    tuple
+        The plan (N, m) or None, the step status and its detail.
+
+    """
+    mo = problem.moments
+    step = problem.ustep.solve(np.full(mo.size, lam), x0,
+                               mo.step == int(np.max(mo.step, initial=0)))
+    if step.status is StepStatus.OPTIMAL and step.u is not None:
+        return problem.scenario.inputs_project(step.u), step.status, step.detail
+    return None, step.status, step.detail
+
+
+def reduced_risk(problem: CompiledProblem) -> ReducedRisk:
+    """Risk function of a compiled problem, built on first use and kept with its parts."""
+    cache = problem.parts.cache
+    if 'reduced_risk' not in cache:
+        cache['reduced_risk'] = ReducedRisk(problem.moments, problem.h_tight)
+    return cache['reduced_risk']
+
+
+def solve_joint(problem: CompiledProblem, settings: AcsSettings) -> Solution:
+    """
+    Solve for a certified plan at a first-order point of the joint problem.
+
+    Parameters
+    ----------
+    problem : CompiledProblem
+        Moment maps and U-step of the scenario.
+    settings : AcsSettings
+        Bound, initial state, alpha and limits (``allocation`` is ``JOINT``).
+
+    Returns
+    -------
+    Solution
+        ``SOLVED`` with a certified plan (``extra``: ``kkt_residual``, the phases' iterations),
+        ``INFEASIBLE`` with the proof, ``NO_CERTIFIED_PLAN`` with ``least_risk``, or
+        ``SOLVER_ERROR``.
+
+    """
+    start = time.perf_counter()
+    s = settings
+    bound, x0, alpha = s.bound, s.x0, s.alpha
+    bound.check_alpha(alpha)
+    sc = problem.scenario
+    method = Method(bound.name)
+    if sc.inputs.kind is not InputSetKind.BOX:
+        sol = run_acs(problem, replace(s, allocation=Allocation.IMPROVED))
+        return honest(problem, s, sol)
+
+    def fail(status: Status, reason: str, least: float = float('nan'),
+             iterations: int = 0) -> Solution:
+        return Solution.failure(status, method, reason, alpha=alpha,
+                                solve_time_s=time.perf_counter() - start,
+                                allocation=Allocation.JOINT, iterations=iterations,
+                                least_risk=least)
+
+    floor = least_lam(bound, alpha)
+    u_min, status, detail = lam_min_program(problem, x0, floor)
+    if u_min is None:
+        if status is StepStatus.INFEASIBLE:
+            return fail(Status.INFEASIBLE, proof_reason(floor))
+        return fail(Status.SOLVER_ERROR, f'lam = lam_min program: {detail}')
+    risk = reduced_risk(problem)
+    low, high = sc.inputs.box()
+    lower, upper = np.tile(low, sc.horizon), np.tile(high, sc.horizon)
+    notes: list[str] = []
+    deadline = None if s.time_limit is None else start + s.time_limit
+    with _THREADS.limit(limits=1, user_api='blas'):
+        feas = feasibility(risk, u_min.ravel(), x0, bound, alpha, lower, upper,
+                           deadline=deadline)
+        least, iterations, u_cert = feas.phi, feas.iterations, None
+        if feas.phi <= alpha * (1.0 - 1e-9):
+            u_cert = feas.u
+        elif deadline is not None and time.perf_counter() > deadline:
+            return fail(Status.ITERATION_LIMIT, f'time limit {s.time_limit:g} s reached without '
+                        f'a certified plan (least risk bound so far {least:.3g})', least,
+                        iterations)
+        else:
+            # Second start: the authors' ACS (its own plan if certified, else its last one).
+            acs = run_acs(problem, replace(s, allocation=Allocation.PAPER))
+            iterations += acs.iterations
+            if acs.ok and acs.inputs is not None:
+                u_cert = acs.inputs.ravel()
+                notes.append('certified start from the paper allocation')
+        if u_cert is None:
+            return fail(Status.NO_CERTIFIED_PLAN,
+                        f'least risk bound {least:.3g} > alpha {alpha:.3g} (local search from '
+                        'the lam = lam_min plan and the paper allocation)', least, iterations)
+        kkt = float('nan')
+        if sc.cost is Cost.QUADRATIC:
+            opt = optimality(risk, u_cert, x0, bound, alpha, lower, upper, deadline=deadline)
+            u_cert, kkt, iterations = opt.u, opt.kkt, iterations + opt.iterations
+        else:
+            notes.append(f'{sc.cost.value} cost: feasibility plan, no optimality phase')
+        ev = risk.evaluate(u_cert, x0, bound, alpha=alpha)
+    u = sc.inputs_project(u_cert.reshape(sc.horizon, sc.m))
+    lam = np.where(np.isfinite(ev.rho), ev.rho, bound.lam_min)
+    cert = certify(problem.moments, x0, u, lam, bound, alpha)
+    elapsed = time.perf_counter() - start
+    if not cert.certified:
+        return fail(Status.NOT_CERTIFIED, cert.reason, least, iterations)
+    cost = plan_cost(sc.cost, u)
+    extra: dict[str, object] = {'kkt_residual': kkt, 'feasibility_iterations': feas.iterations}
+    if notes:
+        extra['note'] = '; '.join(notes)
+    return Solution(status=Status.SOLVED, certified=True, method=method,
+                    allocation=Allocation.JOINT, cost=cost, inputs=u, lambdas=lam,
+                    risk_bound=cert.risk_bound, risk=cert.risk, iterations=iterations,
+                    solve_time_s=elapsed, alpha=alpha, history=(cost,), extra=extra,
+                    least_risk=min(least, cert.risk_bound))
+
+
+def honest(problem: CompiledProblem, settings: AcsSettings, sol: Solution) -> Solution:
+    """
+    Keep ``INFEASIBLE`` only with a proof: re-check an ACS failure with the lam_min program.
+
+    Parameters
+    ----------
+    problem : CompiledProblem
+        The compiled problem.
+    settings : AcsSettings
+        What was solved.
+    sol : Solution
+        The ACS result.
+
+    Returns
+    -------
+    Solution
+        ``sol``, or the same failure as ``NO_CERTIFIED_PLAN`` when the lam_min program has a
+        solution (the plan exists, the search did not find a certified one).
+
+    """
+    if sol.status is not Status.INFEASIBLE or sol.reason.startswith('infeasible for every'):
+        return sol
+    floor = least_lam(settings.bound, settings.alpha)
+    u_min, status, _ = lam_min_program(problem, settings.x0, floor)
+    if u_min is None and status is StepStatus.INFEASIBLE:
+        return replace(sol, reason=f'{sol.reason}; {proof_reason(floor)}')
+    least = float('nan')
+    if u_min is not None and problem.scenario.inputs.kind is InputSetKind.BOX:
+        least = reduced_risk(problem).evaluate(u_min.ravel(), settings.x0, settings.bound).phi
+    return replace(sol, status=Status.NO_CERTIFIED_PLAN, least_risk=least,
+                   reason=f'{sol.reason} (not a proof: the lam = lam_min program has a plan)')

@@ -1,0 +1,418 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The joint problem in ``(U, lam)``, solved in the reduced space of plans ``U``.
+
+For a plan ``U`` the best multipliers are the largest it supports, ``lam_i = rho_i(U) =
+(h_i - margin_i - E_i(U)) / sigma_i(U)``, so the joint problem is
+
+    minimise  J(U)  s.t.  phi(U) = sum_i r(rho_i(U)) <= alpha,  U in the input box
+
+(``phi <= alpha`` implies ``rho_i > lam_min``, because ``r(lam_min) >= alpha``). Every plan with
+``phi(U) <= alpha`` is certified by ``lam = rho(U)``. Two phases, both Newton methods on the
+exact risk function with its exact gradient and Hessian (the problem has ``N m`` unknowns):
+
+- **feasibility**: minimise ``phi`` (extended below ``lam_min`` by its second-order Taylor
+  polynomial, so that any start may be used) over the box, by projected Newton steps with an
+  Armijo search, until ``phi <= alpha``; the least value reached is the answer when no certified
+  plan is found.
+- **optimality**: from a certified plan, sequential quadratic programming on the KKT system of
+  the problem above (one general constraint, box handled by an active set), every accepted
+  iterate restored onto ``phi <= alpha`` and certified, cost strictly decreasing, until the KKT
+  residual vanishes: a first-order point of the joint problem.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import time
+
+from ccoc_ros.bounds.base import TailBound
+from ccoc_ros.model.moments import Moments
+import numpy as np
+
+# Half-spaces whose risk is below this share of alpha are left out of derivatives (their
+# gradient is of the same negligible order); the risk itself is always summed in full.
+_NEGLIGIBLE = 1e-13
+# The optimality phase keeps phi below alpha times this, so that the certificate, summing in
+# another order, never finds the budget exceeded.
+_BUDGET = 1.0 - 1e-9
+
+
+@dataclass(frozen=True)
+class RiskEval:
+    """
+    Total risk of a plan and its derivatives.
+
+    Attributes
+    ----------
+    phi : float
+        ``sum_i r(rho_i)`` (``inf`` when a deterministic half-space is violated).
+    rho : ndarray, shape (M,)
+        Supported multipliers (``inf`` where the std is zero).
+    grad : ndarray, shape (n,) or None
+        Gradient of ``phi`` in ``U`` (``n = N m``).
+    hess : ndarray, shape (n, n) or None
+        Hessian of ``phi``.
+
+    """
+
+    phi: float
+    rho: np.ndarray
+    grad: np.ndarray | None = None
+    hess: np.ndarray | None = None
+
+
+class ReducedRisk:
+    """
+    ``phi(U) = sum_i r(rho_i(U))`` with exact derivatives, for one compiled problem.
+
+    Parameters
+    ----------
+    moments : Moments
+        Moment maps of the scenario.
+    h_tight : ndarray, shape (M,)
+        Right-hand sides less the certificate margin.
+
+    """
+
+    def __init__(self, moments: Moments, h_tight: np.ndarray) -> None:
+        self.moments = moments
+        self.h_tight = h_tight
+        big_m, horizon, p, m = moments.w.shape
+        self._shape = (horizon, m)
+        # The std factor is block diagonal in the steps (xi_j independent across steps):
+        # sigma_i^2 = sum_j u_j^T P_ij u_j + c_i^2 with P_ij = F_ij^T F_ij, (M, N, m, m).
+        f = moments.f.reshape(big_m, horizon, p, horizon, m)
+        diag = f[:, np.arange(horizon), :, np.arange(horizon), :]        # (N, M, p, m)
+        self._p = np.einsum('jiam,jian->ijmn', diag, diag)
+
+    def evaluate(self, u: np.ndarray, x0: np.ndarray, bound: TailBound, *, order: int = 0,
+                 alpha: float = 1.0) -> RiskEval:
+        """
+        Evaluate ``phi`` and, with ``order`` 1 or 2, its gradient and Hessian.
+
+        Below ``lam_min`` the risk is continued by its second-order Taylor polynomial there,
+        which keeps decreasing in ``lam`` and exceeds ``r(lam_min) >= alpha``: so ``phi <=
+        alpha`` certifies the plan, and the feasibility phase may start anywhere. (The bounds'
+        formulas are even in ``lam``: without the continuation a plan missing a target by
+        many standard deviations would look safe.)
+
+        Parameters
+        ----------
+        u : ndarray, shape (n,)
+            Stacked plan ``U``.
+        x0 : ndarray, shape (state dimension,)
+            Initial state.
+        bound : TailBound
+            Tail bound turning a std into a risk.
+        order : int
+            Derivatives wanted (0, 1 or 2).
+        alpha : float
+            Scale of the risks left out of the derivatives.
+
+        Returns
+        -------
+        RiskEval
+
+        """
+        mo = self.moments
+        mean = mo.mean(u, x0)
+        ub = u.reshape(self._shape)
+        pu = np.einsum('ijab,jb->ija', self._p, ub)                    # (M, N, m)
+        var = np.einsum('ija,ja->i', pu, ub) + mo.c ** 2
+        std = np.sqrt(var)
+        slack = self.h_tight - mean
+        random = std > 0.0
+        if np.any(~random & (slack < 0.0)):
+            return RiskEval(float('inf'), np.full(mo.size, -np.inf))
+        with np.errstate(divide='ignore', invalid='ignore'):
+            rho = np.where(random, slack / std, np.inf)
+        lam = np.where(random, rho, bound.lam_min + 1.0)
+        risk, d1, d2 = self._risk(lam, bound, order)
+        risk = np.where(random, risk, 0.0)
+        phi = float(np.sum(risk))
+        if order == 0:
+            return RiskEval(phi, rho)
+        idx = np.nonzero(random & ((risk > _NEGLIGIBLE * alpha) | (lam < bound.lam_min)))[0]
+        if idx.size == 0:         # every risk negligible: phi is flat here
+            n = u.size
+            return RiskEval(phi, rho, np.zeros(n), np.zeros((n, n)) if order > 1 else None)
+        s_i, r_i, d1_i = std[idx], rho[idx], d1[idx]
+        ds = pu[idx].reshape(idx.size, -1) / s_i[:, None]                # grad sigma
+        drho = -(mo.e_u[idx] + r_i[:, None] * ds) / s_i[:, None]
+        grad = drho.T @ d1_i
+        if order == 1:
+            return RiskEval(phi, rho, grad)
+        # Hessian: sum_i r'' drho drho^T + r' (-(ds drho^T + drho ds^T) / s - rho H_sigma / s),
+        # with H_sigma = (Q - ds ds^T) / s and Q_i = blockdiag_j P_ij.
+        w = d1_i / s_i
+        hess = (drho.T * d2[idx]) @ drho
+        cross = (ds.T * w) @ drho
+        hess -= cross + cross.T
+        wq = -w * r_i / s_i
+        hess -= (ds.T * wq) @ ds
+        blocks = np.einsum('i,ijab->jab', wq, self._p[idx])             # (N, m, m)
+        horizon, m = self._shape
+        view = hess.reshape(horizon, m, horizon, m)
+        view[np.arange(horizon), :, np.arange(horizon), :] += blocks
+        return RiskEval(phi, rho, grad, 0.5 * (hess + hess.T))
+
+    @staticmethod
+    def _risk(lam: np.ndarray, bound: TailBound,
+              order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Risk, its first and second derivative in ``lam`` (Taylor-continued below)."""
+        lo = bound.lam_min
+        below = lam < lo
+        at = np.where(below, lo, lam)
+        risk = bound.risk(at)
+        d1 = -bound.slope(at) if order else np.zeros_like(lam)
+        d2 = -bound.slope_derivative(at) if order > 1 else np.zeros_like(lam)
+        if np.any(below):
+            t = np.where(below, lam - lo, 0.0)
+            r0 = float(bound.risk(np.array(lo)))
+            g0 = -float(bound.slope(np.array(lo)))
+            c0 = max(-float(bound.slope_derivative(np.array(lo))), 0.0)
+            risk = np.where(below, r0 + g0 * t + 0.5 * c0 * t * t, risk)
+            d1 = np.where(below, g0 + c0 * t, d1)
+            d2 = np.where(below, c0, d2)
+        return risk, d1, d2
+
+
+def _free(u: np.ndarray, g: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """Variables not held at a bound by the gradient ``g`` (descent pushes them outward)."""
+    tol = 1e-12 * np.maximum(1.0, np.abs(upper - lower))
+    return ~(((u <= lower + tol) & (g > 0.0)) | ((u >= upper - tol) & (g < 0.0)))
+
+
+def _pd(h: np.ndarray) -> np.ndarray:
+    """Symmetric positive-definite modification of ``h`` (absolute eigenvalues, floored)."""
+    vals, vecs = np.linalg.eigh(h)
+    top = float(np.max(np.abs(vals), initial=0.0))
+    vals = np.maximum(np.abs(vals), max(1e-10 * top, 1e-300))
+    return (vecs * vals) @ vecs.T
+
+
+@dataclass(frozen=True)
+class PhaseResult:
+    """
+    Outcome of a phase.
+
+    Attributes
+    ----------
+    u : ndarray, shape (n,)
+        Last accepted plan.
+    phi : float
+        Its total risk.
+    iterations : int
+        Newton iterations taken.
+    kkt : float
+        First-order residual at ``u`` (relative; optimality phase only, else ``nan``).
+
+    """
+
+    u: np.ndarray
+    phi: float
+    iterations: int
+    kkt: float = float('nan')
+
+
+def feasibility(risk: ReducedRisk, u0: np.ndarray, x0: np.ndarray, bound: TailBound,
+                alpha: float, lower: np.ndarray, upper: np.ndarray, *,
+                max_iterations: int = 60, target: float = 0.98,
+                deadline: float | None = None) -> PhaseResult:
+    """
+    Drive the total risk down from ``u0`` until ``phi <= target * alpha`` or a local minimum.
+
+    Parameters
+    ----------
+    risk : ReducedRisk
+        The risk function of the problem.
+    u0 : ndarray, shape (n,)
+        Start plan (inside the box).
+    x0 : ndarray, shape (state dimension,)
+        Initial state.
+    bound : TailBound
+        Tail bound turning a std into a risk.
+    alpha : float
+        Joint violation probability allowed.
+    lower, upper : ndarray, shape (n,)
+        Input box, stacked.
+    max_iterations : int
+        Most Newton iterations.
+    target : float
+        Stop once ``phi`` is below this share of ``alpha``.
+    deadline : float, optional
+        ``time.perf_counter()`` value after which no new iteration starts.
+
+    Returns
+    -------
+    PhaseResult
+        ``phi`` is the (continued) total risk of ``u``.
+
+    """
+    u = np.clip(u0, lower, upper)
+    ev = risk.evaluate(u, x0, bound, order=2, alpha=alpha)
+    it = 0
+    for it in range(1, max_iterations + 1):
+        if ev.phi <= target * alpha or (deadline is not None
+                                        and time.perf_counter() > deadline):
+            break
+        assert ev.grad is not None and ev.hess is not None
+        free = _free(u, ev.grad, lower, upper)
+        d = np.zeros_like(u)
+        if np.any(free):
+            d[free] = -np.linalg.solve(_pd(ev.hess[np.ix_(free, free)]), ev.grad[free])
+        slope = float(ev.grad @ d)
+        if not slope < 0.0:
+            break
+        t, accepted = 1.0, None
+        while t > 1e-10:
+            trial = np.clip(u + t * d, lower, upper)
+            tev = risk.evaluate(trial, x0, bound, order=0, alpha=alpha)
+            if tev.phi <= ev.phi + 1e-4 * float(ev.grad @ (trial - u)):
+                accepted = trial
+                break
+            t *= 0.5
+        if accepted is None:
+            break
+        if ev.phi - tev.phi <= 1e-14 * max(ev.phi, 1e-300):
+            u = accepted
+            ev = risk.evaluate(u, x0, bound, order=2, alpha=alpha)
+            break
+        u = accepted
+        ev = risk.evaluate(u, x0, bound, order=2, alpha=alpha)
+    return PhaseResult(u, ev.phi, it)
+
+
+def optimality(risk: ReducedRisk, u0: np.ndarray, x0: np.ndarray, bound: TailBound,
+               alpha: float, lower: np.ndarray, upper: np.ndarray, *,
+               max_iterations: int = 50, tolerance: float = 1e-6,
+               deadline: float | None = None) -> PhaseResult:
+    """
+    SQP from a certified plan to a first-order point of ``min U^T U  s.t.  phi(U) <= alpha``.
+
+    Parameters
+    ----------
+    risk : ReducedRisk
+        The risk function of the problem.
+    u0 : ndarray, shape (n,)
+        Certified start plan (``phi(u0) <= alpha``).
+    x0 : ndarray, shape (state dimension,)
+        Initial state.
+    bound : TailBound
+        Tail bound turning a std into a risk.
+    alpha : float
+        Joint violation probability allowed.
+    lower, upper : ndarray, shape (n,)
+        Input box, stacked.
+    max_iterations : int
+        Most SQP iterations.
+    tolerance : float
+        Relative KKT residual at which the search stops.
+    deadline : float, optional
+        ``time.perf_counter()`` value after which no new iteration starts.
+
+    Returns
+    -------
+    PhaseResult
+        Every accepted iterate has ``phi <= alpha``, and the cost never rose.
+
+    """
+    cap = alpha * _BUDGET
+    u = np.clip(u0, lower, upper)
+    ev = risk.evaluate(u, x0, bound, order=2, alpha=alpha)
+    if not ev.phi <= cap:
+        return PhaseResult(u, ev.phi, 0)
+    assert ev.grad is not None and ev.hess is not None
+    # The constraint is written log phi(U) <= log cap: the log of a sum of inverse-square-like
+    # tails is far closer to linear in U, so the SQP model holds over longer steps.
+    target = np.log(cap * (1.0 - 1e-6))
+    a = ev.grad / ev.phi
+    nu = max(-float(a @ (2.0 * u)) / max(float(a @ a), 1e-300), 0.0)
+    cost = float(u @ u)
+    kkt = float('nan')
+    it = 0
+    for it in range(1, max_iterations + 1):
+        assert ev.grad is not None and ev.hess is not None
+        g = 2.0 * u
+        a = ev.grad / ev.phi                                      # grad log phi
+        free = _free(u, g + nu * a, lower, upper)
+        nf = int(np.sum(free))
+        kkt = _residual(g, a, nu, free, ev.phi, cap)
+        if nf == 0 or kkt <= tolerance or (deadline is not None
+                                           and time.perf_counter() > deadline):
+            break
+        af = a[free]
+        hess_log = ev.hess[np.ix_(free, free)] / ev.phi - np.outer(af, af)
+        h = _pd(2.0 * np.eye(nf) + nu * hess_log)
+        kkt_m = np.zeros((nf + 1, nf + 1))
+        kkt_m[:nf, :nf] = h
+        kkt_m[:nf, nf] = af
+        kkt_m[nf, :nf] = af
+        rhs = np.concatenate([-g[free], [target - np.log(ev.phi)]])
+        try:
+            sol = np.linalg.solve(kkt_m, rhs)
+        except np.linalg.LinAlgError:
+            break
+        d = np.zeros_like(u)
+        d[free] = sol[:nf]
+        nu_new = float(sol[nf])
+        if nu_new < 0.0:     # the risk constraint would not bind: pure cost step
+            d[free] = -np.linalg.solve(h, g[free])
+            nu_new = 0.0
+        accepted = _search(risk, u, d, free, x0, bound, alpha, cap, lower, upper, cost)
+        if accepted is None:
+            break
+        u, ev = accepted
+        new_cost = float(u @ u)
+        gain, cost, nu = cost - new_cost, new_cost, nu_new
+        if gain <= 1e-13 * cost:
+            break
+    else:
+        assert ev.grad is not None
+        kkt = _residual(2.0 * u, ev.grad, nu, _free(u, 2.0 * u + nu * ev.grad, lower, upper),
+                        ev.phi, cap)
+    return PhaseResult(u, ev.phi, it, kkt)
+
+
+def _residual(g: np.ndarray, a: np.ndarray, nu: float, free: np.ndarray, phi: float,
+              cap: float) -> float:
+    """Relative KKT residual: stationarity on the free variables and complementarity."""
+    scale = max(float(np.linalg.norm(g)), 1e-300)
+    stationarity = float(np.linalg.norm((g + nu * a)[free])) / scale
+    complementarity = nu * max(np.log(cap) - np.log(phi), 0.0) * float(np.linalg.norm(a)) / scale
+    return max(stationarity, complementarity)
+
+
+def _search(risk: ReducedRisk, u: np.ndarray, d: np.ndarray, free: np.ndarray,
+            x0: np.ndarray, bound: TailBound, alpha: float, cap: float, lower: np.ndarray,
+            upper: np.ndarray, cost: float) -> tuple[np.ndarray, RiskEval] | None:
+    """Backtrack along ``d``, restoring ``phi <= cap``: the first cheaper certified plan."""
+    t = 1.0
+    for _ in range(12):
+        trial = np.clip(u + t * d, lower, upper)
+        ev = risk.evaluate(trial, x0, bound, order=1, alpha=alpha)
+        for _ in range(4):     # restoration: Newton steps on log phi along its gradient
+            if ev.phi <= cap or not ev.phi <= 2.0 * cap or ev.grad is None:
+                break          # (far outside, a shorter step is cheaper than restoring)
+            g = np.where(free, ev.grad, 0.0) / ev.phi
+            step = np.log(ev.phi / (cap * (1.0 - 1e-5))) / max(float(g @ g), 1e-300)
+            trial = np.clip(trial - step * g, lower, upper)
+            ev = risk.evaluate(trial, x0, bound, order=1, alpha=alpha)
+        if ev.phi <= cap and float(trial @ trial) < cost:
+            return trial, risk.evaluate(trial, x0, bound, order=2, alpha=alpha)
+        t *= 0.5
+    return None

@@ -1,0 +1,130 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The default solve: feasibility phase, honest statuses, KKT points, long horizons."""
+
+from ccoc_ros import load_scenario, monte_carlo, solve, Status
+from ccoc_ros.bounds import get_bound
+from ccoc_ros.solvers.compiled import compile_problem
+from ccoc_ros.solvers.envelope import reduced_risk
+from ccoc_ros.solvers.joint import feasibility, optimality
+from ccoc_ros.solvers.result import Allocation
+from ccoc_ros.tools.paper import paper_config, paper_scenario
+import numpy as np
+import pytest
+
+MC = 20_000
+# Joint local optima of the paper's problems (IPOPT on U and lambda) and the issue's limits.
+LIMITS = [('paper_gamma', 'vp', 0.8935e-3), ('paper_gamma', 'cantelli', 1.0060e-3),
+          ('paper_beta', 'vp', 0.9915e-3)]
+
+
+@pytest.mark.parametrize('name,method,limit', LIMITS)
+def test_default_reaches_a_kkt_point_of_the_joint_problem(name, method, limit):
+    sc = load_scenario(name)
+    sol = solve(sc, method=method)
+    assert sol.allocation is Allocation.JOINT and sol.status is Status.SOLVED and sol.certified
+    assert sol.cost <= limit and sol.risk_bound <= sc.alpha
+    assert sol.extra['kkt_residual'] <= 1e-4
+    # cheaper than every ACS allocation, from the same problem
+    for alloc in ('paper', 'improved', 'refined'):
+        assert sol.cost <= solve(sc, method=method, allocation=alloc).cost
+    assert monte_carlo(sc, sol.inputs, samples=MC, seed=5).satisfaction >= 0.85
+
+
+def test_the_reduced_risk_has_exact_derivatives(beta):
+    problem = compile_problem(beta)
+    risk = reduced_risk(problem)
+    vp = get_bound('vp')
+    u = solve(beta).inputs.ravel() * 1.01
+    ev = risk.evaluate(u, beta.x0, vp, order=2, alpha=beta.alpha)
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        d = rng.standard_normal(u.size) * 1e-3
+        h = 1e-4
+        plus = risk.evaluate(u + h * d, beta.x0, vp, order=1, alpha=beta.alpha)
+        minus = risk.evaluate(u - h * d, beta.x0, vp, order=1, alpha=beta.alpha)
+        assert (plus.phi - minus.phi) / (2 * h) == pytest.approx(ev.grad @ d, rel=1e-6)
+        np.testing.assert_allclose((plus.grad - minus.grad) / (2 * h), ev.hess @ d,
+                                   rtol=1e-5, atol=1e-8 * np.max(np.abs(ev.hess @ d)))
+
+
+def test_the_risk_continuation_never_certifies_a_plan_that_misses():
+    # Coasting misses the docking box by many standard deviations: the bounds' formulas are
+    # even in lambda, the continuation below lam_min is not.
+    sc = load_scenario('paper_gamma')
+    risk = reduced_risk(compile_problem(sc))
+    ev = risk.evaluate(np.full(sc.horizon * sc.m, 1e-6), sc.x0, get_bound('vp'))
+    assert ev.phi > 1.0 and np.min(ev.rho) < 0.0
+
+
+def test_a_state_the_acs_gave_up_on_gets_a_certified_plan(beta):
+    x0 = [11.011, -3.977, 6.004, 0.0, 0.0, 0.0]
+    for alloc in ('paper', 'improved'):    # the ACS finds none, and says it has no proof
+        acs = solve(beta, x0=x0, allocation=alloc)
+        assert acs.status is Status.NO_CERTIFIED_PLAN and 'not a proof' in acs.reason
+    sol = solve(beta, x0=x0)
+    assert sol.status is Status.SOLVED and sol.certified and sol.risk_bound <= beta.alpha
+    assert monte_carlo(beta, sol.inputs, samples=MC, x0=np.array(x0),
+                       seed=6).satisfaction >= 0.85
+
+
+def test_infeasible_only_with_the_proof():
+    cfg = paper_config('gamma')
+    cfg['initial_state'] = [60.0, 0.0, 25.0, 0.0, 0.0, 0.0]   # out of reach of 0.1 m/s impulses
+    sc = load_scenario(cfg)
+    for alloc in Allocation:
+        sol = solve(sc, allocation=alloc)
+        assert sol.status is Status.INFEASIBLE and sol.inputs is None
+        assert 'lam_min program has no solution' in sol.reason, (alloc, sol.reason)
+
+
+def test_no_certified_plan_reports_the_least_risk(beta):
+    sol = solve(beta, method='cantelli')
+    assert sol.status is Status.NO_CERTIFIED_PLAN and not sol.certified
+    assert sol.least_risk > beta.alpha
+    assert f'least risk bound {sol.least_risk:.3g} > alpha 0.15' in sol.reason
+    assert sol.to_dict()['least_risk'] == pytest.approx(sol.least_risk)
+
+
+def test_a_time_limit_before_any_certified_plan_is_an_iteration_limit(gamma):
+    sol = solve(gamma, time_limit=1e-9)
+    assert sol.status is Status.ITERATION_LIMIT and 'time limit' in sol.reason
+
+
+@pytest.mark.parametrize('horizon', [10, 20, 40])
+def test_long_horizons_are_certified_and_cheaper_than_the_acs(horizon):
+    sc = paper_scenario('gamma', horizon)
+    sol = solve(sc)
+    assert sol.status is Status.SOLVED and sol.certified and sol.risk_bound <= sc.alpha
+    assert sol.cost < solve(sc, allocation='paper').cost
+
+
+def test_every_accepted_iterate_is_certified_and_the_cost_never_rises(gamma):
+    problem = compile_problem(gamma)
+    risk = reduced_risk(problem)
+    vp = get_bound('vp')
+    low, high = gamma.inputs.box()
+    lower, upper = np.tile(low, gamma.horizon), np.tile(high, gamma.horizon)
+    start = solve(gamma, allocation='paper').inputs.ravel()
+    costs = [float(start @ start)]
+    for limit in range(1, 8):        # the phase cut after 1, 2, ... iterations
+        out = optimality(risk, start, gamma.x0, vp, gamma.alpha, lower, upper,
+                         max_iterations=limit)
+        assert out.phi <= gamma.alpha
+        costs.append(float(out.u @ out.u))
+    assert np.all(np.diff(costs) <= 0.0) and costs[-1] < 0.875 * costs[0]
+    feas = feasibility(risk, np.zeros_like(start) + 0.01, gamma.x0, vp, gamma.alpha,
+                       lower, upper)
+    assert feas.phi <= gamma.alpha       # from a poor start too

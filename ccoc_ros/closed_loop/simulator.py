@@ -226,6 +226,9 @@ class ClosedLoopResult:
         ``median`` and ``max`` of the per-step solve times.
     fallbacks : list of str
         Reasons of the fallbacks (deduplicated).
+    fallback_proven : int
+        Fallback steps whose state provably admits no certified plan (status ``infeasible``
+        with its proof, or no risk budget left); the others had no proof.
 
     """
 
@@ -239,10 +242,11 @@ class ClosedLoopResult:
     fallback_steps: int
     solve_time_ms: dict[str, float | None]
     fallbacks: list[str] = field(default_factory=list)
+    fallback_proven: int = 0
 
 
 def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
-                config=None) -> ClosedLoopResult:
+                config=None, dispersion=None) -> ClosedLoopResult:
     """
     Fly the scenario many times with the receding-horizon planner and sampled ``B(k)``.
 
@@ -256,6 +260,9 @@ def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
         Episode ``e`` uses seed ``seed + e``.
     config : PlannerConfig, optional
         Planner settings.
+    dispersion : Dispersion, optional
+        Offsets of the initial state, episode ``e`` drawing from its own stream of ``seed``
+        (default: every episode starts at the scenario's ``x0``).
 
     Returns
     -------
@@ -264,18 +271,22 @@ def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
     """
     from ccoc_ros.analysis.stats import clopper_pearson, median_max
     from ccoc_ros.closed_loop.planner import RecedingHorizonPlanner
+    from ccoc_ros.solvers.result import Status
     from ccoc_ros.validation import integer
 
     episodes = integer(episodes, 'episodes', low=1)
+    if dispersion is not None:
+        dispersion.check(scenario.n)
     planner = RecedingHorizonPlanner(scenario, config)
     sim = Simulator(scenario, seed)
     ok, costs, times = 0, [], []
-    certified = fallback = 0
+    certified = fallback = proven = 0
     reasons: set[str] = set()
     open_loop = float('nan')
     for e in range(episodes):
         planner.reset()
-        x = sim.reset(seed=seed + e)
+        x0 = None if dispersion is None else scenario.x0 + dispersion.sample(seed, e)
+        x = sim.reset(seed=seed + e, x0=x0)
         while not sim.done:
             step = planner.make_step(sim.k, x)
             times.append(step.solve_time_s * 1e3)
@@ -284,6 +295,9 @@ def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
             else:
                 fallback += 1
                 reasons.add(f'{step.fallback.value}: {step.reason}')
+                sol = step.solution
+                proven += int((sol is not None and sol.status is Status.INFEASIBLE)
+                              or 'budget exhausted' in step.reason)
             if e == 0 and sim.k == 0 and step.solution is not None and step.solution.ok:
                 open_loop = step.solution.cost
             x = sim.make_step(step.command).next_state
@@ -292,4 +306,5 @@ def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
         costs.append(res.cost)
     low, high = clopper_pearson(ok, episodes, 0.95)
     return ClosedLoopResult(episodes, ok / episodes, low, high, float(np.mean(costs)),
-                            open_loop, certified, fallback, median_max(times), sorted(reasons))
+                            open_loop, certified, fallback, median_max(times), sorted(reasons),
+                            proven)

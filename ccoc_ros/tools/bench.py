@@ -32,7 +32,8 @@ from ccoc_ros.tools.paper import paper_scenario
 
 
 def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
-              mc_samples: int = 100_000, latency_runs: int = 3) -> dict[str, Any]:
+              mc_samples: int = 100_000, latency_runs: int = 3,
+              dispersed: int = 20) -> dict[str, Any]:
     """
     Run the benchmark.
 
@@ -48,6 +49,8 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
     latency_runs : int
         Closed-loop demo runs (simulator and planner as two processes over DDS) whose
         state-to-command latency is reported; 0 skips them.
+    dispersed : int
+        Dispersed initial states per case and alpha for the default-solve timing.
 
     Returns
     -------
@@ -56,9 +59,9 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
 
     """
     out: dict[str, Any] = {'methods': [], 'horizon': [], 'monte_carlo': [], 'latency': {}}
-    configs = [('vp', 'improved'), ('vp', 'paper'), ('vp', 'refined'), ('cantelli', 'improved'),
-               ('cantelli', 'paper'), ('cantelli', 'refined'), ('uniform', 'improved'),
-               ('scenario', 'improved')]
+    configs = [('vp', 'joint'), ('vp', 'improved'), ('vp', 'paper'), ('vp', 'refined'),
+               ('cantelli', 'joint'), ('cantelli', 'improved'), ('cantelli', 'paper'),
+               ('cantelli', 'refined'), ('uniform', 'joint'), ('scenario', 'joint')]
     for case in ('gamma', 'beta'):
         sc = paper_scenario(case)
         start = time.perf_counter()
@@ -87,7 +90,7 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
         start = time.perf_counter()
         compile_problem(sc)
         compile_ms = (time.perf_counter() - start) * 1e3
-        for alloc in ('paper', 'improved'):
+        for alloc in ('paper', 'improved', 'joint'):
             sols = [solve(sc, allocation=alloc)
                     for _ in range(max(5, repeats // (1 + horizon // 10)))]
             times, sol = [s.solve_time_s for s in sols], sols[-1]
@@ -96,11 +99,27 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
                                    'cost': sol.cost, 'iterations': sol.iterations,
                                    'compile_ms': compile_ms,
                                    **spread(times, scale=1e3, suffix='_ms')})
+    out['dispersion'] = _dispersion_set(dispersed)
     if latency_runs > 0:
         from ccoc_ros.tools.bench_ros import latency, logging_overhead   # the ROS half
         out['latency'] = latency(latency_runs)
         out['logging'] = logging_overhead()
     return out
+
+
+def _dispersion_set(count: int) -> list[dict[str, Any]]:
+    """Time the default solve over seeded dispersed initial states (+-0.5 m, +-1 mm/s)."""
+    from ccoc_ros.closed_loop.dispersion import Dispersion
+    rows = []
+    disp = Dispersion('uniform', [0.5, 0.5, 0.5, 1e-3, 1e-3, 1e-3])
+    for case in ('gamma', 'beta'):
+        sc = paper_scenario(case)
+        for alpha in (0.05, 0.15):
+            sols = [solve(sc, x0=sc.x0 + disp.sample(0, i), alpha=alpha) for i in range(count)]
+            rows.append({'case': case, 'alpha': alpha, 'states': count,
+                         'certified': sum(s.certified for s in sols),
+                         **spread([s.solve_time_s for s in sols], scale=1e3, suffix='_ms')})
+    return rows
 
 
 def format_bench(result: dict[str, Any]) -> str:
@@ -126,6 +145,14 @@ def format_bench(result: dict[str, Any]) -> str:
             f'{r["N"]:3d} {r["halfspaces"]:4d} {r["allocation"]:9} {r["status"]:10} '
             f'{r["cost"]:11.4e} {r["iterations"]:3d} {r["compile_ms"]:8.1f} '
             f'{r["median_ms"]:8.2f} {r["max_ms"]:8.2f}')
+    if result.get('dispersion'):
+        lines += ['', 'Default solve over dispersed initial states (uniform +-0.5 m, +-1 mm/s; '
+                  'ms)', f'{"case":6} {"alpha":>5} {"certified":>10} {"median":>8} '
+                  f'{"p90":>8} {"max":>8}']
+        for r in result['dispersion']:
+            lines.append(f'{r["case"]:6} {r["alpha"]:5.2f} {r["certified"]:4d} of '
+                         f'{r["states"]:<3d} {r["median_ms"]:8.2f} {r["p90_ms"]:8.2f} '
+                         f'{r["max_ms"]:8.2f}')
     lat = result.get('latency')
     if lat:
         lines += ['', f'Planner latency, state stamp to command receipt, {lat["runs"]} demo runs '

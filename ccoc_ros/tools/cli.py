@@ -74,7 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser('solve', help='solve a scenario')
     p.add_argument('scenario', help='YAML file or shipped name (paper_gamma, paper_beta)')
     p.add_argument('--method', choices=[m.value for m in Method], default='vp')
-    p.add_argument('--allocation', choices=[a.value for a in Allocation], default='improved')
+    p.add_argument('--allocation', choices=[a.value for a in Allocation], default='joint')
     p.add_argument('--alpha', type=_float, help="joint violation level (default: the scenario's)")
     p.add_argument('--mc', type=_positive_int, metavar='N',
                    help='validate with N Monte Carlo trajectories')
@@ -101,13 +101,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--episodes', type=_positive_int, default=500)
     p.add_argument('--seed', type=_int, default=0)
     p.add_argument('--method', choices=bound_names(), default='vp')
-    p.add_argument('--allocation', choices=[a.value for a in Allocation], default='improved')
+    p.add_argument('--allocation', choices=[a.value for a in Allocation], default='joint')
     p.add_argument('--risk-mode', choices=['carry', 'fresh'], default='carry')
+    p.add_argument('--dispersion', choices=['none', 'uniform', 'normal'], default='none',
+                   help='initial-state dispersion of the episodes')
+    p.add_argument('--spread', type=_float, nargs='+', metavar='W',
+                   help='per state component: half-widths (uniform) or standard deviations '
+                   '(normal), in m and m/s')
     p.add_argument('--json', action='store_true')
     p = sub.add_parser('replan', help='re-plan the logged states offline, compare the commands')
     p.add_argument('log', type=Path, help='MCAP log written by sim_node')
     p.add_argument('--method', choices=bound_names(), default='vp')
-    p.add_argument('--allocation', choices=[a.value for a in Allocation], default='improved')
+    p.add_argument('--allocation', choices=[a.value for a in Allocation], default='joint')
     p.add_argument('--alpha', type=_float, help="joint violation level (default: the scenario's)")
     p.add_argument('--risk-mode', choices=['carry', 'fresh'], default='carry')
     p.add_argument('--tol', type=_float, default=1e-7, help='largest difference accepted, m/s')
@@ -196,18 +201,33 @@ def _closed_loop(args: argparse.Namespace) -> int:
     from dataclasses import asdict
 
     from ccoc_ros import load_scenario
+    from ccoc_ros.closed_loop.dispersion import Dispersion
     from ccoc_ros.closed_loop.planner import PlannerConfig
     from ccoc_ros.closed_loop.simulator import closed_loop
+    from ccoc_ros.errors import ConfigError
     sc = load_scenario(args.scenario)
+    dispersion = None
+    if args.dispersion != 'none':
+        if not args.spread:
+            raise ConfigError('--spread', f'--dispersion {args.dispersion} needs --spread with '
+                              f'{sc.n} values (one per state component)')
+        dispersion = Dispersion(args.dispersion, args.spread)
+    elif args.spread:
+        raise ConfigError('--spread', 'needs --dispersion uniform or normal')
     res = closed_loop(sc, episodes=args.episodes, seed=args.seed, config=PlannerConfig(
-        method=args.method, allocation=args.allocation, risk_mode=args.risk_mode))
+        method=args.method, allocation=args.allocation, risk_mode=args.risk_mode),
+        dispersion=dispersion)
     if args.json:
         print(json.dumps(asdict(res)))
         return 0
     print(f'scenario       {sc.name}, {res.episodes} episodes, {args.method}/{args.allocation}, '
           f'risk {args.risk_mode}')
     print(f'satisfaction   {res.satisfaction:.4f} [{res.ci_low:.4f}, {res.ci_high:.4f}] (95% CI)')
-    print(f'steps          {res.certified_steps} certified, {res.fallback_steps} fallbacks')
+    if dispersion is not None:
+        print(f'initial state  {sc.x0.tolist()} + {args.dispersion} '
+              f'{dispersion.width.tolist()}')
+    print(f'steps          {res.certified_steps} certified, {res.fallback_steps} fallbacks '
+          f'({res.fallback_proven} with a proof that no certified plan exists)')
     for why in res.fallbacks:
         print(f'  fallback     {why}')
     print(f'cost           closed loop mean {res.mean_cost:.4e}, '

@@ -6,7 +6,7 @@ planner:
     use_sim_time: true           # follow the simulator's /clock (states are stamped in sim time)
     scenario: paper_gamma        # YAML path or shipped name (structural: fixed while running)
     method: vp                   # vp | cantelli | gaussian
-    allocation: improved         # improved | paper | refined
+    allocation: joint            # joint (KKT point) | improved | paper | refined
     alpha: 0.0                   # 0: the scenario's (0.15)
     risk_mode: carry             # carry: subtract risk spent on flown steps | fresh: full alpha
     max_iterations: 0            # 0: the scenario's

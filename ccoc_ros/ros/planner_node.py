@@ -44,6 +44,7 @@ from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.model.scenario_file import load_scenario
 from ccoc_ros.ros import topics
 from ccoc_ros.ros.common import check_hill_frame, declare, from_stamp, Param, run, to_stamp
+from ccoc_ros.solvers.result import Allocation
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
@@ -56,7 +57,7 @@ PARAMS = [
     Param('scenario', 'paper_gamma', 'Scenario YAML path or shipped name (structural)',
           read_only=True),
     Param('method', 'vp', 'Tail bound: ' + ', '.join(bound_names())),
-    Param('allocation', 'improved', 'Lambda-step: improved, paper or refined'),
+    Param('allocation', 'joint', 'Risk allocation: ' + ', '.join(a.value for a in Allocation)),
     Param('alpha', 0.0, "Joint violation level; 0 uses the scenario's", 0.0, 1.0),
     Param('risk_mode', 'carry', 'carry: subtract the risk of flown steps; fresh: full alpha '
           'at every re-plan'),
@@ -262,6 +263,8 @@ class PlannerNode(Node):
             'fallback': 'none' if step is None else step.fallback.value,
             'cost': '' if sol is None or not sol.ok else f'{sol.cost:.6e}',
             'iterations': '' if sol is None else str(sol.iterations),
+            'least_risk': '' if sol is None or not np.isfinite(sol.least_risk)
+            else f'{sol.least_risk:.6g}',
             'solve_time_ms': '' if step is None else f'{step.solve_time_s * 1e3:.3f}',
             'risk_spent': f'{self.planner.risk_spent:.6g}',
             'risk_remaining': f'{self.planner.alpha - self.planner.risk_spent:.6g}',

@@ -65,6 +65,13 @@ def test_solve_other_methods(method, allocation):
     (['solve', 'paper_gamma', '--mc', '0'], 'expected a positive integer'),
     (['solve', 'paper_gamma', '--alpha', 'nan'], 'expected a finite number'),
     (['bench', '--repeats', 'x'], 'expected a positive integer'),
+    (['closed-loop', 'paper_gamma', '--dispersion', 'uniform'], '--spread: --dispersion uniform '
+     'needs --spread with 6 values'),
+    (['closed-loop', 'paper_gamma', '--spread', '1'], '--spread: needs --dispersion'),
+    (['closed-loop', 'paper_gamma', '--dispersion', 'normal', '--spread', '1', '2'],
+     'dispersion.width: expected 6 values'),
+    (['closed-loop', 'paper_gamma', '--dispersion', 'normal', '--spread', '1', '2', '3', '4',
+      '5', '-6'], 'dispersion.width[5]: expected a number >= 0'),
     ([], 'required'),
 ])
 def test_bad_input_is_one_line_without_traceback(args, match):
@@ -99,3 +106,8 @@ def test_closed_loop_command():
     out = json.loads(run.stdout)
     assert out['episodes'] == 5 and out['certified_steps'] + out['fallback_steps'] == 25
     assert out['satisfaction'] >= 0.8 and out['mean_cost'] > 0
+    run = ccoc('closed-loop', 'paper_beta', '--episodes', '5', '--dispersion', 'uniform',
+               '--spread', '0.5', '0.5', '0.5', '0.001', '0.001', '0.001')
+    assert run.returncode == 0, run.stderr
+    assert '+ uniform [0.5, 0.5, 0.5, 0.001, 0.001, 0.001]' in run.stdout
+    assert '25 certified, 0 fallbacks' in run.stdout

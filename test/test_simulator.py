@@ -53,3 +53,15 @@ def test_closed_loop_meets_the_joint_constraint(name):
     assert res.certified_steps + res.fallback_steps == 40 * 5
     assert res.fallback_steps == 0 or res.fallbacks
     assert res.mean_cost < 1.2 * res.open_loop_cost
+
+
+def test_closed_loop_from_dispersed_starts_never_falls_back_without_a_proof():
+    # The dispersion (+-0.5 m, +-1 mm/s): before the joint allocation 63 of 100
+    # episodes had no certified plan at step 0.
+    from ccoc_ros import load_scenario
+    from ccoc_ros.closed_loop.dispersion import Dispersion
+    disp = Dispersion('uniform', [0.5, 0.5, 0.5, 1e-3, 1e-3, 1e-3])
+    res = closed_loop(load_scenario('paper_beta'), episodes=30, seed=3, dispersion=disp)
+    assert res.satisfaction >= 0.85
+    assert res.fallback_steps == res.fallback_proven == 0
+    assert res.certified_steps == 30 * 5

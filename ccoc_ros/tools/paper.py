@@ -16,7 +16,8 @@
 The paper's two experiments (Tables I and II, Figures 2 and 3) rerun and compared.
 
 ``run_paper`` solves both scenarios with every method of the tables, for the authors'
-allocation and the improved one, checks each plan with 10^5 Monte Carlo trajectories, and
+allocation and the project's (improved, refined, joint), checks each plan with 10^5 Monte Carlo
+trajectories, and
 writes a Markdown table (paper's numbers beside ours) and the trajectory figures as PNG.
 """
 
@@ -136,7 +137,8 @@ def run_paper(*, mc_samples: int = 100_000, repeats: int = 20, scenario_draws: i
     runs = [('gamma', 'vp'), ('gamma', 'cantelli'), ('beta', 'vp'), ('beta', 'scenario')]
     for case, method in runs:
         sc = paper_scenario(case)
-        allocations = ['paper', 'improved', 'refined'] if method != 'scenario' else ['-']
+        allocations = (['paper', 'improved', 'refined', 'joint'] if method != 'scenario'
+                       else ['-'])
         for alloc in allocations:
             if method == 'scenario':
                 costs, sats, times, draws = [], [], [], []
@@ -271,11 +273,11 @@ def write_paper(out: Path, **kwargs: Any) -> dict[str, Path]:
     plot_trajectories('gamma',
                       {'VP-ACS (paper allocation)': plans.get('gamma/vp/paper'),
                        'Cantelli-ACS (paper allocation)': plans.get('gamma/cantelli/paper'),
-                       'VP-ACS (refined)': plans.get('gamma/vp/refined')},
+                       'VP, joint allocation (KKT point)': plans.get('gamma/vp/joint')},
                       figs['gamma_png'])
     plot_trajectories('beta',
                       {'VP-ACS (paper allocation)': plans.get('beta/vp/paper'),
                        'scenario approach': plans.get('beta/scenario'),
-                       'VP-ACS (refined)': plans.get('beta/vp/refined')},
+                       'VP, joint allocation (KKT point)': plans.get('beta/vp/joint')},
                       figs['beta_png'])
     return {'markdown': md, 'json': js, **figs}

@@ -28,8 +28,7 @@ such as :mod:`ccoc_ros.bounds` does not load the convex solvers.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from ccoc_ros.lazy import lazy_exports
 
 # Public name -> module that defines it.
 _EXPORTS = {
@@ -56,17 +55,4 @@ __all__ = list(_EXPORTS)
 __version__ = '0.1.0'
 
 
-def __getattr__(name: str) -> Any:
-    """Import a public name from its module on first use (PEP 562)."""
-    try:
-        module = _EXPORTS[name]
-    except KeyError:
-        raise AttributeError(f'module {__name__!r} has no attribute {name!r}') from None
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    """List the module's names, the lazy ones included."""
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

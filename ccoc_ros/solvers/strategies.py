@@ -173,31 +173,7 @@ class ImprovedStrategy(PaperStrategy):
     def converged(self, u: np.ndarray, u_prev: np.ndarray | None, cert: Certificate,
                   certified_prev: bool, history: list[float], tolerance: float,
                   cost_tolerance: float) -> bool:
-        """
-        Tell whether the search stops at this plan (see :meth:`PaperStrategy.converged`).
-
-        Parameters
-        ----------
-        u : ndarray, shape (N, m)
-            Plan of this round.
-        u_prev : ndarray, shape (N, m) or None
-            Plan of the previous round.
-        cert : Certificate
-            Certificate of ``u``.
-        certified_prev : bool
-            Whether the previous round's plan was certified.
-        history : list of float
-            Cost after every U-step, this round's last.
-        tolerance : float
-            Change of plan below which the search has converged.
-        cost_tolerance : float
-            Relative cost decrease below which the search has converged.
-
-        Returns
-        -------
-        bool
-
-        """
+        """Tell whether two certified plans in a row agree (parameters as in the base class)."""
         # Converged once two consecutive improved iterates are certified and the plan (or the
         # cost, which can only fall) has stopped moving.
         return cert.certified and certified_prev and bool(
@@ -206,33 +182,7 @@ class ImprovedStrategy(PaperStrategy):
 
     def next_lam(self, lam: np.ndarray, rho: np.ndarray, std: np.ndarray, step: StepResult,
                  cert: Certificate, bound: TailBound, alpha: float, cap: float) -> np.ndarray:
-        """
-        Multipliers of the next U-step (see :meth:`PaperStrategy.next_lam`).
-
-        Parameters
-        ----------
-        lam : ndarray, shape (M,)
-            Multipliers of this round.
-        rho : ndarray, shape (M,)
-            Multipliers the plan supports (``inf`` where the std is zero).
-        std : ndarray, shape (M,)
-            Standard deviation of every half-space under the plan.
-        step : StepResult
-            This round's U-step (its duals weigh the half-spaces).
-        cert : Certificate
-            Certificate of this round's plan.
-        bound : TailBound
-            Tail bound turning a std into a risk.
-        alpha : float
-            Joint violation probability allowed.
-        cap : float
-            Largest multiplier used.
-
-        Returns
-        -------
-        ndarray, shape (M,)
-
-        """
+        """Take the authors' step until certified, then risk to the binding half-spaces."""
         if not cert.certified:
             return paper_step(rho, bound, alpha, cap)
         upper = np.maximum(lam + _SLACK_KEPT * (rho - lam), lam)

@@ -36,7 +36,7 @@ from typing import NamedTuple, Sequence
 PACKAGE = 'ccoc_ros'
 
 # The foundation: top-level modules every layer may import.
-FOUNDATION = ('errors', 'validation', '__init__')
+FOUNDATION = ('errors', 'validation', 'lazy', '__init__')
 
 # Third-party groups a layer may be kept from, by the top-level names that make them up.
 # 'ros' is rclpy with the rest of the ROS client and message packages (see :func:`group_of`).

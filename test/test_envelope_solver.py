@@ -128,3 +128,13 @@ def test_every_accepted_iterate_is_certified_and_the_cost_never_rises(gamma):
     feas = feasibility(risk, np.zeros_like(start) + 0.01, gamma.x0, vp, gamma.alpha,
                        lower, upper)
     assert feas.phi <= gamma.alpha       # from a poor start too
+
+
+@pytest.mark.parametrize('cost', ['fuel_l1', 'fuel_l2'])
+def test_other_costs_keep_the_acs_plan_and_fall_back_on_the_feasibility_phase(cost):
+    cfg = paper_config('gamma')
+    cfg['cost'] = cost
+    sc = load_scenario(cfg)
+    default, improved = solve(sc), solve(sc, allocation='improved')
+    assert default.ok and default.cost == improved.cost      # no quadratic-cost SQP here
+    assert default.risk_bound <= sc.alpha

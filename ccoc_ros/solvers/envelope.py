@@ -26,7 +26,8 @@ The default solve: certified plans wherever the local search finds one, at a KKT
 3. the optimality phase from the certified plan (quadratic cost), to a first-order point of the
    joint problem in ``(U, lam)``.
 
-Other input sets and costs run the improved ACS, with the same honest statuses.
+Other input sets and costs run the improved ACS, with the same honest statuses; for box inputs
+with another cost, the feasibility phase gives a certified plan where the ACS finds none.
 """
 
 from __future__ import annotations
@@ -116,9 +117,12 @@ def solve_joint(problem: CompiledProblem, settings: AcsSettings) -> Solution:
     bound.check_alpha(alpha)
     sc = problem.scenario
     method = Method(bound.name)
-    if sc.inputs.kind is not InputSetKind.BOX:
+    if sc.inputs.kind is not InputSetKind.BOX or sc.cost is not Cost.QUADRATIC:
+        # The optimality phase is for the quadratic cost over a box: other problems take the
+        # improved ACS, and the feasibility phase only where it finds no certified plan.
         sol = run_acs(problem, replace(s, allocation=Allocation.IMPROVED))
-        return honest(problem, s, sol)
+        if sol.ok or sc.inputs.kind is not InputSetKind.BOX:
+            return honest(problem, s, sol)
 
     def fail(status: Status, reason: str, least: float = float('nan'),
              iterations: int = 0) -> Solution:
@@ -164,7 +168,8 @@ def solve_joint(problem: CompiledProblem, settings: AcsSettings) -> Solution:
             opt = optimality(risk, u_cert, x0, bound, alpha, lower, upper, deadline=deadline)
             u_cert, kkt, iterations = opt.u, opt.kkt, iterations + opt.iterations
         else:
-            notes.append(f'{sc.cost.value} cost: feasibility plan, no optimality phase')
+            notes.append(f'{sc.cost.value} cost: the improved ACS found no certified plan; this '
+                         'is the plan of the feasibility phase, not optimised')
         ev = risk.evaluate(u_cert, x0, bound, alpha=alpha)
     u = sc.inputs_project(u_cert.reshape(sc.horizon, sc.m))
     lam = np.where(np.isfinite(ev.rho), ev.rho, bound.lam_min)

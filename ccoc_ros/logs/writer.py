@@ -27,16 +27,25 @@ that order raise :class:`~ccoc_ros.errors.WriterError`.
 
 Durability: :meth:`BagWriter.flush` closes the chunk in progress and flushes the file; the
 simulator calls it after every step, so a hard-killed run leaves every completed step on disk.
+
+Failures of the medium (a full disk, an I/O error, the file removed while it is written) end
+the writing, never the program that writes: the call that meets one raises a single
+:class:`~ccoc_ros.errors.WriterError` saying so (it is also kept as :attr:`BagWriter.error`),
+the file is cut back to the end of the last complete write, so it ends on a record boundary
+and keeps everything flushed before the failure (the reader reads it like a hard-killed run's;
+``ccoc log recover`` finalises a copy), and the descriptor is closed. Later calls raise
+WriterError too, except :meth:`BagWriter.close`, which then does nothing.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 import enum
+import errno
 import os
 from pathlib import Path
 import time
-from typing import Any, BinaryIO, TYPE_CHECKING
+from typing import Any, cast, IO, TYPE_CHECKING
 
 from ccoc_ros.errors import WriterError
 from ccoc_ros.logs.qos import qos_yaml
@@ -47,10 +56,14 @@ import yaml
 if TYPE_CHECKING:
     from rclpy.qos import QoSProfile
 
+#: errno values of a medium that cannot take the log (as opposed to a bad path or permission).
+MEDIUM_ERRORS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EFBIG})
+
 
 class _State(enum.Enum):
     NEW = 'new'
     OPEN = 'open'
+    FAILED = 'failed'
     CLOSED = 'closed'
 
 
@@ -59,7 +72,89 @@ class _Channel:
     channel_id: int
     type_name: str
     qos: str
+    type_hash: str
     count: int = 0
+
+
+class _Sink:
+    """
+    The file under the mcap writer: every byte goes to the descriptor or the failure is kept.
+
+    The mcap writer cannot recover from an exception in the middle of a record, so this never
+    raises: the first ``OSError`` is kept in :attr:`error`, and everything after it is dropped
+    (the writer that owns the sink checks :attr:`error` after each call and stops). ``position``
+    counts the bytes that reached the file.
+    """
+
+    def __init__(self, fd: int) -> None:
+        self.fd = fd
+        self.position = 0
+        self.error: OSError | None = None
+
+    def write(self, data: bytes | bytearray | memoryview) -> int:
+        view = memoryview(data)
+        size = len(view)
+        while self.error is None and len(view):
+            try:
+                n = os.write(self.fd, view)
+            except InterruptedError:
+                continue
+            except OSError as exc:
+                self.error = exc
+                break
+            if n == 0:      # a short write that wrote nothing: the medium takes no more
+                self.error = OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+                break
+            self.position += n
+            view = view[n:]
+        return size
+
+    def tell(self) -> int:
+        return self.position
+
+    def flush(self) -> None:
+        """Nothing is buffered here (:meth:`BagWriter.flush` fsyncs the descriptor)."""
+
+
+def bag_metadata(name: str, topics: list[dict[str, Any]], first: int | None,
+                 last: int) -> str:
+    """
+    Write the ``rosbag2`` bag metadata YAML (``serialized_metadata``) of one MCAP file.
+
+    Parameters
+    ----------
+    name : str
+        The file's name (``relative_file_paths``).
+    topics : list of dict
+        Per topic: ``name``, ``type``, ``offered_qos_profiles``, ``type_description_hash`` and
+        ``message_count``.
+    first : int or None
+        Log time of the first message, ns (None: no message).
+    last : int
+        Log time of the last message, ns.
+
+    Returns
+    -------
+    str
+
+    """
+    start = first or 0
+    duration = {'nanoseconds': max(last - start, 0)}
+    count = sum(int(t['message_count']) for t in topics)
+    entries = [{'topic_metadata': {'name': t['name'], 'type': t['type'],
+                                   'serialization_format': 'cdr',
+                                   'offered_qos_profiles': t['offered_qos_profiles'],
+                                   'type_description_hash': t['type_description_hash']},
+                'message_count': int(t['message_count'])} for t in topics]
+    info = {'rosbag2_bagfile_information': {
+        'version': 9, 'storage_identifier': 'mcap', 'duration': duration,
+        'starting_time': {'nanoseconds_since_epoch': start}, 'message_count': count,
+        'topics_with_message_count': entries, 'compression_format': '',
+        'compression_mode': '', 'relative_file_paths': [name],
+        'files': [{'path': name, 'starting_time': {'nanoseconds_since_epoch': start},
+                   'duration': duration, 'message_count': count}],
+        'custom_data': {}, 'ros_distro': 'jazzy'}}
+    return yaml.safe_dump(info, sort_keys=False)
 
 
 class BagWriter:
@@ -83,12 +178,18 @@ class BagWriter:
         if self.path.exists():
             raise WriterError(f'{self.path} exists; refusing to overwrite it')
         self._state = _State.NEW
-        self._file: BinaryIO | None = None
+        self._sink: _Sink | None = None
         self._writer: Writer | None = None
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, _Channel] = {}
         self._first: int | None = None
         self._last = 0
+        self._count = 0          # messages given to write()
+        self._good = 0           # bytes of the file that end on a record boundary
+        self._kept = 0           # messages in those bytes
+        self._created = False
+        #: The failure that stopped the writing (None while it goes well).
+        self.error: WriterError | None = None
 
     def __enter__(self) -> BagWriter:
         if self._state is not _State.OPEN:
@@ -98,6 +199,21 @@ class BagWriter:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
+    @property
+    def failed(self) -> bool:
+        """Whether a failure of the medium stopped the writing (see :attr:`error`)."""
+        return self.error is not None
+
+    @property
+    def created(self) -> bool:
+        """Whether :meth:`open` created the file (it is this writer's, not someone else's)."""
+        return self._created
+
+    @property
+    def kept(self) -> int:
+        """Return how many messages the file holds in complete records (all of them, so far)."""
+        return self._kept
+
     def open(self) -> None:  # noqa: A003 (the lifecycle name rosbags uses too)
         """
         Create the file (its parent directories too) and write the MCAP header.
@@ -105,7 +221,9 @@ class BagWriter:
         Raises
         ------
         WriterError
-            When the file exists by now, cannot be created, or the writer was opened before.
+            When the file exists by now, cannot be created, or the writer was opened before;
+            or when the header cannot be written (then :attr:`failed` is true, and the file
+            is left empty).
 
         """
         if self._state is not _State.NEW:
@@ -113,17 +231,21 @@ class BagWriter:
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise WriterError(f'cannot create {self.path}: {exc.strerror or exc} '
-                              f'({exc.filename})') from exc
+            raise self._medium(exc, WriterError(
+                f'cannot create {self.path}: {exc.strerror or exc} ({exc.filename})')) from exc
         try:
-            self._file = self.path.open('xb')
+            fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o666)
         except FileExistsError:
             raise WriterError(f'{self.path} exists; refusing to overwrite it') from None
         except OSError as exc:
-            raise WriterError(f'cannot create {self.path}: {exc.strerror or exc}') from exc
-        self._writer = Writer(self._file, compression=CompressionType.NONE)
-        self._writer.start(profile='ros2', library='ccoc_ros')
+            raise self._medium(exc, WriterError(
+                f'cannot create {self.path}: {exc.strerror or exc}')) from exc
+        self._created = True
+        self._sink = _Sink(fd)
+        self._writer = Writer(cast(IO[Any], self._sink), compression=CompressionType.NONE)
         self._state = _State.OPEN
+        self._writer.start(profile='ros2', library='ccoc_ros')
+        self._check('writing the header', chunked=False)
 
     def add_topic(self, topic: str, msg_type: type, qos: QoSProfile) -> None:
         """
@@ -145,21 +267,52 @@ class BagWriter:
             writer is not open.
 
         """
-        writer = self._open_writer()
+        self._open_writer()
         name = type_name_of(msg_type)
         if topic in self._channels:
             if self._channels[topic].type_name != name:
                 raise WriterError(f'{topic} is already logged as '
                                   f'{self._channels[topic].type_name}')
             return
-        if name not in self._schemas:
-            self._schemas[name] = writer.register_schema(
-                name=name, encoding='ros2msg', data=schema_text(name).encode())
-        qos_text = qos_yaml(qos)
-        cid = writer.register_channel(
-            topic=topic, message_encoding='cdr', schema_id=self._schemas[name],
-            metadata={'offered_qos_profiles': qos_text, 'topic_type_hash': type_hash(name)})
-        self._channels[topic] = _Channel(cid, name, qos_text)
+        self.add_channel(topic, name, schema_text(name),
+                         {'offered_qos_profiles': qos_yaml(qos),
+                          'topic_type_hash': type_hash(name)})
+
+    def add_channel(self, topic: str, type_name: str, schema: str,
+                    metadata: dict[str, str]) -> None:
+        """
+        Register a topic from its recorded description (what :meth:`add_topic` builds).
+
+        Parameters
+        ----------
+        topic : str
+            Topic name.
+        type_name : str
+            ``pkg/msg/Type``.
+        schema : str
+            Its ``ros2msg`` schema text.
+        metadata : dict
+            Channel metadata (``offered_qos_profiles``, ``topic_type_hash``).
+
+        Raises
+        ------
+        WriterError
+            When the topic is registered already or the writer is not open.
+
+        """
+        writer = self._open_writer()
+        if topic in self._channels:
+            raise WriterError(f'{topic} is already registered')
+        if type_name not in self._schemas:
+            self._schemas[type_name] = writer.register_schema(
+                name=type_name, encoding='ros2msg', data=schema.encode())
+        cid = writer.register_channel(topic=topic, message_encoding='cdr',
+                                      schema_id=self._schemas[type_name],
+                                      metadata=dict(metadata))
+        self._channels[topic] = _Channel(cid, type_name,
+                                         metadata.get('offered_qos_profiles', ''),
+                                         metadata.get('topic_type_hash', ''))
+        self._check(f'registering {topic}')
 
     def write(self, topic: str, msg: Any, log_time_ns: int | None = None,
               publish_time_ns: int | None = None) -> None:
@@ -185,17 +338,46 @@ class BagWriter:
         """
         from rclpy.serialization import serialize_message
 
+        self._open_writer()
+        if topic not in self._channels:
+            raise WriterError(f'{topic} was not registered')
+        self.write_serialized(topic, serialize_message(msg), log_time_ns, publish_time_ns)
+
+    def write_serialized(self, topic: str, data: bytes, log_time_ns: int | None = None,
+                         publish_time_ns: int | None = None) -> None:
+        """
+        Append one message that is CDR already (as recorded, or from ``serialize_message``).
+
+        Parameters
+        ----------
+        topic : str
+            A registered topic.
+        data : bytes
+            The serialised message.
+        log_time_ns : int, optional
+            Receive time, ns since the epoch (default: now).
+        publish_time_ns : int, optional
+            Send time, ns (default: the log time).
+
+        Raises
+        ------
+        WriterError
+            When the topic was not registered or the writer is not open.
+
+        """
         writer = self._open_writer()
         channel = self._channels.get(topic)
         if channel is None:
             raise WriterError(f'{topic} was not registered')
         log_time = time.time_ns() if log_time_ns is None else int(log_time_ns)
-        writer.add_message(channel.channel_id, log_time=log_time, data=serialize_message(msg),
+        writer.add_message(channel.channel_id, log_time=log_time, data=bytes(data),
                            publish_time=log_time if publish_time_ns is None
                            else int(publish_time_ns))
         channel.count += 1
+        self._count += 1
         self._first = log_time if self._first is None else min(self._first, log_time)
         self._last = max(self._last, log_time)
+        self._check(f'writing a message of {topic}')
 
     def add_metadata(self, name: str, values: dict[str, Any]) -> None:
         """
@@ -208,62 +390,133 @@ class BagWriter:
         values : dict
             Its key-value pairs (values are written as strings).
 
+        Raises
+        ------
+        WriterError
+            When the writer is not open or the record cannot be written.
+
         """
         self._open_writer().add_metadata(name, {str(k): str(v) for k, v in values.items()})
+        self._check(f'writing the metadata record {name!r}', chunked=False)
 
     def flush(self) -> None:
-        """Close the chunk in progress and push it to the file (and the disk)."""
+        """
+        Close the chunk in progress and push it to the file (and the disk).
+
+        Raises
+        ------
+        WriterError
+            When the writer is not open, or the chunk cannot be written, the disk refuses it
+            or the file was removed (the writing stops; see the module's documentation).
+
+        """
         self._open_writer().flush()
-        assert self._file is not None
-        os.fsync(self._file.fileno())
+        self._check('writing a chunk')
+        self._kept = self._count
+        sink = self._opened_sink()
+        try:
+            os.fsync(sink.fd)
+            removed = os.fstat(sink.fd).st_nlink == 0
+        except OSError as exc:
+            sink.error = exc
+            self._check('syncing to the disk')
+            return
+        if removed:
+            self._fail('writing', 'the file was removed')
 
     def close(self) -> None:
         """
         Write the rosbag2 metadata, the summary and the index, and close the file.
 
-        Closing a closed writer does nothing.
+        Closing a closed writer, or one whose writing a failure stopped, does nothing.
 
         Raises
         ------
         WriterError
-            When the writer was never opened.
+            When the writer was never opened, or the file cannot be finalised (it is then
+            cut back to its last complete record and closed: everything flushed is kept).
 
         """
-        if self._state is _State.CLOSED:
+        if self._state in (_State.CLOSED, _State.FAILED):
+            self._state = _State.CLOSED
             return
         writer = self._open_writer()
-        assert self._file is not None
+        sink = self._opened_sink()
         try:
+            writer.flush()     # the chunk in progress first: kept even if the summary is not
+            self._check('writing a chunk')
             writer.add_metadata('rosbag2', {'serialized_metadata': self._bag_metadata()})
             writer.finish()
+            self._check('finalising (the rosbag2 metadata, summary and index)')
+            try:
+                os.fsync(sink.fd)
+            except OSError as exc:
+                sink.error = exc
+                self._check('syncing to the disk')
+            self._release()
         finally:
-            self._file.close()
             self._state = _State.CLOSED
 
     def _bag_metadata(self) -> str:
-        first = self._first or 0
-        topics = [{'topic_metadata': {'name': t, 'type': c.type_name,
-                                      'serialization_format': 'cdr', 'offered_qos_profiles': c.qos,
-                                      'type_description_hash': type_hash(c.type_name)},
-                   'message_count': c.count} for t, c in self._channels.items()]
-        info = {'rosbag2_bagfile_information': {
-            'version': 9, 'storage_identifier': 'mcap',
-            'duration': {'nanoseconds': max(self._last - first, 0)},
-            'starting_time': {'nanoseconds_since_epoch': first},
-            'message_count': sum(c.count for c in self._channels.values()),
-            'topics_with_message_count': topics, 'compression_format': '',
-            'compression_mode': '', 'relative_file_paths': [self.path.name],
-            'files': [{'path': self.path.name,
-                       'starting_time': {'nanoseconds_since_epoch': first},
-                       'duration': {'nanoseconds': max(self._last - first, 0)},
-                       'message_count': sum(c.count for c in self._channels.values())}],
-            'custom_data': {}, 'ros_distro': 'jazzy'}}
-        return yaml.safe_dump(info, sort_keys=False)
+        topics = [{'name': t, 'type': c.type_name, 'offered_qos_profiles': c.qos,
+                   'type_description_hash': c.type_hash, 'message_count': c.count}
+                  for t, c in self._channels.items()]
+        return bag_metadata(self.path.name, topics, self._first, self._last)
+
+    def _check(self, during: str, chunked: bool = True) -> None:
+        """
+        Stop on a failure the sink met during the last call; else note the good length.
+
+        ``chunked``: whatever the call wrote was a chunk, which holds every message so far
+        (the mcap writer writes one when it is flushed or full); otherwise (the header, a
+        metadata record) the messages of the chunk in progress are still in memory.
+        """
+        sink = self._opened_sink()
+        if sink.error is not None:
+            exc = sink.error
+            self._fail(during, exc.strerror or str(exc) or type(exc).__name__)
+        if sink.position != self._good:
+            self._good = sink.position
+            if chunked:
+                self._kept = self._count
+
+    def _medium(self, exc: OSError, error: WriterError) -> WriterError:
+        """Mark the writer failed when ``exc`` is the medium's (a full disk), not the path's."""
+        if exc.errno in MEDIUM_ERRORS:
+            self._state, self.error = _State.FAILED, error
+        return error
+
+    def _fail(self, during: str, reason: str) -> None:
+        sink = self._opened_sink()
+        try:
+            os.ftruncate(sink.fd, self._good)   # drop the torn record; a full disk allows it
+        except OSError:
+            pass                                # the reader stops at a torn record anyway
+        self._release()
+        self._state = _State.FAILED
+        self.error = WriterError(
+            f'{self.path}: {during} failed: {reason}; logging stopped (the file keeps the '
+            f'{self._kept} messages written before)')
+        raise self.error
+
+    def _release(self) -> None:
+        if self._sink is not None and self._sink.fd >= 0:
+            try:
+                os.close(self._sink.fd)
+            except OSError:
+                pass
+            self._sink.fd = -1
+
+    def _opened_sink(self) -> _Sink:
+        assert self._sink is not None
+        return self._sink
 
     def _open_writer(self) -> Writer:
         if self._state is _State.NEW:
             raise WriterError(f'{self.path} is not open yet; call open() first')
         if self._state is _State.CLOSED:
             raise WriterError(f'{self.path} is already closed')
+        if self._state is _State.FAILED:
+            raise WriterError(f'{self.path} is not written any more: {self.error}')
         assert self._writer is not None
         return self._writer

@@ -16,6 +16,7 @@
 Run logs in rosbag2's MCAP format: writer, reader, schemas, QoS.
 
 Owns the files the simulator records and every tool reads: :mod:`.writer` (``BagWriter``),
+:mod:`.recover` (``recover``: a finalised copy of a cut-off log),
 :mod:`.reader` (``Reader`` and ``read_messages`` / ``read_metadata`` / ``decode``) over a
 :mod:`.storage` protocol whose one implementation is :mod:`.storage_mcap`, :mod:`.schemas`
 (``ros2msg`` text, type hashes) and :mod:`.qos` (QoS profiles to and from rosbag2's YAML); its
@@ -32,6 +33,8 @@ from ccoc_ros.lazy import lazy_exports
 # Public name -> module that defines it.
 _EXPORTS = {
     'BagWriter': 'ccoc_ros.logs.writer',
+    'recover': 'ccoc_ros.logs.recover',
+    'Recovered': 'ccoc_ros.logs.recover',
     'Reader': 'ccoc_ros.logs.reader',
     'read_messages': 'ccoc_ros.logs.reader',
     'read_metadata': 'ccoc_ros.logs.reader',

@@ -158,6 +158,34 @@ class McapStorage:
             pass   # truncated (or damaged) before the record
         return {}
 
+    def records(self) -> Iterator[McapRecord]:
+        """
+        Return the records after the header in file order, chunks opened.
+
+        They stop silently before the first record that is incomplete or damaged (the last one
+        of a hard-killed run).
+
+        Returns
+        -------
+        iterator of mcap records
+            Schemas, channels, messages, metadata and, in a finalised file, the summary's
+            records and the footer.
+
+        Raises
+        ------
+        ReaderError
+            At once (not when iterated) when the file has no header record.
+
+        """
+        return self._until_damaged(self._records())
+
+    @staticmethod
+    def _until_damaged(records: Iterator[McapRecord]) -> Iterator[McapRecord]:
+        try:
+            yield from records
+        except CORRUPT:
+            return    # truncated (or damaged) here: everything before it is kept
+
     def _opened(self) -> BinaryIO:
         if self._file is None:
             raise ReaderError(f'{self.path} is not open; open() it first')

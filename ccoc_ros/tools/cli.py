@@ -120,6 +120,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser('report', help='figures and summary of a logged run')
     p.add_argument('log', type=Path, help='MCAP log written by sim_node')
     p.add_argument('--out', type=Path, help='output folder (default: beside the log)')
+    p = sub.add_parser('log', help='run logs: recover a cut-off one')
+    log = p.add_subparsers(dest='log_command', required=True, parser_class=_Parser)
+    p = log.add_parser('recover', help='rewrite a cut-off log (hard kill, full disk) as a '
+                       'finalised rosbag2 MCAP file')
+    p.add_argument('input', type=Path, help='the MCAP log (only read)')
+    p.add_argument('output', type=Path, help='the file to write (never overwritten)')
     return parser
 
 
@@ -257,6 +263,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _replan(args)
         if args.command == 'report':
             return _report(args)
+        if args.command == 'log':        # log recover
+            from ccoc_ros.logs.recover import recover
+            print(recover(args.input, args.output).summary())
+            return 0
         from ccoc_ros.tools.bench import format_bench, run_bench
         result = run_bench(repeats=args.repeats, latency_runs=args.latency_runs)
         print(json.dumps(result) if args.json else format_bench(result))

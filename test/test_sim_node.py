@@ -138,3 +138,53 @@ def test_report_of_a_noisy_run_uses_the_logged_states(ros_context, tmp_path):
     np.testing.assert_allclose(run.states[-1], episode['per_step'][-1]['next_state'])
     np.testing.assert_allclose(run.states[1], episode['per_step'][0]['next_state'])
     assert 0 < run.audit_error < 0.01          # the noise, and nothing else
+
+
+@pytest.mark.parametrize('room', [0, 3000, 21000, None])
+def test_a_log_on_a_full_disk_is_one_error_and_the_flight_goes_on(ros_context, tmp_path,
+                                                                  monkeypatch, capfd, room):
+    from ccoc_ros.logs import writer as writer_module
+    from ccoc_ros.logs.reader import read_messages
+    from ccoc_ros.tools.report import load_run
+    from test_logs_failures import Disk
+    import json
+
+    monkeypatch.setattr(writer_module, 'os', Disk(room))     # None: room enough
+    log, out = tmp_path / 'log.mcap', tmp_path / 'result.json'
+    sim, _ = fly(ros_context, {'log_file': str(log), 'result_file': str(out)},
+                 command=[0.01, 0.0, 0.0])
+    err = capfd.readouterr().err
+    assert 'Traceback' not in err and sim.exit_status == 0
+    assert sim.results[0]['steps'] == 5 and len(sim.results[0]['per_step']) == 5
+    result = json.loads(out.read_text())
+    assert result['episodes'][0]['steps'] == 5 and result['log']['file'] == str(log)
+    errors = [line for line in err.splitlines() if '[ERROR]' in line]
+    kept = sim._steps_logged
+    if room is None:
+        assert errors == [] and result['log']['error'] is None and kept == 5
+        return
+    assert len(errors) == 1 and 'No space left on device; logging stopped' in errors[0]
+    assert result['log']['error'] == sim.log_error and result['log']['steps'] == kept < 5
+    assert ('it holds no step' in errors[0]) == (kept == 0)
+    assert (kept > 0) == (room > 20000)            # the first chunk holds the schemas: ~19 kB
+    applied = [m for m in read_messages(log) if m.topic == '/sim/cmd_applied']
+    assert len(applied) == kept                     # every step flushed before the failure
+    if kept:
+        run = load_run(log)
+        assert run.steps == kept
+        np.testing.assert_allclose(run.applied, [s['applied'] for s in
+                                                 sim.results[0]['per_step'][:kept]])
+
+
+def test_a_result_file_that_cannot_be_written_is_one_error_and_exit_status_1(
+        ros_context, tmp_path, capfd):
+    (tmp_path / 'file').write_text('')
+    sim, _ = fly(ros_context, {'result_file': str(tmp_path / 'file' / 'result.json'),
+                               'episodes': 2, 'mode': 'realtime', 'real_time_factor': 3000.0},
+                 command=[0.0, 0.0, 0.0])
+    err = capfd.readouterr().err
+    errors = [line for line in err.splitlines() if '[ERROR]' in line]
+    assert len(errors) == 1 and 'cannot write the result file' in errors[0]
+    assert 'exit with status 1' in errors[0] and 'Traceback' not in err
+    assert [r['steps'] for r in sim.results] == [5, 5] and sim.exit_status == 1
+

@@ -30,6 +30,12 @@ next of ``episodes``). The numerics are :class:`ccoc_ros.closed_loop.simulator.S
 Topic names, types and QoS come from :mod:`ccoc_ros.ros.topics`. The MCAP log records every
 logged topic of the table (the planner's path and diagnostics too) under the name its entity
 resolved to, so remapping a topic renames it in the log as well; give both nodes the same rules.
+
+Logging never stops the flight: when the log's medium fails (a full disk, an I/O error, the file
+removed) the simulator says so in one ERROR, stops logging and flies the episodes to their end;
+the log keeps every step flushed before (``ccoc log recover`` finalises a copy), and the result
+file records the failure under ``log``. A result file that cannot be written is one ERROR too,
+and exit status 1.
 """
 
 from __future__ import annotations
@@ -40,9 +46,10 @@ import os
 from pathlib import Path
 import sys
 import time
+from typing import Callable
 
 from ccoc_ros.closed_loop.simulator import Simulator
-from ccoc_ros.errors import ConfigError
+from ccoc_ros.errors import ConfigError, WriterError
 from ccoc_ros.logs.writer import BagWriter
 from ccoc_ros.model.scenario_file import load_scenario, resolve_scenario_path
 from ccoc_ros.ros import topics
@@ -130,6 +137,11 @@ class SimNode(Node):
                     self, t, partial(self._log_received, t.key))
         self.topic_names = {key: e.topic_name for key, e in {**pubs, **subs}.items()}
         self.received = dict.fromkeys(subs, 0)
+        self.log_path: Path | None = None
+        self.log_error: str | None = None      # why logging stopped (None: it did not)
+        self.result_error: str | None = None   # why the result file could not be written
+        self._steps_logged = 0                 # steps flushed to the log
+        self.bag: BagWriter | None = None
         self.bag = self._open_log()
         self.episode = 0
         self.results: list[dict] = []
@@ -158,24 +170,64 @@ class SimNode(Node):
         if name == 'none':
             return None
         path = Path(name or f'runs/sim-{time.strftime("%Y%m%d-%H%M%S")}-{os.getpid()}.mcap')
-        bag = BagWriter(path)
-        bag.open()
-        for t in topics.TOPICS:
-            if t.logged and t.key in self.topic_names:
-                bag.add_topic(self.topic_names[t.key], t.msg_type, t.profile)
+        self.log_path = path
+        bag = BagWriter(path)       # an existing file, a bad path: configuration errors
         source = resolve_scenario_path(self.values['scenario']).read_text()
-        bag.add_metadata('ccoc_ros', {'scenario': self.values['scenario'],
-                                      'scenario_source': source, 'seed': self.values['seed'],
-                                      'mode': self.values['mode'],
-                                      'topics': json.dumps(self.topic_names, sort_keys=True)})
+        try:
+            bag.open()
+            for t in topics.TOPICS:
+                if t.logged and t.key in self.topic_names:
+                    bag.add_topic(self.topic_names[t.key], t.msg_type, t.profile)
+            bag.add_metadata('ccoc_ros', {'scenario': self.values['scenario'],
+                                          'scenario_source': source, 'seed': self.values['seed'],
+                                          'mode': self.values['mode'],
+                                          'topics': json.dumps(self.topic_names,
+                                                               sort_keys=True)})
+            bag.flush()
+        except WriterError as exc:
+            if not bag.failed:
+                raise
+            self._stop_logging(exc)
+            return None
         self.get_logger().info(f'logging to {path}')
         return bag
+
+    def _to_log(self, call: Callable[..., None], *args, **kwargs) -> bool:
+        """
+        Call a method of the log; on a failure of the medium, stop logging and fly on.
+
+        Returns whether the call went through (False without a log, or when it failed).
+        """
+        if self.bag is None:
+            return False
+        try:
+            call(*args, **kwargs)
+        except WriterError as exc:
+            if not self.bag.failed:
+                raise           # a programming error (unregistered topic, call out of order)
+            self._stop_logging(exc)
+            return False
+        return True
+
+    def _stop_logging(self, exc: WriterError) -> None:
+        """Report a failed log once, as an ERROR, and stop writing it (the flight goes on)."""
+        if self.log_error is None:
+            self.log_error = str(exc)
+            n = self._steps_logged
+            kept = (f'it holds the first {n} step{"s" if n > 1 else ""} (`ccoc report` reads '
+                    f'it as it is; `ccoc log recover {self.log_path} OUT.mcap` writes a '
+                    'finalised copy)') if n else 'it holds no step'
+            self.get_logger().error(f'{exc}; {kept}; the flight goes on without logging')
+        bag, self.bag = self.bag, None
+        if bag is not None:
+            bag.close()         # after a failure: nothing left to do
 
     def _log(self, key: str, msg, sim_time: float | None = None) -> None:
         """Write a message of the table topic ``key`` under the name its entity resolved to."""
         if self.bag is not None:
-            self.bag.write(self.topic_names[key], msg, publish_time_ns=None if sim_time is None
-                           else int(round(sim_time * 1e9)))
+            self._to_log(self.bag.write, self.topic_names[key], msg,
+                         publish_time_ns=None if sim_time is None
+                         else int(round(sim_time * 1e9)))
 
     def _log_received(self, key: str, msg) -> None:
         self.received[key] += 1
@@ -193,10 +245,14 @@ class SimNode(Node):
 
     def close(self) -> None:
         """Finalise the log (summary, statistics, index); safe to call twice."""
-        if self.bag is not None:
-            self.bag.close()
-            self.get_logger().info(f'log closed: {self.bag.path}')
+        if self.bag is None:
+            return
+        bag = self.bag
+        if self._to_log(bag.close):
             self.bag = None
+            self.get_logger().info(f'log closed: {bag.path}')
+        elif self.results:
+            self._write_results()           # the result file says that the log failed
 
     def destroy_node(self) -> None:
         """Close the log, then destroy the node."""
@@ -319,8 +375,8 @@ class SimNode(Node):
         self.xi_pub.publish(xi)
         self._log(topics.APPLIED.key, applied, t)
         self._log(topics.MULTIPLIERS.key, xi, t)
-        if self.bag is not None:
-            self.bag.flush()          # this step is on disk before the next one starts
+        if self.bag is not None and self._to_log(self.bag.flush):
+            self._steps_logged += 1   # this step is on disk before the next one starts
         if rec.saturated:
             self.get_logger().warn(f'step {rec.step}: command {rec.requested.tolist()} saturated '
                                    f'to {rec.applied.tolist()}')
@@ -337,7 +393,7 @@ class SimNode(Node):
         self.final_pub.publish(final)
         self._log(topics.FINAL_STATE.key, final, t)
         if self.bag is not None:
-            self.bag.flush()
+            self._to_log(self.bag.flush)
         steps = []
         for rec, lat, late in zip(self.sim.records, self._latency, self._timed_out):
             steps.append({'step': rec.step, 'state': rec.state.tolist(),
@@ -357,13 +413,7 @@ class SimNode(Node):
             self.get_logger().info(f'episode {self.episode} step {s["step"] + 1}: {held}')
         self.get_logger().info(f'episode {self.episode}: success={res.success} '
                                f'docked={res.docked} cost={res.cost:.6e}')
-        if self.values['result_file']:
-            path = Path(self.values['result_file'])
-            path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_suffix(path.suffix + '.tmp')
-            tmp.write_text(json.dumps({'scenario': self.scenario.name, 'episodes': self.results},
-                                      indent=1))
-            tmp.replace(path)
+        self._write_results()
         self.episode += 1
         if self.episode >= self.values['episodes']:
             # Keep listening a moment so that the planner's path and diagnostics of the last
@@ -372,6 +422,40 @@ class SimNode(Node):
             return
         self.sim.reset(self.x0, seed=self.values['seed'] + self.episode)
         self._latency, self._timed_out = [], []
+
+    def _write_results(self) -> None:
+        """
+        Write the episodes so far to ``result_file`` (replacing it whole).
+
+        A file that cannot be written (a full disk, say) is one ERROR, and exit status 1 unless
+        a later episode's write succeeds; the flight goes on.
+        """
+        if not self.values['result_file']:
+            return
+        path = Path(self.values['result_file'])
+        tmp = path.with_suffix(path.suffix + '.tmp')
+        log = {'file': None if self.log_path is None else str(self.log_path),
+               'error': self.log_error, 'steps': self._steps_logged}
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp.write_text(json.dumps({'scenario': self.scenario.name, 'episodes': self.results,
+                                       'log': log}, indent=1))
+            tmp.replace(path)
+        except OSError as exc:
+            try:
+                tmp.unlink(missing_ok=True)
+            except OSError:
+                pass
+            if self.result_error is None:
+                self.get_logger().error(
+                    f'cannot write the result file {path}: {exc.strerror or exc}; the flight '
+                    'goes on, the simulator will exit with status 1')
+            self.result_error = str(exc)
+            self.exit_status = 1
+            return
+        if self.result_error is not None:
+            self.get_logger().info(f'result file {path} written after all')
+            self.result_error, self.exit_status = None, 0
 
 
 def main(args=None) -> int:

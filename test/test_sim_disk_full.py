@@ -1,0 +1,171 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+A full disk under the simulator's log: a tiny tmpfs at every fill level, in a mount namespace.
+
+Needs root (``unshare -m`` and ``mount -t tmpfs``); skipped with the reason otherwise. The
+simulators fly without a planner (real-time mode, zero input), all at once, each with its log on
+a tmpfs of its own with from 0 pages free to room enough.
+"""
+
+import json
+import os
+from pathlib import Path
+import shutil
+import subprocess
+import sys
+
+from ccoc_ros.logs.reader import decode, read_messages
+from ccoc_ros.tools.cli import main
+from mcap.reader import make_reader
+import pytest
+
+pytest.importorskip('rclpy')
+ROOT = Path(__file__).resolve().parents[1]
+PAGE = 4096
+ROOMS = list(range(13)) + [64]          # free pages on the log's filesystem
+
+# Run inside the namespace: mount the disks, fill them, fly, copy the logs out.
+HELPER = r"""
+import json, os, shutil, subprocess, sys
+from pathlib import Path
+cases, base = json.loads(sys.argv[1]), Path(sys.argv[2])
+procs = {}
+for name, case in cases.items():
+    disk = base / name / 'disk'
+    disk.mkdir(parents=True)
+    subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={(case["room"] + 1) * 4096}',
+                    'tmpfs', str(disk)], check=True)
+    (disk / 'fill').write_bytes(b'\0' * 4096)          # the one page more: the disk is full
+    result = (disk if case['result_on_disk'] else base / name) / 'result.json'
+    out = open(base / name / 'out.txt', 'w')
+    procs[name] = (subprocess.Popen(
+        [sys.executable, '-m', 'ccoc_ros.ros.sim_node', '--ros-args', '-p', 'mode:=realtime',
+         '-p', 'real_time_factor:=3000.0', '-p', 'startup_timeout:=0.0', '-p', 'drain_time:=0.0',
+         '-p', f'log_file:={disk / "log.mcap"}', '-p', f'result_file:={result}'],
+        stdout=out, stderr=subprocess.STDOUT), out)
+for name, (proc, out) in procs.items():
+    try:
+        rc = proc.wait(180)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        rc = 'timeout'
+    out.close()
+    disk = base / name / 'disk'
+    for f in ('log.mcap', 'result.json'):
+        if (disk / f).exists():
+            shutil.copy(disk / f, base / name / f)
+    (base / name / 'rc').write_text(str(rc))
+    subprocess.run(['umount', str(disk)], check=True)
+"""
+
+
+def _namespace_or_skip(tmp_path):
+    if os.geteuid() != 0:
+        pytest.skip('needs root: a tmpfs is mounted in a private mount namespace')
+    if shutil.which('unshare') is None:
+        pytest.skip('needs unshare (util-linux) for a private mount namespace')
+    probe = tmp_path / 'probe'
+    probe.mkdir()
+    run = subprocess.run(['unshare', '-m', '--', 'sh', '-c',
+                          f'mount -t tmpfs -o size={PAGE} tmpfs {probe} && umount {probe}'],
+                         capture_output=True, text=True, timeout=60)
+    if run.returncode != 0:
+        pytest.skip(f'cannot mount a tmpfs in a private mount namespace: {run.stderr.strip()}')
+
+
+@pytest.fixture(scope='module')
+def flown(tmp_path_factory):
+    """Fly one simulator per fill level (and one with its result file on the full disk)."""
+    base = tmp_path_factory.mktemp('full')
+    _namespace_or_skip(base)
+    cases = {f'room{r}': {'room': r, 'result_on_disk': False} for r in ROOMS}
+    cases['result_on_disk'] = {'room': 0, 'result_on_disk': True}
+    # No discovery: the simulators fly alone, without a planner, and cannot hear each other.
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='OFF')
+    run = subprocess.run(['unshare', '-m', '--', sys.executable, '-c', HELPER,
+                          json.dumps(cases), str(base)], cwd=ROOT, env=env,
+                         capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stdout + run.stderr
+    return base
+
+
+def _case(base, name):
+    d = base / name
+    out = (d / 'out.txt').read_text()
+    result = json.loads((d / 'result.json').read_text()) if (d / 'result.json').exists() \
+        else None
+    return d, (d / 'rc').read_text(), out, result
+
+
+@pytest.mark.parametrize('room', ROOMS)
+def test_every_fill_level_flies_every_step_and_keeps_the_complete_ones(flown, room, capsys):
+    d, rc, out, result = _case(flown, f'room{room}')
+    assert rc == '0' and 'Traceback' not in out, out
+    episode = result['episodes'][0]
+    assert episode['steps'] == 5 and len(episode['per_step']) == 5
+    errors = [line for line in out.splitlines() if '[ERROR]' in line]
+    kept = result['log']['steps']
+    log = d / 'log.mcap'
+    if result['log']['error'] is None:         # room enough: a finalised log
+        assert errors == [] and kept == 5 and 'log closed' in out
+        with open(log, 'rb') as f:
+            assert make_reader(f).get_summary().statistics.message_count > 0
+    else:
+        assert room != ROOMS[-1]
+        assert len(errors) == 1 and 'No space left on device' in errors[0], out
+        assert result['log']['error'] in errors[0]
+    # The file keeps exactly the steps flushed before the failure, as they were flown.
+    messages = list(read_messages(log))
+    applied = [decode(m) for m in messages if m.topic == '/sim/cmd_applied']
+    states = [decode(m) for m in messages if m.topic == '/deputy/odom']
+    assert len(applied) == kept and len(states) >= kept
+    for state, step in zip(states, episode['per_step']):
+        assert state.pose.pose.position.x == step['state'][0]
+    # ccoc report reads it (a log without a complete step: one line, exit 2).
+    status = main(['report', str(log), '--out', str(d / 'report')])
+    said = capsys.readouterr()
+    assert 'Traceback' not in said.err
+    if kept:
+        assert status == 0 and f'{kept} steps' in said.out
+    else:
+        assert status == 2 and said.err.startswith('ccoc: error: ') and said.err.count('\n') == 1
+    # ... and so does everything else, after `ccoc log recover` onto another filesystem.
+    recovered = d / 'recovered.mcap'
+    assert main(['log', 'recover', str(log), str(recovered)]) == 0
+    assert f'{kept} complete steps' in capsys.readouterr().out or not log.stat().st_size
+    assert len(list(read_messages(recovered))) == len(messages)
+
+
+def test_the_levels_cover_every_way_a_disk_fills(flown):
+    outcomes = set()
+    for room in ROOMS:
+        _, _, out, result = _case(flown, f'room{room}')
+        kept, error = result['log']['steps'], result['log']['error'] or ''
+        outcomes.add('no header' if 'writing the header' in error else
+                     'no step' if kept == 0 else
+                     'some steps' if kept < 5 else
+                     'no summary' if 'finalising' in error else 'complete')
+    assert outcomes == {'no header', 'no step', 'some steps', 'no summary', 'complete'}
+
+
+def test_a_result_file_on_the_full_disk_is_one_error_and_a_clean_exit(flown):
+    d, rc, out, result = _case(flown, 'result_on_disk')
+    assert rc == '1' and result is None and 'Traceback' not in out, out
+    errors = [line for line in out.splitlines() if '[ERROR]' in line]
+    assert len(errors) == 2, out              # the log, then the result file: once each
+    assert 'writing the header failed: No space left on device' in errors[0]
+    assert 'cannot write the result file' in errors[1] and 'No space left' in errors[1]
+    assert 'episode 0: success=' in out        # the episode was flown to its end

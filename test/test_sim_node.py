@@ -188,3 +188,28 @@ def test_a_result_file_that_cannot_be_written_is_one_error_and_exit_status_1(
     assert 'exit with status 1' in errors[0] and 'Traceback' not in err
     assert [r['steps'] for r in sim.results] == [5, 5] and sim.exit_status == 1
 
+
+def test_ignored_commands_are_throttled_per_reason(ros_context, capfd):
+    sim = SimNode(context=ros_context, parameter_overrides=[Parameter('log_file', value='none')])
+    try:
+        def command(frame='chief_hill', sec=99):
+            msg = Vector3Stamped()
+            msg.header.frame_id, msg.header.stamp.sec = frame, sec
+            return msg
+
+        sim._on_command(command(frame='map'))           # wrong frame
+        sim._on_command(command())                      # then a wrong stamp: its own line
+        sim._on_command(command(frame='map'))           # the same reason again: throttled
+        sim._on_command(command(frame='odom'))
+        warned, since = sim._ignore_warned['frame']
+        assert since == 2
+        sim._ignore_warned['frame'] = (warned - 6.0, since)   # as if 6 s had passed
+        sim._on_command(command(frame='map'))
+        lines = [line for line in capfd.readouterr().err.splitlines() if 'ignored' in line]
+    finally:
+        sim.destroy_node()
+    assert len(lines) == 3 and sim._ignored == 5
+    assert "command ignored: in frame 'map', expected 'chief_hill'" in lines[0]
+    assert 'command ignored: stamped 99.000 s, waiting for 0.000 s' in lines[1]
+    assert lines[2].endswith("in frame 'map', expected 'chief_hill' (2 more like it in the "
+                             'last 6 s)')

@@ -157,6 +157,7 @@ class SimNode(Node):
         self._resent_at = 0.0
         self._drain_until: float | None = None
         self._ignored = 0
+        self._ignore_warned: dict[str, tuple[float, int]] = {}   # reason -> (warned at, since)
         self.sim.reset(self.x0, seed=self.values['seed'])
         period = (self.scenario.period / self.values['real_time_factor']
                   if self.values['mode'] == 'realtime' else 0.002)
@@ -267,15 +268,15 @@ class SimNode(Node):
             u = np.array([msg.vector.x, msg.vector.y, msg.vector.z], dtype=float)
             t = from_stamp(msg.header.stamp)
         except Exception as exc:   # never crash on a malformed message
-            self._ignore(f'malformed command: {exc}')
+            self._ignore('malformed', f'malformed: {exc}')
             return
         if msg.header.frame_id != self.values['frame_id']:
-            self._ignore(f'command in frame {msg.header.frame_id!r}, expected '
+            self._ignore('frame', f'in frame {msg.header.frame_id!r}, expected '
                          f'{self.values["frame_id"]!r}')
             return
         expected = self.sim.k * self.scenario.period
         if not self._waiting or abs(t - expected) > 1e-6 * max(1.0, self.scenario.period):
-            self._ignore(f'command stamped {t:.3f} s, waiting for {expected:.3f} s')
+            self._ignore('stamp', f'stamped {t:.3f} s, waiting for {expected:.3f} s')
             return
         if not np.all(np.isfinite(u)):
             self.get_logger().warn('non-finite command: applying zero on those axes',
@@ -284,9 +285,17 @@ class SimNode(Node):
             self._latency[-1] = (time.monotonic() - self._published_at) * 1e3
         self._command = u
 
-    def _ignore(self, why: str) -> None:
+    def _ignore(self, reason: str, why: str) -> None:
+        """Count an ignored command; warn at most every 5 s for each ``reason``."""
         self._ignored += 1
-        self.get_logger().warn(why, throttle_duration_sec=5.0)
+        now = time.monotonic()
+        warned, since = self._ignore_warned.get(reason, (-np.inf, 0))
+        if now - warned < 5.0:
+            self._ignore_warned[reason] = (warned, since + 1)
+            return
+        more = f' ({since} more like it in the last {now - warned:.0f} s)' if since else ''
+        self._ignore_warned[reason] = (now, 0)
+        self.get_logger().warn(f'command ignored: {why}{more}')
 
     # -- stepping ---------------------------------------------------------------------------
     def _ready(self) -> bool:

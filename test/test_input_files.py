@@ -1,0 +1,110 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Input files: the safe YAML reader, YAML's own types, ranges and budgets (issue 10, items 3, 7).
+
+Each case is refused with a one-line ConfigError.
+"""
+
+import os
+from pathlib import Path
+
+from ccoc_ros.errors import ConfigError
+from ccoc_ros.validation import Limits, load_yaml_file, parse_yaml
+import numpy as np
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+GAMMA = (ROOT / 'config' / 'scenarios' / 'paper_gamma.yaml').read_text()
+X0 = '[11.0, -4.0, 6.0, 0.0, 0.0, 0.0]'
+
+
+def _bomb(width=9, levels=9):
+    s = '&a0 [' + ', '.join(['1.0'] * width) + ']'
+    for i in range(1, levels):
+        s = f'&a{i} [' + s + ', ' + ', '.join([f'*a{i - 1}'] * (width - 1)) + ']'
+    return GAMMA.replace(X0, s)
+
+
+# -- the reader ---------------------------------------------------------------------------------
+
+def test_yaml_1_2_floats_are_floats_and_the_rest_is_pyyaml():
+    text = ('a: [1e5, 5.9472e24, 1E-3, -.5, +.5e3, 1., .5, 1.5e+3, 1_0.5, 1:30.0, .inf, .NaN, '
+            '5, -0, 017, 0x1F, 0b101, 1:30, 1_000, 0o17, 1e, e5, "1e5", yes, off, ~, 2026-01-01]')
+    got = parse_yaml(text)['a']
+    expected = [1e5, 5.9472e24, 1e-3, -0.5, 500.0, 1.0, 0.5, 1500.0, 10.5, 90.0, np.inf]
+    assert got[:11] == expected and np.isnan(got[11])
+    assert got[12:] == [5, 0, 15, 31, 5, 90, 1000, '0o17', '1e', 'e5', '1e5', True, False, None,
+                        yaml.safe_load('d: 2026-01-01')['d']]
+    assert all(type(v) is float for v in got[:12])
+
+
+def test_merge_keys_and_anchors_work_as_in_pyyaml():
+    text = 'base: &b {family: gamma, a: 2}\nuse:\n  <<: *b\n  a: 3\nboth: [*b, *b]\n'
+    assert parse_yaml(text) == yaml.safe_load(text)
+
+
+@pytest.mark.parametrize('text,match', [
+    ('a: 1\n---\nb: 2\n', '2:1: more than one YAML document'),
+    ('a: *x\n', '1:4: alias *x has no anchor before it'),
+    ('? [1]\n: 2\n', '1:3: a mapping key must be a scalar'),
+    ('a: !!binary aGVsbG8=\n', '1:4: tag !!binary is not accepted'),
+    ('a: !!set {x}\n', '1:4: tag !!set is not accepted'),
+    ('a: !!int x\n', "1:4: 'x' is not an int"),
+    ('a: <<\n', 'the merge key) is only a mapping key'),
+    ('a: 1' + '0' * 5000 + '\n', '1:4: '),
+    ('a: "\x1b"\n', '1:5: character U+001B is not allowed'),
+])
+def test_the_reader_refuses_in_one_line(text, match):
+    with pytest.raises(ConfigError, match=None) as info:
+        parse_yaml(text, 'f.yaml')
+    message = str(info.value)
+    assert message.startswith('f.yaml:') and match in message and '\n' not in message
+
+
+def test_a_utf8_byte_order_mark_is_accepted():
+    assert parse_yaml(b'\xef\xbb\xbfa: 1\n') == {'a': 1}
+
+
+def test_limits_are_configurable(tmp_path, monkeypatch):
+    path = tmp_path / 's.yaml'
+    path.write_text(GAMMA)
+    monkeypatch.setenv('CCOC_MAX_FILE_BYTES', '1000')
+    with pytest.raises(ConfigError, match=r'bytes, over the limit of 1000 bytes'):
+        load_yaml_file(path)
+    monkeypatch.setenv('CCOC_MAX_FILE_BYTES', '1e6')
+    assert load_yaml_file(path)['horizon'] == 5
+    monkeypatch.setenv('CCOC_MAX_DEPTH', 'lots')
+    with pytest.raises(ConfigError, match="CCOC_MAX_DEPTH: expected a positive integer, got 'lo"):
+        load_yaml_file(path)
+    monkeypatch.delenv('CCOC_MAX_DEPTH')
+    assert parse_yaml('a: [[[1]]]', limits=Limits(depth=4)) == {'a': [[[1]]]}
+    with pytest.raises(ConfigError, match='nested deeper than 3 levels'):
+        parse_yaml('a: [[[1]]]', limits=Limits(depth=3))
+    assert len(parse_yaml(_bomb(3, 4), limits=Limits(nodes=500))['initial_state']) == 3
+    with pytest.raises(ConfigError, match='more than 100 nodes'):
+        parse_yaml(_bomb(3, 4), limits=Limits(nodes=100))
+
+
+def test_only_regular_files_are_read_and_a_fifo_does_not_block(tmp_path):
+    with pytest.raises(ConfigError, match='not a regular file'):
+        load_yaml_file(tmp_path)
+    fifo = tmp_path / 'pipe.yaml'
+    os.mkfifo(fifo)
+    with pytest.raises(ConfigError, match='not a regular file'):
+        load_yaml_file(fifo)
+    with pytest.raises(ConfigError, match='cannot open'):
+        load_yaml_file(tmp_path / 'missing.yaml')

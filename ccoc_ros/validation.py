@@ -15,10 +15,11 @@
 """
 Checks of configuration values and the one safe reader of input files, for every entry point.
 
-Input files (scenarios, and any other YAML file the package reads) go through
-:func:`load_yaml_file`, which bounds their size, encoding, nesting and alias expansion and
-reports every problem as one line ``file:line:column: what``
-(:class:`~ccoc_ros.errors.ConfigError`).
+Values follow YAML's own types strictly: a number field takes a YAML number (``int`` or
+``float``; never a quoted string, never a boolean), an integer field a YAML integer. Input files
+(scenarios, and any other YAML file the package reads) go through :func:`load_yaml_file`, which
+bounds their size, encoding, nesting and alias expansion and reports every problem as one line
+``file:line:column: what`` (:class:`~ccoc_ros.errors.ConfigError`).
 """
 
 from __future__ import annotations
@@ -44,8 +45,8 @@ def finite_number(value: Any, where: str, *, low: float | None = None,
     """
     Check a finite real number, optionally bounded.
 
-    Strings that parse as numbers are accepted: PyYAML reads ``5.9472e24`` (no sign in the
-    exponent) as a string.
+    Only numbers are numbers: a string such as ``'5'`` is refused, as are booleans (files are
+    read by :func:`parse_yaml`, which gives YAML 1.2 floats such as ``5.9472e24`` their type).
 
     Parameters
     ----------
@@ -67,15 +68,15 @@ def finite_number(value: Any, where: str, *, low: float | None = None,
     ConfigError
 
     """
-    if isinstance(value, str):
-        try:
-            value = float(value)
-        except ValueError:
-            pass
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
-            or not np.isfinite(value):
-        raise ConfigError(where, f'expected a finite number, got {value!r}')
-    value = float(value)
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise ConfigError(where, f'expected a finite number, got {shown(value)}')
+    try:
+        number = float(value)
+    except OverflowError:       # an int beyond the float range
+        number = math.inf
+    if not math.isfinite(number):
+        raise ConfigError(where, f'expected a finite number, got {shown(value)}')
+    value = number
     if low is not None and (value < low or (strict_low and value == low)):
         raise ConfigError(
             where, f'expected a number {">" if strict_low else ">="} {low:g}, got {value:g}')
@@ -94,8 +95,16 @@ def integer(value: Any, where: str, *, low: int) -> int:
 
     """
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-        raise ConfigError(where, f'expected an integer >= {low}, got {value!r}')
+        raise ConfigError(where, f'expected an integer >= {low}, got {shown(value)}')
     return int(value)
+
+
+def shown(value: Any, size: int = 60) -> str:
+    """``repr`` of a value for a message, cut to ``size`` characters; strings say so."""
+    text = repr(value)
+    if len(text) > size:
+        text = text[:size] + '...'
+    return f'{text} (a string)' if isinstance(value, str) else text
 
 
 def parse_enum(kind: type[E], value: Any, where: str, *, noun: str | None = None) -> E:

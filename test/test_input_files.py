@@ -21,8 +21,9 @@ Each case is refused with a one-line ConfigError.
 import os
 from pathlib import Path
 
+from ccoc_ros import load_scenario
 from ccoc_ros.errors import ConfigError
-from ccoc_ros.validation import Limits, load_yaml_file, parse_yaml
+from ccoc_ros.validation import finite_number, Limits, load_yaml_file, parse_yaml
 import numpy as np
 import pytest
 import yaml
@@ -40,6 +41,11 @@ def _bomb(width=9, levels=9):
 
 
 # -- the reader ---------------------------------------------------------------------------------
+
+def test_the_shipped_files_read_as_pyyaml_reads_them():
+    for path in sorted((ROOT / 'config').rglob('*.yaml')):
+        assert load_yaml_file(path) == yaml.safe_load(path.read_text()), path
+
 
 def test_yaml_1_2_floats_are_floats_and_the_rest_is_pyyaml():
     text = ('a: [1e5, 5.9472e24, 1E-3, -.5, +.5e3, 1., .5, 1.5e+3, 1_0.5, 1:30.0, .inf, .NaN, '
@@ -108,3 +114,48 @@ def test_only_regular_files_are_read_and_a_fifo_does_not_block(tmp_path):
         load_yaml_file(fifo)
     with pytest.raises(ConfigError, match='cannot open'):
         load_yaml_file(tmp_path / 'missing.yaml')
+
+
+# -- YAML's own types, strictly (item 7) ------------------------------------------------------
+
+@pytest.mark.parametrize('field,value', [
+    ('horizon', "'5'"), ('initial_state', "['11', '-4', '6', '0', '0', '0']"),
+    ('alpha', "'0.1'"), ('alpha', 'true'), ('horizon', '5.0'), ('horizon', 'true'),
+    ('initial_state', '[true, 0, 0, 0, 0, 0]'),
+])
+def test_a_number_is_a_yaml_number(field, value):
+    cfg = parse_yaml(GAMMA)
+    cfg[field] = yaml.safe_load(value)
+    with pytest.raises(ConfigError, match=field.split('.')[0]):
+        load_scenario(cfg)
+
+
+def test_numbers_everywhere_refuse_strings():
+    for path, value in [(('dynamics', 'radius'), '42164000'),
+                        (('inputs', 'box', 'lower'), ['-0.1', -0.1, -0.1]),
+                        (('random_model', 'distribution', 'a'), '1000'),
+                        (('targets', 0, 'h'), [0, 0, 0, 0, '10'])]:
+        cfg = parse_yaml(GAMMA)
+        node = cfg
+        for key in path[:-1]:
+            node = node[key]
+        node[path[-1]] = value
+        with pytest.raises(ConfigError, match='got .* \\(a string\\)'):
+            load_scenario(cfg)
+    with pytest.raises(ConfigError, match="got '5' \\(a string\\)"):
+        finite_number('5', 'x')
+
+
+def test_a_scenario_name_that_is_no_path_is_one_line():
+    with pytest.raises(ConfigError, match="no scenario file 'xxx"):
+        load_scenario('x' * 5000)
+
+
+def test_arrays_from_python_are_accepted():
+    cfg = parse_yaml(GAMMA)
+    cfg['initial_state'] = np.array([11, -4, 6, 0, 0, 0])
+    cfg['inputs']['box']['lower'] = (-0.1, -0.1, -0.1)
+    np.testing.assert_array_equal(load_scenario(cfg).x0, [11, -4, 6, 0, 0, 0])
+    cfg['initial_state'] = np.array(['11'] * 6)
+    with pytest.raises(ConfigError, match='initial_state'):
+        load_scenario(cfg)

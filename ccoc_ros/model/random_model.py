@@ -83,8 +83,14 @@ class Distribution:
         for key, value in cfg.items():
             if key == 'family':
                 continue
-            params[str(key)] = finite_number(value, f'{where}.{key}')
-        dist = cls(str(cfg['family']), params)
+            if not isinstance(key, str) or not key.isidentifier():
+                raise ConfigError(f'{where}.{key}', 'expected a parameter name (loc, scale or a '
+                                  'shape parameter of the family)')
+            params[key] = finite_number(value, f'{where}.{key}')
+        if not isinstance(cfg['family'], str):
+            raise ConfigError(f'{where}.family', f'expected the name of a scipy.stats family, got '
+                              f'{cfg["family"]!r}')
+        dist = cls(cfg['family'], params)
         dist.frozen(where)
         return dist
 

@@ -15,16 +15,18 @@
 """
 Scenario files (YAML) -> validated :class:`~ccoc_ros.model.problem.Scenario`.
 
-Configuration enters the package here only. Every field is checked; an error names the dotted
-field and what is accepted. Unknown keys are errors. See ``config/scenarios/paper_gamma.yaml``
-for a complete, commented example.
+Configuration enters the package here only. Files are read by
+:func:`ccoc_ros.validation.load_yaml_file` (size, encoding, nesting, aliases, syntax: one line
+``file:line:column: what``). Every field is checked, with YAML's own types (a number is never a
+quoted string); an error names the dotted field and what is accepted. Unknown keys are errors.
+See ``config/scenarios/paper_gamma.yaml`` for a complete, commented example.
 """
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping
 
 from ccoc_ros.bounds import parse_bound
 from ccoc_ros.errors import ConfigError, DimensionError
@@ -32,10 +34,9 @@ from ccoc_ros.model.dynamics import cwh_discrete, InputModel, Orbit
 from ccoc_ros.model.problem import AcsOptions, Cost, InputSet, InputSetKind, Scenario
 from ccoc_ros.model.random_model import (
     check_covariance, column_multipliers, covariance_model, Distribution)
-from ccoc_ros.validation import finite_number, integer
+from ccoc_ros.validation import finite_number, integer, Limits, load_yaml_file, shown
 import numpy as np
 from scipy.optimize import linprog
-import yaml
 
 _TOP_KEYS = {'name', 'dynamics', 'horizon', 'initial_state', 'inputs', 'random_model',
              'process_noise', 'targets', 'alpha', 'bound', 'cost', 'acs', 'scenario_approach'}
@@ -65,23 +66,22 @@ def config_dir() -> Path:
 
 def resolve_scenario_path(name: str | os.PathLike[str]) -> Path:
     """Resolve a path, or the name of a shipped scenario (``paper_gamma`` -> its file)."""
-    path = Path(name)
-    if path.is_file():
-        return path
-    shipped = config_dir() / 'scenarios' / f'{path.stem}.yaml'
-    if path.suffix in ('', '.yaml', '.yml') and shipped.is_file() and not path.parent.name:
-        return shipped
-    raise ConfigError(
-        'scenario',
-        f'no scenario file {str(name)!r}; give a path or one of: ' +
-        ', '.join(
-            sorted(
-                p.stem for p in (
-                    config_dir() /
-                    'scenarios').glob('*.yaml'))))
+    try:
+        path = Path(name)
+        if path.is_file():
+            return path
+        shipped = config_dir() / 'scenarios' / f'{path.stem}.yaml'
+        if path.suffix in ('', '.yaml', '.yml') and shipped.is_file() and not path.parent.name:
+            return shipped
+        known = ', '.join(sorted(p.stem for p in (config_dir() / 'scenarios').glob('*.yaml')))
+    except (OSError, ValueError, TypeError) as exc:   # a name too long, a NUL byte, not a path
+        raise ConfigError('scenario', f'no scenario file {str(name)[:200]!r}: {exc}') from None
+    raise ConfigError('scenario', f'no scenario file {str(name)[:200]!r}; give a path or one of: '
+                      f'{known}')
 
 
-def load_scenario(source: str | os.PathLike[str] | Mapping[str, Any]) -> Scenario:
+def load_scenario(source: str | os.PathLike[str] | Mapping[str, Any], *,
+                  limits: Limits | None = None) -> Scenario:
     """
     Load and validate a scenario.
 
@@ -89,6 +89,8 @@ def load_scenario(source: str | os.PathLike[str] | Mapping[str, Any]) -> Scenari
     ----------
     source : path, shipped scenario name, or mapping
         YAML file, a name such as ``'paper_gamma'``, or the already-parsed mapping.
+    limits : Limits, optional
+        File limits (default: :meth:`Limits.from_env`).
 
     Returns
     -------
@@ -97,23 +99,38 @@ def load_scenario(source: str | os.PathLike[str] | Mapping[str, Any]) -> Scenari
     Raises
     ------
     ConfigError
-        Naming the bad field.
+        Naming the bad field (or ``file:line:column`` for a file that is not valid YAML).
 
     """
+    limits = Limits.from_env() if limits is None else limits
     if isinstance(source, Mapping):
-        cfg = source
+        cfg: Any = source
     else:
-        path = resolve_scenario_path(source)
-        try:
-            cfg = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as exc:
-            raise ConfigError('scenario', f'{path}: not valid YAML: {exc}') from exc
+        cfg = load_yaml_file(resolve_scenario_path(source), limits=limits)
     if not isinstance(cfg, Mapping):
-        raise ConfigError('scenario', 'expected a mapping at the top level')
+        raise ConfigError('scenario', 'expected a mapping at the top level, got '
+                          f'{_kind(cfg)}')
     return _build(cfg)
 
 
+def _kind(value: Any) -> str:
+    """Describe a value and its YAML type for a message (``'5' (a string)``, ``a list of 3``)."""
+    if value is None:
+        return 'nothing (null)'
+    if isinstance(value, bool):
+        return f'{value!r} (a boolean)'
+    if isinstance(value, Mapping):
+        return 'a mapping'
+    if isinstance(value, (list, tuple)):
+        return f'a list of {len(value)}'
+    return shown(value)
+
+
 def _keys(cfg: Mapping[str, Any], allowed: set[str], where: str) -> None:
+    for key in cfg:
+        if not isinstance(key, str):
+            raise ConfigError(f'{where}.{key}' if where else str(key),
+                              f'a key must be a name (a string), got {_kind(key)}')
     unknown = sorted(set(cfg) - allowed)
     if unknown:
         raise ConfigError(f'{where}.{unknown[0]}' if where else str(unknown[0]),
@@ -122,20 +139,77 @@ def _keys(cfg: Mapping[str, Any], allowed: set[str], where: str) -> None:
 
 def _mapping(value: Any, where: str) -> Mapping[str, Any]:
     if not isinstance(value, Mapping):
-        raise ConfigError(where, f'expected a mapping, got {value!r}')
+        raise ConfigError(where, f'expected a mapping, got {_kind(value)}')
     return value
 
 
+def _name(value: Any, where: str) -> str:
+    if not isinstance(value, str):
+        raise ConfigError(where, f'expected a name, got {_kind(value)}')
+    return value
+
+
+def _is_list(value: Any) -> bool:
+    return isinstance(value, (list, tuple)) or (isinstance(value, np.ndarray) and value.ndim > 0)
+
+
 def _array(value: Any, where: str, shape: tuple[int | None, ...]) -> np.ndarray:
-    try:
+    """
+    Read numbers of a given shape (``None``: any length): YAML numbers only, all finite.
+
+    The value is walked along the expected shape, so a wrong length is refused before anything
+    is expanded (an alias bomb costs nothing here).
+    """
+    if isinstance(value, np.ndarray) and value.dtype.kind in 'iuf':
+        if value.ndim != len(shape) or any(s is not None and a != s
+                                           for a, s in zip(value.shape, shape)):
+            raise DimensionError(where, f'expected shape {_shape_text(shape)}, got '
+                                 f'{value.shape}')
+        arr = value.astype(float)
+    else:
+        _walk(value, where, shape, 0, '', value)
         arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ConfigError(where, f'expected numbers of shape {_shape_text(shape)}') from None
-    if arr.ndim != len(shape) or any(s is not None and a != s for a, s in zip(arr.shape, shape)):
-        raise DimensionError(where, f'expected shape {_shape_text(shape)}, got {arr.shape}')
     if not np.all(np.isfinite(arr)):
         raise ConfigError(where, 'entries must be finite numbers')
     return arr
+
+
+def _walk(value: Any, where: str, shape: tuple[int | None, ...], level: int, index: str,
+          whole: Any) -> None:
+    if level == len(shape):
+        if isinstance(value, (bool, np.bool_)) or not isinstance(
+                value, (int, float, np.integer, np.floating)):
+            if _is_list(value) or isinstance(value, Mapping):
+                raise DimensionError(where, f'expected shape {_shape_text(shape)}, got '
+                                     f'{_shape_of(whole)}')
+            raise ConfigError(where + index, f'expected a number, got {_kind(value)}')
+        try:
+            float(value)
+        except OverflowError:
+            raise ConfigError(where + index, f'{value} is beyond the floating-point '
+                              'range') from None
+        return
+    size = shape[level]
+    if not _is_list(value) or (size is not None and len(value) != size):
+        raise DimensionError(where, f'expected shape {_shape_text(shape)}, got '
+                             f'{_shape_of(whole)}')
+    for i, item in enumerate(value):
+        _walk(item, where, shape, level + 1, f'{index}[{i}]', whole)
+
+
+def _shape_of(value: Any, levels: int = 10) -> str:
+    """Shape of nested lists along their first entries (a scalar: ``()``)."""
+    if isinstance(value, np.ndarray):
+        return str(value.shape)
+    dims: list[int] = []
+    while _is_list(value) and len(dims) < levels:
+        dims.append(len(value))
+        if not len(value):
+            break
+        value = value[0]
+    if not dims and not isinstance(value, (int, float)):
+        return _kind(value)
+    return '(' + ', '.join(map(str, dims)) + (',)' if len(dims) == 1 else ')')
 
 
 def _shape_text(shape: tuple[int | None, ...]) -> str:
@@ -145,9 +219,7 @@ def _shape_text(shape: tuple[int | None, ...]) -> str:
 
 def _per_step(value: Any, where: str, shape: tuple[int, ...], horizon: int) -> np.ndarray:
     """Read a single array (used for every step) or a list of one per step."""
-    arr = np.array(value, dtype=object)
-    if arr.ndim == len(shape) + 1 or (isinstance(value, list)
-                                      and value and _depth(value) == len(shape) + 1):
+    if _depth(value) == len(shape) + 1:
         if len(value) != horizon:
             raise DimensionError(
                 where, f'expected one entry per step ({horizon}), got {len(value)}')
@@ -157,14 +229,17 @@ def _per_step(value: Any, where: str, shape: tuple[int, ...], horizon: int) -> n
 
 
 def _depth(value: Any) -> int:
+    """Nesting of lists along their first entries."""
+    if isinstance(value, np.ndarray):
+        return value.ndim
     depth = 0
-    while isinstance(value, list) and value:
+    while _is_list(value) and len(value) and depth < 10:
         depth += 1
         value = value[0]
     return depth
 
 
-def _dynamics(cfg: Mapping[str, Any], horizon: int) -> tuple[np.ndarray, np.ndarray, float, str]:
+def _dynamics(cfg: Mapping[str, Any], horizon: int) -> tuple[np.ndarray, np.ndarray, float]:
     model = cfg.get('model', 'cwh')
     if model == 'cwh':
         _keys(cfg, {'model', 'mu', 'gravitational_constant', 'central_mass', 'radius', 'period',
@@ -175,17 +250,10 @@ def _dynamics(cfg: Mapping[str, Any], horizon: int) -> tuple[np.ndarray, np.ndar
                                   'central_mass, not both')
             mu = finite_number(cfg['mu'], 'dynamics.mu', low=0.0, strict_low=True)
         elif 'gravitational_constant' in cfg and 'central_mass' in cfg:
-            mu = (
-                finite_number(
-                    cfg['gravitational_constant'],
-                    'dynamics.gravitational_constant',
-                    low=0.0,
-                    strict_low=True) *
-                finite_number(
-                    cfg['central_mass'],
-                    'dynamics.central_mass',
-                    low=0.0,
-                    strict_low=True))
+            mu = (finite_number(cfg['gravitational_constant'], 'dynamics.gravitational_constant',
+                                low=0.0, strict_low=True)
+                  * finite_number(cfg['central_mass'], 'dynamics.central_mass', low=0.0,
+                                  strict_low=True))
         else:
             raise ConfigError(
                 'dynamics.mu',
@@ -198,33 +266,37 @@ def _dynamics(cfg: Mapping[str, Any], horizon: int) -> tuple[np.ndarray, np.ndar
                                strict_low=True)
         try:
             input_model = InputModel(cfg.get('input', 'impulsive'))
-        except ValueError:
+        except (ValueError, TypeError):
             raise ConfigError(
                 'dynamics.input',
                 f'unknown input model {cfg.get("input")!r}; expected '
                 'impulsive or zoh') from None
         a, b = cwh_discrete(Orbit(mu, radius).mean_motion, period, input_model)
-        return (np.repeat(a[None], horizon, 0), np.repeat(b[None], horizon, 0), period,
-                f'CWH, {input_model.value}')
+        return np.repeat(a[None], horizon, 0), np.repeat(b[None], horizon, 0), period
     if model == 'linear':
         _keys(cfg, {'model', 'A', 'B', 'period'}, 'dynamics')
         for key in ('A', 'B'):
             if key not in cfg:
                 raise ConfigError(f'dynamics.{key}', 'missing; a matrix or a list of one per step')
-        a_first = np.array(cfg['A'][0] if _depth(cfg['A']) == 3 else cfg['A'], dtype=float)
-        n = a_first.shape[0] if a_first.ndim == 2 else 0
-        b_first = np.array(cfg['B'][0] if _depth(cfg['B']) == 3 else cfg['B'], dtype=float)
-        if b_first.ndim != 2:
-            raise DimensionError('dynamics.B', f'expected a matrix, got shape {b_first.shape}')
-        a = _per_step(cfg['A'], 'dynamics.A', (n, n), horizon)
-        b = _per_step(cfg['B'], 'dynamics.B', (n, b_first.shape[1]), horizon)
+        firsts = [cfg[key][0] if _depth(cfg[key]) == 3 else cfg[key] for key in ('A', 'B')]
+        a_first = _array(firsts[0], 'dynamics.A', (None, None))
+        n = a_first.shape[0]
+        if n == 0 or a_first.shape != (n, n):
+            raise DimensionError('dynamics.A', f'expected a square matrix, got shape '
+                                 f'{a_first.shape}')
+        b_first = _array(firsts[1], 'dynamics.B', (n, None))
+        m = b_first.shape[1]
+        if m == 0:
+            raise DimensionError('dynamics.B', 'has no columns (no input)')
         period = finite_number(cfg.get('period', 1.0), 'dynamics.period', low=0.0, strict_low=True)
-        return a, b, period, 'linear'
+        a = _per_step(cfg['A'], 'dynamics.A', (n, n), horizon)
+        b = _per_step(cfg['B'], 'dynamics.B', (n, m), horizon)
+        return a, b, period
     raise ConfigError('dynamics.model', f'unknown model {model!r}; expected cwh or linear')
 
 
 def _distributions(value: Any, where: str, m: int) -> list[Distribution]:
-    if isinstance(value, Sequence) and not isinstance(value, (str, Mapping)):
+    if _is_list(value):
         if len(value) != m:
             raise DimensionError(
                 where, f'expected one distribution per input column ({m}), got {len(value)}')
@@ -239,29 +311,21 @@ def _random_model(cfg: Mapping[str, Any], nominal: np.ndarray):
     if kind == 'column_multipliers':
         _keys(cfg, {'type', 'rows', 'distribution', 'per_step'}, 'random_model')
         rows = cfg.get('rows', list(range(n)))
-        if not isinstance(
-            rows,
-            list) or not all(
-            isinstance(
-                r,
-                int) and not isinstance(
-                r,
-                bool) for r in rows):
-            raise ConfigError('random_model.rows', f'expected a list of row indices, got {rows!r}')
+        if not isinstance(rows, list) or not all(
+                isinstance(r, int) and not isinstance(r, bool) for r in rows):
+            raise ConfigError('random_model.rows', f'expected a list of row indices, got '
+                              f'{_kind(rows)}')
         if 'per_step' in cfg:
             steps = cfg['per_step']
             if not isinstance(steps, list) or len(steps) != horizon:
                 raise DimensionError(
                     'random_model.per_step',
                     f'expected a list of {horizon} distributions')
-            dists = [
-                _distributions(
-                    s,
-                    f'random_model.per_step[{k}]',
-                    m) for k,
-                s in enumerate(steps)]
+            dists = [_distributions(s, f'random_model.per_step[{k}]', m)
+                     for k, s in enumerate(steps)]
         elif 'distribution' in cfg:
-            dists = [_distributions(cfg['distribution'], 'random_model.distribution', m)] * horizon
+            dists = [_distributions(cfg['distribution'], 'random_model.distribution',
+                                    m)] * horizon
         else:
             raise ConfigError('random_model.distribution',
                               'missing; e.g. {family: gamma, a: 1000, scale: 0.001}')
@@ -304,8 +368,8 @@ def _inputs(cfg: Mapping[str, Any], m: int) -> InputSet:
     bound = finite_number(norm['bound'], 'inputs.norm.bound', low=0.0)
     order = norm.get('order', 2)
     orders = {1: 1.0, 2: 2.0, 'inf': np.inf}
-    if order not in orders:
-        raise ConfigError('inputs.norm.order', f'expected 1, 2 or inf, got {order!r}')
+    if isinstance(order, bool) or not isinstance(order, (int, str)) or order not in orders:
+        raise ConfigError('inputs.norm.order', f'expected 1, 2 or inf, got {_kind(order)}')
     return InputSet(InputSetKind.NORM, bound=bound, order=orders[order])
 
 
@@ -323,8 +387,9 @@ def _targets(value: Any, horizon: int,
         if not isinstance(steps, list) or not steps or not all(
                 isinstance(s, int) and not isinstance(s, bool) and 1 <= s <= horizon
                 for s in steps):
+            got = repr(steps) if isinstance(steps, list) and len(steps) <= 20 else _kind(steps)
             raise ConfigError(f'{where}.steps',
-                              f'expected a list of steps in 1..{horizon}, got {steps!r}')
+                              f'expected a list of steps in 1..{horizon}, got {got}')
         if 'box' in entry:
             if 'G' in entry or 'h' in entry:
                 raise ConfigError(where, 'give either box or G and h, not both')
@@ -371,7 +436,7 @@ def _build(cfg: Mapping[str, Any]) -> Scenario:
         if key not in cfg:
             raise ConfigError(key, 'missing (required)')
     horizon = integer(cfg['horizon'], 'horizon', low=1)
-    a, b_nominal, period, _ = _dynamics(_mapping(cfg['dynamics'], 'dynamics'), horizon)
+    a, b_nominal, period = _dynamics(_mapping(cfg['dynamics'], 'dynamics'), horizon)
     n, m = b_nominal.shape[1], b_nominal.shape[2]
     x0 = _array(cfg['initial_state'], 'initial_state', (n,))
     model = _random_model(_mapping(cfg['random_model'], 'random_model'), b_nominal)
@@ -383,10 +448,10 @@ def _build(cfg: Mapping[str, Any]) -> Scenario:
         _keys(pn, {'covariance'}, 'process_noise')
         noise = _per_step(pn.get('covariance'), 'process_noise.covariance', (n, n), horizon)
         check_covariance(noise, 'process_noise.covariance')
-    bound = parse_bound(cfg.get('bound', 'vp'))
+    bound = parse_bound(_name(cfg.get('bound', 'vp'), 'bound'))
     alpha = finite_number(cfg.get('alpha', 0.15), 'alpha', low=0.0, strict_low=True, high=1.0)
     try:
-        cost = Cost(cfg.get('cost', 'quadratic'))
+        cost = Cost(_name(cfg.get('cost', 'quadratic'), 'cost'))
     except ValueError:
         raise ConfigError('cost', f'unknown cost {cfg.get("cost")!r}; expected one of '
                           + ', '.join(c.value for c in Cost)) from None
@@ -400,16 +465,10 @@ def _build(cfg: Mapping[str, Any]) -> Scenario:
                                      low=0.0))
     sa = _mapping(cfg.get('scenario_approach', {}), 'scenario_approach')
     _keys(sa, {'delta'}, 'scenario_approach')
-    delta = finite_number(
-        sa.get(
-            'delta',
-            1e-8),
-        'scenario_approach.delta',
-        low=0.0,
-        strict_low=True,
-        high=1.0)
+    delta = finite_number(sa.get('delta', 1e-8), 'scenario_approach.delta', low=0.0,
+                          strict_low=True, high=1.0)
     name = cfg.get('name', 'scenario')
     if not isinstance(name, str) or not name:
-        raise ConfigError('name', f'expected a non-empty string, got {name!r}')
+        raise ConfigError('name', f'expected a non-empty string, got {_kind(name)}')
     return Scenario(name=name, a=a, model=model, x0=x0, inputs=inputs, g=g, h=h, alpha=alpha,
                     bound=bound, cost=cost, noise_cov=noise, acs=acs, delta=delta, period=period)

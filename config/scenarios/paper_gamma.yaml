@@ -5,7 +5,7 @@ name: paper_gamma
 dynamics:
   model: cwh
   gravitational_constant: 6.673e-11   # m^3/(kg s^2): mu = G M as the authors ran it
-  central_mass: 5.9472e24             # kg (mu = 3.9686e14, not the standard 3.986e14)
+  central_mass: 5.9472e+24            # kg (mu = 3.9686e14, not the standard 3.986e14)
   radius: 42164000.0       # R0, m
   period: 60.0             # T, s
   input: impulsive         # B = Phi(T) [0; I]: entries 59.9998, 0.2619, 59.9992, 0.0087, 1

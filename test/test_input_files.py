@@ -23,6 +23,8 @@ from pathlib import Path
 
 from ccoc_ros import load_scenario
 from ccoc_ros.errors import ConfigError
+from ccoc_ros.model.moments import Moments
+from ccoc_ros.tools.paper import paper_config
 from ccoc_ros.validation import finite_number, Limits, load_yaml_file, parse_yaml
 import numpy as np
 import pytest
@@ -159,3 +161,33 @@ def test_arrays_from_python_are_accepted():
     cfg['initial_state'] = np.array(['11'] * 6)
     with pytest.raises(ConfigError, match='initial_state'):
         load_scenario(cfg)
+
+
+# -- ranges and budgets -------------------------------------------------------------------------
+
+@pytest.mark.parametrize('changes,match', [
+    ({'radius': 1e-300}, 'mean motion sqrt'), ({'radius': 1e300}, 'mean motion sqrt'),
+    ({'radius': 1e-90}, 'state-transition products'),
+    ({'gravitational_constant': 1e300, 'central_mass': 1e300}, 'out of the floating-point'),
+    ({'period': 1e300}, 'state-transition products'),
+])
+def test_dynamics_that_cannot_be_computed_are_refused(changes, match):
+    cfg = paper_config('gamma')
+    cfg['dynamics'].update(changes)
+    with pytest.raises(ConfigError, match=match):
+        load_scenario(cfg)
+
+
+def test_a_linear_model_that_blows_up_is_refused():
+    cfg = {'horizon': 40, 'dynamics': {'model': 'linear', 'A': [[1e10]], 'B': [[1.0]]},
+           'initial_state': [0.0], 'inputs': {'box': {'lower': [-1.0], 'upper': [1.0]}},
+           'random_model': {'type': 'covariance', 'covariance': [[0.01]]},
+           'targets': [{'steps': [40], 'box': {'lower': [-1.0], 'upper': [1.0]}}], 'alpha': 0.1}
+    with pytest.raises(ConfigError, match='dynamics: the state-transition products'):
+        load_scenario(cfg)
+    cfg['dynamics']['A'] = [[[1e10]]] * 40       # time-varying: Phi(k, 0) is checked too
+    with pytest.raises(ConfigError, match='dynamics: the state-transition products'):
+        load_scenario(cfg)
+    cfg['dynamics']['A'] = [[[0.0]]] + [[[1e10]]] * 39     # Phi(k, 0) = 0, Phi(40, 1) = 1e390
+    with pytest.raises(ConfigError, match='scenario: the moment maps reach'):
+        Moments.of(load_scenario(cfg))

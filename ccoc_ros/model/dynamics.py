@@ -63,11 +63,21 @@ class Orbit:
             if not np.isfinite(value) or value <= 0:
                 raise ConfigError(f'dynamics.{name}',
                                   f'expected a positive finite number, got {value!r}')
+        omega = self.mean_motion
+        if not (np.isfinite(omega) and omega > 0):
+            raise ConfigError('dynamics.radius', f'mu = {self.mu:g} and R0 = {self.radius:g} '
+                              f'give a mean motion sqrt(mu / R0^3) of {omega:g} rad/s: the CWH '
+                              'dynamics need a positive finite rate')
 
     @property
     def mean_motion(self) -> float:
-        """Orbital rate ``omega = sqrt(mu / R0^3)``, rad/s."""
-        return float(np.sqrt(self.mu / self.radius ** 3))
+        """Orbital rate ``omega = sqrt(mu / R0^3)``, rad/s (0 or inf outside float range)."""
+        try:
+            return float(np.sqrt(self.mu / self.radius ** 3))
+        except ZeroDivisionError:       # R0^3 underflows to 0
+            return float('inf')
+        except OverflowError:           # R0^3 overflows
+            return 0.0
 
 
 def cwh_continuous(omega: float) -> tuple[np.ndarray, np.ndarray]:
@@ -153,6 +163,9 @@ def cwh_discrete(omega: float, period: float,
         raise ConfigError(
             'dynamics.period',
             f'expected a positive finite number of seconds, got {period!r}')
+    if not (np.isfinite(omega) and omega > 0 and np.isfinite(omega * period)):
+        raise ConfigError('dynamics', f'mean motion {omega:g} rad/s over a period of {period:g} s '
+                          'is not a finite positive angle')
     phi = cwh_transition(omega, period)
     if input_model is InputModel.IMPULSIVE:
         return phi, phi[:, 3:6].copy()
@@ -184,8 +197,42 @@ def transition_products(a_seq: np.ndarray) -> np.ndarray:
         raise DimensionError('dynamics.A', f'expected shape (N, n, n), got {a_seq.shape}')
     horizon, n, _ = a_seq.shape
     phi = np.zeros((horizon + 1, horizon + 1, n, n))
-    for j in range(horizon + 1):
-        phi[j, j] = np.eye(n)
-        for k in range(j + 1, horizon + 1):
-            phi[k, j] = a_seq[k - 1] @ phi[k - 1, j]
+    with np.errstate(over='ignore', invalid='ignore'):   # overflow is checked by the callers
+        for j in range(horizon + 1):
+            phi[j, j] = np.eye(n)
+            for k in range(j + 1, horizon + 1):
+                phi[k, j] = a_seq[k - 1] @ phi[k - 1, j]
     return phi
+
+
+def growth(a_seq: np.ndarray, limit: float) -> float:
+    """
+    Largest entry of the state-transition products ``Phi(k, j)`` over the horizon.
+
+    Exact for time-invariant dynamics (the powers of ``A``, one product per step); for
+    time-varying ones, the products from step 0 only. Stops as soon as ``limit`` is passed.
+
+    Parameters
+    ----------
+    a_seq : ndarray, shape (N, n, n)
+        ``A(0), ..., A(N-1)``.
+    limit : float
+        Value beyond which the exact maximum is not needed.
+
+    Returns
+    -------
+    float
+        ``max |Phi(k, j)|`` (``inf`` on overflow, or the first value above ``limit``).
+
+    """
+    a_seq = np.asarray(a_seq, dtype=float)
+    prod = np.eye(a_seq.shape[1])
+    largest = 1.0
+    with np.errstate(over='ignore', invalid='ignore'):
+        for k in range(a_seq.shape[0]):
+            prod = a_seq[k] @ prod
+            value = float(np.max(np.abs(prod))) if prod.size else 0.0
+            if not value <= limit:      # also nan
+                return float('inf') if not np.isfinite(value) else value
+            largest = max(largest, value)
+    return largest

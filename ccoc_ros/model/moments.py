@@ -30,10 +30,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.dynamics import transition_products
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.random_model import psd_factor
 import numpy as np
+
+# Largest entry the moment maps may have: their squares (variances) stay far from overflow.
+MAGNITUDE_LIMIT = 1e100
 
 
 @dataclass(frozen=True)
@@ -98,21 +102,29 @@ class Moments:
         w = np.zeros((big_m, horizon, p, m))
         f = np.zeros((big_m, horizon, p, horizon, m))
         noise_map = np.zeros((big_m, horizon, n))
-        for i in range(big_m):
-            k = step[i]
-            gi = g_all[i]
-            e_x0[i] = gi @ phi[k, 0]
-            for j in range(k):
-                gphi = gi @ phi[k, j + 1]  # (n,)
-                noise_map[i, j] = gphi
-                e_u[i, j] = gphi @ b_mean[j]
-                w[i, j] = np.einsum('n,lnm->lm', gphi, basis[j])
-                f[i, j, :, j, :] = factors[j] @ w[i, j]
-        if scenario.noise_cov is None:
-            c = np.zeros(big_m)
-        else:
-            c = np.sqrt(np.maximum(np.einsum('ijn,jnq,ijq->i', noise_map, scenario.noise_cov,
-                                             noise_map), 0.0))
+        with np.errstate(over='ignore', invalid='ignore'):   # overflow is refused below
+            for i in range(big_m):
+                k = step[i]
+                gi = g_all[i]
+                e_x0[i] = gi @ phi[k, 0]
+                for j in range(k):
+                    gphi = gi @ phi[k, j + 1]  # (n,)
+                    noise_map[i, j] = gphi
+                    e_u[i, j] = gphi @ b_mean[j]
+                    w[i, j] = np.einsum('n,lnm->lm', gphi, basis[j])
+                    f[i, j, :, j, :] = factors[j] @ w[i, j]
+        with np.errstate(over='ignore', invalid='ignore'):
+            if scenario.noise_cov is None:
+                c = np.zeros(big_m)
+            else:
+                c = np.sqrt(np.maximum(np.einsum('ijn,jnq,ijq->i', noise_map, scenario.noise_cov,
+                                                 noise_map), 0.0))
+            largest = max((float(np.max(np.abs(x))) for x in (e_x0, e_u, f, c, noise_map)
+                           if x.size), default=0.0)
+        if not largest <= MAGNITUDE_LIMIT:
+            raise ConfigError('scenario', f'the moment maps reach {largest:g} (G Phi(k, j) B(j) '
+                              f'and its spread; the limit is {MAGNITUDE_LIMIT:g}): the dynamics '
+                              'blow up over the horizon, or the units are extreme')
         return cls(step, np.array(rows, dtype=int),
                    np.concatenate(hs) if hs else np.zeros(0), e_x0,
                    e_u.reshape(big_m, horizon * m), w, f.reshape(big_m, horizon * p, horizon * m),

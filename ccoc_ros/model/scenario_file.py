@@ -30,7 +30,8 @@ from typing import Any, Mapping
 
 from ccoc_ros.bounds import parse_bound
 from ccoc_ros.errors import ConfigError, DimensionError
-from ccoc_ros.model.dynamics import cwh_discrete, InputModel, Orbit
+from ccoc_ros.model.dynamics import cwh_discrete, growth, InputModel, Orbit
+from ccoc_ros.model.moments import MAGNITUDE_LIMIT
 from ccoc_ros.model.problem import AcsOptions, Cost, InputSet, InputSetKind, Scenario
 from ccoc_ros.model.random_model import (
     check_covariance, column_multipliers, covariance_model, Distribution)
@@ -254,6 +255,9 @@ def _dynamics(cfg: Mapping[str, Any], horizon: int) -> tuple[np.ndarray, np.ndar
                                 low=0.0, strict_low=True)
                   * finite_number(cfg['central_mass'], 'dynamics.central_mass', low=0.0,
                                   strict_low=True))
+            if not (np.isfinite(mu) and mu > 0):
+                raise ConfigError('dynamics.central_mass', f'gravitational_constant * '
+                                  f'central_mass = {mu:g}: out of the floating-point range')
         else:
             raise ConfigError(
                 'dynamics.mu',
@@ -293,6 +297,17 @@ def _dynamics(cfg: Mapping[str, Any], horizon: int) -> tuple[np.ndarray, np.ndar
         b = _per_step(cfg['B'], 'dynamics.B', (n, m), horizon)
         return a, b, period
     raise ConfigError('dynamics.model', f'unknown model {model!r}; expected cwh or linear')
+
+
+def _check_growth(a: np.ndarray, b: np.ndarray) -> None:
+    """Refuse dynamics whose transition products leave the range the moments can square."""
+    size = max(float(np.max(np.abs(b))) if b.size else 0.0, 1.0)
+    largest = growth(a, MAGNITUDE_LIMIT / size)
+    if not largest * size <= MAGNITUDE_LIMIT:
+        raise ConfigError('dynamics', f'the state-transition products Phi(k, 0) B reach '
+                          f'{largest * size:g} within the horizon (limit {MAGNITUDE_LIMIT:g}): '
+                          'the dynamics blow up; shorten the period or the horizon, or change '
+                          'the units')
 
 
 def _distributions(value: Any, where: str, m: int) -> list[Distribution]:
@@ -438,6 +453,7 @@ def _build(cfg: Mapping[str, Any]) -> Scenario:
     horizon = integer(cfg['horizon'], 'horizon', low=1)
     a, b_nominal, period = _dynamics(_mapping(cfg['dynamics'], 'dynamics'), horizon)
     n, m = b_nominal.shape[1], b_nominal.shape[2]
+    _check_growth(a, b_nominal)
     x0 = _array(cfg['initial_state'], 'initial_state', (n,))
     model = _random_model(_mapping(cfg['random_model'], 'random_model'), b_nominal)
     inputs = _inputs(_mapping(cfg['inputs'], 'inputs'), m)

@@ -20,10 +20,11 @@ Each case is refused with a one-line ConfigError.
 
 import os
 from pathlib import Path
+import time
 
 from ccoc_ros import load_scenario
 from ccoc_ros.errors import ConfigError
-from ccoc_ros.model.moments import Moments
+from ccoc_ros.model.moments import estimated_bytes, Moments
 from ccoc_ros.tools.paper import paper_config
 from ccoc_ros.validation import finite_number, Limits, load_yaml_file, parse_yaml
 import numpy as np
@@ -191,3 +192,40 @@ def test_a_linear_model_that_blows_up_is_refused():
     cfg['dynamics']['A'] = [[[0.0]]] + [[[1e10]]] * 39     # Phi(k, 0) = 0, Phi(40, 1) = 1e390
     with pytest.raises(ConfigError, match='scenario: the moment maps reach'):
         Moments.of(load_scenario(cfg))
+
+
+def test_the_memory_estimate_covers_the_moment_maps(gamma):
+    mo = Moments.of(gamma)
+    held = sum(x.nbytes for x in (mo.e_x0, mo.e_u, mo.w, mo.f, mo.noise_map))
+    estimate = estimated_bytes(gamma.horizon, gamma.n, gamma.m, gamma.model.dims[2],
+                               gamma.num_halfspaces)
+    assert held <= estimate <= 3 * held + 8 * 36 * 36
+
+
+def test_the_memory_limit_is_configurable():
+    cfg = paper_config('gamma')
+    cfg['horizon'] = 200
+    with pytest.raises(ConfigError, match='200 steps with n=6 and m=3 need at least'):
+        load_scenario(cfg, limits=Limits(memory_bytes=1 << 20))
+    cfg['targets'][1]['steps'] = list(range(1, 201))
+    with pytest.raises(ConfigError, match=r'scenario: 200 steps with n=6, m=3, p=3 and 2420 '):
+        load_scenario(cfg)
+    assert load_scenario(cfg, limits=Limits(memory_bytes=8 << 30)).horizon == 200
+
+
+def test_a_long_horizon_is_refused_at_once_or_loaded_in_linear_time():
+    cfg = paper_config('gamma')
+    cfg['horizon'] = 3000
+    start = time.perf_counter()
+    with pytest.raises(ConfigError, match='3000 steps with n=6 and m=3 need at least'):
+        load_scenario(cfg)
+    assert time.perf_counter() - start < 0.1
+    # One state, few half-spaces: 3000 steps fit the budget and load quickly.
+    one = {'horizon': 3000, 'dynamics': {'model': 'linear', 'A': [[1.0]], 'B': [[1.0]]},
+           'initial_state': [0.0], 'inputs': {'box': {'lower': [-1.0], 'upper': [1.0]}},
+           'random_model': {'type': 'column_multipliers',
+                            'per_step': [{'family': 'gamma', 'a': 100, 'scale': 0.01}] * 3000},
+           'targets': [{'steps': [3000], 'box': {'lower': [-5.0], 'upper': [5.0]}}]}
+    start = time.perf_counter()
+    assert load_scenario(one).horizon == 3000
+    assert time.perf_counter() - start < 2.0

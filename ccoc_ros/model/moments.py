@@ -40,6 +40,36 @@ import numpy as np
 MAGNITUDE_LIMIT = 1e100
 
 
+def estimated_bytes(horizon: int, n: int, m: int, p: int, halfspaces: int) -> int:
+    """
+    Size of the arrays a scenario of these dimensions needs: moment maps and random model.
+
+    Dominated by the std factor ``f`` (``M x N p x N m``) and the transition products
+    (``(N + 1)^2 n^2``); exact Python integers, so absurd sizes do not overflow.
+
+    Parameters
+    ----------
+    horizon : int
+        N.
+    n, m, p : int
+        State, input and random-coordinate dimensions.
+    halfspaces : int
+        M, over the whole horizon.
+
+    Returns
+    -------
+    int
+        Bytes (float64).
+
+    """
+    big_n, big_m = int(horizon), int(halfspaces)
+    floats = ((big_n + 1) ** 2 * n * n                 # transition products
+              + big_m * big_n * p * big_n * m          # f
+              + big_m * big_n * (p * m + m + n) + big_m * n   # w, e_u, noise_map, e_x0
+              + big_n * (p * n * m + p * p + p + 2 * n * m + n * n))   # model, A, B
+    return 8 * floats
+
+
 @dataclass(frozen=True)
 class Moments:
     """

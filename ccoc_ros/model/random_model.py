@@ -321,16 +321,16 @@ def column_multipliers(nominal: np.ndarray, rows: Sequence[int],
     mean = np.zeros((horizon, m))
     cov = np.zeros((horizon, m, m))
     samplers = []
-    cache: dict[Distribution, Any] = {}
+    cache: dict[Distribution, tuple[Any, float, float]] = {}
     for k in range(horizon):
         frozen = []
         for i, dist in enumerate(distributions[k]):
             if dist not in cache:
-                cache[dist] = dist.frozen(f'random_model.distribution[step {k}, column {i}]')
-            f = cache[dist]
+                f = dist.frozen(f'random_model.distribution[step {k}, column {i}]')
+                cache[dist] = (f, *(float(v) for v in f.stats(moments='mv')))
+            f, mean[k, i], cov[k, i, i] = cache[dist]
             frozen.append(f)
             basis[k, i, :, i] = nominal[k, :, i] * mask[:, 0]
-            mean[k, i], cov[k, i, i] = (float(v) for v in f.stats(moments='mv'))
         samplers.append(_scalar_sampler(frozen))
     flat = [d for step in distributions for d in step]
     return RandomControlMatrix(

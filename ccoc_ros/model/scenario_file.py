@@ -19,7 +19,9 @@ Configuration enters the package here only. Files are read by
 :func:`ccoc_ros.validation.load_yaml_file` (size, encoding, nesting, aliases, syntax: one line
 ``file:line:column: what``). Every field is checked, with YAML's own types (a number is never a
 quoted string); an error names the dotted field and what is accepted. Unknown keys are errors.
-See ``config/scenarios/paper_gamma.yaml`` for a complete, commented example.
+Before anything proportional to the horizon is allocated, the size of the moment maps is
+estimated against :attr:`~ccoc_ros.validation.Limits.memory_bytes`. See
+``config/scenarios/paper_gamma.yaml`` for a complete, commented example.
 """
 
 from __future__ import annotations
@@ -31,11 +33,12 @@ from typing import Any, Mapping
 from ccoc_ros.bounds import parse_bound
 from ccoc_ros.errors import ConfigError, DimensionError
 from ccoc_ros.model.dynamics import cwh_discrete, growth, InputModel, Orbit
-from ccoc_ros.model.moments import MAGNITUDE_LIMIT
+from ccoc_ros.model.moments import estimated_bytes, MAGNITUDE_LIMIT
 from ccoc_ros.model.problem import AcsOptions, Cost, InputSet, InputSetKind, Scenario
 from ccoc_ros.model.random_model import (
     check_covariance, column_multipliers, covariance_model, Distribution)
-from ccoc_ros.validation import finite_number, integer, Limits, load_yaml_file, shown
+from ccoc_ros.validation import (
+    finite_number, integer, LIMIT_VARIABLES, Limits, load_yaml_file, shown)
 import numpy as np
 from scipy.optimize import linprog
 
@@ -91,7 +94,7 @@ def load_scenario(source: str | os.PathLike[str] | Mapping[str, Any], *,
     source : path, shipped scenario name, or mapping
         YAML file, a name such as ``'paper_gamma'``, or the already-parsed mapping.
     limits : Limits, optional
-        File limits (default: :meth:`Limits.from_env`).
+        File and memory limits (default: :meth:`Limits.from_env`).
 
     Returns
     -------
@@ -111,7 +114,7 @@ def load_scenario(source: str | os.PathLike[str] | Mapping[str, Any], *,
     if not isinstance(cfg, Mapping):
         raise ConfigError('scenario', 'expected a mapping at the top level, got '
                           f'{_kind(cfg)}')
-    return _build(cfg)
+    return _build(cfg, limits)
 
 
 def _kind(value: Any) -> str:
@@ -240,7 +243,24 @@ def _depth(value: Any) -> int:
     return depth
 
 
-def _dynamics(cfg: Mapping[str, Any], horizon: int) -> tuple[np.ndarray, np.ndarray, float]:
+def _check_size(limits: Limits, horizon: int, n: int, m: int, p: int, halfspaces: int,
+                where: str) -> None:
+    """Refuse dimensions whose moment maps would not fit :attr:`Limits.memory_bytes`."""
+    need = estimated_bytes(horizon, n, m, p, halfspaces)
+    if need > limits.memory_bytes:
+        sizes = (f'n={n} and m={m} need at least' if where == 'horizon' else
+                 f'n={n}, m={m}, p={p} and {halfspaces} half-spaces need about')
+        raise ConfigError(where, f'{horizon} steps with {sizes} {_gib(need)} for the moment '
+                          f'maps, over the limit of {_gib(limits.memory_bytes)} '
+                          f'({LIMIT_VARIABLES["memory_bytes"]} changes it)')
+
+
+def _gib(size: int) -> str:
+    return f'{size / 2 ** 30:.3g} GiB'
+
+
+def _dynamics(cfg: Mapping[str, Any], horizon: int,
+              limits: Limits) -> tuple[np.ndarray, np.ndarray, float]:
     model = cfg.get('model', 'cwh')
     if model == 'cwh':
         _keys(cfg, {'model', 'mu', 'gravitational_constant', 'central_mass', 'radius', 'period',
@@ -276,6 +296,7 @@ def _dynamics(cfg: Mapping[str, Any], horizon: int) -> tuple[np.ndarray, np.ndar
                 f'unknown input model {cfg.get("input")!r}; expected '
                 'impulsive or zoh') from None
         a, b = cwh_discrete(Orbit(mu, radius).mean_motion, period, input_model)
+        _check_size(limits, horizon, 6, 3, 1, 1, 'horizon')
         return np.repeat(a[None], horizon, 0), np.repeat(b[None], horizon, 0), period
     if model == 'linear':
         _keys(cfg, {'model', 'A', 'B', 'period'}, 'dynamics')
@@ -293,6 +314,7 @@ def _dynamics(cfg: Mapping[str, Any], horizon: int) -> tuple[np.ndarray, np.ndar
         if m == 0:
             raise DimensionError('dynamics.B', 'has no columns (no input)')
         period = finite_number(cfg.get('period', 1.0), 'dynamics.period', low=0.0, strict_low=True)
+        _check_size(limits, horizon, n, m, 1, 1, 'horizon')
         a = _per_step(cfg['A'], 'dynamics.A', (n, n), horizon)
         b = _per_step(cfg['B'], 'dynamics.B', (n, m), horizon)
         return a, b, period
@@ -310,14 +332,31 @@ def _check_growth(a: np.ndarray, b: np.ndarray) -> None:
                           'the units')
 
 
-def _distributions(value: Any, where: str, m: int) -> list[Distribution]:
+def _distributions(value: Any, where: str, m: int,
+                   cache: dict[Any, Distribution]) -> list[Distribution]:
     if _is_list(value):
         if len(value) != m:
             raise DimensionError(
                 where, f'expected one distribution per input column ({m}), got {len(value)}')
-        return [Distribution.from_config(v, f'{where}[{i}]') for i, v in enumerate(value)]
-    dist = Distribution.from_config(value, where)
+        return [_distribution(v, f'{where}[{i}]', cache) for i, v in enumerate(value)]
+    dist = _distribution(value, where, cache)
     return [dist] * m
+
+
+def _distribution(value: Any, where: str, cache: dict[Any, Distribution]) -> Distribution:
+    """Validate one distribution, once per distinct entry (per_step repeats them)."""
+    if not isinstance(value, Mapping):
+        return Distribution.from_config(value, where)
+    key = tuple(sorted((repr(k), type(v).__name__, repr(v)) for k, v in value.items()))
+    if key not in cache:
+        cache[key] = Distribution.from_config(value, where)
+    return cache[key]
+
+
+def _model_dims(cfg: Mapping[str, Any], n: int, m: int) -> int:
+    """Random coordinates p of the model (1 for a type that is refused later)."""
+    kind = cfg.get('type')
+    return m if kind == 'column_multipliers' else n * m if kind == 'covariance' else 1
 
 
 def _random_model(cfg: Mapping[str, Any], nominal: np.ndarray):
@@ -330,17 +369,18 @@ def _random_model(cfg: Mapping[str, Any], nominal: np.ndarray):
                 isinstance(r, int) and not isinstance(r, bool) for r in rows):
             raise ConfigError('random_model.rows', f'expected a list of row indices, got '
                               f'{_kind(rows)}')
+        cache: dict[Any, Distribution] = {}
         if 'per_step' in cfg:
             steps = cfg['per_step']
             if not isinstance(steps, list) or len(steps) != horizon:
                 raise DimensionError(
                     'random_model.per_step',
                     f'expected a list of {horizon} distributions')
-            dists = [_distributions(s, f'random_model.per_step[{k}]', m)
+            dists = [_distributions(s, f'random_model.per_step[{k}]', m, cache)
                      for k, s in enumerate(steps)]
         elif 'distribution' in cfg:
-            dists = [_distributions(cfg['distribution'], 'random_model.distribution',
-                                    m)] * horizon
+            dists = [_distributions(cfg['distribution'], 'random_model.distribution', m,
+                                    cache)] * horizon
         else:
             raise ConfigError('random_model.distribution',
                               'missing; e.g. {family: gamma, a: 1000, scale: 0.001}')
@@ -388,12 +428,12 @@ def _inputs(cfg: Mapping[str, Any], m: int) -> InputSet:
     return InputSet(InputSetKind.NORM, bound=bound, order=orders[order])
 
 
-def _targets(value: Any, horizon: int,
-             n: int) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+def _target_entries(value: Any, horizon: int,
+                    n: int) -> list[tuple[list[int], np.ndarray, np.ndarray]]:
+    """Read the target entries: (steps, G, h) each, without the emptiness check."""
     if not isinstance(value, list) or not value:
         raise ConfigError('targets', 'expected a non-empty list of {steps, G, h} or {steps, box}')
-    g: list[list[np.ndarray]] = [[] for _ in range(horizon)]
-    h: list[list[np.ndarray]] = [[] for _ in range(horizon)]
+    entries = []
     for t, entry in enumerate(value):
         where = f'targets[{t}]'
         entry = _mapping(entry, where)
@@ -426,38 +466,58 @@ def _targets(value: Any, horizon: int,
                 raise ConfigError(f'{where}.G', 'has no rows')
             if np.any(np.all(gk == 0, axis=1)):
                 raise ConfigError(f'{where}.G', 'a row is all zeros')
+        entries.append((steps, gk, hk))
+    return entries
+
+
+def _targets(entries: list[tuple[list[int], np.ndarray, np.ndarray]], horizon: int,
+             n: int) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+    """Stack the entries per step; refuse a step whose polytope is empty (one LP per kind)."""
+    members: list[list[int]] = [[] for _ in range(horizon)]
+    for t, (steps, _, _) in enumerate(entries):
         for s in steps:
-            g[s - 1].append(gk)
-            h[s - 1].append(hk)
+            members[s - 1].append(t)
+    empty_n, empty_h = np.zeros((0, n)), np.zeros(0)
+    stacked: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
     g_out, h_out = [], []
     for k in range(horizon):
-        gk = np.concatenate(g[k]) if g[k] else np.zeros((0, n))
-        hk = np.concatenate(h[k]) if h[k] else np.zeros(0)
-        if gk.shape[0]:
-            res = linprog(np.zeros(n), A_ub=gk, b_ub=hk, bounds=[(None, None)] * n, method='highs')
-            if res.status == 2:
-                raise ConfigError(
-                    'targets',
-                    f'empty target set at step {k + 1}: no state satisfies all '
-                    'its half-spaces')
-        g_out.append(gk)
-        h_out.append(hk)
+        key = tuple(members[k])
+        if key not in stacked:
+            if not key:
+                stacked[key] = empty_n, empty_h
+            else:
+                gk = np.concatenate([entries[t][1] for t in key])
+                hk = np.concatenate([entries[t][2] for t in key])
+                res = linprog(np.zeros(n), A_ub=gk, b_ub=hk, bounds=[(None, None)] * n,
+                              method='highs')
+                if res.status == 2:
+                    raise ConfigError(
+                        'targets',
+                        f'empty target set at step {k + 1}: no state satisfies all '
+                        'its half-spaces')
+                stacked[key] = gk, hk
+        g_out.append(stacked[key][0])
+        h_out.append(stacked[key][1])
     return tuple(g_out), tuple(h_out)
 
 
-def _build(cfg: Mapping[str, Any]) -> Scenario:
+def _build(cfg: Mapping[str, Any], limits: Limits) -> Scenario:
     _keys(cfg, _TOP_KEYS, '')
     for key in _REQUIRED:
         if key not in cfg:
             raise ConfigError(key, 'missing (required)')
     horizon = integer(cfg['horizon'], 'horizon', low=1)
-    a, b_nominal, period = _dynamics(_mapping(cfg['dynamics'], 'dynamics'), horizon)
+    random_cfg = _mapping(cfg['random_model'], 'random_model')
+    a, b_nominal, period = _dynamics(_mapping(cfg['dynamics'], 'dynamics'), horizon, limits)
     n, m = b_nominal.shape[1], b_nominal.shape[2]
-    _check_growth(a, b_nominal)
     x0 = _array(cfg['initial_state'], 'initial_state', (n,))
-    model = _random_model(_mapping(cfg['random_model'], 'random_model'), b_nominal)
+    entries = _target_entries(cfg['targets'], horizon, n)
+    halfspaces = sum(len(steps) * g.shape[0] for steps, g, _ in entries)
+    _check_size(limits, horizon, n, m, _model_dims(random_cfg, n, m), halfspaces, 'scenario')
+    _check_growth(a, b_nominal)
+    model = _random_model(random_cfg, b_nominal)
     inputs = _inputs(_mapping(cfg['inputs'], 'inputs'), m)
-    g, h = _targets(cfg['targets'], horizon, n)
+    g, h = _targets(entries, horizon, n)
     noise = None
     if 'process_noise' in cfg:
         pn = _mapping(cfg['process_noise'], 'process_noise')

@@ -25,6 +25,7 @@ import time
 from ccoc_ros import load_scenario
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.moments import estimated_bytes, Moments
+from ccoc_ros.model.random_model import Distribution
 from ccoc_ros.tools.paper import paper_config
 from ccoc_ros.validation import finite_number, Limits, load_yaml_file, parse_yaml
 import numpy as np
@@ -229,3 +230,29 @@ def test_a_long_horizon_is_refused_at_once_or_loaded_in_linear_time():
     start = time.perf_counter()
     assert load_scenario(one).horizon == 3000
     assert time.perf_counter() - start < 2.0
+
+
+@pytest.mark.parametrize('family,params', [
+    ('studentized_range', {'k': 3, 'df': 10}), ('vonmises', {'kappa': 4}),
+    ('ksone', {'n': 1000}), ('gausshyper', {'a': 1, 'b': 1, 'c': 1, 'z': 1}),
+    ('kappa4', {'h': 0.1, 'k': 0.0}),
+])
+def test_families_scipy_integrates_slowly_are_refused_by_name(family, params):
+    start = time.perf_counter()
+    with pytest.raises(ConfigError, match=f'd.family: {family} is refused: scipy has no closed '):
+        Distribution.from_config({'family': family, **params}, 'd')
+    assert time.perf_counter() - start < 0.2
+
+
+def test_closed_form_families_and_their_parameters_are_checked():
+    for cfg in ({'family': 'gamma', 'a': 1000.0, 'scale': 0.001}, {'family': 't', 'df': 2.5},
+                {'family': 'truncexpon', 'b': 3.0}, {'family': 'loguniform', 'a': 1, 'b': 2}):
+        Distribution.from_config(cfg, 'd')
+    with pytest.raises(ConfigError, match=r'bad parameters for gamma \(a, loc, scale\)'):
+        Distribution.from_config({'family': 'gamma', 'df': 2}, 'd')
+    with pytest.raises(ConfigError, match='d.family: expected the name'):
+        Distribution.from_config({'family': ['gamma']}, 'd')
+    for cfg in ({'family': 'gamma', 'a': 1e300, 'scale': 1e300},
+                {'family': 'kappa4', 'h': -0.1, 'k': 0.1}):
+        with pytest.raises(ConfigError, match='a finite mean and a finite non-negative variance'):
+            Distribution.from_config(cfg, 'd')

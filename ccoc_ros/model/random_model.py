@@ -30,11 +30,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
+import warnings
 
 from ccoc_ros.errors import ConfigError, DimensionError
 from ccoc_ros.validation import finite_number
 import numpy as np
 import scipy.stats
+from scipy.stats._distn_infrastructure import rv_continuous
 
 Sampler = Callable[[np.random.Generator, int], np.ndarray]
 
@@ -42,6 +44,10 @@ _ALIASES = {'normal': 'norm', 'gaussian': 'norm', 'lognormal': 'lognorm', 'log_n
 # Families with a log-concave density for the parameters checked in _is_log_concave: sums of
 # independent such variables are unimodal (strong unimodality, Ibragimov 1956).
 _LOG_CONCAVE = {'norm', 'gamma', 'beta', 'uniform', 'laplace', 'expon', 'logistic', 'truncnorm'}
+# Families whose own moment code integrates numerically (studentized_range: a triple integral,
+# minutes for one variance).
+_SLOW_MOMENTS = {'studentized_range'}
+_SUGGESTION = 'gamma, beta, norm, uniform, lognorm, truncnorm'
 
 
 @dataclass(frozen=True)
@@ -112,12 +118,31 @@ class Distribution:
                               'scipy.stats family such as gamma, beta, norm, uniform, lognorm')
         try:
             frozen = family(**self.kwargs)
-            mean, var = (float(v) for v in frozen.stats(moments='mv'))
+            shapes = family._parse_args(**self.kwargs)[0]   # type: ignore[attr-defined]
         except (TypeError, ValueError) as exc:
-            raise ConfigError(where, f'bad parameters for {name}: {exc}') from exc
+            accepted = ', '.join([*(family.shapes or '').replace(',', ' ').split(), 'loc',
+                                  'scale'])
+            raise ConfigError(where, f'bad parameters for {name} ({accepted}): '
+                              f'{str(exc).replace("_parse_args() ", "")}') from exc
+        why = _slow_reason(family, shapes)
+        if why:
+            raise ConfigError(f'{where}.family', f'{name} is refused: scipy has no closed form '
+                              f'for {why} (seconds to minutes per call); use a family such as '
+                              f'{_SUGGESTION}')
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter('always')
+            try:
+                mean, var = (float(v) for v in frozen.stats(moments='mv'))
+            except (TypeError, ValueError, ArithmeticError) as exc:
+                raise ConfigError(where, f'bad parameters for {name}: {exc}') from exc
+        caught = [w for w in caught if not issubclass(
+            w.category, (DeprecationWarning, PendingDeprecationWarning, FutureWarning))]
         if not (np.isfinite(mean) and np.isfinite(var)) or var < 0:
             raise ConfigError(where, f'{name}{self.kwargs} has mean {mean} and variance {var}; '
                               'a finite mean and a finite non-negative variance are required')
+        if caught:
+            raise ConfigError(where, f'{name}{self.kwargs}: scipy warned while computing the '
+                              f'mean and variance ({" ".join(str(caught[0].message).split())})')
         return frozen
 
     @property
@@ -259,6 +284,38 @@ class RandomControlMatrix:
         return RandomControlMatrix(self.offset[start:], self.basis[start:], self.mean[start:],
                                    self.cov[start:], self.samplers[start:], self.gaussian,
                                    self.log_concave, self.description)
+
+
+def _slow_reason(family: Any, shapes: tuple[Any, ...]) -> str:
+    """
+    Say what scipy would compute numerically, slowly, for this family ('' if nothing).
+
+    The mean and variance are closed-form when the family's ``_stats`` gives both for these
+    shape parameters, or its ``_munp`` is its own (except :data:`_SLOW_MOMENTS`); sampling is
+    direct when the family has its own ``_rvs`` or ``_ppf`` (otherwise scipy inverts the cdf
+    numerically for every draw).
+    """
+    cls = type(family)
+    moments = False
+    if cls._stats is not rv_continuous._stats:
+        try:
+            with warnings.catch_warnings(), np.errstate(all='ignore'):
+                warnings.simplefilter('ignore')
+                if family._argcheck(*shapes):
+                    stats = (family._stats(*shapes, moments='mv') if family._stats_has_moments
+                             else family._stats(*shapes))
+                    moments = stats[0] is not None and stats[1] is not None
+                else:
+                    moments = True      # refused below for its parameters, quickly
+        except (TypeError, ValueError, ArithmeticError):
+            moments = True              # ditto: stats() reports the bad parameters
+    if not moments and cls._munp is not rv_continuous._munp:
+        moments = family.name not in _SLOW_MOMENTS
+    if not moments:
+        return 'its mean and variance, which it would integrate numerically'
+    if cls._rvs is rv_continuous._rvs and cls._ppf is rv_continuous._ppf:
+        return 'its quantile function, which it would invert numerically for every draw'
+    return ''
 
 
 def check_covariance(cov: np.ndarray, where: str) -> None:

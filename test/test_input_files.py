@@ -23,6 +23,7 @@ from pathlib import Path
 import time
 
 from ccoc_ros import load_scenario
+from ccoc_ros.analysis.montecarlo import check_samples, monte_carlo
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.moments import estimated_bytes, Moments
 from ccoc_ros.model.random_model import Distribution
@@ -256,3 +257,16 @@ def test_closed_form_families_and_their_parameters_are_checked():
                 {'family': 'kappa4', 'h': -0.1, 'k': 0.1}):
         with pytest.raises(ConfigError, match='a finite mean and a finite non-negative variance'):
             Distribution.from_config(cfg, 'd')
+
+
+def test_the_monte_carlo_budget(gamma):
+    with pytest.raises(ConfigError, match=r'samples: 1000000000000 trajectories of paper_gamma '
+                                          r'are 4.95e\+14 multiply-adds'):
+        check_samples(gamma, 10 ** 12)
+    assert check_samples(gamma, 202_020_202) == 202_020_202
+    with pytest.raises(ConfigError, match=r'at most 2020 \(CCOC_MAX_MC_WORK'):
+        check_samples(gamma, 10 ** 6, limits=Limits(mc_work=10 ** 6))
+    start = time.perf_counter()
+    with pytest.raises(ConfigError, match='samples: 1000000000000 trajectories'):
+        monte_carlo(gamma, np.zeros((5, 3)), samples=10 ** 12)
+    assert time.perf_counter() - start < 0.1

@@ -29,10 +29,11 @@ from ccoc_ros.analysis.stats import clopper_pearson
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.moments import Moments
 from ccoc_ros.model.problem import Scenario
-from ccoc_ros.validation import integer
+from ccoc_ros.validation import integer, LIMIT_VARIABLES, Limits
 import numpy as np
 
 _BATCH = 20000
+_BATCH_FLOATS = 1 << 23         # at most 64 MiB of draws and values per batch
 
 
 @dataclass(frozen=True)
@@ -66,6 +67,54 @@ class MonteCarloResult:
         """Return ``{samples, satisfaction, ci_low, ci_high}`` for JSON output."""
         return {'samples': self.samples, 'satisfaction': self.satisfaction,
                 'ci_low': self.ci_low, 'ci_high': self.ci_high}
+
+
+def _per_sample(scenario: Scenario) -> tuple[int, int]:
+    """Multiply-adds and floats of one sampled trajectory."""
+    horizon, big_m = scenario.horizon, scenario.num_halfspaces
+    p = scenario.model.dims[2]
+    noise = scenario.n if scenario.noise_cov is not None else 0
+    return horizon * (p + noise) * (big_m + 1), horizon * (p + noise) + 2 * big_m
+
+
+def check_samples(scenario: Scenario, samples: int, *, where: str = 'samples',
+                  limits: Limits | None = None) -> int:
+    """
+    Check a number of Monte Carlo trajectories against the work budget, before any is drawn.
+
+    The work is ``samples * N * p * (M + 1)`` multiply-adds (``p + n`` with process noise),
+    refused above :attr:`~ccoc_ros.validation.Limits.mc_work`.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The problem.
+    samples : int
+        Number of trajectories (>= 1).
+    where : str
+        Name of the setting in the message (``--mc`` on the command line).
+    limits : Limits, optional
+        Default: :meth:`Limits.from_env`.
+
+    Returns
+    -------
+    int
+        ``samples``.
+
+    Raises
+    ------
+    ConfigError
+
+    """
+    samples = integer(samples, where, low=1)
+    limits = Limits.from_env() if limits is None else limits
+    per, _ = _per_sample(scenario)
+    if samples * per > limits.mc_work:
+        raise ConfigError(where, f'{samples} trajectories of {scenario.name} are '
+                          f'{samples * per:.3g} multiply-adds, over the budget of '
+                          f'{limits.mc_work:.3g}: at most {max(limits.mc_work // per, 1)} '
+                          f'({LIMIT_VARIABLES["mc_work"]} changes the budget)')
+    return samples
 
 
 def draw(scenario: Scenario, rng: np.random.Generator,
@@ -138,7 +187,7 @@ def monte_carlo(scenario: Scenario, inputs: np.ndarray, *, samples: int = 100_00
     inputs : ndarray, shape (N, m)
         The open-loop plan.
     samples : int
-        Number of trajectories (>= 1).
+        Number of trajectories (>= 1), within the work budget (:func:`check_samples`).
     seed : int or None
         Seed of the random draws (None: fresh entropy).
     x0 : ndarray, shape (n,), optional
@@ -153,14 +202,15 @@ def monte_carlo(scenario: Scenario, inputs: np.ndarray, *, samples: int = 100_00
     MonteCarloResult
 
     """
+    samples = check_samples(scenario, samples)
     u, x0, moments = check_plan(scenario, inputs, x0, moments)
-    samples = integer(samples, 'samples', low=1)
     rng = np.random.default_rng(seed)
     ok = 0
     violations = np.zeros(moments.size)
     done = 0
+    batch = min(_BATCH, max(1, _BATCH_FLOATS // _per_sample(scenario)[1]))
     while done < samples:
-        count = min(_BATCH, samples - done)
+        count = min(batch, samples - done)
         xi, noise = draw(scenario, rng, count)
         g = moments.realised(u, x0, xi, noise)
         bad = g > moments.h

@@ -125,7 +125,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _solve(args: argparse.Namespace) -> int:
     from ccoc_ros import load_scenario, monte_carlo, solve
+    from ccoc_ros.analysis.montecarlo import check_samples
     sc = load_scenario(args.scenario)
+    if args.mc:     # before the solve: a budget that is too large fails at once
+        check_samples(sc, args.mc, where='--mc')
     sol = solve(
         sc,
         method=args.method,

@@ -15,11 +15,15 @@
 """
 Input files: the safe YAML reader, YAML's own types, ranges and budgets (issue 10, items 3, 7).
 
-Each case is refused with a one-line ConfigError.
+Every malformed class goes through ``ccoc solve`` as a subprocess and must exit 2 with one line
+on stderr, no traceback, in under 2 s; both nodes get the same through their ``scenario``
+parameter.
 """
 
 import os
 from pathlib import Path
+import subprocess
+import sys
 import time
 
 from ccoc_ros import load_scenario
@@ -43,6 +47,84 @@ def _bomb(width=9, levels=9):
     for i in range(1, levels):
         s = f'&a{i} [' + s + ', ' + ', '.join([f'*a{i - 1}'] * (width - 1)) + ']'
     return GAMMA.replace(X0, s)
+
+
+def _nested_lines(depth=1500):
+    return GAMMA + 'extra:\n' + ' [\n' * depth + ' ]\n' * depth
+
+
+# Malformed class -> (file content, extra arguments, text the one line must contain).
+CASES = {
+    'binary file': (bytes(range(256)) * 64, (), 'not UTF-8 text: byte 0x80'),
+    'UTF-16 text': (GAMMA.encode('utf-16'), (), '1:1: UTF-16 text'),
+    'invalid UTF-8': (GAMMA.replace('# Priore', '# Pri\udcffore', 1).encode(
+        'utf-8', 'surrogateescape'), (), ':1:6: not UTF-8 text: byte 0xff'),
+    'NUL byte': (GAMMA.replace('horizon: 5', 'horizon: 5\x00'), (), 'U+0000 is not allowed'),
+    'nesting 3,000 deep': (GAMMA + 'extra: ' + '[' * 3000 + ']' * 3000 + '\n', (),
+                           'nested deeper than 24 levels'),
+    'nesting over 3,000 lines': (_nested_lines(), (), 'nested deeper than 24 levels'),
+    'YAML syntax error': (GAMMA.replace('horizon: 5', 'horizon: [5'), (),
+                          ":13:14: not valid YAML: did not find expected ',' or ']'"),
+    'tab indentation': (GAMMA.replace('  model: cwh', '\tmodel: cwh'), (), ':6:1: not valid YAML'),
+    'duplicate key': (GAMMA.replace('horizon: 5', 'horizon: 5\nhorizon: 6'), (),
+                      ":13:1: duplicate key 'horizon'"),
+    'python tag': (GAMMA.replace('horizon: 5', 'horizon: !!python/name:os.system'), (),
+                   'tag !!python/name:os.system is not accepted'),
+    'alias bomb': (_bomb(), (), 'more than 1000000 nodes once aliases are expanded'),
+    'recursive alias': (GAMMA.replace(X0, '&r [*r]'), (), 'alias *r is inside its own anchor'),
+    '50 MB file': (GAMMA + ('#' * 79 + '\n') * (50 << 14), (), 'over the limit of 1048576'),
+    'not a mapping': ('- 1\n- 2\n', (), 'expected a mapping at the top level, got a list'),
+    'empty file': ('', (), 'expected a mapping at the top level, got nothing'),
+    'radius 1e-300': (GAMMA.replace('radius: 42164000.0', 'radius: 1.0e-300'), (),
+                      'dynamics.radius: mu = 3.96857e+14 and R0 = 1e-300'),
+    'period 1e300': (GAMMA.replace('period: 60.0', 'period: 1.0e+300'), (),
+                     'dynamics: the state-transition products'),
+    'horizon 10000': (GAMMA.replace('horizon: 5', 'horizon: 10000'), (),
+                      'horizon: 10000 steps with n=6 and m=3 need at least 29.1 GiB'),
+    'horizon 10**30': (GAMMA.replace('horizon: 5', 'horizon: ' + '1' + '0' * 30), (),
+                       'for the moment maps, over the limit of 1 GiB'),
+    'studentized_range': (GAMMA.replace('{family: gamma, a: 1000.0, scale: 0.001}',
+                                        '{family: studentized_range, k: 3, df: 10}'), (),
+                          'family: studentized_range is refused'),
+    'numeric strings': (GAMMA.replace(X0, "['11', '-4', '6', '0', '0', '0']"), (),
+                        "initial_state[0]: expected a number, got '11' (a string)"),
+    '--mc 10**12': (GAMMA, ('--mc', '1000000000000'), '--mc: 1000000000000 trajectories'),
+}
+
+
+def ccoc(*args, timeout=60):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    start = time.perf_counter()
+    run = subprocess.run([sys.executable, '-m', 'ccoc_ros.tools.cli', *args],
+                         capture_output=True, text=True, timeout=timeout, env=env, cwd=ROOT)
+    return run, time.perf_counter() - start
+
+
+@pytest.mark.parametrize('case', CASES)
+def test_ccoc_solve_refuses_in_one_line_under_two_seconds(tmp_path, case):
+    content, extra, match = CASES[case]
+    path = tmp_path / 'bad.yaml'
+    path.write_bytes(content if isinstance(content, bytes) else content.encode())
+    run, wall = ccoc('solve', str(path), *extra)
+    lines = run.stderr.splitlines()
+    assert run.returncode == 2, run.stderr[-2000:]
+    assert len(lines) == 1 and 'Traceback' not in run.stderr and run.stdout == ''
+    assert match in lines[0] and lines[0].startswith('ccoc: error: ')
+    assert wall < 2.0, wall
+
+
+@pytest.mark.parametrize('node', ['planner_node', 'sim_node'])
+def test_a_node_refuses_a_bad_scenario_parameter_in_one_line(tmp_path, node):
+    pytest.importorskip('rclpy')
+    path = tmp_path / 'bad.yaml'
+    path.write_text(GAMMA.replace('horizon: 5', 'horizon: [5'))
+    proc = subprocess.run([sys.executable, '-m', f'ccoc_ros.ros.{node}', '--ros-args', '-p',
+                           f'scenario:={path}'], capture_output=True, text=True, timeout=60,
+                          cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert proc.returncode == 2
+    assert proc.stderr.splitlines() == [
+        f"{path}:13:14: not valid YAML: did not find expected ',' or ']' (while parsing a flow "
+        'sequence started at 12:10)']
 
 
 # -- the reader ---------------------------------------------------------------------------------

@@ -159,6 +159,54 @@ def test_repeated_and_restarted_states(setup, gamma):
     assert planner.decisions == 2 and planner.rejected == {}
 
 
+def _fly(probe, ex, scenario, steps):
+    """Send the states of ``steps`` steps (each from the last command); return the states."""
+    xs = [scenario.x0]
+    for k in range(steps):
+        count = len(probe.commands)
+        probe.send(k * scenario.period, xs[-1])
+        assert spin_until(ex, lambda: len(probe.commands) == count + 1)
+        xs.append(scenario.tail(k).a[0] @ xs[-1]
+                  + scenario.tail(k).model.mean_matrix()[0]
+                  @ np.array([getattr(probe.commands[-1].vector, a) for a in 'xyz']))
+    return xs
+
+
+def test_a_rejected_state_stamped_0_keeps_the_risk_books(setup, gamma):
+    # A stale state stamped 0 is rejected: it must not start a new episode first (finding 2).
+    planner, probe, ex = setup
+    xs = _fly(probe, ex, gamma, 2)
+    spent = planner.planner.risk_spent
+    assert spent > 0.0 and planner.decisions == 2
+    probe.send(0.0, gamma.x0 + 0.5, clock=600.0)        # 600 s old by the node's clock
+    assert spin_until(ex, lambda: planner.rejected.get('stale', 0) == 1)
+    assert planner.planner.risk_spent == spent and planner.decisions == 2
+    probe.send(2 * gamma.period, xs[2])                  # the episode goes on
+    assert spin_until(ex, lambda: len(probe.commands) == 3)
+    assert planner.decisions == 3 and planner.planner.risk_spent >= spent
+    assert not planner.planner.history_lost and planner.last.certified
+    assert planner.last.risk_budget == pytest.approx(0.15 - planner.planner.risk_spent)
+
+
+@pytest.mark.parametrize('case', ['out_of_order', 'frame', 'non_finite', 'off_step'])
+def test_no_rejected_state_changes_the_planner(setup, gamma, case):
+    planner, probe, ex = setup
+    xs = _fly(probe, ex, gamma, 2)
+    before = (planner.planner.risk_spent, planner.decisions, planner._last_stamp,
+              planner._x.copy(), planner.last)
+    t, x, frame = {'out_of_order': (gamma.period, xs[1] + 1.0, 'chief_hill'),  # step 1 again
+                   'frame': (0.0, gamma.x0 + 1.0, 'map'),
+                   'non_finite': (0.0, [math.inf, 0, 0, 0, 0, 0], 'chief_hill'),
+                   'off_step': (30.0, gamma.x0, 'chief_hill')}[case]
+    why = {'off_step': 'stamp'}.get(case, case)
+    probe.send(t, x, frame=frame)
+    assert spin_until(ex, lambda: planner.rejected.get(why, 0) == 1)
+    after = (planner.planner.risk_spent, planner.decisions, planner._last_stamp,
+             planner._x.copy(), planner.last)
+    assert after[:3] == before[:3] and np.array_equal(after[3], before[3])
+    assert after[4] is before[4] and len(probe.commands) == 2
+
+
 def test_infeasible_state_gives_zero_thrust_and_error(setup):
     planner, probe, ex = setup
     probe.send(0.0, [60.0, 0.0, 25.0, 0.0, 0.0, 0.0])

@@ -176,10 +176,10 @@ class PlannerNode(Node):
             return None
         if t == self._last_stamp and self._last_command is not None and np.array_equal(x, self._x):
             return -1                                   # the same state again: answer again
-        if k == 0 and t <= self._last_stamp:
-            self.planner.reset()                        # a new episode starts
-            self._last_stamp = -math.inf
-        if t <= self._last_stamp:
+        # Every check comes before any change: a rejected state leaves the planner as it was
+        # (a stale state stamped 0 must not wipe the risk books of the episode in flight).
+        new_episode = k == 0 and t <= self._last_stamp
+        if t <= self._last_stamp and not new_episode:
             self._reject('out_of_order', f'stamp {t:.3f} s is not after {self._last_stamp:.3f} s')
             return None
         age = self.values['max_state_age']
@@ -187,9 +187,18 @@ class PlannerNode(Node):
         if age > 0.0 and now - t > age:
             self._reject('stale', f'state is {now - t:.1f} s old (max_state_age {age:g} s)')
             return None
+        if new_episode:
+            self._new_episode()                         # accepted: a new episode starts
         self._last_stamp = t
         self._x = x
         return k
+
+    def _new_episode(self) -> None:
+        """Forget the episode: risk books, last certified plan, last state and command."""
+        self.planner.reset()
+        self.last = None
+        self._last_stamp = -math.inf
+        self._last_command = None
 
     # -- the work ---------------------------------------------------------------------------
     def _on_state(self, msg: Odometry) -> None:

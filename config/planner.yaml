@@ -12,5 +12,7 @@ planner:
     max_iterations: 0            # 0: the scenario's
     solve_time_limit: 0.0        # s per solve; 0: none
     max_state_age: 90.0          # s of the node clock; 0: accept any age
+    max_position: 0.0            # m from the chief; 0: 10 x the initial distance + 1000 m
+    max_speed: 0.0               # m/s; 0: 10 x (initial speed + what the inputs can add) + 1 m/s
     frame_id: chief_hill
     report_file: ''

@@ -15,7 +15,8 @@
 """Receding-horizon planner (no ROS): risk accounting, fallbacks, validation."""
 
 from ccoc_ros import ConfigError, load_scenario
-from ccoc_ros.closed_loop.planner import Fallback, PlannerConfig, RecedingHorizonPlanner, RiskMode
+from ccoc_ros.closed_loop.planner import (
+    Fallback, PlannerConfig, RecedingHorizonPlanner, RiskMode, StateEnvelope)
 from ccoc_ros.closed_loop.simulator import Simulator
 from ccoc_ros.tools.paper import paper_config
 import numpy as np
@@ -121,3 +122,18 @@ def test_a_skipped_step_marks_the_history_lost(gamma):
     assert not p.history_lost
     p.make_step(2, gamma.mean_trajectory(first.plan)[2])     # the state of step 1 never came
     assert p.history_lost
+
+
+def test_the_state_envelope(gamma):
+    env = StateEnvelope.of(gamma)
+    assert env.max_position == pytest.approx(10 * np.linalg.norm(gamma.x0[:3]) + 1000.0)
+    # Impulsive inputs: the velocity rows of B are the identity, so the reach is N |u|max.
+    assert env.max_speed == pytest.approx(10 * (5 * np.sqrt(3) * 0.1) + 1.0, rel=1e-3)
+    assert env.violation(gamma.x0) == ''
+    assert 'max_position' in env.violation(np.array([1e300, 0, 0, 0, 0, 0]))
+    assert 'max_speed' in env.violation(np.array([0, 0, 0, 0, -1e300, 1e300]))
+    assert StateEnvelope.of(gamma, max_position=5.0).violation(gamma.x0).startswith('|position|')
+    assert StateEnvelope.of(gamma, max_speed=2.0).max_position == env.max_position
+    for bad in (0.0, -1.0, float('nan'), float('inf')):
+        with pytest.raises(ConfigError):
+            StateEnvelope(bad, 1.0)

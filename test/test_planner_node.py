@@ -114,7 +114,8 @@ def test_command_path_markers_and_diagnostics(setup, gamma):
 
 @pytest.mark.parametrize('case,why', [
     ('nan', 'non_finite'), ('frame', 'frame'), ('stale', 'stale'), ('final', 'after_final_step'),
-    ('off_step', 'stamp'), ('out_of_order', 'out_of_order')])
+    ('off_step', 'stamp'), ('out_of_order', 'out_of_order'), ('far', 'envelope'),
+    ('fast', 'envelope')])
 def test_bad_states_are_rejected_and_counted(setup, gamma, case, why):
     planner, probe, ex = setup
     x = gamma.x0.copy()
@@ -129,6 +130,9 @@ def test_bad_states_are_rejected_and_counted(setup, gamma, case, why):
         probe.send(300.0, x)
     elif case == 'off_step':
         probe.send(30.0, x)
+    elif case in ('far', 'fast'):
+        x[0 if case == 'far' else 4] = 1e300       # finite, but no state of this scenario
+        probe.send(0.0, x)
     else:
         probe.send(120.0, gamma.mean_trajectory(np.zeros((5, 3)))[2])
         assert spin_until(ex, lambda: len(probe.commands) == 1)
@@ -205,6 +209,26 @@ def test_no_rejected_state_changes_the_planner(setup, gamma, case):
              planner._x.copy(), planner.last)
     assert after[:3] == before[:3] and np.array_equal(after[3], before[3])
     assert after[4] is before[4] and len(probe.commands) == 2
+
+
+def test_the_state_envelope_is_a_parameter(setup, gamma):
+    planner, probe, ex = setup
+    derived = planner.envelope
+    assert derived.max_position == pytest.approx(10 * np.linalg.norm(gamma.x0[:3]) + 1000)
+    assert 1.0 < derived.max_speed < 100.0
+    far = [60.0, 0.0, 25.0, 0.0, 0.0, 0.0]        # 65 m away: inside the derived envelope
+    assert planner.set_parameters([Parameter('max_position', value=50.0)])[0].successful
+    probe.send(0.0, far)
+    assert spin_until(ex, lambda: planner.rejected.get('envelope', 0) == 1)
+    assert planner.decisions == 0 and not probe.commands
+    for bad in (-1.0, math.nan, math.inf):
+        assert not planner.set_parameters([Parameter('max_speed', value=bad)])[0].successful
+    assert planner.envelope.max_position == 50.0 and planner.envelope.max_speed == \
+        derived.max_speed
+    assert planner.set_parameters([Parameter('max_position', value=0.0)])[0].successful
+    assert planner.envelope == derived                  # 0: derived from the scenario again
+    probe.send(0.0, far)
+    assert spin_until(ex, lambda: planner.decisions == 1)
 
 
 def test_infeasible_state_gives_zero_thrust_and_error(setup):

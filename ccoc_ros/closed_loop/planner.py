@@ -25,17 +25,21 @@ and the plan made at step ``k`` gets ``alpha - sum_{s <= k} r_s`` for steps ``k+
 risks given to the steps actually flown then add up to at most ``alpha`` over the closed loop,
 which is the budget of the joint constraint (Boole's inequality across the re-plans).
 ``RiskMode.FRESH`` gives every re-plan the full ``alpha`` (the per-plan guarantee only).
+
+:class:`StateEnvelope` tells plausible states from broken inputs (a position of ``1e300`` m) so
+that a caller can refuse them before they reach the solver.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 import enum
+import math
 import time
 
 from ccoc_ros.bounds import names as bound_names, parse_bound
 from ccoc_ros.errors import CcocError, ConfigError
-from ccoc_ros.model.problem import Scenario
+from ccoc_ros.model.problem import InputSetKind, Scenario
 from ccoc_ros.solvers.compiled import compile_problem, CompiledProblem
 from ccoc_ros.solvers.result import (
     Allocation, Method, parse_allocation, parse_method, Solution)
@@ -112,6 +116,111 @@ class PlannerConfig:
             integer(self.max_iterations, 'max_iterations', low=1)
         if self.time_limit is not None:
             finite_number(self.time_limit, 'time_limit', low=0.0, strict_low=True)
+
+
+#: Derived envelope: ``POSITION_FACTOR * ||p(0)|| + POSITION_MARGIN`` metres, and
+#: ``SPEED_FACTOR * (||v(0)|| + reach) + SPEED_MARGIN`` m/s with ``reach`` the speed the inputs
+#: can add over the horizon.
+POSITION_FACTOR, POSITION_MARGIN = 10.0, 1000.0
+SPEED_FACTOR, SPEED_MARGIN = 10.0, 1.0
+
+
+@dataclass(frozen=True)
+class StateEnvelope:
+    """
+    The states a planner accepts as plausible: bounds on the norms of position and velocity.
+
+    ``||position|| <= max_position`` and ``||velocity|| <= max_speed``. A state outside is not
+    a hard problem to solve but a broken input (a sensor fault, a unit error, ``1e300``): it is
+    refused instead of being handed to the solver. States are ``(position, velocity)``, the
+    first and second halves of ``x`` (the Hill frame of the nodes: m and m/s).
+
+    Parameters
+    ----------
+    max_position : float
+        Largest Euclidean norm of the position (m), > 0.
+    max_speed : float
+        Largest Euclidean norm of the velocity (m/s), > 0.
+
+    """
+
+    max_position: float
+    max_speed: float
+
+    def __post_init__(self) -> None:
+        finite_number(self.max_position, 'max_position', low=0.0, strict_low=True)
+        finite_number(self.max_speed, 'max_speed', low=0.0, strict_low=True)
+
+    @classmethod
+    def of(cls, scenario: Scenario, max_position: float | None = None,
+           max_speed: float | None = None) -> 'StateEnvelope':
+        """
+        Build the envelope of a scenario; a bound not given is derived from it.
+
+        ``max_position`` defaults to ``10 ||p(0)|| + 1000`` m (a multiple of the initial
+        distance plus a margin); ``max_speed`` to ``10 (||v(0)|| + reach) + 1`` m/s, where
+        ``reach = sum_k ||E[B(k)]_v|| max_{u in U} ||u||`` is the most speed the admissible
+        inputs can add over the horizon (``_v`` the velocity rows, ``||.||`` the spectral norm).
+
+        Parameters
+        ----------
+        scenario : Scenario
+            The problem (its initial state, input set and mean control matrices).
+        max_position : float, optional
+            Position bound, m (default: derived).
+        max_speed : float, optional
+            Speed bound, m/s (default: derived).
+
+        Returns
+        -------
+        StateEnvelope
+
+        """
+        half = scenario.n // 2
+        x0 = scenario.x0
+        if max_position is None:
+            max_position = POSITION_FACTOR * float(np.linalg.norm(x0[:half])) + POSITION_MARGIN
+        if max_speed is None:
+            b_mean = scenario.model.mean_matrix()
+            reach = _largest_input(scenario) * sum(
+                float(np.linalg.norm(b[half:], 2)) for b in b_mean)
+            max_speed = SPEED_FACTOR * (float(np.linalg.norm(x0[half:])) + reach) + SPEED_MARGIN
+        return cls(float(max_position), float(max_speed))
+
+    def violation(self, x: np.ndarray) -> str:
+        """
+        Say why ``x`` lies outside the envelope ('' when it lies inside).
+
+        Parameters
+        ----------
+        x : ndarray, shape (n,)
+            A finite state.
+
+        Returns
+        -------
+        str
+
+        """
+        x = np.asarray(x, dtype=float)
+        half = x.size // 2
+        # hypot does not overflow where the sum of squares would (positions of 1e300).
+        position, speed = math.hypot(*x[:half]), math.hypot(*x[half:])
+        if not position <= self.max_position:
+            return f'|position| {position:.6g} m > max_position {self.max_position:.6g} m'
+        if not speed <= self.max_speed:
+            return f'|velocity| {speed:.6g} m/s > max_speed {self.max_speed:.6g} m/s'
+        return ''
+
+
+def _largest_input(scenario: Scenario) -> float:
+    """Largest Euclidean norm of an admissible input."""
+    inputs = scenario.inputs
+    if inputs.kind is InputSetKind.BOX:
+        lower, upper = inputs.box()
+        return float(np.linalg.norm(np.maximum(np.abs(lower), np.abs(upper))))
+    if inputs.order == np.inf:
+        return float(inputs.bound * math.sqrt(scenario.m))
+    return float(inputs.bound)          # l1 and l2 balls: the bound itself
 
 
 @dataclass(frozen=True)

@@ -39,7 +39,8 @@ import sys
 import time
 
 from ccoc_ros.bounds import names as bound_names
-from ccoc_ros.closed_loop.planner import PlannerConfig, PlanStep, RecedingHorizonPlanner
+from ccoc_ros.closed_loop.planner import (
+    PlannerConfig, PlanStep, RecedingHorizonPlanner, StateEnvelope)
 from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.model.scenario_file import load_scenario
 from ccoc_ros.ros import topics
@@ -65,6 +66,11 @@ PARAMS = [
     Param('solve_time_limit', 0.0, 'ACS wall-time budget per solve, s; 0 for none', 0.0, 60.0),
     Param('max_state_age', 90.0, 'Reject states older than this on the node clock, s; 0 off',
           0.0, 1e6),
+    Param('max_position', 0.0, 'Reject states farther than this from the chief, m; 0: '
+          "10 x the scenario's initial distance + 1000 m", 0.0, 1e12),
+    Param('max_speed', 0.0, 'Reject states faster than this relative to the chief, m/s; 0: '
+          "10 x (the scenario's initial speed + the speed its inputs can add) + 1 m/s",
+          0.0, 1e9),
     Param('frame_id', 'chief_hill', "The chief's Hill frame of states and commands",
           read_only=True),
     Param('report_file', '', 'Append one JSON line per decision to this file; empty for none',
@@ -73,6 +79,8 @@ PARAMS = [
 ]
 _CONFIG_PARAMS = ('method', 'allocation', 'alpha', 'risk_mode', 'max_iterations',
                   'solve_time_limit')
+# Checks of the input that can change at run time.
+_CHECK_PARAMS = ('max_state_age', 'max_position', 'max_speed')
 
 
 def _config(values: dict) -> PlannerConfig:
@@ -80,6 +88,12 @@ def _config(values: dict) -> PlannerConfig:
                          alpha=values['alpha'] or None, risk_mode=values['risk_mode'],
                          max_iterations=values['max_iterations'] or None,
                          time_limit=values['solve_time_limit'] or None)
+
+
+def _envelope(scenario, values: dict) -> StateEnvelope:
+    """Build the state envelope of the parameters (0: derived from the scenario)."""
+    return StateEnvelope.of(scenario, max_position=values['max_position'] or None,
+                            max_speed=values['max_speed'] or None)
 
 
 class PlannerNode(Node):
@@ -100,6 +114,7 @@ class PlannerNode(Node):
         self.scenario = load_scenario(self.values['scenario'])
         check_hill_frame(self.scenario)
         self.config = _config(self.values)
+        self.envelope = _envelope(self.scenario, self.values)
         start = time.perf_counter()
         self.planner = RecedingHorizonPlanner(self.scenario, self.config)   # compiles now
         self.compile_s = time.perf_counter() - start
@@ -125,13 +140,14 @@ class PlannerNode(Node):
         self.get_logger().info(
             f'planner ready: {self.scenario.name}, N={self.scenario.horizon}, '
             f'{self.config.method.value}/{self.config.allocation.value}, '
-            f'alpha={self.planner.alpha:g}, compiled in {self.compile_s * 1e3:.0f} ms')
+            f'alpha={self.planner.alpha:g}, envelope |p| <= {self.envelope.max_position:.6g} m, '
+            f'|v| <= {self.envelope.max_speed:.6g} m/s, compiled in {self.compile_s * 1e3:.0f} ms')
 
     # -- parameters -------------------------------------------------------------------------
     def _on_set(self, params) -> SetParametersResult:
         values = dict(self.values)
         for p in params:
-            if p.name in _CONFIG_PARAMS or p.name == 'max_state_age':
+            if p.name in _CONFIG_PARAMS or p.name in _CHECK_PARAMS:
                 values[p.name] = p.value
             elif p.name == 'use_sim_time':
                 continue
@@ -141,11 +157,13 @@ class PlannerNode(Node):
                     'restart the node to change it'))
         try:
             config = _config(values)
+            envelope = _envelope(self.scenario, values)
             self.planner.reconfigure(config)      # keeps the episode's risk accounting
         except (CcocError, ValueError, TypeError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         self.values = values
         self.config = config
+        self.envelope = envelope
         return SetParametersResult(successful=True)
 
     # -- input checks -----------------------------------------------------------------------
@@ -163,6 +181,10 @@ class PlannerNode(Node):
         x = np.array([p.x, p.y, p.z, v.x, v.y, v.z], dtype=float)
         if not np.all(np.isfinite(x)):
             self._reject('non_finite', 'position or velocity is NaN or Inf')
+            return None
+        outside = self.envelope.violation(x)
+        if outside:
+            self._reject('envelope', f'{outside} (outside the state envelope)')
             return None
         t = from_stamp(msg.header.stamp)
         period = self.scenario.period

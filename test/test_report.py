@@ -17,8 +17,10 @@
 import json
 import os
 from pathlib import Path
+import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -83,3 +85,32 @@ def test_report_of_a_foreign_file_is_a_clear_error(tmp_path):
     fixture = shared_fixture('fixtures', 'rosbag2', 'talker', 'talker.mcap')
     run = ccoc('report', str(fixture), '--out', str(tmp_path))
     assert run.returncode == 2 and 'not a sim_node log' in run.stderr
+
+
+def test_report_of_a_run_cut_by_sigterm_counts_applied_steps_only(tmp_path):
+    # Real time: the planner's decision for a step is logged at once, its command is applied one
+    # period later. A SIGTERM in between leaves a decision that was never flown (finding 5).
+    from ccoc_ros.tools.report import load_run, summary, write_report
+    from test_node_processes import start, stop, wait_for_line
+    log, decisions = tmp_path / 'log.mcap', tmp_path / 'planner.jsonl'
+    planner = start('planner_node', 'use_sim_time:=true', f'report_file:={decisions}')
+    sim = None
+    try:
+        wait_for_line(planner, 'planner ready')
+        sim = start('sim_node', 'mode:=realtime', 'real_time_factor:=30.0', f'log_file:={log}')
+        end = time.monotonic() + 60
+        while time.monotonic() < end and not (
+                decisions.exists() and len(decisions.read_text().splitlines()) >= 3):
+            time.sleep(0.02)
+        time.sleep(0.3)                  # step 2 decided and logged, not applied (2 s period)
+        assert stop(sim, signal.SIGTERM) == 0
+    finally:
+        for proc in (sim, planner):
+            if proc is not None and proc.poll() is None:
+                stop(proc)
+    run = load_run(log)
+    assert run.steps == 2 and max(run.diagnostics) == 2    # a decision of a step not flown
+    data = summary(run)
+    assert data['certified_steps'] == 2 and data['steps'] == 2
+    write_report(run, tmp_path / 'report')
+    assert '- certified steps: 2 of 2' in (tmp_path / 'report' / 'report.md').read_text()

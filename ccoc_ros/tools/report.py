@@ -57,7 +57,8 @@ class RunLog:
     multipliers : ndarray, shape (K, p)
         Sampled coordinates of ``B(k)``.
     diagnostics : dict
-        Step -> the planner's diagnostic values for that step.
+        Step -> the planner's diagnostic values for that step (a log cut short may hold the
+        decision of a step that was never applied).
     audit_error : float
         Largest one-step residual between logged states and the dynamics driven by the logged
         multipliers and inputs (m, m/s); zero without process noise.
@@ -223,10 +224,26 @@ def replan(run: RunLog, config=None, tol: float = 1e-7) -> list[dict[str, Any]]:
 
 
 def summary(run: RunLog) -> dict[str, Any]:
-    """Summarise a run: steps, fuel, delta-v per axis, constraint status, solve statistics."""
-    solve = [float(d['solve_time_ms']) for d in run.diagnostics.values()
-             if d.get('solve_time_ms')]
-    certified = sum(d.get('certified') == 'true' for d in run.diagnostics.values())
+    """
+    Summarise a run: steps, fuel, delta-v per axis, constraint status, solve statistics.
+
+    Certified steps and solve times count the steps flown only (those whose command was
+    applied): a log cut short (SIGTERM) may hold the planner's decision for a step the
+    simulator never applied.
+
+    Parameters
+    ----------
+    run : RunLog
+        The decoded log.
+
+    Returns
+    -------
+    dict
+
+    """
+    flown = [run.diagnostics[k] for k in range(run.steps) if k in run.diagnostics]
+    solve = [float(d['solve_time_ms']) for d in flown if d.get('solve_time_ms')]
+    certified = sum(d.get('certified') == 'true' for d in flown)
     return {
         'scenario': run.scenario.name, 'steps': run.steps, 'success': run.success,
         'docked': bool(run.steps == run.scenario.horizon and run.held and all(run.held[-1])),

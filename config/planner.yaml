@@ -16,3 +16,4 @@ planner:
     max_speed: 0.0               # m/s; 0: 10 x (initial speed + what the inputs can add) + 1 m/s
     frame_id: chief_hill
     report_file: ''
+    autostart: true              # configure and activate at start-up; false: wait for change_state

@@ -22,6 +22,8 @@ from ccoc_ros.ros.sim_node import SimNode
 from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState, GetState
 from nav_msgs.msg import Odometry, Path
 import numpy as np
 import pytest
@@ -29,6 +31,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 
@@ -40,6 +43,7 @@ class Probe:
         self.state = self.node.create_publisher(Odometry, '/deputy/odom', RELIABLE)
         self.clock = self.node.create_publisher(Clock, '/clock', 10)
         self.commands, self.diagnostics, self.paths, self.markers = [], [], [], []
+        self.clients = {}
         self.node.create_subscription(Vector3Stamped, '/deputy/cmd_dv', self.commands.append,
                                       RELIABLE)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics.append,
@@ -47,6 +51,47 @@ class Probe:
         self.node.create_subscription(Path, '/planner/path', self.paths.append, RELIABLE)
         self.node.create_subscription(MarkerArray, '/planner/targets', self.markers.append,
                                       LATCHED)
+
+    def call(self, ex, name, srv_type, request, attempts=1, timeout=60.0):
+        """Call one of the planner's services over DDS and return the response."""
+        client = self.clients.get(name)
+        if client is None:
+            client = self.clients[name] = self.node.create_client(srv_type, name)
+        assert spin_until(ex, client.service_is_ready)
+        for _ in range(attempts):
+            future = client.call_async(request)
+            if spin_until(ex, future.done, timeout=timeout):
+                return future.result()
+            client.remove_pending_request(future)
+        raise AssertionError(f'no answer from {name}')
+
+    def lifecycle(self, ex):
+        """
+        Ask /planner/get_state for the planner's state label.
+
+        Asked again when unanswered: a planner of an earlier test of this process may still be
+        in the graph, so that the client is ready before the planner of this test is matched
+        (the request then goes to the old one only). Asking again is harmless for a query.
+        """
+        reply = self.call(ex, '/planner/get_state', GetState, GetState.Request(), attempts=10,
+                          timeout=3.0)
+        return reply.current_state.label
+
+    def transition(self, ex, transition_id):
+        """Request a transition through /planner/change_state; return its success."""
+        request = ChangeState.Request(transition=Transition(id=transition_id))
+        return self.call(ex, '/planner/change_state', ChangeState, request).success
+
+    def reset(self, ex):
+        """Ask for a new episode through /planner/reset, a std_srvs/Trigger."""
+        return self.call(ex, '/planner/reset', Trigger, Trigger.Request())
+
+    def last_diagnostic(self):
+        """Return the values (with level and message) of the planner's last diagnostic."""
+        status = [d for d in self.diagnostics if d.status[0].name == 'ccoc_ros/planner'][-1]
+        values = {kv.key: kv.value for kv in status.status[0].values}
+        return {**values, 'message': status.status[0].message,
+                'level': int.from_bytes(status.status[0].level, 'little')}
 
     def send(self, t, x, frame='chief_hill', clock=None):
         self.clock.publish(Clock(clock=to_stamp(t if clock is None else clock)))
@@ -276,3 +321,183 @@ def test_bad_parameter_at_start_is_a_clear_error(ros_context):
     with pytest.raises(ConfigError, match='no scenario file'):
         PlannerNode(context=ros_context, parameter_overrides=[
             Parameter('scenario', value='nowhere.yaml')])
+
+
+# -- the managed lifecycle, driven through the standard services from another node ----------
+
+@pytest.fixture
+def managed(ros_context):
+    planner = PlannerNode(context=ros_context, parameter_overrides=[
+        Parameter('use_sim_time', value=True), Parameter('autostart', value=False)])
+    probe = Probe(ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(planner)
+    ex.add_node(probe.node)
+    yield planner, probe, ex
+    ex.shutdown()
+    planner.destroy_node()
+    probe.node.destroy_node()
+
+
+def _wait(ex, seconds=0.3):
+    spin_until(ex, lambda: False, timeout=seconds)
+
+
+def test_lifecycle_transitions(managed, gamma):
+    planner, probe, ex = managed
+    # Unconfigured: nothing loaded, nothing to command with, no state subscription.
+    assert probe.lifecycle(ex) == 'unconfigured'
+    assert planner.planner is None and planner.cmd_pub is None and planner.state_sub is None
+    assert not probe.transition(ex, Transition.TRANSITION_ACTIVATE)      # not from here
+    assert probe.lifecycle(ex) == 'unconfigured'
+    reply = probe.reset(ex)
+    assert not reply.success and 'unconfigured' in reply.message
+    # configure: scenario loaded and compiled; inactive states get diagnostics, no command.
+    assert probe.transition(ex, Transition.TRANSITION_CONFIGURE)
+    assert probe.lifecycle(ex) == 'inactive' and planner.planner is not None
+    assert spin_until(ex, lambda: probe.state.get_subscription_count() > 0
+                      and probe.node.count_publishers('/deputy/cmd_dv') > 0 and probe.markers)
+    probe.send(0.0, gamma.x0)
+    assert spin_until(ex, lambda: planner.ignored == 1)
+    _wait(ex)
+    assert not probe.commands and planner.decisions == 0
+    diag = probe.last_diagnostic()
+    assert diag['lifecycle'] == 'inactive' and 'not commanding' in diag['message']
+    # activate: states are answered.
+    assert probe.transition(ex, Transition.TRANSITION_ACTIVATE)
+    assert probe.lifecycle(ex) == 'active'
+    xs = _fly(probe, ex, gamma, 2)
+    spent = planner.planner.risk_spent
+    assert spent > 0 and planner.decisions == 2
+    # deactivate: says so, and commands nothing, not even the answer to a repeated state.
+    assert probe.transition(ex, Transition.TRANSITION_DEACTIVATE)
+    assert probe.lifecycle(ex) == 'inactive'
+    assert spin_until(ex, lambda: probe.diagnostics and probe.last_diagnostic()['message']
+                      == 'deactivated: not commanding')
+    assert probe.last_diagnostic()['lifecycle'] == 'inactive'
+    probe.send(gamma.period, xs[1])                   # step 1 again: answered when active
+    probe.send(2 * gamma.period, xs[2])
+    assert spin_until(ex, lambda: planner.ignored == 3)
+    _wait(ex, 0.5)
+    assert len(probe.commands) == 2 and len(probe.paths) == 2 and planner.decisions == 2
+    assert planner.planner.risk_spent == spent                           # the books are kept
+    # activate again: the episode goes on where it was.
+    assert probe.transition(ex, Transition.TRANSITION_ACTIVATE)
+    probe.send(2 * gamma.period, xs[2])
+    assert spin_until(ex, lambda: len(probe.commands) == 3)
+    assert planner.last.step == 2 and planner.last.risk_spent >= spent
+    assert not planner.planner.history_lost
+    # cleanup: back to unconfigured, the entities configure made are gone.
+    assert not probe.transition(ex, Transition.TRANSITION_CLEANUP)       # not while active
+    assert probe.transition(ex, Transition.TRANSITION_DEACTIVATE)
+    assert probe.transition(ex, Transition.TRANSITION_CLEANUP)
+    assert probe.lifecycle(ex) == 'unconfigured'
+    assert planner.planner is None and planner.cmd_pub is None and planner.state_sub is None
+    assert spin_until(ex, lambda: probe.node.count_publishers('/deputy/cmd_dv') == 0)
+    # configure again: a fresh planner.
+    assert probe.transition(ex, Transition.TRANSITION_CONFIGURE)
+    assert planner.decisions == 0 and planner.planner.risk_spent == 0.0
+    # shutdown: finalized; the node then says it is finished (its process exits).
+    assert probe.transition(ex, Transition.TRANSITION_INACTIVE_SHUTDOWN)
+    assert probe.lifecycle(ex) == 'finalized'
+    assert spin_until(ex, lambda: planner.finished, timeout=5)
+
+
+def test_a_deactivated_planner_commands_nothing_to_the_simulator(ros_context, tmp_path):
+    planner = PlannerNode(context=ros_context,
+                          parameter_overrides=[Parameter('use_sim_time', value=True)])
+    probe = Probe(ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(planner)
+    ex.add_node(probe.node)
+    try:
+        assert probe.lifecycle(ex) == 'active'                           # autostart
+        assert probe.transition(ex, Transition.TRANSITION_DEACTIVATE)
+        sim = SimNode(context=ros_context, parameter_overrides=[
+            Parameter('log_file', value='none'), Parameter('command_timeout', value=0.3),
+            Parameter('resend_interval', value=0.1)])
+        ex.add_node(sim)
+        assert spin_until(ex, lambda: sim.finished, timeout=60)
+        res = sim.results[0]
+        assert sim.received['command'] == 0 and not probe.commands
+        assert all(s['timed_out'] for s in res['per_step']) and res['steps'] == 5
+        assert planner.decisions == 0 and planner.ignored >= 5
+        assert 'not commanding' in probe.last_diagnostic()['message']
+        ex.remove_node(sim)
+        sim.destroy_node()
+    finally:
+        ex.shutdown()
+        planner.destroy_node()
+        probe.node.destroy_node()
+
+
+def test_reset_service_starts_a_new_episode(setup, gamma):
+    planner, probe, ex = setup
+    probe.send(0.0, gamma.x0)
+    assert spin_until(ex, lambda: len(probe.commands) == 1)
+    probe.send(0.0, gamma.x0)                 # the same state again: the same answer
+    assert spin_until(ex, lambda: len(probe.commands) == 2) and planner.decisions == 1
+    reply = probe.reset(ex)
+    assert reply.success and 'new episode' in reply.message
+    probe.send(0.0, gamma.x0)                 # after a reset: planned again, from scratch
+    assert spin_until(ex, lambda: len(probe.commands) == 3) and planner.decisions == 2
+    xs = _fly(probe, ex, gamma, 2)            # step 0 again (the same answer), then step 1
+    spent = planner.planner.risk_spent
+    assert spent > 0 and planner.decisions == 3
+    reply = probe.reset(ex)
+    assert reply.success and f'{spent:.6g}' in reply.message
+    assert planner.planner.risk_spent == 0.0 and planner.last is None
+    assert spin_until(ex, lambda: probe.last_diagnostic()['message'] == 'reset: new episode')
+    assert probe.last_diagnostic()['risk_spent'] == '0'
+    # The next state joins a new episode mid-way: the full alpha, and a warning that the
+    # steps before it are unaccounted for.
+    probe.send(2 * gamma.period, xs[2])
+    assert spin_until(ex, lambda: planner.decisions == 4)
+    assert planner.last.risk_budget == pytest.approx(0.15) and planner.planner.history_lost
+
+
+def test_a_failed_configure_stays_unconfigured(ros_context):
+    planner = PlannerNode(context=ros_context, parameter_overrides=[
+        Parameter('scenario', value='nowhere.yaml'), Parameter('autostart', value=False)])
+    probe = Probe(ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(planner)
+    ex.add_node(probe.node)
+    try:
+        assert spin_until(ex, lambda: probe.node.count_publishers('/diagnostics') > 0)
+        assert not probe.transition(ex, Transition.TRANSITION_CONFIGURE)
+        assert probe.lifecycle(ex) == 'unconfigured' and planner.planner is None
+        assert spin_until(ex, lambda: probe.diagnostics)
+        diag = probe.last_diagnostic()
+        assert diag['level'] == 2 and 'no scenario file' in diag['message']
+        assert diag['lifecycle'] == 'unconfigured'
+    finally:
+        ex.shutdown()
+        planner.destroy_node()
+        probe.node.destroy_node()
+
+
+def test_a_managed_planner_process(tmp_path):
+    # The process as ros2 run starts it, with autostart false, driven from this process.
+    from test_node_processes import start, stop, wait_for_line
+    proc = start('planner_node', 'autostart:=false')
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx)
+    probe = Probe(ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(probe.node)
+    try:
+        wait_for_line(proc, 'planner unconfigured')
+        assert probe.lifecycle(ex) == 'unconfigured'
+        assert probe.transition(ex, Transition.TRANSITION_CONFIGURE)
+        assert probe.transition(ex, Transition.TRANSITION_ACTIVATE)
+        wait_for_line(proc, 'planner ready')
+        assert probe.lifecycle(ex) == 'active'
+        assert probe.transition(ex, Transition.TRANSITION_ACTIVE_SHUTDOWN)
+        assert proc.wait(20) == 0                     # finalized: the process ends by itself
+    finally:
+        if proc.poll() is None:
+            stop(proc)
+        ex.shutdown()
+        probe.node.destroy_node()
+        ctx.try_shutdown()

@@ -42,6 +42,14 @@ DOCUMENTED = {'state': '/deputy/odom', 'command': '/deputy/cmd_dv', 'path': '/pl
               'applied': '/sim/cmd_applied', 'multipliers': '/sim/b_multipliers',
               'final_state': '/sim/final_state'}
 BUILT_IN = {'/parameter_events'}            # rclpy's own publisher on every node
+# rcl's publisher of a lifecycle node's transitions (~/transition_event), and rclpy's services:
+# the parameter services of every node and the lifecycle services of a managed one.
+LIFECYCLE_EVENTS = 'transition_event'
+BUILT_IN_SERVICES = {'describe_parameters', 'get_parameters', 'get_parameter_types',
+                     'list_parameters', 'set_parameters', 'set_parameters_atomically',
+                     'get_type_description', 'change_state', 'get_state',
+                     'get_available_states', 'get_available_transitions',
+                     'get_transition_graph'}
 SIM_TIME = [Parameter('use_sim_time', value=True)]
 
 
@@ -147,6 +155,22 @@ def test_every_entity_of_both_nodes_comes_from_the_table(ros_context, tmp_path):
         sim.destroy_node()
 
 
+def test_every_service_of_the_planner_comes_from_the_table(ros_context):
+    planner = PlannerNode(context=ros_context, parameter_overrides=SIM_TIME)
+    try:
+        names = {planner.resolve_service_name(s.srv_name) for s in planner.services}
+        own = {n for n in names if n.rsplit('/', 1)[-1] not in BUILT_IN_SERVICES}
+        assert own == {planner.resolve_service_name(s.name)
+                       for s in topics.SERVICES if s.server == topics.PLANNER}
+        assert own == {'/planner/reset'}
+        assert {'/planner/change_state', '/planner/get_state'} <= names - own
+    finally:
+        planner.destroy_node()
+    for s in topics.SERVICES:
+        assert s.type_name.count('/') == 2 and s.description
+        assert s.server in (topics.PLANNER, topics.SIM) and s.name.startswith('~/')
+
+
 def test_remapping_moves_every_entity_and_namespaces_move_relative_names():
     moved = {t.key: f'/moved/{t.key}' for t in topics.TOPICS}
     rules = [a for t in topics.TOPICS for a in ('-r', f'{t.name}:={moved[t.key]}')]
@@ -170,7 +194,7 @@ def test_remapping_moves_every_entity_and_namespaces_move_relative_names():
                             names |= {n for n, _ in query(node, ns)}
                     except Exception:        # not discovered yet
                         pass
-                return names - BUILT_IN - {'/rosout'}
+                return names - BUILT_IN - {'/rosout', f'{ns}/planner/{LIFECYCLE_EVENTS}'}
 
             ex = SingleThreadedExecutor(context=ctx)
             ex.add_node(probe)
@@ -271,6 +295,10 @@ def test_the_readme_shows_the_table():
         return f'{text}, keep last {p.depth}'
 
     readme = (ROOT / 'README.md').read_text()
+    for srv in topics.SERVICES:
+        row = (f'| `/{srv.server}/{srv.name[2:]}` | `{srv.name}` | `{srv.type_name}` | '
+               f'{srv.server}_node |')
+        assert row in readme, row
     for t in topics.TOPICS:
         subscribers = ', '.join(f'{s}_node' for s in t.subscribers) or '—'
         row = (f'| `{t.default}` | `{t.name}` | `{t.type_name}` | {qos_text(t.profile)} | '

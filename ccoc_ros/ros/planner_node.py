@@ -25,6 +25,12 @@ publishes the predicted mean trajectory (``nav_msgs/Path``), the target sets
 ``/diagnostics``. The numerics are :class:`ccoc_ros.closed_loop.planner.RecedingHorizonPlanner`.
 Topic names, types and QoS come from :mod:`ccoc_ros.ros.topics`; rename them by remapping.
 
+A state is rejected (no command, counted in diagnostics as ``rejected_<reason>``) before it can
+change anything: bad frame, NaN, outside the state envelope (``max_position``, ``max_speed``),
+off-step, out-of-order, past the horizon or stale. ``~/reset`` (``std_srvs/Trigger``) starts a
+new episode, as an accepted state stamped 0 after later ones does. The node is a managed
+(lifecycle) node; ``autostart`` (default true) configures and activates it at start-up.
+
 Run: ``ros2 run ccoc_ros planner_node --ros-args --params-file config/planner.yaml`` or
 ``python -m ccoc_ros.ros.planner_node --ros-args -p scenario:=paper_gamma
 -r deputy/odom:=/chaser/odom``.
@@ -37,21 +43,25 @@ import math
 from pathlib import Path as FsPath
 import sys
 import time
+from typing import Any, TextIO
 
 from ccoc_ros.bounds import names as bound_names
 from ccoc_ros.closed_loop.planner import (
     PlannerConfig, PlanStep, RecedingHorizonPlanner, StateEnvelope)
 from ccoc_ros.errors import CcocError, ConfigError
+from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.scenario_file import load_scenario
 from ccoc_ros.ros import topics
 from ccoc_ros.ros.common import check_hill_frame, declare, from_stamp, Param, run, to_stamp
 from ccoc_ros.solvers.result import Allocation
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
+from lifecycle_msgs.srv import ChangeState
 from nav_msgs.msg import Odometry, Path
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 PARAMS = [
@@ -75,12 +85,16 @@ PARAMS = [
           read_only=True),
     Param('report_file', '', 'Append one JSON line per decision to this file; empty for none',
           read_only=True),
+    Param('autostart', True, 'Configure and activate at start-up; false: stay unconfigured '
+          'until told through the lifecycle services (change_state)', read_only=True),
     *topics.retired_parameters(topics.PLANNER),
 ]
 _CONFIG_PARAMS = ('method', 'allocation', 'alpha', 'risk_mode', 'max_iterations',
                   'solve_time_limit')
 # Checks of the input that can change at run time.
 _CHECK_PARAMS = ('max_state_age', 'max_position', 'max_speed')
+# After shutdown, keep spinning this long (s) so that the change_state client gets its answer.
+_FINALIZED_GRACE_S = 0.5
 
 
 def _config(values: dict) -> PlannerConfig:
@@ -96,52 +110,317 @@ def _envelope(scenario, values: dict) -> StateEnvelope:
                             max_speed=values['max_speed'] or None)
 
 
-class PlannerNode(Node):
+class PlannerNode(LifecycleNode):
     """
     Thin adapter from Odometry to :meth:`RecedingHorizonPlanner.make_step` and back.
+
+    A managed (lifecycle) node, as nav2's servers are. *Unconfigured*: parameters, the
+    diagnostics publisher and the ``~/reset`` service only. ``configure`` loads and compiles
+    the scenario, opens the report file, creates the command and path publishers (lifecycle
+    publishers), the target-set markers (latched, published at once) and the state
+    subscription: *inactive*, states are answered by diagnostics only, never by a command.
+    ``activate`` starts answering states; ``deactivate`` stops commanding and says so in
+    diagnostics (the episode's risk books are kept); ``cleanup`` releases everything
+    ``configure`` made; ``shutdown`` ends the node (its process exits). With ``autostart``
+    (default) the node configures and activates itself at start-up, as before.
 
     Parameters
     ----------
     **kwargs
-        Passed to ``rclpy.node.Node`` (``context``, ``parameter_overrides``, ...).
+        Passed to ``rclpy.lifecycle.LifecycleNode`` (``context``, ``parameter_overrides``, ...).
+
+    Raises
+    ------
+    ConfigError
+        With ``autostart``, when ``configure`` fails (e.g. no such scenario file).
 
     """
 
     def __init__(self, **kwargs) -> None:
         super().__init__(topics.PLANNER, **kwargs)
+        self._guard_change_state()
         self.values = declare(self, PARAMS)
         topics.check_retired(self, self.values, topics.PLANNER)
-        self.scenario = load_scenario(self.values['scenario'])
-        check_hill_frame(self.scenario)
-        self.config = _config(self.values)
-        self.envelope = _envelope(self.scenario, self.values)
-        start = time.perf_counter()
-        self.planner = RecedingHorizonPlanner(self.scenario, self.config)   # compiles now
-        self.compile_s = time.perf_counter() - start
+        #: Primary lifecycle state: unconfigured, inactive, active or finalized.
+        self.lifecycle = 'unconfigured'
+        # What configure makes (None while unconfigured).
+        self.scenario: Scenario | None = None
+        self.config: PlannerConfig | None = None
+        self.envelope: StateEnvelope | None = None
+        self.planner: RecedingHorizonPlanner | None = None
+        self.compile_s = 0.0
+        self.cmd_pub: Any = None
+        self.path_pub: Any = None
+        self.marker_pub: Any = None
+        self.state_sub: Any = None
+        self._report: TextIO | None = None
+        self._failure: BaseException | None = None
+        self._starting = False
+        self._finalized_at: float | None = None
+        self._forget()
         self.add_on_set_parameters_callback(self._on_set)
-        # Every entity from the table, under its relative name: rcl applies the remapping rules.
-        self.cmd_pub = topics.create_publisher(self, topics.COMMAND)
-        self.path_pub = topics.create_publisher(self, topics.PATH)
-        self.marker_pub = topics.create_publisher(self, topics.TARGETS)
+        # Every entity from the tables, under its relative name: rcl applies the remapping
+        # rules. Diagnostics and the reset service serve every state (they say which).
         self.diag_pub = topics.create_publisher(self, topics.DIAGNOSTICS)
-        self.state_sub = topics.create_subscription(self, topics.STATE, self._on_state)
+        self.reset_srv = topics.create_service(self, topics.RESET, self._on_reset)
+        if self.values['autostart']:
+            self._autostart()
+        else:
+            self.get_logger().info('planner unconfigured (autostart false): configure and '
+                                   'activate it through its lifecycle services')
+
+    def _guard_change_state(self) -> None:
+        """
+        Answer a transition the current state does not have with ``success: false``.
+
+        rclpy 7.1 (Jazzy) raises out of its ``change_state`` service callback instead, which
+        ends the spin loop and so the node (ros2/rclpy#1209, fixed upstream by #1319).
+        """
+        logger = self.get_logger()
+        for service in self.services:
+            if service.srv_type is not ChangeState:
+                continue
+            inner = service.callback
+
+            def change_state(request, response, inner=inner):
+                try:
+                    return inner(request, response)
+                except Exception as exc:     # the state machine is left as it was
+                    logger.warn(f'transition {request.transition.id} '
+                                f'{request.transition.label!r} refused: {exc}')
+                    response.success = False
+                    return response
+
+            service.callback = change_state
+
+    def _autostart(self) -> None:
+        self._starting = True
+        try:
+            for name, trigger in (('configure', self.trigger_configure),
+                                  ('activate', self.trigger_activate)):
+                if trigger() != TransitionCallbackReturn.SUCCESS:
+                    failure = self._failure
+                    raise failure if failure is not None else RuntimeError(
+                        f'planner: the {name} transition failed')
+        finally:
+            self._starting = False
+
+    def _forget(self) -> None:
+        """Reset the counters and the episode (a freshly configured planner)."""
         self.rejected: dict[str, int] = {}
+        self.ignored = 0
         self.decisions = 0
         self.last: PlanStep | None = None
         self._last_stamp = -math.inf
         self._last_command: Vector3Stamped | None = None
         self._x = np.zeros(6)
+
+    @property
+    def finished(self) -> bool:
+        """Tell whether the node was shut down (a moment ago, so the service could answer)."""
+        return (self._finalized_at is not None
+                and time.monotonic() - self._finalized_at > _FINALIZED_GRACE_S)
+
+    # -- lifecycle --------------------------------------------------------------------------
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """
+        Load and compile the scenario, open the report file, create the topic entities.
+
+        Parameters
+        ----------
+        state : LifecycleState
+            The state the transition starts from.
+
+        Returns
+        -------
+        TransitionCallbackReturn
+            FAILURE (back to unconfigured, with the reason in the log and diagnostics) for a
+            bad scenario, parameter or report file.
+
+        """
+        self._failure = None
+        try:
+            self._configure()
+        except (CcocError, OSError) as exc:
+            self._release()
+            self._failure = exc if isinstance(exc, CcocError) else ConfigError(
+                'report_file', str(exc))
+            if not self._starting:       # at start-up the process says it in one line
+                self.get_logger().error(f'configure failed: {self._failure}')
+            self._publish_diagnostics(DiagnosticStatus.ERROR,
+                                      f'configure failed: {self._failure}')
+            return TransitionCallbackReturn.FAILURE
+        except Exception as exc:       # a bug: the ERROR transition, on_error cleans up
+            self._failure = exc
+            self.get_logger().error(f'configure failed: {exc!r}')
+            return TransitionCallbackReturn.ERROR
+        self.lifecycle = 'inactive'
+        if not self._starting:           # autostart goes on to active at once, as before
+            self._publish_diagnostics(DiagnosticStatus.WARN,
+                                      'inactive: configured, not commanding')
+        return TransitionCallbackReturn.SUCCESS
+
+    def _configure(self) -> None:
+        scenario = load_scenario(self.values['scenario'])
+        check_hill_frame(scenario)
+        config = _config(self.values)
+        envelope = _envelope(scenario, self.values)
+        start = time.perf_counter()
+        planner = RecedingHorizonPlanner(scenario, config)   # compiles now
+        self.compile_s = time.perf_counter() - start
+        self.scenario, self.config, self.envelope, self.planner = (scenario, config, envelope,
+                                                                   planner)
+        self._forget()
         self._report = (FsPath(self.values['report_file']).open('a')
                         if self.values['report_file'] else None)
-        self.marker_pub.publish(self._markers())
+        # Commands and plans go out only while active (lifecycle publishers); the target sets
+        # describe the scenario and are latched for viewers as soon as it is loaded.
+        self.cmd_pub = topics.create_publisher(self, topics.COMMAND, managed=True)
+        self.path_pub = topics.create_publisher(self, topics.PATH, managed=True)
+        self.marker_pub = topics.create_publisher(self, topics.TARGETS)
+        self.state_sub = topics.create_subscription(self, topics.STATE, self._on_state)
+        self.marker_pub.publish(self._markers(scenario))
         if self.values['max_state_age'] > 0 and not self.get_parameter('use_sim_time').value:
             self.get_logger().warn('use_sim_time is false: state stamps (simulated time) are '
                                    'compared with the wall clock by max_state_age')
+
+    def _release(self) -> None:
+        """Destroy what configure made (safe on a partial configure)."""
+        if self.state_sub is not None:
+            self.destroy_subscription(self.state_sub)
+        for pub in (self.cmd_pub, self.path_pub):
+            if pub is not None:
+                self.destroy_lifecycle_publisher(pub)
+        if self.marker_pub is not None:
+            self.destroy_publisher(self.marker_pub)
+        self.state_sub = self.cmd_pub = self.path_pub = self.marker_pub = None
+        self.close()
+        self.scenario = self.config = self.envelope = self.planner = None
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """
+        Start answering states (the lifecycle publishers are enabled).
+
+        Parameters
+        ----------
+        state : LifecycleState
+            The state the transition starts from.
+
+        Returns
+        -------
+        TransitionCallbackReturn
+
+        """
+        if self.planner is None or self.envelope is None:
+            return TransitionCallbackReturn.FAILURE      # not configured (rcl prevents it)
+        result = super().on_activate(state)
+        if result != TransitionCallbackReturn.SUCCESS:
+            return result
+        self.lifecycle = 'active'
+        scenario, config = self.planner.scenario, self.planner.config
         self.get_logger().info(
-            f'planner ready: {self.scenario.name}, N={self.scenario.horizon}, '
-            f'{self.config.method.value}/{self.config.allocation.value}, '
+            f'planner ready: {scenario.name}, N={scenario.horizon}, '
+            f'{config.method.value}/{config.allocation.value}, '
             f'alpha={self.planner.alpha:g}, envelope |p| <= {self.envelope.max_position:.6g} m, '
             f'|v| <= {self.envelope.max_speed:.6g} m/s, compiled in {self.compile_s * 1e3:.0f} ms')
+        if not self._starting:
+            self._publish_diagnostics(DiagnosticStatus.OK, 'active: answering states')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """
+        Stop commanding (the lifecycle publishers are disabled); keep the risk books.
+
+        Parameters
+        ----------
+        state : LifecycleState
+            The state the transition starts from.
+
+        Returns
+        -------
+        TransitionCallbackReturn
+
+        """
+        result = super().on_deactivate(state)
+        if result != TransitionCallbackReturn.SUCCESS:
+            return result
+        self.lifecycle = 'inactive'
+        self.get_logger().info('planner deactivated: not commanding')
+        self._publish_diagnostics(DiagnosticStatus.WARN, 'deactivated: not commanding')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """
+        Release what configure made: back to unconfigured.
+
+        Parameters
+        ----------
+        state : LifecycleState
+            The state the transition starts from.
+
+        Returns
+        -------
+        TransitionCallbackReturn
+
+        """
+        self._release()
+        self.lifecycle = 'unconfigured'
+        self._publish_diagnostics(DiagnosticStatus.WARN, 'unconfigured: not commanding')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """
+        Release everything and end the node (the process exits once the service answered).
+
+        Parameters
+        ----------
+        state : LifecycleState
+            The state the transition starts from.
+
+        Returns
+        -------
+        TransitionCallbackReturn
+
+        """
+        self._release()
+        self.lifecycle = 'finalized'
+        self._publish_diagnostics(DiagnosticStatus.WARN, 'shut down: not commanding')
+        self._finalized_at = time.monotonic()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """
+        Recover from a transition that raised: release everything, back to unconfigured.
+
+        Parameters
+        ----------
+        state : LifecycleState
+            The state the failed transition started from.
+
+        Returns
+        -------
+        TransitionCallbackReturn
+
+        """
+        self._release()
+        self.lifecycle = 'unconfigured'
+        self._publish_diagnostics(DiagnosticStatus.ERROR, 'transition failed: unconfigured')
+        return TransitionCallbackReturn.SUCCESS
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        """``~/reset``: start a new episode (as a state stamped 0 after later ones does)."""
+        if self.planner is None:
+            response.success = False
+            response.message = f'{self.lifecycle}: nothing to reset (configure the planner)'
+            return response
+        spent, alpha = self.planner.risk_spent, self.planner.alpha
+        self._new_episode()
+        response.success = True
+        response.message = (f'new episode: risk books cleared ({spent:.6g} of alpha {alpha:g} '
+                            'had been spent)')
+        self.get_logger().info(response.message)
+        self._publish_diagnostics(DiagnosticStatus.OK, 'reset: new episode')
+        return response
 
     # -- parameters -------------------------------------------------------------------------
     def _on_set(self, params) -> SetParametersResult:
@@ -157,13 +436,18 @@ class PlannerNode(Node):
                     'restart the node to change it'))
         try:
             config = _config(values)
-            envelope = _envelope(self.scenario, values)
-            self.planner.reconfigure(config)      # keeps the episode's risk accounting
+            if self.planner is None:      # unconfigured: configure checks against the scenario
+                StateEnvelope(values['max_position'] or 1.0, values['max_speed'] or 1.0)
+                envelope = None
+            else:
+                envelope = _envelope(self.planner.scenario, values)
+                self.planner.reconfigure(config)      # keeps the episode's risk accounting
         except (CcocError, ValueError, TypeError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         self.values = values
-        self.config = config
-        self.envelope = envelope
+        if self.planner is not None:
+            self.config = config
+            self.envelope = envelope
         return SetParametersResult(successful=True)
 
     # -- input checks -----------------------------------------------------------------------
@@ -172,7 +456,7 @@ class PlannerNode(Node):
         self.get_logger().warn(f'state rejected ({why}): {detail}', throttle_duration_sec=5.0)
         self._publish_diagnostics(DiagnosticStatus.WARN, f'state rejected: {why}')
 
-    def _step_of(self, msg: Odometry) -> int | None:
+    def _step_of(self, msg: Odometry, scenario: Scenario, envelope: StateEnvelope) -> int | None:
         if msg.header.frame_id != self.values['frame_id']:
             self._reject('frame', f'frame_id {msg.header.frame_id!r}, expected '
                          f'{self.values["frame_id"]!r}')
@@ -182,19 +466,19 @@ class PlannerNode(Node):
         if not np.all(np.isfinite(x)):
             self._reject('non_finite', 'position or velocity is NaN or Inf')
             return None
-        outside = self.envelope.violation(x)
+        outside = envelope.violation(x)
         if outside:
             self._reject('envelope', f'{outside} (outside the state envelope)')
             return None
         t = from_stamp(msg.header.stamp)
-        period = self.scenario.period
+        period = scenario.period
         k = int(round(t / period))
         if abs(t - k * period) > 1e-3 * period:
             self._reject('stamp', f'stamp {t:.3f} s is not on a step (period {period:g} s)')
             return None
-        if k >= self.scenario.horizon or k < 0:
+        if k >= scenario.horizon or k < 0:
             self._reject('after_final_step', f'stamp {t:.3f} s is step {k}, the horizon has '
-                         f'{self.scenario.horizon} steps')
+                         f'{scenario.horizon} steps')
             return None
         if t == self._last_stamp and self._last_command is not None and np.array_equal(x, self._x):
             return -1                                   # the same state again: answer again
@@ -217,15 +501,25 @@ class PlannerNode(Node):
 
     def _new_episode(self) -> None:
         """Forget the episode: risk books, last certified plan, last state and command."""
-        self.planner.reset()
+        if self.planner is not None:
+            self.planner.reset()
         self.last = None
         self._last_stamp = -math.inf
         self._last_command = None
 
     # -- the work ---------------------------------------------------------------------------
     def _on_state(self, msg: Odometry) -> None:
+        planner, envelope = self.planner, self.envelope
+        if self.lifecycle != 'active' or planner is None or envelope is None:
+            # Not active: no command, no change to the episode; say so.
+            self.ignored += 1
+            self.get_logger().warn(f'{self.lifecycle}: state ignored, not commanding',
+                                   throttle_duration_sec=5.0)
+            self._publish_diagnostics(DiagnosticStatus.WARN,
+                                      f'{self.lifecycle}: not commanding (state ignored)')
+            return
         try:
-            k = self._step_of(msg)
+            k = self._step_of(msg, planner.scenario, envelope)
         except Exception as exc:   # never let a malformed message kill the node
             self._reject('malformed', str(exc))
             return
@@ -234,7 +528,7 @@ class PlannerNode(Node):
         if k == -1:
             self.cmd_pub.publish(self._last_command)     # the simulator re-sent its state
             return
-        step = self.planner.make_step(k, self._x)
+        step = planner.make_step(k, self._x)
         self.last = step
         self.decisions += 1
         cmd = Vector3Stamped()
@@ -244,11 +538,12 @@ class PlannerNode(Node):
         self.cmd_pub.publish(cmd)
         self._last_command = cmd
         if step.predicted is not None:
-            self.path_pub.publish(self._path(step.predicted, msg.header.stamp, k))
+            self.path_pub.publish(self._path(step.predicted, msg.header.stamp,
+                                             planner.scenario.period))
         level = DiagnosticStatus.OK if step.certified else DiagnosticStatus.ERROR
         message = ('certified plan' if step.certified
                    else f'fallback {step.fallback.value}: {step.reason}')
-        if step.certified and self.planner.history_lost:
+        if step.certified and planner.history_lost:
             level, message = DiagnosticStatus.WARN, 'certified plan; earlier steps uncertified'
         self._publish_diagnostics(level, message)
         if not step.certified:
@@ -265,14 +560,14 @@ class PlannerNode(Node):
             self._report.flush()
 
     # -- messages ---------------------------------------------------------------------------
-    def _path(self, predicted: np.ndarray, stamp, k: int) -> Path:
+    def _path(self, predicted: np.ndarray, stamp, period: float) -> Path:
         path = Path()
         path.header.stamp = stamp
         path.header.frame_id = self.values['frame_id']
         base = from_stamp(stamp)
         for j, x in enumerate(predicted):
             pose = PoseStamped()
-            pose.header.stamp = to_stamp(base + j * self.scenario.period)
+            pose.header.stamp = to_stamp(base + j * period)
             pose.header.frame_id = self.values['frame_id']
             pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = (
                 float(x[0]), float(x[1]), float(x[2]))
@@ -280,13 +575,13 @@ class PlannerNode(Node):
             path.poses.append(pose)
         return path
 
-    def _markers(self) -> MarkerArray:
+    def _markers(self, scenario: Scenario) -> MarkerArray:
         """Line-of-sight cone (steps before the last) and the final box, as line lists."""
         from ccoc_ros.ros.markers import target_markers
-        return target_markers(self.scenario, self.values['frame_id'])
+        return target_markers(scenario, self.values['frame_id'])
 
     def _publish_diagnostics(self, level: int, message: str) -> None:
-        step = self.last
+        step, planner = self.last, self.planner
         sol = None if step is None else step.solution
         values = {
             'status': 'none' if sol is None else sol.status.value,
@@ -297,12 +592,15 @@ class PlannerNode(Node):
             'least_risk': '' if sol is None or not np.isfinite(sol.least_risk)
             else f'{sol.least_risk:.6g}',
             'solve_time_ms': '' if step is None else f'{step.solve_time_s * 1e3:.3f}',
-            'risk_spent': f'{self.planner.risk_spent:.6g}',
-            'risk_remaining': f'{self.planner.alpha - self.planner.risk_spent:.6g}',
+            'risk_spent': '' if planner is None else f'{planner.risk_spent:.6g}',
+            'risk_remaining': '' if planner is None
+            else f'{planner.alpha - planner.risk_spent:.6g}',
             'risk_planned': '' if step is None else f'{step.risk_planned:.6g}',
             'step': '' if step is None else str(step.step),
             'messages_rejected': str(sum(self.rejected.values())),
             **{f'rejected_{k}': str(v) for k, v in sorted(self.rejected.items())},
+            'lifecycle': self.lifecycle,
+            'states_ignored': str(self.ignored),
         }
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
@@ -312,7 +610,7 @@ class PlannerNode(Node):
         self.diag_pub.publish(arr)
 
     def close(self) -> None:
-        """Flush the report file."""
+        """Close the report file (flushed after every decision); safe to call twice."""
         if self._report is not None:
             self._report.close()
             self._report = None
@@ -320,7 +618,7 @@ class PlannerNode(Node):
 
 def main(args=None) -> int:
     """Console entry point ``planner_node``."""
-    return run(PlannerNode, args)
+    return run(PlannerNode, args, done=lambda node: bool(getattr(node, 'finished')))
 
 
 if __name__ == '__main__':

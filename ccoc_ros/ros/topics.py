@@ -31,6 +31,11 @@ name the simulator logs it under.
 
 The ``*_topic`` parameters of earlier versions are retired in favour of remapping (see
 :func:`retired_parameters`).
+
+The nodes' own services are records of :data:`SERVICES` (created by :func:`create_service`),
+so that their names are spelled here too. rclpy's built-in entities are not in the tables:
+``/parameter_events``, the parameter services and, for the managed planner, the lifecycle
+services (``~/change_state``, ``~/get_state``, ...) and the ``~/transition_event`` publisher.
 """
 
 from __future__ import annotations
@@ -43,11 +48,13 @@ from ccoc_ros.ros.common import CLOCK_QOS, LATCHED, Param, RELIABLE
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry, Path
+from rclpy.lifecycle import LifecycleNodeMixin
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.time_source import CLOCK_TOPIC
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 #: The node names (``Node.get_name()``) of the two nodes, as the table refers to them.
@@ -164,7 +171,47 @@ def subscribed_by(node_name: str) -> tuple[Topic, ...]:
     return tuple(t for t in TOPICS if node_name in t.subscribers and t is not CLOCK)
 
 
-def create_publisher(node: Node, topic: Topic) -> Any:
+@dataclass(frozen=True)
+class Service:
+    """
+    One service of the nodes (not rclpy's built-in ones).
+
+    Parameters
+    ----------
+    key : str
+        Stable identifier used in code.
+    name : str
+        The name the service is created with (``~/`` for the node's private namespace).
+    srv_type : type
+        Generated service class.
+    server : str
+        The node that serves it (:data:`PLANNER` or :data:`SIM`).
+    description : str
+        One line for the documentation.
+
+    """
+
+    key: str
+    name: str
+    srv_type: type
+    server: str
+    description: str
+
+    @property
+    def type_name(self) -> str:
+        """Return the ROS type name, e.g. ``std_srvs/srv/Trigger``."""
+        module = self.srv_type.__module__.split('.')[0]
+        return f'{module}/srv/{self.srv_type.__name__}'
+
+
+RESET = Service('reset', '~/reset', Trigger, PLANNER,
+                'Start a new episode: forget the risk spent, the plan in force and the last state')
+
+#: The services, in the order of the documentation.
+SERVICES: tuple[Service, ...] = (RESET,)
+
+
+def create_publisher(node: Node, topic: Topic, managed: bool = False) -> Any:
     """
     Create the publisher of a table topic on ``node``.
 
@@ -174,6 +221,9 @@ def create_publisher(node: Node, topic: Topic) -> Any:
         The node (its remapping rules apply).
     topic : Topic
         The table entry.
+    managed : bool
+        Create a lifecycle publisher (``node`` is an ``rclpy.lifecycle.LifecycleNode``): it
+        publishes only while the node is active.
 
     Returns
     -------
@@ -181,7 +231,33 @@ def create_publisher(node: Node, topic: Topic) -> Any:
         Its ``topic_name`` is the resolved (remapped) name.
 
     """
+    if managed:
+        if not isinstance(node, LifecycleNodeMixin):
+            raise TypeError(f'a managed publisher needs a lifecycle node, not {type(node)}')
+        return node.create_lifecycle_publisher(topic.msg_type, topic.name, topic.profile)
     return node.create_publisher(topic.msg_type, topic.name, topic.profile)
+
+
+def create_service(node: Node, service: Service, callback: Callable[[Any, Any], Any]) -> Any:
+    """
+    Create the server of a table service on ``node``.
+
+    Parameters
+    ----------
+    node : Node
+        The node (its remapping rules apply).
+    service : Service
+        The table entry.
+    callback : callable
+        ``callback(request, response)`` returns the response.
+
+    Returns
+    -------
+    rclpy.service.Service
+        Its ``srv_name`` is the resolved name.
+
+    """
+    return node.create_service(service.srv_type, service.name, callback)
 
 
 def create_subscription(node: Node, topic: Topic, callback: Callable[[Any], None]) -> Any:

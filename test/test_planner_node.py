@@ -69,9 +69,8 @@ class Probe:
         """
         Ask /planner/get_state for the planner's state label.
 
-        Asked again when unanswered: a planner of an earlier test of this process may still be
-        in the graph, so that the client is ready before the planner of this test is matched
-        (the request then goes to the old one only). Asking again is harmless for a query.
+        Asked again when unanswered within 3 s (harmless for a query): the first request to a
+        planner in another process may leave before that process has matched this client.
         """
         reply = self.call(ex, '/planner/get_state', GetState, GetState.Request(), attempts=10,
                           timeout=3.0)
@@ -454,6 +453,29 @@ def test_reset_service_starts_a_new_episode(setup, gamma):
     probe.send(2 * gamma.period, xs[2])
     assert spin_until(ex, lambda: planner.decisions == 4)
     assert planner.last.risk_budget == pytest.approx(0.15) and planner.planner.history_lost
+
+
+def test_a_destroyed_planner_leaves_the_graph(ros_context):
+    # rclpy's lifecycle state machine holds the node: without destroying it too, the planner
+    # stayed in the graph (with its services) until the process exited.
+    planner = PlannerNode(context=ros_context, parameter_overrides=[
+        Parameter('autostart', value=False)])
+    probe = Probe(ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(probe.node)
+
+    def planners():
+        return [n for n, _ in probe.node.get_node_names_and_namespaces() if n == 'planner']
+
+    try:
+        assert spin_until(ex, lambda: planners() and probe.node.count_services(
+            '/planner/get_state') == 1)
+        planner.destroy_node()
+        assert spin_until(ex, lambda: not planners() and probe.node.count_services(
+            '/planner/get_state') == 0, timeout=10)
+    finally:
+        ex.shutdown()
+        probe.node.destroy_node()
 
 
 def test_a_failed_configure_stays_unconfigured(ros_context):

@@ -615,6 +615,14 @@ class PlannerNode(LifecycleNode):
             self._report.close()
             self._report = None
 
+    def destroy_node(self) -> None:
+        """Close the report file, destroy the node and its lifecycle state machine."""
+        self.close()
+        super().destroy_node()
+        # rclpy 7.1 leaves the state machine (which holds the node's handle) alive, so that the
+        # destroyed node stayed in the graph with its services until the process exited.
+        self._state_machine.destroy_when_not_in_use()
+
 
 def main(args=None) -> int:
     """Console entry point ``planner_node``."""

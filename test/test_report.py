@@ -91,13 +91,11 @@ def test_report_of_a_run_cut_by_sigterm_counts_applied_steps_only(tmp_path):
     # Real time: the planner's decision for a step is logged at once, its command is applied one
     # period later. A SIGTERM in between leaves a decision that was never flown (finding 5).
     from ccoc_ros.tools.report import load_run, summary, write_report
-    from test_node_processes import start, stop, wait_for_line
+    from test_node_processes import start, stop
     log, decisions = tmp_path / 'log.mcap', tmp_path / 'planner.jsonl'
     planner = start('planner_node', 'use_sim_time:=true', f'report_file:={decisions}')
-    sim = None
+    sim = start('sim_node', 'mode:=realtime', 'real_time_factor:=30.0', f'log_file:={log}')
     try:
-        wait_for_line(planner, 'planner ready')
-        sim = start('sim_node', 'mode:=realtime', 'real_time_factor:=30.0', f'log_file:={log}')
         end = time.monotonic() + 60
         while time.monotonic() < end and not (
                 decisions.exists() and len(decisions.read_text().splitlines()) >= 3):

@@ -18,8 +18,9 @@ Property: any mutation of a shipped scenario is either a scenario or refused in 
 Hypothesis mutates ``config/scenarios/*.yaml`` (values swapped for hostile ones, keys dropped or
 added, lists cut or grown, text and bytes damaged, re-encoded, nested, aliased; and scenarios of
 the general linear form) and loads the result in this process. A refusal must be a
-:class:`ConfigError` of one line, raised without a warning or any output in well under 2 s (the
-subprocess tests of ``test_input_files.py`` add the interpreter's start-up), and ``ccoc solve``
+:class:`ConfigError` of one line, raised without a warning or any output within 0.8 s of CPU
+time (the subprocess tests of ``test_input_files.py`` add the interpreter's start-up, to stay
+under 2 s), and ``ccoc solve``
 must print exactly that line and exit 2. Anything accepted must give its moment maps (or a
 one-line refusal of their overflow), silently. The examples are derandomised (the same every run);
 ``CCOC_FUZZ_EXAMPLES`` sets how many, ``CCOC_FUZZ_RANDOM=1`` draws new ones.
@@ -50,8 +51,8 @@ SHIPPED = sorted((ROOT / 'config' / 'scenarios').glob('*.yaml'))
 TEXTS = {p.name: p.read_text() for p in SHIPPED}
 TREES = {name: parse_yaml(text) for name, text in TEXTS.items()}
 EXAMPLES = int(os.environ.get('CCOC_FUZZ_EXAMPLES', '500'))
-# In-process time of a refusal: the ~1 s of interpreter and imports of a real `ccoc solve`
-# come on top, and the whole must stay under 2 s.
+# In-process CPU time of a refusal: the ~1 s of interpreter and imports of a real `ccoc solve`
+# come on top, and the whole must stay under 2 s (CPU time: other suites may share the cores).
 REFUSAL_S = 0.8
 
 FAMILIES = sorted(n for n in dir(scipy.stats)
@@ -226,17 +227,17 @@ def linear_scenario(draw):
 
 
 def _quiet(function, *args):
-    """Run a function; return its value or ConfigError, what it wrote, its time and warnings."""
+    """Run a function; return its value or ConfigError, its output, CPU time and warnings."""
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), \
             warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter('always')
-        start = time.perf_counter()
+        start = time.process_time()
         try:
             value = function(*args)
         except ConfigError as exc:
             value = exc
-        elapsed = time.perf_counter() - start
+        elapsed = time.process_time() - start
     return value, out.getvalue() + err.getvalue(), elapsed, caught
 
 

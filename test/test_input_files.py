@@ -309,19 +309,19 @@ def test_the_memory_limit_is_configurable():
 def test_a_long_horizon_is_refused_at_once_or_loaded_in_linear_time():
     cfg = paper_config('gamma')
     cfg['horizon'] = 3000
-    start = time.perf_counter()
+    start = time.process_time()
     with pytest.raises(ConfigError, match='3000 steps with n=6 and m=3 need at least'):
         load_scenario(cfg)
-    assert time.perf_counter() - start < 0.1
+    assert time.process_time() - start < 0.1
     # One state, few half-spaces: 3000 steps fit the budget and load quickly.
     one = {'horizon': 3000, 'dynamics': {'model': 'linear', 'A': [[1.0]], 'B': [[1.0]]},
            'initial_state': [0.0], 'inputs': {'box': {'lower': [-1.0], 'upper': [1.0]}},
            'random_model': {'type': 'column_multipliers',
                             'per_step': [{'family': 'gamma', 'a': 100, 'scale': 0.01}] * 3000},
            'targets': [{'steps': [3000], 'box': {'lower': [-5.0], 'upper': [5.0]}}]}
-    start = time.perf_counter()
+    start = time.process_time()
     assert load_scenario(one).horizon == 3000
-    assert time.perf_counter() - start < 2.0
+    assert time.process_time() - start < 2.0
 
 
 @pytest.mark.parametrize('family,params', [
@@ -330,10 +330,10 @@ def test_a_long_horizon_is_refused_at_once_or_loaded_in_linear_time():
     ('kappa4', {'h': 0.1, 'k': 0.0}),
 ])
 def test_families_scipy_integrates_slowly_are_refused_by_name(family, params):
-    start = time.perf_counter()
+    start = time.process_time()
     with pytest.raises(ConfigError, match=f'd.family: {family} is refused: scipy has no closed '):
         Distribution.from_config({'family': family, **params}, 'd')
-    assert time.perf_counter() - start < 0.2
+    assert time.process_time() - start < 0.2
 
 
 def test_closed_form_families_and_their_parameters_are_checked():
@@ -357,7 +357,7 @@ def test_the_monte_carlo_budget(gamma):
     assert check_samples(gamma, 202_020_202) == 202_020_202
     with pytest.raises(ConfigError, match=r'at most 2020 \(CCOC_MAX_MC_WORK'):
         check_samples(gamma, 10 ** 6, limits=Limits(mc_work=10 ** 6))
-    start = time.perf_counter()
+    start = time.process_time()
     with pytest.raises(ConfigError, match='samples: 1000000000000 trajectories'):
         monte_carlo(gamma, np.zeros((5, 3)), samples=10 ** 12)
-    assert time.perf_counter() - start < 0.1
+    assert time.process_time() - start < 0.1

@@ -274,7 +274,10 @@ def feasibility(risk: ReducedRisk, u0: np.ndarray, x0: np.ndarray, bound: TailBo
         free = _free(u, ev.grad, lower, upper)
         d = np.zeros_like(u)
         if np.any(free):
-            d[free] = -np.linalg.solve(_pd(ev.hess[np.ix_(free, free)]), ev.grad[free])
+            try:
+                d[free] = -np.linalg.solve(_pd(ev.hess[np.ix_(free, free)]), ev.grad[free])
+            except np.linalg.LinAlgError:
+                break
         slope = float(ev.grad @ d)
         if not slope < 0.0:
             break
@@ -334,7 +337,9 @@ def optimality(risk: ReducedRisk, u0: np.ndarray, x0: np.ndarray, bound: TailBou
     cap = alpha * _BUDGET
     u = np.clip(u0, lower, upper)
     ev = risk.evaluate(u, x0, bound, order=2, alpha=alpha)
-    if not ev.phi <= cap:
+    if not ev.phi <= cap or ev.phi <= 0.0:
+        # Not certified, or no half-space carries risk (every std zero): the log-risk model has
+        # nothing to work on; the plan is returned as it is.
         return PhaseResult(u, ev.phi, 0)
     assert ev.grad is not None and ev.hess is not None
     # The constraint is written log phi(U) <= log cap: the log of a sum of inverse-square-like
@@ -357,7 +362,10 @@ def optimality(risk: ReducedRisk, u0: np.ndarray, x0: np.ndarray, bound: TailBou
             break
         af = a[free]
         hess_log = ev.hess[np.ix_(free, free)] / ev.phi - np.outer(af, af)
-        h = _pd(2.0 * np.eye(nf) + nu * hess_log)
+        try:
+            h = _pd(2.0 * np.eye(nf) + nu * hess_log)
+        except np.linalg.LinAlgError:      # a degenerate Hessian (e.g. not finite): stop here
+            break
         kkt_m = np.zeros((nf + 1, nf + 1))
         kkt_m[:nf, :nf] = h
         kkt_m[:nf, nf] = af

@@ -350,8 +350,8 @@ class ClarabelUStep:
         """
         flat = np.ravel(u)
         fu = self._f_all @ flat
-        var = np.bincount(self._f_owner, fu * fu, minlength=self.moments.size)
-        var += self.moments.c ** 2
+        var = (np.bincount(self._f_owner, fu * fu, minlength=self.moments.size)
+               + self.moments.c ** 2)
         mean = self.moments.e_x0 @ x0 + self.moments.e_u @ flat
         return mean + lam * np.sqrt(var) > self._h_tight
 

@@ -36,8 +36,8 @@ from ccoc_ros.logs.reader import decode, read_messages, read_metadata
 from ccoc_ros.model.problem import InputSetKind, plan_cost, Scenario
 from ccoc_ros.model.scenario_file import load_scenario
 from ccoc_ros.model.targets import projected_outline
+from ccoc_ros.validation import parse_yaml
 import numpy as np
-import yaml
 
 
 @dataclass(frozen=True)
@@ -104,7 +104,7 @@ def load_run(path: str | os.PathLike[str]) -> RunLog:
     meta = read_metadata(path, 'ccoc_ros')
     if 'scenario_source' not in meta:
         raise ConfigError('log', f'{path} has no ccoc_ros metadata: not a sim_node log')
-    sc = load_scenario(yaml.safe_load(meta['scenario_source']))
+    sc = load_scenario(parse_yaml(meta['scenario_source'], f'{path} (scenario_source)'))
     period = sc.period
     # Topic names as the simulator resolved them (remapped or not); older logs used the defaults.
     names = {'final_state': '/sim/final_state', 'applied': '/sim/cmd_applied',

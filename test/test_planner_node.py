@@ -15,6 +15,7 @@
 """planner_node over real rclpy and Fast DDS: closed loop, bad messages, parameters."""
 
 import math
+import os
 
 from ccoc_ros.ros.common import LATCHED, RELIABLE, to_stamp
 from ccoc_ros.ros.planner_node import PlannerNode
@@ -458,21 +459,24 @@ def test_reset_service_starts_a_new_episode(setup, gamma):
 def test_a_destroyed_planner_leaves_the_graph(ros_context):
     # rclpy's lifecycle state machine holds the node: without destroying it too, the planner
     # stayed in the graph (with its services) until the process exited.
-    planner = PlannerNode(context=ros_context, parameter_overrides=[
+    # A namespace of its own: planners of earlier tests may linger in the DDS graph for a while.
+    ns = f'/destroyed_{os.getpid()}'
+    planner = PlannerNode(context=ros_context, namespace=ns, parameter_overrides=[
         Parameter('autostart', value=False)])
     probe = Probe(ros_context)
     ex = SingleThreadedExecutor(context=ros_context)
     ex.add_node(probe.node)
 
     def planners():
-        return [n for n, _ in probe.node.get_node_names_and_namespaces() if n == 'planner']
+        return [n for n, s in probe.node.get_node_names_and_namespaces()
+                if n == 'planner' and s == ns]
 
     try:
         assert spin_until(ex, lambda: planners() and probe.node.count_services(
-            '/planner/get_state') == 1)
+            f'{ns}/planner/get_state') == 1)
         planner.destroy_node()
         assert spin_until(ex, lambda: not planners() and probe.node.count_services(
-            '/planner/get_state') == 0, timeout=10)
+            f'{ns}/planner/get_state') == 0, timeout=10)
     finally:
         ex.shutdown()
         probe.node.destroy_node()

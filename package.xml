@@ -24,7 +24,8 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- cvxpy, clarabel and diptest have no rosdep keys: install them with pip (requirements.txt). -->
+  <!-- cvxpy, clarabel and diptest have no rosdep keys, and the campaign stack (dask,
+       distributed, pyarrow, tqdm) is pinned with them: install them with pip (requirements.txt). -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

@@ -62,3 +62,23 @@ class ReaderError(CcocError, ValueError):
 
 class WriterError(CcocError, ValueError):
     """A run log cannot be written: the file exists, a call came out of order, an unknown type."""
+
+
+class CampaignError(CcocError, RuntimeError):
+    """
+    A campaign did not complete: chunks failed, or it was interrupted.
+
+    What completed is saved; the same command resumes.
+
+    Parameters
+    ----------
+    message : str
+        What happened and what was kept.
+    interrupted : bool
+        Stopped by a signal (SIGINT, SIGTERM), not by a failure.
+
+    """
+
+    def __init__(self, message: str, *, interrupted: bool = False) -> None:
+        self.interrupted = interrupted
+        super().__init__(message)

@@ -40,7 +40,7 @@ MODULES = sorted(layers.module_name(p, PKG) for p in PKG.rglob('*.py'))
 # What importing a module of a unit must not load: its layer's third-party groups that are
 # 'never' or 'only inside functions' (rclpy stands for the ROS group).
 SENTINELS = {'ros': ('rclpy',), 'mcap': ('mcap',), 'matplotlib': ('matplotlib',),
-             'convex': ('cvxpy', 'clarabel')}
+             'convex': ('cvxpy', 'clarabel'), 'dask': ('distributed',)}
 
 
 def _absent(module):
@@ -64,7 +64,7 @@ def _cases(names, xfails):
 def test_the_table_says_what_the_layers_are():
     order = sorted(layers.LAYERS, key=lambda u: layers.LAYERS[u].rank)
     assert order == ['foundation', 'bounds', 'model', 'solvers', 'analysis', 'closed_loop',
-                     'logs', 'ros', 'tools']
+                     'logs', 'campaign', 'ros', 'tools']
     for unit, layer in layers.LAYERS.items():
         for target in layer.imports:                  # never an edge upward
             assert layers.LAYERS[target].rank < layer.rank, (unit, target)
@@ -73,10 +73,12 @@ def test_the_table_says_what_the_layers_are():
     assert set(layers.LAYERS['logs'].imports) == {'foundation'}
     assert layers.LAYERS['tools'].imports['ros'] == layers.DEFERRED
     for unit in layers.CORE:
-        assert set(_absent(f'ccoc_ros.{unit}')) >= {'matplotlib', 'mcap', 'rclpy'}
-    assert _absent('ccoc_ros.bounds') == ['clarabel', 'cvxpy', 'matplotlib', 'mcap', 'rclpy']
-    assert _absent('ccoc_ros.logs.reader') == ['matplotlib', 'rclpy']
-    assert _absent('ccoc_ros.tools.cli') == ['rclpy']
+        assert set(_absent(f'ccoc_ros.{unit}')) >= {'distributed', 'matplotlib', 'mcap', 'rclpy'}
+    assert _absent('ccoc_ros.bounds') == ['clarabel', 'cvxpy', 'distributed', 'matplotlib',
+                                          'mcap', 'rclpy']
+    assert _absent('ccoc_ros.logs.reader') == ['distributed', 'matplotlib', 'rclpy']
+    assert _absent('ccoc_ros.campaign.runner') == ['matplotlib', 'mcap', 'rclpy']
+    assert _absent('ccoc_ros.tools.cli') == ['distributed', 'rclpy']
 
 
 @pytest.mark.parametrize('source', _cases(SOURCES, XFAIL_STATIC))

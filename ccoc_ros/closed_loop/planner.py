@@ -118,6 +118,41 @@ class PlannerConfig:
             finite_number(self.time_limit, 'time_limit', low=0.0, strict_low=True)
 
 
+def check_config(scenario: Scenario, config: PlannerConfig,
+                 alpha: float | None = None) -> float:
+    """
+    Check planner settings against a scenario, without compiling anything.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The problem.
+    config : PlannerConfig
+        The settings.
+    alpha : float, optional
+        Joint violation level (default: ``config.alpha``, else the scenario's).
+
+    Returns
+    -------
+    float
+        The violation level the planner will use.
+
+    Raises
+    ------
+    ConfigError
+        The bound does not hold at that level (e.g. VP with alpha >= 1/6) or needs a Gaussian
+        model the scenario does not have.
+
+    """
+    if alpha is None:
+        alpha = scenario.alpha if config.alpha is None else float(config.alpha)
+    bound = parse_bound(config.method.value, 'method')
+    bound.check_alpha(alpha)
+    if bound.gaussian_only and not scenario.model.gaussian:
+        raise ConfigError('method', f'the {bound.name} bound needs a Gaussian model')
+    return alpha
+
+
 #: Derived envelope: ``POSITION_FACTOR * ||p(0)|| + POSITION_MARGIN`` metres, and
 #: ``SPEED_FACTOR * (||v(0)|| + reach) + SPEED_MARGIN`` m/s with ``reach`` the speed the inputs
 #: can add over the horizon.
@@ -335,10 +370,7 @@ class RecedingHorizonPlanner:
         self.config, self.alpha = config, alpha
 
     def _check(self, config: PlannerConfig, alpha: float) -> None:
-        bound = parse_bound(config.method.value, 'method')
-        bound.check_alpha(alpha)
-        if bound.gaussian_only and not self.scenario.model.gaussian:
-            raise ConfigError('method', f'the {bound.name} bound needs a Gaussian model')
+        check_config(self.scenario, config, alpha)
 
     def _problem(self, k: int) -> CompiledProblem:
         """Compiled problem of the remaining horizon from step ``k`` (compiled on first use)."""

@@ -109,12 +109,13 @@ class Simulator:
     ----------
     scenario : Scenario
         The problem.
-    seed : int or None
+    seed : int, numpy.random.SeedSequence or None
         Seed of the random draws.
 
     """
 
-    def __init__(self, scenario: Scenario, seed: int | None = 0) -> None:
+    def __init__(self, scenario: Scenario,
+                 seed: int | np.random.SeedSequence | None = 0) -> None:
         self.scenario = scenario
         self.seed = seed
         self._rng = np.random.default_rng(seed)
@@ -122,7 +123,8 @@ class Simulator:
                                else [psd_factor(c) for c in scenario.noise_cov])
         self.reset()
 
-    def reset(self, x0: np.ndarray | None = None, seed: int | None = None) -> np.ndarray:
+    def reset(self, x0: np.ndarray | None = None,
+              seed: int | np.random.SeedSequence | None = None) -> np.ndarray:
         """
         Start a new episode.
 
@@ -130,7 +132,7 @@ class Simulator:
         ----------
         x0 : ndarray, shape (n,), optional
             Initial state (default: the scenario's).
-        seed : int, optional
+        seed : int or numpy.random.SeedSequence, optional
             Re-seed the random draws.
 
         Returns
@@ -250,6 +252,10 @@ def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
     """
     Fly the scenario many times with the receding-horizon planner and sampled ``B(k)``.
 
+    The in-process case of a campaign: the same episode loop
+    (:func:`~ccoc_ros.closed_loop.episode.fly_episode`) and the same per-episode random
+    streams as :mod:`ccoc_ros.campaign`, in one process.
+
     Parameters
     ----------
     scenario : Scenario
@@ -257,7 +263,8 @@ def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
     episodes : int
         Number of episodes.
     seed : int
-        Episode ``e`` uses seed ``seed + e``.
+        Campaign seed; episode ``e`` draws from its own streams of it
+        (:func:`~ccoc_ros.closed_loop.episode.episode_streams`).
     config : PlannerConfig, optional
         Planner settings.
     dispersion : Dispersion, optional
@@ -270,41 +277,24 @@ def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
 
     """
     from ccoc_ros.analysis.stats import clopper_pearson, median_max
+    from ccoc_ros.closed_loop.episode import fly_episode
     from ccoc_ros.closed_loop.planner import RecedingHorizonPlanner
-    from ccoc_ros.solvers.result import Status
     from ccoc_ros.validation import integer
 
     episodes = integer(episodes, 'episodes', low=1)
+    seed = integer(seed, 'seed', low=0)
     if dispersion is not None:
         dispersion.check(scenario.n)
     planner = RecedingHorizonPlanner(scenario, config)
     sim = Simulator(scenario, seed)
-    ok, costs, times = 0, [], []
-    certified = fallback = proven = 0
-    reasons: set[str] = set()
-    open_loop = float('nan')
-    for e in range(episodes):
-        planner.reset()
-        x0 = None if dispersion is None else scenario.x0 + dispersion.sample(seed, e)
-        x = sim.reset(seed=seed + e, x0=x0)
-        while not sim.done:
-            step = planner.make_step(sim.k, x)
-            times.append(step.solve_time_s * 1e3)
-            if step.certified:
-                certified += 1
-            else:
-                fallback += 1
-                reasons.add(f'{step.fallback.value}: {step.reason}')
-                sol = step.solution
-                proven += int((sol is not None and sol.status is Status.INFEASIBLE)
-                              or 'budget exhausted' in step.reason)
-            if e == 0 and sim.k == 0 and step.solution is not None and step.solution.ok:
-                open_loop = step.solution.cost
-            x = sim.make_step(step.command).next_state
-        res = sim.result()
-        ok += int(res.success)
-        costs.append(res.cost)
+    records = [fly_episode(planner, sim, seed=seed, episode=e, dispersion=dispersion)
+               for e in range(episodes)]
+    ok = sum(r.success for r in records)
     low, high = clopper_pearson(ok, episodes, 0.95)
-    return ClosedLoopResult(episodes, ok / episodes, low, high, float(np.mean(costs)),
-                            open_loop, certified, fallback, median_max(times), sorted(reasons),
-                            proven)
+    reasons = sorted({why for r in records for why in r.fallback_reasons})
+    return ClosedLoopResult(
+        episodes, ok / episodes, low, high, float(np.mean([r.cost for r in records])),
+        records[0].open_loop_cost, sum(r.certified_steps for r in records),
+        sum(r.fallback_steps for r in records),
+        median_max(np.concatenate([r.solve_times_ms for r in records])), reasons,
+        sum(r.fallback_proven for r in records))

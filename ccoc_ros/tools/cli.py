@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-Command line: ``ccoc solve | paper | bench``.
+Command line: ``ccoc solve | paper | bench | closed-loop | campaign | replan | report | log``.
 
 Bad input exits with status 2 and one line on stderr (no traceback).
 """
@@ -53,6 +53,16 @@ def _float(text: str) -> float:
         raise argparse.ArgumentTypeError(f'expected a number, got {text!r}') from None
     if not np.isfinite(value):
         raise argparse.ArgumentTypeError(f'expected a finite number, got {text!r}')
+    return value
+
+
+def _nonnegative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected an integer >= 0, got {text!r}') from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f'expected an integer >= 0, got {text!r}')
     return value
 
 
@@ -109,6 +119,20 @@ def build_parser() -> argparse.ArgumentParser:
                    help='per state component: half-widths (uniform) or standard deviations '
                    '(normal), in m and m/s')
     p.add_argument('--json', action='store_true')
+    p = sub.add_parser('campaign', help='Monte Carlo campaign on dask.distributed (resumable)')
+    p.add_argument('file', help='campaign YAML file or shipped name (paper_beta_dispersed)')
+    p.add_argument('--out', type=Path, required=True,
+                   help='output folder; the same command with the same folder resumes')
+    p.add_argument('--episodes', type=_positive_int, metavar='N',
+                   help="episodes per cell (default: the file's)")
+    p.add_argument('--workers', type=_positive_int, metavar='W',
+                   help='LocalCluster worker processes (default: the cores available)')
+    p.add_argument('--scheduler', metavar='ADDR',
+                   help='a running dask scheduler to use instead, e.g. tcp://host:8786')
+    p.add_argument('--seed', type=_nonnegative_int, metavar='S',
+                   help="campaign seed (default: the file's)")
+    p.add_argument('--quiet', action='store_true', help='no progress bar, no status lines')
+    p.add_argument('--json', action='store_true', help='print summary.json')
     p = sub.add_parser('replan', help='re-plan the logged states offline, compare the commands')
     p.add_argument('log', type=Path, help='MCAP log written by sim_node')
     p.add_argument('--method', choices=bound_names(), default='vp')
@@ -246,6 +270,44 @@ def _closed_loop(args: argparse.Namespace) -> int:
     return 0
 
 
+def _campaign(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
+    from ccoc_ros.campaign.config import load_campaign
+    from ccoc_ros.campaign.runner import run_campaign
+    from ccoc_ros.errors import CampaignError
+    campaign = load_campaign(args.file, episodes=args.episodes, seed=args.seed)
+
+    def say(line: str) -> None:
+        if not args.quiet:
+            sys.stderr.write(f'ccoc campaign: {line}\n')
+
+    command = ['ccoc', *(sys.argv[1:] if argv is None else argv)]
+    try:
+        run = run_campaign(campaign, args.out, workers=args.workers, scheduler=args.scheduler,
+                           quiet=args.quiet, say=say,
+                           source={'file': str(args.file), 'command': command})
+    except CampaignError as exc:
+        sys.stderr.write(f'ccoc: {"interrupted" if exc.interrupted else "error"}: {exc}\n')
+        return 130 if exc.interrupted else 1
+    s = run.summary
+    if args.json:
+        print(json.dumps(s))
+        return 0
+    print(f'campaign       {s["campaign"]}: {s["scenario"]}, {s["episodes"]} episodes in '
+          f'{len(s["cells"])} cells, seed {s["seed"]}')
+    print(f'satisfaction   {s["satisfaction"]:.4f} [{s["ci_low"]:.4f}, {s["ci_high"]:.4f}] '
+          '(95% CI)')
+    for c in s['cells'] if len(s['cells']) > 1 else []:
+        print(f'  cell {c["cell"]:<4} {c["label"]:<28} {c["satisfaction"]:.4f} '
+              f'[{c["ci_low"]:.4f}, {c["ci_high"]:.4f}] target {c["target"]:.4f}')
+    print(f'steps          {s["certified_steps"]} certified, {s["fallback_steps"]} fallbacks '
+          f'({s["fallback_proven"]} with a proof that no certified plan exists)')
+    print(f'cost           mean {s["mean_cost"]:.4e}')
+    print(f'wall time      {s["wall_time_s"]:.1f} s, {s["workers"]} workers, '
+          f'{run.flown} chunks flown, {run.resumed} resumed')
+    print(f'wrote          {args.out}/ (episodes.parquet, summary.json, summary.md, figures)')
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ccoc`` console script."""
     args = build_parser().parse_args(argv)
@@ -262,6 +324,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0
         if args.command == 'closed-loop':
             return _closed_loop(args)
+        if args.command == 'campaign':
+            return _campaign(args, argv)
         if args.command == 'replan':
             return _replan(args)
         if args.command == 'report':

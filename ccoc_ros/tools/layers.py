@@ -45,6 +45,7 @@ GROUPS: dict[str, tuple[str, ...]] = {
     'mcap': ('mcap', 'mcap_ros2'),
     'matplotlib': ('matplotlib',),
     'convex': ('cvxpy', 'clarabel'),
+    'dask': ('dask', 'distributed'),
 }
 
 # Mode of an allowed import.
@@ -75,7 +76,7 @@ class Layer(NamedTuple):
 
 
 _A, _D, _N = ANYWHERE, DEFERRED, NEVER
-_NO_ROS_MCAP_PLOTS = {'ros': _N, 'mcap': _N, 'matplotlib': _N}
+_NO_ROS_MCAP_PLOTS = {'ros': _N, 'mcap': _N, 'matplotlib': _N, 'dask': _N}
 
 # THE table of the package's layers, bottom to top: rank, the other units a unit may import
 # (A: anywhere, D: only inside functions) and the third-party groups it may not load (N: never,
@@ -88,11 +89,15 @@ LAYERS: dict[str, Layer] = {
     'analysis': Layer(3, {'foundation': _A, 'bounds': _A, 'model': _A}, _NO_ROS_MCAP_PLOTS),
     'closed_loop': Layer(4, {'foundation': _A, 'bounds': _A, 'model': _A, 'solvers': _A,
                              'analysis': _A}, _NO_ROS_MCAP_PLOTS),
-    'logs': Layer(5, {'foundation': _A}, {'ros': _D, 'matplotlib': _N}),
+    'logs': Layer(5, {'foundation': _A}, {'ros': _D, 'matplotlib': _N, 'dask': _N}),
+    'campaign': Layer(5, {'foundation': _A, 'bounds': _A, 'model': _A, 'solvers': _A,
+                          'analysis': _A, 'closed_loop': _A},
+                      {'ros': _N, 'mcap': _N, 'matplotlib': _D}),
     'ros': Layer(6, {'foundation': _A, 'bounds': _A, 'model': _A, 'solvers': _A, 'analysis': _A,
-                     'closed_loop': _A, 'logs': _A}, {}),
+                     'closed_loop': _A, 'logs': _A}, {'dask': _N}),
     'tools': Layer(7, {'foundation': _A, 'bounds': _A, 'model': _A, 'solvers': _A,
-                       'analysis': _A, 'closed_loop': _A, 'logs': _A, 'ros': _D}, {'ros': _D}),
+                       'analysis': _A, 'closed_loop': _A, 'logs': _A, 'campaign': _D, 'ros': _D},
+                   {'ros': _D, 'dask': _D}),
 }
 
 # The subpackages of the numerical core (no ROS, mcap or matplotlib anywhere in them).

@@ -1,0 +1,327 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Chunks: the unit of work, of saving and of resuming of a campaign.
+
+A chunk is a run of consecutive episodes of one cell. :func:`run_chunk` is the task a dask
+worker executes: it flies the chunk's episodes with
+:func:`~ccoc_ros.closed_loop.episode.fly_episode` and returns two Arrow tables, the episodes
+(deterministic: the same for any worker, any order, any resume) and their timings (wall
+clock). A worker process keeps its compiled planners between chunks (:data:`_WORKER_CACHE`),
+so the compile cost is paid once per process and cell, not per chunk.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass
+import os
+import socket
+from typing import Any
+
+from ccoc_ros.campaign.config import Campaign, Cell
+from ccoc_ros.closed_loop.episode import EpisodeRecord, fly_episode
+from ccoc_ros.closed_loop.planner import RecedingHorizonPlanner
+from ccoc_ros.closed_loop.simulator import Simulator
+from ccoc_ros.model.problem import Scenario
+from ccoc_ros.model.scenario_file import load_scenario
+import numpy as np
+import pyarrow as pa
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """
+    Episodes ``start .. stop - 1`` of one cell.
+
+    Attributes
+    ----------
+    cell : int
+        Cell index.
+    index : int
+        Chunk index within the cell.
+    start, stop : int
+        Episode range.
+
+    """
+
+    cell: int
+    index: int
+    start: int
+    stop: int
+
+    @property
+    def name(self) -> str:
+        """File stem of the chunk's parts, e.g. ``cell0000-chunk000012``."""
+        return f'cell{self.cell:04d}-chunk{self.index:06d}'
+
+    @property
+    def size(self) -> int:
+        """Count the episodes."""
+        return self.stop - self.start
+
+
+def plan_chunks(campaign: Campaign) -> list[Chunk]:
+    """
+    Split every cell's episodes into chunks of ``campaign.chunk_size``.
+
+    Parameters
+    ----------
+    campaign : Campaign
+        The campaign.
+
+    Returns
+    -------
+    list of Chunk
+        Cell by cell, in episode order.
+
+    """
+    size, episodes = campaign.chunk_size, campaign.episodes
+    return [Chunk(cell.index, i, start, min(start + size, episodes))
+            for cell in campaign.cells
+            for i, start in enumerate(range(0, episodes, size))]
+
+
+@dataclass(frozen=True)
+class CampaignContext:
+    """
+    What a worker needs to fly any chunk of a campaign: plain data only (no file, no handle).
+
+    Sent once to the cluster (``scatter``) and shared by every chunk's task.
+
+    Attributes
+    ----------
+    scenario_config : dict
+        The scenario file's content.
+    scenario_digest : str
+        Its SHA-256 (the key of the worker's cache).
+    cells : tuple of Cell
+        Settings of every cell.
+    seed : int
+        Campaign seed.
+
+    """
+
+    scenario_config: dict[str, Any]
+    scenario_digest: str
+    cells: tuple[Cell, ...]
+    seed: int
+
+
+def context_of(campaign: Campaign) -> CampaignContext:
+    """
+    Build the worker context of a campaign.
+
+    Parameters
+    ----------
+    campaign : Campaign
+        The campaign.
+
+    Returns
+    -------
+    CampaignContext
+
+    """
+    return CampaignContext(campaign.scenario_config, campaign.scenario_digest(), campaign.cells,
+                           campaign.seed)
+
+
+@dataclass(frozen=True)
+class ChunkResult:
+    """
+    A flown chunk.
+
+    Attributes
+    ----------
+    chunk : Chunk
+        Which one.
+    episodes : pyarrow.Table
+        One row per episode (:func:`episode_schema`).
+    timings : pyarrow.Table
+        One row per episode (:func:`timing_schema`).
+
+    """
+
+    chunk: Chunk
+    episodes: pa.Table
+    timings: pa.Table
+
+
+def episode_schema(n: int, m: int) -> pa.Schema:
+    """
+    Columns of ``episodes.parquet``.
+
+    Parameters
+    ----------
+    n, m : int
+        State and input dimensions.
+
+    Returns
+    -------
+    pyarrow.Schema
+        ``cell, episode, seed, success, docked, cost, certified_steps, fallback_steps,
+        fallback_proven, violated_step, min_margin, risk_spent, open_loop_cost,
+        fallback_reason, x0_0 .. x0_{n-1}, xf_0 .. xf_{n-1}, states, inputs`` (``states``:
+        the flown trajectory, ``(N + 1) * n`` values row by row; ``inputs``: ``N * m``).
+
+    """
+    fields = [('cell', pa.int32()), ('episode', pa.int64()), ('seed', pa.int64()),
+              ('success', pa.bool_()), ('docked', pa.bool_()), ('cost', pa.float64()),
+              ('certified_steps', pa.int32()), ('fallback_steps', pa.int32()),
+              ('fallback_proven', pa.int32()), ('violated_step', pa.int32()),
+              ('min_margin', pa.float64()), ('risk_spent', pa.float64()),
+              ('open_loop_cost', pa.float64()), ('fallback_reason', pa.string())]
+    fields += [(f'x0_{i}', pa.float64()) for i in range(n)]
+    fields += [(f'xf_{i}', pa.float64()) for i in range(n)]
+    fields += [('states', pa.list_(pa.float64())), ('inputs', pa.list_(pa.float64()))]
+    return pa.schema(fields)
+
+
+def timing_schema() -> pa.Schema:
+    """
+    Columns of ``timings.parquet``: what depends on the machine, not on the seed.
+
+    Returns
+    -------
+    pyarrow.Schema
+        ``cell, episode, solve_time_median_ms, solve_time_max_ms, solve_times_ms`` (per step)
+        and ``worker`` (``host:pid``).
+
+    """
+    return pa.schema([('cell', pa.int32()), ('episode', pa.int64()),
+                      ('solve_time_median_ms', pa.float64()),
+                      ('solve_time_max_ms', pa.float64()),
+                      ('solve_times_ms', pa.list_(pa.float64())), ('worker', pa.string())])
+
+
+def episode_table(cell: int, seed: int, records: list[EpisodeRecord], n: int,
+                  m: int) -> pa.Table:
+    """
+    Arrow table of flown episodes.
+
+    Parameters
+    ----------
+    cell : int
+        Their cell.
+    seed : int
+        Campaign seed.
+    records : list of EpisodeRecord
+        The episodes.
+    n, m : int
+        State and input dimensions.
+
+    Returns
+    -------
+    pyarrow.Table
+        With :func:`episode_schema`.
+
+    """
+    x0 = np.array([r.states[0] for r in records]).reshape(-1, n)
+    xf = np.array([r.states[-1] for r in records]).reshape(-1, n)
+    columns: dict[str, Any] = {
+        'cell': [cell] * len(records), 'episode': [r.episode for r in records],
+        'seed': [seed] * len(records), 'success': [r.success for r in records],
+        'docked': [r.docked for r in records], 'cost': [r.cost for r in records],
+        'certified_steps': [r.certified_steps for r in records],
+        'fallback_steps': [r.fallback_steps for r in records],
+        'fallback_proven': [r.fallback_proven for r in records],
+        'violated_step': [r.violated_step for r in records],
+        'min_margin': [r.min_margin for r in records],
+        'risk_spent': [r.risk_spent for r in records],
+        'open_loop_cost': [r.open_loop_cost for r in records],
+        'fallback_reason': [r.fallback_reasons[0] if r.fallback_reasons else ''
+                            for r in records]}
+    for i in range(n):
+        columns[f'x0_{i}'] = x0[:, i]
+        columns[f'xf_{i}'] = xf[:, i]
+    columns['states'] = [r.states.ravel() for r in records]
+    columns['inputs'] = [r.inputs.ravel() for r in records]
+    return pa.Table.from_pydict(columns, schema=episode_schema(n, m))
+
+
+def timing_table(cell: int, records: list[EpisodeRecord]) -> pa.Table:
+    """
+    Arrow table of the episodes' solve times.
+
+    Parameters
+    ----------
+    cell : int
+        Their cell.
+    records : list of EpisodeRecord
+        The episodes.
+
+    Returns
+    -------
+    pyarrow.Table
+        With :func:`timing_schema`.
+
+    """
+    worker = f'{socket.gethostname()}:{os.getpid()}'
+    times = [r.solve_times_ms for r in records]
+    return pa.Table.from_pydict({
+        'cell': [cell] * len(records), 'episode': [r.episode for r in records],
+        'solve_time_median_ms': [float(np.median(t)) if t.size else float('nan')
+                                 for t in times],
+        'solve_time_max_ms': [float(np.max(t)) if t.size else float('nan') for t in times],
+        'solve_times_ms': times, 'worker': [worker] * len(records)}, schema=timing_schema())
+
+
+#: Per worker process: (scenario digest, cell settings) -> (scenario, planner, simulator).
+_Loop = tuple[Scenario, RecedingHorizonPlanner, Simulator]
+_WORKER_CACHE: OrderedDict[tuple[str, str], _Loop] = OrderedDict()
+_CACHE_SIZE = 8
+
+
+def _loop_of(context: CampaignContext,
+             cell: Cell) -> tuple[Scenario, RecedingHorizonPlanner, Simulator]:
+    key = (context.scenario_digest, repr(cell.planner))
+    entry = _WORKER_CACHE.get(key)
+    if entry is None:
+        scenario = load_scenario(context.scenario_config)
+        entry = (scenario, RecedingHorizonPlanner(scenario, cell.planner),
+                 Simulator(scenario, context.seed))
+        _WORKER_CACHE[key] = entry
+        while len(_WORKER_CACHE) > _CACHE_SIZE:
+            _WORKER_CACHE.popitem(last=False)
+    _WORKER_CACHE.move_to_end(key)
+    return entry
+
+
+def run_chunk(context: CampaignContext, chunk: Chunk) -> ChunkResult:
+    """
+    Fly one chunk (the task a worker runs).
+
+    Parameters
+    ----------
+    context : CampaignContext
+        The campaign's scenario, cells and seed.
+    chunk : Chunk
+        The episodes to fly.
+
+    Returns
+    -------
+    ChunkResult
+
+    """
+    from threadpoolctl import threadpool_limits
+    cell = context.cells[chunk.cell]
+    scenario, planner, sim = _loop_of(context, cell)
+    with threadpool_limits(1):      # one core per worker: no BLAS oversubscription
+        records = [fly_episode(planner, sim, seed=context.seed, episode=e,
+                               dispersion=cell.dispersion)
+                   for e in range(chunk.start, chunk.stop)]
+    return ChunkResult(chunk, episode_table(chunk.cell, context.seed, records, scenario.n,
+                                            scenario.m),
+                       timing_table(chunk.cell, records))

@@ -1,0 +1,386 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Campaign files: what to fly, how many times, over which grid of settings.
+
+A campaign file is YAML read by the package's one safe reader
+(:func:`~ccoc_ros.validation.load_yaml_file`); unknown keys are errors naming the field::
+
+    scenario: paper_beta            # shipped name, or a path (relative to this file)
+    episodes: 10000                 # per cell
+    seed: 0
+    chunk_size: 50                  # episodes per chunk: the unit of work, of saving, of resuming
+    dispersion:
+      initial_state: {distribution: uniform, half_width: [0.5, 0.5, 0.5, 0.001, 0.001, 0.001]}
+      # or {distribution: normal, std: [...]}
+    planner: {method: vp, allocation: joint, risk_mode: carry}
+    sweep: {alpha: [0.05, 0.1, 0.15]}    # optional grid of cells
+
+The sweep is the Cartesian product of its lists, in the order written (the last key varies
+fastest); its keys are the planner's settings (``method``, ``allocation``, ``alpha``,
+``risk_mode``, ``max_iterations``) and ``dispersion_scale``, a factor on the dispersion's widths.
+Every cell flies the same episodes: episode ``e`` of every cell draws from the same random
+streams (common random numbers), so cells differ by their settings only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import hashlib
+import itertools
+import json
+import os
+from pathlib import Path
+from typing import Any, Mapping
+
+from ccoc_ros.closed_loop.dispersion import Dispersion
+from ccoc_ros.closed_loop.planner import check_config, PlannerConfig
+from ccoc_ros.errors import ConfigError
+from ccoc_ros.model.problem import Scenario
+from ccoc_ros.model.scenario_file import load_scenario, resolve_scenario_path
+from ccoc_ros.validation import finite_number, integer, Limits, load_yaml_file, shown
+
+#: Keys of a campaign file.
+KEYS = ('scenario', 'episodes', 'seed', 'chunk_size', 'dispersion', 'planner', 'sweep')
+#: Planner settings a campaign may set (``planner:``) or sweep.
+PLANNER_KEYS = ('method', 'allocation', 'alpha', 'risk_mode', 'max_iterations')
+#: Keys of ``sweep:``.
+SWEEP_KEYS = PLANNER_KEYS + ('dispersion_scale',)
+#: Largest number of episodes (all cells together) and of cells a campaign may ask for.
+MAX_EPISODES = 10**9
+MAX_CELLS = 10_000
+DEFAULT_CHUNK_SIZE = 50
+
+
+@dataclass(frozen=True)
+class Cell:
+    """
+    One point of the sweep grid.
+
+    Attributes
+    ----------
+    index : int
+        Position in the grid (row-major in the order of the sweep's keys).
+    settings : dict
+        The swept values of this cell, ``{}`` without a sweep.
+    planner : PlannerConfig
+        The planner's settings (the campaign's ``planner:`` with the cell's values).
+    dispersion : Dispersion or None
+        The initial-state dispersion, its widths times the cell's ``dispersion_scale``.
+
+    """
+
+    index: int
+    settings: dict[str, Any]
+    planner: PlannerConfig
+    dispersion: Dispersion | None
+
+    @property
+    def label(self) -> str:
+        """Short name, e.g. ``alpha=0.05``, or ``all`` without a sweep."""
+        return ', '.join(f'{k}={v}' for k, v in self.settings.items()) or 'all'
+
+
+@dataclass(frozen=True, kw_only=True)
+class Campaign:
+    """
+    A validated campaign.
+
+    Attributes
+    ----------
+    name : str
+        Stem of the campaign file.
+    scenario_source : str
+        The ``scenario`` entry as written.
+    scenario_config : dict
+        The scenario file's content (what workers load the scenario from, so they need no
+        access to the file).
+    scenario : Scenario
+        The loaded scenario.
+    episodes : int
+        Episodes per cell.
+    seed : int
+        Campaign seed (>= 0).
+    chunk_size : int
+        Episodes per chunk.
+    dispersion : Dispersion or None
+        Initial-state dispersion (before a cell's ``dispersion_scale``).
+    planner : dict
+        The ``planner:`` settings as written (validated).
+    sweep : dict
+        Swept key -> tuple of values.
+    cells : tuple of Cell
+
+    """
+
+    name: str
+    scenario_source: str
+    scenario_config: dict[str, Any]
+    scenario: Scenario = field(repr=False)
+    episodes: int
+    seed: int
+    chunk_size: int
+    dispersion: Dispersion | None
+    planner: dict[str, Any]
+    sweep: dict[str, tuple[Any, ...]]
+    cells: tuple[Cell, ...]
+
+    @property
+    def total_episodes(self) -> int:
+        """Episodes over all cells."""
+        return self.episodes * len(self.cells)
+
+    def scenario_digest(self) -> str:
+        """SHA-256 of the scenario's content (canonical JSON), to recognise it on a resume."""
+        text = json.dumps(self.scenario_config, sort_keys=True, default=repr)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+    def identity(self) -> dict[str, Any]:
+        """
+        Everything that determines the episode table, as JSON-ready data.
+
+        A resume is allowed only into an output folder whose campaign has the same identity.
+
+        Returns
+        -------
+        dict
+
+        """
+        disp = None
+        if self.dispersion is not None:
+            disp = {'distribution': self.dispersion.distribution.value,
+                    'width': self.dispersion.width.tolist()}
+        return {'scenario': self.scenario.name, 'scenario_sha256': self.scenario_digest(),
+                'episodes': self.episodes, 'seed': self.seed, 'chunk_size': self.chunk_size,
+                'dispersion': disp, 'planner': self.planner,
+                'sweep': {k: list(v) for k, v in self.sweep.items()}}
+
+
+def _kind(value: Any) -> str:
+    if isinstance(value, Mapping):
+        return 'a mapping'
+    if isinstance(value, (list, tuple)):
+        return f'a list of {len(value)}'
+    return 'nothing (null)' if value is None else shown(value)
+
+
+def _mapping(value: Any, where: str, allowed: tuple[str, ...]) -> Mapping[str, Any]:
+    if not isinstance(value, Mapping):
+        raise ConfigError(where, f'expected a mapping, got {_kind(value)}')
+    for key in value:
+        if not isinstance(key, str):
+            raise ConfigError(f'{where}.{key!r}', f'a key must be a name, got {_kind(key)}')
+        if key not in allowed:
+            raise ConfigError(f'{where}.{key}', f'unknown key; expected one of '
+                              f'{", ".join(allowed)}')
+    return value
+
+
+def _dispersion(value: Any, n: int) -> Dispersion | None:
+    if value is None:
+        return None
+    cfg = _mapping(value, 'campaign.dispersion', ('initial_state',))
+    if 'initial_state' not in cfg:
+        raise ConfigError('campaign.dispersion.initial_state', 'missing')
+    where = 'campaign.dispersion.initial_state'
+    state = _mapping(cfg['initial_state'], where, ('distribution', 'half_width', 'std'))
+    kind = state.get('distribution')
+    width_key = {'uniform': 'half_width', 'normal': 'std'}.get(kind if isinstance(kind, str)
+                                                               else '')
+    if width_key is None or not isinstance(kind, str):
+        raise ConfigError(f'{where}.distribution', f'expected uniform or normal, got '
+                          f'{_kind(kind)}')
+    other = 'std' if width_key == 'half_width' else 'half_width'
+    if other in state:
+        raise ConfigError(f'{where}.{other}', f'a {kind} dispersion takes {width_key}, not '
+                          f'{other}')
+    if width_key not in state:
+        raise ConfigError(f'{where}.{width_key}', f'missing: {n} values, one per state '
+                          'component (m, m/s)')
+    width = state[width_key]
+    if not isinstance(width, (list, tuple)):
+        raise ConfigError(f'{where}.{width_key}', f'expected a list of {n} numbers, got '
+                          f'{_kind(width)}')
+    if len(width) != n:
+        raise ConfigError(f'{where}.{width_key}', f'expected {n} values (one per state '
+                          f'component), got {len(width)}')
+    for i, w in enumerate(width):
+        finite_number(w, f'{where}.{width_key}[{i}]', low=0.0)
+    return Dispersion(kind, width)
+
+
+def _planner(base: Mapping[str, Any], where: str) -> PlannerConfig:
+    values = dict(base)
+    if values.get('alpha') is not None:
+        values['alpha'] = finite_number(values['alpha'], f'{where}.alpha', low=0.0,
+                                        strict_low=True, high=1.0)
+    if values.get('max_iterations') is not None:
+        values['max_iterations'] = integer(values['max_iterations'], f'{where}.max_iterations',
+                                           low=1)
+    for key in ('method', 'allocation', 'risk_mode'):
+        if key in values and not isinstance(values[key], str):
+            raise ConfigError(f'{where}.{key}', f'expected a name, got {_kind(values[key])}')
+    try:
+        return PlannerConfig(**values)
+    except ConfigError as exc:
+        raise ConfigError(f'{where}.{exc.field}', exc.detail) from None
+
+
+def _sweep(value: Any) -> dict[str, tuple[Any, ...]]:
+    if value is None:
+        return {}
+    cfg = _mapping(value, 'campaign.sweep', SWEEP_KEYS)
+    sweep: dict[str, tuple[Any, ...]] = {}
+    for key, values in cfg.items():
+        where = f'campaign.sweep.{key}'
+        if not isinstance(values, (list, tuple)) or not values:
+            raise ConfigError(where, f'expected a non-empty list of values, got {_kind(values)}')
+        for i, v in enumerate(values):
+            if isinstance(v, (list, tuple, Mapping)) or v is None:
+                raise ConfigError(f'{where}[{i}]', f'expected a single value, got {_kind(v)}')
+            if key == 'dispersion_scale':
+                finite_number(v, f'{where}[{i}]', low=0.0)
+        if len({json.dumps(v) for v in values}) != len(values):
+            raise ConfigError(where, 'a value is listed twice')
+        sweep[key] = tuple(values)
+    return sweep
+
+
+def _cells(scenario: Scenario, planner: Mapping[str, Any], sweep: dict[str, tuple[Any, ...]],
+           dispersion: Dispersion | None) -> tuple[Cell, ...]:
+    count = 1
+    for values in sweep.values():
+        count *= len(values)
+    if count > MAX_CELLS:
+        raise ConfigError('campaign.sweep', f'{count} cells; at most {MAX_CELLS}')
+    if 'dispersion_scale' in sweep and dispersion is None:
+        raise ConfigError('campaign.sweep.dispersion_scale', 'needs a dispersion: section')
+    cells = []
+    for index, combo in enumerate(itertools.product(*sweep.values())):
+        settings = dict(zip(sweep, combo))
+        where = (f'campaign.sweep[{", ".join(f"{k}={v}" for k, v in settings.items())}]'
+                 if settings else 'campaign.planner')
+        merged = {**planner, **{k: v for k, v in settings.items() if k in PLANNER_KEYS}}
+        config = _planner(merged, where)
+        try:
+            check_config(scenario, config)
+        except ConfigError as exc:
+            raise ConfigError(f'{where}.{exc.field}', exc.detail) from None
+        disp = dispersion
+        if dispersion is not None and 'dispersion_scale' in settings:
+            disp = Dispersion(dispersion.distribution,
+                              dispersion.width * float(settings['dispersion_scale']))
+        cells.append(Cell(index, settings, config, disp))
+    return tuple(cells)
+
+
+def parse_campaign(cfg: Any, *, name: str = 'campaign', base_dir: Path | None = None,
+                   episodes: int | None = None, seed: int | None = None,
+                   limits: Limits | None = None) -> Campaign:
+    """
+    Validate a campaign given as parsed YAML.
+
+    Parameters
+    ----------
+    cfg : mapping
+        The file's content.
+    name : str
+        Campaign name (the file's stem).
+    base_dir : Path, optional
+        Folder a relative ``scenario`` path is taken from first (the campaign file's).
+    episodes, seed : int, optional
+        Overrides of the file's values (the command line's ``--episodes``, ``--seed``).
+    limits : Limits, optional
+        Input-file limits of the scenario file (default: from the environment).
+
+    Returns
+    -------
+    Campaign
+
+    Raises
+    ------
+    ConfigError
+        Naming the field (``campaign.<key>...``) and what was expected.
+
+    """
+    cfg = _mapping(cfg, 'campaign', KEYS)
+    for key in ('scenario', 'episodes'):
+        if key not in cfg:
+            raise ConfigError(f'campaign.{key}', 'missing')
+    source = cfg['scenario']
+    if not isinstance(source, str) or not source:
+        raise ConfigError('campaign.scenario', f'expected a shipped name or a path, got '
+                          f'{_kind(source)}')
+    path = Path(source)
+    if base_dir is not None and not path.is_absolute() and (base_dir / path).is_file():
+        path = base_dir / path
+    scenario_path = resolve_scenario_path(path)
+    limits = Limits.from_env() if limits is None else limits
+    scenario_config = load_yaml_file(scenario_path, limits=limits)
+    scenario = load_scenario(scenario_config, limits=limits)
+    count = integer(cfg['episodes'] if episodes is None else episodes,
+                    'campaign.episodes' if episodes is None else '--episodes', low=1)
+    seed = integer(cfg.get('seed', 0) if seed is None else seed,
+                   'campaign.seed' if seed is None else '--seed', low=0)
+    chunk = integer(cfg.get('chunk_size', DEFAULT_CHUNK_SIZE), 'campaign.chunk_size', low=1)
+    dispersion = _dispersion(cfg.get('dispersion'), scenario.n)
+    planner = dict(_mapping(cfg.get('planner') or {}, 'campaign.planner', PLANNER_KEYS))
+    _planner(planner, 'campaign.planner')
+    sweep = _sweep(cfg.get('sweep'))
+    cells = _cells(scenario, planner, sweep, dispersion)
+    if count * len(cells) > MAX_EPISODES:
+        raise ConfigError('campaign.episodes', f'{count} episodes x {len(cells)} cells is more '
+                          f'than {MAX_EPISODES:.0e}')
+    return Campaign(name=name, scenario_source=source, scenario_config=dict(scenario_config),
+                    scenario=scenario, episodes=count, seed=seed, chunk_size=chunk,
+                    dispersion=dispersion, planner=planner, sweep=sweep, cells=cells)
+
+
+def load_campaign(path: str | os.PathLike[str], *, episodes: int | None = None,
+                  seed: int | None = None, limits: Limits | None = None) -> Campaign:
+    """
+    Read and validate a campaign file.
+
+    Parameters
+    ----------
+    path : path-like
+        The YAML file, or the name of a shipped campaign (``paper_beta_dispersed``).
+    episodes, seed : int, optional
+        Overrides of the file's values.
+    limits : Limits, optional
+        Input-file limits (size, nesting, aliases; default: from the environment).
+
+    Returns
+    -------
+    Campaign
+
+    Raises
+    ------
+    ConfigError
+        A file that cannot be read, is not valid YAML, or has a bad field (named).
+
+    """
+    from ccoc_ros.model.scenario_file import config_dir
+    file = Path(path)
+    shipped = config_dir() / 'campaigns' / f'{file.stem}.yaml'
+    if not file.is_file() and not file.parent.name and shipped.is_file():
+        file = shipped
+    if not file.is_file():
+        known = ', '.join(sorted(p.stem for p in (config_dir() / 'campaigns').glob('*.yaml')))
+        raise ConfigError('campaign', f'no campaign file {str(path)[:200]!r}; give a path or '
+                          f'one of: {known}')
+    cfg = load_yaml_file(file, limits=limits)
+    return parse_campaign(cfg, name=file.stem, base_dir=file.parent, episodes=episodes,
+                          seed=seed, limits=limits)

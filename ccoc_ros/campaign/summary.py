@@ -1,0 +1,144 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+What a campaign found: ``summary.json`` and ``summary.md`` from the episode table.
+
+Everything here is computed from the saved tables (``episodes.parquet``, ``timings.parquet``),
+so a resumed campaign's summary is the uninterrupted one's (but for the wall time).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ccoc_ros.analysis.stats import clopper_pearson
+from ccoc_ros.campaign.config import Campaign
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+
+def _stats(episodes: pa.Table, timings: pa.Table) -> dict[str, Any]:
+    count = episodes.num_rows
+    ok = int(pc.sum(episodes['success']).as_py() or 0) if count else 0
+    low, high = clopper_pearson(ok, count, 0.95) if count else (float('nan'), float('nan'))
+    cost = episodes['cost'].to_numpy()
+    fallback = episodes['fallback_steps'].to_numpy()
+    times = (pc.list_flatten(timings['solve_times_ms']).to_numpy()
+             if timings.num_rows else np.zeros(0))
+    return {
+        'episodes': count, 'successes': ok, 'satisfaction': ok / count if count else None,
+        'ci_low': low, 'ci_high': high,
+        'mean_cost': float(np.mean(cost)) if count else None,
+        'median_cost': float(np.median(cost)) if count else None,
+        'docked': int(pc.sum(episodes['docked']).as_py() or 0) if count else 0,
+        'certified_steps': int(episodes['certified_steps'].to_numpy().sum()),
+        'fallback_steps': int(fallback.sum()),
+        'fallback_proven': int(episodes['fallback_proven'].to_numpy().sum()),
+        'episodes_with_fallback': int((fallback > 0).sum()),
+        'min_margin': float(np.min(episodes['min_margin'].to_numpy())) if count else None,
+        'solve_time_ms': ({'median': float(np.median(times)),
+                           'p99': float(np.percentile(times, 99)), 'max': float(np.max(times))}
+                          if times.size else None),
+    }
+
+
+def summarize(campaign: Campaign, episodes: pa.Table, timings: pa.Table, *,
+              wall_time_s: float, workers: int, chunks: int,
+              chunks_resumed: int) -> dict[str, Any]:
+    """
+    Compute the campaign's figures, overall and per cell.
+
+    Parameters
+    ----------
+    campaign : Campaign
+        The campaign.
+    episodes, timings : pyarrow.Table
+        The saved tables (:func:`~ccoc_ros.campaign.store.read_episodes`).
+    wall_time_s : float
+        Wall time of this run, s.
+    workers : int
+        Worker processes that flew it.
+    chunks, chunks_resumed : int
+        Chunks in all, and those found done in the folder at the start.
+
+    Returns
+    -------
+    dict
+        ``episodes, successes, satisfaction, ci_low, ci_high`` (Clopper-Pearson 95%),
+        ``mean_cost, wall_time_s, workers``, step and solve-time counts, and ``cells``: the
+        same per cell with its ``settings``, ``alpha`` and ``target`` (``1 - alpha``).
+
+    """
+    out: dict[str, Any] = {
+        'campaign': campaign.name, 'scenario': campaign.scenario.name,
+        'seed': campaign.seed, 'episodes_per_cell': campaign.episodes,
+        **_stats(episodes, timings),
+        'wall_time_s': float(wall_time_s), 'workers': int(workers),
+        'episodes_per_s': episodes.num_rows / wall_time_s if wall_time_s > 0 else None,
+        'chunks': chunks, 'chunks_resumed': chunks_resumed, 'cells': []}
+    cell_col = episodes['cell'].to_numpy()
+    tcell_col = timings['cell'].to_numpy()
+    for cell in campaign.cells:
+        alpha = (campaign.scenario.alpha if cell.planner.alpha is None
+                 else float(cell.planner.alpha))
+        stats = _stats(episodes.filter(pa.array(cell_col == cell.index)),
+                       timings.filter(pa.array(tcell_col == cell.index)))
+        out['cells'].append({'cell': cell.index, 'label': cell.label,
+                             'settings': cell.settings, 'alpha': alpha, 'target': 1.0 - alpha,
+                             **stats})
+    return out
+
+
+def markdown(summary: dict[str, Any]) -> str:
+    """
+    Format ``summary.md``: the summary as a short report.
+
+    Parameters
+    ----------
+    summary : dict
+        :func:`summarize`'s result.
+
+    Returns
+    -------
+    str
+
+    """
+    def num(v: Any, fmt: str) -> str:
+        return '-' if v is None else format(v, fmt)
+
+    s = summary
+    lines = [f'# Campaign {s["campaign"]}: {s["scenario"]}', '',
+             f'{s["episodes"]} episodes ({len(s["cells"])} cells of {s["episodes_per_cell"]}), '
+             f'seed {s["seed"]}, {s["workers"]} workers, {num(s["wall_time_s"], ".1f")} s '
+             f'({num(s["episodes_per_s"], ".1f")} episodes/s); '
+             f'{s["chunks_resumed"]} of {s["chunks"]} chunks found done at the start.', '',
+             f'Satisfaction {num(s["satisfaction"], ".4f")} [{num(s["ci_low"], ".4f")}, '
+             f'{num(s["ci_high"], ".4f")}] (Clopper-Pearson 95%); mean cost '
+             f'{num(s["mean_cost"], ".4e")}; {s["fallback_steps"]} fallback steps '
+             f'({s["fallback_proven"]} proven: no certified plan existed) in '
+             f'{s["episodes_with_fallback"]} episodes.', '']
+    if s['solve_time_ms']:
+        t = s['solve_time_ms']
+        lines += [f'Solve time per step: median {t["median"]:.2f} ms, 99th percentile '
+                  f'{t["p99"]:.2f} ms, max {t["max"]:.2f} ms.', '']
+    lines += ['| cell | settings | episodes | satisfaction | 95% CI | target 1-alpha | mean cost '
+              '| fallback steps |', '|---|---|---|---|---|---|---|---|']
+    for c in s['cells']:
+        lines.append(f'| {c["cell"]} | {c["label"]} | {c["episodes"]} | '
+                     f'{num(c["satisfaction"], ".4f")} | [{num(c["ci_low"], ".4f")}, '
+                     f'{num(c["ci_high"], ".4f")}] | {c["target"]:.4f} | '
+                     f'{num(c["mean_cost"], ".4e")} | {c["fallback_steps"]} |')
+    return '\n'.join(lines) + '\n'

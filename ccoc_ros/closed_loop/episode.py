@@ -1,0 +1,180 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+One closed-loop episode: the loop every Monte Carlo of this package flies.
+
+:func:`fly_episode` runs the receding-horizon planner against the simulator from one
+(possibly dispersed) initial state and returns an :class:`EpisodeRecord`. The in-process
+:func:`~ccoc_ros.closed_loop.simulator.closed_loop` and the distributed campaigns of
+:mod:`ccoc_ros.campaign` both call it, so there is one implementation of the loop.
+
+An episode's random streams depend on the campaign seed and the episode index alone
+(:func:`episode_streams`): the same episode flies the same way in any process, in any order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ccoc_ros.closed_loop.dispersion import Dispersion
+from ccoc_ros.closed_loop.planner import RecedingHorizonPlanner
+from ccoc_ros.closed_loop.simulator import Simulator
+from ccoc_ros.model.problem import Scenario
+from ccoc_ros.solvers.result import Status
+import numpy as np
+
+#: ``spawn_key`` suffix of each random stream of an episode (``(episode, suffix)``).
+SIMULATOR_STREAM = 0
+DISPERSION_STREAM = 1
+
+
+def episode_streams(seed: int, episode: int) -> np.random.SeedSequence:
+    """
+    Seed of the simulator's draws (``B(k)``, process noise) for one episode.
+
+    Parameters
+    ----------
+    seed : int
+        Campaign seed (>= 0).
+    episode : int
+        Episode index (>= 0).
+
+    Returns
+    -------
+    numpy.random.SeedSequence
+        ``SeedSequence(seed, spawn_key=(episode, 0))``; the initial-state dispersion uses
+        ``spawn_key=(episode, 1)`` (:meth:`Dispersion.sample`).
+
+    """
+    return np.random.SeedSequence(seed, spawn_key=(episode, SIMULATOR_STREAM))
+
+
+@dataclass(frozen=True, kw_only=True)
+class EpisodeRecord:
+    """
+    Everything one episode did.
+
+    Deterministic given the campaign seed and the episode index, but ``solve_times_ms``.
+
+    Attributes
+    ----------
+    episode : int
+        Episode index.
+    success : bool
+        Every half-space of every step held.
+    docked : bool
+        The final step's half-spaces held.
+    cost : float
+        Scenario cost of the applied inputs.
+    certified_steps, fallback_steps : int
+        Steps commanded from a fresh certified plan / from a fallback.
+    fallback_proven : int
+        Fallback steps with a proof that no certified plan existed (status ``infeasible``,
+        or no risk budget left).
+    violated_step : int
+        First step ``1 .. N`` whose half-spaces did not all hold, ``0`` when none.
+    min_margin : float
+        Smallest ``h - g x`` over every half-space of every step, in the constraint's units
+        (m for the paper's position constraints); negative when one was violated.
+    risk_spent : float
+        Risk the planner's books hold at the end of the episode.
+    open_loop_cost : float
+        Cost of the first plan (from ``x(0)``), ``nan`` when that solve failed.
+    fallback_reasons : tuple of str
+        Reasons of the fallback steps (``'<fallback>: <why>'``), each once, in order.
+    states : ndarray, shape (N + 1, n)
+        Flown trajectory, ``states[0]`` the initial state.
+    inputs : ndarray, shape (N, m)
+        Applied inputs.
+    solve_times_ms : ndarray, shape (N,)
+        Per-step solve times, ms (wall clock: the one non-reproducible field).
+
+    """
+
+    episode: int
+    success: bool
+    docked: bool
+    cost: float
+    certified_steps: int
+    fallback_steps: int
+    fallback_proven: int
+    violated_step: int
+    min_margin: float
+    risk_spent: float
+    open_loop_cost: float
+    fallback_reasons: tuple[str, ...]
+    states: np.ndarray
+    inputs: np.ndarray
+    solve_times_ms: np.ndarray
+
+
+def fly_episode(planner: RecedingHorizonPlanner, simulator: Simulator, *, seed: int,
+                episode: int, dispersion: Dispersion | None = None) -> EpisodeRecord:
+    """
+    Fly one episode of the receding-horizon loop.
+
+    Parameters
+    ----------
+    planner : RecedingHorizonPlanner
+        Reset at the start of the episode.
+    simulator : Simulator
+        Re-seeded from :func:`episode_streams`; its scenario is the planner's.
+    seed : int
+        Campaign seed.
+    episode : int
+        Episode index.
+    dispersion : Dispersion, optional
+        Offset of the initial state from the scenario's ``x0`` (its own stream of ``seed``).
+
+    Returns
+    -------
+    EpisodeRecord
+
+    """
+    sc: Scenario = simulator.scenario
+    planner.reset()
+    x0 = None if dispersion is None else sc.x0 + dispersion.sample(seed, episode)
+    x = simulator.reset(seed=episode_streams(seed, episode), x0=x0)
+    times: list[float] = []
+    certified = fallback = proven = 0
+    reasons: dict[str, None] = {}
+    open_loop = float('nan')
+    margin = float('inf')
+    while not simulator.done:
+        step = planner.make_step(simulator.k, x)
+        times.append(step.solve_time_s * 1e3)
+        if step.certified:
+            certified += 1
+        else:
+            fallback += 1
+            reasons[f'{step.fallback.value}: {step.reason}'] = None
+            sol = step.solution
+            proven += int((sol is not None and sol.status is Status.INFEASIBLE)
+                          or 'budget exhausted' in step.reason)
+        if simulator.k == 0 and step.solution is not None and step.solution.ok:
+            open_loop = float(step.solution.cost)
+        k = simulator.k
+        rec = simulator.make_step(step.command)
+        x = rec.next_state
+        if sc.g[k].shape[0]:
+            margin = min(margin, float(np.min(sc.h[k] - sc.g[k] @ x)))
+    res = simulator.result()
+    violated = next((i + 1 for i, held in enumerate(res.constraints_held) if not held), 0)
+    return EpisodeRecord(
+        episode=episode, success=res.success, docked=res.docked, cost=float(res.cost),
+        certified_steps=certified, fallback_steps=fallback, fallback_proven=proven,
+        violated_step=violated, min_margin=margin, risk_spent=float(planner.risk_spent),
+        open_loop_cost=open_loop, fallback_reasons=tuple(reasons), states=res.states,
+        inputs=res.inputs, solve_times_ms=np.asarray(times, dtype=float))

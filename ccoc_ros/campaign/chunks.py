@@ -175,6 +175,8 @@ def episode_schema(n: int, m: int) -> pa.Schema:
         fallback_proven, violated_step, min_margin, risk_spent, open_loop_cost,
         fallback_reason, x0_0 .. x0_{n-1}, xf_0 .. xf_{n-1}, states, inputs`` (``states``:
         the flown trajectory, ``(N + 1) * n`` values row by row; ``inputs``: ``N * m``).
+        ``open_loop_cost`` is null when the first solve failed, ``min_margin`` when the
+        scenario has no constraint; no column holds ``nan``.
 
     """
     fields = [('cell', pa.int32()), ('episode', pa.int64()), ('seed', pa.int64()),
@@ -204,6 +206,11 @@ def timing_schema() -> pa.Schema:
                       ('solve_time_median_ms', pa.float64()),
                       ('solve_time_max_ms', pa.float64()),
                       ('solve_times_ms', pa.list_(pa.float64())), ('worker', pa.string())])
+
+
+def _or_null(value: float) -> float | None:
+    """Store a missing number (``nan``, or ``inf`` for no constraint at all) as null."""
+    return float(value) if np.isfinite(value) else None
 
 
 def episode_table(cell: int, seed: int, records: list[EpisodeRecord], n: int,
@@ -238,9 +245,9 @@ def episode_table(cell: int, seed: int, records: list[EpisodeRecord], n: int,
         'fallback_steps': [r.fallback_steps for r in records],
         'fallback_proven': [r.fallback_proven for r in records],
         'violated_step': [r.violated_step for r in records],
-        'min_margin': [r.min_margin for r in records],
+        'min_margin': [_or_null(r.min_margin) for r in records],
         'risk_spent': [r.risk_spent for r in records],
-        'open_loop_cost': [r.open_loop_cost for r in records],
+        'open_loop_cost': [_or_null(r.open_loop_cost) for r in records],
         'fallback_reason': [r.fallback_reasons[0] if r.fallback_reasons else ''
                             for r in records]}
     for i in range(n):
@@ -272,9 +279,8 @@ def timing_table(cell: int, records: list[EpisodeRecord]) -> pa.Table:
     times = [r.solve_times_ms for r in records]
     return pa.Table.from_pydict({
         'cell': [cell] * len(records), 'episode': [r.episode for r in records],
-        'solve_time_median_ms': [float(np.median(t)) if t.size else float('nan')
-                                 for t in times],
-        'solve_time_max_ms': [float(np.max(t)) if t.size else float('nan') for t in times],
+        'solve_time_median_ms': [float(np.median(t)) if t.size else None for t in times],
+        'solve_time_max_ms': [float(np.max(t)) if t.size else None for t in times],
         'solve_times_ms': times, 'worker': [worker] * len(records)}, schema=timing_schema())
 
 

@@ -44,7 +44,7 @@ from ccoc_ros.campaign.chunks import context_of, plan_chunks, run_chunk
 from ccoc_ros.campaign.config import Campaign
 from ccoc_ros.campaign.store import CampaignStore, read_episodes, read_timings
 from ccoc_ros.campaign.summary import markdown, summarize
-from ccoc_ros.errors import CampaignError, ConfigError
+from ccoc_ros.errors import CampaignError, ConfigError, WriterError
 from ccoc_ros.validation import integer
 
 #: Seconds to wait for a scheduler to answer, and for it to have a worker.
@@ -292,6 +292,12 @@ def _fly(campaign: Campaign, store: CampaignStore, todo: list, workers: int | No
             bar.update(result.chunk.size)
             future.release()
         count = max(count, cluster.workers)
+    except WriterError as exc:
+        for future in futures:
+            future.cancel()
+        raise CampaignError(f'{exc}; {len(store.done())} of {len(plan_chunks(campaign))} chunks '
+                            f'saved in {store.out}; make room and run the same command to '
+                            'resume') from None
     except KeyboardInterrupt as exc:
         for future in futures:
             future.cancel()

@@ -48,7 +48,7 @@ def _stats(episodes: pa.Table, timings: pa.Table) -> dict[str, Any]:
         'fallback_steps': int(fallback.sum()),
         'fallback_proven': int(episodes['fallback_proven'].to_numpy().sum()),
         'episodes_with_fallback': int((fallback > 0).sum()),
-        'min_margin': float(np.min(episodes['min_margin'].to_numpy())) if count else None,
+        'min_margin': pc.min(episodes['min_margin']).as_py() if count else None,
         'solve_time_ms': ({'median': float(np.median(times)),
                            'p99': float(np.percentile(times, 99)), 'max': float(np.max(times))}
                           if times.size else None),

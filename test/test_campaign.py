@@ -1,0 +1,233 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Campaign runs: identical tables for any worker count and in one process, resume, summaries.
+
+A small seeded campaign (two cells of a dispersed ``paper_beta``) is flown in one process
+chunk by chunk in reverse order (the reference), on LocalClusters of one and two workers, and
+resumed from a folder with chunks missing: every table is the reference, column by column.
+The Parquet files are read back with pyarrow and with duckdb and checked against
+``summary.json``.
+"""
+
+import fcntl
+import json
+import os
+from pathlib import Path
+import socket
+import subprocess
+import sys
+import time
+
+from ccoc_ros.campaign.chunks import context_of, plan_chunks, run_chunk
+from ccoc_ros.campaign.config import load_campaign
+from ccoc_ros.campaign.runner import check_address, run_campaign
+from ccoc_ros.campaign.store import read_episodes, read_timings
+from ccoc_ros.closed_loop.dispersion import Dispersion
+from ccoc_ros.closed_loop.planner import PlannerConfig
+from ccoc_ros.closed_loop.simulator import closed_loop
+from ccoc_ros.errors import ConfigError
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = {'scenario': 'paper_beta', 'episodes': 12, 'seed': 5, 'chunk_size': 3,
+         'dispersion': {'initial_state': {'distribution': 'uniform',
+                                          'half_width': [0.5, 0.5, 0.5, 1e-3, 1e-3, 1e-3]}},
+         'planner': {'method': 'vp', 'allocation': 'joint', 'risk_mode': 'carry'},
+         'sweep': {'alpha': [0.1, 0.15]}}
+
+
+def write_campaign(folder, **changes):
+    """Write the small campaign (with changes) to ``folder/small.yaml``; return its path."""
+    path = Path(folder) / 'small.yaml'
+    path.write_text(yaml.safe_dump({**SMALL, **changes}, sort_keys=False))
+    return path
+
+
+def reference_table(campaign):
+    """Fly every chunk in this process, last chunk first: the table any run must give."""
+    context = context_of(campaign)
+    parts = [run_chunk(context, chunk).episodes for chunk in reversed(plan_chunks(campaign))]
+    return pa.concat_tables(parts).sort_by([('cell', 'ascending'), ('episode', 'ascending')])
+
+
+def free_port():
+    """Return a TCP port on loopback nobody listens on (now)."""
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+def cli(*args, timeout=300, **kw):
+    """Run ``ccoc`` in a fresh interpreter."""
+    return subprocess.run([sys.executable, '-m', 'ccoc_ros.tools.cli', *map(str, args)],
+                          capture_output=True, text=True, timeout=timeout, **kw)
+
+
+@pytest.fixture(scope='module')
+def flown(tmp_path_factory):
+    """The small campaign: its reference table and runs on 1 and 2 LocalCluster workers."""
+    base = tmp_path_factory.mktemp('campaign')
+    campaign = load_campaign(write_campaign(base))
+    runs = {w: run_campaign(campaign, base / f'w{w}', workers=w, quiet=True) for w in (1, 2)}
+    return campaign, reference_table(campaign), runs, base
+
+
+def test_tables_are_identical_for_any_worker_count_and_order(flown):
+    campaign, reference, runs, base = flown
+    assert reference.num_rows == campaign.total_episodes == 24
+    for workers, run in runs.items():
+        table = read_episodes(base / f'w{workers}')
+        assert table.schema.equals(reference.schema)
+        assert table.equals(reference), f'--workers {workers}'
+        assert run.summary['workers'] == workers and run.flown == 8 and run.resumed == 0
+    # the columns the issue asks for, with the dispersed initial states
+    names = set(reference.column_names)
+    assert {'cell', 'episode', 'seed', 'success', 'cost', 'certified_steps', 'fallback_steps',
+            *(f'x0_{i}' for i in range(6))} <= names
+    x0 = np.column_stack([reference[f'x0_{i}'].to_numpy() for i in range(6)])
+    offset = x0 - campaign.scenario.x0
+    assert np.all(np.abs(offset[:, :3]) <= 0.5) and np.all(np.abs(offset[:, 3:]) <= 1e-3)
+    assert len(np.unique(offset[:, 0])) == 12               # 12 episodes, 12 initial states
+    # common random numbers: episode e starts from the same state in both cells
+    np.testing.assert_array_equal(x0[:12], x0[12:])
+
+
+def test_the_episode_loop_is_the_one_closed_loop_flies(flown):
+    campaign, reference, _, _ = flown
+    cell = campaign.cells[1]                 # alpha 0.15: the scenario's own
+    res = closed_loop(campaign.scenario, episodes=12, seed=5, config=cell.planner,
+                      dispersion=Dispersion('uniform', campaign.dispersion.width))
+    rows = reference.filter(pa.array(reference['cell'].to_numpy() == 1))
+    assert res.satisfaction == pytest.approx(np.mean(rows['success'].to_numpy()))
+    assert res.mean_cost == pytest.approx(np.mean(rows['cost'].to_numpy()), rel=1e-12)
+    assert res.certified_steps == int(np.sum(rows['certified_steps'].to_numpy()))
+
+
+def test_parquet_opens_with_pyarrow_and_duckdb_and_matches_the_summary(flown):
+    duckdb = pytest.importorskip('duckdb')
+    _, reference, _, base = flown
+    out = base / 'w2'
+    summary = json.loads((out / 'summary.json').read_text())
+    table = pq.read_table(out / 'episodes.parquet')          # the dataset directory
+    assert table.num_rows == summary['episodes'] == 24
+    con = duckdb.connect()
+    avg, count, cost = con.execute(
+        f"SELECT avg(success::INT), count(*), avg(cost) FROM '{out}/episodes.parquet'").fetchone()
+    assert count == summary['episodes']
+    assert avg == pytest.approx(summary['satisfaction'], abs=1e-12)
+    assert cost == pytest.approx(summary['mean_cost'], rel=1e-12)
+    rows = con.execute(f"SELECT cell, sum(success::INT), count(*) FROM "
+                       f"'{out}/episodes.parquet' GROUP BY cell ORDER BY cell").fetchall()
+    assert [(c['cell'], c['successes'], c['episodes']) for c in summary['cells']] == rows
+    for key in ('episodes', 'successes', 'satisfaction', 'ci_low', 'ci_high', 'mean_cost',
+                'wall_time_s', 'workers'):
+        assert key in summary and all(key in c or key in ('wall_time_s', 'workers')
+                                      for c in summary['cells'])
+    assert 0 <= summary['ci_low'] <= summary['satisfaction'] <= summary['ci_high'] <= 1
+    assert summary['cells'][0]['target'] == pytest.approx(0.9)
+    timings = read_timings(out)
+    assert timings.num_rows == 24 and timings['solve_times_ms'][0].as_py()
+    assert all(len(t) == 5 for t in timings['solve_times_ms'].to_pylist())
+
+
+def test_the_summary_and_figures_are_written(flown):
+    _, _, runs, base = flown
+    out = base / 'w1'
+    text = (out / 'summary.md').read_text()
+    assert '| 0 | alpha=0.1 |' in text and 'Clopper-Pearson' in text
+    for name in ('trajectories.png', 'fuel.png', 'satisfaction.png', 'solve_times.png'):
+        data = (out / name).read_bytes()
+        assert data[:8] == b'\x89PNG\r\n\x1a\n' and len(data) > 10_000, name
+    assert not list((out / '.tmp').iterdir())
+
+
+def test_a_resume_flies_only_the_missing_chunks(flown, tmp_path):
+    campaign, reference, _, base = flown
+    out = tmp_path / 'partial'
+    subprocess.run(['cp', '-r', str(base / 'w1'), str(out)], check=True)
+    parts = sorted((out / 'episodes.parquet').iterdir())
+    for part in parts[1::3]:            # chunks lost (as if never finished)
+        part.unlink()
+    (out / 'summary.json').unlink()
+    run = run_campaign(campaign, out, workers=1, quiet=True)
+    assert (run.flown, run.resumed) == (3, 5)
+    assert read_episodes(out).equals(reference)
+    assert run.summary['chunks_resumed'] == 5
+    # nothing left to fly: no cluster started, the summary is rewritten
+    run = run_campaign(campaign, out, workers=1, quiet=True)
+    assert (run.flown, run.resumed, run.summary['workers']) == (0, 8, 0)
+
+
+def test_another_campaign_in_the_folder_is_refused(flown, tmp_path):
+    _, _, _, base = flown
+    out = base / 'w1'
+    before = sorted(p.name for p in (out / 'episodes.parquet').iterdir())
+    proc = cli('campaign', write_campaign(tmp_path, seed=6), '--out', out, '--workers', 1)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.count('\n') == 1 and 'seed (5 there, 6 now)' in proc.stderr
+    proc = cli('campaign', write_campaign(tmp_path), '--out', out, '--episodes', 13)
+    assert proc.returncode == 2 and 'episodes (12 there, 13 now)' in proc.stderr
+    assert sorted(p.name for p in (out / 'episodes.parquet').iterdir()) == before
+
+
+def test_a_folder_in_use_is_refused(flown, tmp_path):
+    campaign = flown[0]
+    out = tmp_path / 'busy'
+    out.mkdir()
+    with open(out / '.lock', 'w') as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        with pytest.raises(ConfigError, match='another campaign is writing'):
+            run_campaign(campaign, out, workers=1, quiet=True)
+
+
+def test_a_file_as_out_is_refused(flown, tmp_path):
+    (tmp_path / 'f').write_text('')
+    with pytest.raises(ConfigError, match='not a folder'):
+        run_campaign(flown[0], tmp_path / 'f', workers=1, quiet=True)
+
+
+def test_a_scheduler_that_does_not_answer_is_one_line_exit_2(tmp_path):
+    path = write_campaign(tmp_path)
+    start = time.monotonic()
+    proc = cli('campaign', path, '--out', tmp_path / 'o', '--scheduler',
+               f'tcp://127.0.0.1:{free_port()}', timeout=60)
+    elapsed = time.monotonic() - start
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.strip().splitlines() == [proc.stderr.strip()]
+    assert 'no dask scheduler answers at tcp://127.0.0.1:' in proc.stderr
+    assert elapsed < 30          # 5 s connect timeout + interpreter start-up on a loaded box
+
+
+@pytest.mark.parametrize('address', ['localhost:8786', 'http://127.0.0.1:8786', ''])
+def test_a_malformed_scheduler_address_is_refused(address):
+    with pytest.raises(ConfigError, match='--scheduler: expected an address'):
+        check_address(address)
+
+
+def test_the_cli_prints_the_summary(flown, tmp_path):
+    _, _, _, base = flown
+    proc = cli('campaign', write_campaign(tmp_path), '--out', base / 'w2', '--json')
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)
+    assert summary['episodes'] == 24 and summary['chunks_resumed'] == 8
+    proc = cli('campaign', write_campaign(tmp_path), '--out', base / 'w2')
+    assert proc.returncode == 0 and 'satisfaction' in proc.stdout and 'alpha=0.1' in proc.stdout
+    assert 'resuming: 8 of 8 chunks' in proc.stderr
+    assert '%|' not in proc.stderr            # no progress bar without a terminal

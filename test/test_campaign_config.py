@@ -1,0 +1,178 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Campaign files: the shipped one loads, every bad field is named, the sweep makes cells."""
+
+from pathlib import Path
+import subprocess
+import sys
+import time
+
+from ccoc_ros.campaign.chunks import plan_chunks
+from ccoc_ros.campaign.config import load_campaign, parse_campaign
+from ccoc_ros.errors import ConfigError
+import numpy as np
+import pytest
+import yaml
+
+BASE = {'scenario': 'paper_beta', 'episodes': 10, 'seed': 0,
+        'dispersion': {'initial_state': {'distribution': 'uniform',
+                                         'half_width': [0.5, 0.5, 0.5, 1e-3, 1e-3, 1e-3]}},
+        'planner': {'method': 'vp', 'allocation': 'joint', 'risk_mode': 'carry'}}
+
+
+def with_(path, value):
+    """Return BASE with one entry (dotted path) replaced, or removed when value is ...."""
+    cfg = yaml.safe_load(yaml.safe_dump(BASE))
+    *parents, last = path.split('.')
+    node = cfg
+    for p in parents:
+        node = node.setdefault(p, {})
+    if value is ...:
+        node.pop(last, None)
+    else:
+        node[last] = value
+    return cfg
+
+
+def test_the_shipped_campaign_loads():
+    c = load_campaign('paper_beta_dispersed')
+    assert (c.name, c.scenario.name, c.episodes, c.seed) == ('paper_beta_dispersed',
+                                                            'paper_beta', 10000, 0)
+    assert c.dispersion.distribution.value == 'uniform'
+    np.testing.assert_array_equal(c.dispersion.width, [0.5, 0.5, 0.5, 0.001, 0.001, 0.001])
+    assert len(c.cells) == 1 and c.cells[0].label == 'all'
+    assert c.cells[0].planner.allocation.value == 'joint'
+
+
+def test_overrides_and_chunks():
+    c = parse_campaign(with_('chunk_size', 4), episodes=10, seed=7)
+    assert (c.episodes, c.seed) == (10, 7)
+    chunks = plan_chunks(c)
+    assert [(k.start, k.stop) for k in chunks] == [(0, 4), (4, 8), (8, 10)]
+    assert len({k.name for k in chunks}) == 3
+
+
+def test_the_sweep_is_a_grid_in_the_order_written():
+    cfg = with_('sweep', {'alpha': [0.05, 0.1], 'dispersion_scale': [0.5, 1, 2]})
+    c = parse_campaign(cfg)
+    assert [cell.settings for cell in c.cells][:4] == [
+        {'alpha': 0.05, 'dispersion_scale': 0.5}, {'alpha': 0.05, 'dispersion_scale': 1},
+        {'alpha': 0.05, 'dispersion_scale': 2}, {'alpha': 0.1, 'dispersion_scale': 0.5}]
+    assert len(c.cells) == 6 and c.total_episodes == 60
+    assert c.cells[3].planner.alpha == 0.1
+    np.testing.assert_allclose(c.cells[2].dispersion.width, 2 * c.dispersion.width)
+    assert len(plan_chunks(c)) == 6
+
+
+def test_normal_dispersion_and_a_scenario_path_relative_to_the_file(tmp_path):
+    from ccoc_ros.model.scenario_file import config_dir
+    (tmp_path / 'sub').mkdir()
+    (tmp_path / 'sub' / 'mine.yaml').write_text(
+        (config_dir() / 'scenarios' / 'paper_beta.yaml').read_text())
+    cfg = with_('scenario', 'sub/mine.yaml')
+    cfg['dispersion'] = {'initial_state': {'distribution': 'normal', 'std': [0.1] * 6}}
+    path = tmp_path / 'c.yaml'
+    path.write_text(yaml.safe_dump(cfg))
+    c = load_campaign(path)
+    assert c.dispersion.distribution.value == 'normal' and c.name == 'c'
+
+
+@pytest.mark.parametrize('path, value, field, words', [
+    ('colour', 'red', 'campaign.colour', 'unknown key'),
+    ('episodes', ..., 'campaign.episodes', 'missing'),
+    ('episodes', 0, 'campaign.episodes', 'integer >= 1'),
+    ('episodes', '100', 'campaign.episodes', 'integer >= 1'),
+    ('episodes', 10**9 + 1, 'campaign.episodes', 'more than'),
+    ('seed', -1, 'campaign.seed', 'integer >= 0'),
+    ('seed', 1.5, 'campaign.seed', 'integer'),
+    ('chunk_size', 0, 'campaign.chunk_size', 'integer >= 1'),
+    ('scenario', 'no_such', 'scenario', 'no scenario file'),
+    ('scenario', 12, 'campaign.scenario', 'shipped name or a path'),
+    ('planner.metod', 'vp', 'campaign.planner.metod', 'unknown key'),
+    ('planner.method', 'vpp', 'campaign.planner.method', 'unknown method'),
+    ('planner.allocation', 'best', 'campaign.planner.allocation', 'expected one of'),
+    ('planner.risk_mode', 'later', 'campaign.planner.risk_mode', 'carry or fresh'),
+    ('planner.alpha', 0.2, 'campaign.planner.alpha', 'alpha < 1/6'),
+    ('planner.alpha', 'x', 'campaign.planner.alpha', 'finite number'),
+    ('planner.method', 'gaussian', 'campaign.planner.method', 'Gaussian model'),
+    ('planner', [1], 'campaign.planner', 'expected a mapping'),
+    ('dispersion.initial_state.distribution', 'cauchy',
+     'campaign.dispersion.initial_state.distribution', 'uniform or normal'),
+    ('dispersion.initial_state.half_width', [1, 2], 'campaign.dispersion.initial_state.half_width',
+     'expected 6 values'),
+    ('dispersion.initial_state.half_width', [1, 2, 3, 4, 5, -6],
+     'campaign.dispersion.initial_state.half_width[5]', '>= 0'),
+    ('dispersion.initial_state.std', [1] * 6, 'campaign.dispersion.initial_state.std',
+     'takes half_width'),
+    ('dispersion.initial_state.half_width', ..., 'campaign.dispersion.initial_state.half_width',
+     'missing'),
+    ('dispersion.spin', 1, 'campaign.dispersion.spin', 'unknown key'),
+    ('sweep.alpha', 0.1, 'campaign.sweep.alpha', 'non-empty list'),
+    ('sweep.alpha', [], 'campaign.sweep.alpha', 'non-empty list'),
+    ('sweep.alpha', [0.1, 0.1], 'campaign.sweep.alpha', 'listed twice'),
+    ('sweep.alpha', [0.1, 0.3], 'campaign.sweep[alpha=0.3].alpha', 'alpha < 1/6'),
+    ('sweep.alpha', [[0.1]], 'campaign.sweep.alpha[0]', 'single value'),
+    ('sweep.horizon', [3, 4], 'campaign.sweep.horizon', 'unknown key'),
+    ('sweep.method', ['vp', 'nope'], 'campaign.sweep[method=nope].method', 'unknown method'),
+    ('sweep.dispersion_scale', [-1], 'campaign.sweep.dispersion_scale[0]', '>= 0'),
+])
+def test_a_bad_field_is_named(path, value, field, words):
+    with pytest.raises(ConfigError) as err:
+        parse_campaign(with_(path, value))
+    assert err.value.field == field, str(err.value)
+    assert words in str(err.value)
+
+
+def test_sweeping_the_dispersion_needs_one():
+    cfg = with_('dispersion', ...)
+    cfg['sweep'] = {'dispersion_scale': [1, 2]}
+    with pytest.raises(ConfigError, match='needs a dispersion'):
+        parse_campaign(cfg)
+
+
+def test_too_many_cells():
+    cfg = with_('sweep', {'max_iterations': list(range(1, 101)),
+                          'dispersion_scale': list(range(101))})
+    with pytest.raises(ConfigError, match='cells; at most'):
+        parse_campaign(cfg)
+
+
+@pytest.mark.parametrize('text, words', [
+    (b'\xff\xfe\x00\x01garbage', 'UTF-8'),
+    (b'scenario: [unclosed', 'c.yaml:'),
+    (b'- just\n- a list\n', 'expected a mapping'),
+    (b'a: &a [x, x, x, x, x, x, x, x, x, x]\n' + b''.join(
+        b'%c: &%c [' % (c, c) + b', '.join([b'*%c' % (c - 1)] * 10) + b']\n'
+        for c in range(ord('b'), ord('k'))), 'alias'),
+])
+def test_a_hostile_file_is_one_line_exit_2(tmp_path, text, words):
+    path = tmp_path / 'c.yaml'
+    path.write_bytes(text)
+    start = time.monotonic()
+    proc = subprocess.run([sys.executable, '-m', 'ccoc_ros.tools.cli', 'campaign', str(path),
+                           '--out', str(tmp_path / 'out')], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert words in proc.stderr and 'Traceback' not in proc.stderr
+    assert time.monotonic() - start < 20           # an interpreter start-up, not a hang
+    assert not (tmp_path / 'out').exists()         # nothing made before the file is valid
+
+
+def test_a_missing_file_names_the_shipped_ones(tmp_path):
+    with pytest.raises(ConfigError, match='paper_beta_dispersed'):
+        load_campaign(tmp_path / 'nope.yaml')
+    with pytest.raises(ConfigError, match='no campaign file'):
+        load_campaign(Path('nope'))

@@ -24,7 +24,6 @@ The Parquet files are read back with pyarrow and with duckdb and checked against
 
 import fcntl
 import json
-import os
 from pathlib import Path
 import socket
 import subprocess
@@ -36,7 +35,6 @@ from ccoc_ros.campaign.config import load_campaign
 from ccoc_ros.campaign.runner import check_address, run_campaign
 from ccoc_ros.campaign.store import read_episodes, read_timings
 from ccoc_ros.closed_loop.dispersion import Dispersion
-from ccoc_ros.closed_loop.planner import PlannerConfig
 from ccoc_ros.closed_loop.simulator import closed_loop
 from ccoc_ros.errors import ConfigError
 import numpy as np
@@ -82,7 +80,7 @@ def cli(*args, timeout=300, **kw):
 
 @pytest.fixture(scope='module')
 def flown(tmp_path_factory):
-    """The small campaign: its reference table and runs on 1 and 2 LocalCluster workers."""
+    """Fly the small campaign: its reference table and runs on 1 and 2 LocalCluster workers."""
     base = tmp_path_factory.mktemp('campaign')
     campaign = load_campaign(write_campaign(base))
     runs = {w: run_campaign(campaign, base / f'w{w}', workers=w, quiet=True) for w in (1, 2)}
@@ -133,8 +131,9 @@ def test_parquet_opens_with_pyarrow_and_duckdb_and_matches_the_summary(flown):
     assert count == summary['episodes']
     assert avg == pytest.approx(summary['satisfaction'], abs=1e-12)
     assert cost == pytest.approx(summary['mean_cost'], rel=1e-12)
-    rows = con.execute(f"SELECT cell, sum(success::INT), count(*) FROM "
-                       f"'{out}/episodes.parquet' GROUP BY cell ORDER BY cell").fetchall()
+    query = ('SELECT cell, sum(success::INT), count(*) FROM '
+             f"'{out}/episodes.parquet' GROUP BY cell ORDER BY cell")
+    rows = con.execute(query).fetchall()
     assert [(c['cell'], c['successes'], c['episodes']) for c in summary['cells']] == rows
     for key in ('episodes', 'successes', 'satisfaction', 'ci_low', 'ci_high', 'mean_cost',
                 'wall_time_s', 'workers'):

@@ -48,8 +48,8 @@ def with_(path, value):
 
 def test_the_shipped_campaign_loads():
     c = load_campaign('paper_beta_dispersed')
-    assert (c.name, c.scenario.name, c.episodes, c.seed) == ('paper_beta_dispersed',
-                                                            'paper_beta', 10000, 0)
+    assert (c.name, c.scenario.name, c.episodes, c.seed) == (
+        'paper_beta_dispersed', 'paper_beta', 10000, 0)
     assert c.dispersion.distribution.value == 'uniform'
     np.testing.assert_array_equal(c.dispersion.width, [0.5, 0.5, 0.5, 0.001, 0.001, 0.001])
     assert len(c.cells) == 1 and c.cells[0].label == 'all'

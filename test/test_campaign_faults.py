@@ -1,0 +1,176 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Campaign faults made for real: SIGINT and SIGKILL of the client, a killed worker, a full disk.
+
+Each run flies a campaign long enough to be hit mid-way (40 chunks of 3 episodes), in a fresh
+``ccoc campaign`` process; the test waits until some chunks are saved, strikes, and then checks
+that every saved chunk is intact and that the same command finishes the campaign with the table
+of an uninterrupted run (computed in this process, chunk by chunk).
+"""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+from ccoc_ros.campaign.config import load_campaign
+from ccoc_ros.campaign.store import read_episodes
+import psutil
+import pyarrow.parquet as pq
+import pytest
+from test_campaign import reference_table, write_campaign
+
+LONG = {'episodes': 60, 'chunk_size': 3}        # 2 cells x 20 chunks
+
+
+@pytest.fixture(scope='module')
+def long_campaign(tmp_path_factory):
+    base = tmp_path_factory.mktemp('long')
+    path = write_campaign(base, **LONG)
+    return path, reference_table(load_campaign(path))
+
+
+def start(path, out, *extra):
+    return subprocess.Popen([sys.executable, '-m', 'ccoc_ros.tools.cli', 'campaign', str(path),
+                             '--out', str(out), '--quiet', *map(str, extra)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+
+
+def wait_for_chunks(out, count, proc, timeout=120.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        parts = list((out / 'episodes.parquet').glob('*.parquet')) if out.exists() else []
+        if len(parts) >= count:
+            return len(parts)
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.05)
+    raise AssertionError(f'fewer than {count} chunks saved in {timeout} s')
+
+
+def saved_parts_are_intact(out):
+    for part in (out / 'episodes.parquet').glob('*.parquet'):
+        assert pq.read_table(part).num_rows == 3, part
+
+
+def finish(path, out, reference, workers=1):
+    proc = subprocess.run([sys.executable, '-m', 'ccoc_ros.tools.cli', 'campaign', str(path),
+                           '--out', str(out), '--quiet', '--workers', str(workers), '--json'],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert read_episodes(out).equals(reference)
+    return json.loads(proc.stdout)
+
+
+def gone(pids, timeout=30.0):
+    """Wait until none of the processes is alive (zombies count as gone)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        alive = [p for p in pids if psutil.pid_exists(p)
+                 and psutil.Process(p).status() != psutil.STATUS_ZOMBIE]
+        if not alive:
+            return True
+        time.sleep(0.2)
+    return False
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_keeps_every_completed_chunk_and_the_same_command_resumes(
+        long_campaign, tmp_path, sig):
+    path, reference = long_campaign
+    out = tmp_path / 'out'
+    proc = start(path, out, '--workers', 2)
+    wait_for_chunks(out, 3, proc)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines() == [err.strip()], err       # one line
+    assert 'interrupted' in err and 'run the same command to resume' in err
+    saved = len(list((out / 'episodes.parquet').glob('*.parquet')))
+    assert 3 <= saved < 40
+    saved_parts_are_intact(out)
+    summary = finish(path, out, reference)
+    assert summary['chunks_resumed'] == saved
+
+
+def test_a_killed_client_loses_nothing_saved_and_leaves_no_worker(long_campaign, tmp_path):
+    path, reference = long_campaign
+    out = tmp_path / 'out'
+    proc = start(path, out, '--workers', 2)
+    wait_for_chunks(out, 3, proc)
+    family = [c.pid for c in psutil.Process(proc.pid).children(recursive=True)]
+    assert family, 'the LocalCluster runs worker processes'
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.communicate(timeout=30)
+    saved_parts_are_intact(out)
+    assert gone(family), 'worker processes outlived their client'
+    assert (out / '.tmp').exists()          # what was half-written stays out of the dataset
+    summary = finish(path, out, reference, workers=2)
+    assert 3 <= summary['chunks_resumed'] < 40
+
+
+def test_a_killed_worker_has_its_chunk_flown_elsewhere(long_campaign, tmp_path):
+    path, reference = long_campaign
+    out = tmp_path / 'out'
+    proc = start(path, out, '--workers', 2, '--json')
+    wait_for_chunks(out, 2, proc)
+    workers = [c for c in psutil.Process(proc.pid).children(recursive=True)
+               if 'spawn_main' in ' '.join(c.cmdline())]
+    assert len(workers) == 2, [c.cmdline() for c in workers]
+    workers[0].kill()
+    stdout, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    assert read_episodes(out).equals(reference)
+    assert json.loads(stdout)['chunks_resumed'] == 0
+
+
+def _namespace_or_skip(tmp_path):
+    if os.geteuid() != 0:
+        pytest.skip('needs root: a tmpfs is mounted in a private mount namespace')
+    if shutil.which('unshare') is None:
+        pytest.skip('needs unshare (util-linux) for a private mount namespace')
+    probe = subprocess.run(['unshare', '-m', '--propagation', 'private', 'sh', '-c',
+                            f'mount -t tmpfs -o size=4096 tmpfs {tmp_path} && umount {tmp_path}'],
+                           capture_output=True, text=True)
+    if probe.returncode:
+        pytest.skip(f'cannot mount a tmpfs in a mount namespace here: {probe.stderr.strip()}')
+
+
+def test_a_full_disk_stops_with_one_line_and_keeps_the_saved_chunks(long_campaign, tmp_path):
+    path, reference = long_campaign
+    _namespace_or_skip(tmp_path)
+    disk = tmp_path / 'disk'
+    disk.mkdir()
+    # ~10 chunk parts fit (a part is ~8 KiB, its timings ~5 KiB): the disk fills mid-campaign.
+    script = (f'mount -t tmpfs -o size=160k tmpfs {disk} && '
+              f'{sys.executable} -m ccoc_ros.tools.cli campaign {path} --out {disk}/out '
+              f'--quiet --workers 1 2> {tmp_path}/err; echo $? > {tmp_path}/rc; '
+              f'cp -r {disk}/out {tmp_path}/kept; umount {disk}')
+    subprocess.run(['unshare', '-m', '--propagation', 'private', 'sh', '-c', script],
+                   check=True, timeout=300)
+    err = (tmp_path / 'err').read_text()
+    assert (tmp_path / 'rc').read_text().strip() == '1', err
+    assert err.strip().splitlines() == [err.strip()], err
+    assert 'No space left on device' in err and 'run the same command to resume' in err
+    kept = tmp_path / 'kept'
+    saved = len(list((kept / 'episodes.parquet').glob('*.parquet')))
+    assert 1 <= saved < 40
+    saved_parts_are_intact(kept)
+    summary = finish(path, kept, reference)
+    assert summary['chunks_resumed'] == saved

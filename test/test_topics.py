@@ -112,16 +112,24 @@ def test_the_table_is_consistent():
     assert len({t.name for t in topics.TOPICS}) == len(keys)
     for t in topics.TOPICS:
         assert topics.by_key(t.key) is t
-        assert t.publisher in (topics.PLANNER, topics.SIM)
-        assert set(t.subscribers) <= {topics.PLANNER, topics.SIM} - {t.publisher}
+        nodes = {topics.PLANNER, topics.SIM}
+        assert t.publishers and set(t.publishers) <= nodes
+        assert len(set(t.publishers)) == len(t.publishers)
+        # A node subscribes to what another node publishes (and may publish it too).
+        assert set(t.subscribers) <= nodes
+        assert all(set(t.publishers) - {s} for s in t.subscribers), t
         assert t.profile is topics.QOS[t.qos]
         assert t.default == DOCUMENTED[t.key]
         # Relative names, except the two that are ROS-wide by convention.
         assert t.name.startswith('/') == (t.key in ('clock', 'diagnostics')), t
         assert t.type_name.count('/') == 2 and t.description
         # The simulator's log holds what it publishes and everything it subscribes to.
-        if t.publisher == topics.SIM or topics.SIM in t.subscribers:
+        if topics.SIM in t.publishers or topics.SIM in t.subscribers:
             assert t.logged, t
+    # Both nodes report on /diagnostics; every other topic has one publisher.
+    assert [t.key for t in topics.TOPICS if len(t.publishers) > 1] == ['diagnostics']
+    assert topics.DIAGNOSTICS in topics.published_by(topics.PLANNER)
+    assert topics.DIAGNOSTICS in topics.published_by(topics.SIM)
     assert topics.CLOCK.name == CLOCK_TOPIC          # the name rclpy's time source uses
     with pytest.raises(KeyError):
         topics.by_key('nope')
@@ -300,9 +308,10 @@ def test_the_readme_shows_the_table():
                f'{srv.server}_node |')
         assert row in readme, row
     for t in topics.TOPICS:
+        publishers = ', '.join(f'{p}_node' for p in t.publishers)
         subscribers = ', '.join(f'{s}_node' for s in t.subscribers) or '—'
         row = (f'| `{t.default}` | `{t.name}` | `{t.type_name}` | {qos_text(t.profile)} | '
-               f'{t.publisher}_node | {subscribers} | {"yes" if t.logged else "no"} |')
+               f'{publishers} | {subscribers} | {"yes" if t.logged else "no"} |')
         assert row in readme, row
 
 

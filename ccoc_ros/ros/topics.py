@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-The one table of the nodes' topics: name, message type, QoS, publisher, subscribers, logging.
+The one table of the nodes' topics: name, message type, QoS, publishers, subscribers, logging.
 
 Every publisher and subscription of ``planner_node`` and ``sim_node`` is created from a
 :class:`Topic` of :data:`TOPICS` by :func:`create_publisher` and :func:`create_subscription`;
@@ -81,10 +81,12 @@ class Topic:
         Generated message class.
     qos : str
         Key of :data:`QOS`: ``reliable``, ``latched`` or ``clock``.
-    publisher : str
-        The node that publishes it (:data:`PLANNER` or :data:`SIM`).
+    publishers : tuple of str
+        The nodes that publish it (:data:`PLANNER`, :data:`SIM`; both for ``/diagnostics``).
     subscribers : tuple of str
-        The nodes of this package that subscribe to it.
+        The nodes of this package that subscribe to it (a node that publishes a topic may
+        subscribe to it too: the simulator logs everything on ``/diagnostics``, its own
+        statuses included).
     logged : bool
         Whether the simulator writes it to its MCAP log (subscribing to it if another node
         publishes it).
@@ -99,7 +101,7 @@ class Topic:
     name: str
     msg_type: type
     qos: str
-    publisher: str
+    publishers: tuple[str, ...]
     subscribers: tuple[str, ...]
     logged: bool
     description: str
@@ -122,25 +124,26 @@ class Topic:
         return f'{module}/msg/{self.msg_type.__name__}'
 
 
-STATE = Topic('state', 'deputy/odom', Odometry, 'reliable', SIM, (PLANNER,), True,
+STATE = Topic('state', 'deputy/odom', Odometry, 'reliable', (SIM,), (PLANNER,), True,
               "Deputy state x(k) in the chief's Hill frame, stamped t = k T (sim time)",
               'state_topic')
-COMMAND = Topic('command', 'deputy/cmd_dv', Vector3Stamped, 'reliable', PLANNER, (SIM,), True,
-                'Delta-v command u(k), m/s, stamped with its state (logged as received)',
+COMMAND = Topic('command', 'deputy/cmd_dv', Vector3Stamped, 'reliable', (PLANNER,), (SIM,),
+                True, 'Delta-v command u(k), m/s, stamped with its state (logged as received)',
                 'command_topic')
-PATH = Topic('path', 'planner/path', Path, 'reliable', PLANNER, (SIM,), True,
+PATH = Topic('path', 'planner/path', Path, 'reliable', (PLANNER,), (SIM,), True,
              'Predicted mean trajectory of the plan in force', 'path_topic')
-TARGETS = Topic('targets', 'planner/targets', MarkerArray, 'latched', PLANNER, (), False,
+TARGETS = Topic('targets', 'planner/targets', MarkerArray, 'latched', (PLANNER,), (), False,
                 'Target sets (cone and docking box) for RViz and Foxglove', 'markers_topic')
-DIAGNOSTICS = Topic('diagnostics', '/diagnostics', DiagnosticArray, 'reliable', PLANNER, (SIM,),
-                    True, 'Solver status, certificate, risk spent, rejected states')
-CLOCK = Topic('clock', CLOCK_TOPIC, Clock, 'clock', SIM, (PLANNER,), True,
+DIAGNOSTICS = Topic('diagnostics', '/diagnostics', DiagnosticArray, 'reliable', (PLANNER, SIM),
+                    (SIM,), True, 'Planner: solver status, certificate, risk spent, rejected '
+                    'states; simulator: the health of its log')
+CLOCK = Topic('clock', CLOCK_TOPIC, Clock, 'clock', (SIM,), (PLANNER,), True,
               'Simulated time t = k T (the planner follows it with use_sim_time)')
-APPLIED = Topic('applied', 'sim/cmd_applied', Vector3Stamped, 'reliable', SIM, (), True,
+APPLIED = Topic('applied', 'sim/cmd_applied', Vector3Stamped, 'reliable', (SIM,), (), True,
                 'Command applied after saturation')
-MULTIPLIERS = Topic('multipliers', 'sim/b_multipliers', Float64MultiArray, 'reliable', SIM, (),
-                    True, 'Sampled coordinates of B(k), label step_<k>')
-FINAL_STATE = Topic('final_state', 'sim/final_state', Odometry, 'reliable', SIM, (), True,
+MULTIPLIERS = Topic('multipliers', 'sim/b_multipliers', Float64MultiArray, 'reliable', (SIM,),
+                    (), True, 'Sampled coordinates of B(k), label step_<k>')
+FINAL_STATE = Topic('final_state', 'sim/final_state', Odometry, 'reliable', (SIM,), (), True,
                     'Final state x(N) of an episode')
 
 #: The table, in the order of the documentation.
@@ -158,7 +161,7 @@ def by_key(key: str) -> Topic:
 
 def published_by(node_name: str) -> tuple[Topic, ...]:
     """Return the topics a node publishes."""
-    return tuple(t for t in TOPICS if t.publisher == node_name)
+    return tuple(t for t in TOPICS if node_name in t.publishers)
 
 
 def subscribed_by(node_name: str) -> tuple[Topic, ...]:

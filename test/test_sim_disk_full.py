@@ -17,7 +17,8 @@ A full disk under the simulator's log: a tiny tmpfs at every fill level, in a mo
 
 Needs root (``unshare -m`` and ``mount -t tmpfs``); skipped with the reason otherwise. The
 simulators fly without a planner (real-time mode, zero input), all at once, each with its log on
-a tmpfs of its own with from 0 pages free to room enough.
+a tmpfs of its own with from 0 pages free to room enough. One more simulator, on a disk that
+fills mid-flight, has discovery on: this test process listens to its ``/diagnostics`` over DDS.
 """
 
 import json
@@ -36,6 +37,7 @@ pytest.importorskip('rclpy')
 ROOT = Path(__file__).resolve().parents[1]
 PAGE = 4096
 ROOMS = list(range(13)) + [64]          # free pages on the log's filesystem
+HEARD_ROOM = 5                          # the simulator heard over DDS: its disk fills mid-flight
 
 # Run inside the namespace: mount the disks, fill them, fly, copy the logs out.
 HELPER = r"""
@@ -51,11 +53,14 @@ for name, case in cases.items():
     (disk / 'fill').write_bytes(b'\0' * 4096)          # the one page more: the disk is full
     result = (disk if case['result_on_disk'] else base / name) / 'result.json'
     out = open(base / name / 'out.txt', 'w')
+    params = {'mode': 'realtime', 'real_time_factor': '3000.0', 'startup_timeout': '0.0',
+              'drain_time': '0.0', 'log_file': disk / 'log.mcap', 'result_file': result,
+              **case.get('params', {})}
+    env = dict(os.environ, **case.get('env', {}))
     procs[name] = (subprocess.Popen(
-        [sys.executable, '-m', 'ccoc_ros.ros.sim_node', '--ros-args', '-p', 'mode:=realtime',
-         '-p', 'real_time_factor:=3000.0', '-p', 'startup_timeout:=0.0', '-p', 'drain_time:=0.0',
-         '-p', f'log_file:={disk / "log.mcap"}', '-p', f'result_file:={result}'],
-        stdout=out, stderr=subprocess.STDOUT), out)
+        [sys.executable, '-m', 'ccoc_ros.ros.sim_node', '--ros-args',
+         *(a for k, v in params.items() for a in ('-p', f'{k}:={v}'))],
+        stdout=out, stderr=subprocess.STDOUT, env=env), out)
 for name, (proc, out) in procs.items():
     try:
         rc = proc.wait(180)
@@ -86,6 +91,45 @@ def _namespace_or_skip(tmp_path):
         pytest.skip(f'cannot mount a tmpfs in a private mount namespace: {run.stderr.strip()}')
 
 
+class Listener:
+    """A node of this process that hears the simulator's log status on /diagnostics."""
+
+    def __init__(self):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+
+        from ccoc_ros.ros.common import RELIABLE
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import Vector3Stamped
+        from nav_msgs.msg import Odometry
+        self.ctx = Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node('listener', context=self.ctx)
+        self.statuses = []
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics,
+                                      RELIABLE)
+        # What the simulator waits for before its first state: a state reader, a command writer.
+        self.node.create_subscription(Odometry, '/deputy/odom', lambda msg: None, RELIABLE)
+        self.node.create_publisher(Vector3Stamped, '/deputy/cmd_dv', RELIABLE)
+        self.executor = SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(self.node)
+
+    def on_diagnostics(self, msg):
+        self.statuses += [{'level': int.from_bytes(st.level, 'little'), 'message': st.message,
+                           **{kv.key: kv.value for kv in st.values}}
+                          for st in msg.status if st.name == 'sim_node: log']
+
+    def spin_while(self, proc):
+        while proc.poll() is None:
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.ctx.try_shutdown()
+
+
 @pytest.fixture(scope='module')
 def flown(tmp_path_factory):
     """Fly one simulator per fill level (and one with its result file on the full disk)."""
@@ -93,12 +137,29 @@ def flown(tmp_path_factory):
     _namespace_or_skip(base)
     cases = {f'room{r}': {'room': r, 'result_on_disk': False} for r in ROOMS}
     cases['result_on_disk'] = {'room': 0, 'result_on_disk': True}
-    # No discovery: the simulators fly alone, without a planner, and cannot hear each other.
+    # Discovery on loopback for this one: it waits for the listener, then flies 5 steps in ~1 s.
+    cases['heard'] = {'room': HEARD_ROOM, 'result_on_disk': False,
+                      'env': {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'},
+                      'params': {'real_time_factor': '300.0', 'startup_timeout': '120.0',
+                                 'drain_time': '0.5'}}
+    # No discovery: the other simulators fly alone, without a planner, and cannot hear each
+    # other.
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='OFF')
-    run = subprocess.run(['unshare', '-m', '--', sys.executable, '-c', HELPER,
-                          json.dumps(cases), str(base)], cwd=ROOT, env=env,
-                         capture_output=True, text=True, timeout=600)
-    assert run.returncode == 0, run.stdout + run.stderr
+    listener = Listener()
+    try:
+        proc = subprocess.Popen(['unshare', '-m', '--', sys.executable, '-c', HELPER,
+                                 json.dumps(cases), str(base)], cwd=ROOT, env=env,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        try:
+            listener.spin_while(proc)
+            out, _ = proc.communicate(timeout=600)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    finally:
+        listener.close()
+    assert proc.returncode == 0, out
+    (base / 'heard' / 'statuses.json').write_text(json.dumps(listener.statuses))
     return base
 
 
@@ -169,3 +230,19 @@ def test_a_result_file_on_the_full_disk_is_one_error_and_a_clean_exit(flown):
     assert 'writing the header failed: No space left on device' in errors[0]
     assert 'cannot write the result file' in errors[1] and 'No space left' in errors[1]
     assert 'episode 0: success=' in out        # the episode was flown to its end
+
+
+def test_the_failure_is_heard_on_diagnostics(flown):
+    d, rc, out, result = _case(flown, 'heard')
+    assert rc == '0' and 'Traceback' not in out, out
+    statuses = json.loads((d / 'statuses.json').read_text())
+    kept, error = result['log']['steps'], result['log']['error']
+    assert error and 'No space left on device' in error and kept < 5    # failed mid-flight
+    # Heard after every step (at least), ERROR from the failure on, with the steps kept.
+    assert len(statuses) >= 5, statuses
+    last = statuses[-1]
+    assert last['level'] == 2 and last['error'] == error and last['steps_kept'] == str(kept)
+    assert last['message'].startswith(f'logging failed: {error}; {kept} step')
+    assert last['file'].endswith('log.mcap') and last['step'] == '5'
+    levels = [s['level'] for s in statuses]
+    assert levels == sorted(levels) and set(levels) <= {0, 2}      # OK until it fails

@@ -17,6 +17,7 @@
 from ccoc_ros.ros.common import RELIABLE
 from ccoc_ros.ros.sim_node import SimNode
 from conftest import spin_until
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -37,6 +38,15 @@ class FakePlanner:
         self.command, self.frame, self.offset = command, frame, stamp_offset
         self.node.create_subscription(Odometry, '/deputy/odom', self.on_state, RELIABLE)
         self.node.create_subscription(Clock, '/clock', self.clocks.append, 10)
+        self.diagnostics = []          # the simulator's statuses, (level, message, values)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics,
+                                      RELIABLE)
+
+    def on_diagnostics(self, msg):
+        for st in msg.status:
+            if st.name == 'sim_node: log':
+                self.diagnostics.append((int.from_bytes(st.level, 'little'), st.message,
+                                         {kv.key: kv.value for kv in st.values}))
 
     def on_state(self, msg):
         self.states.append(msg)
@@ -151,8 +161,8 @@ def test_a_log_on_a_full_disk_is_one_error_and_the_flight_goes_on(ros_context, t
 
     monkeypatch.setattr(writer_module, 'os', Disk(room))     # None: room enough
     log, out = tmp_path / 'log.mcap', tmp_path / 'result.json'
-    sim, _ = fly(ros_context, {'log_file': str(log), 'result_file': str(out)},
-                 command=[0.01, 0.0, 0.0])
+    sim, planner = fly(ros_context, {'log_file': str(log), 'result_file': str(out)},
+                       command=[0.01, 0.0, 0.0])
     err = capfd.readouterr().err
     assert 'Traceback' not in err and sim.exit_status == 0
     assert sim.results[0]['steps'] == 5 and len(sim.results[0]['per_step']) == 5
@@ -160,9 +170,19 @@ def test_a_log_on_a_full_disk_is_one_error_and_the_flight_goes_on(ros_context, t
     assert result['episodes'][0]['steps'] == 5 and result['log']['file'] == str(log)
     errors = [line for line in err.splitlines() if '[ERROR]' in line]
     kept = sim._steps_logged
+    # The log's health reached the other node over DDS after every step.
+    levels = [d[0] for d in planner.diagnostics]
+    last = planner.diagnostics[-1]
+    assert len(planner.diagnostics) >= 5 and last[2]['steps_kept'] == str(kept)
+    assert last[2]['file'] == str(log) and last[2]['step'] == '5'
     if room is None:
         assert errors == [] and result['log']['error'] is None and kept == 5
+        assert set(levels) == {DiagnosticStatus.OK[0]} and last[1] == 'logging: 5 steps kept'
         return
+    assert last[0] == DiagnosticStatus.ERROR[0] and last[2]['error'] == sim.log_error
+    steps = f'{kept} step{"" if kept == 1 else "s"}'
+    assert last[1] == f'logging failed: {sim.log_error}; {steps} kept'
+    assert 'No space left on device' in last[1]
     assert len(errors) == 1 and 'No space left on device; logging stopped' in errors[0]
     assert result['log']['error'] == sim.log_error and result['log']['steps'] == kept < 5
     assert ('it holds no step' in errors[0]) == (kept == 0)

@@ -33,9 +33,11 @@ resolved to, so remapping a topic renames it in the log as well; give both nodes
 
 Logging never stops the flight: when the log's medium fails (a full disk, an I/O error, the file
 removed) the simulator says so in one ERROR, stops logging and flies the episodes to their end;
-the log keeps every step flushed before (``ccoc log recover`` finalises a copy), and the result
-file records the failure under ``log``. A result file that cannot be written is one ERROR too,
-and exit status 1.
+the log keeps every step flushed before (``ccoc log recover`` finalises a copy), the result
+file records the failure under ``log``, and the status ``sim_node: log`` on ``/diagnostics``
+turns ERROR (with the reason and the number of steps kept) from then on; it is published at
+start-up, after every step and when the log fails or closes. A result file that cannot be
+written is one ERROR too, and exit status 1.
 """
 
 from __future__ import annotations
@@ -54,6 +56,7 @@ from ccoc_ros.logs.writer import BagWriter
 from ccoc_ros.model.scenario_file import load_scenario, resolve_scenario_path
 from ccoc_ros.ros import topics
 from ccoc_ros.ros.common import check_hill_frame, declare, from_stamp, Param, run, to_stamp
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -89,6 +92,8 @@ PARAMS = [
           '"none": no log', read_only=True),
     *topics.retired_parameters(topics.SIM),
 ]
+#: Name of the simulator's status of its log on ``/diagnostics``.
+LOG_STATUS = 'sim_node: log'
 
 
 class SimNode(Node):
@@ -127,6 +132,7 @@ class SimNode(Node):
         self.state_pub, self.clock_pub = pubs[topics.STATE.key], pubs[topics.CLOCK.key]
         self.applied_pub, self.final_pub = pubs[topics.APPLIED.key], pubs[topics.FINAL_STATE.key]
         self.xi_pub = pubs[topics.MULTIPLIERS.key]
+        self.diag_pub = pubs[topics.DIAGNOSTICS.key]
         self.cmd_sub = topics.create_subscription(self, topics.COMMAND, self._on_command)
         subs = {topics.COMMAND.key: self.cmd_sub}
         log_on = self.values['log_file'] != 'none'
@@ -164,6 +170,7 @@ class SimNode(Node):
         self.timer = self.create_timer(period, self._tick)
         self.get_logger().info(f'sim ready: {self.scenario.name}, {self.values["mode"]}, '
                                f'seed {self.values["seed"]}')
+        self._publish_diagnostics()
 
     # -- logging ----------------------------------------------------------------------------
     def _open_log(self) -> BagWriter | None:
@@ -222,6 +229,7 @@ class SimNode(Node):
         bag, self.bag = self.bag, None
         if bag is not None:
             bag.close()         # after a failure: nothing left to do
+        self._publish_diagnostics()
 
     def _log(self, key: str, msg, sim_time: float | None = None) -> None:
         """Write a message of the table topic ``key`` under the name its entity resolved to."""
@@ -231,8 +239,36 @@ class SimNode(Node):
                          else int(round(sim_time * 1e9)))
 
     def _log_received(self, key: str, msg) -> None:
-        self.received[key] += 1
+        # The simulator's own statuses come back on /diagnostics: logged, not counted as the
+        # planner's.
+        if key != topics.DIAGNOSTICS.key or not all(
+                st.hardware_id == topics.SIM for st in msg.status):
+            self.received[key] += 1
         self._log(key, msg)
+
+    def _publish_diagnostics(self) -> None:
+        """Publish the health of the log: OK, or ERROR with the reason and the steps kept."""
+        if not self.context.ok():
+            return              # a signal shut the context down: the process is ending
+        n = self._steps_logged
+        kept = f'{n} step{"" if n == 1 else "s"} kept'
+        if self.log_error is not None:
+            level, message = DiagnosticStatus.ERROR, f'logging failed: {self.log_error}; {kept}'
+        elif self.log_path is None:
+            level, message = DiagnosticStatus.OK, 'not logging (log_file none)'
+        elif self.bag is None:
+            level, message = DiagnosticStatus.OK, f'log closed: {kept}'
+        else:
+            level, message = DiagnosticStatus.OK, f'logging: {kept}'
+        values = {'file': '' if self.log_path is None else str(self.log_path),
+                  'steps_kept': str(n), 'error': self.log_error or '',
+                  'episode': str(getattr(self, 'episode', 0)), 'step': str(self.sim.k)}
+        arr = DiagnosticArray()
+        arr.header.stamp = to_stamp(self.sim.k * self.scenario.period)
+        arr.status.append(DiagnosticStatus(
+            level=level, name=LOG_STATUS, message=message, hardware_id=topics.SIM,
+            values=[KeyValue(key=k, value=v) for k, v in values.items()]))
+        self.diag_pub.publish(arr)
 
     def _check_logged(self) -> None:
         """Warn when the planner's topics never arrived although its commands did."""
@@ -252,6 +288,7 @@ class SimNode(Node):
         if self._to_log(bag.close):
             self.bag = None
             self.get_logger().info(f'log closed: {bag.path}')
+            self._publish_diagnostics()
         elif self.results:
             self._write_results()           # the result file says that the log failed
 
@@ -386,6 +423,7 @@ class SimNode(Node):
         self._log(topics.MULTIPLIERS.key, xi, t)
         if self.bag is not None and self._to_log(self.bag.flush):
             self._steps_logged += 1   # this step is on disk before the next one starts
+        self._publish_diagnostics()
         if rec.saturated:
             self.get_logger().warn(f'step {rec.step}: command {rec.requested.tolist()} saturated '
                                    f'to {rec.applied.tolist()}')

@@ -196,6 +196,34 @@ def test_bad_states_are_rejected_and_counted(setup, gamma, case, why):
     assert {kv.key: kv.value for kv in last.status[0].values}[f'rejected_{why}'] == '1'
 
 
+def test_rejected_states_are_throttled_per_reason(setup, gamma, capfd):
+    # One throttle for all reasons hid a second, different reason right after a first.
+    planner, probe, ex = setup
+    capfd.readouterr()
+    x = gamma.x0.copy()
+    nan = x.copy()
+    nan[1] = math.nan
+    probe.send(0.0, x, frame='map')                 # a bad frame
+    assert spin_until(ex, lambda: planner.rejected.get('frame') == 1)
+    probe.send(0.0, nan)                            # then a NaN: a line of its own
+    assert spin_until(ex, lambda: planner.rejected.get('non_finite') == 1)
+    probe.send(0.0, x, frame='odom')                # a bad frame again: held back
+    probe.send(0.0, x, frame='map')
+    assert spin_until(ex, lambda: planner.rejected.get('frame') == 3)
+    warned, held = planner._reject_throttle.last['frame']
+    assert held == 2
+    planner._reject_throttle.last['frame'] = (warned - 6.0, held)     # as if 6 s had passed
+    probe.send(0.0, x, frame='map')
+    assert spin_until(ex, lambda: planner.rejected.get('frame') == 4)
+    lines = [line for line in capfd.readouterr().err.splitlines() if 'state rejected' in line]
+    assert len(lines) == 3, lines
+    assert "state rejected (frame): frame_id 'map', expected 'chief_hill'" in lines[0]
+    assert 'state rejected (non_finite): position or velocity is NaN or Inf' in lines[1]
+    assert lines[2].endswith("frame_id 'map', expected 'chief_hill' (2 more like it in the "
+                             'last 6 s)')
+    assert not probe.commands and planner.decisions == 0
+
+
 def test_repeated_and_restarted_states(setup, gamma):
     planner, probe, ex = setup
     probe.send(0.0, gamma.x0)

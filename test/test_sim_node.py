@@ -221,9 +221,9 @@ def test_ignored_commands_are_throttled_per_reason(ros_context, capfd):
         sim._on_command(command())                      # then a wrong stamp: its own line
         sim._on_command(command(frame='map'))           # the same reason again: throttled
         sim._on_command(command(frame='odom'))
-        warned, since = sim._ignore_warned['frame']
+        warned, since = sim._ignore_throttle.last['frame']
         assert since == 2
-        sim._ignore_warned['frame'] = (warned - 6.0, since)   # as if 6 s had passed
+        sim._ignore_throttle.last['frame'] = (warned - 6.0, since)   # as if 6 s had passed
         sim._on_command(command(frame='map'))
         lines = [line for line in capfd.readouterr().err.splitlines() if 'ignored' in line]
     finally:

@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-Pieces shared by the ROS 2 nodes: parameter tables, stamps, QoS and the process entry point.
+Pieces shared by the ROS 2 nodes: parameter tables, stamps, QoS, throttled warnings, lifecycle.
 
 Only the node modules import this; the numerical core stays free of ROS.
 """
@@ -23,6 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import signal
 import sys
+import time
 from typing import Any, Callable, Sequence
 
 from builtin_interfaces.msg import Time as TimeMsg
@@ -86,6 +87,63 @@ class Param:
                                                                 to_value=float(high),
                                                                 step=0.0)]
         return desc
+
+
+class ReasonThrottle:
+    """
+    Warn at most once every ``period`` seconds *for each reason*, counting what it held back.
+
+    One throttle for all reasons (rclpy's ``throttle_duration_sec``) hides a second, different
+    problem right after a first; here each reason has its own clock, and the next line of a
+    reason says how many like it were held back since its last one.
+
+    Parameters
+    ----------
+    warn : callable
+        Writes one line, e.g. ``node.get_logger().warn``.
+    period : float
+        Seconds between two lines of the same reason.
+    clock : callable
+        Monotonic seconds (a test passes its own).
+
+    """
+
+    def __init__(self, warn: Callable[[str], Any], period: float = 5.0,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self._warn = warn
+        self.period = period
+        self._clock = clock
+        #: reason -> (time of its last line, lines held back since)
+        self.last: dict[str, tuple[float, int]] = {}
+
+    def warn(self, reason: str, text: str) -> bool:
+        """
+        Write ``text`` unless ``reason`` was written less than ``period`` seconds ago.
+
+        Parameters
+        ----------
+        reason : str
+            The kind of problem (its own throttle).
+        text : str
+            The line.
+
+        Returns
+        -------
+        bool
+            Whether the line was written.
+
+        """
+        now = self._clock()
+        previous = self.last.get(reason)
+        if previous is not None and now - previous[0] < self.period:
+            self.last[reason] = (previous[0], previous[1] + 1)
+            return False
+        held = previous[1] if previous is not None else 0
+        more = (f' ({held} more like it in the last {now - previous[0]:.0f} s)'
+                if held and previous is not None else '')
+        self.last[reason] = (now, 0)
+        self._warn(text + more)
+        return True
 
 
 def check_hill_frame(scenario: Any) -> None:

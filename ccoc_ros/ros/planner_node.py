@@ -52,7 +52,8 @@ from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.scenario_file import load_scenario
 from ccoc_ros.ros import topics
-from ccoc_ros.ros.common import check_hill_frame, declare, from_stamp, Param, run, to_stamp
+from ccoc_ros.ros.common import (
+    check_hill_frame, declare, from_stamp, Param, ReasonThrottle, run, to_stamp)
 from ccoc_ros.solvers.result import Allocation
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
@@ -157,6 +158,7 @@ class PlannerNode(LifecycleNode):
         self._failure: BaseException | None = None
         self._starting = False
         self._finalized_at: float | None = None
+        self._reject_throttle = ReasonThrottle(self.get_logger().warn)
         self._forget()
         self.add_on_set_parameters_callback(self._on_set)
         # Every entity from the tables, under its relative name: rcl applies the remapping
@@ -453,7 +455,8 @@ class PlannerNode(LifecycleNode):
     # -- input checks -----------------------------------------------------------------------
     def _reject(self, why: str, detail: str) -> None:
         self.rejected[why] = self.rejected.get(why, 0) + 1
-        self.get_logger().warn(f'state rejected ({why}): {detail}', throttle_duration_sec=5.0)
+        # Throttled for each reason: a stale state right after a bad frame gets its own line.
+        self._reject_throttle.warn(why, f'state rejected ({why}): {detail}')
         self._publish_diagnostics(DiagnosticStatus.WARN, f'state rejected: {why}')
 
     def _step_of(self, msg: Odometry, scenario: Scenario, envelope: StateEnvelope) -> int | None:

@@ -55,7 +55,8 @@ from ccoc_ros.errors import ConfigError, WriterError
 from ccoc_ros.logs.writer import BagWriter
 from ccoc_ros.model.scenario_file import load_scenario, resolve_scenario_path
 from ccoc_ros.ros import topics
-from ccoc_ros.ros.common import check_hill_frame, declare, from_stamp, Param, run, to_stamp
+from ccoc_ros.ros.common import (
+    check_hill_frame, declare, from_stamp, Param, ReasonThrottle, run, to_stamp)
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
@@ -163,7 +164,7 @@ class SimNode(Node):
         self._resent_at = 0.0
         self._drain_until: float | None = None
         self._ignored = 0
-        self._ignore_warned: dict[str, tuple[float, int]] = {}   # reason -> (warned at, since)
+        self._ignore_throttle = ReasonThrottle(self.get_logger().warn)
         self.sim.reset(self.x0, seed=self.values['seed'])
         period = (self.scenario.period / self.values['real_time_factor']
                   if self.values['mode'] == 'realtime' else 0.002)
@@ -325,14 +326,7 @@ class SimNode(Node):
     def _ignore(self, reason: str, why: str) -> None:
         """Count an ignored command; warn at most every 5 s for each ``reason``."""
         self._ignored += 1
-        now = time.monotonic()
-        warned, since = self._ignore_warned.get(reason, (-np.inf, 0))
-        if now - warned < 5.0:
-            self._ignore_warned[reason] = (warned, since + 1)
-            return
-        more = f' ({since} more like it in the last {now - warned:.0f} s)' if since else ''
-        self._ignore_warned[reason] = (now, 0)
-        self.get_logger().warn(f'command ignored: {why}{more}')
+        self._ignore_throttle.warn(reason, f'command ignored: {why}')
 
     # -- stepping ---------------------------------------------------------------------------
     def _ready(self) -> bool:

@@ -146,6 +146,39 @@ class ReasonThrottle:
         return True
 
 
+def guard_change_state(node: Node) -> None:
+    """
+    Answer a transition the current state does not have with ``success: false``.
+
+    rclpy 7.1 (Jazzy) raises out of a lifecycle node's ``change_state`` service callback
+    instead, which ends the spin loop and so the node (ros2/rclpy#1209, fixed upstream by
+    #1319). Call it in the constructor of a ``rclpy.lifecycle.LifecycleNode``.
+
+    Parameters
+    ----------
+    node : Node
+        The lifecycle node, its services created.
+
+    """
+    from lifecycle_msgs.srv import ChangeState
+    logger = node.get_logger()
+    for service in node.services:
+        if service.srv_type is not ChangeState:
+            continue
+        inner = service.callback
+
+        def change_state(request, response, inner=inner):
+            try:
+                return inner(request, response)
+            except Exception as exc:     # the state machine is left as it was
+                logger.warn(f'transition {request.transition.id} '
+                            f'{request.transition.label!r} refused: {exc}')
+                response.success = False
+                return response
+
+        service.callback = change_state
+
+
 def check_hill_frame(scenario: Any) -> None:
     """
     Refuse a scenario that does not fit the nodes' messages (6 states, 3 inputs).

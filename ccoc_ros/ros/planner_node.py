@@ -53,11 +53,11 @@ from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.scenario_file import load_scenario
 from ccoc_ros.ros import topics
 from ccoc_ros.ros.common import (
-    check_hill_frame, declare, from_stamp, Param, ReasonThrottle, run, to_stamp)
+    check_hill_frame, declare, from_stamp, guard_change_state, Param, ReasonThrottle, run,
+    to_stamp)
 from ccoc_ros.solvers.result import Allocation
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
-from lifecycle_msgs.srv import ChangeState
 from nav_msgs.msg import Odometry, Path
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
@@ -139,7 +139,7 @@ class PlannerNode(LifecycleNode):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(topics.PLANNER, **kwargs)
-        self._guard_change_state()
+        guard_change_state(self)
         self.values = declare(self, PARAMS)
         topics.check_retired(self, self.values, topics.PLANNER)
         #: Primary lifecycle state: unconfigured, inactive, active or finalized.
@@ -170,30 +170,6 @@ class PlannerNode(LifecycleNode):
         else:
             self.get_logger().info('planner unconfigured (autostart false): configure and '
                                    'activate it through its lifecycle services')
-
-    def _guard_change_state(self) -> None:
-        """
-        Answer a transition the current state does not have with ``success: false``.
-
-        rclpy 7.1 (Jazzy) raises out of its ``change_state`` service callback instead, which
-        ends the spin loop and so the node (ros2/rclpy#1209, fixed upstream by #1319).
-        """
-        logger = self.get_logger()
-        for service in self.services:
-            if service.srv_type is not ChangeState:
-                continue
-            inner = service.callback
-
-            def change_state(request, response, inner=inner):
-                try:
-                    return inner(request, response)
-                except Exception as exc:     # the state machine is left as it was
-                    logger.warn(f'transition {request.transition.id} '
-                                f'{request.transition.label!r} refused: {exc}')
-                    response.success = False
-                    return response
-
-            service.callback = change_state
 
     def _autostart(self) -> None:
         self._starting = True

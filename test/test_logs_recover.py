@@ -91,11 +91,14 @@ def test_a_killed_log_is_recovered_for_the_mcap_library_and_rosbags(killed_log, 
     original = list(read_messages(killed_log))
     steps = sum(m.topic == '/sim/cmd_applied' for m in original)
     assert 2 <= steps < 5
+    # What a simulator flying alone logs, its own statuses on /diagnostics among them.
+    assert {m.topic for m in original} == {'/clock', '/deputy/odom', '/sim/cmd_applied',
+                                           '/sim/b_multipliers', '/diagnostics'}
     out = tmp_path / 'recovered.mcap'
     assert main(['log', 'recover', str(killed_log), str(out)]) == 0
     said = capsys.readouterr().out
     assert said.strip() == (f'recovered {killed_log} -> {out}: kept {len(original)} messages on '
-                            f'4 topics, {steps} complete steps (the input was cut off)')
+                            f'5 topics, {steps} complete steps (the input was cut off)')
     # After: the indexed reader (mcap-ros2-support decoding) sees every message.
     messages, meta = indexed(out)
     assert [(t, lt, d) for t, lt, d, _ in messages] == [

@@ -19,6 +19,7 @@ from ccoc_ros.ros.sim_node import SimNode
 from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
+from mcap.reader import make_reader
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
@@ -36,21 +37,26 @@ class FakePlanner:
         self.pub = self.node.create_publisher(Vector3Stamped, '/deputy/cmd_dv', RELIABLE)
         self.states, self.clocks = [], []
         self.command, self.frame, self.offset = command, frame, stamp_offset
+        self.until = None              # answer only the states stamped before this (s)
         self.node.create_subscription(Odometry, '/deputy/odom', self.on_state, RELIABLE)
         self.node.create_subscription(Clock, '/clock', self.clocks.append, 10)
         self.diagnostics = []          # the simulator's statuses, (level, message, values)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics,
                                       RELIABLE)
+        self.simulation = []           # the messages of its 'sim_node: simulation' statuses
 
     def on_diagnostics(self, msg):
         for st in msg.status:
             if st.name == 'sim_node: log':
                 self.diagnostics.append((int.from_bytes(st.level, 'little'), st.message,
                                          {kv.key: kv.value for kv in st.values}))
+            elif st.name == 'sim_node: simulation':
+                self.simulation.append(st.message)
 
     def on_state(self, msg):
         self.states.append(msg)
-        if self.command is None:
+        if self.command is None or (self.until is not None
+                                    and msg.header.stamp.sec >= self.until):
             return
         cmd = Vector3Stamped()
         cmd.header.stamp = msg.header.stamp
@@ -233,3 +239,227 @@ def test_ignored_commands_are_throttled_per_reason(ros_context, capfd):
     assert 'command ignored: stamped 99.000 s, waiting for 0.000 s' in lines[1]
     assert lines[2].endswith("in frame 'map', expected 'chief_hill' (2 more like it in the "
                              'last 6 s)')
+
+
+# -- the managed lifecycle, driven through the standard services from another node ----------
+
+def _call(ex, node, clients, name, srv_type, request, attempts=10, timeout=3.0):
+    """Call a service of the simulator over DDS (asked again when unanswered) and return it."""
+    client = clients.get(name)
+    if client is None:
+        client = clients[name] = node.create_client(srv_type, name)
+    assert spin_until(ex, client.service_is_ready, timeout=60)
+    for _ in range(attempts):
+        future = client.call_async(request)
+        if spin_until(ex, future.done, timeout=timeout):
+            return future.result()
+        client.remove_pending_request(future)
+    raise AssertionError(f'no answer from {name}')
+
+
+class Manager:
+    """Another node that drives the simulator through /sim/change_state and /sim/get_state."""
+
+    def __init__(self, node):
+        self.node, self.clients = node, {}
+
+    def state(self, ex):
+        from lifecycle_msgs.srv import GetState
+        return _call(ex, self.node, self.clients, '/sim/get_state', GetState,
+                     GetState.Request()).current_state.label
+
+    def transition(self, ex, transition_id):
+        # A transition is asked once: a second request would be another transition.
+        from lifecycle_msgs.msg import Transition
+        from lifecycle_msgs.srv import ChangeState
+        request = ChangeState.Request(transition=Transition(id=transition_id))
+        return _call(ex, self.node, self.clients, '/sim/change_state', ChangeState, request,
+                     attempts=1, timeout=60.0).success
+
+
+def _simulation_status(planner):
+    """Return the message of the last 'sim_node: simulation' status the fake planner heard."""
+    return planner.simulation[-1] if planner.simulation else None
+
+
+def _wait(ex, seconds):
+    spin_until(ex, lambda: False, timeout=seconds)
+
+
+def test_sim_lifecycle_transitions(ros_context, tmp_path):
+    from ccoc_ros.logs.reader import read_messages
+    from ccoc_ros.tools.report import load_run
+    from lifecycle_msgs.msg import Transition
+    import json
+    log, out = tmp_path / 'log.mcap', tmp_path / 'result.json'
+    # Lockstep, and a planner that answers only the states it is allowed to: the simulator
+    # then waits at a known step (sending its state again every resend_interval), whatever
+    # the load of the machine.
+    sim = SimNode(context=ros_context, parameter_overrides=[
+        Parameter('autostart', value=False), Parameter('log_file', value=str(log)),
+        Parameter('result_file', value=str(out)), Parameter('startup_settle', value=0.2),
+        Parameter('command_timeout', value=3600.0), Parameter('resend_interval', value=0.2)])
+    planner = FakePlanner(ros_context, command=[0.0, 0.0, 0.0])
+    manager = Manager(planner.node)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(sim)
+    ex.add_node(planner.node)
+
+    def states_at(stamp):
+        return sum(m.header.stamp.sec == stamp for m in planner.states)
+
+    try:
+        # Unconfigured: no scenario, no log, no state publisher; bad transitions refused.
+        assert manager.state(ex) == 'unconfigured'
+        assert sim.state_pub is None and not log.exists()
+        for bad in (Transition.TRANSITION_ACTIVATE, Transition.TRANSITION_DEACTIVATE,
+                    Transition.TRANSITION_CLEANUP, 99):
+            assert not manager.transition(ex, bad)
+            assert manager.state(ex) == 'unconfigured'
+        assert planner.node.count_publishers('/deputy/odom') == 0
+        # configure: scenario loaded, log open; inactive, nothing stepped or published.
+        assert manager.transition(ex, Transition.TRANSITION_CONFIGURE)
+        assert manager.state(ex) == 'inactive' and log.exists()
+        assert spin_until(ex, lambda: planner.node.count_publishers('/deputy/odom') == 1
+                          and planner.pub.get_subscription_count() == 1)
+        _wait(ex, 1.0)                    # > resend_interval: an active sim would have sent
+        assert not planner.states and not planner.clocks and sim.sim.k == 0
+        assert _simulation_status(planner) == 'inactive: configured, not stepping'
+        # activate: it flies steps 0 and 1, then waits for a command for step 2.
+        planner.until = 120
+        assert manager.transition(ex, Transition.TRANSITION_ACTIVATE)
+        assert spin_until(ex, lambda: states_at(120) >= 2, timeout=60)     # sent again
+        assert sim.sim.k == 2
+        assert not manager.transition(ex, Transition.TRANSITION_CLEANUP)  # not while active
+        assert manager.state(ex) == 'active'
+        # deactivate: paused at the step in flight, says so, publishes no state.
+        assert manager.transition(ex, Transition.TRANSITION_DEACTIVATE)
+        assert manager.state(ex) == 'inactive'
+        assert spin_until(ex, lambda: _simulation_status(planner) == (
+            'inactive: paused at step 2 of episode 0 (the log stays open)'))
+        _wait(ex, 0.5)                    # what was sent before the pause has arrived
+        states, clocks = len(planner.states), len(planner.clocks)
+        _wait(ex, 1.5)                    # an active sim would have sent its state again
+        assert (sim.sim.k, len(planner.states), len(planner.clocks)) == (2, states, clocks)
+        assert sim.bag is not None and planner.diagnostics[-1][0] == DiagnosticStatus.OK[0]
+        # activate again: the episode goes on from that step (the state is sent again).
+        planner.until = 180
+        assert manager.transition(ex, Transition.TRANSITION_ACTIVATE)
+        assert spin_until(ex, lambda: states_at(180) >= 2, timeout=60)
+        assert sim.sim.k == 3
+        assert manager.transition(ex, Transition.TRANSITION_DEACTIVATE)
+        # cleanup mid-episode: the log finalised, the steps flown kept in the result file.
+        assert manager.transition(ex, Transition.TRANSITION_CLEANUP)
+        assert manager.state(ex) == 'unconfigured'
+        assert sim.bag is None and sim.state_pub is None and sim.cmd_sub is None
+        assert spin_until(ex, lambda: _simulation_status(planner)
+                          == 'unconfigured: not simulating')
+        assert spin_until(ex, lambda: planner.node.count_publishers('/deputy/odom') == 0)
+        assert planner.diagnostics[-1][1] == 'log closed: 3 steps kept'
+        # configure again: the log file of the first run is not overwritten; refused.
+        assert not manager.transition(ex, Transition.TRANSITION_CONFIGURE)
+        assert manager.state(ex) == 'unconfigured'
+        assert spin_until(ex, lambda: 'exists; refusing to overwrite it' in (
+            _simulation_status(planner) or ''))
+        # shutdown from unconfigured: the node is done.
+        assert manager.transition(ex, Transition.TRANSITION_UNCONFIGURED_SHUTDOWN)
+        assert manager.state(ex) == 'finalized'
+        assert spin_until(ex, lambda: sim.finished, timeout=5)
+    finally:
+        ex.shutdown()
+        sim.destroy_node()
+        planner.node.destroy_node()
+    result = json.loads(out.read_text())
+    assert result['episodes'] == [] and result['log'] == {'file': str(log), 'error': None,
+                                                          'steps': 3}
+    unfinished = result['unfinished']
+    assert unfinished['steps'] == 3
+    assert [s['step'] for s in unfinished['per_step']] == [0, 1, 2]
+    with open(log, 'rb') as f:                      # finalised: summary and statistics
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics.message_count > 0
+    messages = list(read_messages(log))
+    assert summary.statistics.message_count == len(messages)
+    assert sum(m.topic == '/sim/cmd_applied' for m in messages) == 3
+    run = load_run(log)
+    assert run.steps == 3
+    np.testing.assert_allclose(run.states[1], unfinished['per_step'][0]['next_state'])
+
+
+def test_with_exit_on_done_false_a_flown_sim_stays_up_and_says_so(ros_context):
+    sim = SimNode(context=ros_context, parameter_overrides=[
+        Parameter('exit_on_done', value=False), Parameter('log_file', value='none'),
+        Parameter('startup_settle', value=0.2), Parameter('drain_time', value=0.1)])
+    planner = FakePlanner(ros_context, command=[0.0, 0.0, 0.0])
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(sim)
+    ex.add_node(planner.node)
+    try:
+        assert spin_until(ex, lambda: sim.timer.is_canceled(), timeout=60)   # drained
+        assert spin_until(ex, lambda: len(planner.simulation) >= 2
+                          and planner.simulation[-1] == 'active: episodes flown')
+        _wait(ex, 0.3)
+        assert not sim.finished and len(sim.results) == 1
+        assert planner.simulation[-1] == 'active: episodes flown'
+    finally:
+        ex.shutdown()
+        sim.destroy_node()
+        planner.node.destroy_node()
+
+
+def test_a_failed_sim_configure_stays_unconfigured(ros_context, tmp_path):
+    from lifecycle_msgs.msg import Transition
+    sim = SimNode(context=ros_context, parameter_overrides=[
+        Parameter('autostart', value=False), Parameter('scenario', value='nowhere.yaml'),
+        Parameter('log_file', value=str(tmp_path / 'log.mcap'))])
+    planner = FakePlanner(ros_context, command=None)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(sim)
+    ex.add_node(planner.node)
+    try:
+        manager = Manager(planner.node)
+        assert manager.state(ex) == 'unconfigured'
+        assert spin_until(ex, lambda: planner.node.count_publishers('/diagnostics') > 0)
+        assert not manager.transition(ex, Transition.TRANSITION_CONFIGURE)
+        assert manager.state(ex) == 'unconfigured' and sim.state_pub is None
+        assert spin_until(ex, lambda: planner.simulation
+                          and 'no scenario file' in planner.simulation[-1])
+        assert not (tmp_path / 'log.mcap').exists()
+    finally:
+        ex.shutdown()
+        sim.destroy_node()
+        planner.node.destroy_node()
+
+
+def test_a_managed_sim_process(tmp_path):
+    # The process as ros2 run starts it, with autostart false, driven from this process:
+    # configured, then shut down before flying: its log is finalised, its result file written.
+    from lifecycle_msgs.msg import Transition
+    from test_node_processes import start, stop, wait_for_line
+    import json
+    log, out = tmp_path / 'log.mcap', tmp_path / 'result.json'
+    proc = start('sim_node', 'autostart:=false', f'log_file:={log}', f'result_file:={out}')
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node('manager', context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    try:
+        wait_for_line(proc, 'sim unconfigured')
+        manager = Manager(node)
+        assert manager.state(ex) == 'unconfigured'
+        assert manager.transition(ex, Transition.TRANSITION_CONFIGURE)
+        assert manager.state(ex) == 'inactive'
+        assert manager.transition(ex, Transition.TRANSITION_INACTIVE_SHUTDOWN)
+        assert proc.wait(20) == 0                     # finalized: the process ends by itself
+    finally:
+        if proc.poll() is None:
+            stop(proc)
+        ex.shutdown()
+        node.destroy_node()
+        ctx.try_shutdown()
+    assert json.loads(out.read_text())['log'] == {'file': str(log), 'error': None, 'steps': 0}
+    with open(log, 'rb') as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and {c.topic for c in summary.channels.values()} >= {
+        '/deputy/odom', '/deputy/cmd_dv', '/sim/cmd_applied'}

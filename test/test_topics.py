@@ -202,7 +202,8 @@ def test_remapping_moves_every_entity_and_namespaces_move_relative_names():
                             names |= {n for n, _ in query(node, ns)}
                     except Exception:        # not discovered yet
                         pass
-                return names - BUILT_IN - {'/rosout', f'{ns}/planner/{LIFECYCLE_EVENTS}'}
+                return names - BUILT_IN - {'/rosout', f'{ns}/planner/{LIFECYCLE_EVENTS}',
+                                           f'{ns}/sim/{LIFECYCLE_EVENTS}'}
 
             ex = SingleThreadedExecutor(context=ctx)
             ex.add_node(probe)

@@ -31,6 +31,12 @@ Topic names, types and QoS come from :mod:`ccoc_ros.ros.topics`. The MCAP log re
 logged topic of the table (the planner's path and diagnostics too) under the name its entity
 resolved to, so remapping a topic renames it in the log as well; give both nodes the same rules.
 
+The node is a managed (lifecycle) node, as the planner is: ``configure`` loads the scenario
+and opens the log, ``activate`` starts (or resumes) stepping, ``deactivate`` pauses (the log
+stays open), ``cleanup`` and ``shutdown`` finalise the log and the result file; ``autostart``
+(default true) configures and activates it at start-up, so ``ros2 run`` flies as before. The
+status ``sim_node: simulation`` on ``/diagnostics`` tells the lifecycle state and the step.
+
 Logging never stops the flight: when the log's medium fails (a full disk, an I/O error, the file
 removed) the simulator says so in one ERROR, stops logging and flies the episodes to their end;
 the log keeps every step flushed before (``ccoc log recover`` finalises a copy), the result
@@ -48,20 +54,22 @@ import os
 from pathlib import Path
 import sys
 import time
-from typing import Callable
+from typing import Any, Callable
 
 from ccoc_ros.closed_loop.simulator import Simulator
-from ccoc_ros.errors import ConfigError, WriterError
+from ccoc_ros.errors import CcocError, ConfigError, WriterError
 from ccoc_ros.logs.writer import BagWriter
+from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.scenario_file import load_scenario, resolve_scenario_path
 from ccoc_ros.ros import topics
 from ccoc_ros.ros.common import (
-    check_hill_frame, declare, from_stamp, Param, ReasonThrottle, run, to_stamp)
+    check_hill_frame, declare, from_stamp, guard_change_state, Param, ReasonThrottle, run,
+    to_stamp)
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 import numpy as np
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -91,69 +99,107 @@ PARAMS = [
           read_only=True),
     Param('log_file', '', 'MCAP log of the run (rosbag2 format); empty: runs/sim-<time>.mcap, '
           '"none": no log', read_only=True),
+    Param('autostart', True, 'Configure and activate at start-up; false: stay unconfigured '
+          'until told through the lifecycle services (change_state)', read_only=True),
     *topics.retired_parameters(topics.SIM),
 ]
-#: Name of the simulator's status of its log on ``/diagnostics``.
+#: Names of the simulator's statuses on ``/diagnostics``: its log, and its lifecycle and step.
 LOG_STATUS = 'sim_node: log'
+SIM_STATUS = 'sim_node: simulation'
+# After shutdown, keep spinning this long (s) so that the change_state client gets its answer.
+_FINALIZED_GRACE_S = 0.5
 
 
-class SimNode(Node):
+class SimNode(LifecycleNode):
     """
     Thin adapter around :class:`Simulator` with a lockstep or real-time clock.
+
+    A managed (lifecycle) node, as the planner is. *Unconfigured*: parameters and the
+    ``/diagnostics`` publisher only. ``configure`` loads the scenario, creates the topic
+    entities (the simulator's publishers are lifecycle publishers) and opens the log:
+    *inactive*, nothing is stepped or published but diagnostics. ``activate`` starts (or
+    resumes) stepping and publishing the state; ``deactivate`` pauses at the step in flight
+    (and says so in diagnostics; the log stays open, a lockstep state is sent again on
+    resuming); ``cleanup`` and ``shutdown`` finalise the log and write the result file (an
+    episode cut short is kept under ``unfinished``), then release what ``configure`` made;
+    after ``shutdown`` the process exits. With ``autostart`` (default) the node configures and
+    activates itself at start-up, as before.
 
     Parameters
     ----------
     **kwargs
-        Passed to ``rclpy.node.Node``.
+        Passed to ``rclpy.lifecycle.LifecycleNode`` (``context``, ``parameter_overrides``, ...).
+
+    Raises
+    ------
+    ConfigError
+        With ``autostart``, when ``configure`` fails (e.g. no such scenario file).
 
     """
 
     def __init__(self, **kwargs) -> None:
         super().__init__(topics.SIM, **kwargs)
+        guard_change_state(self)
         self.values = declare(self, PARAMS)
         topics.check_retired(self, self.values, topics.SIM)
-        self.scenario = load_scenario(self.values['scenario'])
-        check_hill_frame(self.scenario)
-        if self.get_parameter('use_sim_time').value:
-            raise ConfigError('use_sim_time', 'the simulator is the source of /clock: run it '
-                              'with use_sim_time false')
-        if self.values['mode'] not in ('lockstep', 'realtime'):
-            raise ConfigError('mode',
-                              f'expected lockstep or realtime, got {self.values["mode"]!r}')
-        x0 = list(self.values['initial_state'])
-        self.x0 = None if x0 == [0.0] else np.array(x0, dtype=float)
-        if self.x0 is not None and self.x0.shape != (self.scenario.n,):
-            from ccoc_ros.errors import DimensionError
-            raise DimensionError('initial_state',
-                                 f'expected {self.scenario.n} numbers, got {len(x0)}')
-        self.sim = Simulator(self.scenario, self.values['seed'])
-        # Every entity from the table, under its relative name: rcl applies the remapping rules
-        # at creation, and the entity tells the name it resolved to (the name it is logged as).
-        pubs = {t.key: topics.create_publisher(self, t) for t in topics.published_by(topics.SIM)}
-        self.state_pub, self.clock_pub = pubs[topics.STATE.key], pubs[topics.CLOCK.key]
-        self.applied_pub, self.final_pub = pubs[topics.APPLIED.key], pubs[topics.FINAL_STATE.key]
-        self.xi_pub = pubs[topics.MULTIPLIERS.key]
-        self.diag_pub = pubs[topics.DIAGNOSTICS.key]
-        self.cmd_sub = topics.create_subscription(self, topics.COMMAND, self._on_command)
-        subs = {topics.COMMAND.key: self.cmd_sub}
-        log_on = self.values['log_file'] != 'none'
-        for t in topics.subscribed_by(topics.SIM):
-            if t.key not in subs and t.logged and log_on:
-                # The planner's plan and diagnostics go into the same log.
-                subs[t.key] = topics.create_subscription(
-                    self, t, partial(self._log_received, t.key))
-        self.topic_names = {key: e.topic_name for key, e in {**pubs, **subs}.items()}
-        self.received = dict.fromkeys(subs, 0)
+        #: Primary lifecycle state: unconfigured, inactive, active or finalized.
+        self.lifecycle = 'unconfigured'
+        self._scenario: Scenario | None = None
+        self._sim: Simulator | None = None
+        self.x0: np.ndarray | None = None
+        self.state_pub: Any = None
+        self.clock_pub: Any = None
+        self.applied_pub: Any = None
+        self.final_pub: Any = None
+        self.xi_pub: Any = None
+        self.cmd_sub: Any = None
+        self.timer: Any = None
+        self._subs: dict[str, Any] = {}
         self.log_path: Path | None = None
         self.log_error: str | None = None      # why logging stopped (None: it did not)
         self.result_error: str | None = None   # why the result file could not be written
         self._steps_logged = 0                 # steps flushed to the log
         self.bag: BagWriter | None = None
-        self.bag = self._open_log()
         self.episode = 0
         self.results: list[dict] = []
-        self.finished = False
         self.exit_status = 0
+        self._flown = False                    # every episode flown (and drained)
+        self._failure: BaseException | None = None
+        self._starting = False
+        self._finalized_at: float | None = None
+        self._paused_at: float | None = None
+        self._ignored = 0
+        self._ignore_throttle = ReasonThrottle(self.get_logger().warn)
+        # The log's health and the lifecycle state are reported in every state.
+        self.diag_pub = topics.create_publisher(self, topics.DIAGNOSTICS)
+        self.topic_names: dict[str, str] = {topics.DIAGNOSTICS.key: self.diag_pub.topic_name}
+        self.received: dict[str, int] = {}
+        self._forget()
+        if self.values['autostart']:
+            self._autostart()
+        else:
+            self.get_logger().info('sim unconfigured (autostart false): configure and '
+                                   'activate it through its lifecycle services')
+            self._publish_diagnostics()
+
+    def _autostart(self) -> None:
+        self._starting = True
+        try:
+            for name, trigger in (('configure', self.trigger_configure),
+                                  ('activate', self.trigger_activate)):
+                if trigger() != TransitionCallbackReturn.SUCCESS:
+                    failure = self._failure
+                    raise failure if failure is not None else RuntimeError(
+                        f'sim: the {name} transition failed')
+        finally:
+            self._starting = False
+
+    def _forget(self) -> None:
+        """Start the flight afresh: no episode flown, nothing waited for."""
+        self.episode = 0
+        self.results = []
+        self._flown = False
+        self._ignored = 0
         self._command: np.ndarray | None = None
         self._latency: list[float | None] = []
         self._timed_out: list[bool] = []
@@ -163,15 +209,248 @@ class SimNode(Node):
         self._matched_at: float | None = None
         self._resent_at = 0.0
         self._drain_until: float | None = None
-        self._ignored = 0
-        self._ignore_throttle = ReasonThrottle(self.get_logger().warn)
+        self._paused_at = None
+
+    @property
+    def scenario(self) -> Scenario:
+        """Return the scenario that ``configure`` loaded."""
+        if self._scenario is None:
+            raise RuntimeError(f'sim_node is {self.lifecycle}: no scenario loaded')
+        return self._scenario
+
+    @property
+    def sim(self) -> Simulator:
+        """Return the simulator (made by ``configure``)."""
+        if self._sim is None:
+            raise RuntimeError(f'sim_node is {self.lifecycle}: no simulator')
+        return self._sim
+
+    @property
+    def finished(self) -> bool:
+        """Tell whether the process may end: episodes flown with ``exit_on_done``, or shut down."""
+        return (self._flown and self.values['exit_on_done']) or (
+            self._finalized_at is not None
+            and time.monotonic() - self._finalized_at > _FINALIZED_GRACE_S)
+
+    # -- lifecycle --------------------------------------------------------------------------
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """
+        Load the scenario, create the topic entities, open the log.
+
+        Parameters
+        ----------
+        state : LifecycleState
+            The state the transition starts from.
+
+        Returns
+        -------
+        TransitionCallbackReturn
+            FAILURE (back to unconfigured, with the reason in the log and diagnostics) for a
+            bad scenario, parameter or log file.
+
+        """
+        self._failure = None
+        try:
+            self._configure()
+        except (CcocError, OSError) as exc:
+            self._release()
+            self._failure = exc if isinstance(exc, CcocError) else ConfigError(
+                'log_file', str(exc))
+            if not self._starting:       # at start-up the process says it in one line
+                self.get_logger().error(f'configure failed: {self._failure}')
+            self._publish_diagnostics(f'configure failed: {self._failure}')
+            return TransitionCallbackReturn.FAILURE
+        except Exception as exc:       # a bug: the ERROR transition, on_error cleans up
+            self._failure = exc
+            self.get_logger().error(f'configure failed: {exc!r}')
+            return TransitionCallbackReturn.ERROR
+        self.lifecycle = 'inactive'
+        if not self._starting:
+            self._publish_diagnostics()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _configure(self) -> None:
+        scenario = load_scenario(self.values['scenario'])
+        check_hill_frame(scenario)
+        if self.get_parameter('use_sim_time').value:
+            raise ConfigError('use_sim_time', 'the simulator is the source of /clock: run it '
+                              'with use_sim_time false')
+        if self.values['mode'] not in ('lockstep', 'realtime'):
+            raise ConfigError('mode',
+                              f'expected lockstep or realtime, got {self.values["mode"]!r}')
+        x0 = list(self.values['initial_state'])
+        self.x0 = None if x0 == [0.0] else np.array(x0, dtype=float)
+        if self.x0 is not None and self.x0.shape != (scenario.n,):
+            from ccoc_ros.errors import DimensionError
+            raise DimensionError('initial_state',
+                                 f'expected {scenario.n} numbers, got {len(x0)}')
+        self._scenario = scenario
+        self._sim = Simulator(scenario, self.values['seed'])
+        self._forget()
+        # Every entity from the table, under its relative name: rcl applies the remapping rules
+        # at creation, and the entity tells the name it resolved to (the name it is logged as).
+        # What the simulator publishes goes out only while it is active (lifecycle publishers).
+        pubs = {t.key: topics.create_publisher(self, t, managed=True)
+                for t in topics.published_by(topics.SIM) if t is not topics.DIAGNOSTICS}
+        self.state_pub, self.clock_pub = pubs[topics.STATE.key], pubs[topics.CLOCK.key]
+        self.applied_pub, self.final_pub = pubs[topics.APPLIED.key], pubs[topics.FINAL_STATE.key]
+        self.xi_pub = pubs[topics.MULTIPLIERS.key]
+        self.cmd_sub = topics.create_subscription(self, topics.COMMAND, self._on_command)
+        self._subs = {topics.COMMAND.key: self.cmd_sub}
+        log_on = self.values['log_file'] != 'none'
+        for t in topics.subscribed_by(topics.SIM):
+            if t.key not in self._subs and t.logged and log_on:
+                # The planner's plan and diagnostics go into the same log.
+                self._subs[t.key] = topics.create_subscription(
+                    self, t, partial(self._log_received, t.key))
+        self.topic_names = {topics.DIAGNOSTICS.key: self.diag_pub.topic_name,
+                            **{key: e.topic_name for key, e in {**pubs, **self._subs}.items()}}
+        self.received = dict.fromkeys(self._subs, 0)
+        self.log_path, self.log_error, self._steps_logged = None, None, 0
+        self.bag = self._open_log()
         self.sim.reset(self.x0, seed=self.values['seed'])
-        period = (self.scenario.period / self.values['real_time_factor']
+        period = (scenario.period / self.values['real_time_factor']
                   if self.values['mode'] == 'realtime' else 0.002)
         self.timer = self.create_timer(period, self._tick)
-        self.get_logger().info(f'sim ready: {self.scenario.name}, {self.values["mode"]}, '
-                               f'seed {self.values["seed"]}')
+
+    def _release(self) -> None:
+        """Destroy what configure made (safe on a partial configure)."""
+        if self.timer is not None:
+            self.destroy_timer(self.timer)
+        for sub in self._subs.values():
+            self.destroy_subscription(sub)
+        for pub in (self.state_pub, self.clock_pub, self.applied_pub, self.final_pub,
+                    self.xi_pub):
+            if pub is not None:
+                self.destroy_lifecycle_publisher(pub)
+        self.timer = self.cmd_sub = None
+        self.state_pub = self.clock_pub = self.applied_pub = self.final_pub = None
+        self.xi_pub = None
+        self._subs = {}
+        self._scenario = self._sim = None
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """
+        Start stepping and publishing the state, or resume at the step in flight.
+
+        Parameters
+        ----------
+        state : LifecycleState
+            The state the transition starts from.
+
+        Returns
+        -------
+        TransitionCallbackReturn
+
+        """
+        if self._sim is None:
+            return TransitionCallbackReturn.FAILURE      # not configured (rcl prevents it)
+        result = super().on_activate(state)
+        if result != TransitionCallbackReturn.SUCCESS:
+            return result
+        self.lifecycle = 'active'
+        now = time.monotonic()
+        if self._paused_at is not None:
+            # The pause is no time the planner took: its clocks move on by it.
+            paused, self._paused_at = now - self._paused_at, None
+            self._published_at += paused
+            self._resent_at = now - self.values['resend_interval']   # send the state again
+            if self._drain_until is not None:
+                self._drain_until += paused
+            self._started += paused             # still waiting for the planner: the same
+            self.get_logger().info(f'sim resumed at step {self.sim.k} of episode '
+                                   f'{self.episode}')
+        else:
+            self._started = now
+            self.get_logger().info(f'sim ready: {self.scenario.name}, {self.values["mode"]}, '
+                                   f'seed {self.values["seed"]}')
         self._publish_diagnostics()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """
+        Pause at the step in flight: nothing is stepped or published; the log stays open.
+
+        Parameters
+        ----------
+        state : LifecycleState
+            The state the transition starts from.
+
+        Returns
+        -------
+        TransitionCallbackReturn
+
+        """
+        result = super().on_deactivate(state)
+        if result != TransitionCallbackReturn.SUCCESS:
+            return result
+        self.lifecycle = 'inactive'
+        self._paused_at = time.monotonic()
+        self.get_logger().info(f'sim deactivated: paused at step {self.sim.k} of episode '
+                               f'{self.episode}; the log stays open')
+        self._publish_diagnostics()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """
+        Finalise the log and the result file, release what configure made.
+
+        Parameters
+        ----------
+        state : LifecycleState
+            The state the transition starts from.
+
+        Returns
+        -------
+        TransitionCallbackReturn
+
+        """
+        self._finalise()
+        self._release()
+        self.lifecycle = 'unconfigured'
+        self._publish_diagnostics()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """
+        Finalise the log and the result file and end the node (its process exits).
+
+        Parameters
+        ----------
+        state : LifecycleState
+            The state the transition starts from.
+
+        Returns
+        -------
+        TransitionCallbackReturn
+
+        """
+        self._finalise()
+        self._release()
+        self.lifecycle = 'finalized'
+        self._publish_diagnostics()
+        self._finalized_at = time.monotonic()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """
+        Recover from a transition that raised: finalise, release, back to unconfigured.
+
+        Parameters
+        ----------
+        state : LifecycleState
+            The state the failed transition started from.
+
+        Returns
+        -------
+        TransitionCallbackReturn
+
+        """
+        self._finalise()
+        self._release()
+        self.lifecycle = 'unconfigured'
+        self._publish_diagnostics('transition failed: unconfigured')
+        return TransitionCallbackReturn.SUCCESS
 
     # -- logging ----------------------------------------------------------------------------
     def _open_log(self) -> BagWriter | None:
@@ -247,8 +526,14 @@ class SimNode(Node):
             self.received[key] += 1
         self._log(key, msg)
 
-    def _publish_diagnostics(self) -> None:
-        """Publish the health of the log: OK, or ERROR with the reason and the steps kept."""
+    def _publish_diagnostics(self, failure: str | None = None) -> None:
+        """
+        Publish the health of the log and the state of the simulation on ``/diagnostics``.
+
+        ``sim_node: log`` is OK, or ERROR from a failure of the log on (with the reason and
+        the number of steps kept); ``sim_node: simulation`` is OK while active (stepping), WARN
+        otherwise (saying why nothing is stepped), ERROR with ``failure``.
+        """
         if not self.context.ok():
             return              # a signal shut the context down: the process is ending
         n = self._steps_logged
@@ -256,19 +541,44 @@ class SimNode(Node):
         if self.log_error is not None:
             level, message = DiagnosticStatus.ERROR, f'logging failed: {self.log_error}; {kept}'
         elif self.log_path is None:
-            level, message = DiagnosticStatus.OK, 'not logging (log_file none)'
+            level, message = DiagnosticStatus.OK, (
+                'not logging (log_file none)' if self.values['log_file'] == 'none'
+                else f'{self.lifecycle}: no log open')
         elif self.bag is None:
             level, message = DiagnosticStatus.OK, f'log closed: {kept}'
         else:
             level, message = DiagnosticStatus.OK, f'logging: {kept}'
-        values = {'file': '' if self.log_path is None else str(self.log_path),
-                  'steps_kept': str(n), 'error': self.log_error or '',
-                  'episode': str(getattr(self, 'episode', 0)), 'step': str(self.sim.k)}
+        configured = self._sim is not None
+        step = str(self.sim.k) if configured else ''
+        where = f'step {step} of episode {self.episode}'
+        log_values = {'file': '' if self.log_path is None else str(self.log_path),
+                      'steps_kept': str(n), 'error': self.log_error or '',
+                      'episode': str(self.episode), 'step': step}
+        if failure is not None:
+            sim_level, sim_message = DiagnosticStatus.ERROR, failure
+        elif self.lifecycle == 'active':
+            sim_level, sim_message = DiagnosticStatus.OK, (
+                'active: episodes flown' if self._flown or self._drain_until is not None
+                else f'active: stepping ({where})')
+        elif self.lifecycle == 'inactive':
+            sim_level, sim_message = DiagnosticStatus.WARN, (
+                f'inactive: paused at {where} (the log stays open)'
+                if self._paused_at is not None else 'inactive: configured, not stepping')
+        elif self.lifecycle == 'finalized':
+            sim_level, sim_message = DiagnosticStatus.WARN, 'shut down: not simulating'
+        else:
+            sim_level, sim_message = DiagnosticStatus.WARN, 'unconfigured: not simulating'
+        sim_values = {'lifecycle': self.lifecycle, 'episode': str(self.episode), 'step': step,
+                      'episodes_flown': str(len(self.results)),
+                      'mode': self.values['mode'], 'commands_ignored': str(self._ignored)}
         arr = DiagnosticArray()
-        arr.header.stamp = to_stamp(self.sim.k * self.scenario.period)
-        arr.status.append(DiagnosticStatus(
-            level=level, name=LOG_STATUS, message=message, hardware_id=topics.SIM,
-            values=[KeyValue(key=k, value=v) for k, v in values.items()]))
+        arr.header.stamp = (to_stamp(self.sim.k * self.scenario.period) if configured
+                            else self.get_clock().now().to_msg())
+        for name, lvl, text, values in ((LOG_STATUS, level, message, log_values),
+                                        (SIM_STATUS, sim_level, sim_message, sim_values)):
+            arr.status.append(DiagnosticStatus(
+                level=lvl, name=name, message=text, hardware_id=topics.SIM,
+                values=[KeyValue(key=k, value=v) for k, v in values.items()]))
         self.diag_pub.publish(arr)
 
     def _check_logged(self) -> None:
@@ -293,10 +603,24 @@ class SimNode(Node):
         elif self.results:
             self._write_results()           # the result file says that the log failed
 
+    def _finalise(self) -> None:
+        """Finalise the log, then write the result file (with an episode cut short, if any)."""
+        self.close()
+        if self._sim is None:
+            return
+        unfinished = None
+        if 0 < self.sim.k and not self.sim.done:
+            unfinished = {'episode': self.episode, 'seed': self.values['seed'] + self.episode,
+                          'steps': self.sim.k, 'per_step': self._per_step()}
+        self._write_results(unfinished)
+
     def destroy_node(self) -> None:
-        """Close the log, then destroy the node."""
+        """Close the log, destroy the node and its lifecycle state machine."""
         self.close()
         super().destroy_node()
+        # rclpy 7.1 leaves the state machine (which holds the node's handle) alive, so that the
+        # destroyed node stayed in the graph with its services until the process exited.
+        self._state_machine.destroy_when_not_in_use()
 
     # -- commands ---------------------------------------------------------------------------
     def _on_command(self, msg: Vector3Stamped) -> None:
@@ -375,14 +699,17 @@ class SimNode(Node):
         self._log(topics.STATE.key, msg, t)
 
     def _tick(self) -> None:
+        if self.lifecycle != 'active':
+            return                  # paused (inactive): nothing is stepped or published
         if self._drain_until is not None:
             if time.monotonic() >= self._drain_until:
                 self._drain_until = None
                 self._check_logged()
-                self.finished = self.values['exit_on_done']
+                self._flown = True
                 self.timer.cancel()
+                self._publish_diagnostics()
             return
-        if self.finished or not self._ready():
+        if self._flown or not self._ready():
             return
         if not self._waiting:
             self._publish_state()
@@ -435,14 +762,7 @@ class SimNode(Node):
         self._log(topics.FINAL_STATE.key, final, t)
         if self.bag is not None:
             self._to_log(self.bag.flush)
-        steps = []
-        for rec, lat, late in zip(self.sim.records, self._latency, self._timed_out):
-            steps.append({'step': rec.step, 'state': rec.state.tolist(),
-                          'requested': rec.requested.tolist(), 'applied': rec.applied.tolist(),
-                          'saturated': rec.saturated, 'timed_out': late,
-                          'multipliers': rec.xi.tolist(),
-                          'next_state': rec.next_state.tolist(), 'held': rec.held.tolist(),
-                          'latency_ms': lat})
+        steps = self._per_step()
         summary = {'episode': self.episode, 'seed': self.values['seed'] + self.episode,
                    'success': res.success, 'docked': res.docked, 'steps': res.steps,
                    'cost': res.cost, 'constraints_held': res.constraints_held,
@@ -464,12 +784,22 @@ class SimNode(Node):
         self.sim.reset(self.x0, seed=self.values['seed'] + self.episode)
         self._latency, self._timed_out = [], []
 
-    def _write_results(self) -> None:
+    def _per_step(self) -> list[dict]:
+        """Return the records of the episode's steps so far, as the result file has them."""
+        return [{'step': rec.step, 'state': rec.state.tolist(),
+                 'requested': rec.requested.tolist(), 'applied': rec.applied.tolist(),
+                 'saturated': rec.saturated, 'timed_out': late, 'multipliers': rec.xi.tolist(),
+                 'next_state': rec.next_state.tolist(), 'held': rec.held.tolist(),
+                 'latency_ms': lat}
+                for rec, lat, late in zip(self.sim.records, self._latency, self._timed_out)]
+
+    def _write_results(self, unfinished: dict | None = None) -> None:
         """
         Write the episodes so far to ``result_file`` (replacing it whole).
 
         A file that cannot be written (a full disk, say) is one ERROR, and exit status 1 unless
-        a later episode's write succeeds; the flight goes on.
+        a later episode's write succeeds; the flight goes on. ``unfinished`` (an episode cut
+        short by ``cleanup`` or ``shutdown``) is written under that key.
         """
         if not self.values['result_file']:
             return
@@ -479,8 +809,10 @@ class SimNode(Node):
                'error': self.log_error, 'steps': self._steps_logged}
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            tmp.write_text(json.dumps({'scenario': self.scenario.name, 'episodes': self.results,
-                                       'log': log}, indent=1))
+            record = {'scenario': self.scenario.name, 'episodes': self.results, 'log': log}
+            if unfinished is not None:
+                record['unfinished'] = unfinished
+            tmp.write_text(json.dumps(record, indent=1))
             tmp.replace(path)
         except OSError as exc:
             try:

@@ -34,8 +34,9 @@ The ``*_topic`` parameters of earlier versions are retired in favour of remappin
 
 The nodes' own services are records of :data:`SERVICES` (created by :func:`create_service`),
 so that their names are spelled here too. rclpy's built-in entities are not in the tables:
-``/parameter_events``, the parameter services and, for the managed planner, the lifecycle
-services (``~/change_state``, ``~/get_state``, ...) and the ``~/transition_event`` publisher.
+``/parameter_events``, the parameter services and, for the managed (lifecycle) nodes, the
+lifecycle services (``~/change_state``, ``~/get_state``, ...) and the ``~/transition_event``
+publisher.
 """
 
 from __future__ import annotations
@@ -136,7 +137,7 @@ TARGETS = Topic('targets', 'planner/targets', MarkerArray, 'latched', (PLANNER,)
                 'Target sets (cone and docking box) for RViz and Foxglove', 'markers_topic')
 DIAGNOSTICS = Topic('diagnostics', '/diagnostics', DiagnosticArray, 'reliable', (PLANNER, SIM),
                     (SIM,), True, 'Planner: solver status, certificate, risk spent, rejected '
-                    'states; simulator: the health of its log')
+                    'states; simulator: its log, lifecycle state and step')
 CLOCK = Topic('clock', CLOCK_TOPIC, Clock, 'clock', (SIM,), (PLANNER,), True,
               'Simulated time t = k T (the planner follows it with use_sim_time)')
 APPLIED = Topic('applied', 'sim/cmd_applied', Vector3Stamped, 'reliable', (SIM,), (), True,

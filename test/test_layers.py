@@ -130,6 +130,29 @@ def test_the_check_catches_each_kind_of_bad_import(tmp_path):
                    ('ccoc_ros/tools/t.py', 1, 'deferred-only')]
 
 
+def test_ros_service_and_lifecycle_packages_are_ros(tmp_path):
+    for name in ('std_srvs.srv', 'lifecycle_msgs.srv', 'lifecycle_msgs.msg', 'rclpy.lifecycle',
+                 'diagnostic_msgs.msg', 'rcl_interfaces.msg'):
+        assert layers.group_of(name) == 'ros', name
+    assert layers.group_of('yaml') is None and layers.group_of('srvs') is None
+    # Below the ros layer they are refused; in it, allowed.
+    root = tmp_path / 'ccoc_ros'
+    _write(root, {
+        'errors.py': '',
+        'model/m.py': 'from std_srvs.srv import Trigger\n',
+        'campaign/c.py': 'from lifecycle_msgs.msg import Transition\n',
+        'logs/w.py': 'from std_srvs.srv import Trigger\n',
+        'ros/n.py': 'from std_srvs.srv import Trigger\nfrom lifecycle_msgs.srv import GetState\n',
+    })
+    got = sorted((str(v.imp.path), v.kind, v.message.split(';')[0])
+                 for v in layers.check(layers.scan(root)))
+    assert got == [
+        ('ccoc_ros/campaign/c.py', 'external',
+         'campaign imports lifecycle_msgs.msg (ros) at module level'),
+        ('ccoc_ros/logs/w.py', 'external', 'logs imports std_srvs.srv (ros) at module level'),
+        ('ccoc_ros/model/m.py', 'external', 'model imports std_srvs.srv (ros) at module level')]
+
+
 def test_the_command_prints_the_graph_and_fails_on_a_violation():
     res = subprocess.run([sys.executable, '-m', 'ccoc_ros.tools.layers'], capture_output=True,
                          text=True, timeout=60, cwd=ROOT)

@@ -233,7 +233,10 @@ def group_of(target: str) -> str | None:
     for group, names in GROUPS.items():
         if root in names:
             return group
-    if (root.endswith(('_msgs', '_interfaces')) or root.startswith(('rosidl', 'rosbag2', 'rcl'))
+    # Message and service packages: ``*_msgs`` (``lifecycle_msgs`` too), ``*_srvs``
+    # (``std_srvs``), ``*_interfaces``.
+    if (root.endswith(('_msgs', '_srvs', '_interfaces'))
+            or root.startswith(('rosidl', 'rosbag2', 'rcl'))
             or root in ('launch', 'launch_ros', 'rmw', 'rpyutils')):
         return 'ros'
     return None

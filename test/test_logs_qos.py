@@ -70,3 +70,14 @@ def test_missing_or_odd_yaml_gives_reliable_volatile(text):
     q = qos_from_yaml(text, 0)
     assert q.reliability == ReliabilityPolicy.RELIABLE
     assert q.durability == DurabilityPolicy.VOLATILE and q.depth == 1
+
+
+@pytest.mark.parametrize('text', ['[' * 20000, '- reliability: 2\n  reliability: 1\n',
+                                  '- !!python/object:os.system {}\n',
+                                  '- reliability: 2\n---\n- reliability: 2\n'])
+def test_hostile_yaml_is_read_by_the_safe_reader_and_gives_the_default(text):
+    # Deep nesting crashed yaml.safe_load (RecursionError, not a YAMLError); a repeated key,
+    # a foreign tag and a second document are refused by the package's reader too.
+    q = qos_from_yaml(text, 2)
+    assert q.reliability == ReliabilityPolicy.RELIABLE
+    assert q.durability == DurabilityPolicy.VOLATILE and q.depth == 2

@@ -18,14 +18,18 @@ QoS profiles as rosbag2 records them: the ``offered_qos_profiles`` YAML, both wa
 :func:`qos_yaml` writes a profile into a channel's metadata (a YAML list of one profile with
 integer policies and ``sec``/``nsec`` durations) and :func:`qos_from_yaml` rebuilds a profile
 from it for replay, accepting rosbag2's own recordings too (policy names as well as numbers;
-what it cannot use gives the default, reliable and volatile). rclpy is imported only inside
-:func:`qos_from_yaml`, which builds a ``QoSProfile``.
+what it cannot use gives the default, reliable and volatile). It reads the YAML with the
+package's safe reader (:func:`ccoc_ros.validation.parse_yaml`: bounded size, nesting and
+aliases), so odd metadata in a log given to replay is the default profile, never a crash. rclpy
+is imported only inside :func:`qos_from_yaml`, which builds a ``QoSProfile``.
 """
 
 from __future__ import annotations
 
 from typing import Any, TYPE_CHECKING
 
+from ccoc_ros.errors import ConfigError
+from ccoc_ros.validation import parse_yaml
 import yaml
 
 if TYPE_CHECKING:
@@ -82,9 +86,9 @@ def qos_from_yaml(text: str, depth: int) -> QoSProfile:
     profile = QoSProfile(depth=max(depth, 1), history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
-    try:
-        data = yaml.safe_load(text) if text else None
-    except yaml.YAMLError:
+    try:        # the package's safe reader: bounded nesting, size and aliases
+        data = parse_yaml(text, 'offered_qos_profiles') if text else None
+    except ConfigError:
         data = None
     rec = data[0] if isinstance(data, list) and data else None
     if not isinstance(rec, dict):

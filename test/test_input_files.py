@@ -361,3 +361,29 @@ def test_the_monte_carlo_budget(gamma):
     with pytest.raises(ConfigError, match='samples: 1000000000000 trajectories'):
         monte_carlo(gamma, np.zeros((5, 3)), samples=10 ** 12)
     assert time.process_time() - start < 0.1
+
+
+def test_every_yaml_read_of_the_package_goes_through_the_safe_reader():
+    import ast
+    readers = {'load', 'safe_load', 'full_load', 'unsafe_load', 'load_all', 'safe_load_all',
+               'full_load_all', 'unsafe_load_all'}
+    calls = []
+    for path in sorted((ROOT / 'ccoc_ros').rglob('*.py')):
+        if path == ROOT / 'ccoc_ros' / 'validation.py':
+            continue                  # the safe reader itself
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if (isinstance(node, ast.Attribute) and node.attr in readers
+                    and isinstance(node.value, ast.Name) and node.value.id == 'yaml'):
+                calls.append(f'{path.relative_to(ROOT)}:{node.lineno}')
+            if isinstance(node, ast.ImportFrom) and node.module == 'yaml':
+                calls += [f'{path.relative_to(ROOT)}:{node.lineno}' for a in node.names
+                          if a.name in readers]
+    assert calls == []
+
+
+def test_the_paper_scenarios_are_read_with_the_package_limits(monkeypatch):
+    path = ROOT / 'config' / 'scenarios' / 'paper_gamma.yaml'
+    assert paper_config('gamma') == load_yaml_file(path)
+    monkeypatch.setenv('CCOC_MAX_FILE_BYTES', '100')
+    with pytest.raises(ConfigError, match='over the limit of 100 bytes'):
+        paper_config('gamma')

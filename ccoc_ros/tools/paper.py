@@ -37,14 +37,13 @@ from ccoc_ros.model.published import PUBLISHED
 from ccoc_ros.model.scenario_file import config_dir, load_scenario
 from ccoc_ros.solvers.api import solve
 from ccoc_ros.solvers.compiled import compile_problem
+from ccoc_ros.validation import load_yaml_file
 import numpy as np
-import yaml
 
 
 def paper_config(case: str) -> dict[str, Any]:
-    """Read the YAML of ``paper_gamma`` or ``paper_beta``."""
-    path = config_dir() / 'scenarios' / f'paper_{case}.yaml'
-    return yaml.safe_load(path.read_text())
+    """Read the YAML of ``paper_gamma`` or ``paper_beta`` (with the package's safe reader)."""
+    return load_yaml_file(config_dir() / 'scenarios' / f'paper_{case}.yaml')
 
 
 def paper_scenario(case: str, horizon: int | None = None) -> Scenario:

@@ -19,3 +19,4 @@ sim:
     child_frame_id: deputy
     result_file: ''
     log_file: ''                 # MCAP log; '': runs/sim-<time>.mcap, none: no log
+    autostart: true              # configure and activate at start-up; false: wait for change_state

@@ -407,6 +407,18 @@ def test_with_exit_on_done_false_a_flown_sim_stays_up_and_says_so(ros_context):
         planner.node.destroy_node()
 
 
+def test_the_parameter_file_lists_every_parameter_with_its_default():
+    from pathlib import Path
+
+    from ccoc_ros.ros.sim_node import PARAMS
+    from ccoc_ros.ros.topics import retired_parameters, SIM
+    from ccoc_ros.validation import load_yaml_file
+    listed = load_yaml_file(Path(__file__).resolve().parents[1] / 'config' / 'sim.yaml')
+    retired = {p.name for p in retired_parameters(SIM)}
+    assert listed['sim']['ros__parameters'] == {p.name: p.default for p in PARAMS
+                                                if p.name not in retired}
+
+
 def test_a_failed_sim_configure_stays_unconfigured(ros_context, tmp_path):
     from lifecycle_msgs.msg import Transition
     sim = SimNode(context=ros_context, parameter_overrides=[

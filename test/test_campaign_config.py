@@ -56,6 +56,14 @@ def test_the_shipped_campaign_loads():
     assert c.cells[0].planner.allocation.value == 'joint'
 
 
+def test_the_shipped_sweep_is_a_grid_of_six_cells():
+    c = load_campaign('paper_gamma_alpha_sweep')
+    assert (c.scenario.name, c.episodes, c.total_episodes) == ('paper_gamma', 2000, 12000)
+    assert [(cell.planner.alpha, cell.dispersion.width[0]) for cell in c.cells] == [
+        (alpha, 0.25 * scale) for alpha in (0.05, 0.1, 0.15) for scale in (1, 2)]
+    assert c.cells[3].label == 'alpha=0.1, dispersion_scale=2'
+
+
 def test_overrides_and_chunks():
     c = parse_campaign(with_('chunk_size', 4), episodes=10, seed=7)
     assert (c.episodes, c.seed) == (10, 7)

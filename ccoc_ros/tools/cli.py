@@ -24,7 +24,7 @@ import argparse
 import json
 from pathlib import Path
 import sys
-from typing import NoReturn, Sequence
+from typing import Any, NoReturn, Sequence
 
 from ccoc_ros.errors import CcocError
 import numpy as np
@@ -105,6 +105,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--latency-runs', type=_int, default=3, metavar='N',
                    help='closed-loop demo runs (two node processes) for the latency '
                    'figures; 0 skips')
+    p.add_argument('--only', choices=['all', 'solve', 'campaign'], default='all',
+                   help='solve: the solve-time and latency figures; campaign: the campaign '
+                   'throughput (in process, 1 and 2 workers); all: both')
+    p.add_argument('--campaign', default='paper_beta_dispersed', metavar='FILE',
+                   help='campaign of the throughput figures (file or shipped name)')
+    p.add_argument('--campaign-episodes', type=_positive_int, default=400, metavar='N',
+                   help='episodes per throughput measurement')
     p.add_argument('--json', action='store_true')
     p = sub.add_parser('closed-loop', help='Monte Carlo of the receding-horizon planner (no ROS)')
     p.add_argument('scenario', help='YAML file or shipped name')
@@ -270,6 +277,21 @@ def _closed_loop(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench(args: argparse.Namespace) -> int:
+    from ccoc_ros.tools.bench import format_bench, run_bench
+    result: dict[str, Any] = {}
+    text = []
+    if args.only in ('all', 'solve'):
+        result = run_bench(repeats=args.repeats, latency_runs=args.latency_runs)
+        text.append(format_bench(result))
+    if args.only in ('all', 'campaign'):
+        from ccoc_ros.campaign.bench import campaign_throughput, format_throughput
+        result['campaign'] = campaign_throughput(args.campaign, episodes=args.campaign_episodes)
+        text.append(format_throughput(result['campaign']))
+    print(json.dumps(result) if args.json else '\n\n'.join(text))
+    return 0
+
+
 def _campaign(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
     from ccoc_ros.campaign.config import load_campaign
     from ccoc_ros.campaign.runner import run_campaign
@@ -334,10 +356,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             from ccoc_ros.logs.recover import recover
             print(recover(args.input, args.output).summary())
             return 0
-        from ccoc_ros.tools.bench import format_bench, run_bench
-        result = run_bench(repeats=args.repeats, latency_runs=args.latency_runs)
-        print(json.dumps(result) if args.json else format_bench(result))
-        return 0
+        return _bench(args)
     except CcocError as exc:
         sys.stderr.write(f'ccoc: error: {exc}\n')
         return 2

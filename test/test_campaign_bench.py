@@ -1,0 +1,71 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Campaign throughput benchmark (:mod:`ccoc_ros.campaign.bench`): its figures hold together.
+
+A small seeded version runs in the suite; the figures themselves come from
+``ccoc bench --only campaign`` (medians after warm-up), not from timed assertions.
+"""
+
+import math
+import subprocess
+import sys
+
+from ccoc_ros.campaign.bench import campaign_throughput, format_throughput
+from ccoc_ros.campaign.chunks import Chunk, context_of, run_chunk
+from ccoc_ros.campaign.config import load_campaign
+import pytest
+
+
+def test_throughput_figures_of_one_process_and_one_worker():
+    result = campaign_throughput('paper_beta_dispersed', episodes=60, workers=(1,), repeats=2)
+    assert (result['campaign'], result['chunks'], result['chunk_size']) == (
+        'paper_beta_dispersed', 2, 50)
+    base, [one] = result['in_process'], result['workers']
+    for rate in (base, one):
+        assert rate['episodes'] == 60 and rate['repeats'] == 2
+        assert 0 < rate['min_eps'] <= rate['median_eps'] <= rate['max_eps'] < math.inf
+        assert rate['median_s'] == pytest.approx(60 / rate['median_eps'], rel=0.5)
+    assert one['workers'] == 1
+    assert one['speedup'] == pytest.approx(one['median_eps'] / base['median_eps'])
+    end = result['end_to_end']
+    assert end['workers'] == 1 and end['episodes'] == 60
+    assert end['eps'] == pytest.approx(60 / end['wall_s'])
+    text = format_throughput(result).splitlines()
+    assert text[0].startswith('Campaign throughput, paper_beta_dispersed: 60 episodes in 2 '
+                              'chunks of 50')
+    assert [line.split()[0] for line in text[2:4]] == ['in', '1']
+    assert text[-1].startswith('End to end (ccoc campaign, 1 workers')
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--only', 'nothing'], "argument --only: invalid choice: 'nothing'"),
+    (['--only', 'campaign', '--campaign-episodes', '0'], 'argument --campaign-episodes'),
+    (['--only', 'campaign', '--campaign', 'no_such_campaign'], 'no_such_campaign'),
+])
+def test_bench_command_line_refuses_bad_arguments_in_one_line(args, message):
+    run = subprocess.run([sys.executable, '-m', 'ccoc_ros.tools.cli', 'bench', *args],
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 2
+    lines = run.stderr.strip().splitlines()
+    assert message in lines[-1] and 'Traceback' not in run.stderr
+
+
+def test_bench_one_chunk_in_process(benchmark):
+    campaign = load_campaign('paper_beta_dispersed', episodes=10)
+    context = context_of(campaign)
+    run_chunk(context, Chunk(0, 0, 0, 1))       # warm-up: the planner compiled and cached
+    result = benchmark(run_chunk, context, Chunk(0, 0, 0, 10))
+    assert result.episodes.num_rows == 10

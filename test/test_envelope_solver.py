@@ -95,6 +95,17 @@ def test_no_certified_plan_reports_the_least_risk(beta):
     assert sol.status is Status.NO_CERTIFIED_PLAN and not sol.certified
     assert sol.least_risk > beta.alpha
     assert f'least risk bound {sol.least_risk:.3g} > alpha 0.15' in sol.reason
+
+
+def test_a_least_risk_just_above_alpha_is_shown_above_it(beta):
+    # A dispersed beta state of the 10^4-episode campaign (episode 2723): IPOPT's least-risk
+    # run reaches 0.1505 as well; with 3 digits the reason read "0.15 > alpha 0.15".
+    x0 = np.array([11.3528535, -4.41734415, 6.49851099, 8.11332647e-04, -5.19758707e-04,
+                   7.16432820e-04])
+    sol = solve(beta, x0=x0)
+    assert sol.status is Status.NO_CERTIFIED_PLAN
+    assert 0.15 < sol.least_risk < 0.151
+    assert f'least risk bound {sol.least_risk:.4g} > alpha 0.15 (' in sol.reason
     assert sol.to_dict()['least_risk'] == pytest.approx(sol.least_risk)
 
 

@@ -53,6 +53,15 @@ if TYPE_CHECKING:   # pragma: no cover
 _THREADS = ThreadpoolController()
 
 
+def _above(value: float, limit: float) -> str:
+    """Format ``value > limit`` with the fewest digits (3 to 8) that show it is above."""
+    for digits in range(3, 9):
+        text = f'{value:.{digits}g}'
+        if float(text) > float(f'{limit:.3g}'):
+            return text
+    return text
+
+
 def lam_min_program(problem: CompiledProblem, x0: np.ndarray,
                     lam: float) -> tuple[np.ndarray | None, StepStatus, str]:
     """
@@ -161,7 +170,8 @@ def solve_joint(problem: CompiledProblem, settings: AcsSettings) -> Solution:
                 notes.append('certified start from the paper allocation')
         if u_cert is None:
             return fail(Status.NO_CERTIFIED_PLAN,
-                        f'least risk bound {least:.3g} > alpha {alpha:.3g} (local search from '
+                        f'least risk bound {_above(least, alpha)} > alpha {alpha:.3g} (local '
+                        'search from '
                         'the lam = lam_min plan and the paper allocation)', least, iterations)
         kkt = float('nan')
         if sc.cost is Cost.QUADRATIC:

@@ -4,7 +4,7 @@
 sim:
   ros__parameters:
     scenario: paper_gamma
-    seed: 0                      # B(k) draws; episode e uses seed + e
+    seed: 0                      # B(k) draws; episode e: SeedSequence(seed, spawn_key=(e, 0))
     initial_state: [0.0]         # [0.0]: the scenario's; else n numbers
     mode: lockstep               # lockstep | realtime
     real_time_factor: 10.0       # realtime mode: simulated seconds per wall second

@@ -14,6 +14,9 @@
 
 """sim_node over real rclpy: saturation, timeouts, bad commands, real-time mode, episodes."""
 
+from ccoc_ros.closed_loop.episode import episode_streams
+from ccoc_ros.closed_loop.simulator import Simulator
+from ccoc_ros.model.scenario_file import load_scenario
 from ccoc_ros.ros.common import RELIABLE
 from ccoc_ros.ros.sim_node import SimNode
 from conftest import spin_until
@@ -109,10 +112,16 @@ def test_realtime_mode_and_several_episodes(ros_context, tmp_path):
                                      'episodes': 2, 'seed': 4, 'result_file': str(out)},
                        command=[0.0, 0.0, 0.0])
     assert [r['episode'] for r in sim.results] == [0, 1]
-    assert [r['seed'] for r in sim.results] == [4, 5]
+    assert [r['seed'] for r in sim.results] == [4, 4]
     first = [s['multipliers'] for s in sim.results[0]['per_step']]
     second = [s['multipliers'] for s in sim.results[1]['per_step']]
     assert not np.allclose(first, second)                   # fresh B(k) draws per episode
+    # The draws of episode e are those of episode e of a campaign (or closed loop) of seed 4.
+    scenario = load_scenario('paper_gamma')
+    for e, drawn in enumerate((first, second)):
+        reference = Simulator(scenario, episode_streams(4, e))
+        expected = [reference.make_step(np.zeros(scenario.m)).xi for _ in drawn]
+        np.testing.assert_array_equal(drawn, expected)
     import json
     assert len(json.loads(out.read_text())['episodes']) == 2
 

@@ -56,6 +56,7 @@ import sys
 import time
 from typing import Any, Callable
 
+from ccoc_ros.closed_loop.episode import episode_streams
 from ccoc_ros.closed_loop.simulator import Simulator
 from ccoc_ros.errors import CcocError, ConfigError, WriterError
 from ccoc_ros.logs.writer import BagWriter
@@ -75,7 +76,9 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 PARAMS = [
     Param('scenario', 'paper_gamma', 'Scenario YAML path or shipped name', read_only=True),
-    Param('seed', 0, 'Seed of the B(k) draws (episode e uses seed + e)', 0, 2 ** 31 - 1,
+    Param('seed', 0, 'Seed of the B(k) draws: episode e draws from SeedSequence(seed, '
+          'spawn_key=(e, 0)), as episode e of ccoc closed-loop and ccoc campaign do', 0,
+          2 ** 31 - 1,
           read_only=True),
     Param('initial_state', [0.0], 'Initial state override (n numbers); [0.0] for the '
           "scenario's", read_only=True),
@@ -308,7 +311,7 @@ class SimNode(LifecycleNode):
         self.received = dict.fromkeys(self._subs, 0)
         self.log_path, self.log_error, self._steps_logged = None, None, 0
         self.bag = self._open_log()
-        self.sim.reset(self.x0, seed=self.values['seed'])
+        self.sim.reset(self.x0, seed=episode_streams(self.values['seed'], self.episode))
         period = (scenario.period / self.values['real_time_factor']
                   if self.values['mode'] == 'realtime' else 0.002)
         self.timer = self.create_timer(period, self._tick)
@@ -610,7 +613,7 @@ class SimNode(LifecycleNode):
             return
         unfinished = None
         if 0 < self.sim.k and not self.sim.done:
-            unfinished = {'episode': self.episode, 'seed': self.values['seed'] + self.episode,
+            unfinished = {'episode': self.episode, 'seed': self.values['seed'],
                           'steps': self.sim.k, 'per_step': self._per_step()}
         self._write_results(unfinished)
 
@@ -763,7 +766,7 @@ class SimNode(LifecycleNode):
         if self.bag is not None:
             self._to_log(self.bag.flush)
         steps = self._per_step()
-        summary = {'episode': self.episode, 'seed': self.values['seed'] + self.episode,
+        summary = {'episode': self.episode, 'seed': self.values['seed'],
                    'success': res.success, 'docked': res.docked, 'steps': res.steps,
                    'cost': res.cost, 'constraints_held': res.constraints_held,
                    'commands_ignored': self._ignored, 'per_step': steps}
@@ -781,7 +784,7 @@ class SimNode(LifecycleNode):
             # step, published just after its command, reach the log too.
             self._drain_until = time.monotonic() + self.values['drain_time']
             return
-        self.sim.reset(self.x0, seed=self.values['seed'] + self.episode)
+        self.sim.reset(self.x0, seed=episode_streams(self.values['seed'], self.episode))
         self._latency, self._timed_out = [], []
 
     def _per_step(self) -> list[dict]:

@@ -42,13 +42,40 @@ def _png(fig: Any) -> bytes:
     return buf.getvalue()
 
 
+#: Colour of a trajectory that violated a constraint; no cell is drawn in it.
+VIOLATION = 'tab:red'
+
+
+def cell_colours(count: int) -> list[str]:
+    """
+    Give each of ``count`` cells a colour of matplotlib's cycle, never the violation colour.
+
+    Parameters
+    ----------
+    count : int
+        Number of cells.
+
+    Returns
+    -------
+    list of str
+        Colours (hex), the cycle repeating past its length.
+
+    """
+    from matplotlib.colors import to_hex
+    import matplotlib.pyplot as plt
+    red = to_hex(VIOLATION)
+    cycle = [c for c in map(to_hex, plt.rcParams['axes.prop_cycle'].by_key()['color'])
+             if c != red]
+    return [cycle[i % len(cycle)] for i in range(count)]
+
+
 def _fan(campaign: Campaign, episodes: pa.Table) -> bytes:
     import matplotlib.pyplot as plt
     sc = campaign.scenario
     n, horizon = sc.n, sc.horizon
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.8))
     cells = episodes['cell'].to_numpy()
-    colours = plt.rcParams['axes.prop_cycle'].by_key()['color']
+    colours = cell_colours(len(campaign.cells))
     for ax, (j, name) in zip(axes, [(1, 'y (along-track)'), (2, 'z (cross-track)')]):
         for step, colour, alpha, label in [(1, 'tab:green', 0.12, 'target set, steps 1..N-1'),
                                            (horizon, 'tab:blue', 0.35,
@@ -60,13 +87,14 @@ def _fan(campaign: Campaign, episodes: pa.Table) -> bytes:
             rows = episodes.filter(pa.array(cells == cell.index)).slice(0, FAN_EPISODES)
             ok = rows['success'].to_numpy(zero_copy_only=False)
             states = rows['states'].to_pylist()
-            colour = colours[cell.index % len(colours)]
+            colour = colours[cell.index]
             for i, flat in enumerate(states):
                 path = np.asarray(flat).reshape(horizon + 1, n)
                 ax.plot(path[:, 0], path[:, j], '-', lw=0.6, alpha=0.35 if ok[i] else 0.9,
-                        color=colour if ok[i] else 'tab:red', zorder=2 if ok[i] else 3,
-                        label=(cell.label if i == 0 and len(campaign.cells) > 1 else None))
-        ax.plot([], [], color='tab:red', label='violated a constraint')
+                        color=colour if ok[i] else VIOLATION, zorder=2 if ok[i] else 3)
+            if len(campaign.cells) > 1:
+                ax.plot([], [], color=colour, label=cell.label)
+        ax.plot([], [], color=VIOLATION, label='violated a constraint')
         ax.set_xlabel('x (radial) [m]')
         ax.set_ylabel(f'{name} [m]')
         ax.grid(alpha=0.3)

@@ -14,6 +14,7 @@
 
 """Campaign files: the shipped one loads, every bad field is named, the sweep makes cells."""
 
+import datetime
 from pathlib import Path
 import subprocess
 import sys
@@ -103,7 +104,11 @@ def test_normal_dispersion_and_a_scenario_path_relative_to_the_file(tmp_path):
     ('episodes', 0, 'campaign.episodes', 'integer >= 1'),
     ('episodes', '100', 'campaign.episodes', 'integer >= 1'),
     ('episodes', 10**9 + 1, 'campaign.episodes', 'more than'),
-    ('seed', -1, 'campaign.seed', 'integer >= 0'),
+    ('seed', -1, 'campaign.seed', 'integer in [0, 2^63)'),
+    ('seed', 2**63, 'campaign.seed', 'integer in [0, 2^63)'),
+    ('seed', 99999999999999999999, 'campaign.seed', 'integer in [0, 2^63)'),
+    ('seed', None, 'campaign.seed', 'integer in [0, 2^63)'),
+    ('episodes', 10**30, 'campaign.episodes', 'more than'),
     ('seed', 1.5, 'campaign.seed', 'integer'),
     ('chunk_size', 0, 'campaign.chunk_size', 'integer >= 1'),
     ('scenario', 'no_such', 'scenario', 'no scenario file'),
@@ -129,11 +134,28 @@ def test_normal_dispersion_and_a_scenario_path_relative_to_the_file(tmp_path):
     ('dispersion.spin', 1, 'campaign.dispersion.spin', 'unknown key'),
     ('sweep.alpha', 0.1, 'campaign.sweep.alpha', 'non-empty list'),
     ('sweep.alpha', [], 'campaign.sweep.alpha', 'non-empty list'),
-    ('sweep.alpha', [0.1, 0.1], 'campaign.sweep.alpha', 'listed twice'),
+    ('sweep.alpha', [0.1, 0.1], 'campaign.sweep.alpha[1]', 'listed twice'),
+    ('sweep.dispersion_scale', [1, 1.0], 'campaign.sweep.dispersion_scale[1]', 'listed twice'),
+    ('sweep.method', ['vp', 'VP'], 'campaign.sweep.method[1]', 'same value as'),
+    ('sweep.allocation', ['joint', 'Joint'], 'campaign.sweep.allocation[1]', 'listed twice'),
+    ('sweep.method', [datetime.date(2026, 1, 1)], 'campaign.sweep.method[0]', 'expected a name'),
+    ('sweep.alpha', [0.1, datetime.date(2026, 1, 1)], 'campaign.sweep.alpha[1]',
+     'finite number'),
+    ('sweep.max_iterations', [5, True], 'campaign.sweep.max_iterations[1]', 'integer >= 1'),
+    ('sweep.alpha', [0.1, 2.0], 'campaign.sweep.alpha[1]', '<= 1'),
+    ('planner', [], 'campaign.planner', 'expected a mapping'),
+    ('planner', False, 'campaign.planner', 'expected a mapping'),
+    ('planner', 0, 'campaign.planner', 'expected a mapping'),
+    ('planner', '', 'campaign.planner', 'expected a mapping'),
+    ('planner.method', None, 'campaign.planner.method', 'expected a name'),
+    ('dispersion', [], 'campaign.dispersion', 'expected a mapping'),
+    ('dispersion', False, 'campaign.dispersion', 'expected a mapping'),
+    ('sweep', [], 'campaign.sweep', 'expected a mapping'),
+    ('sweep', 0, 'campaign.sweep', 'expected a mapping'),
     ('sweep.alpha', [0.1, 0.3], 'campaign.sweep[alpha=0.3].alpha', 'alpha < 1/6'),
     ('sweep.alpha', [[0.1]], 'campaign.sweep.alpha[0]', 'single value'),
     ('sweep.horizon', [3, 4], 'campaign.sweep.horizon', 'unknown key'),
-    ('sweep.method', ['vp', 'nope'], 'campaign.sweep[method=nope].method', 'unknown method'),
+    ('sweep.method', ['vp', 'nope'], 'campaign.sweep.method[1]', 'unknown method'),
     ('sweep.dispersion_scale', [-1], 'campaign.sweep.dispersion_scale[0]', '>= 0'),
 ])
 def test_a_bad_field_is_named(path, value, field, words):
@@ -184,3 +206,76 @@ def test_a_missing_file_names_the_shipped_ones(tmp_path):
         load_campaign(tmp_path / 'nope.yaml')
     with pytest.raises(ConfigError, match='no campaign file'):
         load_campaign(Path('nope'))
+
+
+def test_too_many_chunks_asks_for_a_larger_chunk_size():
+    cfg = with_('episodes', 10**6)
+    cfg['chunk_size'] = 1
+    with pytest.raises(ConfigError) as err:
+        parse_campaign(cfg)
+    assert err.value.field == 'campaign.chunk_size'
+    assert 'at most 100000' in str(err.value) and 'chunk_size of at least 10' in str(err.value)
+    cfg['chunk_size'] = 10                         # 10^5 chunks: the limit itself
+    assert parse_campaign(cfg).chunk_size == 10
+
+
+@pytest.mark.parametrize('path, value, overrides, field', [
+    ('episodes', -5, {'episodes': 20}, 'campaign.episodes'),
+    ('seed', 'abc', {'seed': 1}, 'campaign.seed'),
+    ('seed', 2**63, {'seed': 1}, 'campaign.seed'),
+    ('seed', 0, {'seed': 2**63}, '--seed'),
+    ('seed', 0, {'seed': -1}, '--seed'),
+    ('seed', 0, {'episodes': 10**30}, '--episodes'),
+])
+def test_overrides_do_not_hide_a_bad_file(path, value, overrides, field):
+    with pytest.raises(ConfigError) as err:
+        parse_campaign(with_(path, value), **overrides)
+    assert err.value.field == field, str(err.value)
+
+
+def test_the_identity_compares_settings_as_parsed():
+    def identity(**entries):
+        cfg = with_('planner', {})
+        for key, value in entries.items():
+            cfg = yaml.safe_load(yaml.safe_dump(cfg))
+            *parents, last = key.split('.')
+            node = cfg
+            for p in parents:
+                node = node.setdefault(p, {})
+            node[last] = value
+        return parse_campaign(cfg).identity()
+
+    default = identity()
+    alpha = parse_campaign(BASE).scenario.alpha
+    assert identity(**{'planner.method': 'vp'}) == default
+    assert identity(**{'planner.method': 'VP', 'planner.allocation': 'JOINT'}) == default
+    assert identity(**{'planner.alpha': alpha}) == default
+    assert identity(**{'planner.alpha': 0.1}) != identity(**{'planner.alpha': 0.15})
+    assert (identity(**{'sweep.method': ['VP', 'cantelli']})
+            == identity(**{'sweep.method': ['vp', 'Cantelli']}))
+    assert (identity(**{'sweep.dispersion_scale': [1, 2]})
+            == identity(**{'sweep.dispersion_scale': [1.0, 2.0]}))
+    assert (identity(**{'sweep.dispersion_scale': [1, 2]})
+            != identity(**{'sweep.dispersion_scale': [1, 3]}))
+    assert identity(seed=1) != default
+
+
+@pytest.mark.parametrize('entries, args, words', [
+    ({}, ['--seed', '9223372036854775808'], 'argument --seed: expected an integer in [0, 2^63)'),
+    ({}, ['--seed', 'x'], 'argument --seed: expected an integer in [0, 2^63)'),
+    ({'seed': 99999999999999999999}, [], 'campaign.seed: expected an integer in [0, 2^63)'),
+    ({'sweep': {'method': [datetime.date(2026, 1, 1)]}}, [], 'campaign.sweep.method[0]: '),
+    ({'episodes': -5}, ['--episodes', '20', '--seed', '1'], 'campaign.episodes: '),
+])
+def test_a_bad_value_from_the_command_line_is_one_line_exit_2(tmp_path, entries, args, words):
+    cfg = yaml.safe_load(yaml.safe_dump(BASE))
+    cfg.update(entries)
+    path = tmp_path / 'c.yaml'
+    path.write_text(yaml.safe_dump(cfg))
+    proc = subprocess.run([sys.executable, '-m', 'ccoc_ros.tools.cli', 'campaign', str(path),
+                           '--out', str(tmp_path / 'out'), *args], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert words in proc.stderr and 'Traceback' not in proc.stderr
+    assert not (tmp_path / 'out').exists()

@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 import hashlib
 import itertools
 import json
+import math
 import os
 from pathlib import Path
 from typing import Any, Mapping
@@ -49,8 +50,9 @@ from ccoc_ros.closed_loop.dispersion import Dispersion
 from ccoc_ros.closed_loop.planner import check_config, PlannerConfig
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.problem import Scenario
-from ccoc_ros.model.scenario_file import load_scenario, resolve_scenario_path
+from ccoc_ros.model.scenario_file import config_dir, load_scenario, resolve_scenario_path
 from ccoc_ros.validation import finite_number, integer, Limits, load_yaml_file, shown
+import numpy as np
 
 #: Keys of a campaign file.
 KEYS = ('scenario', 'episodes', 'seed', 'chunk_size', 'dispersion', 'planner', 'sweep')
@@ -61,6 +63,11 @@ SWEEP_KEYS = PLANNER_KEYS + ('dispersion_scale',)
 #: Largest number of episodes (all cells together) and of cells a campaign may ask for.
 MAX_EPISODES = 10**9
 MAX_CELLS = 10_000
+#: Largest number of chunks (all cells together): planning and tracking more costs seconds and
+#: memory before the first episode flies.
+MAX_CHUNKS = 100_000
+#: Seeds are ``0 <= seed < SEED_LIMIT`` (the episode table stores them as int64).
+SEED_LIMIT = 2**63
 DEFAULT_CHUNK_SIZE = 50
 
 
@@ -120,7 +127,8 @@ class Campaign:
     planner : dict
         The ``planner:`` settings as written (validated).
     sweep : dict
-        Swept key -> tuple of values.
+        Swept key -> tuple of values (validated; numbers as written, option names in their
+        canonical lower-case spelling).
     cells : tuple of Cell
 
     """
@@ -152,20 +160,33 @@ class Campaign:
         Everything that determines the episode table, as JSON-ready data.
 
         A resume is allowed only into an output folder whose campaign has the same identity.
+        Settings are compared as parsed, not as written: ``method: VP``, ``method: vp`` and no
+        ``method`` (the default, vp) are the same campaign, as are ``alpha: 0.1`` and no
+        ``alpha`` in a scenario whose level is 0.1. Each cell gives its swept values, the
+        planner settings it resolves to and its dispersion (widths after the scale).
 
         Returns
         -------
         dict
 
         """
-        disp = None
-        if self.dispersion is not None:
-            disp = {'distribution': self.dispersion.distribution.value,
-                    'width': self.dispersion.width.tolist()}
+        cells = {}
+        for cell in self.cells:
+            cfg = cell.planner
+            disp = None
+            if cell.dispersion is not None:
+                disp = {'distribution': cell.dispersion.distribution.value,
+                        'width': cell.dispersion.width.tolist()}
+            cells[str(cell.index)] = {
+                'settings': {k: _canonical(k, v) for k, v in cell.settings.items()},
+                'method': cfg.method.value, 'allocation': cfg.allocation.value,
+                'alpha': check_config(self.scenario, cfg), 'risk_mode': cfg.risk_mode.value,
+                'max_iterations': (self.scenario.acs.max_iterations
+                                   if cfg.max_iterations is None else int(cfg.max_iterations)),
+                'time_limit': cfg.time_limit, 'dispersion': disp}
         return {'scenario': self.scenario.name, 'scenario_sha256': self.scenario_digest(),
                 'episodes': self.episodes, 'seed': self.seed, 'chunk_size': self.chunk_size,
-                'dispersion': disp, 'planner': self.planner,
-                'sweep': {k: list(v) for k, v in self.sweep.items()}}
+                'cells': cells}
 
 
 def _kind(value: Any) -> str:
@@ -186,6 +207,27 @@ def _mapping(value: Any, where: str, allowed: tuple[str, ...]) -> Mapping[str, A
             raise ConfigError(f'{where}.{key}', f'unknown key; expected one of '
                               f'{", ".join(allowed)}')
     return value
+
+
+def _optional_mapping(cfg: Mapping[str, Any], key: str,
+                      allowed: tuple[str, ...]) -> Mapping[str, Any] | None:
+    """Return ``cfg[key]`` checked as a mapping, or None when absent or null."""
+    value = cfg.get(key)
+    return None if value is None else _mapping(value, f'campaign.{key}', allowed)
+
+
+def _seed(value: Any, where: str) -> int:
+    if (isinstance(value, bool) or not isinstance(value, (int, np.integer))
+            or not 0 <= value < SEED_LIMIT):
+        raise ConfigError(where, f'expected an integer in [0, 2^63), got {shown(value)}')
+    return int(value)
+
+
+def _episodes(value: Any, where: str) -> int:
+    count = integer(value, where, low=1)
+    if count > MAX_EPISODES:
+        raise ConfigError(where, f'{count} episodes per cell is more than {MAX_EPISODES:.0e}')
+    return count
 
 
 def _dispersion(value: Any, n: int) -> Dispersion | None:
@@ -221,40 +263,68 @@ def _dispersion(value: Any, n: int) -> Dispersion | None:
     return Dispersion(kind, width)
 
 
+def _canonical(key: str, value: Any) -> Any:
+    """Return a validated setting as parsed: a float, an int, or an option's lower-case name."""
+    if key in ('alpha', 'dispersion_scale'):
+        return float(value)
+    if key == 'max_iterations':
+        return int(value)
+    return getattr(getattr(PlannerConfig(**{key: value}), key), 'value')
+
+
+def _setting(key: str, value: Any, where: str) -> Any:
+    """
+    Check one planner setting (or ``dispersion_scale``) alone, as written.
+
+    Returns the value to use: numbers as written, option names in their canonical spelling.
+    """
+    if key == 'alpha':
+        finite_number(value, where, low=0.0, strict_low=True, high=1.0)
+        return value
+    if key == 'dispersion_scale':
+        finite_number(value, where, low=0.0)
+        return value
+    if key == 'max_iterations':
+        return integer(value, where, low=1)
+    if not isinstance(value, str):
+        raise ConfigError(where, f'expected a name, got {_kind(value)}')
+    try:
+        return _canonical(key, value)
+    except ConfigError as exc:
+        raise ConfigError(where, exc.detail) from None
+
+
 def _planner(base: Mapping[str, Any], where: str) -> PlannerConfig:
-    values = dict(base)
-    if values.get('alpha') is not None:
-        values['alpha'] = finite_number(values['alpha'], f'{where}.alpha', low=0.0,
-                                        strict_low=True, high=1.0)
-    if values.get('max_iterations') is not None:
-        values['max_iterations'] = integer(values['max_iterations'], f'{where}.max_iterations',
-                                           low=1)
-    for key in ('method', 'allocation', 'risk_mode'):
-        if key in values and not isinstance(values[key], str):
-            raise ConfigError(f'{where}.{key}', f'expected a name, got {_kind(values[key])}')
+    values: dict[str, Any] = {}
+    for key, value in base.items():        # a null alpha or max_iterations: the scenario's
+        values[key] = (None if value is None and key in ('alpha', 'max_iterations')
+                       else _setting(key, value, f'{where}.{key}'))
     try:
         return PlannerConfig(**values)
     except ConfigError as exc:
         raise ConfigError(f'{where}.{exc.field}', exc.detail) from None
 
 
-def _sweep(value: Any) -> dict[str, tuple[Any, ...]]:
-    if value is None:
+def _sweep(cfg: Mapping[str, Any] | None) -> dict[str, tuple[Any, ...]]:
+    if cfg is None:
         return {}
-    cfg = _mapping(value, 'campaign.sweep', SWEEP_KEYS)
     sweep: dict[str, tuple[Any, ...]] = {}
     for key, values in cfg.items():
         where = f'campaign.sweep.{key}'
         if not isinstance(values, (list, tuple)) or not values:
             raise ConfigError(where, f'expected a non-empty list of values, got {_kind(values)}')
+        checked: list[Any] = []
+        seen: dict[Any, int] = {}
         for i, v in enumerate(values):
             if isinstance(v, (list, tuple, Mapping)) or v is None:
                 raise ConfigError(f'{where}[{i}]', f'expected a single value, got {_kind(v)}')
-            if key == 'dispersion_scale':
-                finite_number(v, f'{where}[{i}]', low=0.0)
-        if len({json.dumps(v) for v in values}) != len(values):
-            raise ConfigError(where, 'a value is listed twice')
-        sweep[key] = tuple(values)
+            value = _setting(key, v, f'{where}[{i}]')
+            same = seen.setdefault(_canonical(key, value), i)
+            if same != i:
+                raise ConfigError(f'{where}[{i}]', f'listed twice: {shown(v)} is the same '
+                                  f'value as {where}[{same}]')
+            checked.append(value)
+        sweep[key] = tuple(checked)
     return sweep
 
 
@@ -286,6 +356,15 @@ def _cells(scenario: Scenario, planner: Mapping[str, Any], sweep: dict[str, tupl
     return tuple(cells)
 
 
+def _check_chunks(episodes: int, cells: int, chunk: int, where: str) -> None:
+    chunks = math.ceil(episodes / chunk) * cells
+    if chunks > MAX_CHUNKS:
+        least = math.ceil(episodes / (MAX_CHUNKS // cells))
+        raise ConfigError(where, f'{chunks} chunks ({episodes} episodes x {cells} cells in '
+                          f'chunks of {chunk}); at most {MAX_CHUNKS}: use a chunk_size of at '
+                          f'least {least}')
+
+
 def parse_campaign(cfg: Any, *, name: str = 'campaign', base_dir: Path | None = None,
                    episodes: int | None = None, seed: int | None = None,
                    limits: Limits | None = None) -> Campaign:
@@ -301,7 +380,8 @@ def parse_campaign(cfg: Any, *, name: str = 'campaign', base_dir: Path | None = 
     base_dir : Path, optional
         Folder a relative ``scenario`` path is taken from first (the campaign file's).
     episodes, seed : int, optional
-        Overrides of the file's values (the command line's ``--episodes``, ``--seed``).
+        Overrides of the file's values (the command line's ``--episodes``, ``--seed``); the
+        file's own values are checked all the same.
     limits : Limits, optional
         Input-file limits of the scenario file (default: from the environment).
 
@@ -319,31 +399,36 @@ def parse_campaign(cfg: Any, *, name: str = 'campaign', base_dir: Path | None = 
     for key in ('scenario', 'episodes'):
         if key not in cfg:
             raise ConfigError(f'campaign.{key}', 'missing')
+    # The file must be valid on its own: its values are checked even when overridden.
+    count = _episodes(cfg['episodes'], 'campaign.episodes')
+    file_seed = _seed(cfg.get('seed', 0), 'campaign.seed')
+    if episodes is not None:
+        count = _episodes(episodes, '--episodes')
+    seed = file_seed if seed is None else _seed(seed, '--seed')
+    chunk = integer(cfg.get('chunk_size', DEFAULT_CHUNK_SIZE), 'campaign.chunk_size', low=1)
+    planner_cfg = _optional_mapping(cfg, 'planner', PLANNER_KEYS)
+    planner = {} if planner_cfg is None else dict(planner_cfg)
+    _planner(planner, 'campaign.planner')
+    sweep = _sweep(_optional_mapping(cfg, 'sweep', SWEEP_KEYS))
     source = cfg['scenario']
     if not isinstance(source, str) or not source:
         raise ConfigError('campaign.scenario', f'expected a shipped name or a path, got '
                           f'{_kind(source)}')
+    limits = Limits.from_env() if limits is None else limits
     path = Path(source)
     if base_dir is not None and not path.is_absolute() and (base_dir / path).is_file():
         path = base_dir / path
     scenario_path = resolve_scenario_path(path)
-    limits = Limits.from_env() if limits is None else limits
-    scenario_config = load_yaml_file(scenario_path, limits=limits)
+    scenario_config = dict(load_yaml_file(scenario_path, limits=limits))
     scenario = load_scenario(scenario_config, limits=limits)
-    count = integer(cfg['episodes'] if episodes is None else episodes,
-                    'campaign.episodes' if episodes is None else '--episodes', low=1)
-    seed = integer(cfg.get('seed', 0) if seed is None else seed,
-                   'campaign.seed' if seed is None else '--seed', low=0)
-    chunk = integer(cfg.get('chunk_size', DEFAULT_CHUNK_SIZE), 'campaign.chunk_size', low=1)
     dispersion = _dispersion(cfg.get('dispersion'), scenario.n)
-    planner = dict(_mapping(cfg.get('planner') or {}, 'campaign.planner', PLANNER_KEYS))
-    _planner(planner, 'campaign.planner')
-    sweep = _sweep(cfg.get('sweep'))
     cells = _cells(scenario, planner, sweep, dispersion)
     if count * len(cells) > MAX_EPISODES:
-        raise ConfigError('campaign.episodes', f'{count} episodes x {len(cells)} cells is more '
-                          f'than {MAX_EPISODES:.0e}')
-    return Campaign(name=name, scenario_source=source, scenario_config=dict(scenario_config),
+        raise ConfigError('campaign.episodes' if episodes is None else '--episodes',
+                          f'{count} episodes x {len(cells)} cells is more than '
+                          f'{MAX_EPISODES:.0e}')
+    _check_chunks(count, len(cells), chunk, 'campaign.chunk_size')
+    return Campaign(name=name, scenario_source=source, scenario_config=scenario_config,
                     scenario=scenario, episodes=count, seed=seed, chunk_size=chunk,
                     dispersion=dispersion, planner=planner, sweep=sweep, cells=cells)
 
@@ -372,7 +457,6 @@ def load_campaign(path: str | os.PathLike[str], *, episodes: int | None = None,
         A file that cannot be read, is not valid YAML, or has a bad field (named).
 
     """
-    from ccoc_ros.model.scenario_file import config_dir
     file = Path(path)
     shipped = config_dir() / 'campaigns' / f'{file.stem}.yaml'
     if not file.is_file() and not file.parent.name and shipped.is_file():

@@ -56,13 +56,13 @@ def _float(text: str) -> float:
     return value
 
 
-def _nonnegative_int(text: str) -> int:
+def _seed(text: str) -> int:
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f'expected an integer >= 0, got {text!r}') from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f'expected an integer >= 0, got {text!r}')
+        value = -1
+    if not 0 <= value < 2**63:      # a campaign's episode table stores the seed as int64
+        raise argparse.ArgumentTypeError(f'expected an integer in [0, 2^63), got {text!r}')
     return value
 
 
@@ -136,8 +136,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help='LocalCluster worker processes (default: the cores available)')
     p.add_argument('--scheduler', metavar='ADDR',
                    help='a running dask scheduler to use instead, e.g. tcp://host:8786')
-    p.add_argument('--seed', type=_nonnegative_int, metavar='S',
-                   help="campaign seed (default: the file's)")
+    p.add_argument('--seed', type=_seed, metavar='S',
+                   help="campaign seed, 0 <= S < 2^63 (default: the file's)")
     p.add_argument('--quiet', action='store_true', help='no progress bar, no status lines')
     p.add_argument('--json', action='store_true', help='print summary.json')
     p = sub.add_parser('replan', help='re-plan the logged states offline, compare the commands')

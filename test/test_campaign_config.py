@@ -111,7 +111,7 @@ def test_normal_dispersion_and_a_scenario_path_relative_to_the_file(tmp_path):
     ('episodes', 10**30, 'campaign.episodes', 'more than'),
     ('seed', 1.5, 'campaign.seed', 'integer'),
     ('chunk_size', 0, 'campaign.chunk_size', 'integer >= 1'),
-    ('scenario', 'no_such', 'scenario', 'no scenario file'),
+    ('scenario', 'no_such', 'campaign.scenario', 'no scenario file'),
     ('scenario', 12, 'campaign.scenario', 'shipped name or a path'),
     ('planner.metod', 'vp', 'campaign.planner.metod', 'unknown key'),
     ('planner.method', 'vpp', 'campaign.planner.method', 'unknown method'),
@@ -233,6 +233,44 @@ def test_overrides_do_not_hide_a_bad_file(path, value, overrides, field):
     assert err.value.field == field, str(err.value)
 
 
+def test_a_relative_scenario_path_is_taken_from_the_campaign_file_only(tmp_path, monkeypatch):
+    from ccoc_ros.model.scenario_file import config_dir
+    (tmp_path / 'here').mkdir()
+    (tmp_path / 'here' / 'mine.yaml').write_text(
+        (config_dir() / 'scenarios' / 'paper_beta.yaml').read_text())
+    (tmp_path / 'there').mkdir()
+    path = tmp_path / 'there' / 'c.yaml'
+    path.write_text(yaml.safe_dump(with_('scenario', 'mine.yaml')))
+    monkeypatch.chdir(tmp_path / 'here')           # mine.yaml is in the current folder only
+    with pytest.raises(ConfigError) as err:
+        load_campaign(path)
+    assert err.value.field == 'campaign.scenario'
+    assert 'next to the campaign file' in str(err.value)
+    path.write_text(yaml.safe_dump(with_('scenario', '../here/mine.yaml')))
+    assert load_campaign(path).scenario.name == 'paper_beta'
+    path.write_text(yaml.safe_dump(with_('scenario', 'paper_beta')))       # a shipped name
+    assert load_campaign(path).scenario.name == 'paper_beta'
+    path.write_text(yaml.safe_dump(with_('scenario', str(tmp_path / 'here' / 'mine.yaml'))))
+    assert load_campaign(path).scenario.name == 'paper_beta'
+
+
+def test_a_scenario_error_says_it_is_in_the_scenario_file_and_never_shows_its_content(tmp_path):
+    secret = tmp_path / 'passwd'
+    secret.write_text('root:x:0:0:root:/root:/bin/bash\ndaemon:x:1:1::/usr/sbin:/bin/sh\n')
+    path = tmp_path / 'c.yaml'
+    path.write_text(yaml.safe_dump(with_('scenario', 'passwd')))
+    with pytest.raises(ConfigError) as err:
+        load_campaign(path)
+    assert err.value.field == 'campaign.scenario'
+    assert 'root:' not in str(err.value) and 'daemon' not in str(err.value)
+    assert 'passwd' in str(err.value)
+    path.write_text(yaml.safe_dump(with_('scenario', 'c.yaml')))    # a campaign, not a scenario
+    with pytest.raises(ConfigError) as err:
+        load_campaign(path)
+    assert err.value.field == 'campaign.scenario'
+    assert f'in {str(path)!r}: ' in str(err.value) and 'unknown key' in str(err.value)
+
+
 def test_the_identity_compares_settings_as_parsed():
     def identity(**entries):
         cfg = with_('planner', {})
@@ -266,8 +304,10 @@ def test_the_identity_compares_settings_as_parsed():
     ({'seed': 99999999999999999999}, [], 'campaign.seed: expected an integer in [0, 2^63)'),
     ({'sweep': {'method': [datetime.date(2026, 1, 1)]}}, [], 'campaign.sweep.method[0]: '),
     ({'episodes': -5}, ['--episodes', '20', '--seed', '1'], 'campaign.episodes: '),
+    ({'scenario': 'passwd'}, [], 'campaign.scenario: '),
 ])
 def test_a_bad_value_from_the_command_line_is_one_line_exit_2(tmp_path, entries, args, words):
+    (tmp_path / 'passwd').write_text('root:x:0:0:root:/root:/bin/bash\n')
     cfg = yaml.safe_load(yaml.safe_dump(BASE))
     cfg.update(entries)
     path = tmp_path / 'c.yaml'
@@ -277,5 +317,5 @@ def test_a_bad_value_from_the_command_line_is_one_line_exit_2(tmp_path, entries,
                           text=True, timeout=120)
     assert proc.returncode == 2, proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
-    assert words in proc.stderr and 'Traceback' not in proc.stderr
+    assert words in proc.stderr and 'Traceback' not in proc.stderr and 'root:' not in proc.stderr
     assert not (tmp_path / 'out').exists()

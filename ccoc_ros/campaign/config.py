@@ -356,6 +356,57 @@ def _cells(scenario: Scenario, planner: Mapping[str, Any], sweep: dict[str, tupl
     return tuple(cells)
 
 
+def _scenario_path(source: str, base_dir: Path | None) -> Path:
+    """
+    Find the scenario file: a path relative to ``base_dir`` (or absolute), or a shipped name.
+
+    Without ``base_dir`` (a campaign given as data), a relative path is taken from the current
+    folder, as :func:`~ccoc_ros.model.scenario_file.resolve_scenario_path` does.
+    """
+    if base_dir is None:
+        try:
+            return resolve_scenario_path(source)
+        except ConfigError as exc:
+            raise ConfigError('campaign.scenario', exc.detail) from None
+    shown_source = repr(source[:200])
+    try:
+        path = Path(source)
+        if path.is_absolute():
+            if path.is_file():
+                return path
+            raise ConfigError('campaign.scenario', f'no scenario file {shown_source}')
+        if (base_dir / path).is_file():
+            return base_dir / path
+        shipped = config_dir() / 'scenarios' / f'{path.stem}.yaml'
+        if path.suffix in ('', '.yaml', '.yml') and not path.parent.name and shipped.is_file():
+            return shipped
+        known = ', '.join(sorted(p.stem for p in (config_dir() / 'scenarios').glob('*.yaml')))
+    except (OSError, ValueError) as exc:   # a name too long, a NUL byte
+        raise ConfigError('campaign.scenario', f'no scenario file {shown_source}: '
+                          f'{type(exc).__name__}') from None
+    raise ConfigError('campaign.scenario', f'no scenario file {shown_source} next to the '
+                      f'campaign file ({str(base_dir)[:200]!r}); give a path relative to the '
+                      f'campaign file or one of: {known}')
+
+
+def _load_scenario(path: Path, limits: Limits) -> tuple[dict[str, Any], Scenario]:
+    """Read and build the scenario; its errors say they are in the scenario file."""
+    try:
+        content = load_yaml_file(path, limits=limits)
+    except ConfigError as exc:          # names file:line:column already
+        raise ConfigError('campaign.scenario', str(exc)) from None
+    where = repr(str(path)[:200])
+    if not isinstance(content, Mapping):  # never show the content: it may be any file
+        what = ('nothing (an empty file)' if content is None else 'a list'
+                if isinstance(content, list) else f'a single {type(content).__name__} value')
+        raise ConfigError('campaign.scenario', f'in {where}: expected a scenario file (a '
+                          f'mapping at the top level), got {what}')
+    try:
+        return dict(content), load_scenario(content, limits=limits)
+    except ConfigError as exc:
+        raise ConfigError('campaign.scenario', f'in {where}: {exc}') from None
+
+
 def _check_chunks(episodes: int, cells: int, chunk: int, where: str) -> None:
     chunks = math.ceil(episodes / chunk) * cells
     if chunks > MAX_CHUNKS:
@@ -378,7 +429,8 @@ def parse_campaign(cfg: Any, *, name: str = 'campaign', base_dir: Path | None = 
     name : str
         Campaign name (the file's stem).
     base_dir : Path, optional
-        Folder a relative ``scenario`` path is taken from first (the campaign file's).
+        Folder a relative ``scenario`` path is taken from (the campaign file's); without it,
+        the current folder.
     episodes, seed : int, optional
         Overrides of the file's values (the command line's ``--episodes``, ``--seed``); the
         file's own values are checked all the same.
@@ -415,12 +467,7 @@ def parse_campaign(cfg: Any, *, name: str = 'campaign', base_dir: Path | None = 
         raise ConfigError('campaign.scenario', f'expected a shipped name or a path, got '
                           f'{_kind(source)}')
     limits = Limits.from_env() if limits is None else limits
-    path = Path(source)
-    if base_dir is not None and not path.is_absolute() and (base_dir / path).is_file():
-        path = base_dir / path
-    scenario_path = resolve_scenario_path(path)
-    scenario_config = dict(load_yaml_file(scenario_path, limits=limits))
-    scenario = load_scenario(scenario_config, limits=limits)
+    scenario_config, scenario = _load_scenario(_scenario_path(source, base_dir), limits)
     dispersion = _dispersion(cfg.get('dispersion'), scenario.n)
     cells = _cells(scenario, planner, sweep, dispersion)
     if count * len(cells) > MAX_EPISODES:

@@ -47,7 +47,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ccoc_ros.closed_loop.dispersion import Dispersion
-from ccoc_ros.closed_loop.planner import check_config, PlannerConfig
+from ccoc_ros.closed_loop.planner import check_config, PlannerConfig, StateEnvelope
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.scenario_file import config_dir, load_scenario, resolve_scenario_path
@@ -230,9 +230,19 @@ def _episodes(value: Any, where: str) -> int:
     return count
 
 
-def _dispersion(value: Any, n: int) -> Dispersion | None:
+def _envelope_widths(scenario: Scenario) -> tuple[np.ndarray, StateEnvelope]:
+    """Largest width per state component: the planner's state envelope (m, then m/s)."""
+    envelope = StateEnvelope.of(scenario)
+    half = scenario.n // 2
+    bound = np.full(scenario.n, envelope.max_speed)
+    bound[:half] = envelope.max_position
+    return bound, envelope
+
+
+def _dispersion(value: Any, scenario: Scenario) -> Dispersion | None:
     if value is None:
         return None
+    n = scenario.n
     cfg = _mapping(value, 'campaign.dispersion', ('initial_state',))
     if 'initial_state' not in cfg:
         raise ConfigError('campaign.dispersion.initial_state', 'missing')
@@ -258,9 +268,29 @@ def _dispersion(value: Any, n: int) -> Dispersion | None:
     if len(width) != n:
         raise ConfigError(f'{where}.{width_key}', f'expected {n} values (one per state '
                           f'component), got {len(width)}')
+    bound, _ = _envelope_widths(scenario)
     for i, w in enumerate(width):
-        finite_number(w, f'{where}.{width_key}[{i}]', low=0.0)
+        number = finite_number(w, f'{where}.{width_key}[{i}]', low=0.0)
+        if number > bound[i]:
+            unit = 'm' if i < n // 2 else 'm/s'
+            raise ConfigError(f'{where}.{width_key}[{i}]', f'expected at most {bound[i]:.6g} '
+                              f"{unit} (the planner's state envelope of {scenario.name}), got "
+                              f'{number:g}')
     return Dispersion(kind, width)
+
+
+def _check_scales(scales: tuple[Any, ...], dispersion: Dispersion, scenario: Scenario) -> None:
+    """Refuse a ``dispersion_scale`` that takes a width beyond the state envelope."""
+    bound, _ = _envelope_widths(scenario)
+    largest = float(np.max(dispersion.width / bound))      # <= 1: checked by _dispersion
+    for j, scale in enumerate(scales):
+        if float(scale) * largest > 1.0:
+            i = int(np.argmax(dispersion.width / bound))
+            unit = 'm' if i < scenario.n // 2 else 'm/s'
+            raise ConfigError(f'campaign.sweep.dispersion_scale[{j}]', f'expected at most '
+                              f'{1.0 / largest:.6g}: {float(scale):g} x the widths puts '
+                              f"component {i} beyond the planner's state envelope of "
+                              f'{scenario.name} ({bound[i]:.6g} {unit})')
 
 
 def _canonical(key: str, value: Any) -> Any:
@@ -335,8 +365,10 @@ def _cells(scenario: Scenario, planner: Mapping[str, Any], sweep: dict[str, tupl
         count *= len(values)
     if count > MAX_CELLS:
         raise ConfigError('campaign.sweep', f'{count} cells; at most {MAX_CELLS}')
-    if 'dispersion_scale' in sweep and dispersion is None:
-        raise ConfigError('campaign.sweep.dispersion_scale', 'needs a dispersion: section')
+    if 'dispersion_scale' in sweep:
+        if dispersion is None:
+            raise ConfigError('campaign.sweep.dispersion_scale', 'needs a dispersion: section')
+        _check_scales(sweep['dispersion_scale'], dispersion, scenario)
     cells = []
     for index, combo in enumerate(itertools.product(*sweep.values())):
         settings = dict(zip(sweep, combo))
@@ -468,7 +500,7 @@ def parse_campaign(cfg: Any, *, name: str = 'campaign', base_dir: Path | None = 
                           f'{_kind(source)}')
     limits = Limits.from_env() if limits is None else limits
     scenario_config, scenario = _load_scenario(_scenario_path(source, base_dir), limits)
-    dispersion = _dispersion(cfg.get('dispersion'), scenario.n)
+    dispersion = _dispersion(cfg.get('dispersion'), scenario)
     cells = _cells(scenario, planner, sweep, dispersion)
     if count * len(cells) > MAX_EPISODES:
         raise ConfigError('campaign.episodes' if episodes is None else '--episodes',

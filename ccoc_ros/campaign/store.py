@@ -23,9 +23,15 @@ Layout of ``DIR``::
     timings.parquet/         the same chunks' solve times (machine-dependent, kept apart)
     summary.json, summary.md, *.png    written when every chunk is done
 
+    runs.json                one entry per run that flew chunks (its time, workers, episodes)
+
 A part is written to ``DIR/.tmp/``, flushed to disk and renamed into place, timings first: a
-chunk is done exactly when its episodes part exists, and no reader ever sees half a part. A
-lock (``DIR/.lock``, ``flock``) keeps two campaigns from writing one folder at once.
+chunk is done when both its parts are there, readable, with the campaign's columns and the
+chunk's row count (:meth:`CampaignStore.done`; a damaged part is flown again), and no reader
+ever sees half a part. A lock (``DIR/.lock``, ``flock``) keeps two campaigns from writing one
+folder at once. The store only ever deletes what it wrote: ``*.part`` files in ``DIR/.tmp``,
+and damaged parts of its own chunks; a non-empty folder without ``campaign.json`` is refused,
+not used.
 """
 
 from __future__ import annotations
@@ -34,7 +40,6 @@ import fcntl
 import json
 import os
 from pathlib import Path
-import shutil
 from typing import Any
 
 from ccoc_ros.campaign.chunks import ChunkResult
@@ -45,6 +50,9 @@ import pyarrow.parquet as pq
 EPISODES = 'episodes.parquet'
 TIMINGS = 'timings.parquet'
 IDENTITY = 'campaign.json'
+RUNS = 'runs.json'
+#: What the store creates in a folder before ``campaign.json``: such a folder is taken as new.
+_OWN = {'.lock', '.tmp'}
 #: Format version of the folder; a different one is refused on resume.
 FORMAT = 1
 
@@ -94,6 +102,9 @@ class CampaignStore:
         self.identity = {'format': FORMAT, **identity}
         self.source = source or {}
         self._lock: int | None = None
+        #: The folder held no campaign when opened (it was created, or empty).
+        self.fresh = False
+        self._created = False
 
     def __enter__(self) -> 'CampaignStore':
         """Open: check or write the identity, take the lock, drop unfinished parts."""
@@ -107,9 +118,15 @@ class CampaignStore:
     def open_folder(self) -> None:
         """Open the folder (see the class)."""
         out = self.out
+        if not str(self.out).strip():
+            raise ConfigError('--out', 'expected a folder, got an empty path')
         try:
             if out.exists() and not out.is_dir():
                 raise ConfigError('--out', f'{out} exists and is not a folder')
+            self.fresh = not (out / IDENTITY).exists()
+            if out.is_dir() and self.fresh:
+                self._check_new(out)
+            self._created = not out.exists()
             out.mkdir(parents=True, exist_ok=True)
             lock = os.open(out / '.lock', os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as exc:
@@ -121,13 +138,41 @@ class CampaignStore:
             raise ConfigError('--out', f'another campaign is writing to {out}') from None
         self._lock = lock
         try:
+            self._drop_unfinished()
             self._check_identity()
-            shutil.rmtree(out / '.tmp', ignore_errors=True)
             for sub in ('.tmp', EPISODES, TIMINGS):
                 (out / sub).mkdir(exist_ok=True)
+        except OSError as exc:
+            self.close()
+            raise ConfigError('--out', f'cannot use {out}: {exc.strerror or exc}') from None
         except BaseException:
             self.close()
             raise
+
+    @staticmethod
+    def _check_new(out: Path) -> None:
+        """Refuse a folder that holds anything but what the store creates before its record."""
+        entries = {p.name for p in out.iterdir()}
+        tmp = out / '.tmp'
+        foreign = sorted(entries - _OWN) + sorted(
+            f'.tmp/{p.name}' for p in (tmp.iterdir() if tmp.is_dir() else ())
+            if not p.name.endswith('.part'))
+        if foreign:
+            if any((out / sub).exists() for sub in (EPISODES, TIMINGS)):
+                raise ConfigError('--out', f'{out} holds campaign results but no {IDENTITY}; '
+                                  'use another --out')
+            raise ConfigError('--out', f'{out} is not empty and holds no campaign ({IDENTITY}: '
+                              f'found {", ".join(foreign[:3])}'
+                              f'{", ..." if len(foreign) > 3 else ""}); give a new or empty '
+                              'folder')
+
+    def _drop_unfinished(self) -> None:
+        """Delete the half-written files of an earlier run (only ``.tmp/*.part``)."""
+        tmp = self.out / '.tmp'
+        if tmp.is_dir():
+            for part in tmp.glob('*.part'):
+                if part.is_file() and not part.is_symlink():
+                    part.unlink()
 
     def _check_identity(self) -> None:
         path = self.out / IDENTITY
@@ -150,6 +195,26 @@ class CampaignStore:
         self._atomic_write(path, json.dumps({'identity': self.identity, **self.source},
                                             indent=2).encode())
 
+    def discard(self) -> None:
+        """Remove what opening a fresh folder wrote (nothing else), and the folder if new."""
+        if not self.fresh:
+            return
+        for name in (IDENTITY, RUNS):
+            (self.out / name).unlink(missing_ok=True)
+        self._drop_unfinished()
+        for sub in ('.tmp', EPISODES, TIMINGS):
+            try:
+                (self.out / sub).rmdir()        # only if empty
+            except OSError:
+                pass
+        (self.out / '.lock').unlink(missing_ok=True)
+        self.close()
+        if self._created:
+            try:
+                self.out.rmdir()
+            except OSError:
+                pass
+
     def close(self) -> None:
         """Release the lock (idempotent)."""
         if self._lock is not None:
@@ -157,8 +222,91 @@ class CampaignStore:
             self._lock = None
 
     def done(self) -> set[str]:
-        """Names of the completed chunks (their episodes part exists)."""
+        """Names of the chunks whose episodes part exists (not checked: see :meth:`survey`)."""
         return {p.stem for p in (self.out / EPISODES).glob('*.parquet')}
+
+    def survey(self, sizes: dict[str, int], episodes: pa.Schema,
+               timings: pa.Schema) -> tuple[set[str], list[str]]:
+        """
+        Check the saved parts: which chunks are done, which are damaged (and deleted).
+
+        A chunk is done when both its parts open, have the campaign's columns and the chunk's
+        row count (read from the Parquet footer: cheap). A damaged part of a chunk of the
+        campaign is deleted, so that the chunk is flown again.
+
+        Parameters
+        ----------
+        sizes : dict
+            Chunk name -> episode count, for every chunk of the campaign.
+        episodes, timings : pyarrow.Schema
+            The columns of the two parts.
+
+        Returns
+        -------
+        done : set of str
+            Names of the chunks done.
+        damaged : list of str
+            ``name: what is wrong`` of each part deleted.
+
+        Raises
+        ------
+        ConfigError
+            A file in the datasets is no part of this campaign (named; nothing is deleted).
+
+        """
+        foreign = []
+        for sub in (EPISODES, TIMINGS):
+            for path in sorted((self.out / sub).iterdir()):
+                if (path.suffix != '.parquet' or path.stem not in sizes
+                        or path.is_symlink() or not path.is_file()):
+                    foreign.append(f'{sub}/{path.name}')
+        if foreign:
+            raise ConfigError('--out', f'{self.out} holds files that are no chunk of this '
+                              f'campaign: {", ".join(foreign[:3])}'
+                              f'{f" and {len(foreign) - 3} more" if len(foreign) > 3 else ""}'
+                              '; move them out of the folder')
+        done, damaged = set(), []
+        for name, size in sizes.items():
+            ok = True
+            for sub, schema in ((TIMINGS, timings), (EPISODES, episodes)):
+                path = self.out / sub / f'{name}.parquet'
+                if not path.exists():
+                    ok = False
+                    continue
+                problem = _part_problem(path, size, schema)
+                if problem:
+                    ok = False
+                    damaged.append(f'{sub}/{path.name}: {problem}')
+                    path.unlink()
+            if ok:
+                done.add(name)
+        return done, damaged
+
+    def runs(self) -> list[dict[str, Any]]:
+        """Load the runs that flew chunks into the folder (``runs.json``; none if unreadable)."""
+        try:
+            runs = json.loads((self.out / RUNS).read_text())
+        except (OSError, ValueError):
+            return []
+        return [r for r in runs if isinstance(r, dict)] if isinstance(runs, list) else []
+
+    def add_run(self, entry: dict[str, Any]) -> None:
+        """
+        Append a run to ``runs.json``.
+
+        Parameters
+        ----------
+        entry : dict
+            ``wall_time_s, workers, episodes, chunks`` of the run.
+
+        Raises
+        ------
+        WriterError
+            The disk is full or the folder not writable.
+
+        """
+        self._atomic_write(self.out / RUNS,
+                           (json.dumps([*self.runs(), entry], indent=2) + '\n').encode())
 
     def _atomic_write(self, path: Path, data: bytes | pa.Table) -> None:
         tmp = self.out / '.tmp' / (path.name + '.part')
@@ -251,6 +399,20 @@ def read_timings(out: Path) -> pa.Table:
 
     """
     return _read(Path(out) / TIMINGS)
+
+
+def _part_problem(path: Path, rows: int, schema: pa.Schema) -> str | None:
+    """Say what is wrong with a saved part, from its footer (None: nothing)."""
+    try:
+        meta = pq.read_metadata(path)
+        found = meta.schema.to_arrow_schema()
+    except (OSError, pa.ArrowException) as exc:
+        return f'unreadable ({(str(exc).strip() or type(exc).__name__).splitlines()[0][:120]})'
+    if not found.equals(schema, check_metadata=False):
+        return 'not the columns of this campaign'
+    if meta.num_rows != rows:
+        return f'{meta.num_rows} rows instead of {rows}'
+    return None
 
 
 def _read(path: Path) -> pa.Table:

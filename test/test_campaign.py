@@ -169,9 +169,20 @@ def test_a_resume_flies_only_the_missing_chunks(flown, tmp_path):
     assert (run.flown, run.resumed) == (3, 5)
     assert read_episodes(out).equals(reference)
     assert run.summary['chunks_resumed'] == 5
-    # nothing left to fly: no cluster started, the summary is rewritten
-    run = run_campaign(campaign, out, workers=1, quiet=True)
-    assert (run.flown, run.resumed, run.summary['workers']) == (0, 8, 0)
+    # the times are the runs' own: summed, and this run's rate from its 9 episodes
+    runs = json.loads((out / 'runs.json').read_text())
+    assert [(r['chunks'], r['episodes'], r['workers']) for r in runs] == [(8, 24, 1), (3, 9, 1)]
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['runs'] == 2 and summary['workers'] == 1
+    assert summary['wall_time_s'] == pytest.approx(sum(r['wall_time_s'] for r in runs))
+    assert summary['episodes_per_s'] == pytest.approx(9 / runs[-1]['wall_time_s'])
+    # nothing left to fly: no cluster started, the summary is left as it is
+    said = []
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    run = run_campaign(campaign, out, workers=1, quiet=True, say=said.append)
+    assert (run.flown, run.resumed) == (0, 8) and run.summary == summary
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before
+    assert said and said[-1].startswith('nothing to do: all 8 chunks')
 
 
 def test_another_campaign_in_the_folder_is_refused(flown, tmp_path):
@@ -212,12 +223,23 @@ def test_a_scheduler_that_does_not_answer_is_one_line_exit_2(tmp_path):
     assert proc.stderr.strip().splitlines() == [proc.stderr.strip()]
     assert 'no dask scheduler answers at tcp://127.0.0.1:' in proc.stderr
     assert elapsed < 30          # 5 s connect timeout + interpreter start-up on a loaded box
+    assert not (tmp_path / 'o').exists()        # a refused run leaves no folder behind
 
 
-@pytest.mark.parametrize('address', ['localhost:8786', 'http://127.0.0.1:8786', ''])
+@pytest.mark.parametrize('address', [
+    'localhost:8786', 'http://127.0.0.1:8786', '', 'tcp://127.0.0.1:notaport', 'inproc://foo',
+    'tcp://[::1', 'tcp://[::1]', 'tcp://[::g]:8786', 'tcp://host:0', 'tcp://host:65536',
+    'tcp://999.0.0.1:8786', 'tcp://a b:8786', 'tcp://user@host:8786', 'ucx://host:8786',
+    'tcp://host:8786/x'])
 def test_a_malformed_scheduler_address_is_refused(address):
     with pytest.raises(ConfigError, match='--scheduler: expected an address'):
         check_address(address)
+
+
+@pytest.mark.parametrize('address', ['tcp://127.0.0.1:8786', 'tls://node-7.example.org:1',
+                                     'tcp://[::1]:65535', 'tcp://localhost:8786'])
+def test_a_well_formed_scheduler_address_is_accepted(address):
+    assert check_address(address) == address
 
 
 def test_the_cli_prints_the_summary(flown, tmp_path):
@@ -225,8 +247,11 @@ def test_the_cli_prints_the_summary(flown, tmp_path):
     proc = cli('campaign', write_campaign(tmp_path), '--out', base / 'w2', '--json')
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(proc.stdout)
-    assert summary['episodes'] == 24 and summary['chunks_resumed'] == 8
+    # a finished folder: summary.json as the run that finished it wrote it
+    assert summary == json.loads((base / 'w2' / 'summary.json').read_text())
+    assert summary['episodes'] == 24 and summary['chunks_resumed'] == 0
+    assert summary['workers'] == 2 and summary['wall_time_s'] > 0
     proc = cli('campaign', write_campaign(tmp_path), '--out', base / 'w2')
     assert proc.returncode == 0 and 'satisfaction' in proc.stdout and 'alpha=0.1' in proc.stdout
-    assert 'resuming: 8 of 8 chunks' in proc.stderr
+    assert 'nothing to do: all 8 chunks' in proc.stderr
     assert '%|' not in proc.stderr            # no progress bar without a terminal

@@ -15,6 +15,9 @@
 """
 Campaign faults made for real: SIGINT and SIGKILL of the client, a killed worker, a full disk.
 
+Signals and a full disk also strike outside the chunk loop: while the LocalCluster starts, and
+while the summary and figures are written.
+
 Each run flies a campaign long enough to be hit mid-way (40 chunks of 3 episodes), in a fresh
 ``ccoc campaign`` process; the test waits until some chunks are saved, strikes, and then checks
 that every saved chunk is intact and that the same command finishes the campaign with the table
@@ -101,8 +104,9 @@ def test_a_signal_keeps_every_completed_chunk_and_the_same_command_resumes(
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert err.strip().splitlines() == [err.strip()], err       # one line
-    assert 'interrupted' in err and 'run the same command to resume' in err
     saved = len(list((out / 'episodes.parquet').glob('*.parquet')))
+    assert err == (f'ccoc: interrupted ({sig.name}): {saved} of 40 chunks saved in {out}; '
+                   'run the same command to resume\n')
     assert 3 <= saved < 40
     saved_parts_are_intact(out)
     summary = finish(path, out, reference)
@@ -174,3 +178,84 @@ def test_a_full_disk_stops_with_one_line_and_keeps_the_saved_chunks(long_campaig
     saved_parts_are_intact(kept)
     summary = finish(path, kept, reference)
     assert summary['chunks_resumed'] == saved
+
+
+def scratch_env(tmp_path):
+    """Return an environment whose temporary folder is a fresh ``tmp_path/scratch``."""
+    scratch = tmp_path / 'scratch'
+    scratch.mkdir()
+    return scratch, dict(os.environ, TMPDIR=str(scratch))
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_while_the_cluster_starts_is_one_line_and_leaves_nothing(
+        long_campaign, tmp_path, sig):
+    path, _ = long_campaign
+    scratch, env = scratch_env(tmp_path)
+    proc = subprocess.Popen([sys.executable, '-m', 'ccoc_ros.tools.cli', 'campaign', str(path),
+                             '--out', str(tmp_path / 'out'), '--quiet', '--workers', '2'],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True, env=env)
+    deadline = time.monotonic() + 120
+    while not list(scratch.glob('ccoc-dask-*')):        # made just before the LocalCluster
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.01)
+    family = [proc.pid]
+    proc.send_signal(sig)
+    try:
+        family += [c.pid for c in psutil.Process(proc.pid).children(recursive=True)]
+    except psutil.NoSuchProcess:
+        pass
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines() == [err.strip()], err
+    assert err.startswith(f'ccoc: interrupted ({sig.name})'), err
+    assert gone(family), 'worker processes outlived their client'
+    assert list(scratch.iterdir()) == []
+
+
+def test_a_signal_while_the_summary_is_written_keeps_the_chunks(long_campaign, tmp_path):
+    path, reference = long_campaign
+    out = tmp_path / 'out'
+    proc = start(path, out, '--workers', 2)
+    wait_for_chunks(out, 40, proc, timeout=300)
+    proc.send_signal(signal.SIGTERM)            # all chunks saved: summary and figures now
+    _, err = proc.communicate(timeout=60)
+    if proc.returncode == 0:
+        pytest.skip('the run ended before the signal came')
+    assert proc.returncode == 130, err
+    assert err == (f'ccoc: interrupted (SIGTERM): 40 of 40 chunks saved in {out}; run the '
+                   'same command to resume\n')
+    assert not (out / 'summary.json').exists()
+    summary = finish(path, out, reference)
+    assert summary['chunks_resumed'] == 40 and (out / 'trajectories.png').exists()
+
+
+def test_a_full_disk_while_the_figures_are_written_is_exit_1(long_campaign, tmp_path):
+    path, reference = long_campaign
+    _namespace_or_skip(tmp_path)
+    # what the chunks take on a tmpfs (whole pages), and 48 KiB more: the figures do not fit
+    measured = tmp_path / 'measured'
+    finish(path, measured, reference)
+    pages = sum(-(-p.stat().st_size // 4096) * 4096 for p in measured.rglob('*') if p.is_file()
+                if p.suffix != '.png' and p.name not in ('summary.json', 'summary.md'))
+    size = pages + 48 * 1024
+    assert (measured / 'trajectories.png').stat().st_size > 64 * 1024
+    disk = tmp_path / 'disk'
+    disk.mkdir()
+    script = (f'mount -t tmpfs -o size={size} tmpfs {disk} && '
+              f'{sys.executable} -m ccoc_ros.tools.cli campaign {path} --out {disk}/out '
+              f'--quiet --workers 1 2> {tmp_path}/err; echo $? > {tmp_path}/rc; '
+              f'cp -r {disk}/out {tmp_path}/kept; umount {disk}')
+    subprocess.run(['unshare', '-m', '--propagation', 'private', 'sh', '-c', script],
+                   check=True, timeout=300)
+    err = (tmp_path / 'err').read_text()
+    assert (tmp_path / 'rc').read_text().strip() == '1', err
+    assert err.strip().splitlines() == [err.strip()], err
+    assert 'No space left on device' in err and '40 of 40 chunks saved' in err, err
+    kept = tmp_path / 'kept'
+    saved_parts_are_intact(kept)
+    assert not (kept / 'summary.json').exists()
+    summary = finish(path, kept, reference)        # room now: summary and figures written
+    assert summary['chunks_resumed'] == 40
+    assert (kept / 'summary.json').exists() and (kept / 'trajectories.png').exists()

@@ -20,13 +20,20 @@ skips the chunks already saved there, sends the rest to the cluster as one task 
 (:func:`~ccoc_ros.campaign.chunks.run_chunk`), saves every chunk as it completes, and when all
 are done writes the summary and the figures. A worker that dies mid-chunk has its chunk
 recomputed elsewhere by the scheduler; a chunk that raises is retried (:data:`RETRIES`) and
-then reported, the others going on. SIGINT and SIGTERM stop the run with every completed chunk
-saved; the same command resumes it.
+then reported, the others going on. SIGINT and SIGTERM, at any stage, stop the run with every
+completed chunk saved and the cluster's scratch folder removed; the same command resumes it. A
+finished folder is left as it is ("nothing to do").
+
+A LocalCluster listens on 127.0.0.1 only and serves no dashboard: its scheduler's HTTP server
+(which dask always starts) is bound to a free loopback port and has no route; dask's logs are
+silenced, a failed chunk being reported in the run's one error line.
 """
 
 from __future__ import annotations
 
+from contextlib import contextmanager, ExitStack
 from dataclasses import dataclass
+import ipaddress
 import json
 import logging
 import os
@@ -37,10 +44,11 @@ import signal
 import sys
 import tempfile
 import time
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 import uuid
 
-from ccoc_ros.campaign.chunks import context_of, plan_chunks, run_chunk
+from ccoc_ros.campaign.chunks import (
+    context_of, episode_schema, plan_chunks, run_chunk, timing_schema)
 from ccoc_ros.campaign.config import Campaign
 from ccoc_ros.campaign.store import CampaignStore, read_episodes, read_timings
 from ccoc_ros.campaign.summary import markdown, summarize
@@ -49,11 +57,15 @@ from ccoc_ros.validation import integer
 
 #: Seconds to wait for a scheduler to answer, and for it to have a worker.
 CONNECT_TIMEOUT_S = 5.0
-WORKER_TIMEOUT_S = 30.0
+WORKER_TIMEOUT_S = 10.0
 #: Retries of a chunk whose task raised (a dead worker's chunk is rescheduled anyway).
 RETRIES = 2
+#: Figures written beside the summary (``summary.json`` is written last: it marks the end).
+FIGURES = ('trajectories.png', 'fuel.png', 'satisfaction.png', 'solve_times.png')
 
-_ADDRESS = re.compile(r'^(tcp|tls|inproc|ucx|ws|wss)://\S+$')
+_ADDRESS = re.compile(r'^(tcp|tls)://(\[[^\[\]/]+\]|[^:/\[\]@\s]+):([0-9]{1,5})$')
+_NAME = re.compile(r'^(?=.{1,253}$)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?'
+                   r'(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)*$')
 
 
 @dataclass(frozen=True)
@@ -88,7 +100,10 @@ def default_workers() -> int:
 
 def check_address(address: str) -> str:
     """
-    Check a scheduler address (``tcp://host:port`` and the other dask protocols).
+    Check a scheduler address: ``tcp://host:port`` or ``tls://host:port``.
+
+    ``host`` is a host name, an IPv4 address or an IPv6 address in brackets; ``port`` is 1 to
+    65535.
 
     Parameters
     ----------
@@ -105,44 +120,108 @@ def check_address(address: str) -> str:
         Naming ``--scheduler``.
 
     """
-    if not isinstance(address, str) or not _ADDRESS.match(address):
-        raise ConfigError('--scheduler', f'expected an address such as tcp://host:8786, got '
-                          f'{str(address)[:100]!r}')
+    match = _ADDRESS.match(address) if isinstance(address, str) else None
+    host = match.group(2) if match else ''
+    if host.startswith('['):
+        try:
+            ipaddress.IPv6Address(host[1:-1])
+        except ValueError:
+            match = None
+    elif re.fullmatch(r'[0-9.]+', host):
+        try:
+            ipaddress.IPv4Address(host)
+        except ValueError:
+            match = None
+    elif not _NAME.match(host):
+        match = None
+    if match is None or not 1 <= int(match.group(3)) <= 65535:
+        raise ConfigError('--scheduler', f'expected an address such as tcp://host:8786 '
+                          '(tcp:// or tls://, a host name, IPv4 address or [IPv6] address, '
+                          f'a port 1-65535), got {str(address)[:100]!r}')
     return address
+
+
+@contextmanager
+def _quiet_dask() -> Iterator[None]:
+    """Silence dask's loggers in this process (the run reports in its own lines)."""
+    loggers = [logging.getLogger(name) for name in
+               ('distributed', 'distributed.worker', 'distributed.scheduler',
+                'distributed.nanny', 'distributed.core', 'distributed.client',
+                'distributed.comm', 'distributed.deploy', 'tornado', 'asyncio')]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        for lg, level in zip(loggers, levels):
+            lg.setLevel(level)
 
 
 class _Cluster:
     """A dask client on a LocalCluster (owned) or on a running scheduler (borrowed)."""
 
     def __init__(self, workers: int | None, scheduler: str | None) -> None:
-        from distributed import Client, LocalCluster
-        self.cluster = None
+        self.cluster: Any = None
+        self.client: Any = None
         self.scratch: str | None = None
-        if scheduler is not None:
-            address = check_address(scheduler)
-            try:
-                self.client = Client(address, timeout=f'{CONNECT_TIMEOUT_S}s',
-                                     set_as_default=False)
-            except (OSError, TimeoutError) as exc:
-                raise ConfigError('--scheduler', f'no dask scheduler answers at {address}: '
-                                  f'{_first_line(exc)}') from None
-            try:
-                self.client.wait_for_workers(1, timeout=WORKER_TIMEOUT_S)
-            except (OSError, TimeoutError):
-                self.client.close()
-                raise ConfigError('--scheduler', f'the scheduler at {address} has no worker '
-                                  f'(waited {WORKER_TIMEOUT_S:g} s)') from None
-            self.kind = f'scheduler {address}'
-        else:
-            count = default_workers() if workers is None else integer(workers, '--workers',
-                                                                      low=1)
-            self.scratch = tempfile.mkdtemp(prefix='ccoc-dask-')
-            self.cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
-                                        dashboard_address=None, host='127.0.0.1',
-                                        local_directory=self.scratch,
-                                        silence_logs=logging.ERROR)
-            self.client = Client(self.cluster, set_as_default=False)
-            self.kind = f'LocalCluster of {count} processes'
+        self._stack = ExitStack()
+        try:
+            self._stack.enter_context(_quiet_dask())
+            if scheduler is not None:
+                self._connect(check_address(scheduler))
+            else:
+                self._start(workers)
+        except BaseException:
+            self.close()
+            raise
+
+    def _connect(self, address: str) -> None:
+        from distributed import Client
+        _probe(address)
+        try:
+            self.client = Client(address, timeout=f'{CONNECT_TIMEOUT_S}s',
+                                 set_as_default=False)
+        except Exception as exc:    # noqa: BLE001 - refused, timed out, not dask, bad TLS...
+            raise ConfigError('--scheduler', f'no dask scheduler answers at {address}: '
+                              f'{_first_line(exc)}') from None
+        try:
+            self.client.wait_for_workers(1, timeout=WORKER_TIMEOUT_S)
+        except Exception:   # noqa: BLE001
+            raise ConfigError('--scheduler', f'the scheduler at {address} has no worker '
+                              f'(waited {WORKER_TIMEOUT_S:g} s)') from None
+        self.kind = f'scheduler {address}'
+
+    def _start(self, workers: int | None) -> None:
+        import dask
+        from distributed import Client, LocalCluster
+        count = default_workers() if workers is None else integer(workers, '--workers', low=1)
+        self.scratch = tempfile.mkdtemp(prefix='ccoc-dask-')
+        # The scheduler keeps its lock files in the configured temporary directory (not
+        # local_directory), and always starts an HTTP server: no route, a free loopback port.
+        self._stack.enter_context(dask.config.set({
+            'temporary-directory': self.scratch,
+            'distributed.scheduler.http.routes': [],
+            'distributed.worker.http.routes': []}))
+        from distributed.deploy.spec import SpecCluster
+        before = set(SpecCluster._instances)
+        try:
+            self.cluster = LocalCluster(
+                n_workers=count, threads_per_worker=1, processes=True, dashboard_address=None,
+                host='127.0.0.1', local_directory=self.scratch, silence_logs=logging.CRITICAL,
+                scheduler_kwargs={'dashboard': False, 'dashboard_address': '127.0.0.1:0'})
+        except BaseException:
+            # Interrupted half-way: close what was started, and keep dask's exit hook from
+            # closing it again (it would fail with a traceback on a cluster never started).
+            for cluster in set(SpecCluster._instances) - before:
+                try:
+                    cluster.close(timeout=5)
+                except BaseException:   # noqa: BLE001 - best effort, the interrupt goes on
+                    pass
+                cluster.shutdown_on_close = False
+            raise
+        self.client = Client(self.cluster, set_as_default=False)
+        self.kind = f'LocalCluster of {count} processes'
 
     @property
     def workers(self) -> int:
@@ -150,43 +229,98 @@ class _Cluster:
         return len(self.client.scheduler_info().get('workers', {}))
 
     def close(self) -> None:
-        """Close the client and the cluster it owns, quickly."""
-        try:
-            self.client.close(timeout=5)
-        except Exception:   # noqa: BLE001 - closing must not hide the run's own outcome
-            pass
-        if self.cluster is not None:
-            try:
-                self.cluster.close(timeout=5)
-            except Exception:   # noqa: BLE001
-                pass
+        """Close the client and the cluster it owns, quickly; remove the scratch folder."""
+        for thing in (self.client, self.cluster):
+            if thing is not None:
+                try:
+                    thing.close(timeout=5)
+                except Exception:   # noqa: BLE001 - closing must not hide the run's outcome
+                    pass
+        self.client = self.cluster = None
         if self.scratch is not None:
             shutil.rmtree(self.scratch, ignore_errors=True)
+            self.scratch = None
+        self._stack.close()
 
 
-def _first_line(exc: BaseException) -> str:
+def _probe(address: str) -> None:
+    """
+    Ask the server at ``address`` who it is, in a loop of its own (nothing left behind).
+
+    Raises
+    ------
+    ConfigError
+        Nothing answers, or something that is not a dask scheduler.
+
+    """
+    import asyncio
+
+    from distributed.comm import connect
+    from distributed.security import Security
+
+    async def identity() -> Any:
+        comm = await connect(address, timeout=CONNECT_TIMEOUT_S,
+                             **Security().get_connection_args('client'))
+        try:
+            await asyncio.wait_for(comm.write({'op': 'identity', 'reply': True}),
+                                   CONNECT_TIMEOUT_S)
+            return await asyncio.wait_for(comm.read(), CONNECT_TIMEOUT_S)
+        finally:
+            comm.abort()
+
+    try:
+        reply = asyncio.run(identity())
+    except (OSError, asyncio.TimeoutError) as exc:
+        raise ConfigError('--scheduler', f'no dask scheduler answers at {address}: '
+                          f'{_first_line(exc)}') from None
+    except Exception as exc:    # noqa: BLE001 - MemoryError, ValueError...: not dask talking
+        reply = exc
+    if not (isinstance(reply, dict) and reply.get('type') == 'Scheduler'):
+        what = (_first_line(reply) if isinstance(reply, BaseException)
+                else f'it says it is {str(reply)[:80]}')
+        raise ConfigError('--scheduler', f'what answers at {address} is not a dask scheduler '
+                          f'({what})')
+
+
+def _first_line(exc: BaseException | None) -> str:
     text = str(exc).strip() or type(exc).__name__
     return text.splitlines()[0][:300]
+
+
+def _signal_name(exc: KeyboardInterrupt) -> str:
+    """Name the signal of an interrupt (SIGTERM's carries it; a bare one is SIGINT)."""
+    return str(exc.args[0]) if exc.args and exc.args[0] else 'SIGINT'
+
+
+def _raise_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
 class _Signals:
     """SIGTERM raises KeyboardInterrupt while the run is on (SIGINT already does)."""
 
     def __enter__(self) -> '_Signals':
-        self._old = signal.getsignal(signal.SIGTERM)
+        self._old: dict[int, Any] = {}
         try:
-            signal.signal(signal.SIGTERM, self._raise)
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._old[sig] = signal.getsignal(sig)
+            signal.signal(signal.SIGTERM, _raise_interrupt)
         except ValueError:      # not the main thread: leave signals alone
-            self._old = None
+            self._old = {}
         return self
 
-    @staticmethod
-    def _raise(signum: int, frame: Any) -> None:
-        raise KeyboardInterrupt(signal.Signals(signum).name)
-
     def __exit__(self, *exc: object) -> None:
-        if self._old is not None:
-            signal.signal(signal.SIGTERM, self._old)
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
+def _hold_signals() -> None:
+    """Ignore further signals while an interrupted run cleans up (in bounded time)."""
+    try:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
+    except ValueError:      # not the main thread
+        pass
 
 
 def _progress(total: int, initial: int, quiet: bool, name: str) -> Any:
@@ -207,16 +341,17 @@ def run_campaign(campaign: Campaign, out: str | os.PathLike[str], *,
     campaign : Campaign
         The validated campaign.
     out : path-like
-        Output folder; one holding the same campaign is resumed, one holding another refused.
+        Output folder: new or empty, or holding the same campaign (resumed); one holding
+        another campaign, or other files, is refused.
     workers : int, optional
-        Worker processes of the LocalCluster (default: the cores available); ignored with
+        Worker processes of the LocalCluster (default: the cores available); not with
         ``scheduler``.
     scheduler : str, optional
         Address of a running dask scheduler (``tcp://host:8786``) to use instead.
     quiet : bool
         No progress bar (there is none without a terminal either).
     say : callable, optional
-        Receives a few status lines (cluster, resume).
+        Receives a few status lines (cluster, resume, damaged parts, nothing to do).
     source : dict, optional
         Informative entries for ``campaign.json`` (the file, the command line).
 
@@ -227,49 +362,105 @@ def run_campaign(campaign: Campaign, out: str | os.PathLike[str], *,
     Raises
     ------
     ConfigError
-        A bad ``--out`` (another campaign, locked) or ``--scheduler`` (no answer, no worker).
+        A bad ``--out`` (another campaign, foreign files, locked), ``--workers`` or
+        ``--scheduler`` (malformed, no answer, no worker); checked before anything is written.
     CampaignError
-        Interrupted, or chunks failed; every completed chunk is saved.
+        Interrupted, chunks failed, or the disk is full; every completed chunk is saved.
 
     """
     say = say or (lambda line: None)
-    start = time.perf_counter()
+    if scheduler is not None:
+        check_address(scheduler)
+        if workers is not None:
+            raise ConfigError('--workers', 'sizes a LocalCluster and does not go with '
+                              "--scheduler (the scheduler's workers fly the chunks)")
+    elif workers is not None:
+        integer(workers, '--workers', low=1)
     chunks = plan_chunks(campaign)
-    with CampaignStore(Path(out), campaign.identity(), source) as store, _Signals():
-        done = store.done()
-        todo = [c for c in chunks if c.name not in done]
-        resumed = len(chunks) - len(todo)
-        if resumed:
-            say(f'resuming: {resumed} of {len(chunks)} chunks already in {store.out}')
-        workers_used = 0
-        if todo:
-            workers_used = _fly(campaign, store, todo, workers, scheduler, quiet, say,
-                                initial=sum(c.size for c in chunks if c.name in done))
-        wall = time.perf_counter() - start
+    with _Signals(), CampaignStore(Path(out), campaign.identity(), source) as store:
+        try:
+            return _run(campaign, store, chunks, workers, scheduler, quiet, say)
+        except KeyboardInterrupt as exc:
+            _hold_signals()
+            raise CampaignError(
+                f'interrupted ({_signal_name(exc)}): {_saved(store, chunks)} saved in '
+                f'{store.out}; run the same command to resume', interrupted=True) from None
+        except WriterError as exc:
+            raise CampaignError(f'{exc}; {_saved(store, chunks)} saved in {store.out}; make '
+                                'room and run the same command to resume') from None
+
+
+def _saved(store: CampaignStore, chunks: list) -> str:
+    return f'{len(store.done() & {c.name for c in chunks})} of {len(chunks)} chunks'
+
+
+def _run(campaign: Campaign, store: CampaignStore, chunks: list, workers: int | None,
+         scheduler: str | None, quiet: bool, say: Callable[[str], None]) -> CampaignRun:
+    scenario = campaign.scenario
+    done, damaged = store.survey({c.name: c.size for c in chunks},
+                                 episode_schema(scenario.n, scenario.m), timing_schema())
+    if damaged:
+        say(f'{len(damaged)} damaged parts deleted, their chunks are flown again: '
+            f'{"; ".join(damaged[:3])}{"; ..." if len(damaged) > 3 else ""}')
+    todo = [c for c in chunks if c.name not in done]
+    resumed = len(chunks) - len(todo)
+    paths = {'episodes': store.out / 'episodes.parquet',
+             'timings': store.out / 'timings.parquet',
+             **{name: store.out / name for name in ('summary.md', *FIGURES, 'summary.json')}}
+    if not todo and all(p.exists() for p in paths.values()):
+        try:
+            summary = json.loads(paths['summary.json'].read_text())
+        except (OSError, ValueError):
+            pass
+        else:
+            say(f'nothing to do: all {len(chunks)} chunks, the summary and the figures are in '
+                f'{store.out}')
+            return CampaignRun(summary, paths, 0, resumed)
+    if resumed:
+        say(f'resuming: {resumed} of {len(chunks)} chunks already in {store.out}')
+    if todo:
+        tally = {'chunks': 0, 'episodes': 0, 'workers': 0}
+        start = time.perf_counter()
+        try:
+            _fly(campaign, store, todo, workers, scheduler, quiet, say, tally,
+                 initial=sum(c.size for c in chunks if c.name in done))
+        except ConfigError:
+            if store.fresh and not store.done():
+                store.discard()     # a refused cluster leaves no folder behind
+            raise
+        finally:
+            if tally['chunks']:
+                try:
+                    store.add_run({**tally, 'wall_time_s': time.perf_counter() - start})
+                except WriterError:
+                    pass        # the run's own error says the disk is full
+    try:
         episodes, timings = read_episodes(store.out), read_timings(store.out)
-        summary = summarize(campaign, episodes, timings, wall_time_s=wall,
-                            workers=workers_used, chunks=len(chunks), chunks_resumed=resumed)
-        paths = {'episodes': store.out / 'episodes.parquet',
-                 'timings': store.out / 'timings.parquet'}
-        paths['summary.json'] = store.write_file(
-            'summary.json', (json.dumps(summary, indent=2) + '\n').encode())
-        paths['summary.md'] = store.write_file('summary.md', markdown(summary).encode())
-        from ccoc_ros.campaign.figures import render
-        for name, data in render(campaign, episodes, timings, summary).items():
-            paths[name] = store.write_file(name, data)
+    except (OSError, ValueError) as exc:
+        raise CampaignError(f'cannot read the saved chunks in {store.out}: '
+                            f'{_first_line(exc)}') from None
+    summary = summarize(campaign, episodes, timings, runs=store.runs(), chunks=len(chunks),
+                        chunks_resumed=resumed)
+    store.write_file('summary.md', markdown(summary).encode())
+    from ccoc_ros.campaign.figures import render
+    for name, data in render(campaign, episodes, timings, summary).items():
+        paths[name] = store.write_file(name, data)
+    store.write_file('summary.json', (json.dumps(summary, indent=2) + '\n').encode())
     return CampaignRun(summary, paths, len(todo), resumed)
 
 
 def _fly(campaign: Campaign, store: CampaignStore, todo: list, workers: int | None,
-         scheduler: str | None, quiet: bool, say: Callable[[str], None], initial: int) -> int:
-    """Fly the chunks still to do; return the number of workers that flew them."""
-    cluster = _Cluster(workers, scheduler)
-    saved = failed = 0
+         scheduler: str | None, quiet: bool, say: Callable[[str], None],
+         tally: dict[str, int], initial: int) -> None:
+    """Fly the chunks still to do, counting what is saved (and the workers) in ``tally``."""
+    failed = 0
     errors: list[str] = []
     bar = None
     futures: list[Any] = []
+    cluster = None
     try:
-        count = cluster.workers
+        cluster = _Cluster(workers, scheduler)
+        tally['workers'] = count = cluster.workers
         say(f'cluster: {cluster.kind}, {count} workers; {len(todo)} chunks to fly')
         from distributed import as_completed
         client = cluster.client
@@ -288,29 +479,25 @@ def _fly(campaign: Campaign, store: CampaignStore, todo: list, workers: int | No
                 continue
             result = future.result()
             store.save(result)
-            saved += 1
+            tally['chunks'] += 1
+            tally['episodes'] += result.chunk.size
             bar.update(result.chunk.size)
             future.release()
-        count = max(count, cluster.workers)
-    except WriterError as exc:
-        for future in futures:
-            future.cancel()
-        raise CampaignError(f'{exc}; {len(store.done())} of {len(plan_chunks(campaign))} chunks '
-                            f'saved in {store.out}; make room and run the same command to '
-                            'resume') from None
-    except KeyboardInterrupt as exc:
-        for future in futures:
-            future.cancel()
-        raise CampaignError(
-            f'interrupted ({exc or "SIGINT"}): {len(store.done())} of '
-            f'{len(plan_chunks(campaign))} chunks saved in {store.out}; run the same command '
-            'to resume', interrupted=True) from None
+        tally['workers'] = max(count, cluster.workers)
+    except KeyboardInterrupt:
+        _hold_signals()     # until _Signals restores them: the cluster closes in peace
+        raise
     finally:
         if bar is not None:
             bar.close()
-        cluster.close()
+        if cluster is not None:
+            for future in futures:
+                try:
+                    future.cancel()
+                except Exception:   # noqa: BLE001 - the cluster may be gone
+                    pass
+            cluster.close()
     if failed:
         raise CampaignError(f'{failed} of {len(todo)} chunks failed ({"; ".join(errors)}); '
-                            f'{saved} flown now and every other done chunk saved in {store.out};'
-                            ' run the same command to retry the failed ones')
-    return count
+                            f'{tally["chunks"]} flown now and every other done chunk saved in '
+                            f'{store.out}; run the same command to retry the failed ones')

@@ -16,7 +16,8 @@
 What a campaign found: ``summary.json`` and ``summary.md`` from the episode table.
 
 Everything here is computed from the saved tables (``episodes.parquet``, ``timings.parquet``),
-so a resumed campaign's summary is the uninterrupted one's (but for the wall time).
+so a resumed campaign's summary is the uninterrupted one's (but for the times). The times come
+from ``runs.json``: one entry per run that flew chunks.
 """
 
 from __future__ import annotations
@@ -56,7 +57,7 @@ def _stats(episodes: pa.Table, timings: pa.Table) -> dict[str, Any]:
 
 
 def summarize(campaign: Campaign, episodes: pa.Table, timings: pa.Table, *,
-              wall_time_s: float, workers: int, chunks: int,
+              runs: list[dict[str, Any]], chunks: int,
               chunks_resumed: int) -> dict[str, Any]:
     """
     Compute the campaign's figures, overall and per cell.
@@ -67,10 +68,9 @@ def summarize(campaign: Campaign, episodes: pa.Table, timings: pa.Table, *,
         The campaign.
     episodes, timings : pyarrow.Table
         The saved tables (:func:`~ccoc_ros.campaign.store.read_episodes`).
-    wall_time_s : float
-        Wall time of this run, s.
-    workers : int
-        Worker processes that flew it.
+    runs : list of dict
+        The runs that flew chunks, first to last: ``wall_time_s`` (flying time), ``workers``,
+        ``episodes`` and ``chunks`` each.
     chunks, chunks_resumed : int
         Chunks in all, and those found done in the folder at the start.
 
@@ -78,16 +78,25 @@ def summarize(campaign: Campaign, episodes: pa.Table, timings: pa.Table, *,
     -------
     dict
         ``episodes, successes, satisfaction, ci_low, ci_high`` (Clopper-Pearson 95%),
-        ``mean_cost, wall_time_s, workers``, step and solve-time counts, and ``cells``: the
-        same per cell with its ``settings``, ``alpha`` and ``target`` (``1 - alpha``).
+        ``mean_cost``, ``wall_time_s`` (flying time summed over the runs), ``runs``, and
+        ``workers`` and ``episodes_per_s`` of the last run that flew chunks (its episodes over
+        its time), step and solve-time counts, and ``cells``: the same per cell with its
+        ``settings``, ``alpha`` and ``target`` (``1 - alpha``).
 
     """
+    def number(run: dict[str, Any], key: str) -> float:
+        value = run.get(key)
+        return float(value) if isinstance(value, (int, float)) and value >= 0 else 0.0
+
+    last = runs[-1] if runs else {}
+    last_time = number(last, 'wall_time_s')
     out: dict[str, Any] = {
         'campaign': campaign.name, 'scenario': campaign.scenario.name,
         'seed': campaign.seed, 'episodes_per_cell': campaign.episodes,
         **_stats(episodes, timings),
-        'wall_time_s': float(wall_time_s), 'workers': int(workers),
-        'episodes_per_s': episodes.num_rows / wall_time_s if wall_time_s > 0 else None,
+        'wall_time_s': sum(number(r, 'wall_time_s') for r in runs), 'runs': len(runs),
+        'workers': int(number(last, 'workers')),
+        'episodes_per_s': number(last, 'episodes') / last_time if last_time > 0 else None,
         'chunks': chunks, 'chunks_resumed': chunks_resumed, 'cells': []}
     cell_col = episodes['cell'].to_numpy()
     tcell_col = timings['cell'].to_numpy()
@@ -122,9 +131,10 @@ def markdown(summary: dict[str, Any]) -> str:
     s = summary
     lines = [f'# Campaign {s["campaign"]}: {s["scenario"]}', '',
              f'{s["episodes"]} episodes ({len(s["cells"])} cells of {s["episodes_per_cell"]}), '
-             f'seed {s["seed"]}, {s["workers"]} workers, {num(s["wall_time_s"], ".1f")} s '
-             f'({num(s["episodes_per_s"], ".1f")} episodes/s); '
-             f'{s["chunks_resumed"]} of {s["chunks"]} chunks found done at the start.', '',
+             f'seed {s["seed"]}; flown in {num(s["wall_time_s"], ".1f")} s by {s["runs"]} '
+             f'run(s), the last on {s["workers"]} workers at '
+             f'{num(s["episodes_per_s"], ".1f")} episodes/s; '
+             f'{s["chunks_resumed"]} of {s["chunks"]} chunks found done at its start.', '',
              f'Satisfaction {num(s["satisfaction"], ".4f")} [{num(s["ci_low"], ".4f")}, '
              f'{num(s["ci_high"], ".4f")}] (Clopper-Pearson 95%); mean cost '
              f'{num(s["mean_cost"], ".4e")}; {s["fallback_steps"]} fallback steps '

@@ -292,23 +292,59 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _empty_out(tokens: Sequence[str]) -> bool:
+    """Tell whether a command line gives ``--out ''`` (a Path of '' is '.', the working folder)."""
+    for i, token in enumerate(tokens):
+        name, eq, value = token.partition('=')
+        if len(name) > 3 and '--out'.startswith(name):
+            if (value if eq else (tokens[i + 1] if i + 1 < len(tokens) else 'x')).strip() == '':
+                return True
+    return False
+
+
 def _campaign(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
+    import signal
+
+    def interrupt(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt(signal.Signals(signum).name)
+
+    # SIGTERM as early as possible: from here on, any signal is exit 130 and one line.
+    old = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        return _campaign_run(args, argv)
+    except KeyboardInterrupt as exc:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        name = exc.args[0] if exc.args and exc.args[0] else 'SIGINT'
+        sys.stderr.write(f'ccoc: interrupted ({name}); run the same command to start or '
+                         'resume\n')
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, old)
+        if 'distributed' in sys.modules:    # dask's exit hooks log too: the line said it all
+            import logging
+            logging.getLogger('distributed').setLevel(logging.CRITICAL + 1)
+
+
+def _campaign_run(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
+    from ccoc_ros.errors import CampaignError, ConfigError
+    command = ['ccoc', *(sys.argv[1:] if argv is None else argv)]
+    if _empty_out(command[1:]):
+        raise ConfigError('--out', 'expected a folder, got an empty path')
     from ccoc_ros.campaign.config import load_campaign
     from ccoc_ros.campaign.runner import run_campaign
-    from ccoc_ros.errors import CampaignError
     campaign = load_campaign(args.file, episodes=args.episodes, seed=args.seed)
 
     def say(line: str) -> None:
         if not args.quiet:
             sys.stderr.write(f'ccoc campaign: {line}\n')
 
-    command = ['ccoc', *(sys.argv[1:] if argv is None else argv)]
     try:
         run = run_campaign(campaign, args.out, workers=args.workers, scheduler=args.scheduler,
                            quiet=args.quiet, say=say,
                            source={'file': str(args.file), 'command': command})
     except CampaignError as exc:
-        sys.stderr.write(f'ccoc: {"interrupted" if exc.interrupted else "error"}: {exc}\n')
+        sys.stderr.write(f'ccoc: {"" if exc.interrupted else "error: "}{exc}\n')
         return 130 if exc.interrupted else 1
     s = run.summary
     if args.json:

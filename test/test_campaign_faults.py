@@ -259,3 +259,27 @@ def test_a_full_disk_while_the_figures_are_written_is_exit_1(long_campaign, tmp_
     summary = finish(path, kept, reference)        # room now: summary and figures written
     assert summary['chunks_resumed'] == 40
     assert (kept / 'summary.json').exists() and (kept / 'trajectories.png').exists()
+
+
+FAILING = '''
+import dataclasses, sys
+from ccoc_ros.campaign.config import load_campaign
+from ccoc_ros.campaign.runner import run_campaign
+from ccoc_ros.errors import CampaignError
+campaign = load_campaign(sys.argv[1])
+# a seed past 64 bits (what the file check refuses): every chunk raises on the worker
+campaign = dataclasses.replace(campaign, seed=2 ** 64)
+try:
+    run_campaign(campaign, sys.argv[2], workers=1, quiet=True)
+except CampaignError as exc:
+    print(exc)
+'''
+
+
+def test_a_failed_chunk_is_reported_without_dask_logs(tmp_path):
+    path = write_campaign(tmp_path, episodes=3, sweep={'alpha': [0.1]})
+    proc = subprocess.run([sys.executable, '-c', FAILING, str(path), str(tmp_path / 'out')],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith('1 of 1 chunks failed (cell0000-chunk000000: '), proc.stdout
+    assert proc.stderr == ''        # no 'Compute Failed' worker log

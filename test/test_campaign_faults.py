@@ -49,11 +49,11 @@ def long_campaign(tmp_path_factory):
     return path, reference_table(load_campaign(path))
 
 
-def start(path, out, *extra):
+def start(path, out, *extra, env=None):
     return subprocess.Popen([sys.executable, '-m', 'ccoc_ros.tools.cli', 'campaign', str(path),
                              '--out', str(out), '--quiet', *map(str, extra)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True, env=env)
 
 
 def wait_for_chunks(out, count, proc, timeout=120.0):
@@ -72,13 +72,20 @@ def saved_parts_are_intact(out):
         assert pq.read_table(part).num_rows == 3, part
 
 
-def finish(path, out, reference, workers=1):
+def finish(path, out, reference, workers=1, env=None):
     proc = subprocess.run([sys.executable, '-m', 'ccoc_ros.tools.cli', 'campaign', str(path),
                            '--out', str(out), '--quiet', '--workers', str(workers), '--json'],
-                          capture_output=True, text=True, timeout=300)
+                          capture_output=True, text=True, timeout=300, env=env)
     assert proc.returncode == 0, proc.stderr
     assert read_episodes(out).equals(reference)
     return json.loads(proc.stdout)
+
+
+def scratch_env(tmp_path):
+    """Return an environment whose temporary folder is a fresh ``tmp_path/scratch``."""
+    scratch = tmp_path / 'scratch'
+    scratch.mkdir()
+    return scratch, dict(os.environ, TMPDIR=str(scratch))
 
 
 def gone(pids, timeout=30.0):
@@ -116,7 +123,8 @@ def test_a_signal_keeps_every_completed_chunk_and_the_same_command_resumes(
 def test_a_killed_client_loses_nothing_saved_and_leaves_no_worker(long_campaign, tmp_path):
     path, reference = long_campaign
     out = tmp_path / 'out'
-    proc = start(path, out, '--workers', 2)
+    scratch, env = scratch_env(tmp_path)
+    proc = start(path, out, '--workers', 2, env=env)
     wait_for_chunks(out, 3, proc)
     family = [c.pid for c in psutil.Process(proc.pid).children(recursive=True)]
     assert family, 'the LocalCluster runs worker processes'
@@ -125,8 +133,10 @@ def test_a_killed_client_loses_nothing_saved_and_leaves_no_worker(long_campaign,
     saved_parts_are_intact(out)
     assert gone(family), 'worker processes outlived their client'
     assert (out / '.tmp').exists()          # what was half-written stays out of the dataset
-    summary = finish(path, out, reference, workers=2)
+    assert len(list(scratch.glob('ccoc-dask-*'))) == 1     # the killed run's scratch folder
+    summary = finish(path, out, reference, workers=2, env=env)
     assert 3 <= summary['chunks_resumed'] < 40
+    assert list(scratch.iterdir()) == []    # the next run removed it (its process is gone)
 
 
 def test_a_killed_worker_has_its_chunk_flown_elsewhere(long_campaign, tmp_path):
@@ -178,13 +188,6 @@ def test_a_full_disk_stops_with_one_line_and_keeps_the_saved_chunks(long_campaig
     saved_parts_are_intact(kept)
     summary = finish(path, kept, reference)
     assert summary['chunks_resumed'] == saved
-
-
-def scratch_env(tmp_path):
-    """Return an environment whose temporary folder is a fresh ``tmp_path/scratch``."""
-    scratch = tmp_path / 'scratch'
-    scratch.mkdir()
-    return scratch, dict(os.environ, TMPDIR=str(scratch))
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])

@@ -196,7 +196,8 @@ class _Cluster:
         import dask
         from distributed import Client, LocalCluster
         count = default_workers() if workers is None else integer(workers, '--workers', low=1)
-        self.scratch = tempfile.mkdtemp(prefix='ccoc-dask-')
+        _clean_stale_scratch()
+        self.scratch = tempfile.mkdtemp(prefix=f'ccoc-dask-{os.getpid()}-')
         # The scheduler keeps its lock files in the configured temporary directory (not
         # local_directory), and always starts an HTTP server: no route, a free loopback port.
         self._stack.enter_context(dask.config.set({
@@ -241,6 +242,20 @@ class _Cluster:
             shutil.rmtree(self.scratch, ignore_errors=True)
             self.scratch = None
         self._stack.close()
+
+
+def _clean_stale_scratch() -> None:
+    """Remove the scratch folders of campaigns whose process is gone (a SIGKILL leaves them)."""
+    for path in Path(tempfile.gettempdir()).glob('ccoc-dask-*-*'):
+        pid = path.name.split('-')[2]
+        if not pid.isdigit() or not path.is_dir() or path.is_symlink():
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            shutil.rmtree(path, ignore_errors=True)
+        except (OSError, OverflowError):    # alive under another user, or no such pid
+            pass
 
 
 def _probe(address: str) -> None:

@@ -264,7 +264,7 @@ def test_a_full_disk_while_the_figures_are_written_is_exit_1(long_campaign, tmp_
     assert (kept / 'summary.json').exists() and (kept / 'trajectories.png').exists()
 
 
-FAILING = '''
+FAILING = """
 import dataclasses, sys
 from ccoc_ros.campaign.config import load_campaign
 from ccoc_ros.campaign.runner import run_campaign
@@ -276,7 +276,7 @@ try:
     run_campaign(campaign, sys.argv[2], workers=1, quiet=True)
 except CampaignError as exc:
     print(exc)
-'''
+"""
 
 
 def test_a_failed_chunk_is_reported_without_dask_logs(tmp_path):

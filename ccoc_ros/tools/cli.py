@@ -323,7 +323,8 @@ def _campaign(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
         signal.signal(signal.SIGTERM, old)
         if 'distributed' in sys.modules:    # dask's exit hooks log too: the line said it all
             import logging
-            logging.getLogger('distributed').setLevel(logging.CRITICAL + 1)
+            for name in ('distributed', 'asyncio'):     # asyncio: a nanny cut off mid-start
+                logging.getLogger(name).setLevel(logging.CRITICAL + 1)
 
 
 def _campaign_run(args: argparse.Namespace, argv: Sequence[str] | None) -> int:

@@ -15,6 +15,9 @@
 """
 Campaign faults made for real: SIGINT and SIGKILL of the client, a killed worker, a full disk.
 
+Signals and a full disk also strike outside the chunk loop: while the LocalCluster starts, and
+while the summary and figures are written.
+
 Each run flies a campaign long enough to be hit mid-way (40 chunks of 3 episodes), in a fresh
 ``ccoc campaign`` process; the test waits until some chunks are saved, strikes, and then checks
 that every saved chunk is intact and that the same command finishes the campaign with the table
@@ -46,11 +49,11 @@ def long_campaign(tmp_path_factory):
     return path, reference_table(load_campaign(path))
 
 
-def start(path, out, *extra):
+def start(path, out, *extra, env=None):
     return subprocess.Popen([sys.executable, '-m', 'ccoc_ros.tools.cli', 'campaign', str(path),
                              '--out', str(out), '--quiet', *map(str, extra)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True, env=env)
 
 
 def wait_for_chunks(out, count, proc, timeout=120.0):
@@ -69,13 +72,20 @@ def saved_parts_are_intact(out):
         assert pq.read_table(part).num_rows == 3, part
 
 
-def finish(path, out, reference, workers=1):
+def finish(path, out, reference, workers=1, env=None):
     proc = subprocess.run([sys.executable, '-m', 'ccoc_ros.tools.cli', 'campaign', str(path),
                            '--out', str(out), '--quiet', '--workers', str(workers), '--json'],
-                          capture_output=True, text=True, timeout=300)
+                          capture_output=True, text=True, timeout=300, env=env)
     assert proc.returncode == 0, proc.stderr
     assert read_episodes(out).equals(reference)
     return json.loads(proc.stdout)
+
+
+def scratch_env(tmp_path):
+    """Return an environment whose temporary folder is a fresh ``tmp_path/scratch``."""
+    scratch = tmp_path / 'scratch'
+    scratch.mkdir()
+    return scratch, dict(os.environ, TMPDIR=str(scratch))
 
 
 def gone(pids, timeout=30.0):
@@ -101,8 +111,9 @@ def test_a_signal_keeps_every_completed_chunk_and_the_same_command_resumes(
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert err.strip().splitlines() == [err.strip()], err       # one line
-    assert 'interrupted' in err and 'run the same command to resume' in err
     saved = len(list((out / 'episodes.parquet').glob('*.parquet')))
+    assert err == (f'ccoc: interrupted ({sig.name}): {saved} of 40 chunks saved in {out}; '
+                   'run the same command to resume\n')
     assert 3 <= saved < 40
     saved_parts_are_intact(out)
     summary = finish(path, out, reference)
@@ -112,7 +123,8 @@ def test_a_signal_keeps_every_completed_chunk_and_the_same_command_resumes(
 def test_a_killed_client_loses_nothing_saved_and_leaves_no_worker(long_campaign, tmp_path):
     path, reference = long_campaign
     out = tmp_path / 'out'
-    proc = start(path, out, '--workers', 2)
+    scratch, env = scratch_env(tmp_path)
+    proc = start(path, out, '--workers', 2, env=env)
     wait_for_chunks(out, 3, proc)
     family = [c.pid for c in psutil.Process(proc.pid).children(recursive=True)]
     assert family, 'the LocalCluster runs worker processes'
@@ -121,8 +133,10 @@ def test_a_killed_client_loses_nothing_saved_and_leaves_no_worker(long_campaign,
     saved_parts_are_intact(out)
     assert gone(family), 'worker processes outlived their client'
     assert (out / '.tmp').exists()          # what was half-written stays out of the dataset
-    summary = finish(path, out, reference, workers=2)
+    assert len(list(scratch.glob('ccoc-dask-*'))) == 1     # the killed run's scratch folder
+    summary = finish(path, out, reference, workers=2, env=env)
     assert 3 <= summary['chunks_resumed'] < 40
+    assert list(scratch.iterdir()) == []    # the next run removed it (its process is gone)
 
 
 def test_a_killed_worker_has_its_chunk_flown_elsewhere(long_campaign, tmp_path):
@@ -174,3 +188,101 @@ def test_a_full_disk_stops_with_one_line_and_keeps_the_saved_chunks(long_campaig
     saved_parts_are_intact(kept)
     summary = finish(path, kept, reference)
     assert summary['chunks_resumed'] == saved
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_while_the_cluster_starts_is_one_line_and_leaves_nothing(
+        long_campaign, tmp_path, sig):
+    path, _ = long_campaign
+    scratch, env = scratch_env(tmp_path)
+    proc = subprocess.Popen([sys.executable, '-m', 'ccoc_ros.tools.cli', 'campaign', str(path),
+                             '--out', str(tmp_path / 'out'), '--quiet', '--workers', '2'],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True, env=env)
+    deadline = time.monotonic() + 120
+    while not list(scratch.glob('ccoc-dask-*')):        # made just before the LocalCluster
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.01)
+    family = [proc.pid]
+    proc.send_signal(sig)
+    try:
+        family += [c.pid for c in psutil.Process(proc.pid).children(recursive=True)]
+    except psutil.NoSuchProcess:
+        pass
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines() == [err.strip()], err
+    assert err.startswith(f'ccoc: interrupted ({sig.name})'), err
+    assert gone(family), 'worker processes outlived their client'
+    assert list(scratch.iterdir()) == []
+
+
+def test_a_signal_while_the_summary_is_written_keeps_the_chunks(long_campaign, tmp_path):
+    path, reference = long_campaign
+    out = tmp_path / 'out'
+    proc = start(path, out, '--workers', 2)
+    wait_for_chunks(out, 40, proc, timeout=300)
+    proc.send_signal(signal.SIGTERM)            # all chunks saved: summary and figures now
+    _, err = proc.communicate(timeout=60)
+    if proc.returncode == 0:
+        pytest.skip('the run ended before the signal came')
+    assert proc.returncode == 130, err
+    assert err == (f'ccoc: interrupted (SIGTERM): 40 of 40 chunks saved in {out}; run the '
+                   'same command to resume\n')
+    assert not (out / 'summary.json').exists()
+    summary = finish(path, out, reference)
+    assert summary['chunks_resumed'] == 40 and (out / 'trajectories.png').exists()
+
+
+def test_a_full_disk_while_the_figures_are_written_is_exit_1(long_campaign, tmp_path):
+    path, reference = long_campaign
+    _namespace_or_skip(tmp_path)
+    # what the chunks take on a tmpfs (whole pages), and 48 KiB more: the figures do not fit
+    measured = tmp_path / 'measured'
+    finish(path, measured, reference)
+    pages = sum(-(-p.stat().st_size // 4096) * 4096 for p in measured.rglob('*') if p.is_file()
+                if p.suffix != '.png' and p.name not in ('summary.json', 'summary.md'))
+    size = pages + 48 * 1024
+    assert (measured / 'trajectories.png').stat().st_size > 64 * 1024
+    disk = tmp_path / 'disk'
+    disk.mkdir()
+    script = (f'mount -t tmpfs -o size={size} tmpfs {disk} && '
+              f'{sys.executable} -m ccoc_ros.tools.cli campaign {path} --out {disk}/out '
+              f'--quiet --workers 1 2> {tmp_path}/err; echo $? > {tmp_path}/rc; '
+              f'cp -r {disk}/out {tmp_path}/kept; umount {disk}')
+    subprocess.run(['unshare', '-m', '--propagation', 'private', 'sh', '-c', script],
+                   check=True, timeout=300)
+    err = (tmp_path / 'err').read_text()
+    assert (tmp_path / 'rc').read_text().strip() == '1', err
+    assert err.strip().splitlines() == [err.strip()], err
+    assert 'No space left on device' in err and '40 of 40 chunks saved' in err, err
+    kept = tmp_path / 'kept'
+    saved_parts_are_intact(kept)
+    assert not (kept / 'summary.json').exists()
+    summary = finish(path, kept, reference)        # room now: summary and figures written
+    assert summary['chunks_resumed'] == 40
+    assert (kept / 'summary.json').exists() and (kept / 'trajectories.png').exists()
+
+
+FAILING = """
+import dataclasses, sys
+from ccoc_ros.campaign.config import load_campaign
+from ccoc_ros.campaign.runner import run_campaign
+from ccoc_ros.errors import CampaignError
+campaign = load_campaign(sys.argv[1])
+# a seed past 64 bits (what the file check refuses): every chunk raises on the worker
+campaign = dataclasses.replace(campaign, seed=2 ** 64)
+try:
+    run_campaign(campaign, sys.argv[2], workers=1, quiet=True)
+except CampaignError as exc:
+    print(exc)
+"""
+
+
+def test_a_failed_chunk_is_reported_without_dask_logs(tmp_path):
+    path = write_campaign(tmp_path, episodes=3, sweep={'alpha': [0.1]})
+    proc = subprocess.run([sys.executable, '-c', FAILING, str(path), str(tmp_path / 'out')],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith('1 of 1 chunks failed (cell0000-chunk000000: '), proc.stdout
+    assert proc.stderr == ''        # no 'Compute Failed' worker log

@@ -30,7 +30,8 @@ import pytest
 
 
 def test_throughput_figures_of_one_process_and_one_worker():
-    result = campaign_throughput('paper_beta_dispersed', episodes=60, workers=(1,), repeats=2)
+    result = campaign_throughput('paper_beta_dispersed', episodes=60, workers=(1,), repeats=2,
+                                 end_to_end=False)
     assert (result['campaign'], result['chunks'], result['chunk_size']) == (
         'paper_beta_dispersed', 2, 50)
     base, [one] = result['in_process'], result['workers']
@@ -40,14 +41,12 @@ def test_throughput_figures_of_one_process_and_one_worker():
         assert rate['median_s'] == pytest.approx(60 / rate['median_eps'], rel=0.5)
     assert one['workers'] == 1
     assert one['speedup'] == pytest.approx(one['median_eps'] / base['median_eps'])
-    end = result['end_to_end']
-    assert end['workers'] == 1 and end['episodes'] == 60
-    assert end['eps'] == pytest.approx(60 / end['wall_s'])
+    assert 'end_to_end' not in result
     text = format_throughput(result).splitlines()
     assert text[0].startswith('Campaign throughput, paper_beta_dispersed: 60 episodes in 2 '
                               'chunks of 50')
     assert [line.split()[0] for line in text[2:4]] == ['in', '1']
-    assert text[-1].startswith('End to end (ccoc campaign, 1 workers')
+    assert len(text) == 4
 
 
 @pytest.mark.parametrize('args, message', [

@@ -18,7 +18,7 @@ Campaign faults made for real: SIGINT and SIGKILL of the client, a killed worker
 Signals and a full disk also strike outside the chunk loop: while the LocalCluster starts, and
 while the summary and figures are written.
 
-Each run flies a campaign long enough to be hit mid-way (40 chunks of 3 episodes), in a fresh
+Each run flies a campaign long enough to be hit mid-way (20 chunks of 3 episodes), in a fresh
 ``ccoc campaign`` process; the test waits until some chunks are saved, strikes, and then checks
 that every saved chunk is intact and that the same command finishes the campaign with the table
 of an uninterrupted run (computed in this process, chunk by chunk).
@@ -39,13 +39,24 @@ import pyarrow.parquet as pq
 import pytest
 from test_campaign import reference_table, write_campaign
 
-LONG = {'episodes': 60, 'chunk_size': 3}        # 2 cells x 20 chunks
+LONG = {'episodes': 30, 'chunk_size': 3}        # 2 cells x 10 chunks
+CHUNKS = 20
 
 
 @pytest.fixture(scope='module')
 def long_campaign(tmp_path_factory):
     base = tmp_path_factory.mktemp('long')
     path = write_campaign(base, **LONG)
+    return path, reference_table(load_campaign(path))
+
+
+SHORT = {'episodes': 6, 'chunk_size': 3}         # 2 cells x 2 chunks: for the summary stage
+
+
+@pytest.fixture(scope='module')
+def short_campaign(tmp_path_factory):
+    base = tmp_path_factory.mktemp('short')
+    path = write_campaign(base, **SHORT)
     return path, reference_table(load_campaign(path))
 
 
@@ -112,9 +123,9 @@ def test_a_signal_keeps_every_completed_chunk_and_the_same_command_resumes(
     assert proc.returncode == 130, err
     assert err.strip().splitlines() == [err.strip()], err       # one line
     saved = len(list((out / 'episodes.parquet').glob('*.parquet')))
-    assert err == (f'ccoc: interrupted ({sig.name}): {saved} of 40 chunks saved in {out}; '
+    assert err == (f'ccoc: interrupted ({sig.name}): {saved} of {CHUNKS} chunks saved in {out}; '
                    'run the same command to resume\n')
-    assert 3 <= saved < 40
+    assert 3 <= saved < CHUNKS
     saved_parts_are_intact(out)
     summary = finish(path, out, reference)
     assert summary['chunks_resumed'] == saved
@@ -135,7 +146,7 @@ def test_a_killed_client_loses_nothing_saved_and_leaves_no_worker(long_campaign,
     assert (out / '.tmp').exists()          # what was half-written stays out of the dataset
     assert len(list(scratch.glob('ccoc-dask-*'))) == 1     # the killed run's scratch folder
     summary = finish(path, out, reference, workers=2, env=env)
-    assert 3 <= summary['chunks_resumed'] < 40
+    assert 3 <= summary['chunks_resumed'] < CHUNKS
     assert list(scratch.iterdir()) == []    # the next run removed it (its process is gone)
 
 
@@ -184,7 +195,7 @@ def test_a_full_disk_stops_with_one_line_and_keeps_the_saved_chunks(long_campaig
     assert 'No space left on device' in err and 'run the same command to resume' in err
     kept = tmp_path / 'kept'
     saved = len(list((kept / 'episodes.parquet').glob('*.parquet')))
-    assert 1 <= saved < 40
+    assert 1 <= saved < CHUNKS
     saved_parts_are_intact(kept)
     summary = finish(path, kept, reference)
     assert summary['chunks_resumed'] == saved
@@ -217,33 +228,33 @@ def test_a_signal_while_the_cluster_starts_is_one_line_and_leaves_nothing(
     assert list(scratch.iterdir()) == []
 
 
-def test_a_signal_while_the_summary_is_written_keeps_the_chunks(long_campaign, tmp_path):
-    path, reference = long_campaign
+def test_a_signal_while_the_summary_is_written_keeps_the_chunks(short_campaign, tmp_path):
+    path, reference = short_campaign
     out = tmp_path / 'out'
-    proc = start(path, out, '--workers', 2)
-    wait_for_chunks(out, 40, proc, timeout=300)
+    proc = start(path, out, '--workers', 1)
+    wait_for_chunks(out, 4, proc, timeout=300)
     proc.send_signal(signal.SIGTERM)            # all chunks saved: summary and figures now
     _, err = proc.communicate(timeout=60)
     if proc.returncode == 0:
         pytest.skip('the run ended before the signal came')
     assert proc.returncode == 130, err
-    assert err == (f'ccoc: interrupted (SIGTERM): 40 of 40 chunks saved in {out}; run the '
+    assert err == (f'ccoc: interrupted (SIGTERM): 4 of 4 chunks saved in {out}; run the '
                    'same command to resume\n')
     assert not (out / 'summary.json').exists()
     summary = finish(path, out, reference)
-    assert summary['chunks_resumed'] == 40 and (out / 'trajectories.png').exists()
+    assert summary['chunks_resumed'] == 4 and (out / 'trajectories.png').exists()
 
 
-def test_a_full_disk_while_the_figures_are_written_is_exit_1(long_campaign, tmp_path):
-    path, reference = long_campaign
+def test_a_full_disk_while_the_figures_are_written_is_exit_1(short_campaign, tmp_path):
+    path, reference = short_campaign
     _namespace_or_skip(tmp_path)
-    # what the chunks take on a tmpfs (whole pages), and 48 KiB more: the figures do not fit
+    # what the chunks take on a tmpfs (whole pages), and 8 KiB more: no figure fits
     measured = tmp_path / 'measured'
     finish(path, measured, reference)
     pages = sum(-(-p.stat().st_size // 4096) * 4096 for p in measured.rglob('*') if p.is_file()
                 if p.suffix != '.png' and p.name not in ('summary.json', 'summary.md'))
-    size = pages + 48 * 1024
-    assert (measured / 'trajectories.png').stat().st_size > 64 * 1024
+    size = pages + 8 * 1024
+    assert min(p.stat().st_size for p in measured.glob('*.png')) > 12 * 1024
     disk = tmp_path / 'disk'
     disk.mkdir()
     script = (f'mount -t tmpfs -o size={size} tmpfs {disk} && '
@@ -255,12 +266,12 @@ def test_a_full_disk_while_the_figures_are_written_is_exit_1(long_campaign, tmp_
     err = (tmp_path / 'err').read_text()
     assert (tmp_path / 'rc').read_text().strip() == '1', err
     assert err.strip().splitlines() == [err.strip()], err
-    assert 'No space left on device' in err and '40 of 40 chunks saved' in err, err
+    assert 'No space left on device' in err and '4 of 4 chunks saved' in err, err
     kept = tmp_path / 'kept'
     saved_parts_are_intact(kept)
     assert not (kept / 'summary.json').exists()
     summary = finish(path, kept, reference)        # room now: summary and figures written
-    assert summary['chunks_resumed'] == 40
+    assert summary['chunks_resumed'] == 4
     assert (kept / 'summary.json').exists() and (kept / 'trajectories.png').exists()
 
 

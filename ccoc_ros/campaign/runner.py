@@ -200,8 +200,11 @@ class _Cluster:
         self.scratch = tempfile.mkdtemp(prefix=f'ccoc-dask-{os.getpid()}-')
         # The scheduler keeps its lock files in the configured temporary directory (not
         # local_directory), and always starts an HTTP server: no route, a free loopback port.
+        # The workers' statistical profiler (a stack sample every 10 ms) holds the GIL: off, a
+        # worker flies 28 episodes/s as this process does, on, 20 to 24.
         self._stack.enter_context(dask.config.set({
             'temporary-directory': self.scratch,
+            'distributed.worker.profile.enabled': False,
             'distributed.scheduler.http.routes': [],
             'distributed.worker.http.routes': []}))
         from distributed.deploy.spec import SpecCluster

@@ -146,6 +146,42 @@ class ReasonThrottle:
         return True
 
 
+def autostart(node: Any, name: str) -> None:
+    """
+    Configure and activate a lifecycle node at start-up (its ``autostart`` parameter).
+
+    While it runs ``node._starting`` is true, so the transitions leave the saying to the
+    process (one line at exit); a failed transition raises what ``on_configure`` kept in
+    ``node._failure``.
+
+    Parameters
+    ----------
+    node : LifecycleNode
+        The node, with ``_starting`` and ``_failure`` attributes.
+    name : str
+        Its short name for the message of a failure without a kept reason.
+
+    Raises
+    ------
+    CcocError
+        The kept reason of a failed ``configure``.
+    RuntimeError
+        A transition failed without one.
+
+    """
+    from rclpy.lifecycle import TransitionCallbackReturn
+    node._starting = True
+    try:
+        for transition, trigger in (('configure', node.trigger_configure),
+                                    ('activate', node.trigger_activate)):
+            if trigger() != TransitionCallbackReturn.SUCCESS:
+                failure = node._failure
+                raise failure if failure is not None else RuntimeError(
+                    f'{name}: the {transition} transition failed')
+    finally:
+        node._starting = False
+
+
 def guard_change_state(node: Node) -> None:
     """
     Answer a transition the current state does not have with ``success: false``.

@@ -53,8 +53,8 @@ from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.scenario_file import load_scenario
 from ccoc_ros.ros import topics
 from ccoc_ros.ros.common import (
-    check_hill_frame, declare, from_stamp, guard_change_state, Param, ReasonThrottle, run,
-    to_stamp)
+    autostart, check_hill_frame, declare, from_stamp, guard_change_state, Param, ReasonThrottle,
+    run, to_stamp)
 from ccoc_ros.solvers.result import Allocation
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
@@ -166,22 +166,10 @@ class PlannerNode(LifecycleNode):
         self.diag_pub = topics.create_publisher(self, topics.DIAGNOSTICS)
         self.reset_srv = topics.create_service(self, topics.RESET, self._on_reset)
         if self.values['autostart']:
-            self._autostart()
+            autostart(self, 'planner')
         else:
             self.get_logger().info('planner unconfigured (autostart false): configure and '
                                    'activate it through its lifecycle services')
-
-    def _autostart(self) -> None:
-        self._starting = True
-        try:
-            for name, trigger in (('configure', self.trigger_configure),
-                                  ('activate', self.trigger_activate)):
-                if trigger() != TransitionCallbackReturn.SUCCESS:
-                    failure = self._failure
-                    raise failure if failure is not None else RuntimeError(
-                        f'planner: the {name} transition failed')
-        finally:
-            self._starting = False
 
     def _forget(self) -> None:
         """Reset the counters and the episode (a freshly configured planner)."""

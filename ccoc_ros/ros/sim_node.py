@@ -64,8 +64,8 @@ from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.scenario_file import load_scenario, resolve_scenario_path
 from ccoc_ros.ros import topics
 from ccoc_ros.ros.common import (
-    check_hill_frame, declare, from_stamp, guard_change_state, Param, ReasonThrottle, run,
-    to_stamp)
+    autostart, check_hill_frame, declare, from_stamp, guard_change_state, Param, ReasonThrottle,
+    run, to_stamp)
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
@@ -179,23 +179,11 @@ class SimNode(LifecycleNode):
         self.received: dict[str, int] = {}
         self._forget()
         if self.values['autostart']:
-            self._autostart()
+            autostart(self, 'sim')
         else:
             self.get_logger().info('sim unconfigured (autostart false): configure and '
                                    'activate it through its lifecycle services')
             self._publish_diagnostics()
-
-    def _autostart(self) -> None:
-        self._starting = True
-        try:
-            for name, trigger in (('configure', self.trigger_configure),
-                                  ('activate', self.trigger_activate)):
-                if trigger() != TransitionCallbackReturn.SUCCESS:
-                    failure = self._failure
-                    raise failure if failure is not None else RuntimeError(
-                        f'sim: the {name} transition failed')
-        finally:
-            self._starting = False
 
     def _forget(self) -> None:
         """Start the flight afresh: no episode flown, nothing waited for."""
@@ -408,11 +396,7 @@ class SimNode(LifecycleNode):
         TransitionCallbackReturn
 
         """
-        self._finalise()
-        self._release()
-        self.lifecycle = 'unconfigured'
-        self._publish_diagnostics()
-        return TransitionCallbackReturn.SUCCESS
+        return self._wind_up('unconfigured')
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         """
@@ -428,11 +412,16 @@ class SimNode(LifecycleNode):
         TransitionCallbackReturn
 
         """
+        result = self._wind_up('finalized')
+        self._finalized_at = time.monotonic()      # the grace period starts once it is done
+        return result
+
+    def _wind_up(self, lifecycle: str) -> TransitionCallbackReturn:
+        """Finalise the log and the result file, release what configure made, report."""
         self._finalise()
         self._release()
-        self.lifecycle = 'finalized'
+        self.lifecycle = lifecycle
         self._publish_diagnostics()
-        self._finalized_at = time.monotonic()
         return TransitionCallbackReturn.SUCCESS
 
     def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:

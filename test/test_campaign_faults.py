@@ -177,23 +177,32 @@ def _namespace_or_skip(tmp_path):
         pytest.skip(f'cannot mount a tmpfs in a mount namespace here: {probe.stderr.strip()}')
 
 
-def test_a_full_disk_stops_with_one_line_and_keeps_the_saved_chunks(long_campaign, tmp_path):
-    path, reference = long_campaign
-    _namespace_or_skip(tmp_path)
+def on_tmpfs(path, size, tmp_path):
+    """
+    Run the campaign once with ``--out`` on a tmpfs of ``size`` in a private mount namespace.
+
+    Return its exit status (text), its stderr and a copy of what it left, ``tmp_path/kept``.
+    """
     disk = tmp_path / 'disk'
     disk.mkdir()
-    # ~10 chunk parts fit (a part is ~8 KiB, its timings ~5 KiB): the disk fills mid-campaign.
-    script = (f'mount -t tmpfs -o size=160k tmpfs {disk} && '
+    script = (f'mount -t tmpfs -o size={size} tmpfs {disk} && '
               f'{sys.executable} -m ccoc_ros.tools.cli campaign {path} --out {disk}/out '
               f'--quiet --workers 1 2> {tmp_path}/err; echo $? > {tmp_path}/rc; '
               f'cp -r {disk}/out {tmp_path}/kept; umount {disk}')
     subprocess.run(['unshare', '-m', '--propagation', 'private', 'sh', '-c', script],
                    check=True, timeout=300)
-    err = (tmp_path / 'err').read_text()
-    assert (tmp_path / 'rc').read_text().strip() == '1', err
+    return ((tmp_path / 'rc').read_text().strip(), (tmp_path / 'err').read_text(),
+            tmp_path / 'kept')
+
+
+def test_a_full_disk_stops_with_one_line_and_keeps_the_saved_chunks(long_campaign, tmp_path):
+    path, reference = long_campaign
+    _namespace_or_skip(tmp_path)
+    # ~10 chunk parts fit (a part is ~8 KiB, its timings ~5 KiB): the disk fills mid-campaign.
+    rc, err, kept = on_tmpfs(path, '160k', tmp_path)
+    assert rc == '1', err
     assert err.strip().splitlines() == [err.strip()], err
     assert 'No space left on device' in err and 'run the same command to resume' in err
-    kept = tmp_path / 'kept'
     saved = len(list((kept / 'episodes.parquet').glob('*.parquet')))
     assert 1 <= saved < CHUNKS
     saved_parts_are_intact(kept)
@@ -255,19 +264,10 @@ def test_a_full_disk_while_the_figures_are_written_is_exit_1(short_campaign, tmp
                 if p.suffix != '.png' and p.name not in ('summary.json', 'summary.md'))
     size = pages + 8 * 1024
     assert min(p.stat().st_size for p in measured.glob('*.png')) > 12 * 1024
-    disk = tmp_path / 'disk'
-    disk.mkdir()
-    script = (f'mount -t tmpfs -o size={size} tmpfs {disk} && '
-              f'{sys.executable} -m ccoc_ros.tools.cli campaign {path} --out {disk}/out '
-              f'--quiet --workers 1 2> {tmp_path}/err; echo $? > {tmp_path}/rc; '
-              f'cp -r {disk}/out {tmp_path}/kept; umount {disk}')
-    subprocess.run(['unshare', '-m', '--propagation', 'private', 'sh', '-c', script],
-                   check=True, timeout=300)
-    err = (tmp_path / 'err').read_text()
-    assert (tmp_path / 'rc').read_text().strip() == '1', err
+    rc, err, kept = on_tmpfs(path, size, tmp_path)
+    assert rc == '1', err
     assert err.strip().splitlines() == [err.strip()], err
     assert 'No space left on device' in err and '4 of 4 chunks saved' in err, err
-    kept = tmp_path / 'kept'
     saved_parts_are_intact(kept)
     assert not (kept / 'summary.json').exists()
     summary = finish(path, kept, reference)        # room now: summary and figures written

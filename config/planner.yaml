@@ -5,12 +5,14 @@ planner:
   ros__parameters:
     use_sim_time: true           # follow the simulator's /clock (states are stamped in sim time)
     scenario: paper_gamma        # YAML path or shipped name (structural: fixed while running)
-    method: vp                   # vp | cantelli | gaussian
+    method: vp                   # vp | cantelli | gaussian | sampled (certified by fresh draws)
     allocation: joint            # joint (KKT point) | improved | paper | refined
     alpha: 0.0                   # 0: the scenario's (0.15)
     risk_mode: carry             # carry: subtract risk spent on flown steps | fresh: full alpha
     max_iterations: 0            # 0: the scenario's
     solve_time_limit: 0.0        # s per solve; 0: none
+    confidence: 0.999999         # sampled: confidence 1 - beta of each plan's certificate
+    samples: 20000               # sampled: fresh draws of B(k) that check each plan
     max_state_age: 90.0          # s of the node clock; 0: accept any age
     max_position: 0.0            # m from the chief; 0: 10 x the initial distance + 1000 m
     max_speed: 0.0               # m/s; 0: 10 x (initial speed + what the inputs can add) + 1 m/s

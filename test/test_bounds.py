@@ -35,7 +35,7 @@ def test_registry_names_every_bound_module_once():
 
 @pytest.mark.parametrize('bound', ALL, ids=names())
 def test_inverse_and_slopes_are_consistent(bound):
-    top = [6.0, 8.0] if bound is GAUSSIAN else [10.0, 100.0]  # sf(100) underflows
+    top = [6.0, 8.0] if isinstance(bound, type(GAUSSIAN)) else [10.0, 100.0]  # sf(100) underflows
     lam = np.array([bound.lam_min + 0.01, 1.5, 2.0, 4.765, *top])
     np.testing.assert_allclose(bound.lam_for_risk(bound.risk(lam)), lam, rtol=1e-9)
     h = 1e-6

@@ -63,7 +63,7 @@ def test_solve_other_methods(method, allocation):
     (['solve', 'no_such_file.yaml'], "no scenario file 'no_such_file.yaml'"),
     (['solve', 'paper_gamma', '--method', 'magic'], 'invalid choice'),
     (['solve', 'paper_gamma', '--mc', '0'], 'expected a positive integer'),
-    (['solve', 'paper_gamma', '--alpha', 'nan'], 'expected a finite number'),
+    (['solve', 'paper_gamma', '--alpha', 'nan'], 'expected a number in (0, 1)'),
     (['bench', '--repeats', 'x'], 'expected a positive integer'),
     (['closed-loop', 'paper_gamma', '--dispersion', 'uniform'], '--spread: --dispersion uniform '
      'needs --spread with 6 values'),

@@ -85,7 +85,7 @@ def test_joining_mid_episode_marks_the_history_lost(gamma):
 
 
 @pytest.mark.parametrize('kwargs,match', [
-    ({'method': 'scenario'}, 'planner runs vp'), ({'allocation': 'x'}, 'allocation'),
+    ({'method': 'scenario'}, 'not accepted here'), ({'allocation': 'x'}, 'allocation'),
     ({'risk_mode': 'maybe'}, 'risk mode'), ({'max_iterations': 0}, 'max_iterations'),
     ({'time_limit': -1.0}, 'time_limit')])
 def test_bad_config(kwargs, match):

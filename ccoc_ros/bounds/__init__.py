@@ -17,7 +17,8 @@ One-sided tail bounds behind one small protocol, and the registry that names the
 
 Owns the bounds that turn an individual chance constraint into ``E + lam * std <= h``: the
 protocol :class:`~ccoc_ros.bounds.base.TailBound` and one module per bound (:mod:`.vp`,
-:mod:`.cantelli`, :mod:`.gaussian`), each defining ``BOUND``. The plain dict :data:`REGISTRY`
+:mod:`.cantelli`, :mod:`.gaussian`, and :mod:`.sampled`, whose plans are certified by
+samples instead), each defining ``BOUND``. The plain dict :data:`REGISTRY`
 maps a bound's name (the ``method`` and scenario ``bound`` users write) to its module, which is
 imported on first use; a new bound is one new module plus one line here, and every layer above
 (scenario files, ``solve``, the planner, ``ccoc solve --method``, the planner node's ``method``
@@ -37,9 +38,10 @@ REGISTRY: dict[str, str] = {
     'vp': 'ccoc_ros.bounds.vp',
     'cantelli': 'ccoc_ros.bounds.cantelli',
     'gaussian': 'ccoc_ros.bounds.gaussian',
+    'sampled': 'ccoc_ros.bounds.sampled',
 }
 
-__all__ = ['REGISTRY', 'TailBound', 'get_bound', 'names', 'parse_bound']
+__all__ = ['REGISTRY', 'TailBound', 'get_bound', 'names', 'parse_bound', 'tail_names']
 
 
 def names() -> tuple[str, ...]:
@@ -72,7 +74,8 @@ def get_bound(name: str) -> TailBound:
     return bound
 
 
-def parse_bound(value: str | TailBound, field: str = 'bound') -> TailBound:
+def parse_bound(value: str | TailBound, field: str = 'bound', *,
+                tail_only: bool = False) -> TailBound:
     """
     Turn a name into its registered bound, naming the accepted values on error.
 
@@ -82,6 +85,8 @@ def parse_bound(value: str | TailBound, field: str = 'bound') -> TailBound:
         A registered name (case-insensitive) or a bound.
     field : str
         Name of the field reported in the error.
+    tail_only : bool
+        Refuse a bound that certifies by samples (where a tail formula must certify).
 
     Returns
     -------
@@ -90,12 +95,24 @@ def parse_bound(value: str | TailBound, field: str = 'bound') -> TailBound:
     Raises
     ------
     BoundError
-        If the name is not registered.
+        If the name is not registered (or certifies by samples, with ``tail_only``).
 
     """
     if isinstance(value, TailBound):
-        return value
-    key = str(value).lower()
-    if key not in REGISTRY:
-        raise BoundError(field, f'unknown bound {value!r}; expected one of {", ".join(REGISTRY)}')
-    return get_bound(key)
+        bound = value
+    else:
+        key = str(value).lower()
+        accepted = [n for n in REGISTRY if not (tail_only and get_bound(n).sample_certified)]
+        if key not in REGISTRY:
+            raise BoundError(field, f'unknown bound {value!r}; expected one of '
+                             f'{", ".join(accepted)}')
+        bound = get_bound(key)
+    if tail_only and bound.sample_certified:
+        raise BoundError(field, f'{bound.name} certifies plans by samples, not by a tail '
+                         f'formula; expected one of {", ".join(tail_names())}')
+    return bound
+
+
+def tail_names() -> tuple[str, ...]:
+    """Names of the bounds that certify by their tail formula (all but the sampled one)."""
+    return tuple(n for n in REGISTRY if not get_bound(n).sample_certified)

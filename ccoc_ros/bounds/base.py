@@ -50,6 +50,9 @@ class TailBound(abc.ABC):
         the improved lambda-step starts its Newton search from it. None: no such tail.
     convex_start : float
         Where the convex branch of the slope magnitude ``-r'`` starts (its peak).
+    sample_certified : bool
+        True for a surrogate whose plans are certified by samples, not by ``r`` (the
+        ``sampled`` method): its risk is never a certificate.
 
     """
 
@@ -58,6 +61,7 @@ class TailBound(abc.ABC):
     gaussian_only: ClassVar[bool] = False
     tail: ClassVar[tuple[float, float] | None] = None
     convex_start: ClassVar[float] = 0.0
+    sample_certified: ClassVar[bool] = False
 
     @property
     def value(self) -> str:

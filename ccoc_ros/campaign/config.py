@@ -29,8 +29,10 @@ A campaign file is YAML read by the package's one safe reader
     sweep: {alpha: [0.05, 0.1, 0.15]}    # optional grid of cells
 
 The sweep is the Cartesian product of its lists, in the order written (the last key varies
-fastest); its keys are the planner's settings (``method``, ``allocation``, ``alpha``,
-``risk_mode``, ``max_iterations``) and ``dispersion_scale``, a factor on the dispersion's widths.
+fastest); its keys are the planner's settings (those of
+:class:`~ccoc_ros.closed_loop.settings.PlannerConfig` a campaign may set: ``method``,
+``allocation``, ``alpha``, ``risk_mode``, ``max_iterations``, ``confidence``, ``samples``) and
+``dispersion_scale``, a factor on the dispersion's widths.
 Every cell flies the same episodes: episode ``e`` of every cell draws from the same random
 streams (common random numbers), so cells differ by their settings only.
 """
@@ -47,7 +49,8 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ccoc_ros.closed_loop.dispersion import Dispersion
-from ccoc_ros.closed_loop.planner import check_config, PlannerConfig, StateEnvelope
+from ccoc_ros.closed_loop.planner import check_config, StateEnvelope
+from ccoc_ros.closed_loop.settings import PlannerConfig, settings_of
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.scenario_file import config_dir, load_scenario, resolve_scenario_path
@@ -57,7 +60,16 @@ import numpy as np
 #: Keys of a campaign file.
 KEYS = ('scenario', 'episodes', 'seed', 'chunk_size', 'dispersion', 'planner', 'sweep')
 #: Planner settings a campaign may set (``planner:``) or sweep.
-PLANNER_KEYS = ('method', 'allocation', 'alpha', 'risk_mode', 'max_iterations')
+
+
+def campaign_settings(settings_type: Any = PlannerConfig) -> dict[str, Any]:
+    """Return the settings a campaign may set or sweep (those not of the wall clock)."""
+    return {s.name: s for s in settings_of(settings_type) if s.campaign}
+
+
+#: Derived from the settings table (:mod:`ccoc_ros.closed_loop.settings`).
+_SETTINGS = campaign_settings()
+PLANNER_KEYS = tuple(_SETTINGS)
 #: Keys of ``sweep:``.
 SWEEP_KEYS = PLANNER_KEYS + ('dispersion_scale',)
 #: Largest number of episodes (all cells together) and of cells a campaign may ask for.
@@ -183,7 +195,9 @@ class Campaign:
                 'alpha': check_config(self.scenario, cfg), 'risk_mode': cfg.risk_mode.value,
                 'max_iterations': (self.scenario.acs.max_iterations
                                    if cfg.max_iterations is None else int(cfg.max_iterations)),
-                'time_limit': cfg.time_limit, 'dispersion': disp}
+                'time_limit': cfg.time_limit, 'dispersion': disp,
+                **({'confidence': cfg.confidence, 'samples': cfg.samples}
+                   if cfg.method.value == 'sampled' else {})}
         return {'scenario': self.scenario.name, 'scenario_sha256': self.scenario_digest(),
                 'episodes': self.episodes, 'seed': self.seed, 'chunk_size': self.chunk_size,
                 'cells': cells}
@@ -295,11 +309,10 @@ def _check_scales(scales: tuple[Any, ...], dispersion: Dispersion, scenario: Sce
 
 def _canonical(key: str, value: Any) -> Any:
     """Return a validated setting as parsed: a float, an int, or an option's lower-case name."""
-    if key in ('alpha', 'dispersion_scale'):
+    if key == 'dispersion_scale':
         return float(value)
-    if key == 'max_iterations':
-        return int(value)
-    return getattr(getattr(PlannerConfig(**{key: value}), key), 'value')
+    spec = _SETTINGS[key]
+    return spec.canonical(spec.parse(value))
 
 
 def _setting(key: str, value: Any, where: str) -> Any:
@@ -308,29 +321,50 @@ def _setting(key: str, value: Any, where: str) -> Any:
 
     Returns the value to use: numbers as written, option names in their canonical spelling.
     """
-    if key == 'alpha':
-        finite_number(value, where, low=0.0, strict_low=True, high=1.0)
-        return value
     if key == 'dispersion_scale':
         finite_number(value, where, low=0.0)
         return value
-    if key == 'max_iterations':
-        return integer(value, where, low=1)
-    if not isinstance(value, str):
+    spec = _SETTINGS[key]
+    if spec.is_option and not isinstance(value, str):
         raise ConfigError(where, f'expected a name, got {_kind(value)}')
-    try:
-        return _canonical(key, value)
-    except ConfigError as exc:
-        raise ConfigError(where, exc.detail) from None
+    parsed = spec.parse(value, where)
+    return spec.canonical(parsed) if spec.is_option else value
 
 
-def _planner(base: Mapping[str, Any], where: str) -> PlannerConfig:
+def planner_config(base: Mapping[str, Any], where: str, settings_type: Any = PlannerConfig) -> Any:
+    """
+    Build the planner settings of a campaign's ``planner:`` mapping, checking every key.
+
+    Parameters
+    ----------
+    base : mapping
+        Setting name -> value as written (a null optional setting: the scenario's).
+    where : str
+        Dotted field named in errors.
+    settings_type : type
+        The settings dataclass.
+
+    Returns
+    -------
+    PlannerConfig (or ``settings_type``)
+
+    """
+    specs = campaign_settings(settings_type)
     values: dict[str, Any] = {}
-    for key, value in base.items():        # a null alpha or max_iterations: the scenario's
-        values[key] = (None if value is None and key in ('alpha', 'max_iterations')
-                       else _setting(key, value, f'{where}.{key}'))
+    for key, value in base.items():
+        if key not in specs:
+            raise ConfigError(f'{where}.{key}', f'unknown key; expected one of '
+                              f'{", ".join(specs)}')
+        spec = specs[key]
+        if value is None and spec.optional:
+            values[key] = None
+            continue
+        if spec.is_option and not isinstance(value, str):
+            raise ConfigError(f'{where}.{key}', f'expected a name, got {_kind(value)}')
+        parsed = spec.parse(value, f'{where}.{key}')
+        values[key] = spec.canonical(parsed) if spec.is_option else value
     try:
-        return PlannerConfig(**values)
+        return settings_type(**values)
     except ConfigError as exc:
         raise ConfigError(f'{where}.{exc.field}', exc.detail) from None
 
@@ -375,7 +409,7 @@ def _cells(scenario: Scenario, planner: Mapping[str, Any], sweep: dict[str, tupl
         where = (f'campaign.sweep[{", ".join(f"{k}={v}" for k, v in settings.items())}]'
                  if settings else 'campaign.planner')
         merged = {**planner, **{k: v for k, v in settings.items() if k in PLANNER_KEYS}}
-        config = _planner(merged, where)
+        config = planner_config(merged, where)
         try:
             check_config(scenario, config)
         except ConfigError as exc:
@@ -492,7 +526,7 @@ def parse_campaign(cfg: Any, *, name: str = 'campaign', base_dir: Path | None = 
     chunk = integer(cfg.get('chunk_size', DEFAULT_CHUNK_SIZE), 'campaign.chunk_size', low=1)
     planner_cfg = _optional_mapping(cfg, 'planner', PLANNER_KEYS)
     planner = {} if planner_cfg is None else dict(planner_cfg)
-    _planner(planner, 'campaign.planner')
+    planner_config(planner, 'campaign.planner')
     sweep = _sweep(_optional_mapping(cfg, 'sweep', SWEEP_KEYS))
     source = cfg['scenario']
     if not isinstance(source, str) or not source:

@@ -25,6 +25,7 @@ and the plan made at step ``k`` gets ``alpha - sum_{s <= k} r_s`` for steps ``k+
 risks given to the steps actually flown then add up to at most ``alpha`` over the closed loop,
 which is the budget of the joint constraint (Boole's inequality across the re-plans).
 ``RiskMode.FRESH`` gives every re-plan the full ``alpha`` (the per-plan guarantee only).
+The settings (:class:`PlannerConfig`, :class:`RiskMode`) are declared in :mod:`.settings`.
 
 :class:`StateEnvelope` tells plausible states from broken inputs (a position of ``1e300`` m) so
 that a caller can refuse them before they reach the solver.
@@ -36,25 +37,16 @@ from dataclasses import dataclass
 import enum
 import math
 import time
+from typing import Any
 
-from ccoc_ros.bounds import names as bound_names, parse_bound
+from ccoc_ros.bounds import parse_bound
+from ccoc_ros.closed_loop.settings import PlannerConfig, RiskMode
 from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.model.problem import InputSetKind, Scenario
 from ccoc_ros.solvers.compiled import compile_problem, CompiledProblem
-from ccoc_ros.solvers.result import (
-    Allocation, Method, parse_allocation, parse_method, Solution)
+from ccoc_ros.solvers.result import Solution
 from ccoc_ros.validation import finite_number, integer
 import numpy as np
-
-
-class RiskMode(enum.Enum):
-    """How the joint risk budget is shared across re-plans."""
-
-    CARRY = 'carry'
-    """Subtract the risk earlier plans gave to the steps already flown (joint guarantee)."""
-
-    FRESH = 'fresh'
-    """Give every re-plan the full alpha (per-plan guarantee only)."""
 
 
 class Fallback(enum.Enum):
@@ -68,54 +60,6 @@ class Fallback(enum.Enum):
 
     ZERO = 'zero'
     """No certified plan was ever available: coast (zero input)."""
-
-
-@dataclass(frozen=True)
-class PlannerConfig:
-    """
-    Planner settings (validated).
-
-    Parameters
-    ----------
-    method : Method or str
-        ``vp`` (default), ``cantelli`` or ``gaussian``.
-    allocation : Allocation or str
-        Lambda-step (default ``improved``).
-    alpha : float, optional
-        Joint violation level (default: the scenario's).
-    risk_mode : RiskMode or str
-        ``carry`` (default) or ``fresh``.
-    max_iterations : int, optional
-        ACS iteration limit (default: the scenario's).
-    time_limit : float, optional
-        ACS wall-time budget per solve, s (default: none).
-
-    """
-
-    method: Method = Method('vp')
-    allocation: Allocation = Allocation.JOINT
-    alpha: float | None = None
-    risk_mode: RiskMode = RiskMode.CARRY
-    max_iterations: int | None = None
-    time_limit: float | None = None
-
-    def __post_init__(self) -> None:
-        method = parse_method(self.method)
-        if method.value not in bound_names():
-            raise ConfigError('method', f'the planner runs {", ".join(bound_names())}, not '
-                              f'{method.value}')
-        object.__setattr__(self, 'method', method)
-        object.__setattr__(self, 'allocation', parse_allocation(self.allocation))
-        try:
-            object.__setattr__(self, 'risk_mode', RiskMode(getattr(self.risk_mode, 'value',
-                                                                   self.risk_mode)))
-        except ValueError:
-            raise ConfigError('risk_mode', f'unknown risk mode {self.risk_mode!r}; expected carry '
-                              'or fresh') from None
-        if self.max_iterations is not None:
-            integer(self.max_iterations, 'max_iterations', low=1)
-        if self.time_limit is not None:
-            finite_number(self.time_limit, 'time_limit', low=0.0, strict_low=True)
 
 
 def check_config(scenario: Scenario, config: PlannerConfig,
@@ -335,12 +279,16 @@ class RecedingHorizonPlanner:
     config : PlannerConfig
     precompile : bool
         Compile the U-step of every remaining horizon now (start-up), not on the first state.
+    draws : ndarray, shape (S, N, p), optional
+        Recorded multipliers of the whole horizon for the ``sampled`` method (default: draws
+        of the scenario's model); the plan at step ``k`` uses their steps ``k ..``.
 
     """
 
     def __init__(self, scenario: Scenario, config: PlannerConfig | None = None, *,
-                 precompile: bool = True) -> None:
+                 precompile: bool = True, draws: np.ndarray | None = None) -> None:
         self.scenario = scenario
+        self.draws = None if draws is None else np.asarray(draws, dtype=float)
         self.config = config or PlannerConfig()
         self.alpha = scenario.alpha if self.config.alpha is None else float(self.config.alpha)
         self._check(self.config, self.alpha)
@@ -387,18 +335,24 @@ class RecedingHorizonPlanner:
         discarded and the episode state is left untouched.
         """
         x = self.scenario.x0
-        first = self._problem(0).solve(method=self.config.method,
-                                       allocation=self.config.allocation, alpha=self.alpha)
+        first = self._problem(0).solve(**self._options(0), alpha=self.alpha)
         path = (self.scenario.mean_trajectory(first.inputs)
                 if first.ok and first.inputs is not None
                 else np.repeat(x[None], self.horizon + 1, axis=0))
         for k in range(1, self.horizon):
             problem = self._problem(k)
             try:
-                problem.solve(method=self.config.method, allocation=self.config.allocation,
-                              x0=path[k], alpha=self.alpha)
+                problem.solve(**self._options(k), x0=path[k], alpha=self.alpha)
             except CcocError:
                 pass
+
+    def _options(self, k: int) -> dict[str, Any]:
+        """Solve options of the settings for the plan made at step ``k``."""
+        cfg = self.config
+        return {'method': cfg.method, 'allocation': cfg.allocation,
+                'confidence': cfg.confidence, 'samples': cfg.samples,
+                'draws': None if self.draws is None else self.draws[:, k:],
+                'split_first': cfg.risk_mode is RiskMode.CARRY}
 
     @property
     def horizon(self) -> int:
@@ -481,9 +435,8 @@ class RecedingHorizonPlanner:
             if budget <= 0.0:
                 raise ConfigError('alpha', f'risk budget exhausted ({budget:.3g} left)')
             sol = self._problem(k).solve(
-                method=self.config.method, allocation=self.config.allocation, x0=x,
-                alpha=budget, max_iterations=self.config.max_iterations,
-                time_limit=self.config.time_limit)
+                **self._options(k), x0=x, alpha=budget,
+                max_iterations=self.config.max_iterations, time_limit=self.config.time_limit)
             reason = sol.reason
         except CcocError as exc:   # e.g. a budget the bound cannot certify
             reason = str(exc)

@@ -248,7 +248,7 @@ class ClosedLoopResult:
 
 
 def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
-                config=None, dispersion=None) -> ClosedLoopResult:
+                config=None, dispersion=None, draws=None) -> ClosedLoopResult:
     """
     Fly the scenario many times with the receding-horizon planner and sampled ``B(k)``.
 
@@ -270,6 +270,8 @@ def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
     dispersion : Dispersion, optional
         Offsets of the initial state, episode ``e`` drawing from its own stream of ``seed``
         (default: every episode starts at the scenario's ``x0``).
+    draws : ndarray, shape (S, N, p), optional
+        Recorded multipliers for the ``sampled`` method (default: the model's).
 
     Returns
     -------
@@ -285,7 +287,7 @@ def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
     seed = integer(seed, 'seed', low=0)
     if dispersion is not None:
         dispersion.check(scenario.n)
-    planner = RecedingHorizonPlanner(scenario, config)
+    planner = RecedingHorizonPlanner(scenario, config, draws=draws)
     sim = Simulator(scenario, seed)
     records = [fly_episode(planner, sim, seed=seed, episode=e, dispersion=dispersion)
                for e in range(episodes)]

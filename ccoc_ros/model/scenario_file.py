@@ -524,7 +524,7 @@ def _build(cfg: Mapping[str, Any], limits: Limits) -> Scenario:
         _keys(pn, {'covariance'}, 'process_noise')
         noise = _per_step(pn.get('covariance'), 'process_noise.covariance', (n, n), horizon)
         check_covariance(noise, 'process_noise.covariance')
-    bound = parse_bound(_name(cfg.get('bound', 'vp'), 'bound'))
+    bound = parse_bound(_name(cfg.get('bound', 'vp'), 'bound'), tail_only=True)
     alpha = finite_number(cfg.get('alpha', 0.15), 'alpha', low=0.0, strict_low=True, high=1.0)
     try:
         cost = Cost(_name(cfg.get('cost', 'quadratic'), 'cost'))

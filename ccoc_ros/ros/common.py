@@ -89,6 +89,64 @@ class Param:
         return desc
 
 
+def setting_params(settings_type: Any) -> list[Param]:
+    """
+    Declare the settings of a settings dataclass as ROS parameters (one table, no copies).
+
+    Options become strings, numbers keep their type and range; an optional setting (None: the
+    scenario's) is 0 as a parameter, so its range starts at 0. A setting that may not change
+    at run time is read-only.
+
+    Parameters
+    ----------
+    settings_type : type
+        :class:`~ccoc_ros.closed_loop.settings.PlannerConfig` or a subclass.
+
+    Returns
+    -------
+    list of Param
+
+    """
+    from ccoc_ros.closed_loop.settings import settings_of
+    params = []
+    for s in settings_of(settings_type):
+        default = s.canonical(s.default)
+        if default is None:
+            default = 0 if s.kind is int else 0.0
+        elif s.kind is float:
+            default = float(default)
+        low, high = (None, None) if s.is_option else (s.low, s.high)
+        if s.optional and low is not None:
+            low = min(low, 0)
+        doc = s.describe() + ('; 0 for unset' if s.optional else '')
+        params.append(Param(s.parameter, default, doc, low, high, read_only=not s.runtime))
+    return params
+
+
+def config_from_params(settings_type: Any, values: dict[str, Any]) -> Any:
+    """
+    Build the settings from parameter values (0 of an optional setting: unset).
+
+    Parameters
+    ----------
+    settings_type : type
+        The settings dataclass.
+    values : dict
+        Parameter name -> value.
+
+    Returns
+    -------
+    PlannerConfig (or ``settings_type``)
+
+    """
+    from ccoc_ros.closed_loop.settings import settings_of
+    kwargs = {}
+    for s in settings_of(settings_type):
+        value = values[s.parameter]
+        kwargs[s.name] = None if s.optional and value == 0 else value
+    return settings_type(**kwargs)
+
+
 class ReasonThrottle:
     """
     Warn at most once every ``period`` seconds *for each reason*, counting what it held back.

@@ -45,7 +45,6 @@ import sys
 import time
 from typing import Any, TextIO
 
-from ccoc_ros.bounds import names as bound_names
 from ccoc_ros.closed_loop.planner import (
     PlannerConfig, PlanStep, RecedingHorizonPlanner, StateEnvelope)
 from ccoc_ros.errors import CcocError, ConfigError
@@ -53,9 +52,8 @@ from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.scenario_file import load_scenario
 from ccoc_ros.ros import topics
 from ccoc_ros.ros.common import (
-    autostart, check_hill_frame, declare, from_stamp, guard_change_state, Param, ReasonThrottle,
-    run, to_stamp)
-from ccoc_ros.solvers.result import Allocation
+    autostart, check_hill_frame, config_from_params, declare, from_stamp, guard_change_state,
+    Param, ReasonThrottle, run, setting_params, to_stamp)
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
@@ -68,13 +66,7 @@ from visualization_msgs.msg import MarkerArray
 PARAMS = [
     Param('scenario', 'paper_gamma', 'Scenario YAML path or shipped name (structural)',
           read_only=True),
-    Param('method', 'vp', 'Tail bound: ' + ', '.join(bound_names())),
-    Param('allocation', 'joint', 'Risk allocation: ' + ', '.join(a.value for a in Allocation)),
-    Param('alpha', 0.0, "Joint violation level; 0 uses the scenario's", 0.0, 1.0),
-    Param('risk_mode', 'carry', 'carry: subtract the risk of flown steps; fresh: full alpha '
-          'at every re-plan'),
-    Param('max_iterations', 0, "ACS iteration limit; 0 uses the scenario's", 0, 10000),
-    Param('solve_time_limit', 0.0, 'ACS wall-time budget per solve, s; 0 for none', 0.0, 60.0),
+    *setting_params(PlannerConfig),
     Param('max_state_age', 90.0, 'Reject states older than this on the node clock, s; 0 off',
           0.0, 1e6),
     Param('max_position', 0.0, 'Reject states farther than this from the chief, m; 0: '
@@ -90,8 +82,7 @@ PARAMS = [
           'until told through the lifecycle services (change_state)', read_only=True),
     *topics.retired_parameters(topics.PLANNER),
 ]
-_CONFIG_PARAMS = ('method', 'allocation', 'alpha', 'risk_mode', 'max_iterations',
-                  'solve_time_limit')
+_CONFIG_PARAMS = tuple(p.name for p in setting_params(PlannerConfig))
 # Checks of the input that can change at run time.
 _CHECK_PARAMS = ('max_state_age', 'max_position', 'max_speed')
 # After shutdown, keep spinning this long (s) so that the change_state client gets its answer.
@@ -99,10 +90,8 @@ _FINALIZED_GRACE_S = 0.5
 
 
 def _config(values: dict) -> PlannerConfig:
-    return PlannerConfig(method=values['method'], allocation=values['allocation'],
-                         alpha=values['alpha'] or None, risk_mode=values['risk_mode'],
-                         max_iterations=values['max_iterations'] or None,
-                         time_limit=values['solve_time_limit'] or None)
+    config: PlannerConfig = config_from_params(PlannerConfig, values)
+    return config
 
 
 def _envelope(scenario, values: dict) -> StateEnvelope:
@@ -558,6 +547,10 @@ class PlannerNode(LifecycleNode):
             'iterations': '' if sol is None else str(sol.iterations),
             'least_risk': '' if sol is None or not np.isfinite(sol.least_risk)
             else f'{sol.least_risk:.6g}',
+            'certificate': '' if sol is None else sol.certificate_name or '',
+            'risk_bound': '' if sol is None or not sol.ok else f'{sol.risk_bound:.6g}',
+            **{key: '' if sol is None or key not in sol.extra else f'{sol.extra[key]:.10g}'
+               for key in ('confidence', 'samples', 'violations')},
             'solve_time_ms': '' if step is None else f'{step.solve_time_s * 1e3:.3f}',
             'risk_spent': '' if planner is None else f'{planner.risk_spent:.6g}',
             'risk_remaining': '' if planner is None

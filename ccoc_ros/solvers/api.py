@@ -34,7 +34,9 @@ import numpy as np
 def solve(scenario: Scenario | str | os.PathLike[str] | Mapping[str, Any], *,
           method: str | Method = 'vp', allocation: str | Allocation = Allocation.JOINT,
           x0: np.ndarray | None = None, alpha: float | None = None, seed: int | None = 0,
-          max_iterations: int | None = None, time_limit: float | None = None) -> Solution:
+          max_iterations: int | None = None, time_limit: float | None = None,
+          confidence: float = 1.0 - 1e-6, samples: int = 20_000,
+          draws: np.ndarray | None = None) -> Solution:
     """
     Solve the chance-constrained problem of a scenario.
 
@@ -43,8 +45,9 @@ def solve(scenario: Scenario | str | os.PathLike[str] | Mapping[str, Any], *,
     scenario : Scenario, path, shipped name or mapping
         The problem.
     method : str or Method
-        A registered tail bound (``vp``: the paper's VP-ACS, ``cantelli``, ``gaussian``),
-        ``scenario`` or ``uniform`` (one SOCP, risk spread evenly, the scenario's bound).
+        A registered bound (``vp``: the paper's VP-ACS, ``cantelli``, ``gaussian``,
+        ``sampled``: certified by fresh draws of B(k)), ``scenario`` or ``uniform`` (one SOCP,
+        risk spread evenly, the scenario's bound).
     allocation : str or Allocation
         Risk allocation: ``joint`` (default: a KKT point of the joint problem), ``improved``,
         ``paper`` (the authors', for reproduction) or ``refined``.
@@ -58,6 +61,13 @@ def solve(scenario: Scenario | str | os.PathLike[str] | Mapping[str, Any], *,
         ACS iteration limit overriding the scenario's.
     time_limit : float, optional
         ACS wall-time budget, s (the best certified plan so far is returned when it runs out).
+    confidence : float
+        ``sampled``: confidence ``1 - beta`` of the certificate.
+    samples : int
+        ``sampled``: fresh validation draws per solve.
+    draws : ndarray, shape (S, N, p), optional
+        ``sampled``: recorded multipliers (e.g. :func:`ccoc_ros.logs.multipliers.load_multipliers`)
+        used instead of the scenario's model.
 
     Returns
     -------
@@ -69,4 +79,5 @@ def solve(scenario: Scenario | str | os.PathLike[str] | Mapping[str, Any], *,
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     return compile_problem(sc).solve(method=method, allocation=allocation, x0=x0, alpha=alpha,
                                      seed=seed, max_iterations=max_iterations,
-                                     time_limit=time_limit)
+                                     time_limit=time_limit, confidence=confidence,
+                                     samples=samples, draws=draws)

@@ -26,7 +26,7 @@ bound, ACS options) stay theirs. Answers are never cached.
 from __future__ import annotations
 
 from collections import OrderedDict
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from ccoc_ros.bounds import parse_bound
@@ -156,6 +156,9 @@ class CompiledProblem:
     def __init__(self, scenario: Scenario, parts: CompiledParts | None = None) -> None:
         self.scenario = scenario
         self.parts = CompiledParts.build(scenario) if parts is None else parts
+        # Data of this scenario alone (its draws depend on its distributions, which the
+        # fingerprint shared by ``parts`` leaves out): the sampled method's calibration draws.
+        self.local_cache: dict[Any, Any] = {}
 
     @property
     def moments(self) -> Moments:
@@ -175,7 +178,9 @@ class CompiledProblem:
     def solve(self, *, method: str | Method = 'vp',
               allocation: str | Allocation = Allocation.JOINT,
               x0: np.ndarray | None = None, alpha: float | None = None, seed: int | None = 0,
-              max_iterations: int | None = None, time_limit: float | None = None) -> Solution:
+              max_iterations: int | None = None, time_limit: float | None = None,
+              confidence: float = 1.0 - 1e-6, samples: int = 20_000,
+              draws: np.ndarray | None = None, split_first: bool = False) -> Solution:
         """
         Solve the chance-constrained problem.
 
@@ -193,18 +198,27 @@ class CompiledProblem:
         alpha : float, optional
             Joint violation level overriding the scenario's.
         seed : int or None
-            Sample seed of the scenario approach.
+            Sample seed of the scenario approach and of the sampled method's draws.
         max_iterations : int, optional
             ACS iteration limit overriding the scenario's.
         time_limit : float, optional
             ACS wall-time budget, s (the best certified plan so far is returned when it runs
             out).
+        confidence : float
+            ``sampled``: confidence ``1 - beta`` of the certificate.
+        samples : int
+            ``sampled``: fresh validation draws of the model per solve.
+        draws : ndarray, shape (S, N, p), optional
+            ``sampled``: recorded multipliers used instead of the model.
+        split_first : bool
+            ``sampled``: certify step 1 apart from the rest (a receding horizon that carries
+            its risk books).
 
         Returns
         -------
         Solution
             ``status``, ``certified``, ``cost``, ``inputs`` (N x m), ``lambdas``,
-            ``risk_bound``, ``iterations``, ``solve_time_s``.
+            ``risk_bound``, ``iterations``, ``solve_time_s``, ``certificate``.
 
         Raises
         ------
@@ -224,6 +238,14 @@ class CompiledProblem:
         if bound.gaussian_only and not sc.model.gaussian:
             raise ConfigError('method', f'the {bound.name} bound needs a Gaussian model (normal '
                               'multipliers or the covariance form); use vp or cantelli')
+        if bound.sample_certified:
+            from ccoc_ros.solvers.sampled import solve_sampled
+            return solve_sampled(self, x0=x0, alpha=alpha, allocation=allocation,
+                                 confidence=finite_number(confidence, 'confidence'),
+                                 samples=integer(samples, 'samples', low=1), seed=seed,
+                                 draws=draws, split_first=split_first,
+                                 max_iterations=max_iterations,
+                                 time_limit=time_limit)
         if chosen.value == 'uniform':
             from ccoc_ros.solvers.uniform import solve_uniform
             settings = AcsSettings(bound=bound, allocation=Allocation.JOINT, x0=x0, alpha=alpha,
@@ -267,7 +289,8 @@ class CompiledProblem:
         sc = self.scenario
         opts = sc.acs
         settings = AcsSettings(
-            bound=parse_bound(bound), allocation=parse_allocation(allocation),
+            bound=parse_bound(bound, 'bound', tail_only=True),
+            allocation=parse_allocation(allocation),
             x0=sc.x0 if x0 is None else self._state(x0),
             alpha=sc.alpha if alpha is None else float(alpha),
             max_iterations=opts.max_iterations if max_iterations is None else int(max_iterations),
@@ -275,6 +298,28 @@ class CompiledProblem:
             cost_tolerance=opts.cost_tolerance if cost_tolerance is None
             else float(cost_tolerance),
             time_limit=time_limit)
+        return self.solve_surrogate(settings.bound, settings)
+
+    def solve_surrogate(self, bound: TailBound, settings: AcsSettings) -> Solution:
+        """
+        Run the solve of ``settings.allocation`` with a bound, whether or not it certifies.
+
+        :meth:`solve_acs` with settings already checked; the sampled method calls it with its
+        surrogate, whose plans it then certifies by samples.
+
+        Parameters
+        ----------
+        bound : TailBound
+            Tail bound (or surrogate) turning a std into a risk.
+        settings : AcsSettings
+            Everything else.
+
+        Returns
+        -------
+        Solution
+
+        """
+        settings = replace(settings, bound=bound)
         if settings.allocation is Allocation.JOINT:
             return solve_joint(self, settings)
         return honest(self, settings, run_acs(self, settings))

@@ -185,6 +185,9 @@ class Solution:
     least_risk : float
         Least total risk bound ``sum_i r(lam_i)`` the search reached (``nan`` where the method
         does not search for it): above ``alpha`` with ``NO_CERTIFIED_PLAN``.
+    certificate : str
+        What certifies the plan: ``sampled`` (Clopper-Pearson on fresh draws), or empty for
+        the method's own (its tail bound: ``vp``, ``cantelli``, ...; ``scenario``).
 
     """
 
@@ -204,6 +207,7 @@ class Solution:
     history: tuple[float, ...] = ()
     extra: dict[str, Any] = field(default_factory=dict)
     least_risk: float = float('nan')
+    certificate: str = ''
 
     @classmethod
     def failure(cls, status: Status, method: Method, reason: str, *, alpha: float,
@@ -268,4 +272,12 @@ class Solution:
             'reason': self.reason,
             'least_risk': None if not np.isfinite(self.least_risk) else self.least_risk,
             **{k: v for k, v in self.extra.items() if isinstance(v, (int, float, str, bool))},
+            'certificate': self.certificate_name,
         }
+
+    @property
+    def certificate_name(self) -> str | None:
+        """Name what certifies the plan (``vp``, ``sampled``, ...); None without a plan."""
+        if not self.ok:
+            return None
+        return self.certificate or self.method.value

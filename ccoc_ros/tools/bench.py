@@ -100,6 +100,7 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
                                    'compile_ms': compile_ms,
                                    **spread(times, scale=1e3, suffix='_ms')})
     out['dispersion'] = _dispersion_set(dispersed)
+    out['sampled'] = _sampled(max(5, repeats // 5), dispersed)
     if latency_runs > 0:
         from ccoc_ros.tools.bench_ros import latency, logging_overhead   # the ROS half
         out['latency'] = latency(latency_runs)
@@ -118,6 +119,39 @@ def _dispersion_set(count: int) -> list[dict[str, Any]]:
             sols = [solve(sc, x0=sc.x0 + disp.sample(0, i), alpha=alpha) for i in range(count)]
             rows.append({'case': case, 'alpha': alpha, 'states': count,
                          'certified': sum(s.certified for s in sols),
+                         **spread([s.solve_time_s for s in sols], scale=1e3, suffix='_ms')})
+    return rows
+
+
+def _sampled(repeats: int, count: int) -> list[dict[str, Any]]:
+    """
+    Time the sampled method per plan on a compiled problem (as the planner solves).
+
+    The paper state ``repeats`` times, then ``count`` dispersed states (+-0.5 m, +-1 mm/s);
+    the first solve of a compiled problem also draws its calibration set (timed apart). The
+    VP plan of the same states gives the fuel saved.
+    """
+    from ccoc_ros.closed_loop.dispersion import Dispersion
+    disp = Dispersion('uniform', [0.5, 0.5, 0.5, 1e-3, 1e-3, 1e-3])
+    rows = []
+    for case in ('gamma', 'beta'):
+        sc = paper_scenario(case)
+        problem = compile_problem(sc)
+        start = time.perf_counter()
+        problem.solve(method='sampled')
+        first_ms = (time.perf_counter() - start) * 1e3
+        for name, states in (('paper', [sc.x0] * repeats),
+                             ('dispersed', [sc.x0 + disp.sample(0, i) for i in range(count)])):
+            sols = [problem.solve(method='sampled', x0=x) for x in states]
+            vps = [problem.solve(method='vp', x0=x) for x in states]
+            pairs = [(s, v) for s, v in zip(sols, vps) if s.ok and v.ok]
+            saved = [1.0 - s.cost / v.cost for s, v in pairs]
+            rows.append({'case': case, 'states': name, 'count': len(states),
+                         'sample_certified': sum(s.certificate_name == 'sampled' for s in sols),
+                         'vp_plans': sum(v.ok for v in vps),
+                         'cost': sols[-1].cost, 'vp_cost': vps[-1].cost,
+                         'saved_mean': sum(saved) / len(saved) if saved else float('nan'),
+                         'first_solve_ms': first_ms,
                          **spread([s.solve_time_s for s in sols], scale=1e3, suffix='_ms')})
     return rows
 
@@ -153,6 +187,16 @@ def format_bench(result: dict[str, Any]) -> str:
             lines.append(f'{r["case"]:6} {r["alpha"]:5.2f} {r["certified"]:4d} of '
                          f'{r["states"]:<3d} {r["median_ms"]:8.2f} {r["p90_ms"]:8.2f} '
                          f'{r["max_ms"]:8.2f}')
+    if result.get('sampled'):
+        lines += ['', 'Sampled method per plan, compiled problem (ms; confidence 1 - 1e-6, 20 000 '
+                  'fresh draws per plan)', f'{"case":6} {"states":9} {"certified":>12} '
+                  f'{"cost":>11} {"saved vs VP":>11} {"median":>8} {"p90":>8} {"max":>8} '
+                  f'{"first":>8}']
+        for r in result['sampled']:
+            lines.append(f'{r["case"]:6} {r["states"]:9} {r["sample_certified"]:4d} of '
+                         f'{r["count"]:<3d}   {r["cost"]:11.4e} {100 * r["saved_mean"]:10.1f}% '
+                         f'{r["median_ms"]:8.2f} {r["p90_ms"]:8.2f} {r["max_ms"]:8.2f} '
+                         f'{r["first_solve_ms"]:8.1f}')
     lat = result.get('latency')
     if lat:
         lines += ['', f'Planner latency, state stamp to command receipt, {lat["runs"]} demo runs '

@@ -75,8 +75,8 @@ def _int(text: str) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """Build the ``ccoc`` argument parser."""
-    from ccoc_ros.bounds import names as bound_names
-    from ccoc_ros.solvers.result import Allocation, Method
+    from ccoc_ros.closed_loop.settings import add_flags
+    from ccoc_ros.solvers.result import Method
     parser = _Parser(
         prog='ccoc',
         description='Chance-constrained control with a random control matrix.')
@@ -84,8 +84,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser('solve', help='solve a scenario')
     p.add_argument('scenario', help='YAML file or shipped name (paper_gamma, paper_beta)')
     p.add_argument('--method', choices=[m.value for m in Method], default='vp')
-    p.add_argument('--allocation', choices=[a.value for a in Allocation], default='joint')
-    p.add_argument('--alpha', type=_float, help="joint violation level (default: the scenario's)")
+    add_flags(p, skip=('method', 'risk_mode'))
+    p.add_argument('--samples-from', type=Path, metavar='FILE',
+                   help='recorded multipliers for the sampled method: an MCAP log of sim_node '
+                   '(/sim/b_multipliers), a .npy array or a Parquet table')
     p.add_argument('--mc', type=_positive_int, metavar='N',
                    help='validate with N Monte Carlo trajectories')
     p.add_argument(
@@ -117,9 +119,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('scenario', help='YAML file or shipped name')
     p.add_argument('--episodes', type=_positive_int, default=500)
     p.add_argument('--seed', type=_int, default=0)
-    p.add_argument('--method', choices=bound_names(), default='vp')
-    p.add_argument('--allocation', choices=[a.value for a in Allocation], default='joint')
-    p.add_argument('--risk-mode', choices=['carry', 'fresh'], default='carry')
+    add_flags(p)
+    p.add_argument('--samples-from', type=Path, metavar='FILE',
+                   help='recorded multipliers for the sampled method (as ccoc solve)')
     p.add_argument('--dispersion', choices=['none', 'uniform', 'normal'], default='none',
                    help='initial-state dispersion of the episodes')
     p.add_argument('--spread', type=_float, nargs='+', metavar='W',
@@ -142,10 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--json', action='store_true', help='print summary.json')
     p = sub.add_parser('replan', help='re-plan the logged states offline, compare the commands')
     p.add_argument('log', type=Path, help='MCAP log written by sim_node')
-    p.add_argument('--method', choices=bound_names(), default='vp')
-    p.add_argument('--allocation', choices=[a.value for a in Allocation], default='joint')
-    p.add_argument('--alpha', type=_float, help="joint violation level (default: the scenario's)")
-    p.add_argument('--risk-mode', choices=['carry', 'fresh'], default='carry')
+    add_flags(p)
     p.add_argument('--tol', type=_float, default=1e-7, help='largest difference accepted, m/s')
     p.add_argument('--json', action='store_true')
     p = sub.add_parser('report', help='figures and summary of a logged run')
@@ -166,12 +165,23 @@ def _solve(args: argparse.Namespace) -> int:
     sc = load_scenario(args.scenario)
     if args.mc:     # before the solve: a budget that is too large fails at once
         check_samples(sc, args.mc, where='--mc')
+    from ccoc_ros.closed_loop.settings import PlannerConfig
+    cfg = PlannerConfig()
+    draws = None
+    if args.samples_from is not None:
+        from ccoc_ros.logs.multipliers import load_multipliers
+        draws = load_multipliers(args.samples_from, sc.horizon, sc.model.dims[2])
     sol = solve(
         sc,
         method=args.method,
-        allocation=args.allocation,
+        allocation=args.allocation or cfg.allocation,
         alpha=args.alpha,
-        seed=args.seed)
+        seed=args.seed,
+        max_iterations=args.max_iterations,
+        time_limit=args.time_limit,
+        confidence=args.confidence or cfg.confidence,
+        samples=args.samples or cfg.samples,
+        draws=draws)
     out = sol.to_dict()
     if args.mc and sol.ok:
         out['mc'] = monte_carlo(sc, sol.inputs, samples=args.mc, seed=args.seed).to_dict()
@@ -190,7 +200,7 @@ def _solve(args: argparse.Namespace) -> int:
         print(f'certified  {sol.certified}')
         if sol.ok:
             print(f'cost       {sol.cost:.6e}')
-            print(f'risk bound {sol.risk_bound:.6g}')
+            print(f'risk bound {sol.risk_bound:.6g} ({_certificate_text(sol)})')
             print(f'iterations {sol.iterations}')
             print(f'solve time {sol.solve_time_s * 1e3:.2f} ms')
             print(
@@ -205,12 +215,21 @@ def _solve(args: argparse.Namespace) -> int:
     return 0 if sol.ok else 1
 
 
+def _certificate_text(sol: Any) -> str:
+    """Say what certifies a plan, in words."""
+    ex = sol.extra
+    if sol.certificate_name == 'sampled':
+        return (f"sampled: Clopper-Pearson at confidence {ex['confidence']:g} on "
+                f"{ex['samples']} fresh draws, {ex['violations']} violating")
+    note = f"; {ex['note']}" if 'fallback' in ex and 'note' in ex else ''
+    return f'{sol.certificate_name} bound{note}'
+
+
 def _replan(args: argparse.Namespace) -> int:
-    from ccoc_ros.closed_loop.planner import PlannerConfig
     from ccoc_ros.tools.report import load_run, replan
     run = load_run(args.log)
-    rows = replan(run, PlannerConfig(method=args.method, allocation=args.allocation,
-                                     alpha=args.alpha, risk_mode=args.risk_mode), tol=args.tol)
+    from ccoc_ros.closed_loop.settings import from_args
+    rows = replan(run, from_args(args), tol=args.tol)
     if args.json:
         print(json.dumps(rows))
     else:
@@ -242,7 +261,7 @@ def _closed_loop(args: argparse.Namespace) -> int:
 
     from ccoc_ros import load_scenario
     from ccoc_ros.closed_loop.dispersion import Dispersion
-    from ccoc_ros.closed_loop.planner import PlannerConfig
+    from ccoc_ros.closed_loop.settings import from_args
     from ccoc_ros.closed_loop.simulator import closed_loop
     from ccoc_ros.errors import ConfigError
     sc = load_scenario(args.scenario)
@@ -254,14 +273,18 @@ def _closed_loop(args: argparse.Namespace) -> int:
         dispersion = Dispersion(args.dispersion, args.spread)
     elif args.spread:
         raise ConfigError('--spread', 'needs --dispersion uniform or normal')
-    res = closed_loop(sc, episodes=args.episodes, seed=args.seed, config=PlannerConfig(
-        method=args.method, allocation=args.allocation, risk_mode=args.risk_mode),
-        dispersion=dispersion)
+    config = from_args(args)
+    draws = None
+    if args.samples_from is not None:
+        from ccoc_ros.logs.multipliers import load_multipliers
+        draws = load_multipliers(args.samples_from, sc.horizon, sc.model.dims[2])
+    res = closed_loop(sc, episodes=args.episodes, seed=args.seed, config=config,
+                      dispersion=dispersion, draws=draws)
     if args.json:
         print(json.dumps(asdict(res)))
         return 0
-    print(f'scenario       {sc.name}, {res.episodes} episodes, {args.method}/{args.allocation}, '
-          f'risk {args.risk_mode}')
+    print(f'scenario       {sc.name}, {res.episodes} episodes, {config.method.value}/'
+          f'{config.allocation.value}, risk {config.risk_mode.value}')
     print(f'satisfaction   {res.satisfaction:.4f} [{res.ci_low:.4f}, {res.ci_high:.4f}] (95% CI)')
     if dispersion is not None:
         print(f'initial state  {sc.x0.tolist()} + {args.dispersion} '

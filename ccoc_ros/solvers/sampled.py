@@ -1,0 +1,488 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The ``sampled`` method: spend the risk budget the user gave, certified by fresh draws of B(k).
+
+A plan is **sample-certified** when a one-sided Clopper-Pearson upper bound on its joint
+violation probability, at confidence ``1 - beta / J``, is at most ``alpha``; the bound is
+computed on ``samples`` fresh draws of B(k) that played no part in choosing the plan, and ``J``
+is the number of candidate plans that may be checked on them (a union bound over candidates).
+Then, with probability at least ``1 - beta`` over the draws, the plan's joint violation
+probability is at most its ``risk_bound``, under the random model the draws come from (the
+scenario's, or recorded multipliers read as independent draws). For a receding horizon that
+carries its risk (``split_first``) the horizon is certified in two parts, step 1 and steps
+2 .. K, each at ``1 - beta / (2 J)``, and ``risk_bound`` is their sum: the step flown spends
+its own part, the rest stays booked.
+
+How a plan is found (measured on the paper cases and dispersed states, see the README): the
+joint solve of :mod:`ccoc_ros.solvers.envelope` with the Gaussian-shaped surrogate of
+:mod:`ccoc_ros.bounds.sampled` at a level ``alpha'``, with ``alpha'`` set by a secant search on
+*calibration* draws (fixed for the compiled problem and seed) so that the bound predicted for
+the validation draws, with a margin for the calibration's own error, is just below ``alpha``.
+The candidates are then checked on the *validation* draws, drawn afresh for every solve from a
+stream keyed by the seed, the state and the level (reproducible, and new for every re-plan).
+When no candidate passes, the best VP plan is returned and the result says so.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+import hashlib
+import math
+import time
+from typing import Any, TYPE_CHECKING
+
+from ccoc_ros.bounds import get_bound
+from ccoc_ros.bounds.sampled import BOUND as SURROGATE, clopper_pearson_upper, draws_needed
+from ccoc_ros.errors import CcocError, ConfigError
+from ccoc_ros.solvers.acs import AcsSettings
+from ccoc_ros.solvers.result import Allocation, Method, Solution, Status
+import numpy as np
+from scipy.stats import norm as norm_law
+
+if TYPE_CHECKING:   # pragma: no cover
+    from ccoc_ros.solvers.compiled import CompiledProblem
+
+#: Margins, in standard errors of the calibration estimate, of the candidates checked in turn.
+LADDER = (2.0, 5.0)
+#: Calibration draws (drawn once per compiled problem and seed): at least 50 000 (data: a quarter).
+CALIBRATION_SHARE, CALIBRATION_MIN, DATA_CALIBRATION_SHARE = 1.0, 50_000, 0.25
+#: The search stops when the predicted bound is within this share below alpha.
+TOLERANCE = 0.03
+#: Surrogate levels searched: the surrogate's risk stays below 1/2.
+LEVEL_MIN, LEVEL_MAX = 1e-4, 0.49
+MAX_SOLVES = 7
+
+
+@dataclass(frozen=True)
+class SampleDraws:
+    """
+    Centred multipliers (and process noise) of one set of draws over a horizon.
+
+    Attributes
+    ----------
+    xi : ndarray, shape (S, N, p)
+        ``xi - E[xi]`` of each draw.
+    noise : ndarray, shape (S, N, n) or None
+        Process noise of each draw.
+
+    """
+
+    xi: np.ndarray
+    noise: np.ndarray | None
+
+    @property
+    def size(self) -> int:
+        """Count the draws (S)."""
+        return int(self.xi.shape[0])
+
+
+@dataclass(frozen=True)
+class Check:
+    """
+    Violations of one plan on one set of draws.
+
+    Attributes
+    ----------
+    per_part : ndarray, shape (P,)
+        Draws that violate some half-space of each part of the horizon (:func:`parts_of`).
+    joint : int
+        Draws that violate some half-space of some step.
+    samples : int
+        Draws.
+
+    """
+
+    per_part: np.ndarray
+    joint: int
+    samples: int
+
+
+def parts_of(steps: int, split_first: bool) -> np.ndarray:
+    """
+    Part of the horizon each step's targets are certified in.
+
+    Parameters
+    ----------
+    steps : int
+        Steps of the horizon (K).
+    split_first : bool
+        Certify step 1 apart from steps 2 .. K (the books of a receding horizon that carries
+        its risk: the step flown spends its own part); else one joint part.
+
+    Returns
+    -------
+    ndarray of int, shape (K,)
+        0 for every step, or 0 for step 1 and 1 for the others.
+
+    """
+    part = np.zeros(steps, dtype=np.int64)
+    if split_first and steps > 1:
+        part[1:] = 1
+    return part
+
+
+def _key(seed: int | None, *parts: Any) -> np.random.SeedSequence:
+    if seed is None:
+        return np.random.SeedSequence()
+    digest = hashlib.blake2b(repr(parts).encode() + b''.join(
+        np.ascontiguousarray(p, dtype=float).tobytes() for p in parts
+        if isinstance(p, np.ndarray)), digest_size=16).digest()
+    words = tuple(int.from_bytes(digest[i:i + 4], 'little') for i in range(0, 16, 4))
+    return np.random.SeedSequence(int(seed), spawn_key=(0x5A17, *words))
+
+
+def _model_draws(problem: CompiledProblem, rng: np.random.Generator, count: int) -> SampleDraws:
+    sc = problem.scenario
+    xi = sc.model.sample(rng, count) - sc.model.mean[None]
+    return SampleDraws(xi, sc.sample_noise(rng, count))
+
+
+def _data_draws(problem: CompiledProblem, draws: np.ndarray, rng: np.random.Generator,
+                ) -> tuple[SampleDraws, SampleDraws]:
+    """Split recorded draws: the first quarter calibrates, the rest validates."""
+    sc = problem.scenario
+    data = np.asarray(draws, dtype=float)
+    shape = (sc.horizon, sc.model.dims[2])
+    if data.ndim != 3 or data.shape[1:] != shape:
+        raise ConfigError('draws', f'expected recorded multipliers of shape (S, {shape[0]}, '
+                          f'{shape[1]}), got {data.shape}')
+    if not np.all(np.isfinite(data)):
+        raise ConfigError('draws', 'recorded multipliers must be finite')
+    xi = data - sc.model.mean[None]
+    cut = max(1, int(round(DATA_CALIBRATION_SHARE * xi.shape[0])))
+    noise = sc.sample_noise(rng, xi.shape[0])
+    part = (lambda a, s: None if a is None else a[s])
+    return (SampleDraws(xi[:cut], part(noise, slice(None, cut))),
+            SampleDraws(xi[cut:], part(noise, slice(cut, None))))
+
+
+def check(problem: CompiledProblem, u: np.ndarray, x0: np.ndarray, draws: SampleDraws,
+          part: np.ndarray) -> Check:
+    """
+    Count the draws under which a plan violates the targets of each part of the horizon.
+
+    Parameters
+    ----------
+    problem : CompiledProblem
+        Moment maps of the scenario (steps ``1 .. K``).
+    u : ndarray, shape (N, m)
+        The plan.
+    x0 : ndarray, shape (n,)
+        Initial state.
+    draws : SampleDraws
+        The draws.
+    part : ndarray of int, shape (K,)
+        Part of each step (:func:`parts_of`).
+
+    Returns
+    -------
+    Check
+
+    """
+    mo = problem.moments
+    bad = mo.realised(u, x0, draws.xi, draws.noise) > mo.h[None]
+    of_row = part[mo.step - 1]
+    count = int(part.max(initial=0)) + 1
+    per_part = np.array([np.count_nonzero(bad[:, of_row == j].any(axis=1))
+                         for j in range(count)], dtype=np.int64)
+    return Check(per_part, int(np.count_nonzero(bad.any(axis=1))), draws.size)
+
+
+def part_bounds(violations: np.ndarray, samples: int, beta: float) -> np.ndarray:
+    """
+    Clopper-Pearson bound of every part at confidence ``1 - beta`` each.
+
+    Parameters
+    ----------
+    violations : ndarray of int, shape (P,)
+        Violating draws of each part.
+    samples : int
+        Draws.
+    beta : float
+        Error probability of each bound.
+
+    Returns
+    -------
+    ndarray, shape (P,)
+
+    """
+    return np.array([clopper_pearson_upper(int(v), samples, beta) for v in violations])
+
+
+@dataclass
+class _Point:
+    level: float
+    solution: Solution
+    p_hat: np.ndarray        # calibration estimate of each part's violation probability
+
+
+class _Search:
+    """The calibration search of one solve: surrogate solves at levels, their predictions."""
+
+    def __init__(self, problem: CompiledProblem, x0: np.ndarray, alpha: float, settings: Any,
+                 calibration: SampleDraws, n_val: int, beta_each: float,
+                 part: np.ndarray) -> None:
+        self.problem, self.x0, self.alpha, self.part = problem, x0, alpha, part
+        self.settings, self.cal, self.n_val, self.beta_each = settings, calibration, n_val, \
+            beta_each
+        self.points: list[_Point] = []
+        self._last_level = 0.0
+        self.solves = 0
+        self.reasons: list[str] = []
+
+    def at(self, level: float) -> _Point | None:
+        for p in self.points:
+            if p.level == level:
+                return p
+        self.solves += 1
+        self._last_level = level
+        sol = self.problem.solve_surrogate(SURROGATE, replace(self.settings, alpha=level))
+        if not sol.ok or sol.inputs is None:
+            self.reasons.append(f"alpha' {level:.4g}: {sol.status.value}")
+            return None
+        c = check(self.problem, sol.inputs, self.x0, self.cal, self.part)
+        point = _Point(level, sol, c.per_part / c.samples)
+        self.points.append(point)
+        return point
+
+    def predicted(self, point: _Point, margin: float) -> float:
+        p = point.p_hat
+        se = np.sqrt(np.maximum(p * (1.0 - p), 1.0 / self.cal.size) / self.cal.size)
+        expected = np.minimum(np.ceil(self.n_val * (p + margin * se)), self.n_val)
+        return float(np.sum(part_bounds(expected.astype(int), self.n_val, self.beta_each)))
+
+    def candidate(self, margin: float) -> _Point | None:
+        """
+        Find the cheapest point whose predicted bound is at most alpha.
+
+        Secant steps on the level (the predicted bound grows about as fast as the level), kept
+        inside the bracket of the points already solved, aiming just below alpha; a level at
+        which the surrogate finds no plan is followed by a larger one (more risk is easier).
+        """
+        alpha = self.alpha
+        target = alpha * (1.0 - 0.5 * TOLERANCE)
+        seen = [(p.level, self.predicted(p, margin)) for p in self.points]
+        if not seen:
+            # First level: alpha less the margin the bound will need (the validation's
+            # confidence margin and this candidate's calibration margin, near alpha).
+            spread = math.sqrt(alpha * (1.0 - alpha))
+            z = float(norm_law.isf(self.beta_each))
+            need = spread * (z / math.sqrt(self.n_val) + margin / math.sqrt(self.cal.size))
+            point = self.at(min(max(alpha - need, 0.5 * alpha, LEVEL_MIN), LEVEL_MAX))
+            while point is None and self.solves < MAX_SOLVES and self.points == []:
+                level = min(2.0 * self._last_level, LEVEL_MAX)
+                if level <= self._last_level:
+                    break
+                point = self.at(level)
+            if point is None:
+                return None
+            seen.append((point.level, self.predicted(point, margin)))
+        while True:
+            below = [x for x in seen if x[1] <= alpha]
+            above = [x for x in seen if x[1] > alpha]
+            lo = max(below) if below else None
+            hi = min(above) if above else None
+            if lo is not None and lo[1] >= alpha * (1.0 - TOLERANCE):
+                break
+            if self.solves >= MAX_SOLVES:
+                break
+            ref = seen[-1]
+            others = [x for x in seen[:-1] if x[0] != ref[0]]
+            slope = 1.0
+            if others:
+                near = min(others, key=lambda x: abs(x[0] - ref[0]))
+                slope = min(max((ref[1] - near[1]) / (ref[0] - near[0]), 0.3), 3.0)
+            level = ref[0] + (target - ref[1]) / slope
+            if lo is not None and hi is not None:
+                width = hi[0] - lo[0]
+                level = min(max(level, lo[0] + 0.05 * width), hi[0] - 0.05 * width)
+            level = min(max(level, LEVEL_MIN), LEVEL_MAX)
+            if any(abs(level - x[0]) <= 1e-6 * max(level, 1e-12) for x in seen):
+                break
+            point = self.at(level)
+            if point is None:
+                break
+            seen.append((level, self.predicted(point, margin)))
+        below = [x for x in seen if x[1] <= alpha]
+        if not below:
+            return None
+        best = max(below)[0]
+        return next(p for p in self.points if p.level == best)
+
+
+def solve_sampled(problem: CompiledProblem, *, x0: np.ndarray, alpha: float,
+                  allocation: Allocation, confidence: float, samples: int,
+                  seed: int | None, draws: np.ndarray | None = None,
+                  split_first: bool = False, max_iterations: int | None = None,
+                  time_limit: float | None = None) -> Solution:
+    """
+    Find a sample-certified plan, or fall back to the best VP plan and say so.
+
+    Parameters
+    ----------
+    problem : CompiledProblem
+        The compiled problem.
+    x0 : ndarray, shape (n,)
+        Initial state.
+    alpha : float
+        Joint violation level, in (0, 1).
+    allocation : Allocation
+        Lambda-step of the surrogate solves (``joint``: the default solve).
+    confidence : float
+        ``1 - beta``, per plan.
+    samples : int
+        Fresh validation draws per solve from the model (ignored with ``draws``).
+    seed : int or None
+        Seed of the calibration and validation streams (None: fresh entropy).
+    draws : ndarray, shape (S, N, p), optional
+        Recorded multipliers (not centred) read as independent draws instead of the model:
+        the first quarter calibrates, the rest validate.
+    split_first : bool
+        Certify step 1 apart from the rest of the horizon (:func:`parts_of`): the books of a
+        receding horizon with ``risk_mode: carry``. Default: one joint bound.
+    max_iterations : int, optional
+        Iteration limit of each surrogate solve.
+    time_limit : float, optional
+        Wall-time budget of each surrogate solve, s.
+
+    Returns
+    -------
+    Solution
+        ``certificate`` ``sampled`` with ``risk_bound`` the summed Clopper-Pearson bound and
+        ``extra`` ``confidence``, ``samples``, ``violations``, ``surrogate_alpha``; or the VP
+        plan with ``certificate`` ``vp`` and ``extra['fallback']``.
+
+    Raises
+    ------
+    ConfigError
+        Too few draws for the confidence asked, naming the number needed.
+
+    """
+    start = time.perf_counter()
+    SURROGATE.check_alpha(alpha)
+    if not 0.0 < confidence < 1.0:
+        raise ConfigError('confidence', f'expected a number in (0, 1), got {confidence!r}')
+    beta = 1.0 - confidence
+    steps = problem.scenario.horizon
+    part = parts_of(steps, split_first)
+    n_parts = int(part.max(initial=0)) + 1
+    beta_each = beta / (n_parts * len(LADDER))
+    if draws is None:
+        n_val = int(samples)
+        n_cal = max(CALIBRATION_MIN, int(CALIBRATION_SHARE * n_val))
+        cache = problem.local_cache
+        key = ('sampled_calibration', seed, n_cal)
+        calibration = cache.get(key) if seed is not None else None
+        if calibration is None:
+            calibration = _model_draws(problem, np.random.default_rng(_key(seed, 'cal')), n_cal)
+            if seed is not None:
+                cache[key] = calibration
+        val_rng = np.random.default_rng(_key(seed, 'val', np.asarray(x0), float(alpha), steps))
+        validation: SampleDraws | None = None
+        source = 'model'
+    else:
+        val_rng = np.random.default_rng(_key(seed, 'noise', np.asarray(x0), float(alpha)))
+        calibration, validation = _data_draws(problem, draws, val_rng)
+        n_val, n_cal = validation.size, calibration.size
+        source = 'data'
+    needed = draws_needed(alpha, beta / len(LADDER), n_parts)
+    if n_val < needed:
+        what = 'validation draws (three quarters of the recorded ones)' if draws is not None \
+            else 'samples'
+        raise ConfigError('samples', f'{n_val} {what} cannot certify alpha {alpha:g} at '
+                          f'confidence {confidence:g} ({n_parts} bound(s)): even with no '
+                          f'violation it needs at least {needed}')
+    settings = AcsSettings(bound=SURROGATE, allocation=allocation, x0=x0, alpha=alpha,
+                           max_iterations=(problem.scenario.acs.max_iterations
+                                           if max_iterations is None else int(max_iterations)),
+                           tolerance=problem.scenario.acs.tolerance,
+                           cost_tolerance=problem.scenario.acs.cost_tolerance,
+                           time_limit=time_limit)
+    search = _Search(problem, x0, alpha, settings, calibration, n_val, beta_each, part)
+    checked = 0
+    last = ''
+    for margin in LADDER:
+        point = search.candidate(margin)
+        if point is None:
+            last = 'the surrogate found no plan predicted to meet alpha (' + \
+                ('; '.join(search.reasons[-2:]) or 'none below alpha') + ')'
+            break
+        if validation is None:
+            validation = _model_draws(problem, val_rng, n_val)
+        sol = point.solution
+        if sol.inputs is None:      # pragma: no cover - points hold plans only
+            break
+        c = check(problem, sol.inputs, x0, validation, part)
+        checked += 1
+        bounds = part_bounds(c.per_part, c.samples, beta_each)
+        total = float(np.sum(bounds))
+        if total <= alpha:
+            return _certified(problem, sol, c, bounds, part, total, alpha, confidence,
+                              point.level, n_cal, checked, search.solves, source,
+                              time.perf_counter() - start)
+        last = (f"candidate {checked} (alpha' {point.level:.4g}): bound {total:.4g} > alpha "
+                f'{alpha:g} on {c.samples} validation draws')
+    return _fallback(problem, x0, alpha, allocation, max_iterations, time_limit, last,
+                     time.perf_counter() - start)
+
+
+def _certified(problem: CompiledProblem, sol: Solution, c: Check, bounds: np.ndarray,
+               part: np.ndarray, total: float, alpha: float, confidence: float, level: float,
+               n_cal: int, checked: int, solves: int, source: str,
+               elapsed: float) -> Solution:
+    """Return the surrogate's plan with the sampled certificate in place of its own."""
+    mo = problem.moments
+    # Each part's bound is booked on the first step of the part, shared evenly over its
+    # half-spaces: a closed loop that flies that step spends the whole part (the part's bound
+    # covers every later step of it too, as long as this plan is flown).
+    first = np.array([int(np.flatnonzero(part == j)[0]) for j in range(bounds.size)])
+    step = mo.step - 1
+    risk = np.zeros(mo.size)
+    for j, k in enumerate(first):
+        rows = step == k
+        risk[rows] = bounds[j] / max(int(np.count_nonzero(rows)), 1)
+    extra = {**sol.extra, 'certificate': 'sampled', 'confidence': confidence,
+             'samples': c.samples, 'violations': c.joint, 'surrogate_alpha': level,
+             'calibration_samples': n_cal, 'candidates_checked': checked,
+             'surrogate_solves': solves, 'draws_from': source,
+             'violation_estimate': c.joint / c.samples,
+             'bound_parts': ','.join(repr(float(b)) for b in bounds)}
+    return replace(sol, certified=True, status=Status.SOLVED, method=Method('sampled'),
+                   risk_bound=total, risk=risk, alpha=alpha, solve_time_s=elapsed,
+                   extra=extra, certificate='sampled', least_risk=float('nan'))
+
+
+def _fallback(problem: CompiledProblem, x0: np.ndarray, alpha: float, allocation: Allocation,
+              max_iterations: int | None, time_limit: float | None, why: str,
+              elapsed: float) -> Solution:
+    """Return the best VP plan, saying that no sample-certified plan was found and why."""
+    start = time.perf_counter()
+    note = f'no sample-certified plan: {why}'
+    vp = get_bound('vp')
+    try:
+        sol = problem.solve_acs(bound=vp, allocation=allocation, x0=x0, alpha=alpha,
+                                max_iterations=max_iterations, time_limit=time_limit)
+    except CcocError as exc:       # e.g. alpha >= 1/6: VP cannot certify at that level
+        return Solution.failure(Status.NO_CERTIFIED_PLAN, Method('sampled'),
+                                f'{note}; no VP fallback: {exc}', alpha=alpha,
+                                solve_time_s=elapsed + time.perf_counter() - start,
+                                allocation=allocation, extra={'fallback': 'vp'})
+    extra = {**sol.extra, 'certificate': 'vp' if sol.ok else '', 'fallback': 'vp',
+             'note': f'{note}; the best VP plan'}
+    reason = sol.reason if sol.ok else f'{note}; VP: {sol.reason}'
+    return replace(sol, method=Method('sampled'), extra=extra, reason=reason if not sol.ok
+                   else '', solve_time_s=elapsed + time.perf_counter() - start,
+                   certificate='vp' if sol.ok else '')

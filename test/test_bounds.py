@@ -14,7 +14,7 @@
 
 """Tail bounds: the registry, risk, inverse, slopes and domains."""
 
-from ccoc_ros.bounds import get_bound, names, parse_bound, REGISTRY, TailBound
+from ccoc_ros.bounds import get_bound, names, parse_bound, REGISTRY, tail_names, TailBound
 from ccoc_ros.errors import BoundError, ConfigError
 import numpy as np
 import pytest
@@ -67,9 +67,13 @@ def test_unknown_bound_names_the_choices():
         parse_bound('chebyshev')
 
 
-@pytest.mark.parametrize('bound', ALL, ids=names())
+@pytest.mark.parametrize('bound', [get_bound(n) for n in tail_names()], ids=tail_names())
 def test_every_bound_is_a_valid_tail_bound_by_sampling(bound):
-    """Each r(lam) bounds the tail of distributions it claims (brute-force sampling)."""
+    """Each r(lam) bounds the tail of distributions it claims (brute-force sampling).
+
+    The sampled method's surrogate claims nothing: its plans are certified by samples
+    (test_sampled.py).
+    """
     rng = np.random.default_rng(7)
     claims = {
         'gaussian': [rng.standard_normal(400_000)],
@@ -78,8 +82,6 @@ def test_every_bound_is_a_valid_tail_bound_by_sampling(bound):
         'cantelli': [rng.standard_normal(400_000), rng.exponential(size=400_000),
                      rng.choice([-1.0, 3.0], p=[0.75, 0.25], size=400_000)],  # any law
     }
-    if bound.name not in claims:
-        pytest.skip(f'no sampling claim written down for the {bound.name} bound')
     samples = claims[bound.name]
     lam = np.array([bound.lam_min, 1.5, 2.0, 3.0])
     for x in samples:

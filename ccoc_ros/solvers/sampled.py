@@ -163,10 +163,10 @@ def _data_draws(problem: CompiledProblem, draws: np.ndarray, rng: np.random.Gene
         raise ConfigError('draws', 'recorded multipliers must be finite')
     xi = data - sc.model.mean[None]
     cut = max(1, int(round(DATA_CALIBRATION_SHARE * xi.shape[0])))
-    noise = sc.sample_noise(rng, xi.shape[0])
-    part = (lambda a, s: None if a is None else a[s])
-    return (SampleDraws(xi[:cut], part(noise, slice(None, cut))),
-            SampleDraws(xi[cut:], part(noise, slice(cut, None))))
+    noise = sc.sample_noise(rng, xi.shape[0])     # recorded multipliers carry no noise
+    if noise is None:
+        return SampleDraws(xi[:cut], None), SampleDraws(xi[cut:], None)
+    return SampleDraws(xi[:cut], noise[:cut]), SampleDraws(xi[cut:], noise[cut:])
 
 
 def check(problem: CompiledProblem, u: np.ndarray, x0: np.ndarray, draws: SampleDraws,
@@ -236,10 +236,9 @@ class _Search:
                  calibration: SampleDraws, n_val: int, beta_each: float,
                  part: np.ndarray) -> None:
         self.problem, self.x0, self.alpha, self.part = problem, x0, alpha, part
-        self.settings, self.cal, self.n_val, self.beta_each = settings, calibration, n_val, \
-            beta_each
+        self.settings, self.cal = settings, calibration
+        self.n_val, self.beta_each = n_val, beta_each
         self.points: list[_Point] = []
-        self._last_level = 0.0
         self.solves = 0
         self.reasons: list[str] = []
 
@@ -248,7 +247,6 @@ class _Search:
             if p.level == level:
                 return p
         self.solves += 1
-        self._last_level = level
         sol = self.problem.solve_surrogate(SURROGATE, replace(self.settings, alpha=level))
         if not sol.ok or sol.inputs is None:
             self.reasons.append(f"alpha' {level:.4g}: {sol.status.value}")
@@ -281,11 +279,10 @@ class _Search:
             spread = math.sqrt(alpha * (1.0 - alpha))
             z = float(norm_law.isf(self.beta_each))
             need = spread * (z / math.sqrt(self.n_val) + margin / math.sqrt(self.cal.size))
-            point = self.at(min(max(alpha - need, 0.5 * alpha, LEVEL_MIN), LEVEL_MAX))
-            while point is None and self.solves < MAX_SOLVES and self.points == []:
-                level = min(2.0 * self._last_level, LEVEL_MAX)
-                if level <= self._last_level:
-                    break
+            level = min(max(alpha - need, 0.5 * alpha, LEVEL_MIN), LEVEL_MAX)
+            point = self.at(level)
+            while point is None and level < LEVEL_MAX and self.solves < MAX_SOLVES:
+                level = min(2.0 * level, LEVEL_MAX)      # more risk: an easier surrogate
                 point = self.at(level)
             if point is None:
                 return None

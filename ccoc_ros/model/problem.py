@@ -25,7 +25,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 import enum
 import hashlib
-from typing import Any
 
 from ccoc_ros.bounds import get_bound, TailBound
 from ccoc_ros.errors import ConfigError, DimensionError
@@ -346,10 +345,6 @@ class Scenario:
 
         """
         return np.stack([self.inputs.project(uk) for uk in np.asarray(u, dtype=float)])
-
-    def with_options(self, **changes: Any) -> 'Scenario':
-        """Copy with some fields replaced (validated again)."""
-        return replace(self, **changes)
 
     def tail(self, start: int, alpha: float | None = None) -> 'Scenario':
         """

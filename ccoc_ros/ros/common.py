@@ -365,8 +365,6 @@ def run(make_node: Callable[[], Node], args: Sequence[str] | None = None,
                 if rclpy.ok():
                     raise
                 break       # a signal shut the context down while the executor was waiting
-        if not rclpy.ok():
-            status = 0
         status = getattr(node, 'exit_status', 0)
     except (KeyboardInterrupt, ExternalShutdownException):
         status = 0

@@ -82,9 +82,6 @@ def certify(moments: Moments, x0: np.ndarray, u: np.ndarray, lam: np.ndarray,
                        mean=mean, std=std)
 
 
-# Share of a non-binding half-space's slack that the improved lambda-step takes back. Values
-
-
 def least_lam(bound: TailBound, alpha: float) -> float:
     """
     Smallest multiplier any certified allocation can give a half-space.

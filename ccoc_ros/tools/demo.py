@@ -36,6 +36,7 @@ import time
 from typing import Sequence
 
 from ccoc_ros.analysis.stats import median_max
+from ccoc_ros.bounds import names as bound_names
 from ccoc_ros.model.scenario_file import config_dir
 
 
@@ -77,7 +78,7 @@ def _stop(proc: subprocess.Popen, timeout: float = 10.0) -> int:
 
 
 def run_demo(scenario: str, out: Path, *, seed: int = 0, timeout: float = 300.0,
-             domain: int | None = None, quiet: bool = False) -> dict:
+             domain: int | None = None, quiet: bool = False, method: str = 'vp') -> dict:
     """
     Fly one closed-loop episode with two node processes.
 
@@ -95,6 +96,8 @@ def run_demo(scenario: str, out: Path, *, seed: int = 0, timeout: float = 300.0,
         ROS domain id (default: random).
     quiet : bool
         Do not print the table.
+    method : str
+        The planner's ``method`` parameter (``vp``, ``sampled``, ...).
 
     Returns
     -------
@@ -112,7 +115,7 @@ def run_demo(scenario: str, out: Path, *, seed: int = 0, timeout: float = 300.0,
     planner = subprocess.Popen(
         [sys.executable, '-m', 'ccoc_ros.ros.planner_node', '--ros-args',
          '--params-file', str(cfg / 'planner.yaml'), '-p', f'scenario:={scenario}',
-         '-p', f'report_file:={report_file}'], env=env)
+         '-p', f'report_file:={report_file}', '-p', f'method:={method}'], env=env)
     sim = subprocess.Popen(
         [sys.executable, '-m', 'ccoc_ros.ros.sim_node', '--ros-args',
          '--params-file', str(cfg / 'sim.yaml'), '-p', f'scenario:={scenario}',
@@ -193,9 +196,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--out', type=Path, default=Path('runs/demo'))
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--timeout', type=float, default=300.0)
+    parser.add_argument('--method', default='vp', choices=bound_names(),
+                        help="the planner's method (sampled: certified by fresh draws)")
     args = parser.parse_args(argv)
     try:
-        summary = run_demo(args.scenario, args.out, seed=args.seed, timeout=args.timeout)
+        summary = run_demo(args.scenario, args.out, seed=args.seed, timeout=args.timeout,
+                           method=args.method)
     except (RuntimeError, OSError) as exc:
         sys.stderr.write(f'demo failed: {exc}\n')
         return 1

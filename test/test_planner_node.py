@@ -155,6 +155,23 @@ def test_command_path_markers_and_diagnostics(setup, gamma):
     assert float(values['risk_remaining']) == pytest.approx(0.15)
     for key in ('status', 'cost', 'iterations', 'risk_spent', 'messages_rejected'):
         assert key in values
+    assert values['certificate'] == 'vp' and values['samples'] == ''
+
+
+def test_a_sampled_plan_says_what_certifies_it(setup, gamma):
+    planner, probe, ex = setup
+    ok = planner.set_parameters([Parameter('method', value='sampled')])[0]
+    assert ok.successful, ok.reason
+    probe.send(0.0, gamma.x0)
+    assert spin_until(ex, lambda: any(
+        d.status[0].level == DiagnosticStatus.OK for d in probe.diagnostics), timeout=60)
+    ok = [d for d in probe.diagnostics if d.status[0].level == DiagnosticStatus.OK][-1].status[0]
+    values = {kv.key: kv.value for kv in ok.values}
+    assert values['certificate'] == 'sampled' and float(values['confidence']) == 0.999999
+    assert int(values['samples']) == 20000 and 0 < int(values['violations']) < 20000
+    assert float(values['risk_bound']) <= 0.15
+    bad = planner.set_parameters([Parameter('samples', value=5)])[0]
+    assert not bad.successful and 'samples' in bad.reason
 
 
 @pytest.mark.parametrize('case,why', [

@@ -81,7 +81,8 @@ def summarize(campaign: Campaign, episodes: pa.Table, timings: pa.Table, *,
         ``mean_cost``, ``wall_time_s`` (flying time summed over the runs), ``runs``, and
         ``workers`` and ``episodes_per_s`` of the last run that flew chunks (its episodes over
         its time), step and solve-time counts, and ``cells``: the same per cell with its
-        ``settings``, ``alpha`` and ``target`` (``1 - alpha``).
+        ``settings``, ``alpha``, ``target`` (``1 - alpha``) and ``fuel_vs_cell0`` (its total
+        cost over cell 0's on the same episodes, less 1).
 
     """
     def number(run: dict[str, Any], key: str) -> float:
@@ -100,15 +101,31 @@ def summarize(campaign: Campaign, episodes: pa.Table, timings: pa.Table, *,
         'chunks': chunks, 'chunks_resumed': chunks_resumed, 'cells': []}
     cell_col = episodes['cell'].to_numpy()
     tcell_col = timings['cell'].to_numpy()
+    first = _costs(episodes, cell_col, campaign.cells[0].index) if campaign.cells else {}
     for cell in campaign.cells:
         alpha = (campaign.scenario.alpha if cell.planner.alpha is None
                  else float(cell.planner.alpha))
         stats = _stats(episodes.filter(pa.array(cell_col == cell.index)),
                        timings.filter(pa.array(tcell_col == cell.index)))
+        own = _costs(episodes, cell_col, cell.index)
+        common = sorted(set(own) & set(first))
+        vs_first = (float(np.sum([own[e] for e in common]) / np.sum([first[e] for e in common])
+                          - 1.0) if common else None)
         out['cells'].append({'cell': cell.index, 'label': cell.label,
                              'settings': cell.settings, 'alpha': alpha, 'target': 1.0 - alpha,
-                             **stats})
+                             **stats, 'fuel_vs_cell0': vs_first})
     return out
+
+
+def _costs(episodes: pa.Table, cell_col: np.ndarray, cell: int) -> dict[int, float]:
+    """Episode -> cost of one cell (cells fly the same episodes: common random numbers)."""
+    mask = cell_col == cell
+    return dict(zip(episodes['episode'].to_numpy()[mask].tolist(),
+                    episodes['cost'].to_numpy()[mask].tolist()))
+
+
+def _percent(value: Any) -> float | None:
+    return None if value is None else 100.0 * float(value)
 
 
 def markdown(summary: dict[str, Any]) -> str:
@@ -145,10 +162,13 @@ def markdown(summary: dict[str, Any]) -> str:
         lines += [f'Solve time per step: median {t["median"]:.2f} ms, 99th percentile '
                   f'{t["p99"]:.2f} ms, max {t["max"]:.2f} ms.', '']
     lines += ['| cell | settings | episodes | satisfaction | 95% CI | target 1-alpha | mean cost '
-              '| fallback steps |', '|---|---|---|---|---|---|---|---|']
+              '| fuel vs cell 0 (same episodes) | fallback steps |',
+              '|---|---|---|---|---|---|---|---|---|']
     for c in s['cells']:
         lines.append(f'| {c["cell"]} | {c["label"]} | {c["episodes"]} | '
                      f'{num(c["satisfaction"], ".4f")} | [{num(c["ci_low"], ".4f")}, '
                      f'{num(c["ci_high"], ".4f")}] | {c["target"]:.4f} | '
-                     f'{num(c["mean_cost"], ".4e")} | {c["fallback_steps"]} |')
+                     f'{num(c["mean_cost"], ".4e")} | '
+                     f'{num(_percent(c.get("fuel_vs_cell0")), "+.2f")}% | '
+                     f'{c["fallback_steps"]} |')
     return '\n'.join(lines) + '\n'

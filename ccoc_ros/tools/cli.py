@@ -380,7 +380,10 @@ def _campaign_run(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
           '(95% CI)')
     for c in s['cells'] if len(s['cells']) > 1 else []:
         print(f'  cell {c["cell"]:<4} {c["label"]:<28} {c["satisfaction"]:.4f} '
-              f'[{c["ci_low"]:.4f}, {c["ci_high"]:.4f}] target {c["target"]:.4f}')
+              f'[{c["ci_low"]:.4f}, {c["ci_high"]:.4f}] target {c["target"]:.4f}, mean cost '
+              f'{c["mean_cost"]:.4e}'
+              + ('' if c['cell'] == s['cells'][0]['cell'] or c.get('fuel_vs_cell0') is None
+                 else f' ({100 * c["fuel_vs_cell0"]:+.2f}% vs cell 0, same episodes)'))
     print(f'steps          {s["certified_steps"]} certified, {s["fallback_steps"]} fallbacks '
           f'({s["fallback_proven"]} with a proof that no certified plan exists)')
     print(f'cost           mean {s["mean_cost"]:.4e}')

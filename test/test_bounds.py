@@ -93,3 +93,10 @@ def test_every_bound_is_a_valid_tail_bound_by_sampling(bound):
 def test_gaussian_bound_is_only_for_gaussian_models():
     assert GAUSSIAN.gaussian_only and not VP.gaussian_only and GAUSSIAN.tail is None
     assert VP.tail == pytest.approx((8 / 9, 4 / 9)) and CANTELLI.tail == (2.0, 1.0)
+
+
+def test_every_method_is_a_bound_or_a_baseline_in_the_dispatch_table():
+    from ccoc_ros.solvers.compiled import _BASELINES
+    from ccoc_ros.solvers.result import BASELINES, Method
+    assert tuple(_BASELINES) == BASELINES
+    assert {m.value for m in Method} == set(names()) | set(BASELINES)

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 from collections import OrderedDict
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, Callable
 
 from ccoc_ros.bounds import parse_bound
 from ccoc_ros.bounds.base import TailBound
@@ -37,7 +37,7 @@ from ccoc_ros.model.problem import Scenario
 from ccoc_ros.solvers.acs import AcsSettings, run_acs
 from ccoc_ros.solvers.envelope import honest, solve_joint
 from ccoc_ros.solvers.result import (
-    Allocation, BASELINES, Method, parse_allocation, parse_method, Solution)
+    Allocation, Method, parse_allocation, parse_method, Solution)
 from ccoc_ros.solvers.ustep import ClarabelUStep, CvxpyUStep, make_ustep, margin_of
 from ccoc_ros.validation import finite_number, integer
 import numpy as np
@@ -228,31 +228,32 @@ class CompiledProblem:
         """
         sc = self.scenario
         chosen = parse_method(method)
-        allocation = parse_allocation(allocation)
-        x0 = sc.x0 if x0 is None else self._state(x0)
-        alpha = sc.alpha if alpha is None else finite_number(alpha, 'alpha')
-        if chosen.value == 'scenario':
-            from ccoc_ros.solvers.scenario_approach import solve_scenario
-            return solve_scenario(sc, self.moments, x0=x0, alpha=alpha, seed=seed)
-        bound = sc.bound if chosen.value in BASELINES else parse_bound(chosen.value, 'method')
-        if bound.gaussian_only and not sc.model.gaussian:
-            raise ConfigError('method', f'the {bound.name} bound needs a Gaussian model (normal '
-                              'multipliers or the covariance form); use vp or cantelli')
+        req = SolveRequest(
+            allocation=parse_allocation(allocation), x0=sc.x0 if x0 is None else self._state(x0),
+            alpha=sc.alpha if alpha is None else finite_number(alpha, 'alpha'), seed=seed,
+            max_iterations=max_iterations, time_limit=time_limit,
+            confidence=finite_number(confidence, 'confidence'),
+            samples=integer(samples, 'samples', low=1), draws=draws, split_first=split_first)
+        baseline = _BASELINES.get(chosen.value)
+        if baseline is not None:
+            return baseline(self, req)
+        bound = parse_bound(chosen.value, 'method')
+        self._check_model(bound)
         if bound.sample_certified:
             from ccoc_ros.solvers.sampled import solve_sampled
-            return solve_sampled(self, x0=x0, alpha=alpha, allocation=allocation,
-                                 confidence=finite_number(confidence, 'confidence'),
-                                 samples=integer(samples, 'samples', low=1), seed=seed,
-                                 draws=draws, split_first=split_first,
-                                 max_iterations=max_iterations,
-                                 time_limit=time_limit)
-        if chosen.value == 'uniform':
-            from ccoc_ros.solvers.uniform import solve_uniform
-            settings = AcsSettings(bound=bound, allocation=Allocation.JOINT, x0=x0, alpha=alpha,
-                                   max_iterations=1, tolerance=0.0, cost_tolerance=0.0)
-            return honest(self, settings, solve_uniform(self, bound, x0, alpha))
-        return self.solve_acs(bound=bound, allocation=allocation, x0=x0, alpha=alpha,
-                              max_iterations=max_iterations, time_limit=time_limit)
+            return solve_sampled(self, x0=req.x0, alpha=req.alpha, allocation=req.allocation,
+                                 confidence=req.confidence, samples=req.samples, seed=req.seed,
+                                 draws=req.draws, split_first=req.split_first,
+                                 max_iterations=req.max_iterations, time_limit=req.time_limit)
+        return self.solve_acs(bound=bound, allocation=req.allocation, x0=req.x0,
+                              alpha=req.alpha, max_iterations=req.max_iterations,
+                              time_limit=req.time_limit)
+
+    def _check_model(self, bound: TailBound) -> None:
+        """Refuse a bound that needs a Gaussian model on another model."""
+        if bound.gaussian_only and not self.scenario.model.gaussian:
+            raise ConfigError('method', f'the {bound.name} bound needs a Gaussian model (normal '
+                              'multipliers or the covariance form); use vp or cantelli')
 
     def solve_acs(self, *, bound: str | TailBound, allocation: str | Allocation,
                   x0: np.ndarray | None = None, alpha: float | None = None,
@@ -331,6 +332,63 @@ class CompiledProblem:
             raise ConfigError('x0', f'expected {self.scenario.n} finite numbers, got '
                               f'{x.tolist()}')
         return x
+
+
+@dataclass(frozen=True)
+class SolveRequest:
+    """
+    The checked options of one :meth:`CompiledProblem.solve` (see its parameters).
+
+    Attributes
+    ----------
+    allocation : Allocation
+    x0 : ndarray, shape (n,)
+    alpha : float
+    seed : int or None
+    max_iterations : int or None
+    time_limit : float or None
+    confidence : float
+    samples : int
+    draws : ndarray or None
+    split_first : bool
+
+    """
+
+    allocation: Allocation
+    x0: np.ndarray
+    alpha: float
+    seed: int | None
+    max_iterations: int | None
+    time_limit: float | None
+    confidence: float
+    samples: int
+    draws: np.ndarray | None
+    split_first: bool
+
+
+def _scenario_approach(problem: CompiledProblem, req: SolveRequest) -> Solution:
+    """Scenario approach of Campi, Garatti and Prandini (a sampled program)."""
+    from ccoc_ros.solvers.scenario_approach import solve_scenario
+    return solve_scenario(problem.scenario, problem.moments, x0=req.x0, alpha=req.alpha,
+                          seed=req.seed)
+
+
+def _uniform(problem: CompiledProblem, req: SolveRequest) -> Solution:
+    """One SOCP with the risk spread evenly, with the scenario's bound."""
+    from ccoc_ros.solvers.uniform import solve_uniform
+    bound = problem.scenario.bound
+    problem._check_model(bound)
+    settings = AcsSettings(bound=bound, allocation=Allocation.JOINT, x0=req.x0, alpha=req.alpha,
+                           max_iterations=1, tolerance=0.0, cost_tolerance=0.0)
+    return honest(problem, settings, solve_uniform(problem, bound, req.x0, req.alpha))
+
+
+#: The methods that are not a registered bound (:data:`~ccoc_ros.solvers.result.BASELINES`),
+#: by name: one lookup in :meth:`CompiledProblem.solve`, no ``if name ==`` chain.
+_BASELINES: dict[str, Callable[[CompiledProblem, SolveRequest], Solution]] = {
+    'scenario': _scenario_approach,
+    'uniform': _uniform,
+}
 
 
 def compile_problem(scenario: Scenario, *, cache: ProblemCache | None = DEFAULT_CACHE,

@@ -35,7 +35,7 @@ from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.moments import Moments
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.solvers.acs import AcsSettings, run_acs
-from ccoc_ros.solvers.envelope import honest, solve_joint
+from ccoc_ros.solvers.default import honest, solve_joint
 from ccoc_ros.solvers.result import (
     Allocation, Method, parse_allocation, parse_method, Solution)
 from ccoc_ros.solvers.ustep import ClarabelUStep, CvxpyUStep, make_ustep, margin_of

@@ -27,7 +27,7 @@ carries its risk (``split_first``) the horizon is certified in two parts, step 1
 its own part, the rest stays booked.
 
 How a plan is found (measured on the paper cases and dispersed states, see the README): the
-joint solve of :mod:`ccoc_ros.solvers.envelope` with the Gaussian-shaped surrogate of
+joint solve of :mod:`ccoc_ros.solvers.default` with the Gaussian-shaped surrogate of
 :mod:`ccoc_ros.bounds.sampled` at a level ``alpha'``, with ``alpha'`` set by a secant search on
 *calibration* draws (fixed for the compiled problem and seed) so that the bound predicted for
 the validation draws, with a margin for the calibration's own error, is just below ``alpha``.

@@ -17,7 +17,7 @@
 from ccoc_ros import load_scenario, monte_carlo, solve, Status
 from ccoc_ros.bounds import get_bound
 from ccoc_ros.solvers.compiled import compile_problem
-from ccoc_ros.solvers.envelope import reduced_risk
+from ccoc_ros.solvers.default import reduced_risk
 from ccoc_ros.solvers.joint import feasibility, optimality
 from ccoc_ros.solvers.result import Allocation
 from ccoc_ros.tools.paper import paper_config, paper_scenario

@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 unexport ROS_STATIC_PEERS ROS_LOCALHOST_ONLY
 
-.PHONY: all venv test demo paper bench clean
+.PHONY: all venv test test-fast demo paper bench clean
 
 all: test
 
@@ -39,6 +39,11 @@ test: $(STAMP)
 	  echo "running the suite in a fresh network namespace (loopback only)"; \
 	  unshare -n -- sh -c "ip link set lo up && $$cmd"; \
 	else sh -c "$$cmd"; fi
+
+# The edit loop: the suite without the tests marked slow (processes, clusters, DDS, linters;
+# see SLOW_MODULES in test/conftest.py). CI and the README run `make test`, all of it.
+test-fast: $(STAMP)
+	@$(MAKE) --no-print-directory test PYTEST_ARGS="-m 'not slow' $(PYTEST_ARGS)"
 
 # The closed-loop demo: simulator and planner as two processes over DDS on loopback.
 demo: $(STAMP)

@@ -73,3 +73,22 @@ def spin_until(executor, predicate, timeout=20.0):
             return True
         executor.spin_once(timeout_sec=0.02)
     return predicate()
+
+
+# Modules whose tests start processes, clusters, DDS participants, linters or long Monte Carlo
+# runs: marked ``slow``, so ``make test-fast`` (-m "not slow") keeps the edit loop short while
+# ``make test`` (CI) runs everything.
+SLOW_MODULES = frozenset({
+    'test_benchmarks', 'test_campaign', 'test_campaign_bench', 'test_campaign_faults',
+    'test_campaign_figures', 'test_campaign_folder', 'test_campaign_scheduler', 'test_cli',
+    'test_envelope', 'test_flake8', 'test_layers', 'test_logs_failures', 'test_malformed_fuzz',
+    'test_mypy', 'test_node_processes', 'test_pep257', 'test_planner_node', 'test_replay',
+    'test_report', 'test_sim_disk_full', 'test_sim_node', 'test_topics',
+})
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark the tests of :data:`SLOW_MODULES` ``slow``."""
+    for item in items:
+        if item.module is not None and item.module.__name__.rsplit('.', 1)[-1] in SLOW_MODULES:
+            item.add_marker(pytest.mark.slow)

@@ -245,3 +245,25 @@ def test_carry_books_stay_a_union_bound_in_closed_loop():
     assert planner.risk_spent <= ALPHA
     res = closed_loop(sc, episodes=3, seed=4, config=PlannerConfig(method='sampled'))
     assert res.certified_steps == 15 and res.fallback_steps == 0
+
+
+def test_at_alpha_005_sampled_plans_exist_where_vp_finds_none():
+    sc = load_scenario('paper_beta')
+    problem = compile_problem(sc)
+    rng = np.random.default_rng(15)
+    half = np.array([0.5, 0.5, 0.5, 1e-3, 1e-3, 1e-3])
+    vp_ok = sampled_ok = 0
+    for i in range(10):
+        x0 = sc.x0 + rng.uniform(-half, half)
+        vp = problem.solve(method='vp', x0=x0, alpha=0.05)
+        sampled = problem.solve(method='sampled', x0=x0, alpha=0.05)
+        vp_ok += vp.ok
+        assert sampled.ok or not vp.ok
+        if sampled.certificate_name == 'sampled':
+            sampled_ok += 1
+            _recheck(sampled, 0.05)
+            if i < 3:       # independently: 2 10^5 trajectories of their own seed
+                mc = monte_carlo(sc, sampled.inputs, x0=x0, samples=200_000, seed=100 + i,
+                                 confidence=0.999)
+                assert 1.0 - mc.ci_high <= 0.05
+    assert vp_ok <= 3 and sampled_ok == 10

@@ -21,10 +21,12 @@ campaign on it: the table is the one of a single process, and both workers took 
 """
 
 import json
+import os
 from pathlib import Path
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 
 from ccoc_ros.campaign.config import load_campaign
@@ -45,9 +47,15 @@ def cluster(tmp_path):
     address = f'tcp://127.0.0.1:{port}'
     logs = tmp_path / 'logs'
     logs.mkdir()
+    # Every process keeps its scratch space under tmp_path (not the shared
+    # /tmp/dask-scratch-space, which the CLI processes left behind before).
+    scratch = tmp_path / 'scratch'
+    env = {**os.environ, 'DASK_TEMPORARY_DIRECTORY': str(scratch)}
+    shared = Path(tempfile.gettempdir()) / 'dask-scratch-space'
+    existed = shared.exists()
     procs = [subprocess.Popen([dask, 'scheduler', '--host', '127.0.0.1', '--port', str(port),
                                '--no-dashboard'], stdout=subprocess.DEVNULL,
-                              stderr=open(logs / 'scheduler.txt', 'w'), cwd=tmp_path)]
+                              stderr=open(logs / 'scheduler.txt', 'w'), cwd=tmp_path, env=env)]
     try:
         for i in range(2):
             procs.append(subprocess.Popen(
@@ -55,7 +63,7 @@ def cluster(tmp_path):
                  '--nthreads', '1', '--no-dashboard', '--local-directory',
                  str(tmp_path / f'w{i}'), '--name', f'w{i}'],
                 stdout=subprocess.DEVNULL, stderr=open(logs / f'worker{i}.txt', 'w'),
-                cwd=tmp_path))
+                cwd=tmp_path, env=env))
         _wait_for_workers(address, 2, procs, logs)
         yield address
     finally:
@@ -66,6 +74,7 @@ def cluster(tmp_path):
                 proc.wait(30)
             except subprocess.TimeoutExpired:
                 proc.kill()
+    assert existed or not shared.exists(), f'the dask processes left {shared}'
 
 
 def _wait_for_workers(address, count, procs, logs, timeout=90.0):

@@ -16,7 +16,6 @@
 
 import os
 import random
-import time
 
 from ccoc_ros import load_scenario
 import pytest
@@ -27,21 +26,6 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_STATIC_PEERS', None)
 os.environ.pop('ROS_LOCALHOST_ONLY', None)
 os.environ.setdefault('ROS_DOMAIN_ID', str(random.SystemRandom().randrange(1, 100)))
-
-
-def shared_fixture(*parts):
-    """
-    Path of a file of the team's ``shared/`` folder (beside the repository, as CI lays it out).
-
-    ``CCOC_SHARED_DIR`` overrides the location; without the folder the test is skipped.
-    """
-    from pathlib import Path
-    root = Path(os.environ.get('CCOC_SHARED_DIR',
-                               Path(__file__).resolve().parents[2] / 'shared'))
-    path = root.joinpath(*parts)
-    if not path.exists():
-        pytest.skip(f'{path} is not here (the shared/ folder lies beside the repository in CI)')
-    return path
 
 
 @pytest.fixture(scope='session')
@@ -63,16 +47,6 @@ def ros_context():
     rclpy.init(context=ctx)
     yield ctx
     ctx.try_shutdown()
-
-
-def spin_until(executor, predicate, timeout=20.0):
-    """Spin ``executor`` until ``predicate()`` is true or ``timeout`` seconds pass."""
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if predicate():
-            return True
-        executor.spin_once(timeout_sec=0.02)
-    return predicate()
 
 
 # Modules whose tests start processes, clusters, DDS participants, linters or long Monte Carlo

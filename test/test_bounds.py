@@ -69,7 +69,8 @@ def test_unknown_bound_names_the_choices():
 
 @pytest.mark.parametrize('bound', [get_bound(n) for n in tail_names()], ids=tail_names())
 def test_every_bound_is_a_valid_tail_bound_by_sampling(bound):
-    """Each r(lam) bounds the tail of distributions it claims (brute-force sampling).
+    """
+    Check that each r(lam) bounds the tail of the laws it claims (brute-force sampling).
 
     The sampled method's surrogate claims nothing: its plans are certified by samples
     (test_sampled.py).

@@ -24,13 +24,9 @@ The Parquet files are read back with pyarrow and with duckdb and checked against
 
 import fcntl
 import json
-from pathlib import Path
-import socket
 import subprocess
-import sys
 import time
 
-from ccoc_ros.campaign.chunks import context_of, plan_chunks, run_chunk
 from ccoc_ros.campaign.config import load_campaign
 from ccoc_ros.campaign.runner import check_address, run_campaign
 from ccoc_ros.campaign.store import read_episodes, read_timings
@@ -41,41 +37,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
-import yaml
-
-ROOT = Path(__file__).resolve().parents[1]
-SMALL = {'scenario': 'paper_beta', 'episodes': 12, 'seed': 5, 'chunk_size': 3,
-         'dispersion': {'initial_state': {'distribution': 'uniform',
-                                          'half_width': [0.5, 0.5, 0.5, 1e-3, 1e-3, 1e-3]}},
-         'planner': {'method': 'vp', 'allocation': 'joint', 'risk_mode': 'carry'},
-         'sweep': {'alpha': [0.1, 0.15]}}
-
-
-def write_campaign(folder, **changes):
-    """Write the small campaign (with changes) to ``folder/small.yaml``; return its path."""
-    path = Path(folder) / 'small.yaml'
-    path.write_text(yaml.safe_dump({**SMALL, **changes}, sort_keys=False))
-    return path
-
-
-def reference_table(campaign):
-    """Fly every chunk in this process, last chunk first: the table any run must give."""
-    context = context_of(campaign)
-    parts = [run_chunk(context, chunk).episodes for chunk in reversed(plan_chunks(campaign))]
-    return pa.concat_tables(parts).sort_by([('cell', 'ascending'), ('episode', 'ascending')])
-
-
-def free_port():
-    """Return a TCP port on loopback nobody listens on (now)."""
-    with socket.socket() as s:
-        s.bind(('127.0.0.1', 0))
-        return s.getsockname()[1]
-
-
-def cli(*args, timeout=300, **kw):
-    """Run ``ccoc`` in a fresh interpreter."""
-    return subprocess.run([sys.executable, '-m', 'ccoc_ros.tools.cli', *map(str, args)],
-                          capture_output=True, text=True, timeout=timeout, **kw)
+from support.campaigns import cli, free_port, reference_table, write_campaign
 
 
 @pytest.fixture(scope='module')

@@ -37,7 +37,7 @@ from ccoc_ros.campaign.store import read_episodes
 import psutil
 import pyarrow.parquet as pq
 import pytest
-from test_campaign import reference_table, write_campaign
+from support.campaigns import reference_table, write_campaign
 
 LONG = {'episodes': 30, 'chunk_size': 3}        # 2 cells x 10 chunks
 CHUNKS = 20

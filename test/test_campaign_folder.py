@@ -38,7 +38,7 @@ import psutil
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
-from test_campaign import cli, reference_table, ROOT, write_campaign
+from support.campaigns import cli, reference_table, ROOT, write_campaign
 
 
 @pytest.fixture(scope='module')

@@ -32,7 +32,7 @@ import time
 from ccoc_ros.campaign.config import load_campaign
 from ccoc_ros.campaign.store import read_episodes, read_timings
 import pytest
-from test_campaign import free_port, reference_table, write_campaign
+from support.campaigns import free_port, reference_table, write_campaign
 
 DASK = Path(sys.executable).with_name('dask')
 

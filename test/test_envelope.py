@@ -16,7 +16,7 @@
 Issue 8's acceptance against an independent joint NLP (IPOPT on U and lambda together).
 
 The reference (``nlp_reference``) and the dispersion sets (``envelope_sets``) are test
-helpers beside this file; ``envelope_report.py`` prints the full comparison.
+helpers in ``support/``; ``support/envelope_report.py`` prints the full comparison.
 """
 
 import casadi
@@ -24,12 +24,12 @@ from ccoc_ros import load_scenario, solve, Status
 from ccoc_ros.bounds import get_bound
 from ccoc_ros.solvers.certificate import certify
 from ccoc_ros.solvers.compiled import compile_problem
-from envelope_sets import build, moved_box_config, spec
-from nlp_reference import (
-    certify_plan, lam_min_socp_status, least_risk_nlp, mean_lp_feasible, RISKS,
-    solve_joint_nlp)
 import numpy as np
 import pytest
+from support.envelope_sets import build, moved_box_config, spec
+from support.nlp_reference import (
+    certify_plan, lam_min_socp_status, least_risk_nlp, mean_lp_feasible, RISKS,
+    solve_joint_nlp)
 
 #: The issue's tolerance: the package's cost at most 0.5% above the NLP's.
 COST_RTOL = 0.005

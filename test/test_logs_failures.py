@@ -25,32 +25,9 @@ from ccoc_ros.ros.common import RELIABLE
 from mcap.reader import make_reader
 import pytest
 from std_msgs.msg import String
+from support.disk import Disk
 
 STEPS, PER_STEP = 4, 3
-
-
-class Disk:
-    """The ``os`` module as the writer sees it, on a disk with ``room`` bytes free."""
-
-    def __init__(self, room=None, fsync_error=None):
-        self.room, self.fsync_error = room, fsync_error
-
-    def __getattr__(self, name):
-        return getattr(os, name)
-
-    def write(self, fd, data):
-        if self.room is None:
-            return os.write(fd, data)
-        if self.room <= 0:
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-        n = os.write(fd, bytes(data[:self.room]))        # a short write, as the kernel's
-        self.room -= n
-        return n
-
-    def fsync(self, fd):
-        if self.fsync_error is not None:
-            raise OSError(self.fsync_error, os.strerror(self.fsync_error))
-        return os.fsync(fd)
 
 
 def fly(path):

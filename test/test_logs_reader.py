@@ -29,11 +29,11 @@ from ccoc_ros.logs.reader import (
 from ccoc_ros.logs.storage_mcap import MAGIC, McapStorage
 from ccoc_ros.logs.writer import BagWriter
 from ccoc_ros.ros.common import RELIABLE
-from conftest import shared_fixture
 from mcap.reader import make_reader
 from nav_msgs.msg import Odometry
 import pytest
 from std_msgs.msg import String
+from support.ros import shared_fixture
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -31,7 +31,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import pytest
 from std_msgs.msg import String
-from test_logs_failures import Disk
+from support.disk import Disk
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]

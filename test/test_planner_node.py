@@ -20,11 +20,9 @@ import os
 from ccoc_ros.ros.common import LATCHED, RELIABLE, to_stamp
 from ccoc_ros.ros.planner_node import PlannerNode
 from ccoc_ros.ros.sim_node import SimNode
-from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
 from lifecycle_msgs.msg import Transition
-from lifecycle_msgs.srv import ChangeState, GetState
 from nav_msgs.msg import Odometry, Path
 import numpy as np
 import pytest
@@ -33,6 +31,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
+from support.ros import call_service, LifecycleClient, spin_until
 from visualization_msgs.msg import MarkerArray
 
 
@@ -55,32 +54,16 @@ class Probe:
 
     def call(self, ex, name, srv_type, request, attempts=1, timeout=60.0):
         """Call one of the planner's services over DDS and return the response."""
-        client = self.clients.get(name)
-        if client is None:
-            client = self.clients[name] = self.node.create_client(srv_type, name)
-        assert spin_until(ex, client.service_is_ready)
-        for _ in range(attempts):
-            future = client.call_async(request)
-            if spin_until(ex, future.done, timeout=timeout):
-                return future.result()
-            client.remove_pending_request(future)
-        raise AssertionError(f'no answer from {name}')
+        return call_service(ex, self.node, self.clients, name, srv_type, request, attempts,
+                            timeout)
 
     def lifecycle(self, ex):
-        """
-        Ask /planner/get_state for the planner's state label.
-
-        Asked again when unanswered within 3 s (harmless for a query): the first request to a
-        planner in another process may leave before that process has matched this client.
-        """
-        reply = self.call(ex, '/planner/get_state', GetState, GetState.Request(), attempts=10,
-                          timeout=3.0)
-        return reply.current_state.label
+        """Ask /planner/get_state for the planner's state label."""
+        return LifecycleClient(self.node, '/planner', self.clients).state(ex)
 
     def transition(self, ex, transition_id):
         """Request a transition through /planner/change_state; return its success."""
-        request = ChangeState.Request(transition=Transition(id=transition_id))
-        return self.call(ex, '/planner/change_state', ChangeState, request).success
+        return LifecycleClient(self.node, '/planner', self.clients).transition(ex, transition_id)
 
     def reset(self, ex):
         """Ask for a new episode through /planner/reset, a std_srvs/Trigger."""
@@ -550,7 +533,7 @@ def test_a_failed_configure_stays_unconfigured(ros_context):
 
 def test_a_managed_planner_process(tmp_path):
     # The process as ros2 run starts it, with autostart false, driven from this process.
-    from test_node_processes import start, stop, wait_for_line
+    from support.processes import start, stop, wait_for_line
     proc = start('planner_node', 'autostart:=false')
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx)

@@ -23,13 +23,13 @@ import time
 from ccoc_ros.logs.reader import read_messages
 from ccoc_ros.logs.writer import BagWriter
 from ccoc_ros.ros.common import RELIABLE
-from conftest import shared_fixture, spin_until
 from mcap.writer import Writer
 import numpy as np
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import String
+from support.ros import shared_fixture, spin_until
 
 ROOT = Path(__file__).resolve().parents[1]
 TOLERANCE = 0.05   # s: arrival offsets against recorded offsets / rate

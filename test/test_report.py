@@ -81,7 +81,7 @@ def test_replan_detects_other_settings(demo):
 
 
 def test_report_of_a_foreign_file_is_a_clear_error(tmp_path):
-    from conftest import shared_fixture
+    from support.ros import shared_fixture
     fixture = shared_fixture('fixtures', 'rosbag2', 'talker', 'talker.mcap')
     run = ccoc('report', str(fixture), '--out', str(tmp_path))
     assert run.returncode == 2 and 'not a sim_node log' in run.stderr
@@ -91,7 +91,7 @@ def test_report_of_a_run_cut_by_sigterm_counts_applied_steps_only(tmp_path):
     # Real time: the planner's decision for a step is logged at once, its command is applied one
     # period later. A SIGTERM in between leaves a decision that was never flown (finding 5).
     from ccoc_ros.tools.report import load_run, summary, write_report
-    from test_node_processes import start, stop
+    from support.processes import start, stop
     log, decisions = tmp_path / 'log.mcap', tmp_path / 'planner.jsonl'
     planner = start('planner_node', 'use_sim_time:=true', f'report_file:={decisions}')
     sim = start('sim_node', 'mode:=realtime', 'real_time_factor:=30.0', f'log_file:={log}')

@@ -19,7 +19,6 @@ from ccoc_ros.closed_loop.simulator import Simulator
 from ccoc_ros.model.scenario_file import load_scenario
 from ccoc_ros.ros.common import RELIABLE
 from ccoc_ros.ros.sim_node import SimNode
-from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
 from mcap.reader import make_reader
@@ -30,6 +29,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
+from support.ros import LifecycleClient, spin_until
 
 
 class FakePlanner:
@@ -171,7 +171,7 @@ def test_a_log_on_a_full_disk_is_one_error_and_the_flight_goes_on(ros_context, t
     from ccoc_ros.logs import writer as writer_module
     from ccoc_ros.logs.reader import read_messages
     from ccoc_ros.tools.report import load_run
-    from test_logs_failures import Disk
+    from support.disk import Disk
     import json
 
     monkeypatch.setattr(writer_module, 'os', Disk(room))     # None: room enough
@@ -252,38 +252,11 @@ def test_ignored_commands_are_throttled_per_reason(ros_context, capfd):
 
 # -- the managed lifecycle, driven through the standard services from another node ----------
 
-def _call(ex, node, clients, name, srv_type, request, attempts=10, timeout=3.0):
-    """Call a service of the simulator over DDS (asked again when unanswered) and return it."""
-    client = clients.get(name)
-    if client is None:
-        client = clients[name] = node.create_client(srv_type, name)
-    assert spin_until(ex, client.service_is_ready, timeout=60)
-    for _ in range(attempts):
-        future = client.call_async(request)
-        if spin_until(ex, future.done, timeout=timeout):
-            return future.result()
-        client.remove_pending_request(future)
-    raise AssertionError(f'no answer from {name}')
-
-
-class Manager:
+class Manager(LifecycleClient):
     """Another node that drives the simulator through /sim/change_state and /sim/get_state."""
 
     def __init__(self, node):
-        self.node, self.clients = node, {}
-
-    def state(self, ex):
-        from lifecycle_msgs.srv import GetState
-        return _call(ex, self.node, self.clients, '/sim/get_state', GetState,
-                     GetState.Request()).current_state.label
-
-    def transition(self, ex, transition_id):
-        # A transition is asked once: a second request would be another transition.
-        from lifecycle_msgs.msg import Transition
-        from lifecycle_msgs.srv import ChangeState
-        request = ChangeState.Request(transition=Transition(id=transition_id))
-        return _call(ex, self.node, self.clients, '/sim/change_state', ChangeState, request,
-                     attempts=1, timeout=60.0).success
+        super().__init__(node, '/sim')
 
 
 def _simulation_status(planner):
@@ -456,7 +429,7 @@ def test_a_managed_sim_process(tmp_path):
     # The process as ros2 run starts it, with autostart false, driven from this process:
     # configured, then shut down before flying: its log is finalised, its result file written.
     from lifecycle_msgs.msg import Transition
-    from test_node_processes import start, stop, wait_for_line
+    from support.processes import start, stop, wait_for_line
     import json
     log, out = tmp_path / 'log.mcap', tmp_path / 'result.json'
     proc = start('sim_node', 'autostart:=false', f'log_file:={log}', f'result_file:={out}')

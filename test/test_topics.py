@@ -27,13 +27,13 @@ from ccoc_ros.logs.reader import read_messages, read_metadata
 from ccoc_ros.ros import topics
 from ccoc_ros.ros.planner_node import PlannerNode
 from ccoc_ros.ros.sim_node import SimNode
-from conftest import spin_until
 import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.time_source import CLOCK_TOPIC
+from support.ros import spin_until
 
 ROOT = Path(__file__).resolve().parents[1]
 # The names users see (README, earlier versions): the table must resolve to exactly these.
@@ -246,7 +246,7 @@ def test_a_path_remapped_for_the_planner_only_is_reported_missing(tmp_path, capf
 
 def test_remapped_state_and_path_work_between_processes(tmp_path):
     # What the README tells users: the same rules for both processes.
-    from test_node_processes import start, stop
+    from support.processes import start, stop
     rules = ['deputy/odom:=/chaser/odom', 'planner/path:=/my/path']
     result, log = tmp_path / 'episode.json', tmp_path / 'log.mcap'
     sim = start('sim_node', f'result_file:={result}', f'log_file:={log}', remaps=rules)

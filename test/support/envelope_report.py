@@ -17,7 +17,7 @@ Envelope report: the joint NLP reference beside ``ccoc_ros.solve`` on every disp
 
 Run from the repository root::
 
-    PYTHONPATH=$PWD python test/envelope_report.py [--count K] [--sets SUBSTRING] [--starts]
+    PYTHONPATH=$PWD python test/support/envelope_report.py [--count K] [--sets SUBSTR] [--starts]
 
 For each set of :mod:`envelope_sets` it prints the number of states, how many the NLP
 certifies, how many the package certifies (``solve(sc, x0=..., alpha=..., method=bound)``,

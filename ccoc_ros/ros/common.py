@@ -21,6 +21,7 @@ Only the node modules import this; the numerical core stays free of ROS.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import enum
 import signal
 import sys
 import time
@@ -43,6 +44,15 @@ LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 # /clock: rclpy's default profile (keep last 10, reliable); rclpy's time source subscribes to it
 # best effort, which a reliable publisher serves.
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10)
+
+
+class Lifecycle(enum.StrEnum):
+    """The managed-node states both nodes report (rclpy's primary states, by label)."""
+
+    UNCONFIGURED = 'unconfigured'
+    INACTIVE = 'inactive'
+    ACTIVE = 'active'
+    FINALIZED = 'finalized'
 
 
 @dataclass(frozen=True)

@@ -53,7 +53,7 @@ from ccoc_ros.model.scenario_file import load_scenario
 from ccoc_ros.ros import topics
 from ccoc_ros.ros.common import (
     autostart, check_hill_frame, config_from_params, declare, from_stamp, guard_change_state,
-    Param, ReasonThrottle, run, setting_params, to_stamp)
+    Lifecycle, Param, ReasonThrottle, run, setting_params, to_stamp)
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
@@ -132,7 +132,7 @@ class PlannerNode(LifecycleNode):
         self.values = declare(self, PARAMS)
         topics.check_retired(self, self.values, topics.PLANNER)
         #: Primary lifecycle state: unconfigured, inactive, active or finalized.
-        self.lifecycle = 'unconfigured'
+        self.lifecycle = Lifecycle.UNCONFIGURED
         # What configure makes (None while unconfigured).
         self.scenario: Scenario | None = None
         self.config: PlannerConfig | None = None
@@ -209,7 +209,7 @@ class PlannerNode(LifecycleNode):
             self._failure = exc
             self.get_logger().error(f'configure failed: {exc!r}')
             return TransitionCallbackReturn.ERROR
-        self.lifecycle = 'inactive'
+        self.lifecycle = Lifecycle.INACTIVE
         if not self._starting:           # autostart goes on to active at once, as before
             self._publish_diagnostics(DiagnosticStatus.WARN,
                                       'inactive: configured, not commanding')
@@ -271,7 +271,7 @@ class PlannerNode(LifecycleNode):
         result = super().on_activate(state)
         if result != TransitionCallbackReturn.SUCCESS:
             return result
-        self.lifecycle = 'active'
+        self.lifecycle = Lifecycle.ACTIVE
         scenario, config = self.planner.scenario, self.planner.config
         self.get_logger().info(
             f'planner ready: {scenario.name}, N={scenario.horizon}, '
@@ -299,7 +299,7 @@ class PlannerNode(LifecycleNode):
         result = super().on_deactivate(state)
         if result != TransitionCallbackReturn.SUCCESS:
             return result
-        self.lifecycle = 'inactive'
+        self.lifecycle = Lifecycle.INACTIVE
         self.get_logger().info('planner deactivated: not commanding')
         self._publish_diagnostics(DiagnosticStatus.WARN, 'deactivated: not commanding')
         return TransitionCallbackReturn.SUCCESS
@@ -319,7 +319,7 @@ class PlannerNode(LifecycleNode):
 
         """
         self._release()
-        self.lifecycle = 'unconfigured'
+        self.lifecycle = Lifecycle.UNCONFIGURED
         self._publish_diagnostics(DiagnosticStatus.WARN, 'unconfigured: not commanding')
         return TransitionCallbackReturn.SUCCESS
 
@@ -338,7 +338,7 @@ class PlannerNode(LifecycleNode):
 
         """
         self._release()
-        self.lifecycle = 'finalized'
+        self.lifecycle = Lifecycle.FINALIZED
         self._publish_diagnostics(DiagnosticStatus.WARN, 'shut down: not commanding')
         self._finalized_at = time.monotonic()
         return TransitionCallbackReturn.SUCCESS
@@ -358,7 +358,7 @@ class PlannerNode(LifecycleNode):
 
         """
         self._release()
-        self.lifecycle = 'unconfigured'
+        self.lifecycle = Lifecycle.UNCONFIGURED
         self._publish_diagnostics(DiagnosticStatus.ERROR, 'transition failed: unconfigured')
         return TransitionCallbackReturn.SUCCESS
 
@@ -466,7 +466,7 @@ class PlannerNode(LifecycleNode):
     # -- the work ---------------------------------------------------------------------------
     def _on_state(self, msg: Odometry) -> None:
         planner, envelope = self.planner, self.envelope
-        if self.lifecycle != 'active' or planner is None or envelope is None:
+        if self.lifecycle is not Lifecycle.ACTIVE or planner is None or envelope is None:
             # Not active: no command, no change to the episode; say so.
             self.ignored += 1
             self.get_logger().warn(f'{self.lifecycle}: state ignored, not commanding',
@@ -559,7 +559,7 @@ class PlannerNode(LifecycleNode):
             'step': '' if step is None else str(step.step),
             'messages_rejected': str(sum(self.rejected.values())),
             **{f'rejected_{k}': str(v) for k, v in sorted(self.rejected.items())},
-            'lifecycle': self.lifecycle,
+            'lifecycle': self.lifecycle.value,
             'states_ignored': str(self.ignored),
         }
         arr = DiagnosticArray()

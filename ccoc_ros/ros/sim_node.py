@@ -64,8 +64,8 @@ from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.scenario_file import load_scenario, resolve_scenario_path
 from ccoc_ros.ros import topics
 from ccoc_ros.ros.common import (
-    autostart, check_hill_frame, declare, from_stamp, guard_change_state, Param, ReasonThrottle,
-    run, to_stamp)
+    autostart, check_hill_frame, declare, from_stamp, guard_change_state, Lifecycle, Param,
+    ReasonThrottle, run, to_stamp)
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
@@ -146,7 +146,7 @@ class SimNode(LifecycleNode):
         self.values = declare(self, PARAMS)
         topics.check_retired(self, self.values, topics.SIM)
         #: Primary lifecycle state: unconfigured, inactive, active or finalized.
-        self.lifecycle = 'unconfigured'
+        self.lifecycle = Lifecycle.UNCONFIGURED
         self._scenario: Scenario | None = None
         self._sim: Simulator | None = None
         self.x0: np.ndarray | None = None
@@ -255,7 +255,7 @@ class SimNode(LifecycleNode):
             self._failure = exc
             self.get_logger().error(f'configure failed: {exc!r}')
             return TransitionCallbackReturn.ERROR
-        self.lifecycle = 'inactive'
+        self.lifecycle = Lifecycle.INACTIVE
         if not self._starting:
             self._publish_diagnostics()
         return TransitionCallbackReturn.SUCCESS
@@ -339,7 +339,7 @@ class SimNode(LifecycleNode):
         result = super().on_activate(state)
         if result != TransitionCallbackReturn.SUCCESS:
             return result
-        self.lifecycle = 'active'
+        self.lifecycle = Lifecycle.ACTIVE
         now = time.monotonic()
         if self._paused_at is not None:
             # The pause is no time the planner took: its clocks move on by it.
@@ -375,7 +375,7 @@ class SimNode(LifecycleNode):
         result = super().on_deactivate(state)
         if result != TransitionCallbackReturn.SUCCESS:
             return result
-        self.lifecycle = 'inactive'
+        self.lifecycle = Lifecycle.INACTIVE
         self._paused_at = time.monotonic()
         self.get_logger().info(f'sim deactivated: paused at step {self.sim.k} of episode '
                                f'{self.episode}; the log stays open')
@@ -396,7 +396,7 @@ class SimNode(LifecycleNode):
         TransitionCallbackReturn
 
         """
-        return self._wind_up('unconfigured')
+        return self._wind_up(Lifecycle.UNCONFIGURED)
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         """
@@ -412,11 +412,11 @@ class SimNode(LifecycleNode):
         TransitionCallbackReturn
 
         """
-        result = self._wind_up('finalized')
+        result = self._wind_up(Lifecycle.FINALIZED)
         self._finalized_at = time.monotonic()      # the grace period starts once it is done
         return result
 
-    def _wind_up(self, lifecycle: str) -> TransitionCallbackReturn:
+    def _wind_up(self, lifecycle: Lifecycle) -> TransitionCallbackReturn:
         """Finalise the log and the result file, release what configure made, report."""
         self._finalise()
         self._release()
@@ -440,7 +440,7 @@ class SimNode(LifecycleNode):
         """
         self._finalise()
         self._release()
-        self.lifecycle = 'unconfigured'
+        self.lifecycle = Lifecycle.UNCONFIGURED
         self._publish_diagnostics('transition failed: unconfigured')
         return TransitionCallbackReturn.SUCCESS
 
@@ -548,19 +548,20 @@ class SimNode(LifecycleNode):
                       'episode': str(self.episode), 'step': step}
         if failure is not None:
             sim_level, sim_message = DiagnosticStatus.ERROR, failure
-        elif self.lifecycle == 'active':
+        elif self.lifecycle is Lifecycle.ACTIVE:
             sim_level, sim_message = DiagnosticStatus.OK, (
                 'active: episodes flown' if self._flown or self._drain_until is not None
                 else f'active: stepping ({where})')
-        elif self.lifecycle == 'inactive':
+        elif self.lifecycle is Lifecycle.INACTIVE:
             sim_level, sim_message = DiagnosticStatus.WARN, (
                 f'inactive: paused at {where} (the log stays open)'
                 if self._paused_at is not None else 'inactive: configured, not stepping')
-        elif self.lifecycle == 'finalized':
+        elif self.lifecycle is Lifecycle.FINALIZED:
             sim_level, sim_message = DiagnosticStatus.WARN, 'shut down: not simulating'
         else:
             sim_level, sim_message = DiagnosticStatus.WARN, 'unconfigured: not simulating'
-        sim_values = {'lifecycle': self.lifecycle, 'episode': str(self.episode), 'step': step,
+        sim_values = {'lifecycle': self.lifecycle.value, 'episode': str(self.episode),
+                      'step': step,
                       'episodes_flown': str(len(self.results)),
                       'mode': self.values['mode'], 'commands_ignored': str(self._ignored)}
         arr = DiagnosticArray()
@@ -691,7 +692,7 @@ class SimNode(LifecycleNode):
         self._log(topics.STATE.key, msg, t)
 
     def _tick(self) -> None:
-        if self.lifecycle != 'active':
+        if self.lifecycle is not Lifecycle.ACTIVE:
             return                  # paused (inactive): nothing is stepped or published
         if self._drain_until is not None:
             if time.monotonic() >= self._drain_until:

@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 unexport ROS_STATIC_PEERS ROS_LOCALHOST_ONLY
 
-.PHONY: all venv test test-fast demo paper bench clean
+.PHONY: all venv test test-fast docs demo paper bench clean
 
 all: test
 
@@ -44,6 +44,12 @@ test: $(STAMP)
 # see SLOW_MODULES in test/conftest.py). CI and the README run `make test`, all of it.
 test-fast: $(STAMP)
 	@$(MAKE) --no-print-directory test PYTEST_ARGS="-m 'not slow' $(PYTEST_ARGS)"
+
+# The docs (doc/, rosdoc2 layout: Sphinx, Markdown through myst-parser, numpydoc API pages):
+# build/docs/index.html; warnings are errors.
+docs: $(STAMP)
+	$(PY) -m sphinx -W --keep-going -b html -q doc build/docs
+	@echo "wrote build/docs/index.html"
 
 # The closed-loop demo: simulator and planner as two processes over DDS on loopback.
 demo: $(STAMP)

@@ -53,7 +53,7 @@ def ros_context():
 # runs: marked ``slow``, so ``make test-fast`` (-m "not slow") keeps the edit loop short while
 # ``make test`` (CI) runs everything.
 SLOW_MODULES = frozenset({
-    'test_benchmarks', 'test_campaign', 'test_campaign_bench', 'test_campaign_faults',
+    'test_benchmarks', 'test_campaign', 'test_docs', 'test_campaign_bench', 'test_campaign_faults',
     'test_campaign_figures', 'test_campaign_folder', 'test_campaign_scheduler', 'test_cli',
     'test_envelope', 'test_flake8', 'test_layers', 'test_logs_failures', 'test_malformed_fuzz',
     'test_mypy', 'test_node_processes', 'test_pep257', 'test_planner_node', 'test_replay',

@@ -294,7 +294,7 @@ def test_retired_topic_parameters(tmp_path):
                 Parameter('log_file', value='none')])
 
 
-def test_the_readme_shows_the_table():
+def test_the_docs_show_the_table():
     from rclpy.qos import DurabilityPolicy
 
     def qos_text(p):
@@ -303,7 +303,7 @@ def test_the_readme_shows_the_table():
             text += ', transient local (latched)'
         return f'{text}, keep last {p.depth}'
 
-    readme = (ROOT / 'README.md').read_text()
+    readme = (ROOT / 'doc' / 'ros.md').read_text()
     for srv in topics.SERVICES:
         row = (f'| `/{srv.server}/{srv.name[2:]}` | `{srv.name}` | `{srv.type_name}` | '
                f'{srv.server}_node |')

@@ -475,6 +475,41 @@ def format_graph(imports: Sequence[Import], *, modules: bool = False) -> str:
     return '\n'.join(lines)
 
 
+def layer_table(root: Path | None = None) -> str:
+    """
+    Render :data:`LAYERS` as a Markdown table (the docs' architecture page is built from it).
+
+    Each row is a unit, top layer first: its rank, what it owns (the first line of its
+    ``__init__`` docstring, read without importing it), the units it may import (``*``: only
+    inside functions) and the third-party groups it may not load (``*``: only inside
+    functions).
+
+    Parameters
+    ----------
+    root : Path, optional
+        The package folder (default: this package's).
+
+    Returns
+    -------
+    str
+
+    """
+    root = package_root() if root is None else root
+    rows = ['| layer | unit | owns | may import | may not load |', '|---|---|---|---|---|']
+    for unit, layer in sorted(LAYERS.items(), key=lambda item: (-item[1].rank, item[0])):
+        init = root / unit / '__init__.py'
+        owns = ('`errors.py`, `validation.py`, `lazy.py`, `__init__.py`' if unit == 'foundation'
+                else (ast.get_docstring(ast.parse(init.read_text())) or '').strip()
+                .splitlines()[0].rstrip('.') if init.exists() else '')
+        imports = ', '.join(f'{u}{"*" if mode == DEFERRED else ""}'
+                            for u, mode in sorted(layer.imports.items(),
+                                                  key=lambda item: _order(item[0]))) or '-'
+        banned = ', '.join(f'{g}{"*" if mode == DEFERRED else ""}'
+                           for g, mode in sorted(layer.external.items())) or '-'
+        rows.append(f'| {layer.rank} | `{unit}` | {owns} | {imports} | {banned} |')
+    return '\n'.join(rows) + '\n\n`*`: only inside functions (deferred).\n'
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``python -m ccoc_ros.tools.layers``: print the graph, 1 on violations."""
     parser = argparse.ArgumentParser(prog='python -m ccoc_ros.tools.layers',

@@ -50,3 +50,12 @@ def test_bench_horizon(benchmark, horizon):
     sc = paper_scenario('gamma', horizon)
     compile_problem(sc)
     assert benchmark(solve, sc).certified
+
+
+@pytest.mark.parametrize('name', ['paper_gamma', 'paper_beta'])
+def test_bench_sampled_per_plan(benchmark, name):
+    """One sample-certified plan on a compiled problem (its calibration draws made once)."""
+    problem = compile_problem(load_scenario(name))
+    problem.solve(method='sampled')
+    sol = benchmark(problem.solve, method='sampled')
+    assert sol.certificate_name == 'sampled'

@@ -111,3 +111,24 @@ def test_closed_loop_command():
     assert run.returncode == 0, run.stderr
     assert '+ uniform [0.5, 0.5, 0.5, 0.001, 0.001, 0.001]' in run.stdout
     assert '25 certified, 0 fallbacks' in run.stdout
+
+
+def test_solve_sampled_from_recorded_draws_and_too_few(tmp_path):
+    from ccoc_ros import load_scenario
+    import numpy as np
+    sc = load_scenario('paper_beta')
+    np.save(tmp_path / 'draws.npy', sc.model.sample(np.random.default_rng(8), 40_000))
+    run = ccoc('solve', 'paper_beta', '--method', 'sampled', '--samples-from',
+               str(tmp_path / 'draws.npy'), '--json')
+    assert run.returncode == 0, run.stderr
+    out = json.loads(run.stdout)
+    assert out['certificate'] == 'sampled' and out['draws_from'] == 'data'
+    assert out['samples'] == 30_000 and out['risk_bound'] <= 0.15
+    np.save(tmp_path / 'few.npy', sc.model.sample(np.random.default_rng(8), 60))
+    run = ccoc('solve', 'paper_beta', '--method', 'sampled', '--samples-from',
+               str(tmp_path / 'few.npy'))
+    assert run.returncode == 2 and 'needs at least' in run.stderr
+    assert len(run.stderr.strip().splitlines()) == 1, run.stderr
+    run = ccoc('solve', 'paper_beta', '--method', 'sampled', '--samples-from',
+               str(tmp_path / 'missing.npy'))
+    assert run.returncode == 2 and 'no such file' in run.stderr

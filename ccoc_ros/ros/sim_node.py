@@ -48,6 +48,7 @@ written is one ERROR too, and exit status 1.
 
 from __future__ import annotations
 
+import enum
 from functools import partial
 import json
 import os
@@ -66,6 +67,7 @@ from ccoc_ros.ros import topics
 from ccoc_ros.ros.common import (
     autostart, check_hill_frame, declare, from_stamp, guard_change_state, Lifecycle, Param,
     ReasonThrottle, run, to_stamp)
+from ccoc_ros.validation import parse_enum
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
@@ -82,7 +84,7 @@ PARAMS = [
           read_only=True),
     Param('initial_state', [0.0], 'Initial state override (n numbers); [0.0] for the '
           "scenario's", read_only=True),
-    Param('mode', 'lockstep', 'lockstep or realtime', read_only=True),
+    Param('mode', 'lockstep', 'lockstep or realtime (SimMode)', read_only=True),
     Param('real_time_factor', 10.0, 'Simulated seconds per wall second in realtime mode',
           0.001, 1e6, read_only=True),
     Param('command_timeout', 5.0, 'Lockstep: coast with zero input after this many wall '
@@ -111,6 +113,16 @@ LOG_STATUS = 'sim_node: log'
 SIM_STATUS = 'sim_node: simulation'
 # After shutdown, keep spinning this long (s) so that the change_state client gets its answer.
 _FINALIZED_GRACE_S = 0.5
+
+
+class SimMode(enum.Enum):
+    """How the simulator paces its steps."""
+
+    LOCKSTEP = 'lockstep'
+    """Publish the state, wait for the command stamped with it (or a timeout), then step."""
+
+    REALTIME = 'realtime'
+    """Step every period of wall time with the last command received."""
 
 
 class SimNode(LifecycleNode):
@@ -147,6 +159,7 @@ class SimNode(LifecycleNode):
         topics.check_retired(self, self.values, topics.SIM)
         #: Primary lifecycle state: unconfigured, inactive, active or finalized.
         self.lifecycle = Lifecycle.UNCONFIGURED
+        self.mode = SimMode.LOCKSTEP           # set from the parameter by configure
         self._scenario: Scenario | None = None
         self._sim: Simulator | None = None
         self.x0: np.ndarray | None = None
@@ -266,9 +279,7 @@ class SimNode(LifecycleNode):
         if self.get_parameter('use_sim_time').value:
             raise ConfigError('use_sim_time', 'the simulator is the source of /clock: run it '
                               'with use_sim_time false')
-        if self.values['mode'] not in ('lockstep', 'realtime'):
-            raise ConfigError('mode',
-                              f'expected lockstep or realtime, got {self.values["mode"]!r}')
+        self.mode = parse_enum(SimMode, self.values['mode'], 'mode')
         x0 = list(self.values['initial_state'])
         self.x0 = None if x0 == [0.0] else np.array(x0, dtype=float)
         if self.x0 is not None and self.x0.shape != (scenario.n,):
@@ -301,7 +312,7 @@ class SimNode(LifecycleNode):
         self.bag = self._open_log()
         self.sim.reset(self.x0, seed=episode_streams(self.values['seed'], self.episode))
         period = (scenario.period / self.values['real_time_factor']
-                  if self.values['mode'] == 'realtime' else 0.002)
+                  if self.mode is SimMode.REALTIME else 0.002)
         self.timer = self.create_timer(period, self._tick)
 
     def _release(self) -> None:
@@ -707,7 +718,7 @@ class SimNode(LifecycleNode):
         if not self._waiting:
             self._publish_state()
             return
-        lockstep = self.values['mode'] == 'lockstep'
+        lockstep = self.mode is SimMode.LOCKSTEP
         waited = time.monotonic() - self._published_at
         late = waited > self.values['command_timeout']
         timed_out = self._command is None and (not lockstep or late)

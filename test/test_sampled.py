@@ -267,3 +267,23 @@ def test_at_alpha_005_sampled_plans_exist_where_vp_finds_none():
                                  confidence=0.999)
                 assert 1.0 - mc.ci_high <= 0.05
     assert vp_ok <= 3 and sampled_ok == 10
+
+
+def test_a_closed_loop_certifies_every_re_plan_from_recorded_draws():
+    from ccoc_ros.closed_loop.planner import PlannerConfig, RecedingHorizonPlanner
+    from ccoc_ros.closed_loop.simulator import closed_loop
+
+    sc = load_scenario('paper_gamma')
+    draws = _model_draws(sc, 40_000, 21)     # whole horizons; the plan at step k uses k ..
+    planner = RecedingHorizonPlanner(sc, PlannerConfig(method='sampled'), precompile=False,
+                                     draws=draws)
+    x = sc.x0
+    for k in range(sc.horizon):
+        step = planner.make_step(k, x)
+        sol = step.solution
+        assert sol.certificate_name == 'sampled' and sol.extra['draws_from'] == 'data'
+        assert sol.extra['samples'] == 30_000
+        x = sc.a[k] @ x + sc.model.mean_matrix()[k] @ step.command
+    res = closed_loop(sc, episodes=2, seed=6, config=PlannerConfig(method='sampled'),
+                      draws=draws)
+    assert res.certified_steps == 2 * sc.horizon and res.fallback_steps == 0

@@ -52,14 +52,15 @@ from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.scenario_file import load_scenario
 from ccoc_ros.ros import topics
 from ccoc_ros.ros.common import (
-    autostart, check_hill_frame, config_from_params, declare, from_stamp, guard_change_state,
-    Lifecycle, Param, ReasonThrottle, run, setting_params, to_stamp)
+    check_hill_frame, config_from_params, from_stamp, Lifecycle, Param, ReasonThrottle, run,
+    setting_params, to_stamp)
+from ccoc_ros.ros.managed import ManagedNode
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
@@ -85,8 +86,6 @@ PARAMS = [
 _CONFIG_PARAMS = tuple(p.name for p in setting_params(PlannerConfig))
 # Checks of the input that can change at run time.
 _CHECK_PARAMS = ('max_state_age', 'max_position', 'max_speed')
-# After shutdown, keep spinning this long (s) so that the change_state client gets its answer.
-_FINALIZED_GRACE_S = 0.5
 
 
 def _config(values: dict) -> PlannerConfig:
@@ -100,7 +99,7 @@ def _envelope(scenario, values: dict) -> StateEnvelope:
                             max_speed=values['max_speed'] or None)
 
 
-class PlannerNode(LifecycleNode):
+class PlannerNode(ManagedNode):
     """
     Thin adapter from Odometry to :meth:`RecedingHorizonPlanner.make_step` and back.
 
@@ -126,13 +125,10 @@ class PlannerNode(LifecycleNode):
 
     """
 
+    os_error_field = 'report_file'
+
     def __init__(self, **kwargs) -> None:
-        super().__init__(topics.PLANNER, **kwargs)
-        guard_change_state(self)
-        self.values = declare(self, PARAMS)
-        topics.check_retired(self, self.values, topics.PLANNER)
-        #: Primary lifecycle state: unconfigured, inactive, active or finalized.
-        self.lifecycle = Lifecycle.UNCONFIGURED
+        super().__init__(topics.PLANNER, PARAMS, **kwargs)
         # What configure makes (None while unconfigured).
         self.scenario: Scenario | None = None
         self.config: PlannerConfig | None = None
@@ -143,10 +139,7 @@ class PlannerNode(LifecycleNode):
         self.path_pub: Any = None
         self.marker_pub: Any = None
         self.state_sub: Any = None
-        self._report: TextIO | None = None
-        self._failure: BaseException | None = None
-        self._starting = False
-        self._finalized_at: float | None = None
+        self._report_file: TextIO | None = None
         self._reject_throttle = ReasonThrottle(self.get_logger().warn)
         self._forget()
         self.add_on_set_parameters_callback(self._on_set)
@@ -154,11 +147,7 @@ class PlannerNode(LifecycleNode):
         # rules. Diagnostics and the reset service serve every state (they say which).
         self.diag_pub = topics.create_publisher(self, topics.DIAGNOSTICS)
         self.reset_srv = topics.create_service(self, topics.RESET, self._on_reset)
-        if self.values['autostart']:
-            autostart(self, 'planner')
-        else:
-            self.get_logger().info('planner unconfigured (autostart false): configure and '
-                                   'activate it through its lifecycle services')
+        self.start('planner')
 
     def _forget(self) -> None:
         """Reset the counters and the episode (a freshly configured planner)."""
@@ -173,47 +162,16 @@ class PlannerNode(LifecycleNode):
     @property
     def finished(self) -> bool:
         """Tell whether the node was shut down (a moment ago, so the service could answer)."""
-        return (self._finalized_at is not None
-                and time.monotonic() - self._finalized_at > _FINALIZED_GRACE_S)
+        return self.shut_down
 
     # -- lifecycle --------------------------------------------------------------------------
-    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """
-        Load and compile the scenario, open the report file, create the topic entities.
-
-        Parameters
-        ----------
-        state : LifecycleState
-            The state the transition starts from.
-
-        Returns
-        -------
-        TransitionCallbackReturn
-            FAILURE (back to unconfigured, with the reason in the log and diagnostics) for a
-            bad scenario, parameter or report file.
-
-        """
-        self._failure = None
-        try:
-            self._configure()
-        except (CcocError, OSError) as exc:
-            self._release()
-            self._failure = exc if isinstance(exc, CcocError) else ConfigError(
-                'report_file', str(exc))
-            if not self._starting:       # at start-up the process says it in one line
-                self.get_logger().error(f'configure failed: {self._failure}')
-            self._publish_diagnostics(DiagnosticStatus.ERROR,
-                                      f'configure failed: {self._failure}')
-            return TransitionCallbackReturn.FAILURE
-        except Exception as exc:       # a bug: the ERROR transition, on_error cleans up
-            self._failure = exc
-            self.get_logger().error(f'configure failed: {exc!r}')
-            return TransitionCallbackReturn.ERROR
-        self.lifecycle = Lifecycle.INACTIVE
-        if not self._starting:           # autostart goes on to active at once, as before
+    def _report(self, failure: str | None = None) -> None:
+        """Say a configure (or transition) failure, or that the planner is configured."""
+        if failure is not None:
+            self._publish_diagnostics(DiagnosticStatus.ERROR, failure)
+        else:
             self._publish_diagnostics(DiagnosticStatus.WARN,
                                       'inactive: configured, not commanding')
-        return TransitionCallbackReturn.SUCCESS
 
     def _configure(self) -> None:
         scenario = load_scenario(self.values['scenario'])
@@ -226,8 +184,8 @@ class PlannerNode(LifecycleNode):
         self.scenario, self.config, self.envelope, self.planner = (scenario, config, envelope,
                                                                    planner)
         self._forget()
-        self._report = (FsPath(self.values['report_file']).open('a')
-                        if self.values['report_file'] else None)
+        self._report_file = (FsPath(self.values['report_file']).open('a')
+                             if self.values['report_file'] else None)
         # Commands and plans go out only while active (lifecycle publishers); the target sets
         # describe the scenario and are latched for viewers as soon as it is loaded.
         self.cmd_pub = topics.create_publisher(self, topics.COMMAND, managed=True)
@@ -340,26 +298,7 @@ class PlannerNode(LifecycleNode):
         self._release()
         self.lifecycle = Lifecycle.FINALIZED
         self._publish_diagnostics(DiagnosticStatus.WARN, 'shut down: not commanding')
-        self._finalized_at = time.monotonic()
-        return TransitionCallbackReturn.SUCCESS
-
-    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """
-        Recover from a transition that raised: release everything, back to unconfigured.
-
-        Parameters
-        ----------
-        state : LifecycleState
-            The state the failed transition started from.
-
-        Returns
-        -------
-        TransitionCallbackReturn
-
-        """
-        self._release()
-        self.lifecycle = Lifecycle.UNCONFIGURED
-        self._publish_diagnostics(DiagnosticStatus.ERROR, 'transition failed: unconfigured')
+        self._mark_finalized()
         return TransitionCallbackReturn.SUCCESS
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -504,16 +443,16 @@ class PlannerNode(LifecycleNode):
         self._publish_diagnostics(level, message)
         if not step.certified:
             self.get_logger().error(f'step {k}: {message}', throttle_duration_sec=5.0)
-        if self._report is not None:
+        if self._report_file is not None:
             sol = step.solution
-            self._report.write(json.dumps({
+            self._report_file.write(json.dumps({
                 'step': k, 'certified': step.certified, 'fallback': step.fallback.value,
                 'command': step.command.tolist(), 'solve_time_ms': step.solve_time_s * 1e3,
                 'iterations': None if sol is None else sol.iterations,
                 'cost': None if sol is None or not sol.ok else sol.cost,
                 'risk_budget': step.risk_budget, 'risk_spent': step.risk_spent,
                 'risk_planned': step.risk_planned, 'reason': step.reason}) + '\n')
-            self._report.flush()
+            self._report_file.flush()
 
     # -- messages ---------------------------------------------------------------------------
     def _path(self, predicted: np.ndarray, stamp, period: float) -> Path:
@@ -571,17 +510,9 @@ class PlannerNode(LifecycleNode):
 
     def close(self) -> None:
         """Close the report file (flushed after every decision); safe to call twice."""
-        if self._report is not None:
-            self._report.close()
-            self._report = None
-
-    def destroy_node(self) -> None:
-        """Close the report file, destroy the node and its lifecycle state machine."""
-        self.close()
-        super().destroy_node()
-        # rclpy 7.1 leaves the state machine (which holds the node's handle) alive, so that the
-        # destroyed node stayed in the graph with its services until the process exited.
-        self._state_machine.destroy_when_not_in_use()
+        if self._report_file is not None:
+            self._report_file.close()
+            self._report_file = None
 
 
 def main(args=None) -> int:

@@ -59,20 +59,20 @@ from typing import Any, Callable
 
 from ccoc_ros.closed_loop.episode import episode_streams
 from ccoc_ros.closed_loop.simulator import Simulator
-from ccoc_ros.errors import CcocError, ConfigError, WriterError
+from ccoc_ros.errors import ConfigError, WriterError
 from ccoc_ros.logs.writer import BagWriter
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.scenario_file import load_scenario, resolve_scenario_path
 from ccoc_ros.ros import topics
 from ccoc_ros.ros.common import (
-    autostart, check_hill_frame, declare, from_stamp, guard_change_state, Lifecycle, Param,
-    ReasonThrottle, run, to_stamp)
+    check_hill_frame, from_stamp, Lifecycle, Param, ReasonThrottle, run, to_stamp)
+from ccoc_ros.ros.managed import ManagedNode
 from ccoc_ros.validation import parse_enum
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 import numpy as np
-from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -111,8 +111,6 @@ PARAMS = [
 #: Names of the simulator's statuses on ``/diagnostics``: its log, and its lifecycle and step.
 LOG_STATUS = 'sim_node: log'
 SIM_STATUS = 'sim_node: simulation'
-# After shutdown, keep spinning this long (s) so that the change_state client gets its answer.
-_FINALIZED_GRACE_S = 0.5
 
 
 class SimMode(enum.Enum):
@@ -125,7 +123,7 @@ class SimMode(enum.Enum):
     """Step every period of wall time with the last command received."""
 
 
-class SimNode(LifecycleNode):
+class SimNode(ManagedNode):
     """
     Thin adapter around :class:`Simulator` with a lockstep or real-time clock.
 
@@ -152,13 +150,10 @@ class SimNode(LifecycleNode):
 
     """
 
+    os_error_field = 'log_file'
+
     def __init__(self, **kwargs) -> None:
-        super().__init__(topics.SIM, **kwargs)
-        guard_change_state(self)
-        self.values = declare(self, PARAMS)
-        topics.check_retired(self, self.values, topics.SIM)
-        #: Primary lifecycle state: unconfigured, inactive, active or finalized.
-        self.lifecycle = Lifecycle.UNCONFIGURED
+        super().__init__(topics.SIM, PARAMS, **kwargs)
         self.mode = SimMode.LOCKSTEP           # set from the parameter by configure
         self._scenario: Scenario | None = None
         self._sim: Simulator | None = None
@@ -180,9 +175,6 @@ class SimNode(LifecycleNode):
         self.results: list[dict] = []
         self.exit_status = 0
         self._flown = False                    # every episode flown (and drained)
-        self._failure: BaseException | None = None
-        self._starting = False
-        self._finalized_at: float | None = None
         self._paused_at: float | None = None
         self._ignored = 0
         self._ignore_throttle = ReasonThrottle(self.get_logger().warn)
@@ -191,11 +183,8 @@ class SimNode(LifecycleNode):
         self.topic_names: dict[str, str] = {topics.DIAGNOSTICS.key: self.diag_pub.topic_name}
         self.received: dict[str, int] = {}
         self._forget()
-        if self.values['autostart']:
-            autostart(self, 'sim')
-        else:
-            self.get_logger().info('sim unconfigured (autostart false): configure and '
-                                   'activate it through its lifecycle services')
+        self.start('sim')
+        if not self.values['autostart']:
             self._publish_diagnostics()
 
     def _forget(self) -> None:
@@ -232,46 +221,17 @@ class SimNode(LifecycleNode):
     @property
     def finished(self) -> bool:
         """Tell whether the process may end: episodes flown with ``exit_on_done``, or shut down."""
-        return (self._flown and self.values['exit_on_done']) or (
-            self._finalized_at is not None
-            and time.monotonic() - self._finalized_at > _FINALIZED_GRACE_S)
+        return (self._flown and self.values['exit_on_done']) or self.shut_down
 
     # -- lifecycle --------------------------------------------------------------------------
-    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """
-        Load the scenario, create the topic entities, open the log.
+    def _report(self, failure: str | None = None) -> None:
+        """Say the log's health and the lifecycle state (and a failure) on ``/diagnostics``."""
+        self._publish_diagnostics(failure)
 
-        Parameters
-        ----------
-        state : LifecycleState
-            The state the transition starts from.
-
-        Returns
-        -------
-        TransitionCallbackReturn
-            FAILURE (back to unconfigured, with the reason in the log and diagnostics) for a
-            bad scenario, parameter or log file.
-
-        """
-        self._failure = None
-        try:
-            self._configure()
-        except (CcocError, OSError) as exc:
-            self._release()
-            self._failure = exc if isinstance(exc, CcocError) else ConfigError(
-                'log_file', str(exc))
-            if not self._starting:       # at start-up the process says it in one line
-                self.get_logger().error(f'configure failed: {self._failure}')
-            self._publish_diagnostics(f'configure failed: {self._failure}')
-            return TransitionCallbackReturn.FAILURE
-        except Exception as exc:       # a bug: the ERROR transition, on_error cleans up
-            self._failure = exc
-            self.get_logger().error(f'configure failed: {exc!r}')
-            return TransitionCallbackReturn.ERROR
-        self.lifecycle = Lifecycle.INACTIVE
-        if not self._starting:
-            self._publish_diagnostics()
-        return TransitionCallbackReturn.SUCCESS
+    def _recover(self) -> None:
+        """Finalise the log and the result file, then release what configure made."""
+        self._finalise()
+        self._release()
 
     def _configure(self) -> None:
         scenario = load_scenario(self.values['scenario'])
@@ -424,7 +384,7 @@ class SimNode(LifecycleNode):
 
         """
         result = self._wind_up(Lifecycle.FINALIZED)
-        self._finalized_at = time.monotonic()      # the grace period starts once it is done
+        self._mark_finalized()                     # the grace period starts once it is done
         return result
 
     def _wind_up(self, lifecycle: Lifecycle) -> TransitionCallbackReturn:
@@ -433,26 +393,6 @@ class SimNode(LifecycleNode):
         self._release()
         self.lifecycle = lifecycle
         self._publish_diagnostics()
-        return TransitionCallbackReturn.SUCCESS
-
-    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """
-        Recover from a transition that raised: finalise, release, back to unconfigured.
-
-        Parameters
-        ----------
-        state : LifecycleState
-            The state the failed transition started from.
-
-        Returns
-        -------
-        TransitionCallbackReturn
-
-        """
-        self._finalise()
-        self._release()
-        self.lifecycle = Lifecycle.UNCONFIGURED
-        self._publish_diagnostics('transition failed: unconfigured')
         return TransitionCallbackReturn.SUCCESS
 
     # -- logging ----------------------------------------------------------------------------
@@ -617,14 +557,6 @@ class SimNode(LifecycleNode):
             unfinished = {'episode': self.episode, 'seed': self.values['seed'],
                           'steps': self.sim.k, 'per_step': self._per_step()}
         self._write_results(unfinished)
-
-    def destroy_node(self) -> None:
-        """Close the log, destroy the node and its lifecycle state machine."""
-        self.close()
-        super().destroy_node()
-        # rclpy 7.1 leaves the state machine (which holds the node's handle) alive, so that the
-        # destroyed node stayed in the graph with its services until the process exited.
-        self._state_machine.destroy_when_not_in_use()
 
     # -- commands ---------------------------------------------------------------------------
     def _on_command(self, msg: Vector3Stamped) -> None:

@@ -324,7 +324,11 @@ def _setting(key: str, value: Any, where: str) -> Any:
     if key == 'dispersion_scale':
         finite_number(value, where, low=0.0)
         return value
-    spec = _SETTINGS[key]
+    return _as_written(_SETTINGS[key], value, where)
+
+
+def _as_written(spec: Any, value: Any, where: str) -> Any:
+    """Check a setting's value as written: an option by name (canonical), a number as is."""
     if spec.is_option and not isinstance(value, str):
         raise ConfigError(where, f'expected a name, got {_kind(value)}')
     parsed = spec.parse(value, where)
@@ -356,13 +360,8 @@ def planner_config(base: Mapping[str, Any], where: str, settings_type: Any = Pla
             raise ConfigError(f'{where}.{key}', f'unknown key; expected one of '
                               f'{", ".join(specs)}')
         spec = specs[key]
-        if value is None and spec.optional:
-            values[key] = None
-            continue
-        if spec.is_option and not isinstance(value, str):
-            raise ConfigError(f'{where}.{key}', f'expected a name, got {_kind(value)}')
-        parsed = spec.parse(value, f'{where}.{key}')
-        values[key] = spec.canonical(parsed) if spec.is_option else value
+        values[key] = (None if value is None and spec.optional
+                       else _as_written(spec, value, f'{where}.{key}'))
     try:
         return settings_type(**values)
     except ConfigError as exc:

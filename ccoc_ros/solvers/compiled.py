@@ -287,11 +287,44 @@ class CompiledProblem:
         Solution
 
         """
+        settings = self.acs_settings(
+            parse_bound(bound, 'bound', tail_only=True), parse_allocation(allocation), x0=x0,
+            alpha=alpha, max_iterations=max_iterations, tolerance=tolerance,
+            cost_tolerance=cost_tolerance, time_limit=time_limit)
+        return self.solve_surrogate(settings.bound, settings)
+
+    def acs_settings(self, bound: TailBound, allocation: Allocation, *,
+                     x0: np.ndarray | None = None, alpha: float | None = None,
+                     max_iterations: int | None = None, tolerance: float | None = None,
+                     cost_tolerance: float | None = None,
+                     time_limit: float | None = None) -> AcsSettings:
+        """
+        Fill the ACS settings of a solve, every option not given from the scenario.
+
+        Parameters
+        ----------
+        bound : TailBound
+            Tail bound (or surrogate) turning a std into a risk.
+        allocation : Allocation
+            Lambda-step strategy.
+        x0 : ndarray, shape (n,), optional
+            Initial state (default: the scenario's).
+        alpha : float, optional
+            Joint risk level (default: the scenario's).
+        max_iterations, tolerance, cost_tolerance : optional
+            Override the scenario's ``acs`` options.
+        time_limit : float, optional
+            Wall-time budget, s.
+
+        Returns
+        -------
+        AcsSettings
+
+        """
         sc = self.scenario
         opts = sc.acs
-        settings = AcsSettings(
-            bound=parse_bound(bound, 'bound', tail_only=True),
-            allocation=parse_allocation(allocation),
+        return AcsSettings(
+            bound=bound, allocation=allocation,
             x0=sc.x0 if x0 is None else self._state(x0),
             alpha=sc.alpha if alpha is None else float(alpha),
             max_iterations=opts.max_iterations if max_iterations is None else int(max_iterations),
@@ -299,7 +332,6 @@ class CompiledProblem:
             cost_tolerance=opts.cost_tolerance if cost_tolerance is None
             else float(cost_tolerance),
             time_limit=time_limit)
-        return self.solve_surrogate(settings.bound, settings)
 
     def solve_surrogate(self, bound: TailBound, settings: AcsSettings) -> Solution:
         """

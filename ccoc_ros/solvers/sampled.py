@@ -47,7 +47,6 @@ from typing import Any, TYPE_CHECKING
 from ccoc_ros.bounds import get_bound
 from ccoc_ros.bounds.sampled import BOUND as SURROGATE, clopper_pearson_upper, draws_needed
 from ccoc_ros.errors import CcocError, ConfigError
-from ccoc_ros.solvers.acs import AcsSettings
 from ccoc_ros.solvers.result import Allocation, Method, Solution, Status
 import numpy as np
 from scipy.stats import norm as norm_law
@@ -402,12 +401,8 @@ def solve_sampled(problem: CompiledProblem, *, x0: np.ndarray, alpha: float,
         raise ConfigError('samples', f'{n_val} {what} cannot certify alpha {alpha:g} at '
                           f'confidence {confidence:g} ({n_parts} bound(s)): even with no '
                           f'violation it needs at least {needed}')
-    settings = AcsSettings(bound=SURROGATE, allocation=allocation, x0=x0, alpha=alpha,
-                           max_iterations=(problem.scenario.acs.max_iterations
-                                           if max_iterations is None else int(max_iterations)),
-                           tolerance=problem.scenario.acs.tolerance,
-                           cost_tolerance=problem.scenario.acs.cost_tolerance,
-                           time_limit=time_limit)
+    settings = problem.acs_settings(SURROGATE, allocation, x0=x0, alpha=alpha,
+                                    max_iterations=max_iterations, time_limit=time_limit)
     search = _Search(problem, x0, alpha, settings, calibration, n_val, beta_each, part)
     checked = 0
     last = ''

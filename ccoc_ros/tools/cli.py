@@ -159,29 +159,26 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _draws(args: argparse.Namespace, scenario: Any) -> np.ndarray | None:
+    """Read the recorded multipliers of ``--samples-from`` (None without it)."""
+    if args.samples_from is None:
+        return None
+    from ccoc_ros.logs.multipliers import load_multipliers
+    return load_multipliers(args.samples_from, scenario.horizon, scenario.model.dims[2])
+
+
 def _solve(args: argparse.Namespace) -> int:
     from ccoc_ros import load_scenario, monte_carlo, solve
     from ccoc_ros.analysis.montecarlo import check_samples
     sc = load_scenario(args.scenario)
     if args.mc:     # before the solve: a budget that is too large fails at once
         check_samples(sc, args.mc, where='--mc')
-    from ccoc_ros.closed_loop.settings import PlannerConfig
-    cfg = PlannerConfig()
-    draws = None
-    if args.samples_from is not None:
-        from ccoc_ros.logs.multipliers import load_multipliers
-        draws = load_multipliers(args.samples_from, sc.horizon, sc.model.dims[2])
-    sol = solve(
-        sc,
-        method=args.method,
-        allocation=args.allocation or cfg.allocation,
-        alpha=args.alpha,
-        seed=args.seed,
-        max_iterations=args.max_iterations,
-        time_limit=args.time_limit,
-        confidence=args.confidence or cfg.confidence,
-        samples=args.samples or cfg.samples,
-        draws=draws)
+    from ccoc_ros.closed_loop.settings import from_args
+    # The table's settings with their defaults; the method is solve's own (baselines too).
+    cfg = from_args(args, method='vp')
+    sol = solve(sc, method=args.method, allocation=cfg.allocation, alpha=cfg.alpha,
+                seed=args.seed, max_iterations=cfg.max_iterations, time_limit=cfg.time_limit,
+                confidence=cfg.confidence, samples=cfg.samples, draws=_draws(args, sc))
     out = sol.to_dict()
     if args.mc and sol.ok:
         out['mc'] = monte_carlo(sc, sol.inputs, samples=args.mc, seed=args.seed).to_dict()
@@ -274,12 +271,8 @@ def _closed_loop(args: argparse.Namespace) -> int:
     elif args.spread:
         raise ConfigError('--spread', 'needs --dispersion uniform or normal')
     config = from_args(args)
-    draws = None
-    if args.samples_from is not None:
-        from ccoc_ros.logs.multipliers import load_multipliers
-        draws = load_multipliers(args.samples_from, sc.horizon, sc.model.dims[2])
     res = closed_loop(sc, episodes=args.episodes, seed=args.seed, config=config,
-                      dispersion=dispersion, draws=draws)
+                      dispersion=dispersion, draws=_draws(args, sc))
     if args.json:
         print(json.dumps(asdict(res)))
         return 0

@@ -262,15 +262,6 @@ def settings_of(settings_type: Any) -> tuple[Setting, ...]:
                  for f in fields(settings_type) if _KEY in f.metadata)
 
 
-def by_name(settings_type: Any) -> dict[str, Setting]:
-    """Return the declared settings of ``settings_type`` by field name."""
-    return {s.name: s for s in settings_of(settings_type)}
-
-
-def _planner_methods() -> tuple[str, ...]:
-    return bound_names()
-
-
 @dataclass(frozen=True)
 class PlannerConfig:
     """
@@ -298,7 +289,7 @@ class PlannerConfig:
     """
 
     method: Method = setting(
-        Method('vp'), 'Solution method (a registered bound)', Method, choices=_planner_methods)
+        Method('vp'), 'Solution method (a registered bound)', Method, choices=bound_names)
     allocation: Allocation = setting(Allocation.JOINT, 'Risk allocation', Allocation)
     alpha: float | None = setting(None, 'Joint violation level', float, low=0.0, high=1.0,
                                   strict_low=True, strict_high=True, optional=True)

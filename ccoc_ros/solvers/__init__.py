@@ -16,11 +16,12 @@
 Solvers: the compiled problem, U-step, lambda-step strategies, ACS, baselines, results.
 
 Owns *how* a scenario is solved: :class:`~ccoc_ros.solvers.compiled.CompiledProblem` (moment maps
-and U-step built once per scenario, re-solved for any initial state and alpha), the convex U-step
-(:mod:`.ustep`), the risk-allocation strategies (:mod:`.lambda_steps`), alternate convex search
-(:mod:`.acs`), the default joint solve (:mod:`.default`), the floating-point certificate
-(:mod:`.certificate`), the sample-certified method (:mod:`.sampled`), the baselines (scenario
-approach, uniform allocation) and the result records (:mod:`.result`). It may import
+and U-step built once per scenario, re-solved for any initial state and alpha; the solvers below
+it read only :class:`~ccoc_ros.solvers.parts.CompiledScenario`, so imports go one way), the
+convex U-step (:mod:`.ustep`), the risk-allocation strategies (:mod:`.lambda_steps`), alternate
+convex search (:mod:`.acs`), the default joint solve (:mod:`.default`), the floating-point
+certificate (:mod:`.certificate`), the sample-certified method (:mod:`.sampled`), the baselines
+(scenario approach, uniform allocation) and the result records (:mod:`.result`). It may import
 :mod:`ccoc_ros.model`, :mod:`ccoc_ros.bounds`, :mod:`ccoc_ros.errors` and
 :mod:`ccoc_ros.validation`, plus numpy, scipy, cvxpy and clarabel; never ROS, mcap or matplotlib.
 """

@@ -25,19 +25,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 import time
-from typing import TYPE_CHECKING
 
 from ccoc_ros.bounds.base import TailBound
 from ccoc_ros.model.problem import plan_cost
 from ccoc_ros.solvers.certificate import certify, proof_reason
 from ccoc_ros.solvers.lambda_steps import lam_cap
+from ccoc_ros.solvers.parts import CompiledScenario
 from ccoc_ros.solvers.result import Allocation, Certificate, Method, Solution, Status
 from ccoc_ros.solvers.strategies import PaperStrategy, Plan, STRATEGIES
 from ccoc_ros.solvers.ustep import StepResult, StepStatus
 import numpy as np
-
-if TYPE_CHECKING:   # pragma: no cover
-    from ccoc_ros.solvers.compiled import CompiledProblem
 
 # A half-space is "near binding" for the next U-step when the plan supports at most this
 # multiple of its new multiplier (plus one standard deviation).
@@ -80,6 +77,49 @@ class AcsSettings:
     time_limit: float | None = None
 
 
+def acs_settings(problem: CompiledScenario, bound: TailBound, allocation: Allocation, *,
+                 x0: np.ndarray | None = None, alpha: float | None = None,
+                 max_iterations: int | None = None, tolerance: float | None = None,
+                 cost_tolerance: float | None = None,
+                 time_limit: float | None = None) -> AcsSettings:
+    """
+    Fill the ACS settings of a solve, every option not given from the scenario.
+
+    Parameters
+    ----------
+    problem : CompiledScenario
+        The compiled problem (its scenario gives the defaults).
+    bound : TailBound
+        Tail bound (or surrogate) turning a std into a risk.
+    allocation : Allocation
+        Lambda-step strategy.
+    x0 : ndarray, shape (n,), optional
+        Initial state (default: the scenario's).
+    alpha : float, optional
+        Joint risk level (default: the scenario's).
+    max_iterations, tolerance, cost_tolerance : optional
+        Override the scenario's ``acs`` options.
+    time_limit : float, optional
+        Wall-time budget, s.
+
+    Returns
+    -------
+    AcsSettings
+
+    """
+    sc = problem.scenario
+    opts = sc.acs
+    return AcsSettings(
+        bound=bound, allocation=allocation,
+        x0=sc.x0 if x0 is None else problem.initial_state(x0),
+        alpha=sc.alpha if alpha is None else float(alpha),
+        max_iterations=opts.max_iterations if max_iterations is None else int(max_iterations),
+        tolerance=opts.tolerance if tolerance is None else float(tolerance),
+        cost_tolerance=opts.cost_tolerance if cost_tolerance is None
+        else float(cost_tolerance),
+        time_limit=time_limit)
+
+
 @dataclass
 class _Search:
     """Mutable state of one ACS run."""
@@ -94,13 +134,13 @@ class _Search:
     reason: str = ''
 
 
-def run_acs(problem: CompiledProblem, settings: AcsSettings) -> Solution:
+def run_acs(problem: CompiledScenario, settings: AcsSettings) -> Solution:
     """
     Run alternate convex search on a compiled problem.
 
     Parameters
     ----------
-    problem : CompiledProblem
+    problem : CompiledScenario
         Moment maps and U-step of the scenario.
     settings : AcsSettings
         Bound, allocation, initial state, alpha and stopping rules.
@@ -137,7 +177,7 @@ def run_acs(problem: CompiledProblem, settings: AcsSettings) -> Solution:
     return _result(problem, s, search, time.perf_counter() - start)
 
 
-def _alternate(problem: CompiledProblem, s: AcsSettings, strategy: PaperStrategy,
+def _alternate(problem: CompiledScenario, s: AcsSettings, strategy: PaperStrategy,
                search: _Search, cap: float) -> None:
     """Alternate U-steps and lambda-steps until the strategy converges or the search stops."""
     sc, moments = problem.scenario, problem.moments
@@ -186,7 +226,7 @@ def _alternate(problem: CompiledProblem, s: AcsSettings, strategy: PaperStrategy
         working = (rho <= _NEAR * lam + 1.0) | (step.duals > 1e-6 * np.max(step.duals))
 
 
-def _ustep(problem: CompiledProblem, s: AcsSettings, strategy: PaperStrategy, search: _Search,
+def _ustep(problem: CompiledScenario, s: AcsSettings, strategy: PaperStrategy, search: _Search,
            lam: np.ndarray, working: np.ndarray | None,
            first: bool) -> tuple[StepResult | None, np.ndarray]:
     """
@@ -220,7 +260,7 @@ def _ustep(problem: CompiledProblem, s: AcsSettings, strategy: PaperStrategy, se
     return None, lam
 
 
-def _supported(problem: CompiledProblem,
+def _supported(problem: CompiledScenario,
                cert: Certificate) -> tuple[np.ndarray, np.ndarray]:
     """Std and supported multiplier ``(h - margin - E) / std`` (``inf`` where std is 0)."""
     mean, std = cert.mean, cert.std
@@ -229,7 +269,7 @@ def _supported(problem: CompiledProblem,
     return std, rho
 
 
-def _result(problem: CompiledProblem, s: AcsSettings, search: _Search,
+def _result(problem: CompiledScenario, s: AcsSettings, search: _Search,
             elapsed: float) -> Solution:
     """Build the Solution of a finished search."""
     method = Method(s.bound.name)

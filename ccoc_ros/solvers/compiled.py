@@ -26,64 +26,23 @@ bound, ACS options) stay theirs. Answers are never cached.
 from __future__ import annotations
 
 from collections import OrderedDict
-from dataclasses import dataclass, field, replace
-from typing import Any, Callable
+from dataclasses import dataclass
+from typing import Callable
 
 from ccoc_ros.bounds import parse_bound
 from ccoc_ros.bounds.base import TailBound
 from ccoc_ros.errors import ConfigError
-from ccoc_ros.model.moments import Moments
 from ccoc_ros.model.problem import Scenario
-from ccoc_ros.solvers.acs import AcsSettings, run_acs
-from ccoc_ros.solvers.default import honest, solve_joint
+from ccoc_ros.solvers.acs import acs_settings, AcsSettings
+from ccoc_ros.solvers.default import honest, solve_allocation
+from ccoc_ros.solvers.parts import CompiledParts, CompiledScenario
 from ccoc_ros.solvers.result import (
     Allocation, Method, parse_allocation, parse_method, Solution)
-from ccoc_ros.solvers.ustep import ClarabelUStep, CvxpyUStep, make_ustep, margin_of
+from ccoc_ros.solvers.sampled import solve_sampled
+from ccoc_ros.solvers.scenario_approach import solve_scenario
+from ccoc_ros.solvers.uniform import solve_uniform
 from ccoc_ros.validation import finite_number, integer
 import numpy as np
-
-
-@dataclass(frozen=True)
-class CompiledParts:
-    """
-    What compiling a scenario builds, shared by every scenario of the same fingerprint.
-
-    Attributes
-    ----------
-    moments : Moments
-        Moment maps of every half-space.
-    ustep : ClarabelUStep or CvxpyUStep
-        The U-step program, laid out once.
-    h_tight : ndarray, shape (M,)
-        Right-hand sides tightened by the certificate margin.
-    cache : dict
-        Further compiled data built on first use by the solvers that need it (e.g. the
-        reduced risk function of the default solve).
-
-    """
-
-    moments: Moments
-    ustep: ClarabelUStep | CvxpyUStep
-    h_tight: np.ndarray
-    cache: dict[str, Any] = field(default_factory=dict, compare=False)
-
-    @classmethod
-    def build(cls, scenario: Scenario) -> CompiledParts:
-        """
-        Compile a scenario.
-
-        Parameters
-        ----------
-        scenario : Scenario
-            The problem.
-
-        Returns
-        -------
-        CompiledParts
-
-        """
-        moments = Moments.of(scenario)
-        return cls(moments, make_ustep(scenario, moments), moments.h - margin_of(moments.h))
 
 
 class ProblemCache:
@@ -102,19 +61,7 @@ class ProblemCache:
         self._parts: OrderedDict[str, CompiledParts] = OrderedDict()
 
     def parts(self, scenario: Scenario) -> CompiledParts:
-        """
-        Return the compiled parts of a scenario, compiling on first use.
-
-        Parameters
-        ----------
-        scenario : Scenario
-            The problem.
-
-        Returns
-        -------
-        CompiledParts
-
-        """
+        """Return :meth:`CompiledParts.build` of a scenario, built on first use and then kept."""
         key = scenario.fingerprint()
         parts = self._parts.get(key)
         if parts is None:
@@ -139,7 +86,7 @@ class ProblemCache:
 DEFAULT_CACHE = ProblemCache()
 
 
-class CompiledProblem:
+class CompiledProblem(CompiledScenario):
     """
     A scenario with its compiled moment maps and U-step: solve it for any state and alpha.
 
@@ -152,28 +99,6 @@ class CompiledProblem:
         Compiled parts of a scenario of the same fingerprint (default: compile now).
 
     """
-
-    def __init__(self, scenario: Scenario, parts: CompiledParts | None = None) -> None:
-        self.scenario = scenario
-        self.parts = CompiledParts.build(scenario) if parts is None else parts
-        # Data of this scenario alone (its draws depend on its distributions, which the
-        # fingerprint shared by ``parts`` leaves out): the sampled method's calibration draws.
-        self.local_cache: dict[Any, Any] = {}
-
-    @property
-    def moments(self) -> Moments:
-        """Moment maps of every half-space."""
-        return self.parts.moments
-
-    @property
-    def ustep(self) -> ClarabelUStep | CvxpyUStep:
-        """U-step program of the scenario."""
-        return self.parts.ustep
-
-    @property
-    def h_tight(self) -> np.ndarray:
-        """Right-hand sides tightened by the certificate margin, shape (M,)."""
-        return self.parts.h_tight
 
     def solve(self, *, method: str | Method = 'vp',
               allocation: str | Allocation = Allocation.JOINT,
@@ -229,7 +154,8 @@ class CompiledProblem:
         sc = self.scenario
         chosen = parse_method(method)
         req = SolveRequest(
-            allocation=parse_allocation(allocation), x0=sc.x0 if x0 is None else self._state(x0),
+            allocation=parse_allocation(allocation),
+            x0=sc.x0 if x0 is None else self.initial_state(x0),
             alpha=sc.alpha if alpha is None else finite_number(alpha, 'alpha'), seed=seed,
             max_iterations=max_iterations, time_limit=time_limit,
             confidence=finite_number(confidence, 'confidence'),
@@ -240,7 +166,6 @@ class CompiledProblem:
         bound = parse_bound(chosen.value, 'method')
         self._check_model(bound)
         if bound.sample_certified:
-            from ccoc_ros.solvers.sampled import solve_sampled
             return solve_sampled(self, x0=req.x0, alpha=req.alpha, allocation=req.allocation,
                                  confidence=req.confidence, samples=req.samples, seed=req.seed,
                                  draws=req.draws, split_first=req.split_first,
@@ -287,83 +212,11 @@ class CompiledProblem:
         Solution
 
         """
-        settings = self.acs_settings(
-            parse_bound(bound, 'bound', tail_only=True), parse_allocation(allocation), x0=x0,
-            alpha=alpha, max_iterations=max_iterations, tolerance=tolerance,
+        settings = acs_settings(
+            self, parse_bound(bound, 'bound', tail_only=True), parse_allocation(allocation),
+            x0=x0, alpha=alpha, max_iterations=max_iterations, tolerance=tolerance,
             cost_tolerance=cost_tolerance, time_limit=time_limit)
-        return self.solve_surrogate(settings.bound, settings)
-
-    def acs_settings(self, bound: TailBound, allocation: Allocation, *,
-                     x0: np.ndarray | None = None, alpha: float | None = None,
-                     max_iterations: int | None = None, tolerance: float | None = None,
-                     cost_tolerance: float | None = None,
-                     time_limit: float | None = None) -> AcsSettings:
-        """
-        Fill the ACS settings of a solve, every option not given from the scenario.
-
-        Parameters
-        ----------
-        bound : TailBound
-            Tail bound (or surrogate) turning a std into a risk.
-        allocation : Allocation
-            Lambda-step strategy.
-        x0 : ndarray, shape (n,), optional
-            Initial state (default: the scenario's).
-        alpha : float, optional
-            Joint risk level (default: the scenario's).
-        max_iterations, tolerance, cost_tolerance : optional
-            Override the scenario's ``acs`` options.
-        time_limit : float, optional
-            Wall-time budget, s.
-
-        Returns
-        -------
-        AcsSettings
-
-        """
-        sc = self.scenario
-        opts = sc.acs
-        return AcsSettings(
-            bound=bound, allocation=allocation,
-            x0=sc.x0 if x0 is None else self._state(x0),
-            alpha=sc.alpha if alpha is None else float(alpha),
-            max_iterations=opts.max_iterations if max_iterations is None else int(max_iterations),
-            tolerance=opts.tolerance if tolerance is None else float(tolerance),
-            cost_tolerance=opts.cost_tolerance if cost_tolerance is None
-            else float(cost_tolerance),
-            time_limit=time_limit)
-
-    def solve_surrogate(self, bound: TailBound, settings: AcsSettings) -> Solution:
-        """
-        Run the solve of ``settings.allocation`` with a bound, whether or not it certifies.
-
-        :meth:`solve_acs` with settings already checked; the sampled method calls it with its
-        surrogate, whose plans it then certifies by samples.
-
-        Parameters
-        ----------
-        bound : TailBound
-            Tail bound (or surrogate) turning a std into a risk.
-        settings : AcsSettings
-            Everything else.
-
-        Returns
-        -------
-        Solution
-
-        """
-        settings = replace(settings, bound=bound)
-        if settings.allocation is Allocation.JOINT:
-            return solve_joint(self, settings)
-        return honest(self, settings, run_acs(self, settings))
-
-    def _state(self, x0: np.ndarray) -> np.ndarray:
-        """Check an initial state: ``n`` finite numbers."""
-        x = np.asarray(x0, dtype=float)
-        if x.shape != (self.scenario.n,) or not np.all(np.isfinite(x)):
-            raise ConfigError('x0', f'expected {self.scenario.n} finite numbers, got '
-                              f'{x.tolist()}')
-        return x
+        return solve_allocation(self, settings)
 
 
 @dataclass(frozen=True)
@@ -400,14 +253,12 @@ class SolveRequest:
 
 def _scenario_approach(problem: CompiledProblem, req: SolveRequest) -> Solution:
     """Scenario approach of Campi, Garatti and Prandini (a sampled program)."""
-    from ccoc_ros.solvers.scenario_approach import solve_scenario
     return solve_scenario(problem.scenario, problem.moments, x0=req.x0, alpha=req.alpha,
                           seed=req.seed)
 
 
 def _uniform(problem: CompiledProblem, req: SolveRequest) -> Solution:
     """One SOCP with the risk spread evenly, with the scenario's bound."""
-    from ccoc_ros.solvers.uniform import solve_uniform
     bound = problem.scenario.bound
     problem._check_model(bound)
     settings = AcsSettings(bound=bound, allocation=Allocation.JOINT, x0=req.x0, alpha=req.alpha,

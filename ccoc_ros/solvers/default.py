@@ -34,19 +34,16 @@ from __future__ import annotations
 
 from dataclasses import replace
 import time
-from typing import TYPE_CHECKING
 
 from ccoc_ros.model.problem import Cost, InputSetKind, plan_cost
 from ccoc_ros.solvers.acs import AcsSettings, run_acs
 from ccoc_ros.solvers.certificate import certify, least_lam, proof_reason
 from ccoc_ros.solvers.joint import feasibility, optimality, ReducedRisk
+from ccoc_ros.solvers.parts import CompiledScenario
 from ccoc_ros.solvers.result import Allocation, Method, Solution, Status
 from ccoc_ros.solvers.ustep import StepStatus
 import numpy as np
 from threadpoolctl import ThreadpoolController
-
-if TYPE_CHECKING:   # pragma: no cover
-    from ccoc_ros.solvers.compiled import CompiledProblem
 
 # BLAS threads only slow the small dense algebra of the Newton phases (and fight the other
 # processes of a loaded machine): the phases run on one thread.
@@ -62,7 +59,7 @@ def _above(value: float, limit: float) -> str:
     return text
 
 
-def lam_min_program(problem: CompiledProblem, x0: np.ndarray,
+def lam_min_program(problem: CompiledScenario, x0: np.ndarray,
                     lam: float) -> tuple[np.ndarray | None, StepStatus, str]:
     """
     Solve the U-step with every multiplier at ``lam`` (working set: the last step's targets).
@@ -72,7 +69,7 @@ def lam_min_program(problem: CompiledProblem, x0: np.ndarray,
 
     Parameters
     ----------
-    problem : CompiledProblem
+    problem : CompiledScenario
         The compiled problem.
     x0 : ndarray, shape (n,)
         Initial state.
@@ -93,7 +90,7 @@ def lam_min_program(problem: CompiledProblem, x0: np.ndarray,
     return None, step.status, step.detail
 
 
-def reduced_risk(problem: CompiledProblem) -> ReducedRisk:
+def reduced_risk(problem: CompiledScenario) -> ReducedRisk:
     """Risk function of a compiled problem, built on first use and kept with its parts."""
     cache = problem.parts.cache
     if 'reduced_risk' not in cache:
@@ -101,13 +98,13 @@ def reduced_risk(problem: CompiledProblem) -> ReducedRisk:
     return cache['reduced_risk']
 
 
-def solve_joint(problem: CompiledProblem, settings: AcsSettings) -> Solution:
+def solve_joint(problem: CompiledScenario, settings: AcsSettings) -> Solution:
     """
     Solve for a certified plan at a first-order point of the joint problem.
 
     Parameters
     ----------
-    problem : CompiledProblem
+    problem : CompiledScenario
         Moment maps and U-step of the scenario.
     settings : AcsSettings
         Bound, initial state, alpha and limits (``allocation`` is ``JOINT``).
@@ -198,13 +195,38 @@ def solve_joint(problem: CompiledProblem, settings: AcsSettings) -> Solution:
                     least_risk=min(least, cert.risk_bound))
 
 
-def honest(problem: CompiledProblem, settings: AcsSettings, sol: Solution) -> Solution:
+def solve_allocation(problem: CompiledScenario, settings: AcsSettings) -> Solution:
+    """
+    Run the solve that ``settings.allocation`` names, with ``settings.bound``.
+
+    The joint allocation runs :func:`solve_joint`, the others the ACS of their strategy (with
+    an honest status). The bound need not certify: the sampled method passes its surrogate
+    and certifies the plans by samples.
+
+    Parameters
+    ----------
+    problem : CompiledScenario
+        Moment maps and U-step of the scenario.
+    settings : AcsSettings
+        Bound, allocation, initial state, alpha and limits (already checked).
+
+    Returns
+    -------
+    Solution
+
+    """
+    if settings.allocation is Allocation.JOINT:
+        return solve_joint(problem, settings)
+    return honest(problem, settings, run_acs(problem, settings))
+
+
+def honest(problem: CompiledScenario, settings: AcsSettings, sol: Solution) -> Solution:
     """
     Keep ``INFEASIBLE`` only with a proof: re-check an ACS failure with the lam_min program.
 
     Parameters
     ----------
-    problem : CompiledProblem
+    problem : CompiledScenario
         The compiled problem.
     settings : AcsSettings
         What was solved.

@@ -42,17 +42,17 @@ from dataclasses import dataclass, replace
 import hashlib
 import math
 import time
-from typing import Any, TYPE_CHECKING
+from typing import Any
 
 from ccoc_ros.bounds import get_bound
 from ccoc_ros.bounds.sampled import BOUND as SURROGATE, clopper_pearson_upper, draws_needed
 from ccoc_ros.errors import CcocError, ConfigError
+from ccoc_ros.solvers.acs import acs_settings, AcsSettings
+from ccoc_ros.solvers.default import solve_allocation
+from ccoc_ros.solvers.parts import CompiledScenario
 from ccoc_ros.solvers.result import Allocation, Method, Solution, Status
 import numpy as np
 from scipy.stats import norm as norm_law
-
-if TYPE_CHECKING:   # pragma: no cover
-    from ccoc_ros.solvers.compiled import CompiledProblem
 
 #: Margins, in standard errors of the calibration estimate, of the candidates checked in turn.
 LADDER = (2.0, 5.0)
@@ -143,13 +143,13 @@ def _key(seed: int | None, *parts: Any) -> np.random.SeedSequence:
     return np.random.SeedSequence(int(seed), spawn_key=(0x5A17, *words))
 
 
-def _model_draws(problem: CompiledProblem, rng: np.random.Generator, count: int) -> SampleDraws:
+def _model_draws(problem: CompiledScenario, rng: np.random.Generator, count: int) -> SampleDraws:
     sc = problem.scenario
     xi = sc.model.sample(rng, count) - sc.model.mean[None]
     return SampleDraws(xi, sc.sample_noise(rng, count))
 
 
-def _data_draws(problem: CompiledProblem, draws: np.ndarray, rng: np.random.Generator,
+def _data_draws(problem: CompiledScenario, draws: np.ndarray, rng: np.random.Generator,
                 ) -> tuple[SampleDraws, SampleDraws]:
     """Split recorded draws: the first quarter calibrates, the rest validates."""
     sc = problem.scenario
@@ -168,14 +168,14 @@ def _data_draws(problem: CompiledProblem, draws: np.ndarray, rng: np.random.Gene
     return SampleDraws(xi[:cut], noise[:cut]), SampleDraws(xi[cut:], noise[cut:])
 
 
-def check(problem: CompiledProblem, u: np.ndarray, x0: np.ndarray, draws: SampleDraws,
+def check(problem: CompiledScenario, u: np.ndarray, x0: np.ndarray, draws: SampleDraws,
           part: np.ndarray) -> Check:
     """
     Count the draws under which a plan violates the targets of each part of the horizon.
 
     Parameters
     ----------
-    problem : CompiledProblem
+    problem : CompiledScenario
         Moment maps of the scenario (steps ``1 .. K``).
     u : ndarray, shape (N, m)
         The plan.
@@ -231,7 +231,8 @@ class _Point:
 class _Search:
     """The calibration search of one solve: surrogate solves at levels, their predictions."""
 
-    def __init__(self, problem: CompiledProblem, x0: np.ndarray, alpha: float, settings: Any,
+    def __init__(self, problem: CompiledScenario, x0: np.ndarray, alpha: float,
+                 settings: AcsSettings,
                  calibration: SampleDraws, n_val: int, beta_each: float,
                  part: np.ndarray) -> None:
         self.problem, self.x0, self.alpha, self.part = problem, x0, alpha, part
@@ -246,7 +247,7 @@ class _Search:
             if p.level == level:
                 return p
         self.solves += 1
-        sol = self.problem.solve_surrogate(SURROGATE, replace(self.settings, alpha=level))
+        sol = solve_allocation(self.problem, replace(self.settings, alpha=level))
         if not sol.ok or sol.inputs is None:
             self.reasons.append(f"alpha' {level:.4g}: {sol.status.value}")
             return None
@@ -319,7 +320,7 @@ class _Search:
         return next(p for p in self.points if p.level == best)
 
 
-def solve_sampled(problem: CompiledProblem, *, x0: np.ndarray, alpha: float,
+def solve_sampled(problem: CompiledScenario, *, x0: np.ndarray, alpha: float,
                   allocation: Allocation, confidence: float, samples: int,
                   seed: int | None, draws: np.ndarray | None = None,
                   split_first: bool = False, max_iterations: int | None = None,
@@ -329,7 +330,7 @@ def solve_sampled(problem: CompiledProblem, *, x0: np.ndarray, alpha: float,
 
     Parameters
     ----------
-    problem : CompiledProblem
+    problem : CompiledScenario
         The compiled problem.
     x0 : ndarray, shape (n,)
         Initial state.
@@ -401,8 +402,8 @@ def solve_sampled(problem: CompiledProblem, *, x0: np.ndarray, alpha: float,
         raise ConfigError('samples', f'{n_val} {what} cannot certify alpha {alpha:g} at '
                           f'confidence {confidence:g} ({n_parts} bound(s)): even with no '
                           f'violation it needs at least {needed}')
-    settings = problem.acs_settings(SURROGATE, allocation, x0=x0, alpha=alpha,
-                                    max_iterations=max_iterations, time_limit=time_limit)
+    settings = acs_settings(problem, SURROGATE, allocation, x0=x0, alpha=alpha,
+                            max_iterations=max_iterations, time_limit=time_limit)
     search = _Search(problem, x0, alpha, settings, calibration, n_val, beta_each, part)
     checked = 0
     last = ''
@@ -431,7 +432,7 @@ def solve_sampled(problem: CompiledProblem, *, x0: np.ndarray, alpha: float,
                      time.perf_counter() - start)
 
 
-def _certified(problem: CompiledProblem, sol: Solution, c: Check, bounds: np.ndarray,
+def _certified(problem: CompiledScenario, sol: Solution, c: Check, bounds: np.ndarray,
                part: np.ndarray, total: float, alpha: float, confidence: float, level: float,
                n_cal: int, checked: int, solves: int, source: str,
                elapsed: float) -> Solution:
@@ -457,7 +458,7 @@ def _certified(problem: CompiledProblem, sol: Solution, c: Check, bounds: np.nda
                    extra=extra, certificate='sampled', least_risk=float('nan'))
 
 
-def _fallback(problem: CompiledProblem, x0: np.ndarray, alpha: float, allocation: Allocation,
+def _fallback(problem: CompiledScenario, x0: np.ndarray, alpha: float, allocation: Allocation,
               max_iterations: int | None, time_limit: float | None, why: str,
               elapsed: float) -> Solution:
     """Return the best VP plan, saying that no sample-certified plan was found and why."""
@@ -465,8 +466,9 @@ def _fallback(problem: CompiledProblem, x0: np.ndarray, alpha: float, allocation
     note = f'no sample-certified plan: {why}'
     vp = get_bound('vp')
     try:
-        sol = problem.solve_acs(bound=vp, allocation=allocation, x0=x0, alpha=alpha,
-                                max_iterations=max_iterations, time_limit=time_limit)
+        sol = solve_allocation(problem, acs_settings(
+            problem, vp, allocation, x0=x0, alpha=alpha, max_iterations=max_iterations,
+            time_limit=time_limit))
     except CcocError as exc:       # e.g. alpha >= 1/6: VP cannot certify at that level
         return Solution.failure(Status.NO_CERTIFIED_PLAN, Method('sampled'),
                                 f'{note}; no VP fallback: {exc}', alpha=alpha,

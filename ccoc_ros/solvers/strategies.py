@@ -23,18 +23,16 @@ calls them is :mod:`ccoc_ros.solvers.acs`.
 
 from __future__ import annotations
 
-from typing import ClassVar, TYPE_CHECKING
+from typing import ClassVar
 
 from ccoc_ros.bounds.base import TailBound
 from ccoc_ros.model.problem import plan_cost
 from ccoc_ros.solvers.certificate import certify
 from ccoc_ros.solvers.lambda_steps import improved_step, paper_step
+from ccoc_ros.solvers.parts import CompiledScenario
 from ccoc_ros.solvers.result import Allocation, Certificate
 from ccoc_ros.solvers.ustep import StepResult, StepStatus
 import numpy as np
-
-if TYPE_CHECKING:   # pragma: no cover
-    from ccoc_ros.solvers.compiled import CompiledProblem
 
 # A certified plan with its multipliers and certificate.
 Plan = tuple[np.ndarray, np.ndarray, Certificate]
@@ -122,7 +120,7 @@ class PaperStrategy:
         """
         return paper_step(rho, bound, alpha, cap)
 
-    def polish(self, problem: CompiledProblem, best: Plan, x0: np.ndarray, bound: TailBound,
+    def polish(self, problem: CompiledScenario, best: Plan, x0: np.ndarray, bound: TailBound,
                alpha: float, cap: float, history: list[float],
                max_trials: int) -> tuple[Plan, int, str]:
         """
@@ -130,7 +128,7 @@ class PaperStrategy:
 
         Parameters
         ----------
-        problem : CompiledProblem
+        problem : CompiledScenario
             The compiled problem (moments and U-step).
         best : tuple
             ``(u, lam, certificate)`` of the final certified plan.
@@ -204,7 +202,7 @@ class RefinedStrategy(ImprovedStrategy):
 
     allocation: ClassVar[Allocation] = Allocation.REFINED
 
-    def polish(self, problem: CompiledProblem, best: Plan, x0: np.ndarray, bound: TailBound,
+    def polish(self, problem: CompiledScenario, best: Plan, x0: np.ndarray, bound: TailBound,
                alpha: float, cap: float, history: list[float],
                max_trials: int) -> tuple[Plan, int, str]:
         """
@@ -212,7 +210,7 @@ class RefinedStrategy(ImprovedStrategy):
 
         Parameters
         ----------
-        problem : CompiledProblem
+        problem : CompiledScenario
             The compiled problem (moments and U-step).
         best : tuple
             ``(u, lam, certificate)`` of the final certified plan.

@@ -17,27 +17,24 @@
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING
 
 from ccoc_ros.bounds.base import TailBound
 from ccoc_ros.model.problem import plan_cost
 from ccoc_ros.solvers.certificate import certify
+from ccoc_ros.solvers.parts import CompiledScenario
 from ccoc_ros.solvers.result import Method, Solution, Status
 from ccoc_ros.solvers.ustep import StepStatus
 import numpy as np
 
-if TYPE_CHECKING:   # pragma: no cover
-    from ccoc_ros.solvers.compiled import CompiledProblem
 
-
-def solve_uniform(problem: CompiledProblem, bound: TailBound, x0: np.ndarray,
+def solve_uniform(problem: CompiledScenario, bound: TailBound, x0: np.ndarray,
                   alpha: float) -> Solution:
     """
     Solve one U-step with ``alpha / M`` of risk on every half-space.
 
     Parameters
     ----------
-    problem : CompiledProblem
+    problem : CompiledScenario
         The compiled problem.
     bound : TailBound
         Tail bound turning a std into a risk.

@@ -38,6 +38,7 @@ Each ``F_i`` is compressed to its rank by a QR factorisation.
 
 from __future__ import annotations
 
+import abc
 from dataclasses import dataclass
 import enum
 import time
@@ -112,9 +113,9 @@ def _compressed_factors(moments: Moments) -> list[np.ndarray]:
     return out
 
 
-class CvxpyUStep:
+class UStep(abc.ABC):
     """
-    Compiled U-step of one scenario in cvxpy (fixed horizon, targets and model).
+    The U-step program of one scenario, built once and re-solved with new ``(lam, x0)``.
 
     Parameters
     ----------
@@ -128,6 +129,36 @@ class CvxpyUStep:
     def __init__(self, scenario: Scenario, moments: Moments) -> None:
         self.scenario = scenario
         self.moments = moments
+        self._h_tight = moments.h - margin_of(moments.h)
+
+    @abc.abstractmethod
+    def solve(self, lam: np.ndarray, x0: np.ndarray,
+              working: np.ndarray | None = None) -> StepResult:
+        """
+        Solve with given multipliers and initial state.
+
+        Parameters
+        ----------
+        lam : ndarray, shape (M,)
+            Multiplier of each half-space (standard deviations), positive.
+        x0 : ndarray, shape (n,)
+            Initial state.
+        working : ndarray of bool, shape (M,), optional
+            Half-spaces to start from (default: all). The result is the same, only faster when
+            the guess holds the binding ones; an implementation may ignore it.
+
+        Returns
+        -------
+        StepResult
+
+        """
+
+
+class CvxpyUStep(UStep):
+    """Compiled U-step of one scenario in cvxpy (fixed horizon, targets and model)."""
+
+    def __init__(self, scenario: Scenario, moments: Moments) -> None:
+        super().__init__(scenario, moments)
         horizon, m = scenario.horizon, scenario.m
         big_m = moments.size
         inputs = scenario.inputs
@@ -176,7 +207,6 @@ class CvxpyUStep:
         self.problem = cp.Problem(cp.Minimize(objective), list(cons))
         if not self.problem.is_dpp():
             raise SolverError('U-step is not DPP; it would be recompiled at every solve')
-        self._h_tight = moments.h - margin_of(moments.h)
         self._set(np.full(big_m, 3.0), scenario.x0)
         with warnings.catch_warnings():
             warnings.simplefilter('ignore', UserWarning)
@@ -189,23 +219,7 @@ class CvxpyUStep:
 
     def solve(self, lam: np.ndarray, x0: np.ndarray,
               working: np.ndarray | None = None) -> StepResult:
-        """
-        Solve with given multipliers and initial state.
-
-        Parameters
-        ----------
-        lam : ndarray, shape (M,)
-            Positive multipliers.
-        x0 : ndarray, shape (n,)
-            Initial state (default: the scenario's).
-        working : ndarray, optional
-            Ignored (the cvxpy program always holds every half-space).
-
-        Returns
-        -------
-        StepResult
-
-        """
+        """Solve the cvxpy program (``working`` is ignored: it holds every half-space)."""
         lam = np.asarray(lam, dtype=float)
         self._set(lam, x0)
         start = time.perf_counter()
@@ -240,7 +254,7 @@ _SOLVER_CACHE = 8        # Clarabel solvers kept per U-step (one per recent work
 _WORKING_SHARE = 0.6     # working sets larger than this share of all half-spaces use them all
 
 
-class ClarabelUStep:
+class ClarabelUStep(UStep):
     """
     The U-step for box inputs and ``J = U^T U`` as stored Clarabel data (fast re-solve).
 
@@ -266,8 +280,7 @@ class ClarabelUStep:
     def __init__(self, scenario: Scenario, moments: Moments) -> None:
         if scenario.inputs.kind is not InputSetKind.BOX or scenario.cost is not Cost.QUADRATIC:
             raise ValueError('ClarabelUStep needs box inputs and the quadratic cost')
-        self.scenario = scenario
-        self.moments = moments
+        super().__init__(scenario, moments)
         horizon, m = scenario.horizon, scenario.m
         nvar = horizon * m
         low, high = scenario.inputs.box()
@@ -314,7 +327,6 @@ class ClarabelUStep:
         f_all = [f for f in factors if f.shape[0]]
         self._f_all = sp.csr_matrix(np.concatenate(f_all)) if f_all else sp.csr_matrix((0, nvar))
         self._f_owner = np.repeat(np.arange(big_m), [f.shape[0] for f in factors])
-        self._h_tight = moments.h - margin_of(moments.h)
         self._p = sp.triu(2.0 * sp.identity(nvar, format='csc'), format='csc')
         self._q = np.zeros(nvar)
         self._settings = clarabel.DefaultSettings()
@@ -395,24 +407,7 @@ class ClarabelUStep:
 
     def solve(self, lam: np.ndarray, x0: np.ndarray,
               working: np.ndarray | None = None) -> StepResult:
-        """
-        Solve with given multipliers and initial state.
-
-        Parameters
-        ----------
-        lam : ndarray, shape (M,)
-            Multiplier of each half-space (standard deviations).
-        x0 : ndarray, shape (n,)
-            Initial state (default: the scenario's).
-        working : ndarray of bool, shape (M,), optional
-            Half-spaces to start from (default: all). The result is the same, only faster when
-            the guess holds the binding ones.
-
-        Returns
-        -------
-        StepResult
-
-        """
+        """Solve over a working set, adding the half-spaces its answer violates, until none."""
         lam = np.asarray(lam, dtype=float)
         x0 = np.asarray(x0, dtype=float)
         start = time.perf_counter()
@@ -462,7 +457,7 @@ class ClarabelUStep:
                           status)
 
 
-def make_ustep(scenario: Scenario, moments: Moments) -> 'ClarabelUStep | CvxpyUStep':
+def make_ustep(scenario: Scenario, moments: Moments) -> UStep:
     """Build the fastest U-step implementation that supports the scenario."""
     if scenario.inputs.kind is InputSetKind.BOX and scenario.cost is Cost.QUADRATIC:
         return ClarabelUStep(scenario, moments)

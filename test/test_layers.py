@@ -130,6 +130,44 @@ def test_the_check_catches_each_kind_of_bad_import(tmp_path):
                    ('ccoc_ros/tools/t.py', 1, 'deferred-only')]
 
 
+def test_the_check_catches_a_circle_within_a_unit(tmp_path):
+    root = tmp_path / 'ccoc_ros'
+    _write(root, {
+        'errors.py': '',
+        'solvers/front.py': 'from ccoc_ros.solvers.piece import run\n',
+        'solvers/piece.py': 'from typing import TYPE_CHECKING\n'
+                            'from ccoc_ros.solvers.base import Data\n'
+                            'if TYPE_CHECKING:\n    from ccoc_ros.solvers.front import Front\n',
+        'solvers/base.py': 'import numpy\n',
+        'model/a.py': 'def f():\n    from ccoc_ros.model.b import g\n',        # deferred
+        'model/b.py': 'from ccoc_ros.model.c import x\n',
+        'model/c.py': 'from ccoc_ros.model.a import y\n',
+        'bounds/one.py': 'from ccoc_ros.bounds.two import z\n',                 # one way
+        'bounds/two.py': 'from ccoc_ros.errors import E\n',
+    })
+    got = [(str(v.imp.path), v.imp.line, v.kind, v.message.split(':')[0])
+           for v in layers.circles(layers.scan(root))]
+    assert got == [
+        ('ccoc_ros/model/a.py', 2, 'circle',
+         'ccoc_ros.model.a -> ccoc_ros.model.b -> ccoc_ros.model.c -> ccoc_ros.model.a'),
+        ('ccoc_ros/solvers/front.py', 1, 'circle',
+         'ccoc_ros.solvers.front -> ccoc_ros.solvers.piece -> ccoc_ros.solvers.front')]
+    assert layers.check(layers.scan(root)) == []       # the table alone does not see them
+
+
+# Units with a circle that another change breaks: unit -> the circle (not strict: it may be
+# gone already).
+CIRCLES_ELSEWHERE = {'closed_loop': 'episode <-> simulator (closed_loop is not this change)'}
+
+
+@pytest.mark.parametrize('unit', [
+    pytest.param(u, marks=pytest.mark.xfail(strict=False, reason=CIRCLES_ELSEWHERE[u]))
+    if u in CIRCLES_ELSEWHERE else u for u in sorted(layers.LAYERS)])
+def test_no_import_circle_within_a_unit(unit):
+    assert [str(v) for v in layers.circles(layers.scan(PKG))
+            if layers.unit_of(v.imp.module) == unit] == []
+
+
 def test_ros_service_and_lifecycle_packages_are_ros(tmp_path):
     for name in ('std_srvs.srv', 'lifecycle_msgs.srv', 'lifecycle_msgs.msg', 'rclpy.lifecycle',
                  'diagnostic_msgs.msg', 'rcl_interfaces.msg'):
@@ -160,7 +198,7 @@ def test_the_command_prints_the_graph_and_fails_on_a_violation():
     for unit in layers.LAYERS:
         assert f': {unit} ' in res.stdout
     assert 'tools       -> ' in res.stdout and 'ros (deferred)' in res.stdout
-    violations = layers.check(layers.scan())
+    violations = layers.check(layers.scan()) + layers.circles(layers.scan())
     assert res.returncode == (1 if violations else 0), res.stdout + res.stderr
     assert f'{len(violations)} import(s) against the layer table' in res.stdout
 

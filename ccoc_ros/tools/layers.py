@@ -20,8 +20,9 @@ marked *deferred* (they run only when the function is called). The import graph 
 subpackages is printed, and the exit status is 1 when an import goes against :data:`LAYERS`:
 upward, sideways between two subpackages of one layer, to a subpackage the table does not list,
 at module level where the table allows it only deferred, or to a third-party package a layer
-must not load. ``from ccoc_ros import name`` counts as an import of the module that defines
-``name`` (the lazy exports of ``ccoc_ros/__init__.py``).
+must not load; likewise when modules of one unit import each other in a circle (deferred imports
+count: see :func:`circles`). ``from ccoc_ros import name`` counts as an import of the module
+that defines ``name`` (the lazy exports of ``ccoc_ros/__init__.py``).
 """
 
 from __future__ import annotations
@@ -148,8 +149,8 @@ class Violation:
     imp : Import
         The offending import.
     kind : str
-        ``upward``, ``sideways``, ``forbidden``, ``deferred-only``, ``external`` or
-        ``unknown``.
+        ``upward``, ``sideways``, ``forbidden``, ``deferred-only``, ``external``,
+        ``unknown`` or ``circle``.
     message : str
         What is wrong, in words.
 
@@ -404,6 +405,94 @@ def check(imports: Sequence[Import]) -> list[Violation]:
     return out
 
 
+def circles(imports: Sequence[Import]) -> list[Violation]:
+    """
+    Find the modules of one unit that import each other in a circle.
+
+    Deferred imports (inside a function or under ``if TYPE_CHECKING``) count: a circle through
+    one is still two modules that each need the other, the usual sign that a piece is in the
+    wrong module. Imports between units are left to :func:`check` (the table has no edge up).
+
+    Parameters
+    ----------
+    imports : sequence of Import
+        As returned by :func:`scan`.
+
+    Returns
+    -------
+    list of Violation
+        One per circle (strongly connected set of modules), of kind ``circle``, at an import
+        that closes it; empty when the imports within every unit go one way.
+
+    """
+    edges: dict[str, dict[str, Import]] = {}
+    for imp in imports:
+        if (imp.internal and imp.target != imp.module
+                and unit_of(imp.module) == unit_of(imp.target) is not None):
+            edges.setdefault(imp.module, {}).setdefault(imp.target, imp)
+    out = []
+    for group in _strongly_connected(edges):
+        first = min(group)
+        imp = edges[first][min(t for t in edges[first] if t in group)]
+        path = _path(edges, imp.target, first, group)
+        out.append(Violation(imp, 'circle', f'{" -> ".join([first, *path])}: modules of '
+                             f'{unit_of(first)} import each other (deferred imports count); '
+                             'let the dependency go one way'))
+    return out
+
+
+def _strongly_connected(edges: dict[str, dict[str, Import]]) -> list[set[str]]:
+    """Tarjan's strongly connected sets of more than one module, in a fixed order."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    found: list[set[str]] = []
+
+    def visit(node: str) -> None:
+        index[node] = low[node] = len(index)
+        stack.append(node)
+        for nxt in sorted(edges.get(node, {})):
+            if nxt not in index:
+                visit(nxt)
+                low[node] = min(low[node], low[nxt])
+            elif nxt in stack:
+                low[node] = min(low[node], index[nxt])
+        if low[node] == index[node]:
+            group = set()
+            while True:
+                top = stack.pop()
+                group.add(top)
+                if top == node:
+                    break
+            if len(group) > 1:
+                found.append(group)
+
+    for node in sorted(edges):
+        if node not in index:
+            visit(node)
+    return sorted(found, key=min)
+
+
+def _path(edges: dict[str, dict[str, Import]], start: str, goal: str,
+          group: set[str]) -> list[str]:
+    """Shortest chain of imports ``start -> ... -> goal`` inside ``group`` (breadth first)."""
+    came: dict[str, str | None] = {start: None}
+    queue = [start]
+    for node in queue:
+        if node == goal:
+            break
+        for nxt in sorted(edges.get(node, {})):
+            if nxt in group and nxt not in came:
+                came[nxt] = node
+                queue.append(nxt)
+    path: list[str] = []
+    step: str | None = goal
+    while step is not None:
+        path.append(step)
+        step = came[step]
+    return path[::-1]
+
+
 def graph(imports: Sequence[Import]) -> dict[tuple[str, str], list[Import]]:
     """
     Group the imports by edge between units (self-edges left out).
@@ -519,7 +608,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     imports = scan()
     print(format_graph(imports, modules=args.modules))
-    violations = check(imports)
+    violations = check(imports) + circles(imports)
     print(f'\n{len(violations)} import(s) against the layer table'
           + (':' if violations else '.'))
     for v in violations:

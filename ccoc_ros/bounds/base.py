@@ -74,9 +74,19 @@ class TailBound(abc.ABC):
         return float(self.risk(np.array(self.lam_min)))
 
     @property
+    def alpha_max(self) -> float:
+        """Least joint risk level refused: :attr:`max_risk`, as no half-space may take more."""
+        return self.max_risk
+
+    @property
     def alpha_limit(self) -> str:
         """Upper end of the admissible joint risk level, as printed in errors."""
-        return f'{self.max_risk:.6g}'
+        return f'{self.alpha_max:.6g}'
+
+    @property
+    def label(self) -> str:
+        """Name the bound in an error about alpha (``'vp bound'``)."""
+        return f'{self.name} bound'
 
     @abc.abstractmethod
     def risk(self, lam: np.ndarray) -> np.ndarray:
@@ -112,19 +122,7 @@ class TailBound(abc.ABC):
 
     @abc.abstractmethod
     def slope_derivative(self, lam: np.ndarray) -> np.ndarray:
-        """
-        Differentiate :meth:`slope` with respect to ``lam`` (negative on the convex branch).
-
-        Parameters
-        ----------
-        lam : ndarray, shape (M,)
-            Multiplier of each half-space (standard deviations).
-
-        Returns
-        -------
-        ndarray, shape (M,)
-
-        """
+        """Differentiate :meth:`slope` in ``lam`` (negative on the convex branch; shapes as it)."""
 
     @abc.abstractmethod
     def lam_for_risk(self, risk: np.ndarray) -> np.ndarray:
@@ -166,6 +164,9 @@ class TailBound(abc.ABC):
         """
         Reject a joint risk level the bound cannot certify.
 
+        A bound with another domain sets :attr:`alpha_max` (and :attr:`label`, the name in the
+        error) instead of overriding this.
+
         Parameters
         ----------
         alpha : float
@@ -176,11 +177,11 @@ class TailBound(abc.ABC):
         Raises
         ------
         BoundError
-            If ``alpha`` is not in ``(0, max_risk)`` (for VP: ``alpha < 1/6``).
+            If ``alpha`` is not in ``(0, alpha_max)`` (for VP: ``alpha < 1/6``).
 
         """
-        if not np.isfinite(alpha) or alpha <= 0.0 or alpha >= self.max_risk:
-            raise BoundError(field, f'{self.name} bound needs 0 < alpha < {self.alpha_limit}, '
+        if not np.isfinite(alpha) or alpha <= 0.0 or alpha >= self.alpha_max:
+            raise BoundError(field, f'{self.label} needs 0 < alpha < {self.alpha_limit}, '
                              f'got {alpha!r}')
 
     def __repr__(self) -> str:
@@ -194,7 +195,7 @@ class RationalTailBound(TailBound):
 
     Subclasses set ``numerator`` ``a`` and ``denominator`` ``b``; the slope, its derivative,
     both inverses and the tail constants follow in closed form or by a safeguarded Newton
-    iteration.
+    iteration. The array functions take and return what :class:`TailBound` documents.
     """
 
     numerator: ClassVar[float]
@@ -211,90 +212,28 @@ class RationalTailBound(TailBound):
         return self._scale, self.numerator / self.denominator
 
     def risk(self, lam: np.ndarray) -> np.ndarray:
-        """
-        Tail probability bound ``a / (b (lam^2 + 1))``.
-
-        Parameters
-        ----------
-        lam : ndarray, shape (M,)
-            Multipliers (standard deviations from the mean).
-
-        Returns
-        -------
-        ndarray, shape (M,)
-
-        """
+        """Tail probability bound ``a / (b (lam^2 + 1))``."""
         lam = np.asarray(lam, dtype=float)
         return self.numerator / (self.denominator * (lam * lam + 1.0))
 
     def slope(self, lam: np.ndarray) -> np.ndarray:
-        """
-        Magnitude of the derivative, ``2 a lam / (b (lam^2 + 1)^2)``.
-
-        Parameters
-        ----------
-        lam : ndarray, shape (M,)
-            Multiplier of each half-space (standard deviations).
-
-        Returns
-        -------
-        ndarray, shape (M,)
-
-        """
+        """Magnitude of the derivative, ``2 a lam / (b (lam^2 + 1)^2)``."""
         lam = np.asarray(lam, dtype=float)
         return self._scale * lam / (lam * lam + 1.0) ** 2
 
     def slope_derivative(self, lam: np.ndarray) -> np.ndarray:
-        """
-        Differentiate :meth:`slope`: ``2 a (1 - 3 lam^2) / (b (lam^2 + 1)^3)``.
-
-        Parameters
-        ----------
-        lam : ndarray, shape (M,)
-            Multiplier of each half-space (standard deviations).
-
-        Returns
-        -------
-        ndarray, shape (M,)
-
-        """
+        """Differentiate :meth:`slope`: ``2 a (1 - 3 lam^2) / (b (lam^2 + 1)^3)``."""
         lam = np.asarray(lam, dtype=float)
         lam2 = lam * lam
         return self._scale * (1.0 - 3.0 * lam2) / (lam2 + 1.0) ** 3
 
     def lam_for_risk(self, risk: np.ndarray) -> np.ndarray:
-        """
-        Inverse of :meth:`risk`: ``sqrt(a / (b risk) - 1)``.
-
-        Parameters
-        ----------
-        risk : ndarray, shape (M,)
-            Values in ``(0, max_risk]``.
-
-        Returns
-        -------
-        ndarray, shape (M,)
-
-        """
+        """Inverse of :meth:`risk`: ``sqrt(a / (b risk) - 1)``."""
         risk = np.asarray(risk, dtype=float)
         return np.sqrt(np.maximum(self.numerator / (self.denominator * risk) - 1.0, 0.0))
 
     def slope_inverse(self, y: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
-        """
-        Multiplier on the convex branch where ``-r'(lam) = y`` (Newton in ``log lam``).
-
-        Parameters
-        ----------
-        y : ndarray, shape (M,)
-            Positive slope magnitudes.
-        guess : ndarray, shape (M,), optional
-            Starting point of the Newton iteration (e.g. the previous answer).
-
-        Returns
-        -------
-        ndarray, shape (M,)
-
-        """
+        """Invert the slope on the convex branch by Newton steps in ``log lam``."""
         y = np.maximum(np.asarray(y, dtype=float), 1e-300)
         scale = self._scale
         start = self.convex_start

@@ -20,93 +20,35 @@ from scipy.stats import norm
 
 
 class Gaussian(TailBound):
-    """``r(lam) = 1 - Phi(lam)`` for ``lam >= 0``: exact when ``G x(k)`` is Gaussian."""
+    """
+    ``r(lam) = 1 - Phi(lam)`` for ``lam >= 0``: exact when ``G x(k)`` is Gaussian.
+
+    The array functions take and return what :class:`~ccoc_ros.bounds.base.TailBound` documents.
+    """
 
     name = 'gaussian'
     lam_min = 0.0
     gaussian_only = True
 
     def risk(self, lam: np.ndarray) -> np.ndarray:
-        """
-        Upper tail ``1 - Phi(lam)``.
-
-        Parameters
-        ----------
-        lam : ndarray, shape (M,)
-            Multipliers (standard deviations from the mean).
-
-        Returns
-        -------
-        ndarray, shape (M,)
-
-        """
+        """Upper tail ``1 - Phi(lam)``."""
         return norm.sf(np.asarray(lam, dtype=float))
 
     def slope(self, lam: np.ndarray) -> np.ndarray:
-        """
-        Magnitude of the derivative, the normal density ``phi(lam)``.
-
-        Parameters
-        ----------
-        lam : ndarray, shape (M,)
-            Multiplier of each half-space (standard deviations).
-
-        Returns
-        -------
-        ndarray, shape (M,)
-
-        """
+        """Magnitude of the derivative, the normal density ``phi(lam)``."""
         return norm.pdf(np.asarray(lam, dtype=float))
 
     def slope_derivative(self, lam: np.ndarray) -> np.ndarray:
-        """
-        Differentiate :meth:`slope`: ``-lam phi(lam)``.
-
-        Parameters
-        ----------
-        lam : ndarray, shape (M,)
-            Multiplier of each half-space (standard deviations).
-
-        Returns
-        -------
-        ndarray, shape (M,)
-
-        """
+        """Differentiate :meth:`slope`: ``-lam phi(lam)``."""
         lam = np.asarray(lam, dtype=float)
         return -lam * norm.pdf(lam)
 
     def lam_for_risk(self, risk: np.ndarray) -> np.ndarray:
-        """
-        Inverse of :meth:`risk`: the upper quantile ``Phi^-1(1 - risk)``.
-
-        Parameters
-        ----------
-        risk : ndarray, shape (M,)
-            Values in ``(0, 1/2]``.
-
-        Returns
-        -------
-        ndarray, shape (M,)
-
-        """
+        """Inverse of :meth:`risk` on ``(0, 1/2]``: the upper quantile ``Phi^-1(1 - risk)``."""
         return norm.isf(np.asarray(risk, dtype=float))
 
     def slope_inverse(self, y: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
-        """
-        Multiplier where ``phi(lam) = y``, in closed form: ``sqrt(-2 log(y sqrt(2 pi)))``.
-
-        Parameters
-        ----------
-        y : ndarray, shape (M,)
-            Positive slope magnitudes.
-        guess : ndarray, shape (M,), optional
-            Unused (the inverse is exact).
-
-        Returns
-        -------
-        ndarray, shape (M,)
-
-        """
+        """Invert ``phi(lam) = y`` exactly, ``sqrt(-2 log(y sqrt(2 pi)))`` (``guess`` unused)."""
         y = np.maximum(np.asarray(y, dtype=float), 1e-300)
         return np.sqrt(np.maximum(-2.0 * np.log(y * np.sqrt(2.0 * np.pi)), 0.0))
 

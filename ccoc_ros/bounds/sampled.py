@@ -31,7 +31,6 @@ import math
 
 from ccoc_ros.bounds.gaussian import Gaussian
 from ccoc_ros.errors import BoundError
-import numpy as np
 from scipy.stats import beta as beta_law
 
 
@@ -42,25 +41,8 @@ class SampledSurrogate(Gaussian):
     gaussian_only = False
     sample_certified = True
 
-    def check_alpha(self, alpha: float, field: str = 'alpha') -> None:
-        """
-        Reject a level outside ``(0, 1)``.
-
-        Parameters
-        ----------
-        alpha : float
-            Joint violation probability asked for.
-        field : str
-            Name of the field reported in the error.
-
-        Raises
-        ------
-        BoundError
-            If ``alpha`` is not in ``(0, 1)``.
-
-        """
-        if not np.isfinite(alpha) or not 0.0 < alpha < 1.0:
-            raise BoundError(field, f'the sampled method needs 0 < alpha < 1, got {alpha!r}')
+    alpha_max = 1.0     # the samples certify any level below 1 (its risk is only a shape)
+    label = 'the sampled method'
 
 
 def clopper_pearson_upper(violations: int, samples: int, beta: float) -> float:

@@ -29,7 +29,7 @@ import time
 from ccoc_ros.bounds.base import TailBound
 from ccoc_ros.model.problem import plan_cost
 from ccoc_ros.solvers.certificate import certify, proof_reason
-from ccoc_ros.solvers.lambda_steps import lam_cap
+from ccoc_ros.solvers.lambda_steps import lam_cap, RiskBudget
 from ccoc_ros.solvers.parts import CompiledScenario
 from ccoc_ros.solvers.result import Allocation, Certificate, Method, Solution, Status
 from ccoc_ros.solvers.strategies import PaperStrategy, Plan, STRATEGIES
@@ -159,18 +159,17 @@ def run_acs(problem: CompiledScenario, settings: AcsSettings) -> Solution:
     s.bound.check_alpha(s.alpha)
     strategy = STRATEGIES[s.allocation]
     big_m = problem.moments.size
-    cap = lam_cap(s.bound, s.alpha, big_m)
+    budget = RiskBudget(s.bound, s.alpha, lam_cap(s.bound, s.alpha, big_m))
     # The authors' start: four times the budget spread evenly (not budget-feasible); the first
     # lambda-step makes it feasible. Every strategy starts the same way.
     share = min(4.0 * s.alpha / big_m, s.bound.max_risk)
     search = _Search(lam=np.full(big_m, float(s.bound.lam_for_risk(np.array(share)))),
                      start=start, reason=f'no convergence in {s.max_iterations} iterations')
-    _alternate(problem, s, strategy, search, cap)
+    _alternate(problem, s, strategy, search, budget)
     if (search.best is not None and search.status is Status.SOLVED
             and (s.time_limit is None or time.perf_counter() - start < s.time_limit)):
-        search.best, trials, note = strategy.polish(problem, search.best, s.x0, s.bound,
-                                                    s.alpha, cap, search.history,
-                                                    s.max_iterations)
+        search.best, trials, note = strategy.polish(problem, search.best, s.x0, budget,
+                                                    search.history, s.max_iterations)
         search.rounds += trials
         if note:
             search.notes.append(note)
@@ -178,7 +177,7 @@ def run_acs(problem: CompiledScenario, settings: AcsSettings) -> Solution:
 
 
 def _alternate(problem: CompiledScenario, s: AcsSettings, strategy: PaperStrategy,
-               search: _Search, cap: float) -> None:
+               search: _Search, budget: RiskBudget) -> None:
     """Alternate U-steps and lambda-steps until the strategy converges or the search stops."""
     sc, moments = problem.scenario, problem.moments
     u_prev: np.ndarray | None = None
@@ -220,7 +219,7 @@ def _alternate(problem: CompiledScenario, s: AcsSettings, strategy: PaperStrateg
         u_prev = u
         lam_prev = lam
         std, rho = _supported(problem, cert)
-        lam = strategy.next_lam(lam, rho, std, step, cert, s.bound, s.alpha, cap)
+        lam = strategy.next_lam(lam, rho, std, step, cert, budget)
         # Start the next U-step from the half-spaces near binding under the new multipliers
         # (the U-step adds any other that its answer violates, so this only saves time).
         working = (rho <= _NEAR * lam + 1.0) | (step.duals > 1e-6 * np.max(step.duals))

@@ -24,6 +24,8 @@ bound; each reduces to a monotone one-dimensional root search on a Lagrange mult
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from ccoc_ros.bounds.base import TailBound
 import numpy as np
 from scipy.optimize import brentq
@@ -41,6 +43,27 @@ def lam_cap(bound: TailBound, alpha: float, size: int) -> float:
     Capping keeps the U-step well scaled when a half-space is far from binding.
     """
     return float(bound.lam_for_risk(np.array(1e-3 * alpha / max(size, 1))))
+
+
+@dataclass(frozen=True)
+class RiskBudget:
+    """
+    What the lambda-steps of one search may spend, fixed for the search.
+
+    Attributes
+    ----------
+    bound : TailBound
+        Tail bound turning a std into a risk.
+    alpha : float
+        Joint violation probability allowed.
+    cap : float
+        Largest multiplier used (:func:`lam_cap`).
+
+    """
+
+    bound: TailBound
+    alpha: float
+    cap: float
 
 
 def _solve_nu(total_risk, alpha: float, nu0: float) -> float:
@@ -69,7 +92,7 @@ def _solve_nu(total_risk, alpha: float, nu0: float) -> float:
     return float(np.exp(root))
 
 
-def paper_step(rho: np.ndarray, bound: TailBound, alpha: float, cap: float) -> np.ndarray:
+def paper_step(rho: np.ndarray, budget: RiskBudget) -> np.ndarray:
     """
     Take the authors' lambda-step, with the exact risk function.
 
@@ -82,19 +105,16 @@ def paper_step(rho: np.ndarray, bound: TailBound, alpha: float, cap: float) -> n
     ----------
     rho : ndarray, shape (M,)
         Multipliers the plan supports (``inf`` where the std is zero).
-    bound : TailBound
-        Tail bound turning a std into a risk.
-    alpha : float
-        Joint violation probability allowed.
-    cap : float
-        Largest multiplier used.
+    budget : RiskBudget
+        Bound, joint violation probability allowed and largest multiplier.
 
     Returns
     -------
     ndarray, shape (M,)
 
     """
-    alpha = alpha * _BUDGET
+    bound, cap = budget.bound, budget.cap
+    alpha = budget.alpha * _BUDGET
     base = np.minimum(np.maximum(rho, bound.lam_min), cap)
     if np.sum(bound.risk(base)) <= alpha:
         return base
@@ -122,8 +142,8 @@ def paper_step(rho: np.ndarray, bound: TailBound, alpha: float, cap: float) -> n
     return lam_of(nu)
 
 
-def improved_step(weight: np.ndarray, upper: np.ndarray, bound: TailBound,
-                  alpha: float, lower: np.ndarray | None = None) -> np.ndarray:
+def improved_step(weight: np.ndarray, upper: np.ndarray, budget: RiskBudget,
+                  lower: np.ndarray | None = None) -> np.ndarray:
     """
     Move risk to the binding half-spaces without leaving the current plan infeasible.
 
@@ -139,11 +159,9 @@ def improved_step(weight: np.ndarray, upper: np.ndarray, bound: TailBound,
     weight : ndarray, shape (M,)
         Non-negative sensitivities.
     upper : ndarray, shape (M,)
-        Upper limits, each ``>= lower``.
-    bound : TailBound
-        Tail bound turning a std into a risk.
-    alpha : float
-        Joint violation probability allowed.
+        Upper limits, each ``>= lower`` (at most ``budget.cap``, as the callers clip them).
+    budget : RiskBudget
+        Bound and joint violation probability allowed (the cap is the caller's to apply).
     lower : ndarray, shape (M,), optional
         Lower limits (default: the bound's ``lam_min``); a trust region when given.
 
@@ -152,7 +170,8 @@ def improved_step(weight: np.ndarray, upper: np.ndarray, bound: TailBound,
     ndarray, shape (M,)
 
     """
-    alpha = alpha * _BUDGET
+    bound = budget.bound
+    alpha = budget.alpha * _BUDGET
     active = weight > 1e-9 * np.max(weight, initial=0.0)   # interior-point duals are never 0
     if not np.any(active) or np.sum(bound.risk(upper)) > alpha:
         return upper.copy()

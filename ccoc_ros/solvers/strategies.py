@@ -25,10 +25,9 @@ from __future__ import annotations
 
 from typing import ClassVar
 
-from ccoc_ros.bounds.base import TailBound
 from ccoc_ros.model.problem import plan_cost
 from ccoc_ros.solvers.certificate import certify
-from ccoc_ros.solvers.lambda_steps import improved_step, paper_step
+from ccoc_ros.solvers.lambda_steps import improved_step, paper_step, RiskBudget
 from ccoc_ros.solvers.parts import CompiledScenario
 from ccoc_ros.solvers.result import Allocation, Certificate
 from ccoc_ros.solvers.ustep import StepResult, StepStatus
@@ -90,7 +89,7 @@ class PaperStrategy:
         return u_prev is not None and bool(np.linalg.norm(u - u_prev) <= tolerance)
 
     def next_lam(self, lam: np.ndarray, rho: np.ndarray, std: np.ndarray, step: StepResult,
-                 cert: Certificate, bound: TailBound, alpha: float, cap: float) -> np.ndarray:
+                 cert: Certificate, budget: RiskBudget) -> np.ndarray:
         """
         Multipliers of the next U-step.
 
@@ -106,22 +105,18 @@ class PaperStrategy:
             This round's U-step (its duals weigh the half-spaces).
         cert : Certificate
             Certificate of this round's plan.
-        bound : TailBound
-            Tail bound turning a std into a risk.
-        alpha : float
-            Joint violation probability allowed.
-        cap : float
-            Largest multiplier used.
+        budget : RiskBudget
+            Bound, joint violation probability allowed and largest multiplier.
 
         Returns
         -------
         ndarray, shape (M,)
 
         """
-        return paper_step(rho, bound, alpha, cap)
+        return paper_step(rho, budget)
 
-    def polish(self, problem: CompiledScenario, best: Plan, x0: np.ndarray, bound: TailBound,
-               alpha: float, cap: float, history: list[float],
+    def polish(self, problem: CompiledScenario, best: Plan, x0: np.ndarray,
+               budget: RiskBudget, history: list[float],
                max_trials: int) -> tuple[Plan, int, str]:
         """
         Improve the final certified plan (nothing here).
@@ -134,12 +129,8 @@ class PaperStrategy:
             ``(u, lam, certificate)`` of the final certified plan.
         x0 : ndarray, shape (n,)
             Initial state.
-        bound : TailBound
-            Tail bound turning a std into a risk.
-        alpha : float
-            Joint violation probability allowed.
-        cap : float
-            Largest multiplier used.
+        budget : RiskBudget
+            Bound, joint violation probability allowed and largest multiplier.
         history : list of float
             Cost after every U-step; kept plans append theirs.
         max_trials : int
@@ -179,14 +170,14 @@ class ImprovedStrategy(PaperStrategy):
             or history[-2] - history[-1] <= cost_tolerance * max(history[-1], 1e-300))
 
     def next_lam(self, lam: np.ndarray, rho: np.ndarray, std: np.ndarray, step: StepResult,
-                 cert: Certificate, bound: TailBound, alpha: float, cap: float) -> np.ndarray:
+                 cert: Certificate, budget: RiskBudget) -> np.ndarray:
         """Take the authors' step until certified, then risk to the binding half-spaces."""
         if not cert.certified:
-            return paper_step(rho, bound, alpha, cap)
+            return paper_step(rho, budget)
         upper = np.maximum(lam + _SLACK_KEPT * (rho - lam), lam)
-        upper = np.clip(upper, bound.lam_min, cap)
+        upper = np.clip(upper, budget.bound.lam_min, budget.cap)
         assert step.duals is not None          # an optimal U-step has duals
-        return improved_step(np.maximum(step.duals, 0.0) * std, upper, bound, alpha)
+        return improved_step(np.maximum(step.duals, 0.0) * std, upper, budget)
 
 
 class RefinedStrategy(ImprovedStrategy):
@@ -202,38 +193,12 @@ class RefinedStrategy(ImprovedStrategy):
 
     allocation: ClassVar[Allocation] = Allocation.REFINED
 
-    def polish(self, problem: CompiledScenario, best: Plan, x0: np.ndarray, bound: TailBound,
-               alpha: float, cap: float, history: list[float],
+    def polish(self, problem: CompiledScenario, best: Plan, x0: np.ndarray,
+               budget: RiskBudget, history: list[float],
                max_trials: int) -> tuple[Plan, int, str]:
-        """
-        Trust-region exchange of risk from the final certified plan.
-
-        Parameters
-        ----------
-        problem : CompiledScenario
-            The compiled problem (moments and U-step).
-        best : tuple
-            ``(u, lam, certificate)`` of the final certified plan.
-        x0 : ndarray, shape (n,)
-            Initial state.
-        bound : TailBound
-            Tail bound turning a std into a risk.
-        alpha : float
-            Joint violation probability allowed.
-        cap : float
-            Largest multiplier used.
-        history : list of float
-            Cost after every U-step; kept plans append theirs.
-        max_trials : int
-            Most trial U-steps.
-
-        Returns
-        -------
-        tuple
-            The best plan, the trials run and a note.
-
-        """
+        """Exchange risk by trust-region trials from the final plan (parameters as in the base)."""
         u, lam, cert = best
+        bound, alpha, cap = budget.bound, budget.alpha, budget.cap
         sc = problem.scenario
         cost = plan_cost(sc.cost, u)
         step = problem.ustep.solve(lam, x0)
@@ -248,7 +213,7 @@ class RefinedStrategy(ImprovedStrategy):
             weight = np.maximum(step.duals, 0.0) * std
             lower = np.maximum(lam * (1.0 - delta), bound.lam_min)
             upper = np.minimum(lam * (1.0 + delta), cap)
-            trial_lam = improved_step(weight, upper, bound, alpha, lower)
+            trial_lam = improved_step(weight, upper, budget, lower)
             trial = problem.ustep.solve(trial_lam, x0)
             if trial.status is StepStatus.OPTIMAL and trial.u is not None:
                 trial_u = sc.inputs_project(trial.u)

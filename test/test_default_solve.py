@@ -18,7 +18,7 @@ from ccoc_ros import load_scenario, monte_carlo, solve, Status
 from ccoc_ros.bounds import get_bound
 from ccoc_ros.solvers.compiled import compile_problem
 from ccoc_ros.solvers.default import reduced_risk
-from ccoc_ros.solvers.joint import feasibility, optimality
+from ccoc_ros.solvers.joint import feasibility, JointProblem, optimality
 from ccoc_ros.solvers.result import Allocation
 from ccoc_ros.tools.paper import paper_config, paper_scenario
 import numpy as np
@@ -127,17 +127,16 @@ def test_every_accepted_iterate_is_certified_and_the_cost_never_rises(gamma):
     risk = reduced_risk(problem)
     vp = get_bound('vp')
     low, high = gamma.inputs.box()
-    lower, upper = np.tile(low, gamma.horizon), np.tile(high, gamma.horizon)
+    joint = JointProblem(risk, gamma.x0, vp, gamma.alpha, np.tile(low, gamma.horizon),
+                         np.tile(high, gamma.horizon))
     start = solve(gamma, allocation='paper').inputs.ravel()
     costs = [float(start @ start)]
     for limit in range(1, 8):        # the phase cut after 1, 2, ... iterations
-        out = optimality(risk, start, gamma.x0, vp, gamma.alpha, lower, upper,
-                         max_iterations=limit)
+        out = optimality(joint, start, max_iterations=limit)
         assert out.phi <= gamma.alpha
         costs.append(float(out.u @ out.u))
     assert np.all(np.diff(costs) <= 0.0) and costs[-1] < 0.875 * costs[0]
-    feas = feasibility(risk, np.zeros_like(start) + 0.01, gamma.x0, vp, gamma.alpha,
-                       lower, upper)
+    feas = feasibility(joint, np.zeros_like(start) + 0.01)
     assert feas.phi <= gamma.alpha       # from a poor start too
 
 

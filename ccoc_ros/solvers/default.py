@@ -38,7 +38,7 @@ import time
 from ccoc_ros.model.problem import Cost, InputSetKind, plan_cost
 from ccoc_ros.solvers.acs import AcsSettings, run_acs
 from ccoc_ros.solvers.certificate import certify, least_lam, proof_reason
-from ccoc_ros.solvers.joint import feasibility, optimality, ReducedRisk
+from ccoc_ros.solvers.joint import feasibility, JointProblem, optimality, ReducedRisk
 from ccoc_ros.solvers.parts import CompiledScenario
 from ccoc_ros.solvers.result import Allocation, Method, Solution, Status
 from ccoc_ros.solvers.ustep import StepStatus
@@ -145,12 +145,12 @@ def solve_joint(problem: CompiledScenario, settings: AcsSettings) -> Solution:
         return fail(Status.SOLVER_ERROR, f'lam = lam_min program: {detail}')
     risk = reduced_risk(problem)
     low, high = sc.inputs.box()
-    lower, upper = np.tile(low, sc.horizon), np.tile(high, sc.horizon)
+    joint = JointProblem(risk, x0, bound, alpha, np.tile(low, sc.horizon),
+                         np.tile(high, sc.horizon))
     notes: list[str] = []
     deadline = None if s.time_limit is None else start + s.time_limit
     with _THREADS.limit(limits=1, user_api='blas'):
-        feas = feasibility(risk, u_min.ravel(), x0, bound, alpha, lower, upper,
-                           deadline=deadline)
+        feas = feasibility(joint, u_min.ravel(), deadline=deadline)
         least, iterations, u_cert = feas.phi, feas.iterations, None
         if feas.phi <= alpha * (1.0 - 1e-9):
             u_cert = feas.u
@@ -172,7 +172,7 @@ def solve_joint(problem: CompiledScenario, settings: AcsSettings) -> Solution:
                         'the lam = lam_min plan and the paper allocation)', least, iterations)
         kkt = float('nan')
         if sc.cost is Cost.QUADRATIC:
-            opt = optimality(risk, u_cert, x0, bound, alpha, lower, upper, deadline=deadline)
+            opt = optimality(joint, u_cert, deadline=deadline)
             u_cert, kkt, iterations = opt.u, opt.kkt, iterations + opt.iterations
         else:
             notes.append(f'{sc.cost.value} cost: the improved ACS found no certified plan; this '

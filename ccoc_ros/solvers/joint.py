@@ -229,19 +229,15 @@ class PhaseResult:
     kkt: float = float('nan')
 
 
-def feasibility(risk: ReducedRisk, u0: np.ndarray, x0: np.ndarray, bound: TailBound,
-                alpha: float, lower: np.ndarray, upper: np.ndarray, *,
-                max_iterations: int = 60, target: float = 0.98,
-                deadline: float | None = None) -> PhaseResult:
+@dataclass(frozen=True)
+class JointProblem:
     """
-    Drive the total risk down from ``u0`` until ``phi <= target * alpha`` or a local minimum.
+    What both phases work on: the risk function at one initial state, bound, level and box.
 
-    Parameters
+    Attributes
     ----------
     risk : ReducedRisk
-        The risk function of the problem.
-    u0 : ndarray, shape (n,)
-        Start plan (inside the box).
+        The risk function of the compiled problem.
     x0 : ndarray, shape (state dimension,)
         Initial state.
     bound : TailBound
@@ -249,7 +245,29 @@ def feasibility(risk: ReducedRisk, u0: np.ndarray, x0: np.ndarray, bound: TailBo
     alpha : float
         Joint violation probability allowed.
     lower, upper : ndarray, shape (n,)
-        Input box, stacked.
+        Input box, stacked over the steps.
+
+    """
+
+    risk: ReducedRisk
+    x0: np.ndarray
+    bound: TailBound
+    alpha: float
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+def feasibility(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 60,
+                target: float = 0.98, deadline: float | None = None) -> PhaseResult:
+    """
+    Drive the total risk down from ``u0`` until ``phi <= target * alpha`` or a local minimum.
+
+    Parameters
+    ----------
+    problem : JointProblem
+        Risk function, initial state, bound, alpha and input box.
+    u0 : ndarray, shape (n,)
+        Start plan (inside the box).
     max_iterations : int
         Most Newton iterations.
     target : float
@@ -263,6 +281,8 @@ def feasibility(risk: ReducedRisk, u0: np.ndarray, x0: np.ndarray, bound: TailBo
         ``phi`` is the (continued) total risk of ``u``.
 
     """
+    risk, x0, bound, alpha = problem.risk, problem.x0, problem.bound, problem.alpha
+    lower, upper = problem.lower, problem.upper
     u = np.clip(u0, lower, upper)
     ev = risk.evaluate(u, x0, bound, order=2, alpha=alpha)
     it = 0
@@ -300,27 +320,17 @@ def feasibility(risk: ReducedRisk, u0: np.ndarray, x0: np.ndarray, bound: TailBo
     return PhaseResult(u, ev.phi, it)
 
 
-def optimality(risk: ReducedRisk, u0: np.ndarray, x0: np.ndarray, bound: TailBound,
-               alpha: float, lower: np.ndarray, upper: np.ndarray, *,
-               max_iterations: int = 50, tolerance: float = 1e-6,
-               deadline: float | None = None) -> PhaseResult:
+def optimality(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 50,
+               tolerance: float = 1e-6, deadline: float | None = None) -> PhaseResult:
     """
     SQP from a certified plan to a first-order point of ``min U^T U  s.t.  phi(U) <= alpha``.
 
     Parameters
     ----------
-    risk : ReducedRisk
-        The risk function of the problem.
+    problem : JointProblem
+        Risk function, initial state, bound, alpha and input box.
     u0 : ndarray, shape (n,)
         Certified start plan (``phi(u0) <= alpha``).
-    x0 : ndarray, shape (state dimension,)
-        Initial state.
-    bound : TailBound
-        Tail bound turning a std into a risk.
-    alpha : float
-        Joint violation probability allowed.
-    lower, upper : ndarray, shape (n,)
-        Input box, stacked.
     max_iterations : int
         Most SQP iterations.
     tolerance : float
@@ -334,6 +344,8 @@ def optimality(risk: ReducedRisk, u0: np.ndarray, x0: np.ndarray, bound: TailBou
         Every accepted iterate has ``phi <= alpha``, and the cost never rose.
 
     """
+    risk, x0, bound, alpha = problem.risk, problem.x0, problem.bound, problem.alpha
+    lower, upper = problem.lower, problem.upper
     cap = alpha * _BUDGET
     u = np.clip(u0, lower, upper)
     ev = risk.evaluate(u, x0, bound, order=2, alpha=alpha)
@@ -381,7 +393,7 @@ def optimality(risk: ReducedRisk, u0: np.ndarray, x0: np.ndarray, bound: TailBou
         if nu_new < 0.0:     # the risk constraint would not bind: pure cost step
             d[free] = -np.linalg.solve(h, g[free])
             nu_new = 0.0
-        accepted = _search(risk, u, d, free, x0, bound, alpha, cap, lower, upper, cost)
+        accepted = _search(problem, u, d, free, cap, cost)
         if accepted is None:
             break
         u, ev = accepted
@@ -405,10 +417,11 @@ def _residual(g: np.ndarray, a: np.ndarray, nu: float, free: np.ndarray, phi: fl
     return max(stationarity, complementarity)
 
 
-def _search(risk: ReducedRisk, u: np.ndarray, d: np.ndarray, free: np.ndarray,
-            x0: np.ndarray, bound: TailBound, alpha: float, cap: float, lower: np.ndarray,
-            upper: np.ndarray, cost: float) -> tuple[np.ndarray, RiskEval] | None:
+def _search(problem: JointProblem, u: np.ndarray, d: np.ndarray, free: np.ndarray,
+            cap: float, cost: float) -> tuple[np.ndarray, RiskEval] | None:
     """Backtrack along ``d``, restoring ``phi <= cap``: the first cheaper certified plan."""
+    risk, x0, bound, alpha = problem.risk, problem.x0, problem.bound, problem.alpha
+    lower, upper = problem.lower, problem.upper
     t = 1.0
     for _ in range(12):
         trial = np.clip(u + t * d, lower, upper)

@@ -184,6 +184,25 @@ class TailBound(abc.ABC):
             raise BoundError(field, f'{self.label} needs 0 < alpha < {self.alpha_limit}, '
                              f'got {alpha!r}')
 
+    def least_lam(self, alpha: float) -> float:
+        """
+        Smallest multiplier any allocation certified at ``alpha`` can give a half-space.
+
+        Each half-space's risk alone is at most the total: ``r(lam_i) <= alpha``, so
+        ``lam_i >= max(lam_min, r^-1(alpha))``.
+
+        Parameters
+        ----------
+        alpha : float
+            Joint violation probability allowed.
+
+        Returns
+        -------
+        float
+
+        """
+        return max(self.lam_min, float(self.lam_for_risk(np.array(alpha))))
+
     def __repr__(self) -> str:
         """Show the bound by its registry name."""
         return f'<tail bound {self.name!r}>'

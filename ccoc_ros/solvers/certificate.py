@@ -13,11 +13,12 @@
 # limitations under the License.
 
 """
-Certificates: of a plan (:func:`certify`), and of infeasibility (:func:`least_lam`).
+Certificates: of a plan (:func:`certify`), and of infeasibility (:func:`proof_reason`).
 
 A plan is returned only if it passes :func:`certify`, checked on the final ``U`` in floating
 point, not on the solver's view of it. ``INFEASIBLE`` is claimed only when the program with
-every multiplier at :func:`least_lam` has no solution (:func:`proof_reason` says so).
+every multiplier at :meth:`~ccoc_ros.bounds.base.TailBound.least_lam` has no solution
+(:func:`proof_reason` says so).
 """
 
 from __future__ import annotations
@@ -80,28 +81,6 @@ def certify(moments: Moments, x0: np.ndarray, u: np.ndarray, lam: np.ndarray,
         reason = f'risk bound {total:.6g} exceeds alpha {alpha:.6g}'
     return Certificate(certified=reason == '', reason=reason, risk_bound=total, risk=risk,
                        mean=mean, std=std)
-
-
-def least_lam(bound: TailBound, alpha: float) -> float:
-    """
-    Smallest multiplier any certified allocation can give a half-space.
-
-    Each half-space's risk alone is at most the total: ``r(lam_i) <= alpha``, so
-    ``lam_i >= max(lam_min, r^-1(alpha))``.
-
-    Parameters
-    ----------
-    bound : TailBound
-        Tail bound turning a std into a risk.
-    alpha : float
-        Joint violation probability allowed.
-
-    Returns
-    -------
-    float
-
-    """
-    return max(bound.lam_min, float(bound.lam_for_risk(np.array(alpha))))
 
 
 def proof_reason(lam: float) -> str:

@@ -37,7 +37,7 @@ import time
 
 from ccoc_ros.model.problem import Cost, InputSetKind, plan_cost
 from ccoc_ros.solvers.acs import AcsSettings, run_acs
-from ccoc_ros.solvers.certificate import certify, least_lam, proof_reason
+from ccoc_ros.solvers.certificate import certify, proof_reason
 from ccoc_ros.solvers.joint import feasibility, JointProblem, optimality, ReducedRisk
 from ccoc_ros.solvers.parts import CompiledScenario
 from ccoc_ros.solvers.result import Allocation, Method, Solution, Status
@@ -64,8 +64,8 @@ def lam_min_program(problem: CompiledScenario, x0: np.ndarray,
     """
     Solve the U-step with every multiplier at ``lam`` (working set: the last step's targets).
 
-    With ``lam`` from :func:`least_lam` its feasible set holds every certified plan: no
-    solution proves that no risk allocation can work.
+    With ``lam`` from :meth:`~ccoc_ros.bounds.base.TailBound.least_lam` its feasible set holds
+    every certified plan: no solution proves that no risk allocation can work.
 
     Parameters
     ----------
@@ -137,7 +137,7 @@ def solve_joint(problem: CompiledScenario, settings: AcsSettings) -> Solution:
                                 allocation=Allocation.JOINT, iterations=iterations,
                                 least_risk=least)
 
-    floor = least_lam(bound, alpha)
+    floor = bound.least_lam(alpha)
     u_min, status, detail = lam_min_program(problem, x0, floor)
     if u_min is None:
         if status is StepStatus.INFEASIBLE:
@@ -242,7 +242,7 @@ def honest(problem: CompiledScenario, settings: AcsSettings, sol: Solution) -> S
     """
     if sol.status is not Status.INFEASIBLE or sol.reason.startswith('infeasible for every'):
         return sol
-    floor = least_lam(settings.bound, settings.alpha)
+    floor = settings.bound.least_lam(settings.alpha)
     u_min, status, _ = lam_min_program(problem, settings.x0, floor)
     if u_min is None and status is StepStatus.INFEASIBLE:
         return replace(sol, reason=f'{sol.reason}; {proof_reason(floor)}')

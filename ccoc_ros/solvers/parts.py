@@ -90,29 +90,25 @@ class CompiledScenario:
     parts : CompiledParts, optional
         Compiled parts of a scenario of the same fingerprint (default: compile now).
 
+    Attributes
+    ----------
+    moments, ustep, h_tight
+        Those of ``parts`` (moment maps of every half-space, the U-step program, the
+        right-hand sides tightened by the certificate margin, shape (M,)).
+    local_cache : dict
+        Data of this scenario alone, built on first use (the sampled method's calibration
+        draws: they depend on its distributions, which the fingerprint shared by ``parts``
+        leaves out).
+
     """
 
     def __init__(self, scenario: Scenario, parts: CompiledParts | None = None) -> None:
         self.scenario = scenario
         self.parts = CompiledParts.build(scenario) if parts is None else parts
-        # Data of this scenario alone (its draws depend on its distributions, which the
-        # fingerprint shared by ``parts`` leaves out): the sampled method's calibration draws.
+        self.moments: Moments = self.parts.moments
+        self.ustep: UStep = self.parts.ustep
+        self.h_tight: np.ndarray = self.parts.h_tight
         self.local_cache: dict[Any, Any] = {}
-
-    @property
-    def moments(self) -> Moments:
-        """Moment maps of every half-space."""
-        return self.parts.moments
-
-    @property
-    def ustep(self) -> UStep:
-        """U-step program of the scenario."""
-        return self.parts.ustep
-
-    @property
-    def h_tight(self) -> np.ndarray:
-        """Right-hand sides tightened by the certificate margin, shape (M,)."""
-        return self.parts.h_tight
 
     def initial_state(self, x0: np.ndarray) -> np.ndarray:
         """

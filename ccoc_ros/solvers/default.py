@@ -28,6 +28,7 @@ The default solve: certified plans wherever the local search finds one, at a KKT
 
 Other input sets and costs run the improved ACS, with the same honest statuses; for box inputs
 with another cost, the feasibility phase gives a certified plan where the ACS finds none.
+:func:`solve_allocation` is the one entry by allocation: ``joint`` here, the others the ACS.
 """
 
 from __future__ import annotations

@@ -416,7 +416,8 @@ def circles(imports: Sequence[Import]) -> list[Violation]:
     Parameters
     ----------
     imports : sequence of Import
-        As returned by :func:`scan`.
+        Every import :func:`scan` returns (unlike :func:`check`, not one file's: a circle
+        runs through several).
 
     Returns
     -------

@@ -32,7 +32,8 @@ from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.moments import estimated_bytes, Moments
 from ccoc_ros.model.random_model import Distribution
 from ccoc_ros.tools.paper import paper_config
-from ccoc_ros.validation import finite_number, Limits, load_yaml_file, parse_yaml
+from ccoc_ros.validation import finite_number, Limits
+from ccoc_ros.yaml_reader import load_yaml_file, parse_yaml
 import numpy as np
 import pytest
 import yaml
@@ -369,7 +370,7 @@ def test_every_yaml_read_of_the_package_goes_through_the_safe_reader():
                'full_load_all', 'unsafe_load_all'}
     calls = []
     for path in sorted((ROOT / 'ccoc_ros').rglob('*.py')):
-        if path == ROOT / 'ccoc_ros' / 'validation.py':
+        if path == ROOT / 'ccoc_ros' / 'yaml_reader.py':
             continue                  # the safe reader itself
         for node in ast.walk(ast.parse(path.read_text(), str(path))):
             if (isinstance(node, ast.Attribute) and node.attr in readers

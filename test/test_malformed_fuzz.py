@@ -39,7 +39,7 @@ from ccoc_ros import load_scenario
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.moments import Moments
 from ccoc_ros.tools import cli
-from ccoc_ros.validation import parse_yaml
+from ccoc_ros.yaml_reader import parse_yaml
 from hypothesis import event, given, HealthCheck, settings
 from hypothesis import strategies as st
 import pytest

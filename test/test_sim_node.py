@@ -394,7 +394,7 @@ def test_the_parameter_file_lists_every_parameter_with_its_default():
 
     from ccoc_ros.ros.sim_node import PARAMS
     from ccoc_ros.ros.topics import retired_parameters, SIM
-    from ccoc_ros.validation import load_yaml_file
+    from ccoc_ros.yaml_reader import load_yaml_file
     listed = load_yaml_file(Path(__file__).resolve().parents[1] / 'config' / 'sim.yaml')
     retired = {p.name for p in retired_parameters(SIM)}
     assert listed['sim']['ros__parameters'] == {p.name: p.default for p in PARAMS

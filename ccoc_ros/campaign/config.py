@@ -16,7 +16,7 @@
 Campaign files: what to fly, how many times, over which grid of settings.
 
 A campaign file is YAML read by the package's one safe reader
-(:func:`~ccoc_ros.validation.load_yaml_file`); unknown keys are errors naming the field::
+(:func:`~ccoc_ros.yaml_reader.load_yaml_file`); unknown keys are errors naming the field::
 
     scenario: paper_beta            # shipped name, or a path (relative to this file)
     episodes: 10000                 # per cell
@@ -54,7 +54,8 @@ from ccoc_ros.closed_loop.settings import PlannerConfig, settings_of
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.scenario_file import config_dir, load_scenario, resolve_scenario_path
-from ccoc_ros.validation import finite_number, integer, Limits, load_yaml_file, shown
+from ccoc_ros.validation import finite_number, integer, Limits, shown
+from ccoc_ros.yaml_reader import load_yaml_file
 import numpy as np
 
 #: Keys of a campaign file.

@@ -19,7 +19,7 @@ QoS profiles as rosbag2 records them: the ``offered_qos_profiles`` YAML, both wa
 integer policies and ``sec``/``nsec`` durations) and :func:`qos_from_yaml` rebuilds a profile
 from it for replay, accepting rosbag2's own recordings too (policy names as well as numbers;
 what it cannot use gives the default, reliable and volatile). It reads the YAML with the
-package's safe reader (:func:`ccoc_ros.validation.parse_yaml`: bounded size, nesting and
+package's safe reader (:func:`ccoc_ros.yaml_reader.parse_yaml`: bounded size, nesting and
 aliases), so odd metadata in a log given to replay is the default profile, never a crash. rclpy
 is imported only inside :func:`qos_from_yaml`, which builds a ``QoSProfile``.
 """
@@ -29,7 +29,7 @@ from __future__ import annotations
 from typing import Any, TYPE_CHECKING
 
 from ccoc_ros.errors import ConfigError
-from ccoc_ros.validation import parse_yaml
+from ccoc_ros.yaml_reader import parse_yaml
 import yaml
 
 if TYPE_CHECKING:

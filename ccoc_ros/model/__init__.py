@@ -20,6 +20,7 @@ Owns everything that describes *what* is solved: loading and validating scenario
 (:mod:`.problem`), Clohessy-Wiltshire and general linear dynamics (:mod:`.dynamics`), the random
 ``B(k)`` models (:mod:`.random_model`), the exact moment maps of every ``G_ki x(k)``
 (:mod:`.moments`) and the target polytopes' geometry (:mod:`.targets`). It may import
-:mod:`ccoc_ros.errors`, :mod:`ccoc_ros.validation` and :mod:`ccoc_ros.bounds` (for the scenario's
-``bound`` field), plus numpy, scipy and PyYAML; never ROS, mcap or matplotlib.
+:mod:`ccoc_ros.errors`, :mod:`ccoc_ros.validation`, :mod:`ccoc_ros.yaml_reader` and
+:mod:`ccoc_ros.bounds` (for the scenario's ``bound`` field), plus numpy, scipy and PyYAML; never
+ROS, mcap or matplotlib.
 """

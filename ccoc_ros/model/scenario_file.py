@@ -16,7 +16,7 @@
 Scenario files (YAML) -> validated :class:`~ccoc_ros.model.problem.Scenario`.
 
 Configuration enters the package here only. Files are read by
-:func:`ccoc_ros.validation.load_yaml_file` (size, encoding, nesting, aliases, syntax: one line
+:func:`ccoc_ros.yaml_reader.load_yaml_file` (size, encoding, nesting, aliases, syntax: one line
 ``file:line:column: what``). Every field is checked, with YAML's own types (a number is never a
 quoted string); an error names the dotted field and what is accepted. Unknown keys are errors.
 Before anything proportional to the horizon is allocated, the size of the moment maps is
@@ -37,8 +37,8 @@ from ccoc_ros.model.moments import estimated_bytes, MAGNITUDE_LIMIT
 from ccoc_ros.model.problem import AcsOptions, Cost, InputSet, InputSetKind, Scenario
 from ccoc_ros.model.random_model import (
     check_covariance, column_multipliers, covariance_model, Distribution)
-from ccoc_ros.validation import (
-    finite_number, integer, LIMIT_VARIABLES, Limits, load_yaml_file, shown)
+from ccoc_ros.validation import finite_number, integer, LIMIT_VARIABLES, Limits, shown
+from ccoc_ros.yaml_reader import load_yaml_file
 import numpy as np
 from scipy.optimize import linprog
 

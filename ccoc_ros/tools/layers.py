@@ -36,7 +36,7 @@ from typing import NamedTuple, Sequence
 PACKAGE = 'ccoc_ros'
 
 # The foundation: top-level modules every layer may import.
-FOUNDATION = ('errors', 'validation', 'lazy', '__init__')
+FOUNDATION = ('errors', 'validation', 'yaml_reader', 'lazy', '__init__')
 
 # Third-party groups a layer may be kept from, by the top-level names that make them up.
 # 'ros' is rclpy with the rest of the ROS client and message packages (see :func:`group_of`).
@@ -498,7 +498,7 @@ def layer_table(root: Path | None = None) -> str:
     rows = ['| layer | unit | owns | may import | may not load |', '|---|---|---|---|---|']
     for unit, layer in sorted(LAYERS.items(), key=lambda item: (-item[1].rank, item[0])):
         init = root / unit / '__init__.py'
-        owns = ('`errors.py`, `validation.py`, `lazy.py`, `__init__.py`' if unit == 'foundation'
+        owns = (', '.join(f'`{name}.py`' for name in FOUNDATION) if unit == 'foundation'
                 else (ast.get_docstring(ast.parse(init.read_text())) or '').strip()
                 .splitlines()[0].rstrip('.') if init.exists() else '')
         imports = ', '.join(f'{u}{"*" if mode == DEFERRED else ""}'

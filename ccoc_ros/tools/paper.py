@@ -37,7 +37,7 @@ from ccoc_ros.model.published import PUBLISHED
 from ccoc_ros.model.scenario_file import config_dir, load_scenario
 from ccoc_ros.solvers.api import solve
 from ccoc_ros.solvers.compiled import compile_problem
-from ccoc_ros.validation import load_yaml_file
+from ccoc_ros.yaml_reader import load_yaml_file
 import numpy as np
 
 

@@ -36,7 +36,7 @@ from ccoc_ros.logs.reader import decode, read_messages, read_metadata
 from ccoc_ros.model.problem import InputSetKind, plan_cost, Scenario
 from ccoc_ros.model.scenario_file import load_scenario
 from ccoc_ros.model.targets import projected_outline
-from ccoc_ros.validation import parse_yaml
+from ccoc_ros.yaml_reader import parse_yaml
 import numpy as np
 
 

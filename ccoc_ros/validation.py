@@ -102,6 +102,60 @@ def shown(value: Any, size: int = 60) -> str:
     return f'{text} (a string)' if isinstance(value, str) else text
 
 
+def kind_of(value: Any) -> str:
+    """
+    Describe a value and its YAML type for a message: ``'5' (a string)``, ``a list of 3``.
+
+    Parameters
+    ----------
+    value : any
+        A value read from an input file.
+
+    Returns
+    -------
+    str
+        ``nothing (null)``, ``True (a boolean)``, ``a mapping``, ``a list of N`` or the
+        value :func:`shown`.
+
+    """
+    if value is None:
+        return 'nothing (null)'
+    if isinstance(value, bool):
+        return f'{value!r} (a boolean)'
+    if isinstance(value, Mapping):
+        return 'a mapping'
+    if isinstance(value, (list, tuple)):
+        return f'a list of {len(value)}'
+    return shown(value)
+
+
+def mapping(value: Any, where: str) -> Mapping[str, Any]:
+    """
+    Check that a field holds a key-value table (its keys are the caller's to check).
+
+    Parameters
+    ----------
+    value : any
+        Value to check.
+    where : str
+        Dotted field name for the error message.
+
+    Returns
+    -------
+    Mapping
+        ``value`` itself.
+
+    Raises
+    ------
+    ConfigError
+        When it is not a mapping, saying what it is (:func:`kind_of`).
+
+    """
+    if not isinstance(value, Mapping):
+        raise ConfigError(where, f'expected a mapping, got {kind_of(value)}')
+    return value
+
+
 def parse_enum(kind: type[E], value: Any, where: str, *, noun: str | None = None) -> E:
     """
     Turn a name into a member of an option enum (case-insensitive), or pass a member through.

@@ -145,12 +145,12 @@ def test_normal_dispersion_and_a_scenario_path_relative_to_the_file(tmp_path):
      'integer in [1, 10000]'),
     ('sweep.alpha', [0.1, 2.0], 'campaign.sweep.alpha[1]', 'number in (0, 1)'),
     ('planner', [], 'campaign.planner', 'expected a mapping'),
-    ('planner', False, 'campaign.planner', 'expected a mapping'),
+    ('planner', False, 'campaign.planner', 'expected a mapping, got False (a boolean)'),
     ('planner', 0, 'campaign.planner', 'expected a mapping'),
     ('planner', '', 'campaign.planner', 'expected a mapping'),
     ('planner.method', None, 'campaign.planner.method', 'expected a name'),
     ('dispersion', [], 'campaign.dispersion', 'expected a mapping'),
-    ('dispersion', False, 'campaign.dispersion', 'expected a mapping'),
+    ('dispersion', False, 'campaign.dispersion', 'expected a mapping, got False (a boolean)'),
     ('sweep', [], 'campaign.sweep', 'expected a mapping'),
     ('sweep', 0, 'campaign.sweep', 'expected a mapping'),
     ('dispersion.initial_state.half_width', [1e300, 0, 0, 0, 0, 0],
@@ -170,6 +170,19 @@ def test_a_bad_field_is_named(path, value, field, words):
         parse_campaign(with_(path, value))
     assert err.value.field == field, str(err.value)
     assert words in str(err.value)
+
+
+def test_a_boolean_is_described_as_the_scenario_reader_does():
+    from ccoc_ros.model.scenario_file import config_dir, load_scenario
+    from ccoc_ros.yaml_reader import load_yaml_file
+    scenario = load_yaml_file(config_dir() / 'scenarios' / 'paper_beta.yaml')
+    scenario['inputs'] = True
+    with pytest.raises(ConfigError) as in_scenario:
+        load_scenario(scenario)
+    with pytest.raises(ConfigError) as in_campaign:
+        parse_campaign(with_('planner', True))
+    assert str(in_scenario.value).endswith('expected a mapping, got True (a boolean)')
+    assert str(in_campaign.value).endswith('expected a mapping, got True (a boolean)')
 
 
 def test_sweeping_the_dispersion_needs_one():

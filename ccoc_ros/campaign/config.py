@@ -54,7 +54,7 @@ from ccoc_ros.closed_loop.settings import PlannerConfig, settings_of
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.scenario_file import config_dir, load_scenario, resolve_scenario_path
-from ccoc_ros.validation import finite_number, integer, Limits, shown
+from ccoc_ros.validation import finite_number, integer, kind_of, Limits, mapping, shown
 from ccoc_ros.yaml_reader import load_yaml_file
 import numpy as np
 
@@ -204,20 +204,10 @@ class Campaign:
                 'cells': cells}
 
 
-def _kind(value: Any) -> str:
-    if isinstance(value, Mapping):
-        return 'a mapping'
-    if isinstance(value, (list, tuple)):
-        return f'a list of {len(value)}'
-    return 'nothing (null)' if value is None else shown(value)
-
-
-def _mapping(value: Any, where: str, allowed: tuple[str, ...]) -> Mapping[str, Any]:
-    if not isinstance(value, Mapping):
-        raise ConfigError(where, f'expected a mapping, got {_kind(value)}')
-    for key in value:
+def _keyed(value: Any, where: str, allowed: tuple[str, ...]) -> Mapping[str, Any]:
+    for key in mapping(value, where):
         if not isinstance(key, str):
-            raise ConfigError(f'{where}.{key!r}', f'a key must be a name, got {_kind(key)}')
+            raise ConfigError(f'{where}.{key!r}', f'a key must be a name, got {kind_of(key)}')
         if key not in allowed:
             raise ConfigError(f'{where}.{key}', f'unknown key; expected one of '
                               f'{", ".join(allowed)}')
@@ -228,7 +218,7 @@ def _optional_mapping(cfg: Mapping[str, Any], key: str,
                       allowed: tuple[str, ...]) -> Mapping[str, Any] | None:
     """Return ``cfg[key]`` checked as a mapping, or None when absent or null."""
     value = cfg.get(key)
-    return None if value is None else _mapping(value, f'campaign.{key}', allowed)
+    return None if value is None else _keyed(value, f'campaign.{key}', allowed)
 
 
 def _seed(value: Any, where: str) -> int:
@@ -258,17 +248,17 @@ def _dispersion(value: Any, scenario: Scenario) -> Dispersion | None:
     if value is None:
         return None
     n = scenario.n
-    cfg = _mapping(value, 'campaign.dispersion', ('initial_state',))
+    cfg = _keyed(value, 'campaign.dispersion', ('initial_state',))
     if 'initial_state' not in cfg:
         raise ConfigError('campaign.dispersion.initial_state', 'missing')
     where = 'campaign.dispersion.initial_state'
-    state = _mapping(cfg['initial_state'], where, ('distribution', 'half_width', 'std'))
+    state = _keyed(cfg['initial_state'], where, ('distribution', 'half_width', 'std'))
     kind = state.get('distribution')
     width_key = {'uniform': 'half_width', 'normal': 'std'}.get(kind if isinstance(kind, str)
                                                                else '')
     if width_key is None or not isinstance(kind, str):
         raise ConfigError(f'{where}.distribution', f'expected uniform or normal, got '
-                          f'{_kind(kind)}')
+                          f'{kind_of(kind)}')
     other = 'std' if width_key == 'half_width' else 'half_width'
     if other in state:
         raise ConfigError(f'{where}.{other}', f'a {kind} dispersion takes {width_key}, not '
@@ -279,7 +269,7 @@ def _dispersion(value: Any, scenario: Scenario) -> Dispersion | None:
     width = state[width_key]
     if not isinstance(width, (list, tuple)):
         raise ConfigError(f'{where}.{width_key}', f'expected a list of {n} numbers, got '
-                          f'{_kind(width)}')
+                          f'{kind_of(width)}')
     if len(width) != n:
         raise ConfigError(f'{where}.{width_key}', f'expected {n} values (one per state '
                           f'component), got {len(width)}')
@@ -331,7 +321,7 @@ def _setting(key: str, value: Any, where: str) -> Any:
 def _as_written(spec: Any, value: Any, where: str) -> Any:
     """Check a setting's value as written: an option by name (canonical), a number as is."""
     if spec.is_option and not isinstance(value, str):
-        raise ConfigError(where, f'expected a name, got {_kind(value)}')
+        raise ConfigError(where, f'expected a name, got {kind_of(value)}')
     parsed = spec.parse(value, where)
     return spec.canonical(parsed) if spec.is_option else value
 
@@ -376,12 +366,12 @@ def _sweep(cfg: Mapping[str, Any] | None) -> dict[str, tuple[Any, ...]]:
     for key, values in cfg.items():
         where = f'campaign.sweep.{key}'
         if not isinstance(values, (list, tuple)) or not values:
-            raise ConfigError(where, f'expected a non-empty list of values, got {_kind(values)}')
+            raise ConfigError(where, f'expected a non-empty list of values, got {kind_of(values)}')
         checked: list[Any] = []
         seen: dict[Any, int] = {}
         for i, v in enumerate(values):
             if isinstance(v, (list, tuple, Mapping)) or v is None:
-                raise ConfigError(f'{where}[{i}]', f'expected a single value, got {_kind(v)}')
+                raise ConfigError(f'{where}[{i}]', f'expected a single value, got {kind_of(v)}')
             value = _setting(key, v, f'{where}[{i}]')
             same = seen.setdefault(_canonical(key, value), i)
             if same != i:
@@ -513,7 +503,7 @@ def parse_campaign(cfg: Any, *, name: str = 'campaign', base_dir: Path | None = 
         Naming the field (``campaign.<key>...``) and what was expected.
 
     """
-    cfg = _mapping(cfg, 'campaign', KEYS)
+    cfg = _keyed(cfg, 'campaign', KEYS)
     for key in ('scenario', 'episodes'):
         if key not in cfg:
             raise ConfigError(f'campaign.{key}', 'missing')
@@ -531,7 +521,7 @@ def parse_campaign(cfg: Any, *, name: str = 'campaign', base_dir: Path | None = 
     source = cfg['scenario']
     if not isinstance(source, str) or not source:
         raise ConfigError('campaign.scenario', f'expected a shipped name or a path, got '
-                          f'{_kind(source)}')
+                          f'{kind_of(source)}')
     limits = Limits.from_env() if limits is None else limits
     scenario_config, scenario = _load_scenario(_scenario_path(source, base_dir), limits)
     dispersion = _dispersion(cfg.get('dispersion'), scenario)

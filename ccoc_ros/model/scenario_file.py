@@ -37,7 +37,8 @@ from ccoc_ros.model.moments import estimated_bytes, MAGNITUDE_LIMIT
 from ccoc_ros.model.problem import AcsOptions, Cost, InputSet, InputSetKind, Scenario
 from ccoc_ros.model.random_model import (
     check_covariance, column_multipliers, covariance_model, Distribution)
-from ccoc_ros.validation import finite_number, integer, LIMIT_VARIABLES, Limits, shown
+from ccoc_ros.validation import (
+    finite_number, integer, kind_of, LIMIT_VARIABLES, Limits, mapping)
 from ccoc_ros.yaml_reader import load_yaml_file
 import numpy as np
 from scipy.optimize import linprog
@@ -113,43 +114,24 @@ def load_scenario(source: str | os.PathLike[str] | Mapping[str, Any], *,
         cfg = load_yaml_file(resolve_scenario_path(source), limits=limits)
     if not isinstance(cfg, Mapping):
         raise ConfigError('scenario', 'expected a mapping at the top level, got '
-                          f'{_kind(cfg)}')
+                          f'{kind_of(cfg)}')
     return _build(cfg, limits)
-
-
-def _kind(value: Any) -> str:
-    """Describe a value and its YAML type for a message (``'5' (a string)``, ``a list of 3``)."""
-    if value is None:
-        return 'nothing (null)'
-    if isinstance(value, bool):
-        return f'{value!r} (a boolean)'
-    if isinstance(value, Mapping):
-        return 'a mapping'
-    if isinstance(value, (list, tuple)):
-        return f'a list of {len(value)}'
-    return shown(value)
 
 
 def _keys(cfg: Mapping[str, Any], allowed: set[str], where: str) -> None:
     for key in cfg:
         if not isinstance(key, str):
             raise ConfigError(f'{where}.{key}' if where else str(key),
-                              f'a key must be a name (a string), got {_kind(key)}')
+                              f'a key must be a name (a string), got {kind_of(key)}')
     unknown = sorted(set(cfg) - allowed)
     if unknown:
         raise ConfigError(f'{where}.{unknown[0]}' if where else str(unknown[0]),
                           f'unknown key; expected one of {", ".join(sorted(allowed))}')
 
 
-def _mapping(value: Any, where: str) -> Mapping[str, Any]:
-    if not isinstance(value, Mapping):
-        raise ConfigError(where, f'expected a mapping, got {_kind(value)}')
-    return value
-
-
 def _name(value: Any, where: str) -> str:
     if not isinstance(value, str):
-        raise ConfigError(where, f'expected a name, got {_kind(value)}')
+        raise ConfigError(where, f'expected a name, got {kind_of(value)}')
     return value
 
 
@@ -186,7 +168,7 @@ def _walk(value: Any, where: str, shape: tuple[int | None, ...], level: int, ind
             if _is_list(value) or isinstance(value, Mapping):
                 raise DimensionError(where, f'expected shape {_shape_text(shape)}, got '
                                      f'{_shape_of(whole)}')
-            raise ConfigError(where + index, f'expected a number, got {_kind(value)}')
+            raise ConfigError(where + index, f'expected a number, got {kind_of(value)}')
         try:
             float(value)
         except OverflowError:
@@ -212,7 +194,7 @@ def _shape_of(value: Any, levels: int = 10) -> str:
             break
         value = value[0]
     if not dims and not isinstance(value, (int, float)):
-        return _kind(value)
+        return kind_of(value)
     return '(' + ', '.join(map(str, dims)) + (',)' if len(dims) == 1 else ')')
 
 
@@ -368,7 +350,7 @@ def _random_model(cfg: Mapping[str, Any], nominal: np.ndarray):
         if not isinstance(rows, list) or not all(
                 isinstance(r, int) and not isinstance(r, bool) for r in rows):
             raise ConfigError('random_model.rows', f'expected a list of row indices, got '
-                              f'{_kind(rows)}')
+                              f'{kind_of(rows)}')
         cache: dict[Any, Distribution] = {}
         if 'per_step' in cfg:
             steps = cfg['per_step']
@@ -404,7 +386,7 @@ def _inputs(cfg: Mapping[str, Any], m: int) -> InputSet:
     if len(cfg) != 1:
         raise ConfigError('inputs', 'expected exactly one of box or norm')
     if 'box' in cfg:
-        box = _mapping(cfg['box'], 'inputs.box')
+        box = mapping(cfg['box'], 'inputs.box')
         _keys(box, {'lower', 'upper'}, 'inputs.box')
         for key in ('lower', 'upper'):
             if key not in box:
@@ -416,7 +398,7 @@ def _inputs(cfg: Mapping[str, Any], m: int) -> InputSet:
         if np.any(lower > 0) or np.any(upper < 0):
             raise ConfigError('inputs.box', 'the box must contain zero input (coasting)')
         return InputSet(InputSetKind.BOX, lower, upper)
-    norm = _mapping(cfg['norm'], 'inputs.norm')
+    norm = mapping(cfg['norm'], 'inputs.norm')
     _keys(norm, {'bound', 'order'}, 'inputs.norm')
     if 'bound' not in norm:
         raise ConfigError('inputs.norm.bound', 'missing; the largest norm of u(k)')
@@ -424,7 +406,7 @@ def _inputs(cfg: Mapping[str, Any], m: int) -> InputSet:
     order = norm.get('order', 2)
     orders = {1: 1.0, 2: 2.0, 'inf': np.inf}
     if isinstance(order, bool) or not isinstance(order, (int, str)) or order not in orders:
-        raise ConfigError('inputs.norm.order', f'expected 1, 2 or inf, got {_kind(order)}')
+        raise ConfigError('inputs.norm.order', f'expected 1, 2 or inf, got {kind_of(order)}')
     return InputSet(InputSetKind.NORM, bound=bound, order=orders[order])
 
 
@@ -436,19 +418,19 @@ def _target_entries(value: Any, horizon: int,
     entries = []
     for t, entry in enumerate(value):
         where = f'targets[{t}]'
-        entry = _mapping(entry, where)
+        entry = mapping(entry, where)
         _keys(entry, {'steps', 'G', 'h', 'box'}, where)
         steps = entry.get('steps')
         if not isinstance(steps, list) or not steps or not all(
                 isinstance(s, int) and not isinstance(s, bool) and 1 <= s <= horizon
                 for s in steps):
-            got = repr(steps) if isinstance(steps, list) and len(steps) <= 20 else _kind(steps)
+            got = repr(steps) if isinstance(steps, list) and len(steps) <= 20 else kind_of(steps)
             raise ConfigError(f'{where}.steps',
                               f'expected a list of steps in 1..{horizon}, got {got}')
         if 'box' in entry:
             if 'G' in entry or 'h' in entry:
                 raise ConfigError(where, 'give either box or G and h, not both')
-            box = _mapping(entry['box'], f'{where}.box')
+            box = mapping(entry['box'], f'{where}.box')
             _keys(box, {'lower', 'upper'}, f'{where}.box')
             lower = _array(box.get('lower'), f'{where}.box.lower', (n,))
             upper = _array(box.get('upper'), f'{where}.box.upper', (n,))
@@ -507,8 +489,8 @@ def _build(cfg: Mapping[str, Any], limits: Limits) -> Scenario:
         if key not in cfg:
             raise ConfigError(key, 'missing (required)')
     horizon = integer(cfg['horizon'], 'horizon', low=1)
-    random_cfg = _mapping(cfg['random_model'], 'random_model')
-    a, b_nominal, period = _dynamics(_mapping(cfg['dynamics'], 'dynamics'), horizon, limits)
+    random_cfg = mapping(cfg['random_model'], 'random_model')
+    a, b_nominal, period = _dynamics(mapping(cfg['dynamics'], 'dynamics'), horizon, limits)
     n, m = b_nominal.shape[1], b_nominal.shape[2]
     x0 = _array(cfg['initial_state'], 'initial_state', (n,))
     entries = _target_entries(cfg['targets'], horizon, n)
@@ -516,11 +498,11 @@ def _build(cfg: Mapping[str, Any], limits: Limits) -> Scenario:
     _check_size(limits, horizon, n, m, _model_dims(random_cfg, n, m), halfspaces, 'scenario')
     _check_growth(a, b_nominal)
     model = _random_model(random_cfg, b_nominal)
-    inputs = _inputs(_mapping(cfg['inputs'], 'inputs'), m)
+    inputs = _inputs(mapping(cfg['inputs'], 'inputs'), m)
     g, h = _targets(entries, horizon, n)
     noise = None
     if 'process_noise' in cfg:
-        pn = _mapping(cfg['process_noise'], 'process_noise')
+        pn = mapping(cfg['process_noise'], 'process_noise')
         _keys(pn, {'covariance'}, 'process_noise')
         noise = _per_step(pn.get('covariance'), 'process_noise.covariance', (n, n), horizon)
         check_covariance(noise, 'process_noise.covariance')
@@ -531,7 +513,7 @@ def _build(cfg: Mapping[str, Any], limits: Limits) -> Scenario:
     except ValueError:
         raise ConfigError('cost', f'unknown cost {cfg.get("cost")!r}; expected one of '
                           + ', '.join(c.value for c in Cost)) from None
-    acs_cfg = _mapping(cfg.get('acs', {}), 'acs')
+    acs_cfg = mapping(cfg.get('acs', {}), 'acs')
     _keys(acs_cfg, {'tolerance', 'max_iterations', 'cost_tolerance'}, 'acs')
     acs = AcsOptions(
         tolerance=finite_number(acs_cfg.get('tolerance', 1e-6), 'acs.tolerance', low=0.0,
@@ -539,12 +521,12 @@ def _build(cfg: Mapping[str, Any], limits: Limits) -> Scenario:
         max_iterations=integer(acs_cfg.get('max_iterations', 100), 'acs.max_iterations', low=1),
         cost_tolerance=finite_number(acs_cfg.get('cost_tolerance', 1e-3), 'acs.cost_tolerance',
                                      low=0.0))
-    sa = _mapping(cfg.get('scenario_approach', {}), 'scenario_approach')
+    sa = mapping(cfg.get('scenario_approach', {}), 'scenario_approach')
     _keys(sa, {'delta'}, 'scenario_approach')
     delta = finite_number(sa.get('delta', 1e-8), 'scenario_approach.delta', low=0.0,
                           strict_low=True, high=1.0)
     name = cfg.get('name', 'scenario')
     if not isinstance(name, str) or not name:
-        raise ConfigError('name', f'expected a non-empty string, got {_kind(name)}')
+        raise ConfigError('name', f'expected a non-empty string, got {kind_of(name)}')
     return Scenario(name=name, a=a, model=model, x0=x0, inputs=inputs, g=g, h=h, alpha=alpha,
                     bound=bound, cost=cost, noise_cov=noise, acs=acs, delta=delta, period=period)

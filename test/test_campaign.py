@@ -31,7 +31,7 @@ from ccoc_ros.campaign.config import load_campaign
 from ccoc_ros.campaign.runner import check_address, run_campaign
 from ccoc_ros.campaign.store import read_episodes, read_timings
 from ccoc_ros.closed_loop.dispersion import Dispersion
-from ccoc_ros.closed_loop.simulator import closed_loop
+from ccoc_ros.closed_loop.episode import closed_loop
 from ccoc_ros.errors import ConfigError
 import numpy as np
 import pyarrow as pa

@@ -230,7 +230,7 @@ def test_a_plan_certified_by_recorded_draws_says_so():
 
 def test_carry_books_stay_a_union_bound_in_closed_loop():
     from ccoc_ros.closed_loop.planner import PlannerConfig, RecedingHorizonPlanner
-    from ccoc_ros.closed_loop.simulator import closed_loop
+    from ccoc_ros.closed_loop.episode import closed_loop
 
     sc = load_scenario('paper_beta')
     planner = RecedingHorizonPlanner(sc, PlannerConfig(method='sampled'), precompile=False)
@@ -271,7 +271,7 @@ def test_at_alpha_005_sampled_plans_exist_where_vp_finds_none():
 
 def test_a_closed_loop_certifies_every_re_plan_from_recorded_draws():
     from ccoc_ros.closed_loop.planner import PlannerConfig, RecedingHorizonPlanner
-    from ccoc_ros.closed_loop.simulator import closed_loop
+    from ccoc_ros.closed_loop.episode import closed_loop
 
     sc = load_scenario('paper_gamma')
     draws = _model_draws(sc, 40_000, 21)     # whole horizons; the plan at step k uses k ..

@@ -15,7 +15,8 @@
 """Simulator (no ROS) and the closed-loop Monte Carlo of the planner."""
 
 from ccoc_ros import ConfigError
-from ccoc_ros.closed_loop.simulator import closed_loop, Simulator
+from ccoc_ros.closed_loop.episode import closed_loop
+from ccoc_ros.closed_loop.simulator import Simulator
 import numpy as np
 import pytest
 

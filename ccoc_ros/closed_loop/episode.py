@@ -17,8 +17,8 @@ One closed-loop episode: the loop every Monte Carlo of this package flies.
 
 :func:`fly_episode` runs the receding-horizon planner against the simulator from one
 (possibly dispersed) initial state and returns an :class:`EpisodeRecord`. The in-process
-:func:`~ccoc_ros.closed_loop.simulator.closed_loop` and the distributed campaigns of
-:mod:`ccoc_ros.campaign` both call it, so there is one implementation of the loop.
+:func:`closed_loop` and the distributed campaigns of :mod:`ccoc_ros.campaign` both call it, so
+there is one implementation of the loop.
 
 An episode's random streams depend on the campaign seed and the episode index alone
 (:func:`episode_streams`): the same episode flies the same way in any process, in any order.
@@ -26,13 +26,15 @@ An episode's random streams depend on the campaign seed and the episode index al
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
+from ccoc_ros.analysis.stats import clopper_pearson, median_max
 from ccoc_ros.closed_loop.dispersion import Dispersion
 from ccoc_ros.closed_loop.planner import RecedingHorizonPlanner
 from ccoc_ros.closed_loop.simulator import Simulator
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.solvers.result import Status
+from ccoc_ros.validation import integer
 import numpy as np
 
 #: ``spawn_key`` suffix of each random stream of an episode (``(episode, suffix)``).
@@ -178,3 +180,93 @@ def fly_episode(planner: RecedingHorizonPlanner, simulator: Simulator, *, seed: 
         violated_step=violated, min_margin=margin, risk_spent=float(planner.risk_spent),
         open_loop_cost=open_loop, fallback_reasons=tuple(reasons), states=res.states,
         inputs=res.inputs, solve_times_ms=np.asarray(times, dtype=float))
+
+
+@dataclass(frozen=True)
+class ClosedLoopResult:
+    """
+    Monte Carlo of the closed loop (planner + simulator, no ROS).
+
+    Attributes
+    ----------
+    episodes : int
+    satisfaction : float
+        Fraction of episodes meeting the joint constraint.
+    ci_low, ci_high : float
+        Clopper-Pearson 95% interval.
+    mean_cost : float
+        Mean cost of the applied inputs.
+    open_loop_cost : float
+        Cost of the first plan (the open-loop solution from ``x0``).
+    certified_steps, fallback_steps : int
+        Steps whose command came from a fresh certified plan / from a fallback.
+    solve_time_ms : dict
+        ``median`` and ``max`` of the per-step solve times.
+    fallbacks : list of str
+        Reasons of the fallbacks (deduplicated).
+    fallback_proven : int
+        Fallback steps whose state provably admits no certified plan (status ``infeasible``
+        with its proof, or no risk budget left); the others had no proof.
+
+    """
+
+    episodes: int
+    satisfaction: float
+    ci_low: float
+    ci_high: float
+    mean_cost: float
+    open_loop_cost: float
+    certified_steps: int
+    fallback_steps: int
+    solve_time_ms: dict[str, float | None]
+    fallbacks: list[str] = field(default_factory=list)
+    fallback_proven: int = 0
+
+
+def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
+                config=None, dispersion=None, draws=None) -> ClosedLoopResult:
+    """
+    Fly the scenario many times with the receding-horizon planner and sampled ``B(k)``.
+
+    The in-process case of a campaign: the same episode loop (:func:`fly_episode`) and the
+    same per-episode random streams as :mod:`ccoc_ros.campaign`, in one process.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The problem.
+    episodes : int
+        Number of episodes.
+    seed : int
+        Campaign seed; episode ``e`` draws from its own streams of it
+        (:func:`episode_streams`).
+    config : PlannerConfig, optional
+        Planner settings.
+    dispersion : Dispersion, optional
+        Offsets of the initial state, episode ``e`` drawing from its own stream of ``seed``
+        (default: every episode starts at the scenario's ``x0``).
+    draws : ndarray, shape (S, N, p), optional
+        Recorded multipliers for the ``sampled`` method (default: the model's).
+
+    Returns
+    -------
+    ClosedLoopResult
+
+    """
+    episodes = integer(episodes, 'episodes', low=1)
+    seed = integer(seed, 'seed', low=0)
+    if dispersion is not None:
+        dispersion.check(scenario.n)
+    planner = RecedingHorizonPlanner(scenario, config, draws=draws)
+    sim = Simulator(scenario, seed)
+    records = [fly_episode(planner, sim, seed=seed, episode=e, dispersion=dispersion)
+               for e in range(episodes)]
+    ok = sum(r.success for r in records)
+    low, high = clopper_pearson(ok, episodes, 0.95)
+    reasons = sorted({why for r in records for why in r.fallback_reasons})
+    return ClosedLoopResult(
+        episodes, ok / episodes, low, high, float(np.mean([r.cost for r in records])),
+        records[0].open_loop_cost, sum(r.certified_steps for r in records),
+        sum(r.fallback_steps for r in records),
+        median_max(np.concatenate([r.solve_times_ms for r in records])), reasons,
+        sum(r.fallback_proven for r in records))

@@ -259,7 +259,7 @@ def _closed_loop(args: argparse.Namespace) -> int:
     from ccoc_ros import load_scenario
     from ccoc_ros.closed_loop.dispersion import Dispersion
     from ccoc_ros.closed_loop.settings import from_args
-    from ccoc_ros.closed_loop.simulator import closed_loop
+    from ccoc_ros.closed_loop.episode import closed_loop
     from ccoc_ros.errors import ConfigError
     sc = load_scenario(args.scenario)
     dispersion = None

@@ -103,21 +103,7 @@ def shown(value: Any, size: int = 60) -> str:
 
 
 def kind_of(value: Any) -> str:
-    """
-    Describe a value and its YAML type for a message: ``'5' (a string)``, ``a list of 3``.
-
-    Parameters
-    ----------
-    value : any
-        A value read from an input file.
-
-    Returns
-    -------
-    str
-        ``nothing (null)``, ``True (a boolean)``, ``a mapping``, ``a list of N`` or the
-        value :func:`shown`.
-
-    """
+    """Describe a value and its YAML type for a message: ``True (a boolean)``, ``a list of 3``."""
     if value is None:
         return 'nothing (null)'
     if isinstance(value, bool):
@@ -133,22 +119,10 @@ def mapping(value: Any, where: str) -> Mapping[str, Any]:
     """
     Check that a field holds a key-value table (its keys are the caller's to check).
 
-    Parameters
-    ----------
-    value : any
-        Value to check.
-    where : str
-        Dotted field name for the error message.
-
-    Returns
-    -------
-    Mapping
-        ``value`` itself.
-
     Raises
     ------
     ConfigError
-        When it is not a mapping, saying what it is (:func:`kind_of`).
+        Saying what it holds instead (:func:`kind_of`).
 
     """
     if not isinstance(value, Mapping):

@@ -367,38 +367,34 @@ class CampaignStore:
         return path
 
 
-def read_episodes(out: Path) -> pa.Table:
+def read_table(out: Path, name: str) -> pa.Table:
     """
-    Read the episode table of a campaign folder, sorted by cell and episode.
+    Read a table of a campaign folder, sorted by cell and episode.
 
     Parameters
     ----------
     out : Path
         The folder.
+    name : str
+        The table's file, :data:`EPISODES` or :data:`TIMINGS`.
 
     Returns
     -------
     pyarrow.Table
 
     """
-    return _read(Path(out) / EPISODES)
+    table = pq.read_table(Path(out) / name)
+    return table.sort_by([('cell', 'ascending'), ('episode', 'ascending')])
+
+
+def read_episodes(out: Path) -> pa.Table:
+    """Read the episode table of a campaign folder (:func:`read_table` of :data:`EPISODES`)."""
+    return read_table(out, EPISODES)
 
 
 def read_timings(out: Path) -> pa.Table:
-    """
-    Read the timing table of a campaign folder, sorted by cell and episode.
-
-    Parameters
-    ----------
-    out : Path
-        The folder.
-
-    Returns
-    -------
-    pyarrow.Table
-
-    """
-    return _read(Path(out) / TIMINGS)
+    """Read the timing table of a campaign folder (:func:`read_table` of :data:`TIMINGS`)."""
+    return read_table(out, TIMINGS)
 
 
 def _part_problem(path: Path, rows: int, schema: pa.Schema) -> str | None:
@@ -413,8 +409,3 @@ def _part_problem(path: Path, rows: int, schema: pa.Schema) -> str | None:
     if meta.num_rows != rows:
         return f'{meta.num_rows} rows instead of {rows}'
     return None
-
-
-def _read(path: Path) -> pa.Table:
-    table = pq.read_table(path)
-    return table.sort_by([('cell', 'ascending'), ('episode', 'ascending')])

@@ -24,7 +24,7 @@ import argparse
 import json
 from pathlib import Path
 import sys
-from typing import Any, NoReturn, Sequence
+from typing import Any, Callable, NoReturn, Sequence
 
 from ccoc_ros.errors import CcocError
 import numpy as np
@@ -36,41 +36,26 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected a positive integer, got {text!r}') from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f'expected a positive integer, got {text!r}')
-    return value
+def _typed(convert: Callable[[str], Any], expected: str,
+           accept: Callable[[Any], Any] = lambda value: True,
+           refused: str | None = None) -> Callable[[str], Any]:
+    """Make an argparse type: ``convert`` the text, then refuse it unless ``accept`` holds."""
+    def parse(text: str) -> Any:
+        try:
+            value = convert(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'expected {expected}, got {text!r}') from None
+        if not accept(value):
+            raise argparse.ArgumentTypeError(f'expected {refused or expected}, got {text!r}')
+        return value
+    return parse
 
 
-def _float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected a number, got {text!r}') from None
-    if not np.isfinite(value):
-        raise argparse.ArgumentTypeError(f'expected a finite number, got {text!r}')
-    return value
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if not 0 <= value < 2**63:      # a campaign's episode table stores the seed as int64
-        raise argparse.ArgumentTypeError(f'expected an integer in [0, 2^63), got {text!r}')
-    return value
-
-
-def _int(text: str) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected an integer, got {text!r}') from None
+_positive_int = _typed(int, 'a positive integer', lambda value: value >= 1)
+_float = _typed(float, 'a number', np.isfinite, 'a finite number')
+# A campaign's episode table stores the seed as int64.
+_seed = _typed(int, 'an integer in [0, 2^63)', lambda value: 0 <= value < 2**63)
+_int = _typed(int, 'an integer')
 
 
 def build_parser() -> argparse.ArgumentParser:

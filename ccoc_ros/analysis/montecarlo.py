@@ -148,16 +148,8 @@ def check_plan(scenario: Scenario, inputs: np.ndarray, x0: np.ndarray | None,
     """
     Check a plan and fill in the defaults shared by the sampling functions.
 
-    Parameters
-    ----------
-    scenario : Scenario
-        The problem.
-    inputs : ndarray, shape (N, m)
-        The open-loop plan.
-    x0 : ndarray, shape (n,) or None
-        Initial state (None: the scenario's).
-    moments : Moments or None
-        Precomputed moment maps (None: computed here).
+    The arguments are those of :func:`monte_carlo` and :func:`~.unimodality.unimodality`, of
+    the same names: ``x0`` None is the scenario's, ``moments`` None are computed here.
 
     Returns
     -------

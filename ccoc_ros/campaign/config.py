@@ -539,7 +539,7 @@ def parse_campaign(cfg: Any, *, name: str = 'campaign', base_dir: Path | None = 
 def load_campaign(path: str | os.PathLike[str], *, episodes: int | None = None,
                   seed: int | None = None, limits: Limits | None = None) -> Campaign:
     """
-    Read and validate a campaign file.
+    Read and validate a campaign file: :func:`parse_campaign` of its content.
 
     Parameters
     ----------
@@ -553,11 +553,8 @@ def load_campaign(path: str | os.PathLike[str], *, episodes: int | None = None,
     Returns
     -------
     Campaign
-
-    Raises
-    ------
-    ConfigError
-        A file that cannot be read, is not valid YAML, or has a bad field (named).
+        As :func:`parse_campaign` returns it, named after the file's stem; a file that cannot
+        be read or is not valid YAML is a :class:`~ccoc_ros.errors.ConfigError` too.
 
     """
     file = Path(path)

@@ -94,14 +94,8 @@ class Reader:
         """
         Yield every message in log-time order (a hard-killed run: up to its last record).
 
-        Yields
-        ------
-        LoggedMessage
-
-        Raises
-        ------
-        ReaderError
-            When the reader is not open or the log is unreadable.
+        The storage's :meth:`~ccoc_ros.logs.storage.Storage.messages`, once the reader is open;
+        :class:`~ccoc_ros.errors.ReaderError` when it is not or the log is unreadable.
 
         """
         self._check_open()
@@ -109,17 +103,10 @@ class Reader:
 
     def metadata(self, name: str) -> dict[str, str]:
         """
-        Read the key-value pairs of the metadata record ``name``.
+        Read the key-value pairs of the metadata record ``name`` (``ccoc_ros``, ``rosbag2``).
 
-        Parameters
-        ----------
-        name : str
-            Record name (``ccoc_ros``, ``rosbag2``).
-
-        Returns
-        -------
-        dict
-            Empty when there is no such record.
+        The storage's :meth:`~ccoc_ros.logs.storage.Storage.metadata`, once the reader is open:
+        empty when there is no such record.
 
         """
         self._check_open()
@@ -133,24 +120,11 @@ class Reader:
 
 def read_messages(path: str | os.PathLike[str]) -> Iterator[LoggedMessage]:
     """
-    Every message of an MCAP file in log-time order.
+    Yield every message of the MCAP file ``path`` in log-time order (:meth:`Reader.messages`).
 
     Uses the summary and index when the file was closed properly; a file without them (a
-    hard-killed run) is read sequentially up to its last complete record.
-
-    Parameters
-    ----------
-    path : str or Path
-        The MCAP file.
-
-    Yields
-    ------
-    LoggedMessage
-
-    Raises
-    ------
-    ReaderError
-        When the file is missing or not an MCAP file.
+    hard-killed run) is read sequentially up to its last complete record. A file that is
+    missing or not an MCAP file is a :class:`~ccoc_ros.errors.ReaderError`.
 
     """
     with Reader(path) as reader:
@@ -159,23 +133,10 @@ def read_messages(path: str | os.PathLike[str]) -> Iterator[LoggedMessage]:
 
 def read_metadata(path: str | os.PathLike[str], name: str) -> dict[str, str]:
     """
-    Read the key-value pairs of the metadata record ``name`` (empty when absent).
+    Read the metadata record ``name`` of the MCAP file ``path`` (:meth:`Reader.metadata`).
 
-    Parameters
-    ----------
-    path : str or Path
-        The MCAP file.
-    name : str
-        Record name (``ccoc_ros``, ``rosbag2``).
-
-    Returns
-    -------
-    dict
-
-    Raises
-    ------
-    ReaderError
-        When the file is missing or not an MCAP file.
+    Empty when there is no such record; a file that is missing or not an MCAP file is a
+    :class:`~ccoc_ros.errors.ReaderError`.
 
     """
     with Reader(path) as reader:
@@ -184,16 +145,7 @@ def read_metadata(path: str | os.PathLike[str], name: str) -> dict[str, str]:
 
 def message_class(type_name: str) -> type:
     """
-    Import the generated class of ``pkg/msg/Type``.
-
-    Parameters
-    ----------
-    type_name : str
-        ``pkg/msg/Type``.
-
-    Returns
-    -------
-    type
+    Import the generated class of the message type ``type_name``, ``pkg/msg/Type``.
 
     Raises
     ------

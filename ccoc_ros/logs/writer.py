@@ -317,23 +317,9 @@ class BagWriter:
     def write(self, topic: str, msg: Any, log_time_ns: int | None = None,
               publish_time_ns: int | None = None) -> None:
         """
-        Append one message.
+        Append one message: :meth:`write_serialized` of the message serialised to CDR here.
 
-        Parameters
-        ----------
-        topic : str
-            A registered topic.
-        msg : message
-            The message (serialised to CDR here).
-        log_time_ns : int, optional
-            Receive time, ns since the epoch (default: now). Replay timing follows it.
-        publish_time_ns : int, optional
-            Send time, ns (default: the log time).
-
-        Raises
-        ------
-        WriterError
-            When the topic was not registered or the writer is not open.
+        The other arguments and the errors are :meth:`write_serialized`'s.
 
         """
         from rclpy.serialization import serialize_message
@@ -355,7 +341,7 @@ class BagWriter:
         data : bytes
             The serialised message.
         log_time_ns : int, optional
-            Receive time, ns since the epoch (default: now).
+            Receive time, ns since the epoch (default: now). Replay timing follows it.
         publish_time_ns : int, optional
             Send time, ns (default: the log time).
 

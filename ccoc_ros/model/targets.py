@@ -69,10 +69,8 @@ def projected_outline(g: np.ndarray, h: np.ndarray,
 
     Parameters
     ----------
-    g : ndarray, shape (q, n)
-        Half-space normals (the first three state entries are positions).
-    h : ndarray, shape (q,)
-        Right-hand sides.
+    g, h : ndarray
+        The polytope, as for :func:`position_hull` (whose triangles are projected).
     axes : tuple of int
         The two position axes (0: x, 1: y, 2: z) of the projection.
 

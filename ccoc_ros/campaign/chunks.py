@@ -121,19 +121,7 @@ class CampaignContext:
 
 
 def context_of(campaign: Campaign) -> CampaignContext:
-    """
-    Build the worker context of a campaign.
-
-    Parameters
-    ----------
-    campaign : Campaign
-        The campaign.
-
-    Returns
-    -------
-    CampaignContext
-
-    """
+    """Build the worker context of ``campaign``: its scenario, cells and seed."""
     return CampaignContext(campaign.scenario_config, campaign.scenario_digest(), campaign.cells,
                            campaign.seed)
 

@@ -119,16 +119,7 @@ def schema_text(type_name: str) -> str:
 
 def type_hash(type_name: str) -> str:
     """
-    Read the ``RIHS01_...`` hash of a type from its installed ``.json`` description.
-
-    Parameters
-    ----------
-    type_name : str
-        ``pkg/msg/Type``.
-
-    Returns
-    -------
-    str
+    Read the ``RIHS01_...`` hash of the type ``pkg/msg/Type`` from its installed ``.json`` file.
 
     Raises
     ------

@@ -406,12 +406,7 @@ def check(imports: Sequence[Import]) -> list[Violation]:
 
 def graph(imports: Sequence[Import]) -> dict[tuple[str, str], list[Import]]:
     """
-    Group the imports by edge between units (self-edges left out).
-
-    Parameters
-    ----------
-    imports : sequence of Import
-        As returned by :func:`scan`.
+    Group the imports (as :func:`scan` returns them) by edge between units, self-edges left out.
 
     Returns
     -------

@@ -155,14 +155,7 @@ def test_the_check_catches_a_circle_within_a_unit(tmp_path):
     assert layers.check(layers.scan(root)) == []       # the table alone does not see them
 
 
-# Units with a circle that another change breaks: unit -> the circle (not strict: it may be
-# gone already).
-CIRCLES_ELSEWHERE = {'closed_loop': 'episode <-> simulator (closed_loop is not this change)'}
-
-
-@pytest.mark.parametrize('unit', [
-    pytest.param(u, marks=pytest.mark.xfail(strict=False, reason=CIRCLES_ELSEWHERE[u]))
-    if u in CIRCLES_ELSEWHERE else u for u in sorted(layers.LAYERS)])
+@pytest.mark.parametrize('unit', sorted(layers.LAYERS))
 def test_no_import_circle_within_a_unit(unit):
     assert [str(v) for v in layers.circles(layers.scan(PKG))
             if layers.unit_of(v.imp.module) == unit] == []

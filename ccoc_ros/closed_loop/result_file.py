@@ -1,0 +1,197 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+
+"""
+The simulator's result file without ROS: its records, the atomic JSON write, a failed write.
+
+:class:`ResultFile` writes the episodes flown so far (and an episode cut short, under
+``unfinished``) to one JSON file, replacing it whole through a temporary file. A write that
+fails (a full disk, say) is said once as an error, and the process is to exit with status 1
+unless a later write succeeds; the flight goes on. :func:`step_records` and
+:func:`episode_record` build what the file holds from the simulator's
+:class:`~ccoc_ros.closed_loop.simulator.StepRecord` objects.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from ccoc_ros.closed_loop.simulator import EpisodeResult, StepRecord
+
+
+def step_records(records: Sequence[StepRecord], latency_ms: Sequence[float | None],
+                 timed_out: Sequence[bool]) -> list[dict[str, Any]]:
+    """
+    Return the records of an episode's steps, as the result file has them.
+
+    Parameters
+    ----------
+    records : sequence of StepRecord
+        The steps flown (``Simulator.records``).
+    latency_ms : sequence of float or None
+        Per step: ms from the state to its first command (None: none came).
+    timed_out : sequence of bool
+        Per step: it coasted without a command.
+
+    Returns
+    -------
+    list of dict
+        One per step: ``step``, ``state`` (n,), ``requested`` and ``applied`` (m,, m/s),
+        ``saturated``, ``timed_out``, ``multipliers`` (p,), ``next_state`` (n,), ``held``
+        and ``latency_ms``.
+
+    """
+    return [{'step': rec.step, 'state': rec.state.tolist(),
+             'requested': rec.requested.tolist(), 'applied': rec.applied.tolist(),
+             'saturated': rec.saturated, 'timed_out': late, 'multipliers': rec.xi.tolist(),
+             'next_state': rec.next_state.tolist(), 'held': rec.held.tolist(),
+             'latency_ms': lat}
+            for rec, lat, late in zip(records, latency_ms, timed_out)]
+
+
+def episode_record(episode: int, seed: int, result: EpisodeResult, commands_ignored: int,
+                   per_step: list[dict[str, Any]]) -> dict[str, Any]:
+    """
+    Return the record of an episode flown to its end.
+
+    Parameters
+    ----------
+    episode : int
+        Its index.
+    seed : int
+        The simulator's seed.
+    result : EpisodeResult
+        ``Simulator.result()``.
+    commands_ignored : int
+        Commands ignored so far.
+    per_step : list of dict
+        :func:`step_records` of the episode.
+
+    Returns
+    -------
+    dict
+
+    """
+    return {'episode': episode, 'seed': seed, 'success': result.success,
+            'docked': result.docked, 'steps': result.steps, 'cost': result.cost,
+            'constraints_held': result.constraints_held, 'commands_ignored': commands_ignored,
+            'per_step': per_step}
+
+
+class ResultFile:
+    """
+    The JSON result file of the simulator: written after every episode and when it stops.
+
+    Parameters
+    ----------
+    path : str or Path or None
+        Where to write; None or '' for no file.
+    error : callable
+        Writes one error line (e.g. ``node.get_logger().error``).
+    info : callable
+        Writes one info line.
+
+    """
+
+    def __init__(self, path: str | Path | None, error: Callable[[str], Any],
+                 info: Callable[[str], Any]) -> None:
+        self.path = Path(path) if path else None
+        self._error, self._info = error, info
+        #: Why the last write failed (None: it did not, or there is no file).
+        self.error: str | None = None
+
+    @property
+    def exit_status(self) -> int:
+        """Return the process's exit status as far as the file goes: 1 while a write failed."""
+        return 0 if self.error is None else 1
+
+    @staticmethod
+    def unfinished(episode: int, seed: int, steps: int, done: bool,
+                   per_step: list[dict[str, Any]]) -> dict[str, Any] | None:
+        """
+        Return the record of an episode cut short, or None when there is none.
+
+        Parameters
+        ----------
+        episode : int
+            Its index.
+        seed : int
+            The simulator's seed.
+        steps : int
+            Steps flown so far (``Simulator.k``).
+        done : bool
+            The episode reached its horizon.
+        per_step : list of dict
+            :func:`step_records` of the episode.
+
+        Returns
+        -------
+        dict or None
+            None when no step was flown or the episode is complete.
+
+        """
+        if steps == 0 or done:
+            return None
+        return {'episode': episode, 'seed': seed, 'steps': steps, 'per_step': per_step}
+
+    def write(self, scenario: str, episodes: list[dict[str, Any]], log: dict[str, Any],
+              unfinished: dict[str, Any] | None = None) -> bool:
+        """
+        Write the file whole: ``scenario``, ``episodes``, ``log`` and ``unfinished`` if any.
+
+        Parameters
+        ----------
+        scenario : str
+            The scenario's name.
+        episodes : list of dict
+            :func:`episode_record` of every episode flown.
+        log : dict
+            The log's ``file``, ``error`` and ``steps`` kept.
+        unfinished : dict, optional
+            :meth:`unfinished`, the episode cut short.
+
+        Returns
+        -------
+        bool
+            Whether the file was written (False too without a file).
+
+        """
+        if self.path is None:
+            return False
+        path = self.path
+        tmp = path.with_suffix(path.suffix + '.tmp')
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            record: dict[str, Any] = {'scenario': scenario, 'episodes': episodes, 'log': log}
+            if unfinished is not None:
+                record['unfinished'] = unfinished
+            tmp.write_text(json.dumps(record, indent=1))
+            tmp.replace(path)
+        except OSError as exc:
+            try:
+                tmp.unlink(missing_ok=True)
+            except OSError:
+                pass
+            if self.error is None:
+                self._error(f'cannot write the result file {path}: {exc.strerror or exc}; the '
+                            'flight goes on, the simulator will exit with status 1')
+            self.error = str(exc)
+            return False
+        if self.error is not None:
+            self._info(f'result file {path} written after all')
+            self.error = None
+        return True

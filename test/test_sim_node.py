@@ -184,7 +184,7 @@ def test_a_log_on_a_full_disk_is_one_error_and_the_flight_goes_on(ros_context, t
     result = json.loads(out.read_text())
     assert result['episodes'][0]['steps'] == 5 and result['log']['file'] == str(log)
     errors = [line for line in err.splitlines() if '[ERROR]' in line]
-    kept = sim._steps_logged
+    kept = sim.log.steps
     # The log's health reached the other node over DDS after every step.
     levels = [d[0] for d in planner.diagnostics]
     last = planner.diagnostics[-1]
@@ -194,12 +194,12 @@ def test_a_log_on_a_full_disk_is_one_error_and_the_flight_goes_on(ros_context, t
         assert errors == [] and result['log']['error'] is None and kept == 5
         assert set(levels) == {DiagnosticStatus.OK[0]} and last[1] == 'logging: 5 steps kept'
         return
-    assert last[0] == DiagnosticStatus.ERROR[0] and last[2]['error'] == sim.log_error
+    assert last[0] == DiagnosticStatus.ERROR[0] and last[2]['error'] == sim.log.error
     steps = f'{kept} step{"" if kept == 1 else "s"}'
-    assert last[1] == f'logging failed: {sim.log_error}; {steps} kept'
+    assert last[1] == f'logging failed: {sim.log.error}; {steps} kept'
     assert 'No space left on device' in last[1]
     assert len(errors) == 1 and 'No space left on device; logging stopped' in errors[0]
-    assert result['log']['error'] == sim.log_error and result['log']['steps'] == kept < 5
+    assert result['log']['error'] == sim.log.error and result['log']['steps'] == kept < 5
     assert ('it holds no step' in errors[0]) == (kept == 0)
     assert (kept > 0) == (room > 20000)            # the first chunk holds the schemas: ~19 kB
     applied = [m for m in read_messages(log) if m.topic == '/sim/cmd_applied']
@@ -323,7 +323,7 @@ def test_sim_lifecycle_transitions(ros_context, tmp_path):
         states, clocks = len(planner.states), len(planner.clocks)
         _wait(ex, 1.5)                    # an active sim would have sent its state again
         assert (sim.sim.k, len(planner.states), len(planner.clocks)) == (2, states, clocks)
-        assert sim.bag is not None and planner.diagnostics[-1][0] == DiagnosticStatus.OK[0]
+        assert sim.log.bag is not None and planner.diagnostics[-1][0] == DiagnosticStatus.OK[0]
         # activate again: the episode goes on from that step (the state is sent again).
         planner.until = 180
         assert manager.transition(ex, Transition.TRANSITION_ACTIVATE)
@@ -333,7 +333,7 @@ def test_sim_lifecycle_transitions(ros_context, tmp_path):
         # cleanup mid-episode: the log finalised, the steps flown kept in the result file.
         assert manager.transition(ex, Transition.TRANSITION_CLEANUP)
         assert manager.state(ex) == 'unconfigured'
-        assert sim.bag is None and sim.state_pub is None and sim.cmd_sub is None
+        assert sim.log.bag is None and sim.state_pub is None and sim.cmd_sub is None
         assert spin_until(ex, lambda: _simulation_status(planner)
                           == 'unconfigured: not simulating')
         assert spin_until(ex, lambda: planner.node.count_publishers('/deputy/odom') == 0)

@@ -23,8 +23,10 @@ The managed-node base both nodes subclass: lifecycle plumbing written once.
 :func:`~ccoc_ros.ros.common.autostart` and said once; anything else is the ERROR transition,
 whose ``on_error`` releases everything), autostarts, keeps the node in the graph for a grace
 period after ``shutdown`` so that the ``change_state`` client gets its answer, and destroys the
-lifecycle state machine with the node (rclpy 7.1 leaves it alive). A subclass supplies what it
-makes and releases, and how it reports.
+lifecycle state machine with the node (rclpy 7.1 leaves it alive). The transitions are written
+here once too: ``activate`` and ``deactivate`` switch the lifecycle publishers, ``cleanup`` and
+``shutdown`` wind the node up. A subclass supplies what it makes and releases, what it does on
+activating and deactivating, and how it reports.
 """
 
 from __future__ import annotations
@@ -47,8 +49,12 @@ class ManagedNode(LifecycleNode):
 
     Subclasses implement :meth:`_configure` (make everything; raise ``CcocError`` or
     ``OSError`` for bad input), :meth:`_release` (undo it; safe to call twice),
-    :meth:`_report` (say a state or failure on ``/diagnostics``) and set
-    :attr:`os_error_field`, the parameter an ``OSError`` of configure is blamed on.
+    :meth:`_configured`, :meth:`_activated` and :meth:`_deactivated` (what activate and
+    deactivate do besides switching the lifecycle publishers), :meth:`_report` (say a state or
+    failure on ``/diagnostics``) and set :attr:`os_error_field`, the parameter an ``OSError``
+    of configure is blamed on. A subclass's constructor takes the keyword arguments of
+    ``rclpy.lifecycle.LifecycleNode`` (``context``, ``parameter_overrides``, ...) and raises
+    ``ConfigError`` when ``configure`` fails with ``autostart`` (e.g. no such scenario file).
 
     Parameters
     ----------
@@ -88,8 +94,18 @@ class ManagedNode(LifecycleNode):
         """Say the current state on ``/diagnostics``, or ``failure`` as an error."""
         raise NotImplementedError
 
+    def _configured(self) -> bool:
+        """Tell whether :meth:`_configure` made what ``activate`` needs."""
+        raise NotImplementedError
+
+    def _activated(self) -> None:
+        """Start working, now active (the lifecycle publishers are enabled); say so."""
+
+    def _deactivated(self) -> None:
+        """Stop working, now inactive (the lifecycle publishers are disabled); say so."""
+
     def _recover(self) -> None:
-        """Undo everything after a failed transition (default: :meth:`_release`)."""
+        """Undo everything after a failed transition or on cleanup (default: :meth:`_release`)."""
         self._release()
 
     def close(self) -> None:
@@ -165,6 +181,91 @@ class ManagedNode(LifecycleNode):
         self._recover()
         self.lifecycle = Lifecycle.UNCONFIGURED
         self._report('transition failed: unconfigured')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """
+        Enable the lifecycle publishers and start working (:meth:`_activated`).
+
+        Parameters
+        ----------
+        state : LifecycleState
+            The state the transition starts from.
+
+        Returns
+        -------
+        TransitionCallbackReturn
+
+        """
+        if not self._configured():
+            return TransitionCallbackReturn.FAILURE      # not configured (rcl prevents it)
+        result = super().on_activate(state)
+        if result != TransitionCallbackReturn.SUCCESS:
+            return result
+        self.lifecycle = Lifecycle.ACTIVE
+        self._activated()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """
+        Disable the lifecycle publishers and stop working (:meth:`_deactivated`).
+
+        Parameters
+        ----------
+        state : LifecycleState
+            The state the transition starts from.
+
+        Returns
+        -------
+        TransitionCallbackReturn
+
+        """
+        result = super().on_deactivate(state)
+        if result != TransitionCallbackReturn.SUCCESS:
+            return result
+        self.lifecycle = Lifecycle.INACTIVE
+        self._deactivated()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """
+        Wind up (:meth:`_recover`) and release what configure made: back to unconfigured.
+
+        Parameters
+        ----------
+        state : LifecycleState
+            The state the transition starts from.
+
+        Returns
+        -------
+        TransitionCallbackReturn
+
+        """
+        return self._wind_up(Lifecycle.UNCONFIGURED)
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """
+        Wind up and end the node (the process exits once the service answered).
+
+        Parameters
+        ----------
+        state : LifecycleState
+            The state the transition starts from.
+
+        Returns
+        -------
+        TransitionCallbackReturn
+
+        """
+        result = self._wind_up(Lifecycle.FINALIZED)
+        self._mark_finalized()                     # the grace period starts once it is done
+        return result
+
+    def _wind_up(self, lifecycle: Lifecycle) -> TransitionCallbackReturn:
+        """Undo what configure made (:meth:`_recover`), enter ``lifecycle`` and report it."""
+        self._recover()
+        self.lifecycle = lifecycle
+        self._report()
         return TransitionCallbackReturn.SUCCESS
 
     def _mark_finalized(self) -> None:

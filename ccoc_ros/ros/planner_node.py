@@ -50,17 +50,16 @@ from ccoc_ros.closed_loop.planner import (
 from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.scenario_file import load_scenario
-from ccoc_ros.ros import topics
+from ccoc_ros.ros import messages, topics
 from ccoc_ros.ros.common import (
     check_hill_frame, config_from_params, from_stamp, Lifecycle, Param, ReasonThrottle, run,
-    setting_params, to_stamp)
+    setting_params)
 from ccoc_ros.ros.managed import ManagedNode
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseStamped, Vector3Stamped
-from nav_msgs.msg import Odometry, Path
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import Vector3Stamped
+from nav_msgs.msg import Odometry
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
@@ -88,6 +87,12 @@ _CONFIG_PARAMS = tuple(p.name for p in setting_params(PlannerConfig))
 _CHECK_PARAMS = ('max_state_age', 'max_position', 'max_speed')
 
 
+#: What the diagnostics say after configure, cleanup and shutdown.
+_NOT_COMMANDING = {Lifecycle.INACTIVE: 'inactive: configured, not commanding',
+                   Lifecycle.UNCONFIGURED: 'unconfigured: not commanding',
+                   Lifecycle.FINALIZED: 'shut down: not commanding'}
+
+
 def _config(values: dict) -> PlannerConfig:
     config: PlannerConfig = config_from_params(PlannerConfig, values)
     return config
@@ -111,18 +116,8 @@ class PlannerNode(ManagedNode):
     ``activate`` starts answering states; ``deactivate`` stops commanding and says so in
     diagnostics (the episode's risk books are kept); ``cleanup`` releases everything
     ``configure`` made; ``shutdown`` ends the node (its process exits). With ``autostart``
-    (default) the node configures and activates itself at start-up, as before.
-
-    Parameters
-    ----------
-    **kwargs
-        Passed to ``rclpy.lifecycle.LifecycleNode`` (``context``, ``parameter_overrides``, ...).
-
-    Raises
-    ------
-    ConfigError
-        With ``autostart``, when ``configure`` fails (e.g. no such scenario file).
-
+    (default) the node configures and activates itself at start-up, as before. Constructed as
+    :class:`ManagedNode` says.
     """
 
     os_error_field = 'report_file'
@@ -166,12 +161,11 @@ class PlannerNode(ManagedNode):
 
     # -- lifecycle --------------------------------------------------------------------------
     def _report(self, failure: str | None = None) -> None:
-        """Say a configure (or transition) failure, or that the planner is configured."""
+        """Say a configure (or transition) failure, or the state a transition ended in."""
         if failure is not None:
             self._publish_diagnostics(DiagnosticStatus.ERROR, failure)
         else:
-            self._publish_diagnostics(DiagnosticStatus.WARN,
-                                      'inactive: configured, not commanding')
+            self._publish_diagnostics(DiagnosticStatus.WARN, _NOT_COMMANDING[self.lifecycle])
 
     def _configure(self) -> None:
         scenario = load_scenario(self.values['scenario'])
@@ -210,26 +204,12 @@ class PlannerNode(ManagedNode):
         self.close()
         self.scenario = self.config = self.envelope = self.planner = None
 
-    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """
-        Start answering states (the lifecycle publishers are enabled).
+    def _configured(self) -> bool:
+        return self.planner is not None and self.envelope is not None
 
-        Parameters
-        ----------
-        state : LifecycleState
-            The state the transition starts from.
-
-        Returns
-        -------
-        TransitionCallbackReturn
-
-        """
-        if self.planner is None or self.envelope is None:
-            return TransitionCallbackReturn.FAILURE      # not configured (rcl prevents it)
-        result = super().on_activate(state)
-        if result != TransitionCallbackReturn.SUCCESS:
-            return result
-        self.lifecycle = Lifecycle.ACTIVE
+    def _activated(self) -> None:
+        """Start answering states (the lifecycle publishers are enabled)."""
+        assert self.planner is not None and self.envelope is not None
         scenario, config = self.planner.scenario, self.planner.config
         self.get_logger().info(
             f'planner ready: {scenario.name}, N={scenario.horizon}, '
@@ -238,68 +218,11 @@ class PlannerNode(ManagedNode):
             f'|v| <= {self.envelope.max_speed:.6g} m/s, compiled in {self.compile_s * 1e3:.0f} ms')
         if not self._starting:
             self._publish_diagnostics(DiagnosticStatus.OK, 'active: answering states')
-        return TransitionCallbackReturn.SUCCESS
 
-    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """
-        Stop commanding (the lifecycle publishers are disabled); keep the risk books.
-
-        Parameters
-        ----------
-        state : LifecycleState
-            The state the transition starts from.
-
-        Returns
-        -------
-        TransitionCallbackReturn
-
-        """
-        result = super().on_deactivate(state)
-        if result != TransitionCallbackReturn.SUCCESS:
-            return result
-        self.lifecycle = Lifecycle.INACTIVE
+    def _deactivated(self) -> None:
+        """Stop commanding (the lifecycle publishers are disabled); keep the risk books."""
         self.get_logger().info('planner deactivated: not commanding')
         self._publish_diagnostics(DiagnosticStatus.WARN, 'deactivated: not commanding')
-        return TransitionCallbackReturn.SUCCESS
-
-    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """
-        Release what configure made: back to unconfigured.
-
-        Parameters
-        ----------
-        state : LifecycleState
-            The state the transition starts from.
-
-        Returns
-        -------
-        TransitionCallbackReturn
-
-        """
-        self._release()
-        self.lifecycle = Lifecycle.UNCONFIGURED
-        self._publish_diagnostics(DiagnosticStatus.WARN, 'unconfigured: not commanding')
-        return TransitionCallbackReturn.SUCCESS
-
-    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """
-        Release everything and end the node (the process exits once the service answered).
-
-        Parameters
-        ----------
-        state : LifecycleState
-            The state the transition starts from.
-
-        Returns
-        -------
-        TransitionCallbackReturn
-
-        """
-        self._release()
-        self.lifecycle = Lifecycle.FINALIZED
-        self._publish_diagnostics(DiagnosticStatus.WARN, 'shut down: not commanding')
-        self._mark_finalized()
-        return TransitionCallbackReturn.SUCCESS
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         """``~/reset``: start a new episode (as a state stamped 0 after later ones does)."""
@@ -426,15 +349,12 @@ class PlannerNode(ManagedNode):
         step = planner.make_step(k, self._x)
         self.last = step
         self.decisions += 1
-        cmd = Vector3Stamped()
-        cmd.header.stamp = msg.header.stamp
-        cmd.header.frame_id = self.values['frame_id']
-        cmd.vector.x, cmd.vector.y, cmd.vector.z = (float(v) for v in step.command)
+        cmd = messages.vector3(msg.header.stamp, step.command, self.values['frame_id'])
         self.cmd_pub.publish(cmd)
         self._last_command = cmd
         if step.predicted is not None:
-            self.path_pub.publish(self._path(step.predicted, msg.header.stamp,
-                                             planner.scenario.period))
+            self.path_pub.publish(messages.path(step.predicted, msg.header.stamp,
+                                                planner.scenario.period, self.values['frame_id']))
         level = DiagnosticStatus.OK if step.certified else DiagnosticStatus.ERROR
         message = ('certified plan' if step.certified
                    else f'fallback {step.fallback.value}: {step.reason}')
@@ -455,21 +375,6 @@ class PlannerNode(ManagedNode):
             self._report_file.flush()
 
     # -- messages ---------------------------------------------------------------------------
-    def _path(self, predicted: np.ndarray, stamp, period: float) -> Path:
-        path = Path()
-        path.header.stamp = stamp
-        path.header.frame_id = self.values['frame_id']
-        base = from_stamp(stamp)
-        for j, x in enumerate(predicted):
-            pose = PoseStamped()
-            pose.header.stamp = to_stamp(base + j * period)
-            pose.header.frame_id = self.values['frame_id']
-            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = (
-                float(x[0]), float(x[1]), float(x[2]))
-            pose.pose.orientation.w = 1.0
-            path.poses.append(pose)
-        return path
-
     def _markers(self, scenario: Scenario) -> MarkerArray:
         """Line-of-sight cone (steps before the last) and the final box, as line lists."""
         from ccoc_ros.ros.markers import target_markers
@@ -501,12 +406,9 @@ class PlannerNode(ManagedNode):
             'lifecycle': self.lifecycle.value,
             'states_ignored': str(self.ignored),
         }
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status.append(DiagnosticStatus(
-            level=level, name='ccoc_ros/planner', message=message, hardware_id='planner',
-            values=[KeyValue(key=k, value=v) for k, v in values.items()]))
-        self.diag_pub.publish(arr)
+        self.diag_pub.publish(messages.diagnostics(
+            self.get_clock().now().to_msg(), 'planner',
+            [('ccoc_ros/planner', level, message, values)]))
 
     def close(self) -> None:
         """Close the report file (flushed after every decision); safe to call twice."""

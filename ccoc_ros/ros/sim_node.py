@@ -43,7 +43,13 @@ the log keeps every step flushed before (``ccoc log recover`` finalises a copy),
 file records the failure under ``log``, and the status ``sim_node: log`` on ``/diagnostics``
 turns ERROR (with the reason and the number of steps kept) from then on; it is published at
 start-up, after every step and when the log fails or closes. A result file that cannot be
-written is one ERROR too, and exit status 1.
+written is one ERROR too, and exit status 1. SIGINT and SIGTERM end the process as ``shutdown``
+does: the log is finalised and the result file written (an episode cut short under
+``unfinished``).
+
+The pieces without ROS: the pacing is :class:`~ccoc_ros.closed_loop.lockstep.Pacer`, the log
+:class:`~ccoc_ros.logs.failsoft.FailSoftLog` and the result file
+:class:`~ccoc_ros.closed_loop.result_file.ResultFile`; this module is their ROS plumbing.
 """
 
 from __future__ import annotations
@@ -55,26 +61,26 @@ import os
 from pathlib import Path
 import sys
 import time
-from typing import Any, Callable
+from typing import Any
 
 from ccoc_ros.closed_loop.episode import episode_streams
+from ccoc_ros.closed_loop.lockstep import Action, Pacer, Pacing
+from ccoc_ros.closed_loop.result_file import episode_record, ResultFile, step_records
 from ccoc_ros.closed_loop.simulator import Simulator
-from ccoc_ros.errors import ConfigError, WriterError
-from ccoc_ros.logs.writer import BagWriter
+from ccoc_ros.errors import ConfigError
+from ccoc_ros.logs.failsoft import FailSoftLog
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.scenario_file import load_scenario, resolve_scenario_path
-from ccoc_ros.ros import topics
+from ccoc_ros.ros import messages, topics
 from ccoc_ros.ros.common import (
     check_hill_frame, from_stamp, Lifecycle, Param, ReasonThrottle, run, to_stamp)
 from ccoc_ros.ros.managed import ManagedNode
 from ccoc_ros.validation import parse_enum
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 import numpy as np
-from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 PARAMS = [
     Param('scenario', 'paper_gamma', 'Scenario YAML path or shipped name', read_only=True),
@@ -136,18 +142,7 @@ class SimNode(ManagedNode):
     resuming); ``cleanup`` and ``shutdown`` finalise the log and write the result file (an
     episode cut short is kept under ``unfinished``), then release what ``configure`` made;
     after ``shutdown`` the process exits. With ``autostart`` (default) the node configures and
-    activates itself at start-up, as before.
-
-    Parameters
-    ----------
-    **kwargs
-        Passed to ``rclpy.lifecycle.LifecycleNode`` (``context``, ``parameter_overrides``, ...).
-
-    Raises
-    ------
-    ConfigError
-        With ``autostart``, when ``configure`` fails (e.g. no such scenario file).
-
+    activates itself at start-up, as before. Constructed as :class:`ManagedNode` says.
     """
 
     os_error_field = 'log_file'
@@ -166,18 +161,15 @@ class SimNode(ManagedNode):
         self.cmd_sub: Any = None
         self.timer: Any = None
         self._subs: dict[str, Any] = {}
-        self.log_path: Path | None = None
-        self.log_error: str | None = None      # why logging stopped (None: it did not)
-        self.result_error: str | None = None   # why the result file could not be written
-        self._steps_logged = 0                 # steps flushed to the log
-        self.bag: BagWriter | None = None
+        logger = self.get_logger()
+        #: The MCAP log (open from configure to cleanup or shutdown).
+        self.log = FailSoftLog(logger.error, logger.info, changed=self._publish_diagnostics)
+        #: The JSON result file (written after every episode and on winding up).
+        self.result_file = ResultFile(self.values['result_file'], logger.error, logger.info)
         self.episode = 0
         self.results: list[dict] = []
-        self.exit_status = 0
-        self._flown = False                    # every episode flown (and drained)
-        self._paused_at: float | None = None
         self._ignored = 0
-        self._ignore_throttle = ReasonThrottle(self.get_logger().warn)
+        self._ignore_throttle = ReasonThrottle(logger.warn)
         # The log's health and the lifecycle state are reported in every state.
         self.diag_pub = topics.create_publisher(self, topics.DIAGNOSTICS)
         self.topic_names: dict[str, str] = {topics.DIAGNOSTICS.key: self.diag_pub.topic_name}
@@ -187,22 +179,17 @@ class SimNode(ManagedNode):
         if not self.values['autostart']:
             self._publish_diagnostics()
 
+    def _pacing(self) -> Pacing:
+        v = self.values
+        return Pacing(self.mode is SimMode.LOCKSTEP, v['command_timeout'], v['resend_interval'],
+                      v['startup_timeout'], v['startup_settle'], v['drain_time'])
+
     def _forget(self) -> None:
         """Start the flight afresh: no episode flown, nothing waited for."""
         self.episode = 0
         self.results = []
-        self._flown = False
         self._ignored = 0
-        self._command: np.ndarray | None = None
-        self._latency: list[float | None] = []
-        self._timed_out: list[bool] = []
-        self._published_at = 0.0
-        self._waiting = False
-        self._started = time.monotonic()
-        self._matched_at: float | None = None
-        self._resent_at = 0.0
-        self._drain_until: float | None = None
-        self._paused_at = None
+        self.pacer = Pacer(self._pacing())
 
     @property
     def scenario(self) -> Scenario:
@@ -219,9 +206,19 @@ class SimNode(ManagedNode):
         return self._sim
 
     @property
+    def _waiting(self) -> bool:
+        """Tell whether a state waits for its command (``ccoc_ros.tools.bench_ros`` asks)."""
+        return self.pacer.waiting
+
+    @property
+    def exit_status(self) -> int:
+        """Return the process's exit status: 1 while the result file could not be written."""
+        return self.result_file.exit_status
+
+    @property
     def finished(self) -> bool:
         """Tell whether the process may end: episodes flown with ``exit_on_done``, or shut down."""
-        return (self._flown and self.values['exit_on_done']) or self.shut_down
+        return (self.pacer.flown and self.values['exit_on_done']) or self.shut_down
 
     # -- lifecycle --------------------------------------------------------------------------
     def _report(self, failure: str | None = None) -> None:
@@ -230,8 +227,11 @@ class SimNode(ManagedNode):
 
     def _recover(self) -> None:
         """Finalise the log and the result file, then release what configure made."""
-        self._finalise()
+        self.close()
         self._release()
+
+    def _configured(self) -> bool:
+        return self._sim is not None
 
     def _configure(self) -> None:
         scenario = load_scenario(self.values['scenario'])
@@ -268,8 +268,7 @@ class SimNode(ManagedNode):
         self.topic_names = {topics.DIAGNOSTICS.key: self.diag_pub.topic_name,
                             **{key: e.topic_name for key, e in {**pubs, **self._subs}.items()}}
         self.received = dict.fromkeys(self._subs, 0)
-        self.log_path, self.log_error, self._steps_logged = None, None, 0
-        self.bag = self._open_log()
+        self._open_log()
         self.sim.reset(self.x0, seed=episode_streams(self.values['seed'], self.episode))
         period = (scenario.period / self.values['real_time_factor']
                   if self.mode is SimMode.REALTIME else 0.002)
@@ -291,175 +290,55 @@ class SimNode(ManagedNode):
         self._subs = {}
         self._scenario = self._sim = None
 
-    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """
-        Start stepping and publishing the state, or resume at the step in flight.
-
-        Parameters
-        ----------
-        state : LifecycleState
-            The state the transition starts from.
-
-        Returns
-        -------
-        TransitionCallbackReturn
-
-        """
-        if self._sim is None:
-            return TransitionCallbackReturn.FAILURE      # not configured (rcl prevents it)
-        result = super().on_activate(state)
-        if result != TransitionCallbackReturn.SUCCESS:
-            return result
-        self.lifecycle = Lifecycle.ACTIVE
-        now = time.monotonic()
-        if self._paused_at is not None:
-            # The pause is no time the planner took: its clocks move on by it.
-            paused, self._paused_at = now - self._paused_at, None
-            self._published_at += paused
-            self._resent_at = now - self.values['resend_interval']   # send the state again
-            if self._drain_until is not None:
-                self._drain_until += paused
-            self._started += paused             # still waiting for the planner: the same
+    def _activated(self) -> None:
+        """Start stepping and publishing the state, or resume at the step in flight."""
+        if self.pacer.start():
             self.get_logger().info(f'sim resumed at step {self.sim.k} of episode '
                                    f'{self.episode}')
         else:
-            self._started = now
             self.get_logger().info(f'sim ready: {self.scenario.name}, {self.values["mode"]}, '
                                    f'seed {self.values["seed"]}')
         self._publish_diagnostics()
-        return TransitionCallbackReturn.SUCCESS
 
-    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """
-        Pause at the step in flight: nothing is stepped or published; the log stays open.
-
-        Parameters
-        ----------
-        state : LifecycleState
-            The state the transition starts from.
-
-        Returns
-        -------
-        TransitionCallbackReturn
-
-        """
-        result = super().on_deactivate(state)
-        if result != TransitionCallbackReturn.SUCCESS:
-            return result
-        self.lifecycle = Lifecycle.INACTIVE
-        self._paused_at = time.monotonic()
+    def _deactivated(self) -> None:
+        """Pause at the step in flight: nothing is stepped or published; the log stays open."""
+        self.pacer.pause()
         self.get_logger().info(f'sim deactivated: paused at step {self.sim.k} of episode '
                                f'{self.episode}; the log stays open')
         self._publish_diagnostics()
-        return TransitionCallbackReturn.SUCCESS
 
-    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+    def close(self) -> None:
         """
-        Finalise the log and the result file, release what configure made.
+        Finalise the log, then write the result file (an episode cut short under ``unfinished``).
 
-        Parameters
-        ----------
-        state : LifecycleState
-            The state the transition starts from.
-
-        Returns
-        -------
-        TransitionCallbackReturn
-
+        Called by ``cleanup`` and ``shutdown``, and by the process on its way out (the end of
+        the episodes, SIGINT or SIGTERM); safe to call twice.
         """
-        return self._wind_up(Lifecycle.UNCONFIGURED)
-
-    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """
-        Finalise the log and the result file and end the node (its process exits).
-
-        Parameters
-        ----------
-        state : LifecycleState
-            The state the transition starts from.
-
-        Returns
-        -------
-        TransitionCallbackReturn
-
-        """
-        result = self._wind_up(Lifecycle.FINALIZED)
-        self._mark_finalized()                     # the grace period starts once it is done
-        return result
-
-    def _wind_up(self, lifecycle: Lifecycle) -> TransitionCallbackReturn:
-        """Finalise the log and the result file, release what configure made, report."""
-        self._finalise()
-        self._release()
-        self.lifecycle = lifecycle
-        self._publish_diagnostics()
-        return TransitionCallbackReturn.SUCCESS
+        self.log.close()
+        if self._sim is not None:
+            self._write_results(ResultFile.unfinished(
+                self.episode, self.values['seed'], self.sim.k, self.sim.done, self._per_step()))
 
     # -- logging ----------------------------------------------------------------------------
-    def _open_log(self) -> BagWriter | None:
+    def _open_log(self) -> None:
         name = self.values['log_file']
         if name == 'none':
-            return None
+            self.log.reset()
+            return
         path = Path(name or f'runs/sim-{time.strftime("%Y%m%d-%H%M%S")}-{os.getpid()}.mcap')
-        self.log_path = path
-        bag = BagWriter(path)       # an existing file, a bad path: configuration errors
         source = resolve_scenario_path(self.values['scenario']).read_text()
-        try:
-            bag.open()
-            for t in topics.TOPICS:
-                if t.logged and t.key in self.topic_names:
-                    bag.add_topic(self.topic_names[t.key], t.msg_type, t.profile)
-            bag.add_metadata('ccoc_ros', {'scenario': self.values['scenario'],
-                                          'scenario_source': source, 'seed': self.values['seed'],
-                                          'mode': self.values['mode'],
-                                          'topics': json.dumps(self.topic_names,
-                                                               sort_keys=True)})
-            bag.flush()
-        except WriterError as exc:
-            if not bag.failed:
-                raise
-            self._stop_logging(exc)
-            return None
-        self.get_logger().info(f'logging to {path}')
-        return bag
-
-    def _to_log(self, call: Callable[..., None], *args, **kwargs) -> bool:
-        """
-        Call a method of the log; on a failure of the medium, stop logging and fly on.
-
-        Returns whether the call went through (False without a log, or when it failed).
-        """
-        if self.bag is None:
-            return False
-        try:
-            call(*args, **kwargs)
-        except WriterError as exc:
-            if not self.bag.failed:
-                raise           # a programming error (unregistered topic, call out of order)
-            self._stop_logging(exc)
-            return False
-        return True
-
-    def _stop_logging(self, exc: WriterError) -> None:
-        """Report a failed log once, as an ERROR, and stop writing it (the flight goes on)."""
-        if self.log_error is None:
-            self.log_error = str(exc)
-            n = self._steps_logged
-            kept = (f'it holds the first {n} step{"s" if n > 1 else ""} (`ccoc report` reads '
-                    f'it as it is; `ccoc log recover {self.log_path} OUT.mcap` writes a '
-                    'finalised copy)') if n else 'it holds no step'
-            self.get_logger().error(f'{exc}; {kept}; the flight goes on without logging')
-        bag, self.bag = self.bag, None
-        if bag is not None:
-            bag.close()         # after a failure: nothing left to do
-        self._publish_diagnostics()
+        metadata = {'scenario': self.values['scenario'], 'scenario_source': source,
+                    'seed': self.values['seed'], 'mode': self.values['mode'],
+                    'topics': json.dumps(self.topic_names, sort_keys=True)}
+        # An existing file, a bad path: configuration errors; a failing medium: no log.
+        self.log.open(path, [(self.topic_names[t.key], t.msg_type, t.profile)
+                             for t in topics.TOPICS if t.logged and t.key in self.topic_names],
+                      metadata)
 
     def _log(self, key: str, msg, sim_time: float | None = None) -> None:
         """Write a message of the table topic ``key`` under the name its entity resolved to."""
-        if self.bag is not None:
-            self._to_log(self.bag.write, self.topic_names[key], msg,
-                         publish_time_ns=None if sim_time is None
-                         else int(round(sim_time * 1e9)))
+        if self.log.active:
+            self.log.write(self.topic_names[key], msg, sim_time)
 
     def _log_received(self, key: str, msg) -> None:
         # The simulator's own statuses come back on /diagnostics: logged, not counted as the
@@ -479,34 +358,26 @@ class SimNode(ManagedNode):
         """
         if not self.context.ok():
             return              # a signal shut the context down: the process is ending
-        n = self._steps_logged
-        kept = f'{n} step{"" if n == 1 else "s"} kept'
-        if self.log_error is not None:
-            level, message = DiagnosticStatus.ERROR, f'logging failed: {self.log_error}; {kept}'
-        elif self.log_path is None:
-            level, message = DiagnosticStatus.OK, (
-                'not logging (log_file none)' if self.values['log_file'] == 'none'
-                else f'{self.lifecycle}: no log open')
-        elif self.bag is None:
-            level, message = DiagnosticStatus.OK, f'log closed: {kept}'
-        else:
-            level, message = DiagnosticStatus.OK, f'logging: {kept}'
+        failed, message = self.log.status('not logging (log_file none)'
+                                          if self.values['log_file'] == 'none'
+                                          else f'{self.lifecycle}: no log open')
+        level = DiagnosticStatus.ERROR if failed else DiagnosticStatus.OK
         configured = self._sim is not None
         step = str(self.sim.k) if configured else ''
         where = f'step {step} of episode {self.episode}'
-        log_values = {'file': '' if self.log_path is None else str(self.log_path),
-                      'steps_kept': str(n), 'error': self.log_error or '',
+        log_values = {'file': '' if self.log.path is None else str(self.log.path),
+                      'steps_kept': str(self.log.steps), 'error': self.log.error or '',
                       'episode': str(self.episode), 'step': step}
         if failure is not None:
             sim_level, sim_message = DiagnosticStatus.ERROR, failure
         elif self.lifecycle is Lifecycle.ACTIVE:
             sim_level, sim_message = DiagnosticStatus.OK, (
-                'active: episodes flown' if self._flown or self._drain_until is not None
+                'active: episodes flown' if self.pacer.flown or self.pacer.draining
                 else f'active: stepping ({where})')
         elif self.lifecycle is Lifecycle.INACTIVE:
             sim_level, sim_message = DiagnosticStatus.WARN, (
                 f'inactive: paused at {where} (the log stays open)'
-                if self._paused_at is not None else 'inactive: configured, not stepping')
+                if self.pacer.paused else 'inactive: configured, not stepping')
         elif self.lifecycle is Lifecycle.FINALIZED:
             sim_level, sim_message = DiagnosticStatus.WARN, 'shut down: not simulating'
         else:
@@ -515,48 +386,21 @@ class SimNode(ManagedNode):
                       'step': step,
                       'episodes_flown': str(len(self.results)),
                       'mode': self.values['mode'], 'commands_ignored': str(self._ignored)}
-        arr = DiagnosticArray()
-        arr.header.stamp = (to_stamp(self.sim.k * self.scenario.period) if configured
-                            else self.get_clock().now().to_msg())
-        for name, lvl, text, values in ((LOG_STATUS, level, message, log_values),
-                                        (SIM_STATUS, sim_level, sim_message, sim_values)):
-            arr.status.append(DiagnosticStatus(
-                level=lvl, name=name, message=text, hardware_id=topics.SIM,
-                values=[KeyValue(key=k, value=v) for k, v in values.items()]))
-        self.diag_pub.publish(arr)
+        stamp = (to_stamp(self.sim.k * self.scenario.period) if configured
+                 else self.get_clock().now().to_msg())
+        self.diag_pub.publish(messages.diagnostics(stamp, topics.SIM, (
+            (LOG_STATUS, level, message, log_values),
+            (SIM_STATUS, sim_level, sim_message, sim_values))))
 
     def _check_logged(self) -> None:
         """Warn when the planner's topics never arrived although its commands did."""
-        if self.bag is None or not self.received.get(topics.COMMAND.key):
+        if not self.log.active or not self.received.get(topics.COMMAND.key):
             return
         missing = [self.topic_names[k] for k, n in self.received.items() if n == 0]
         if missing:
             self.get_logger().warn(
                 f'nothing received on {", ".join(missing)}, so not logged: if the planner '
                 'publishes them, give both nodes the same remapping rules (--ros-args -r ...)')
-
-    def close(self) -> None:
-        """Finalise the log (summary, statistics, index); safe to call twice."""
-        if self.bag is None:
-            return
-        bag = self.bag
-        if self._to_log(bag.close):
-            self.bag = None
-            self.get_logger().info(f'log closed: {bag.path}')
-            self._publish_diagnostics()
-        elif self.results:
-            self._write_results()           # the result file says that the log failed
-
-    def _finalise(self) -> None:
-        """Finalise the log, then write the result file (with an episode cut short, if any)."""
-        self.close()
-        if self._sim is None:
-            return
-        unfinished = None
-        if 0 < self.sim.k and not self.sim.done:
-            unfinished = {'episode': self.episode, 'seed': self.values['seed'],
-                          'steps': self.sim.k, 'per_step': self._per_step()}
-        self._write_results(unfinished)
 
     # -- commands ---------------------------------------------------------------------------
     def _on_command(self, msg: Vector3Stamped) -> None:
@@ -572,16 +416,14 @@ class SimNode(ManagedNode):
             self._ignore('frame', f'in frame {msg.header.frame_id!r}, expected '
                          f'{self.values["frame_id"]!r}')
             return
-        expected = self.sim.k * self.scenario.period
-        if not self._waiting or abs(t - expected) > 1e-6 * max(1.0, self.scenario.period):
+        period = self.scenario.period
+        expected = self.sim.k * period
+        if not self.pacer.accept(u, t, expected, period):
             self._ignore('stamp', f'stamped {t:.3f} s, waiting for {expected:.3f} s')
             return
         if not np.all(np.isfinite(u)):
             self.get_logger().warn('non-finite command: applying zero on those axes',
                                    throttle_duration_sec=5.0)
-        if self._latency[-1] is None:       # state published -> first command received
-            self._latency[-1] = (time.monotonic() - self._published_at) * 1e3
-        self._command = u
 
     def _ignore(self, reason: str, why: str) -> None:
         """Count an ignored command; warn at most every 5 s for each ``reason``."""
@@ -589,35 +431,9 @@ class SimNode(ManagedNode):
         self._ignore_throttle.warn(reason, f'command ignored: {why}')
 
     # -- stepping ---------------------------------------------------------------------------
-    def _ready(self) -> bool:
-        """Before the first state: wait (up to startup_timeout) until the planner is there."""
-        if self.sim.k > 0 or self._waiting or self.episode > 0:
-            return True
-        # Both directions matched (not merely known in the graph): the first state and the
-        # first command are then delivered at once, not after a DDS resend.
-        matched = (self.state_pub.get_subscription_count() > 0
-                   and self.cmd_sub.get_publisher_count() > 0)
-        now = time.monotonic()
-        if matched and self._matched_at is None:
-            self._matched_at = now
-        # Discovery is not symmetric: the planner's writer may learn of our reader a little
-        # later than we learn of it (measured: the first command then takes ~150 ms).
-        settled = self._matched_at is not None and now - self._matched_at >= self.values[
-            'startup_settle']
-        return settled or now - self._started > self.values['startup_timeout']
-
     def _odometry(self, t: float) -> Odometry:
-        msg = Odometry()
-        msg.header.stamp = to_stamp(t)
-        msg.header.frame_id = self.values['frame_id']
-        msg.child_frame_id = self.values['child_frame_id']
-        x = self.sim.x
-        msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = (
-            float(x[0]), float(x[1]), float(x[2]))
-        msg.pose.pose.orientation.w = 1.0
-        msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.linear.z = (
-            float(x[3]), float(x[4]), float(x[5]))
-        return msg
+        return messages.odometry(t, self.sim.x, self.values['frame_id'],
+                                 self.values['child_frame_id'])
 
     def _publish_state(self, resend: bool = False) -> None:
         t = self.sim.k * self.scenario.period
@@ -625,66 +441,48 @@ class SimNode(ManagedNode):
         self.clock_pub.publish(clock)
         self._log(topics.CLOCK.key, clock, t)
         msg = self._odometry(t)
-        self._resent_at = time.monotonic()
-        if not resend:
-            self._command = None
-            self._latency.append(None)
-            self._published_at = self._resent_at
-        self._waiting = True
+        self.pacer.sent(resend)
         self.state_pub.publish(msg)
         self._log(topics.STATE.key, msg, t)
+
+    def _matched(self) -> bool:
+        # Both directions matched (not merely known in the graph): the first state and the
+        # first command are then delivered at once, not after a DDS resend.
+        return (self.state_pub.get_subscription_count() > 0
+                and self.cmd_sub.get_publisher_count() > 0)
 
     def _tick(self) -> None:
         if self.lifecycle is not Lifecycle.ACTIVE:
             return                  # paused (inactive): nothing is stepped or published
-        if self._drain_until is not None:
-            if time.monotonic() >= self._drain_until:
-                self._drain_until = None
-                self._check_logged()
-                self._flown = True
-                self.timer.cancel()
-                self._publish_diagnostics()
-            return
-        if self._flown or not self._ready():
-            return
-        if not self._waiting:
-            self._publish_state()
-            return
-        lockstep = self.mode is SimMode.LOCKSTEP
-        waited = time.monotonic() - self._published_at
-        late = waited > self.values['command_timeout']
-        timed_out = self._command is None and (not lockstep or late)
-        if lockstep and self._command is None and not timed_out:
-            if time.monotonic() - self._resent_at > self.values['resend_interval']:
-                # A command lost to discovery or a restarting planner: ask again (the planner
-                # answers a repeated state with its command for it).
-                self._publish_state(resend=True)
-            return
+        decision = self.pacer.next_action(self._matched)
+        if decision.action is Action.DRAINED:
+            self._check_logged()
+            self.timer.cancel()
+            self._publish_diagnostics()
+        elif decision.action in (Action.SEND, Action.RESEND):
+            self._publish_state(resend=decision.action is Action.RESEND)
+        elif decision.action is Action.STEP:
+            self._step(decision.timed_out, decision.waited)
+
+    def _step(self, timed_out: bool, waited: float) -> None:
         if timed_out:
             self.get_logger().warn(f'step {self.sim.k}: no command after {waited:.2f} s, '
                                    'coasting with zero input', throttle_duration_sec=2.0)
-        u = np.zeros(self.scenario.m) if self._command is None else self._command
-        rec = self.sim.make_step(u)
-        self._timed_out.append(bool(timed_out))
+        command = self.pacer.command
+        rec = self.sim.make_step(np.zeros(self.scenario.m) if command is None else command)
+        self.pacer.stepped(timed_out)
         t = rec.step * self.scenario.period
-        applied = Vector3Stamped()
-        applied.header.stamp = to_stamp(t)
-        applied.header.frame_id = self.values['frame_id']
-        applied.vector.x, applied.vector.y, applied.vector.z = (float(v) for v in rec.applied)
-        xi = Float64MultiArray(data=[float(v) for v in rec.xi])
-        xi.layout.dim = [MultiArrayDimension(label=f'step_{rec.step}', size=len(rec.xi),
-                                             stride=len(rec.xi))]
+        applied = messages.vector3(to_stamp(t), rec.applied, self.values['frame_id'])
+        xi = messages.multipliers(rec.step, rec.xi)
         self.applied_pub.publish(applied)
         self.xi_pub.publish(xi)
         self._log(topics.APPLIED.key, applied, t)
         self._log(topics.MULTIPLIERS.key, xi, t)
-        if self.bag is not None and self._to_log(self.bag.flush):
-            self._steps_logged += 1   # this step is on disk before the next one starts
+        self.log.keep_step()              # this step is on disk before the next one starts
         self._publish_diagnostics()
         if rec.saturated:
             self.get_logger().warn(f'step {rec.step}: command {rec.requested.tolist()} saturated '
                                    f'to {rec.applied.tolist()}')
-        self._waiting = False
         if self.sim.done:
             self._finish_episode()
         else:
@@ -696,14 +494,10 @@ class SimNode(ManagedNode):
         final = self._odometry(t)        # x(N): not for the planner, for the log and viewers
         self.final_pub.publish(final)
         self._log(topics.FINAL_STATE.key, final, t)
-        if self.bag is not None:
-            self._to_log(self.bag.flush)
+        self.log.flush()
         steps = self._per_step()
-        summary = {'episode': self.episode, 'seed': self.values['seed'],
-                   'success': res.success, 'docked': res.docked, 'steps': res.steps,
-                   'cost': res.cost, 'constraints_held': res.constraints_held,
-                   'commands_ignored': self._ignored, 'per_step': steps}
-        self.results.append(summary)
+        self.results.append(episode_record(self.episode, self.values['seed'], res,
+                                           self._ignored, steps))
         for s in steps:
             broken = [i for i, h in enumerate(s['held']) if not h]
             held = f'half-spaces {broken} violated' if broken else 'all half-spaces held'
@@ -715,56 +509,18 @@ class SimNode(ManagedNode):
         if self.episode >= self.values['episodes']:
             # Keep listening a moment so that the planner's path and diagnostics of the last
             # step, published just after its command, reach the log too.
-            self._drain_until = time.monotonic() + self.values['drain_time']
+            self.pacer.drain()
             return
         self.sim.reset(self.x0, seed=episode_streams(self.values['seed'], self.episode))
-        self._latency, self._timed_out = [], []
+        self.pacer.next_episode()
 
     def _per_step(self) -> list[dict]:
         """Return the records of the episode's steps so far, as the result file has them."""
-        return [{'step': rec.step, 'state': rec.state.tolist(),
-                 'requested': rec.requested.tolist(), 'applied': rec.applied.tolist(),
-                 'saturated': rec.saturated, 'timed_out': late, 'multipliers': rec.xi.tolist(),
-                 'next_state': rec.next_state.tolist(), 'held': rec.held.tolist(),
-                 'latency_ms': lat}
-                for rec, lat, late in zip(self.sim.records, self._latency, self._timed_out)]
+        return step_records(self.sim.records, self.pacer.latency_ms, self.pacer.timed_out)
 
     def _write_results(self, unfinished: dict | None = None) -> None:
-        """
-        Write the episodes so far to ``result_file`` (replacing it whole).
-
-        A file that cannot be written (a full disk, say) is one ERROR, and exit status 1 unless
-        a later episode's write succeeds; the flight goes on. ``unfinished`` (an episode cut
-        short by ``cleanup`` or ``shutdown``) is written under that key.
-        """
-        if not self.values['result_file']:
-            return
-        path = Path(self.values['result_file'])
-        tmp = path.with_suffix(path.suffix + '.tmp')
-        log = {'file': None if self.log_path is None else str(self.log_path),
-               'error': self.log_error, 'steps': self._steps_logged}
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            record = {'scenario': self.scenario.name, 'episodes': self.results, 'log': log}
-            if unfinished is not None:
-                record['unfinished'] = unfinished
-            tmp.write_text(json.dumps(record, indent=1))
-            tmp.replace(path)
-        except OSError as exc:
-            try:
-                tmp.unlink(missing_ok=True)
-            except OSError:
-                pass
-            if self.result_error is None:
-                self.get_logger().error(
-                    f'cannot write the result file {path}: {exc.strerror or exc}; the flight '
-                    'goes on, the simulator will exit with status 1')
-            self.result_error = str(exc)
-            self.exit_status = 1
-            return
-        if self.result_error is not None:
-            self.get_logger().info(f'result file {path} written after all')
-            self.result_error, self.exit_status = None, 0
+        """Write the episodes so far (and ``unfinished``, an episode cut short) to the file."""
+        self.result_file.write(self.scenario.name, self.results, self.log.record(), unfinished)
 
 
 def main(args=None) -> int:

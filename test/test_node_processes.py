@@ -52,6 +52,40 @@ def test_signals_exit_cleanly(module, ready, sig):
     assert stop(proc, sig) == 0
 
 
+@pytest.mark.parametrize('signals', [[signal.SIGINT], [signal.SIGTERM],
+                                     [signal.SIGINT, signal.SIGTERM]],
+                         ids=['SIGINT', 'SIGTERM', 'SIGINT-then-SIGTERM'])
+def test_a_signal_mid_episode_keeps_the_episode_under_unfinished(tmp_path, signals):
+    from ccoc_ros.logs.reader import read_messages
+    from mcap.reader import make_reader
+    log, result = tmp_path / 'log.mcap', tmp_path / 'result.json'
+    # No planner: every step coasts after command_timeout, so an episode of 5 steps takes 5 s.
+    proc = start('sim_node', 'startup_timeout:=0.0', 'command_timeout:=1.0',
+                 f'log_file:={log}', f'result_file:={result}')
+    try:
+        wait_for_line(proc, 'step 0: no command after')          # step 0 flown
+        for i, sig in enumerate(signals):
+            if i:
+                time.sleep(0.05)        # the second one while the first is being handled
+            proc.send_signal(sig)
+        assert proc.wait(20) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    out = proc.stdout.read()
+    assert 'Traceback' not in out, out
+    record = json.loads(result.read_text())
+    unfinished = record['unfinished']
+    assert record['episodes'] == [] and 1 <= unfinished['steps'] < 5, record
+    assert [s['step'] for s in unfinished['per_step']] == list(range(unfinished['steps']))
+    assert all(s['timed_out'] for s in unfinished['per_step'])
+    assert record['log'] == {'file': str(log), 'error': None, 'steps': unfinished['steps']}
+    with open(log, 'rb') as f:                       # finalised: summary and statistics
+        assert make_reader(f).get_summary() is not None
+    applied = [m for m in read_messages(log) if m.topic == '/sim/cmd_applied']
+    assert len(applied) == unfinished['steps']
+
+
 EARLY_SIGNAL = """
 import os, signal, sys, time
 import rclpy

@@ -343,6 +343,9 @@ def run(make_node: Callable[[], Node], args: Sequence[str] | None = None,
     """
     Entry point of a node process: spin until shutdown, exit 0 on SIGINT and SIGTERM.
 
+    Once the spinning ends, SIGINT and SIGTERM are ignored for the rest of the process: the
+    node is closed (a log finalised, a result file written) and the process ends.
+
     Parameters
     ----------
     make_node : callable
@@ -355,11 +358,15 @@ def run(make_node: Callable[[], Node], args: Sequence[str] | None = None,
     Returns
     -------
     int
-        The process exit status.
+        The process exit status: the node's ``exit_status`` (0 without one) once it is closed,
+        also after SIGINT and SIGTERM; 2 for a bad parameter at start-up.
 
     """
     # rclpy's handlers for SIGINT and SIGTERM shut the context down; the loop below then ends
-    # between callbacks, so a log being written is never cut in the middle of a record.
+    # between callbacks, so a step (and a log record) is never cut in the middle. rclpy's SIGINT
+    # handler calls the one it found too: Python's would raise KeyboardInterrupt wherever the
+    # node is, so it is replaced by one that does nothing.
+    signal.signal(signal.SIGINT, _do_nothing)
     rclpy.init(args=list(sys.argv if args is None else args))
     node = None
     status = 0
@@ -375,7 +382,6 @@ def run(make_node: Callable[[], Node], args: Sequence[str] | None = None,
                 if rclpy.ok():
                     raise
                 break       # a signal shut the context down while the executor was waiting
-        status = getattr(node, 'exit_status', 0)
     except (KeyboardInterrupt, ExternalShutdownException):
         status = 0
     except Exception as exc:  # bad configuration: one line, non-zero status
@@ -392,15 +398,29 @@ def run(make_node: Callable[[], Node], args: Sequence[str] | None = None,
             raise
     finally:
         # A second signal must not interrupt the log's finalisation.
-        previous = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+        _ignore_signals()
         try:
             if node is not None:
                 close = getattr(node, 'close', None)
                 if close is not None:
                     close()
                 node.destroy_node()
+                if status == 0:     # read after close, which may write a file (and fail)
+                    status = getattr(node, 'exit_status', 0)
             rclpy.try_shutdown()
         finally:
-            for s, handler in previous.items():
-                signal.signal(s, handler)
+            # Nor kill the process on its way out (launch sends SIGTERM after SIGINT): rclpy's
+            # shutdown puts back the handlers it found, and SIGTERM's default ends the process
+            # with -15; the node is closed, so from here on both signals are ignored.
+            _ignore_signals()
     return status
+
+
+def _do_nothing(signum: int, frame: Any) -> None:
+    """Handle a signal by doing nothing (rclpy's handler, which calls this one, does the work)."""
+
+
+def _ignore_signals() -> None:
+    """Ignore SIGINT and SIGTERM (the node is being closed, or closed)."""
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, signal.SIG_IGN)

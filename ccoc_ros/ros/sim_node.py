@@ -388,9 +388,19 @@ class SimNode(ManagedNode):
                       'mode': self.values['mode'], 'commands_ignored': str(self._ignored)}
         stamp = (to_stamp(self.sim.k * self.scenario.period) if configured
                  else self.get_clock().now().to_msg())
-        self.diag_pub.publish(messages.diagnostics(stamp, topics.SIM, (
+        self._publish(self.diag_pub, messages.diagnostics(stamp, topics.SIM, (
             (LOG_STATUS, level, message, log_values),
             (SIM_STATUS, sim_level, sim_message, sim_values))))
+
+    def _publish(self, pub: Any, msg: Any) -> None:
+        """Publish, unless a signal shut the context down meanwhile (the step goes on)."""
+        try:
+            pub.publish(msg)
+        except Exception:
+            # rclpy's signal handler shuts the context down at once, even in the middle of a
+            # step: the step is finished (and logged) all the same, then the process ends.
+            if self.context.ok():
+                raise
 
     def _check_logged(self) -> None:
         """Warn when the planner's topics never arrived although its commands did."""
@@ -438,11 +448,11 @@ class SimNode(ManagedNode):
     def _publish_state(self, resend: bool = False) -> None:
         t = self.sim.k * self.scenario.period
         clock = Clock(clock=to_stamp(t))
-        self.clock_pub.publish(clock)
+        self._publish(self.clock_pub, clock)
         self._log(topics.CLOCK.key, clock, t)
         msg = self._odometry(t)
         self.pacer.sent(resend)
-        self.state_pub.publish(msg)
+        self._publish(self.state_pub, msg)
         self._log(topics.STATE.key, msg, t)
 
     def _matched(self) -> bool:
@@ -474,8 +484,8 @@ class SimNode(ManagedNode):
         t = rec.step * self.scenario.period
         applied = messages.vector3(to_stamp(t), rec.applied, self.values['frame_id'])
         xi = messages.multipliers(rec.step, rec.xi)
-        self.applied_pub.publish(applied)
-        self.xi_pub.publish(xi)
+        self._publish(self.applied_pub, applied)
+        self._publish(self.xi_pub, xi)
         self._log(topics.APPLIED.key, applied, t)
         self._log(topics.MULTIPLIERS.key, xi, t)
         self.log.keep_step()              # this step is on disk before the next one starts
@@ -492,7 +502,7 @@ class SimNode(ManagedNode):
         res = self.sim.result()
         t = self.sim.k * self.scenario.period
         final = self._odometry(t)        # x(N): not for the planner, for the log and viewers
-        self.final_pub.publish(final)
+        self._publish(self.final_pub, final)
         self._log(topics.FINAL_STATE.key, final, t)
         self.log.flush()
         steps = self._per_step()

@@ -37,6 +37,16 @@ from typing import Callable
 import numpy as np
 
 
+class SimMode(enum.Enum):
+    """How the simulator paces its steps."""
+
+    LOCKSTEP = 'lockstep'
+    """Publish the state, wait for the command stamped with it (or a timeout), then step."""
+
+    REALTIME = 'realtime'
+    """Step every period of wall time with the last command received."""
+
+
 class Action(enum.Enum):
     """What the simulator does on a tick, as :meth:`Pacer.next_action` decides."""
 

@@ -92,6 +92,31 @@ def episode_record(episode: int, seed: int, result: EpisodeResult, commands_igno
             'per_step': per_step}
 
 
+def held_lines(episode: int, per_step: list[dict[str, Any]]) -> list[str]:
+    """
+    Say per step of an episode which half-spaces held, one line a step.
+
+    Parameters
+    ----------
+    episode : int
+        Its index.
+    per_step : list of dict
+        :func:`step_records` of the episode.
+
+    Returns
+    -------
+    list of str
+        ``episode e step k+1: all half-spaces held`` or ``... half-spaces [i, ...] violated``.
+
+    """
+    lines = []
+    for s in per_step:
+        broken = [i for i, h in enumerate(s['held']) if not h]
+        held = f'half-spaces {broken} violated' if broken else 'all half-spaces held'
+        lines.append(f'episode {episode} step {s["step"] + 1}: {held}')
+    return lines
+
+
 class ResultFile:
     """
     The JSON result file of the simulator: written after every episode and when it stops.

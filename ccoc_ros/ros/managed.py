@@ -37,7 +37,11 @@ from typing import Any, ClassVar, Sequence
 from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.ros import topics
 from ccoc_ros.ros.common import autostart, declare, guard_change_state, Lifecycle, Param
-from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.lifecycle import (
+    LifecycleNode, LifecyclePublisher, LifecycleState, TransitionCallbackReturn)
+from rclpy.publisher import Publisher
+from rclpy.subscription import Subscription
+from rclpy.timer import Timer
 
 #: After shutdown, keep spinning this long (s) so that the change_state client gets its answer.
 FINALIZED_GRACE_S = 0.5
@@ -267,6 +271,20 @@ class ManagedNode(LifecycleNode):
         self.lifecycle = lifecycle
         self._report()
         return TransitionCallbackReturn.SUCCESS
+
+    def _destroy(self, *entities: Any) -> None:
+        """Destroy publishers (lifecycle ones too), subscriptions and timers; skip None."""
+        for entity in entities:
+            if isinstance(entity, LifecyclePublisher):
+                self.destroy_lifecycle_publisher(entity)
+            elif isinstance(entity, Publisher):
+                self.destroy_publisher(entity)
+            elif isinstance(entity, Subscription):
+                self.destroy_subscription(entity)
+            elif isinstance(entity, Timer):
+                self.destroy_timer(entity)
+            elif entity is not None:
+                raise TypeError(f'cannot destroy {entity!r}')
 
     def _mark_finalized(self) -> None:
         """Start the grace period after shutdown (call when the shutdown is done)."""

@@ -50,7 +50,7 @@ from ccoc_ros.closed_loop.planner import (
 from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.scenario_file import load_scenario
-from ccoc_ros.ros import messages, topics
+from ccoc_ros.ros import messages, status, topics
 from ccoc_ros.ros.common import (
     check_hill_frame, config_from_params, from_stamp, Lifecycle, Param, ReasonThrottle, run,
     setting_params)
@@ -193,13 +193,7 @@ class PlannerNode(ManagedNode):
 
     def _release(self) -> None:
         """Destroy what configure made (safe on a partial configure)."""
-        if self.state_sub is not None:
-            self.destroy_subscription(self.state_sub)
-        for pub in (self.cmd_pub, self.path_pub):
-            if pub is not None:
-                self.destroy_lifecycle_publisher(pub)
-        if self.marker_pub is not None:
-            self.destroy_publisher(self.marker_pub)
+        self._destroy(self.state_sub, self.cmd_pub, self.path_pub, self.marker_pub)
         self.state_sub = self.cmd_pub = self.path_pub = self.marker_pub = None
         self.close()
         self.scenario = self.config = self.envelope = self.planner = None
@@ -381,34 +375,11 @@ class PlannerNode(ManagedNode):
         return target_markers(scenario, self.values['frame_id'])
 
     def _publish_diagnostics(self, level: int, message: str) -> None:
-        step, planner = self.last, self.planner
-        sol = None if step is None else step.solution
-        values = {
-            'status': 'none' if sol is None else sol.status.value,
-            'certified': str(bool(step is not None and step.certified)).lower(),
-            'fallback': 'none' if step is None else step.fallback.value,
-            'cost': '' if sol is None or not sol.ok else f'{sol.cost:.6e}',
-            'iterations': '' if sol is None else str(sol.iterations),
-            'least_risk': '' if sol is None or not np.isfinite(sol.least_risk)
-            else f'{sol.least_risk:.6g}',
-            'certificate': '' if sol is None else sol.certificate_name or '',
-            'risk_bound': '' if sol is None or not sol.ok else f'{sol.risk_bound:.6g}',
-            **{key: '' if sol is None or key not in sol.extra else f'{sol.extra[key]:.10g}'
-               for key in ('confidence', 'samples', 'violations')},
-            'solve_time_ms': '' if step is None else f'{step.solve_time_s * 1e3:.3f}',
-            'risk_spent': '' if planner is None else f'{planner.risk_spent:.6g}',
-            'risk_remaining': '' if planner is None
-            else f'{planner.alpha - planner.risk_spent:.6g}',
-            'risk_planned': '' if step is None else f'{step.risk_planned:.6g}',
-            'step': '' if step is None else str(step.step),
-            'messages_rejected': str(sum(self.rejected.values())),
-            **{f'rejected_{k}': str(v) for k, v in sorted(self.rejected.items())},
-            'lifecycle': self.lifecycle.value,
-            'states_ignored': str(self.ignored),
-        }
+        values = status.planner_values(self.last, self.planner, self.rejected, self.lifecycle,
+                                       self.ignored)
         self.diag_pub.publish(messages.diagnostics(
             self.get_clock().now().to_msg(), 'planner',
-            [('ccoc_ros/planner', level, message, values)]))
+            [(status.PLANNER_STATUS, level, message, values)]))
 
     def close(self) -> None:
         """Close the report file (flushed after every decision); safe to call twice."""

@@ -17,44 +17,27 @@ ROS 2 simulator node: CWH (or any scenario) dynamics with a freshly sampled ``B(
 
 Publishes the deputy state as ``nav_msgs/Odometry`` stamped with the simulated time
 ``t_k = k T`` and ``/clock`` (``rosgraph_msgs/Clock``) so that other nodes can run with
-``use_sim_time``; consumes ``geometry_msgs/Vector3Stamped`` delta-v commands (m/s, Hill frame).
-A command outside the admissible set is saturated (with a warning).
+``use_sim_time``; consumes ``geometry_msgs/Vector3Stamped`` delta-v commands (m/s, Hill frame),
+saturating one outside the admissible set (with a warning). ``lockstep`` (default) waits for
+the command stamped with each state, ``realtime`` advances every ``T / real_time_factor``
+seconds. At the end of the horizon it reports per step which half-spaces held, writes the
+result file and exits (or starts the next of ``episodes``). Topic names, types and QoS come
+from :mod:`ccoc_ros.ros.topics`; the MCAP log records every logged topic of the table under
+the name its entity resolved to (give both nodes the same remapping rules). ``doc/ros.md``
+documents the node: its lifecycle, the log's health on ``/diagnostics``, signals.
 
-Modes: ``lockstep`` (default) publishes the state, waits for the command stamped with that
-state's time (coasting with zero input after ``command_timeout`` seconds, and saying so),
-applies it and advances one period; ``realtime`` advances every ``T / real_time_factor``
-seconds with the last command received for the step. At the end of the horizon it reports per
-step which half-spaces held and whether the docking box was reached, then exits (or starts the
-next of ``episodes``). The numerics are :class:`ccoc_ros.closed_loop.simulator.Simulator`.
+Logging never stops the flight: a failing medium is one ERROR, and the flight goes on without
+logging (the log keeps every step flushed before). A result file that cannot be written is one
+ERROR too, and exit status 1. SIGINT and SIGTERM end the process as ``shutdown`` does: the log
+is finalised and the result file written (an episode cut short under ``unfinished``).
 
-Topic names, types and QoS come from :mod:`ccoc_ros.ros.topics`. The MCAP log records every
-logged topic of the table (the planner's path and diagnostics too) under the name its entity
-resolved to, so remapping a topic renames it in the log as well; give both nodes the same rules.
-
-The node is a managed (lifecycle) node, as the planner is: ``configure`` loads the scenario
-and opens the log, ``activate`` starts (or resumes) stepping, ``deactivate`` pauses (the log
-stays open), ``cleanup`` and ``shutdown`` finalise the log and the result file; ``autostart``
-(default true) configures and activates it at start-up, so ``ros2 run`` flies as before. The
-status ``sim_node: simulation`` on ``/diagnostics`` tells the lifecycle state and the step.
-
-Logging never stops the flight: when the log's medium fails (a full disk, an I/O error, the file
-removed) the simulator says so in one ERROR, stops logging and flies the episodes to their end;
-the log keeps every step flushed before (``ccoc log recover`` finalises a copy), the result
-file records the failure under ``log``, and the status ``sim_node: log`` on ``/diagnostics``
-turns ERROR (with the reason and the number of steps kept) from then on; it is published at
-start-up, after every step and when the log fails or closes. A result file that cannot be
-written is one ERROR too, and exit status 1. SIGINT and SIGTERM end the process as ``shutdown``
-does: the log is finalised and the result file written (an episode cut short under
-``unfinished``).
-
-The pieces without ROS: the pacing is :class:`~ccoc_ros.closed_loop.lockstep.Pacer`, the log
-:class:`~ccoc_ros.logs.failsoft.FailSoftLog` and the result file
-:class:`~ccoc_ros.closed_loop.result_file.ResultFile`; this module is their ROS plumbing.
+This module is the ROS plumbing of pieces without ROS: :mod:`ccoc_ros.closed_loop.simulator`
+(the numerics), :mod:`~ccoc_ros.closed_loop.lockstep` (the pacing), the log
+(:mod:`~ccoc_ros.logs.failsoft`) and the result file (:mod:`~ccoc_ros.closed_loop.result_file`).
 """
 
 from __future__ import annotations
 
-import enum
 from functools import partial
 import json
 import os
@@ -64,21 +47,20 @@ import time
 from typing import Any
 
 from ccoc_ros.closed_loop.episode import episode_streams
-from ccoc_ros.closed_loop.lockstep import Action, Pacer, Pacing
-from ccoc_ros.closed_loop.result_file import episode_record, ResultFile, step_records
+from ccoc_ros.closed_loop.lockstep import Action, Pacer, Pacing, SimMode
+from ccoc_ros.closed_loop.result_file import (
+    episode_record, held_lines, ResultFile, step_records)
 from ccoc_ros.closed_loop.simulator import Simulator
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.logs.failsoft import FailSoftLog
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.scenario_file import load_scenario, resolve_scenario_path
-from ccoc_ros.ros import messages, topics
+from ccoc_ros.ros import messages, status, topics
 from ccoc_ros.ros.common import (
     check_hill_frame, from_stamp, Lifecycle, Param, ReasonThrottle, run, to_stamp)
 from ccoc_ros.ros.managed import ManagedNode
 from ccoc_ros.validation import parse_enum
-from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
-from nav_msgs.msg import Odometry
 import numpy as np
 from rosgraph_msgs.msg import Clock
 
@@ -86,8 +68,7 @@ PARAMS = [
     Param('scenario', 'paper_gamma', 'Scenario YAML path or shipped name', read_only=True),
     Param('seed', 0, 'Seed of the B(k) draws: episode e draws from SeedSequence(seed, '
           'spawn_key=(e, 0)), as episode e of ccoc closed-loop and ccoc campaign do', 0,
-          2 ** 31 - 1,
-          read_only=True),
+          2 ** 31 - 1, read_only=True),
     Param('initial_state', [0.0], 'Initial state override (n numbers); [0.0] for the '
           "scenario's", read_only=True),
     Param('mode', 'lockstep', 'lockstep or realtime (SimMode)', read_only=True),
@@ -114,19 +95,6 @@ PARAMS = [
           'until told through the lifecycle services (change_state)', read_only=True),
     *topics.retired_parameters(topics.SIM),
 ]
-#: Names of the simulator's statuses on ``/diagnostics``: its log, and its lifecycle and step.
-LOG_STATUS = 'sim_node: log'
-SIM_STATUS = 'sim_node: simulation'
-
-
-class SimMode(enum.Enum):
-    """How the simulator paces its steps."""
-
-    LOCKSTEP = 'lockstep'
-    """Publish the state, wait for the command stamped with it (or a timeout), then step."""
-
-    REALTIME = 'realtime'
-    """Step every period of wall time with the last command received."""
 
 
 class SimNode(ManagedNode):
@@ -135,14 +103,13 @@ class SimNode(ManagedNode):
 
     A managed (lifecycle) node, as the planner is. *Unconfigured*: parameters and the
     ``/diagnostics`` publisher only. ``configure`` loads the scenario, creates the topic
-    entities (the simulator's publishers are lifecycle publishers) and opens the log:
-    *inactive*, nothing is stepped or published but diagnostics. ``activate`` starts (or
-    resumes) stepping and publishing the state; ``deactivate`` pauses at the step in flight
-    (and says so in diagnostics; the log stays open, a lockstep state is sent again on
+    entities (lifecycle publishers) and opens the log: *inactive*, nothing is stepped or
+    published but diagnostics. ``activate`` starts (or resumes) stepping; ``deactivate``
+    pauses at the step in flight (the log stays open; a lockstep state is sent again on
     resuming); ``cleanup`` and ``shutdown`` finalise the log and write the result file (an
-    episode cut short is kept under ``unfinished``), then release what ``configure`` made;
-    after ``shutdown`` the process exits. With ``autostart`` (default) the node configures and
-    activates itself at start-up, as before. Constructed as :class:`ManagedNode` says.
+    episode cut short under ``unfinished``), then release what ``configure`` made; after
+    ``shutdown`` the process exits. With ``autostart`` (default) it configures and activates
+    itself at start-up. Constructed as :class:`ManagedNode` says.
     """
 
     os_error_field = 'log_file'
@@ -150,7 +117,6 @@ class SimNode(ManagedNode):
     def __init__(self, **kwargs) -> None:
         super().__init__(topics.SIM, PARAMS, **kwargs)
         self.mode = SimMode.LOCKSTEP           # set from the parameter by configure
-        self._scenario: Scenario | None = None
         self._sim: Simulator | None = None
         self.x0: np.ndarray | None = None
         self.state_pub: Any = None
@@ -166,9 +132,7 @@ class SimNode(ManagedNode):
         self.log = FailSoftLog(logger.error, logger.info, changed=self._publish_diagnostics)
         #: The JSON result file (written after every episode and on winding up).
         self.result_file = ResultFile(self.values['result_file'], logger.error, logger.info)
-        self.episode = 0
         self.results: list[dict] = []
-        self._ignored = 0
         self._ignore_throttle = ReasonThrottle(logger.warn)
         # The log's health and the lifecycle state are reported in every state.
         self.diag_pub = topics.create_publisher(self, topics.DIAGNOSTICS)
@@ -179,24 +143,18 @@ class SimNode(ManagedNode):
         if not self.values['autostart']:
             self._publish_diagnostics()
 
-    def _pacing(self) -> Pacing:
-        v = self.values
-        return Pacing(self.mode is SimMode.LOCKSTEP, v['command_timeout'], v['resend_interval'],
-                      v['startup_timeout'], v['startup_settle'], v['drain_time'])
-
     def _forget(self) -> None:
         """Start the flight afresh: no episode flown, nothing waited for."""
-        self.episode = 0
-        self.results = []
-        self._ignored = 0
-        self.pacer = Pacer(self._pacing())
+        self.episode, self.results, self._ignored = 0, [], 0
+        v = self.values
+        self.pacer = Pacer(Pacing(self.mode is SimMode.LOCKSTEP, v['command_timeout'],
+                                  v['resend_interval'], v['startup_timeout'],
+                                  v['startup_settle'], v['drain_time']))
 
     @property
     def scenario(self) -> Scenario:
-        """Return the scenario that ``configure`` loaded."""
-        if self._scenario is None:
-            raise RuntimeError(f'sim_node is {self.lifecycle}: no scenario loaded')
-        return self._scenario
+        """Return the scenario that ``configure`` loaded (the simulator's)."""
+        return self.sim.scenario
 
     @property
     def sim(self) -> Simulator:
@@ -246,7 +204,6 @@ class SimNode(ManagedNode):
             from ccoc_ros.errors import DimensionError
             raise DimensionError('initial_state',
                                  f'expected {scenario.n} numbers, got {len(x0)}')
-        self._scenario = scenario
         self._sim = Simulator(scenario, self.values['seed'])
         self._forget()
         # Every entity from the table, under its relative name: rcl applies the remapping rules
@@ -276,19 +233,12 @@ class SimNode(ManagedNode):
 
     def _release(self) -> None:
         """Destroy what configure made (safe on a partial configure)."""
-        if self.timer is not None:
-            self.destroy_timer(self.timer)
-        for sub in self._subs.values():
-            self.destroy_subscription(sub)
-        for pub in (self.state_pub, self.clock_pub, self.applied_pub, self.final_pub,
-                    self.xi_pub):
-            if pub is not None:
-                self.destroy_lifecycle_publisher(pub)
-        self.timer = self.cmd_sub = None
-        self.state_pub = self.clock_pub = self.applied_pub = self.final_pub = None
-        self.xi_pub = None
+        self._destroy(self.timer, *self._subs.values(), self.state_pub, self.clock_pub,
+                      self.applied_pub, self.final_pub, self.xi_pub)
+        self.timer = self.cmd_sub = self.state_pub = self.clock_pub = None
+        self.applied_pub = self.final_pub = self.xi_pub = None
         self._subs = {}
-        self._scenario = self._sim = None
+        self._sim = None
 
     def _activated(self) -> None:
         """Start stepping and publishing the state, or resume at the step in flight."""
@@ -308,12 +258,7 @@ class SimNode(ManagedNode):
         self._publish_diagnostics()
 
     def close(self) -> None:
-        """
-        Finalise the log, then write the result file (an episode cut short under ``unfinished``).
-
-        Called by ``cleanup`` and ``shutdown``, and by the process on its way out (the end of
-        the episodes, SIGINT or SIGTERM); safe to call twice.
-        """
+        """Finalise the log, then write the result file (with ``unfinished``); safe twice."""
         self.log.close()
         if self._sim is not None:
             self._write_results(ResultFile.unfinished(
@@ -341,64 +286,32 @@ class SimNode(ManagedNode):
             self.log.write(self.topic_names[key], msg, sim_time)
 
     def _log_received(self, key: str, msg) -> None:
-        # The simulator's own statuses come back on /diagnostics: logged, not counted as the
-        # planner's.
+        # Its own statuses come back on /diagnostics: logged, not counted as the planner's.
         if key != topics.DIAGNOSTICS.key or not all(
                 st.hardware_id == topics.SIM for st in msg.status):
             self.received[key] += 1
         self._log(key, msg)
 
     def _publish_diagnostics(self, failure: str | None = None) -> None:
-        """
-        Publish the health of the log and the state of the simulation on ``/diagnostics``.
-
-        ``sim_node: log`` is OK, or ERROR from a failure of the log on (with the reason and
-        the number of steps kept); ``sim_node: simulation`` is OK while active (stepping), WARN
-        otherwise (saying why nothing is stepped), ERROR with ``failure``.
-        """
+        """Publish the health of the log and the state of the simulation (:mod:`.status`)."""
         if not self.context.ok():
             return              # a signal shut the context down: the process is ending
-        failed, message = self.log.status('not logging (log_file none)'
-                                          if self.values['log_file'] == 'none'
-                                          else f'{self.lifecycle}: no log open')
-        level = DiagnosticStatus.ERROR if failed else DiagnosticStatus.OK
         configured = self._sim is not None
-        step = str(self.sim.k) if configured else ''
-        where = f'step {step} of episode {self.episode}'
-        log_values = {'file': '' if self.log.path is None else str(self.log.path),
-                      'steps_kept': str(self.log.steps), 'error': self.log.error or '',
-                      'episode': str(self.episode), 'step': step}
-        if failure is not None:
-            sim_level, sim_message = DiagnosticStatus.ERROR, failure
-        elif self.lifecycle is Lifecycle.ACTIVE:
-            sim_level, sim_message = DiagnosticStatus.OK, (
-                'active: episodes flown' if self.pacer.flown or self.pacer.draining
-                else f'active: stepping ({where})')
-        elif self.lifecycle is Lifecycle.INACTIVE:
-            sim_level, sim_message = DiagnosticStatus.WARN, (
-                f'inactive: paused at {where} (the log stays open)'
-                if self.pacer.paused else 'inactive: configured, not stepping')
-        elif self.lifecycle is Lifecycle.FINALIZED:
-            sim_level, sim_message = DiagnosticStatus.WARN, 'shut down: not simulating'
-        else:
-            sim_level, sim_message = DiagnosticStatus.WARN, 'unconfigured: not simulating'
-        sim_values = {'lifecycle': self.lifecycle.value, 'episode': str(self.episode),
-                      'step': step,
-                      'episodes_flown': str(len(self.results)),
-                      'mode': self.values['mode'], 'commands_ignored': str(self._ignored)}
+        statuses = status.sim_statuses(
+            self.lifecycle, self.log, 'not logging (log_file none)'
+            if self.values['log_file'] == 'none' else f'{self.lifecycle}: no log open',
+            self.pacer, (self.episode, self.sim.k if configured else None), len(self.results),
+            self.values['mode'], self._ignored, failure)
         stamp = (to_stamp(self.sim.k * self.scenario.period) if configured
                  else self.get_clock().now().to_msg())
-        self._publish(self.diag_pub, messages.diagnostics(stamp, topics.SIM, (
-            (LOG_STATUS, level, message, log_values),
-            (SIM_STATUS, sim_level, sim_message, sim_values))))
+        self._publish(self.diag_pub, messages.diagnostics(stamp, topics.SIM, statuses))
 
     def _publish(self, pub: Any, msg: Any) -> None:
         """Publish, unless a signal shut the context down meanwhile (the step goes on)."""
         try:
             pub.publish(msg)
         except Exception:
-            # rclpy's signal handler shuts the context down at once, even in the middle of a
-            # step: the step is finished (and logged) all the same, then the process ends.
+            # rclpy's signal handler shuts the context down at once, even mid-step: finish it.
             if self.context.ok():
                 raise
 
@@ -441,23 +354,19 @@ class SimNode(ManagedNode):
         self._ignore_throttle.warn(reason, f'command ignored: {why}')
 
     # -- stepping ---------------------------------------------------------------------------
-    def _odometry(self, t: float) -> Odometry:
-        return messages.odometry(t, self.sim.x, self.values['frame_id'],
-                                 self.values['child_frame_id'])
-
     def _publish_state(self, resend: bool = False) -> None:
         t = self.sim.k * self.scenario.period
         clock = Clock(clock=to_stamp(t))
         self._publish(self.clock_pub, clock)
         self._log(topics.CLOCK.key, clock, t)
-        msg = self._odometry(t)
+        msg = messages.odometry(t, self.sim.x, self.values['frame_id'],
+                                self.values['child_frame_id'])
         self.pacer.sent(resend)
         self._publish(self.state_pub, msg)
         self._log(topics.STATE.key, msg, t)
 
     def _matched(self) -> bool:
-        # Both directions matched (not merely known in the graph): the first state and the
-        # first command are then delivered at once, not after a DDS resend.
+        # Both directions matched (not merely known): first state and command go at once.
         return (self.state_pub.get_subscription_count() > 0
                 and self.cmd_sub.get_publisher_count() > 0)
 
@@ -501,17 +410,17 @@ class SimNode(ManagedNode):
     def _finish_episode(self) -> None:
         res = self.sim.result()
         t = self.sim.k * self.scenario.period
-        final = self._odometry(t)        # x(N): not for the planner, for the log and viewers
+        # x(N): not for the planner, for the log and viewers.
+        final = messages.odometry(t, self.sim.x, self.values['frame_id'],
+                                  self.values['child_frame_id'])
         self._publish(self.final_pub, final)
         self._log(topics.FINAL_STATE.key, final, t)
         self.log.flush()
         steps = self._per_step()
         self.results.append(episode_record(self.episode, self.values['seed'], res,
                                            self._ignored, steps))
-        for s in steps:
-            broken = [i for i, h in enumerate(s['held']) if not h]
-            held = f'half-spaces {broken} violated' if broken else 'all half-spaces held'
-            self.get_logger().info(f'episode {self.episode} step {s["step"] + 1}: {held}')
+        for line in held_lines(self.episode, steps):
+            self.get_logger().info(line)
         self.get_logger().info(f'episode {self.episode}: success={res.success} '
                                f'docked={res.docked} cost={res.cost:.6e}')
         self._write_results()
@@ -529,7 +438,6 @@ class SimNode(ManagedNode):
         return step_records(self.sim.records, self.pacer.latency_ms, self.pacer.timed_out)
 
     def _write_results(self, unfinished: dict | None = None) -> None:
-        """Write the episodes so far (and ``unfinished``, an episode cut short) to the file."""
         self.result_file.write(self.scenario.name, self.results, self.log.record(), unfinished)
 
 

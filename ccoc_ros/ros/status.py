@@ -1,0 +1,155 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+
+"""
+What the nodes say on ``/diagnostics``: the statuses' levels, messages and key-value pairs.
+
+The nodes publish them (:func:`ccoc_ros.ros.messages.diagnostics`); the keys are documented in
+``doc/ros.md``. Values are strings, '' where there is nothing to say.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ccoc_ros.closed_loop.lockstep import Pacer
+from ccoc_ros.closed_loop.planner import PlanStep, RecedingHorizonPlanner
+from ccoc_ros.logs.failsoft import FailSoftLog
+from ccoc_ros.ros.common import Lifecycle
+from diagnostic_msgs.msg import DiagnosticStatus
+import numpy as np
+
+#: Names of the simulator's statuses: its log, and its lifecycle and step.
+LOG_STATUS = 'sim_node: log'
+SIM_STATUS = 'sim_node: simulation'
+#: Name of the planner's status.
+PLANNER_STATUS = 'ccoc_ros/planner'
+
+
+def sim_statuses(lifecycle: Lifecycle, log: FailSoftLog, log_idle: str, pacer: Pacer,
+                 where: tuple[int, int | None], flown: int, mode: str, ignored: int,
+                 failure: str | None = None) -> list[tuple[str, Any, str, dict[str, str]]]:
+    """
+    Return the simulator's two statuses: the health of its log, the state of the simulation.
+
+    ``sim_node: log`` is OK, or ERROR from a failure of the log on (with the reason and the
+    number of steps kept); ``sim_node: simulation`` is OK while active (stepping), WARN
+    otherwise (saying why nothing is stepped), ERROR with ``failure``.
+
+    Parameters
+    ----------
+    lifecycle : Lifecycle
+        The node's state.
+    log : FailSoftLog
+        Its log.
+    log_idle : str
+        The log's message when no log was opened.
+    pacer : Pacer
+        Its pacing (paused, draining, flown).
+    where : (int, int or None)
+        The episode, and the step in flight (None while unconfigured).
+    flown : int
+        Episodes flown.
+    mode : str
+        ``lockstep`` or ``realtime``.
+    ignored : int
+        Commands ignored.
+    failure : str, optional
+        A failure to say (ERROR).
+
+    Returns
+    -------
+    list of (str, level, str, dict)
+        Name, level, message and values of each status.
+
+    """
+    failed, message = log.status(log_idle)
+    episode, k = where
+    step = '' if k is None else str(k)
+    at = f'step {step} of episode {episode}'
+    log_values = {'file': '' if log.path is None else str(log.path),
+                  'steps_kept': str(log.steps), 'error': log.error or '',
+                  'episode': str(episode), 'step': step}
+    if failure is not None:
+        sim_level, sim_message = DiagnosticStatus.ERROR, failure
+    elif lifecycle is Lifecycle.ACTIVE:
+        sim_level, sim_message = DiagnosticStatus.OK, (
+            'active: episodes flown' if pacer.flown or pacer.draining
+            else f'active: stepping ({at})')
+    elif lifecycle is Lifecycle.INACTIVE:
+        sim_level, sim_message = DiagnosticStatus.WARN, (
+            f'inactive: paused at {at} (the log stays open)'
+            if pacer.paused else 'inactive: configured, not stepping')
+    elif lifecycle is Lifecycle.FINALIZED:
+        sim_level, sim_message = DiagnosticStatus.WARN, 'shut down: not simulating'
+    else:
+        sim_level, sim_message = DiagnosticStatus.WARN, 'unconfigured: not simulating'
+    sim_values = {'lifecycle': lifecycle.value, 'episode': str(episode), 'step': step,
+                  'episodes_flown': str(flown), 'mode': mode, 'commands_ignored': str(ignored)}
+    return [(LOG_STATUS, DiagnosticStatus.ERROR if failed else DiagnosticStatus.OK, message,
+             log_values),
+            (SIM_STATUS, sim_level, sim_message, sim_values)]
+
+
+def planner_values(step: PlanStep | None, planner: RecedingHorizonPlanner | None,
+                   rejected: dict[str, int], lifecycle: Lifecycle,
+                   ignored: int) -> dict[str, str]:
+    """
+    Return the values of the planner's status: the last decision, the risk books, the input.
+
+    Parameters
+    ----------
+    step : PlanStep or None
+        The last decision (None: none yet).
+    planner : RecedingHorizonPlanner or None
+        The planner (None while unconfigured).
+    rejected : dict
+        States rejected, by reason.
+    lifecycle : Lifecycle
+        The node's state.
+    ignored : int
+        States ignored while not active.
+
+    Returns
+    -------
+    dict
+        Key -> value (``status``, ``certified``, ``fallback``, ``cost``, ..., ``lifecycle``,
+        ``states_ignored``).
+
+    """
+    sol = None if step is None else step.solution
+    return {
+        'status': 'none' if sol is None else sol.status.value,
+        'certified': str(bool(step is not None and step.certified)).lower(),
+        'fallback': 'none' if step is None else step.fallback.value,
+        'cost': '' if sol is None or not sol.ok else f'{sol.cost:.6e}',
+        'iterations': '' if sol is None else str(sol.iterations),
+        'least_risk': '' if sol is None or not np.isfinite(sol.least_risk)
+        else f'{sol.least_risk:.6g}',
+        'certificate': '' if sol is None else sol.certificate_name or '',
+        'risk_bound': '' if sol is None or not sol.ok else f'{sol.risk_bound:.6g}',
+        **{key: '' if sol is None or key not in sol.extra else f'{sol.extra[key]:.10g}'
+           for key in ('confidence', 'samples', 'violations')},
+        'solve_time_ms': '' if step is None else f'{step.solve_time_s * 1e3:.3f}',
+        'risk_spent': '' if planner is None else f'{planner.risk_spent:.6g}',
+        'risk_remaining': '' if planner is None
+        else f'{planner.alpha - planner.risk_spent:.6g}',
+        'risk_planned': '' if step is None else f'{step.risk_planned:.6g}',
+        'step': '' if step is None else str(step.step),
+        'messages_rejected': str(sum(rejected.values())),
+        **{f'rejected_{k}': str(v) for k, v in sorted(rejected.items())},
+        'lifecycle': lifecycle.value,
+        'states_ignored': str(ignored),
+    }

@@ -70,10 +70,8 @@ def episode_record(episode: int, seed: int, result: EpisodeResult, commands_igno
 
     Parameters
     ----------
-    episode : int
-        Its index.
-    seed : int
-        The simulator's seed.
+    episode, seed : int
+        The episode's index and the simulator's seed.
     result : EpisodeResult
         ``Simulator.result()``.
     commands_ignored : int
@@ -152,10 +150,8 @@ class ResultFile:
 
         Parameters
         ----------
-        episode : int
-            Its index.
-        seed : int
-            The simulator's seed.
+        episode, seed : int
+            The episode's index and the simulator's seed.
         steps : int
             Steps flown so far (``Simulator.k``).
         done : bool

@@ -56,7 +56,9 @@ class ManagedNode(LifecycleNode):
     :meth:`_configured`, :meth:`_activated` and :meth:`_deactivated` (what activate and
     deactivate do besides switching the lifecycle publishers), :meth:`_report` (say a state or
     failure on ``/diagnostics``) and set :attr:`os_error_field`, the parameter an ``OSError``
-    of configure is blamed on. A subclass's constructor takes the keyword arguments of
+    of configure is blamed on. The ``on_<transition>`` callbacks take the state the transition
+    starts from (``LifecycleState``) and return a ``TransitionCallbackReturn``, as rclpy's do.
+    A subclass's constructor takes the keyword arguments of
     ``rclpy.lifecycle.LifecycleNode`` (``context``, ``parameter_overrides``, ...) and raises
     ``ConfigError`` when ``configure`` fails with ``autostart`` (e.g. no such scenario file).
 
@@ -136,17 +138,8 @@ class ManagedNode(LifecycleNode):
         """
         Make everything the configured node has (:meth:`_configure`).
 
-        Parameters
-        ----------
-        state : LifecycleState
-            The state the transition starts from.
-
-        Returns
-        -------
-        TransitionCallbackReturn
-            FAILURE (back to unconfigured, the reason in the log and diagnostics) for bad
-            input; ERROR for anything else (``on_error`` cleans up).
-
+        FAILURE (back to unconfigured, the reason in the log and diagnostics) for bad input;
+        ERROR for anything else (``on_error`` cleans up).
         """
         self._failure = None
         try:
@@ -169,38 +162,14 @@ class ManagedNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """
-        Recover from a transition that raised: undo everything, back to unconfigured.
-
-        Parameters
-        ----------
-        state : LifecycleState
-            The state the failed transition started from.
-
-        Returns
-        -------
-        TransitionCallbackReturn
-
-        """
+        """Recover from a transition that raised: undo everything, back to unconfigured."""
         self._recover()
         self.lifecycle = Lifecycle.UNCONFIGURED
         self._report('transition failed: unconfigured')
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """
-        Enable the lifecycle publishers and start working (:meth:`_activated`).
-
-        Parameters
-        ----------
-        state : LifecycleState
-            The state the transition starts from.
-
-        Returns
-        -------
-        TransitionCallbackReturn
-
-        """
+        """Enable the lifecycle publishers and start working (:meth:`_activated`)."""
         if not self._configured():
             return TransitionCallbackReturn.FAILURE      # not configured (rcl prevents it)
         result = super().on_activate(state)
@@ -211,19 +180,7 @@ class ManagedNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """
-        Disable the lifecycle publishers and stop working (:meth:`_deactivated`).
-
-        Parameters
-        ----------
-        state : LifecycleState
-            The state the transition starts from.
-
-        Returns
-        -------
-        TransitionCallbackReturn
-
-        """
+        """Disable the lifecycle publishers and stop working (:meth:`_deactivated`)."""
         result = super().on_deactivate(state)
         if result != TransitionCallbackReturn.SUCCESS:
             return result
@@ -232,35 +189,11 @@ class ManagedNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """
-        Wind up (:meth:`_recover`) and release what configure made: back to unconfigured.
-
-        Parameters
-        ----------
-        state : LifecycleState
-            The state the transition starts from.
-
-        Returns
-        -------
-        TransitionCallbackReturn
-
-        """
+        """Wind up (:meth:`_recover`) and release what configure made: back to unconfigured."""
         return self._wind_up(Lifecycle.UNCONFIGURED)
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """
-        Wind up and end the node (the process exits once the service answered).
-
-        Parameters
-        ----------
-        state : LifecycleState
-            The state the transition starts from.
-
-        Returns
-        -------
-        TransitionCallbackReturn
-
-        """
+        """Wind up and end the node (the process exits once the service answered)."""
         result = self._wind_up(Lifecycle.FINALIZED)
         self._mark_finalized()                     # the grace period starts once it is done
         return result

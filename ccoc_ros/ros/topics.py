@@ -33,7 +33,9 @@ The ``*_topic`` parameters of earlier versions are retired in favour of remappin
 :func:`retired_parameters`).
 
 The nodes' own services are records of :data:`SERVICES` (created by :func:`create_service`),
-so that their names are spelled here too. rclpy's built-in entities are not in the tables:
+so that their names are spelled here too. Each ``create_*`` function takes the node (whose
+remapping rules apply) and the table entry, and returns the rclpy entity, which tells the name
+it resolved to (``topic_name``, ``srv_name``). rclpy's built-in entities are not in the tables:
 ``/parameter_events``, the parameter services and, for the managed (lifecycle) nodes, the
 lifecycle services (``~/change_state``, ``~/get_state``, ...) and the ``~/transition_event``
 publisher.
@@ -219,21 +221,8 @@ def create_publisher(node: Node, topic: Topic, managed: bool = False) -> Any:
     """
     Create the publisher of a table topic on ``node``.
 
-    Parameters
-    ----------
-    node : Node
-        The node (its remapping rules apply).
-    topic : Topic
-        The table entry.
-    managed : bool
-        Create a lifecycle publisher (``node`` is an ``rclpy.lifecycle.LifecycleNode``): it
-        publishes only while the node is active.
-
-    Returns
-    -------
-    rclpy.publisher.Publisher
-        Its ``topic_name`` is the resolved (remapped) name.
-
+    ``managed`` makes it a lifecycle publisher (``node`` is an ``rclpy.lifecycle.LifecycleNode``),
+    which publishes only while the node is active.
     """
     if managed:
         if not isinstance(node, LifecycleNodeMixin):
@@ -243,46 +232,12 @@ def create_publisher(node: Node, topic: Topic, managed: bool = False) -> Any:
 
 
 def create_service(node: Node, service: Service, callback: Callable[[Any, Any], Any]) -> Any:
-    """
-    Create the server of a table service on ``node``.
-
-    Parameters
-    ----------
-    node : Node
-        The node (its remapping rules apply).
-    service : Service
-        The table entry.
-    callback : callable
-        ``callback(request, response)`` returns the response.
-
-    Returns
-    -------
-    rclpy.service.Service
-        Its ``srv_name`` is the resolved name.
-
-    """
+    """Create the server of a table service on ``node``: ``callback(request, response)``."""
     return node.create_service(service.srv_type, service.name, callback)
 
 
 def create_subscription(node: Node, topic: Topic, callback: Callable[[Any], None]) -> Any:
-    """
-    Create a subscription to a table topic on ``node``.
-
-    Parameters
-    ----------
-    node : Node
-        The node (its remapping rules apply).
-    topic : Topic
-        The table entry.
-    callback : callable
-        Called with each message.
-
-    Returns
-    -------
-    rclpy.subscription.Subscription
-        Its ``topic_name`` is the resolved (remapped) name.
-
-    """
+    """Create a subscription to a table topic on ``node``: ``callback(message)``."""
     return node.create_subscription(topic.msg_type, topic.name, callback, topic.profile)
 
 

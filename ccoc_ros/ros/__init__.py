@@ -16,8 +16,10 @@
 ROS 2 adapters: the topic table, node classes, markers and replay.
 
 Owns everything that talks to rclpy: the one table of topics (:mod:`.topics`: relative name,
-type, QoS, publisher), shared node helpers (:mod:`.common`), ``planner_node`` and ``sim_node``
-(thin adapters around :mod:`ccoc_ros.closed_loop`), RViz markers (:mod:`.markers`) and the log
-player (:mod:`.replay`). It may import every core subpackage and :mod:`ccoc_ros.logs`; nothing
+type, QoS, publisher), shared node helpers (:mod:`.common`), the managed-node base
+(:mod:`.managed`), ``planner_node`` and ``sim_node`` (thin adapters around
+:mod:`ccoc_ros.closed_loop`), their messages (:mod:`.messages`), what they say on
+``/diagnostics`` (:mod:`.status`), RViz markers (:mod:`.markers`) and the log player
+(:mod:`.replay`). It may import every core subpackage and :mod:`ccoc_ros.logs`; nothing
 below it may import it.
 """

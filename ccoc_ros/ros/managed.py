@@ -23,8 +23,10 @@ The managed-node base both nodes subclass: lifecycle plumbing written once.
 :func:`~ccoc_ros.ros.common.autostart` and said once; anything else is the ERROR transition,
 whose ``on_error`` releases everything), autostarts, keeps the node in the graph for a grace
 period after ``shutdown`` so that the ``change_state`` client gets its answer, and destroys the
-lifecycle state machine with the node (rclpy 7.1 leaves it alive). A subclass supplies what it
-makes and releases, and how it reports.
+lifecycle state machine with the node (rclpy 7.1 leaves it alive). The transitions are written
+here once too: ``activate`` and ``deactivate`` switch the lifecycle publishers, ``cleanup`` and
+``shutdown`` wind the node up. A subclass supplies what it makes and releases, what it does on
+activating and deactivating, and how it reports.
 """
 
 from __future__ import annotations
@@ -35,7 +37,11 @@ from typing import Any, ClassVar, Sequence
 from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.ros import topics
 from ccoc_ros.ros.common import autostart, declare, guard_change_state, Lifecycle, Param
-from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.lifecycle import (
+    LifecycleNode, LifecyclePublisher, LifecycleState, TransitionCallbackReturn)
+from rclpy.publisher import Publisher
+from rclpy.subscription import Subscription
+from rclpy.timer import Timer
 
 #: After shutdown, keep spinning this long (s) so that the change_state client gets its answer.
 FINALIZED_GRACE_S = 0.5
@@ -47,8 +53,14 @@ class ManagedNode(LifecycleNode):
 
     Subclasses implement :meth:`_configure` (make everything; raise ``CcocError`` or
     ``OSError`` for bad input), :meth:`_release` (undo it; safe to call twice),
-    :meth:`_report` (say a state or failure on ``/diagnostics``) and set
-    :attr:`os_error_field`, the parameter an ``OSError`` of configure is blamed on.
+    :meth:`_configured`, :meth:`_activated` and :meth:`_deactivated` (what activate and
+    deactivate do besides switching the lifecycle publishers), :meth:`_report` (say a state or
+    failure on ``/diagnostics``) and set :attr:`os_error_field`, the parameter an ``OSError``
+    of configure is blamed on. The ``on_<transition>`` callbacks take the state the transition
+    starts from (``LifecycleState``) and return a ``TransitionCallbackReturn``, as rclpy's do.
+    A subclass's constructor takes the keyword arguments of
+    ``rclpy.lifecycle.LifecycleNode`` (``context``, ``parameter_overrides``, ...) and raises
+    ``ConfigError`` when ``configure`` fails with ``autostart`` (e.g. no such scenario file).
 
     Parameters
     ----------
@@ -88,8 +100,18 @@ class ManagedNode(LifecycleNode):
         """Say the current state on ``/diagnostics``, or ``failure`` as an error."""
         raise NotImplementedError
 
+    def _configured(self) -> bool:
+        """Tell whether :meth:`_configure` made what ``activate`` needs."""
+        raise NotImplementedError
+
+    def _activated(self) -> None:
+        """Start working, now active (the lifecycle publishers are enabled); say so."""
+
+    def _deactivated(self) -> None:
+        """Stop working, now inactive (the lifecycle publishers are disabled); say so."""
+
     def _recover(self) -> None:
-        """Undo everything after a failed transition (default: :meth:`_release`)."""
+        """Undo everything after a failed transition or on cleanup (default: :meth:`_release`)."""
         self._release()
 
     def close(self) -> None:
@@ -116,17 +138,8 @@ class ManagedNode(LifecycleNode):
         """
         Make everything the configured node has (:meth:`_configure`).
 
-        Parameters
-        ----------
-        state : LifecycleState
-            The state the transition starts from.
-
-        Returns
-        -------
-        TransitionCallbackReturn
-            FAILURE (back to unconfigured, the reason in the log and diagnostics) for bad
-            input; ERROR for anything else (``on_error`` cleans up).
-
+        FAILURE (back to unconfigured, the reason in the log and diagnostics) for bad input;
+        ERROR for anything else (``on_error`` cleans up).
         """
         self._failure = None
         try:
@@ -149,23 +162,62 @@ class ManagedNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """
-        Recover from a transition that raised: undo everything, back to unconfigured.
-
-        Parameters
-        ----------
-        state : LifecycleState
-            The state the failed transition started from.
-
-        Returns
-        -------
-        TransitionCallbackReturn
-
-        """
+        """Recover from a transition that raised: undo everything, back to unconfigured."""
         self._recover()
         self.lifecycle = Lifecycle.UNCONFIGURED
         self._report('transition failed: unconfigured')
         return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Enable the lifecycle publishers and start working (:meth:`_activated`)."""
+        if not self._configured():
+            return TransitionCallbackReturn.FAILURE      # not configured (rcl prevents it)
+        result = super().on_activate(state)
+        if result != TransitionCallbackReturn.SUCCESS:
+            return result
+        self.lifecycle = Lifecycle.ACTIVE
+        self._activated()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Disable the lifecycle publishers and stop working (:meth:`_deactivated`)."""
+        result = super().on_deactivate(state)
+        if result != TransitionCallbackReturn.SUCCESS:
+            return result
+        self.lifecycle = Lifecycle.INACTIVE
+        self._deactivated()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Wind up (:meth:`_recover`) and release what configure made: back to unconfigured."""
+        return self._wind_up(Lifecycle.UNCONFIGURED)
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Wind up and end the node (the process exits once the service answered)."""
+        result = self._wind_up(Lifecycle.FINALIZED)
+        self._mark_finalized()                     # the grace period starts once it is done
+        return result
+
+    def _wind_up(self, lifecycle: Lifecycle) -> TransitionCallbackReturn:
+        """Undo what configure made (:meth:`_recover`), enter ``lifecycle`` and report it."""
+        self._recover()
+        self.lifecycle = lifecycle
+        self._report()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _destroy(self, *entities: Any) -> None:
+        """Destroy publishers (lifecycle ones too), subscriptions and timers; skip None."""
+        for entity in entities:
+            if isinstance(entity, LifecyclePublisher):
+                self.destroy_lifecycle_publisher(entity)
+            elif isinstance(entity, Publisher):
+                self.destroy_publisher(entity)
+            elif isinstance(entity, Subscription):
+                self.destroy_subscription(entity)
+            elif isinstance(entity, Timer):
+                self.destroy_timer(entity)
+            elif entity is not None:
+                raise TypeError(f'cannot destroy {entity!r}')
 
     def _mark_finalized(self) -> None:
         """Start the grace period after shutdown (call when the shutdown is done)."""

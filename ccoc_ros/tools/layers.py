@@ -34,6 +34,10 @@ from pathlib import Path
 import sys
 from typing import NamedTuple, Sequence
 
+import numpy as np
+from scipy.sparse import csr_array
+from scipy.sparse.csgraph import breadth_first_order, connected_components
+
 PACKAGE = 'ccoc_ros'
 
 # The foundation: top-level modules every layer may import.
@@ -431,67 +435,28 @@ def circles(imports: Sequence[Import]) -> list[Violation]:
         if (imp.internal and imp.target != imp.module
                 and unit_of(imp.module) == unit_of(imp.target) is not None):
             edges.setdefault(imp.module, {}).setdefault(imp.target, imp)
+    names = sorted(set(edges).union(*edges.values()))
+    at = {name: i for i, name in enumerate(names)}
+    pairs = [(at[m], at[t]) for m, targets in edges.items() for t in targets]
+    matrix = csr_array((np.ones(len(pairs)), ([i for i, _ in pairs], [j for _, j in pairs])),
+                       shape=(len(names), len(names)))
+    _, labels = connected_components(matrix, directed=True, connection='strong')
+    groups = sorted((g for g in (np.flatnonzero(labels == label) for label in set(labels))
+                     if len(g) > 1), key=lambda g: g[0])
     out = []
-    for group in _strongly_connected(edges):
-        first = min(group)
-        imp = edges[first][min(t for t in edges[first] if t in group)]
-        path = _path(edges, imp.target, first, group)
-        out.append(Violation(imp, 'circle', f'{" -> ".join([first, *path])}: modules of '
+    for group in groups:                            # first of each: its least module name
+        first = names[group[0]]
+        imp = edges[first][min(t for t in edges[first] if at[t] in group)]
+        # a shortest chain back to ``first``: breadth first (it stays inside the set)
+        _, came = breadth_first_order(matrix, at[imp.target], return_predecessors=True)
+        path, step = [], at[first]
+        while step >= 0:
+            path.append(names[step])
+            step = came[step]
+        out.append(Violation(imp, 'circle', f'{" -> ".join([first, *path[::-1]])}: modules of '
                              f'{unit_of(first)} import each other (deferred imports count); '
                              'let the dependency go one way'))
     return out
-
-
-def _strongly_connected(edges: dict[str, dict[str, Import]]) -> list[set[str]]:
-    """Tarjan's strongly connected sets of more than one module, in a fixed order."""
-    index: dict[str, int] = {}
-    low: dict[str, int] = {}
-    stack: list[str] = []
-    found: list[set[str]] = []
-
-    def visit(node: str) -> None:
-        index[node] = low[node] = len(index)
-        stack.append(node)
-        for nxt in sorted(edges.get(node, {})):
-            if nxt not in index:
-                visit(nxt)
-                low[node] = min(low[node], low[nxt])
-            elif nxt in stack:
-                low[node] = min(low[node], index[nxt])
-        if low[node] == index[node]:
-            group = set()
-            while True:
-                top = stack.pop()
-                group.add(top)
-                if top == node:
-                    break
-            if len(group) > 1:
-                found.append(group)
-
-    for node in sorted(edges):
-        if node not in index:
-            visit(node)
-    return sorted(found, key=min)
-
-
-def _path(edges: dict[str, dict[str, Import]], start: str, goal: str,
-          group: set[str]) -> list[str]:
-    """Shortest chain of imports ``start -> ... -> goal`` inside ``group`` (breadth first)."""
-    came: dict[str, str | None] = {start: None}
-    queue = [start]
-    for node in queue:
-        if node == goal:
-            break
-        for nxt in sorted(edges.get(node, {})):
-            if nxt in group and nxt not in came:
-                came[nxt] = node
-                queue.append(nxt)
-    path: list[str] = []
-    step: str | None = goal
-    while step is not None:
-        path.append(step)
-        step = came[step]
-    return path[::-1]
 
 
 def graph(imports: Sequence[Import]) -> dict[tuple[str, str], list[Import]]:

@@ -19,7 +19,10 @@ Owns the two loop roles the ROS nodes wrap:
 :class:`~ccoc_ros.closed_loop.planner.RecedingHorizonPlanner`
 (re-solves over the remaining horizon, carries the risk books, falls back safely) and
 :class:`~ccoc_ros.closed_loop.simulator.Simulator` (propagates the dynamics with ``B(k)`` sampled
-every step), and the in-process closed-loop Monte Carlo. It may import :mod:`ccoc_ros.model`,
+every step), the in-process closed-loop Monte Carlo (:mod:`.episode`), the simulator's lockstep
+pacing (:class:`~ccoc_ros.closed_loop.lockstep.Pacer`), its result file
+(:class:`~ccoc_ros.closed_loop.result_file.ResultFile`) and the planner settings table
+(:mod:`.settings`). It may import :mod:`ccoc_ros.model`,
 :mod:`ccoc_ros.solvers`, :mod:`ccoc_ros.analysis`, :mod:`ccoc_ros.bounds` and the foundation
 modules; never ROS, mcap or matplotlib.
 """

@@ -16,7 +16,9 @@
 Run logs in rosbag2's MCAP format: writer, reader, schemas, QoS.
 
 Owns the files the simulator records and every tool reads: :mod:`.writer` (``BagWriter``),
-:mod:`.recover` (``recover``: a finalised copy of a cut-off log),
+:mod:`.failsoft` (``FailSoftLog``: a log that stops, keeping what it wrote, when the disk fails),
+:mod:`.recover` (``recover``: a finalised copy of a cut-off log), :mod:`.multipliers`
+(``load_multipliers``: recorded ``B(k)`` draws for the sampled method),
 :mod:`.reader` (``Reader`` and ``read_messages`` / ``read_metadata`` / ``decode``) over a
 :mod:`.storage` protocol whose one implementation is :mod:`.storage_mcap`, :mod:`.schemas`
 (``ros2msg`` text, type hashes) and :mod:`.qos` (QoS profiles to and from rosbag2's YAML); its

@@ -167,24 +167,43 @@ def test_the_command_prints_the_graph_and_fails_on_a_violation():
 
 # --- runtime: import in a fresh interpreter, look at sys.modules -----------------------------
 
-_PROBE = ('import importlib, json, sys; importlib.import_module(sys.argv[1]); '
+_PROBE = ('import importlib, json, sys; [importlib.import_module(m) for m in sys.argv[1:]]; '
           'print(json.dumps(sorted(sys.modules)))')
 
 
-def _loaded(module):
+def _loaded(*modules):
+    """Top-level names in ``sys.modules`` after importing ``modules`` in a fresh interpreter."""
     env = dict(os.environ)
     env['PYTHONPATH'] = os.pathsep.join([str(ROOT), env.get('PYTHONPATH', '')]).rstrip(os.pathsep)
-    res = subprocess.run([sys.executable, '-c', _PROBE, module], capture_output=True, text=True,
-                         timeout=120, cwd=ROOT, env=env)
+    res = subprocess.run([sys.executable, '-c', _PROBE, *modules], capture_output=True,
+                         text=True, timeout=120, cwd=ROOT, env=env)
     assert res.returncode == 0, res.stderr
     return {m.split('.')[0] for m in json.loads(res.stdout.splitlines()[-1])}
 
 
+def _probe_group(modules):
+    """Import a group that shares one forbidden set together; alone only if the group fails.
+
+    What one module loads is a subset of what the group loads, so a group that loads nothing
+    forbidden clears every member; a group that does is probed module by module, to name it.
+    """
+    together = _loaded(*modules)
+    if not set(_absent(modules[0])) & together:
+        return {m: together for m in modules}
+    return {m: _loaded(m) for m in modules}
+
+
 @pytest.fixture(scope='module')
 def loaded():
-    """Top-level names in ``sys.modules`` after importing each module alone (two at a time)."""
+    """Top-level names in ``sys.modules`` after importing each module's forbidden-set group."""
+    groups: dict[tuple[str, ...], list[str]] = {}
+    for module in RUNTIME:
+        groups.setdefault(tuple(_absent(module)), []).append(module)
+    result = {}
     with ThreadPoolExecutor(max_workers=2) as pool:
-        return dict(zip(RUNTIME, pool.map(_loaded, RUNTIME)))
+        for found in pool.map(_probe_group, groups.values()):
+            result.update(found)
+    return result
 
 
 @pytest.mark.parametrize('module', _cases(RUNTIME, XFAIL_RUNTIME))
@@ -192,5 +211,7 @@ def test_importing_a_module_loads_nothing_its_layer_forbids(module, loaded):
     assert sorted(set(_absent(module)) & loaded[module]) == []
 
 
-def test_the_probe_sees_what_an_import_loads():
-    assert {'ccoc_ros', 'numpy', 'scipy', 'cvxpy'} <= _loaded('ccoc_ros.solvers.ustep')
+def test_the_probe_sees_what_an_import_loads_and_names_the_module_of_a_failing_group():
+    found = _probe_group(['ccoc_ros.errors', 'ccoc_ros.solvers.ustep'])
+    assert {'ccoc_ros', 'numpy', 'scipy', 'cvxpy'} <= found['ccoc_ros.solvers.ustep']
+    assert 'cvxpy' not in found['ccoc_ros.errors']

@@ -29,11 +29,14 @@ $(STAMP): requirements.txt setup.py
 venv: $(STAMP)
 
 # Tests get a ROS domain of their own and, where permitted, a network namespace with only
-# loopback, so DDS cannot reach any other host.
+# loopback, so DDS cannot reach any other host. Two pytest-xdist workers share the tests file by
+# file (a module's fixtures are built once); each worker takes a domain of its own
+# (test/conftest.py). XDIST= runs the suite in one process.
+XDIST ?= -n 2 --dist loadfile
 test: $(STAMP)
 	@domain=$${ROS_DOMAIN_ID:-$$($(PY) -c 'import random; print(random.SystemRandom().randrange(1, 100))')}; \
 	echo "ROS_DOMAIN_ID=$$domain ROS_AUTOMATIC_DISCOVERY_RANGE=$$ROS_AUTOMATIC_DISCOVERY_RANGE"; \
-	cmd="ROS_DOMAIN_ID=$$domain $(PY) -m pytest $(PYTEST_ARGS)"; \
+	cmd="ROS_DOMAIN_ID=$$domain $(PY) -m pytest $(XDIST) $(PYTEST_ARGS)"; \
 	if [ "$$(id -u)" = 0 ] && command -v unshare >/dev/null && command -v ip >/dev/null \
 	   && unshare -n -- true 2>/dev/null; then \
 	  echo "running the suite in a fresh network namespace (loopback only)"; \

@@ -21,11 +21,26 @@ from ccoc_ros import load_scenario
 import pytest
 
 # DDS stays on this machine, on a domain of its own (make test sets one; pytest run directly
-# gets a random one).
+# gets a random one). Under pytest-xdist (make test runs two workers) each worker takes the
+# next domain after the run's, so the nodes of one worker never discover the other's.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_STATIC_PEERS', None)
 os.environ.pop('ROS_LOCALHOST_ONLY', None)
 os.environ.setdefault('ROS_DOMAIN_ID', str(random.SystemRandom().randrange(1, 100)))
+
+
+def worker_domain(run_domain: int, worker: str | None) -> int:
+    """ROS domain of an xdist worker (``gw0``, ``gw1``, ...): the run's, offset by its index.
+
+    Domains stay in 1..100, the range whose DDS ports need no configuration.
+    """
+    if not worker or not worker.startswith('gw'):
+        return run_domain
+    return (run_domain - 1 + int(worker[2:])) % 100 + 1
+
+
+os.environ['ROS_DOMAIN_ID'] = str(worker_domain(int(os.environ['ROS_DOMAIN_ID']),
+                                                os.environ.get('PYTEST_XDIST_WORKER')))
 
 
 @pytest.fixture(scope='session')

@@ -18,7 +18,6 @@ import os
 from pathlib import Path
 import subprocess
 import sys
-import time
 
 from ccoc_ros.logs.reader import read_messages
 from ccoc_ros.logs.writer import BagWriter
@@ -56,9 +55,11 @@ def timed_log(tmp_path_factory):
 
 
 def listen(ctx, topic, msg_type, proc, expected, timeout=60):
+    """Collect (send time, message) pairs; the send time is the publisher's own stamp (s)."""
     node = rclpy.create_node('listener', context=ctx)
     got = []
-    node.create_subscription(msg_type, topic, lambda m: got.append((time.monotonic(), m)),
+    node.create_subscription(msg_type, topic,
+                             lambda m, info: got.append((info['source_timestamp'] / 1e9, m)),
                              RELIABLE)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
@@ -77,9 +78,11 @@ def test_every_message_in_order_with_relative_timing(ros_context, timed_log, rat
     assert proc.returncode == 0, out
     assert [m.data for _, m in got] == [f'msg {i}' for i in range(50)]
     recorded = [m.log_time for m in read_messages(timed_log)]
-    # Lateness of each arrival against its recorded offset / rate, counted from the least late
-    # one: a loaded machine may deliver a few messages late (0.33 s was seen once), so the
-    # pacing is judged on the median; the arrivals must also span the recorded time / rate.
+    # The pacing is judged where it is made: on the replayer's send times (the DDS source
+    # timestamps), not on arrivals, which a loaded machine delays (0.33 s was seen once). The
+    # lateness of each send against its recorded offset / rate, counted from the least late one,
+    # has a median within the tolerance (a descheduled replayer may send a few late), and the
+    # sends span the recorded time / rate.
     late = np.array([t - (log_time - recorded[0]) / 1e9 / rate
                      for (t, _), log_time in zip(got, recorded)])
     late -= late.min()

@@ -13,16 +13,23 @@
 # limitations under the License.
 
 from pathlib import Path
+import subprocess
+import sys
 
 import pytest
 
-ament_flake8 = pytest.importorskip('ament_flake8.main', reason='ament_flake8 is not installed')
+pytest.importorskip('ament_flake8.main', reason='ament_flake8 is not installed')
 ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.flake8
 @pytest.mark.linter
 def test_flake8():
-    rc, errors = ament_flake8.main_with_errors(
-        argv=[str(ROOT / 'ccoc_ros'), str(ROOT / 'test'), str(ROOT / 'setup.py')])
-    assert rc == 0, f'Found {len(errors)} code style errors / warnings:\n' + '\n'.join(errors)
+    # In a fresh interpreter: flake8 forks a process pool, and forking a test process that
+    # other tests left with threads (DDS, dask) can crash the children.
+    code = 'import sys; from ament_flake8.main import main; sys.exit(main(sys.argv[1:]))'
+    run = subprocess.run(
+        [sys.executable, '-c', code, str(ROOT / 'ccoc_ros'), str(ROOT / 'test'),
+         str(ROOT / 'setup.py')],
+        capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert run.returncode == 0, f'code style errors / warnings:\n{run.stdout}{run.stderr}'

@@ -30,7 +30,8 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(random.SystemRandom().randrange(1, 10
 
 
 def worker_domain(run_domain: int, worker: str | None) -> int:
-    """ROS domain of an xdist worker (``gw0``, ``gw1``, ...): the run's, offset by its index.
+    """
+    Give the ROS domain of an xdist worker (``gw0``, ``gw1``, ...): the run's, offset by its index.
 
     Domains stay in 1..100, the range whose DDS ports need no configuration.
     """

@@ -182,7 +182,8 @@ def _loaded(*modules):
 
 
 def _probe_group(modules):
-    """Import a group that shares one forbidden set together; alone only if the group fails.
+    """
+    Import a group that shares one forbidden set together; alone only if the group fails.
 
     What one module loads is a subset of what the group loads, so a group that loads nothing
     forbidden clears every member; a group that does is probed module by module, to name it.

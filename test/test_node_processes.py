@@ -124,7 +124,9 @@ def test_bad_parameter_exits_with_a_one_line_error():
 
 def test_planner_restarted_mid_episode_picks_up(tmp_path):
     result = tmp_path / 'episode.json'
-    sim = start('sim_node', 'mode:=realtime', 'real_time_factor:=30.0',
+    # 4 s a step: the second planner (a new interpreter, a compile, DDS discovery) has the
+    # three steps left to come up even on a loaded machine (at 2 s a step it once missed them).
+    sim = start('sim_node', 'mode:=realtime', 'real_time_factor:=15.0',
                 f'result_file:={result}', f'log_file:={tmp_path / "log.mcap"}')
     first = start('planner_node', 'use_sim_time:=true', f'report_file:={tmp_path / "a.jsonl"}')
     second = None

@@ -16,12 +16,13 @@
 Input files: the safe YAML reader, YAML's own types, ranges and budgets (issue 10, items 3, 7).
 
 Every malformed class goes through ``ccoc solve`` as a subprocess and must exit 2 with one line
-on stderr, no traceback, in under 2 s; both nodes get the same through their ``scenario``
+on stderr, no traceback, in under 2 s of CPU; both nodes get the same through their ``scenario``
 parameter.
 """
 
 import os
 from pathlib import Path
+import resource
 import subprocess
 import sys
 import time
@@ -95,16 +96,23 @@ CASES = {
 
 
 def ccoc(*args, timeout=60):
+    """
+    Run ``ccoc``; return the run and its CPU time (user + system, s).
+
+    CPU time, not wall time: a loaded machine stretches the wall time of a refusal, not the
+    work it does (the timeout still bounds the wall time).
+    """
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    start = time.perf_counter()
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     run = subprocess.run([sys.executable, '-m', 'ccoc_ros.tools.cli', *args],
                          capture_output=True, text=True, timeout=timeout, env=env, cwd=ROOT)
-    return run, time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return run, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 @pytest.fixture(scope='module')
 def startup():
-    """Wall time of a ``ccoc solve`` that fails at once (interpreter and import cost, s)."""
+    """CPU time of a ``ccoc solve`` that fails at once (interpreter and import cost, s)."""
     return min(ccoc('solve', 'no_such_file.yaml')[1] for _ in range(2))
 
 
@@ -113,14 +121,13 @@ def test_ccoc_solve_refuses_in_one_line_under_two_seconds(tmp_path, case, startu
     content, extra, match = CASES[case]
     path = tmp_path / 'bad.yaml'
     path.write_bytes(content if isinstance(content, bytes) else content.encode())
-    run, wall = ccoc('solve', str(path), *extra)
+    run, cpu = ccoc('solve', str(path), *extra)
     lines = run.stderr.splitlines()
     assert run.returncode == 2, run.stderr[-2000:]
     assert len(lines) == 1 and 'Traceback' not in run.stderr and run.stdout == ''
     assert match in lines[0] and lines[0].startswith('ccoc: error: ')
-    # Under 2 s beyond what starting the interpreter takes (which a loaded 2-core machine
-    # stretches by itself).
-    assert wall - startup < 2.0, (wall, startup)
+    # Under 2 s of CPU beyond what starting the interpreter takes.
+    assert cpu - startup < 2.0, (cpu, startup)
 
 
 @pytest.mark.parametrize('node', ['planner_node', 'sim_node'])

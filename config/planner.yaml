@@ -10,7 +10,8 @@ planner:
     alpha: 0.0                   # 0: the scenario's (0.15)
     risk_mode: carry             # carry: subtract risk spent on flown steps | fresh: full alpha
     max_iterations: 0            # 0: the scenario's
-    solve_time_limit: 0.0        # s per solve; 0: none
+    solve_time_limit: 0.0        # s per solve; 0: none (the solver stops there)
+    solve_deadline: 0.0          # s per re-plan; 0: none (a longer one is a miss: counted, plan used)
     confidence: 0.999999         # sampled: confidence 1 - beta of each plan's certificate
     samples: 20000               # sampled: fresh draws of B(k) that check each plan
     max_state_age: 90.0          # s of the node clock; 0: accept any age

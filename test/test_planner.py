@@ -87,7 +87,8 @@ def test_joining_mid_episode_marks_the_history_lost(gamma):
 @pytest.mark.parametrize('kwargs,match', [
     ({'method': 'scenario'}, 'not accepted here'), ({'allocation': 'x'}, 'allocation'),
     ({'risk_mode': 'maybe'}, 'risk mode'), ({'max_iterations': 0}, 'max_iterations'),
-    ({'time_limit': -1.0}, 'time_limit')])
+    ({'time_limit': -1.0}, 'time_limit'), ({'solve_deadline': -1.0}, 'solve_deadline'),
+    ({'solve_deadline': 0.0}, 'solve_deadline'), ({'solve_deadline': 'soon'}, 'solve_deadline')])
 def test_bad_config(kwargs, match):
     with pytest.raises(ConfigError, match=match):
         PlannerConfig(**kwargs)
@@ -114,6 +115,57 @@ def test_time_limit():
                                precompile=False)
     assert p.make_step(0, sc.x0).certified
     assert RiskMode('carry') is RiskMode.CARRY
+
+
+def _fly(planner, scenario, seed=3):
+    """Fly one episode; return each re-plan's wall time, s."""
+    sim = Simulator(scenario, seed=seed)
+    x, times = sim.reset(), []
+    for k in range(scenario.horizon):
+        step = planner.make_step(k, x)
+        times.append(step.solve_time_s)
+        x = sim.make_step(step.command).next_state
+    return times
+
+
+def test_a_tiny_deadline_is_missed_by_every_plan_and_a_huge_one_by_none(gamma):
+    tiny = RecedingHorizonPlanner(gamma, PlannerConfig(solve_deadline=1e-6), precompile=False)
+    times = _fly(tiny, gamma)
+    book = tiny.deadline
+    assert (book.solves, book.misses) == (gamma.horizon, gamma.horizon)
+    assert book.last_overrun == pytest.approx(times[-1] - 1e-6)
+    assert book.worst_overrun == pytest.approx(max(times) - 1e-6)
+    # A miss changes nothing: the plans were used, certified, as without a deadline.
+    assert not tiny.history_lost
+    tiny.reset()                                 # a new episode: the counts are kept
+    assert tiny.deadline.misses == gamma.horizon
+    huge = RecedingHorizonPlanner(gamma, PlannerConfig(solve_deadline=3600.0),
+                                  precompile=False)
+    _fly(huge, gamma)
+    assert (huge.deadline.solves, huge.deadline.misses) == (gamma.horizon, 0)
+    assert huge.deadline.last_overrun is None and huge.deadline.worst_overrun is None
+    # No deadline (the default): nothing is a miss.
+    none = RecedingHorizonPlanner(gamma, precompile=False)
+    _fly(none, gamma)
+    assert none.deadline.deadline is None and none.deadline.misses == 0
+
+
+def test_a_deadline_miss_leaves_the_plans_as_they_were(gamma):
+    tiny = RecedingHorizonPlanner(gamma, PlannerConfig(solve_deadline=1e-6), precompile=False)
+    free = RecedingHorizonPlanner(gamma, precompile=False)
+    for planner in (tiny, free):
+        planner.reset()
+    a, b = tiny.make_step(0, gamma.x0), free.make_step(0, gamma.x0)
+    assert a.certified and b.certified and tiny.deadline.misses == 1
+    np.testing.assert_array_equal(a.command, b.command)
+
+
+def test_a_new_deadline_applies_to_the_next_plans_and_keeps_the_counts(gamma):
+    p = RecedingHorizonPlanner(gamma, PlannerConfig(solve_deadline=1e-6), precompile=False)
+    first = p.make_step(0, gamma.x0)
+    p.reconfigure(PlannerConfig(solve_deadline=3600.0))
+    p.make_step(1, gamma.mean_trajectory(first.plan)[1])
+    assert (p.deadline.deadline, p.deadline.solves, p.deadline.misses) == (3600.0, 2, 1)
 
 
 def test_a_skipped_step_marks_the_history_lost(gamma):

@@ -40,6 +40,7 @@ import time
 from typing import Any
 
 from ccoc_ros.bounds import parse_bound
+from ccoc_ros.closed_loop.deadline import DeadlineBook
 from ccoc_ros.closed_loop.settings import PlannerConfig, RiskMode
 from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.model.problem import InputSetKind, Scenario
@@ -295,6 +296,8 @@ class RecedingHorizonPlanner:
         self._tails = [scenario.tail(k) for k in range(scenario.horizon)]
         self._problems: list[CompiledProblem | None] = [None] * scenario.horizon
         self._state = _State()
+        #: Deadline misses of the re-plans since the planner was made (:mod:`.deadline`).
+        self.deadline = DeadlineBook(self.config.solve_deadline)
         if precompile:
             self.warm_up()
 
@@ -316,6 +319,7 @@ class RecedingHorizonPlanner:
         alpha = self.scenario.alpha if config.alpha is None else float(config.alpha)
         self._check(config, alpha)
         self.config, self.alpha = config, alpha
+        self.deadline.deadline = config.solve_deadline   # the counts so far are kept
 
     def _check(self, config: PlannerConfig, alpha: float) -> None:
         check_config(self.scenario, config, alpha)
@@ -370,7 +374,7 @@ class RecedingHorizonPlanner:
         return self._state.history_lost
 
     def reset(self) -> None:
-        """Forget the episode (risk spent, last certified plan)."""
+        """Forget the episode (risk spent, last certified plan); the deadline counts stay."""
         self._state = _State()
 
     def _account(self, k: int) -> None:
@@ -441,6 +445,7 @@ class RecedingHorizonPlanner:
         except CcocError as exc:   # e.g. a budget the bound cannot certify
             reason = str(exc)
         elapsed = time.perf_counter() - start
+        self.deadline.record(elapsed)
         if sol is not None and sol.ok and sol.inputs is not None:
             plan = sol.inputs
             risk_by_step = np.bincount(self._problem(k).moments.step - 1, weights=sol.risk,

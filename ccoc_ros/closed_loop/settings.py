@@ -280,7 +280,12 @@ class PlannerConfig:
     max_iterations : int, optional
         ACS iteration limit (default: the scenario's).
     time_limit : float, optional
-        ACS wall-time budget per solve, s (default: none).
+        ACS wall-time budget per solve, s (default: none): the solver stops there.
+    solve_deadline : float, optional
+        Wall time a re-plan should take, s (default: none, no deadline). A re-plan that takes
+        longer is a deadline miss: counted (:mod:`.deadline`), its plan still used. It only
+        measures; ``time_limit`` is what cuts a solve short (checked between iterations, so
+        a deadline a little above the limit is missed only by the last iteration's overrun).
     confidence : float
         Confidence ``1 - beta`` of a sampled certificate (per plan).
     samples : int
@@ -302,6 +307,10 @@ class PlannerConfig:
         None, 'ACS wall-time budget per solve', float, unit='s', low=0.0, high=60.0,
         strict_low=True, optional=True, campaign=False, param='solve_time_limit',
         unset='none')
+    solve_deadline: float | None = setting(
+        None, 'Wall time a re-plan should take; a longer one is a deadline miss, counted (the '
+        'plan is still used)', float, unit='s', low=0.0, high=3600.0, strict_low=True,
+        optional=True, unset='none')
     confidence: float = setting(
         1.0 - 1e-6, 'Confidence 1 - beta of a sampled certificate, per plan', float, low=0.5,
         high=1.0, strict_high=True)

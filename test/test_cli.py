@@ -72,6 +72,10 @@ def test_solve_other_methods(method, allocation):
      'dispersion.width: expected 6 values'),
     (['closed-loop', 'paper_gamma', '--dispersion', 'normal', '--spread', '1', '2', '3', '4',
       '5', '-6'], 'dispersion.width[5]: expected a number >= 0'),
+    (['closed-loop', 'paper_gamma', '--solve-deadline', '-1'],
+     'argument --solve-deadline: expected a number in (0, 3600], got -1'),
+    (['closed-loop', 'paper_gamma', '--solve-deadline', 'soon'],
+     "argument --solve-deadline: expected a number in (0, 3600], got 'soon'"),
     ([], 'required'),
 ])
 def test_bad_input_is_one_line_without_traceback(args, match):

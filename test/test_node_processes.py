@@ -122,6 +122,15 @@ def test_bad_parameter_exits_with_a_one_line_error():
     assert 'no scenario file' in out and 'Traceback' not in out
 
 
+@pytest.mark.parametrize('value', ['-1.0', 'soon'])
+def test_a_bad_solve_deadline_exits_with_a_one_line_error(value):
+    proc = start('planner_node', f'solve_deadline:={value}', 'autostart:=false')
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 2 and 'Traceback' not in out
+    lines = [line for line in out.splitlines() if 'solve_deadline' in line]
+    assert len(lines) == 1 and not lines[0].startswith('['), out   # not a log line
+
+
 def test_planner_restarted_mid_episode_picks_up(tmp_path):
     result = tmp_path / 'episode.json'
     # 4 s a step: the second planner (a new interpreter, a compile, DDS discovery) has the

@@ -141,6 +141,54 @@ def test_command_path_markers_and_diagnostics(setup, gamma):
     assert values['certificate'] == 'vp' and values['samples'] == ''
 
 
+def test_deadline_misses_are_in_the_diagnostics(setup, gamma):
+    planner, probe, ex = setup
+
+    def decide(k):
+        """Send the state of step ``k`` the last plan predicts; return the diagnostic."""
+        seen = len(probe.diagnostics)
+        probe.send(k * gamma.period, gamma.x0 if k == 0 else planner.last.predicted[1])
+        assert spin_until(ex, lambda: len(probe.commands) == k + 1
+                          and len(probe.diagnostics) > seen)
+        return probe.last_diagnostic()
+
+    assert planner.planner.deadline.deadline is None            # no deadline by default
+    # An absurdly large deadline: no re-plan misses it.
+    assert planner.set_parameters([Parameter('solve_deadline', value=3600.0)])[0].successful
+    values = decide(0)
+    assert (values['deadline'], values['deadline_misses'], values['last_overrun'],
+            values['worst_overrun']) == ('3600', '0', '', '')
+    # An absurdly small one: every re-plan from now on misses it, the plans are still flown.
+    assert planner.set_parameters([Parameter('solve_deadline', value=1e-6)])[0].successful
+    decide(1)
+    values = decide(2)
+    assert values['deadline'] == '1e-06' and values['deadline_misses'] == '2'
+    assert values['certified'] == 'true'
+    overrun = float(values['last_overrun'])
+    assert overrun == pytest.approx(float(values['solve_time_ms']) * 1e-3 - 1e-6, abs=1e-6)
+    assert 0 < overrun <= float(values['worst_overrun'])
+    # 0 as a parameter: no deadline (the misses so far, since configure, are kept).
+    assert planner.set_parameters([Parameter('solve_deadline', value=0.0)])[0].successful
+    values = decide(3)
+    assert (values['deadline'], values['deadline_misses']) == ('', '2')
+    assert float(values['last_overrun']) == pytest.approx(overrun)
+
+
+@pytest.mark.parametrize('value', [-1.0, 3601.0, 'soon'])
+def test_a_bad_solve_deadline_parameter_is_refused(ros_context, value):
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+    with pytest.raises((InvalidParameterTypeException, InvalidParameterValueException)) as err:
+        PlannerNode(context=ros_context, parameter_overrides=[
+            Parameter('solve_deadline', value=value), Parameter('autostart', value=False)])
+    assert 'solve_deadline' in str(err.value) and '\n' not in str(err.value)
+    node = PlannerNode(context=ros_context, parameter_overrides=[
+        Parameter('autostart', value=False)])
+    result = node.set_parameters([Parameter('solve_deadline', value=value)])[0]
+    assert not result.successful and result.reason
+    assert node.values['solve_deadline'] == 0.0
+    node.destroy_node()
+
+
 def test_a_sampled_plan_says_what_certifies_it(setup, gamma):
     planner, probe, ex = setup
     ok = planner.set_parameters([Parameter('method', value='sampled')])[0]

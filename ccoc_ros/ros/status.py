@@ -125,11 +125,13 @@ def planner_values(step: PlanStep | None, planner: RecedingHorizonPlanner | None
     Returns
     -------
     dict
-        Key -> value (``status``, ``certified``, ``fallback``, ``cost``, ..., ``lifecycle``,
+        Key -> value (``status``, ``certified``, ``fallback``, ``cost``, ..., ``deadline``,
+        ``deadline_misses``, ``last_overrun``, ``worst_overrun``, ..., ``lifecycle``,
         ``states_ignored``).
 
     """
     sol = None if step is None else step.solution
+    book = None if planner is None else planner.deadline
     return {
         'status': 'none' if sol is None else sol.status.value,
         'certified': str(bool(step is not None and step.certified)).lower(),
@@ -143,6 +145,13 @@ def planner_values(step: PlanStep | None, planner: RecedingHorizonPlanner | None
         **{key: '' if sol is None or key not in sol.extra else f'{sol.extra[key]:.10g}'
            for key in ('confidence', 'samples', 'violations')},
         'solve_time_ms': '' if step is None else f'{step.solve_time_s * 1e3:.3f}',
+        # Deadline misses since configure, s ('' without a deadline or before the first miss).
+        'deadline': '' if book is None or book.deadline is None else f'{book.deadline:.6g}',
+        'deadline_misses': '' if book is None else str(book.misses),
+        'last_overrun': '' if book is None or book.last_overrun is None
+        else f'{book.last_overrun:.6g}',
+        'worst_overrun': '' if book is None or book.worst_overrun is None
+        else f'{book.worst_overrun:.6g}',
         'risk_spent': '' if planner is None else f'{planner.risk_spent:.6g}',
         'risk_remaining': '' if planner is None
         else f'{planner.alpha - planner.risk_spent:.6g}',

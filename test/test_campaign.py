@@ -27,9 +27,11 @@ import json
 import subprocess
 import time
 
+from ccoc_ros.campaign.chunks import context_of, plan_chunks, run_chunk
 from ccoc_ros.campaign.config import load_campaign
 from ccoc_ros.campaign.runner import check_address, run_campaign
 from ccoc_ros.campaign.store import read_episodes, read_timings
+from ccoc_ros.campaign.summary import summarize
 from ccoc_ros.closed_loop.dispersion import Dispersion
 from ccoc_ros.closed_loop.episode import closed_loop
 from ccoc_ros.errors import ConfigError
@@ -108,12 +110,70 @@ def test_parquet_opens_with_pyarrow_and_duckdb_and_matches_the_summary(flown):
     assert all(len(t) == 5 for t in timings['solve_times_ms'].to_pylist())
 
 
+def _check_solve_time_columns(timings):
+    """Check the per-episode solve-time columns against the recorded per-plan times."""
+    for row in timings.to_pylist():
+        times = np.asarray(row['solve_times_ms'])
+        assert row['solve_time_median_ms'] == pytest.approx(np.median(times))
+        assert row['solve_time_p90_ms'] == pytest.approx(np.percentile(times, 90))
+        assert row['solve_time_max_ms'] == pytest.approx(times.max())
+        deadline = row['solve_deadline_ms']
+        expected = 0 if deadline is None else int(np.sum(times > deadline))
+        assert row['deadline_misses'] == expected, row
+
+
+def test_the_timing_table_has_the_columns_of_a_deadline_plot(flown):
+    _, _, _, base = flown
+    timings = read_timings(base / 'w1')
+    assert {'solve_time_median_ms', 'solve_time_p90_ms', 'solve_time_max_ms', 'solve_times_ms',
+            'solve_deadline_ms', 'deadline_misses'} <= set(timings.column_names)
+    _check_solve_time_columns(timings)
+    # No deadline in this campaign: null, nothing missed, no miss rate.
+    assert timings['solve_deadline_ms'].null_count == timings.num_rows
+    summary = json.loads((base / 'w1' / 'summary.json').read_text())
+    assert summary['deadline_misses'] == 0 and summary['deadline_miss_rate'] is None
+    assert all(c['solve_deadline_ms'] is None for c in summary['cells'])
+
+
+@pytest.fixture(scope='module')
+def deadlines(tmp_path_factory):
+    """Fly (in this process) two episodes per cell with a 1e-6 s and a 3600 s deadline."""
+    base = tmp_path_factory.mktemp('deadline')
+    campaign = load_campaign(write_campaign(base, episodes=2, chunk_size=1,
+                                            sweep={'solve_deadline': [1e-6, 3600.0]}))
+    context = context_of(campaign)
+    results = [run_chunk(context, chunk) for chunk in plan_chunks(campaign)]
+    return (campaign, pa.concat_tables([r.episodes for r in results]),
+            pa.concat_tables([r.timings for r in results]))
+
+
+def test_the_deadline_columns_count_the_plans_above_the_deadline(deadlines):
+    campaign, episodes, timings = deadlines
+    _check_solve_time_columns(timings)
+    horizon = campaign.scenario.horizon
+    by_cell = {c: timings.filter(pa.array(timings['cell'].to_numpy() == c)) for c in (0, 1)}
+    assert by_cell[0]['solve_deadline_ms'].to_pylist() == [1e-3, 1e-3]
+    assert by_cell[0]['deadline_misses'].to_pylist() == [horizon, horizon]     # every plan
+    assert by_cell[1]['solve_deadline_ms'].to_pylist() == [3.6e6, 3.6e6]
+    assert by_cell[1]['deadline_misses'].to_pylist() == [0, 0]                 # none
+    # A miss changes no plan: both cells fly the same episodes.
+    rows = [episodes.filter(pa.array(episodes['cell'].to_numpy() == c)) for c in (0, 1)]
+    assert rows[0]['cost'].to_pylist() == rows[1]['cost'].to_pylist()
+    summary = summarize(campaign, episodes, timings, runs=[], chunks=4, chunks_resumed=0)
+    cells = summary['cells']
+    assert [c['solve_deadline_ms'] for c in cells] == [1e-3, 3.6e6]
+    assert [c['deadline_misses'] for c in cells] == [2 * horizon, 0]
+    assert [c['deadline_miss_rate'] for c in cells] == [1.0, 0.0]
+    assert summary['deadline_miss_rate'] == 0.5
+
+
 def test_the_summary_and_figures_are_written(flown):
     _, _, runs, base = flown
     out = base / 'w1'
     text = (out / 'summary.md').read_text()
     assert '| 0 | alpha=0.1 |' in text and 'Clopper-Pearson' in text
-    for name in ('trajectories.png', 'fuel.png', 'satisfaction.png', 'solve_times.png'):
+    for name in ('trajectories.png', 'fuel.png', 'satisfaction.png', 'solve_times.png',
+                 'deadline.png'):
         data = (out / name).read_bytes()
         assert data[:8] == b'\x89PNG\r\n\x1a\n' and len(data) > 10_000, name
     assert not list((out / '.tmp').iterdir())

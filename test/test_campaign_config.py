@@ -121,6 +121,10 @@ def test_normal_dispersion_and_a_scenario_path_relative_to_the_file(tmp_path):
     ('planner.alpha', 'x', 'campaign.planner.alpha', 'finite number'),
     ('planner.method', 'gaussian', 'campaign.planner.method', 'Gaussian model'),
     ('planner', [1], 'campaign.planner', 'expected a mapping'),
+    ('planner.solve_deadline', -1, 'campaign.planner.solve_deadline', 'number in (0, 3600]'),
+    ('planner.solve_deadline', 0, 'campaign.planner.solve_deadline', 'got 0'),
+    ('planner.solve_deadline', 'soon', 'campaign.planner.solve_deadline', 'finite number'),
+    ('sweep.solve_deadline', [0.1, -2], 'campaign.sweep.solve_deadline[1]', 'got -2'),
     ('dispersion.initial_state.distribution', 'cauchy',
      'campaign.dispersion.initial_state.distribution', 'uniform or normal'),
     ('dispersion.initial_state.half_width', [1, 2], 'campaign.dispersion.initial_state.half_width',
@@ -316,6 +320,10 @@ def test_the_identity_compares_settings_as_parsed():
     assert (identity(**{'sweep.dispersion_scale': [1, 2]})
             != identity(**{'sweep.dispersion_scale': [1, 3]}))
     assert identity(seed=1) != default
+    # A deadline is listed when set: folders flown without one keep their identity.
+    assert 'solve_deadline' not in default['cells']['0']
+    assert identity(**{'planner.solve_deadline': 0.5}) != default
+    assert identity(**{'planner.solve_deadline': 0.5})['cells']['0']['solve_deadline'] == 0.5
 
 
 @pytest.mark.parametrize('entries, args, words', [
@@ -325,6 +333,9 @@ def test_the_identity_compares_settings_as_parsed():
     ({'sweep': {'method': [datetime.date(2026, 1, 1)]}}, [], 'campaign.sweep.method[0]: '),
     ({'episodes': -5}, ['--episodes', '20', '--seed', '1'], 'campaign.episodes: '),
     ({'scenario': 'passwd'}, [], 'campaign.scenario: '),
+    ({'planner': {'solve_deadline': -1}}, [],
+     'campaign.planner.solve_deadline: expected a number in (0, 3600], got -1'),
+    ({'planner': {'solve_deadline': [1]}}, [], 'campaign.planner.solve_deadline: '),
 ])
 def test_a_bad_value_from_the_command_line_is_one_line_exit_2(tmp_path, entries, args, words):
     (tmp_path / 'passwd').write_text('root:x:0:0:root:/root:/bin/bash\n')

@@ -186,14 +186,20 @@ def timing_schema() -> pa.Schema:
     Returns
     -------
     pyarrow.Schema
-        ``cell, episode, solve_time_median_ms, solve_time_max_ms, solve_times_ms`` (per step)
-        and ``worker`` (``host:pid``).
+        ``cell, episode, solve_time_median_ms, solve_time_p90_ms, solve_time_max_ms,
+        solve_times_ms`` (per step: the wall time of each re-plan), ``solve_deadline_ms``
+        (the cell's ``solve_deadline``, null without one), ``deadline_misses`` (re-plans of
+        the episode longer than the deadline, as the planner counted them; 0 without one)
+        and ``worker`` (``host:pid``). All times in ms.
 
     """
     return pa.schema([('cell', pa.int32()), ('episode', pa.int64()),
                       ('solve_time_median_ms', pa.float64()),
+                      ('solve_time_p90_ms', pa.float64()),
                       ('solve_time_max_ms', pa.float64()),
-                      ('solve_times_ms', pa.list_(pa.float64())), ('worker', pa.string())])
+                      ('solve_times_ms', pa.list_(pa.float64())),
+                      ('solve_deadline_ms', pa.float64()), ('deadline_misses', pa.int32()),
+                      ('worker', pa.string())])
 
 
 def _or_null(value: float) -> float | None:
@@ -246,7 +252,8 @@ def episode_table(cell: int, seed: int, records: list[EpisodeRecord], n: int,
     return pa.Table.from_pydict(columns, schema=episode_schema(n, m))
 
 
-def timing_table(cell: int, records: list[EpisodeRecord]) -> pa.Table:
+def timing_table(cell: int, records: list[EpisodeRecord], deadline: float | None = None,
+                 misses: list[int] | None = None) -> pa.Table:
     """
     Arrow table of the episodes' solve times.
 
@@ -256,6 +263,10 @@ def timing_table(cell: int, records: list[EpisodeRecord]) -> pa.Table:
         Their cell.
     records : list of EpisodeRecord
         The episodes.
+    deadline : float, optional
+        The cell's ``solve_deadline``, s (default: none).
+    misses : list of int, optional
+        Deadline misses of each episode, as the planner counted them (default: 0 each).
 
     Returns
     -------
@@ -268,8 +279,12 @@ def timing_table(cell: int, records: list[EpisodeRecord]) -> pa.Table:
     return pa.Table.from_pydict({
         'cell': [cell] * len(records), 'episode': [r.episode for r in records],
         'solve_time_median_ms': [float(np.median(t)) if t.size else None for t in times],
+        'solve_time_p90_ms': [float(np.percentile(t, 90)) if t.size else None for t in times],
         'solve_time_max_ms': [float(np.max(t)) if t.size else None for t in times],
-        'solve_times_ms': times, 'worker': [worker] * len(records)}, schema=timing_schema())
+        'solve_times_ms': times,
+        'solve_deadline_ms': [None if deadline is None else deadline * 1e3] * len(records),
+        'deadline_misses': [0] * len(records) if misses is None else misses,
+        'worker': [worker] * len(records)}, schema=timing_schema())
 
 
 #: Per worker process: (scenario digest, cell settings) -> (scenario, planner, simulator).
@@ -312,10 +327,13 @@ def run_chunk(context: CampaignContext, chunk: Chunk) -> ChunkResult:
     from threadpoolctl import threadpool_limits
     cell = context.cells[chunk.cell]
     scenario, planner, sim = _loop_of(context, cell)
+    records, misses = [], []
     with threadpool_limits(1):      # one core per worker: no BLAS oversubscription
-        records = [fly_episode(planner, sim, seed=context.seed, episode=e,
-                               dispersion=cell.dispersion)
-                   for e in range(chunk.start, chunk.stop)]
+        for e in range(chunk.start, chunk.stop):
+            before = planner.deadline.misses          # the planner's book spans its episodes
+            records.append(fly_episode(planner, sim, seed=context.seed, episode=e,
+                                       dispersion=cell.dispersion))
+            misses.append(planner.deadline.misses - before)
     return ChunkResult(chunk, episode_table(chunk.cell, context.seed, records, scenario.n,
                                             scenario.m),
-                       timing_table(chunk.cell, records))
+                       timing_table(chunk.cell, records, cell.planner.solve_deadline, misses))

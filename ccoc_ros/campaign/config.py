@@ -170,7 +170,7 @@ class Campaign:
 
     def identity(self) -> dict[str, Any]:
         """
-        Everything that determines the episode table, as JSON-ready data.
+        Return what fixes the episode table (and the timing table's deadline), as JSON data.
 
         A resume is allowed only into an output folder whose campaign has the same identity.
         Settings are compared as parsed, not as written: ``method: VP``, ``method: vp`` and no
@@ -198,7 +198,11 @@ class Campaign:
                                    if cfg.max_iterations is None else int(cfg.max_iterations)),
                 'time_limit': cfg.time_limit, 'dispersion': disp,
                 **({'confidence': cfg.confidence, 'samples': cfg.samples}
-                   if cfg.method.value == 'sampled' else {})}
+                   if cfg.method.value == 'sampled' else {}),
+                # The timing table's deadline columns: listed when set, so that folders
+                # flown before the setting existed (no deadline) still resume.
+                **({'solve_deadline': cfg.solve_deadline}
+                   if cfg.solve_deadline is not None else {})}
         return {'scenario': self.scenario.name, 'scenario_sha256': self.scenario_digest(),
                 'episodes': self.episodes, 'seed': self.seed, 'chunk_size': self.chunk_size,
                 'cells': cells}

@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-Figures of a campaign (matplotlib, Agg): trajectory fan, fuel, satisfaction, solve times.
+Figures of a campaign (matplotlib, Agg): trajectory fan, fuel, satisfaction, solve times, deadline.
 
 Each figure is rendered to PNG bytes; :mod:`ccoc_ros.campaign.runner` saves them atomically
 beside the summary.
@@ -155,6 +155,38 @@ def _solve_times(timings: pa.Table) -> bytes:
     return _png(fig)
 
 
+def _deadline(campaign: Campaign, timings: pa.Table) -> bytes:
+    """Slowest and 90th-percentile re-plan of each episode, per cell, against its deadline."""
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    cells = timings['cell'].to_numpy()
+    colours = cell_colours(len(campaign.cells))
+    any_deadline = False
+    for cell in campaign.cells:
+        rows = timings.filter(pa.array(cells == cell.index))
+        colour = colours[cell.index]
+        episode = rows['episode'].to_numpy()
+        worst = rows['solve_time_max_ms'].to_numpy(zero_copy_only=False).astype(float)
+        p90 = rows['solve_time_p90_ms'].to_numpy(zero_copy_only=False).astype(float)
+        ax.plot(episode, worst, 'o', ms=3, color=colour, label=f'{cell.label}: max')
+        ax.plot(episode, p90, '.', ms=3, color=colour, alpha=0.5, label=f'{cell.label}: p90')
+        deadlines = rows['solve_deadline_ms'].drop_null().to_numpy()
+        if deadlines.size:
+            any_deadline = True
+            misses = int(np.sum(rows['deadline_misses'].to_numpy()))
+            plans = sum(len(t) for t in rows['solve_times_ms'].to_pylist())
+            ax.axhline(float(deadlines[0]), color=colour, ls='--', lw=1.0,
+                       label=f'{cell.label}: deadline {deadlines[0]:g} ms '
+                       f'({misses} of {plans} re-plans missed it)')
+    ax.set_yscale('log')
+    ax.set(xlabel='episode', ylabel='solve time per re-plan [ms]',
+           title=f'{campaign.name}: slowest re-plans against the deadline'
+           + ('' if any_deadline else ' (no solve_deadline set)'))
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    return _png(fig)
+
+
 def render(campaign: Campaign, episodes: pa.Table, timings: pa.Table,
            summary: dict[str, Any]) -> dict[str, bytes]:
     """
@@ -173,7 +205,8 @@ def render(campaign: Campaign, episodes: pa.Table, timings: pa.Table,
     -------
     dict
         File name -> PNG bytes: ``trajectories.png`` (fan in x-y and x-z with the target
-        sets), ``fuel.png``, ``satisfaction.png``, ``solve_times.png``.
+        sets), ``fuel.png``, ``satisfaction.png``, ``solve_times.png`` and ``deadline.png``
+        (each episode's slowest and 90th-percentile re-plan against its cell's deadline).
 
     """
     import matplotlib
@@ -181,4 +214,5 @@ def render(campaign: Campaign, episodes: pa.Table, timings: pa.Table,
     return {'trajectories.png': _fan(campaign, episodes),
             'fuel.png': _fuel(campaign, episodes),
             'satisfaction.png': _satisfaction(summary),
-            'solve_times.png': _solve_times(timings)}
+            'solve_times.png': _solve_times(timings),
+            'deadline.png': _deadline(campaign, timings)}

@@ -61,7 +61,7 @@ WORKER_TIMEOUT_S = 10.0
 #: Retries of a chunk whose task raised (a dead worker's chunk is rescheduled anyway).
 RETRIES = 2
 #: Figures written beside the summary (``summary.json`` is written last: it marks the end).
-FIGURES = ('trajectories.png', 'fuel.png', 'satisfaction.png', 'solve_times.png')
+FIGURES = ('trajectories.png', 'fuel.png', 'satisfaction.png', 'solve_times.png', 'deadline.png')
 
 _ADDRESS = re.compile(r'^(tcp|tls)://(\[[^\[\]/]+\]|[^:/\[\]@\s]+):([0-9]{1,5})$')
 _NAME = re.compile(r'^(?=.{1,253}$)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?'

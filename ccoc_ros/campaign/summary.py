@@ -39,6 +39,10 @@ def _stats(episodes: pa.Table, timings: pa.Table) -> dict[str, Any]:
     fallback = episodes['fallback_steps'].to_numpy()
     times = (pc.list_flatten(timings['solve_times_ms']).to_numpy()
              if timings.num_rows else np.zeros(0))
+    # Deadline misses over the re-plans of the episodes that had a deadline.
+    timed = timings.filter(pc.is_valid(timings['solve_deadline_ms']))
+    timed_plans = int(pc.sum(pc.list_value_length(timed['solve_times_ms'])).as_py() or 0)
+    misses = int(pc.sum(timings['deadline_misses']).as_py() or 0) if timings.num_rows else 0
     return {
         'episodes': count, 'successes': ok, 'satisfaction': ok / count if count else None,
         'ci_low': low, 'ci_high': high,
@@ -51,8 +55,11 @@ def _stats(episodes: pa.Table, timings: pa.Table) -> dict[str, Any]:
         'episodes_with_fallback': int((fallback > 0).sum()),
         'min_margin': pc.min(episodes['min_margin']).as_py() if count else None,
         'solve_time_ms': ({'median': float(np.median(times)),
+                           'p90': float(np.percentile(times, 90)),
                            'p99': float(np.percentile(times, 99)), 'max': float(np.max(times))}
                           if times.size else None),
+        'deadline_misses': misses,
+        'deadline_miss_rate': misses / timed_plans if timed_plans else None,
     }
 
 
@@ -80,9 +87,11 @@ def summarize(campaign: Campaign, episodes: pa.Table, timings: pa.Table, *,
         ``episodes, successes, satisfaction, ci_low, ci_high`` (Clopper-Pearson 95%),
         ``mean_cost``, ``wall_time_s`` (flying time summed over the runs), ``runs``, and
         ``workers`` and ``episodes_per_s`` of the last run that flew chunks (its episodes over
-        its time), step and solve-time counts, and ``cells``: the same per cell with its
-        ``settings``, ``alpha``, ``target`` (``1 - alpha``) and ``fuel_vs_cell0`` (its total
-        cost over cell 0's on the same episodes, less 1).
+        its time), step and solve-time counts, ``deadline_misses`` and ``deadline_miss_rate``
+        (the misses over the re-plans of the episodes that had a deadline; null without one),
+        and ``cells``: the same per cell with its ``settings``, ``alpha``, ``target``
+        (``1 - alpha``), ``solve_deadline_ms`` and ``fuel_vs_cell0`` (its total cost over cell
+        0's on the same episodes, less 1).
 
     """
     def number(run: dict[str, Any], key: str) -> float:
@@ -111,8 +120,10 @@ def summarize(campaign: Campaign, episodes: pa.Table, timings: pa.Table, *,
         common = sorted(set(own) & set(first))
         vs_first = (float(np.sum([own[e] for e in common]) / np.sum([first[e] for e in common])
                           - 1.0) if common else None)
+        deadline = cell.planner.solve_deadline
         out['cells'].append({'cell': cell.index, 'label': cell.label,
                              'settings': cell.settings, 'alpha': alpha, 'target': 1.0 - alpha,
+                             'solve_deadline_ms': None if deadline is None else deadline * 1e3,
                              **stats, 'fuel_vs_cell0': vs_first})
     return out
 
@@ -161,6 +172,13 @@ def markdown(summary: dict[str, Any]) -> str:
         t = s['solve_time_ms']
         lines += [f'Solve time per step: median {t["median"]:.2f} ms, 99th percentile '
                   f'{t["p99"]:.2f} ms, max {t["max"]:.2f} ms.', '']
+    timed = [c for c in s['cells'] if c.get('solve_deadline_ms') is not None]
+    if timed:
+        lines += ['Deadline misses (re-plans longer than solve_deadline; their plans were '
+                  'used): ' + '; '.join(
+                      f'cell {c["cell"]}: {c["deadline_misses"]} '
+                      f'({num(_percent(c["deadline_miss_rate"]), ".2f")}%) over '
+                      f'{c["solve_deadline_ms"]:g} ms' for c in timed) + '.', '']
     lines += ['| cell | settings | episodes | satisfaction | 95% CI | target 1-alpha | mean cost '
               '| fuel vs cell 0 (same episodes) | fallback steps |',
               '|---|---|---|---|---|---|---|---|---|']

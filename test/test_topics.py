@@ -316,6 +316,17 @@ def test_the_docs_show_the_table():
         assert row in readme, row
 
 
+def test_the_docs_list_every_planner_diagnostics_key():
+    from ccoc_ros.ros.common import Lifecycle
+    from ccoc_ros.ros.status import planner_values
+    readme = (ROOT / 'doc' / 'ros.md').read_text()
+    keys = planner_values(None, None, {'stale': 1}, Lifecycle.UNCONFIGURED, 0)
+    for key in keys:
+        assert f'`{key.replace("stale", "<reason>")}`' in readme, key
+    for key in ('deadline', 'deadline_misses', 'last_overrun', 'worst_overrun'):
+        assert key in keys
+
+
 def _string_constants(tree):
     """Yield the string constants of a module that are not docstrings."""
     docstrings = set()

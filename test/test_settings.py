@@ -60,6 +60,7 @@ def test_every_setting_is_a_parameter_a_flag_and_where_allowed_a_campaign_key():
     assert [p.name for p in setting_params(PlannerConfig)] == [s.parameter for s in specs]
     assert PLANNER_KEYS == tuple(s.name for s in specs if s.campaign)
     assert 'time_limit' not in PLANNER_KEYS       # wall-clock: tables must be reproducible
+    assert 'solve_deadline' in PLANNER_KEYS       # it only measures: no plan changes
     parser = argparse.ArgumentParser()
     add_flags(parser)
     flags = {a.dest for a in parser._actions}
@@ -85,6 +86,31 @@ def test_bad_values_name_the_field_and_the_accepted_values(field, value, match):
     with pytest.raises(ConfigError, match=match) as err:
         PlannerConfig(**{field: value})
     assert err.value.field == field
+
+
+def test_the_solve_deadline_is_none_by_default_and_0_as_a_parameter():
+    assert PlannerConfig().solve_deadline is None
+    param = {p.name: p for p in setting_params(PlannerConfig)}['solve_deadline']
+    assert param.default == 0.0 and (param.low, param.high) == (0.0, 3600.0)
+    assert 'unset: none; 0 for unset' in param.description
+    values = {p.name: p.default for p in setting_params(PlannerConfig)}
+    assert config_from_params(PlannerConfig, values).solve_deadline is None
+    assert config_from_params(PlannerConfig, {**values, 'solve_deadline': 0.25}).solve_deadline \
+        == 0.25
+    assert planner_config({'solve_deadline': None}, 'campaign.planner').solve_deadline is None
+
+
+@pytest.mark.parametrize('value, match', [
+    (-1.0, r'expected a number in \(0, 3600\], got -1'), (0, r'got 0'),
+    (3601, r'got 3601'), ('soon', 'finite number'), (True, 'got True'),
+    (float('inf'), 'got inf')])
+def test_a_bad_solve_deadline_names_the_field(value, match):
+    with pytest.raises(ConfigError, match=match) as err:
+        PlannerConfig(solve_deadline=value)
+    assert err.value.field == 'solve_deadline'
+    with pytest.raises(ConfigError) as err:
+        planner_config({'solve_deadline': value}, 'campaign.planner')
+    assert err.value.field == 'campaign.planner.solve_deadline'
 
 
 @pytest.mark.parametrize('mode', list(RiskMode))

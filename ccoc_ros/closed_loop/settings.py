@@ -73,8 +73,9 @@ class Setting:
     runtime : bool
         The planner node accepts a change while it runs.
     campaign : bool
-        A campaign may set or sweep it (settings of the wall clock may not: tables must be
-        reproducible).
+        A campaign may set or sweep it (settings by which the wall clock changes the plans,
+        as ``time_limit``, may not: tables must be reproducible; ``solve_deadline`` only
+        measures, so it may).
     param : str
         Name of the ROS parameter (default: the field's).
     unset : str

@@ -105,16 +105,20 @@ def test_paper_writes_table_and_figures(tmp_path):
 
 
 def test_closed_loop_command():
-    run = ccoc('closed-loop', 'paper_gamma', '--episodes', '5', '--json')
+    run = ccoc('closed-loop', 'paper_gamma', '--episodes', '5', '--json', '--solve-deadline',
+               '1e-6')
     assert run.returncode == 0, run.stderr
     out = json.loads(run.stdout)
     assert out['episodes'] == 5 and out['certified_steps'] + out['fallback_steps'] == 25
     assert out['satisfaction'] >= 0.8 and out['mean_cost'] > 0
+    # a microsecond deadline: every re-plan misses it (and flies its plan all the same)
+    assert out['replans'] == out['deadline_misses'] == 25 and out['worst_overrun_s'] > 0
     run = ccoc('closed-loop', 'paper_beta', '--episodes', '5', '--dispersion', 'uniform',
                '--spread', '0.5', '0.5', '0.5', '0.001', '0.001', '0.001')
     assert run.returncode == 0, run.stderr
     assert '+ uniform [0.5, 0.5, 0.5, 0.001, 0.001, 0.001]' in run.stdout
     assert '25 certified, 0 fallbacks' in run.stdout
+    assert 'deadline' not in run.stdout         # none set, none reported
 
 
 def test_solve_sampled_from_recorded_draws_and_too_few(tmp_path):

@@ -21,8 +21,8 @@ Owns the two loop roles the ROS nodes wrap:
 :class:`~ccoc_ros.closed_loop.simulator.Simulator` (propagates the dynamics with ``B(k)`` sampled
 every step), the in-process closed-loop Monte Carlo (:mod:`.episode`), the simulator's lockstep
 pacing (:class:`~ccoc_ros.closed_loop.lockstep.Pacer`), its result file
-(:class:`~ccoc_ros.closed_loop.result_file.ResultFile`) and the planner settings table
-(:mod:`.settings`). It may import :mod:`ccoc_ros.model`,
-:mod:`ccoc_ros.solvers`, :mod:`ccoc_ros.analysis`, :mod:`ccoc_ros.bounds` and the foundation
-modules; never ROS, mcap or matplotlib.
+(:class:`~ccoc_ros.closed_loop.result_file.ResultFile`), the planner settings table
+(:mod:`.settings`) and the re-plans' deadline accounting (:mod:`.deadline`). It may import
+:mod:`ccoc_ros.model`, :mod:`ccoc_ros.solvers`, :mod:`ccoc_ros.analysis`, :mod:`ccoc_ros.bounds`
+and the foundation modules; never ROS, mcap or matplotlib.
 """

@@ -207,6 +207,12 @@ class ClosedLoopResult:
     fallback_proven : int
         Fallback steps whose state provably admits no certified plan (status ``infeasible``
         with its proof, or no risk budget left); the others had no proof.
+    replans : int
+        Re-plans made (one a step, as the deadline accounting counts them).
+    deadline_misses : int
+        Re-plans slower than the planner's ``solve_deadline`` (0 without one).
+    worst_overrun_s : float or None
+        The largest overrun of a miss, s (None: no miss).
 
     """
 
@@ -221,6 +227,9 @@ class ClosedLoopResult:
     solve_time_ms: dict[str, float | None]
     fallbacks: list[str] = field(default_factory=list)
     fallback_proven: int = 0
+    replans: int = 0
+    deadline_misses: int = 0
+    worst_overrun_s: float | None = None
 
 
 def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
@@ -269,4 +278,5 @@ def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
         records[0].open_loop_cost, sum(r.certified_steps for r in records),
         sum(r.fallback_steps for r in records),
         median_max(np.concatenate([r.solve_times_ms for r in records])), reasons,
-        sum(r.fallback_proven for r in records))
+        sum(r.fallback_proven for r in records), planner.deadline.solves,
+        planner.deadline.misses, planner.deadline.worst_overrun)

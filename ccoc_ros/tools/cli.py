@@ -275,6 +275,12 @@ def _closed_loop(args: argparse.Namespace) -> int:
           f'open loop {res.open_loop_cost:.4e}')
     print(f'solve time     median {res.solve_time_ms["median"]:.2f} ms, '
           f'max {res.solve_time_ms["max"]:.2f} ms')
+    if config.solve_deadline is not None:
+        worst = ('' if res.worst_overrun_s is None
+                 else f', worst overrun {res.worst_overrun_s * 1e3:.2f} ms')
+        print(f'deadline       {config.solve_deadline * 1e3:.2f} ms: '
+              f'{res.deadline_misses} of {res.replans} re-plans '
+              f'missed it{worst}')
     return 0
 
 

@@ -39,7 +39,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import time
 
-from ccoc_ros.bounds.base import TailBound
+from ccoc_ros.bounds.base import RationalTailBound, TailBound
 from ccoc_ros.model.moments import Moments
 import numpy as np
 
@@ -98,11 +98,124 @@ class ReducedRisk:
         f = moments.f.reshape(big_m, horizon, p, horizon, m)
         diag = f[:, np.arange(horizon), :, np.arange(horizon), :]        # (N, M, p, m)
         self._p = np.einsum('jiam,jian->ijmn', diag, diag)
+        # What the fused evaluation reads, laid out once: P by step (N, M m, m), for one batched
+        # product giving every P_ij u_j; P flattened per half-space (M, N m m) for the
+        # std-curvature term of the Hessian; c^2.
+        self._p_steps = np.ascontiguousarray(self._p.transpose(1, 0, 2, 3).reshape(
+            horizon, big_m * m, m))
+        self._p_flat = np.ascontiguousarray(self._p.reshape(big_m, horizon * m * m))
+        self._c2 = moments.c ** 2
+        self._dims = (big_m, horizon, p, m)
+        self._diag_rows = np.arange(horizon)
 
     def evaluate(self, u: np.ndarray, x0: np.ndarray, bound: TailBound, *, order: int = 0,
                  alpha: float = 1.0) -> RiskEval:
         """
         Evaluate ``phi`` and, with ``order`` 1 or 2, its gradient and Hessian.
+
+        Below ``lam_min`` the risk is continued by its second-order Taylor polynomial there,
+        which keeps decreasing in ``lam`` and exceeds ``r(lam_min) >= alpha``: so ``phi <=
+        alpha`` certifies the plan, and the feasibility phase may start anywhere. (The bounds'
+        formulas are even in ``lam``: without the continuation a plan missing a target by
+        many standard deviations would look safe.)
+
+        Parameters
+        ----------
+        u : ndarray, shape (n,)
+            Stacked plan ``U``.
+        x0 : ndarray, shape (state dimension,)
+            Initial state.
+        bound : TailBound
+            Tail bound turning a std into a risk.
+        order : int
+            Derivatives wanted (0, 1 or 2).
+        alpha : float
+            Scale of the risks left out of the derivatives.
+
+        Returns
+        -------
+        RiskEval
+
+        Notes
+        -----
+        One pass over layouts made once: ``P_ij`` by step (one batched product gives every
+        ``P_i U``, and so every variance ``U^T P_i U``), the risk and its
+        derivatives of a rational bound in closed form, and the Hessian as one product
+        ``X^T C X`` of the stacked ``(drho, dsigma)`` rows. :meth:`evaluate_reference` is the
+        plain form of the same formulas.
+
+        """
+        mo = self.moments
+        big_m, horizon, p, m = self._dims
+        mean = mo.e_x0 @ x0 + mo.e_u @ u
+        ub = u.reshape(horizon, m)
+        pu_steps = np.matmul(self._p_steps, ub[:, :, None]).reshape(horizon, big_m, m)
+        var = np.einsum('jim,jm->i', pu_steps, ub)
+        var += self._c2
+        std = np.sqrt(var)
+        slack = self.h_tight - mean
+        random = std > 0.0
+        every = bool(random.all())
+        if not every and bool(np.any(~random & (slack < 0.0))):
+            return RiskEval(float('inf'), np.full(mo.size, -np.inf))
+        if every:
+            rho = slack / std
+            lam = rho
+        else:
+            with np.errstate(divide='ignore', invalid='ignore'):
+                rho = np.where(random, slack / std, np.inf)
+            lam = np.where(random, rho, bound.lam_min + 1.0)
+        risk, d1, d2 = _risk_fast(lam, bound, order)
+        if not every:
+            risk = np.where(random, risk, 0.0)
+        phi = float(risk.sum())
+        if order == 0:
+            return RiskEval(phi, rho)
+        keep = risk > _NEGLIGIBLE * alpha
+        keep |= lam < bound.lam_min
+        if not every:
+            keep &= random
+        idx = np.flatnonzero(keep)
+        n = u.size
+        if idx.size == 0:         # every risk negligible: phi is flat here
+            return RiskEval(phi, rho, np.zeros(n), np.zeros((n, n)) if order > 1 else None)
+        pu = pu_steps.transpose(1, 0, 2).reshape(big_m, n)               # P_i U, (M, N m)
+        whole = idx.size == big_m
+        s_i = std if whole else std[idx]
+        r_i = rho if whole else rho[idx]
+        d1_i = d1 if whole else d1[idx]
+        inv = 1.0 / s_i
+        ds = (pu if whole else pu[idx]) * inv[:, None]                    # grad sigma
+        drho = mo.e_u if whole else mo.e_u[idx]
+        drho = -(drho + r_i[:, None] * ds) * inv[:, None]
+        grad = d1_i @ drho
+        if order == 1:
+            return RiskEval(phi, rho, grad)
+        # Hessian: sum_i r'' drho drho^T + r' (-(ds drho^T + drho ds^T) / s - rho H_sigma / s),
+        # with H_sigma = (Q - ds ds^T) / s and Q_i = blockdiag_j P_ij; as X^T C X with
+        # X = (drho; ds) and C = [[r'', -w], [-w, -wq]] diagonal blocks, w = r' / s.
+        w = d1_i * inv
+        wq = -w * r_i * inv
+        d2_i = d2 if whole else d2[idx]
+        x = np.concatenate([drho, ds])
+        cx = np.concatenate([d2_i[:, None] * drho - w[:, None] * ds,
+                             -w[:, None] * drho - wq[:, None] * ds])
+        hess = x.T @ cx
+        blocks = (wq @ (self._p_flat if whole else self._p_flat[idx])).reshape(horizon, m, m)
+        view = hess.reshape(horizon, m, horizon, m)
+        rows = self._diag_rows
+        view[rows, :, rows, :] += blocks
+        hess = hess + hess.T
+        hess *= 0.5
+        return RiskEval(phi, rho, grad, hess)
+
+    def evaluate_reference(self, u: np.ndarray, x0: np.ndarray, bound: TailBound, *,
+                           order: int = 0, alpha: float = 1.0) -> RiskEval:
+        """
+        Evaluate as :meth:`evaluate` does, written plainly: the reference of the tests.
+
+        The same formulas, one numpy expression each over the half-spaces kept, without the
+        fused layout of :meth:`evaluate`; kept to check the fast path against.
 
         Below ``lam_min`` the risk is continued by its second-order Taylor polynomial there,
         which keeps decreasing in ``lam`` and exceeds ``r(lam_min) >= alpha``: so ``phi <=
@@ -189,6 +302,31 @@ class ReducedRisk:
             d1 = np.where(below, g0 + c0 * t, d1)
             d2 = np.where(below, c0, d2)
         return risk, d1, d2
+
+
+def _risk_fast(lam: np.ndarray, bound: TailBound,
+               order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return :meth:`ReducedRisk._risk` of ``lam``, in closed form for a rational bound.
+
+    A :class:`~ccoc_ros.bounds.base.RationalTailBound` at or above ``lam_min`` everywhere (the
+    common case) takes the formulas of its risk, slope and slope derivative in a few
+    operations; any other bound, or a ``lam`` below ``lam_min``, the general path.
+    """
+    if not isinstance(bound, RationalTailBound) or bool((lam < bound.lam_min).any()):
+        return ReducedRisk._risk(lam, bound, order)
+    lam2 = lam * lam
+    q = lam2 + 1.0
+    risk = bound.numerator / (bound.denominator * q)
+    if not order:
+        return risk, risk, risk
+    scale = 2.0 * bound.numerator / bound.denominator
+    q2 = q * q
+    d1 = -(scale * lam / q2)
+    if order < 2:
+        return risk, d1, d1
+    d2 = -(scale * (1.0 - 3.0 * lam2) / (q2 * q))
+    return risk, d1, d2
 
 
 def _free(u: np.ndarray, g: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:

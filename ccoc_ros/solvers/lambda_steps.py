@@ -121,22 +121,36 @@ def paper_step(rho: np.ndarray, budget: RiskBudget) -> np.ndarray:
     rho_c = np.minimum(rho, cap)
 
     def lam_of(nu: float) -> np.ndarray:
-        # Root of phi(lam) = 2 (lam - rho) - nu g(lam) on [base, base + nu g(base) / 2].
-        lo = base.copy()
-        hi = base + 0.5 * nu * bound.slope(base)
+        # Root of phi(lam) = 2 (lam - rho) - nu g(lam) on [base, base + nu g(base) / 2], where
+        # phi(base) < 0; elsewhere lam = base. The Newton iteration runs on those half-spaces
+        # alone: the others have no root in the bracket and would only spin in bisection.
+        g_base = bound.slope(base)
+        out = base.copy()
+        need = 2.0 * (base - rho_c) < nu * g_base
+        if not need.any():
+            return np.minimum(out, cap)
+        b, r = base[need], rho_c[need]
+        lo = b.copy()
+        hi = b + 0.5 * nu * g_base[need]
         lam = lo.copy()
         for _ in range(60):
-            phi = 2.0 * (lam - rho_c) - nu * bound.slope(lam)
+            phi = 2.0 * (lam - r) - nu * bound.slope(lam)
             lo = np.where(phi < 0.0, lam, lo)
             hi = np.where(phi >= 0.0, lam, hi)
             dphi = 2.0 - nu * bound.slope_derivative(lam)
-            new = lam - phi / dphi
-            new = np.where((new <= lo) | (new >= hi), 0.5 * (lo + hi), new)
-            if np.all(np.abs(new - lam) <= 1e-14 * np.maximum(lam, 1.0)):
+            step = phi / dphi
+            new = lam - step
+            # A Newton step within the tolerance is taken as it is: at the root, rounding may
+            # put it a hair outside the bracket, and a bisection from there would crawl back.
+            tol = 1e-14 * np.maximum(lam, 1.0)
+            done = np.abs(step) <= tol
+            new = np.where(((new <= lo) | (new >= hi)) & ~done, 0.5 * (lo + hi), new)
+            if np.all(np.abs(new - lam) <= tol):
                 lam = new
                 break
             lam = new
-        return np.minimum(np.where(2.0 * (base - rho_c) >= nu * bound.slope(base), base, lam), cap)
+        out[need] = lam
+        return np.minimum(out, cap)
 
     nu = _solve_nu(lambda nu: float(np.sum(bound.risk(lam_of(nu)))), alpha, 1.0)
     return lam_of(nu)

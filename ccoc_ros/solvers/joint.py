@@ -42,6 +42,7 @@ import time
 from ccoc_ros.bounds.base import RationalTailBound, TailBound
 from ccoc_ros.model.moments import Moments
 import numpy as np
+from scipy.linalg.lapack import dpotrf as _potrf, dtrtri as _trtri
 
 # Half-spaces whose risk is below this share of alpha are left out of derivatives (their
 # gradient is of the same negligible order); the risk itself is always summed in full.
@@ -336,7 +337,22 @@ def _free(u: np.ndarray, g: np.ndarray, lower: np.ndarray, upper: np.ndarray) ->
 
 
 def _pd(h: np.ndarray) -> np.ndarray:
-    """Symmetric positive-definite modification of ``h`` (absolute eigenvalues, floored)."""
+    """
+    Return the symmetric positive-definite modification of ``h`` (absolute eigenvalues, floored).
+
+    When ``h`` is already positive definite with every eigenvalue above the floor, the
+    modification is ``h`` itself: a Cholesky factor ``L`` proves it, as ``1 / trace(h^-1) =
+    1 / ||L^-1||_F^2`` bounds the least eigenvalue from below and the largest absolute row sum
+    bounds the greatest from above; the eigendecomposition is made only when that test fails.
+    """
+    if h.size and np.all(np.isfinite(h)):
+        chol, info = _potrf(h, lower=1)
+        if info == 0:
+            inv, info = _trtri(chol, lower=1)
+            if info == 0:
+                top = float(np.max(np.sum(np.abs(h), axis=1)))
+                if float(np.sum(inv * inv)) * max(1e-10 * top, 1e-300) <= 1.0:
+                    return h
     vals, vecs = np.linalg.eigh(h)
     top = float(np.max(np.abs(vals), initial=0.0))
     vals = np.maximum(np.abs(vals), max(1e-10 * top, 1e-300))

@@ -29,6 +29,7 @@ from ccoc_ros.analysis.stats import spread
 from ccoc_ros.solvers.api import solve
 from ccoc_ros.solvers.compiled import compile_problem
 from ccoc_ros.tools.paper import paper_scenario
+import numpy as np
 
 
 def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
@@ -100,6 +101,7 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
                                    'compile_ms': compile_ms,
                                    **spread(times, scale=1e3, suffix='_ms')})
     out['dispersion'] = _dispersion_set(dispersed)
+    out['port'] = port_figures(max(5, repeats // 2), dispersed)
     out['sampled'] = _sampled(max(5, repeats // 5), dispersed)
     if latency_runs > 0:
         from ccoc_ros.tools.bench_ros import latency, logging_overhead   # the ROS half
@@ -120,6 +122,64 @@ def _dispersion_set(count: int) -> list[dict[str, Any]]:
             rows.append({'case': case, 'alpha': alpha, 'states': count,
                          'certified': sum(s.certified for s in sols),
                          **spread([s.solve_time_s for s in sols], scale=1e3, suffix='_ms')})
+    return rows
+
+
+def port_figures(repeats: int, count: int, *, n_long: int = 40) -> list[dict[str, Any]]:
+    """
+    Time the default solve and the straightforward port on the same states, in the same run.
+
+    The four figures of the speed issue, each on a compiled problem: the paper states (gamma
+    and beta, ``repeats`` solves each), ``count`` dispersed beta states (+-0.5 m, +-1 mm/s) at
+    the scenario's alpha, the same states at alpha 0.05 (most have no certified plan), and the
+    gamma paper state at horizon ``n_long``. The port is :mod:`ccoc_ros.tools.port` (the
+    authors' ACS with the cvxpy U-step).
+
+    Parameters
+    ----------
+    repeats : int
+        Solves of each paper state (and of the long horizon, at least 3).
+    count : int
+        Dispersed states.
+    n_long : int
+        Horizon of the last figure.
+
+    Returns
+    -------
+    list of dict
+        ``figure``, ``solves``, ``certified`` (default solve), ``median_ms`` (default solve),
+        ``port_median_ms``, ``port_certified``.
+
+    """
+    from ccoc_ros.closed_loop.dispersion import Dispersion
+    from ccoc_ros.tools.port import compile_port, solve_port
+    disp = Dispersion('uniform', [0.5, 0.5, 0.5, 1e-3, 1e-3, 1e-3])
+    gamma, beta = paper_scenario('gamma'), paper_scenario('beta')
+    spread_states = [beta.x0 + disp.sample(0, i) for i in range(count)]
+    long = paper_scenario('gamma', n_long)
+    figures = [('paper states', [(gamma, [gamma.x0] * repeats, None),
+                                 (beta, [beta.x0] * repeats, None)]),
+               ('dispersed beta', [(beta, spread_states, None)]),
+               ('dispersed beta, alpha 0.05', [(beta, spread_states, 0.05)]),
+               (f'gamma, N = {n_long}', [(long, [long.x0] * max(3, repeats // 5), None)])]
+    rows = []
+    for name, groups in figures:
+        times, port_times, certified, port_certified = [], [], 0, 0
+        for sc, states, alpha in groups:
+            problem, port = compile_problem(sc), compile_port(sc)
+            problem.solve(x0=states[0], alpha=alpha)      # first solve: lazily built data
+            solve_port(port, states[0], alpha)
+            for x in states:
+                sol = problem.solve(x0=x, alpha=alpha)
+                ref = solve_port(port, x, alpha)
+                times.append(sol.solve_time_s)
+                port_times.append(ref.solve_time_s)
+                certified += sol.certified
+                port_certified += ref.certified
+        rows.append({'figure': name, 'solves': len(times), 'certified': certified,
+                     'port_certified': port_certified,
+                     'median_ms': 1e3 * float(np.median(times)),
+                     'port_median_ms': 1e3 * float(np.median(port_times))})
     return rows
 
 
@@ -187,6 +247,14 @@ def format_bench(result: dict[str, Any]) -> str:
             lines.append(f'{r["case"]:6} {r["alpha"]:5.2f} {r["certified"]:4d} of '
                          f'{r["states"]:<3d} {r["median_ms"]:8.2f} {r["p90_ms"]:8.2f} '
                          f'{r["max_ms"]:8.2f}')
+    if result.get('port'):
+        lines += ['', 'Default solve next to the port (the authors\' ACS, cvxpy U-step), same states '
+                  'and run (median ms)', f'{"figure":28} {"solves":>6} {"certified":>9} '
+                  f'{"default":>8} {"port":>8} {"port cert.":>10}']
+        for r in result['port']:
+            lines.append(f'{r["figure"]:28} {r["solves"]:6d} {r["certified"]:9d} '
+                         f'{r["median_ms"]:8.2f} {r["port_median_ms"]:8.2f} '
+                         f'{r["port_certified"]:10d}')
     if result.get('sampled'):
         lines += ['', 'Sampled method per plan, compiled problem (ms; confidence 1 - 1e-6, 20 000 '
                   'fresh draws per plan)', f'{"case":6} {"states":9} {"certified":>12} '

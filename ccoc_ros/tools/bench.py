@@ -248,8 +248,8 @@ def format_bench(result: dict[str, Any]) -> str:
                          f'{r["states"]:<3d} {r["median_ms"]:8.2f} {r["p90_ms"]:8.2f} '
                          f'{r["max_ms"]:8.2f}')
     if result.get('port'):
-        lines += ['', 'Default solve next to the port (the authors\' ACS, cvxpy U-step), same states '
-                  'and run (median ms)', f'{"figure":28} {"solves":>6} {"certified":>9} '
+        lines += ['', "Default solve next to the port (the authors' ACS, cvxpy U-step), same "
+                  'states and run (median ms)', f'{"figure":28} {"solves":>6} {"certified":>9} '
                   f'{"default":>8} {"port":>8} {"port cert.":>10}']
         for r in result['port']:
             lines.append(f'{r["figure"]:28} {r["solves"]:6d} {r["certified"]:9d} '

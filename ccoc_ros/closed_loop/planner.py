@@ -282,12 +282,17 @@ class RecedingHorizonPlanner:
     draws : ndarray, shape (S, N, p), optional
         Recorded multipliers of the whole horizon for the ``sampled`` method (default: draws
         of the scenario's model); the plan at step ``k`` uses their steps ``k ..``.
+    warm_start : bool
+        Pass the last certified plan, shifted to the step planned for, as the solver's start
+        (the joint allocation uses it; the plan is certified by the solver all the same).
 
     """
 
     def __init__(self, scenario: Scenario, config: PlannerConfig | None = None, *,
-                 precompile: bool = True, draws: np.ndarray | None = None) -> None:
+                 precompile: bool = True, draws: np.ndarray | None = None,
+                 warm_start: bool = True) -> None:
         self.scenario = scenario
+        self.warm_start = warm_start
         self.draws = None if draws is None else np.asarray(draws, dtype=float)
         self.config = config or PlannerConfig()
         self.alpha = scenario.alpha if self.config.alpha is None else float(self.config.alpha)
@@ -386,6 +391,14 @@ class RecedingHorizonPlanner:
                 st.history_lost = True
             st.accounted += 1
 
+    def _shifted(self, k: int) -> np.ndarray | None:
+        """Return the last certified plan's inputs from step ``k`` on, the warm start (or None)."""
+        active = self._state.active
+        if not self.warm_start or active is None or not 0 < k - active.start:
+            return None
+        rest = active.inputs[k - active.start:]
+        return rest if rest.shape[0] == self.horizon - k else None
+
     def make_step(self, k: int, x: np.ndarray) -> PlanStep:
         """
         Plan from state ``x`` at step ``k`` and return the command.
@@ -436,7 +449,8 @@ class RecedingHorizonPlanner:
                 raise ConfigError('alpha', f'risk budget exhausted ({budget:.3g} left)')
             sol = self._problem(k).solve(
                 **self._options(k), x0=x, alpha=budget,
-                max_iterations=self.config.max_iterations, time_limit=self.config.time_limit)
+                max_iterations=self.config.max_iterations, time_limit=self.config.time_limit,
+                start=self._shifted(k))
             reason = sol.reason
         except CcocError as exc:   # e.g. a budget the bound cannot certify
             reason = str(exc)

@@ -64,6 +64,9 @@ class AcsSettings:
         Relative cost decrease below which the improved search has converged.
     time_limit : float or None
         Wall-time budget, s: no new round starts after it.
+    start : ndarray, shape (N, m), or None
+        A start plan for the joint solve (e.g. the previous certified plan of a receding
+        horizon, shifted by one step); the ACS ignores it.
 
     """
 
@@ -75,13 +78,15 @@ class AcsSettings:
     tolerance: float
     cost_tolerance: float
     time_limit: float | None = None
+    start: np.ndarray | None = None
 
 
 def acs_settings(problem: CompiledScenario, bound: TailBound, allocation: Allocation, *,
                  x0: np.ndarray | None = None, alpha: float | None = None,
                  max_iterations: int | None = None, tolerance: float | None = None,
                  cost_tolerance: float | None = None,
-                 time_limit: float | None = None) -> AcsSettings:
+                 time_limit: float | None = None,
+                 start: np.ndarray | None = None) -> AcsSettings:
     """
     Fill the ACS settings of a solve, every option not given from the scenario.
 
@@ -101,6 +106,8 @@ def acs_settings(problem: CompiledScenario, bound: TailBound, allocation: Alloca
         Override the scenario's ``acs`` options.
     time_limit : float, optional
         Wall-time budget, s.
+    start : ndarray, shape (N, m), optional
+        Start plan of the joint solve (ignored unless its shape is (N, m) and finite).
 
     Returns
     -------
@@ -117,7 +124,18 @@ def acs_settings(problem: CompiledScenario, bound: TailBound, allocation: Alloca
         tolerance=opts.tolerance if tolerance is None else float(tolerance),
         cost_tolerance=opts.cost_tolerance if cost_tolerance is None
         else float(cost_tolerance),
-        time_limit=time_limit)
+        time_limit=time_limit, start=_start_plan(problem, start))
+
+
+def _start_plan(problem: CompiledScenario, start: np.ndarray | None) -> np.ndarray | None:
+    """Keep a start plan of shape (N, m) with finite entries, else None (a cold start)."""
+    if start is None:
+        return None
+    sc = problem.scenario
+    plan = np.asarray(start, dtype=float)
+    if plan.shape != (sc.horizon, sc.m) or not np.all(np.isfinite(plan)):
+        return None
+    return plan
 
 
 @dataclass

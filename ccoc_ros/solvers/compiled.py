@@ -105,7 +105,8 @@ class CompiledProblem(CompiledScenario):
               x0: np.ndarray | None = None, alpha: float | None = None, seed: int | None = 0,
               max_iterations: int | None = None, time_limit: float | None = None,
               confidence: float = 1.0 - 1e-6, samples: int = 20_000,
-              draws: np.ndarray | None = None, split_first: bool = False) -> Solution:
+              draws: np.ndarray | None = None, split_first: bool = False,
+              start: np.ndarray | None = None) -> Solution:
         """
         Solve the chance-constrained problem.
 
@@ -138,6 +139,11 @@ class CompiledProblem(CompiledScenario):
         split_first : bool
             ``sampled``: certify step 1 apart from the rest (a receding horizon that carries
             its risk books).
+        start : ndarray, shape (N, m), optional
+            Joint allocation of a tail bound: a start plan (a receding horizon passes its last
+            certified plan, shifted by one step). When the feasibility phase certifies it, the
+            lam_min program and the cold start are skipped; the plan returned is certified by
+            the same checks. Other methods ignore it; a wrong shape is a cold start.
 
         Returns
         -------
@@ -172,7 +178,7 @@ class CompiledProblem(CompiledScenario):
                                  max_iterations=req.max_iterations, time_limit=req.time_limit)
         return self.solve_acs(bound=bound, allocation=req.allocation, x0=req.x0,
                               alpha=req.alpha, max_iterations=req.max_iterations,
-                              time_limit=req.time_limit)
+                              time_limit=req.time_limit, start=start)
 
     def _check_model(self, bound: TailBound) -> None:
         """Refuse a bound that needs a Gaussian model on another model."""
@@ -184,7 +190,8 @@ class CompiledProblem(CompiledScenario):
                   x0: np.ndarray | None = None, alpha: float | None = None,
                   max_iterations: int | None = None, tolerance: float | None = None,
                   cost_tolerance: float | None = None,
-                  time_limit: float | None = None) -> Solution:
+                  time_limit: float | None = None,
+                  start: np.ndarray | None = None) -> Solution:
         """
         Run alternate convex search with a tail bound.
 
@@ -206,6 +213,8 @@ class CompiledProblem(CompiledScenario):
             Override the scenario's ``acs.cost_tolerance``.
         time_limit : float, optional
             Wall-time budget, s: no new round starts after it.
+        start : ndarray, shape (N, m), optional
+            Start plan of the joint allocation (see :meth:`solve`).
 
         Returns
         -------
@@ -215,7 +224,7 @@ class CompiledProblem(CompiledScenario):
         settings = acs_settings(
             self, parse_bound(bound, 'bound', tail_only=True), parse_allocation(allocation),
             x0=x0, alpha=alpha, max_iterations=max_iterations, tolerance=tolerance,
-            cost_tolerance=cost_tolerance, time_limit=time_limit)
+            cost_tolerance=cost_tolerance, time_limit=time_limit, start=start)
         return solve_allocation(self, settings)
 
 

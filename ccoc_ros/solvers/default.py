@@ -26,6 +26,11 @@ The default solve: certified plans wherever the local search finds one, at a KKT
 3. the optimality phase from the certified plan (quadratic cost), to a first-order point of the
    joint problem in ``(U, lam)``.
 
+With a start plan (``AcsSettings.start``, a receding horizon's last certified plan shifted by one
+step) the feasibility phase first runs from it: when that certifies, steps 1 and 2 are skipped
+(a certified plan exists, so no proof of infeasibility is wanted); otherwise the solve is the
+cold one above. Either way the plan returned passes the same certificate.
+
 Other input sets and costs run the improved ACS, with the same honest statuses; for box inputs
 with another cost, the feasibility phase gives a certified plan where the ACS finds none.
 :func:`solve_allocation` is the one entry by allocation: ``joint`` here, the others the ACS.
@@ -138,20 +143,37 @@ def solve_joint(problem: CompiledScenario, settings: AcsSettings) -> Solution:
                                 allocation=Allocation.JOINT, iterations=iterations,
                                 least_risk=least)
 
-    floor = bound.least_lam(alpha)
-    u_min, status, detail = lam_min_program(problem, x0, floor)
-    if u_min is None:
-        if status is StepStatus.INFEASIBLE:
-            return fail(Status.INFEASIBLE, proof_reason(floor))
-        return fail(Status.SOLVER_ERROR, f'lam = lam_min program: {detail}')
     risk = reduced_risk(problem)
     low, high = sc.inputs.box()
     joint = JointProblem(risk, x0, bound, alpha, np.tile(low, sc.horizon),
                          np.tile(high, sc.horizon))
     notes: list[str] = []
     deadline = None if s.time_limit is None else start + s.time_limit
+    warm = None
+    if s.start is not None:
+        # Warm start: the feasibility phase from the given plan. Once it certifies, a plan
+        # exists (no proof of infeasibility is needed) and the cold start is skipped.
+        u_start = np.clip(s.start.ravel(), joint.lower, joint.upper)
+        if np.isfinite(risk.evaluate(u_start, x0, bound).phi):   # no sure violation
+            with _THREADS.limit(limits=1, user_api='blas'):
+                warm = feasibility(joint, u_start, deadline=deadline)
+            if not warm.phi <= alpha * (1.0 - 1e-9):
+                warm = None
+    u_min = None
+    if warm is None:
+        floor = bound.least_lam(alpha)
+        u_min, status, detail = lam_min_program(problem, x0, floor)
+        if u_min is None:
+            if status is StepStatus.INFEASIBLE:
+                return fail(Status.INFEASIBLE, proof_reason(floor))
+            return fail(Status.SOLVER_ERROR, f'lam = lam_min program: {detail}')
     with _THREADS.limit(limits=1, user_api='blas'):
-        feas = feasibility(joint, u_min.ravel(), deadline=deadline)
+        if warm is not None:
+            feas = warm
+            notes.append('warm start')
+        else:
+            assert u_min is not None
+            feas = feasibility(joint, u_min.ravel(), deadline=deadline)
         least, iterations, u_cert = feas.phi, feas.iterations, None
         if feas.phi <= alpha * (1.0 - 1e-9):
             u_cert = feas.u

@@ -26,6 +26,7 @@ from typing import Any
 
 from ccoc_ros.analysis.montecarlo import monte_carlo
 from ccoc_ros.analysis.stats import spread
+from ccoc_ros.model.problem import Scenario
 from ccoc_ros.solvers.api import solve
 from ccoc_ros.solvers.compiled import compile_problem
 from ccoc_ros.tools.paper import paper_scenario
@@ -157,11 +158,12 @@ def port_figures(repeats: int, count: int, *, n_long: int = 40) -> list[dict[str
     gamma, beta = paper_scenario('gamma'), paper_scenario('beta')
     spread_states = [beta.x0 + disp.sample(0, i) for i in range(count)]
     long = paper_scenario('gamma', n_long)
-    figures = [('paper states', [(gamma, [gamma.x0] * repeats, None),
-                                 (beta, [beta.x0] * repeats, None)]),
-               ('dispersed beta', [(beta, spread_states, None)]),
-               ('dispersed beta, alpha 0.05', [(beta, spread_states, 0.05)]),
-               (f'gamma, N = {n_long}', [(long, [long.x0] * max(3, repeats // 5), None)])]
+    group = tuple[Scenario, list[np.ndarray], float | None]
+    figures: list[tuple[str, list[group]]] = [
+        ('paper states', [(gamma, [gamma.x0] * repeats, None), (beta, [beta.x0] * repeats, None)]),
+        ('dispersed beta', [(beta, spread_states, None)]),
+        ('dispersed beta, alpha 0.05', [(beta, spread_states, 0.05)]),
+        (f'gamma, N = {n_long}', [(long, [long.x0] * max(3, repeats // 5), None)])]
     rows = []
     for name, groups in figures:
         times, port_times, certified, port_certified = [], [], 0, 0

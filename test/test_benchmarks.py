@@ -59,3 +59,36 @@ def test_bench_sampled_per_plan(benchmark, name):
     problem.solve(method='sampled')
     sol = benchmark(problem.solve, method='sampled')
     assert sol.certificate_name == 'sampled'
+
+
+@pytest.mark.parametrize('name', ['paper_gamma', 'paper_beta'])
+def test_bench_port(benchmark, name):
+    """The straightforward port (authors' ACS, cvxpy U-step) the default solve is timed next to."""
+    from ccoc_ros.tools.port import compile_port, solve_port
+    port = compile_port(load_scenario(name))
+    assert benchmark(solve_port, port).certified
+
+
+@pytest.mark.parametrize('alpha', [None, 0.05])
+def test_bench_default_solve_dispersed(benchmark, alpha):
+    """The default solve over 4 dispersed beta states (at alpha 0.05 most have no plan)."""
+    from ccoc_ros.closed_loop.dispersion import Dispersion
+    sc = load_scenario('paper_beta')
+    disp = Dispersion('uniform', [0.5, 0.5, 0.5, 1e-3, 1e-3, 1e-3])
+    states = [sc.x0 + disp.sample(0, i) for i in range(4)]
+    problem = compile_problem(sc)
+
+    def run():
+        return [problem.solve(x0=x, alpha=alpha) for x in states]
+
+    sols = benchmark(run)
+    assert len(sols) == 4 and (alpha is not None or all(s.certified for s in sols))
+
+
+def test_bench_warm_started_replan(benchmark, gamma):
+    """A re-plan at step 1 from the step-0 plan shifted by one step (the planner's warm start)."""
+    sol = solve(gamma)
+    problem = compile_problem(gamma.tail(1))
+    x1 = gamma.mean_trajectory(sol.inputs)[1]
+    warm = benchmark(problem.solve, x0=x1, start=sol.inputs[1:])
+    assert warm.certified

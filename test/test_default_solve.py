@@ -148,3 +148,78 @@ def test_other_costs_keep_the_acs_plan_and_fall_back_on_the_feasibility_phase(co
     default, improved = solve(sc), solve(sc, allocation='improved')
     assert default.ok and default.cost == improved.cost      # no quadratic-cost SQP here
     assert default.risk_bound <= sc.alpha
+
+
+def _dispersed(sc, count):
+    from ccoc_ros.closed_loop.dispersion import Dispersion
+    disp = Dispersion('uniform', [0.5, 0.5, 0.5, 1e-3, 1e-3, 1e-3])
+    return [sc.x0 + disp.sample(0, i) for i in range(count)]
+
+
+@pytest.mark.parametrize('method', ['vp', 'cantelli', 'gaussian'])
+def test_the_fused_risk_evaluation_matches_the_plain_one(beta, method):
+    problem = compile_problem(beta)
+    risk, bound = reduced_risk(problem), get_bound(method)
+    plan = solve(beta).inputs.ravel()
+    rng = np.random.default_rng(11)
+    for x0 in _dispersed(beta, 4):
+        for scale in (0.3, 1.0):      # near the plan and far (some rho below lam_min)
+            u = plan * (1.0 + scale * rng.standard_normal(plan.size))
+            for order in (0, 1, 2):
+                fast = risk.evaluate(u, x0, bound, order=order, alpha=0.1)
+                ref = risk.evaluate_reference(u, x0, bound, order=order, alpha=0.1)
+                assert fast.phi == pytest.approx(ref.phi, rel=1e-13)
+                np.testing.assert_allclose(fast.rho, ref.rho, rtol=1e-13)
+                if order:
+                    np.testing.assert_allclose(fast.grad, ref.grad, rtol=1e-12,
+                                               atol=1e-13 * np.max(np.abs(ref.grad)))
+                if order > 1:
+                    np.testing.assert_allclose(fast.hess, ref.hess, rtol=1e-12,
+                                               atol=1e-13 * np.max(np.abs(ref.hess)))
+
+
+def test_the_positive_definite_shortcut_is_the_eigenvalue_modification():
+    from ccoc_ros.solvers import joint
+    rng = np.random.default_rng(4)
+    for shift in (1.0, -0.5, 1e-12):     # well posed, indefinite, below the floor
+        a = rng.standard_normal((15, 15))
+        h = a @ a.T / 15 + shift * np.eye(15)
+        vals, vecs = np.linalg.eigh(h)
+        vals = np.maximum(np.abs(vals), 1e-10 * np.max(np.abs(vals)))
+        np.testing.assert_allclose(joint._pd(h), (vecs * vals) @ vecs.T, rtol=1e-9,
+                                   atol=1e-12 * np.max(vals))
+
+
+class _PlainRisk:
+    """The reduced risk of a problem with :meth:`evaluate` the plain reference form."""
+
+    def __init__(self, risk):
+        self._risk = risk
+
+    def evaluate(self, *args, **kwargs):
+        return self._risk.evaluate_reference(*args, **kwargs)
+
+
+@pytest.mark.parametrize('name,alpha', [('paper_gamma', None), ('paper_beta', None),
+                                        ('paper_beta', 0.05)])
+def test_the_fast_path_reaches_the_costs_of_the_plain_path(monkeypatch, name, alpha):
+    """Dispersed states: the default solve with the plain evaluation and _pd, the same costs."""
+    from ccoc_ros.solvers import joint
+    sc = load_scenario(name)
+    states = _dispersed(sc, 6)
+    fast = compile_problem(sc, cache=None)
+    fast_sols = [fast.solve(x0=x, alpha=alpha) for x in states]
+    plain = compile_problem(sc, cache=None)
+    plain.parts.cache['reduced_risk'] = _PlainRisk(reduced_risk(plain))
+
+    def plain_pd(h):
+        vals, vecs = np.linalg.eigh(h)
+        vals = np.maximum(np.abs(vals), max(1e-10 * float(np.max(np.abs(vals))), 1e-300))
+        return (vecs * vals) @ vecs.T
+
+    monkeypatch.setattr(joint, '_pd', plain_pd)
+    for x, sol in zip(states, fast_sols):
+        ref = plain.solve(x0=x, alpha=alpha)
+        assert sol.status is ref.status and sol.iterations == ref.iterations
+        if ref.ok:
+            assert sol.cost == pytest.approx(ref.cost, rel=1e-9)

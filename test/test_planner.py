@@ -137,3 +137,31 @@ def test_the_state_envelope(gamma):
     for bad in (0.0, -1.0, float('nan'), float('inf')):
         with pytest.raises(ConfigError):
             StateEnvelope(bad, 1.0)
+
+
+def test_a_warm_started_replan_certifies_at_the_cold_cost(gamma):
+    from ccoc_ros.solvers.compiled import compile_problem
+    planner = RecedingHorizonPlanner(gamma, precompile=False)
+    first = planner.make_step(0, gamma.x0)
+    sim = Simulator(gamma, seed=3)
+    sim.reset(seed=3)
+    x = sim.make_step(first.command).next_state
+    shifted = first.plan[1:]
+    assert np.array_equal(planner._shifted(1), shifted)
+    step = planner.make_step(1, x)
+    sol = step.solution
+    assert step.certified and sol.certified and 'warm start' in sol.extra['note']
+    cold = compile_problem(gamma.tail(1)).solve(x0=x, alpha=step.risk_budget)
+    assert cold.certified and 'note' not in cold.extra
+    # The same KKT point: both stop at the relative KKT residual 1e-6 of the optimality phase,
+    # from other starts, so the costs agree to that order and not to the last digit.
+    assert sol.cost == pytest.approx(cold.cost, rel=1e-6)
+    assert sol.risk_bound <= step.risk_budget
+    # A start that is not certifiable falls back to the cold solve: the same answer.
+    coast = compile_problem(gamma.tail(1)).solve(x0=x, alpha=step.risk_budget,
+                                                 start=np.zeros_like(shifted))
+    assert coast.cost == pytest.approx(cold.cost, rel=1e-12)
+    assert 'warm start' not in str(coast.extra.get('note', ''))
+    off = RecedingHorizonPlanner(gamma, precompile=False, warm_start=False)
+    off.make_step(0, gamma.x0)
+    assert off._shifted(1) is None

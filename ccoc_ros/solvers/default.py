@@ -195,7 +195,8 @@ def solve_joint(problem: CompiledScenario, settings: AcsSettings) -> Solution:
                         'the lam = lam_min plan and the paper allocation)', least, iterations)
         kkt = float('nan')
         if sc.cost is Cost.QUADRATIC:
-            opt = optimality(joint, u_cert, deadline=deadline)
+            opt = optimality(joint, u_cert, deadline=deadline,
+                             evaluation=feas.evaluation if u_cert is feas.u else None)
             u_cert, kkt, iterations = opt.u, opt.kkt, iterations + opt.iterations
         else:
             notes.append(f'{sc.cost.value} cost: the improved ACS found no certified plan; this '

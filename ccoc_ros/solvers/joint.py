@@ -36,7 +36,7 @@ exact risk function with its exact gradient and Hessian (the problem has ``N m``
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import time
 
 from ccoc_ros.bounds.base import RationalTailBound, TailBound
@@ -151,7 +151,7 @@ class ReducedRisk:
         mean = mo.e_x0 @ x0 + mo.e_u @ u
         ub = u.reshape(horizon, m)
         pu_steps = np.matmul(self._p_steps, ub[:, :, None]).reshape(horizon, big_m, m)
-        var = np.einsum('jim,jm->i', pu_steps, ub)
+        var = np.matmul(pu_steps, ub[:, :, None]).sum(axis=0)[:, 0]      # U^T P_i U
         var += self._c2
         std = np.sqrt(var)
         slack = self.h_tight - mean
@@ -336,6 +336,11 @@ def _free(u: np.ndarray, g: np.ndarray, lower: np.ndarray, upper: np.ndarray) ->
     return ~(((u <= lower + tol) & (g > 0.0)) | ((u >= upper - tol) & (g < 0.0)))
 
 
+def _block(h: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """Rows and columns ``free`` of ``h`` (``h`` itself when every variable is free)."""
+    return h if free.all() else h[np.ix_(free, free)]
+
+
 def _pd(h: np.ndarray) -> np.ndarray:
     """
     Return the symmetric positive-definite modification of ``h`` (absolute eigenvalues, floored).
@@ -374,6 +379,9 @@ class PhaseResult:
         Newton iterations taken.
     kkt : float
         First-order residual at ``u`` (relative; optimality phase only, else ``nan``).
+    evaluation : RiskEval or None
+        The risk of ``u`` with its gradient and Hessian, when the phase has it (the next
+        phase starts from it instead of evaluating the same plan again).
 
     """
 
@@ -381,6 +389,7 @@ class PhaseResult:
     phi: float
     iterations: int
     kkt: float = float('nan')
+    evaluation: RiskEval | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True)
@@ -449,7 +458,7 @@ def feasibility(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 
         d = np.zeros_like(u)
         if np.any(free):
             try:
-                d[free] = -np.linalg.solve(_pd(ev.hess[np.ix_(free, free)]), ev.grad[free])
+                d[free] = -np.linalg.solve(_pd(_block(ev.hess, free)), ev.grad[free])
             except np.linalg.LinAlgError:
                 break
         slope = float(ev.grad @ d)
@@ -471,11 +480,12 @@ def feasibility(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 
             break
         u = accepted
         ev = risk.evaluate(u, x0, bound, order=2, alpha=alpha)
-    return PhaseResult(u, ev.phi, it)
+    return PhaseResult(u, ev.phi, it, evaluation=ev if ev.hess is not None else None)
 
 
 def optimality(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 50,
-               tolerance: float = 1e-6, deadline: float | None = None) -> PhaseResult:
+               tolerance: float = 1e-6, deadline: float | None = None,
+               evaluation: RiskEval | None = None) -> PhaseResult:
     """
     SQP from a certified plan to a first-order point of ``min U^T U  s.t.  phi(U) <= alpha``.
 
@@ -491,6 +501,8 @@ def optimality(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 5
         Relative KKT residual at which the search stops.
     deadline : float, optional
         ``time.perf_counter()`` value after which no new iteration starts.
+    evaluation : RiskEval, optional
+        ``risk.evaluate(u0, order=2)`` when the caller has it (``u0`` inside the box).
 
     Returns
     -------
@@ -502,7 +514,9 @@ def optimality(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 5
     lower, upper = problem.lower, problem.upper
     cap = alpha * _BUDGET
     u = np.clip(u0, lower, upper)
-    ev = risk.evaluate(u, x0, bound, order=2, alpha=alpha)
+    ev = evaluation
+    if ev is None or ev.hess is None or not np.array_equal(u, u0):
+        ev = risk.evaluate(u, x0, bound, order=2, alpha=alpha)
     if not ev.phi <= cap or ev.phi <= 0.0:
         # Not certified, or no half-space carries risk (every std zero): the log-risk model has
         # nothing to work on; the plan is returned as it is.
@@ -527,7 +541,7 @@ def optimality(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 5
                                            and time.perf_counter() > deadline):
             break
         af = a[free]
-        hess_log = ev.hess[np.ix_(free, free)] / ev.phi - np.outer(af, af)
+        hess_log = _block(ev.hess, free) / ev.phi - np.outer(af, af)
         try:
             h = _pd(2.0 * np.eye(nf) + nu * hess_log)
         except np.linalg.LinAlgError:      # a degenerate Hessian (e.g. not finite): stop here
@@ -579,14 +593,20 @@ def _search(problem: JointProblem, u: np.ndarray, d: np.ndarray, free: np.ndarra
     t = 1.0
     for _ in range(12):
         trial = np.clip(u + t * d, lower, upper)
-        ev = risk.evaluate(trial, x0, bound, order=1, alpha=alpha)
+        # The gradient only serves the restoration: a trial inside the budget (or far outside)
+        # needs the risk alone, so it is evaluated first and the gradient only when wanted.
+        ev = risk.evaluate(trial, x0, bound, order=0, alpha=alpha)
         for _ in range(4):     # restoration: Newton steps on log phi along its gradient
-            if ev.phi <= cap or not ev.phi <= 2.0 * cap or ev.grad is None:
+            if ev.phi <= cap or not ev.phi <= 2.0 * cap:
                 break          # (far outside, a shorter step is cheaper than restoring)
+            if ev.grad is None:
+                ev = risk.evaluate(trial, x0, bound, order=1, alpha=alpha)
+                if ev.grad is None:
+                    break
             g = np.where(free, ev.grad, 0.0) / ev.phi
             step = np.log(ev.phi / (cap * (1.0 - 1e-5))) / max(float(g @ g), 1e-300)
             trial = np.clip(trial - step * g, lower, upper)
-            ev = risk.evaluate(trial, x0, bound, order=1, alpha=alpha)
+            ev = risk.evaluate(trial, x0, bound, order=0, alpha=alpha)
         if ev.phi <= cap and float(trial @ trial) < cost:
             return trial, risk.evaluate(trial, x0, bound, order=2, alpha=alpha)
         t *= 0.5

@@ -25,8 +25,9 @@ bound; each reduces to a monotone one-dimensional root search on a Lagrange mult
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
-from ccoc_ros.bounds.base import TailBound
+from ccoc_ros.bounds.base import RationalTailBound, TailBound
 import numpy as np
 from scipy.optimize import brentq
 
@@ -92,6 +93,21 @@ def _solve_nu(total_risk, alpha: float, nu0: float) -> float:
     return float(np.exp(root))
 
 
+def _slopes(bound: TailBound) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """Return ``lam -> (slope, slope_derivative)``, in one pass for a rational bound."""
+    if not isinstance(bound, RationalTailBound):
+        return lambda lam: (bound.slope(lam), bound.slope_derivative(lam))
+    scale = 2.0 * bound.numerator / bound.denominator
+
+    def both(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        lam2 = lam * lam
+        q = lam2 + 1.0
+        q2 = q ** 2
+        return scale * lam / q2, scale * (1.0 - 3.0 * lam2) / (q2 * q)
+
+    return both
+
+
 def paper_step(rho: np.ndarray, budget: RiskBudget) -> np.ndarray:
     """
     Take the authors' lambda-step, with the exact risk function.
@@ -120,7 +136,11 @@ def paper_step(rho: np.ndarray, budget: RiskBudget) -> np.ndarray:
         return base
     rho_c = np.minimum(rho, cap)
 
+    previous: np.ndarray | None = None
+    slopes = _slopes(bound)
+
     def lam_of(nu: float) -> np.ndarray:
+        nonlocal previous
         # Root of phi(lam) = 2 (lam - rho) - nu g(lam) on [base, base + nu g(base) / 2], where
         # phi(base) < 0; elsewhere lam = base. The Newton iteration runs on those half-spaces
         # alone: the others have no root in the bracket and would only spin in bisection.
@@ -132,12 +152,15 @@ def paper_step(rho: np.ndarray, budget: RiskBudget) -> np.ndarray:
         b, r = base[need], rho_c[need]
         lo = b.copy()
         hi = b + 0.5 * nu * g_base[need]
-        lam = lo.copy()
+        # Start from the roots of the previous nu of the root search (close by, as nu
+        # converges), else from the bracket's lower end.
+        lam = lo.copy() if previous is None else np.minimum(np.maximum(previous[need], lo), hi)
         for _ in range(60):
-            phi = 2.0 * (lam - r) - nu * bound.slope(lam)
+            slope, curvature = slopes(lam)
+            phi = 2.0 * (lam - r) - nu * slope
             lo = np.where(phi < 0.0, lam, lo)
             hi = np.where(phi >= 0.0, lam, hi)
-            dphi = 2.0 - nu * bound.slope_derivative(lam)
+            dphi = 2.0 - nu * curvature
             step = phi / dphi
             new = lam - step
             # A Newton step within the tolerance is taken as it is: at the root, rounding may
@@ -150,6 +173,7 @@ def paper_step(rho: np.ndarray, budget: RiskBudget) -> np.ndarray:
                 break
             lam = new
         out[need] = lam
+        previous = out.copy()
         return np.minimum(out, cap)
 
     nu = _solve_nu(lambda nu: float(np.sum(bound.risk(lam_of(nu)))), alpha, 1.0)

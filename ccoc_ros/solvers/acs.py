@@ -152,7 +152,8 @@ class _Search:
     reason: str = ''
 
 
-def run_acs(problem: CompiledScenario, settings: AcsSettings) -> Solution:
+def run_acs(problem: CompiledScenario, settings: AcsSettings,
+            strategy: PaperStrategy | None = None) -> Solution:
     """
     Run alternate convex search on a compiled problem.
 
@@ -162,6 +163,9 @@ def run_acs(problem: CompiledScenario, settings: AcsSettings) -> Solution:
         Moment maps and U-step of the scenario.
     settings : AcsSettings
         Bound, allocation, initial state, alpha and stopping rules.
+    strategy : PaperStrategy, optional
+        The lambda-step strategy (default: that of ``settings.allocation``; the benchmark's
+        port passes its own).
 
     Returns
     -------
@@ -175,7 +179,7 @@ def run_acs(problem: CompiledScenario, settings: AcsSettings) -> Solution:
     start = time.perf_counter()
     s = settings
     s.bound.check_alpha(s.alpha)
-    strategy = STRATEGIES[s.allocation]
+    strategy = STRATEGIES[s.allocation] if strategy is None else strategy
     big_m = problem.moments.size
     budget = RiskBudget(s.bound, s.alpha, lam_cap(s.bound, s.alpha, big_m))
     # The authors' start: four times the budget spread evenly (not budget-feasible); the first

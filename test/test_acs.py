@@ -176,3 +176,14 @@ def test_results_are_keyword_only(gamma):
     from ccoc_ros.solvers.result import Method, Solution
     with pytest.raises(TypeError):
         Solution(Status.SOLVED, True, Method.VP, None, 1.0, None, None, 0.0, None, 0, 0.0)
+
+
+def test_the_bench_port_is_the_paper_allocation_with_the_cvxpy_ustep(gamma):
+    """The port the speed figures stand next to: the same plan as the paper allocation."""
+    from ccoc_ros.solvers.ustep import CvxpyUStep
+    from ccoc_ros.tools.port import compile_port, solve_port
+    port = compile_port(gamma)
+    assert isinstance(port.ustep, CvxpyUStep)
+    sol, ref = solve_port(port), solve(gamma, allocation='paper')
+    assert sol.certified and sol.iterations == ref.iterations
+    assert sol.cost == pytest.approx(ref.cost, rel=1e-6)

@@ -36,12 +36,13 @@ exact risk function with its exact gradient and Hessian (the problem has ``N m``
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import time
 
-from ccoc_ros.bounds.base import TailBound
+from ccoc_ros.bounds.base import RationalTailBound, TailBound
 from ccoc_ros.model.moments import Moments
 import numpy as np
+from scipy.linalg.lapack import dpotrf as _potrf, dtrtri as _trtri
 
 # Half-spaces whose risk is below this share of alpha are left out of derivatives (their
 # gradient is of the same negligible order); the risk itself is always summed in full.
@@ -98,11 +99,124 @@ class ReducedRisk:
         f = moments.f.reshape(big_m, horizon, p, horizon, m)
         diag = f[:, np.arange(horizon), :, np.arange(horizon), :]        # (N, M, p, m)
         self._p = np.einsum('jiam,jian->ijmn', diag, diag)
+        # What the fused evaluation reads, laid out once: P by step (N, M m, m), for one batched
+        # product giving every P_ij u_j; P flattened per half-space (M, N m m) for the
+        # std-curvature term of the Hessian; c^2.
+        self._p_steps = np.ascontiguousarray(self._p.transpose(1, 0, 2, 3).reshape(
+            horizon, big_m * m, m))
+        self._p_flat = np.ascontiguousarray(self._p.reshape(big_m, horizon * m * m))
+        self._c2 = moments.c ** 2
+        self._dims = (big_m, horizon, p, m)
+        self._diag_rows = np.arange(horizon)
 
     def evaluate(self, u: np.ndarray, x0: np.ndarray, bound: TailBound, *, order: int = 0,
                  alpha: float = 1.0) -> RiskEval:
         """
         Evaluate ``phi`` and, with ``order`` 1 or 2, its gradient and Hessian.
+
+        Below ``lam_min`` the risk is continued by its second-order Taylor polynomial there,
+        which keeps decreasing in ``lam`` and exceeds ``r(lam_min) >= alpha``: so ``phi <=
+        alpha`` certifies the plan, and the feasibility phase may start anywhere. (The bounds'
+        formulas are even in ``lam``: without the continuation a plan missing a target by
+        many standard deviations would look safe.)
+
+        Parameters
+        ----------
+        u : ndarray, shape (n,)
+            Stacked plan ``U``.
+        x0 : ndarray, shape (state dimension,)
+            Initial state.
+        bound : TailBound
+            Tail bound turning a std into a risk.
+        order : int
+            Derivatives wanted (0, 1 or 2).
+        alpha : float
+            Scale of the risks left out of the derivatives.
+
+        Returns
+        -------
+        RiskEval
+
+        Notes
+        -----
+        One pass over layouts made once: ``P_ij`` by step (one batched product gives every
+        ``P_i U``, and so every variance ``U^T P_i U``), the risk and its
+        derivatives of a rational bound in closed form, and the Hessian as one product
+        ``X^T C X`` of the stacked ``(drho, dsigma)`` rows. :meth:`evaluate_reference` is the
+        plain form of the same formulas.
+
+        """
+        mo = self.moments
+        big_m, horizon, p, m = self._dims
+        mean = mo.e_x0 @ x0 + mo.e_u @ u
+        ub = u.reshape(horizon, m)
+        pu_steps = np.matmul(self._p_steps, ub[:, :, None]).reshape(horizon, big_m, m)
+        var = np.matmul(pu_steps, ub[:, :, None]).sum(axis=0)[:, 0]      # U^T P_i U
+        var += self._c2
+        std = np.sqrt(var)
+        slack = self.h_tight - mean
+        random = std > 0.0
+        every = bool(random.all())
+        if not every and bool(np.any(~random & (slack < 0.0))):
+            return RiskEval(float('inf'), np.full(mo.size, -np.inf))
+        if every:
+            rho = slack / std
+            lam = rho
+        else:
+            with np.errstate(divide='ignore', invalid='ignore'):
+                rho = np.where(random, slack / std, np.inf)
+            lam = np.where(random, rho, bound.lam_min + 1.0)
+        risk, d1, d2 = _risk_fast(lam, bound, order)
+        if not every:
+            risk = np.where(random, risk, 0.0)
+        phi = float(risk.sum())
+        if order == 0:
+            return RiskEval(phi, rho)
+        keep = risk > _NEGLIGIBLE * alpha
+        keep |= lam < bound.lam_min
+        if not every:
+            keep &= random
+        idx = np.flatnonzero(keep)
+        n = u.size
+        if idx.size == 0:         # every risk negligible: phi is flat here
+            return RiskEval(phi, rho, np.zeros(n), np.zeros((n, n)) if order > 1 else None)
+        pu = pu_steps.transpose(1, 0, 2).reshape(big_m, n)               # P_i U, (M, N m)
+        whole = idx.size == big_m
+        s_i = std if whole else std[idx]
+        r_i = rho if whole else rho[idx]
+        d1_i = d1 if whole else d1[idx]
+        inv = 1.0 / s_i
+        ds = (pu if whole else pu[idx]) * inv[:, None]                    # grad sigma
+        drho = mo.e_u if whole else mo.e_u[idx]
+        drho = -(drho + r_i[:, None] * ds) * inv[:, None]
+        grad = d1_i @ drho
+        if order == 1:
+            return RiskEval(phi, rho, grad)
+        # Hessian: sum_i r'' drho drho^T + r' (-(ds drho^T + drho ds^T) / s - rho H_sigma / s),
+        # with H_sigma = (Q - ds ds^T) / s and Q_i = blockdiag_j P_ij; as X^T C X with
+        # X = (drho; ds) and C = [[r'', -w], [-w, -wq]] diagonal blocks, w = r' / s.
+        w = d1_i * inv
+        wq = -w * r_i * inv
+        d2_i = d2 if whole else d2[idx]
+        x = np.concatenate([drho, ds])
+        cx = np.concatenate([d2_i[:, None] * drho - w[:, None] * ds,
+                             -w[:, None] * drho - wq[:, None] * ds])
+        hess = x.T @ cx
+        blocks = (wq @ (self._p_flat if whole else self._p_flat[idx])).reshape(horizon, m, m)
+        view = hess.reshape(horizon, m, horizon, m)
+        rows = self._diag_rows
+        view[rows, :, rows, :] += blocks
+        hess = hess + hess.T
+        hess *= 0.5
+        return RiskEval(phi, rho, grad, hess)
+
+    def evaluate_reference(self, u: np.ndarray, x0: np.ndarray, bound: TailBound, *,
+                           order: int = 0, alpha: float = 1.0) -> RiskEval:
+        """
+        Evaluate as :meth:`evaluate` does, written plainly: the reference of the tests.
+
+        The same formulas, one numpy expression each over the half-spaces kept, without the
+        fused layout of :meth:`evaluate`; kept to check the fast path against.
 
         Below ``lam_min`` the risk is continued by its second-order Taylor polynomial there,
         which keeps decreasing in ``lam`` and exceeds ``r(lam_min) >= alpha``: so ``phi <=
@@ -191,14 +305,59 @@ class ReducedRisk:
         return risk, d1, d2
 
 
+def _risk_fast(lam: np.ndarray, bound: TailBound,
+               order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return :meth:`ReducedRisk._risk` of ``lam``, in closed form for a rational bound.
+
+    A :class:`~ccoc_ros.bounds.base.RationalTailBound` at or above ``lam_min`` everywhere (the
+    common case) takes the formulas of its risk, slope and slope derivative in a few
+    operations; any other bound, or a ``lam`` below ``lam_min``, the general path.
+    """
+    if not isinstance(bound, RationalTailBound) or bool((lam < bound.lam_min).any()):
+        return ReducedRisk._risk(lam, bound, order)
+    lam2 = lam * lam
+    q = lam2 + 1.0
+    risk = bound.numerator / (bound.denominator * q)
+    if not order:
+        return risk, risk, risk
+    scale = 2.0 * bound.numerator / bound.denominator
+    q2 = q * q
+    d1 = -(scale * lam / q2)
+    if order < 2:
+        return risk, d1, d1
+    d2 = -(scale * (1.0 - 3.0 * lam2) / (q2 * q))
+    return risk, d1, d2
+
+
 def _free(u: np.ndarray, g: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
     """Variables not held at a bound by the gradient ``g`` (descent pushes them outward)."""
     tol = 1e-12 * np.maximum(1.0, np.abs(upper - lower))
     return ~(((u <= lower + tol) & (g > 0.0)) | ((u >= upper - tol) & (g < 0.0)))
 
 
+def _block(h: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """Rows and columns ``free`` of ``h`` (``h`` itself when every variable is free)."""
+    return h if free.all() else h[np.ix_(free, free)]
+
+
 def _pd(h: np.ndarray) -> np.ndarray:
-    """Symmetric positive-definite modification of ``h`` (absolute eigenvalues, floored)."""
+    """
+    Return the symmetric positive-definite modification of ``h`` (absolute eigenvalues, floored).
+
+    When ``h`` is already positive definite with every eigenvalue above the floor, the
+    modification is ``h`` itself: a Cholesky factor ``L`` proves it, as ``1 / trace(h^-1) =
+    1 / ||L^-1||_F^2`` bounds the least eigenvalue from below and the largest absolute row sum
+    bounds the greatest from above; the eigendecomposition is made only when that test fails.
+    """
+    if h.size and np.all(np.isfinite(h)):
+        chol, info = _potrf(h, lower=1)
+        if info == 0:
+            inv, info = _trtri(chol, lower=1)
+            if info == 0:
+                top = float(np.max(np.sum(np.abs(h), axis=1)))
+                if float(np.sum(inv * inv)) * max(1e-10 * top, 1e-300) <= 1.0:
+                    return h
     vals, vecs = np.linalg.eigh(h)
     top = float(np.max(np.abs(vals), initial=0.0))
     vals = np.maximum(np.abs(vals), max(1e-10 * top, 1e-300))
@@ -220,6 +379,9 @@ class PhaseResult:
         Newton iterations taken.
     kkt : float
         First-order residual at ``u`` (relative; optimality phase only, else ``nan``).
+    evaluation : RiskEval or None
+        The risk of ``u`` with its gradient and Hessian, when the phase has it (the next
+        phase starts from it instead of evaluating the same plan again).
 
     """
 
@@ -227,6 +389,7 @@ class PhaseResult:
     phi: float
     iterations: int
     kkt: float = float('nan')
+    evaluation: RiskEval | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True)
@@ -295,7 +458,7 @@ def feasibility(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 
         d = np.zeros_like(u)
         if np.any(free):
             try:
-                d[free] = -np.linalg.solve(_pd(ev.hess[np.ix_(free, free)]), ev.grad[free])
+                d[free] = -np.linalg.solve(_pd(_block(ev.hess, free)), ev.grad[free])
             except np.linalg.LinAlgError:
                 break
         slope = float(ev.grad @ d)
@@ -317,11 +480,12 @@ def feasibility(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 
             break
         u = accepted
         ev = risk.evaluate(u, x0, bound, order=2, alpha=alpha)
-    return PhaseResult(u, ev.phi, it)
+    return PhaseResult(u, ev.phi, it, evaluation=ev if ev.hess is not None else None)
 
 
 def optimality(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 50,
-               tolerance: float = 1e-6, deadline: float | None = None) -> PhaseResult:
+               tolerance: float = 1e-6, deadline: float | None = None,
+               evaluation: RiskEval | None = None) -> PhaseResult:
     """
     SQP from a certified plan to a first-order point of ``min U^T U  s.t.  phi(U) <= alpha``.
 
@@ -337,6 +501,8 @@ def optimality(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 5
         Relative KKT residual at which the search stops.
     deadline : float, optional
         ``time.perf_counter()`` value after which no new iteration starts.
+    evaluation : RiskEval, optional
+        ``risk.evaluate(u0, order=2)`` when the caller has it (``u0`` inside the box).
 
     Returns
     -------
@@ -348,7 +514,9 @@ def optimality(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 5
     lower, upper = problem.lower, problem.upper
     cap = alpha * _BUDGET
     u = np.clip(u0, lower, upper)
-    ev = risk.evaluate(u, x0, bound, order=2, alpha=alpha)
+    ev = evaluation
+    if ev is None or ev.hess is None or not np.array_equal(u, u0):
+        ev = risk.evaluate(u, x0, bound, order=2, alpha=alpha)
     if not ev.phi <= cap or ev.phi <= 0.0:
         # Not certified, or no half-space carries risk (every std zero): the log-risk model has
         # nothing to work on; the plan is returned as it is.
@@ -373,7 +541,7 @@ def optimality(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 5
                                            and time.perf_counter() > deadline):
             break
         af = a[free]
-        hess_log = ev.hess[np.ix_(free, free)] / ev.phi - np.outer(af, af)
+        hess_log = _block(ev.hess, free) / ev.phi - np.outer(af, af)
         try:
             h = _pd(2.0 * np.eye(nf) + nu * hess_log)
         except np.linalg.LinAlgError:      # a degenerate Hessian (e.g. not finite): stop here
@@ -425,14 +593,20 @@ def _search(problem: JointProblem, u: np.ndarray, d: np.ndarray, free: np.ndarra
     t = 1.0
     for _ in range(12):
         trial = np.clip(u + t * d, lower, upper)
-        ev = risk.evaluate(trial, x0, bound, order=1, alpha=alpha)
+        # The gradient only serves the restoration: a trial inside the budget (or far outside)
+        # needs the risk alone, so it is evaluated first and the gradient only when wanted.
+        ev = risk.evaluate(trial, x0, bound, order=0, alpha=alpha)
         for _ in range(4):     # restoration: Newton steps on log phi along its gradient
-            if ev.phi <= cap or not ev.phi <= 2.0 * cap or ev.grad is None:
+            if ev.phi <= cap or not ev.phi <= 2.0 * cap:
                 break          # (far outside, a shorter step is cheaper than restoring)
+            if ev.grad is None:
+                ev = risk.evaluate(trial, x0, bound, order=1, alpha=alpha)
+                if ev.grad is None:
+                    break
             g = np.where(free, ev.grad, 0.0) / ev.phi
             step = np.log(ev.phi / (cap * (1.0 - 1e-5))) / max(float(g @ g), 1e-300)
             trial = np.clip(trial - step * g, lower, upper)
-            ev = risk.evaluate(trial, x0, bound, order=1, alpha=alpha)
+            ev = risk.evaluate(trial, x0, bound, order=0, alpha=alpha)
         if ev.phi <= cap and float(trial @ trial) < cost:
             return trial, risk.evaluate(trial, x0, bound, order=2, alpha=alpha)
         t *= 0.5

@@ -25,8 +25,9 @@ bound; each reduces to a monotone one-dimensional root search on a Lagrange mult
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
-from ccoc_ros.bounds.base import TailBound
+from ccoc_ros.bounds.base import RationalTailBound, TailBound
 import numpy as np
 from scipy.optimize import brentq
 
@@ -92,6 +93,21 @@ def _solve_nu(total_risk, alpha: float, nu0: float) -> float:
     return float(np.exp(root))
 
 
+def _slopes(bound: TailBound) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """Return ``lam -> (slope, slope_derivative)``, in one pass for a rational bound."""
+    if not isinstance(bound, RationalTailBound):
+        return lambda lam: (bound.slope(lam), bound.slope_derivative(lam))
+    scale = 2.0 * bound.numerator / bound.denominator
+
+    def both(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        lam2 = lam * lam
+        q = lam2 + 1.0
+        q2 = q ** 2
+        return scale * lam / q2, scale * (1.0 - 3.0 * lam2) / (q2 * q)
+
+    return both
+
+
 def paper_step(rho: np.ndarray, budget: RiskBudget) -> np.ndarray:
     """
     Take the authors' lambda-step, with the exact risk function.
@@ -120,23 +136,45 @@ def paper_step(rho: np.ndarray, budget: RiskBudget) -> np.ndarray:
         return base
     rho_c = np.minimum(rho, cap)
 
+    previous: np.ndarray | None = None
+    slopes = _slopes(bound)
+
     def lam_of(nu: float) -> np.ndarray:
-        # Root of phi(lam) = 2 (lam - rho) - nu g(lam) on [base, base + nu g(base) / 2].
-        lo = base.copy()
-        hi = base + 0.5 * nu * bound.slope(base)
-        lam = lo.copy()
+        nonlocal previous
+        # Root of phi(lam) = 2 (lam - rho) - nu g(lam) on [base, base + nu g(base) / 2], where
+        # phi(base) < 0; elsewhere lam = base. The Newton iteration runs on those half-spaces
+        # alone: the others have no root in the bracket and would only spin in bisection.
+        g_base = bound.slope(base)
+        out = base.copy()
+        need = 2.0 * (base - rho_c) < nu * g_base
+        if not need.any():
+            return np.minimum(out, cap)
+        b, r = base[need], rho_c[need]
+        lo = b.copy()
+        hi = b + 0.5 * nu * g_base[need]
+        # Start from the roots of the previous nu of the root search (close by, as nu
+        # converges), else from the bracket's lower end.
+        lam = lo.copy() if previous is None else np.minimum(np.maximum(previous[need], lo), hi)
         for _ in range(60):
-            phi = 2.0 * (lam - rho_c) - nu * bound.slope(lam)
+            slope, curvature = slopes(lam)
+            phi = 2.0 * (lam - r) - nu * slope
             lo = np.where(phi < 0.0, lam, lo)
             hi = np.where(phi >= 0.0, lam, hi)
-            dphi = 2.0 - nu * bound.slope_derivative(lam)
-            new = lam - phi / dphi
-            new = np.where((new <= lo) | (new >= hi), 0.5 * (lo + hi), new)
-            if np.all(np.abs(new - lam) <= 1e-14 * np.maximum(lam, 1.0)):
+            dphi = 2.0 - nu * curvature
+            step = phi / dphi
+            new = lam - step
+            # A Newton step within the tolerance is taken as it is: at the root, rounding may
+            # put it a hair outside the bracket, and a bisection from there would crawl back.
+            tol = 1e-14 * np.maximum(lam, 1.0)
+            done = np.abs(step) <= tol
+            new = np.where(((new <= lo) | (new >= hi)) & ~done, 0.5 * (lo + hi), new)
+            if np.all(np.abs(new - lam) <= tol):
                 lam = new
                 break
             lam = new
-        return np.minimum(np.where(2.0 * (base - rho_c) >= nu * bound.slope(base), base, lam), cap)
+        out[need] = lam
+        previous = out.copy()
+        return np.minimum(out, cap)
 
     nu = _solve_nu(lambda nu: float(np.sum(bound.risk(lam_of(nu)))), alpha, 1.0)
     return lam_of(nu)

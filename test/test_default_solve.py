@@ -23,6 +23,7 @@ from ccoc_ros.solvers.result import Allocation
 from ccoc_ros.tools.paper import paper_config, paper_scenario
 import numpy as np
 import pytest
+from support.plain_risk import plain_evaluate
 
 MC = 20_000
 # Joint local optima of the paper's problems (IPOPT on U and lambda) and the limits.
@@ -167,7 +168,7 @@ def test_the_fused_risk_evaluation_matches_the_plain_one(beta, method):
             u = plan * (1.0 + scale * rng.standard_normal(plan.size))
             for order in (0, 1, 2):
                 fast = risk.evaluate(u, x0, bound, order=order, alpha=0.1)
-                ref = risk.evaluate_reference(u, x0, bound, order=order, alpha=0.1)
+                ref = plain_evaluate(risk, u, x0, bound, order=order, alpha=0.1)
                 assert fast.phi == pytest.approx(ref.phi, rel=1e-13)
                 np.testing.assert_allclose(fast.rho, ref.rho, rtol=1e-13)
                 if order:
@@ -197,7 +198,7 @@ class _PlainRisk:
         self._risk = risk
 
     def evaluate(self, *args, **kwargs):
-        return self._risk.evaluate_reference(*args, **kwargs)
+        return plain_evaluate(self._risk, *args, **kwargs)
 
 
 @pytest.mark.parametrize('name,alpha', [('paper_gamma', None), ('paper_beta', None),

@@ -142,8 +142,8 @@ class ReducedRisk:
         One pass over layouts made once: ``P_ij`` by step (one batched product gives every
         ``P_i U``, and so every variance ``U^T P_i U``), the risk and its
         derivatives of a rational bound in closed form, and the Hessian as one product
-        ``X^T C X`` of the stacked ``(drho, dsigma)`` rows. :meth:`evaluate_reference` is the
-        plain form of the same formulas.
+        ``X^T C X`` of the stacked ``(drho, dsigma)`` rows. The tests check it against the plain
+        form of the same formulas (``test/support/plain_risk.py``).
 
         """
         mo = self.moments
@@ -209,80 +209,6 @@ class ReducedRisk:
         hess = hess + hess.T
         hess *= 0.5
         return RiskEval(phi, rho, grad, hess)
-
-    def evaluate_reference(self, u: np.ndarray, x0: np.ndarray, bound: TailBound, *,
-                           order: int = 0, alpha: float = 1.0) -> RiskEval:
-        """
-        Evaluate as :meth:`evaluate` does, written plainly: the reference of the tests.
-
-        The same formulas, one numpy expression each over the half-spaces kept, without the
-        fused layout of :meth:`evaluate`; kept to check the fast path against.
-
-        Below ``lam_min`` the risk is continued by its second-order Taylor polynomial there,
-        which keeps decreasing in ``lam`` and exceeds ``r(lam_min) >= alpha``: so ``phi <=
-        alpha`` certifies the plan, and the feasibility phase may start anywhere. (The bounds'
-        formulas are even in ``lam``: without the continuation a plan missing a target by
-        many standard deviations would look safe.)
-
-        Parameters
-        ----------
-        u : ndarray, shape (n,)
-            Stacked plan ``U``.
-        x0 : ndarray, shape (state dimension,)
-            Initial state.
-        bound : TailBound
-            Tail bound turning a std into a risk.
-        order : int
-            Derivatives wanted (0, 1 or 2).
-        alpha : float
-            Scale of the risks left out of the derivatives.
-
-        Returns
-        -------
-        RiskEval
-
-        """
-        mo = self.moments
-        mean = mo.mean(u, x0)
-        ub = u.reshape(self._shape)
-        pu = np.einsum('ijab,jb->ija', self._p, ub)                    # (M, N, m)
-        var = np.einsum('ija,ja->i', pu, ub) + mo.c ** 2
-        std = np.sqrt(var)
-        slack = self.h_tight - mean
-        random = std > 0.0
-        if np.any(~random & (slack < 0.0)):
-            return RiskEval(float('inf'), np.full(mo.size, -np.inf))
-        with np.errstate(divide='ignore', invalid='ignore'):
-            rho = np.where(random, slack / std, np.inf)
-        lam = np.where(random, rho, bound.lam_min + 1.0)
-        risk, d1, d2 = self._risk(lam, bound, order)
-        risk = np.where(random, risk, 0.0)
-        phi = float(np.sum(risk))
-        if order == 0:
-            return RiskEval(phi, rho)
-        idx = np.nonzero(random & ((risk > _NEGLIGIBLE * alpha) | (lam < bound.lam_min)))[0]
-        if idx.size == 0:         # every risk negligible: phi is flat here
-            n = u.size
-            return RiskEval(phi, rho, np.zeros(n), np.zeros((n, n)) if order > 1 else None)
-        s_i, r_i, d1_i = std[idx], rho[idx], d1[idx]
-        ds = pu[idx].reshape(idx.size, -1) / s_i[:, None]                # grad sigma
-        drho = -(mo.e_u[idx] + r_i[:, None] * ds) / s_i[:, None]
-        grad = drho.T @ d1_i
-        if order == 1:
-            return RiskEval(phi, rho, grad)
-        # Hessian: sum_i r'' drho drho^T + r' (-(ds drho^T + drho ds^T) / s - rho H_sigma / s),
-        # with H_sigma = (Q - ds ds^T) / s and Q_i = blockdiag_j P_ij.
-        w = d1_i / s_i
-        hess = (drho.T * d2[idx]) @ drho
-        cross = (ds.T * w) @ drho
-        hess -= cross + cross.T
-        wq = -w * r_i / s_i
-        hess -= (ds.T * wq) @ ds
-        blocks = np.einsum('i,ijab->jab', wq, self._p[idx])             # (N, m, m)
-        horizon, m = self._shape
-        view = hess.reshape(horizon, m, horizon, m)
-        view[np.arange(horizon), :, np.arange(horizon), :] += blocks
-        return RiskEval(phi, rho, grad, 0.5 * (hess + hess.T))
 
     @staticmethod
     def _risk(lam: np.ndarray, bound: TailBound,

@@ -108,6 +108,26 @@ def _slopes(bound: TailBound) -> Callable[[np.ndarray], tuple[np.ndarray, np.nda
     return both
 
 
+def paper_start(rho: np.ndarray,
+                budget: RiskBudget) -> tuple[np.ndarray, np.ndarray, float]:
+    """
+    Give what the authors' lambda-step starts from (``rho``, ``budget`` as in :func:`paper_step`).
+
+    Returns
+    -------
+    base : ndarray, shape (M,)
+        ``rho`` clipped to ``[lam_min, cap]``: the step's answer when it fits the budget.
+    rho_c : ndarray, shape (M,)
+        ``rho`` capped at ``cap``.
+    alpha : float
+        The budget the step allocates (``alpha`` with its safety factor).
+
+    """
+    cap = budget.cap
+    return (np.minimum(np.maximum(rho, budget.bound.lam_min), cap), np.minimum(rho, cap),
+            budget.alpha * _BUDGET)
+
+
 def paper_step(rho: np.ndarray, budget: RiskBudget) -> np.ndarray:
     """
     Take the authors' lambda-step, with the exact risk function.
@@ -130,11 +150,9 @@ def paper_step(rho: np.ndarray, budget: RiskBudget) -> np.ndarray:
 
     """
     bound, cap = budget.bound, budget.cap
-    alpha = budget.alpha * _BUDGET
-    base = np.minimum(np.maximum(rho, bound.lam_min), cap)
+    base, rho_c, alpha = paper_start(rho, budget)
     if np.sum(bound.risk(base)) <= alpha:
         return base
-    rho_c = np.minimum(rho, cap)
 
     previous: np.ndarray | None = None
     slopes = _slopes(bound)

@@ -22,7 +22,7 @@ machine runs it; the paper's table reports 1.87 s (VP, gamma) to 39.6 s (scenari
 from __future__ import annotations
 
 import time
-from typing import Any
+from typing import Any, Callable
 
 from ccoc_ros.analysis.montecarlo import monte_carlo
 from ccoc_ros.analysis.stats import spread
@@ -218,6 +218,13 @@ def _sampled(repeats: int, count: int) -> list[dict[str, Any]]:
     return rows
 
 
+def _table(lines: list[str], rows: list[dict[str, Any]] | None, title: str, header: str,
+           row: Callable[[dict[str, Any]], str]) -> None:
+    """Append a titled table of ``rows`` (one line each by ``row``) to ``lines``; none: nothing."""
+    if rows:
+        lines += ['', title, header, *(row(r) for r in rows)]
+
+
 def format_bench(result: dict[str, Any]) -> str:
     """Plain-text tables of :func:`run_bench` output."""
     lines = ['Solve time of the compiled problem (ms): median [p10, p90], max',
@@ -241,32 +248,29 @@ def format_bench(result: dict[str, Any]) -> str:
             f'{r["N"]:3d} {r["halfspaces"]:4d} {r["allocation"]:9} {r["status"]:10} '
             f'{r["cost"]:11.4e} {r["iterations"]:3d} {r["compile_ms"]:8.1f} '
             f'{r["median_ms"]:8.2f} {r["max_ms"]:8.2f}')
-    if result.get('dispersion'):
-        lines += ['', 'Default solve over dispersed initial states (uniform +-0.5 m, +-1 mm/s; '
-                  'ms)', f'{"case":6} {"alpha":>5} {"certified":>10} {"median":>8} '
-                  f'{"p90":>8} {"max":>8}']
-        for r in result['dispersion']:
-            lines.append(f'{r["case"]:6} {r["alpha"]:5.2f} {r["certified"]:4d} of '
-                         f'{r["states"]:<3d} {r["median_ms"]:8.2f} {r["p90_ms"]:8.2f} '
-                         f'{r["max_ms"]:8.2f}')
-    if result.get('port'):
-        lines += ['', "Default solve next to the port (the authors' ACS, cvxpy U-step), same "
-                  'states and run (median ms)', f'{"figure":28} {"solves":>6} {"certified":>9} '
-                  f'{"default":>8} {"port":>8} {"port cert.":>10}']
-        for r in result['port']:
-            lines.append(f'{r["figure"]:28} {r["solves"]:6d} {r["certified"]:9d} '
-                         f'{r["median_ms"]:8.2f} {r["port_median_ms"]:8.2f} '
-                         f'{r["port_certified"]:10d}')
-    if result.get('sampled'):
-        lines += ['', 'Sampled method per plan, compiled problem (ms; confidence 1 - 1e-6, 20 000 '
-                  'fresh draws per plan)', f'{"case":6} {"states":9} {"certified":>12} '
-                  f'{"cost":>11} {"saved vs VP":>11} {"median":>8} {"p90":>8} {"max":>8} '
-                  f'{"first":>8}']
-        for r in result['sampled']:
-            lines.append(f'{r["case"]:6} {r["states"]:9} {r["sample_certified"]:4d} of '
-                         f'{r["count"]:<3d}   {r["cost"]:11.4e} {100 * r["saved_mean"]:10.1f}% '
-                         f'{r["median_ms"]:8.2f} {r["p90_ms"]:8.2f} {r["max_ms"]:8.2f} '
-                         f'{r["first_solve_ms"]:8.1f}')
+    _table(lines, result.get('dispersion'),
+           'Default solve over dispersed initial states (uniform +-0.5 m, +-1 mm/s; ms)',
+           f'{"case":6} {"alpha":>5} {"certified":>10} {"median":>8} {"p90":>8} {"max":>8}',
+           lambda r: f'{r["case"]:6} {r["alpha"]:5.2f} {r["certified"]:4d} of '
+                     f'{r["states"]:<3d} {r["median_ms"]:8.2f} {r["p90_ms"]:8.2f} '
+                     f'{r["max_ms"]:8.2f}')
+    _table(lines, result.get('port'),
+           "Default solve next to the port (the authors' ACS, cvxpy U-step), same states and "
+           'run (median ms)',
+           f'{"figure":28} {"solves":>6} {"certified":>9} {"default":>8} {"port":>8} '
+           f'{"port cert.":>10}',
+           lambda r: f'{r["figure"]:28} {r["solves"]:6d} {r["certified"]:9d} '
+                     f'{r["median_ms"]:8.2f} {r["port_median_ms"]:8.2f} '
+                     f'{r["port_certified"]:10d}')
+    _table(lines, result.get('sampled'),
+           'Sampled method per plan, compiled problem (ms; confidence 1 - 1e-6, 20 000 fresh '
+           'draws per plan)',
+           f'{"case":6} {"states":9} {"certified":>12} {"cost":>11} {"saved vs VP":>11} '
+           f'{"median":>8} {"p90":>8} {"max":>8} {"first":>8}',
+           lambda r: f'{r["case"]:6} {r["states"]:9} {r["sample_certified"]:4d} of '
+                     f'{r["count"]:<3d}   {r["cost"]:11.4e} {100 * r["saved_mean"]:10.1f}% '
+                     f'{r["median_ms"]:8.2f} {r["p90_ms"]:8.2f} {r["max_ms"]:8.2f} '
+                     f'{r["first_solve_ms"]:8.1f}')
     lat = result.get('latency')
     if lat:
         lines += ['', f'Planner latency, state stamp to command receipt, {lat["runs"]} demo runs '

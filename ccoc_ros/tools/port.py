@@ -31,7 +31,7 @@ from dataclasses import replace
 from ccoc_ros.bounds import parse_bound
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.solvers.acs import acs_settings, run_acs
-from ccoc_ros.solvers.lambda_steps import _BUDGET, _solve_nu, RiskBudget
+from ccoc_ros.solvers.lambda_steps import _solve_nu, paper_start, RiskBudget
 from ccoc_ros.solvers.parts import CompiledParts, CompiledScenario
 from ccoc_ros.solvers.result import Allocation, Certificate, Solution
 from ccoc_ros.solvers.strategies import PaperStrategy
@@ -40,27 +40,11 @@ import numpy as np
 
 
 def plain_paper_step(rho: np.ndarray, budget: RiskBudget) -> np.ndarray:
-    """
-    Take the authors' lambda-step as first written (a vectorised Newton on every half-space).
-
-    Parameters
-    ----------
-    rho : ndarray, shape (M,)
-        Multipliers the plan supports (``inf`` where the std is zero).
-    budget : RiskBudget
-        Bound, joint violation probability allowed and largest multiplier.
-
-    Returns
-    -------
-    ndarray, shape (M,)
-
-    """
+    """Take the authors' lambda-step as first written (arguments and result as ``paper_step``)."""
     bound, cap = budget.bound, budget.cap
-    alpha = budget.alpha * _BUDGET
-    base = np.minimum(np.maximum(rho, bound.lam_min), cap)
+    base, rho_c, alpha = paper_start(rho, budget)
     if np.sum(bound.risk(base)) <= alpha:
         return base
-    rho_c = np.minimum(rho, cap)
 
     def lam_of(nu: float) -> np.ndarray:
         lo = base.copy()
@@ -93,19 +77,7 @@ class PortStrategy(PaperStrategy):
 
 
 def compile_port(scenario: Scenario) -> CompiledScenario:
-    """
-    Compile a scenario for the port: its moment maps, with the cvxpy U-step.
-
-    Parameters
-    ----------
-    scenario : Scenario
-        The problem.
-
-    Returns
-    -------
-    CompiledScenario
-
-    """
+    """Compile ``scenario`` for the port: its moment maps, with the cvxpy U-step."""
     parts = CompiledParts.build(scenario)
     return CompiledScenario(scenario, replace(parts, ustep=CvxpyUStep(scenario, parts.moments),
                                               cache={}))

@@ -133,9 +133,9 @@ def test_a_bad_solve_deadline_exits_with_a_one_line_error(value):
 
 def test_planner_restarted_mid_episode_picks_up(tmp_path):
     result = tmp_path / 'episode.json'
-    # 4 s a step: the second planner (a new interpreter, a compile, DDS discovery) has the
+    # 6 s a step: the second planner (a new interpreter, a compile, DDS discovery) has the
     # three steps left to come up even on a loaded machine (at 2 s a step it once missed them).
-    sim = start('sim_node', 'mode:=realtime', 'real_time_factor:=15.0',
+    sim = start('sim_node', 'mode:=realtime', 'real_time_factor:=10.0',
                 f'result_file:={result}', f'log_file:={tmp_path / "log.mcap"}')
     first = start('planner_node', 'use_sim_time:=true', f'report_file:={tmp_path / "a.jsonl"}')
     second = None
@@ -160,11 +160,13 @@ def test_planner_restarted_mid_episode_picks_up(tmp_path):
             if p is not None and p.poll() is None:
                 p.send_signal(signal.SIGINT)
                 p.wait(20)
+    # what the second planner said, should an assertion below fail
+    said = '' if second is None else second.stdout.read()[-3000:]
     episode = json.loads(result.read_text())['episodes'][0]
     assert episode['steps'] == 5
     later = [json.loads(line) for line in (tmp_path / 'b.jsonl').read_text().splitlines()]
-    assert later and later[0]['step'] >= 2 and all(d['certified'] for d in later)
-    assert later[-1]['step'] == 4
+    assert later and later[0]['step'] >= 2 and all(d['certified'] for d in later), (later, said)
+    assert later[-1]['step'] == 4, (later, said)
 
 
 @pytest.fixture(scope='module')

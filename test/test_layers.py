@@ -81,9 +81,15 @@ def test_the_table_says_what_the_layers_are():
     assert _absent('ccoc_ros.tools.cli') == ['distributed', 'rclpy']
 
 
+@pytest.fixture(scope='module')
+def scanned():
+    """Every import of the package, read once for the module's tests."""
+    return layers.scan(PKG)
+
+
 @pytest.mark.parametrize('source', _cases(SOURCES, XFAIL_STATIC))
-def test_imports_follow_the_layer_table(source):
-    found = [i for i in layers.scan(PKG) if str(i.path) == source]
+def test_imports_follow_the_layer_table(source, scanned):
+    found = [i for i in scanned if str(i.path) == source]
     assert [str(v) for v in layers.check(found)] == []
 
 
@@ -156,8 +162,8 @@ def test_the_check_catches_a_circle_within_a_unit(tmp_path):
 
 
 @pytest.mark.parametrize('unit', sorted(layers.LAYERS))
-def test_no_import_circle_within_a_unit(unit):
-    assert [str(v) for v in layers.circles(layers.scan(PKG))
+def test_no_import_circle_within_a_unit(unit, scanned):
+    assert [str(v) for v in layers.circles(scanned)
             if layers.unit_of(v.imp.module) == unit] == []
 
 

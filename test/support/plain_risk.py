@@ -28,27 +28,10 @@ import numpy as np
 def plain_evaluate(reduced: ReducedRisk, u: np.ndarray, x0: np.ndarray, bound: TailBound, *,
                    order: int = 0, alpha: float = 1.0) -> RiskEval:
     """
-    Evaluate ``phi`` and its derivatives as ``reduced.evaluate`` does, written plainly.
+    Evaluate ``phi`` and its derivatives as ``reduced.evaluate(u, x0, bound, ...)`` does.
 
-    Parameters
-    ----------
-    reduced : ReducedRisk
-        The reduced risk of a compiled problem (its layouts are read).
-    u : ndarray, shape (n,)
-        Stacked plan ``U``.
-    x0 : ndarray, shape (state dimension,)
-        Initial state.
-    bound : TailBound
-        Tail bound turning a std into a risk.
-    order : int
-        Derivatives wanted (0, 1 or 2).
-    alpha : float
-        Scale of the risks left out of the derivatives.
-
-    Returns
-    -------
-    RiskEval
-
+    ``reduced`` is the reduced risk of a compiled problem (its layouts are read); the other
+    arguments and the result are those of ``ReducedRisk.evaluate``.
     """
     mo = reduced.moments
     mean = mo.mean(u, x0)

@@ -77,8 +77,26 @@ SLOW_MODULES = frozenset({
 })
 
 
+# The longest modules (seconds of test time on this 2-core machine, most first). They are
+# collected first, so that the xdist workers, which take whole files in collection order, start
+# on them and end on short ones (longest first: neither worker is left with a long file at the
+# end while the other idles). Only the order changes; every test still runs.
+LONGEST_FIRST = (
+    'test_campaign_faults', 'test_node_processes', 'test_input_files', 'test_cli',
+    'test_campaign', 'test_campaign_folder', 'test_report', 'test_sim_disk_full', 'test_envelope',
+    'test_sim_node', 'test_mypy', 'test_sampled', 'test_campaign_config', 'test_replay',
+    'test_campaign_scheduler', 'test_planner_node', 'test_logs_reader', 'test_layers',
+)
+
+
+def _module(item) -> str:
+    return item.module.__name__.rsplit('.', 1)[-1] if item.module is not None else ''
+
+
 def pytest_collection_modifyitems(config, items):
-    """Mark the tests of :data:`SLOW_MODULES` ``slow``."""
+    """Mark the tests of :data:`SLOW_MODULES` ``slow``; put :data:`LONGEST_FIRST` first."""
     for item in items:
-        if item.module is not None and item.module.__name__.rsplit('.', 1)[-1] in SLOW_MODULES:
+        if _module(item) in SLOW_MODULES:
             item.add_marker(pytest.mark.slow)
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(_module(item), len(rank)))    # stable: files keep order

@@ -29,10 +29,10 @@ $(STAMP): requirements.txt setup.py
 venv: $(STAMP)
 
 # Tests get a ROS domain of their own and, where permitted, a network namespace with only
-# loopback, so DDS cannot reach any other host. Two pytest-xdist workers share the tests file by
+# loopback, so DDS cannot reach any other host. Three pytest-xdist workers share the tests file by
 # file (a module's fixtures are built once); each worker takes a domain of its own
 # (test/conftest.py). XDIST= runs the suite in one process.
-XDIST ?= -n 2 --dist loadfile
+XDIST ?= -n 3 --dist loadfile
 test: $(STAMP)
 	@domain=$${ROS_DOMAIN_ID:-$$($(PY) -c 'import random; print(random.SystemRandom().randrange(1, 100))')}; \
 	echo "ROS_DOMAIN_ID=$$domain ROS_AUTOMATIC_DISCOVERY_RANGE=$$ROS_AUTOMATIC_DISCOVERY_RANGE"; \

@@ -164,11 +164,6 @@ class SimNode(ManagedNode):
         return self._sim
 
     @property
-    def _waiting(self) -> bool:
-        """Tell whether a state waits for its command (``ccoc_ros.tools.bench_ros`` asks)."""
-        return self.pacer.waiting
-
-    @property
     def exit_status(self) -> int:
         """Return the process's exit status: 1 while the result file could not be written."""
         return self.result_file.exit_status

@@ -90,7 +90,7 @@ def logging_overhead(episodes: int = 40) -> dict[str, Any]:
                 ex = SingleThreadedExecutor(context=ctx)
                 ex.add_node(sim)
                 ex.add_node(answer)
-                while sim.sim.k == 0 and not sim._waiting:
+                while sim.sim.k == 0 and not sim.pacer.waiting:
                     ex.spin_once(timeout_sec=0.01)
                 start = time.perf_counter()
                 while not sim.finished:

@@ -24,6 +24,7 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <!-- cvxpy, clarabel and diptest have no rosdep keys, and the campaign stack (dask,
        distributed, pyarrow, tqdm) is pinned with them: install them with pip (requirements.txt). -->
 

@@ -179,16 +179,31 @@ def test_the_fused_risk_evaluation_matches_the_plain_one(beta, method):
                                                atol=1e-13 * np.max(np.abs(ref.hess)))
 
 
-def test_the_positive_definite_shortcut_is_the_eigenvalue_modification():
+def test_the_positive_definite_modifications():
+    """Kept when positive definite; else the eigenvalue or the shift modification."""
     from ccoc_ros.solvers import joint
     rng = np.random.default_rng(4)
     for shift in (1.0, -0.5, 1e-12):     # well posed, indefinite, below the floor
         a = rng.standard_normal((15, 15))
         h = a @ a.T / 15 + shift * np.eye(15)
         vals, vecs = np.linalg.eigh(h)
-        vals = np.maximum(np.abs(vals), 1e-10 * np.max(np.abs(vals)))
-        np.testing.assert_allclose(joint._pd(h), (vecs * vals) @ vecs.T, rtol=1e-9,
-                                   atol=1e-12 * np.max(vals))
+        floored = np.maximum(np.abs(vals), 1e-10 * np.max(np.abs(vals)))
+        np.testing.assert_allclose(joint._pd(h, False), (vecs * floored) @ vecs.T, rtol=1e-9,
+                                   atol=1e-12 * np.max(floored))
+        shifted = joint._pd(h, True)
+        if vals.min() > 1e-10 * np.abs(h).sum(axis=1).max():
+            assert np.array_equal(shifted, h)
+        else:
+            tau = shifted[0, 0] - h[0, 0]
+            np.testing.assert_allclose(shifted, h + tau * np.eye(15), rtol=0, atol=1e-15)
+            assert tau > -vals.min() and np.linalg.eigvalsh(shifted).min() > 0.0
+            # the least of the doubling sequence: tau0 2^k, and tau / 2 too little when k > 0
+            tau0 = max(-np.diag(h).min(), 0.0) + 1e-3 * np.abs(h).sum(axis=1).max()
+            k = round(np.log2(tau / tau0))
+            assert tau == pytest.approx(tau0 * 2.0 ** k, rel=1e-12)
+            assert k == 0 or vals.min() + 0.5 * tau <= 0.0
+    with pytest.raises(np.linalg.LinAlgError):
+        joint._pd(np.full((3, 3), np.nan), True)
 
 
 class _PlainRisk:
@@ -200,11 +215,17 @@ class _PlainRisk:
     def evaluate(self, *args, **kwargs):
         return plain_evaluate(self._risk, *args, **kwargs)
 
+    def start_plan(self, x0):
+        return self._risk.start_plan(x0)
+
+    def kernel_args(self, *args):
+        return None          # the numpy phases
+
 
 @pytest.mark.parametrize('name,alpha', [('paper_gamma', None), ('paper_beta', None),
                                         ('paper_beta', 0.05)])
 def test_the_fast_path_reaches_the_costs_of_the_plain_path(monkeypatch, name, alpha):
-    """Dispersed states: the default solve with the plain evaluation and _pd, the same costs."""
+    """Dispersed states: the compiled phases and the numpy ones (plain evaluation), same costs."""
     from ccoc_ros.solvers import joint
     sc = load_scenario(name)
     states = _dispersed(sc, 6)
@@ -213,7 +234,11 @@ def test_the_fast_path_reaches_the_costs_of_the_plain_path(monkeypatch, name, al
     plain = compile_problem(sc, cache=None)
     plain.parts.cache['reduced_risk'] = _PlainRisk(reduced_risk(plain))
 
-    def plain_pd(h):
+    shifted = joint._pd
+
+    def plain_pd(h, shift):
+        if shift:
+            return shifted(h, True)
         vals, vecs = np.linalg.eigh(h)
         vals = np.maximum(np.abs(vals), max(1e-10 * float(np.max(np.abs(vals))), 1e-300))
         return (vecs * vals) @ vecs.T

@@ -182,7 +182,19 @@ def colcon_install(tmp_path_factory):
     run = subprocess.run([colcon, 'build', '--packages-select', 'ccoc_ros'], cwd=ws, env=env,
                          capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stdout + run.stderr
-    return ws / 'install' / 'ccoc_ros'
+    prefix = ws / 'install' / 'ccoc_ros'
+    # numba's cache is per source file: the installed copy compiles its kernels once, as
+    # README says to do after an install (else its first start spends that time configuring)
+    site = next((prefix / 'lib').glob('python3*/site-packages'))
+    warm = subprocess.run([sys.executable, '-m', 'ccoc_ros.solvers.newton_kernels'],
+                          env=dict(env, PYTHONPATH=f'{site}:{os.environ.get("PYTHONPATH", "")}'),
+                          cwd=ws, capture_output=True, text=True, timeout=600)
+    assert warm.returncode == 0 and 'kernels ready' in warm.stdout, warm.stdout + warm.stderr
+    assert str(site) in subprocess.run(
+        [sys.executable, '-c', 'import ccoc_ros.solvers.newton_kernels as k; print(k.__file__)'],
+        env=dict(env, PYTHONPATH=f'{site}:{os.environ.get("PYTHONPATH", "")}'), cwd=ws,
+        capture_output=True, text=True).stdout
+    return prefix
 
 
 def test_colcon_build_gives_what_ros2_run_needs(colcon_install):

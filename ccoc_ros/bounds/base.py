@@ -160,6 +160,16 @@ class TailBound(abc.ABC):
 
         """
 
+    @property
+    def compiled_tail(self) -> tuple[str, float, float] | None:
+        """
+        Name the closed form by which the compiled Newton phases know this tail, if any.
+
+        ``('rational', a, b)`` for ``a / (b (lam^2 + 1))``, ``('gaussian', 0, 0)`` for ``1 -
+        Phi(lam)``; ``None`` (the default) runs the numpy phases, which take any bound.
+        """
+        return None
+
     def check_alpha(self, alpha: float, field: str = 'alpha') -> None:
         """
         Reject a joint risk level the bound cannot certify.
@@ -229,6 +239,11 @@ class RationalTailBound(TailBound):
     def tail(self) -> tuple[float, float]:  # type: ignore[override]
         """``(c, k)`` of ``-r' ~ c lam^-3``, ``r ~ k lam^-2``."""
         return self._scale, self.numerator / self.denominator
+
+    @property
+    def compiled_tail(self) -> tuple[str, float, float]:
+        """``('rational', a, b)``: see :attr:`TailBound.compiled_tail`."""
+        return 'rational', float(self.numerator), float(self.denominator)
 
     def risk(self, lam: np.ndarray) -> np.ndarray:
         """Tail probability bound ``a / (b (lam^2 + 1))``."""

@@ -30,6 +30,11 @@ class Gaussian(TailBound):
     lam_min = 0.0
     gaussian_only = True
 
+    @property
+    def compiled_tail(self) -> tuple[str, float, float]:
+        """``('gaussian', 0, 0)``: see :attr:`~ccoc_ros.bounds.base.TailBound.compiled_tail`."""
+        return 'gaussian', 0.0, 0.0
+
     def risk(self, lam: np.ndarray) -> np.ndarray:
         """Upper tail ``1 - Phi(lam)``."""
         return norm.sf(np.asarray(lam, dtype=float))

@@ -32,9 +32,9 @@ from typing import Callable
 from ccoc_ros.bounds import parse_bound
 from ccoc_ros.bounds.base import TailBound
 from ccoc_ros.errors import ConfigError
-from ccoc_ros.model.problem import Scenario
+from ccoc_ros.model.problem import Cost, InputSetKind, Scenario
 from ccoc_ros.solvers.acs import acs_settings, AcsSettings
-from ccoc_ros.solvers.default import honest, solve_allocation
+from ccoc_ros.solvers.default import honest, reduced_risk, solve_allocation
 from ccoc_ros.solvers.parts import CompiledParts, CompiledScenario
 from ccoc_ros.solvers.result import (
     Allocation, Method, parse_allocation, parse_method, Solution)
@@ -301,4 +301,7 @@ def compile_problem(scenario: Scenario, *, cache: ProblemCache | None = DEFAULT_
 
     """
     parts = CompiledParts.build(scenario) if cache is None else cache.parts(scenario)
-    return CompiledProblem(scenario, parts)
+    problem = CompiledProblem(scenario, parts)
+    if scenario.inputs.kind is InputSetKind.BOX and scenario.cost is Cost.QUADRATIC:
+        reduced_risk(problem)    # the default solve's data and compiled phases, not in a plan
+    return problem

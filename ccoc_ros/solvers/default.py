@@ -101,6 +101,7 @@ def reduced_risk(problem: CompiledScenario) -> ReducedRisk:
     cache = problem.parts.cache
     if 'reduced_risk' not in cache:
         cache['reduced_risk'] = ReducedRisk(problem.moments, problem.h_tight)
+        cache['reduced_risk'].warm_up()
     return cache['reduced_risk']
 
 
@@ -149,18 +150,27 @@ def solve_joint(problem: CompiledScenario, settings: AcsSettings) -> Solution:
                          np.tile(high, sc.horizon))
     notes: list[str] = []
     deadline = None if s.time_limit is None else start + s.time_limit
-    warm = None
-    if s.start is not None:
-        # Warm start: the feasibility phase from the given plan. Once it certifies, a plan
-        # exists (no proof of infeasibility is needed) and the cold start is skipped.
-        u_start = np.clip(s.start.ravel(), joint.lower, joint.upper)
-        if np.isfinite(risk.evaluate(u_start, x0, bound).phi):   # no sure violation
-            with _THREADS.limit(limits=1, user_api='blas'):
-                warm = feasibility(joint, u_start, deadline=deadline)
-            if not warm.phi <= alpha * (1.0 - 1e-9):
-                warm = None
-    u_min = None
-    if warm is None:
+    certified = alpha * (1.0 - 1e-9)
+    # The starts tried before any program is solved: the given plan (a receding horizon's last
+    # one, shifted), then the closed-form plan of ReducedRisk.start_plan. The first to certify
+    # skips the lam_min program and the second start: a certified plan exists, so no proof of
+    # infeasibility is wanted.
+    starts = [] if s.start is None else [('warm start', s.start.ravel())]
+    starts.append(('', risk.start_plan(x0)))
+    feas, least, iterations, u_min = None, float('inf'), 0, None
+    with _THREADS.limit(limits=1, user_api='blas'):
+        for label, plan in starts:
+            u_try = np.clip(plan, joint.lower, joint.upper)
+            if not np.isfinite(joint.rho(u_try)[0]):      # a sure violation: no Newton start
+                continue
+            tried = feasibility(joint, u_try, deadline=deadline)
+            least, iterations = min(least, tried.phi), iterations + tried.iterations
+            if tried.phi <= certified:
+                feas = tried
+                if label:
+                    notes.append(label)
+                break
+    if feas is None:
         floor = bound.least_lam(alpha)
         u_min, status, detail = lam_min_program(problem, x0, floor)
         if u_min is None:
@@ -168,14 +178,12 @@ def solve_joint(problem: CompiledScenario, settings: AcsSettings) -> Solution:
                 return fail(Status.INFEASIBLE, proof_reason(floor))
             return fail(Status.SOLVER_ERROR, f'lam = lam_min program: {detail}')
     with _THREADS.limit(limits=1, user_api='blas'):
-        if warm is not None:
-            feas = warm
-            notes.append('warm start')
-        else:
+        u_cert = None
+        if feas is None:
             assert u_min is not None
             feas = feasibility(joint, u_min.ravel(), deadline=deadline)
-        least, iterations, u_cert = feas.phi, feas.iterations, None
-        if feas.phi <= alpha * (1.0 - 1e-9):
+            least, iterations = min(least, feas.phi), iterations + feas.iterations
+        if feas.phi <= certified:
             u_cert = feas.u
         elif deadline is not None and time.perf_counter() > deadline:
             return fail(Status.ITERATION_LIMIT, f'time limit {s.time_limit:g} s reached without '
@@ -191,8 +199,8 @@ def solve_joint(problem: CompiledScenario, settings: AcsSettings) -> Solution:
         if u_cert is None:
             return fail(Status.NO_CERTIFIED_PLAN,
                         f'least risk bound {_above(least, alpha)} > alpha {alpha:.3g} (local '
-                        'search from '
-                        'the lam = lam_min plan and the paper allocation)', least, iterations)
+                        'search from the closed-form plan, the lam = lam_min plan and the paper '
+                        'allocation)', least, iterations)
         kkt = float('nan')
         if sc.cost is Cost.QUADRATIC:
             opt = optimality(joint, u_cert, deadline=deadline,
@@ -201,9 +209,9 @@ def solve_joint(problem: CompiledScenario, settings: AcsSettings) -> Solution:
         else:
             notes.append(f'{sc.cost.value} cost: the improved ACS found no certified plan; this '
                          'is the plan of the feasibility phase, not optimised')
-        ev = risk.evaluate(u_cert, x0, bound, alpha=alpha)
+        rho = joint.rho(u_cert)[1]
     u = sc.inputs_project(u_cert.reshape(sc.horizon, sc.m))
-    lam = np.where(np.isfinite(ev.rho), ev.rho, bound.lam_min)
+    lam = np.where(np.isfinite(rho), rho, bound.lam_min)
     cert = certify(problem.moments, x0, u, lam, bound, alpha)
     elapsed = time.perf_counter() - start
     if not cert.certified:

@@ -37,12 +37,16 @@ exact risk function with its exact gradient and Hessian (the problem has ``N m``
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
+import importlib
 import time
+from types import ModuleType
+from typing import Any
 
 from ccoc_ros.bounds.base import RationalTailBound, TailBound
 from ccoc_ros.model.moments import Moments
 import numpy as np
-from scipy.linalg.lapack import dpotrf as _potrf, dtrtri as _trtri
+from scipy.linalg.lapack import dpotrf as _potrf
 
 # Half-spaces whose risk is below this share of alpha are left out of derivatives (their
 # gradient is of the same negligible order); the risk itself is always summed in full.
@@ -108,6 +112,73 @@ class ReducedRisk:
         self._c2 = moments.c ** 2
         self._dims = (big_m, horizon, p, m)
         self._diag_rows = np.arange(horizon)
+        self._p4 = np.ascontiguousarray(self._p)
+        self._e_u = np.ascontiguousarray(moments.e_u)
+        # The cold start: the least-norm plan whose mean sits where the last step's half-spaces
+        # are most slack (the least-squares fit of E_i(U) = h_i over those rows: the centre of
+        # a target box given as +- pairs).
+        last = moments.step == int(np.max(moments.step, initial=0))
+        self._last = np.flatnonzero(last)
+        self._fit = np.linalg.pinv(moments.e_u[last]) if last.any() else np.zeros((0, 0))
+
+    def warm_up(self) -> None:
+        """
+        Load (or, in the first process, compile) the compiled phases before the first solve.
+
+        See :func:`ccoc_ros.solvers.newton_kernels.warm_up`: this keeps numba's import and
+        compilation out of the first plan's solve time.
+        """
+        kernels().warm_up()
+
+    def start_plan(self, x0: np.ndarray) -> np.ndarray:
+        """
+        Return the cold start of the feasibility phase: a closed form, no program solved.
+
+        Parameters
+        ----------
+        x0 : ndarray, shape (state dimension,)
+            Initial state.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            The least-norm plan putting the mean of the last step's half-spaces nearest their
+            right-hand sides (not clipped to the input box).
+
+        """
+        mo = self.moments
+        if not self._last.size:
+            return np.zeros(mo.e_u.shape[1])
+        rows = self._last
+        return self._fit @ (self.h_tight[rows] - mo.e_x0[rows] @ x0)
+
+    def kernel_args(self, x0: np.ndarray, bound: TailBound,
+                    alpha: float) -> tuple[Any, ...] | None:
+        """
+        Return the leading arguments of the compiled phases, or None for a bound they lack.
+
+        Parameters
+        ----------
+        x0 : ndarray, shape (state dimension,)
+            Initial state.
+        bound : TailBound
+            Tail bound (its :attr:`~ccoc_ros.bounds.base.TailBound.compiled_tail`).
+        alpha : float
+            Joint violation probability allowed.
+
+        Returns
+        -------
+        tuple or None
+            ``(e_u, base, c2, p4, tail, alpha)`` of :mod:`ccoc_ros.solvers.newton_kernels`.
+
+        """
+        form = bound.compiled_tail
+        if form is None:
+            return None
+        kind = {'rational': 0.0, 'gaussian': 1.0}[form[0]]
+        tail = np.array([kind, form[1], form[2], bound.lam_min])
+        base = np.ascontiguousarray(self.h_tight - self.moments.e_x0 @ np.asarray(x0, float))
+        return self._e_u, base, self._c2, self._p4, tail, float(alpha)
 
     def evaluate(self, u: np.ndarray, x0: np.ndarray, bound: TailBound, *, order: int = 0,
                  alpha: float = 1.0) -> RiskEval:
@@ -267,27 +338,39 @@ def _block(h: np.ndarray, free: np.ndarray) -> np.ndarray:
     return h if free.all() else h[np.ix_(free, free)]
 
 
-def _pd(h: np.ndarray) -> np.ndarray:
+def _pd(h: np.ndarray, shift: bool) -> np.ndarray:
     """
-    Return the symmetric positive-definite modification of ``h`` (absolute eigenvalues, floored).
+    Return a symmetric positive-definite modification of ``h``: ``h`` itself when it is one.
 
-    When ``h`` is already positive definite with every eigenvalue above the floor, the
-    modification is ``h`` itself: a Cholesky factor ``L`` proves it, as ``1 / trace(h^-1) =
-    1 / ||L^-1||_F^2`` bounds the least eigenvalue from below and the largest absolute row sum
-    bounds the greatest from above; the eigendecomposition is made only when that test fails.
+    ``h`` is kept when ``h - floor I`` has a Cholesky factor (every eigenvalue above
+    ``floor``, ``1e-10`` times the largest absolute row sum, which bounds the greatest
+    eigenvalue). Otherwise, with ``shift``, ``h + tau I`` for the least ``tau`` of a doubling
+    sequence from ``max(-min diag h, 0) + 1e-3 top`` with a Cholesky factor (Nocedal and
+    Wright, Algorithm 3.3: the feasibility phase, where it took a third of the Newton steps
+    the eigendecomposition took at N = 40); without, the absolute eigenvalues floored (the
+    optimality phase: shifted steps stalled it on the Gaussian bound). Raises ``LinAlgError``
+    on a non-finite ``h``.
     """
-    if h.size and np.all(np.isfinite(h)):
-        chol, info = _potrf(h, lower=1)
-        if info == 0:
-            inv, info = _trtri(chol, lower=1)
-            if info == 0:
-                top = float(np.max(np.sum(np.abs(h), axis=1)))
-                if float(np.sum(inv * inv)) * max(1e-10 * top, 1e-300) <= 1.0:
-                    return h
-    vals, vecs = np.linalg.eigh(h)
-    top = float(np.max(np.abs(vals), initial=0.0))
-    vals = np.maximum(np.abs(vals), max(1e-10 * top, 1e-300))
-    return (vecs * vals) @ vecs.T
+    if not np.all(np.isfinite(h)):
+        raise np.linalg.LinAlgError('non-finite Hessian')
+    n = h.shape[0]
+    if n == 0:
+        return h
+    top = float(np.max(np.sum(np.abs(h), axis=1)))
+    eye = np.eye(n)
+    if _potrf(h - max(1e-10 * top, 1e-300) * eye, lower=1)[1] == 0:
+        return h
+    if not shift:
+        vals, vecs = np.linalg.eigh(h)
+        vals = np.maximum(np.abs(vals), max(1e-10 * float(np.max(np.abs(vals))), 1e-300))
+        return (vecs * vals) @ vecs.T
+    tau = max(-float(np.min(np.diag(h))), 0.0) + max(1e-3 * top, 1e-300)
+    for _ in range(1100):
+        shifted = h + tau * eye
+        if _potrf(shifted, lower=1)[1] == 0:
+            return shifted
+        tau *= 2.0
+    raise np.linalg.LinAlgError('no positive-definite shift')
 
 
 @dataclass(frozen=True)
@@ -344,6 +427,56 @@ class JointProblem:
     alpha: float
     lower: np.ndarray
     upper: np.ndarray
+    compiled: bool = True
+
+    @cached_property
+    def kernel(self) -> tuple[ModuleType, tuple[Any, ...]] | None:
+        """Return the compiled phases and their leading arguments (None: the numpy phases run)."""
+        if not self.compiled:
+            return None
+        args = self.risk.kernel_args(self.x0, self.bound, self.alpha)
+        return None if args is None else (kernels(), args)
+
+    @cached_property
+    def box(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return ``lower`` and ``upper`` as contiguous float arrays (the kernels' types)."""
+        return (np.ascontiguousarray(self.lower, dtype=float),
+                np.ascontiguousarray(self.upper, dtype=float))
+
+    def rho(self, u: np.ndarray) -> tuple[float, np.ndarray]:
+        """
+        Evaluate the total risk of a plan and the multipliers it supports.
+
+        Parameters
+        ----------
+        u : ndarray, shape (n,)
+            Stacked plan.
+
+        Returns
+        -------
+        tuple
+            ``phi`` (float) and ``rho`` (M,).
+
+        """
+        if self.kernel is not None:
+            mod, args = self.kernel
+            phi, rho, _, _ = mod.evaluate(*args, np.ascontiguousarray(u, dtype=float), 0)
+            return float(phi), rho
+        ev = self.risk.evaluate(u, self.x0, self.bound, alpha=self.alpha)
+        return ev.phi, ev.rho
+
+
+def kernels() -> ModuleType:
+    """
+    Import the compiled phases (numba; on first use, so that ``import ccoc_ros`` stays light).
+
+    Returns
+    -------
+    module
+        :mod:`ccoc_ros.solvers.newton_kernels`.
+
+    """
+    return importlib.import_module('ccoc_ros.solvers.newton_kernels')
 
 
 def feasibility(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 60,
@@ -370,6 +503,18 @@ def feasibility(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 
         ``phi`` is the (continued) total risk of ``u``.
 
     """
+    if problem.kernel is not None:
+        mod, args = problem.kernel
+        u, total = np.ascontiguousarray(u0, dtype=float), 0
+        # Without a deadline one call runs the phase; with one, one iteration a call.
+        chunk = max_iterations if deadline is None else 1
+        while True:
+            u, phi, it, done = mod.feasibility(*args, u, *problem.box, target,
+                                               min(chunk, max_iterations - total))
+            total += it
+            if (done or total >= max_iterations or deadline is None
+                    or time.perf_counter() > deadline):
+                return PhaseResult(u, float(phi), total)
     risk, x0, bound, alpha = problem.risk, problem.x0, problem.bound, problem.alpha
     lower, upper = problem.lower, problem.upper
     u = np.clip(u0, lower, upper)
@@ -384,7 +529,7 @@ def feasibility(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 
         d = np.zeros_like(u)
         if np.any(free):
             try:
-                d[free] = -np.linalg.solve(_pd(_block(ev.hess, free)), ev.grad[free])
+                d[free] = -np.linalg.solve(_pd(_block(ev.hess, free), True), ev.grad[free])
             except np.linalg.LinAlgError:
                 break
         slope = float(ev.grad @ d)
@@ -410,7 +555,7 @@ def feasibility(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 
 
 
 def optimality(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 50,
-               tolerance: float = 1e-6, deadline: float | None = None,
+               tolerance: float = 1e-9, deadline: float | None = None,
                evaluation: RiskEval | None = None) -> PhaseResult:
     """
     SQP from a certified plan to a first-order point of ``min U^T U  s.t.  phi(U) <= alpha``.
@@ -436,6 +581,17 @@ def optimality(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 5
         Every accepted iterate has ``phi <= alpha``, and the cost never rose.
 
     """
+    if problem.kernel is not None:
+        mod, args = problem.kernel
+        u, nu, total = np.ascontiguousarray(u0, dtype=float), float('nan'), 0
+        chunk = max_iterations if deadline is None else 1
+        while True:
+            u, phi, it, kkt, nu, done = mod.optimality(
+                *args, u, *problem.box, min(chunk, max_iterations - total), tolerance, nu)
+            total += it
+            if (done or total >= max_iterations or deadline is None
+                    or time.perf_counter() > deadline):
+                return PhaseResult(u, float(phi), total, float(kkt))
     risk, x0, bound, alpha = problem.risk, problem.x0, problem.bound, problem.alpha
     lower, upper = problem.lower, problem.upper
     cap = alpha * _BUDGET
@@ -450,7 +606,7 @@ def optimality(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 5
     assert ev.grad is not None and ev.hess is not None
     # The constraint is written log phi(U) <= log cap: the log of a sum of inverse-square-like
     # tails is far closer to linear in U, so the SQP model holds over longer steps.
-    target = np.log(cap * (1.0 - 1e-6))
+    target = np.log(cap * (1.0 - 1e-10))
     a = ev.grad / ev.phi
     nu = max(-float(a @ (2.0 * u)) / max(float(a @ a), 1e-300), 0.0)
     cost = float(u @ u)
@@ -469,7 +625,7 @@ def optimality(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 5
         af = a[free]
         hess_log = _block(ev.hess, free) / ev.phi - np.outer(af, af)
         try:
-            h = _pd(2.0 * np.eye(nf) + nu * hess_log)
+            h = _pd(2.0 * np.eye(nf) + nu * hess_log, False)
         except np.linalg.LinAlgError:      # a degenerate Hessian (e.g. not finite): stop here
             break
         kkt_m = np.zeros((nf + 1, nf + 1))
@@ -530,7 +686,7 @@ def _search(problem: JointProblem, u: np.ndarray, d: np.ndarray, free: np.ndarra
                 if ev.grad is None:
                     break
             g = np.where(free, ev.grad, 0.0) / ev.phi
-            step = np.log(ev.phi / (cap * (1.0 - 1e-5))) / max(float(g @ g), 1e-300)
+            step = np.log(ev.phi / (cap * (1.0 - 1e-9))) / max(float(g @ g), 1e-300)
             trial = np.clip(trial - step * g, lower, upper)
             ev = risk.evaluate(trial, x0, bound, order=0, alpha=alpha)
         if ev.phi <= cap and float(trial @ trial) < cost:

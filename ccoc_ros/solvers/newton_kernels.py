@@ -1,0 +1,460 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The two Newton phases of :mod:`ccoc_ros.solvers.joint`, compiled by numba.
+
+The same algorithm as :func:`~ccoc_ros.solvers.joint.feasibility` and
+:func:`~ccoc_ros.solvers.joint.optimality` (which stay the reference and the path of a bound
+with no compiled tail), written as loops over the half-spaces so that one call runs a whole
+phase: the numpy version spends its time in the overhead of a few hundred small array calls
+per iteration (arrays of a few dozen rows), which compiled code does not have.
+
+Imported only by :meth:`~ccoc_ros.solvers.joint.ReducedRisk.kernel` (numba takes ~0.4 s to
+import); the functions are compiled once and cached on disk (``cache=True``), so a later
+process only loads them.
+
+Tails: ``tail = (kind, a, b, lam_min)``, kind 0 a rational bound ``a / (b (lam^2 + 1))`` (VP,
+Cantelli), kind 1 the Gaussian ``1 - Phi(lam)``; below ``lam_min`` both are continued by their
+second-order Taylor polynomial, as in :meth:`~ccoc_ros.solvers.joint.ReducedRisk.evaluate`.
+The problem arrays: ``e_u`` (M, n) mean map of the plan, ``base`` (M,) right-hand sides less
+the margin and the initial state's mean, ``c2`` (M,) squared noise std, ``p4`` (M, N, m, m)
+the std factor ``P_ij`` by step.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+import numpy as np
+
+RATIONAL, GAUSSIAN = 0, 1
+# The constants of joint.py (kept equal by test_newton_kernels).
+NEGLIGIBLE = 1e-13
+BUDGET = 1.0 - 1e-9
+_INV_SQRT2 = 1.0 / math.sqrt(2.0)
+_INV_SQRT2PI = 1.0 / math.sqrt(2.0 * math.pi)
+
+
+@njit(cache=True)
+def _tail_at(tail, lam):
+    """Risk, slope magnitude and slope derivative of the tail at ``lam`` (no continuation)."""
+    if tail[0] == RATIONAL:
+        scale = 2.0 * tail[1] / tail[2]
+        lam2 = lam * lam
+        q = lam2 + 1.0
+        return (tail[1] / (tail[2] * q), scale * lam / (q * q),
+                scale * (1.0 - 3.0 * lam2) / (q * q * q))
+    pdf = math.exp(-0.5 * lam * lam) * _INV_SQRT2PI
+    return 0.5 * math.erfc(lam * _INV_SQRT2), pdf, -lam * pdf
+
+
+@njit(cache=True)
+def _tail(tail, lam):
+    """Risk and its first two derivatives in ``lam``, Taylor-continued below ``lam_min``."""
+    lo = tail[3]
+    if lam < lo:
+        r0, s0, sd0 = _tail_at(tail, lo)
+        t = lam - lo
+        c0 = max(-sd0, 0.0)
+        return r0 - s0 * t + 0.5 * c0 * t * t, -s0 + c0 * t, c0
+    r, s, sd = _tail_at(tail, lam)
+    return r, -s, -sd
+
+
+@njit(cache=True)
+def _indices(mask):
+    count = 0
+    for c in range(mask.size):
+        count += mask[c]
+    out = np.empty(count, dtype=np.int64)
+    k = 0
+    for c in range(mask.size):
+        if mask[c]:
+            out[k] = c
+            k += 1
+    return out
+
+
+@njit(cache=True)
+def evaluate(e_u, base, c2, p4, tail, alpha, u, order):
+    """
+    Return ``phi``, ``rho`` and, with ``order`` 1 or 2, the gradient and the Hessian.
+
+    Arrays not computed are returned empty. ``phi`` is ``inf`` (every ``rho`` ``-inf``) when a
+    deterministic half-space (zero std) is violated.
+    """
+    big_m, n = e_u.shape
+    horizon, m = p4.shape[1], p4.shape[2]
+    slack = base - e_u @ u
+    pu = np.empty((big_m, n))
+    std = np.empty(big_m)
+    rho = np.empty(big_m)
+    risk = np.empty(big_m)
+    d1 = np.empty(big_m)
+    d2 = np.empty(big_m)
+    keep = np.zeros(big_m, dtype=np.bool_)
+    phi = 0.0
+    for i in range(big_m):
+        var = c2[i]
+        for j in range(horizon):
+            for a in range(m):
+                s = 0.0
+                for b in range(m):
+                    s += p4[i, j, a, b] * u[j * m + b]
+                pu[i, j * m + a] = s
+                var += u[j * m + a] * s
+        std[i] = math.sqrt(var)
+    for i in range(big_m):
+        if std[i] > 0.0:
+            rho[i] = slack[i] / std[i]
+            risk[i], d1[i], d2[i] = _tail(tail, rho[i])
+            phi += risk[i]
+            keep[i] = risk[i] > NEGLIGIBLE * alpha or rho[i] < tail[3]
+        elif slack[i] < 0.0:
+            return math.inf, np.full(big_m, -math.inf), np.empty(0), np.empty((0, 0))
+        else:
+            rho[i] = math.inf
+    if order == 0:
+        return phi, rho, np.empty(0), np.empty((0, 0))
+    idx = _indices(keep)
+    k = idx.size
+    grad = np.zeros(n)
+    if k == 0:
+        return phi, rho, grad, np.zeros((n, n)) if order > 1 else np.empty((0, 0))
+    x = np.empty((2 * k, n))
+    cx = np.empty((2 * k, n))
+    wq = np.empty(k)
+    for r in range(k):
+        i = idx[r]
+        inv = 1.0 / std[i]
+        w = d1[i] * inv
+        wq[r] = -w * rho[i] * inv
+        for c in range(n):
+            ds = pu[i, c] * inv
+            dr = -(e_u[i, c] + rho[i] * ds) * inv
+            grad[c] += d1[i] * dr
+            x[r, c] = dr
+            x[k + r, c] = ds
+            cx[r, c] = d2[i] * dr - w * ds
+            cx[k + r, c] = -w * dr - wq[r] * ds
+    if order == 1:
+        return phi, rho, grad, np.empty((0, 0))
+    hess = x.T @ cx
+    for r in range(k):
+        i = idx[r]
+        for j in range(horizon):
+            for a in range(m):
+                for b in range(m):
+                    hess[j * m + a, j * m + b] += wq[r] * p4[i, j, a, b]
+    return phi, rho, grad, 0.5 * (hess + hess.T)
+
+
+@njit(cache=True)
+def _clip(u, lower, upper):
+    out = np.empty(u.size)
+    for c in range(u.size):
+        out[c] = min(max(u[c], lower[c]), upper[c])
+    return out
+
+
+@njit(cache=True)
+def _free(u, g, lower, upper):
+    """Variables not held at a bound by the gradient ``g`` (descent pushes them outward)."""
+    out = np.empty(u.size, dtype=np.bool_)
+    for c in range(u.size):
+        tol = 1e-12 * max(1.0, abs(upper[c] - lower[c]))
+        out[c] = not ((u[c] <= lower[c] + tol and g[c] > 0.0)
+                      or (u[c] >= upper[c] - tol and g[c] < 0.0))
+    return out
+
+
+@njit(cache=True)
+def _block(h, idx):
+    out = np.empty((idx.size, idx.size))
+    for r in range(idx.size):
+        for c in range(idx.size):
+            out[r, c] = h[idx[r], idx[c]]
+    return out
+
+
+# The linear algebra is written as loops, not np.linalg: numba compiles np.linalg's error
+# handling for each use, which made the first process spend about 40 s compiling.
+
+@njit(cache=True)
+def _chol(a, shift):
+    """Return ``(ok, L)``, the lower Cholesky factor of ``a + shift I`` (``ok`` False if none)."""
+    n = a.shape[0]
+    low = np.zeros((n, n))
+    for j in range(n):
+        s = a[j, j] + shift
+        for k in range(j):
+            s -= low[j, k] * low[j, k]
+        if not s > 0.0:
+            return False, low
+        d = math.sqrt(s)
+        low[j, j] = d
+        for i in range(j + 1, n):
+            s = a[i, j]
+            for k in range(j):
+                s -= low[i, k] * low[j, k]
+            low[i, j] = s / d
+    return True, low
+
+
+@njit(cache=True)
+def _chol_solve(low, b):
+    """Solve ``L L^T x = b``."""
+    n = b.size
+    y = b.copy()
+    for i in range(n):
+        s = y[i]
+        for k in range(i):
+            s -= low[i, k] * y[k]
+        y[i] = s / low[i, i]
+    for i in range(n - 1, -1, -1):
+        s = y[i]
+        for k in range(i + 1, n):
+            s -= low[k, i] * y[k]
+        y[i] = s / low[i, i]
+    return y
+
+
+@njit(cache=True)
+def _pd(h, shift):
+    """
+    Return ``(ok, factor)``: the Cholesky factor of the modification of :func:`..joint._pd`.
+
+    ``ok`` is False where the numpy version raises (a non-finite ``h``, no shift found).
+    """
+    n = h.shape[0]
+    top = 0.0
+    for r in range(n):
+        row = 0.0
+        for c in range(n):
+            if not math.isfinite(h[r, c]):
+                return False, h
+            row += abs(h[r, c])
+        top = max(top, row)
+    if _chol(h, -max(1e-10 * top, 1e-300))[0]:
+        return _chol(h, 0.0)
+    if not shift:
+        vals, vecs = np.linalg.eigh(h)
+        big = 0.0
+        for k in range(n):
+            big = max(big, abs(vals[k]))
+        floor = max(1e-10 * big, 1e-300)
+        for k in range(n):
+            vals[k] = max(abs(vals[k]), floor)
+        return _chol((vecs * vals) @ vecs.T, 0.0)
+    least = 0.0
+    for r in range(n):
+        least = min(least, h[r, r])
+    tau = -least + max(1e-3 * top, 1e-300)
+    for _ in range(1100):
+        ok, low = _chol(h, tau)
+        if ok:
+            return ok, low
+        tau *= 2.0
+    return False, h
+
+
+@njit(cache=True)
+def feasibility(e_u, base, c2, p4, tail, alpha, u0, lower, upper, target, max_iterations):
+    """
+    Run the feasibility phase (see :func:`ccoc_ros.solvers.joint.feasibility`).
+
+    Returns ``(u, phi, iterations, done)``: ``done`` is False when the phase stopped only
+    because ``max_iterations`` ran out (the caller may go on from ``u``).
+    """
+    u = _clip(u0, lower, upper)
+    phi, _, grad, hess = evaluate(e_u, base, c2, p4, tail, alpha, u, 2)
+    it = 0
+    for it in range(1, max_iterations + 1):
+        if phi <= target * alpha or grad.size == 0:
+            return u, phi, it, True
+        idx = _indices(_free(u, grad, lower, upper))
+        d = np.zeros(u.size)
+        if idx.size:
+            ok, low = _pd(_block(hess, idx), True)
+            if not ok:
+                return u, phi, it, True
+            d[idx] = _chol_solve(low, -grad[idx])
+        if not grad @ d < 0.0:
+            return u, phi, it, True
+        t = 1.0
+        accepted = False
+        trial = u
+        tphi = phi
+        while t > 1e-10:
+            trial = _clip(u + t * d, lower, upper)
+            tphi = evaluate(e_u, base, c2, p4, tail, alpha, trial, 0)[0]
+            if tphi <= phi + 1e-4 * (grad @ (trial - u)):
+                accepted = True
+                break
+            t *= 0.5
+        if not accepted:
+            return u, phi, it, True
+        stalled = phi - tphi <= 1e-14 * max(phi, 1e-300)
+        u = trial
+        phi, _, grad, hess = evaluate(e_u, base, c2, p4, tail, alpha, u, 2)
+        if stalled:
+            return u, phi, it, True
+    return u, phi, it, False
+
+
+@njit(cache=True)
+def _residual(g, a, nu, free, phi, cap):
+    """Relative KKT residual: stationarity on the free variables and complementarity."""
+    scale = max(np.sqrt(g @ g), 1e-300)
+    stat = 0.0
+    for c in range(g.size):
+        if free[c]:
+            v = g[c] + nu * a[c]
+            stat += v * v
+    comp = nu * max(math.log(cap) - math.log(phi), 0.0) * np.sqrt(a @ a) / scale
+    return max(np.sqrt(stat) / scale, comp)
+
+
+@njit(cache=True)
+def _search(e_u, base, c2, p4, tail, alpha, u, d, free, cap, cost, lower, upper):
+    """Backtrack along ``d``, restoring ``phi <= cap``: the first cheaper certified plan."""
+    t = 1.0
+    for _ in range(12):
+        trial = _clip(u + t * d, lower, upper)
+        phi = evaluate(e_u, base, c2, p4, tail, alpha, trial, 0)[0]
+        for _ in range(4):     # restoration: Newton steps on log phi along its gradient
+            if phi <= cap or not phi <= 2.0 * cap:
+                break
+            _, _, grad, _ = evaluate(e_u, base, c2, p4, tail, alpha, trial, 1)
+            if grad.size == 0:
+                break
+            g = np.zeros(grad.size)
+            for c in range(grad.size):
+                if free[c]:
+                    g[c] = grad[c] / phi
+            gg = float(g @ g)
+            step = math.log(phi / (cap * (1.0 - 1e-9))) / max(gg, 1e-300)
+            trial = _clip(trial - step * g, lower, upper)
+            phi = evaluate(e_u, base, c2, p4, tail, alpha, trial, 0)[0]
+        if phi <= cap and trial @ trial < cost:
+            return True, trial
+        t *= 0.5
+    return False, u
+
+
+@njit(cache=True)
+def optimality(e_u, base, c2, p4, tail, alpha, u0, lower, upper, max_iterations, tolerance,
+               nu0):
+    """
+    Run the optimality phase (see :func:`ccoc_ros.solvers.joint.optimality`).
+
+    ``nu0`` is the multiplier to go on with (``nan``: the least-squares estimate at ``u0``).
+    Returns ``(u, phi, iterations, kkt, nu, done)``; ``done`` as in :func:`feasibility`.
+    """
+    cap = alpha * BUDGET
+    u = _clip(u0, lower, upper)
+    phi, _, grad, hess = evaluate(e_u, base, c2, p4, tail, alpha, u, 2)
+    if not phi <= cap or phi <= 0.0 or grad.size == 0:
+        return u, phi, 0, math.nan, 0.0, True
+    target = math.log(cap * (1.0 - 1e-10))
+    a = grad / phi
+    nu = nu0
+    if math.isnan(nu):
+        nu = max(-(a @ (2.0 * u)) / max(a @ a, 1e-300), 0.0)
+    cost = u @ u
+    kkt = math.nan
+    it = 0
+    for it in range(1, max_iterations + 1):
+        g = 2.0 * u
+        a = grad / phi
+        free = _free(u, g + nu * a, lower, upper)
+        idx = _indices(free)
+        nf = idx.size
+        kkt = _residual(g, a, nu, free, phi, cap)
+        if nf == 0 or kkt <= tolerance:
+            return u, phi, it, kkt, nu, True
+        af = a[idx]
+        hess_log = _block(hess, idx) / phi
+        for r in range(nf):
+            for c in range(nf):
+                hess_log[r, c] = nu * (hess_log[r, c] - af[r] * af[c])
+            hess_log[r, r] += 2.0
+        ok, low = _pd(hess_log, False)
+        if not ok:
+            return u, phi, it, kkt, nu, True
+        # The KKT system [[H, a], [a^T, 0]] (d, nu) = (-g, t) by its Schur complement.
+        y = _chol_solve(low, -g[idx])
+        z = _chol_solve(low, af)
+        curv = af @ z
+        if not curv > 0.0:
+            return u, phi, it, kkt, nu, True
+        nu_new = (af @ y - (target - math.log(phi))) / curv
+        d = np.zeros(u.size)
+        if nu_new < 0.0:     # the risk constraint would not bind: pure cost step
+            d[idx] = y
+            nu_new = 0.0
+        else:
+            d[idx] = y - nu_new * z
+        ok, trial = _search(e_u, base, c2, p4, tail, alpha, u, d, free, cap, cost, lower, upper)
+        if not ok:
+            return u, phi, it, kkt, nu, True
+        u = trial
+        phi, _, grad, hess = evaluate(e_u, base, c2, p4, tail, alpha, u, 2)
+        new_cost = u @ u
+        gain = cost - new_cost
+        cost = new_cost
+        nu = nu_new
+        if gain <= 1e-13 * cost:
+            return u, phi, it, kkt, nu, True
+    g = 2.0 * u
+    a = grad / phi
+    kkt = _residual(g, a, nu, _free(u, g + nu * a, lower, upper), phi, cap)
+    return u, phi, it, kkt, nu, False
+
+
+def warm_up() -> float:
+    """
+    Compile (or load from the disk cache) every kernel, on a small made-up problem.
+
+    numba compiles a function at its first call for the argument types (float64 arrays of
+    these dimensions, as :meth:`~ccoc_ros.solvers.joint.ReducedRisk.kernel_args` gives), or
+    loads it from its cache next to this file: one call of each phase, one iteration each.
+
+    Returns
+    -------
+    float
+        Seconds taken.
+
+    """
+    import time
+    start = time.perf_counter()
+    big_m, horizon, m = 4, 2, 2
+    n = horizon * m
+    rng = np.random.default_rng(0)
+    e_u = rng.standard_normal((big_m, n))
+    p4 = np.zeros((big_m, horizon, m, m))
+    p4[:, :, 0, 0] = p4[:, :, 1, 1] = 1e-2
+    args = (e_u, np.ones(big_m), np.full(big_m, 1e-4), p4,
+            np.array([float(RATIONAL), 4.0, 9.0, math.sqrt(5.0 / 3.0)]), 0.1)
+    u, lower, upper = np.full(n, 0.1), np.full(n, -1.0), np.full(n, 1.0)
+    evaluate(*args, u, 2)
+    feasibility(*args, u, lower, upper, 0.98, 1)
+    optimality(*args, u, lower, upper, 1, 1e-9, math.nan)
+    return time.perf_counter() - start
+
+
+if __name__ == '__main__':
+    print(f'ccoc_ros kernels ready in {warm_up():.1f} s')

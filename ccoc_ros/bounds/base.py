@@ -246,20 +246,24 @@ class RationalTailBound(TailBound):
         return 'rational', float(self.numerator), float(self.denominator)
 
     def risk(self, lam: np.ndarray) -> np.ndarray:
-        """Tail probability bound ``a / (b (lam^2 + 1))``."""
+        """Tail probability bound ``a / (b (lam^2 + 1))`` (0 where ``lam^2`` overflows)."""
         lam = np.asarray(lam, dtype=float)
-        return self.numerator / (self.denominator * (lam * lam + 1.0))
+        with np.errstate(over='ignore'):
+            return self.numerator / (self.denominator * (lam * lam + 1.0))
 
     def slope(self, lam: np.ndarray) -> np.ndarray:
         """Magnitude of the derivative, ``2 a lam / (b (lam^2 + 1)^2)``."""
         lam = np.asarray(lam, dtype=float)
-        return self._scale * lam / (lam * lam + 1.0) ** 2
+        with np.errstate(over='ignore', invalid='ignore'):
+            return np.where(np.abs(lam) < 1e100, self._scale * lam / (lam * lam + 1.0) ** 2, 0.0)
 
     def slope_derivative(self, lam: np.ndarray) -> np.ndarray:
         """Differentiate :meth:`slope`: ``2 a (1 - 3 lam^2) / (b (lam^2 + 1)^3)``."""
         lam = np.asarray(lam, dtype=float)
-        lam2 = lam * lam
-        return self._scale * (1.0 - 3.0 * lam2) / (lam2 + 1.0) ** 3
+        with np.errstate(over='ignore', invalid='ignore'):
+            lam2 = lam * lam
+            value = self._scale * (1.0 - 3.0 * lam2) / (lam2 + 1.0) ** 3
+            return np.where(np.abs(lam) < 1e100, value, 0.0)
 
     def lam_for_risk(self, risk: np.ndarray) -> np.ndarray:
         """Inverse of :meth:`risk`: ``sqrt(a / (b risk) - 1)``."""

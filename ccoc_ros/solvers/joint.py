@@ -114,6 +114,11 @@ class ReducedRisk:
         self._diag_rows = np.arange(horizon)
         self._p4 = np.ascontiguousarray(self._p)
         self._e_u = np.ascontiguousarray(moments.e_u)
+        # Columns each half-space reads: up to its last step with a nonzero mean or std factor.
+        used = (moments.e_u != 0.0).reshape(big_m, horizon, m).any(axis=2)
+        used |= (self._p != 0.0).any(axis=(2, 3))
+        last_step = np.where(used.any(axis=1), horizon - np.argmax(used[:, ::-1], axis=1), 0)
+        self._width = np.ascontiguousarray(last_step * m, dtype=np.int64)
         # The cold start: the least-norm plan whose mean sits where the last step's half-spaces
         # are most slack (the least-squares fit of E_i(U) = h_i over those rows: the centre of
         # a target box given as +- pairs).
@@ -169,7 +174,8 @@ class ReducedRisk:
         Returns
         -------
         tuple or None
-            ``(e_u, base, c2, p4, tail, alpha)`` of :mod:`ccoc_ros.solvers.newton_kernels`.
+            ``(e_u, base, c2, p4, width, tail, alpha)`` of
+            :mod:`ccoc_ros.solvers.newton_kernels`.
 
         """
         form = bound.compiled_tail
@@ -178,7 +184,7 @@ class ReducedRisk:
         kind = {'rational': 0.0, 'gaussian': 1.0}[form[0]]
         tail = np.array([kind, form[1], form[2], bound.lam_min])
         base = np.ascontiguousarray(self.h_tight - self.moments.e_x0 @ np.asarray(x0, float))
-        return self._e_u, base, self._c2, self._p4, tail, float(alpha)
+        return self._e_u, base, self._c2, self._p4, self._width, tail, float(alpha)
 
     def evaluate(self, u: np.ndarray, x0: np.ndarray, bound: TailBound, *, order: int = 0,
                  alpha: float = 1.0) -> RiskEval:

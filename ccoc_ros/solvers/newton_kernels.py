@@ -30,17 +30,26 @@ Cantelli), kind 1 the Gaussian ``1 - Phi(lam)``; below ``lam_min`` both are cont
 second-order Taylor polynomial, as in :meth:`~ccoc_ros.solvers.joint.ReducedRisk.evaluate`.
 The problem arrays: ``e_u`` (M, n) mean map of the plan, ``base`` (M,) right-hand sides less
 the margin and the initial state's mean, ``c2`` (M,) squared noise std, ``p4`` (M, N, m, m)
-the std factor ``P_ij`` by step.
+the std factor ``P_ij`` by step, ``width`` (M,) int64 the columns of the plan a half-space
+reads (the inputs before its step: every array of the row is zero beyond them).
 """
 
 from __future__ import annotations
 
 import math
 
-from numba import njit
+from numba import njit, types
+from numba.np.linalg import _LAPACK, ensure_lapack
 import numpy as np
 
 RATIONAL, GAUSSIAN = 0, 1
+# LAPACK as numba's own np.linalg calls it (scipy's LAPACK through numba's helper library, by
+# symbol name, so the kernels stay cacheable), without np.linalg's error handling, which made
+# the first process spend ~40 s compiling: dpotrf (Cholesky) and dsyevd (eigh).
+ensure_lapack()
+_POTRF = _LAPACK().numba_xxpotrf(types.float64)
+_SYEVD = _LAPACK().numba_ez_xxxevd(types.float64)
+_KIND, _UPPER, _VECTORS = ord('d'), ord('U'), ord('V')
 # The constants of joint.py (kept equal by test_newton_kernels).
 NEGLIGIBLE = 1e-13
 BUDGET = 1.0 - 1e-9
@@ -89,7 +98,7 @@ def _indices(mask):
 
 
 @njit(cache=True)
-def evaluate(e_u, base, c2, p4, tail, alpha, u, order):
+def evaluate(e_u, base, c2, p4, width, tail, alpha, u, order):
     """
     Return ``phi``, ``rho`` and, with ``order`` 1 or 2, the gradient and the Hessian.
 
@@ -97,7 +106,7 @@ def evaluate(e_u, base, c2, p4, tail, alpha, u, order):
     deterministic half-space (zero std) is violated.
     """
     big_m, n = e_u.shape
-    horizon, m = p4.shape[1], p4.shape[2]
+    m = p4.shape[2]
     slack = base - e_u @ u
     pu = np.empty((big_m, n))
     std = np.empty(big_m)
@@ -109,7 +118,7 @@ def evaluate(e_u, base, c2, p4, tail, alpha, u, order):
     phi = 0.0
     for i in range(big_m):
         var = c2[i]
-        for j in range(horizon):
+        for j in range(width[i] // m):      # the steps before the half-space's
             for a in range(m):
                 s = 0.0
                 for b in range(m):
@@ -134,6 +143,8 @@ def evaluate(e_u, base, c2, p4, tail, alpha, u, order):
     grad = np.zeros(n)
     if k == 0:
         return phi, rho, grad, np.zeros((n, n)) if order > 1 else np.empty((0, 0))
+    # Rows of X = (drho; dsigma) and of C X, C = [[r'', -w], [-w, -wq]] per half-space, over
+    # the half-space's own columns (the rest are zero and never read).
     x = np.empty((2 * k, n))
     cx = np.empty((2 * k, n))
     wq = np.empty(k)
@@ -142,7 +153,7 @@ def evaluate(e_u, base, c2, p4, tail, alpha, u, order):
         inv = 1.0 / std[i]
         w = d1[i] * inv
         wq[r] = -w * rho[i] * inv
-        for c in range(n):
+        for c in range(width[i]):
             ds = pu[i, c] * inv
             dr = -(e_u[i, c] + rho[i] * ds) * inv
             grad[c] += d1[i] * dr
@@ -152,10 +163,35 @@ def evaluate(e_u, base, c2, p4, tail, alpha, u, order):
             cx[k + r, c] = -w * dr - wq[r] * ds
     if order == 1:
         return phi, rho, grad, np.empty((0, 0))
-    hess = x.T @ cx
+    # H = X^T C X, one product per group of half-spaces of equal width (a half-space at step
+    # j reads the first j m columns): about a third of the whole product at N = 40.
+    hess = np.zeros((n, n))
+    groups = n // m + 1
+    count = np.zeros(groups, dtype=np.int64)
+    for r in range(k):
+        count[width[idx[r]] // m] += 1
+    for g in range(1, groups):
+        size, cols = count[g], g * m
+        if size == 0:
+            continue
+        xg = np.empty((2 * size, cols))
+        cg = np.empty((2 * size, cols))
+        q = 0
+        for r in range(k):
+            if width[idx[r]] // m == g:
+                for c in range(cols):
+                    xg[q, c] = x[r, c]
+                    xg[size + q, c] = x[k + r, c]
+                    cg[q, c] = cx[r, c]
+                    cg[size + q, c] = cx[k + r, c]
+                q += 1
+        part = xg.T @ cg
+        for a in range(cols):
+            for c in range(cols):
+                hess[a, c] += part[a, c]
     for r in range(k):
         i = idx[r]
-        for j in range(horizon):
+        for j in range(width[i] // m):
             for a in range(m):
                 for b in range(m):
                     hess[j * m + a, j * m + b] += wq[r] * p4[i, j, a, b]
@@ -190,28 +226,21 @@ def _block(h, idx):
     return out
 
 
-# The linear algebra is written as loops, not np.linalg: numba compiles np.linalg's error
-# handling for each use, which made the first process spend about 40 s compiling.
-
 @njit(cache=True)
 def _chol(a, shift):
-    """Return ``(ok, L)``, the lower Cholesky factor of ``a + shift I`` (``ok`` False if none)."""
+    """
+    Return ``(ok, L)``: ``L`` holds the Cholesky factor of ``a + shift I`` in its lower triangle.
+
+    ``a`` is symmetric, so its C-order array is its Fortran-order transpose: LAPACK's upper
+    factor of that is the lower factor here (the strict upper triangle is left as it was).
+    """
     n = a.shape[0]
-    low = np.zeros((n, n))
-    for j in range(n):
-        s = a[j, j] + shift
-        for k in range(j):
-            s -= low[j, k] * low[j, k]
-        if not s > 0.0:
-            return False, low
-        d = math.sqrt(s)
-        low[j, j] = d
-        for i in range(j + 1, n):
-            s = a[i, j]
-            for k in range(j):
-                s -= low[i, k] * low[j, k]
-            low[i, j] = s / d
-    return True, low
+    low = a.copy()
+    for k in range(n):
+        low[k, k] += shift
+    if n == 0:
+        return True, low
+    return _POTRF(_KIND, _UPPER, n, low.ctypes, n) == 0, low
 
 
 @njit(cache=True)
@@ -251,14 +280,18 @@ def _pd(h, shift):
     if _chol(h, -max(1e-10 * top, 1e-300))[0]:
         return _chol(h, 0.0)
     if not shift:
-        vals, vecs = np.linalg.eigh(h)
+        # dsyevd on the C-order copy: its rows come back as the eigenvectors
+        rows = h.copy()
+        vals = np.empty(n)
+        if _SYEVD(_KIND, _VECTORS, _UPPER, n, rows.ctypes, n, vals.ctypes) != 0:
+            return False, h
         big = 0.0
         for k in range(n):
             big = max(big, abs(vals[k]))
         floor = max(1e-10 * big, 1e-300)
         for k in range(n):
             vals[k] = max(abs(vals[k]), floor)
-        return _chol((vecs * vals) @ vecs.T, 0.0)
+        return _chol(rows.T @ (rows * vals[:, None]), 0.0)
     least = 0.0
     for r in range(n):
         least = min(least, h[r, r])
@@ -272,7 +305,8 @@ def _pd(h, shift):
 
 
 @njit(cache=True)
-def feasibility(e_u, base, c2, p4, tail, alpha, u0, lower, upper, target, max_iterations):
+def feasibility(e_u, base, c2, p4, width, tail, alpha, u0, lower, upper, target,
+                max_iterations):
     """
     Run the feasibility phase (see :func:`ccoc_ros.solvers.joint.feasibility`).
 
@@ -280,7 +314,7 @@ def feasibility(e_u, base, c2, p4, tail, alpha, u0, lower, upper, target, max_it
     because ``max_iterations`` ran out (the caller may go on from ``u``).
     """
     u = _clip(u0, lower, upper)
-    phi, _, grad, hess = evaluate(e_u, base, c2, p4, tail, alpha, u, 2)
+    phi, _, grad, hess = evaluate(e_u, base, c2, p4, width, tail, alpha, u, 2)
     it = 0
     for it in range(1, max_iterations + 1):
         if phi <= target * alpha or grad.size == 0:
@@ -300,7 +334,7 @@ def feasibility(e_u, base, c2, p4, tail, alpha, u0, lower, upper, target, max_it
         tphi = phi
         while t > 1e-10:
             trial = _clip(u + t * d, lower, upper)
-            tphi = evaluate(e_u, base, c2, p4, tail, alpha, trial, 0)[0]
+            tphi = evaluate(e_u, base, c2, p4, width, tail, alpha, trial, 0)[0]
             if tphi <= phi + 1e-4 * (grad @ (trial - u)):
                 accepted = True
                 break
@@ -309,7 +343,7 @@ def feasibility(e_u, base, c2, p4, tail, alpha, u0, lower, upper, target, max_it
             return u, phi, it, True
         stalled = phi - tphi <= 1e-14 * max(phi, 1e-300)
         u = trial
-        phi, _, grad, hess = evaluate(e_u, base, c2, p4, tail, alpha, u, 2)
+        phi, _, grad, hess = evaluate(e_u, base, c2, p4, width, tail, alpha, u, 2)
         if stalled:
             return u, phi, it, True
     return u, phi, it, False
@@ -329,16 +363,16 @@ def _residual(g, a, nu, free, phi, cap):
 
 
 @njit(cache=True)
-def _search(e_u, base, c2, p4, tail, alpha, u, d, free, cap, cost, lower, upper):
+def _search(e_u, base, c2, p4, width, tail, alpha, u, d, free, cap, cost, lower, upper):
     """Backtrack along ``d``, restoring ``phi <= cap``: the first cheaper certified plan."""
     t = 1.0
     for _ in range(12):
         trial = _clip(u + t * d, lower, upper)
-        phi = evaluate(e_u, base, c2, p4, tail, alpha, trial, 0)[0]
+        phi = evaluate(e_u, base, c2, p4, width, tail, alpha, trial, 0)[0]
         for _ in range(4):     # restoration: Newton steps on log phi along its gradient
             if phi <= cap or not phi <= 2.0 * cap:
                 break
-            _, _, grad, _ = evaluate(e_u, base, c2, p4, tail, alpha, trial, 1)
+            _, _, grad, _ = evaluate(e_u, base, c2, p4, width, tail, alpha, trial, 1)
             if grad.size == 0:
                 break
             g = np.zeros(grad.size)
@@ -348,7 +382,7 @@ def _search(e_u, base, c2, p4, tail, alpha, u, d, free, cap, cost, lower, upper)
             gg = float(g @ g)
             step = math.log(phi / (cap * (1.0 - 1e-9))) / max(gg, 1e-300)
             trial = _clip(trial - step * g, lower, upper)
-            phi = evaluate(e_u, base, c2, p4, tail, alpha, trial, 0)[0]
+            phi = evaluate(e_u, base, c2, p4, width, tail, alpha, trial, 0)[0]
         if phi <= cap and trial @ trial < cost:
             return True, trial
         t *= 0.5
@@ -356,7 +390,7 @@ def _search(e_u, base, c2, p4, tail, alpha, u, d, free, cap, cost, lower, upper)
 
 
 @njit(cache=True)
-def optimality(e_u, base, c2, p4, tail, alpha, u0, lower, upper, max_iterations, tolerance,
+def optimality(e_u, base, c2, p4, width, tail, alpha, u0, lower, upper, max_iterations, tolerance,
                nu0):
     """
     Run the optimality phase (see :func:`ccoc_ros.solvers.joint.optimality`).
@@ -366,7 +400,7 @@ def optimality(e_u, base, c2, p4, tail, alpha, u0, lower, upper, max_iterations,
     """
     cap = alpha * BUDGET
     u = _clip(u0, lower, upper)
-    phi, _, grad, hess = evaluate(e_u, base, c2, p4, tail, alpha, u, 2)
+    phi, _, grad, hess = evaluate(e_u, base, c2, p4, width, tail, alpha, u, 2)
     if not phi <= cap or phi <= 0.0 or grad.size == 0:
         return u, phi, 0, math.nan, 0.0, True
     target = math.log(cap * (1.0 - 1e-10))
@@ -408,11 +442,12 @@ def optimality(e_u, base, c2, p4, tail, alpha, u0, lower, upper, max_iterations,
             nu_new = 0.0
         else:
             d[idx] = y - nu_new * z
-        ok, trial = _search(e_u, base, c2, p4, tail, alpha, u, d, free, cap, cost, lower, upper)
+        ok, trial = _search(e_u, base, c2, p4, width, tail, alpha, u, d, free, cap, cost,
+                            lower, upper)
         if not ok:
             return u, phi, it, kkt, nu, True
         u = trial
-        phi, _, grad, hess = evaluate(e_u, base, c2, p4, tail, alpha, u, 2)
+        phi, _, grad, hess = evaluate(e_u, base, c2, p4, width, tail, alpha, u, 2)
         new_cost = u @ u
         gain = cost - new_cost
         cost = new_cost
@@ -447,7 +482,7 @@ def warm_up() -> float:
     e_u = rng.standard_normal((big_m, n))
     p4 = np.zeros((big_m, horizon, m, m))
     p4[:, :, 0, 0] = p4[:, :, 1, 1] = 1e-2
-    args = (e_u, np.ones(big_m), np.full(big_m, 1e-4), p4,
+    args = (e_u, np.ones(big_m), np.full(big_m, 1e-4), p4, np.full(big_m, n, dtype=np.int64),
             np.array([float(RATIONAL), 4.0, 9.0, math.sqrt(5.0 / 3.0)]), 0.1)
     u, lower, upper = np.full(n, 0.1), np.full(n, -1.0), np.full(n, 1.0)
     evaluate(*args, u, 2)

@@ -589,11 +589,11 @@ def optimality(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 5
     """
     if problem.kernel is not None:
         mod, args = problem.kernel
-        u, nu, total = np.ascontiguousarray(u0, dtype=float), float('nan'), 0
+        u, nu, step, total = np.ascontiguousarray(u0, dtype=float), float('nan'), 1.0, 0
         chunk = max_iterations if deadline is None else 1
         while True:
-            u, phi, it, kkt, nu, done = mod.optimality(
-                *args, u, *problem.box, min(chunk, max_iterations - total), tolerance, nu)
+            u, phi, it, kkt, nu, step, done = mod.optimality(
+                *args, u, *problem.box, min(chunk, max_iterations - total), tolerance, nu, step)
             total += it
             if (done or total >= max_iterations or deadline is None
                     or time.perf_counter() > deadline):
@@ -618,6 +618,9 @@ def optimality(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 5
     cost = float(u @ u)
     kkt = float('nan')
     it = 0
+    # Each search starts at twice the last step accepted (at most 1): far from the optimum the
+    # SQP model holds over short steps only, and the halvings down to them cost evaluations.
+    step = 1.0
     for it in range(1, max_iterations + 1):
         assert ev.grad is not None and ev.hess is not None
         g = 2.0 * u
@@ -649,10 +652,10 @@ def optimality(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 5
         if nu_new < 0.0:     # the risk constraint would not bind: pure cost step
             d[free] = -np.linalg.solve(h, g[free])
             nu_new = 0.0
-        accepted = _search(problem, u, d, free, cap, cost)
+        accepted = _search(problem, u, d, free, cap, cost, min(1.0, 2.0 * step))
         if accepted is None:
             break
-        u, ev = accepted
+        u, ev, step = accepted
         new_cost = float(u @ u)
         gain, cost, nu = cost - new_cost, new_cost, nu_new
         if gain <= 1e-13 * cost:
@@ -674,11 +677,16 @@ def _residual(g: np.ndarray, a: np.ndarray, nu: float, free: np.ndarray, phi: fl
 
 
 def _search(problem: JointProblem, u: np.ndarray, d: np.ndarray, free: np.ndarray,
-            cap: float, cost: float) -> tuple[np.ndarray, RiskEval] | None:
-    """Backtrack along ``d``, restoring ``phi <= cap``: the first cheaper certified plan."""
+            cap: float, cost: float,
+            t0: float = 1.0) -> tuple[np.ndarray, RiskEval, float] | None:
+    """
+    Backtrack along ``d`` from step ``t0``, restoring ``phi <= cap``: the first cheaper plan.
+
+    Returns the plan, its evaluation (order 2) and the step accepted, or None.
+    """
     risk, x0, bound, alpha = problem.risk, problem.x0, problem.bound, problem.alpha
     lower, upper = problem.lower, problem.upper
-    t = 1.0
+    t = t0
     for _ in range(12):
         trial = np.clip(u + t * d, lower, upper)
         # The gradient only serves the restoration: a trial inside the budget (or far outside)
@@ -696,6 +704,6 @@ def _search(problem: JointProblem, u: np.ndarray, d: np.ndarray, free: np.ndarra
             trial = np.clip(trial - step * g, lower, upper)
             ev = risk.evaluate(trial, x0, bound, order=0, alpha=alpha)
         if ev.phi <= cap and float(trial @ trial) < cost:
-            return trial, risk.evaluate(trial, x0, bound, order=2, alpha=alpha)
+            return trial, risk.evaluate(trial, x0, bound, order=2, alpha=alpha), t
         t *= 0.5
     return None

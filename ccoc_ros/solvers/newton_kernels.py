@@ -363,9 +363,9 @@ def _residual(g, a, nu, free, phi, cap):
 
 
 @njit(cache=True)
-def _search(e_u, base, c2, p4, width, tail, alpha, u, d, free, cap, cost, lower, upper):
-    """Backtrack along ``d``, restoring ``phi <= cap``: the first cheaper certified plan."""
-    t = 1.0
+def _search(e_u, base, c2, p4, width, tail, alpha, u, d, free, cap, cost, lower, upper, t0):
+    """Backtrack along ``d`` from ``t0``: ``(ok, plan, step)`` as :func:`..joint._search`."""
+    t = t0
     for _ in range(12):
         trial = _clip(u + t * d, lower, upper)
         phi = evaluate(e_u, base, c2, p4, width, tail, alpha, trial, 0)[0]
@@ -384,31 +384,33 @@ def _search(e_u, base, c2, p4, width, tail, alpha, u, d, free, cap, cost, lower,
             trial = _clip(trial - step * g, lower, upper)
             phi = evaluate(e_u, base, c2, p4, width, tail, alpha, trial, 0)[0]
         if phi <= cap and trial @ trial < cost:
-            return True, trial
+            return True, trial, t
         t *= 0.5
-    return False, u
+    return False, u, t
 
 
 @njit(cache=True)
-def optimality(e_u, base, c2, p4, width, tail, alpha, u0, lower, upper, max_iterations, tolerance,
-               nu0):
+def optimality(e_u, base, c2, p4, width, tail, alpha, u0, lower, upper, max_iterations,
+               tolerance, nu0, step0):
     """
     Run the optimality phase (see :func:`ccoc_ros.solvers.joint.optimality`).
 
-    ``nu0`` is the multiplier to go on with (``nan``: the least-squares estimate at ``u0``).
-    Returns ``(u, phi, iterations, kkt, nu, done)``; ``done`` as in :func:`feasibility`.
+    ``nu0`` is the multiplier to go on with (``nan``: the least-squares estimate at ``u0``),
+    ``step0`` the last step accepted (1 to begin with).
+    Returns ``(u, phi, iterations, kkt, nu, step, done)``; ``done`` as in :func:`feasibility`.
     """
     cap = alpha * BUDGET
     u = _clip(u0, lower, upper)
     phi, _, grad, hess = evaluate(e_u, base, c2, p4, width, tail, alpha, u, 2)
     if not phi <= cap or phi <= 0.0 or grad.size == 0:
-        return u, phi, 0, math.nan, 0.0, True
+        return u, phi, 0, math.nan, 0.0, step0, True
     target = math.log(cap * (1.0 - 1e-10))
     a = grad / phi
     nu = nu0
     if math.isnan(nu):
         nu = max(-(a @ (2.0 * u)) / max(a @ a, 1e-300), 0.0)
     cost = u @ u
+    step = step0
     kkt = math.nan
     it = 0
     for it in range(1, max_iterations + 1):
@@ -419,7 +421,7 @@ def optimality(e_u, base, c2, p4, width, tail, alpha, u0, lower, upper, max_iter
         nf = idx.size
         kkt = _residual(g, a, nu, free, phi, cap)
         if nf == 0 or kkt <= tolerance:
-            return u, phi, it, kkt, nu, True
+            return u, phi, it, kkt, nu, step, True
         af = a[idx]
         hess_log = _block(hess, idx) / phi
         for r in range(nf):
@@ -428,13 +430,13 @@ def optimality(e_u, base, c2, p4, width, tail, alpha, u0, lower, upper, max_iter
             hess_log[r, r] += 2.0
         ok, low = _pd(hess_log, False)
         if not ok:
-            return u, phi, it, kkt, nu, True
+            return u, phi, it, kkt, nu, step, True
         # The KKT system [[H, a], [a^T, 0]] (d, nu) = (-g, t) by its Schur complement.
         y = _chol_solve(low, -g[idx])
         z = _chol_solve(low, af)
         curv = af @ z
         if not curv > 0.0:
-            return u, phi, it, kkt, nu, True
+            return u, phi, it, kkt, nu, step, True
         nu_new = (af @ y - (target - math.log(phi))) / curv
         d = np.zeros(u.size)
         if nu_new < 0.0:     # the risk constraint would not bind: pure cost step
@@ -442,10 +444,10 @@ def optimality(e_u, base, c2, p4, width, tail, alpha, u0, lower, upper, max_iter
             nu_new = 0.0
         else:
             d[idx] = y - nu_new * z
-        ok, trial = _search(e_u, base, c2, p4, width, tail, alpha, u, d, free, cap, cost,
-                            lower, upper)
+        ok, trial, step = _search(e_u, base, c2, p4, width, tail, alpha, u, d, free, cap, cost,
+                                  lower, upper, min(1.0, 2.0 * step))
         if not ok:
-            return u, phi, it, kkt, nu, True
+            return u, phi, it, kkt, nu, step, True
         u = trial
         phi, _, grad, hess = evaluate(e_u, base, c2, p4, width, tail, alpha, u, 2)
         new_cost = u @ u
@@ -453,11 +455,11 @@ def optimality(e_u, base, c2, p4, width, tail, alpha, u0, lower, upper, max_iter
         cost = new_cost
         nu = nu_new
         if gain <= 1e-13 * cost:
-            return u, phi, it, kkt, nu, True
+            return u, phi, it, kkt, nu, step, True
     g = 2.0 * u
     a = grad / phi
     kkt = _residual(g, a, nu, _free(u, g + nu * a, lower, upper), phi, cap)
-    return u, phi, it, kkt, nu, False
+    return u, phi, it, kkt, nu, step, False
 
 
 def warm_up() -> float:
@@ -487,7 +489,7 @@ def warm_up() -> float:
     u, lower, upper = np.full(n, 0.1), np.full(n, -1.0), np.full(n, 1.0)
     evaluate(*args, u, 2)
     feasibility(*args, u, lower, upper, 0.98, 1)
-    optimality(*args, u, lower, upper, 1, 1e-9, math.nan)
+    optimality(*args, u, lower, upper, 1, 1e-9, math.nan, 1.0)
     return time.perf_counter() - start
 
 

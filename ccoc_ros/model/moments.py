@@ -29,12 +29,14 @@ scenario and reused by every solve and every Monte Carlo run.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.dynamics import transition_products
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.random_model import psd_factor
 import numpy as np
+import scipy.sparse as sp
 
 # Largest entry the moment maps may have: their squares (variances) stay far from overflow.
 MAGNITUDE_LIMIT = 1e100
@@ -197,8 +199,13 @@ class Moments:
         ndarray, shape (M,)
 
         """
-        fu = self.f @ np.ravel(u)
+        fu = (self._f_rows @ np.ravel(u)).reshape(self.f.shape[:2])
         return np.sqrt(np.einsum('ij,ij->i', fu, fu) + self.c ** 2)
+
+    @cached_property
+    def _f_rows(self) -> sp.csr_matrix:
+        """``f`` stacked (M N p, N m) and stored sparse: a half-space reads only its own steps."""
+        return sp.csr_matrix(self.f.reshape(-1, self.f.shape[2]))
 
     def realised(self, u: np.ndarray, x0: np.ndarray, xi_centered: np.ndarray,
                  noise: np.ndarray | None = None) -> np.ndarray:

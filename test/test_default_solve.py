@@ -249,3 +249,16 @@ def test_the_fast_path_reaches_the_costs_of_the_plain_path(monkeypatch, name, al
         assert sol.status is ref.status and sol.iterations == ref.iterations
         if ref.ok:
             assert sol.cost == pytest.approx(ref.cost, rel=1e-9)
+
+
+def test_the_solve_table_comparison_reports_what_moved():
+    from support.solve_table import compare
+    old = [{'key': 'gamma/None/vp/None/narrow/0', 'status': 'solved', 'cost': 1.0,
+            'solve_time_s': 0.004},
+           {'key': 'gamma/None/vp/0.05/narrow/0', 'status': 'solved', 'cost': 2.0,
+            'solve_time_s': 0.004}]
+    new = [dict(old[0], cost=1.0 - 2e-9, solve_time_s=0.001),
+           dict(old[1], status='no_certified_plan', cost=None)]
+    text = compare(old, new)
+    assert 'status gamma/None/vp/0.05/narrow/0: solved -> no_certified_plan' in text
+    assert 'min -2e-09' in text and 'over 1e-9: 1' in text

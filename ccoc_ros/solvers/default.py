@@ -153,11 +153,13 @@ def solve_joint(problem: CompiledScenario, settings: AcsSettings) -> Solution:
     certified = alpha * (1.0 - 1e-9)
     # The starts tried before any program is solved: the given plan (a receding horizon's last
     # one, shifted), then the closed-form plan of ReducedRisk.start_plan. The first to certify
-    # skips the lam_min program and the second start: a certified plan exists, so no proof of
-    # infeasibility is wanted.
+    # skips the lam_min program: a certified plan exists, so no proof of infeasibility is
+    # wanted. (The authors' ACS was a third start after the lam_min plan: on 840 seeded states,
+    # the envelope sets and wider dispersions, it certified none the two Newton starts missed,
+    # and took 80% of a failing solve.)
     starts = [] if s.start is None else [('warm start', s.start.ravel())]
     starts.append(('', risk.start_plan(x0)))
-    feas, least, iterations, u_min = None, float('inf'), 0, None
+    feas, least, iterations = None, float('inf'), 0
     with _THREADS.limit(limits=1, user_api='blas'):
         for label, plan in starts:
             u_try = np.clip(plan, joint.lower, joint.upper)
@@ -170,37 +172,28 @@ def solve_joint(problem: CompiledScenario, settings: AcsSettings) -> Solution:
                 if label:
                     notes.append(label)
                 break
-    if feas is None:
-        floor = bound.least_lam(alpha)
-        u_min, status, detail = lam_min_program(problem, x0, floor)
-        if u_min is None:
-            if status is StepStatus.INFEASIBLE:
-                return fail(Status.INFEASIBLE, proof_reason(floor))
-            return fail(Status.SOLVER_ERROR, f'lam = lam_min program: {detail}')
-    with _THREADS.limit(limits=1, user_api='blas'):
-        u_cert = None
         if feas is None:
-            assert u_min is not None
+            floor = bound.least_lam(alpha)
+            u_min, status, detail = lam_min_program(problem, x0, floor)
+            if u_min is None:
+                if status is StepStatus.INFEASIBLE:
+                    return fail(Status.INFEASIBLE, proof_reason(floor))
+                return fail(Status.SOLVER_ERROR, f'lam = lam_min program: {detail}')
             feas = feasibility(joint, u_min.ravel(), deadline=deadline)
             least, iterations = min(least, feas.phi), iterations + feas.iterations
-        if feas.phi <= certified:
-            u_cert = feas.u
-        elif deadline is not None and time.perf_counter() > deadline:
-            return fail(Status.ITERATION_LIMIT, f'time limit {s.time_limit:g} s reached without '
-                        f'a certified plan (least risk bound so far {least:.3g})', least,
-                        iterations)
-        # (The authors' ACS was a third start here: on 840 seeded states, the envelope sets
-        # and wider dispersions, it certified none the two Newton starts missed, and took 80%
-        # of a failing solve.)
-        if u_cert is None:
+        if feas.phi > certified:
+            if deadline is not None and time.perf_counter() > deadline:
+                return fail(Status.ITERATION_LIMIT, f'time limit {s.time_limit:g} s reached '
+                            f'without a certified plan (least risk bound so far {least:.3g})',
+                            least, iterations)
             return fail(Status.NO_CERTIFIED_PLAN,
                         f'least risk bound {_above(least, alpha)} > alpha {alpha:.3g} (local '
                         'search from the closed-form plan and the lam = lam_min plan)', least,
                         iterations)
+        u_cert = feas.u
         kkt = float('nan')
         if sc.cost is Cost.QUADRATIC:
-            opt = optimality(joint, u_cert, deadline=deadline,
-                             evaluation=feas.evaluation if u_cert is feas.u else None)
+            opt = optimality(joint, u_cert, deadline=deadline, evaluation=feas.evaluation)
             u_cert, kkt, iterations = opt.u, opt.kkt, iterations + opt.iterations
         else:
             notes.append(f'{sc.cost.value} cost: the improved ACS found no certified plan; this '

@@ -181,8 +181,9 @@ class ReducedRisk:
         form = bound.compiled_tail
         if form is None:
             return None
-        kind = {'rational': 0.0, 'gaussian': 1.0}[form[0]]
-        tail = np.array([kind, form[1], form[2], bound.lam_min])
+        mod = kernels()
+        kind = {'rational': mod.RATIONAL, 'gaussian': mod.GAUSSIAN}[form[0]]
+        tail = np.array([float(kind), form[1], form[2], bound.lam_min])
         base = np.ascontiguousarray(self.h_tight - self.moments.e_x0 @ np.asarray(x0, float))
         return self._e_u, base, self._c2, self._p4, self._width, tail, float(alpha)
 

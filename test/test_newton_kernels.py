@@ -15,6 +15,11 @@
 
 """The compiled Newton phases against the numpy ones and the plain risk formulas."""
 
+import os
+from pathlib import Path
+import shutil
+import subprocess
+import sys
 import time
 
 from ccoc_ros import load_scenario
@@ -173,3 +178,57 @@ def test_the_cold_start_is_the_least_squares_fit_of_the_last_step():
         rhs = risk.h_tight[last] - mo.e_x0[last] @ x0
         ref = np.linalg.lstsq(mo.e_u[last], rhs, rcond=None)[0]
         np.testing.assert_allclose(risk.start_plan(x0), ref, rtol=1e-9, atol=1e-15)
+
+
+ROOT = Path(__file__).resolve().parents[1]
+_SOLVE = ('import warnings; warnings.simplefilter("always")\n'
+          'from ccoc_ros import load_scenario, solve\n'
+          'sol = solve(load_scenario("paper_gamma"))\n'
+          'import numba\n'
+          'print(sol.status.value, repr(sol.cost), "cache=" + numba.config.CACHE_DIR)\n')
+
+
+def _read_only_run(tmp_path, also_tmp):
+    """Solve in a mount namespace where the package copy, HOME (and maybe /tmp) are read-only."""
+    if os.geteuid() != 0 or not shutil.which('unshare') or subprocess.run(
+            ['unshare', '-m', 'true'], capture_output=True).returncode != 0:
+        pytest.skip('needs root and unshare -m to make read-only mounts')
+    pkg, home, tmp = tmp_path / 'pkg', tmp_path / 'home', tmp_path / 'tmp'
+    for folder in (home, tmp):
+        folder.mkdir()
+    shutil.copytree(ROOT / 'ccoc_ros', pkg / 'ccoc_ros',
+                    ignore=shutil.ignore_patterns('__pycache__'))
+    shutil.copytree(ROOT / 'config', pkg / 'config')
+    mounts = [pkg, home] + ([tmp] if also_tmp else [])
+    script = ' && '.join(f'mount --bind {m} {m} && mount -o remount,bind,ro {m}' for m in mounts)
+    env = dict(os.environ, HOME=str(home), TMPDIR=str(tmp), PYTHONPATH=str(pkg))
+    env.pop('NUMBA_CACHE_DIR', None)
+    # with /tmp read-only too, no temporary directory is usable (TMPDIR, /tmp, /var/tmp, cwd)
+    extra = (' && mount --bind /tmp /tmp && mount -o remount,bind,ro /tmp'
+             ' && mount --bind /var/tmp /var/tmp && mount -o remount,bind,ro /var/tmp'
+             if also_tmp else '')
+    run = subprocess.run(['unshare', '-m', 'sh', '-c',
+                          f"{script}{extra} && cd {pkg} && {sys.executable} -c '{_SOLVE}'"],
+                         env=env, capture_output=True, text=True, timeout=600)
+    return run, tmp
+
+
+def test_a_read_only_install_moves_the_kernel_cache_to_the_temporary_folder(tmp_path):
+    """No writable package folder or home: numba's cache goes to TMPDIR, the solve is the same."""
+    run, tmp = _read_only_run(tmp_path, also_tmp=False)
+    assert run.returncode == 0, run.stdout + run.stderr
+    status, cost, folder = run.stdout.split()
+    assert status == 'solved' and float(cost) == pytest.approx(0.8929650810e-3, rel=1e-9)
+    assert folder == f'cache={tmp}/ccoc_ros-numba-{os.getuid()}'
+    assert any((tmp / f'ccoc_ros-numba-{os.getuid()}').rglob('*.nbi')), 'nothing cached'
+    assert 'Warning' not in run.stderr
+
+
+def test_no_writable_folder_at_all_runs_the_numpy_phases_with_one_warning(tmp_path):
+    run, _ = _read_only_run(tmp_path, also_tmp=True)
+    assert run.returncode == 0, run.stdout + run.stderr
+    status, cost, folder = run.stdout.split()
+    assert status == 'solved' and float(cost) == pytest.approx(0.8929650810e-3, rel=1e-9)
+    assert folder == 'cache='
+    warned = [line for line in run.stderr.splitlines() if 'RuntimeWarning' in line]
+    assert len(warned) == 1 and 'numpy phases' in warned[0] and 'NUMBA_CACHE_DIR' in warned[0]

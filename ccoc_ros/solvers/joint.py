@@ -39,9 +39,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from functools import cached_property
 import importlib
+import os
+import sys
+import tempfile
 import time
 from types import ModuleType
 from typing import Any
+import warnings
 
 from ccoc_ros.bounds.base import RationalTailBound, TailBound
 from ccoc_ros.model.moments import Moments
@@ -133,7 +137,9 @@ class ReducedRisk:
         See :func:`ccoc_ros.solvers.newton_kernels.warm_up`: this keeps numba's import and
         compilation out of the first plan's solve time.
         """
-        kernels().warm_up()
+        mod = kernels()
+        if mod is not None:
+            mod.warm_up()
 
     def start_plan(self, x0: np.ndarray) -> np.ndarray:
         """
@@ -179,9 +185,9 @@ class ReducedRisk:
 
         """
         form = bound.compiled_tail
-        if form is None:
+        mod = None if form is None else kernels()
+        if form is None or mod is None:
             return None
-        mod = kernels()
         kind = {'rational': mod.RATIONAL, 'gaussian': mod.GAUSSIAN}[form[0]]
         tail = np.array([float(kind), form[1], form[2], bound.lam_min])
         base = np.ascontiguousarray(self.h_tight - self.moments.e_x0 @ np.asarray(x0, float))
@@ -442,7 +448,8 @@ class JointProblem:
         if not self.compiled:
             return None
         args = self.risk.kernel_args(self.x0, self.bound, self.alpha)
-        return None if args is None else (kernels(), args)
+        mod = kernels() if args is not None else None
+        return None if mod is None or args is None else (mod, args)
 
     @cached_property
     def box(self) -> tuple[np.ndarray, np.ndarray]:
@@ -473,17 +480,48 @@ class JointProblem:
         return ev.phi, ev.rho
 
 
-def kernels() -> ModuleType:
+def kernels() -> ModuleType | None:
     """
     Import the compiled phases (numba; on first use, so that ``import ccoc_ros`` stays light).
 
+    numba caches the machine code next to the module, or else under the user's cache folder;
+    where neither is writable (a read-only install, no writable home) it refuses to import a
+    cached function, so the cache moves to a folder of the system's temporary directory. Where
+    no folder can hold it, the numpy phases run (with one warning).
+
     Returns
     -------
-    module
-        :mod:`ccoc_ros.solvers.newton_kernels`.
+    module or None
+        :mod:`ccoc_ros.solvers.newton_kernels`, or None when it cannot be loaded.
 
     """
-    return importlib.import_module('ccoc_ros.solvers.newton_kernels')
+    name = 'ccoc_ros.solvers.newton_kernels'
+    if name in sys.modules or not _KERNEL_FAILURE:
+        try:
+            return importlib.import_module(name)
+        except RuntimeError as exc:             # numba: "cannot cache function ..."
+            if 'cannot cache' not in str(exc):
+                raise
+            sys.modules.pop(name, None)
+            import numba
+            folder = f'ccoc_ros-numba-{os.getuid()}'
+            try:
+                folder = os.path.join(tempfile.gettempdir(), folder)
+                os.makedirs(folder, exist_ok=True)
+                numba.config.CACHE_DIR = folder  # type: ignore[attr-defined]
+                return importlib.import_module(name)
+            except (OSError, RuntimeError) as again:
+                sys.modules.pop(name, None)
+                _KERNEL_FAILURE.append(f'{exc}; {folder}: {again}')
+                warnings.warn("ccoc_ros: no writable folder for numba's cache "
+                              f'({_KERNEL_FAILURE[0]}); the default solve runs its numpy '
+                              'phases (5-10x slower). Set NUMBA_CACHE_DIR to a writable folder.',
+                              RuntimeWarning, stacklevel=2)
+    return None
+
+
+#: Why the compiled phases could not be loaded (empty: they can, or were not tried).
+_KERNEL_FAILURE: list[str] = []
 
 
 def feasibility(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 60,

@@ -21,9 +21,9 @@ with no compiled tail), written as loops over the half-spaces so that one call r
 phase: the numpy version spends its time in the overhead of a few hundred small array calls
 per iteration (arrays of a few dozen rows), which compiled code does not have.
 
-Imported only by :meth:`~ccoc_ros.solvers.joint.ReducedRisk.kernel` (numba takes ~0.4 s to
-import); the functions are compiled once and cached on disk (``cache=True``), so a later
-process only loads them.
+Imported only by :func:`ccoc_ros.solvers.joint.kernels` (numba takes ~0.4 s to import); the
+functions are compiled once and cached on disk (``cache=True``), so a later process only
+loads them.
 
 Tails: ``tail = (kind, a, b, lam_min)``, kind 0 a rational bound ``a / (b (lam^2 + 1))`` (VP,
 Cantelli), kind 1 the Gaussian ``1 - Phi(lam)``; below ``lam_min`` both are continued by their

@@ -180,7 +180,7 @@ def test_the_fused_risk_evaluation_matches_the_plain_one(beta, method):
 
 
 def test_the_positive_definite_modifications():
-    """Kept when positive definite; else the eigenvalue or the shift modification."""
+    """Kept (less the floor) when positive definite; else the eigenvalue or shift modification."""
     from ccoc_ros.solvers import joint
     rng = np.random.default_rng(4)
     for shift in (1.0, -0.5, 1e-12):     # well posed, indefinite, below the floor
@@ -188,11 +188,13 @@ def test_the_positive_definite_modifications():
         h = a @ a.T / 15 + shift * np.eye(15)
         vals, vecs = np.linalg.eigh(h)
         floored = np.maximum(np.abs(vals), 1e-10 * np.max(np.abs(vals)))
+        floor = 1e-10 * np.abs(h).sum(axis=1).max()
         np.testing.assert_allclose(joint._pd(h, False), (vecs * floored) @ vecs.T, rtol=1e-9,
-                                   atol=1e-12 * np.max(floored))
+                                   atol=1e-12 * np.max(floored) + floor)
         shifted = joint._pd(h, True)
-        if vals.min() > 1e-10 * np.abs(h).sum(axis=1).max():
-            assert np.array_equal(shifted, h)
+        if vals.min() > floor:
+            # kept, less the floor the test factorised (the kernels' one factorisation)
+            np.testing.assert_array_equal(shifted, h - floor * np.eye(15))
         else:
             tau = shifted[0, 0] - h[0, 0]
             np.testing.assert_allclose(shifted, h + tau * np.eye(15), rtol=0, atol=1e-15)

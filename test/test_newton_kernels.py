@@ -112,8 +112,13 @@ def test_the_compiled_phases_are_the_numpy_phases(case, method, alpha, horizon):
         np.testing.assert_allclose(f1.u, f2.u, rtol=1e-5, atol=1e-9 * np.abs(f2.u).max())
         if f2.phi <= alpha * (1.0 - 1e-9):
             o1, o2 = optimality(fast, f2.u), optimality(slow, f2.u)
-            assert o1.iterations == o2.iterations
-            assert float(o1.u @ o1.u) == pytest.approx(float(o2.u @ o2.u), rel=1e-11)
+            first = min((o1, o2), key=lambda o: o.iterations)
+            if o1.iterations != o2.iterations:
+                # rounding on the stopping test only: the first to stop met the tolerance
+                # (1e-9) by a hair, one iteration before the other
+                assert abs(o1.iterations - o2.iterations) == 1 and 0.99e-9 < first.kkt <= 1e-9
+            rel = 1e-11 if o1.iterations == o2.iterations else 1e-9
+            assert float(o1.u @ o1.u) == pytest.approx(float(o2.u @ o2.u), rel=rel)
             assert o1.phi <= alpha * joint._BUDGET and o2.phi <= alpha * joint._BUDGET
 
 

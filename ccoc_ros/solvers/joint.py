@@ -50,6 +50,7 @@ import warnings
 from ccoc_ros.bounds.base import RationalTailBound, TailBound
 from ccoc_ros.model.moments import Moments
 import numpy as np
+from scipy.linalg import cho_factor, cho_solve
 from scipy.linalg.lapack import dpotrf as _potrf
 
 # Half-spaces whose risk is below this share of alpha are left out of derivatives (their
@@ -353,11 +354,13 @@ def _block(h: np.ndarray, free: np.ndarray) -> np.ndarray:
 
 def _pd(h: np.ndarray, shift: bool) -> np.ndarray:
     """
-    Return a symmetric positive-definite modification of ``h``: ``h`` itself when it is one.
+    Return a symmetric positive-definite modification of ``h``: ``h - floor I`` when that is one.
 
-    ``h`` is kept when ``h - floor I`` has a Cholesky factor (every eigenvalue above
+    ``h - floor I`` is kept when it has a Cholesky factor (every eigenvalue of ``h`` above
     ``floor``, ``1e-10`` times the largest absolute row sum, which bounds the greatest
-    eigenvalue). Otherwise, with ``shift``, ``h + tau I`` for the least ``tau`` of a doubling
+    eigenvalue): the test's factor is then the Newton system's, and the kernels factorise once;
+    the step moves by ~1e-10 of itself. Otherwise, with ``shift``, ``h + tau I`` for the least
+    ``tau`` of a doubling
     sequence from ``max(-min diag h, 0) + 1e-3 top`` with a Cholesky factor (Nocedal and
     Wright, Algorithm 3.3: the feasibility phase, where it took a third of the Newton steps
     the eigendecomposition took at N = 40); without, the absolute eigenvalues floored (the
@@ -371,8 +374,9 @@ def _pd(h: np.ndarray, shift: bool) -> np.ndarray:
         return h
     top = float(np.max(np.sum(np.abs(h), axis=1)))
     eye = np.eye(n)
-    if _potrf(h - max(1e-10 * top, 1e-300) * eye, lower=1)[1] == 0:
-        return h
+    kept = h - max(1e-10 * top, 1e-300) * eye
+    if _potrf(kept, lower=1)[1] == 0:
+        return kept
     if not shift:
         vals, vecs = np.linalg.eigh(h)
         vals = np.maximum(np.abs(vals), max(1e-10 * float(np.max(np.abs(vals))), 1e-300))
@@ -673,25 +677,24 @@ def optimality(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 5
         af = a[free]
         hess_log = _block(ev.hess, free) / ev.phi - np.outer(af, af)
         try:
-            h = _pd(2.0 * np.eye(nf) + nu * hess_log, False)
+            factor = cho_factor(_pd(2.0 * np.eye(nf) + nu * hess_log, False), lower=True)
         except np.linalg.LinAlgError:      # a degenerate Hessian (e.g. not finite): stop here
             break
-        kkt_m = np.zeros((nf + 1, nf + 1))
-        kkt_m[:nf, :nf] = h
-        kkt_m[:nf, nf] = af
-        kkt_m[nf, :nf] = af
-        rhs = np.concatenate([-g[free], [target - np.log(ev.phi)]])
-        try:
-            sol = np.linalg.solve(kkt_m, rhs)
-        except np.linalg.LinAlgError:
+        # The KKT system [[H, a], [a^T, 0]] (d, nu) = (-g, t) by its Schur complement; z =
+        # H^-1 a also serves the restoration (the correction of least model cost).
+        y, zf = cho_solve(factor, -g[free]), cho_solve(factor, af)
+        curv = float(af @ zf)
+        if not curv > 0.0:
             break
-        d = np.zeros_like(u)
-        d[free] = sol[:nf]
-        nu_new = float(sol[nf])
+        nu_new = (float(af @ y) - (target - np.log(ev.phi))) / curv
+        d, z = np.zeros_like(u), np.zeros_like(u)
+        z[free] = zf
         if nu_new < 0.0:     # the risk constraint would not bind: pure cost step
-            d[free] = -np.linalg.solve(h, g[free])
+            d[free] = y
             nu_new = 0.0
-        accepted = _search(problem, u, d, free, cap, cost, min(1.0, 2.0 * step))
+        else:
+            d[free] = y - nu_new * zf
+        accepted = _search(problem, u, d, z, curv, cap, cost, min(1.0, 2.0 * step))
         if accepted is None:
             break
         u, ev, step = accepted
@@ -715,34 +718,41 @@ def _residual(g: np.ndarray, a: np.ndarray, nu: float, free: np.ndarray, phi: fl
     return max(stationarity, complementarity)
 
 
-def _search(problem: JointProblem, u: np.ndarray, d: np.ndarray, free: np.ndarray,
+def _search(problem: JointProblem, u: np.ndarray, d: np.ndarray, z: np.ndarray, curv: float,
             cap: float, cost: float,
             t0: float = 1.0) -> tuple[np.ndarray, RiskEval, float] | None:
     """
     Backtrack along ``d`` from step ``t0``, restoring ``phi <= cap``: the first cheaper plan.
 
+    A trial just outside the budget (``cap < phi <= 2 cap``) is moved back along ``-z``, ``z =
+    H^-1 grad log phi`` of the SQP model (the correction that costs the model least: a
+    second-order correction), by secant steps on ``log phi`` from the model's slope ``curv =
+    grad log phi . z``: risk evaluations only.
+
     Returns the plan, its evaluation (order 2) and the step accepted, or None.
     """
     risk, x0, bound, alpha = problem.risk, problem.x0, problem.bound, problem.alpha
     lower, upper = problem.lower, problem.upper
+    aim = np.log(cap * (1.0 - 1e-9))
     t = t0
     for _ in range(12):
         trial = np.clip(u + t * d, lower, upper)
-        # The gradient only serves the restoration: a trial inside the budget (or far outside)
-        # needs the risk alone, so it is evaluated first and the gradient only when wanted.
-        ev = risk.evaluate(trial, x0, bound, order=0, alpha=alpha)
-        for _ in range(4):     # restoration: Newton steps on log phi along its gradient
-            if ev.phi <= cap or not ev.phi <= 2.0 * cap:
-                break          # (far outside, a shorter step is cheaper than restoring)
-            if ev.grad is None:
-                ev = risk.evaluate(trial, x0, bound, order=1, alpha=alpha)
-                if ev.grad is None:
+        phi = risk.evaluate(trial, x0, bound, order=0, alpha=alpha).phi
+        if cap < phi <= 2.0 * cap:     # (far outside, a shorter step is cheaper than restoring)
+            base, s, excess, slope = trial, 0.0, np.log(phi) - aim, -curv
+            for _ in range(4):
+                s_next = s - excess / slope
+                moved = np.clip(base - s_next * z, lower, upper)
+                phi_next = risk.evaluate(moved, x0, bound, order=0, alpha=alpha).phi
+                if not 0.0 < phi_next < np.inf:
                     break
-            g = np.where(free, ev.grad, 0.0) / ev.phi
-            step = np.log(ev.phi / (cap * (1.0 - 1e-9))) / max(float(g @ g), 1e-300)
-            trial = np.clip(trial - step * g, lower, upper)
-            ev = risk.evaluate(trial, x0, bound, order=0, alpha=alpha)
-        if ev.phi <= cap and float(trial @ trial) < cost:
+                excess_next = np.log(phi_next) - aim
+                if excess_next != excess and (excess_next - excess) / (s_next - s) < 0.0:
+                    slope = (excess_next - excess) / (s_next - s)
+                s, excess, trial, phi = s_next, excess_next, moved, phi_next
+                if phi <= cap:
+                    break
+        if phi <= cap and float(trial @ trial) < cost:
             return trial, risk.evaluate(trial, x0, bound, order=2, alpha=alpha), t
         t *= 0.5
     return None

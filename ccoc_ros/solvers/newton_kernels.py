@@ -39,7 +39,7 @@ from __future__ import annotations
 import math
 
 from numba import njit, types
-from numba.np.linalg import _LAPACK, ensure_lapack
+from numba.np.linalg import _BLAS, _LAPACK, ensure_blas, ensure_lapack
 import numpy as np
 
 RATIONAL, GAUSSIAN = 0, 1
@@ -47,9 +47,13 @@ RATIONAL, GAUSSIAN = 0, 1
 # symbol name, so the kernels stay cacheable), without np.linalg's error handling, which made
 # the first process spend ~40 s compiling: dpotrf (Cholesky) and dsyevd (eigh).
 ensure_lapack()
+ensure_blas()
 _POTRF = _LAPACK().numba_xxpotrf(types.float64)
 _SYEVD = _LAPACK().numba_ez_xxxevd(types.float64)
+_GEMM = _BLAS().numba_xxgemm(types.float64)
 _KIND, _UPPER, _VECTORS = ord('d'), ord('U'), ord('V')
+_PLAIN, _TRANSPOSED = ord('N'), ord('T')
+PARTS = 3
 # The constants of joint.py (kept equal by test_newton_kernels).
 NEGLIGIBLE = 1e-13
 BUDGET = 1.0 - 1e-9
@@ -108,7 +112,8 @@ def evaluate(e_u, base, c2, p4, width, tail, alpha, u, order):
     big_m, n = e_u.shape
     m = p4.shape[2]
     slack = base - e_u @ u
-    pu = np.empty((big_m, n))
+    store = order > 0               # P_i U is kept for the derivatives only
+    pu = np.empty((big_m if store else 0, n))
     std = np.empty(big_m)
     rho = np.empty(big_m)
     risk = np.empty(big_m)
@@ -123,7 +128,8 @@ def evaluate(e_u, base, c2, p4, width, tail, alpha, u, order):
                 s = 0.0
                 for b in range(m):
                     s += p4[i, j, a, b] * u[j * m + b]
-                pu[i, j * m + a] = s
+                if store:
+                    pu[i, j * m + a] = s
                 var += u[j * m + a] * s
         std[i] = math.sqrt(var)
     for i in range(big_m):
@@ -143,29 +149,19 @@ def evaluate(e_u, base, c2, p4, width, tail, alpha, u, order):
     grad = np.zeros(n)
     if k == 0:
         return phi, rho, grad, np.zeros((n, n)) if order > 1 else np.empty((0, 0))
-    # Rows of X = (drho; dsigma) and of C X, C = [[r'', -w], [-w, -wq]] per half-space, over
-    # the half-space's own columns (the rest are zero and never read).
-    x = np.empty((2 * k, n))
-    cx = np.empty((2 * k, n))
-    wq = np.empty(k)
-    for r in range(k):
-        i = idx[r]
-        inv = 1.0 / std[i]
-        w = d1[i] * inv
-        wq[r] = -w * rho[i] * inv
-        for c in range(width[i]):
-            ds = pu[i, c] * inv
-            dr = -(e_u[i, c] + rho[i] * ds) * inv
-            grad[c] += d1[i] * dr
-            x[r, c] = dr
-            x[k + r, c] = ds
-            cx[r, c] = d2[i] * dr - w * ds
-            cx[k + r, c] = -w * dr - wq[r] * ds
     if order == 1:
+        for r in range(k):
+            i = idx[r]
+            inv = 1.0 / std[i]
+            for c in range(width[i]):
+                grad[c] -= d1[i] * (e_u[i, c] + rho[i] * pu[i, c] * inv) * inv
         return phi, rho, grad, np.empty((0, 0))
-    # H = X^T C X, one product per group of half-spaces of equal width (a half-space at step
-    # j reads the first j m columns): about a third of the whole product at N = 40.
+    # H = X^T C X with X = (drho; dsigma) by half-space and C = [[r'', -w], [-w, -wq]], plus
+    # sum_i wq_i blockdiag_j P_ij: one product per group of half-spaces of equal width (a
+    # half-space at step j reads the first j m columns), about a third of the whole product
+    # at N = 40; each group's rows of X and C X are written straight into its own arrays.
     hess = np.zeros((n, n))
+    one = np.ones(1)
     groups = n // m + 1
     count = np.zeros(groups, dtype=np.int64)
     for r in range(k):
@@ -178,24 +174,39 @@ def evaluate(e_u, base, c2, p4, width, tail, alpha, u, order):
         cg = np.empty((2 * size, cols))
         q = 0
         for r in range(k):
-            if width[idx[r]] // m == g:
-                for c in range(cols):
-                    xg[q, c] = x[r, c]
-                    xg[size + q, c] = x[k + r, c]
-                    cg[q, c] = cx[r, c]
-                    cg[size + q, c] = cx[k + r, c]
-                q += 1
-        part = xg.T @ cg
-        for a in range(cols):
+            i = idx[r]
+            if width[i] // m != g:
+                continue
+            inv = 1.0 / std[i]
+            w = d1[i] * inv
+            wq = -w * rho[i] * inv
             for c in range(cols):
-                hess[a, c] += part[a, c]
-    for r in range(k):
-        i = idx[r]
-        for j in range(width[i] // m):
-            for a in range(m):
-                for b in range(m):
-                    hess[j * m + a, j * m + b] += wq[r] * p4[i, j, a, b]
-    return phi, rho, grad, 0.5 * (hess + hess.T)
+                ds = pu[i, c] * inv
+                dr = -(e_u[i, c] + rho[i] * ds) * inv
+                grad[c] += d1[i] * dr
+                xg[q, c] = dr
+                xg[size + q, c] = ds
+                cg[q, c] = d2[i] * dr - w * ds
+                cg[size + q, c] = -w * dr - wq * ds
+            for j in range(g):
+                for a in range(m):
+                    for b in range(m):
+                        hess[j * m + a, j * m + b] += wq * p4[i, j, a, b]
+            q += 1
+        # The lower triangle of hess[:cols, :cols] += xg^T cg, by dgemm into hess itself, in
+        # PARTS bands of rows, each up to its last column (2/3 of the whole block at 3 parts).
+        # Column-major, a C-order array is its transpose: band [r0, r1) is the product
+        # hess^T[:r1, r0:r1] += cg^T[:r1] (xg^T[r0:r1])^T.
+        for part in range(PARTS):
+            r0, r1 = (g * part // PARTS) * m, (g * (part + 1) // PARTS) * m
+            if r1 > r0 and _GEMM(_KIND, _PLAIN, _TRANSPOSED, r1, r1 - r0, 2 * size, one.ctypes,
+                                 cg.ctypes, cols, xg[:, r0:].ctypes, cols, one.ctypes,
+                                 hess[r0:].ctypes, n) != 0:
+                raise RuntimeError('dgemm failed')
+    for a in range(n):              # the upper triangle from the lower
+        for c in range(a):
+            hess[c, a] = hess[a, c]
+    return phi, rho, grad, hess
 
 
 @njit(cache=True)
@@ -277,8 +288,9 @@ def _pd(h, shift):
                 return False, h
             row += abs(h[r, c])
         top = max(top, row)
-    if _chol(h, -max(1e-10 * top, 1e-300))[0]:
-        return _chol(h, 0.0)
+    ok, low = _chol(h, -max(1e-10 * top, 1e-300))
+    if ok:
+        return ok, low
     if not shift:
         # dsyevd on the C-order copy: its rows come back as the eigenvectors
         rows = h.copy()
@@ -363,26 +375,27 @@ def _residual(g, a, nu, free, phi, cap):
 
 
 @njit(cache=True)
-def _search(e_u, base, c2, p4, width, tail, alpha, u, d, free, cap, cost, lower, upper, t0):
+def _search(e_u, base, c2, p4, width, tail, alpha, u, d, z, curv, cap, cost, lower, upper, t0):
     """Backtrack along ``d`` from ``t0``: ``(ok, plan, step)`` as :func:`..joint._search`."""
+    aim = math.log(cap * (1.0 - 1e-9))
     t = t0
     for _ in range(12):
         trial = _clip(u + t * d, lower, upper)
         phi = evaluate(e_u, base, c2, p4, width, tail, alpha, trial, 0)[0]
-        for _ in range(4):     # restoration: Newton steps on log phi along its gradient
-            if phi <= cap or not phi <= 2.0 * cap:
-                break
-            _, _, grad, _ = evaluate(e_u, base, c2, p4, width, tail, alpha, trial, 1)
-            if grad.size == 0:
-                break
-            g = np.zeros(grad.size)
-            for c in range(grad.size):
-                if free[c]:
-                    g[c] = grad[c] / phi
-            gg = float(g @ g)
-            step = math.log(phi / (cap * (1.0 - 1e-9))) / max(gg, 1e-300)
-            trial = _clip(trial - step * g, lower, upper)
-            phi = evaluate(e_u, base, c2, p4, width, tail, alpha, trial, 0)[0]
+        if cap < phi <= 2.0 * cap:     # restoration: secant steps on log phi along -z
+            start, s, excess, slope = trial, 0.0, math.log(phi) - aim, -curv
+            for _ in range(4):
+                s_next = s - excess / slope
+                moved = _clip(start - s_next * z, lower, upper)
+                phi_next = evaluate(e_u, base, c2, p4, width, tail, alpha, moved, 0)[0]
+                if not 0.0 < phi_next < math.inf:
+                    break
+                excess_next = math.log(phi_next) - aim
+                if excess_next != excess and (excess_next - excess) / (s_next - s) < 0.0:
+                    slope = (excess_next - excess) / (s_next - s)
+                s, excess, trial, phi = s_next, excess_next, moved, phi_next
+                if phi <= cap:
+                    break
         if phi <= cap and trial @ trial < cost:
             return True, trial, t
         t *= 0.5
@@ -439,13 +452,15 @@ def optimality(e_u, base, c2, p4, width, tail, alpha, u0, lower, upper, max_iter
             return u, phi, it, kkt, nu, step, True
         nu_new = (af @ y - (target - math.log(phi))) / curv
         d = np.zeros(u.size)
+        zn = np.zeros(u.size)
+        zn[idx] = z
         if nu_new < 0.0:     # the risk constraint would not bind: pure cost step
             d[idx] = y
             nu_new = 0.0
         else:
             d[idx] = y - nu_new * z
-        ok, trial, step = _search(e_u, base, c2, p4, width, tail, alpha, u, d, free, cap, cost,
-                                  lower, upper, min(1.0, 2.0 * step))
+        ok, trial, step = _search(e_u, base, c2, p4, width, tail, alpha, u, d, zn, curv, cap,
+                                  cost, lower, upper, min(1.0, 2.0 * step))
         if not ok:
             return u, phi, it, kkt, nu, step, True
         u = trial

@@ -167,6 +167,21 @@ def test_the_deadline_columns_count_the_plans_above_the_deadline(deadlines):
     assert summary['deadline_miss_rate'] == 0.5
 
 
+def test_a_lower_bound_cell_fills_the_open_loop_gap_columns(tmp_path):
+    """``lower_bound: first`` against ``off``: the same episodes, the bound only in the first."""
+    campaign = load_campaign(write_campaign(tmp_path, episodes=2, chunk_size=2,
+                                            sweep={'lower_bound': ['first', 'off']}))
+    context = context_of(campaign)
+    table = pa.concat_tables([run_chunk(context, c).episodes for c in plan_chunks(campaign)])
+    rows = [table.filter(pa.array(table['cell'].to_numpy() == c)).to_pylist() for c in (0, 1)]
+    for bounded, plain in zip(*rows):
+        assert 0.0 < bounded['open_loop_lower_bound'] <= bounded['open_loop_cost']
+        assert bounded['open_loop_gap'] == pytest.approx(
+            1.0 - bounded['open_loop_lower_bound'] / bounded['open_loop_cost'])
+        assert plain['open_loop_lower_bound'] is None and plain['open_loop_gap'] is None
+        assert bounded['cost'] == plain['cost']
+
+
 def test_the_summary_and_figures_are_written(flown):
     _, _, runs, base = flown
     out = base / 'w1'

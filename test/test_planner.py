@@ -217,3 +217,22 @@ def test_a_warm_started_replan_certifies_at_the_cold_cost(gamma):
     off = RecedingHorizonPlanner(gamma, precompile=False, warm_start=False)
     off.make_step(0, gamma.x0)
     assert off._shifted(1) is None
+
+
+def test_the_first_plan_is_bounded_from_below_when_asked(gamma):
+    """``lower_bound: first``: the plan from x(0) carries a sound bound, the re-plans none."""
+    import math
+    from ccoc_ros.closed_loop.episode import fly_episode
+    p = RecedingHorizonPlanner(gamma, PlannerConfig(lower_bound='first'), precompile=False)
+    sim = Simulator(gamma, seed=3)
+    rec = fly_episode(p, sim, seed=3, episode=0)
+    assert rec.certified_steps == gamma.horizon
+    assert 0.0 < rec.open_loop_lower_bound <= rec.open_loop_cost
+    assert rec.open_loop_gap == pytest.approx(
+        (rec.open_loop_cost - rec.open_loop_lower_bound) / rec.open_loop_cost)
+    step = p.make_step(1, sim.scenario.mean_trajectory(p.make_step(0, gamma.x0).plan)[1])
+    assert step.certified and math.isnan(step.solution.lower_bound)
+    off = fly_episode(RecedingHorizonPlanner(gamma, precompile=False), sim, seed=3, episode=0)
+    assert math.isnan(off.open_loop_lower_bound) and off.cost == pytest.approx(rec.cost)
+    with pytest.raises(ConfigError, match='lower_bound'):
+        PlannerConfig(lower_bound='sometimes')

@@ -102,6 +102,9 @@ class EpisodeRecord:
         Applied inputs.
     solve_times_ms : ndarray, shape (N,)
         Per-step solve times, ms (wall clock: the one non-reproducible field).
+    open_loop_lower_bound, open_loop_gap : float
+        The first plan's sound lower bound on the global optimum and its relative gap
+        (``nan`` unless the planner's ``lower_bound`` is ``first`` or ``every``).
 
     """
 
@@ -120,6 +123,8 @@ class EpisodeRecord:
     states: np.ndarray
     inputs: np.ndarray
     solve_times_ms: np.ndarray
+    open_loop_lower_bound: float = float('nan')
+    open_loop_gap: float = float('nan')
 
 
 def fly_episode(planner: RecedingHorizonPlanner, simulator: Simulator, *, seed: int,
@@ -152,7 +157,7 @@ def fly_episode(planner: RecedingHorizonPlanner, simulator: Simulator, *, seed: 
     times: list[float] = []
     certified = fallback = proven = 0
     reasons: dict[str, None] = {}
-    open_loop = float('nan')
+    open_loop = bounded = gap = float('nan')
     margin = float('inf')
     while not simulator.done:
         step = planner.make_step(simulator.k, x)
@@ -167,6 +172,7 @@ def fly_episode(planner: RecedingHorizonPlanner, simulator: Simulator, *, seed: 
                           or 'budget exhausted' in step.reason)
         if simulator.k == 0 and step.solution is not None and step.solution.ok:
             open_loop = float(step.solution.cost)
+            bounded, gap = float(step.solution.lower_bound), float(step.solution.gap)
         k = simulator.k
         rec = simulator.make_step(step.command)
         x = rec.next_state
@@ -179,7 +185,8 @@ def fly_episode(planner: RecedingHorizonPlanner, simulator: Simulator, *, seed: 
         certified_steps=certified, fallback_steps=fallback, fallback_proven=proven,
         violated_step=violated, min_margin=margin, risk_spent=float(planner.risk_spent),
         open_loop_cost=open_loop, fallback_reasons=tuple(reasons), states=res.states,
-        inputs=res.inputs, solve_times_ms=np.asarray(times, dtype=float))
+        inputs=res.inputs, solve_times_ms=np.asarray(times, dtype=float),
+        open_loop_lower_bound=bounded, open_loop_gap=gap)
 
 
 @dataclass(frozen=True)

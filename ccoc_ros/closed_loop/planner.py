@@ -41,7 +41,7 @@ from typing import Any
 
 from ccoc_ros.bounds import parse_bound
 from ccoc_ros.closed_loop.deadline import DeadlineBook
-from ccoc_ros.closed_loop.settings import PlannerConfig, RiskMode
+from ccoc_ros.closed_loop.settings import LowerBoundMode, PlannerConfig, RiskMode
 from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.model.problem import InputSetKind, Scenario
 from ccoc_ros.solvers.compiled import compile_problem, CompiledProblem
@@ -344,24 +344,27 @@ class RecedingHorizonPlanner:
         discarded and the episode state is left untouched.
         """
         x = self.scenario.x0
-        first = self._problem(0).solve(**self._options(0), alpha=self.alpha)
+        first = self._problem(0).solve(**self._options(0, bound=False), alpha=self.alpha)
         path = (self.scenario.mean_trajectory(first.inputs)
                 if first.ok and first.inputs is not None
                 else np.repeat(x[None], self.horizon + 1, axis=0))
         for k in range(1, self.horizon):
             problem = self._problem(k)
             try:
-                problem.solve(**self._options(k), x0=path[k], alpha=self.alpha)
+                problem.solve(**self._options(k, bound=False), x0=path[k], alpha=self.alpha)
             except CcocError:
                 pass
 
-    def _options(self, k: int) -> dict[str, Any]:
-        """Solve options of the settings for the plan made at step ``k``."""
+    def _options(self, k: int, *, bound: bool = True) -> dict[str, Any]:
+        """Solve options of the settings for the plan made at step ``k`` (``bound``: as set)."""
         cfg = self.config
         return {'method': cfg.method, 'allocation': cfg.allocation,
                 'confidence': cfg.confidence, 'samples': cfg.samples,
                 'draws': None if self.draws is None else self.draws[:, k:],
-                'split_first': cfg.risk_mode is RiskMode.CARRY}
+                'split_first': cfg.risk_mode is RiskMode.CARRY,
+                'lower_bound': bound and (cfg.lower_bound is LowerBoundMode.EVERY
+                                          or (cfg.lower_bound is LowerBoundMode.FIRST
+                                              and k == 0))}
 
     @property
     def horizon(self) -> int:

@@ -49,6 +49,19 @@ class RiskMode(enum.Enum):
     """Give every re-plan the full alpha (per-plan guarantee only)."""
 
 
+class LowerBoundMode(enum.Enum):
+    """Which plans the planner bounds from below (a convex relaxation, ~1.4 s each)."""
+
+    OFF = 'off'
+    """None (the default: the hot path stays a millisecond)."""
+
+    FIRST = 'first'
+    """The plan from the episode's first state (a campaign's open-loop gap)."""
+
+    EVERY = 'every'
+    """Every re-plan."""
+
+
 @dataclass(frozen=True)
 class Setting:
     """
@@ -291,6 +304,10 @@ class PlannerConfig:
         Confidence ``1 - beta`` of a sampled certificate (per plan).
     samples : int
         Fresh draws of B(k) that check each sampled plan.
+    lower_bound : LowerBoundMode or str
+        ``off`` (default), ``first`` or ``every``: the re-plans that also get a sound lower
+        bound on the global optimum (VP and Cantelli joint solves; about 1.4 s each on the
+        paper cases, counted in the solve time).
 
     """
 
@@ -317,6 +334,9 @@ class PlannerConfig:
         high=1.0, strict_high=True)
     samples: int = setting(20_000, 'Fresh draws of B(k) that check each sampled plan', int,
                            low=100, high=10_000_000)
+    lower_bound: LowerBoundMode = setting(
+        LowerBoundMode.OFF, 'Re-plans that also get a lower bound on the global optimum (VP, '
+        'Cantelli; ~1.4 s each): off, first (the first state), every', LowerBoundMode)
 
     def __post_init__(self) -> None:
         for spec in settings_of(self):

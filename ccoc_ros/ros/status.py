@@ -125,7 +125,8 @@ def planner_values(step: PlanStep | None, planner: RecedingHorizonPlanner | None
     Returns
     -------
     dict
-        Key -> value (``status``, ``certified``, ``fallback``, ``cost``, ..., ``deadline``,
+        Key -> value (``status``, ``certified``, ``fallback``, ``cost``, ..., ``lower_bound``,
+        ``gap``, ..., ``deadline``,
         ``deadline_misses``, ``last_overrun``, ``worst_overrun``, ..., ``lifecycle``,
         ``states_ignored``).
 
@@ -142,6 +143,10 @@ def planner_values(step: PlanStep | None, planner: RecedingHorizonPlanner | None
         else f'{sol.least_risk:.6g}',
         'certificate': '' if sol is None else sol.certificate_name or '',
         'risk_bound': '' if sol is None or not sol.ok else f'{sol.risk_bound:.6g}',
+        # a sound lower bound on the global optimum, when the plan was bounded (lower_bound)
+        'lower_bound': '' if sol is None or not np.isfinite(sol.lower_bound)
+        else f'{sol.lower_bound:.6e}',
+        'gap': '' if sol is None or not np.isfinite(sol.gap) else f'{sol.gap:.6g}',
         **{key: '' if sol is None or key not in sol.extra else f'{sol.extra[key]:.10g}'
            for key in ('confidence', 'samples', 'violations')},
         'solve_time_ms': '' if step is None else f'{step.solve_time_s * 1e3:.3f}',

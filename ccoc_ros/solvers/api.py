@@ -36,7 +36,7 @@ def solve(scenario: Scenario | str | os.PathLike[str] | Mapping[str, Any], *,
           x0: np.ndarray | None = None, alpha: float | None = None, seed: int | None = 0,
           max_iterations: int | None = None, time_limit: float | None = None,
           confidence: float = 1.0 - 1e-6, samples: int = 20_000,
-          draws: np.ndarray | None = None) -> Solution:
+          draws: np.ndarray | None = None, lower_bound: bool = False) -> Solution:
     """
     Solve the chance-constrained problem of a scenario.
 
@@ -68,6 +68,9 @@ def solve(scenario: Scenario | str | os.PathLike[str] | Mapping[str, Any], *,
     draws : ndarray, shape (S, N, p), optional
         ``sampled``: recorded multipliers (e.g. :func:`ccoc_ros.logs.multipliers.load_multipliers`)
         used instead of the scenario's model.
+    lower_bound : bool
+        VP and Cantelli joint solves: also a sound lower bound on the global optimum
+        (``Solution.lower_bound``, ``gap``).
 
     Returns
     -------
@@ -80,4 +83,4 @@ def solve(scenario: Scenario | str | os.PathLike[str] | Mapping[str, Any], *,
     return compile_problem(sc).solve(method=method, allocation=allocation, x0=x0, alpha=alpha,
                                      seed=seed, max_iterations=max_iterations,
                                      time_limit=time_limit, confidence=confidence,
-                                     samples=samples, draws=draws)
+                                     samples=samples, draws=draws, lower_bound=lower_bound)

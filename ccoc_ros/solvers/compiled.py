@@ -36,6 +36,7 @@ from ccoc_ros.model.problem import Cost, InputSetKind, Scenario
 from ccoc_ros.solvers.acs import acs_settings, AcsSettings
 from ccoc_ros.solvers.default import honest, reduced_risk, solve_allocation
 from ccoc_ros.solvers.parts import CompiledParts, CompiledScenario
+from ccoc_ros.solvers.relaxation import with_lower_bound
 from ccoc_ros.solvers.result import (
     Allocation, Method, parse_allocation, parse_method, Solution)
 from ccoc_ros.solvers.sampled import solve_sampled
@@ -106,7 +107,7 @@ class CompiledProblem(CompiledScenario):
               max_iterations: int | None = None, time_limit: float | None = None,
               confidence: float = 1.0 - 1e-6, samples: int = 20_000,
               draws: np.ndarray | None = None, split_first: bool = False,
-              start: np.ndarray | None = None) -> Solution:
+              start: np.ndarray | None = None, lower_bound: bool = False) -> Solution:
         """
         Solve the chance-constrained problem.
 
@@ -144,6 +145,11 @@ class CompiledProblem(CompiledScenario):
             certified plan, shifted by one step). When the feasibility phase certifies it, the
             lam_min program and the cold start are skipped; the plan returned is certified by
             the same checks. Other methods ignore it; a wrong shape is a cold start.
+        lower_bound : bool
+            VP and Cantelli joint solves (box inputs, quadratic cost): also bound the global
+            optimum from below (``Solution.lower_bound`` and ``gap``, a convex relaxation:
+            :mod:`ccoc_ros.solvers.relaxation`; about 1.4 s on the paper cases, not in
+            ``solve_time_s``). Other methods ignore it.
 
         Returns
         -------
@@ -176,9 +182,10 @@ class CompiledProblem(CompiledScenario):
                                  confidence=req.confidence, samples=req.samples, seed=req.seed,
                                  draws=req.draws, split_first=req.split_first,
                                  max_iterations=req.max_iterations, time_limit=req.time_limit)
-        return self.solve_acs(bound=bound, allocation=req.allocation, x0=req.x0,
-                              alpha=req.alpha, max_iterations=req.max_iterations,
-                              time_limit=req.time_limit, start=start)
+        sol = self.solve_acs(bound=bound, allocation=req.allocation, x0=req.x0,
+                             alpha=req.alpha, max_iterations=req.max_iterations,
+                             time_limit=req.time_limit, start=start)
+        return with_lower_bound(self, sol, bound, req.x0, req.alpha) if lower_bound else sol
 
     def _check_model(self, bound: TailBound) -> None:
         """Refuse a bound that needs a Gaussian model on another model."""

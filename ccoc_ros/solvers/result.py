@@ -188,6 +188,12 @@ class Solution:
     certificate : str
         What certifies the plan: ``sampled`` (Clopper-Pearson on fresh draws), or empty for
         the method's own (its tail bound: ``vp``, ``cantelli``, ...; ``scenario``).
+    lower_bound : float
+        A sound lower bound on the global optimum of the joint problem (no certified plan
+        costs less: :mod:`ccoc_ros.solvers.relaxation`); ``nan`` where not asked or not known
+        (VP and Cantelli joint solves with box inputs and the quadratic cost have one).
+    gap : float
+        ``(cost - lower_bound) / cost``: the plan is within this share of the global optimum.
 
     """
 
@@ -208,6 +214,8 @@ class Solution:
     extra: dict[str, Any] = field(default_factory=dict)
     least_risk: float = float('nan')
     certificate: str = ''
+    lower_bound: float = float('nan')
+    gap: float = float('nan')
 
     @classmethod
     def failure(cls, status: Status, method: Method, reason: str, *, alpha: float,
@@ -271,6 +279,8 @@ class Solution:
             'solve_time_s': self.solve_time_s,
             'reason': self.reason,
             'least_risk': None if not np.isfinite(self.least_risk) else self.least_risk,
+            'lower_bound': None if not np.isfinite(self.lower_bound) else self.lower_bound,
+            'gap': None if not np.isfinite(self.gap) else self.gap,
             **{k: v for k, v in self.extra.items() if isinstance(v, (int, float, str, bool))},
             'certificate': self.certificate_name,
         }

@@ -69,7 +69,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser('solve', help='solve a scenario')
     p.add_argument('scenario', help='YAML file or shipped name (paper_gamma, paper_beta)')
     p.add_argument('--method', choices=[m.value for m in Method], default='vp')
-    add_flags(p, skip=('method', 'risk_mode'))
+    add_flags(p, skip=('method', 'risk_mode', 'lower_bound'))
+    p.add_argument('--lower-bound', choices=['on', 'off'], default='on', dest='bound_plan',
+                   help='VP and Cantelli joint plans: a sound lower bound on the global '
+                   'optimum and the gap (convex relaxation, ~1.4 s on the paper cases; '
+                   'default: on)')
     p.add_argument('--samples-from', type=Path, metavar='FILE',
                    help='recorded multipliers for the sampled method: an MCAP log of sim_node '
                    '(/sim/b_multipliers), a .npy array or a Parquet table')
@@ -161,9 +165,13 @@ def _solve(args: argparse.Namespace) -> int:
     from ccoc_ros.closed_loop.settings import from_args
     # The table's settings with their defaults; the method is solve's own (baselines too).
     cfg = from_args(args, method='vp')
+    # A lower bound on the global optimum comes with every VP/Cantelli joint plan here (the
+    # planner's default is off, the hot path): --lower-bound off skips it.
+    bounded = args.bound_plan == 'on'
     sol = solve(sc, method=args.method, allocation=cfg.allocation, alpha=cfg.alpha,
                 seed=args.seed, max_iterations=cfg.max_iterations, time_limit=cfg.time_limit,
-                confidence=cfg.confidence, samples=cfg.samples, draws=_draws(args, sc))
+                confidence=cfg.confidence, samples=cfg.samples, draws=_draws(args, sc),
+                lower_bound=bounded)
     out = sol.to_dict()
     if args.mc and sol.ok:
         out['mc'] = monte_carlo(sc, sol.inputs, samples=args.mc, seed=args.seed).to_dict()
@@ -183,6 +191,10 @@ def _solve(args: argparse.Namespace) -> int:
         if sol.ok:
             print(f'cost       {sol.cost:.6e}')
             print(f'risk bound {sol.risk_bound:.6g} ({_certificate_text(sol)})')
+            if np.isfinite(sol.lower_bound):
+                print(f'lower bound {sol.lower_bound:.6e} on the global optimum: the plan is '
+                      f'within {100 * sol.gap:.2f}% of it (convex relaxation, '
+                      f"{sol.extra['lower_bound_time_s']:.2f} s)")
             print(f'iterations {sol.iterations}')
             print(f'solve time {sol.solve_time_s * 1e3:.2f} ms')
             print(

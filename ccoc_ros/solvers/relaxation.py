@@ -1,0 +1,516 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+A lower bound on the joint problem's global optimum: a convex relaxation, bounded from its dual.
+
+The joint problem of a rational tail bound ``r(lam) = a / (b (lam^2 + 1))`` (VP, Cantelli) is
+
+    min U^T U  over the box,  s.t.  e_i U + lam_i sigma_i(U) <= h_i,  lam_i >= lam_lo,
+                                    sum_i r(lam_i) <= alpha,
+
+``sigma_i(U) = ||(F_i U, c_i)||`` and ``lam_lo = max(lam_min, r^-1(alpha))``. With ``t_i =
+1 / lam_i`` in ``(0, 1 / lam_lo]`` (exact), ``w_i = h_i - e_i U`` and ``s_i >= sigma_i(U)``
+(a second-order cone), the only nonconvex constraint is the product ``s_i <= t_i w_i``, and
+the risk is ``f(t_i) = (a / b) t_i^2 / (1 + t_i^2)``, convex up to ``t = 1 / sqrt(3)``. The
+relaxation replaces the product by its McCormick envelope over bounds ``[tL, tU] x [wL, wU]``
+and ``f`` by tangents below its convex envelope on ``[tL, tU]``, and adds the cost cap
+``U^T U <= J`` of a known certified plan (which keeps the optimum in). Bounds on ``w`` are
+tightened by solving the relaxation for ``min w_i`` and ``max w_i`` (optimisation-based bound
+tightening), a few rounds for the rows that carry the most risk at the plan.
+
+Soundness in floating point: a value from the solver is never used as the bound. The bound is
+the Lagrangian dual function at the solver's dual point projected into the dual cone (so it is
+a valid dual point, whatever the solver's accuracy), minimised in closed form over the
+variables' bounds (the cost is separable), less an a-priori bound of every rounding error made
+in evaluating it (``gamma_k`` of the dot products). Tangent cuts are shifted down by a margin
+above their coefficients' rounding, and every bound that enters the relaxation (``lam_lo``,
+the ``w`` bounds) is itself such a sound bound, widened by a relative ``1e-12``. What remains
+assumed: the moment maps and the right-hand sides as computed are the problem (as they are for
+the certificate itself).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+import math
+import time
+from typing import Any
+
+from ccoc_ros.bounds.base import RationalTailBound, TailBound
+from ccoc_ros.model.problem import Cost, InputSetKind
+from ccoc_ros.solvers.parts import CompiledScenario
+from ccoc_ros.solvers.result import Allocation, Solution
+import numpy as np
+import scipy.sparse as sp
+
+_EPS = np.finfo(float).eps
+#: Relative widening of every bound that enters the relaxation.
+_WIDEN = 1e-12
+#: Tangent cuts per half-space.
+CUTS = 12
+
+
+@dataclass(frozen=True)
+class LowerBound:
+    """
+    A sound lower bound on the global optimum of the joint problem, and how it was found.
+
+    Attributes
+    ----------
+    value : float
+        No certified plan (of total risk bound at most alpha) costs less (``-inf``: no bound).
+    cost : float
+        Cost of the certified plan the bound is compared with (the relaxation's cost cap).
+    gap : float
+        ``(cost - value) / cost``: the plan is within this share of the global optimum.
+    rounds : int
+        Bound-tightening rounds run.
+    solves : int
+        Conic programs solved.
+    time_s : float
+        Wall time, s.
+
+    """
+
+    value: float
+    cost: float
+    gap: float
+    rounds: int
+    solves: int
+    time_s: float
+
+
+def relative_gap(cost: float, value: float) -> float:
+    """Return ``(cost - value) / cost``, 0 when the bound meets the cost, inf without a bound."""
+    if not math.isfinite(value) or not cost > 0.0:
+        return math.inf
+    return max(cost - value, 0.0) / cost
+
+
+class Relaxation:
+    """
+    The convex relaxation of one joint problem (initial state, bound, alpha, cost cap).
+
+    Parameters
+    ----------
+    problem : CompiledScenario
+        Moment maps, tightened right-hand sides and input box.
+    x0 : ndarray, shape (state dimension,)
+        Initial state.
+    bound : RationalTailBound
+        VP or Cantelli.
+    alpha : float
+        Joint violation probability allowed.
+    cost_cap : float
+        Cost of a certified plan: the relaxation keeps ``U^T U <= cost_cap``.
+
+    """
+
+    def __init__(self, problem: CompiledScenario, x0: np.ndarray, bound: RationalTailBound,
+                 alpha: float, cost_cap: float) -> None:
+        sc = problem.scenario
+        mo = problem.moments
+        big_m, n = mo.e_u.shape
+        self.n = n
+        self.alpha = float(alpha)
+        self.scale = float(bound.numerator) / float(bound.denominator)
+        self.base = problem.h_tight - mo.e_x0 @ np.asarray(x0, float)
+        self.e_u = mo.e_u
+        low, high = sc.inputs.box()
+        self.lower, self.upper = np.tile(low, sc.horizon), np.tile(high, sc.horizon)
+        self.cap = float(cost_cap) * (1.0 + _WIDEN)
+        f = mo.f.reshape(big_m, -1, n)
+        self.c = np.asarray(mo.c, float)
+        # Half-spaces with a random part (a std factor or noise); the others are e_i U <= h_i.
+        self.random = np.flatnonzero(np.any(f != 0.0, axis=(1, 2)) | (self.c > 0.0))
+        self.fixed = np.setdiff1d(np.arange(big_m), self.random)
+        self.factors = [f[i][np.any(f[i] != 0.0, axis=1)] for i in self.random]
+        self.t_max = (1.0 / bound.least_lam(alpha)) * (1.0 + _WIDEN)
+        radius = math.sqrt(self.cap)
+        reach = np.maximum(np.abs(self.lower), np.abs(self.upper))
+        self.u_abs = np.minimum(reach, radius)
+        rows = self.e_u[self.random]
+        # w_i = h_i - e_i U over the ball and the box (the tighter of the two)
+        ball = np.linalg.norm(rows, axis=1) * radius
+        box_hi = np.maximum(-rows * self.lower, -rows * self.upper).sum(axis=1)
+        box_lo = np.minimum(-rows * self.lower, -rows * self.upper).sum(axis=1)
+        base = self.base[self.random]
+        self.w_low = _down(np.maximum(base - ball, base + box_lo))
+        self.w_high = _up(np.minimum(base + ball, base + box_hi))
+        # w_i >= lam_lo sigma_i >= lam_lo c_i
+        self.w_low = np.maximum(self.w_low, _down(self.c[self.random] / self.t_max))
+        self.t_low = np.zeros(self.random.size)
+        self.t_high = np.full(self.random.size, self.t_max)
+        noise = self.c[self.random]
+        self.sigma_high = np.array([_up((np.linalg.norm(fi, 2) if fi.size else 0.0) * radius
+                                        + ci) for fi, ci in zip(self.factors, noise)])
+
+    # -- the conic program -------------------------------------------------------------------
+
+    def _program(self, objective: np.ndarray | None) -> tuple[Any, ...]:
+        """
+        Build ``min 1/2 x^T P x + q^T x  s.t.  A x + s = b, s in K`` of the relaxation.
+
+        ``x = (U, t, s, r)``; ``objective`` None is the cost ``U^T U``, else the linear
+        objective ``q``. Returns ``(P, q, A, b, cones, bounds)`` with ``bounds`` the
+        ``(low, high)`` every feasible ``x`` keeps.
+        """
+        import clarabel
+        n, k = self.n, self.random.size
+        nv = n + 3 * k
+        iu, it, is_, ir = 0, n, n + k, n + 2 * k
+        rows, cols, vals, rhs = [], [], [], []
+        count = [0]
+
+        def add(entries: list[tuple[int, float]], bound: float) -> None:
+            for col, val in entries:
+                rows.append(count[0])
+                cols.append(col)
+                vals.append(val)
+            rhs.append(bound)
+            count[0] += 1
+
+        for j in range(n):                                     # the box
+            add([(iu + j, 1.0)], self.upper[j])
+            add([(iu + j, -1.0)], -self.lower[j])
+        for i in self.fixed:                                   # deterministic half-spaces
+            add([(iu + j, v) for j, v in _nonzero(self.e_u[i])], self.base[i])
+        for q in range(k):
+            i = self.random[q]
+            e_i = _nonzero(self.e_u[i])
+            tl, tu = self.t_low[q], self.t_high[q]
+            wl, wu = self.w_low[q], self.w_high[q]
+            add([(it + q, 1.0)], tu)
+            add([(it + q, -1.0)], -tl)
+            add([(ir + q, -1.0)], 0.0)
+            # McCormick: s <= tU w + t wL - tU wL and s <= tL w + t wU - tL wU
+            add([(is_ + q, 1.0), (it + q, -wl)] + [(iu + j, tu * v) for j, v in e_i],
+                tu * (self.base[i] - wl))
+            add([(is_ + q, 1.0), (it + q, -wu)] + [(iu + j, tl * v) for j, v in e_i],
+                tl * (self.base[i] - wu))
+            for slope, intercept in self.cuts(tl, tu):        # r >= slope t + intercept
+                add([(it + q, slope), (ir + q, -1.0)], -intercept)
+        add([(ir + q, 1.0) for q in range(k)], self.alpha)     # the budget
+        cones = [clarabel.NonnegativeConeT(count[0])]
+        soc = []
+        for q in range(k):                                     # s_i >= ||(F_i U, c_i)||
+            fi, ci = self.factors[q], self.c[self.random[q]]
+            add([(is_ + q, -1.0)], 0.0)
+            for row in fi:
+                add([(iu + j, -v) for j, v in _nonzero(row)], 0.0)
+            size = 1 + fi.shape[0]
+            if ci > 0.0:
+                add([], ci)
+                size += 1
+            soc.append(size)
+        add([], math.sqrt(self.cap))                           # the cost cap ||U|| <= sqrt(J)
+        for j in range(n):
+            add([(iu + j, -1.0)], 0.0)
+        soc.append(n + 1)
+        cones += [clarabel.SecondOrderConeT(d) for d in soc]
+        a = sp.csc_matrix((vals, (rows, cols)), shape=(count[0], nv))
+        if objective is None:
+            p = sp.diags(np.r_[np.full(n, 2.0), np.zeros(3 * k)]).tocsc()
+            qv = np.zeros(nv)
+        else:
+            p = sp.csc_matrix((nv, nv))
+            qv = objective
+        low = np.r_[np.maximum(self.lower, -self.u_abs), self.t_low, np.zeros(k),
+                    np.zeros(k)]
+        high = np.r_[np.minimum(self.upper, self.u_abs), self.t_high,
+                     _up(self.t_high * self.w_high), np.full(k, self.alpha)]
+        return p, qv, a, np.array(rhs), cones, (low, high), (count[0] - sum(soc), soc)
+
+    def cuts(self, t_low: float, t_high: float) -> list[tuple[float, float]]:
+        """
+        Tangents of ``f(t) = s t^2 / (1 + t^2)`` below it on ``[t_low, t_high]``.
+
+        ``f`` is convex up to ``1 / sqrt(3)``; past it, the convex envelope is the tangent
+        through ``(t_high, f(t_high))``, touching at ``tau``. Tangents at points in
+        ``[t_low, tau]`` (``tau`` taken a little low) are below ``f`` on the whole interval;
+        each is lowered by more than its coefficients' rounding.
+        """
+        turn = 1.0 / math.sqrt(3.0)
+        end = t_high
+        if t_high > turn:
+            end = _touch(self.scale, t_high) * (1.0 - 1e-9)
+        end = max(end, t_low)
+        points = np.unique(np.r_[np.linspace(t_low, end, CUTS), end * np.geomspace(
+            1e-3, 1.0, 8)])
+        points = points[(points >= t_low) & (points <= end)]
+        out = []
+        for x in points:
+            f, df = _f(self.scale, x)
+            intercept = f - x * df
+            margin = 8.0 * _EPS * (abs(f) + abs(x * df) + abs(df) * t_high) + 1e-300
+            out.append((df, intercept - margin))
+        return out
+
+    # -- solving and bounding ----------------------------------------------------------------
+
+    def solve(self, objectives: list[np.ndarray] | None = None) -> list[float]:
+        """
+        Return sound lower bounds on the relaxation's minima (``-inf`` where there is none).
+
+        Parameters
+        ----------
+        objectives : list of ndarray, shape (n + 3k,), optional
+            Linear objectives over ``(U, t, s, r)``, one program each (the same constraints:
+            one factorisation pattern, the objective updated); default: the cost ``U^T U``.
+
+        Returns
+        -------
+        list of float
+
+        """
+        import clarabel
+        linear_only = objectives is not None
+        first = None if objectives is None else objectives[0]
+        p, q, a, b, cones, (low, high), (linear, soc) = self._program(first)
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        settings.presolve_enable = False
+        solver = clarabel.DefaultSolver(p, q, a, b, cones, settings)
+        out = []
+        for objective in ([q] if objectives is None else objectives):
+            if linear_only:
+                solver.update(q=objective)
+            z = np.asarray(solver.solve().z, float)
+            if z.size != b.size or not np.all(np.isfinite(z)):
+                out.append(-math.inf)
+                continue
+            out.append(dual_bound(p.diagonal(), objective, a, b, z, linear, soc, low, high))
+        return out
+
+
+def dual_bound(p_diag: np.ndarray, q: np.ndarray, a: sp.csc_matrix, b: np.ndarray,
+               z: np.ndarray, linear: int, soc: list[int], low: np.ndarray,
+               high: np.ndarray) -> float:
+    """
+    Bound ``min 1/2 x^T diag(p) x + q^T x  s.t.  A x + s = b, s in K`` from below, soundly.
+
+    For ``z`` in the dual cone ``K*`` and any feasible ``x``, ``z^T s >= 0``, so the objective
+    is at least ``L(x) = 1/2 x^T diag(p) x + (q + A^T z)^T x - b^T z``; over ``low <= x <=
+    high`` (bounds every feasible ``x`` keeps) its minimum is separable, in closed form. The
+    solver's ``z`` is first moved into ``K*`` (negative parts to 0; a cone's first entry up to
+    the norm of the rest, widened), and the value is lowered by a bound of the rounding errors
+    of its own evaluation.
+
+    Parameters
+    ----------
+    p_diag : ndarray, shape (nv,)
+        The (diagonal, nonnegative) quadratic part.
+    q : ndarray, shape (nv,)
+        The linear part of the objective.
+    a : scipy.sparse.csc_matrix, shape (mc, nv)
+        Constraint matrix.
+    b : ndarray, shape (mc,)
+        Constraint right-hand side.
+    z : ndarray, shape (mc,)
+        Dual point from the solver.
+    linear : int
+        Rows of the nonnegative cone (first); then the second-order cones.
+    soc : list of int
+        Sizes of the second-order cones, in order.
+    low, high : ndarray, shape (nv,)
+        Finite bounds of every feasible ``x``.
+
+    Returns
+    -------
+    float
+        At most the program's minimum.
+
+    """
+    y = z.copy()
+    y[:linear] = np.maximum(y[:linear], 0.0)
+    start = linear
+    for size in soc:
+        head, tail = start, y[start + 1:start + size]
+        norm = float(np.linalg.norm(tail)) * (1.0 + 4.0 * (size + 2) * _EPS)
+        y[head] = max(y[head], norm)
+        start += size
+    g = q + a.T @ y
+    # |fl(g) - g| <= gamma_k (|q| + |A|^T |y|), k the longest column plus one
+    k = int(np.max(np.diff(a.indptr), initial=0)) + 2
+    gamma = k * _EPS / (1.0 - k * _EPS)
+    g_err = gamma * (np.abs(q) + abs(a).T @ np.abs(y))
+    # min over [low, high] of 1/2 p x^2 + g x, per coordinate
+    curved = p_diag > 0.0
+    x_star = np.where(curved, np.clip(-g / np.where(curved, p_diag, 1.0), low, high),
+                      np.where(g >= 0.0, low, high))
+    part = 0.5 * p_diag * x_star * x_star + g * x_star
+    reach = np.maximum(np.abs(low), np.abs(high))
+    by = b * y
+    value = float(np.sum(part)) - float(np.sum(by)) - float(np.sum(g_err * reach))
+    # rounding of this evaluation: the products (a few operations each) and the three sums
+    total = (float(np.sum(np.abs(part))) + float(np.sum(np.abs(by)))
+             + float(np.sum(g_err * reach)))
+    terms = part.size + by.size + reach.size
+    value -= 2.0 * (terms + 8) * _EPS * total
+    return value if math.isfinite(value) else -math.inf
+
+
+def _f(scale: float, t: float) -> tuple[float, float]:
+    """``f(t) = scale t^2 / (1 + t^2)`` and its derivative."""
+    q = 1.0 + t * t
+    return scale * t * t / q, 2.0 * scale * t / (q * q)
+
+
+def _touch(scale: float, end: float) -> float:
+    """Find the point in ``(0, 1 / sqrt 3)`` whose tangent to ``f`` meets ``(end, f(end))``."""
+    lo, hi = 0.0, 1.0 / math.sqrt(3.0)
+    f_end = _f(scale, end)[0]
+    for _ in range(200):          # h(x) = f(x) + f'(x) (end - x) increases on the convex part
+        mid = 0.5 * (lo + hi)
+        f, df = _f(scale, mid)
+        if f + df * (end - mid) < f_end:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def _nonzero(row: np.ndarray) -> list[tuple[int, float]]:
+    idx = np.flatnonzero(row)
+    return list(zip(idx.tolist(), row[idx].tolist()))
+
+
+def _down(x: np.ndarray | float) -> np.ndarray:
+    """Widen a computed lower bound by a relative ``1e-12`` (and an absolute hair)."""
+    x = np.asarray(x, float)
+    return x - _WIDEN * np.abs(x) - 1e-300
+
+
+def _up(x: np.ndarray | float) -> np.ndarray:
+    """Widen a computed upper bound by a relative ``1e-12``."""
+    x = np.asarray(x, float)
+    return x + _WIDEN * np.abs(x) + 1e-300
+
+
+def lower_bound(problem: CompiledScenario, x0: np.ndarray, bound: RationalTailBound,
+                alpha: float, cost: float, *, rounds: int = 3, rows: int = 16,
+                time_limit: float | None = None) -> LowerBound:
+    """
+    Bound the joint problem's global optimum from below, given a certified plan's cost.
+
+    Parameters
+    ----------
+    problem : CompiledScenario
+        The compiled problem (box inputs).
+    x0 : ndarray, shape (state dimension,)
+        Initial state.
+    bound : RationalTailBound
+        VP or Cantelli.
+    alpha : float
+        Joint violation probability allowed.
+    cost : float
+        Cost ``U^T U`` of a certified plan (the relaxation's cap).
+    rounds : int
+        Bound-tightening rounds (0: the relaxation with the a-priori bounds only).
+    rows : int
+        Half-spaces whose bounds each round tightens: those of the widest ``w`` range
+        ``wU - wL`` relative to ``wU`` (see Notes).
+    time_limit : float, optional
+        No new tightening solve starts after it, s.
+
+    Returns
+    -------
+    LowerBound
+
+    Notes
+    -----
+    Every round solves ``min w_i``, ``max w_i`` and ``max t_i`` over the current relaxation
+    for the ``rows`` half-spaces of the widest ``w`` ranges, then the relaxation itself with
+    the new bounds (the McCormick envelope and the risk's convex envelope narrow with them);
+    each new bound is a sound bound of a relaxation of the same problem, so none is lost, and
+    the best value of the rounds is returned. On the paper cases (VP) three rounds of 16 take
+    the gap from 7.8% / 9.6% (the a-priori bounds, which give every ``lam_i`` its least value)
+    to 3.8% / 6.1% (gamma / beta), about 1.4 s.
+
+    """
+    start = time.perf_counter()
+    relax = Relaxation(problem, x0, bound, alpha, cost)
+    best = relax.solve()[0]
+    solves, done = 1, 0
+    k = relax.random.size
+    nv = relax.n + 3 * k
+    for _ in range(rounds):
+        if time_limit is not None and time.perf_counter() - start > time_limit:
+            break
+        width = relax.w_high - relax.w_low
+        chosen = np.argsort(-width / np.maximum(np.abs(relax.w_high), 1e-300))[:rows]
+        objectives = []
+        for q in chosen:
+            grad = np.zeros(nv)
+            grad[:relax.n] = relax.e_u[relax.random[q]]
+            t_max = np.zeros(nv)
+            t_max[relax.n + q] = -1.0
+            # min w_i = h_i + min(-e_i U); max w_i = h_i - min(e_i U); max t_i = -min(-t_i)
+            objectives += [-grad, grad, t_max]
+        found = relax.solve(objectives)
+        solves += len(objectives)
+        for q, low, high, t_high in zip(chosen, found[0::3], found[1::3], found[2::3]):
+            i = relax.random[q]
+            if math.isfinite(low):
+                relax.w_low[q] = max(relax.w_low[q], float(_down(relax.base[i] + low)))
+            if math.isfinite(high):
+                relax.w_high[q] = min(relax.w_high[q], float(_up(relax.base[i] - high)))
+            if math.isfinite(t_high):
+                relax.t_high[q] = min(relax.t_high[q], float(_up(-t_high)))
+        best = max(best, relax.solve()[0])
+        solves += 1
+        done += 1
+    return LowerBound(value=best, cost=float(cost), gap=relative_gap(cost, best), rounds=done,
+                      solves=solves, time_s=time.perf_counter() - start)
+
+
+def has_lower_bound(problem: CompiledScenario, bound: TailBound, sol: Solution) -> bool:
+    """Tell whether :func:`lower_bound` applies: a certified joint plan of VP or Cantelli."""
+    sc = problem.scenario
+    return (sol.ok and sol.allocation is Allocation.JOINT and isinstance(bound, RationalTailBound)
+            and sc.inputs.kind is InputSetKind.BOX and sc.cost is Cost.QUADRATIC)
+
+
+def with_lower_bound(problem: CompiledScenario, sol: Solution, bound: TailBound,
+                     x0: np.ndarray, alpha: float) -> Solution:
+    """
+    Return ``sol`` with ``lower_bound`` and ``gap`` (and the bound's time in ``extra``).
+
+    Parameters
+    ----------
+    problem : CompiledScenario
+        The compiled problem solved.
+    sol : Solution
+        Its solution.
+    bound : TailBound
+        The bound it was solved with.
+    x0 : ndarray, shape (state dimension,)
+        Initial state.
+    alpha : float
+        Joint violation probability allowed.
+
+    Returns
+    -------
+    Solution
+        Unchanged where no bound applies (see :func:`has_lower_bound`).
+
+    """
+    if not has_lower_bound(problem, bound, sol):
+        return sol
+    assert isinstance(bound, RationalTailBound)
+    found = lower_bound(problem, x0, bound, alpha, sol.cost)
+    extra = {**sol.extra, 'lower_bound_time_s': found.time_s,
+             'lower_bound_solves': found.solves}
+    return replace(sol, lower_bound=found.value, gap=found.gap, extra=extra)

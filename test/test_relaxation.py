@@ -30,6 +30,7 @@ from ccoc_ros.tools.paper import paper_scenario
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from support.allocations import allocation_plans
 from support.envelope_sets import build, spec
 from support.nlp_reference import solve_joint_nlp
 
@@ -86,44 +87,6 @@ def test_the_bound_is_below_every_certified_plan_of_ipopt_and_the_package(name, 
     assert bounded
 
 
-def _allocation_plan(problem, x0, lam):
-    """Return the cheapest plan of a fixed allocation (a convex program; None if none)."""
-    import cvxpy as cp
-    sc = problem.scenario
-    mo = problem.moments
-    big_m, n = mo.e_u.shape
-    f = mo.f.reshape(big_m, -1, n)
-    low, high = sc.inputs.box()
-    u = cp.Variable(n)
-    base = problem.h_tight - mo.e_x0 @ x0
-    cons = [u >= np.tile(low, sc.horizon), u <= np.tile(high, sc.horizon)]
-    for i in range(big_m):
-        rows = f[i][np.any(f[i] != 0.0, axis=1)]          # the std factor's nonzero rows
-        if not rows.size and mo.c[i] == 0.0:
-            cons.append(mo.e_u[i] @ u <= base[i])
-            continue
-        parts = ([rows @ u] if rows.size else []) + ([np.array([mo.c[i]])] if mo.c[i] else [])
-        cons.append(mo.e_u[i] @ u + lam[i] * cp.norm(cp.hstack(parts)) <= base[i])
-    prob = cp.Problem(cp.Minimize(cp.sum_squares(u)), cons)
-    try:
-        prob.solve(solver='CLARABEL')
-    except cp.error.SolverError:      # numerically hopeless allocations: not a plan
-        return None
-    return None if u.value is None else np.asarray(u.value)
-
-
-def _certified_cost(problem, x0, u, bound, alpha):
-    """Cost of ``u`` if its own multipliers certify it at ``alpha``, else None."""
-    mo = problem.moments
-    big_m, n = mo.e_u.shape
-    f = mo.f.reshape(big_m, -1, n)
-    sigma = np.sqrt(np.sum((f @ u) ** 2, axis=1) + mo.c ** 2)
-    rho = (problem.h_tight - mo.e_x0 @ x0 - mo.e_u @ u) / sigma
-    if np.min(rho) < bound.least_lam(alpha) or np.sum(bound.risk(rho)) > alpha:
-        return None
-    return float(u @ u)
-
-
 def test_no_random_allocation_beats_the_bound_at_a_short_horizon():
     """
     Beta, N = 3: 60 seeded allocations near the package's, each plan certified on its own.
@@ -133,24 +96,11 @@ def test_no_random_allocation_beats_the_bound_at_a_short_horizon():
     """
     sc = paper_scenario('beta', 3)
     problem = compile_problem(sc)
-    vp = get_bound('vp')
     sol = problem.solve(lower_bound=True)
     assert sol.ok and sol.lower_bound <= sol.cost
-    rng = np.random.default_rng(15)
-    lo = vp.least_lam(sc.alpha)
-    best, certified = math.inf, 0
-    for k in range(60):
-        share = sol.risk * np.exp(rng.normal(0.0, (0.02, 0.05, 0.15)[k % 3], sol.risk.size))
-        share *= sc.alpha * (1.0 - 1e-6) / share.sum()   # room for the solver's tolerance
-        lam = np.clip(vp.lam_for_risk(share), lo, 50.0)   # (larger: badly scaled programs)
-        u = _allocation_plan(problem, sc.x0, lam)
-        cost = None if u is None else _certified_cost(problem, sc.x0, u, vp, sc.alpha)
-        if cost is not None:
-            certified += 1
-            best = min(best, cost)
-            assert sol.lower_bound <= cost
-    assert certified >= 10
-    assert sol.lower_bound <= best
+    costs = allocation_plans(problem, sc.x0, get_bound('vp'), sc.alpha, sol.risk, 60)
+    assert len(costs) >= 10
+    assert sol.lower_bound <= min(costs)
 
 
 def _small_program():

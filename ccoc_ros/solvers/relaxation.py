@@ -44,6 +44,7 @@ the certificate itself).
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+import functools
 import math
 import time
 from typing import Any
@@ -58,8 +59,11 @@ import scipy.sparse as sp
 _EPS = np.finfo(float).eps
 #: Relative widening of every bound that enters the relaxation.
 _WIDEN = 1e-12
-#: Tangent cuts per half-space.
+#: Tangent cuts per half-space (evenly spaced, plus 8 geometrically towards 0).
 CUTS = 12
+_GEOMETRIC = np.geomspace(1e-3, 1.0, 8)
+_TURN = 1.0 / math.sqrt(3.0)     # f is convex below, concave above
+_AROUND = np.array([0.9, 1.0, 1.1])
 
 
 @dataclass(frozen=True)
@@ -114,12 +118,17 @@ class Relaxation:
     alpha : float
         Joint violation probability allowed.
     cost_cap : float
-        Cost of a certified plan: the relaxation keeps ``U^T U <= cost_cap``.
+        Cost of a certified plan: the relaxation keeps ``U^T U <= cost_cap`` (``inf``: no
+        cap, as when there is no plan yet).
+    budget : bool
+        Keep ``sum_i r_i <= alpha`` (False: the relaxation of the least-risk problem, whose
+        bound on ``sum_i r_i`` above alpha proves that no plan exists).
 
     """
 
     def __init__(self, problem: CompiledScenario, x0: np.ndarray, bound: RationalTailBound,
-                 alpha: float, cost_cap: float) -> None:
+                 alpha: float, cost_cap: float, *, budget: bool = True) -> None:
+        self.budget = budget
         sc = problem.scenario
         mo = problem.moments
         big_m, n = mo.e_u.shape
@@ -137,13 +146,21 @@ class Relaxation:
         self.random = np.flatnonzero(np.any(f != 0.0, axis=(1, 2)) | (self.c > 0.0))
         self.fixed = np.setdiff1d(np.arange(big_m), self.random)
         self.factors = [f[i][np.any(f[i] != 0.0, axis=1)] for i in self.random]
+        self._cache: tuple[Any, ...] | None = None
+        #: The risk's tangents: evenly spaced, geometric towards 0, around ``focus`` (k,).
+        self.cuts_even, self.cuts_geometric = CUTS, _GEOMETRIC
+        self.focus: np.ndarray | None = None
+        #: Clarabel's tolerances (None: its defaults). Any accuracy gives a sound bound; a
+        #: looser one a slightly weaker bound in fewer iterations.
+        self.tolerance: float | None = None
         self.t_max = (1.0 / bound.least_lam(alpha)) * (1.0 + _WIDEN)
-        radius = math.sqrt(self.cap)
+        radius = math.sqrt(self.cap)            # inf without a cap
         reach = np.maximum(np.abs(self.lower), np.abs(self.upper))
         self.u_abs = np.minimum(reach, radius)
         rows = self.e_u[self.random]
         # w_i = h_i - e_i U over the ball and the box (the tighter of the two)
-        ball = np.linalg.norm(rows, axis=1) * radius
+        ball = (np.linalg.norm(rows, axis=1) * radius if math.isfinite(radius)
+                else np.full(rows.shape[0], math.inf))
         box_hi = np.maximum(-rows * self.lower, -rows * self.upper).sum(axis=1)
         box_lo = np.minimum(-rows * self.lower, -rows * self.upper).sum(axis=1)
         base = self.base[self.random]
@@ -153,85 +170,134 @@ class Relaxation:
         self.w_low = np.maximum(self.w_low, _down(self.c[self.random] / self.t_max))
         self.t_low = np.zeros(self.random.size)
         self.t_high = np.full(self.random.size, self.t_max)
-        noise = self.c[self.random]
-        self.sigma_high = np.array([_up((np.linalg.norm(fi, 2) if fi.size else 0.0) * radius
-                                        + ci) for fi, ci in zip(self.factors, noise)])
 
     # -- the conic program -------------------------------------------------------------------
+
+    def _static(self) -> tuple[Any, ...]:
+        """
+        Build the rows that no bound changes, once: ``(linear, cones)`` as COO triplets.
+
+        ``linear``: the box, the deterministic half-spaces, ``r >= 0`` and the budget;
+        ``cones``: every ``s_i >= ||(F_i U, c_i)||`` and the cost cap ``||U|| <= sqrt(J)``.
+        Also the ``e_i`` of each random half-space as (columns, values).
+        """
+        if self._cache is not None:
+            return self._cache
+        n, k = self.n, self.random.size
+        iu, is_, ir = 0, n + k, n + 2 * k
+        rows: list[Any] = []
+        cols: list[Any] = []
+        vals: list[Any] = []
+        rhs: list[Any] = []
+        count = 0
+
+        def block(r: np.ndarray, c: np.ndarray, v: np.ndarray, b: np.ndarray) -> None:
+            nonlocal count
+            rows.append(r + count)
+            cols.append(c)
+            vals.append(v)
+            rhs.append(b)
+            count += b.size
+
+        eye = np.arange(n)
+        block(eye, iu + eye, np.ones(n), self.upper.copy())              # the box
+        block(eye, iu + eye, -np.ones(n), -self.lower)
+        for i in self.fixed:                                              # deterministic rows
+            c = np.flatnonzero(self.e_u[i])
+            block(np.zeros(c.size, int), iu + c, self.e_u[i][c], np.array([self.base[i]]))
+        block(np.arange(k), ir + np.arange(k), -np.ones(k), np.zeros(k))   # r >= 0
+        if self.budget:
+            block(np.zeros(k, int), ir + np.arange(k), np.ones(k), np.array([self.alpha]))
+        linear = (np.concatenate(rows), np.concatenate(cols), np.concatenate(vals),
+                  np.concatenate(rhs), count)
+        rows, cols, vals, rhs, count = [], [], [], [], 0
+        soc = []
+        for q in range(k):                                     # s_i >= ||(F_i U, c_i)||
+            fi, ci = self.factors[q], self.c[self.random[q]]
+            block(np.zeros(1, int), np.array([is_ + q]), -np.ones(1), np.zeros(1))
+            rr, cc = np.nonzero(fi)
+            block(rr, iu + cc, -fi[rr, cc], np.zeros(fi.shape[0]))
+            size = 1 + fi.shape[0]
+            if ci > 0.0:
+                block(np.zeros(0, int), np.zeros(0, int), np.zeros(0), np.array([ci]))
+                size += 1
+            soc.append(size)
+        if math.isfinite(self.cap):                            # ||U|| <= sqrt(J)
+            block(np.zeros(0, int), np.zeros(0, int), np.zeros(0),
+                  np.array([math.sqrt(self.cap)]))
+            block(eye, iu + eye, -np.ones(n), np.zeros(n))
+            soc.append(n + 1)
+        cones = (np.concatenate(rows), np.concatenate(cols), np.concatenate(vals),
+                 np.concatenate(rhs), count, soc)
+        # the e_i of the random half-spaces as triplets (half-space, column, value)
+        e_q, e_c = np.nonzero(self.e_u[self.random])
+        self._cache = (linear, cones, (e_q, e_c, self.e_u[self.random][e_q, e_c]))
+        return self._cache
 
     def _program(self, objective: np.ndarray | None) -> tuple[Any, ...]:
         """
         Build ``min 1/2 x^T P x + q^T x  s.t.  A x + s = b, s in K`` of the relaxation.
 
         ``x = (U, t, s, r)``; ``objective`` None is the cost ``U^T U``, else the linear
-        objective ``q``. Returns ``(P, q, A, b, cones, bounds)`` with ``bounds`` the
-        ``(low, high)`` every feasible ``x`` keeps.
+        objective ``q``. Returns ``(P, q, A, b, cones, bounds, (linear rows, cone sizes))``
+        with ``bounds`` the ``(low, high)`` every feasible ``x`` keeps. The rows the bounds
+        change (the ``t`` bounds, the McCormick envelope, the risk's tangents) are built
+        here; the rest once (:meth:`_static`).
         """
         import clarabel
         n, k = self.n, self.random.size
         nv = n + 3 * k
-        iu, it, is_, ir = 0, n, n + k, n + 2 * k
-        rows, cols, vals, rhs = [], [], [], []
-        count = [0]
-
-        def add(entries: list[tuple[int, float]], bound: float) -> None:
-            for col, val in entries:
-                rows.append(count[0])
-                cols.append(col)
-                vals.append(val)
+        it, is_, ir = n, n + k, n + 2 * k
+        (lr, lc, lv, lb, lcount), (cr, cc, cv, cb, ccount, soc), e_rows = self._static()
+        rows, cols, vals, rhs = [lr], [lc], [lv], [lb]
+        count = lcount
+        qs = np.arange(k)
+        tl, tu, wl, wu = self.t_low, self.t_high, self.w_low, self.w_high
+        base = self.base[self.random]
+        for sign, bound in ((1.0, tu), (-1.0, -tl)):                    # tL <= t <= tU
+            rows.append(count + qs)
+            cols.append(it + qs)
+            vals.append(np.full(k, sign))
             rhs.append(bound)
-            count[0] += 1
-
-        for j in range(n):                                     # the box
-            add([(iu + j, 1.0)], self.upper[j])
-            add([(iu + j, -1.0)], -self.lower[j])
-        for i in self.fixed:                                   # deterministic half-spaces
-            add([(iu + j, v) for j, v in _nonzero(self.e_u[i])], self.base[i])
-        for q in range(k):
-            i = self.random[q]
-            e_i = _nonzero(self.e_u[i])
-            tl, tu = self.t_low[q], self.t_high[q]
-            wl, wu = self.w_low[q], self.w_high[q]
-            add([(it + q, 1.0)], tu)
-            add([(it + q, -1.0)], -tl)
-            add([(ir + q, -1.0)], 0.0)
-            # McCormick: s <= tU w + t wL - tU wL and s <= tL w + t wU - tL wU
-            add([(is_ + q, 1.0), (it + q, -wl)] + [(iu + j, tu * v) for j, v in e_i],
-                tu * (self.base[i] - wl))
-            add([(is_ + q, 1.0), (it + q, -wu)] + [(iu + j, tl * v) for j, v in e_i],
-                tl * (self.base[i] - wu))
-            for slope, intercept in self.cuts(tl, tu):        # r >= slope t + intercept
-                add([(it + q, slope), (ir + q, -1.0)], -intercept)
-        add([(ir + q, 1.0) for q in range(k)], self.alpha)     # the budget
-        cones = [clarabel.NonnegativeConeT(count[0])]
-        soc = []
-        for q in range(k):                                     # s_i >= ||(F_i U, c_i)||
-            fi, ci = self.factors[q], self.c[self.random[q]]
-            add([(is_ + q, -1.0)], 0.0)
-            for row in fi:
-                add([(iu + j, -v) for j, v in _nonzero(row)], 0.0)
-            size = 1 + fi.shape[0]
-            if ci > 0.0:
-                add([], ci)
-                size += 1
-            soc.append(size)
-        add([], math.sqrt(self.cap))                           # the cost cap ||U|| <= sqrt(J)
-        for j in range(n):
-            add([(iu + j, -1.0)], 0.0)
-        soc.append(n + 1)
+            count += k
+        # McCormick: s <= tU w + t wL - tU wL and s <= tL w + t wU - tL wU (w = h - e U)
+        e_q, e_c, e_v = e_rows
+        for t_end, w_end in ((tu, wl), (tl, wu)):
+            rows += [count + qs, count + qs, count + e_q]
+            cols += [is_ + qs, it + qs, e_c]
+            vals += [np.ones(k), -w_end, t_end[e_q] * e_v]
+            rhs.append(t_end * (base - w_end))
+            count += k
+        slope, intercept = self.cut_table(tl, tu)              # r >= slope t + intercept
+        m = slope.shape[1]
+        cut_rows = count + np.arange(k * m)
+        rows += [cut_rows, cut_rows]
+        cols += [it + np.repeat(qs, m), ir + np.repeat(qs, m)]
+        vals += [slope.ravel(), -np.ones(k * m)]
+        rhs.append(-intercept.ravel())
+        count += k * m
+        linear = count
+        rows.append(cr + count)
+        cols.append(cc)
+        vals.append(cv)
+        rhs.append(cb)
+        count += ccount
+        a = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(count, nv))
+        cones = [clarabel.NonnegativeConeT(linear)]
         cones += [clarabel.SecondOrderConeT(d) for d in soc]
-        a = sp.csc_matrix((vals, (rows, cols)), shape=(count[0], nv))
         if objective is None:
             p = sp.diags(np.r_[np.full(n, 2.0), np.zeros(3 * k)]).tocsc()
             qv = np.zeros(nv)
         else:
             p = sp.csc_matrix((nv, nv))
             qv = objective
-        low = np.r_[np.maximum(self.lower, -self.u_abs), self.t_low, np.zeros(k),
-                    np.zeros(k)]
-        high = np.r_[np.minimum(self.upper, self.u_abs), self.t_high,
-                     _up(self.t_high * self.w_high), np.full(k, self.alpha)]
-        return p, qv, a, np.array(rhs), cones, (low, high), (count[0] - sum(soc), soc)
+        low = np.r_[np.maximum(self.lower, -self.u_abs), tl, np.zeros(k), np.zeros(k)]
+        # r_i <= alpha within the budget; without it, r_i <= f(tU) at every plan's own r
+        r_high = (np.full(k, self.alpha) if self.budget
+                  else _up(self.scale * tu * tu / (1.0 + tu * tu)))
+        high = np.r_[np.minimum(self.upper, self.u_abs), tu, _up(tu * wu), r_high]
+        return p, qv, a, np.concatenate(rhs), cones, (low, high), (linear, soc)
 
     def cuts(self, t_low: float, t_high: float) -> list[tuple[float, float]]:
         """
@@ -242,23 +308,90 @@ class Relaxation:
         ``[t_low, tau]`` (``tau`` taken a little low) are below ``f`` on the whole interval;
         each is lowered by more than its coefficients' rounding.
         """
-        turn = 1.0 / math.sqrt(3.0)
-        end = t_high
-        if t_high > turn:
-            end = _touch(self.scale, t_high) * (1.0 - 1e-9)
-        end = max(end, t_low)
-        points = np.unique(np.r_[np.linspace(t_low, end, CUTS), end * np.geomspace(
-            1e-3, 1.0, 8)])
-        points = points[(points >= t_low) & (points <= end)]
-        out = []
-        for x in points:
-            f, df = _f(self.scale, x)
-            intercept = f - x * df
-            margin = 8.0 * _EPS * (abs(f) + abs(x * df) + abs(df) * t_high) + 1e-300
-            out.append((df, intercept - margin))
-        return out
+        slope, intercept = self.cut_arrays(t_low, t_high)
+        return list(zip(slope.tolist(), intercept.tolist()))
+
+    def cut_arrays(self, t_low: float, t_high: float) -> tuple[np.ndarray, np.ndarray]:
+        """Return :meth:`cuts` as arrays ``(slopes, intercepts)``."""
+        slope, intercept = self.cut_table(np.array([t_low]), np.array([t_high]))
+        return slope[0], intercept[0]
+
+    def cut_table(self, t_low: np.ndarray, t_high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """
+        Return the tangents of every half-space as ``(slopes, intercepts)``, shape (k, m).
+
+        ``cuts_even`` points evenly over ``[t_low, tau]``, ``cuts_geometric`` towards
+        ``t_low`` and, with ``focus`` set, three at and around each half-space's focus (see
+        :meth:`cuts`); duplicates are harmless.
+        """
+        end = np.array([_touch(self.scale, float(h)) * (1.0 - 1e-9) if h > _TURN else h
+                        for h in t_high.tolist()])
+        end = np.maximum(end, t_low)
+        even = t_low[:, None] + (end - t_low)[:, None] * np.linspace(0.0, 1.0, self.cuts_even)
+        parts = [even, np.maximum(end[:, None] * self.cuts_geometric, t_low[:, None])]
+        if self.focus is not None:        # tangents at and around given points
+            parts.append(np.clip(self.focus[:, None] * _AROUND, t_low[:, None], end[:, None]))
+        x = np.concatenate(parts, axis=1)
+        t_high = t_high[:, None]
+        q = 1.0 + x * x
+        f = self.scale * x * x / q
+        df = 2.0 * self.scale * x / (q * q)
+        margin = 8.0 * _EPS * (np.abs(f) + np.abs(x * df) + np.abs(df) * t_high) + 1e-300
+        return df, f - x * df - margin
 
     # -- solving and bounding ----------------------------------------------------------------
+
+    def tighten(self, rounds: int, rows: int,
+                deadline: float | None = None) -> tuple[float, int, int]:
+        """
+        Tighten the ``w`` and ``t`` bounds in place and bound the cost after each round.
+
+        Parameters
+        ----------
+        rounds : int
+            Rounds (0: the cost's bound with the bounds as they are).
+        rows : int
+            Half-spaces each round tightens (the widest relative ``w`` ranges).
+        deadline : float, optional
+            ``time.perf_counter()`` value after which no new round starts.
+
+        Returns
+        -------
+        tuple
+            The best bound on the cost, the programs solved, the rounds run.
+
+        """
+        best = self.solve()[0]
+        solves, done = 1, 0
+        k = self.random.size
+        nv = self.n + 3 * k
+        for _ in range(rounds):
+            if deadline is not None and time.perf_counter() > deadline:
+                break
+            width = self.w_high - self.w_low
+            chosen = np.argsort(-width / np.maximum(np.abs(self.w_high), 1e-300))[:rows]
+            objectives = []
+            for q in chosen:
+                grad = np.zeros(nv)
+                grad[:self.n] = self.e_u[self.random[q]]
+                t_max = np.zeros(nv)
+                t_max[self.n + q] = -1.0
+                # min w_i = h_i + min(-e_i U); max w_i = h_i - min(e_i U); max t_i = -min(-t_i)
+                objectives += [-grad, grad, t_max]
+            found = self.solve(objectives)
+            solves += len(objectives)
+            for q, low, high, t_high in zip(chosen, found[0::3], found[1::3], found[2::3]):
+                i = self.random[q]
+                if math.isfinite(low):
+                    self.w_low[q] = max(self.w_low[q], float(_down(self.base[i] + low)))
+                if math.isfinite(high):
+                    self.w_high[q] = min(self.w_high[q], float(_up(self.base[i] - high)))
+                if math.isfinite(t_high):
+                    self.t_high[q] = min(self.t_high[q], float(_up(-t_high)))
+            best = max(best, self.solve()[0])
+            solves += 1
+            done += 1
+        return best, solves, done
 
     def solve(self, objectives: list[np.ndarray] | None = None) -> list[float]:
         """
@@ -279,20 +412,66 @@ class Relaxation:
         linear_only = objectives is not None
         first = None if objectives is None else objectives[0]
         p, q, a, b, cones, (low, high), (linear, soc) = self._program(first)
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
-        settings.presolve_enable = False
-        solver = clarabel.DefaultSolver(p, q, a, b, cones, settings)
+        solver = clarabel.DefaultSolver(p, q, a, b, cones, self._settings())
         out = []
         for objective in ([q] if objectives is None else objectives):
             if linear_only:
                 solver.update(q=objective)
-            z = np.asarray(solver.solve().z, float)
-            if z.size != b.size or not np.all(np.isfinite(z)):
-                out.append(-math.inf)
-                continue
-            out.append(dual_bound(p.diagonal(), objective, a, b, z, linear, soc, low, high))
+            out.append(_bound_of(solver.solve(), p, objective, a, b, linear, soc, low,
+                                 high)[0])
         return out
+
+    def solve_point(self, objective: np.ndarray | None = None) -> tuple[float, np.ndarray | None]:
+        """
+        Solve the relaxation for the cost (or ``objective``): a sound bound and the point.
+
+        Returns
+        -------
+        tuple
+            The bound (``inf`` when the relaxation is proven infeasible: no certified plan
+            within these bounds; ``-inf`` without a bound), and ``x = (U, t, s, r)`` (None
+            when the solver has none).
+
+        """
+        import clarabel
+        p, q, a, b, cones, (low, high), (linear, soc) = self._program(objective)
+        return _bound_of(clarabel.DefaultSolver(p, q, a, b, cones, self._settings()).solve(),
+                         p, q, a, b, linear, soc, low, high)
+
+    def _settings(self) -> Any:
+        """Clarabel's settings: quiet, no presolve (objective updates), ``tolerance``."""
+        import clarabel
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        settings.presolve_enable = False
+        if self.tolerance is not None:
+            for name in ('tol_gap_abs', 'tol_gap_rel', 'tol_feas'):
+                setattr(settings, name, self.tolerance)
+        return settings
+
+
+def _bound_of(sol: Any, p: sp.csc_matrix, q: np.ndarray, a: sp.csc_matrix, b: np.ndarray,
+              linear: int, soc: list[int], low: np.ndarray,
+              high: np.ndarray) -> tuple[float, np.ndarray | None]:
+    """
+    Turn a Clarabel solution into a sound bound (and its point).
+
+    A primal-infeasible status carries a Farkas ray in ``z``: where the dual bound of the
+    feasibility problem (no objective) at that ray is positive, no point satisfies the
+    constraints, and the bound is ``inf``.
+    """
+    import clarabel
+    z = np.asarray(sol.z, float)
+    if z.size != b.size or not np.all(np.isfinite(z)):
+        return -math.inf, None
+    if sol.status in (clarabel.SolverStatus.PrimalInfeasible,
+                      clarabel.SolverStatus.AlmostPrimalInfeasible):
+        zero = np.zeros(q.size)
+        ray = dual_bound(zero, zero, a, b, z, linear, soc, low, high)
+        return (math.inf if ray > 0.0 else -math.inf), None
+    x = np.asarray(sol.x, float)
+    value = dual_bound(p.diagonal(), q, a, b, z, linear, soc, low, high)
+    return value, (x if x.size == q.size and np.all(np.isfinite(x)) else None)
 
 
 def dual_bound(p_diag: np.ndarray, q: np.ndarray, a: sp.csc_matrix, b: np.ndarray,
@@ -368,11 +547,12 @@ def _f(scale: float, t: float) -> tuple[float, float]:
     return scale * t * t / q, 2.0 * scale * t / (q * q)
 
 
+@functools.lru_cache(maxsize=4096)
 def _touch(scale: float, end: float) -> float:
     """Find the point in ``(0, 1 / sqrt 3)`` whose tangent to ``f`` meets ``(end, f(end))``."""
-    lo, hi = 0.0, 1.0 / math.sqrt(3.0)
+    lo, hi = 0.0, _TURN
     f_end = _f(scale, end)[0]
-    for _ in range(200):          # h(x) = f(x) + f'(x) (end - x) increases on the convex part
+    for _ in range(64):           # h(x) = f(x) + f'(x) (end - x) increases on the convex part
         mid = 0.5 * (lo + hi)
         f, df = _f(scale, mid)
         if f + df * (end - mid) < f_end:
@@ -390,13 +570,15 @@ def _nonzero(row: np.ndarray) -> list[tuple[int, float]]:
 def _down(x: np.ndarray | float) -> np.ndarray:
     """Widen a computed lower bound by a relative ``1e-12`` (and an absolute hair)."""
     x = np.asarray(x, float)
-    return x - _WIDEN * np.abs(x) - 1e-300
+    with np.errstate(invalid='ignore'):
+        return np.where(np.isfinite(x), x - _WIDEN * np.abs(x) - 1e-300, x)
 
 
 def _up(x: np.ndarray | float) -> np.ndarray:
     """Widen a computed upper bound by a relative ``1e-12``."""
     x = np.asarray(x, float)
-    return x + _WIDEN * np.abs(x) + 1e-300
+    with np.errstate(invalid='ignore'):
+        return np.where(np.isfinite(x), x + _WIDEN * np.abs(x) + 1e-300, x)
 
 
 def lower_bound(problem: CompiledScenario, x0: np.ndarray, bound: RationalTailBound,
@@ -442,36 +624,8 @@ def lower_bound(problem: CompiledScenario, x0: np.ndarray, bound: RationalTailBo
     """
     start = time.perf_counter()
     relax = Relaxation(problem, x0, bound, alpha, cost)
-    best = relax.solve()[0]
-    solves, done = 1, 0
-    k = relax.random.size
-    nv = relax.n + 3 * k
-    for _ in range(rounds):
-        if time_limit is not None and time.perf_counter() - start > time_limit:
-            break
-        width = relax.w_high - relax.w_low
-        chosen = np.argsort(-width / np.maximum(np.abs(relax.w_high), 1e-300))[:rows]
-        objectives = []
-        for q in chosen:
-            grad = np.zeros(nv)
-            grad[:relax.n] = relax.e_u[relax.random[q]]
-            t_max = np.zeros(nv)
-            t_max[relax.n + q] = -1.0
-            # min w_i = h_i + min(-e_i U); max w_i = h_i - min(e_i U); max t_i = -min(-t_i)
-            objectives += [-grad, grad, t_max]
-        found = relax.solve(objectives)
-        solves += len(objectives)
-        for q, low, high, t_high in zip(chosen, found[0::3], found[1::3], found[2::3]):
-            i = relax.random[q]
-            if math.isfinite(low):
-                relax.w_low[q] = max(relax.w_low[q], float(_down(relax.base[i] + low)))
-            if math.isfinite(high):
-                relax.w_high[q] = min(relax.w_high[q], float(_up(relax.base[i] - high)))
-            if math.isfinite(t_high):
-                relax.t_high[q] = min(relax.t_high[q], float(_up(-t_high)))
-        best = max(best, relax.solve()[0])
-        solves += 1
-        done += 1
+    deadline = None if time_limit is None else start + time_limit
+    best, solves, done = relax.tighten(rounds, rows, deadline)
     return LowerBound(value=best, cost=float(cost), gap=relative_gap(cost, best), rounds=done,
                       solves=solves, time_s=time.perf_counter() - start)
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 import sys
 from typing import Any, Callable, NoReturn, Sequence
@@ -56,6 +57,9 @@ _float = _typed(float, 'a number', np.isfinite, 'a finite number')
 # A campaign's episode table stores the seed as int64.
 _seed = _typed(int, 'an integer in [0, 2^63)', lambda value: 0 <= value < 2**63)
 _int = _typed(int, 'an integer')
+_fraction = _typed(float, 'a number in (0, 1)', lambda value: 0.0 < value < 1.0)
+_seconds = _typed(float, 'a positive number of seconds',
+                  lambda value: np.isfinite(value) and value > 0.0)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -84,6 +88,16 @@ def build_parser() -> argparse.ArgumentParser:
         type=_int,
         default=0,
         help='seed of the scenario approach and Monte Carlo')
+    p.add_argument('--json', action='store_true', help='print one JSON object')
+    p = sub.add_parser('prove', help='prove a plan globally optimal (branch-and-bound)')
+    p.add_argument('scenario', help='YAML file or shipped name (paper_gamma, paper_beta)')
+    p.add_argument('--method', choices=['vp', 'cantelli'], default='vp')
+    p.add_argument('--alpha', type=_fraction, metavar='A',
+                   help="joint violation level (default: the scenario's)")
+    p.add_argument('--gap', type=_fraction, default=1e-3, metavar='G',
+                   help='relative gap at which the proof stops (default: 1e-3)')
+    p.add_argument('--time-limit', type=_seconds, default=60.0, metavar='S',
+                   help='wall time, s (default: 60): then the best plan and bound so far')
     p.add_argument('--json', action='store_true', help='print one JSON object')
     p = sub.add_parser('paper', help="rerun the paper's experiments: table and figures")
     p.add_argument('--out', type=Path, default=Path('runs/paper'), help='output folder')
@@ -207,6 +221,31 @@ def _solve(args: argparse.Namespace) -> int:
                 print(f'MC         {mc["satisfaction"]:.5f} of {mc["samples"]} trajectories '
                       f'[{mc["ci_low"]:.5f}, {mc["ci_high"]:.5f}] (95% CI)')
     return 0 if sol.ok else 1
+
+
+def _prove(args: argparse.Namespace) -> int:
+    from ccoc_ros import compile_problem, load_scenario
+    from ccoc_ros.solvers.prove import prove, ProofStatus
+    sc = load_scenario(args.scenario)
+    proof = prove(compile_problem(sc), method=args.method, alpha=args.alpha, gap=args.gap,
+                  time_limit=args.time_limit)
+    if args.json:
+        print(json.dumps(proof.to_dict()))
+    else:
+        sol = proof.solution
+        print(f'scenario    {sc.name} (N={sc.horizon}, alpha={sol.alpha:g}), {args.method}')
+        print(f'status      {proof.status.value}')
+        if proof.status is ProofStatus.INFEASIBLE:
+            print(f'proof       {proof.reason} (alpha = {sol.alpha:g})')
+        elif not sol.ok and math.isfinite(proof.least_risk):
+            print(f'least risk  >= {proof.least_risk:.6g} so far (no plan found, none ruled out)')
+        if sol.ok:
+            print(f'cost        {sol.cost:.7e} (certified plan)')
+            print(f'bound       {proof.lower_bound:.7e} (no certified plan costs less)')
+            print(f'gap         {100 * proof.gap:.4f}% (asked {100 * args.gap:g}%)')
+        print(f'nodes       {proof.nodes}')
+        print(f'time        {proof.time_s:.1f} s')
+    return 1 if proof.status is ProofStatus.TIME_LIMIT else 0     # a proof either way
 
 
 def _certificate_text(sol: Any) -> str:
@@ -395,6 +434,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == 'solve':
             return _solve(args)
+        if args.command == 'prove':
+            return _prove(args)
         if args.command == 'paper':
             from ccoc_ros.tools.paper import write_paper
             paths = write_paper(args.out, mc_samples=args.mc, repeats=args.repeats,

@@ -1,0 +1,112 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The branch-and-bound proofs, checked against independent answers.
+
+The acceptance figures (gamma to 1e-3 in 60 s, beta to 2.5e-3 in 120 s) are benchmarks
+(``doc/results.md``); the suite proves looser gaps on the same cases, short horizons against
+certified plans of random allocations, and infeasibility against IPOPT.
+"""
+
+import json
+import math
+
+from ccoc_ros import compile_problem, ConfigError, load_scenario
+from ccoc_ros.bounds import get_bound
+from ccoc_ros.closed_loop.dispersion import Dispersion
+from ccoc_ros.solvers import prove as prove_module
+from ccoc_ros.solvers.prove import ProofStatus, prove
+from ccoc_ros.tools.paper import paper_scenario
+import numpy as np
+import pytest
+from support.allocations import allocation_plans
+from support.campaigns import cli
+from support.nlp_reference import least_risk_nlp, solve_joint_nlp
+
+WIDE = Dispersion('uniform', [2, 2, 2, 5e-3, 5e-3, 5e-3])
+
+
+def test_gamma_is_proven_within_a_loose_gap_below_ipopts_plan():
+    """``ccoc prove`` as a user runs it: optimal within 5e-3, the bound below IPOPT's plan."""
+    sc = load_scenario('paper_gamma')
+    out = cli('prove', 'paper_gamma', '--gap', '5e-3', '--time-limit', '60', '--json')
+    assert out.returncode == 0, out.stderr
+    doc = json.loads(out.stdout)
+    assert doc['status'] == 'optimal' and doc['gap'] <= 5e-3 and doc['nodes'] > 1
+    assert doc['cost'] == pytest.approx(0.8929651e-3, rel=1e-6)
+    assert np.asarray(doc['inputs']).shape == (sc.horizon, 3)
+    ref = solve_joint_nlp(sc, sc.x0, sc.alpha, 'vp')
+    assert ref.certified and doc['lower_bound'] <= min(ref.cost, doc['cost'])
+    assert doc['gap'] == pytest.approx(1.0 - doc['lower_bound'] / doc['cost'], rel=1e-9)
+
+
+def test_a_short_horizon_is_proven_below_every_random_allocation():
+    """Beta, N = 3, to 1e-3: the bound below 30 certified allocations, the plan within 1e-3."""
+    sc = paper_scenario('beta', 3)
+    problem = compile_problem(sc)
+    proof = prove(problem, gap=1e-3, time_limit=60.0)
+    assert proof.status is ProofStatus.OPTIMAL
+    costs = allocation_plans(problem, sc.x0, get_bound('vp'), sc.alpha, proof.solution.risk,
+                             30)
+    assert len(costs) >= 5
+    assert proof.lower_bound <= min(costs)
+    assert proof.solution.cost <= min(costs) * (1.0 + 1e-6) / (1.0 - 1e-3)
+
+
+def test_cantelli_beta_is_proven_infeasible_below_ipopts_least_risk():
+    """No plan certifies nominal beta under Cantelli: proven, the bound below IPOPT's 0.185."""
+    sc = load_scenario('paper_beta')
+    proof = prove(compile_problem(sc), method='cantelli', time_limit=120.0)
+    assert proof.status is ProofStatus.INFEASIBLE
+    assert not proof.solution.ok and math.isinf(proof.lower_bound)
+    least = least_risk_nlp(sc, sc.x0, 'cantelli')
+    assert sc.alpha < proof.least_risk <= least.least_risk
+    assert proof.to_dict()['least_risk'] == proof.least_risk
+
+
+def test_a_wide_state_without_a_plan_is_proven_infeasible_and_ipopt_finds_none():
+    sc = load_scenario('paper_beta')
+    x0 = sc.x0 + WIDE.sample(0, 5)
+    proof = prove(compile_problem(sc), x0=x0, time_limit=60.0)
+    assert proof.status is ProofStatus.INFEASIBLE
+    assert not solve_joint_nlp(sc, x0, sc.alpha, 'vp').certified
+
+
+@pytest.mark.parametrize('index', [None, 0, 2])
+def test_the_search_for_a_plan_never_calls_a_feasible_state_infeasible(index):
+    """States the package certifies, searched as if it had not: a plan, never a proof."""
+    sc = load_scenario('paper_beta')
+    problem = compile_problem(sc)
+    x0 = sc.x0 if index is None else sc.x0 + WIDE.sample(0, index)
+    known = problem.solve(x0=x0)
+    assert known.ok
+    found = prove_module._no_plan(problem, 'vp', get_bound('vp'), x0, sc.alpha, known,
+                                  deadline=math.inf, rounds=2, rows=16)
+    assert not isinstance(found, prove_module.Proof) and found.ok
+
+
+def test_bad_arguments_name_the_field():
+    problem = compile_problem(load_scenario('paper_gamma'))
+    for kwargs, field in (({'gap': 0.0}, 'gap'), ({'gap': 1.5}, 'gap'),
+                          ({'time_limit': -1.0}, 'time_limit'),
+                          ({'method': 'gaussian'}, 'method'), ({'method': 'scenario'}, 'method')):
+        with pytest.raises(ConfigError) as info:
+            prove(problem, **kwargs)
+        assert info.value.field == field
+
+
+def test_the_command_line_refuses_a_bad_gap_at_once():
+    bad = cli('prove', 'paper_gamma', '--gap', '2')
+    assert bad.returncode == 2 and '--gap' in bad.stderr and 'in (0, 1)' in bad.stderr

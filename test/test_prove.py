@@ -82,6 +82,13 @@ def test_a_wide_state_without_a_plan_is_proven_infeasible_and_ipopt_finds_none()
     proof = prove(compile_problem(sc), x0=x0, time_limit=60.0)
     assert proof.status is ProofStatus.INFEASIBLE
     assert not solve_joint_nlp(sc, x0, sc.alpha, 'vp').certified
+    # the bench table of proofs (ccoc bench --only prove) shows it as it is
+    from ccoc_ros.tools.bench import format_proofs
+    row = {'scenario': 'paper_beta', 'method': 'vp', 'gap_asked': 1e-3, 'target_s': None,
+           **proof.to_dict()}
+    line = format_proofs([row]).splitlines()[-1].split()
+    assert line[:4] == ['paper_beta', 'vp', '1.0e-03', 'infeasible'] and line[4:8] == ['-'] * 4
+    assert int(line[8]) == proof.nodes
 
 
 @pytest.mark.parametrize('index', [None, 0, 2])

@@ -27,6 +27,7 @@ from typing import Any, Callable
 from ccoc_ros.analysis.montecarlo import monte_carlo
 from ccoc_ros.analysis.stats import spread
 from ccoc_ros.model.problem import Scenario
+from ccoc_ros.model.scenario_file import load_scenario
 from ccoc_ros.solvers.api import solve
 from ccoc_ros.solvers.compiled import compile_problem
 from ccoc_ros.tools.paper import paper_scenario
@@ -285,4 +286,55 @@ def format_bench(result: dict[str, Any]) -> str:
                   f'{logging["without_log"]:.0f} without the MCAP log, '
                   f'{logging["with_log"]:.0f} with it (one chunk and fsync per step): '
                   f'{logging["overhead_percent"]:.0f}% slower']
+    return '\n'.join(lines)
+
+
+#: The proof figures of issue 15: (scenario, method, gap, time limit s, target s).
+PROOFS = (('paper_gamma', 'vp', 1e-3, 120.0, 60.0), ('paper_beta', 'vp', 2.5e-3, 240.0, 120.0),
+          ('paper_gamma', 'cantelli', 7e-3, 300.0, 300.0),
+          ('paper_beta', 'cantelli', 1e-3, 120.0, None))
+
+
+def prove_figures() -> list[dict[str, Any]]:
+    """
+    Run :func:`ccoc_ros.solvers.prove.prove` on the paper cases of :data:`PROOFS`.
+
+    Returns
+    -------
+    list of dict
+        ``scenario, method, gap_asked, status, cost, lower_bound, gap, least_risk, nodes,
+        time_s, target_s``.
+
+    """
+    from ccoc_ros.solvers.prove import prove
+    rows = []
+    for name, method, gap, limit, target in PROOFS:
+        proof = prove(compile_problem(load_scenario(name)), method=method, gap=gap,
+                      time_limit=limit)
+        rows.append({'scenario': name, 'method': method, 'gap_asked': gap,
+                     **{k: v for k, v in proof.to_dict().items()
+                        if k in ('status', 'cost', 'lower_bound', 'gap', 'least_risk', 'nodes',
+                                 'time_s')},
+                     'target_s': target})
+    return rows
+
+
+def format_proofs(rows: list[dict[str, Any]]) -> str:
+    """Format :func:`prove_figures` as a table."""
+    lines = ['Proofs (ccoc prove; one thread): certified cost, proven lower bound or least risk',
+             f'{"scenario":12} {"method":9} {"asked":>7} {"status":11} {"cost":>12} '
+             f'{"bound":>12} {"gap %":>7} {"risk >=":>8} {"nodes":>6} {"time s":>7} '
+             f'{"target":>7}']
+
+    def number(value: Any, spec: str) -> str:
+        width = int(spec.split('.')[0])
+        return format(value, spec) if isinstance(value, float) else '-'.rjust(width)
+
+    for r in rows:
+        gap = None if r['gap'] is None else 100.0 * r['gap']
+        lines.append(f'{r["scenario"]:12} {r["method"]:9} {r["gap_asked"]:7.1e} '
+                     f'{r["status"]:11} {number(r["cost"], "12.6e")} '
+                     f'{number(r["lower_bound"], "12.6e")} {number(gap, "7.3f")} '
+                     f'{number(r["least_risk"], "8.5f")} {r["nodes"]:6d} '
+                     f'{r["time_s"]:7.1f} {number(r["target_s"], "7.0f")}')
     return '\n'.join(lines)

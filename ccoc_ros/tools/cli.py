@@ -110,9 +110,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--latency-runs', type=_int, default=3, metavar='N',
                    help='closed-loop demo runs (two node processes) for the latency '
                    'figures; 0 skips')
-    p.add_argument('--only', choices=['all', 'solve', 'campaign'], default='all',
+    p.add_argument('--only', choices=['all', 'solve', 'campaign', 'prove'], default='all',
                    help='solve: the solve-time and latency figures; campaign: the campaign '
-                   'throughput (in process, 1 and 2 workers); all: both')
+                   'throughput (in process, 1 and 2 workers); prove: the proofs of the paper '
+                   'cases (about 3 minutes); all: solve and campaign')
     p.add_argument('--campaign', default='paper_beta_dispersed', metavar='FILE',
                    help='campaign of the throughput figures (file or shipped name)')
     p.add_argument('--campaign-episodes', type=_positive_int, default=400, metavar='N',
@@ -346,6 +347,10 @@ def _bench(args: argparse.Namespace) -> int:
         from ccoc_ros.campaign.bench import campaign_throughput, format_throughput
         result['campaign'] = campaign_throughput(args.campaign, episodes=args.campaign_episodes)
         text.append(format_throughput(result['campaign']))
+    if args.only == 'prove':
+        from ccoc_ros.tools.bench import format_proofs, prove_figures
+        result['proofs'] = prove_figures()
+        text.append(format_proofs(result['proofs']))
     print(json.dumps(result) if args.json else '\n\n'.join(text))
     return 0
 

@@ -37,7 +37,7 @@ from typing import Any
 from ccoc_ros.bounds.base import RationalTailBound
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.problem import Cost, InputSetKind
-from ccoc_ros.solvers.relaxation import _down, _up, has_lower_bound, relative_gap, Relaxation
+from ccoc_ros.solvers.relaxation import has_lower_bound, relative_gap, Relaxation
 from ccoc_ros.solvers.result import Solution, Status
 import numpy as np
 
@@ -156,15 +156,8 @@ def _no_plan(problem: Any, method: str, bound: RationalTailBound, x0: np.ndarray
         for rx in (relax, tight):
             rx.t_low, rx.t_high, rx.focus = t_low, t_high, focus
             rx.w_low, rx.w_high = w_low.copy(), w_high.copy()
-        if row >= 0:
-            i = relax.random[row]
-            grad = np.zeros(nv)
-            grad[:n] = relax.e_u[i]
-            low, high = tight.solve([-grad, grad])
-            relax.w_low[row] = max(w_low[row], float(_down(relax.base[i] + low)))
-            relax.w_high[row] = min(w_high[row], float(_up(relax.base[i] - high)))
-            if relax.w_low[row] > relax.w_high[row]:
-                return math.inf, None, relax.w_low, relax.w_high
+        if row >= 0 and not tight.narrow_w([row], into=relax):
+            return math.inf, None, relax.w_low, relax.w_high
         value, x = relax.solve_point(risk)
         return max(value, floor), x, relax.w_low.copy(), relax.w_high.copy()
 
@@ -289,7 +282,6 @@ def prove(problem: Any, *, method: str = 'vp', x0: np.ndarray | None = None,
     n, k = relax.n, relax.random.size
     shape = best.inputs.shape if best.inputs is not None else None
     relax.tolerance = TOLERANCE
-    nv = n + 3 * k
 
     def evaluate(t_low: np.ndarray, t_high: np.ndarray, w_low: np.ndarray,
                  w_high: np.ndarray, tight: int, floor: float,
@@ -298,22 +290,13 @@ def prove(problem: Any, *, method: str = 'vp', x0: np.ndarray | None = None,
         relax.t_low, relax.t_high = t_low, t_high
         relax.focus = focus
         relax.w_low, relax.w_high = w_low.copy(), w_high.copy()
-        if tight >= 0:
-            i = relax.random[tight]
-            grad = np.zeros(nv)
-            grad[:n] = relax.e_u[i]
-            low, high = relax.solve([-grad, grad])
-            if math.isfinite(low):
-                relax.w_low[tight] = max(relax.w_low[tight], float(_down(relax.base[i] + low)))
-            if math.isfinite(high):
-                relax.w_high[tight] = min(relax.w_high[tight],
-                                          float(_up(relax.base[i] - high)))
+        if tight >= 0 and not relax.narrow_w([tight]):
+            return math.inf, None, relax.w_low, relax.w_high
         value, x = relax.solve_point()
         return max(value, floor), x, relax.w_low.copy(), relax.w_high.copy()
 
     # (bound, order, t_low, t_high, w_low, w_high, point): best bound first
     heap: list[tuple[float, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, Any]] = []
-    relax.tolerance = TOLERANCE
     value, x, w_low, w_high = evaluate(relax.t_low.copy(), relax.t_high.copy(),
                                        relax.w_low, relax.w_high, -1, root, None)
     relax.cuts_even, relax.cuts_geometric = NODE_CUTS

@@ -393,6 +393,37 @@ class Relaxation:
             done += 1
         return best, solves, done
 
+    def narrow_w(self, rows: list[int], into: 'Relaxation | None' = None) -> bool:
+        """
+        Tighten the ``w`` ranges of ``rows`` by ``min w_i`` and ``max w_i`` over this program.
+
+        Parameters
+        ----------
+        rows : list of int
+            Random half-spaces (indices into ``random``).
+        into : Relaxation, optional
+            The relaxation whose bounds take the result (default: this one), e.g. one without
+            the budget bounded by this one with it.
+
+        Returns
+        -------
+        bool
+            False when a range came out empty: no plan within these bounds.
+
+        """
+        target = self if into is None else into
+        objectives = []
+        for q in rows:
+            grad = np.zeros(self.n + 3 * self.random.size)
+            grad[:self.n] = self.e_u[self.random[q]]
+            objectives += [-grad, grad]   # min w_i = h_i + min(-e_i U); max w_i = h_i - min
+        found = self.solve(objectives) if objectives else []
+        for q, low, high in zip(rows, found[0::2], found[1::2]):
+            i = self.random[q]
+            target.w_low[q] = max(target.w_low[q], float(_down(self.base[i] + low)))
+            target.w_high[q] = min(target.w_high[q], float(_up(self.base[i] - high)))
+        return not np.any(target.w_low[rows] > target.w_high[rows])
+
     def solve(self, objectives: list[np.ndarray] | None = None) -> list[float]:
         """
         Return sound lower bounds on the relaxation's minima (``-inf`` where there is none).

@@ -308,13 +308,8 @@ class Relaxation:
         ``[t_low, tau]`` (``tau`` taken a little low) are below ``f`` on the whole interval;
         each is lowered by more than its coefficients' rounding.
         """
-        slope, intercept = self.cut_arrays(t_low, t_high)
-        return list(zip(slope.tolist(), intercept.tolist()))
-
-    def cut_arrays(self, t_low: float, t_high: float) -> tuple[np.ndarray, np.ndarray]:
-        """Return :meth:`cuts` as arrays ``(slopes, intercepts)``."""
         slope, intercept = self.cut_table(np.array([t_low]), np.array([t_high]))
-        return slope[0], intercept[0]
+        return list(zip(slope[0].tolist(), intercept[0].tolist()))
 
     def cut_table(self, t_low: np.ndarray, t_high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """
@@ -591,11 +586,6 @@ def _touch(scale: float, end: float) -> float:
         else:
             hi = mid
     return lo
-
-
-def _nonzero(row: np.ndarray) -> list[tuple[int, float]]:
-    idx = np.flatnonzero(row)
-    return list(zip(idx.tolist(), row[idx].tolist()))
 
 
 def _down(x: np.ndarray | float) -> np.ndarray:

@@ -145,3 +145,57 @@ def test_a_failed_solve_and_other_methods_carry_no_bound():
     paper = solve('paper_gamma', allocation='paper', lower_bound=True)
     assert paper.ok and math.isnan(paper.lower_bound) and paper.to_dict()['gap'] is None
     assert math.isnan(solve('paper_gamma').lower_bound)          # off unless asked
+
+
+@pytest.mark.parametrize('name', ['gamma/vp/a0.15', 'beta/vp/a0.15', 'gamma/cantelli/a0.10'])
+def test_the_chord_cones_keep_every_certified_plan(name):
+    """
+    The chord cones (risk against s and w) hold at each certified plan's own point.
+
+    Checked twice: at the plan's ``(U, t = sigma / w, s = sigma, r = f(t))`` directly (each
+    cone ``(r - d) (w wU / m) >= s^2``), and through the solver: the least-risk relaxation
+    with them, its bounds tightened within the budget, bounds the plan's own risk from below.
+    """
+    es = build(spec(name), 2)
+    bound = get_bound(es.bound)
+    problem = compile_problem(es.scenario)
+    for x0 in es.states:
+        sol = problem.solve(x0=x0, alpha=es.alpha, method=es.bound)
+        assert sol.ok
+        tight = relaxation.Relaxation(problem, x0, bound, es.alpha, math.inf, chord=True)
+        tight.tighten(1, 16)
+        u = sol.inputs.ravel()
+        w = tight.base[tight.random] - tight.e_u[tight.random] @ u
+        sigma = np.array([math.hypot(np.linalg.norm(f @ u), tight.c[i])
+                          for f, i in zip(tight.factors, tight.random)])
+        t = sigma / w
+        assert np.all(t <= tight.t_high) and np.all(tight.w_low <= w) and np.all(w <= tight.w_high)
+        m, d = tight._chords(tight.t_low, tight.t_high)
+        r = tight.scale * t * t / (1.0 + t * t)
+        assert np.all((r - d) * w * tight.w_high / m >= sigma * sigma * (1.0 - 1e-12))
+        least = relaxation.Relaxation(problem, x0, bound, es.alpha, math.inf, budget=False,
+                                      chord=True)
+        least.t_low, least.t_high = tight.t_low, tight.t_high
+        least.w_low, least.w_high = tight.w_low, tight.w_high
+        objective = np.zeros(least.n + 3 * least.random.size)
+        objective[least.n + 2 * least.random.size:] = 1.0
+        value, _ = least.solve_point(objective)
+        assert 0.0 < value <= float(np.sum(bound.risk(1.0 / t))) <= es.alpha * (1.0 + 1e-9)
+
+
+def test_the_budget_cap_on_t_keeps_every_plan_in_its_box():
+    """Boxes around certified plans: the capped ``t`` ranges still hold the plan's own ``t``."""
+    es = build(spec('beta/vp/a0.15'), 4)
+    bound = get_bound('vp')
+    problem = compile_problem(es.scenario)
+    rng = np.random.default_rng(7)
+    for x0 in es.states:
+        sol = problem.solve(x0=x0, alpha=es.alpha)
+        relax = relaxation.Relaxation(problem, x0, bound, es.alpha, sol.cost)
+        t = 1.0 / sol.lambdas[relax.random]
+        for share in (0.0, 0.5, 0.99, 1.0):
+            relax.t_low = t * share * rng.uniform(0.9, 1.0, t.size)
+            relax.t_high = np.full(t.size, relax.t_max)
+            assert relax.cap_t() and np.all(t <= relax.t_high)
+        relax.t_low = t * 1.01                    # beyond the plan: more risk than alpha
+        assert not relax.cap_t() or np.any(relax.t_high < relax.t_low)

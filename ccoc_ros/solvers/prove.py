@@ -74,9 +74,12 @@ class Proof:
     time_s : float
         Wall time, s.
     least_risk : float
-        Where no plan was found: a sound lower bound on the total risk bound of every plan
-        (above alpha: the proof of ``INFEASIBLE``; ``inf`` from the lam_min program's proof);
-        ``nan`` otherwise.
+        Where no plan was found: the least bound on the total risk over the boxes of the
+        search (``inf`` when every box was proven empty, or from the lam_min program's
+        proof). The boxes are narrowed within the budget, so together they hold every plan of
+        total risk bound at most alpha: above alpha, there is none (``INFEASIBLE``). It bounds
+        the risk of the plans in the boxes only, not the least risk of every plan. ``nan``
+        where a plan was found.
 
     """
 
@@ -93,10 +96,10 @@ class Proof:
         """Say what the proof rests on (empty for a time limit)."""
         if self.status is ProofStatus.INFEASIBLE:
             if math.isinf(self.least_risk):
-                return ('no plan has a total risk bound <= alpha: a program every such plan '
-                        'satisfies has no solution')
-            return (f'no plan has a total risk bound <= alpha: the least is at least '
-                    f'{self.least_risk:.6g}')
+                return ('no plan has a total risk bound <= alpha: every program such plans '
+                        'satisfy has no solution')
+            return (f'no plan has a total risk bound <= alpha: every box that could hold one '
+                    f'bounds its risk above alpha (least {self.least_risk:.6g})')
         if self.status is ProofStatus.OPTIMAL:
             return f'no certified plan costs less than {self.lower_bound:.7e}'
         return ''
@@ -133,8 +136,9 @@ def _no_plan(problem: Any, method: str, bound: RationalTailBound, x0: np.ndarray
     The relaxation without a cost cap, its ``w`` and ``t`` bounds tightened with the budget
     ``sum r_i <= alpha`` (bounds every plan within the budget keeps), then the budget dropped
     and ``sum r_i`` minimised over boxes of ``t``: a box whose sound bound is above alpha holds
-    no plan within the budget. Relaxed points are polished by the default solve (their plan as
-    its start); the first certified plan is returned, for the optimality search.
+    no plan within the budget (the least of these box bounds bounds the plans in the boxes
+    only). Relaxed points are polished by the default solve (their plan as its start); the
+    first certified plan is returned, for the optimality search.
     """
     tight = Relaxation(problem, x0, bound, alpha, math.inf)
     tight.tighten(rounds, rows, deadline)
@@ -153,22 +157,25 @@ def _no_plan(problem: Any, method: str, bound: RationalTailBound, x0: np.ndarray
     def evaluate(t_low: np.ndarray, t_high: np.ndarray, w_low: np.ndarray, w_high: np.ndarray,
                  row: int, floor: float, focus: np.ndarray | None) -> tuple[Any, ...]:
         """Bound the least risk in a box: the split row's w range tightened (budget) first."""
+        tight.t_low, tight.t_high = t_low, t_high
+        if not tight.cap_t():
+            return math.inf, None, t_high, w_low, w_high
         for rx in (relax, tight):
-            rx.t_low, rx.t_high, rx.focus = t_low, t_high, focus
+            rx.t_low, rx.t_high, rx.focus = t_low, tight.t_high, focus
             rx.w_low, rx.w_high = w_low.copy(), w_high.copy()
         if row >= 0 and not tight.narrow_w([row], into=relax):
-            return math.inf, None, relax.w_low, relax.w_high
+            return math.inf, None, relax.t_high, relax.w_low, relax.w_high
         value, x = relax.solve_point(risk)
-        return max(value, floor), x, relax.w_low.copy(), relax.w_high.copy()
+        return max(value, floor), x, relax.t_high, relax.w_low.copy(), relax.w_high.copy()
 
-    value, x, w_low, w_high = evaluate(tight.t_low.copy(), tight.t_high.copy(), tight.w_low,
-                                       tight.w_high, -1, -math.inf, None)
+    value, x, t_high, w_low, w_high = evaluate(tight.t_low.copy(), tight.t_high.copy(),
+                                               tight.w_low, tight.w_high, -1, -math.inf, None)
     heap: list[tuple[float, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, Any]] = []
     nodes, order, pruned = 1, 0, math.inf
     if value > alpha or x is None:
         pruned = value
     else:
-        heap.append((value, 0, relax.t_low.copy(), relax.t_high.copy(), w_low, w_high, x))
+        heap.append((value, 0, relax.t_low.copy(), t_high, w_low, w_high, x))
     while heap and time.perf_counter() <= deadline:
         value, _, t_low, t_high, w_low, w_high, x = heapq.heappop(heap)
         if nodes % 4 == 1:
@@ -181,13 +188,14 @@ def _no_plan(problem: Any, method: str, bound: RationalTailBound, x0: np.ndarray
         left_high[q] = point
         right_low[q] = point
         for lo, hi in ((t_low, left_high), (right_low, t_high)):
-            child, cx, c_low, c_high = evaluate(lo, hi, w_low, w_high, q, value, x[n:n + k])
+            child, cx, c_t, c_low, c_high = evaluate(lo, hi, w_low, w_high, q, value,
+                                                     x[n:n + k])
             nodes += 1
             if child > alpha or cx is None:
                 pruned = min(pruned, child)
                 continue
             order += 1
-            heapq.heappush(heap, (child, order, lo, hi, c_low, c_high, cx))
+            heapq.heappush(heap, (child, order, lo, c_t, c_low, c_high, cx))
     least = min(heap[0][0] if heap else math.inf, pruned)
     status = ProofStatus.INFEASIBLE if not heap else ProofStatus.TIME_LIMIT
     return Proof(status, failure, -math.inf if heap else math.inf, math.inf, nodes, 0.0,
@@ -290,21 +298,21 @@ def prove(problem: Any, *, method: str = 'vp', x0: np.ndarray | None = None,
         relax.t_low, relax.t_high = t_low, t_high
         relax.focus = focus
         relax.w_low, relax.w_high = w_low.copy(), w_high.copy()
-        if tight >= 0 and not relax.narrow_w([tight]):
-            return math.inf, None, relax.w_low, relax.w_high
+        if not relax.cap_t() or (tight >= 0 and not relax.narrow_w([tight])):
+            return math.inf, None, relax.t_high, relax.w_low, relax.w_high
         value, x = relax.solve_point()
-        return max(value, floor), x, relax.w_low.copy(), relax.w_high.copy()
+        return max(value, floor), x, relax.t_high, relax.w_low.copy(), relax.w_high.copy()
 
     # (bound, order, t_low, t_high, w_low, w_high, point): best bound first
     heap: list[tuple[float, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, Any]] = []
-    value, x, w_low, w_high = evaluate(relax.t_low.copy(), relax.t_high.copy(),
-                                       relax.w_low, relax.w_high, -1, root, None)
+    value, x, t_high, w_low, w_high = evaluate(relax.t_low.copy(), relax.t_high.copy(),
+                                               relax.w_low, relax.w_high, -1, root, None)
     relax.cuts_even, relax.cuts_geometric = NODE_CUTS
     nodes, order, pruned = 1, 0, math.inf
     if x is None:
         pruned = value
     else:
-        heap.append((value, 0, relax.t_low.copy(), relax.t_high.copy(), w_low, w_high, x))
+        heap.append((value, 0, relax.t_low.copy(), t_high, w_low, w_high, x))
     while heap:
         upper = best.cost
         if relative_gap(upper, min(heap[0][0], pruned)) <= gap or time.perf_counter() > deadline:
@@ -323,14 +331,14 @@ def prove(problem: Any, *, method: str = 'vp', x0: np.ndarray | None = None,
         left_high[q] = point
         right_low[q] = point
         for lo, hi in ((t_low, left_high), (right_low, t_high)):
-            child, cx, c_low, c_high = evaluate(lo, hi, w_low, w_high, q, value,
-                                                x[n:n + k])
+            child, cx, c_t, c_low, c_high = evaluate(lo, hi, w_low, w_high, q, value,
+                                                     x[n:n + k])
             nodes += 1
             if child >= best.cost * (1.0 - gap) or cx is None:
                 pruned = min(pruned, child)
                 continue
             order += 1
-            heapq.heappush(heap, (child, order, lo, hi, c_low, c_high, cx))
+            heapq.heappush(heap, (child, order, lo, c_t, c_low, c_high, cx))
     floor = min(heap[0][0] if heap else math.inf, pruned)
     floor = min(floor, best.cost)
     status = (ProofStatus.OPTIMAL if relative_gap(best.cost, floor) <= gap

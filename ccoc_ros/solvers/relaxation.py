@@ -123,11 +123,14 @@ class Relaxation:
     budget : bool
         Keep ``sum_i r_i <= alpha`` (False: the relaxation of the least-risk problem, whose
         bound on ``sum_i r_i`` above alpha proves that no plan exists).
+    chord : bool
+        Also bound each risk by ``s`` and ``w`` alone, a rotated cone (see :meth:`_program`).
 
     """
 
     def __init__(self, problem: CompiledScenario, x0: np.ndarray, bound: RationalTailBound,
-                 alpha: float, cost_cap: float, *, budget: bool = True) -> None:
+                 alpha: float, cost_cap: float, *, budget: bool = True,
+                 chord: bool = True) -> None:
         self.budget = budget
         sc = problem.scenario
         mo = problem.moments
@@ -150,6 +153,9 @@ class Relaxation:
         #: The risk's tangents: evenly spaced, geometric towards 0, around ``focus`` (k,).
         self.cuts_even, self.cuts_geometric = CUTS, _GEOMETRIC
         self.focus: np.ndarray | None = None
+        #: Keep the chord cones (the risk against ``s`` and ``w`` alone; False: without them,
+        #: as before they were found, for comparison).
+        self.chord = chord
         #: Clarabel's tolerances (None: its defaults). Any accuracy gives a sound bound; a
         #: looser one a slightly weaker bound in fewer iterations.
         self.tolerance: float | None = None
@@ -260,8 +266,15 @@ class Relaxation:
             vals.append(np.full(k, sign))
             rhs.append(bound)
             count += k
-        # McCormick: s <= tU w + t wL - tU wL and s <= tL w + t wU - tL wU (w = h - e U)
         e_q, e_c, e_v = e_rows
+        # wL <= w <= wU, w = h - e U: e U <= h - wL and -e U <= wU - h
+        for sign, end in ((1.0, base - wl), (-1.0, wu - base)):
+            rows.append(count + e_q)
+            cols.append(e_c)
+            vals.append(sign * e_v)
+            rhs.append(end)
+            count += k
+        # McCormick: s <= tU w + t wL - tU wL and s <= tL w + t wU - tL wU (w = h - e U)
         for t_end, w_end in ((tu, wl), (tl, wu)):
             rows += [count + qs, count + qs, count + e_q]
             cols += [is_ + qs, it + qs, e_c]
@@ -282,6 +295,38 @@ class Relaxation:
         vals.append(cv)
         rhs.append(cb)
         count += ccount
+        # The risk against s and w, no t: f(t) = g(t^2) with g(v) = s v / (1 + v) concave,
+        # so above its chord on [tL^2, tU^2]: r >= d + m t^2 >= d + m s^2 / (w wU) (as
+        # t >= s / w and w <= wU), the rotated cone a w >= s^2 with a = (wU / m) (r - d),
+        # i.e. ||(2 s, a - w)|| <= a + w, w = h - e U (m, d taken low, wU / m high, the
+        # head raised past its rounding: each cone a little looser, never tighter).
+        if self.chord:
+            m_chord, d_chord = self._chords(tl, tu)
+            ratio = _up(wu / m_chord)
+            # the head raised past the rounding of the right-hand sides: a looser cone
+            slack = 8.0 * _EPS * (np.abs(base) + np.abs(ratio * d_chord)) + 1e-300
+            cone_rhs = np.empty(3 * k)
+            for part, (r_val, s_val, e_sign, const) in enumerate(
+                    ((-ratio, 0.0, 1.0, base - ratio * d_chord + slack),
+                     (None, -2.0, 0.0, np.zeros(k)),
+                     (-ratio, 0.0, -1.0, -ratio * d_chord - base))):
+                at = count + 3 * qs + part
+                if r_val is not None:
+                    rows.append(at)
+                    cols.append(ir + qs)
+                    vals.append(r_val)
+                if s_val:
+                    rows.append(at)
+                    cols.append(is_ + qs)
+                    vals.append(np.full(k, s_val))
+                if e_sign:
+                    rows.append(count + 3 * e_q + part)
+                    cols.append(e_c)
+                    vals.append(e_sign * e_v)
+                cone_rhs[part::3] = const
+            rhs.append(cone_rhs)
+            count += 3 * k
+            soc = list(soc) + [3] * k
         a = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                           shape=(count, nv))
         cones = [clarabel.NonnegativeConeT(linear)]
@@ -333,6 +378,23 @@ class Relaxation:
         df = 2.0 * self.scale * x / (q * q)
         margin = 8.0 * _EPS * (np.abs(f) + np.abs(x * df) + np.abs(df) * t_high) + 1e-300
         return df, f - x * df - margin
+
+    def _chords(self, t_low: np.ndarray, t_high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """
+        Chord of ``g(v) = s v / (1 + v)`` over ``[tL^2, tU^2]``: ``(m, d)``, each shape (k,).
+
+        ``g`` is concave, so ``g(v) >= d + m v`` on the interval; both are lowered by more
+        than their rounding (a zero-width interval takes the tangent, ``g`` is above it too).
+        """
+        vl, vu = t_low * t_low, t_high * t_high
+        gl, gu = self.scale * vl / (1.0 + vl), self.scale * vu / (1.0 + vu)
+        wide = vu - vl > 1e-12 * np.maximum(vu, 1e-300)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            m = np.where(wide, (gu - gl) / (vu - vl), self.scale / (1.0 + vu) ** 2)
+        m = np.maximum(m * (1.0 - 1e-9), 1e-300)
+        d = gl - m * vl
+        d = d - 8.0 * _EPS * (np.abs(gl) + np.abs(m * vl)) - 1e-300
+        return m, d
 
     # -- solving and bounding ----------------------------------------------------------------
 
@@ -418,6 +480,35 @@ class Relaxation:
             target.w_low[q] = max(target.w_low[q], float(_down(self.base[i] + low)))
             target.w_high[q] = min(target.w_high[q], float(_up(self.base[i] - high)))
         return not np.any(target.w_low[rows] > target.w_high[rows])
+
+    def cap_t(self) -> bool:
+        """
+        Lower each ``t_i``'s upper bound to what the budget leaves it: ``f(t_i) <= alpha - rest``.
+
+        Every plan within the budget has ``sum_j f(t_j) <= alpha`` and ``f(t_j) >= f(t_low_j)``
+        (``f`` rises), so ``f(t_i) <= alpha - sum_{j != i} f(t_low_j)``: closed form, no
+        program. The others' risks are taken low and the cap widened, so no plan is cut off.
+
+        Returns
+        -------
+        bool
+            False when the box's lower ends alone spend more than alpha: no plan in it.
+            (A relaxation without the budget is left as it is.)
+
+        """
+        if not self.budget:
+            return True
+        tl = self.t_low
+        floor = self.scale * tl * tl / (1.0 + tl * tl) * (1.0 - 8.0 * _EPS)
+        total = float(np.sum(floor))
+        if total * (1.0 - 8.0 * _EPS * floor.size) > self.alpha:
+            return False
+        # the rounding of the sums, as an absolute slack (rest may be a small difference)
+        rest = (self.alpha - (total - floor)) + 16.0 * _EPS * (self.alpha + total)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            cap = np.where(rest < self.scale, np.sqrt(rest / (self.scale - rest)), math.inf)
+        self.t_high = np.minimum(self.t_high, _up(cap * (1.0 + 1e-9)))
+        return True
 
     def solve(self, objectives: list[np.ndarray] | None = None) -> list[float]:
         """
@@ -538,6 +629,14 @@ def dual_bound(p_diag: np.ndarray, q: np.ndarray, a: sp.csc_matrix, b: np.ndarra
         At most the program's minimum.
 
     """
+    with np.errstate(over='ignore', invalid='ignore'):
+        return _dual_value(p_diag, q, a, b, z, linear, soc, low, high)
+
+
+def _dual_value(p_diag: np.ndarray, q: np.ndarray, a: sp.csc_matrix, b: np.ndarray,
+                z: np.ndarray, linear: int, soc: list[int], low: np.ndarray,
+                high: np.ndarray) -> float:
+    """Evaluate :func:`dual_bound` (its overflows give ``-inf``)."""
     y = z.copy()
     y[:linear] = np.maximum(y[:linear], 0.0)
     start = linear
@@ -640,7 +739,7 @@ def lower_bound(problem: CompiledScenario, x0: np.ndarray, bound: RationalTailBo
     each new bound is a sound bound of a relaxation of the same problem, so none is lost, and
     the best value of the rounds is returned. On the paper cases (VP) three rounds of 16 take
     the gap from 7.8% / 9.6% (the a-priori bounds, which give every ``lam_i`` its least value)
-    to 3.8% / 6.1% (gamma / beta), about 1.4 s.
+    to 3.4% / 5.6% (gamma / beta), about 1.7 s.
 
     """
     start = time.perf_counter()

@@ -321,9 +321,10 @@ def prove_figures() -> list[dict[str, Any]]:
 
 def format_proofs(rows: list[dict[str, Any]]) -> str:
     """Format :func:`prove_figures` as a table."""
-    lines = ['Proofs (ccoc prove; one thread): certified cost, proven lower bound or least risk',
+    lines = ['Proofs (ccoc prove; one thread): certified cost and proven lower bound, or the '
+             'least risk bound of the boxes that could hold a plan (- : every box empty)',
              f'{"scenario":12} {"method":9} {"asked":>7} {"status":11} {"cost":>12} '
-             f'{"bound":>12} {"gap %":>7} {"risk >=":>8} {"nodes":>6} {"time s":>7} '
+             f'{"bound":>12} {"gap %":>7} {"box risk":>8} {"nodes":>6} {"time s":>7} '
              f'{"target":>7}']
 
     def number(value: Any, spec: str) -> str:

@@ -239,7 +239,8 @@ def _prove(args: argparse.Namespace) -> int:
         if proof.status is ProofStatus.INFEASIBLE:
             print(f'proof       {proof.reason} (alpha = {sol.alpha:g})')
         elif not sol.ok and math.isfinite(proof.least_risk):
-            print(f'least risk  >= {proof.least_risk:.6g} so far (no plan found, none ruled out)')
+            print(f'box risk    >= {proof.least_risk:.6g} in every box that could hold a plan, so '
+                  f'far (no plan found, none ruled out)')
         if sol.ok:
             print(f'cost        {sol.cost:.7e} (certified plan)')
             print(f'bound       {proof.lower_bound:.7e} (no certified plan costs less)')

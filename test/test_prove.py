@@ -20,6 +20,7 @@ The acceptance figures (gamma to 1e-3 in 60 s, beta to 2.5e-3 in 120 s) are benc
 certified plans of random allocations, and infeasibility against IPOPT.
 """
 
+import copy
 import json
 import math
 
@@ -28,10 +29,10 @@ from ccoc_ros.bounds import get_bound
 from ccoc_ros.closed_loop.dispersion import Dispersion
 from ccoc_ros.solvers import prove as prove_module
 from ccoc_ros.solvers.prove import ProofStatus, prove
-from ccoc_ros.tools.paper import paper_scenario
+from ccoc_ros.tools.paper import paper_config, paper_scenario
 import numpy as np
 import pytest
-from support.allocations import allocation_plans
+from support.allocations import allocation_plans, grid_optimum
 from support.campaigns import cli
 from support.nlp_reference import least_risk_nlp, solve_joint_nlp
 
@@ -63,6 +64,41 @@ def test_a_short_horizon_is_proven_below_every_random_allocation():
     assert len(costs) >= 5
     assert proof.lower_bound <= min(costs)
     assert proof.solution.cost <= min(costs) * (1.0 + 1e-6) / (1.0 - 5e-3)
+
+
+def three_row_scenario(case, horizon):
+    """
+    Build a short manoeuvre of the paper's dynamics, random model and inputs, three random rows.
+
+    From ``(11, 4, 0)`` m at rest: ``x <= 10`` m at step 1, ``x <= 2`` and ``y <= 0.5`` m at
+    the last step; every row random, so the allocation is a point of a triangle.
+    """
+    cfg = copy.deepcopy(paper_config(case))
+    cfg.update(name=f'three_rows_{case}_N{horizon}', horizon=horizon,
+               initial_state=[11.0, 4.0, 0.0, 0.0, 0.0, 0.0])
+    cfg['targets'] = [{'steps': [1], 'G': [[1, 0, 0, 0, 0, 0]], 'h': [10]},
+                      {'steps': [horizon], 'G': [[1, 0, 0, 0, 0, 0], [0, 1, 0, 0, 0, 0]],
+                       'h': [2, 0.5]}]
+    return load_scenario(cfg)
+
+
+@pytest.mark.parametrize('case, horizon, method',
+                         [('gamma', 2, 'vp'), ('beta', 3, 'vp'), ('gamma', 3, 'cantelli')])
+def test_a_fine_grid_over_the_allocation_finds_the_proven_optimum(case, horizon, method):
+    """
+    Three random rows: a grid over the whole triangle of allocations, refined twice.
+
+    Each grid cost is a plan certified by its own multipliers, solved by cvxpy: the proven
+    bound is below the grid's least cost, and the proven plan is within 1e-4 of it.
+    """
+    sc = three_row_scenario(case, horizon)
+    problem = compile_problem(sc)
+    proof = prove(problem, method=method, gap=1e-4, time_limit=60.0)
+    assert proof.status is ProofStatus.OPTIMAL and proof.gap <= 1e-4
+    grid, solves = grid_optimum(problem, sc.x0, get_bound(method), sc.alpha)
+    assert solves > 1000 and math.isfinite(grid)
+    assert proof.lower_bound <= grid
+    assert grid * (1.0 - 1e-4) <= proof.solution.cost <= grid * (1.0 + 1e-9)
 
 
 def test_cantelli_beta_is_proven_infeasible_below_ipopts_least_risk():

@@ -123,10 +123,6 @@ TOLERANCE = 1e-7
 NODE_CUTS = (5, np.geomspace(1e-2, 1.0, 3))
 
 
-def _risk(scale: float, t: np.ndarray) -> np.ndarray:
-    return scale * t * t / (1.0 + t * t)
-
-
 def _no_plan(problem: Any, method: str, bound: RationalTailBound, x0: np.ndarray,
              alpha: float, failure: Solution, deadline: float, rounds: int,
              rows: int) -> Solution | Proof:
@@ -216,7 +212,7 @@ def _split(relax: Relaxation, x: np.ndarray, t_low: np.ndarray,
     w = relax.base[relax.random] - relax.e_u[relax.random] @ u
     need = np.where(w > 0.0, s / np.maximum(w, 1e-300), relax.t_max)
     need = np.clip(need, t_low, t_high)
-    short = _risk(relax.scale, need) - r
+    short = relax.risk(need) - r
     width = t_high - t_low
     short[width <= 1e-9 * relax.t_max] = -math.inf
     q = int(np.argmax(short))

@@ -340,7 +340,7 @@ class Relaxation:
         low = np.r_[np.maximum(self.lower, -self.u_abs), tl, np.zeros(k), np.zeros(k)]
         # r_i <= alpha within the budget; without it, r_i <= f(tU) at every plan's own r
         r_high = (np.full(k, self.alpha) if self.budget
-                  else _up(self.scale * tu * tu / (1.0 + tu * tu)))
+                  else _up(self.risk(tu)))
         high = np.r_[np.minimum(self.upper, self.u_abs), tu, _up(tu * wu), r_high]
         return p, qv, a, np.concatenate(rhs), cones, (low, high), (linear, soc)
 
@@ -379,6 +379,10 @@ class Relaxation:
         margin = 8.0 * _EPS * (np.abs(f) + np.abs(x * df) + np.abs(df) * t_high) + 1e-300
         return df, f - x * df - margin
 
+    def risk(self, t: np.ndarray) -> np.ndarray:
+        """Return the risk bound ``f(t) = s t^2 / (1 + t^2)`` of ``t = 1 / lam`` (any shape)."""
+        return self.scale * t * t / (1.0 + t * t)
+
     def _chords(self, t_low: np.ndarray, t_high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """
         Chord of ``g(v) = s v / (1 + v)`` over ``[tL^2, tU^2]``: ``(m, d)``, each shape (k,).
@@ -387,7 +391,7 @@ class Relaxation:
         than their rounding (a zero-width interval takes the tangent, ``g`` is above it too).
         """
         vl, vu = t_low * t_low, t_high * t_high
-        gl, gu = self.scale * vl / (1.0 + vl), self.scale * vu / (1.0 + vu)
+        gl, gu = self.risk(t_low), self.risk(t_high)
         wide = vu - vl > 1e-12 * np.maximum(vu, 1e-300)
         with np.errstate(divide='ignore', invalid='ignore'):
             m = np.where(wide, (gu - gl) / (vu - vl), self.scale / (1.0 + vu) ** 2)
@@ -499,7 +503,7 @@ class Relaxation:
         if not self.budget:
             return True
         tl = self.t_low
-        floor = self.scale * tl * tl / (1.0 + tl * tl) * (1.0 - 8.0 * _EPS)
+        floor = self.risk(tl) * (1.0 - 8.0 * _EPS)
         total = float(np.sum(floor))
         if total * (1.0 - 8.0 * _EPS * floor.size) > self.alpha:
             return False

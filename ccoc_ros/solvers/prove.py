@@ -179,11 +179,8 @@ def _no_plan(problem: Any, method: str, bound: RationalTailBound, x0: np.ndarray
                                   start=x[:n].reshape(shape))
             if found.ok:
                 return found
-        q, point = _split(relax, x, t_low, t_high)
-        left_high, right_low = t_high.copy(), t_low.copy()
-        left_high[q] = point
-        right_low[q] = point
-        for lo, hi in ((t_low, left_high), (right_low, t_high)):
+        q, boxes = _children(relax, x, t_low, t_high)
+        for lo, hi in boxes:
             child, cx, c_t, c_low, c_high = evaluate(lo, hi, w_low, w_high, q, value,
                                                      x[n:n + k])
             nodes += 1
@@ -196,6 +193,16 @@ def _no_plan(problem: Any, method: str, bound: RationalTailBound, x0: np.ndarray
     status = ProofStatus.INFEASIBLE if not heap else ProofStatus.TIME_LIMIT
     return Proof(status, failure, -math.inf if heap else math.inf, math.inf, nodes, 0.0,
                  least)
+
+
+def _children(relax: Relaxation, x: np.ndarray, t_low: np.ndarray,
+              t_high: np.ndarray) -> tuple[int, tuple[tuple[np.ndarray, np.ndarray], ...]]:
+    """Split a box where :func:`_split` says: the row and the two boxes' ``(t_low, t_high)``."""
+    q, point = _split(relax, x, t_low, t_high)
+    left_high, right_low = t_high.copy(), t_low.copy()
+    left_high[q] = point
+    right_low[q] = point
+    return q, ((t_low, left_high), (right_low, t_high))
 
 
 def _split(relax: Relaxation, x: np.ndarray, t_low: np.ndarray,
@@ -322,11 +329,8 @@ def prove(problem: Any, *, method: str = 'vp', x0: np.ndarray | None = None,
             found = problem.solve(method=method, x0=x0, alpha=alpha, start=u.reshape(shape))
             if found.ok and found.cost < best.cost:
                 best = found
-        q, point = _split(relax, x, t_low, t_high)
-        left_high, right_low = t_high.copy(), t_low.copy()
-        left_high[q] = point
-        right_low[q] = point
-        for lo, hi in ((t_low, left_high), (right_low, t_high)):
+        q, boxes = _children(relax, x, t_low, t_high)
+        for lo, hi in boxes:
             child, cx, c_t, c_low, c_high = evaluate(lo, hi, w_low, w_high, q, value,
                                                      x[n:n + k])
             nodes += 1

@@ -48,7 +48,7 @@ def demo_run(tmp_path_factory):
     return out, summary, episode
 
 
-def test_rosbag2_layout(demo_run):
+def test_rosbag2_layout(demo_run, gamma):
     out, summary, episode = demo_run
     with open(out / 'log.mcap', 'rb') as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
@@ -71,16 +71,27 @@ def test_rosbag2_layout(demo_run):
         assert 'paper_gamma' in meta['ccoc_ros']['scenario']
         # Decoded with mcap-ros2-support (independent of rclpy): fields, not bytes.
         counts = dict.fromkeys(TOPICS, 0)
+        stamps: dict[str, list[float]] = {}
         applied, states = [], []
         for schema, channel, message, decoded in reader.iter_decoded_messages():
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            stamp = decoded.clock if channel.topic == '/clock' else getattr(
+                getattr(decoded, 'header', None), 'stamp', None)
+            if stamp is not None:
+                stamps.setdefault(channel.topic, []).append(stamp.sec + 1e-9 * stamp.nanosec)
             if channel.topic == '/sim/cmd_applied':
                 applied.append([decoded.vector.x, decoded.vector.y, decoded.vector.z])
             elif channel.topic == '/deputy/odom':
                 states.append(decoded.pose.pose.position.x)
-    for topic in ('/clock', '/deputy/odom', '/deputy/cmd_dv', '/sim/cmd_applied',
-                  '/sim/b_multipliers', '/planner/path'):
+    for topic in ('/sim/cmd_applied', '/sim/b_multipliers', '/planner/path'):
         assert counts[topic] == 5, topic
+    # A state the planner has not answered within resend_interval is sent again (a loaded
+    # machine, the first solve): the same step's time once more, and the planner answers it
+    # again. Each step is there, in order, and nothing else.
+    for topic in ('/clock', '/deputy/odom', '/deputy/cmd_dv'):
+        times = stamps[topic]
+        assert times == sorted(times), topic
+        np.testing.assert_allclose(sorted(set(times)), gamma.period * np.arange(5), err_msg=topic)
     assert counts['/diagnostics'] >= 5
     np.testing.assert_allclose(applied, [s['applied'] for s in episode['per_step']])
     assert states[0] == 11.0

@@ -228,7 +228,8 @@ def test_a_remapped_path_is_logged_under_its_new_name(tmp_path):
     assert sim.results[0]['success'] and '/my/path' in published
     counts = logged(log)
     assert counts.get('/my/path', 0) >= 5 and '/planner/path' not in counts
-    assert counts['/diagnostics'] >= 5 and counts['/deputy/odom'] == 5
+    # >= 5: a state not answered within resend_interval is sent (and logged) again
+    assert counts['/diagnostics'] >= 5 and counts['/deputy/odom'] >= 5
     names = json.loads(read_metadata(log, 'ccoc_ros')['topics'])
     assert names['path'] == '/my/path' and names['state'] == '/deputy/odom'
 
@@ -259,7 +260,7 @@ def test_remapped_state_and_path_work_between_processes(tmp_path):
     episode = json.loads(result.read_text())['episodes'][0]
     assert episode['success'] and not any(s['timed_out'] for s in episode['per_step'])
     counts = logged(log)
-    assert counts['/chaser/odom'] == 5 and counts.get('/my/path', 0) >= 5
+    assert counts['/chaser/odom'] >= 5 and counts.get('/my/path', 0) >= 5   # resends: >= 5
     assert '/deputy/odom' not in counts and '/planner/path' not in counts
     assert counts['/deputy/cmd_dv'] >= 5 and counts['/diagnostics'] >= 5
 

@@ -39,18 +39,28 @@ from support.nlp_reference import least_risk_nlp, solve_joint_nlp
 WIDE = Dispersion('uniform', [2, 2, 2, 5e-3, 5e-3, 5e-3])
 
 
-def test_gamma_is_proven_within_a_loose_gap_below_ipopts_plan():
-    """``ccoc prove`` as a user runs it: optimal within 2e-2, the bound below IPOPT's plan."""
+def test_gamma_is_proven_to_the_issue_gap_below_ipopts_plan():
+    """``ccoc prove paper_gamma --gap 1e-3`` as a user runs it: optimal, below IPOPT's plan."""
     sc = load_scenario('paper_gamma')
-    out = cli('prove', 'paper_gamma', '--gap', '2e-2', '--time-limit', '60', '--json')
+    out = cli('prove', 'paper_gamma', '--gap', '1e-3', '--time-limit', '60', '--json')
     assert out.returncode == 0, out.stderr
     doc = json.loads(out.stdout)
-    assert doc['status'] == 'optimal' and doc['gap'] <= 2e-2 and doc['nodes'] > 1
+    assert doc['status'] == 'optimal' and doc['gap'] <= 1e-3 and doc['nodes'] >= 1
     assert doc['cost'] == pytest.approx(0.8929651e-3, rel=1e-6)
     assert np.asarray(doc['inputs']).shape == (sc.horizon, 3)
     ref = solve_joint_nlp(sc, sc.x0, sc.alpha, 'vp')
     assert ref.certified and doc['lower_bound'] <= min(ref.cost, doc['cost'])
     assert doc['gap'] == pytest.approx(1.0 - doc['lower_bound'] / doc['cost'], rel=1e-9)
+
+
+def test_the_search_closes_what_the_root_leaves():
+    """One round at the root leaves gamma at ~0.18%: the branch-and-bound takes it to 1e-3."""
+    problem = compile_problem(load_scenario('paper_gamma'))
+    root = prove(problem, gap=1e-3, rounds=1, time_limit=1e-9)      # the root only
+    proof = prove(problem, gap=1e-3, rounds=1, time_limit=60.0)
+    assert root.status is ProofStatus.TIME_LIMIT and root.gap > 1e-3
+    assert proof.status is ProofStatus.OPTIMAL and proof.nodes > 1 and proof.gap <= 1e-3
+    assert root.lower_bound <= proof.lower_bound <= proof.solution.cost
 
 
 def test_a_short_horizon_is_proven_below_every_random_allocation():

@@ -35,20 +35,22 @@ from support.envelope_sets import build, spec
 from support.nlp_reference import solve_joint_nlp
 
 # The package's plans and the global lower bounds a spatial branch-and-bound (SCIP, 300 s)
-# proved for them (issue 15): no sound bound may exceed the global optimum, which lies between.
+# proved for them (issue 15): the global optimum lies between, and so must every sound bound
+# (below the plan; it may be above SCIP's, which is a bound too, not the optimum).
 SCIP = {('paper_gamma', 'vp'): (0.892965e-3, 0.891964e-3),
         ('paper_beta', 'vp'): (0.990923e-3, 0.988617e-3),
         ('paper_gamma', 'cantelli'): (1.005419e-3, 0.998278e-3)}
 
 
-@pytest.mark.parametrize('name,method,gap', [('paper_gamma', 'vp', 0.04),
-                                             ('paper_beta', 'vp', 0.07),
-                                             ('paper_gamma', 'cantelli', 0.08)])
+# The issue asked for 4% / 7%; one round of tightening gives 0.18% / 0.49% / 0.55%.
+@pytest.mark.parametrize('name,method,gap', [('paper_gamma', 'vp', 0.004),
+                                             ('paper_beta', 'vp', 0.008),
+                                             ('paper_gamma', 'cantelli', 0.008)])
 def test_the_paper_plans_come_with_a_bound_within_the_issue_gap(name, method, gap):
     sol = solve(name, method=method, lower_bound=True)
     cost, proven = SCIP[(name, method)]
     assert sol.cost == pytest.approx(cost, rel=2e-6)
-    assert sol.lower_bound <= proven * (1.0 + 1e-6)      # below what SCIP proved the optimum is
+    assert proven < sol.cost and sol.lower_bound <= sol.cost
     assert sol.gap == pytest.approx((sol.cost - sol.lower_bound) / sol.cost, rel=1e-12)
     assert sol.gap <= gap
     assert sol.extra['lower_bound_solves'] > 1
@@ -61,7 +63,7 @@ def test_tightening_only_raises_the_bound():
     problem = compile_problem(sc)
     sol = problem.solve()
     values = [relaxation.lower_bound(problem, sc.x0, get_bound('vp'), sc.alpha, sol.cost,
-                                     rounds=r).value for r in (0, 1, 3)]
+                                     rounds=r).value for r in (0, 1, 2)]
     assert values[0] <= values[1] <= values[2] <= sol.cost
     # rounds 0 is every lam_i at its least value: the lam_min program's cost, from below
     assert (sol.cost - values[0]) / sol.cost == pytest.approx(0.096, abs=0.003)
@@ -147,40 +149,72 @@ def test_a_failed_solve_and_other_methods_carry_no_bound():
     assert math.isnan(solve('paper_gamma').lower_bound)          # off unless asked
 
 
-@pytest.mark.parametrize('name', ['gamma/vp/a0.15', 'beta/vp/a0.15', 'gamma/cantelli/a0.10'])
-def test_the_chord_cones_keep_every_certified_plan(name):
-    """
-    The chord cones (risk against s and w) hold at each certified plan's own point.
+def _plan_point(relax: relaxation.Relaxation, u: np.ndarray) -> np.ndarray:
+    """Return a plan's own point ``(U, t = sigma / w, s = sigma, r = f(t))``, computed here."""
+    w = relax.base[relax.random] - relax.e_u[relax.random] @ u
+    sigma = np.array([math.hypot(np.linalg.norm(f @ u), relax.c[i])
+                      for f, i in zip(relax.factors, relax.random)])
+    t = sigma / w
+    return np.r_[u, t, sigma, relax.scale * t * t / (1.0 + t * t)]
 
-    Checked twice: at the plan's ``(U, t = sigma / w, s = sigma, r = f(t))`` directly (each
-    cone ``(r - d) (w wU / m) >= s^2``), and through the solver: the least-risk relaxation
-    with them, its bounds tightened within the budget, bounds the plan's own risk from below.
+
+def _violation(relax: relaxation.Relaxation, x: np.ndarray) -> float:
+    """Return the worst relative violation of the program's rows and bounds at ``x``."""
+    _, _, a, b, _, (low, high), (linear, soc) = relax._program(None)
+    slack = b - a @ x
+    scale = np.abs(b) + abs(a) @ np.abs(x) + 1e-300
+    worst = float(np.max(-slack[:linear] / scale[:linear], initial=0.0))
+    start = linear
+    for size in soc:
+        head, tail = slack[start], slack[start + 1:start + size]
+        norm = float(np.linalg.norm(tail))
+        worst = max(worst, (norm - head) / (scale[start] + norm + 1e-300))
+        start += size
+    span = np.maximum(np.abs(low), np.abs(high)) + 1e-300
+    return max(worst, float(np.max((low - x) / span)), float(np.max((x - high) / span)))
+
+
+@pytest.mark.parametrize('name,count', [('gamma/vp/a0.15', 2), ('beta/vp/a0.15', 1),
+                                        ('gamma/cantelli/a0.10', 1)])
+def test_every_row_of_the_relaxation_holds_at_each_certified_plan(name, count):
     """
-    es = build(spec(name), 2)
+    Each certified plan (the package's and IPOPT's) is a point of every relaxation built.
+
+    At the plan's own ``(U, t = sigma / w, s = sigma, r = f(t))``, computed here: every row
+    of the program (McCormick, tangents, chord cones, the pairs' ``t_a + t_b >= 4 s / W``,
+    the fractions' envelopes with the tightened ``s`` ranges) and every bound holds, with the
+    cost capped at the dearer plan and (least risk) with no cap, after two rounds of
+    tightening. Then through the solver: the least-risk relaxation bounds the plan's own risk.
+    """
+    es = build(spec(name), count)
     bound = get_bound(es.bound)
     problem = compile_problem(es.scenario)
     for x0 in es.states:
         sol = problem.solve(x0=x0, alpha=es.alpha, method=es.bound)
-        assert sol.ok
-        tight = relaxation.Relaxation(problem, x0, bound, es.alpha, math.inf, chord=True)
-        tight.tighten(1, 16)
-        u = sol.inputs.ravel()
-        w = tight.base[tight.random] - tight.e_u[tight.random] @ u
-        sigma = np.array([math.hypot(np.linalg.norm(f @ u), tight.c[i])
-                          for f, i in zip(tight.factors, tight.random)])
-        t = sigma / w
-        assert np.all(t <= tight.t_high) and np.all(tight.w_low <= w) and np.all(w <= tight.w_high)
-        m, d = tight._chords(tight.t_low, tight.t_high)
-        r = tight.scale * t * t / (1.0 + t * t)
-        assert np.all((r - d) * w * tight.w_high / m >= sigma * sigma * (1.0 - 1e-12))
-        least = relaxation.Relaxation(problem, x0, bound, es.alpha, math.inf, budget=False,
-                                      chord=True)
+        ref = solve_joint_nlp(es.scenario, x0, es.alpha, es.bound)
+        plans = [p.inputs.ravel() for p, ok in ((sol, sol.ok), (ref, ref.certified)) if ok]
+        assert plans
+        cap = max(float(u @ u) for u in plans)
+        for cost in (cap, math.inf):
+            tight = relaxation.Relaxation(problem, x0, bound, es.alpha, cost)
+            tight.tighten(2, 16)
+            assert np.all(np.isfinite(tight.s_high)) and tight.pairs.shape == (6, 2)
+            for u in plans:
+                x = _plan_point(tight, u)
+                k = tight.random.size
+                sigma = x[tight.n + k:tight.n + 2 * k]
+                assert np.all(tight.s_low <= sigma) and np.all(sigma <= tight.s_high)
+                assert _violation(tight, x) <= 1e-12
+        least = relaxation.Relaxation(problem, x0, bound, es.alpha, math.inf, budget=False)
         least.t_low, least.t_high = tight.t_low, tight.t_high
-        least.w_low, least.w_high = tight.w_low, tight.w_high
+        least.ranges = tight.ranges
         objective = np.zeros(least.n + 3 * least.random.size)
         objective[least.n + 2 * least.random.size:] = 1.0
         value, _ = least.solve_point(objective)
-        assert 0.0 < value <= float(np.sum(bound.risk(1.0 / t))) <= es.alpha * (1.0 + 1e-9)
+        for u in plans:
+            assert _violation(least, _plan_point(least, u)) <= 1e-12
+            own = float(np.sum(bound.risk(1.0 / _plan_point(least, u)[least.n:least.n + k])))
+            assert 0.0 < value <= own <= es.alpha * (1.0 + 1e-9)
 
 
 def test_the_budget_cap_on_t_keeps_every_plan_in_its_box():

@@ -150,30 +150,30 @@ def _no_plan(problem: Any, method: str, bound: RationalTailBound, x0: np.ndarray
         rx.tolerance = TOLERANCE
         rx.cuts_even, rx.cuts_geometric = NODE_CUTS
 
-    def evaluate(t_low: np.ndarray, t_high: np.ndarray, w_low: np.ndarray, w_high: np.ndarray,
-                 row: int, floor: float, focus: np.ndarray | None) -> tuple[Any, ...]:
-        """Bound the least risk in a box: the split row's w range tightened (budget) first."""
+    def evaluate(t_low: np.ndarray, t_high: np.ndarray, ranges: np.ndarray, row: int,
+                 floor: float, focus: np.ndarray | None) -> tuple[Any, ...]:
+        """Bound the least risk in a box: the split row's ranges tightened (budget) first."""
         tight.t_low, tight.t_high = t_low, t_high
         if not tight.cap_t():
-            return math.inf, None, t_high, w_low, w_high
+            return math.inf, None, t_high, ranges
         for rx in (relax, tight):
             rx.t_low, rx.t_high, rx.focus = t_low, tight.t_high, focus
-            rx.w_low, rx.w_high = w_low.copy(), w_high.copy()
-        if row >= 0 and not tight.narrow_w([row], into=relax):
-            return math.inf, None, relax.t_high, relax.w_low, relax.w_high
+            rx.ranges = ranges
+        if row >= 0 and not tight.narrow([row], into=relax):
+            return math.inf, None, relax.t_high, relax.ranges
         value, x = relax.solve_point(risk)
-        return max(value, floor), x, relax.t_high, relax.w_low.copy(), relax.w_high.copy()
+        return max(value, floor), x, relax.t_high, relax.ranges
 
-    value, x, t_high, w_low, w_high = evaluate(tight.t_low.copy(), tight.t_high.copy(),
-                                               tight.w_low, tight.w_high, -1, -math.inf, None)
-    heap: list[tuple[float, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, Any]] = []
+    value, x, t_high, ranges = evaluate(tight.t_low.copy(), tight.t_high.copy(), tight.ranges,
+                                        -1, -math.inf, None)
+    heap: list[tuple[float, int, np.ndarray, np.ndarray, np.ndarray, Any]] = []
     nodes, order, pruned = 1, 0, math.inf
     if value > alpha or x is None:
         pruned = value
     else:
-        heap.append((value, 0, relax.t_low.copy(), t_high, w_low, w_high, x))
+        heap.append((value, 0, relax.t_low.copy(), t_high, ranges, x))
     while heap and time.perf_counter() <= deadline:
-        value, _, t_low, t_high, w_low, w_high, x = heapq.heappop(heap)
+        value, _, t_low, t_high, ranges, x = heapq.heappop(heap)
         if nodes % 4 == 1:
             found = problem.solve(method=method, x0=x0, alpha=alpha,
                                   start=x[:n].reshape(shape))
@@ -181,14 +181,13 @@ def _no_plan(problem: Any, method: str, bound: RationalTailBound, x0: np.ndarray
                 return found
         q, boxes = _children(relax, x, t_low, t_high)
         for lo, hi in boxes:
-            child, cx, c_t, c_low, c_high = evaluate(lo, hi, w_low, w_high, q, value,
-                                                     x[n:n + k])
+            child, cx, c_t, c_ranges = evaluate(lo, hi, ranges, q, value, x[n:n + k])
             nodes += 1
             if child > alpha or cx is None:
                 pruned = min(pruned, child)
                 continue
             order += 1
-            heapq.heappush(heap, (child, order, lo, c_t, c_low, c_high, cx))
+            heapq.heappush(heap, (child, order, lo, c_t, c_ranges, cx))
     least = min(heap[0][0] if heap else math.inf, pruned)
     status = ProofStatus.INFEASIBLE if not heap else ProofStatus.TIME_LIMIT
     return Proof(status, failure, -math.inf if heap else math.inf, math.inf, nodes, 0.0,
@@ -232,7 +231,7 @@ def _split(relax: Relaxation, x: np.ndarray, t_low: np.ndarray,
 
 def prove(problem: Any, *, method: str = 'vp', x0: np.ndarray | None = None,
           alpha: float | None = None, gap: float = 1e-3, time_limit: float = 60.0,
-          rounds: int = 5, rows: int = 32) -> Proof:
+          rounds: int = 3, rows: int = 16) -> Proof:
     """
     Prove a certified plan globally optimal to within ``gap``, or say how far it got.
 
@@ -294,33 +293,32 @@ def prove(problem: Any, *, method: str = 'vp', x0: np.ndarray | None = None,
     shape = best.inputs.shape if best.inputs is not None else None
     relax.tolerance = TOLERANCE
 
-    def evaluate(t_low: np.ndarray, t_high: np.ndarray, w_low: np.ndarray,
-                 w_high: np.ndarray, tight: int, floor: float,
-                 focus: np.ndarray | None) -> tuple[Any, ...]:
-        """Solve a box (the split row's w range tightened first): its bound, point, bounds."""
+    def evaluate(t_low: np.ndarray, t_high: np.ndarray, ranges: np.ndarray, tight: int,
+                 floor: float, focus: np.ndarray | None) -> tuple[Any, ...]:
+        """Solve a box (the split row's ranges tightened first): its bound, point, bounds."""
         relax.t_low, relax.t_high = t_low, t_high
         relax.focus = focus
-        relax.w_low, relax.w_high = w_low.copy(), w_high.copy()
-        if not relax.cap_t() or (tight >= 0 and not relax.narrow_w([tight])):
-            return math.inf, None, relax.t_high, relax.w_low, relax.w_high
+        relax.ranges = ranges
+        if not relax.cap_t() or (tight >= 0 and not relax.narrow([tight])):
+            return math.inf, None, relax.t_high, relax.ranges
         value, x = relax.solve_point()
-        return max(value, floor), x, relax.t_high, relax.w_low.copy(), relax.w_high.copy()
+        return max(value, floor), x, relax.t_high, relax.ranges
 
-    # (bound, order, t_low, t_high, w_low, w_high, point): best bound first
-    heap: list[tuple[float, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, Any]] = []
-    value, x, t_high, w_low, w_high = evaluate(relax.t_low.copy(), relax.t_high.copy(),
-                                               relax.w_low, relax.w_high, -1, root, None)
+    # (bound, order, t_low, t_high, w and s ranges, point): best bound first
+    heap: list[tuple[float, int, np.ndarray, np.ndarray, np.ndarray, Any]] = []
+    value, x, t_high, ranges = evaluate(relax.t_low.copy(), relax.t_high.copy(), relax.ranges,
+                                        -1, root, None)
     relax.cuts_even, relax.cuts_geometric = NODE_CUTS
     nodes, order, pruned = 1, 0, math.inf
     if x is None:
         pruned = value
     else:
-        heap.append((value, 0, relax.t_low.copy(), t_high, w_low, w_high, x))
+        heap.append((value, 0, relax.t_low.copy(), t_high, ranges, x))
     while heap:
         upper = best.cost
         if relative_gap(upper, min(heap[0][0], pruned)) <= gap or time.perf_counter() > deadline:
             break
-        value, _, t_low, t_high, w_low, w_high, x = heapq.heappop(heap)
+        value, _, t_low, t_high, ranges, x = heapq.heappop(heap)
         if value >= upper * (1.0 - gap):
             pruned = min(pruned, value)
             continue
@@ -331,14 +329,13 @@ def prove(problem: Any, *, method: str = 'vp', x0: np.ndarray | None = None,
                 best = found
         q, boxes = _children(relax, x, t_low, t_high)
         for lo, hi in boxes:
-            child, cx, c_t, c_low, c_high = evaluate(lo, hi, w_low, w_high, q, value,
-                                                     x[n:n + k])
+            child, cx, c_t, c_ranges = evaluate(lo, hi, ranges, q, value, x[n:n + k])
             nodes += 1
             if child >= best.cost * (1.0 - gap) or cx is None:
                 pruned = min(pruned, child)
                 continue
             order += 1
-            heapq.heappush(heap, (child, order, lo, c_t, c_low, c_high, cx))
+            heapq.heappush(heap, (child, order, lo, c_t, c_ranges, cx))
     floor = min(heap[0][0] if heap else math.inf, pruned)
     floor = min(floor, best.cost)
     status = (ProofStatus.OPTIMAL if relative_gap(best.cost, floor) <= gap

@@ -26,17 +26,31 @@ The joint problem of a rational tail bound ``r(lam) = a / (b (lam^2 + 1))`` (VP,
 the risk is ``f(t_i) = (a / b) t_i^2 / (1 + t_i^2)``, convex up to ``t = 1 / sqrt(3)``. The
 relaxation replaces the product by its McCormick envelope over bounds ``[tL, tU] x [wL, wU]``
 and ``f`` by tangents below its convex envelope on ``[tL, tU]``, and adds the cost cap
-``U^T U <= J`` of a known certified plan (which keeps the optimum in). Bounds on ``w`` are
-tightened by solving the relaxation for ``min w_i`` and ``max w_i`` (optimisation-based bound
-tightening), a few rounds for the rows that carry the most risk at the plan.
+``U^T U <= J`` of a known certified plan (which keeps the optimum in). Three families of cuts
+make it tight where McCormick is not (a wide ``w`` range):
+
+- the fraction's envelope: ``t_i >= s_i / w_i`` with ``s_i`` in a range ``[sL, sU]`` is above
+  ``((s_i + sqrt(sL sU)) / (sqrt(sL) + sqrt(sU)))^2 / w_i`` (Tawarmalani and Sahinidis), a
+  rotated cone exact at both ends of the range, so tight however wide ``w``'s is when ``s``'s
+  range is narrow (the ``s`` ranges are tightened like the ``w`` ranges);
+- pairs of opposite half-spaces (``e_b = -e_a``, equal ``sigma``: the docking box) have
+  ``w_a + w_b = W`` fixed, so ``t_a + t_b >= s (1 / w_a + 1 / w_b) >= 4 s / W``, linear;
+- chord cones bound each risk by ``s`` and ``w`` alone (see :meth:`Relaxation._program`).
+
+Bounds on ``w``, ``t`` and ``s`` are tightened by solving the relaxation for their least and
+greatest values (optimisation-based bound tightening), each round narrowing the envelopes the
+next round solves with. The right-hand sides are the certificate's own (not the U-step's,
+tightened by its margin), so every certified plan is a point of the relaxation.
 
 Soundness in floating point: a value from the solver is never used as the bound. The bound is
 the Lagrangian dual function at the solver's dual point projected into the dual cone (so it is
 a valid dual point, whatever the solver's accuracy), minimised in closed form over the
 variables' bounds (the cost is separable), less an a-priori bound of every rounding error made
 in evaluating it (``gamma_k`` of the dot products). Tangent cuts are shifted down by a margin
-above their coefficients' rounding, and every bound that enters the relaxation (``lam_lo``,
-the ``w`` bounds) is itself such a sound bound, widened by a relative ``1e-12``. What remains
+above their coefficients' rounding, the envelopes' and the pairs' coefficients lowered by a
+relative ``1e-9`` (far above theirs), and every bound that enters the relaxation (``lam_lo``,
+the ``w``, ``t`` and ``s`` bounds) is itself such a sound bound, widened by a relative
+``1e-12``. What remains
 assumed: the moment maps and the right-hand sides as computed are the problem (as they are for
 the certificate itself).
 """
@@ -110,7 +124,7 @@ class Relaxation:
     Parameters
     ----------
     problem : CompiledScenario
-        Moment maps, tightened right-hand sides and input box.
+        Moment maps, right-hand sides and input box.
     x0 : ndarray, shape (state dimension,)
         Initial state.
     bound : RationalTailBound
@@ -138,7 +152,9 @@ class Relaxation:
         self.n = n
         self.alpha = float(alpha)
         self.scale = float(bound.numerator) / float(bound.denominator)
-        self.base = problem.h_tight - mo.e_x0 @ np.asarray(x0, float)
+        # the certificate's own right-hand sides (not the U-step's tightened ones): every
+        # certified plan is inside
+        self.base = mo.h - mo.e_x0 @ np.asarray(x0, float)
         self.e_u = mo.e_u
         low, high = sc.inputs.box()
         self.lower, self.upper = np.tile(low, sc.horizon), np.tile(high, sc.horizon)
@@ -149,6 +165,8 @@ class Relaxation:
         self.random = np.flatnonzero(np.any(f != 0.0, axis=(1, 2)) | (self.c > 0.0))
         self.fixed = np.setdiff1d(np.arange(big_m), self.random)
         self.factors = [f[i][np.any(f[i] != 0.0, axis=1)] for i in self.random]
+        self.pairs, self.pair_width = _pairs(self.e_u[self.random], self.factors,
+                                             self.c[self.random], self.base[self.random])
         self._cache: tuple[Any, ...] | None = None
         #: The risk's tangents: evenly spaced, geometric towards 0, around ``focus`` (k,).
         self.cuts_even, self.cuts_geometric = CUTS, _GEOMETRIC
@@ -176,6 +194,10 @@ class Relaxation:
         self.w_low = np.maximum(self.w_low, _down(self.c[self.random] / self.t_max))
         self.t_low = np.zeros(self.random.size)
         self.t_high = np.full(self.random.size, self.t_max)
+        #: Bounds of ``s_i`` at every plan (``sigma_i`` there): the fraction's envelope uses
+        #: them (see :meth:`_program`); ``sigma_i >= c_i``, and no upper bound until found.
+        self.s_low = _down(self.c[self.random])
+        self.s_high = np.full(self.random.size, math.inf)
 
     # -- the conic program -------------------------------------------------------------------
 
@@ -289,6 +311,20 @@ class Relaxation:
         vals += [slope.ravel(), -np.ones(k * m)]
         rhs.append(-intercept.ravel())
         count += k * m
+        # A pair of opposite half-spaces (e_b = -e_a, equal sigma): w_a + w_b = W, so
+        # t_a + t_b >= s (1 / w_a + 1 / w_b) >= 4 s / W, for s = s_a and s = s_b (4 / W
+        # taken low). With the risk convex in t, the pair's least risk has t_a = t_b.
+        if self.pairs.size:
+            kappa = _down(4.0 / self.pair_width) * (1.0 - 1e-9)
+            npair = self.pairs.shape[0]
+            for side in (0, 1):
+                at = count + np.arange(npair)
+                rows += [at, at, at]
+                cols += [it + self.pairs[:, 0], it + self.pairs[:, 1],
+                         is_ + self.pairs[:, side]]
+                vals += [-np.ones(npair), -np.ones(npair), kappa]
+                rhs.append(np.zeros(npair))
+                count += npair
         linear = count
         rows.append(cr + count)
         cols.append(cc)
@@ -327,6 +363,30 @@ class Relaxation:
             rhs.append(cone_rhs)
             count += 3 * k
             soc = list(soc) + [3] * k
+        # The fraction's envelope (Tawarmalani-Sahinidis): t >= s / w for s in [sL, sU] is
+        # above ((s + sqrt(sL sU)) / (sqrt(sL) + sqrt(sU)))^2 / w, exact at s = sL and sU:
+        # the rotated cone (p s + o)^2 <= t w, i.e. ||(2 (p s + o), t - w)|| <= t + w. Tight
+        # where s's range is narrow, however wide w's (McCormick's weakness); p, o taken low.
+        env = np.flatnonzero(np.isfinite(self.s_high) & (self.s_high > 0.0))
+        if env.size:
+            root_l, root_u = np.sqrt(np.maximum(self.s_low[env], 0.0)), np.sqrt(self.s_high[env])
+            slope_env = (1.0 - 1e-9) / (root_l + root_u)
+            offset_env = root_l * root_u * slope_env
+            e_mask = np.isin(e_q, env)
+            where = np.full(k, -1)
+            where[env] = np.arange(env.size)
+            at0 = count + 3 * where[e_q[e_mask]]
+            at = count + 3 * np.arange(env.size)
+            rows += [at, at0, at + 1, at + 2, at0 + 2]
+            cols += [it + env, e_c[e_mask], is_ + env, it + env, e_c[e_mask]]
+            vals += [-np.ones(env.size), e_v[e_mask], -2.0 * slope_env, -np.ones(env.size),
+                     -e_v[e_mask]]
+            env_rhs = np.empty(3 * env.size)
+            env_rhs[0::3], env_rhs[1::3], env_rhs[2::3] = (base[env], 2.0 * offset_env,
+                                                           -base[env])
+            rhs.append(env_rhs)
+            count += 3 * env.size
+            soc = list(soc) + [3] * env.size
         a = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                           shape=(count, nv))
         cones = [clarabel.NonnegativeConeT(linear)]
@@ -405,14 +465,15 @@ class Relaxation:
     def tighten(self, rounds: int, rows: int,
                 deadline: float | None = None) -> tuple[float, int, int]:
         """
-        Tighten the ``w`` and ``t`` bounds in place and bound the cost after each round.
+        Tighten the ``w``, ``t`` and ``s`` bounds in place and bound the cost after each round.
 
         Parameters
         ----------
         rounds : int
             Rounds (0: the cost's bound with the bounds as they are).
         rows : int
-            Half-spaces each round tightens (the widest relative ``w`` ranges).
+            Half-spaces whose ``w`` and ``t`` bounds each round tightens (the widest relative
+            ``w`` ranges); then every ``s`` range (:meth:`narrow`).
         deadline : float, optional
             ``time.perf_counter()`` value after which no new round starts.
 
@@ -425,46 +486,46 @@ class Relaxation:
         best = self.solve()[0]
         solves, done = 1, 0
         k = self.random.size
-        nv = self.n + 3 * k
         for _ in range(rounds):
             if deadline is not None and time.perf_counter() > deadline:
                 break
             width = self.w_high - self.w_low
             chosen = np.argsort(-width / np.maximum(np.abs(self.w_high), 1e-300))[:rows]
-            objectives = []
-            for q in chosen:
-                grad = np.zeros(nv)
-                grad[:self.n] = self.e_u[self.random[q]]
-                t_max = np.zeros(nv)
-                t_max[self.n + q] = -1.0
-                # min w_i = h_i + min(-e_i U); max w_i = h_i - min(e_i U); max t_i = -min(-t_i)
-                objectives += [-grad, grad, t_max]
-            found = self.solve(objectives)
-            solves += len(objectives)
-            for q, low, high, t_high in zip(chosen, found[0::3], found[1::3], found[2::3]):
-                i = self.random[q]
-                if math.isfinite(low):
-                    self.w_low[q] = max(self.w_low[q], float(_down(self.base[i] + low)))
-                if math.isfinite(high):
-                    self.w_high[q] = min(self.w_high[q], float(_up(self.base[i] - high)))
-                if math.isfinite(t_high):
-                    self.t_high[q] = min(self.t_high[q], float(_up(-t_high)))
+            self.narrow(chosen, s=False, t=True)
+            self.narrow(range(k), w=False)                    # every s range
             best = max(best, self.solve()[0])
-            solves += 1
+            solves += 3 * len(chosen) + 2 * k + 1
             done += 1
         return best, solves, done
 
-    def narrow_w(self, rows: list[int], into: 'Relaxation | None' = None) -> bool:
+    @property
+    def ranges(self) -> np.ndarray:
+        """The ``w`` and ``s`` ranges, a copy: rows ``w_low, w_high, s_low, s_high``, (4, k)."""
+        return np.stack((self.w_low, self.w_high, self.s_low, self.s_high))
+
+    @ranges.setter
+    def ranges(self, value: np.ndarray) -> None:
+        self.w_low, self.w_high, self.s_low, self.s_high = (np.array(v, float) for v in value)
+
+    def narrow(self, rows: Any, into: 'Relaxation | None' = None, *, s: bool = True,
+               w: bool = True, t: bool = False) -> bool:
         """
-        Tighten the ``w`` ranges of ``rows`` by ``min w_i`` and ``max w_i`` over this program.
+        Tighten the ranges of ``rows`` by their least and greatest values over this program.
+
+        Each is a program over this relaxation (``min s_i``, ``max s_i``, ``min w_i``, ``max
+        w_i``, ``max t_i``): each plan's ``(U, t, s = sigma, r)`` is a point of it, so its
+        ``sigma_i``, ``w_i`` and ``t_i`` stay within them. The fraction's envelope
+        (:meth:`_program`) tightens with the ``s`` range, and the next ranges with it.
 
         Parameters
         ----------
-        rows : list of int
+        rows : sequence of int
             Random half-spaces (indices into ``random``).
         into : Relaxation, optional
             The relaxation whose bounds take the result (default: this one), e.g. one without
             the budget bounded by this one with it.
+        s, w, t : bool
+            Which ranges: ``s`` and ``w`` both ends, ``t`` its upper end.
 
         Returns
         -------
@@ -473,17 +534,41 @@ class Relaxation:
 
         """
         target = self if into is None else into
+        rows = [int(q) for q in rows]
+        k = self.random.size
         objectives = []
         for q in rows:
-            grad = np.zeros(self.n + 3 * self.random.size)
-            grad[:self.n] = self.e_u[self.random[q]]
-            objectives += [-grad, grad]   # min w_i = h_i + min(-e_i U); max w_i = h_i - min
-        found = self.solve(objectives) if objectives else []
-        for q, low, high in zip(rows, found[0::2], found[1::2]):
-            i = self.random[q]
-            target.w_low[q] = max(target.w_low[q], float(_down(self.base[i] + low)))
-            target.w_high[q] = min(target.w_high[q], float(_up(self.base[i] - high)))
-        return not np.any(target.w_low[rows] > target.w_high[rows])
+            if s:
+                grad = np.zeros(self.n + 3 * k)
+                grad[self.n + k + q] = 1.0
+                objectives += [grad, -grad]                    # min s_i, -max s_i
+            if w:
+                grad = np.zeros(self.n + 3 * k)
+                grad[:self.n] = self.e_u[self.random[q]]
+                objectives += [-grad, grad]   # min w_i = h_i + min(-e_i U); max w_i = h_i - min
+            if t:
+                grad = np.zeros(self.n + 3 * k)
+                grad[self.n + q] = -1.0
+                objectives.append(grad)                        # -max t_i
+        found = iter(self.solve(objectives) if objectives else [])
+        for q in rows:
+            if s:
+                low, high = next(found), next(found)
+                if math.isfinite(low):
+                    target.s_low[q] = max(target.s_low[q], float(_down(low)))
+                if math.isfinite(high):
+                    target.s_high[q] = min(target.s_high[q], float(_up(-high)))
+            if w:
+                i = self.random[q]
+                low, high = next(found), next(found)
+                target.w_low[q] = max(target.w_low[q], float(_down(self.base[i] + low)))
+                target.w_high[q] = min(target.w_high[q], float(_up(self.base[i] - high)))
+            if t:
+                high = next(found)
+                if math.isfinite(high):
+                    target.t_high[q] = min(target.t_high[q], float(_up(-high)))
+        return not (np.any(target.w_low[rows] > target.w_high[rows])
+                    or np.any(target.s_low[rows] > target.s_high[rows]))
 
     def cap_t(self) -> bool:
         """
@@ -670,6 +755,47 @@ def _dual_value(p_diag: np.ndarray, q: np.ndarray, a: sp.csc_matrix, b: np.ndarr
     return value if math.isfinite(value) else -math.inf
 
 
+def _pairs(e: np.ndarray, factors: list[np.ndarray], c: np.ndarray,
+           base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Find the pairs of opposite random half-spaces: ``e_b = -e_a`` and the same ``sigma``.
+
+    Parameters
+    ----------
+    e : ndarray, shape (k, n)
+        The ``e_i`` of the random half-spaces.
+    factors : list of ndarray
+        Their std factors ``F_i`` (nonzero rows).
+    c : ndarray, shape (k,)
+        Their noise terms.
+    base : ndarray, shape (k,)
+        Their right-hand sides less the initial state's part.
+
+    Returns
+    -------
+    tuple
+        ``pairs`` (indices into the random half-spaces, shape (p, 2)) and ``W = base_a +
+        base_b`` (``w_a + w_b`` at every ``U``, taken high), shape (p,).
+
+    """
+    found: list[tuple[int, int]] = []
+    taken: set[int] = set()
+    for a in range(e.shape[0]):
+        if a in taken:
+            continue
+        for b in range(a + 1, e.shape[0]):
+            if (b not in taken and c[a] == c[b] and factors[a].shape == factors[b].shape
+                    and np.array_equal(e[a], -e[b])
+                    and (np.array_equal(factors[a], factors[b])
+                         or np.array_equal(factors[a], -factors[b]))):
+                found.append((a, b))
+                taken.update((a, b))
+                break
+    pairs = np.array(found, dtype=int).reshape(-1, 2)
+    width = _up(base[pairs[:, 0]] + base[pairs[:, 1]]) if found else np.zeros(0)
+    return pairs, width
+
+
 def _f(scale: float, t: float) -> tuple[float, float]:
     """``f(t) = scale t^2 / (1 + t^2)`` and its derivative."""
     q = 1.0 + t * t
@@ -706,7 +832,7 @@ def _up(x: np.ndarray | float) -> np.ndarray:
 
 
 def lower_bound(problem: CompiledScenario, x0: np.ndarray, bound: RationalTailBound,
-                alpha: float, cost: float, *, rounds: int = 3, rows: int = 16,
+                alpha: float, cost: float, *, rounds: int = 1, rows: int = 16,
                 time_limit: float | None = None) -> LowerBound:
     """
     Bound the joint problem's global optimum from below, given a certified plan's cost.
@@ -738,12 +864,13 @@ def lower_bound(problem: CompiledScenario, x0: np.ndarray, bound: RationalTailBo
     Notes
     -----
     Every round solves ``min w_i``, ``max w_i`` and ``max t_i`` over the current relaxation
-    for the ``rows`` half-spaces of the widest ``w`` ranges, then the relaxation itself with
-    the new bounds (the McCormick envelope and the risk's convex envelope narrow with them);
-    each new bound is a sound bound of a relaxation of the same problem, so none is lost, and
-    the best value of the rounds is returned. On the paper cases (VP) three rounds of 16 take
-    the gap from 7.8% / 9.6% (the a-priori bounds, which give every ``lam_i`` its least value)
-    to 3.4% / 5.6% (gamma / beta), about 1.7 s.
+    for the ``rows`` half-spaces of the widest ``w`` ranges, then ``min s_i`` and ``max s_i``
+    for every half-space, then the relaxation itself with the new bounds (the McCormick
+    envelope, the fraction's envelope and the risk's convex envelope narrow with them); each
+    new bound is a sound bound of a relaxation of the same problem, so none is lost, and the
+    best value of the rounds is returned. On the paper cases (VP) one round of 16 takes the
+    gap from 7.8% / 9.6% (the a-priori bounds, which give every ``lam_i`` its least value) to
+    0.18% / 0.49% (gamma / beta), about 1.5 s; two rounds 0.018% / 0.055% in ~3.7 s.
 
     """
     start = time.perf_counter()

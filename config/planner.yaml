@@ -14,7 +14,7 @@ planner:
     solve_deadline: 0.0          # s per re-plan; 0: none (a longer one is a miss: counted, plan used)
     confidence: 0.999999         # sampled: confidence 1 - beta of each plan's certificate
     samples: 20000               # sampled: fresh draws of B(k) that check each plan
-    lower_bound: 'off'           # off | first | every: re-plans bounded from below (~1.7 s each)
+    lower_bound: 'off'           # off | first | every: re-plans bounded from below (~1.5 s each)
     max_state_age: 90.0          # s of the node clock; 0: accept any age
     max_position: 0.0            # m from the chief; 0: 10 x the initial distance + 1000 m
     max_speed: 0.0               # m/s; 0: 10 x (initial speed + what the inputs can add) + 1 m/s

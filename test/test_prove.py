@@ -15,9 +15,10 @@
 """
 The branch-and-bound proofs, checked against independent answers.
 
-The acceptance figures (gamma to 1e-3 in 60 s, beta to 2.5e-3 in 120 s) are benchmarks
-(``doc/results.md``); the suite proves looser gaps on the same cases, short horizons against
-certified plans of random allocations, and infeasibility against IPOPT.
+The acceptance timings (gamma to 1e-3 in 60 s, beta to 2.5e-3 in 120 s, the wide states in
+120 s) are benchmarks (``ccoc bench --only prove``, ``doc/results.md``); the suite proves gamma
+to 1e-3 through the command line, short horizons against certified plans of random allocations
+and a fine grid, and infeasibility against IPOPT.
 """
 
 import copy
@@ -29,6 +30,7 @@ from ccoc_ros.bounds import get_bound
 from ccoc_ros.closed_loop.dispersion import Dispersion
 from ccoc_ros.solvers import prove as prove_module
 from ccoc_ros.solvers.prove import ProofStatus, prove
+from ccoc_ros.solvers.relaxation import lower_bound
 from ccoc_ros.tools.paper import paper_config, paper_scenario
 import numpy as np
 import pytest
@@ -55,12 +57,14 @@ def test_gamma_is_proven_to_the_issue_gap_below_ipopts_plan():
 
 def test_the_search_closes_what_the_root_leaves():
     """One round at the root leaves gamma at ~0.18%: the branch-and-bound takes it to 1e-3."""
-    problem = compile_problem(load_scenario('paper_gamma'))
-    root = prove(problem, gap=1e-3, rounds=1, time_limit=1e-9)      # the root only
+    sc = load_scenario('paper_gamma')
+    problem = compile_problem(sc)
     proof = prove(problem, gap=1e-3, rounds=1, time_limit=60.0)
-    assert root.status is ProofStatus.TIME_LIMIT and root.gap > 1e-3
+    root = lower_bound(problem, sc.x0, get_bound('vp'), sc.alpha, proof.solution.cost,
+                       rounds=1)
+    assert root.gap > 1e-3
     assert proof.status is ProofStatus.OPTIMAL and proof.nodes > 1 and proof.gap <= 1e-3
-    assert root.lower_bound <= proof.lower_bound <= proof.solution.cost
+    assert root.value <= proof.lower_bound <= proof.solution.cost
 
 
 def test_a_short_horizon_is_proven_below_every_random_allocation():
@@ -123,12 +127,16 @@ def test_cantelli_beta_is_proven_infeasible_below_ipopts_least_risk():
                                              if math.isfinite(proof.least_risk) else None)
 
 
-def test_a_wide_state_without_a_plan_is_proven_infeasible_and_ipopt_finds_none():
+@pytest.mark.parametrize('index', [5, 10])
+def test_a_wide_state_without_a_plan_is_proven_infeasible_and_ipopt_finds_none(index):
+    # 10: infeasible by 1.3% (IPOPT's least risk 0.152), open after 300 s before the
+    # fraction's envelope
     sc = load_scenario('paper_beta')
-    x0 = sc.x0 + WIDE.sample(0, 5)
+    x0 = sc.x0 + WIDE.sample(0, index)
     proof = prove(compile_problem(sc), x0=x0, time_limit=60.0)
     assert proof.status is ProofStatus.INFEASIBLE
     assert not solve_joint_nlp(sc, x0, sc.alpha, 'vp').certified
+    assert least_risk_nlp(sc, x0, 'vp', random_starts=4).least_risk > sc.alpha
     # the bench table of proofs (ccoc bench --only prove) shows it as it is
     from ccoc_ros.tools.bench import format_proofs
     row = {'scenario': 'paper_beta', 'method': 'vp', 'gap_asked': 1e-3, 'target_s': None,

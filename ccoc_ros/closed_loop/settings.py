@@ -50,7 +50,7 @@ class RiskMode(enum.Enum):
 
 
 class LowerBoundMode(enum.Enum):
-    """Which plans the planner bounds from below (a convex relaxation, ~1.7 s each)."""
+    """Which plans the planner bounds from below (a convex relaxation, ~1.5 s each)."""
 
     OFF = 'off'
     """None (the default: the hot path stays a millisecond)."""
@@ -306,7 +306,7 @@ class PlannerConfig:
         Fresh draws of B(k) that check each sampled plan.
     lower_bound : LowerBoundMode or str
         ``off`` (default), ``first`` or ``every``: the re-plans that also get a sound lower
-        bound on the global optimum (VP and Cantelli joint solves; about 1.7 s each on the
+        bound on the global optimum (VP and Cantelli joint solves; about 1.5 s each on the
         paper cases, counted in the solve time).
 
     """
@@ -336,7 +336,7 @@ class PlannerConfig:
                            low=100, high=10_000_000)
     lower_bound: LowerBoundMode = setting(
         LowerBoundMode.OFF, 'Re-plans that also get a lower bound on the global optimum (VP, '
-        'Cantelli; ~1.7 s each): off, first (the first state), every', LowerBoundMode)
+        'Cantelli; ~1.5 s each): off, first (the first state), every', LowerBoundMode)
 
     def __post_init__(self) -> None:
         for spec in settings_of(self):

@@ -138,7 +138,7 @@ def _no_plan(problem: Any, method: str, bound: RationalTailBound, x0: np.ndarray
     """
     tight = Relaxation(problem, x0, bound, alpha, math.inf)
     tight.tighten(rounds, rows, deadline)
-    if np.any(tight.w_low > tight.w_high):       # a tightening program proved infeasible
+    if tight.empty():                            # a tightening program proved infeasible
         return Proof(ProofStatus.INFEASIBLE, failure, math.inf, math.inf, 0, 0.0, math.inf)
     relax = Relaxation(problem, x0, bound, alpha, math.inf, budget=False)
     n, k = relax.n, relax.random.size
@@ -152,14 +152,14 @@ def _no_plan(problem: Any, method: str, bound: RationalTailBound, x0: np.ndarray
 
     def evaluate(t_low: np.ndarray, t_high: np.ndarray, ranges: np.ndarray, row: int,
                  floor: float, focus: np.ndarray | None) -> tuple[Any, ...]:
-        """Bound the least risk in a box: the split row's ranges tightened (budget) first."""
+        """Bound the least risk in a box: the split row's w range tightened (budget) first."""
         tight.t_low, tight.t_high = t_low, t_high
         if not tight.cap_t():
             return math.inf, None, t_high, ranges
         for rx in (relax, tight):
             rx.t_low, rx.t_high, rx.focus = t_low, tight.t_high, focus
             rx.ranges = ranges
-        if row >= 0 and not tight.narrow([row], into=relax):
+        if row >= 0 and not tight.narrow([row], into=relax, s=False):
             return math.inf, None, relax.t_high, relax.ranges
         value, x = relax.solve_point(risk)
         return max(value, floor), x, relax.t_high, relax.ranges
@@ -295,11 +295,11 @@ def prove(problem: Any, *, method: str = 'vp', x0: np.ndarray | None = None,
 
     def evaluate(t_low: np.ndarray, t_high: np.ndarray, ranges: np.ndarray, tight: int,
                  floor: float, focus: np.ndarray | None) -> tuple[Any, ...]:
-        """Solve a box (the split row's ranges tightened first): its bound, point, bounds."""
+        """Solve a box (the split row's w range tightened first): its bound, point, bounds."""
         relax.t_low, relax.t_high = t_low, t_high
         relax.focus = focus
         relax.ranges = ranges
-        if not relax.cap_t() or (tight >= 0 and not relax.narrow([tight])):
+        if not relax.cap_t() or (tight >= 0 and not relax.narrow([tight], s=False)):
             return math.inf, None, relax.t_high, relax.ranges
         value, x = relax.solve_point()
         return max(value, floor), x, relax.t_high, relax.ranges

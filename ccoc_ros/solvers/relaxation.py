@@ -177,6 +177,9 @@ class Relaxation:
         #: Clarabel's tolerances (None: its defaults). Any accuracy gives a sound bound; a
         #: looser one a slightly weaker bound in fewer iterations.
         self.tolerance: float | None = None
+        #: ``time.perf_counter()`` value past which :meth:`solve` solves nothing more (each
+        #: program left gives ``-inf``: no bound, so no range changes); None: no limit.
+        self.deadline: float | None = None
         self.t_max = (1.0 / bound.least_lam(alpha)) * (1.0 + _WIDEN)
         radius = math.sqrt(self.cap)            # inf without a cap
         reach = np.maximum(np.abs(self.lower), np.abs(self.upper))
@@ -475,7 +478,8 @@ class Relaxation:
             Half-spaces whose ``w`` and ``t`` bounds each round tightens (the widest relative
             ``w`` ranges); then every ``s`` range (:meth:`narrow`).
         deadline : float, optional
-            ``time.perf_counter()`` value after which no new round starts.
+            ``time.perf_counter()`` value after which no new program is solved (the bounds
+            found so far are kept).
 
         Returns
         -------
@@ -486,16 +490,22 @@ class Relaxation:
         best = self.solve()[0]
         solves, done = 1, 0
         k = self.random.size
-        for _ in range(rounds):
-            if deadline is not None and time.perf_counter() > deadline:
-                break
-            width = self.w_high - self.w_low
-            chosen = np.argsort(-width / np.maximum(np.abs(self.w_high), 1e-300))[:rows]
-            self.narrow(chosen, s=False, t=True)
-            self.narrow(range(k), w=False)                    # every s range
-            best = max(best, self.solve()[0])
-            solves += 3 * len(chosen) + 2 * k + 1
-            done += 1
+        keep, self.deadline = self.deadline, deadline
+        try:
+            for _ in range(rounds):
+                if deadline is not None and time.perf_counter() > deadline:
+                    break
+                width = self.w_high - self.w_low
+                chosen = np.argsort(-width / np.maximum(np.abs(self.w_high), 1e-300))[:rows]
+                solves += 3 * len(chosen) + 2 * k
+                if not (self.narrow(chosen, s=False, t=True)
+                        and self.narrow(range(k), w=False)):       # and every s range
+                    break                   # a range came out empty: no plan (see empty)
+                best = max(best, self.solve()[0])
+                solves += 1
+                done += 1
+        finally:
+            self.deadline = keep
         return best, solves, done
 
     @property
@@ -567,8 +577,11 @@ class Relaxation:
                 high = next(found)
                 if math.isfinite(high):
                     target.t_high[q] = min(target.t_high[q], float(_up(-high)))
-        return not (np.any(target.w_low[rows] > target.w_high[rows])
-                    or np.any(target.s_low[rows] > target.s_high[rows]))
+        return not target.empty()
+
+    def empty(self) -> bool:
+        """Tell whether a ``w`` or ``s`` range is empty: no plan within these bounds."""
+        return bool(np.any(self.w_low > self.w_high) or np.any(self.s_low > self.s_high))
 
     def cap_t(self) -> bool:
         """
@@ -621,6 +634,9 @@ class Relaxation:
         solver = clarabel.DefaultSolver(p, q, a, b, cones, self._settings())
         out = []
         for objective in ([q] if objectives is None else objectives):
+            if self.deadline is not None and time.perf_counter() > self.deadline:
+                out.append(-math.inf)               # past the deadline: no bound, no change
+                continue
             if linear_only:
                 solver.update(q=objective)
             out.append(_bound_of(solver.solve(), p, objective, a, b, linear, soc, low,

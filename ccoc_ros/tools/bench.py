@@ -295,9 +295,17 @@ PROOFS = (('paper_gamma', 'vp', 1e-3, 120.0, 60.0), ('paper_beta', 'vp', 2.5e-3,
           ('paper_beta', 'cantelli', 1e-3, 120.0, None))
 
 
+#: The wide dispersion of issue 15 (+-2 m, +-5 mm/s about ``paper_beta``'s state, seed 0):
+#: states, ``prove`` time limit s.
+WIDE = (12, 120.0)
+
+
 def prove_figures() -> list[dict[str, Any]]:
     """
-    Run :func:`ccoc_ros.solvers.prove.prove` on the paper cases of :data:`PROOFS`.
+    Run :func:`ccoc_ros.solvers.prove.prove` on :data:`PROOFS` and the :data:`WIDE` states.
+
+    The wide states are ``paper_beta`` from ``x0 + Dispersion('uniform', [2, 2, 2, 5e-3,
+    5e-3, 5e-3]).sample(0, j)`` (scenario ``beta_wide_j``), at the default gap.
 
     Returns
     -------
@@ -306,11 +314,18 @@ def prove_figures() -> list[dict[str, Any]]:
         time_s, target_s``.
 
     """
+    from ccoc_ros.closed_loop.dispersion import Dispersion
     from ccoc_ros.solvers.prove import prove
+    runs = [(name, compile_problem(load_scenario(name)), None, method, gap, limit, target)
+            for name, method, gap, limit, target in PROOFS]
+    beta = compile_problem(load_scenario('paper_beta'))
+    wide = Dispersion('uniform', [2.0, 2.0, 2.0, 5e-3, 5e-3, 5e-3])
+    count, limit = WIDE
+    runs += [(f'beta_wide_{j}', beta, beta.scenario.x0 + wide.sample(0, j), 'vp', 1e-3, limit,
+              limit) for j in range(count)]
     rows = []
-    for name, method, gap, limit, target in PROOFS:
-        proof = prove(compile_problem(load_scenario(name)), method=method, gap=gap,
-                      time_limit=limit)
+    for name, problem, x0, method, gap, limit, target in runs:
+        proof = prove(problem, x0=x0, method=method, gap=gap, time_limit=limit)
         rows.append({'scenario': name, 'method': method, 'gap_asked': gap,
                      **{k: v for k, v in proof.to_dict().items()
                         if k in ('status', 'cost', 'lower_bound', 'gap', 'least_risk', 'nodes',
@@ -323,7 +338,7 @@ def format_proofs(rows: list[dict[str, Any]]) -> str:
     """Format :func:`prove_figures` as a table."""
     lines = ['Proofs (ccoc prove; one thread): certified cost and proven lower bound, or the '
              'least risk bound of the boxes that could hold a plan (- : every box empty)',
-             f'{"scenario":12} {"method":9} {"asked":>7} {"status":11} {"cost":>12} '
+             f'{"scenario":13} {"method":9} {"asked":>7} {"status":11} {"cost":>12} '
              f'{"bound":>12} {"gap %":>7} {"box risk":>8} {"nodes":>6} {"time s":>7} '
              f'{"target":>7}']
 
@@ -333,7 +348,7 @@ def format_proofs(rows: list[dict[str, Any]]) -> str:
 
     for r in rows:
         gap = None if r['gap'] is None else 100.0 * r['gap']
-        lines.append(f'{r["scenario"]:12} {r["method"]:9} {r["gap_asked"]:7.1e} '
+        lines.append(f'{r["scenario"]:13} {r["method"]:9} {r["gap_asked"]:7.1e} '
                      f'{r["status"]:11} {number(r["cost"], "12.6e")} '
                      f'{number(r["lower_bound"], "12.6e")} {number(gap, "7.3f")} '
                      f'{number(r["least_risk"], "8.5f")} {r["nodes"]:6d} '

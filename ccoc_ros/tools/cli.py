@@ -76,7 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_flags(p, skip=('method', 'risk_mode', 'lower_bound'))
     p.add_argument('--lower-bound', choices=['on', 'off'], default='on', dest='bound_plan',
                    help='VP and Cantelli joint plans: a sound lower bound on the global '
-                   'optimum and the gap (convex relaxation, ~1.7 s on the paper cases; '
+                   'optimum and the gap (convex relaxation, ~1.5 s on the paper cases; '
                    'default: on)')
     p.add_argument('--samples-from', type=Path, metavar='FILE',
                    help='recorded multipliers for the sampled method: an MCAP log of sim_node '

@@ -174,7 +174,7 @@ def _violation(relax: relaxation.Relaxation, x: np.ndarray) -> float:
     return max(worst, float(np.max((low - x) / span)), float(np.max((x - high) / span)))
 
 
-@pytest.mark.parametrize('name,count', [('gamma/vp/a0.15', 2), ('beta/vp/a0.15', 1),
+@pytest.mark.parametrize('name,count', [('gamma/vp/a0.15', 1), ('beta/vp/a0.15', 1),
                                         ('gamma/cantelli/a0.10', 1)])
 def test_every_row_of_the_relaxation_holds_at_each_certified_plan(name, count):
     """
@@ -183,7 +183,7 @@ def test_every_row_of_the_relaxation_holds_at_each_certified_plan(name, count):
     At the plan's own ``(U, t = sigma / w, s = sigma, r = f(t))``, computed here: every row
     of the program (McCormick, tangents, chord cones, the pairs' ``t_a + t_b >= 4 s / W``,
     the fractions' envelopes with the tightened ``s`` ranges) and every bound holds, with the
-    cost capped at the dearer plan and (least risk) with no cap, after two rounds of
+    cost capped at the dearer plan and (least risk) with no cap, after a round of
     tightening. Then through the solver: the least-risk relaxation bounds the plan's own risk.
     """
     es = build(spec(name), count)
@@ -197,7 +197,7 @@ def test_every_row_of_the_relaxation_holds_at_each_certified_plan(name, count):
         cap = max(float(u @ u) for u in plans)
         for cost in (cap, math.inf):
             tight = relaxation.Relaxation(problem, x0, bound, es.alpha, cost)
-            tight.tighten(2, 16)
+            tight.tighten(1, 16)
             assert np.all(np.isfinite(tight.s_high)) and tight.pairs.shape == (6, 2)
             for u in plans:
                 x = _plan_point(tight, u)

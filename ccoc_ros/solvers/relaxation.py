@@ -510,7 +510,7 @@ class Relaxation:
 
     @property
     def ranges(self) -> np.ndarray:
-        """The ``w`` and ``s`` ranges, a copy: rows ``w_low, w_high, s_low, s_high``, (4, k)."""
+        """Return a copy of the ``w`` and ``s`` bounds (rows w_low, w_high, s_low, s_high)."""
         return np.stack((self.w_low, self.w_high, self.s_low, self.s_high))
 
     @ranges.setter

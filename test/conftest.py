@@ -82,10 +82,11 @@ SLOW_MODULES = frozenset({
 # on them and end on short ones (longest first: neither worker is left with a long file at the
 # end while the other idles). Only the order changes; every test still runs.
 LONGEST_FIRST = (
-    'test_campaign_faults', 'test_node_processes', 'test_input_files', 'test_cli',
-    'test_campaign', 'test_campaign_folder', 'test_report', 'test_sim_disk_full', 'test_envelope',
-    'test_sim_node', 'test_mypy', 'test_sampled', 'test_campaign_config', 'test_replay',
-    'test_campaign_scheduler', 'test_planner_node', 'test_logs_reader', 'test_layers',
+    'test_node_processes', 'test_campaign_faults', 'test_cli', 'test_input_files', 'test_prove',
+    'test_campaign', 'test_campaign_folder', 'test_report', 'test_campaign_config', 'test_mypy',
+    'test_relaxation', 'test_sim_disk_full', 'test_envelope', 'test_campaign_scheduler',
+    'test_replay', 'test_newton_kernels', 'test_sim_node', 'test_layers', 'test_planner_node',
+    'test_sampled', 'test_logs_reader',
 )
 
 

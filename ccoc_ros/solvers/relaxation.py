@@ -50,9 +50,8 @@ in evaluating it (``gamma_k`` of the dot products). Tangent cuts are shifted dow
 above their coefficients' rounding, the envelopes' and the pairs' coefficients lowered by a
 relative ``1e-9`` (far above theirs), and every bound that enters the relaxation (``lam_lo``,
 the ``w``, ``t`` and ``s`` bounds) is itself such a sound bound, widened by a relative
-``1e-12``. What remains
-assumed: the moment maps and the right-hand sides as computed are the problem (as they are for
-the certificate itself).
+``1e-12``. What remains assumed: the moment maps and the right-hand sides as computed are the
+problem (as they are for the certificate itself).
 """
 
 from __future__ import annotations

@@ -488,7 +488,15 @@ def _fly(campaign: Campaign, store: CampaignStore, todo: list, workers: int | No
                                  retries=RETRIES, pure=False)
                    for chunk in todo]
         bar = _progress(campaign.total_episodes, initial, quiet, campaign.name)
-        for future in as_completed(futures, loop=client.loop):
+        done = as_completed(futures, loop=client.loop)
+        lost: dict[str, int] = {}
+        for future in done:
+            if future.status in ('lost', 'pending') and lost.get(future.key, 0) <= RETRIES:
+                # finished, then its worker died before the result came here: the scheduler
+                # flies the chunk again, and it comes back through as_completed
+                lost[future.key] = lost.get(future.key, 0) + 1
+                done.add(future)
+                continue
             if future.status != 'finished':
                 failed += 1
                 if len(errors) < 3:

@@ -648,15 +648,15 @@ def optimality(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 5
     ev = evaluation
     if ev is None or ev.hess is None or not np.array_equal(u, u0):
         ev = risk.evaluate(u, x0, bound, order=2, alpha=alpha)
-    if not ev.phi <= cap or ev.phi <= 0.0:
-        # Not certified, or no half-space carries risk (every std zero): the log-risk model has
-        # nothing to work on; the plan is returned as it is.
-        return PhaseResult(u, ev.phi, 0)
+    if not ev.phi <= cap:
+        return PhaseResult(u, ev.phi, 0)        # not certified: returned as it is
     assert ev.grad is not None and ev.hess is not None
     # The constraint is written log phi(U) <= log cap: the log of a sum of inverse-square-like
-    # tails is far closer to linear in U, so the SQP model holds over longer steps.
+    # tails is far closer to linear in U, so the SQP model holds over longer steps. Where the
+    # risk is negligible (a Gaussian tail far out underflows to 0, or every std is zero) the
+    # constraint is flat there: the step is the pure cost step, cut back until phi <= cap.
     target = np.log(cap * (1.0 - 1e-10))
-    a = ev.grad / ev.phi
+    a = _log_gradient(ev.grad, ev.phi)
     nu = max(-float(a @ (2.0 * u)) / max(float(a @ a), 1e-300), 0.0)
     cost = float(u @ u)
     kkt = float('nan')
@@ -667,7 +667,7 @@ def optimality(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 5
     for it in range(1, max_iterations + 1):
         assert ev.grad is not None and ev.hess is not None
         g = 2.0 * u
-        a = ev.grad / ev.phi                                      # grad log phi
+        a = _log_gradient(ev.grad, ev.phi)                        # grad log phi
         free = _free(u, g + nu * a, lower, upper)
         nf = int(np.sum(free))
         kkt = _residual(g, a, nu, free, ev.phi, cap)
@@ -675,25 +675,28 @@ def optimality(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 5
                                            and time.perf_counter() > deadline):
             break
         af = a[free]
-        hess_log = _block(ev.hess, free) / ev.phi - np.outer(af, af)
-        try:
-            factor = cho_factor(_pd(2.0 * np.eye(nf) + nu * hess_log, False), lower=True)
-        except np.linalg.LinAlgError:      # a degenerate Hessian (e.g. not finite): stop here
-            break
-        # The KKT system [[H, a], [a^T, 0]] (d, nu) = (-g, t) by its Schur complement; z =
-        # H^-1 a also serves the restoration (the correction of least model cost).
-        y, zf = cho_solve(factor, -g[free]), cho_solve(factor, af)
-        curv = float(af @ zf)
-        if not curv > 0.0:
-            break
-        nu_new = (float(af @ y) - (target - np.log(ev.phi))) / curv
         d, z = np.zeros_like(u), np.zeros_like(u)
-        z[free] = zf
-        if nu_new < 0.0:     # the risk constraint would not bind: pure cost step
-            d[free] = y
-            nu_new = 0.0
+        if not np.any(af):      # negligible risk: the constraint is flat, pure cost step
+            d[free], curv, nu_new = -u[free], 0.0, 0.0
         else:
-            d[free] = y - nu_new * zf
+            hess_log = _block(ev.hess, free) / ev.phi - np.outer(af, af)
+            try:
+                factor = cho_factor(_pd(2.0 * np.eye(nf) + nu * hess_log, False), lower=True)
+            except np.linalg.LinAlgError:      # a degenerate Hessian (e.g. not finite): stop
+                break
+            # The KKT system [[H, a], [a^T, 0]] (d, nu) = (-g, t) by its Schur complement; z =
+            # H^-1 a also serves the restoration (the correction of least model cost).
+            y, zf = cho_solve(factor, -g[free]), cho_solve(factor, af)
+            curv = float(af @ zf)
+            if not curv > 0.0:
+                break
+            nu_new = (float(af @ y) - (target - np.log(ev.phi))) / curv
+            z[free] = zf
+            if nu_new < 0.0:     # the risk constraint would not bind: pure cost step
+                d[free] = y
+                nu_new = 0.0
+            else:
+                d[free] = y - nu_new * zf
         accepted = _search(problem, u, d, z, curv, cap, cost, min(1.0, 2.0 * step))
         if accepted is None:
             break
@@ -704,9 +707,14 @@ def optimality(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 5
             break
     else:
         assert ev.grad is not None
-        kkt = _residual(2.0 * u, ev.grad, nu, _free(u, 2.0 * u + nu * ev.grad, lower, upper),
-                        ev.phi, cap)
+        a = _log_gradient(ev.grad, ev.phi)
+        kkt = _residual(2.0 * u, a, nu, _free(u, 2.0 * u + nu * a, lower, upper), ev.phi, cap)
     return PhaseResult(u, ev.phi, it, kkt)
+
+
+def _log_gradient(grad: np.ndarray, phi: float) -> np.ndarray:
+    """Gradient of ``log phi``; zero where ``phi`` is (every tail negligible or underflowed)."""
+    return grad / phi if phi > 0.0 else np.zeros_like(grad)
 
 
 def _residual(g: np.ndarray, a: np.ndarray, nu: float, free: np.ndarray, phi: float,
@@ -714,7 +722,10 @@ def _residual(g: np.ndarray, a: np.ndarray, nu: float, free: np.ndarray, phi: fl
     """Relative KKT residual: stationarity on the free variables and complementarity."""
     scale = max(float(np.linalg.norm(g)), 1e-300)
     stationarity = float(np.linalg.norm((g + nu * a)[free])) / scale
-    complementarity = nu * max(np.log(cap) - np.log(phi), 0.0) * float(np.linalg.norm(a)) / scale
+    complementarity = 0.0
+    if nu > 0.0:
+        gap = max(np.log(cap) - np.log(max(phi, 1e-300)), 0.0)
+        complementarity = nu * gap * float(np.linalg.norm(a)) / scale
     return max(stationarity, complementarity)
 
 
@@ -727,7 +738,8 @@ def _search(problem: JointProblem, u: np.ndarray, d: np.ndarray, z: np.ndarray, 
     A trial just outside the budget (``cap < phi <= 2 cap``) is moved back along ``-z``, ``z =
     H^-1 grad log phi`` of the SQP model (the correction that costs the model least: a
     second-order correction), by secant steps on ``log phi`` from the model's slope ``curv =
-    grad log phi . z``: risk evaluations only.
+    grad log phi . z``: risk evaluations only. A flat step (``curv = 0``, no risk to restore
+    along) is only cut back.
 
     Returns the plan, its evaluation (order 2) and the step accepted, or None.
     """
@@ -738,7 +750,7 @@ def _search(problem: JointProblem, u: np.ndarray, d: np.ndarray, z: np.ndarray, 
     for _ in range(12):
         trial = np.clip(u + t * d, lower, upper)
         phi = risk.evaluate(trial, x0, bound, order=0, alpha=alpha).phi
-        if cap < phi <= 2.0 * cap:     # (far outside, a shorter step is cheaper than restoring)
+        if curv > 0.0 and cap < phi <= 2.0 * cap:   # (far outside, a shorter step is cheaper)
             base, s, excess, slope = trial, 0.0, np.log(phi) - aim, -curv
             for _ in range(4):
                 s_next = s - excess / slope

@@ -370,8 +370,18 @@ def _residual(g, a, nu, free, phi, cap):
         if free[c]:
             v = g[c] + nu * a[c]
             stat += v * v
-    comp = nu * max(math.log(cap) - math.log(phi), 0.0) * np.sqrt(a @ a) / scale
+    comp = 0.0
+    if nu > 0.0:
+        comp = nu * max(math.log(cap) - math.log(max(phi, 1e-300)), 0.0) * np.sqrt(a @ a) / scale
     return max(np.sqrt(stat) / scale, comp)
+
+
+@njit(cache=True)
+def _log_gradient(grad, phi):
+    """Gradient of ``log phi``; zero where ``phi`` is (see :func:`..joint._log_gradient`)."""
+    if phi > 0.0:
+        return grad / phi
+    return np.zeros(grad.size)
 
 
 @njit(cache=True)
@@ -382,7 +392,7 @@ def _search(e_u, base, c2, p4, width, tail, alpha, u, d, z, curv, cap, cost, low
     for _ in range(12):
         trial = _clip(u + t * d, lower, upper)
         phi = evaluate(e_u, base, c2, p4, width, tail, alpha, trial, 0)[0]
-        if cap < phi <= 2.0 * cap:     # restoration: secant steps on log phi along -z
+        if curv > 0.0 and cap < phi <= 2.0 * cap:   # restoration: secant steps along -z
             start, s, excess, slope = trial, 0.0, math.log(phi) - aim, -curv
             for _ in range(4):
                 s_next = s - excess / slope
@@ -415,10 +425,10 @@ def optimality(e_u, base, c2, p4, width, tail, alpha, u0, lower, upper, max_iter
     cap = alpha * BUDGET
     u = _clip(u0, lower, upper)
     phi, _, grad, hess = evaluate(e_u, base, c2, p4, width, tail, alpha, u, 2)
-    if not phi <= cap or phi <= 0.0 or grad.size == 0:
+    if not phi <= cap or grad.size == 0:
         return u, phi, 0, math.nan, 0.0, step0, True
     target = math.log(cap * (1.0 - 1e-10))
-    a = grad / phi
+    a = _log_gradient(grad, phi)
     nu = nu0
     if math.isnan(nu):
         nu = max(-(a @ (2.0 * u)) / max(a @ a, 1e-300), 0.0)
@@ -428,7 +438,7 @@ def optimality(e_u, base, c2, p4, width, tail, alpha, u0, lower, upper, max_iter
     it = 0
     for it in range(1, max_iterations + 1):
         g = 2.0 * u
-        a = grad / phi
+        a = _log_gradient(grad, phi)
         free = _free(u, g + nu * a, lower, upper)
         idx = _indices(free)
         nf = idx.size
@@ -436,29 +446,34 @@ def optimality(e_u, base, c2, p4, width, tail, alpha, u0, lower, upper, max_iter
         if nf == 0 or kkt <= tolerance:
             return u, phi, it, kkt, nu, step, True
         af = a[idx]
-        hess_log = _block(hess, idx) / phi
-        for r in range(nf):
-            for c in range(nf):
-                hess_log[r, c] = nu * (hess_log[r, c] - af[r] * af[c])
-            hess_log[r, r] += 2.0
-        ok, low = _pd(hess_log, False)
-        if not ok:
-            return u, phi, it, kkt, nu, step, True
-        # The KKT system [[H, a], [a^T, 0]] (d, nu) = (-g, t) by its Schur complement.
-        y = _chol_solve(low, -g[idx])
-        z = _chol_solve(low, af)
-        curv = af @ z
-        if not curv > 0.0:
-            return u, phi, it, kkt, nu, step, True
-        nu_new = (af @ y - (target - math.log(phi))) / curv
         d = np.zeros(u.size)
         zn = np.zeros(u.size)
-        zn[idx] = z
-        if nu_new < 0.0:     # the risk constraint would not bind: pure cost step
-            d[idx] = y
+        if not np.any(af != 0.0):   # negligible risk: the constraint is flat, pure cost step
+            d[idx] = -u[idx]
+            curv = 0.0
             nu_new = 0.0
         else:
-            d[idx] = y - nu_new * z
+            hess_log = _block(hess, idx) / phi
+            for r in range(nf):
+                for c in range(nf):
+                    hess_log[r, c] = nu * (hess_log[r, c] - af[r] * af[c])
+                hess_log[r, r] += 2.0
+            ok, low = _pd(hess_log, False)
+            if not ok:
+                return u, phi, it, kkt, nu, step, True
+            # The KKT system [[H, a], [a^T, 0]] (d, nu) = (-g, t) by its Schur complement.
+            y = _chol_solve(low, -g[idx])
+            z = _chol_solve(low, af)
+            curv = af @ z
+            if not curv > 0.0:
+                return u, phi, it, kkt, nu, step, True
+            nu_new = (af @ y - (target - math.log(phi))) / curv
+            zn[idx] = z
+            if nu_new < 0.0:     # the risk constraint would not bind: pure cost step
+                d[idx] = y
+                nu_new = 0.0
+            else:
+                d[idx] = y - nu_new * z
         ok, trial, step = _search(e_u, base, c2, p4, width, tail, alpha, u, d, zn, curv, cap,
                                   cost, lower, upper, min(1.0, 2.0 * step))
         if not ok:
@@ -472,7 +487,7 @@ def optimality(e_u, base, c2, p4, width, tail, alpha, u0, lower, upper, max_iter
         if gain <= 1e-13 * cost:
             return u, phi, it, kkt, nu, step, True
     g = 2.0 * u
-    a = grad / phi
+    a = _log_gradient(grad, phi)
     kkt = _residual(g, a, nu, _free(u, g + nu * a, lower, upper), phi, cap)
     return u, phi, it, kkt, nu, step, False
 

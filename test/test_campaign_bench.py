@@ -68,3 +68,25 @@ def test_bench_one_chunk_in_process(benchmark):
     run_chunk(context, Chunk(0, 0, 0, 1))       # warm-up: the planner compiled and cached
     result = benchmark(run_chunk, context, Chunk(0, 0, 0, 10))
     assert result.episodes.num_rows == 10
+
+
+def test_comparison_figures_of_sampled_against_vp_on_the_same_episodes():
+    """A small seeded version of ``ccoc bench --only compare`` (issue 24's campaign figure)."""
+    from ccoc_ros.campaign.bench import campaign_comparison, format_comparison
+    result = campaign_comparison('paper_beta_sampled_vs_vp', episodes=6, workers=1)
+    assert (result['campaign'], result['episodes'], result['workers']) == (
+        'paper_beta_sampled_vs_vp', 6, 1)
+    vp, sampled = result['cells']
+    assert (vp['label'], sampled['label']) == ('method=vp', 'method=sampled')
+    assert vp['fuel_vs_first'] == 0.0 and vp['cheaper_share'] == 1.0
+    assert vp['worst_vs_first'] == 0.0
+    for cell in (vp, sampled):
+        assert 0.0 <= cell['ci_low'] <= cell['satisfaction'] <= cell['ci_high'] <= 1.0
+        assert cell['target'] == pytest.approx(0.85) and cell['fallback_steps'] == 0
+    # the sampled plans spend the budget: cheaper on every one of these six episodes
+    assert sampled['mean_cost'] < vp['mean_cost'] and sampled['fuel_vs_first'] < 0.0
+    assert sampled['cheaper_share'] == 1.0 and sampled['worst_vs_first'] < 0.0
+    text = format_comparison(result).splitlines()
+    assert text[0].startswith('Campaign comparison, paper_beta_sampled_vs_vp: 6 episodes per '
+                              'cell')
+    assert [line.split()[0] for line in text[2:]] == ['method=vp', 'method=sampled']

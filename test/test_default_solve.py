@@ -264,3 +264,57 @@ def test_the_solve_table_comparison_reports_what_moved():
     text = compare(old, new)
     assert 'status gamma/None/vp/0.05/narrow/0: solved -> no_certified_plan' in text
     assert 'min -2e-09' in text and 'over 1e-9: 1' in text
+
+
+@pytest.fixture(scope='module')
+def flown_states():
+    """States one dispersed VP episode of each paper case really reached, by step."""
+    from ccoc_ros.closed_loop.dispersion import Dispersion
+    from ccoc_ros.closed_loop.episode import fly_episode
+    from ccoc_ros.closed_loop.planner import RecedingHorizonPlanner
+    from ccoc_ros.closed_loop.simulator import Simulator
+    disp = Dispersion('uniform', [0.5, 0.5, 0.5, 1e-3, 1e-3, 1e-3])
+    out = {}
+    for name in ('paper_gamma', 'paper_beta'):
+        sc = load_scenario(name)
+        rec = fly_episode(RecedingHorizonPlanner(sc, precompile=False), Simulator(sc), seed=0,
+                          episode=0, dispersion=disp)
+        out[name] = (sc, rec.states)
+    return out
+
+
+@pytest.mark.parametrize('name', ['paper_gamma', 'paper_beta'])
+@pytest.mark.parametrize('left', [1, 2, 3, 4, 5])
+def test_gaussian_shaped_tails_reach_the_nlp_optimum_on_every_tail_and_budget(
+        flown_states, name, left):
+    """
+    Every re-plan of a receding horizon with a Gaussian-shaped tail, against IPOPT.
+
+    The Gaussian bound and the sampled method's surrogate, on the tail of every length from a
+    state a closed loop reached, at budgets down to 0.01: certified (checked by the
+    reference's own code) and no costlier than the independent joint NLP. The cold start puts
+    the last step's mean where a Gaussian tail underflows to 0: the optimality phase stood
+    still there (issue 24: 100 times the cost at one step left).
+    """
+    from ccoc_ros.bounds.sampled import BOUND as SURROGATE
+    from ccoc_ros.solvers.acs import acs_settings
+    from ccoc_ros.solvers.default import solve_allocation
+    from support.nlp_reference import certify_plan, solve_joint_nlp
+    sc, states = flown_states[name]
+    k = sc.horizon - left
+    tail, x = sc.tail(k), states[k]
+    problem = compile_problem(tail)
+    for alpha in (0.01, 0.05, 0.15):
+        ref = solve_joint_nlp(tail, x, alpha, 'gaussian', starts=('zero', 'uniform', 'relaxed'))
+        assert ref.certified
+        costs = []
+        for bound in (get_bound('gaussian'), SURROGATE):
+            sol = solve_allocation(problem, acs_settings(problem, bound, Allocation.JOINT,
+                                                         x0=x, alpha=alpha))
+            assert sol.ok, (alpha, bound.name, sol.reason)
+            assert certify_plan(tail, x, sol.inputs, alpha, 'gaussian').certified
+            # the reference tightens h by 1e-8 max(1, |h|), the solve by 1e-7: a few 1e-6
+            # of the cost where one step is left and the cost is small
+            assert sol.cost <= ref.cost * (1.0 + 1e-5), (alpha, bound.name, sol.cost, ref.cost)
+            costs.append(sol.cost)
+        assert costs[0] == costs[1]       # the surrogate is the Gaussian tail as a shape

@@ -237,3 +237,39 @@ def test_no_writable_folder_at_all_runs_the_numpy_phases_with_one_warning(tmp_pa
     assert folder == 'cache='
     warned = [line for line in run.stderr.splitlines() if 'RuntimeWarning' in line]
     assert len(warned) == 1 and 'numpy phases' in warned[0] and 'NUMBA_CACHE_DIR' in warned[0]
+
+
+@pytest.mark.parametrize('case', ['paper_gamma', 'paper_beta'])
+def test_a_plan_of_negligible_risk_is_left_by_the_cost_step_in_both(case):
+    """
+    The cold start of a one-step tail: every Gaussian tail is negligible there, or underflows.
+
+    Both phases leave it for the same KKT point on the budget, far cheaper than the start (the
+    optimality phase used to return it as it was: issue 24), or for no thrust at all where
+    the mean lands inside the targets without it.
+    """
+    sc = load_scenario(case)
+    tail = sc.tail(sc.horizon - 1)
+    # about where a closed loop stands with one step left: the VP plan's mean, dispersed
+    arrival = sc.mean_trajectory(compile_problem(sc).solve().inputs, sc.x0)[-2]
+    disp = Dispersion('uniform', [0.5, 0.5, 0.5, 1e-3, 1e-3, 1e-3])
+    thrust = 0
+    for x0 in [arrival + disp.sample(8, i) for i in range(4)]:
+        fast, slow = _joint(tail, x0, 'gaussian', 0.05), _joint(tail, x0, 'gaussian', 0.05, False)
+        start = np.clip(fast.risk.start_plan(x0), fast.lower, fast.upper)
+        # negligible risk (below 1e-13 alpha: no gradient) or none at all (underflow)
+        assert fast.rho(start)[0] <= joint._NEGLIGIBLE * 0.05
+        o1, o2 = optimality(fast, start), optimality(slow, start)
+        assert float(o1.u @ o1.u) == pytest.approx(float(o2.u @ o2.u), rel=1e-9, abs=1e-300)
+        if not np.any(o2.u):
+            assert o1.phi == o2.phi == 0.0        # no thrust, no std: the mean lands inside
+            continue
+        thrust += 1
+        for out in (o1, o2):
+            assert 0.05 * (1.0 - 1e-6) <= out.phi <= 0.05 * joint._BUDGET   # budget spent
+            assert float(out.u @ out.u) < 0.1 * float(start @ start)
+            # a first-order point: the phase started there stops at once, where it is
+            again = optimality(fast, out.u)
+            assert again.iterations <= 1 and again.kkt <= 1e-9
+            assert float(again.u @ again.u) == pytest.approx(float(out.u @ out.u), rel=1e-12)
+    assert thrust >= 2

@@ -287,3 +287,71 @@ def test_a_closed_loop_certifies_every_re_plan_from_recorded_draws():
     res = closed_loop(sc, episodes=2, seed=6, config=PlannerConfig(method='sampled'),
                       draws=draws)
     assert res.certified_steps == 2 * sc.horizon and res.fallback_steps == 0
+
+
+def test_a_sample_certified_plan_costlier_than_vp_is_never_returned(monkeypatch):
+    """
+    The guard, with the failure of issue 24 put back: the optimality phase skipped.
+
+    The surrogate's candidates are then the unoptimised feasibility-phase plans; they still
+    pass the samples, but cost more than the VP plan of the same state and budget, which comes
+    back instead, saying so. Untouched, the sampled plan comes back with the VP cost beside it.
+    """
+    from ccoc_ros.solvers import default
+    from ccoc_ros.solvers.joint import PhaseResult
+
+    sc = load_scenario('paper_beta')
+    tail = sc.tail(sc.horizon - 1)
+    problem = compile_problem(tail)
+    x = sc.mean_trajectory(compile_problem(sc).solve().inputs, sc.x0)[-2]
+    x = x + np.array([0.3, -0.2, 0.1, 5e-4, -4e-4, 2e-4])
+    vp = problem.solve(method='vp', x0=x, alpha=0.0548)
+    fine = problem.solve(method='sampled', x0=x, alpha=0.0548)
+    assert vp.ok and fine.certificate_name == 'sampled' and fine.extra['chosen'] == 'sampled'
+    assert fine.cost <= vp.cost == fine.extra['vp_cost']
+    _recheck(fine, 0.0548)
+
+    real = default.optimality
+
+    def skipped(joint, u0, **kwargs):
+        if joint.bound.name == 'sampled':      # the surrogate's solves only
+            return PhaseResult(np.asarray(u0, dtype=float), joint.rho(u0)[0], 0)
+        return real(joint, u0, **kwargs)
+
+    monkeypatch.setattr(default, 'optimality', skipped)
+    sol = problem.solve(method='sampled', x0=x, alpha=0.0548)
+    assert sol.ok and sol.certificate_name == 'vp' and sol.extra['chosen'] == 'vp'
+    assert 'fallback' not in sol.extra
+    assert sol.cost == pytest.approx(vp.cost, rel=1e-12)
+    assert sol.risk_bound == pytest.approx(vp.risk_bound, rel=1e-12) and sol.risk_bound <= 0.0548
+    assert sol.extra['sampled_cost'] > 10 * sol.cost
+    assert 'the VP plan (cost' in sol.extra['note'] and 'is cheaper than the sample-certified' \
+        in sol.extra['note']
+    assert sol.to_dict()['certificate'] == 'vp'
+
+
+@pytest.mark.parametrize('name, episodes', [('paper_beta', 20), ('paper_gamma', 10)])
+def test_closed_loop_sampled_fuel_is_below_vp_on_the_same_dispersed_episodes(name, episodes):
+    """
+    Issue 24's regression, as a user flies it: sampled against VP, common random numbers.
+
+    Same initial states (+-0.5 m, +-1 mm/s), same B(k) draws: every re-plan certified, and the
+    sampled episodes burn less fuel than their VP twins, each one and on average.
+    """
+    from ccoc_ros.closed_loop.dispersion import Dispersion
+    from ccoc_ros.closed_loop.episode import fly_episode
+    from ccoc_ros.closed_loop.planner import PlannerConfig, RecedingHorizonPlanner
+    from ccoc_ros.closed_loop.simulator import Simulator
+
+    sc = load_scenario(name)
+    disp = Dispersion('uniform', [0.5, 0.5, 0.5, 1e-3, 1e-3, 1e-3])
+    fuel = {}
+    for method in ('vp', 'sampled'):
+        planner = RecedingHorizonPlanner(sc, PlannerConfig(method=method))
+        sim = Simulator(sc)
+        recs = [fly_episode(planner, sim, seed=3, episode=e, dispersion=disp)
+                for e in range(episodes)]
+        assert all(r.certified_steps == sc.horizon and r.fallback_steps == 0 for r in recs)
+        fuel[method] = np.array([r.cost for r in recs])
+    assert np.all(fuel['sampled'] <= fuel['vp'])
+    assert fuel['sampled'].mean() <= 0.97 * fuel['vp'].mean()

@@ -27,6 +27,7 @@ cluster start, saving, summary and figures included.
 from __future__ import annotations
 
 from dataclasses import replace
+import os
 import tempfile
 import time
 from typing import Any
@@ -159,4 +160,86 @@ def format_throughput(result: dict[str, Any]) -> str:
         lines.append(f'End to end (ccoc campaign, {end["workers"]} workers, cluster start, '
                      f'saving, summary and figures included): {end["wall_s"]:.1f} s, '
                      f'{end["eps"]:.1f} episodes/s')
+    return '\n'.join(lines)
+
+
+def campaign_comparison(campaign: Campaign | str = 'paper_beta_sampled_vs_vp', *,
+                        episodes: int = 200, workers: int = 2) -> dict[str, Any]:
+    """
+    Fly every cell of a campaign on the same episodes and compare each with the first cell.
+
+    The figure behind the README's campaign line (sampled against VP): satisfaction with its
+    95% interval, mean fuel, and the paired fuel of every episode against the first cell's
+    (common random numbers: same initial state, same ``B(k)`` draws).
+
+    Parameters
+    ----------
+    campaign : Campaign or str
+        The campaign, or a campaign file or shipped name (every cell is flown).
+    episodes : int
+        Episodes per cell (the first ``episodes`` of the campaign's seed).
+    workers : int
+        LocalCluster worker processes.
+
+    Returns
+    -------
+    dict
+        ``campaign``, ``episodes``, ``workers``, ``wall_s`` and ``cells``: per cell ``label``,
+        ``satisfaction``, ``ci_low``, ``ci_high``, ``target``, ``mean_cost`` (m^2/s^2),
+        ``fuel_vs_first`` (relative mean fuel), ``cheaper_share`` (episodes no costlier than
+        the first cell's), ``worst_vs_first`` (largest relative excess of one episode),
+        ``fallback_steps``, ``solve_median_ms``.
+
+    """
+    import numpy as np
+    import pyarrow.parquet as pq
+    from ccoc_ros.campaign.runner import run_campaign
+    count = integer(episodes, 'episodes', low=1)
+    size = integer(workers, 'workers', low=1)
+    if not isinstance(campaign, Campaign):
+        campaign = load_campaign(campaign, episodes=count)
+    campaign = replace(campaign, episodes=count)
+    with tempfile.TemporaryDirectory(prefix='ccoc-bench-') as folder:
+        start = time.perf_counter()
+        run = run_campaign(campaign, folder, workers=size, quiet=True)
+        wall = time.perf_counter() - start
+        table = pq.read_table(os.path.join(folder, 'episodes.parquet'),
+                              columns=['cell', 'episode', 'cost'])
+    cell, episode, cost = (table.column(c).to_numpy() for c in ('cell', 'episode', 'cost'))
+
+    def fuel_of(index: int) -> np.ndarray:
+        mine = cell == index
+        return cost[mine][np.argsort(episode[mine])]
+
+    first = fuel_of(0)
+    rows = []
+    for summary in run.summary['cells']:
+        fuel = fuel_of(summary['cell'])
+        excess = fuel / first - 1.0
+        rows.append({'label': summary['label'], 'satisfaction': summary['satisfaction'],
+                     'ci_low': summary['ci_low'], 'ci_high': summary['ci_high'],
+                     'target': summary['target'], 'mean_cost': summary['mean_cost'],
+                     'fuel_vs_first': float(np.mean(fuel) / np.mean(first) - 1.0),
+                     'cheaper_share': float(np.mean(fuel <= first)),
+                     'worst_vs_first': float(np.max(excess)),
+                     'fallback_steps': summary['fallback_steps'],
+                     'solve_median_ms': summary['solve_time_ms']['median']})
+    return {'campaign': campaign.name, 'episodes': count, 'workers': size, 'wall_s': wall,
+            'cells': rows}
+
+
+def format_comparison(result: dict[str, Any]) -> str:
+    """Plain-text table of :func:`campaign_comparison` output."""
+    lines = [f'Campaign comparison, {result["campaign"]}: {result["episodes"]} episodes per '
+             f'cell, the same in every cell, {result["workers"]} workers, '
+             f'{result["wall_s"]:.0f} s; fuel against the first cell, episode by episode',
+             f'{"cell":16} {"satisfaction [95%]":>24} {"target":>6} {"mean fuel":>10} '
+             f'{"vs first":>8} {"no costlier":>11} {"worst":>7} {"fallback":>8} '
+             f'{"solve ms":>8}']
+    for r in result['cells']:
+        lines.append(f'{r["label"]:16} {r["satisfaction"]:8.4f} [{r["ci_low"]:.4f}, '
+                     f'{r["ci_high"]:.4f}] {r["target"]:6.3f} {r["mean_cost"]:10.4e} '
+                     f'{100 * r["fuel_vs_first"]:7.1f}% {100 * r["cheaper_share"]:10.1f}% '
+                     f'{100 * r["worst_vs_first"]:6.1f}% {r["fallback_steps"]:8d} '
+                     f'{r["solve_median_ms"]:8.2f}')
     return '\n'.join(lines)

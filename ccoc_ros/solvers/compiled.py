@@ -144,7 +144,8 @@ class CompiledProblem(CompiledScenario):
             Joint allocation of a tail bound: a start plan (a receding horizon passes its last
             certified plan, shifted by one step). When the feasibility phase certifies it, the
             lam_min program and the cold start are skipped; the plan returned is certified by
-            the same checks. Other methods ignore it; a wrong shape is a cold start.
+            the same checks. ``sampled`` starts its VP comparison solve from it. Other methods
+            ignore it; a wrong shape is a cold start.
         lower_bound : bool
             VP and Cantelli joint solves (box inputs, quadratic cost): also bound the global
             optimum from below (``Solution.lower_bound`` and ``gap``, a convex relaxation:
@@ -181,7 +182,8 @@ class CompiledProblem(CompiledScenario):
             return solve_sampled(self, x0=req.x0, alpha=req.alpha, allocation=req.allocation,
                                  confidence=req.confidence, samples=req.samples, seed=req.seed,
                                  draws=req.draws, split_first=req.split_first,
-                                 max_iterations=req.max_iterations, time_limit=req.time_limit)
+                                 max_iterations=req.max_iterations, time_limit=req.time_limit,
+                                 start=start)
         sol = self.solve_acs(bound=bound, allocation=req.allocation, x0=req.x0,
                              alpha=req.alpha, max_iterations=req.max_iterations,
                              time_limit=req.time_limit, start=start)

@@ -34,6 +34,12 @@ the validation draws, with a margin for the calibration's own error, is just bel
 The candidates are then checked on the *validation* draws, drawn afresh for every solve from a
 stream keyed by the seed, the state and the level (reproducible, and new for every re-plan).
 When no candidate passes, the best VP plan is returned and the result says so.
+
+A sample-certified plan is never returned when the VP plan of the same state and budget is
+cheaper: the VP plan is solved too (about a millisecond) and the cheaper of the two certified
+plans comes back, with ``extra['chosen']`` saying which and why (the guard against a surrogate
+solve that goes wrong, as the cold start of 49180dd did on Gaussian tails). Where VP cannot
+certify the budget (alpha >= 1/6, or no VP plan) the sample-certified plan stands alone.
 """
 
 from __future__ import annotations
@@ -324,9 +330,10 @@ def solve_sampled(problem: CompiledScenario, *, x0: np.ndarray, alpha: float,
                   allocation: Allocation, confidence: float, samples: int,
                   seed: int | None, draws: np.ndarray | None = None,
                   split_first: bool = False, max_iterations: int | None = None,
-                  time_limit: float | None = None) -> Solution:
+                  time_limit: float | None = None,
+                  start: np.ndarray | None = None) -> Solution:
     """
-    Find a sample-certified plan, or fall back to the best VP plan and say so.
+    Find a sample-certified plan no costlier than VP's, or fall back to the VP plan.
 
     Parameters
     ----------
@@ -354,13 +361,17 @@ def solve_sampled(problem: CompiledScenario, *, x0: np.ndarray, alpha: float,
         Iteration limit of each surrogate solve.
     time_limit : float, optional
         Wall-time budget of each surrogate solve, s.
+    start : ndarray, shape (N, m), optional
+        Start plan of the VP solve (a receding horizon's last plan, shifted).
 
     Returns
     -------
     Solution
         ``certificate`` ``sampled`` with ``risk_bound`` the summed Clopper-Pearson bound and
-        ``extra`` ``confidence``, ``samples``, ``violations``, ``surrogate_alpha``; or the VP
-        plan with ``certificate`` ``vp`` and ``extra['fallback']``.
+        ``extra`` ``confidence``, ``samples``, ``violations``, ``surrogate_alpha``,
+        ``vp_cost`` (nan where VP has no plan) and ``chosen`` (``sampled``); or the VP plan
+        with ``certificate`` ``vp`` and either ``extra['fallback']`` (no sample-certified
+        plan) or ``extra['chosen']`` ``vp`` (the VP plan was cheaper; ``sampled_cost``).
 
     Raises
     ------
@@ -368,7 +379,7 @@ def solve_sampled(problem: CompiledScenario, *, x0: np.ndarray, alpha: float,
         Too few draws for the confidence asked, naming the number needed.
 
     """
-    start = time.perf_counter()
+    began = time.perf_counter()
     SURROGATE.check_alpha(alpha)
     if not 0.0 < confidence < 1.0:
         raise ConfigError('confidence', f'expected a number in (0, 1), got {confidence!r}')
@@ -423,13 +434,15 @@ def solve_sampled(problem: CompiledScenario, *, x0: np.ndarray, alpha: float,
         bounds = part_bounds(c.per_part, c.samples, beta_each)
         total = float(np.sum(bounds))
         if total <= alpha:
-            return _certified(problem, sol, c, bounds, part, total, alpha, confidence,
-                              point.level, n_cal, checked, search.solves, source,
-                              time.perf_counter() - start)
+            found = _certified(problem, sol, c, bounds, part, total, alpha, confidence,
+                               point.level, n_cal, checked, search.solves, source,
+                               time.perf_counter() - began)
+            return _cheaper(found, _vp_plan(problem, x0, alpha, allocation, max_iterations,
+                                            time_limit, start))
         last = (f"candidate {checked} (alpha' {point.level:.4g}): bound {total:.4g} > alpha "
                 f'{alpha:g} on {c.samples} validation draws')
-    return _fallback(problem, x0, alpha, allocation, max_iterations, time_limit, last,
-                     time.perf_counter() - start)
+    vp = _vp_plan(problem, x0, alpha, allocation, max_iterations, time_limit, start)[0]
+    return _fallback(vp, last, alpha, allocation, time.perf_counter() - began)
 
 
 def _certified(problem: CompiledScenario, sol: Solution, c: Check, bounds: np.ndarray,
@@ -458,25 +471,48 @@ def _certified(problem: CompiledScenario, sol: Solution, c: Check, bounds: np.nd
                    extra=extra, certificate='sampled', least_risk=float('nan'))
 
 
-def _fallback(problem: CompiledScenario, x0: np.ndarray, alpha: float, allocation: Allocation,
-              max_iterations: int | None, time_limit: float | None, why: str,
+def _vp_plan(problem: CompiledScenario, x0: np.ndarray, alpha: float, allocation: Allocation,
+             max_iterations: int | None, time_limit: float | None,
+             start: np.ndarray | None) -> tuple[Solution | str, float]:
+    """Solve the VP plan of the same state and budget: the plan, or why there is none; seconds."""
+    began = time.perf_counter()
+    try:
+        sol: Solution | str = solve_allocation(problem, acs_settings(
+            problem, get_bound('vp'), allocation, x0=x0, alpha=alpha,
+            max_iterations=max_iterations, time_limit=time_limit, start=start))
+    except CcocError as exc:       # e.g. alpha >= 1/6: VP cannot certify at that level
+        sol = str(exc)
+    return sol, time.perf_counter() - began
+
+
+def _cheaper(found: Solution, vp_solve: tuple[Solution | str, float]) -> Solution:
+    """Return the cheaper of a sample-certified plan and the VP plan, saying which."""
+    vp, seconds = vp_solve
+    elapsed = found.solve_time_s + seconds
+    if isinstance(vp, str) or not vp.ok or vp.inputs is None:
+        return replace(found, solve_time_s=elapsed,
+                       extra={**found.extra, 'vp_cost': float('nan'), 'chosen': 'sampled'})
+    if found.cost <= vp.cost:
+        return replace(found, solve_time_s=elapsed,
+                       extra={**found.extra, 'vp_cost': float(vp.cost), 'chosen': 'sampled'})
+    note = (f'the VP plan (cost {vp.cost:.6g}) is cheaper than the sample-certified plan '
+            f'(cost {found.cost:.6g}): the VP plan')
+    return replace(vp, method=Method('sampled'), solve_time_s=elapsed, certificate='vp',
+                   extra={**vp.extra, 'certificate': 'vp', 'chosen': 'vp',
+                          'sampled_cost': float(found.cost), 'note': note})
+
+
+def _fallback(vp: Solution | str, why: str, alpha: float, allocation: Allocation,
               elapsed: float) -> Solution:
     """Return the best VP plan, saying that no sample-certified plan was found and why."""
-    start = time.perf_counter()
     note = f'no sample-certified plan: {why}'
-    vp = get_bound('vp')
-    try:
-        sol = solve_allocation(problem, acs_settings(
-            problem, vp, allocation, x0=x0, alpha=alpha, max_iterations=max_iterations,
-            time_limit=time_limit))
-    except CcocError as exc:       # e.g. alpha >= 1/6: VP cannot certify at that level
+    if isinstance(vp, str):
         return Solution.failure(Status.NO_CERTIFIED_PLAN, Method('sampled'),
-                                f'{note}; no VP fallback: {exc}', alpha=alpha,
-                                solve_time_s=elapsed + time.perf_counter() - start,
-                                allocation=allocation, extra={'fallback': 'vp'})
-    extra = {**sol.extra, 'certificate': 'vp' if sol.ok else '', 'fallback': 'vp',
+                                f'{note}; no VP fallback: {vp}', alpha=alpha,
+                                solve_time_s=elapsed, allocation=allocation,
+                                extra={'fallback': 'vp'})
+    extra = {**vp.extra, 'certificate': 'vp' if vp.ok else '', 'fallback': 'vp',
              'note': f'{note}; the best VP plan'}
-    reason = sol.reason if sol.ok else f'{note}; VP: {sol.reason}'
-    return replace(sol, method=Method('sampled'), extra=extra, reason=reason if not sol.ok
-                   else '', solve_time_s=elapsed + time.perf_counter() - start,
-                   certificate='vp' if sol.ok else '')
+    reason = vp.reason if vp.ok else f'{note}; VP: {vp.reason}'
+    return replace(vp, method=Method('sampled'), extra=extra, reason=reason if not vp.ok
+                   else '', solve_time_s=elapsed, certificate='vp' if vp.ok else '')

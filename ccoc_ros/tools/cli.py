@@ -110,14 +110,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--latency-runs', type=_int, default=3, metavar='N',
                    help='closed-loop demo runs (two node processes) for the latency '
                    'figures; 0 skips')
-    p.add_argument('--only', choices=['all', 'solve', 'campaign', 'prove'], default='all',
+    p.add_argument('--only', choices=['all', 'solve', 'campaign', 'compare', 'prove'],
+                   default='all',
                    help='solve: the solve-time and latency figures; campaign: the campaign '
-                   'throughput (in process, 1 and 2 workers); prove: the proofs of the paper '
-                   'cases (about 3 minutes); all: solve and campaign')
+                   'throughput (in process, 1 and 2 workers); compare: the cells of a sweep '
+                   'campaign on the same episodes (sampled against VP, about a minute); '
+                   'prove: the proofs of the paper cases (about 3 minutes); all: solve, '
+                   'campaign and compare')
     p.add_argument('--campaign', default='paper_beta_dispersed', metavar='FILE',
                    help='campaign of the throughput figures (file or shipped name)')
     p.add_argument('--campaign-episodes', type=_positive_int, default=400, metavar='N',
                    help='episodes per throughput measurement')
+    p.add_argument('--compare', default='paper_beta_sampled_vs_vp', metavar='FILE',
+                   help='campaign of the comparison figures (file or shipped name)')
+    p.add_argument('--compare-episodes', type=_positive_int, default=200, metavar='N',
+                   help='episodes per cell of the comparison')
     p.add_argument('--json', action='store_true')
     p = sub.add_parser('closed-loop', help='Monte Carlo of the receding-horizon planner (no ROS)')
     p.add_argument('scenario', help='YAML file or shipped name')
@@ -348,6 +355,10 @@ def _bench(args: argparse.Namespace) -> int:
         from ccoc_ros.campaign.bench import campaign_throughput, format_throughput
         result['campaign'] = campaign_throughput(args.campaign, episodes=args.campaign_episodes)
         text.append(format_throughput(result['campaign']))
+    if args.only in ('all', 'compare'):
+        from ccoc_ros.campaign.bench import campaign_comparison, format_comparison
+        result['comparison'] = campaign_comparison(args.compare, episodes=args.compare_episodes)
+        text.append(format_comparison(result['comparison']))
     if args.only == 'prove':
         from ccoc_ros.tools.bench import format_proofs, prove_figures
         result['proofs'] = prove_figures()

@@ -18,10 +18,14 @@ The seeded solves of a speed change's "same answers" check, written or compared.
 
 ``python test/support/solve_table.py OUT.json`` solves 264 seeded problems (gamma and beta; VP
 and Cantelli; the scenario's alpha, 0.05, 0.1; N = 5, 10, 20, 40; dispersions of +-0.5 m, +-1
-mm/s and, at N = 5, +-2 m, +-5 mm/s) with whatever ``ccoc_ros`` is on the path, so that an older
-checkout can write its table too (``PYTHONPATH=/path/to/old python test/support/solve_table.py
-old.json``); ``python test/support/solve_table.py --compare OLD.json NEW.json`` prints the status
-changes, the largest relative cost differences and the median solve times.
+mm/s and, at N = 5, +-2 m, +-5 mm/s) and 240 receding-horizon re-plans (the tail of every
+length 1 .. 5 of gamma and beta, from the VP plan's mean state at its step, dispersed by
++-0.25 m, +-0.5 mm/s, four states each; VP, Cantelli, the Gaussian bound and the sampled
+method's surrogate, at budgets 0.01, 0.05 and 0.15), with whatever ``ccoc_ros`` is on the path,
+so that an older checkout can write its table too (``PYTHONPATH=/path/to/old python
+test/support/solve_table.py old.json``); ``python test/support/solve_table.py --compare OLD.json
+NEW.json`` prints the status changes, the largest relative cost differences and the median
+solve times.
 """
 
 import argparse
@@ -57,6 +61,58 @@ def solve_table() -> list[dict]:
                                         'status': sol.status.value,
                                         'cost': sol.cost if sol.ok else None,
                                         'solve_time_s': sol.solve_time_s})
+    return out + tail_table()
+
+
+#: Half-widths of the dispersion about the VP plan's mean state of the tail table.
+TAIL_DISPERSION = [0.25, 0.25, 0.25, 5e-4, 5e-4, 5e-4]
+
+
+def tail_table() -> list[dict]:
+    """
+    Solve the re-plans of a receding horizon: every tail, four bounds, budgets to 0.01.
+
+    The Gaussian bound and the sampled method's surrogate go through the joint solve directly
+    (``solve_allocation``): the Gaussian bound refuses the paper's non-Gaussian model in
+    ``solve``, and the surrogate's plans are what the sampled method certifies.
+    """
+    from ccoc_ros.bounds import get_bound
+    from ccoc_ros.bounds.sampled import BOUND as SURROGATE
+    from ccoc_ros.closed_loop.dispersion import Dispersion
+    from ccoc_ros.solvers.compiled import compile_problem
+    from ccoc_ros.solvers.result import Allocation
+    from ccoc_ros.tools.paper import paper_scenario
+    try:
+        from ccoc_ros.solvers.acs import acs_settings
+        from ccoc_ros.solvers.default import solve_allocation
+
+        def replan(problem, bound, x0, alpha):
+            return solve_allocation(problem, acs_settings(problem, bound, Allocation.JOINT,
+                                                          x0=x0, alpha=alpha))
+    except ImportError:     # a checkout before acs_settings (c9d739c): the same solve
+        def replan(problem, bound, x0, alpha):
+            return problem.solve_surrogate(bound, problem.acs_settings(
+                bound, Allocation.JOINT, x0=x0, alpha=alpha))
+    disp = Dispersion('uniform', TAIL_DISPERSION)
+    bounds = {'vp': get_bound('vp'), 'cantelli': get_bound('cantelli'),
+              'gaussian': get_bound('gaussian'), 'sampled': SURROGATE}
+    out = []
+    for case in ('gamma', 'beta'):
+        sc = paper_scenario(case)
+        mean = sc.mean_trajectory(compile_problem(sc).solve().inputs, sc.x0)
+        for left in range(1, sc.horizon + 1):
+            k = sc.horizon - left
+            tail = sc.tail(k)
+            problem = compile_problem(tail)
+            for name, bound in bounds.items():
+                for alpha in (0.01, 0.05, 0.15):
+                    for i in range(4):
+                        x0 = mean[k] + disp.sample(11, i)
+                        sol = replan(problem, bound, x0, alpha)
+                        out.append({'key': f'{case}/tail{left}/{name}/{alpha}/replan/{i}',
+                                    'status': sol.status.value,
+                                    'cost': sol.cost if sol.ok else None,
+                                    'solve_time_s': sol.solve_time_s})
     return out
 
 
@@ -69,14 +125,14 @@ def compare(old: list[dict], new: list[dict]) -> str:
         if o['status'] != r['status']:
             lines.append(f"status {r['key']}: {o['status']} -> {r['status']}")
         elif o['cost'] is not None:
-            diffs.append(((r['cost'] - o['cost']) / o['cost'], r['key']))
+            diffs.append(((r['cost'] - o['cost']) / max(o['cost'], 1e-15), r['key']))
     diffs.sort()
     lines.append(f'{len(new)} solves, {len(lines)} status changes, {len(diffs)} costs compared')
     if diffs:
         lines.append(f'relative cost difference: min {diffs[0][0]:.3g} ({diffs[0][1]}), '
                      f'max {diffs[-1][0]:.3g} ({diffs[-1][1]}); over 1e-9: '
                      f'{sum(abs(d) > 1e-9 for d, _ in diffs)}')
-    for horizon in ('None', '10', '20', '40'):
+    for horizon in ('None', '10', '20', '40', *(f'tail{k}' for k in range(1, 6))):
         times = [[x['solve_time_s'] for x in rows if x['key'].split('/')[1] == horizon]
                  for rows in (old, new)]
         if times[0] and times[1]:

@@ -174,3 +174,106 @@ def test_bad_arguments_name_the_field():
 def test_the_command_line_refuses_a_bad_gap_at_once():
     bad = cli('prove', 'paper_gamma', '--gap', '2')
     assert bad.returncode == 2 and '--gap' in bad.stderr and 'in (0, 1)' in bad.stderr
+
+
+def _faulty(monkeypatch, fault, every=1):
+    """
+    Break the relaxation's solves for real: every ``every``-th program's answer replaced.
+
+    ``failed``: no bound and no point (a solver error); ``unverified``: a primal-infeasible
+    answer whose Farkas ray does not verify (no bound instead of ``inf``); ``nan``: NaN data
+    back (bound and point).
+    """
+    from ccoc_ros.solvers import relaxation
+    real = relaxation._bound_of
+    calls = iter(range(10**9))
+
+    def broken(*args):
+        value, x = real(*args)
+        if next(calls) % every:
+            return value, x
+        if fault == 'failed':
+            return -math.inf, None
+        if fault == 'unverified':
+            return (-math.inf, None) if value == math.inf else (value, x)
+        return math.nan, None if x is None else np.full_like(x, math.nan)
+
+    monkeypatch.setattr(relaxation, '_bound_of', broken)
+
+
+@pytest.mark.parametrize('fault', ['failed', 'unverified', 'nan'])
+def test_a_search_whose_programs_fail_never_proves_infeasible(monkeypatch, fault):
+    """
+    Issue 25: a failed or unverified node was dropped as empty, and an empty heap was a proof.
+
+    Nominal beta under Cantelli has no plan (proven in a few seconds with sound programs).
+    With every program failing the search can prove nothing: it runs out of time and says
+    so. With every ray unverified, what is left is a proof by bounds only: every box's sound
+    bound above alpha (finite), never a box dropped for a ray.
+    """
+    problem = compile_problem(load_scenario('paper_beta'))
+    _faulty(monkeypatch, fault)
+    proof = prove(problem, method='cantelli', time_limit=3.0)
+    assert not proof.solution.ok
+    if fault == 'unverified' and proof.status is ProofStatus.INFEASIBLE:
+        assert 0.15 < proof.least_risk < math.inf
+        assert 'every box that could hold one bounds its risk above alpha' in proof.reason
+    else:
+        assert proof.status is ProofStatus.TIME_LIMIT and proof.least_risk <= 0.15
+
+
+@pytest.mark.parametrize('fault', ['failed', 'unverified', 'nan'])
+def test_a_feasible_state_searched_with_failing_programs_is_never_infeasible(monkeypatch, fault):
+    sc = load_scenario('paper_beta')
+    problem = compile_problem(sc)
+    known = problem.solve()
+    _faulty(monkeypatch, fault, every=2)
+    found = prove_module._no_plan(problem, 'vp', get_bound('vp'), sc.x0, sc.alpha, known,
+                                  deadline=time_after(4.0), rounds=1, rows=8)
+    assert isinstance(found, prove_module.Solution) and found.ok or (
+        found.status is ProofStatus.TIME_LIMIT)
+
+
+@pytest.mark.parametrize('fault', ['failed', 'nan'])
+def test_failing_programs_never_bound_above_a_known_plan(monkeypatch, fault):
+    """Faults in every third program: the bound stays below IPOPT's certified plan."""
+    sc = load_scenario('paper_gamma')
+    problem = compile_problem(sc)
+    ipopt = solve_joint_nlp(sc, sc.x0, sc.alpha, 'vp')
+    assert ipopt.certified
+    _faulty(monkeypatch, fault, every=3)
+    proof = prove(problem, gap=1e-3, time_limit=4.0)
+    assert proof.solution.ok
+    assert proof.lower_bound <= min(ipopt.cost, proof.solution.cost)
+    assert proof.status is ProofStatus.TIME_LIMIT or proof.gap <= 1e-3
+
+
+def time_after(seconds):
+    import time
+    return time.perf_counter() + seconds
+
+
+def test_an_infeasibility_the_solver_claims_is_checked_on_the_true_program(monkeypatch):
+    """
+    The lam_min program's status proves nothing by itself (issue 25): a U-step that says
+    infeasible where a plan exists gets no proof; a state out of reach gets a verified one.
+    """
+    from ccoc_ros.solvers import default
+    from ccoc_ros.solvers.ustep import StepResult, StepStatus
+    sc = load_scenario('paper_gamma')
+    problem = compile_problem(sc)
+    lam = get_bound('vp').least_lam(sc.alpha)
+    real = type(problem.ustep).solve
+
+    def lying(self, *args, **kwargs):
+        return StepResult(StepStatus.INFEASIBLE, None, None, math.inf, 0.0, 'PrimalInfeasible')
+
+    monkeypatch.setattr(type(problem.ustep), 'solve', lying)
+    u, status, detail = default.lam_min_program(problem, sc.x0, lam)
+    assert u is None and status is StepStatus.ERROR and 'not verified' in detail
+    cfg = paper_config('gamma')
+    cfg['initial_state'] = [60.0, 0.0, 25.0, 0.0, 0.0, 0.0]   # out of reach of 0.1 m/s impulses
+    far = compile_problem(load_scenario(cfg))
+    assert default.lam_min_program(far, far.scenario.x0, lam)[1] is StepStatus.INFEASIBLE
+    monkeypatch.setattr(type(problem.ustep), 'solve', real)
+    assert default.lam_min_program(far, far.scenario.x0, lam)[1] is StepStatus.INFEASIBLE

@@ -27,6 +27,8 @@ from ccoc_ros import compile_problem, load_scenario, solve
 from ccoc_ros.bounds import get_bound
 from ccoc_ros.solvers import relaxation
 from ccoc_ros.tools.paper import paper_scenario
+from hypothesis import given, HealthCheck, settings
+from hypothesis import strategies as st
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -135,6 +137,53 @@ def test_the_risk_cuts_are_below_the_risk_on_their_interval():
             assert np.all(slope * t[inside] + intercept <= risk[inside])
 
 
+@pytest.fixture(scope='module')
+def relaxations():
+    """A relaxation per bound (VP at alpha 0.15, Cantelli at 0.35): their scales and t_max."""
+    sc = load_scenario('paper_gamma')
+    problem = compile_problem(sc)
+    return {name: relaxation.Relaxation(problem, sc.x0, get_bound(name), alpha, math.inf)
+            for name, alpha in (('vp', 0.15), ('cantelli', 0.35))}
+
+
+@settings(max_examples=300, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(bound=st.sampled_from(['vp', 'cantelli']), low=st.floats(0.0, 1.0),
+       width=st.floats(1e-9, 1.0), focus=st.floats(0.0, 1.0))
+def test_every_cut_is_below_the_risk_on_any_box(relaxations, bound, low, width, focus):
+    """
+    Property (Hypothesis): on any box ``0 <= t_low < t_high <= t_max`` every cut is below ``f``.
+
+    Dense grids of the box, with and without focus points; past VP's and Cantelli's turn at
+    ``1 / sqrt 3`` the tangents at ``t_low`` went above ``f`` (issue 25): there the envelope is
+    the chord through both ends.
+    """
+    relax = relaxations[bound]
+    t_low = low * relax.t_max
+    t_high = min(t_low + width * (relax.t_max - t_low), relax.t_max)
+    if not t_high > t_low:
+        return
+    t = np.r_[np.linspace(t_low, t_high, 2001), t_low, t_high]
+    exact = relax.scale * t * t / (1.0 + t * t)
+    for relax.focus in (None, np.array([t_low + focus * (t_high - t_low)])):
+        slope, intercept = relax.cut_table(np.array([t_low]), np.array([t_high]))
+        cut = slope[0][:, None] * t[None] + intercept[0][:, None]
+        assert np.all(cut <= exact), float(np.max(cut - exact))
+    relax.focus = None
+
+
+def test_past_the_turn_the_cut_is_the_chord_and_tight_at_both_ends():
+    sc = load_scenario('paper_gamma')
+    relax = relaxation.Relaxation(compile_problem(sc), sc.x0, get_bound('vp'), 0.15, math.inf)
+    t_low, t_high = 0.6, 0.7137          # the issue's box: a tangent at 0.6 was 4.5e-4 above f
+    slope, intercept = relax.cut_table(np.array([t_low]), np.array([t_high]))
+    f = relax.risk(np.array([t_low, t_high]))
+    assert np.allclose(slope[0], (f[1] - f[0]) / (t_high - t_low), rtol=1e-14)
+    ends = slope[0][None] * np.array([[t_low], [t_high]]) + intercept[0][None]
+    np.testing.assert_allclose(ends, np.repeat(f[:, None], ends.shape[1], axis=1), rtol=1e-12)
+    assert np.all(ends <= f[:, None])
+
+
 def _gamma_problem():
     sc = load_scenario('paper_gamma')
     problem = compile_problem(sc)
@@ -233,3 +282,18 @@ def test_the_budget_cap_on_t_keeps_every_plan_in_its_box():
             assert relax.cap_t() and np.all(t <= relax.t_high)
         relax.t_low = t * 1.01                    # beyond the plan: more risk than alpha
         assert not relax.cap_t() or np.any(relax.t_high < relax.t_low)
+
+
+def test_the_budget_cap_never_makes_nan_when_the_total_is_above_alpha_by_rounding():
+    """Issue 25: the others' floors a hair above alpha made sqrt of a negative number."""
+    sc = load_scenario('paper_gamma')
+    relax = relaxation.Relaxation(compile_problem(sc), sc.x0, get_bound('vp'), 0.15, math.inf)
+    k = relax.random.size
+    for excess in (0.0, 1e-16, 1e-15, 1e-14, 1e-13):
+        share = 0.15 * (1.0 + excess) / k            # every row's floor, f(t) = share
+        t = math.sqrt(share / (relax.scale - share))
+        relax.t_low, relax.t_high = np.full(k, t), np.full(k, relax.t_max)
+        kept = relax.cap_t()
+        assert not np.any(np.isnan(relax.t_high))
+        if kept:                     # a box kept is a box whose t ranges are not empty
+            assert np.all(relax.t_high >= relax.t_low)

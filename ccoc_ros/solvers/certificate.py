@@ -17,8 +17,10 @@ Certificates: of a plan (:func:`certify`), and of infeasibility (:func:`proof_re
 
 A plan is returned only if it passes :func:`certify`, checked on the final ``U`` in floating
 point, not on the solver's view of it. ``INFEASIBLE`` is claimed only when the program with
-every multiplier at :meth:`~ccoc_ros.bounds.base.TailBound.least_lam` has no solution
-(:func:`proof_reason` says so).
+every multiplier at :meth:`~ccoc_ros.bounds.base.TailBound.least_lam` has no solution, and that
+is verified in floating point by a Farkas ray on the program with the true right-hand sides
+(:func:`infeasibility_verified`; :func:`proof_reason` says so): a solver's status, or the
+infeasibility of the tightened program the U-step solves, proves nothing by itself.
 """
 
 from __future__ import annotations
@@ -88,3 +90,72 @@ def proof_reason(lam: float) -> str:
     return ('infeasible for every risk allocation: the lam_min program has no solution (no '
             f'plan meets E + {lam:.4g} std <= h on all half-spaces, and every certified '
             f'allocation needs lam >= {lam:.4g})')
+
+
+def infeasibility_verified(moments: Moments, x0: np.ndarray, lam: float, low: np.ndarray,
+                           high: np.ndarray) -> bool:
+    """
+    Prove in floating point that no plan in the box meets ``E + lam std <= h`` everywhere.
+
+    The program is written against the true ``h`` (not the U-step's tightened one) as
+    ``A U + s = b``, ``s`` in the nonnegative cone (the deterministic half-spaces, the box) and
+    one second-order cone per random half-space, ``((h_i - E_i(U)) / lam, F_i U, c_i)``.
+    Clarabel's dual point (whatever its status says) is a Farkas ray when the sound dual bound
+    of the feasibility problem at it (:func:`~ccoc_ros.solvers.relaxation.dual_bound`) is
+    positive: then no ``U`` in the box satisfies the constraints.
+
+    Parameters
+    ----------
+    moments : Moments
+        Moment maps of the scenario.
+    x0 : ndarray, shape (n,)
+        Initial state.
+    lam : float
+        The multiplier of every half-space, > 0.
+    low, high : ndarray, shape (N m,)
+        The input box, stacked over the steps (finite).
+
+    Returns
+    -------
+    bool
+        True only with a verified ray; False when the solve fails or the ray does not verify.
+
+    """
+    import clarabel
+    import scipy.sparse as sp
+    from ccoc_ros.solvers.relaxation import dual_bound
+    if not (lam > 0.0 and np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
+        return False
+    big_m, n = moments.e_u.shape
+    f = moments.f.reshape(big_m, -1, n)
+    base = moments.h - moments.e_x0 @ np.asarray(x0, float)
+    random = np.any(f != 0.0, axis=(1, 2)) | (moments.c > 0.0)
+    fixed = np.flatnonzero(~random)
+    eye = np.eye(n)
+    blocks = [moments.e_u[fixed], eye, -eye]
+    rhs = [base[fixed], high, -low]
+    soc = []
+    for i in np.flatnonzero(random):
+        rows = f[i][np.any(f[i] != 0.0, axis=1)]
+        noise = [np.zeros((1, n))] if moments.c[i] > 0.0 else []
+        blocks += [moments.e_u[i][None] / lam, -rows, *noise]
+        rhs += [np.array([base[i] / lam]), np.zeros(rows.shape[0]),
+                *([np.array([moments.c[i]])] if noise else [])]
+        soc.append(1 + rows.shape[0] + len(noise))
+    a = sp.csc_matrix(np.vstack(blocks))
+    b = np.concatenate(rhs)
+    linear = fixed.size + 2 * n
+    cones = [clarabel.NonnegativeConeT(linear)] + [clarabel.SecondOrderConeT(d) for d in soc]
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    zero = np.zeros(n)
+    try:
+        sol = clarabel.DefaultSolver(sp.csc_matrix((n, n)), zero, a, b, cones, settings).solve()
+    except BaseException as exc:    # Clarabel raises PanicException, no Exception subclass
+        if isinstance(exc, (KeyboardInterrupt, SystemExit)):
+            raise
+        return False
+    z = np.asarray(sol.z, float)
+    if z.size != b.size or not np.all(np.isfinite(z)):
+        return False
+    return dual_bound(zero, zero, a, b, z, linear, soc, low, high) > 0.0

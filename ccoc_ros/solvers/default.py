@@ -43,7 +43,7 @@ import time
 
 from ccoc_ros.model.problem import Cost, InputSetKind, plan_cost
 from ccoc_ros.solvers.acs import AcsSettings, run_acs
-from ccoc_ros.solvers.certificate import certify, proof_reason
+from ccoc_ros.solvers.certificate import certify, infeasibility_verified, proof_reason
 from ccoc_ros.solvers.joint import feasibility, JointProblem, optimality, ReducedRisk
 from ccoc_ros.solvers.parts import CompiledScenario
 from ccoc_ros.solvers.result import Allocation, Method, Solution, Status
@@ -71,7 +71,11 @@ def lam_min_program(problem: CompiledScenario, x0: np.ndarray,
     Solve the U-step with every multiplier at ``lam`` (working set: the last step's targets).
 
     With ``lam`` from :meth:`~ccoc_ros.bounds.base.TailBound.least_lam` its feasible set holds
-    every certified plan: no solution proves that no risk allocation can work.
+    every certified plan: no solution proves that no risk allocation can work, once that is
+    verified (the U-step solves against tightened right-hand sides and reports a status):
+    ``INFEASIBLE`` only with a Farkas ray verified on the true program
+    (:func:`~ccoc_ros.solvers.certificate.infeasibility_verified`; box inputs), else
+    ``ERROR`` saying the infeasibility did not verify.
 
     Parameters
     ----------
@@ -93,6 +97,16 @@ def lam_min_program(problem: CompiledScenario, x0: np.ndarray,
                                mo.step == int(np.max(mo.step, initial=0)))
     if step.status is StepStatus.OPTIMAL and step.u is not None:
         return problem.scenario.inputs_project(step.u), step.status, step.detail
+    if step.status is StepStatus.INFEASIBLE:
+        sc = problem.scenario
+        verified = False
+        if sc.inputs.kind is InputSetKind.BOX:
+            low, high = sc.inputs.box()
+            verified = infeasibility_verified(mo, x0, lam, np.tile(low, sc.horizon),
+                                              np.tile(high, sc.horizon))
+        if not verified:
+            return None, StepStatus.ERROR, (f'{step.detail} by the solver, not verified by a '
+                                            'Farkas ray on the program with the true h')
     return None, step.status, step.detail
 
 
@@ -178,7 +192,10 @@ def solve_joint(problem: CompiledScenario, settings: AcsSettings) -> Solution:
             if u_min is None:
                 if status is StepStatus.INFEASIBLE:
                     return fail(Status.INFEASIBLE, proof_reason(floor))
-                return fail(Status.SOLVER_ERROR, f'lam = lam_min program: {detail}')
+                return fail(Status.NO_CERTIFIED_PLAN,
+                            f'least risk bound {_above(least, alpha)} > alpha {alpha:.3g} '
+                            f'(local search); no proof of infeasibility: lam = lam_min '
+                            f'program: {detail}', least, iterations)
             feas = feasibility(joint, u_min.ravel(), deadline=deadline)
             least, iterations = min(least, feas.phi), iterations + feas.iterations
         if feas.phi > certified:
@@ -264,11 +281,13 @@ def honest(problem: CompiledScenario, settings: AcsSettings, sol: Solution) -> S
     if sol.status is not Status.INFEASIBLE or sol.reason.startswith('infeasible for every'):
         return sol
     floor = settings.bound.least_lam(settings.alpha)
-    u_min, status, _ = lam_min_program(problem, settings.x0, floor)
+    u_min, status, detail = lam_min_program(problem, settings.x0, floor)
     if u_min is None and status is StepStatus.INFEASIBLE:
         return replace(sol, reason=f'{sol.reason}; {proof_reason(floor)}')
     least = float('nan')
     if u_min is not None and problem.scenario.inputs.kind is InputSetKind.BOX:
         least = reduced_risk(problem).evaluate(u_min.ravel(), settings.x0, settings.bound).phi
+    why = ('the lam = lam_min program has a plan' if u_min is not None
+           else f'the lam = lam_min program: {detail}')
     return replace(sol, status=Status.NO_CERTIFIED_PLAN, least_risk=least,
-                   reason=f'{sol.reason} (not a proof: the lam = lam_min program has a plan)')
+                   reason=f'{sol.reason} (not a proof: {why})')

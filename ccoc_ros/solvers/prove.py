@@ -162,41 +162,55 @@ def _no_plan(problem: Any, method: str, bound: RationalTailBound, x0: np.ndarray
         if row >= 0 and not tight.narrow([row], into=relax, s=False):
             return math.inf, None, relax.t_high, relax.ranges
         value, x = relax.solve_point(risk)
-        return max(value, floor), x, relax.t_high, relax.ranges
+        return _at_least(value, floor), x, relax.t_high, relax.ranges
 
     value, x, t_high, ranges = evaluate(tight.t_low.copy(), tight.t_high.copy(), tight.ranges,
                                         -1, -math.inf, None)
     heap: list[tuple[float, int, np.ndarray, np.ndarray, np.ndarray, Any]] = []
     nodes, order, pruned = 1, 0, math.inf
-    if value > alpha or x is None:
+    # A box is dropped only on its sound bound above alpha (inf: proven empty). A box whose
+    # program failed or whose infeasibility did not verify keeps its parent's bound and is
+    # split without a point: it is never taken as empty.
+    if value > alpha:
         pruned = value
     else:
         heap.append((value, 0, relax.t_low.copy(), t_high, ranges, x))
     while heap and time.perf_counter() <= deadline:
         value, _, t_low, t_high, ranges, x = heapq.heappop(heap)
-        if nodes % 4 == 1:
+        if x is not None and nodes % 4 == 1:
             found = problem.solve(method=method, x0=x0, alpha=alpha,
                                   start=x[:n].reshape(shape))
             if found.ok:
                 return found
         q, boxes = _children(relax, x, t_low, t_high)
         for lo, hi in boxes:
-            child, cx, c_t, c_ranges = evaluate(lo, hi, ranges, q, value, x[n:n + k])
+            child, cx, c_t, c_ranges = evaluate(lo, hi, ranges, q, value,
+                                                None if x is None else x[n:n + k])
             nodes += 1
-            if child > alpha or cx is None:
+            if child > alpha:
                 pruned = min(pruned, child)
                 continue
             order += 1
             heapq.heappush(heap, (child, order, lo, c_t, c_ranges, cx))
     least = min(heap[0][0] if heap else math.inf, pruned)
-    status = ProofStatus.INFEASIBLE if not heap else ProofStatus.TIME_LIMIT
-    return Proof(status, failure, -math.inf if heap else math.inf, math.inf, nodes, 0.0,
+    proven = not heap and least > alpha
+    status = ProofStatus.INFEASIBLE if proven else ProofStatus.TIME_LIMIT
+    return Proof(status, failure, math.inf if proven else -math.inf, math.inf, nodes, 0.0,
                  least)
 
 
-def _children(relax: Relaxation, x: np.ndarray, t_low: np.ndarray,
+def _at_least(value: float, floor: float) -> float:
+    """A box's bound: its own, or its parent's where that is higher or its own is NaN."""
+    return floor if math.isnan(value) else max(value, floor)
+
+
+def _children(relax: Relaxation, x: np.ndarray | None, t_low: np.ndarray,
               t_high: np.ndarray) -> tuple[int, tuple[tuple[np.ndarray, np.ndarray], ...]]:
-    """Split a box where :func:`_split` says: the row and the two boxes' ``(t_low, t_high)``."""
+    """
+    Split a box where :func:`_split` says: the row and the two boxes' ``(t_low, t_high)``.
+
+    A box without a relaxed point (its program failed) is halved on its widest range.
+    """
     q, point = _split(relax, x, t_low, t_high)
     left_high, right_low = t_high.copy(), t_low.copy()
     left_high[q] = point
@@ -204,7 +218,7 @@ def _children(relax: Relaxation, x: np.ndarray, t_low: np.ndarray,
     return q, ((t_low, left_high), (right_low, t_high))
 
 
-def _split(relax: Relaxation, x: np.ndarray, t_low: np.ndarray,
+def _split(relax: Relaxation, x: np.ndarray | None, t_low: np.ndarray,
            t_high: np.ndarray) -> tuple[int, float]:
     """
     Choose the row and point to split a box at, from its relaxed point ``x``.
@@ -213,13 +227,16 @@ def _split(relax: Relaxation, x: np.ndarray, t_low: np.ndarray,
     (``f(s / w) - r``); the point halfway between its relaxed ``t`` and the ``t`` it needs,
     kept a tenth of the range from either end. With no row short, the widest range's middle.
     """
+    width = t_high - t_low
+    if x is None:
+        q = int(np.argmax(width))
+        return q, float(t_low[q] + 0.5 * width[q])
     n, k = relax.n, relax.random.size
     u, t, s, r = x[:n], x[n:n + k], x[n + k:n + 2 * k], x[n + 2 * k:]
     w = relax.base[relax.random] - relax.e_u[relax.random] @ u
     need = np.where(w > 0.0, s / np.maximum(w, 1e-300), relax.t_max)
     need = np.clip(need, t_low, t_high)
     short = relax.risk(need) - r
-    width = t_high - t_low
     short[width <= 1e-9 * relax.t_max] = -math.inf
     q = int(np.argmax(short))
     if not short[q] > 0.0:
@@ -302,7 +319,7 @@ def prove(problem: Any, *, method: str = 'vp', x0: np.ndarray | None = None,
         if not relax.cap_t() or (tight >= 0 and not relax.narrow([tight], s=False)):
             return math.inf, None, relax.t_high, relax.ranges
         value, x = relax.solve_point()
-        return max(value, floor), x, relax.t_high, relax.ranges
+        return _at_least(value, floor), x, relax.t_high, relax.ranges
 
     # (bound, order, t_low, t_high, w and s ranges, point): best bound first
     heap: list[tuple[float, int, np.ndarray, np.ndarray, np.ndarray, Any]] = []
@@ -310,10 +327,7 @@ def prove(problem: Any, *, method: str = 'vp', x0: np.ndarray | None = None,
                                         -1, root, None)
     relax.cuts_even, relax.cuts_geometric = NODE_CUTS
     nodes, order, pruned = 1, 0, math.inf
-    if x is None:
-        pruned = value
-    else:
-        heap.append((value, 0, relax.t_low.copy(), t_high, ranges, x))
+    heap.append((value, 0, relax.t_low.copy(), t_high, ranges, x))
     while heap:
         upper = best.cost
         if relative_gap(upper, min(heap[0][0], pruned)) <= gap or time.perf_counter() > deadline:
@@ -322,17 +336,18 @@ def prove(problem: Any, *, method: str = 'vp', x0: np.ndarray | None = None,
         if value >= upper * (1.0 - gap):
             pruned = min(pruned, value)
             continue
-        u = x[:n]
-        if nodes % 8 == 1 and shape is not None:      # polish a relaxed point into a plan
-            found = problem.solve(method=method, x0=x0, alpha=alpha, start=u.reshape(shape))
+        if x is not None and nodes % 8 == 1 and shape is not None:   # polish a relaxed point
+            found = problem.solve(method=method, x0=x0, alpha=alpha,
+                                  start=x[:n].reshape(shape))
             if found.ok and found.cost < best.cost:
                 best = found
         q, boxes = _children(relax, x, t_low, t_high)
         for lo, hi in boxes:
-            child, cx, c_t, c_ranges = evaluate(lo, hi, ranges, q, value, x[n:n + k])
+            child, cx, c_t, c_ranges = evaluate(lo, hi, ranges, q, value,
+                                                None if x is None else x[n:n + k])
             nodes += 1
-            if child >= best.cost * (1.0 - gap) or cx is None:
-                pruned = min(pruned, child)
+            if child >= best.cost * (1.0 - gap):      # a sound bound (a failed box: its
+                pruned = min(pruned, child)           # parent's) at the incumbent's cost
                 continue
             order += 1
             heapq.heappush(heap, (child, order, lo, c_t, c_ranges, cx))

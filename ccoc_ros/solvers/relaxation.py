@@ -404,7 +404,16 @@ class Relaxation:
         r_high = (np.full(k, self.alpha) if self.budget
                   else _up(self.risk(tu)))
         high = np.r_[np.minimum(self.upper, self.u_abs), tu, _up(tu * wu), r_high]
-        return p, qv, a, np.concatenate(rhs), cones, (low, high), (linear, soc)
+        b = np.concatenate(rhs)
+        # Each linear row's data were rounded (products such as tU wL, e U's coefficients):
+        # its right-hand side is raised past what that rounding can move a point of the box
+        # by (|fl(a) - a|^T |x| + |fl(b) - b| <= 2 eps (|a|^T |x| + |b|)), so that every
+        # plan stays inside the program as written in floating point.
+        reach = np.maximum(np.abs(low), np.abs(high))
+        with np.errstate(invalid='ignore', over='ignore'):
+            margin = 8.0 * _EPS * (abs(a[:linear]) @ reach + np.abs(b[:linear])) + 1e-300
+        b[:linear] += np.where(np.isfinite(margin), margin, 0.0)
+        return p, qv, a, b, cones, (low, high), (linear, soc)
 
     def cuts(self, t_low: float, t_high: float) -> list[tuple[float, float]]:
         """
@@ -412,8 +421,11 @@ class Relaxation:
 
         ``f`` is convex up to ``1 / sqrt(3)``; past it, the convex envelope is the tangent
         through ``(t_high, f(t_high))``, touching at ``tau``. Tangents at points in
-        ``[t_low, tau]`` (``tau`` taken a little low) are below ``f`` on the whole interval;
-        each is lowered by more than its coefficients' rounding.
+        ``[t_low, tau]`` (``tau`` taken a little low) are below ``f`` on the whole interval.
+        When ``t_low`` is past ``tau`` (a box of large risks: ``f'(t_low)`` at least the chord's
+        slope) the envelope is the chord through ``(t_low, f(t_low))`` and ``(t_high,
+        f(t_high))``, and every cut of the interval is that chord. Each is lowered by more than
+        its coefficients' rounding.
         """
         slope, intercept = self.cut_table(np.array([t_low]), np.array([t_high]))
         return list(zip(slope[0].tolist(), intercept[0].tolist()))
@@ -434,12 +446,16 @@ class Relaxation:
         if self.focus is not None:        # tangents at and around given points
             parts.append(np.clip(self.focus[:, None] * _AROUND, t_low[:, None], end[:, None]))
         x = np.concatenate(parts, axis=1)
-        t_high = t_high[:, None]
         q = 1.0 + x * x
         f = self.scale * x * x / q
         df = 2.0 * self.scale * x / (q * q)
-        margin = 8.0 * _EPS * (np.abs(f) + np.abs(x * df) + np.abs(df) * t_high) + 1e-300
-        return df, f - x * df - margin
+        margin = 8.0 * _EPS * (np.abs(f) + np.abs(x * df) + np.abs(df) * t_high[:, None])
+        slope, intercept = df, f - x * df - margin - 1e-300
+        chord = _chord_rows(self.scale, t_low, t_high)
+        if np.any(chord[0]):
+            rows = chord[0]
+            slope[rows], intercept[rows] = chord[1][:, None], chord[2][:, None]
+        return slope, intercept
 
     def risk(self, t: np.ndarray) -> np.ndarray:
         """Return the risk bound ``f(t) = s t^2 / (1 + t^2)`` of ``t = 1 / lam`` (any shape)."""
@@ -570,8 +586,10 @@ class Relaxation:
             if w:
                 i = self.random[q]
                 low, high = next(found), next(found)
-                target.w_low[q] = max(target.w_low[q], float(_down(self.base[i] + low)))
-                target.w_high[q] = min(target.w_high[q], float(_up(self.base[i] - high)))
+                if not math.isnan(low):         # -inf: no bound, no change; inf: empty
+                    target.w_low[q] = max(target.w_low[q], float(_down(self.base[i] + low)))
+                if not math.isnan(high):
+                    target.w_high[q] = min(target.w_high[q], float(_up(self.base[i] - high)))
             if t:
                 high = next(found)
                 if math.isfinite(high):
@@ -604,12 +622,14 @@ class Relaxation:
         total = float(np.sum(floor))
         if total * (1.0 - 8.0 * _EPS * floor.size) > self.alpha:
             return False
-        # the rounding of the sums, as an absolute slack (rest may be a small difference)
+        # the rounding of the sums, as an absolute slack (rest may be a small difference);
+        # a rest at or below 0 (the others alone above alpha, past that slack) caps t at 0
         rest = (self.alpha - (total - floor)) + 16.0 * _EPS * (self.alpha + total)
+        rest = np.maximum(rest, 0.0)
         with np.errstate(divide='ignore', invalid='ignore'):
             cap = np.where(rest < self.scale, np.sqrt(rest / (self.scale - rest)), math.inf)
         self.t_high = np.minimum(self.t_high, _up(cap * (1.0 + 1e-9)))
-        return True
+        return bool(np.all(self.t_high >= tl))
 
     def solve(self, objectives: list[np.ndarray] | None = None) -> list[float]:
         """
@@ -638,8 +658,8 @@ class Relaxation:
                 continue
             if linear_only:
                 solver.update(q=objective)
-            out.append(_bound_of(solver.solve(), p, objective, a, b, linear, soc, low,
-                                 high)[0])
+            out.append(_sane(*_bound_of(solver.solve(), p, objective, a, b, linear, soc, low,
+                                        high))[0])
         return out
 
     def solve_point(self, objective: np.ndarray | None = None) -> tuple[float, np.ndarray | None]:
@@ -656,8 +676,9 @@ class Relaxation:
         """
         import clarabel
         p, q, a, b, cones, (low, high), (linear, soc) = self._program(objective)
-        return _bound_of(clarabel.DefaultSolver(p, q, a, b, cones, self._settings()).solve(),
-                         p, q, a, b, linear, soc, low, high)
+        return _sane(*_bound_of(clarabel.DefaultSolver(p, q, a, b, cones,
+                                                       self._settings()).solve(),
+                                p, q, a, b, linear, soc, low, high))
 
     def _settings(self) -> Any:
         """Clarabel's settings: quiet, no presolve (objective updates), ``tolerance``."""
@@ -669,6 +690,13 @@ class Relaxation:
             for name in ('tol_gap_abs', 'tol_gap_rel', 'tol_feas'):
                 setattr(settings, name, self.tolerance)
         return settings
+
+
+def _sane(value: float, x: np.ndarray | None) -> tuple[float, np.ndarray | None]:
+    """No bound from a NaN (``-inf``), no point with a non-finite entry (None)."""
+    if math.isnan(value):
+        value = -math.inf
+    return value, (x if x is not None and np.all(np.isfinite(x)) else None)
 
 
 def _bound_of(sol: Any, p: sp.csc_matrix, q: np.ndarray, a: sp.csc_matrix, b: np.ndarray,
@@ -815,6 +843,38 @@ def _f(scale: float, t: float) -> tuple[float, float]:
     """``f(t) = scale t^2 / (1 + t^2)`` and its derivative."""
     q = 1.0 + t * t
     return scale * t * t / q, 2.0 * scale * t / (q * q)
+
+
+def _chord_rows(scale: float, t_low: np.ndarray,
+                t_high: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Find the intervals whose convex envelope of ``f`` is the chord, and that chord.
+
+    On ``[tL, tU]`` ``d = f - chord`` is zero at both ends, convex then concave (``f`` has one
+    inflection), so ``d >= 0`` whenever ``d'(tL) = f'(tL) - slope >= 0``: the chord is below
+    ``f`` exactly when ``f'(tL)`` is at least its slope, and the tangent at ``tL`` (the cut of
+    least slope there) is below ``f`` exactly when it is at most. Where rounding decides the
+    comparison the two lines differ by less than the margin the chord is lowered by. A zero
+    width takes the tangent at the point.
+
+    Returns
+    -------
+    tuple
+        ``mask`` (k,) of the chord intervals, and their slopes and intercepts (each of the
+        size of ``mask.sum()``).
+
+    """
+    q = 1.0 + t_low * t_low
+    fl, dl = scale * t_low * t_low / q, 2.0 * scale * t_low / (q * q)
+    fh = scale * t_high * t_high / (1.0 + t_high * t_high)
+    width = t_high - t_low
+    with np.errstate(divide='ignore', invalid='ignore'):
+        chord = np.where(width > 0.0, (fh - fl) / width, dl)
+    mask = (t_low > 0.0) & (dl >= chord)
+    slope = chord[mask]
+    spread = (np.abs(dl[mask]) + np.abs(slope)) * (t_high[mask] + t_low[mask])
+    margin = 16.0 * _EPS * (fl[mask] + fh[mask] + spread) + 1e-300
+    return mask, slope, fl[mask] - slope * t_low[mask] - margin
 
 
 @functools.lru_cache(maxsize=4096)

@@ -255,8 +255,10 @@ def time_after(seconds):
 
 def test_an_infeasibility_the_solver_claims_is_checked_on_the_true_program(monkeypatch):
     """
-    The lam_min program's status proves nothing by itself (issue 25): a U-step that says
-    infeasible where a plan exists gets no proof; a state out of reach gets a verified one.
+    Take no proof from the lam_min program's status alone (issue 25).
+
+    A U-step that says infeasible where a plan exists gets no proof; a state out of reach
+    gets a verified one.
     """
     from ccoc_ros.solvers import default
     from ccoc_ros.solvers.ustep import StepResult, StepStatus

@@ -139,7 +139,7 @@ def test_the_risk_cuts_are_below_the_risk_on_their_interval():
 
 @pytest.fixture(scope='module')
 def relaxations():
-    """A relaxation per bound (VP at alpha 0.15, Cantelli at 0.35): their scales and t_max."""
+    """Build a relaxation per bound (VP at alpha 0.15, Cantelli at 0.35): scales and t_max."""
     sc = load_scenario('paper_gamma')
     problem = compile_problem(sc)
     return {name: relaxation.Relaxation(problem, sc.x0, get_bound(name), alpha, math.inf)

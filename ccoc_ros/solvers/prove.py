@@ -200,7 +200,7 @@ def _no_plan(problem: Any, method: str, bound: RationalTailBound, x0: np.ndarray
 
 
 def _at_least(value: float, floor: float) -> float:
-    """A box's bound: its own, or its parent's where that is higher or its own is NaN."""
+    """Return a box's bound: its own, or its parent's where higher or where its own is NaN."""
     return floor if math.isnan(value) else max(value, floor)
 
 

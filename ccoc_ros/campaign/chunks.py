@@ -161,8 +161,10 @@ def episode_schema(n: int, m: int) -> pa.Schema:
     pyarrow.Schema
         ``cell, episode, seed, success, docked, cost, certified_steps, fallback_steps,
         fallback_proven, violated_step, min_margin, risk_spent, open_loop_cost,
-        open_loop_lower_bound, open_loop_gap, fallback_reason, x0_0 .. x0_{n-1}, xf_0 ..
-        xf_{n-1}, states, inputs`` (``states``: the flown trajectory, ``(N + 1) * n`` values
+        open_loop_lower_bound, open_loop_gap, fallback_reason, books_exceeded_step,
+        sampled_steps, certificates, books_void, x0_0 .. x0_{n-1}, xf_0 .. xf_{n-1}, states,
+        inputs`` (the books' fields: :class:`~ccoc_ros.closed_loop.episode.EpisodeRecord`;
+        ``states``: the flown trajectory, ``(N + 1) * n`` values
         row by row; ``inputs``: ``N * m``). ``open_loop_cost`` is null when the first solve
         failed, the lower bound and gap unless the cell's planner has ``lower_bound: first``
         (or ``every``), ``min_margin`` when the scenario has no constraint; no column holds
@@ -175,7 +177,9 @@ def episode_schema(n: int, m: int) -> pa.Schema:
               ('fallback_proven', pa.int32()), ('violated_step', pa.int32()),
               ('min_margin', pa.float64()), ('risk_spent', pa.float64()),
               ('open_loop_cost', pa.float64()), ('open_loop_lower_bound', pa.float64()),
-              ('open_loop_gap', pa.float64()), ('fallback_reason', pa.string())]
+              ('open_loop_gap', pa.float64()), ('fallback_reason', pa.string()),
+              ('books_exceeded_step', pa.int32()), ('sampled_steps', pa.int32()),
+              ('certificates', pa.string()), ('books_void', pa.bool_())]
     fields += [(f'x0_{i}', pa.float64()) for i in range(n)]
     fields += [(f'xf_{i}', pa.float64()) for i in range(n)]
     fields += [('states', pa.list_(pa.float64())), ('inputs', pa.list_(pa.float64()))]
@@ -248,7 +252,11 @@ def episode_table(cell: int, seed: int, records: list[EpisodeRecord], n: int,
         'open_loop_lower_bound': [_or_null(r.open_loop_lower_bound) for r in records],
         'open_loop_gap': [_or_null(r.open_loop_gap) for r in records],
         'fallback_reason': [r.fallback_reasons[0] if r.fallback_reasons else ''
-                            for r in records]}
+                            for r in records],
+        'books_exceeded_step': [r.books_exceeded_step for r in records],
+        'sampled_steps': [r.sampled_steps for r in records],
+        'certificates': [r.certificates for r in records],
+        'books_void': [r.books_void for r in records]}
     for i in range(n):
         columns[f'x0_{i}'] = x0[:, i]
         columns[f'xf_{i}'] = xf[:, i]

@@ -31,6 +31,33 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 
+def _books(episodes: pa.Table, alpha: float, beta: float) -> dict[str, Any]:
+    """
+    The closed-loop bound the books give, next to what was measured.
+
+    ``books_bound = E[B] + E[T] beta`` (mean booked risk plus the sampled bounds' error
+    probability, :mod:`ccoc_ros.closed_loop.books`) bounds the probability of missing a target;
+    ``books_void`` episodes flew a step the books do not cover (the bound then says nothing).
+    """
+    count = episodes.num_rows
+    if not count:
+        return {'books_bound': None, 'mean_booked_risk': None,
+                'episodes_books_exceeded': 0, 'episodes_books_void': 0, 'certified_by': {}}
+    spent = episodes['risk_spent'].to_numpy()
+    sampled = episodes['sampled_steps'].to_numpy()
+    void = int(pc.sum(episodes['books_void']).as_py() or 0)
+    by: dict[str, int] = {}
+    for text in episodes['certificates'].to_pylist():
+        for item in filter(None, (text or '').split(',')):
+            name, _, value = item.partition('=')
+            by[name] = by.get(name, 0) + int(value)
+    mean = float(np.mean(spent))
+    return {'books_bound': None if void else min(1.0, mean + float(np.mean(sampled)) * beta),
+            'mean_booked_risk': mean,
+            'episodes_books_exceeded': int(np.count_nonzero(spent > alpha)),
+            'episodes_books_void': void, 'certified_by': dict(sorted(by.items()))}
+
+
 def _stats(episodes: pa.Table, timings: pa.Table) -> dict[str, Any]:
     count = episodes.num_rows
     ok = int(pc.sum(episodes['success']).as_py() or 0) if count else 0
@@ -90,8 +117,12 @@ def summarize(campaign: Campaign, episodes: pa.Table, timings: pa.Table, *,
         its time), step and solve-time counts, ``deadline_misses`` and ``deadline_miss_rate``
         (the misses over the re-plans of the episodes that had a deadline; null without one),
         and ``cells``: the same per cell with its ``settings``, ``alpha``, ``target``
-        (``1 - alpha``), ``solve_deadline_ms`` and ``fuel_vs_cell0`` (its total cost over cell
-        0's on the same episodes, less 1).
+        (``1 - alpha``), ``solve_deadline_ms``, ``fuel_vs_cell0`` (its total cost over cell
+        0's on the same episodes, less 1) and the books (:func:`_books`): ``books_bound``
+        (the closed-loop bound on the violation probability, next to ``1 - satisfaction``),
+        ``mean_booked_risk``, ``episodes_books_exceeded`` (books past alpha: a fallback's
+        bound), ``episodes_books_void`` and ``certified_by`` (certified steps by
+        certificate).
 
     """
     def number(run: dict[str, Any], key: str) -> float:
@@ -121,10 +152,12 @@ def summarize(campaign: Campaign, episodes: pa.Table, timings: pa.Table, *,
         vs_first = (float(np.sum([own[e] for e in common]) / np.sum([first[e] for e in common])
                           - 1.0) if common else None)
         deadline = cell.planner.solve_deadline
+        books = _books(episodes.filter(pa.array(cell_col == cell.index)), alpha,
+                       1.0 - float(cell.planner.confidence))
         out['cells'].append({'cell': cell.index, 'label': cell.label,
                              'settings': cell.settings, 'alpha': alpha, 'target': 1.0 - alpha,
                              'solve_deadline_ms': None if deadline is None else deadline * 1e3,
-                             **stats, 'fuel_vs_cell0': vs_first})
+                             **stats, 'fuel_vs_cell0': vs_first, **books})
     return out
 
 
@@ -180,13 +213,21 @@ def markdown(summary: dict[str, Any]) -> str:
                       f'({num(_percent(c["deadline_miss_rate"]), ".2f")}%) over '
                       f'{c["solve_deadline_ms"]:g} ms' for c in timed) + '.', '']
     lines += ['| cell | settings | episodes | satisfaction | 95% CI | target 1-alpha | mean cost '
-              '| fuel vs cell 0 (same episodes) | fallback steps |',
-              '|---|---|---|---|---|---|---|---|---|']
+              '| fuel vs cell 0 (same episodes) | fallback steps | violation rate | books\' '
+              'bound | books past alpha |',
+              '|---|---|---|---|---|---|---|---|---|---|---|---|']
     for c in s['cells']:
+        rate = None if c['satisfaction'] is None else 1.0 - c['satisfaction']
         lines.append(f'| {c["cell"]} | {c["label"]} | {c["episodes"]} | '
                      f'{num(c["satisfaction"], ".4f")} | [{num(c["ci_low"], ".4f")}, '
                      f'{num(c["ci_high"], ".4f")}] | {c["target"]:.4f} | '
                      f'{num(c["mean_cost"], ".4e")} | '
                      f'{num(_percent(c.get("fuel_vs_cell0")), "+.2f")}% | '
-                     f'{c["fallback_steps"]} |')
+                     f'{c["fallback_steps"]} | {num(rate, ".4f")} | '
+                     f'{num(c.get("books_bound"), ".4f")} | '
+                     f'{c.get("episodes_books_exceeded", 0)} |')
+    lines += ['', 'The books\' bound is E[B] + E[T] beta: the mean over episodes of the risk each '
+              'step flown booked given the state it was flown from, plus the error probability '
+              'of the sampled bounds (T per episode, each at 1 - beta); it bounds the violation '
+              'rate whenever no episode\'s books are void (a step flown that nothing bounded).']
     return '\n'.join(lines) + '\n'

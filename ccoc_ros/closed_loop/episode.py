@@ -40,6 +40,7 @@ import numpy as np
 #: ``spawn_key`` suffix of each random stream of an episode (``(episode, suffix)``).
 SIMULATOR_STREAM = 0
 DISPERSION_STREAM = 1
+BOOKS_STREAM = 2
 
 
 def episode_streams(seed: int, episode: int) -> np.random.SeedSequence:
@@ -91,7 +92,8 @@ class EpisodeRecord:
         Smallest ``h - g x`` over every half-space of every step, in the constraint's units
         (m for the paper's position constraints); negative when one was violated.
     risk_spent : float
-        Risk the planner's books hold at the end of the episode.
+        Risk the planner's books hold at the end of the episode: the sum ``B`` of the bounds
+        each step flown booked given the state it was flown from (:mod:`.books`).
     open_loop_cost : float
         Cost of the first plan (from ``x(0)``), ``nan`` when that solve failed.
     fallback_reasons : tuple of str
@@ -105,6 +107,18 @@ class EpisodeRecord:
     open_loop_lower_bound, open_loop_gap : float
         The first plan's sound lower bound on the global optimum and its relative gap
         (``nan`` unless the planner's ``lower_bound`` is ``first`` or ``every``).
+    books_exceeded_step : int
+        First step ``1 .. N`` whose booking took the books past alpha (a fallback's bound at
+        its state), ``0`` when they stayed within; ``risk_spent - alpha`` says by how much.
+    sampled_steps : int
+        Steps flown whose booked bound rests on draws (``T``: each holds with probability
+        ``1 - beta``).
+    certificates : str
+        Certified steps by what certified them, ``name=count`` joined by commas (e.g.
+        ``sampled=4,vp=1``); empty without one.
+    books_void : bool
+        A step was flown that the books do not cover (a state lost): ``risk_spent`` bounds
+        nothing.
 
     """
 
@@ -125,6 +139,10 @@ class EpisodeRecord:
     solve_times_ms: np.ndarray
     open_loop_lower_bound: float = float('nan')
     open_loop_gap: float = float('nan')
+    books_exceeded_step: int = 0
+    sampled_steps: int = 0
+    certificates: str = ''
+    books_void: bool = False
 
 
 def fly_episode(planner: RecedingHorizonPlanner, simulator: Simulator, *, seed: int,
@@ -152,11 +170,15 @@ def fly_episode(planner: RecedingHorizonPlanner, simulator: Simulator, *, seed: 
     """
     sc: Scenario = simulator.scenario
     planner.reset()
+    # the draws that bound a sampled fallback step: a stream of this episode's own
+    planner.seed = int(np.random.SeedSequence(seed, spawn_key=(episode, BOOKS_STREAM))
+                       .generate_state(1)[0])
     x0 = None if dispersion is None else sc.x0 + dispersion.sample(seed, episode)
     x = simulator.reset(seed=episode_streams(seed, episode), x0=x0)
     times: list[float] = []
     certified = fallback = proven = 0
     reasons: dict[str, None] = {}
+    by_certificate: dict[str, int] = {}
     open_loop = bounded = gap = float('nan')
     margin = float('inf')
     while not simulator.done:
@@ -164,6 +186,7 @@ def fly_episode(planner: RecedingHorizonPlanner, simulator: Simulator, *, seed: 
         times.append(step.solve_time_s * 1e3)
         if step.certified:
             certified += 1
+            by_certificate[step.certificate] = by_certificate.get(step.certificate, 0) + 1
         else:
             fallback += 1
             reasons[f'{step.fallback.value}: {step.reason}'] = None
@@ -178,6 +201,7 @@ def fly_episode(planner: RecedingHorizonPlanner, simulator: Simulator, *, seed: 
         x = rec.next_state
         if sc.g[k].shape[0]:
             margin = min(margin, float(np.min(sc.h[k] - sc.g[k] @ x)))
+    planner.close_books(sc.horizon)
     res = simulator.result()
     violated = next((i + 1 for i, held in enumerate(res.constraints_held) if not held), 0)
     return EpisodeRecord(
@@ -186,7 +210,10 @@ def fly_episode(planner: RecedingHorizonPlanner, simulator: Simulator, *, seed: 
         violated_step=violated, min_margin=margin, risk_spent=float(planner.risk_spent),
         open_loop_cost=open_loop, fallback_reasons=tuple(reasons), states=res.states,
         inputs=res.inputs, solve_times_ms=np.asarray(times, dtype=float),
-        open_loop_lower_bound=bounded, open_loop_gap=gap)
+        open_loop_lower_bound=bounded, open_loop_gap=gap,
+        books_exceeded_step=planner.books_exceeded_step, sampled_steps=planner.sampled_steps,
+        certificates=','.join(f'{name}={count}' for name, count in sorted(by_certificate.items())),
+        books_void=planner.history_lost)
 
 
 @dataclass(frozen=True)

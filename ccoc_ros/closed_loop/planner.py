@@ -19,11 +19,15 @@ At step ``k`` (``k`` steps flown) with state ``x(k)`` the planner solves the sce
 from ``k`` targets ``k+1 .. N`` and commands the first input of the plan. This class holds no
 ROS code: the planner node wraps exactly :meth:`RecedingHorizonPlanner.make_step`.
 
-Risk across re-plans (``RiskMode.CARRY``, the default): the plan applied at step ``j`` gave
-risk ``r_{j+1}`` to the half-spaces of step ``j+1``; once that step is flown the risk is spent,
-and the plan made at step ``k`` gets ``alpha - sum_{s <= k} r_s`` for steps ``k+1 .. N``. The
-risks given to the steps actually flown then add up to at most ``alpha`` over the closed loop,
-which is the budget of the joint constraint (Boole's inequality across the re-plans).
+Risk across re-plans (``RiskMode.CARRY``, the default): every step flown books a bound on the
+probability that its targets are missed *given the state it is flown from*
+(:mod:`.books`): a certified re-plan at step ``j`` its step-1 risk ``r_{j+1}``, a fallback
+step the bound of the input it flies, evaluated at the current state. The plan made at step
+``k`` gets ``alpha - sum_{s <= k} b_s`` for steps ``k+1 .. N``. The closed-loop statement
+(Boole across the steps): ``P(some target missed) <= E[B] + E[T] beta`` with ``B`` the books of
+a path and ``T`` its sampled bounds (each holding with probability ``1 - beta``); on a path
+where every step was certified within the budget left, ``B <= alpha``. A fallback can take
+``B`` above ``alpha``: :attr:`PlanStep.books_exceeded` says so, and by how much.
 ``RiskMode.FRESH`` gives every re-plan the full ``alpha`` (the per-plan guarantee only).
 The settings (:class:`PlannerConfig`, :class:`RiskMode`) are declared in :mod:`.settings`.
 
@@ -33,13 +37,14 @@ that a caller can refuse them before they reach the solver.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import enum
 import math
 import time
 from typing import Any
 
 from ccoc_ros.bounds import parse_bound
+from ccoc_ros.closed_loop.books import step_risk, StepRisk
 from ccoc_ros.closed_loop.deadline import DeadlineBook
 from ccoc_ros.closed_loop.settings import LowerBoundMode, PlannerConfig, RiskMode
 from ccoc_ros.errors import CcocError, ConfigError
@@ -226,10 +231,19 @@ class PlanStep:
     risk_spent : float
         Risk given by earlier plans to the steps flown so far.
     risk_planned : float
-        Risk the commanded plan gives to the remaining steps.
+        Risk the commanded plan gives to the remaining steps (a fallback: the bound of the
+        commanded step at the current state, :attr:`risk_booked`).
     solve_time_s : float
     reason : str
         Why the solve failed, if it did.
+    risk_booked : float
+        What the commanded step spends once flown: a bound on missing its targets given the
+        state it is flown from (:mod:`.books`); ``nan`` for a step the books do not cover.
+    certificate : str
+        What :attr:`risk_booked` rests on (``vp``, ``cantelli``, ``gaussian``, ``sampled``).
+    books_exceeded : float
+        How far the books (``risk_spent + risk_booked``) pass ``alpha`` once this step is flown
+        (0: within; only a fallback's booking can pass it).
 
     """
 
@@ -244,6 +258,9 @@ class PlanStep:
     risk_planned: float
     solve_time_s: float
     reason: str = ''
+    risk_booked: float = float('nan')
+    certificate: str = ''
+    books_exceeded: float = 0.0
 
     @property
     def certified(self) -> bool:
@@ -265,8 +282,16 @@ class _State:
     spent: float = 0.0
     accounted: int = 0          # steps whose risk has been added to ``spent``
     active: _Active | None = None
-    history_lost: bool = False  # a step was flown without a certified plan
+    history_lost: bool = False  # a step was flown that the books do not cover
     last_step: int = -1
+    booked: dict[int, StepRisk] = field(default_factory=dict)   # by target step, not flown
+    sampled_steps: int = 0      # steps flown whose booked bound rests on draws (T)
+    exceeded_step: int = 0      # first target step whose booking took the books past alpha
+
+
+def cfg_method(config: PlannerConfig) -> str:
+    """Name the settings' method (what a plan's certificate is when it names none)."""
+    return config.method.value
 
 
 class RecedingHorizonPlanner:
@@ -286,13 +311,17 @@ class RecedingHorizonPlanner:
     warm_start : bool
         Pass the last certified plan, shifted to the step planned for, as the solver's start
         (the joint allocation uses it; the plan is certified by the solver all the same).
+    seed : int
+        Seed of the draws that bound a fallback step of the sampled method (:mod:`.books`);
+        :func:`~.episode.fly_episode` sets one per episode.
 
     """
 
     def __init__(self, scenario: Scenario, config: PlannerConfig | None = None, *,
                  precompile: bool = True, draws: np.ndarray | None = None,
-                 warm_start: bool = True) -> None:
+                 warm_start: bool = True, seed: int = 0) -> None:
         self.scenario = scenario
+        self.seed = integer(seed, 'seed', low=0)
         self.warm_start = warm_start
         self.draws = None if draws is None else np.asarray(draws, dtype=float)
         self.config = config or PlannerConfig()
@@ -378,25 +407,65 @@ class RecedingHorizonPlanner:
 
     @property
     def history_lost(self) -> bool:
-        """Tell whether a step was flown without a certified plan (closed-loop bound void)."""
+        """Tell whether a step was flown that the books do not cover (closed-loop bound void)."""
         return self._state.history_lost
+
+    @property
+    def sampled_steps(self) -> int:
+        """Count the steps flown whose booked bound rests on draws (``T`` of the statement)."""
+        return self._state.sampled_steps
+
+    @property
+    def books_exceeded_step(self) -> int:
+        """Give the first target step whose booking took the books past alpha (0: none)."""
+        return self._state.exceeded_step
 
     def reset(self) -> None:
         """Forget the episode (risk spent, last certified plan); the deadline counts stay."""
         self._state = _State()
 
     def _account(self, k: int) -> None:
-        """Add the risk of the steps flown up to ``k`` under the active plan."""
+        """Add what the steps flown up to ``k`` booked when they were commanded."""
         st = self._state
         while st.accounted < k:
             flown = st.accounted + 1          # target step just reached
-            if st.active is not None and st.active.start < flown:
-                idx = flown - st.active.start - 1
-                if idx < st.active.risk_by_step.size:
-                    st.spent += float(st.active.risk_by_step[idx])
-            else:
+            booked = st.booked.pop(flown, None)
+            if booked is None:                # flown without a command from here
                 st.history_lost = True
+            else:
+                st.spent += booked.risk
+                st.sampled_steps += int(booked.sampled)
+                if st.spent > self.alpha and not st.exceeded_step:
+                    st.exceeded_step = flown
             st.accounted += 1
+
+    def close_books(self, k: int) -> None:
+        """
+        Book the steps flown up to ``k`` (the end of an episode: ``k = N``).
+
+        ``risk_spent`` then holds the last step's booking too.
+
+        Parameters
+        ----------
+        k : int
+            Steps flown, ``0 <= k <= N``.
+
+        """
+        self._account(integer(k, 'step', low=0))
+
+    def _book(self, k: int, x: np.ndarray, command: np.ndarray,
+              risk: StepRisk | None = None) -> StepRisk:
+        """Book the step commanded at ``k`` (its bound at ``x``, unless a plan gave it)."""
+        if risk is None:
+            cfg = self.config
+            risk = step_risk(self._problem(k), x, command, cfg.method.value,
+                             samples=cfg.samples, confidence=cfg.confidence,
+                             seed=self.seed + k)
+        self._state.booked = {k + 1: risk}
+        return risk
+
+    def _exceeded(self, risk: StepRisk) -> float:
+        return max(0.0, self._state.spent + risk.risk - self.alpha)
 
     def _shifted(self, k: int) -> np.ndarray | None:
         """Return the last certified plan's inputs from step ``k`` on, the warm start (or None)."""
@@ -409,6 +478,9 @@ class RecedingHorizonPlanner:
     def make_step(self, k: int, x: np.ndarray) -> PlanStep:
         """
         Plan from state ``x`` at step ``k`` and return the command.
+
+        A state of an earlier step than the last one (or of step 0 again) starts a new
+        episode: the books are reset as by :meth:`reset`.
 
         Parameters
         ----------
@@ -435,6 +507,8 @@ class RecedingHorizonPlanner:
         x = np.asarray(x, dtype=float)
         if x.shape != (self.scenario.n,) or not np.all(np.isfinite(x)):
             raise ConfigError('state', f'expected {self.scenario.n} finite numbers')
+        if k < self._state.last_step or (k == 0 and self._state.last_step >= 0):
+            self.reset()            # a state of an earlier step: a new episode, new books
         st = self._state
         if st.last_step < 0 and k > 0:
             # Joined mid-episode (e.g. restarted): the risk of the steps flown is unknown.
@@ -468,19 +542,26 @@ class RecedingHorizonPlanner:
             risk_by_step = np.bincount(self._problem(k).moments.step - 1, weights=sol.risk,
                                        minlength=tail.horizon)
             st.active = _Active(k, plan, risk_by_step)
-            return PlanStep(k, self.scenario.inputs.project(plan[0]), Fallback.NONE, sol, plan,
+            command = self.scenario.inputs.project(plan[0])
+            name = sol.certificate_name or cfg_method(self.config)
+            booked = self._book(k, x, command, StepRisk(float(risk_by_step[0]), name))
+            return PlanStep(k, command, Fallback.NONE, sol, plan,
                             tail.mean_trajectory(plan, x), budget, st.spent, sol.risk_bound,
-                            elapsed)
+                            elapsed, risk_booked=booked.risk, certificate=name,
+                            books_exceeded=self._exceeded(booked))
         if sol is not None and not reason:
             reason = sol.status.value
         if st.active is not None and k - st.active.start < st.active.inputs.shape[0]:
             rest = st.active.inputs[k - st.active.start:]
             command = self.scenario.inputs.project(rest[0])
+            booked = self._book(k, x, command)
             return PlanStep(k, command, Fallback.PREVIOUS_PLAN, sol, rest,
-                            tail.mean_trajectory(rest, x), budget, st.spent,
-                            float(np.sum(st.active.risk_by_step[k - st.active.start:])), elapsed,
-                            reason)
+                            tail.mean_trajectory(rest, x), budget, st.spent, booked.risk,
+                            elapsed, reason, risk_booked=booked.risk,
+                            certificate=booked.certificate, books_exceeded=self._exceeded(booked))
         st.active = None
         zero = self.scenario.inputs.project(np.zeros(self.scenario.m))
-        return PlanStep(k, zero, Fallback.ZERO, sol, None, None, budget, st.spent, float('nan'),
-                        elapsed, reason)
+        booked = self._book(k, x, zero)
+        return PlanStep(k, zero, Fallback.ZERO, sol, None, None, budget, st.spent, booked.risk,
+                        elapsed, reason, risk_booked=booked.risk,
+                        certificate=booked.certificate, books_exceeded=self._exceeded(booked))

@@ -355,3 +355,65 @@ def test_closed_loop_sampled_fuel_is_below_vp_on_the_same_dispersed_episodes(nam
         fuel[method] = np.array([r.cost for r in recs])
     assert np.all(fuel['sampled'] <= fuel['vp'])
     assert fuel['sampled'].mean() <= 0.97 * fuel['vp'].mean()
+
+
+def _hostile_draw_files(folder, horizon):
+    """Eleven broken recorded-draws files (issue 25), each made for real."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    good = np.zeros((50, horizon, 3))
+    files = {}
+    files['empty.npy'] = folder / 'empty.npy'
+    files['empty.npy'].write_bytes(b'')
+    for name, data in (('nan.npy', np.full_like(good, np.nan)),
+                       ('inf.npy', np.full_like(good, np.inf)),
+                       ('shape.npy', np.zeros((50, horizon + 1, 3)))):
+        files[name] = folder / name
+        np.save(files[name], data)
+    files['object.npy'] = folder / 'object.npy'
+    np.save(files['object.npy'], np.array([{'a': 1}] * 3, dtype=object), allow_pickle=True)
+    huge = folder / 'huge.npy'             # a header claiming 10^12 rows, and no data
+    header = np.lib.format.header_data_from_array_1_0(good)
+    header['shape'] = (10**12, horizon, 3)
+    with huge.open('wb') as out:
+        np.lib.format.write_array_header_1_0(out, header)
+    files['huge.npy'] = huge
+    files['few.npy'] = folder / 'few.npy'
+    np.save(files['few.npy'], good[:3] + 1.0)
+    files['strings.parquet'] = folder / 'strings.parquet'
+    pq.write_table(pa.table({f'c{j}': ['x'] * 4 for j in range(horizon * 3)}),
+                   files['strings.parquet'])
+    files['missing.parquet'] = folder / 'missing.parquet'
+    pq.write_table(pa.table({'c0': [1.0, 2.0]}), files['missing.parquet'])
+    files['garbage.mcap'] = folder / 'garbage.mcap'
+    files['garbage.mcap'].write_bytes(b'\x89MCAP0\r\n' + bytes(range(256)) * 4)
+    files['text.parquet'] = folder / 'text.parquet'
+    files['text.parquet'].write_text('not a parquet file\n')
+    return files
+
+
+def test_hostile_recorded_draws_files_get_one_line_and_exit_2(tmp_path):
+    """
+    Eleven broken files: each refused with one line naming the file, never a traceback.
+
+    The loader is checked on all of them, the command line on the empty ``.npy`` (it gave
+    a traceback, EOFError, exit 1) and on a garbage MCAP.
+    """
+    import subprocess
+    import sys
+    from ccoc_ros.logs.multipliers import load_multipliers
+    sc = load_scenario('paper_beta')
+    files = _hostile_draw_files(tmp_path, sc.horizon)
+    assert len(files) == 11
+    problem = compile_problem(sc)
+    for name, path in files.items():
+        with pytest.raises(ConfigError) as err:
+            draws = load_multipliers(path, sc.horizon, 3)
+            problem.solve(method='sampled', draws=draws)        # 'few': too few to certify
+        assert '\n' not in str(err.value), name
+    for name in ('empty.npy', 'garbage.mcap'):
+        run = subprocess.run([sys.executable, '-m', 'ccoc_ros.tools.cli', 'solve', 'paper_beta',
+                              '--method', 'sampled', '--samples-from', str(files[name])],
+                             capture_output=True, text=True, timeout=120)
+        assert run.returncode == 2, (name, run.stderr)
+        assert 'Traceback' not in run.stderr and len(run.stderr.strip().splitlines()) == 1

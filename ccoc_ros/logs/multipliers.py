@@ -85,7 +85,7 @@ def load_multipliers(path: str | os.PathLike[str], horizon: int, coordinates: in
         else:
             raise ConfigError(field, f'{file}: expected a .mcap log, a .npy array or a '
                               f'.parquet table, got {suffix or "no suffix"}')
-    except (OSError, ValueError, ReaderError) as exc:
+    except (OSError, EOFError, ValueError, ReaderError) as exc:   # EOFError: an empty .npy
         if isinstance(exc, ConfigError):
             raise
         raise ConfigError(field, f'{file}: cannot be read ({type(exc).__name__}: '

@@ -354,6 +354,10 @@ class PlannerNode(ManagedNode):
                    else f'fallback {step.fallback.value}: {step.reason}')
         if step.certified and planner.history_lost:
             level, message = DiagnosticStatus.WARN, 'certified plan; earlier steps uncertified'
+        if step.books_exceeded > 0.0:
+            level = max(level, DiagnosticStatus.WARN)
+            message += (f'; closed-loop bound exceeded: the books pass alpha by '
+                        f'{step.books_exceeded:.3g} once step {k + 1} is flown')
         self._publish_diagnostics(level, message)
         if not step.certified:
             self.get_logger().error(f'step {k}: {message}', throttle_duration_sec=5.0)
@@ -365,7 +369,9 @@ class PlannerNode(ManagedNode):
                 'iterations': None if sol is None else sol.iterations,
                 'cost': None if sol is None or not sol.ok else sol.cost,
                 'risk_budget': step.risk_budget, 'risk_spent': step.risk_spent,
-                'risk_planned': step.risk_planned, 'reason': step.reason}) + '\n')
+                'risk_planned': step.risk_planned, 'risk_booked': step.risk_booked,
+                'booked_on': step.certificate, 'books_exceeded': step.books_exceeded,
+                'reason': step.reason}) + '\n')
             self._report_file.flush()
 
     # -- messages ---------------------------------------------------------------------------

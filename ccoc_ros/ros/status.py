@@ -161,6 +161,13 @@ def planner_values(step: PlanStep | None, planner: RecedingHorizonPlanner | None
         'risk_remaining': '' if planner is None
         else f'{planner.alpha - planner.risk_spent:.6g}',
         'risk_planned': '' if step is None else f'{step.risk_planned:.6g}',
+        # the books (closed_loop/books.py): what the step commanded spends once flown, on
+        # what, and how far the books pass alpha (0: within)
+        'risk_booked': '' if step is None or not np.isfinite(step.risk_booked)
+        else f'{step.risk_booked:.6g}',
+        'booked_on': '' if step is None else step.certificate,
+        'books_exceeded': '' if step is None else f'{step.books_exceeded:.6g}',
+        'books_exceeded_step': '' if planner is None else str(planner.books_exceeded_step),
         'step': '' if step is None else str(step.step),
         'messages_rejected': str(sum(rejected.values())),
         **{f'rejected_{k}': str(v) for k, v in sorted(rejected.items())},

@@ -282,8 +282,13 @@ def test_a_closed_loop_certifies_every_re_plan_from_recorded_draws():
         step = planner.make_step(k, x)
         sol = step.solution
         assert sol.certificate_name == 'sampled' and sol.extra['draws_from'] == 'data'
-        assert sol.extra['samples'] == 30_000
+        assert sol.extra['samples'] == 6_000       # 8 000 rows a re-plan, a quarter calibrates
+        # rows no other re-plan sees (issue 25: every re-plan had reused the same rows)
+        np.testing.assert_array_equal(planner.draws_for(k), draws[8000 * k:8000 * (k + 1), k:])
         x = sc.a[k] @ x + sc.model.mean_matrix()[k] @ step.command
+    with pytest.raises(ConfigError, match=r'needs at least \d+ a re-plan, \d+ for the episode'):
+        RecedingHorizonPlanner(sc, PlannerConfig(method='sampled'), precompile=False,
+                               draws=draws[:500])
     res = closed_loop(sc, episodes=2, seed=6, config=PlannerConfig(method='sampled'),
                       draws=draws)
     assert res.certified_steps == 2 * sc.horizon and res.fallback_steps == 0

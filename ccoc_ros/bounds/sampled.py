@@ -18,10 +18,12 @@ Sample-certified plans: the surrogate that shapes them and the bound that certif
 The ``sampled`` method does not certify with a tail formula. Its plans are shaped by a
 Gaussian-shaped surrogate ``r(lam) = 1 - Phi(lam)`` at a level ``alpha'`` that calibration
 draws set, and certified by fresh draws of ``B(k)``: the one-sided Clopper-Pearson upper
-bound (:func:`clopper_pearson_upper`) on each step's violation probability, at confidence
-``1 - beta / K`` for ``K`` steps, summed over the steps (Boole across steps). The sum is at
-most ``alpha`` for a certified plan; it bounds the joint violation probability with
-probability at least ``1 - beta`` over the draws, under the random model the draws come from.
+bound (:func:`clopper_pearson_upper`) on the plan's joint violation probability (or, for a
+receding horizon that carries its risk, on step 1 and on steps 2 .. K apart, summed), at
+confidence ``1 - beta / (P J)`` for ``P`` parts and ``J`` candidate plans checked on the same
+draws. The sum is at most ``alpha`` for a certified plan; it bounds the joint violation
+probability with probability at least ``1 - beta`` over the draws, under the random model the
+draws come from.
 The search itself is :mod:`ccoc_ros.solvers.sampled`.
 """
 
@@ -76,7 +78,7 @@ def clopper_pearson_upper(violations: int, samples: int, beta: float) -> float:
         return 1.0
     if k == 0:      # closed form: 1 - beta^(1/n)
         return float(-math.expm1(math.log(beta) / n))
-    return float(beta_law.ppf(1.0 - beta, k + 1, n - k))
+    return float(beta_law.isf(beta, k + 1, n - k))     # exact in the tail (ppf(1 - beta) rounds)
 
 
 def draws_needed(alpha: float, beta: float, parts: int = 1) -> int:

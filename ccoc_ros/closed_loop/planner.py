@@ -307,7 +307,10 @@ class RecedingHorizonPlanner:
         Compile the U-step of every remaining horizon now (start-up), not on the first state.
     draws : ndarray, shape (S, N, p), optional
         Recorded multipliers of the whole horizon for the ``sampled`` method (default: draws
-        of the scenario's model); the plan at step ``k`` uses their steps ``k ..``.
+        of the scenario's model). Each re-plan gets rows no other re-plan of the episode
+        sees (``S // N`` of them: the plan at step ``k`` rows ``k S/N .. (k+1) S/N``, their
+        steps ``k ..``), so that no certificate rests on draws an earlier choice depended
+        on; too few to certify the first plan is refused, naming how many the episode needs.
     warm_start : bool
         Pass the last certified plan, shifted to the step planned for, as the solver's start
         (the joint allocation uses it; the plan is certified by the solver all the same).
@@ -327,6 +330,7 @@ class RecedingHorizonPlanner:
         self.config = config or PlannerConfig()
         self.alpha = scenario.alpha if self.config.alpha is None else float(self.config.alpha)
         self._check(self.config, self.alpha)
+        self._check_draws()
         self._tails = [scenario.tail(k) for k in range(scenario.horizon)]
         self._problems: list[CompiledProblem | None] = [None] * scenario.horizon
         self._state = _State()
@@ -389,11 +393,50 @@ class RecedingHorizonPlanner:
         cfg = self.config
         return {'method': cfg.method, 'allocation': cfg.allocation,
                 'confidence': cfg.confidence, 'samples': cfg.samples,
-                'draws': None if self.draws is None else self.draws[:, k:],
+                'draws': None if self.draws is None else self.draws_for(k),
                 'split_first': cfg.risk_mode is RiskMode.CARRY,
                 'lower_bound': bound and (cfg.lower_bound is LowerBoundMode.EVERY
                                           or (cfg.lower_bound is LowerBoundMode.FIRST
                                               and k == 0))}
+
+    def draws_for(self, k: int) -> np.ndarray | None:
+        """
+        Give the recorded draws of the re-plan at step ``k``: rows no other re-plan sees.
+
+        Parameters
+        ----------
+        k : int
+            Step planned for, ``0 <= k < N``.
+
+        Returns
+        -------
+        ndarray, shape (S // N, N - k, p), or None without recorded draws
+
+        """
+        if self.draws is None:
+            return None
+        per = self.draws.shape[0] // self.horizon
+        return self.draws[k * per:(k + 1) * per, k:]
+
+    def _check_draws(self) -> None:
+        """Refuse recorded draws too few to certify the first plan once shared out."""
+        if self.draws is None or self.config.method.value != 'sampled':
+            return
+        from ccoc_ros.bounds.sampled import draws_needed
+        from ccoc_ros.solvers.sampled import DATA_CALIBRATION_SHARE, LADDER
+        if self.draws.ndim != 3 or self.draws.shape[0] < self.horizon:
+            raise ConfigError('draws', f'expected at least {self.horizon} recorded draws of '
+                              f'shape (S, {self.horizon}, p), got {self.draws.shape}')
+        per = self.draws.shape[0] // self.horizon
+        parts = 2 if self.config.risk_mode is RiskMode.CARRY else 1
+        needed = draws_needed(self.alpha, (1.0 - self.config.confidence) / len(LADDER), parts)
+        rows = math.ceil(needed / (1.0 - DATA_CALIBRATION_SHARE)) + 1
+        if per - max(1, round(DATA_CALIBRATION_SHARE * per)) < needed:
+            raise ConfigError('draws', f'{self.draws.shape[0]} recorded draws give {per} to '
+                              f'each of the {self.horizon} re-plans (each certifies on rows no '
+                              f'other sees); alpha {self.alpha:g} at confidence '
+                              f'{self.config.confidence:g} needs at least {rows} a re-plan, '
+                              f'{rows * self.horizon} for the episode')
 
     @property
     def horizon(self) -> int:

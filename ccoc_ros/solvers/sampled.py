@@ -39,7 +39,9 @@ A sample-certified plan is never returned when the VP plan of the same state and
 cheaper: the VP plan is solved too (about a millisecond) and the cheaper of the two certified
 plans comes back, with ``extra['chosen']`` saying which and why (the guard against a surrogate
 solve that goes wrong, as the cold start of 49180dd did on Gaussian tails). Where VP cannot
-certify the budget (alpha >= 1/6, or no VP plan) the sample-certified plan stands alone.
+certify the budget (alpha >= 1/6, or no VP plan), or where the model is not provably unimodal
+(VP's assumption: independent log-concave multipliers), the sample-certified plan stands
+alone.
 """
 
 from __future__ import annotations
@@ -437,6 +439,8 @@ def solve_sampled(problem: CompiledScenario, *, x0: np.ndarray, alpha: float,
             found = _certified(problem, sol, c, bounds, part, total, alpha, confidence,
                                point.level, n_cal, checked, search.solves, source,
                                time.perf_counter() - began)
+            if not problem.scenario.model.log_concave:   # VP rests on unimodality: no swap
+                return _cheaper(found, ('a model not provably unimodal', 0.0))
             return _cheaper(found, _vp_plan(problem, x0, alpha, allocation, max_iterations,
                                             time_limit, start))
         last = (f"candidate {checked} (alpha' {point.level:.4g}): bound {total:.4g} > alpha "
@@ -454,12 +458,16 @@ def _certified(problem: CompiledScenario, sol: Solution, c: Check, bounds: np.nd
     # Each part's bound is booked on the first step of the part, shared evenly over its
     # half-spaces: a closed loop that flies that step spends the whole part (the part's bound
     # covers every later step of it too, as long as this plan is flown).
-    first = np.array([int(np.flatnonzero(part == j)[0]) for j in range(bounds.size)])
+    # (the earliest step of the part that has half-spaces: a part's bound is never dropped;
+    # a part without any lands on the horizon's first half-spaces)
     step = mo.step - 1
     risk = np.zeros(mo.size)
-    for j, k in enumerate(first):
-        rows = step == k
-        risk[rows] = bounds[j] / max(int(np.count_nonzero(rows)), 1)
+    for j in range(bounds.size):
+        steps = np.flatnonzero(part == j)
+        owned = np.isin(step, steps)
+        first = int(np.min(step[owned])) if owned.any() else int(np.min(step, initial=0))
+        rows = step == first
+        risk[rows] += bounds[j] / max(int(np.count_nonzero(rows)), 1)
     extra = {**sol.extra, 'certificate': 'sampled', 'confidence': confidence,
              'samples': c.samples, 'violations': c.joint, 'surrogate_alpha': level,
              'calibration_samples': n_cal, 'candidates_checked': checked,
@@ -498,8 +506,8 @@ def _cheaper(found: Solution, vp_solve: tuple[Solution | str, float]) -> Solutio
     note = (f'the VP plan (cost {vp.cost:.6g}) is cheaper than the sample-certified plan '
             f'(cost {found.cost:.6g}): the VP plan')
     return replace(vp, method=Method('sampled'), solve_time_s=elapsed, certificate='vp',
-                   extra={**vp.extra, 'certificate': 'vp', 'chosen': 'vp',
-                          'sampled_cost': float(found.cost), 'note': note})
+                   reason=note, extra={**vp.extra, 'certificate': 'vp', 'chosen': 'vp',
+                                       'sampled_cost': float(found.cost), 'note': note})
 
 
 def _fallback(vp: Solution | str, why: str, alpha: float, allocation: Allocation,
@@ -513,6 +521,8 @@ def _fallback(vp: Solution | str, why: str, alpha: float, allocation: Allocation
                                 extra={'fallback': 'vp'})
     extra = {**vp.extra, 'certificate': 'vp' if vp.ok else '', 'fallback': 'vp',
              'note': f'{note}; the best VP plan'}
-    reason = vp.reason if vp.ok else f'{note}; VP: {vp.reason}'
-    return replace(vp, method=Method('sampled'), extra=extra, reason=reason if not vp.ok
-                   else '', solve_time_s=elapsed, certificate='vp' if vp.ok else '')
+    # method: what was asked (sampled); certificate: what certifies the plan (VP); reason:
+    # why it is not a sample-certified plan
+    reason = f'{note}; the best VP plan' if vp.ok else f'{note}; VP: {vp.reason}'
+    return replace(vp, method=Method('sampled'), extra=extra, reason=reason,
+                   solve_time_s=elapsed, certificate='vp' if vp.ok else '')

@@ -39,7 +39,7 @@ import pytest
 
 
 def _miss_rate(sc, k, x, u, draws, seed):
-    """Brute force: share of draws of B(k) (the model's own sampler) missing step k+1's box."""
+    """Count by brute force the draws of B(k) (the model's own sampler) missing step k+1's box."""
     rng = np.random.default_rng(seed)
     xi = sc.model.sample(rng, draws)[:, k]                     # (S, p)
     b = sc.model.offset[k][None] + np.einsum('sl,lnm->snm', xi, sc.model.basis[k])
@@ -51,7 +51,7 @@ def _miss_rate(sc, k, x, u, draws, seed):
 
 
 def _vp_by_hand(sc, k, x, u):
-    """The VP bound of step k+1 written out from the model's mean and covariance."""
+    """Write out the VP bound of step k+1 from the model's mean and covariance."""
     mean = sc.a[k] @ x + sc.model.mean_matrix()[k] @ u
     cols = np.einsum('lnm,m->ln', sc.model.basis[k], u)        # B_l u, (p, n)
     cov = cols.T @ sc.model.cov[k] @ cols
@@ -72,8 +72,8 @@ def test_a_tail_bound_is_the_formula_of_the_model():
     for k in (0, 2, 4):
         problem = compile_problem(sc.tail(k))
         for _ in range(5):
-            x = sc.x0 * (1.0 - k / 5.0) + rng.uniform(-0.5, 0.5, sc.n) * [1, 1, 1, 2e-3, 2e-3,
-                                                                            2e-3]
+            spread = np.array([1, 1, 1, 2e-3, 2e-3, 2e-3])
+            x = sc.x0 * (1.0 - k / 5.0) + rng.uniform(-0.5, 0.5, sc.n) * spread
             u = rng.uniform(-0.02, 0.02, sc.m)
             got = tail_step_risk(problem, x, u, get_bound('vp'))
             assert got.certificate == 'vp' and not got.sampled

@@ -56,10 +56,18 @@ def test_published_constants():
     assert GAUSSIAN.risk(np.array(1.6448536)) == pytest.approx(0.05, rel=1e-6)
 
 
-@pytest.mark.parametrize('alpha', [1 / 6, 0.2, 0.0, -0.1, float('nan')])
-def test_vp_refuses_alpha_of_one_sixth_and_above(alpha):
-    with pytest.raises(BoundError, match='1/6'):
+@pytest.mark.parametrize('alpha', [1.0, 1.5, 0.0, -0.1, float('nan')])
+def test_vp_refuses_alpha_outside_zero_one(alpha):
+    with pytest.raises(BoundError, match=r'vp bound needs 0 < alpha < 1, got'):
         VP.check_alpha(alpha)
+
+
+@pytest.mark.parametrize('alpha', [1 / 6, 0.2, 0.3, 0.99])
+def test_vp_takes_any_alpha_below_one_with_lam_min_explicit(alpha):
+    """Issue 25: the paper's alpha < 1/6 only made lam >= sqrt(5/3) implied; it is checked."""
+    VP.check_alpha(alpha)
+    assert VP.least_lam(alpha) == pytest.approx(max(np.sqrt(5 / 3), VP.lam_for_risk(
+        np.array(alpha))))
 
 
 def test_unknown_bound_names_the_choices():

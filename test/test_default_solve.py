@@ -318,3 +318,29 @@ def test_gaussian_shaped_tails_reach_the_nlp_optimum_on_every_tail_and_budget(
             assert sol.cost <= ref.cost * (1.0 + 1e-5), (alpha, bound.name, sol.cost, ref.cost)
             costs.append(sol.cost)
         assert costs[0] == costs[1]       # the surrogate is the Gaussian tail as a shape
+
+
+@pytest.mark.parametrize('name', ['paper_gamma', 'paper_beta'])
+def test_vp_past_one_sixth_certifies_what_ipopt_certifies(name):
+    """
+    Issue 25: VP at alpha = 0.30 (and Cantelli at 0.8), lam >= lam_min kept explicit.
+
+    The paper's alpha < 1/6 only made it implied; past it a plan within the budget could
+    have a half-space below lam_min, which the phases now refuse. Dispersed states: certified
+    (by the reference's own check) wherever IPOPT's joint NLP with lam >= lam_min is, at its
+    cost.
+    """
+    from support.nlp_reference import certify_plan, solve_joint_nlp
+    sc = load_scenario(name)
+    problem = compile_problem(sc)
+    for i, x0 in enumerate(_dispersed(sc, 4)):
+        for method, alpha in (('vp', 0.30), ('cantelli', 0.8)):
+            if method == 'cantelli' and i > 1:
+                continue
+            sol = problem.solve(x0=x0, alpha=alpha, method=method)
+            ref = solve_joint_nlp(sc, x0, alpha, method, starts=('zero', 'uniform', 'relaxed'))
+            assert ref.certified
+            assert sol.ok, sol.reason
+            cert = certify_plan(sc, x0, sol.inputs, alpha, method)
+            assert cert.certified and np.all(cert.lambdas >= get_bound(method).lam_min)
+            assert sol.cost <= ref.cost * (1.0 + 5e-6)

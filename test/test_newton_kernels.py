@@ -90,7 +90,8 @@ def test_a_sure_violation_is_infinite_risk_in_both():
 @pytest.mark.parametrize('case,method,alpha,horizon', [
     ('paper_gamma', 'vp', 0.15, None), ('paper_beta', 'cantelli', 0.05, None),
     ('paper_beta', 'vp', 0.05, None), ('paper_gamma', 'gaussian', 0.1, None),
-    ('paper_gamma', 'vp', 0.15, 20)])
+    ('paper_gamma', 'vp', 0.15, 20), ('paper_beta', 'vp', 0.3, None),
+    ('paper_gamma', 'cantelli', 0.8, None)])
 def test_the_compiled_phases_are_the_numpy_phases(case, method, alpha, horizon):
     """Seeded dispersed states: the same iterations, plans and costs to rounding."""
     sc = load_scenario(case)

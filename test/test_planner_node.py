@@ -387,8 +387,9 @@ def test_parameter_overrides_and_refused_changes(ros_context):
     assert node.set_parameters([Parameter('method', value='vp')])[0].successful
     assert node.set_parameters([Parameter('alpha', value=0.15)])[0].successful
     assert node.config.method.value == 'vp' and node.planner.alpha == 0.15
-    vp_refused = node.set_parameters([Parameter('alpha', value=0.5)])[0]
-    assert not vp_refused.successful and '1/6' in vp_refused.reason
+    assert node.set_parameters([Parameter('alpha', value=0.5)])[0].successful   # any alpha < 1
+    vp_refused = node.set_parameters([Parameter('alpha', value=1.5)])[0]
+    assert not vp_refused.successful and 'alpha' in vp_refused.reason
     node.destroy_node()
 
 

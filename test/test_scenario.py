@@ -67,7 +67,7 @@ def cfg_with(**changes):
 
 
 @pytest.mark.parametrize('changes,error,match', [
-    ({'alpha': 0.2}, BoundError, r'alpha: vp bound needs 0 < alpha < 1/6'),
+    ({'alpha': 1.0}, BoundError, r'alpha: vp bound needs 0 < alpha < 1, got 1'),
     ({'alpha': 'lots'}, ConfigError, r'alpha: expected a finite number'),
     ({'horizon': 0}, ConfigError, r'horizon: expected an integer >= 1'),
     ({'horizon': True}, ConfigError, r'horizon'),

@@ -75,8 +75,14 @@ class TailBound(abc.ABC):
 
     @property
     def alpha_max(self) -> float:
-        """Least joint risk level refused: :attr:`max_risk`, as no half-space may take more."""
-        return self.max_risk
+        """
+        Give the least joint risk level refused: 1.
+
+        The paper assumes ``alpha <`` :attr:`max_risk` (VP: 1/6) only so that its
+        ``lam >= lam_min`` is implied; here ``lam_i >= lam_min`` is part of every certificate
+        and of every solve, so any level in ``(0, 1)`` is accepted.
+        """
+        return 1.0
 
     @property
     def alpha_limit(self) -> str:

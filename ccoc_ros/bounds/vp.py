@@ -20,7 +20,10 @@ import numpy as np
 
 class VysochanskijPetunin(RationalTailBound):
     """
-    ``r(lam) = 4 / (9 (lam^2 + 1))`` for ``lam >= sqrt(5/3)``; needs ``alpha < 1/6``.
+    ``r(lam) = 4 / (9 (lam^2 + 1))`` for ``lam >= sqrt(5/3)``.
+
+    ``lam >= sqrt(5/3)`` is kept explicit, so any ``alpha`` in ``(0, 1)`` is taken (the
+    paper's ``alpha < 1/6`` only made it implied).
 
     Valid for unimodal ``G x(k)``, the paper's assumption (checked by
     :func:`ccoc_ros.analysis.montecarlo.unimodality`).
@@ -30,11 +33,6 @@ class VysochanskijPetunin(RationalTailBound):
     lam_min = float(np.sqrt(5.0 / 3.0))
     numerator = 4.0
     denominator = 9.0
-
-    @property
-    def alpha_limit(self) -> str:
-        """Upper end of the admissible joint risk level."""
-        return '1/6'
 
 
 BOUND = VysochanskijPetunin()

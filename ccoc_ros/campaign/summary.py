@@ -33,7 +33,7 @@ import pyarrow.compute as pc
 
 def _books(episodes: pa.Table, alpha: float, beta: float) -> dict[str, Any]:
     """
-    The closed-loop bound the books give, next to what was measured.
+    Give the closed-loop bound of the books, next to what was measured.
 
     ``books_bound = E[B] + E[T] beta`` (mean booked risk plus the sampled bounds' error
     probability, :mod:`ccoc_ros.closed_loop.books`) bounds the probability of missing a target;
@@ -213,8 +213,8 @@ def markdown(summary: dict[str, Any]) -> str:
                       f'({num(_percent(c["deadline_miss_rate"]), ".2f")}%) over '
                       f'{c["solve_deadline_ms"]:g} ms' for c in timed) + '.', '']
     lines += ['| cell | settings | episodes | satisfaction | 95% CI | target 1-alpha | mean cost '
-              '| fuel vs cell 0 (same episodes) | fallback steps | violation rate | books\' '
-              'bound | books past alpha |',
+              '| fuel vs cell 0 (same episodes) | fallback steps | violation rate | bound of '
+              'the books | books past alpha |',
               '|---|---|---|---|---|---|---|---|---|---|---|---|']
     for c in s['cells']:
         rate = None if c['satisfaction'] is None else 1.0 - c['satisfaction']
@@ -226,8 +226,9 @@ def markdown(summary: dict[str, Any]) -> str:
                      f'{c["fallback_steps"]} | {num(rate, ".4f")} | '
                      f'{num(c.get("books_bound"), ".4f")} | '
                      f'{c.get("episodes_books_exceeded", 0)} |')
-    lines += ['', 'The books\' bound is E[B] + E[T] beta: the mean over episodes of the risk each '
-              'step flown booked given the state it was flown from, plus the error probability '
-              'of the sampled bounds (T per episode, each at 1 - beta); it bounds the violation '
-              'rate whenever no episode\'s books are void (a step flown that nothing bounded).']
+    lines += ['', 'The bound of the books is E[B] + E[T] beta: the mean over episodes of the risk '
+              'each step flown booked given the state it was flown from, plus the error '
+              'probability of the sampled bounds (T per episode, each at 1 - beta); it bounds '
+              'the violation rate whenever no episode has void books (a step flown that nothing '
+              'bounded).']
     return '\n'.join(lines) + '\n'

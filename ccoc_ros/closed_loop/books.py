@@ -30,7 +30,8 @@ the books of the path: the bound in expectation over paths. Where every step's `
 from a certified re-plan within the budget left, ``B <= alpha`` on every path. A sampled bound
 holds with probability ``1 - beta`` over its draws; with ``T`` sampled bounds on a path,
 ``P(some target missed) <= E[B] + E[T] beta``. A step whose risk nobody bounded (a state lost,
-a planner joined mid-episode) voids the books: :attr:`~.planner.RecedingHorizonPlanner.history_lost`.
+a planner joined mid-episode) voids the books
+(:attr:`~.planner.RecedingHorizonPlanner.history_lost`).
 """
 
 from __future__ import annotations

@@ -20,8 +20,10 @@ For a plan ``U`` the best multipliers are the largest it supports, ``lam_i = rho
 
     minimise  J(U)  s.t.  phi(U) = sum_i r(rho_i(U)) <= alpha,  U in the input box
 
-(``phi <= alpha`` implies ``rho_i > lam_min``, because ``r(lam_min) >= alpha``). Every plan with
-``phi(U) <= alpha`` is certified by ``lam = rho(U)``. Two phases, both Newton methods on the
+and ``rho_i(U) >= lam_min``. Below the bound's ``r(lam_min)`` (VP: 1/6) ``phi <= alpha`` implies
+that (the continued risk below ``lam_min`` is at least ``r(lam_min)``); at or above it the phases
+accept only plans with every ``rho_i >= lam_min`` (:attr:`JointProblem.strict`). Every such plan
+with ``phi(U) <= alpha`` is certified by ``lam = rho(U)``. Two phases, both Newton methods on the
 exact risk function with its exact gradient and Hessian (the problem has ``N m`` unknowns):
 
 - **feasibility**: minimise ``phi`` (extended below ``lam_min`` by its second-order Taylor
@@ -456,6 +458,35 @@ class JointProblem:
         return None if mod is None or args is None else (mod, args)
 
     @cached_property
+    def strict(self) -> bool:
+        """
+        Tell whether ``lam_i >= lam_min`` must be checked apart from the budget.
+
+        Below the bound's :attr:`~ccoc_ros.bounds.base.TailBound.max_risk` (VP: 1/6) the
+        budget implies it (the continued risk below ``lam_min`` is at least that); at or above
+        it a plan within the budget may still have a half-space below ``lam_min``, which no
+        certificate accepts: the phases then accept only plans with every ``rho_i >=
+        lam_min``.
+        """
+        return self.alpha >= self.bound.max_risk
+
+    def admissible(self, rho: np.ndarray) -> bool:
+        """
+        Tell whether every supported multiplier is at or above ``lam_min`` where that matters.
+
+        Parameters
+        ----------
+        rho : ndarray, shape (M,)
+            Supported multipliers of a plan (``inf`` where the std is zero).
+
+        Returns
+        -------
+        bool
+
+        """
+        return not self.strict or bool(np.all(rho >= self.bound.lam_min))
+
+    @cached_property
     def box(self) -> tuple[np.ndarray, np.ndarray]:
         """Return ``lower`` and ``upper`` as contiguous float arrays (the kernels' types)."""
         return (np.ascontiguousarray(self.lower, dtype=float),
@@ -570,8 +601,8 @@ def feasibility(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 
     ev = risk.evaluate(u, x0, bound, order=2, alpha=alpha)
     it = 0
     for it in range(1, max_iterations + 1):
-        if ev.phi <= target * alpha or (deadline is not None
-                                        and time.perf_counter() > deadline):
+        if (ev.phi <= target * alpha and problem.admissible(ev.rho)) or (
+                deadline is not None and time.perf_counter() > deadline):
             break
         assert ev.grad is not None and ev.hess is not None
         free = _free(u, ev.grad, lower, upper)
@@ -648,7 +679,7 @@ def optimality(problem: JointProblem, u0: np.ndarray, *, max_iterations: int = 5
     ev = evaluation
     if ev is None or ev.hess is None or not np.array_equal(u, u0):
         ev = risk.evaluate(u, x0, bound, order=2, alpha=alpha)
-    if not ev.phi <= cap:
+    if not ev.phi <= cap or not problem.admissible(ev.rho):
         return PhaseResult(u, ev.phi, 0)        # not certified: returned as it is
     assert ev.grad is not None and ev.hess is not None
     # The constraint is written log phi(U) <= log cap: the log of a sum of inverse-square-like
@@ -749,22 +780,24 @@ def _search(problem: JointProblem, u: np.ndarray, d: np.ndarray, z: np.ndarray, 
     t = t0
     for _ in range(12):
         trial = np.clip(u + t * d, lower, upper)
-        phi = risk.evaluate(trial, x0, bound, order=0, alpha=alpha).phi
+        ev = risk.evaluate(trial, x0, bound, order=0, alpha=alpha)
+        phi, rho = ev.phi, ev.rho
         if curv > 0.0 and cap < phi <= 2.0 * cap:   # (far outside, a shorter step is cheaper)
             base, s, excess, slope = trial, 0.0, np.log(phi) - aim, -curv
             for _ in range(4):
                 s_next = s - excess / slope
                 moved = np.clip(base - s_next * z, lower, upper)
-                phi_next = risk.evaluate(moved, x0, bound, order=0, alpha=alpha).phi
+                ev = risk.evaluate(moved, x0, bound, order=0, alpha=alpha)
+                phi_next = ev.phi
                 if not 0.0 < phi_next < np.inf:
                     break
                 excess_next = np.log(phi_next) - aim
                 if excess_next != excess and (excess_next - excess) / (s_next - s) < 0.0:
                     slope = (excess_next - excess) / (s_next - s)
-                s, excess, trial, phi = s_next, excess_next, moved, phi_next
+                s, excess, trial, phi, rho = s_next, excess_next, moved, phi_next, ev.rho
                 if phi <= cap:
                     break
-        if phi <= cap and float(trial @ trial) < cost:
+        if phi <= cap and problem.admissible(rho) and float(trial @ trial) < cost:
             return trial, risk.evaluate(trial, x0, bound, order=2, alpha=alpha), t
         t *= 0.5
     return None

@@ -88,6 +88,17 @@ def _tail(tail, lam):
 
 
 @njit(cache=True)
+def _admissible(tail, alpha, rho):
+    """Tell whether every ``rho_i >= lam_min`` where alpha does not imply it (``strict``)."""
+    if alpha < _tail_at(tail, tail[3])[0]:
+        return True
+    for i in range(rho.size):
+        if rho[i] < tail[3]:
+            return False
+    return True
+
+
+@njit(cache=True)
 def _indices(mask):
     count = 0
     for c in range(mask.size):
@@ -326,10 +337,10 @@ def feasibility(e_u, base, c2, p4, width, tail, alpha, u0, lower, upper, target,
     because ``max_iterations`` ran out (the caller may go on from ``u``).
     """
     u = _clip(u0, lower, upper)
-    phi, _, grad, hess = evaluate(e_u, base, c2, p4, width, tail, alpha, u, 2)
+    phi, rho, grad, hess = evaluate(e_u, base, c2, p4, width, tail, alpha, u, 2)
     it = 0
     for it in range(1, max_iterations + 1):
-        if phi <= target * alpha or grad.size == 0:
+        if (phi <= target * alpha and _admissible(tail, alpha, rho)) or grad.size == 0:
             return u, phi, it, True
         idx = _indices(_free(u, grad, lower, upper))
         d = np.zeros(u.size)
@@ -355,7 +366,7 @@ def feasibility(e_u, base, c2, p4, width, tail, alpha, u0, lower, upper, target,
             return u, phi, it, True
         stalled = phi - tphi <= 1e-14 * max(phi, 1e-300)
         u = trial
-        phi, _, grad, hess = evaluate(e_u, base, c2, p4, width, tail, alpha, u, 2)
+        phi, rho, grad, hess = evaluate(e_u, base, c2, p4, width, tail, alpha, u, 2)
         if stalled:
             return u, phi, it, True
     return u, phi, it, False
@@ -391,22 +402,23 @@ def _search(e_u, base, c2, p4, width, tail, alpha, u, d, z, curv, cap, cost, low
     t = t0
     for _ in range(12):
         trial = _clip(u + t * d, lower, upper)
-        phi = evaluate(e_u, base, c2, p4, width, tail, alpha, trial, 0)[0]
+        phi, rho, _, _ = evaluate(e_u, base, c2, p4, width, tail, alpha, trial, 0)
         if curv > 0.0 and cap < phi <= 2.0 * cap:   # restoration: secant steps along -z
             start, s, excess, slope = trial, 0.0, math.log(phi) - aim, -curv
             for _ in range(4):
                 s_next = s - excess / slope
                 moved = _clip(start - s_next * z, lower, upper)
-                phi_next = evaluate(e_u, base, c2, p4, width, tail, alpha, moved, 0)[0]
+                phi_next, rho_next, _, _ = evaluate(e_u, base, c2, p4, width, tail, alpha,
+                                                    moved, 0)
                 if not 0.0 < phi_next < math.inf:
                     break
                 excess_next = math.log(phi_next) - aim
                 if excess_next != excess and (excess_next - excess) / (s_next - s) < 0.0:
                     slope = (excess_next - excess) / (s_next - s)
-                s, excess, trial, phi = s_next, excess_next, moved, phi_next
+                s, excess, trial, phi, rho = s_next, excess_next, moved, phi_next, rho_next
                 if phi <= cap:
                     break
-        if phi <= cap and trial @ trial < cost:
+        if phi <= cap and _admissible(tail, alpha, rho) and trial @ trial < cost:
             return True, trial, t
         t *= 0.5
     return False, u, t
@@ -424,8 +436,8 @@ def optimality(e_u, base, c2, p4, width, tail, alpha, u0, lower, upper, max_iter
     """
     cap = alpha * BUDGET
     u = _clip(u0, lower, upper)
-    phi, _, grad, hess = evaluate(e_u, base, c2, p4, width, tail, alpha, u, 2)
-    if not phi <= cap or grad.size == 0:
+    phi, rho, grad, hess = evaluate(e_u, base, c2, p4, width, tail, alpha, u, 2)
+    if not phi <= cap or grad.size == 0 or not _admissible(tail, alpha, rho):
         return u, phi, 0, math.nan, 0.0, step0, True
     target = math.log(cap * (1.0 - 1e-10))
     a = _log_gradient(grad, phi)

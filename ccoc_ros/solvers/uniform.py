@@ -54,7 +54,9 @@ def solve_uniform(problem: CompiledScenario, bound: TailBound, x0: np.ndarray,
     bound.check_alpha(alpha)
     method = Method('uniform')
     big_m = problem.moments.size
-    lam = np.full(big_m, float(bound.lam_for_risk(np.array(alpha / big_m * (1.0 - 1e-12)))))
+    # (at least lam_min: at alpha / M above the bound's max_risk the budget does not imply it)
+    lam = np.full(big_m, max(float(bound.lam_for_risk(np.array(alpha / big_m * (1.0 - 1e-12)))),
+                             bound.lam_min))
     step = problem.ustep.solve(lam, x0)
     elapsed = time.perf_counter() - start
     if step.u is None:

@@ -14,6 +14,7 @@ planner:
     solve_deadline: 0.0          # s per re-plan; 0: none (a longer one is a miss: counted, plan used)
     confidence: 0.999999         # sampled: confidence 1 - beta of each plan's certificate
     samples: 20000               # sampled: fresh draws of B(k) that check each plan
+    sample_seed: 0               # sampled: seed of the calibration and validation draws
     lower_bound: 'off'           # off | first | every: re-plans bounded from below (~1.5 s each)
     max_state_age: 90.0          # s of the node clock; 0: accept any age
     max_position: 0.0            # m from the chief; 0: 10 x the initial distance + 1000 m

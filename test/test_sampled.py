@@ -422,3 +422,20 @@ def test_hostile_recorded_draws_files_get_one_line_and_exit_2(tmp_path):
                              capture_output=True, text=True, timeout=120)
         assert run.returncode == 2, (name, run.stderr)
         assert 'Traceback' not in run.stderr and len(run.stderr.strip().splitlines()) == 1
+
+
+def test_the_planner_seed_setting_reaches_the_sampled_draws():
+    """``sample_seed`` (issue 25): the same seed gives the same certificate, another new draws."""
+    from ccoc_ros.closed_loop.planner import PlannerConfig, RecedingHorizonPlanner
+    sc = load_scenario('paper_beta')
+    found = {}
+    for seed in (0, 7, 7):
+        planner = RecedingHorizonPlanner(sc, PlannerConfig(method='sampled', sample_seed=seed),
+                                         precompile=False)
+        sol = planner.make_step(0, sc.x0).solution
+        assert sol.certificate_name == 'sampled'
+        found.setdefault(seed, []).append((sol.extra['violations'], sol.cost))
+    assert found[7][0] == found[7][1]
+    assert found[0][0] != found[7][0]
+    with pytest.raises(ConfigError, match='sample_seed'):
+        PlannerConfig(sample_seed=-1)

@@ -56,7 +56,8 @@ def test_every_setting_is_a_parameter_a_flag_and_where_allowed_a_campaign_key():
     specs = settings_of(PlannerConfig)
     names = [s.name for s in specs]
     assert names == ['method', 'allocation', 'alpha', 'risk_mode', 'max_iterations',
-                     'time_limit', 'solve_deadline', 'confidence', 'samples', 'lower_bound']
+                     'time_limit', 'solve_deadline', 'confidence', 'samples', 'sample_seed',
+                     'lower_bound']
     assert [p.name for p in setting_params(PlannerConfig)] == [s.parameter for s in specs]
     assert PLANNER_KEYS == tuple(s.name for s in specs if s.campaign)
     assert 'time_limit' not in PLANNER_KEYS       # wall-clock: tables must be reproducible

@@ -392,7 +392,7 @@ class RecedingHorizonPlanner:
         """Solve options of the settings for the plan made at step ``k`` (``bound``: as set)."""
         cfg = self.config
         return {'method': cfg.method, 'allocation': cfg.allocation,
-                'confidence': cfg.confidence, 'samples': cfg.samples,
+                'confidence': cfg.confidence, 'samples': cfg.samples, 'seed': cfg.sample_seed,
                 'draws': None if self.draws is None else self.draws_for(k),
                 'split_first': cfg.risk_mode is RiskMode.CARRY,
                 'lower_bound': bound and (cfg.lower_bound is LowerBoundMode.EVERY

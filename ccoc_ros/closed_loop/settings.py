@@ -304,6 +304,11 @@ class PlannerConfig:
         Confidence ``1 - beta`` of a sampled certificate (per plan).
     samples : int
         Fresh draws of B(k) that check each sampled plan.
+    sample_seed : int
+        Seed of the sampled method's draws: the calibration set (one per compiled problem and
+        seed, shared by the episodes: it chooses a plan, it certifies nothing) and the
+        validation streams (keyed by the seed, the state, the budget and the horizon: new for
+        every re-plan).
     lower_bound : LowerBoundMode or str
         ``off`` (default), ``first`` or ``every``: the re-plans that also get a sound lower
         bound on the global optimum (VP and Cantelli joint solves; about 1.5 s each on the
@@ -334,6 +339,8 @@ class PlannerConfig:
         high=1.0, strict_high=True)
     samples: int = setting(20_000, 'Fresh draws of B(k) that check each sampled plan', int,
                            low=100, high=10_000_000)
+    sample_seed: int = setting(0, "Seed of the sampled method's calibration and validation "
+                               'draws', int, low=0, high=2**62)
     lower_bound: LowerBoundMode = setting(
         LowerBoundMode.OFF, 'Re-plans that also get a lower bound on the global optimum (VP, '
         'Cantelli; ~1.5 s each): off, first (the first state), every', LowerBoundMode)

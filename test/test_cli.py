@@ -59,7 +59,7 @@ def test_solve_other_methods(method, allocation):
 
 
 @pytest.mark.parametrize('args,match', [
-    (['solve', 'paper_gamma', '--alpha', '1.2'], 'alpha: vp bound needs 0 < alpha < 1'),
+    (['solve', 'paper_gamma', '--alpha', '1.2'], '--alpha: expected a number in (0, 1), got 1.2'),
     (['solve', 'no_such_file.yaml'], "no scenario file 'no_such_file.yaml'"),
     (['solve', 'paper_gamma', '--method', 'magic'], 'invalid choice'),
     (['solve', 'paper_gamma', '--mc', '0'], 'expected a positive integer'),

@@ -100,8 +100,11 @@ def test_bad_calls(planner):
     with pytest.raises(ConfigError, match='state'):
         planner.make_step(0, np.array([np.nan] * 6))
     with pytest.raises(ConfigError, match='alpha'):
-        RecedingHorizonPlanner(load_scenario('paper_gamma'), PlannerConfig(alpha=0.3),
+        RecedingHorizonPlanner(load_scenario('paper_gamma'), PlannerConfig(alpha=1.0),
                                precompile=False)
+    # any alpha in (0, 1), VP's lam >= lam_min kept explicit (issue 25)
+    RecedingHorizonPlanner(load_scenario('paper_gamma'), PlannerConfig(alpha=0.3),
+                           precompile=False)
 
 
 def test_time_limit():

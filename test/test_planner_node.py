@@ -374,7 +374,7 @@ def test_parameter_overrides_and_refused_changes(ros_context):
     refused = {
         'scenario': Parameter('scenario', value='paper_beta'),
         'frame_id': Parameter('frame_id', value='map'),
-        'alpha': Parameter('alpha', value=0.9),
+        'alpha': Parameter('alpha', value=1.5),
         'allocation': Parameter('allocation', value='greedy'),
         'method': Parameter('method', value='scenario'),
     }

@@ -289,11 +289,6 @@ class _State:
     exceeded_step: int = 0      # first target step whose booking took the books past alpha
 
 
-def cfg_method(config: PlannerConfig) -> str:
-    """Name the settings' method (what a plan's certificate is when it names none)."""
-    return config.method.value
-
-
 class RecedingHorizonPlanner:
     """
     Shrinking-horizon MPC around VP-ACS (or another ACS bound).
@@ -586,7 +581,7 @@ class RecedingHorizonPlanner:
                                        minlength=tail.horizon)
             st.active = _Active(k, plan, risk_by_step)
             command = self.scenario.inputs.project(plan[0])
-            name = sol.certificate_name or cfg_method(self.config)
+            name = sol.certificate_name or self.config.method.value
             booked = self._book(k, x, command, StepRisk(float(risk_by_step[0]), name))
             return PlanStep(k, command, Fallback.NONE, sol, plan,
                             tail.mean_trajectory(plan, x), budget, st.spent, sol.risk_bound,

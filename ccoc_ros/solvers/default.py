@@ -181,7 +181,7 @@ def solve_joint(problem: CompiledScenario, settings: AcsSettings) -> Solution:
                 continue
             tried = feasibility(joint, u_try, deadline=deadline)
             least, iterations = min(least, tried.phi), iterations + tried.iterations
-            if tried.phi <= certified and joint.admissible(joint.rho(tried.u)[1]):
+            if tried.phi <= certified and joint.admits(tried.u):
                 feas = tried
                 if label:
                     notes.append(label)
@@ -198,7 +198,7 @@ def solve_joint(problem: CompiledScenario, settings: AcsSettings) -> Solution:
                             f'program: {detail}', least, iterations)
             feas = feasibility(joint, u_min.ravel(), deadline=deadline)
             least, iterations = min(least, feas.phi), iterations + feas.iterations
-        if feas.phi > certified or not joint.admissible(joint.rho(feas.u)[1]):
+        if feas.phi > certified or not joint.admits(feas.u):
             if deadline is not None and time.perf_counter() > deadline:
                 return fail(Status.ITERATION_LIMIT, f'time limit {s.time_limit:g} s reached '
                             f'without a certified plan (least risk bound so far {least:.3g})',

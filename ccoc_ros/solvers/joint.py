@@ -486,6 +486,24 @@ class JointProblem:
         """
         return not self.strict or bool(np.all(rho >= self.bound.lam_min))
 
+    def admits(self, u: np.ndarray) -> bool:
+        """
+        Tell whether a plan's supported multipliers are admissible (:meth:`admissible`).
+
+        Evaluates the plan only where that matters (:attr:`strict`).
+
+        Parameters
+        ----------
+        u : ndarray, shape (n,)
+            Stacked plan.
+
+        Returns
+        -------
+        bool
+
+        """
+        return not self.strict or self.admissible(self.rho(u)[1])
+
     @cached_property
     def box(self) -> tuple[np.ndarray, np.ndarray]:
         """Return ``lower`` and ``upper`` as contiguous float arrays (the kernels' types)."""

@@ -51,6 +51,7 @@ from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.model.problem import InputSetKind, Scenario
 from ccoc_ros.solvers.compiled import compile_problem, CompiledProblem
 from ccoc_ros.solvers.result import Solution
+from ccoc_ros.solvers.sampled import check_episode_draws, replan_draws
 from ccoc_ros.validation import finite_number, integer
 import numpy as np
 
@@ -408,30 +409,13 @@ class RecedingHorizonPlanner:
         ndarray, shape (S // N, N - k, p), or None without recorded draws
 
         """
-        if self.draws is None:
-            return None
-        per = self.draws.shape[0] // self.horizon
-        return self.draws[k * per:(k + 1) * per, k:]
+        return None if self.draws is None else replan_draws(self.draws, self.horizon, k)
 
     def _check_draws(self) -> None:
         """Refuse recorded draws too few to certify the first plan once shared out."""
-        if self.draws is None or self.config.method.value != 'sampled':
-            return
-        from ccoc_ros.bounds.sampled import draws_needed
-        from ccoc_ros.solvers.sampled import DATA_CALIBRATION_SHARE, LADDER
-        if self.draws.ndim != 3 or self.draws.shape[0] < self.horizon:
-            raise ConfigError('draws', f'expected at least {self.horizon} recorded draws of '
-                              f'shape (S, {self.horizon}, p), got {self.draws.shape}')
-        per = self.draws.shape[0] // self.horizon
-        parts = 2 if self.config.risk_mode is RiskMode.CARRY else 1
-        needed = draws_needed(self.alpha, (1.0 - self.config.confidence) / len(LADDER), parts)
-        rows = math.ceil(needed / (1.0 - DATA_CALIBRATION_SHARE)) + 1
-        if per - max(1, round(DATA_CALIBRATION_SHARE * per)) < needed:
-            raise ConfigError('draws', f'{self.draws.shape[0]} recorded draws give {per} to '
-                              f'each of the {self.horizon} re-plans (each certifies on rows no '
-                              f'other sees); alpha {self.alpha:g} at confidence '
-                              f'{self.config.confidence:g} needs at least {rows} a re-plan, '
-                              f'{rows * self.horizon} for the episode')
+        if self.draws is not None and self.config.method.value == 'sampled':
+            check_episode_draws(self.draws, self.horizon, self.alpha, self.config.confidence,
+                                2 if self.config.risk_mode is RiskMode.CARRY else 1)
 
     @property
     def horizon(self) -> int:

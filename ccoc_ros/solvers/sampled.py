@@ -176,6 +176,66 @@ def _data_draws(problem: CompiledScenario, draws: np.ndarray, rng: np.random.Gen
     return SampleDraws(xi[:cut], noise[:cut]), SampleDraws(xi[cut:], noise[cut:])
 
 
+def replan_draws(draws: np.ndarray, horizon: int, k: int) -> np.ndarray:
+    """
+    Give the re-plan at step ``k`` of an episode rows of recorded draws no other re-plan sees.
+
+    Parameters
+    ----------
+    draws : ndarray, shape (S, N, p)
+        Recorded multipliers of the whole horizon.
+    horizon : int
+        Steps of the episode (N).
+    k : int
+        Step planned for, ``0 <= k < N``.
+
+    Returns
+    -------
+    ndarray, shape (S // N, N - k, p)
+        Rows ``k S/N .. (k+1) S/N``, their steps ``k ..``.
+
+    """
+    per = draws.shape[0] // horizon
+    return draws[k * per:(k + 1) * per, k:]
+
+
+def check_episode_draws(draws: np.ndarray, horizon: int, alpha: float, confidence: float,
+                        parts: int) -> None:
+    """
+    Refuse recorded draws too few to certify an episode's first plan once shared out.
+
+    Parameters
+    ----------
+    draws : ndarray, shape (S, N, p)
+        Recorded multipliers of the whole horizon.
+    horizon : int
+        Steps of the episode (N): each re-plan gets ``S // N`` rows (:func:`replan_draws`).
+    alpha : float
+        The first plan's level.
+    confidence : float
+        ``1 - beta`` per plan.
+    parts : int
+        Bounds summed per plan (2: a receding horizon that carries its risk).
+
+    Raises
+    ------
+    ConfigError
+        Naming how many draws a re-plan and the episode need.
+
+    """
+    if draws.ndim != 3 or draws.shape[0] < horizon:
+        raise ConfigError('draws', f'expected at least {horizon} recorded draws of shape (S, '
+                          f'{horizon}, p), got {draws.shape}')
+    per = draws.shape[0] // horizon
+    needed = draws_needed(alpha, (1.0 - confidence) / len(LADDER), parts)
+    rows = math.ceil(needed / (1.0 - DATA_CALIBRATION_SHARE)) + 1
+    if per - max(1, round(DATA_CALIBRATION_SHARE * per)) < needed:
+        raise ConfigError('draws', f'{draws.shape[0]} recorded draws give {per} to each of the '
+                          f'{horizon} re-plans (each certifies on rows no other sees); alpha '
+                          f'{alpha:g} at confidence {confidence:g} needs at least {rows} a '
+                          f're-plan, {rows * horizon} for the episode')
+
+
 def check(problem: CompiledScenario, u: np.ndarray, x0: np.ndarray, draws: SampleDraws,
           part: np.ndarray) -> Check:
     """

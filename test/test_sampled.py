@@ -439,3 +439,36 @@ def test_the_planner_seed_setting_reaches_the_sampled_draws():
     assert found[0][0] != found[7][0]
     with pytest.raises(ConfigError, match='sample_seed'):
         PlannerConfig(sample_seed=-1)
+
+
+def test_every_episode_of_a_campaign_has_draws_of_its_own():
+    """
+    Issue 25: ``fly_episode`` gives each episode its own calibration and validation draws.
+
+    Same state, same budget: episodes 0 and 1 certify on other draws (other violation counts),
+    episode 0 flown again reproduces itself, and a planner not reset with a seed (a node's run)
+    uses ``sample_seed`` alone; one calibration set is kept per compiled problem.
+    """
+    from ccoc_ros.closed_loop.episode import fly_episode
+    from ccoc_ros.closed_loop.planner import PlannerConfig, RecedingHorizonPlanner
+    from ccoc_ros.closed_loop.simulator import Simulator
+    sc = load_scenario('paper_beta')
+    planner = RecedingHorizonPlanner(sc, PlannerConfig(method='sampled', sample_seed=3),
+                                     precompile=False)
+    alone = planner.make_step(0, sc.x0).solution
+    seeds, counts = [], []
+    for episode in (0, 1, 0):
+        fly_episode(planner, Simulator(sc, 0), seed=0, episode=episode)
+        seeds.append(planner.sample_seed)
+        planner.reset()                          # no seed: the episode's seeds stay
+        sol = planner.make_step(0, sc.x0).solution
+        assert sol.certificate_name == 'sampled'
+        counts.append((sol.extra['violations'], sol.cost))
+    assert seeds[0] == seeds[2] != seeds[1] != 3
+    assert counts[0] == counts[2] != counts[1]
+    fresh = RecedingHorizonPlanner(sc, PlannerConfig(method='sampled', sample_seed=3),
+                                   precompile=False)
+    assert fresh.sample_seed == 3
+    assert fresh.make_step(0, sc.x0).solution.extra['violations'] == alone.extra['violations']
+    kept = [key for key in fresh._problem(0).local_cache if 'calibration' in str(key)]
+    assert len(kept) == 1

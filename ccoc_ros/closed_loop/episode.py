@@ -153,7 +153,8 @@ def fly_episode(planner: RecedingHorizonPlanner, simulator: Simulator, *, seed: 
     Parameters
     ----------
     planner : RecedingHorizonPlanner
-        Reset at the start of the episode.
+        Reset at the start of the episode with the episode's own seed (a stream of ``seed``
+        and ``episode``): no two episodes share a sampled draw.
     simulator : Simulator
         Re-seeded from :func:`episode_streams`; its scenario is the planner's.
     seed : int
@@ -169,10 +170,10 @@ def fly_episode(planner: RecedingHorizonPlanner, simulator: Simulator, *, seed: 
 
     """
     sc: Scenario = simulator.scenario
-    planner.reset()
-    # the draws that bound a sampled fallback step: a stream of this episode's own
-    planner.seed = int(np.random.SeedSequence(seed, spawn_key=(episode, BOOKS_STREAM))
-                       .generate_state(1)[0])
+    # the episode's own draws: the books' of a sampled fallback step, and (a stream of this
+    # and of sample_seed) the sampled method's calibration and validation draws
+    planner.reset(seed=int(np.random.SeedSequence(seed, spawn_key=(episode, BOOKS_STREAM))
+                           .generate_state(1)[0]))
     x0 = None if dispersion is None else sc.x0 + dispersion.sample(seed, episode)
     x = simulator.reset(seed=episode_streams(seed, episode), x0=x0)
     times: list[float] = []

@@ -109,6 +109,8 @@ def check_config(scenario: Scenario, config: PlannerConfig,
 #: can add over the horizon.
 POSITION_FACTOR, POSITION_MARGIN = 10.0, 1000.0
 SPEED_FACTOR, SPEED_MARGIN = 10.0, 1.0
+#: ``spawn_key`` head of an episode's stream of ``sample_seed`` (``RecedingHorizonPlanner.reset``).
+SAMPLED_STREAM = 0x5A5D
 
 
 @dataclass(frozen=True)
@@ -312,7 +314,7 @@ class RecedingHorizonPlanner:
         (the joint allocation uses it; the plan is certified by the solver all the same).
     seed : int
         Seed of the draws that bound a fallback step of the sampled method (:mod:`.books`);
-        :func:`~.episode.fly_episode` sets one per episode.
+        :func:`~.episode.fly_episode` sets one per episode (:meth:`reset`).
 
     """
 
@@ -324,6 +326,8 @@ class RecedingHorizonPlanner:
         self.warm_start = warm_start
         self.draws = None if draws is None else np.asarray(draws, dtype=float)
         self.config = config or PlannerConfig()
+        #: Seed of the sampled method's draws: ``sample_seed``, or the episode's stream of it.
+        self.sample_seed = self.config.sample_seed
         self.alpha = scenario.alpha if self.config.alpha is None else float(self.config.alpha)
         self._check(self.config, self.alpha)
         self._check_draws()
@@ -388,7 +392,7 @@ class RecedingHorizonPlanner:
         """Solve options of the settings for the plan made at step ``k`` (``bound``: as set)."""
         cfg = self.config
         return {'method': cfg.method, 'allocation': cfg.allocation,
-                'confidence': cfg.confidence, 'samples': cfg.samples, 'seed': cfg.sample_seed,
+                'confidence': cfg.confidence, 'samples': cfg.samples, 'seed': self.sample_seed,
                 'draws': None if self.draws is None else self.draws_for(k),
                 'split_first': cfg.risk_mode is RiskMode.CARRY,
                 'lower_bound': bound and (cfg.lower_bound is LowerBoundMode.EVERY
@@ -442,9 +446,26 @@ class RecedingHorizonPlanner:
         """Give the first target step whose booking took the books past alpha (0: none)."""
         return self._state.exceeded_step
 
-    def reset(self) -> None:
-        """Forget the episode (risk spent, last certified plan); the deadline counts stay."""
+    def reset(self, seed: int | None = None) -> None:
+        """
+        Forget the episode (risk spent, last certified plan); the deadline counts stay.
+
+        Parameters
+        ----------
+        seed : int, optional
+            The episode's own seed (:func:`~.episode.fly_episode` passes one per episode of
+            a campaign): it seeds the draws that bound a fallback step, and the sampled
+            method's calibration and validation draws become a stream of it and of
+            ``sample_seed``, so that no two episodes share a draw. None keeps the seeds (a
+            node's run: ``sample_seed`` alone).
+
+        """
         self._state = _State()
+        if seed is not None:
+            self.seed = integer(seed, 'seed', low=0)
+            words = np.random.SeedSequence(self.config.sample_seed,
+                                           spawn_key=(SAMPLED_STREAM, self.seed))
+            self.sample_seed = int.from_bytes(words.generate_state(2).tobytes(), 'little')
 
     def _account(self, k: int) -> None:
         """Add what the steps flown up to ``k`` booked when they were commanded."""

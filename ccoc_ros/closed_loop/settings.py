@@ -306,9 +306,10 @@ class PlannerConfig:
         Fresh draws of B(k) that check each sampled plan.
     sample_seed : int
         Seed of the sampled method's draws: the calibration set (one per compiled problem and
-        seed, shared by the episodes: it chooses a plan, it certifies nothing) and the
-        validation streams (keyed by the seed, the state, the budget and the horizon: new for
-        every re-plan).
+        seed: it chooses a plan, it certifies nothing) and the validation streams (keyed by
+        the seed, the state, the budget and the horizon: new for every re-plan). A campaign's
+        episode (``fly_episode``) uses a stream of it and of the episode's own seed, so that
+        no two episodes share a draw.
     lower_bound : LowerBoundMode or str
         ``off`` (default), ``first`` or ``every``: the re-plans that also get a sound lower
         bound on the global optimum (VP and Cantelli joint solves; about 1.5 s each on the

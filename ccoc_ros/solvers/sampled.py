@@ -29,7 +29,8 @@ its own part, the rest stays booked.
 How a plan is found (measured on the paper cases and dispersed states, see the README): the
 joint solve of :mod:`ccoc_ros.solvers.default` with the Gaussian-shaped surrogate of
 :mod:`ccoc_ros.bounds.sampled` at a level ``alpha'``, with ``alpha'`` set by a secant search on
-*calibration* draws (fixed for the compiled problem and seed) so that the bound predicted for
+*calibration* draws (drawn once for the compiled problem and seed; a campaign gives each
+episode a seed of its own) so that the bound predicted for
 the validation draws, with a margin for the calibration's own error, is just below ``alpha``.
 The candidates are then checked on the *validation* draws, drawn afresh for every solve from a
 stream keyed by the seed, the state and the level (reproducible, and new for every re-plan).
@@ -453,13 +454,16 @@ def solve_sampled(problem: CompiledScenario, *, x0: np.ndarray, alpha: float,
     if draws is None:
         n_val = int(samples)
         n_cal = max(CALIBRATION_MIN, int(CALIBRATION_SHARE * n_val))
+        # one calibration set kept per compiled problem: a campaign's episodes have seeds of
+        # their own, a node's run one seed
         cache = problem.local_cache
-        key = ('sampled_calibration', seed, n_cal)
-        calibration = cache.get(key) if seed is not None else None
-        if calibration is None:
+        kept = cache.get('sampled_calibration')
+        if seed is not None and kept is not None and kept[:2] == (seed, n_cal):
+            calibration = kept[2]
+        else:
             calibration = _model_draws(problem, np.random.default_rng(_key(seed, 'cal')), n_cal)
             if seed is not None:
-                cache[key] = calibration
+                cache['sampled_calibration'] = (seed, n_cal, calibration)
         val_rng = np.random.default_rng(_key(seed, 'val', np.asarray(x0), float(alpha), steps))
         validation: SampleDraws | None = None
         source = 'model'

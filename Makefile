@@ -57,8 +57,10 @@ docs: $(STAMP)
 	@echo "wrote build/docs/index.html"
 
 # The closed-loop demo: simulator and planner as two processes over DDS on loopback.
+# PLANT=basilisk flies the deputy on Basilisk instead of the planner's CWH model.
+PLANT ?= cwh
 demo: $(STAMP)
-	$(PY) -m ccoc_ros.tools.demo --out runs/demo
+	$(PY) -m ccoc_ros.tools.demo --out runs/demo --plant $(PLANT)
 
 paper: $(STAMP)
 	$(VENV)/bin/ccoc paper --out runs/paper

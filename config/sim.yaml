@@ -7,6 +7,7 @@ sim:
     seed: 0                      # B(k) draws; episode e: SeedSequence(seed, spawn_key=(e, 0))
     initial_state: [0.0]         # [0.0]: the scenario's; else n numbers
     mode: lockstep               # lockstep | realtime
+    plant: cwh                   # cwh (the planner's model) | basilisk (Basilisk integrates)
     real_time_factor: 10.0       # realtime mode: simulated seconds per wall second
     command_timeout: 5.0         # lockstep: wall s before coasting with zero input
     resend_interval: 0.5         # lockstep: wall s before publishing the state again

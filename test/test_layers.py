@@ -40,7 +40,7 @@ MODULES = sorted(layers.module_name(p, PKG) for p in PKG.rglob('*.py'))
 # What importing a module of a unit must not load: its layer's third-party groups that are
 # 'never' or 'only inside functions' (rclpy stands for the ROS group).
 SENTINELS = {'ros': ('rclpy',), 'mcap': ('mcap',), 'matplotlib': ('matplotlib',),
-             'convex': ('cvxpy', 'clarabel'), 'dask': ('distributed',)}
+             'convex': ('cvxpy', 'clarabel'), 'dask': ('distributed',), 'basilisk': ('Basilisk',)}
 
 
 def _absent(module):
@@ -63,8 +63,8 @@ def _cases(names, xfails):
 
 def test_the_table_says_what_the_layers_are():
     order = sorted(layers.LAYERS, key=lambda u: layers.LAYERS[u].rank)
-    assert order == ['foundation', 'bounds', 'model', 'solvers', 'analysis', 'closed_loop',
-                     'logs', 'campaign', 'ros', 'tools']
+    assert order == ['foundation', 'bounds', 'model', 'solvers', 'analysis', 'plants',
+                     'closed_loop', 'logs', 'campaign', 'ros', 'tools']
     for unit, layer in layers.LAYERS.items():
         for target in layer.imports:                  # never an edge upward
             assert layers.LAYERS[target].rank < layer.rank, (unit, target)
@@ -72,13 +72,14 @@ def test_the_table_says_what_the_layers_are():
     assert 'analysis' not in layers.LAYERS['solvers'].imports
     assert set(layers.LAYERS['logs'].imports) == {'foundation'}
     assert layers.LAYERS['tools'].imports['ros'] == layers.DEFERRED
-    for unit in layers.CORE:
-        assert set(_absent(f'ccoc_ros.{unit}')) >= {'distributed', 'matplotlib', 'mcap', 'rclpy'}
-    assert _absent('ccoc_ros.bounds') == ['clarabel', 'cvxpy', 'distributed', 'matplotlib',
-                                          'mcap', 'rclpy']
-    assert _absent('ccoc_ros.logs.reader') == ['distributed', 'matplotlib', 'rclpy']
-    assert _absent('ccoc_ros.campaign.runner') == ['matplotlib', 'mcap', 'rclpy']
-    assert _absent('ccoc_ros.tools.cli') == ['distributed', 'rclpy']
+    for unit in (*layers.CORE, 'plants'):
+        assert set(_absent(f'ccoc_ros.{unit}')) >= {'Basilisk', 'distributed', 'matplotlib',
+                                                    'mcap', 'rclpy'}
+    assert _absent('ccoc_ros.bounds') == ['Basilisk', 'clarabel', 'cvxpy', 'distributed',
+                                          'matplotlib', 'mcap', 'rclpy']
+    assert _absent('ccoc_ros.logs.reader') == ['Basilisk', 'distributed', 'matplotlib', 'rclpy']
+    assert _absent('ccoc_ros.campaign.runner') == ['Basilisk', 'matplotlib', 'mcap', 'rclpy']
+    assert _absent('ccoc_ros.tools.cli') == ['Basilisk', 'distributed', 'rclpy']
 
 
 @pytest.fixture(scope='module')

@@ -40,7 +40,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DOCUMENTED = {'state': '/deputy/odom', 'command': '/deputy/cmd_dv', 'path': '/planner/path',
               'targets': '/planner/targets', 'diagnostics': '/diagnostics', 'clock': '/clock',
               'applied': '/sim/cmd_applied', 'multipliers': '/sim/b_multipliers',
-              'final_state': '/sim/final_state'}
+              'final_state': '/sim/final_state', 'truth': '/sim/inertial_truth'}
 BUILT_IN = {'/parameter_events'}            # rclpy's own publisher on every node
 # rcl's publisher of a lifecycle node's transitions (~/transition_event), and rclpy's services:
 # the parameter services of every node and the lifecycle services of a managed one.

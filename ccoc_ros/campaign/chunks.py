@@ -196,8 +196,9 @@ def timing_schema() -> pa.Schema:
         ``cell, episode, solve_time_median_ms, solve_time_p90_ms, solve_time_max_ms,
         solve_times_ms`` (per step: the wall time of each re-plan), ``solve_deadline_ms``
         (the cell's ``solve_deadline``, null without one), ``deadline_misses`` (re-plans of
-        the episode longer than the deadline, as the planner counted them; 0 without one)
-        and ``worker`` (``host:pid``). All times in ms.
+        the episode longer than the deadline, as the planner counted them; 0 without one),
+        ``worker`` (``host:pid``), and ``step_time_median_ms``, ``step_times_ms`` (the
+        simulator's step: the draw of ``B(k)`` and the plant). All times in ms.
 
     """
     return pa.schema([('cell', pa.int32()), ('episode', pa.int64()),
@@ -206,7 +207,8 @@ def timing_schema() -> pa.Schema:
                       ('solve_time_max_ms', pa.float64()),
                       ('solve_times_ms', pa.list_(pa.float64())),
                       ('solve_deadline_ms', pa.float64()), ('deadline_misses', pa.int32()),
-                      ('worker', pa.string())])
+                      ('worker', pa.string()), ('step_time_median_ms', pa.float64()),
+                      ('step_times_ms', pa.list_(pa.float64()))])
 
 
 def _or_null(value: float) -> float | None:
@@ -297,23 +299,26 @@ def timing_table(cell: int, records: list[EpisodeRecord], deadline: float | None
         'solve_times_ms': times,
         'solve_deadline_ms': [None if deadline is None else deadline * 1e3] * len(records),
         'deadline_misses': [0] * len(records) if misses is None else misses,
-        'worker': [worker] * len(records)}, schema=timing_schema())
+        'worker': [worker] * len(records),
+        'step_time_median_ms': [float(np.median(r.step_times_ms)) if r.step_times_ms.size
+                                else None for r in records],
+        'step_times_ms': [r.step_times_ms for r in records]}, schema=timing_schema())
 
 
-#: Per worker process: (scenario digest, cell settings) -> (scenario, planner, simulator).
+#: Per worker process: (scenario digest, cell settings, plant) -> (scenario, planner, simulator).
 _Loop = tuple[Scenario, RecedingHorizonPlanner, Simulator]
-_WORKER_CACHE: OrderedDict[tuple[str, str], _Loop] = OrderedDict()
+_WORKER_CACHE: OrderedDict[tuple[str, str, str], _Loop] = OrderedDict()
 _CACHE_SIZE = 8
 
 
 def _loop_of(context: CampaignContext,
              cell: Cell) -> tuple[Scenario, RecedingHorizonPlanner, Simulator]:
-    key = (context.scenario_digest, repr(cell.planner))
+    key = (context.scenario_digest, repr(cell.planner), cell.plant.value)
     entry = _WORKER_CACHE.get(key)
     if entry is None:
         scenario = load_scenario(context.scenario_config)
         entry = (scenario, RecedingHorizonPlanner(scenario, cell.planner),
-                 Simulator(scenario, context.seed))
+                 Simulator(scenario, context.seed, plant=cell.plant))
         _WORKER_CACHE[key] = entry
         while len(_WORKER_CACHE) > _CACHE_SIZE:
             _WORKER_CACHE.popitem(last=False)

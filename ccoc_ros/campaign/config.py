@@ -26,13 +26,15 @@ A campaign file is YAML read by the package's one safe reader
       initial_state: {distribution: uniform, half_width: [0.5, 0.5, 0.5, 0.001, 0.001, 0.001]}
       # or {distribution: normal, std: [...]}
     planner: {method: vp, allocation: joint, risk_mode: carry}
+    plant: cwh                      # what the simulator flies: cwh (the model) or basilisk
     sweep: {alpha: [0.05, 0.1, 0.15]}    # optional grid of cells
 
 The sweep is the Cartesian product of its lists, in the order written (the last key varies
 fastest); its keys are the planner's settings (those of
 :class:`~ccoc_ros.closed_loop.settings.PlannerConfig` a campaign may set: ``method``,
-``allocation``, ``alpha``, ``risk_mode``, ``max_iterations``, ``confidence``, ``samples``) and
-``dispersion_scale``, a factor on the dispersion's widths.
+``allocation``, ``alpha``, ``risk_mode``, ``max_iterations``, ``confidence``, ``samples``),
+``dispersion_scale``, a factor on the dispersion's widths, and ``plant`` (``[cwh, basilisk]``:
+the same episodes on the model and on Basilisk).
 Every cell flies the same episodes: episode ``e`` of every cell draws from the same random
 streams (common random numbers), so cells differ by their settings only.
 """
@@ -54,12 +56,13 @@ from ccoc_ros.closed_loop.settings import PlannerConfig, settings_of
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.scenario_file import config_dir, load_scenario, resolve_scenario_path
+from ccoc_ros.plants.base import impulse_reading, parse_plant, PlantKind
 from ccoc_ros.validation import finite_number, integer, kind_of, Limits, mapping, shown
 from ccoc_ros.yaml_reader import load_yaml_file
 import numpy as np
 
 #: Keys of a campaign file.
-KEYS = ('scenario', 'episodes', 'seed', 'chunk_size', 'dispersion', 'planner', 'sweep')
+KEYS = ('scenario', 'episodes', 'seed', 'chunk_size', 'dispersion', 'planner', 'plant', 'sweep')
 #: Planner settings a campaign may set (``planner:``) or sweep.
 
 
@@ -72,7 +75,7 @@ def campaign_settings(settings_type: Any = PlannerConfig) -> dict[str, Any]:
 _SETTINGS = campaign_settings()
 PLANNER_KEYS = tuple(_SETTINGS)
 #: Keys of ``sweep:``.
-SWEEP_KEYS = PLANNER_KEYS + ('dispersion_scale',)
+SWEEP_KEYS = PLANNER_KEYS + ('dispersion_scale', 'plant')
 #: Largest number of episodes (all cells together) and of cells a campaign may ask for.
 MAX_EPISODES = 10**9
 MAX_CELLS = 10_000
@@ -99,6 +102,8 @@ class Cell:
         The planner's settings (the campaign's ``planner:`` with the cell's values).
     dispersion : Dispersion or None
         The initial-state dispersion, its widths times the cell's ``dispersion_scale``.
+    plant : PlantKind
+        What the simulator flies (the campaign's ``plant``, or the cell's swept one).
 
     """
 
@@ -106,6 +111,7 @@ class Cell:
     settings: dict[str, Any]
     planner: PlannerConfig
     dispersion: Dispersion | None
+    plant: PlantKind = PlantKind.CWH
 
     @property
     def label(self) -> str:
@@ -197,6 +203,8 @@ class Campaign:
                 'max_iterations': (self.scenario.acs.max_iterations
                                    if cfg.max_iterations is None else int(cfg.max_iterations)),
                 'time_limit': cfg.time_limit, 'dispersion': disp,
+                # listed when not the model, so that folders flown before the key resume
+                **({'plant': cell.plant.value} if cell.plant is not PlantKind.CWH else {}),
                 **({'confidence': cfg.confidence, 'samples': cfg.samples}
                    if cfg.method.value == 'sampled' else {}),
                 # The timing table's deadline columns: listed when set, so that folders
@@ -306,6 +314,8 @@ def _canonical(key: str, value: Any) -> Any:
     """Return a validated setting as parsed: a float, an int, or an option's lower-case name."""
     if key == 'dispersion_scale':
         return float(value)
+    if key == 'plant':
+        return parse_plant(value).value
     spec = _SETTINGS[key]
     return spec.canonical(spec.parse(value))
 
@@ -319,6 +329,10 @@ def _setting(key: str, value: Any, where: str) -> Any:
     if key == 'dispersion_scale':
         finite_number(value, where, low=0.0)
         return value
+    if key == 'plant':
+        if not isinstance(value, str):
+            raise ConfigError(where, f'expected a name, got {kind_of(value)}')
+        return parse_plant(value, where).value
     return _as_written(_SETTINGS[key], value, where)
 
 
@@ -386,8 +400,20 @@ def _sweep(cfg: Mapping[str, Any] | None) -> dict[str, tuple[Any, ...]]:
     return sweep
 
 
+def _plant(value: Any, where: str, scenario: Scenario) -> PlantKind:
+    """Check a plant name and that the scenario has the physical reading it needs."""
+    kind = parse_plant(_setting('plant', value, where), where)
+    if kind is not PlantKind.CWH:
+        try:
+            impulse_reading(scenario)
+        except ConfigError as exc:
+            raise ConfigError(where, f'{scenario.name} cannot be flown on {kind.value}: '
+                              f'{exc}') from None
+    return kind
+
+
 def _cells(scenario: Scenario, planner: Mapping[str, Any], sweep: dict[str, tuple[Any, ...]],
-           dispersion: Dispersion | None) -> tuple[Cell, ...]:
+           dispersion: Dispersion | None, plant: PlantKind = PlantKind.CWH) -> tuple[Cell, ...]:
     count = 1
     for values in sweep.values():
         count *= len(values)
@@ -412,7 +438,11 @@ def _cells(scenario: Scenario, planner: Mapping[str, Any], sweep: dict[str, tupl
         if dispersion is not None and 'dispersion_scale' in settings:
             disp = Dispersion(dispersion.distribution,
                               dispersion.width * float(settings['dispersion_scale']))
-        cells.append(Cell(index, settings, config, disp))
+        kind = plant
+        if 'plant' in settings:
+            at = sweep['plant'].index(settings['plant'])
+            kind = _plant(settings['plant'], f'campaign.sweep.plant[{at}]', scenario)
+        cells.append(Cell(index, settings, config, disp, kind))
     return tuple(cells)
 
 
@@ -529,7 +559,8 @@ def parse_campaign(cfg: Any, *, name: str = 'campaign', base_dir: Path | None = 
     limits = Limits.from_env() if limits is None else limits
     scenario_config, scenario = _load_scenario(_scenario_path(source, base_dir), limits)
     dispersion = _dispersion(cfg.get('dispersion'), scenario)
-    cells = _cells(scenario, planner, sweep, dispersion)
+    plant = _plant(cfg.get('plant', 'cwh'), 'campaign.plant', scenario)
+    cells = _cells(scenario, planner, sweep, dispersion, plant)
     if count * len(cells) > MAX_EPISODES:
         raise ConfigError('campaign.episodes' if episodes is None else '--episodes',
                           f'{count} episodes x {len(cells)} cells is more than '

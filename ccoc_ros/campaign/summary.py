@@ -87,7 +87,41 @@ def _stats(episodes: pa.Table, timings: pa.Table) -> dict[str, Any]:
                           if times.size else None),
         'deadline_misses': misses,
         'deadline_miss_rate': misses / timed_plans if timed_plans else None,
+        'step_time_ms': _median_p99(timings, 'step_times_ms'),
     }
+
+
+def _median_p99(table: pa.Table, column: str) -> dict[str, float] | None:
+    if column not in table.column_names or not table.num_rows:
+        return None
+    values = pc.list_flatten(table[column]).to_numpy()
+    return ({'median': float(np.median(values)), 'p99': float(np.percentile(values, 99)),
+             'max': float(np.max(values))} if values.size else None)
+
+
+def _final_states(episodes: pa.Table, n: int) -> np.ndarray:
+    return np.stack([episodes[f'xf_{i}'].to_numpy() for i in range(n)], axis=1)
+
+
+def _terminal(episodes: pa.Table, scenario: Any) -> dict[str, Any]:
+    """Set the final states against the last step's targets: the excess ``max(G x_N - h)``."""
+    g, h = scenario.g[-1], scenario.h[-1]
+    if not episodes.num_rows or not g.shape[0]:
+        return {'terminal_excess': None}
+    excess = np.max(_final_states(episodes, scenario.n) @ g.T - h, axis=1)
+    return {'terminal_excess': {'median': float(np.median(excess)),
+                                'p99': float(np.percentile(excess, 99)),
+                                'max': float(np.max(excess))}}
+
+
+def _final_gap(episodes: pa.Table, first: pa.Table, n: int) -> dict[str, float] | None:
+    """Distance of each final position from cell 0's on the same episode, m."""
+    mine = dict(zip(episodes['episode'].to_numpy().tolist(),
+                    _final_states(episodes, n)[:, :3]))
+    theirs = dict(zip(first['episode'].to_numpy().tolist(), _final_states(first, n)[:, :3]))
+    gaps = np.array([np.linalg.norm(mine[e] - theirs[e]) for e in sorted(set(mine) & set(theirs))])
+    return ({'median': float(np.median(gaps)), 'max': float(np.max(gaps))} if gaps.size
+            else None)
 
 
 def summarize(campaign: Campaign, episodes: pa.Table, timings: pa.Table, *,
@@ -118,7 +152,11 @@ def summarize(campaign: Campaign, episodes: pa.Table, timings: pa.Table, *,
         (the misses over the re-plans of the episodes that had a deadline; null without one),
         and ``cells``: the same per cell with its ``settings``, ``alpha``, ``target``
         (``1 - alpha``), ``solve_deadline_ms``, ``fuel_vs_cell0`` (its total cost over cell
-        0's on the same episodes, less 1) and the books (:func:`_books`): ``books_bound``
+        0's on the same episodes, less 1), ``plant``, ``terminal_excess`` (median, p99, max
+        over episodes of ``max(G x_N - h)`` of the last step's targets: <= 0 inside),
+        ``final_position_vs_cell0_m`` (median and max distance of the final position from
+        cell 0's on the same episode), ``step_time_ms`` (the simulator's step, median, p99,
+        max) and the books (:func:`_books`): ``books_bound``
         (the closed-loop bound on the violation probability, next to ``1 - satisfaction``),
         ``mean_booked_risk``, ``episodes_books_exceeded`` (books past alpha: a fallback's
         bound), ``episodes_books_void`` and ``certified_by`` (certified steps by
@@ -142,6 +180,8 @@ def summarize(campaign: Campaign, episodes: pa.Table, timings: pa.Table, *,
     cell_col = episodes['cell'].to_numpy()
     tcell_col = timings['cell'].to_numpy()
     first = _costs(episodes, cell_col, campaign.cells[0].index) if campaign.cells else {}
+    first_rows = (episodes.filter(pa.array(cell_col == campaign.cells[0].index))
+                  if campaign.cells else episodes)
     for cell in campaign.cells:
         alpha = (campaign.scenario.alpha if cell.planner.alpha is None
                  else float(cell.planner.alpha))
@@ -154,10 +194,15 @@ def summarize(campaign: Campaign, episodes: pa.Table, timings: pa.Table, *,
         deadline = cell.planner.solve_deadline
         books = _books(episodes.filter(pa.array(cell_col == cell.index)), alpha,
                        1.0 - float(cell.planner.confidence))
+        rows = episodes.filter(pa.array(cell_col == cell.index))
         out['cells'].append({'cell': cell.index, 'label': cell.label,
                              'settings': cell.settings, 'alpha': alpha, 'target': 1.0 - alpha,
                              'solve_deadline_ms': None if deadline is None else deadline * 1e3,
-                             **stats, 'fuel_vs_cell0': vs_first, **books})
+                             'plant': cell.plant.value, **stats, 'fuel_vs_cell0': vs_first,
+                             **_terminal(rows, campaign.scenario),
+                             'final_position_vs_cell0_m': _final_gap(rows, first_rows,
+                                                                     campaign.scenario.n),
+                             **books})
     return out
 
 
@@ -226,6 +271,17 @@ def markdown(summary: dict[str, Any]) -> str:
                      f'{c["fallback_steps"]} | {num(rate, ".4f")} | '
                      f'{num(c.get("books_bound"), ".4f")} | '
                      f'{c.get("episodes_books_exceeded", 0)} |')
+    lines += ['', '| cell | plant | terminal excess max(G x_N - h): median / p99 | final '
+              'position vs cell 0 (same episodes): median / max | simulator step: median / p99 '
+              '|', '|---|---|---|---|---|']
+    for c in s['cells']:
+        term, gap, step = c.get('terminal_excess'), c.get('final_position_vs_cell0_m'), \
+            c.get('step_time_ms')
+        lines.append(f'| {c["cell"]} | {c.get("plant", "cwh")} | '
+                     + ('-' if not term else f'{term["median"]:.4g} / {term["p99"]:.4g}')
+                     + ' | ' + ('-' if not gap else f'{gap["median"]:.3g} / {gap["max"]:.3g} m')
+                     + ' | ' + ('-' if not step else
+                                f'{step["median"]:.3f} / {step["p99"]:.3f} ms') + ' |')
     lines += ['', 'The bound of the books is E[B] + E[T] beta: the mean over episodes of the risk '
               'each step flown booked given the state it was flown from, plus the error '
               'probability of the sampled bounds (T per episode, each at 1 - beta); it bounds '

@@ -27,12 +27,14 @@ An episode's random streams depend on the campaign seed and the episode index al
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import time
 
 from ccoc_ros.analysis.stats import clopper_pearson, median_max
 from ccoc_ros.closed_loop.dispersion import Dispersion
 from ccoc_ros.closed_loop.planner import RecedingHorizonPlanner
 from ccoc_ros.closed_loop.simulator import Simulator
 from ccoc_ros.model.problem import Scenario
+from ccoc_ros.plants import PlantKind
 from ccoc_ros.solvers.result import Status
 from ccoc_ros.validation import integer
 import numpy as np
@@ -103,7 +105,8 @@ class EpisodeRecord:
     inputs : ndarray, shape (N, m)
         Applied inputs.
     solve_times_ms : ndarray, shape (N,)
-        Per-step solve times, ms (wall clock: the one non-reproducible field).
+        Per-step solve times, ms (wall clock: with ``step_times_ms``, the non-reproducible
+        fields).
     open_loop_lower_bound, open_loop_gap : float
         The first plan's sound lower bound on the global optimum and its relative gap
         (``nan`` unless the planner's ``lower_bound`` is ``first`` or ``every``).
@@ -119,6 +122,8 @@ class EpisodeRecord:
     books_void : bool
         A step was flown that the books do not cover (a state lost): ``risk_spent`` bounds
         nothing.
+    step_times_ms : ndarray, shape (N,)
+        Per-step wall time of the simulator's step (the draw and the plant), ms.
 
     """
 
@@ -143,6 +148,7 @@ class EpisodeRecord:
     sampled_steps: int = 0
     certificates: str = ''
     books_void: bool = False
+    step_times_ms: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 def fly_episode(planner: RecedingHorizonPlanner, simulator: Simulator, *, seed: int,
@@ -177,6 +183,7 @@ def fly_episode(planner: RecedingHorizonPlanner, simulator: Simulator, *, seed: 
     x0 = None if dispersion is None else sc.x0 + dispersion.sample(seed, episode)
     x = simulator.reset(seed=episode_streams(seed, episode), x0=x0)
     times: list[float] = []
+    step_times: list[float] = []
     certified = fallback = proven = 0
     reasons: dict[str, None] = {}
     by_certificate: dict[str, int] = {}
@@ -198,7 +205,9 @@ def fly_episode(planner: RecedingHorizonPlanner, simulator: Simulator, *, seed: 
             open_loop = float(step.solution.cost)
             bounded, gap = float(step.solution.lower_bound), float(step.solution.gap)
         k = simulator.k
+        began = time.perf_counter()
         rec = simulator.make_step(step.command)
+        step_times.append((time.perf_counter() - began) * 1e3)
         x = rec.next_state
         if sc.g[k].shape[0]:
             margin = min(margin, float(np.min(sc.h[k] - sc.g[k] @ x)))
@@ -214,7 +223,7 @@ def fly_episode(planner: RecedingHorizonPlanner, simulator: Simulator, *, seed: 
         open_loop_lower_bound=bounded, open_loop_gap=gap,
         books_exceeded_step=planner.books_exceeded_step, sampled_steps=planner.sampled_steps,
         certificates=','.join(f'{name}={count}' for name, count in sorted(by_certificate.items())),
-        books_void=planner.history_lost)
+        books_void=planner.history_lost, step_times_ms=np.asarray(step_times, dtype=float))
 
 
 @dataclass(frozen=True)
@@ -248,6 +257,10 @@ class ClosedLoopResult:
         Re-plans slower than the planner's ``solve_deadline`` (0 without one).
     worst_overrun_s : float or None
         The largest overrun of a miss, s (None: no miss).
+    plant : str
+        What the simulator flew (``cwh``, ``basilisk``).
+    step_time_ms : dict
+        ``median`` and ``max`` of the simulator's step times (the plant's share of a step).
 
     """
 
@@ -265,10 +278,13 @@ class ClosedLoopResult:
     replans: int = 0
     deadline_misses: int = 0
     worst_overrun_s: float | None = None
+    plant: str = 'cwh'
+    step_time_ms: dict[str, float | None] = field(default_factory=dict)
 
 
 def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
-                config=None, dispersion=None, draws=None) -> ClosedLoopResult:
+                config=None, dispersion=None, draws=None,
+                plant: PlantKind | str = PlantKind.CWH) -> ClosedLoopResult:
     """
     Fly the scenario many times with the receding-horizon planner and sampled ``B(k)``.
 
@@ -291,6 +307,8 @@ def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
         (default: every episode starts at the scenario's ``x0``).
     draws : ndarray, shape (S, N, p), optional
         Recorded multipliers for the ``sampled`` method (default: the model's).
+    plant : PlantKind or str
+        What the simulator flies: ``cwh`` (the model, default) or ``basilisk``.
 
     Returns
     -------
@@ -302,7 +320,7 @@ def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
     if dispersion is not None:
         dispersion.check(scenario.n)
     planner = RecedingHorizonPlanner(scenario, config, draws=draws)
-    sim = Simulator(scenario, seed)
+    sim = Simulator(scenario, seed, plant=plant)
     records = [fly_episode(planner, sim, seed=seed, episode=e, dispersion=dispersion)
                for e in range(episodes)]
     ok = sum(r.success for r in records)
@@ -314,4 +332,5 @@ def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
         sum(r.fallback_steps for r in records),
         median_max(np.concatenate([r.solve_times_ms for r in records])), reasons,
         sum(r.fallback_proven for r in records), planner.deadline.solves,
-        planner.deadline.misses, planner.deadline.worst_overrun)
+        planner.deadline.misses, planner.deadline.worst_overrun, sim.plant.kind.value,
+        median_max(np.concatenate([r.step_times_ms for r in records])))

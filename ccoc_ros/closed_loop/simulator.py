@@ -16,7 +16,9 @@
 Simulation of the scenario's dynamics with ``B(k)`` freshly sampled at every step.
 
 ``Simulator.make_step(u)`` applies one (saturated) input with a new draw of the random control
-matrix (and process noise), records which half-spaces held, and advances one period. No ROS
+matrix (and process noise), advances one period through its plant (:mod:`ccoc_ros.plants`:
+the CWH model itself by default, or Basilisk, fed the same draws), and records which
+half-spaces held. No ROS
 code: the simulator node wraps exactly these calls, and
 :func:`~ccoc_ros.closed_loop.episode.closed_loop` runs the planner and the simulator together
 for Monte Carlo studies.
@@ -29,6 +31,8 @@ from dataclasses import dataclass
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.problem import plan_cost, Scenario
 from ccoc_ros.model.random_model import psd_factor
+from ccoc_ros.plants import make_plant, Plant, PlantKind
+from ccoc_ros.plants.base import InertialTruth
 import numpy as np
 
 
@@ -104,7 +108,7 @@ class EpisodeResult:
 
 class Simulator:
     """
-    Propagate ``x(k+1) = A(k) x(k) + B(k) u(k) (+ w(k))`` with ``B(k)`` sampled every step.
+    Propagate the deputy one period at a time with ``B(k)`` (and ``w(k)``) sampled every step.
 
     Parameters
     ----------
@@ -112,12 +116,18 @@ class Simulator:
         The problem.
     seed : int, numpy.random.SeedSequence or None
         Seed of the random draws.
+    plant : PlantKind, str or Plant
+        What is flown: ``cwh`` (default, ``x(k+1) = A(k) x(k) + B(k) u(k) (+ w(k))``) or
+        ``basilisk``; the draws do not depend on it, so two plants of one seed fly the same
+        realisation of ``B(k)``.
 
     """
 
     def __init__(self, scenario: Scenario,
-                 seed: int | np.random.SeedSequence | None = 0) -> None:
+                 seed: int | np.random.SeedSequence | None = 0,
+                 plant: PlantKind | str | Plant = PlantKind.CWH) -> None:
         self.scenario = scenario
+        self.plant = plant if isinstance(plant, Plant) else make_plant(plant, scenario)
         self.seed = seed
         self._rng = np.random.default_rng(seed)
         self._noise_factors = (None if scenario.noise_cov is None
@@ -146,10 +156,15 @@ class Simulator:
         x = self.scenario.x0 if x0 is None else np.asarray(x0, dtype=float)
         if x.shape != (self.scenario.n,) or not np.all(np.isfinite(x)):
             raise ConfigError('x0', f'expected {self.scenario.n} finite numbers')
+        self.plant.reset(x)
         self.k = 0
         self.x = x.copy()
         self.records: list[StepRecord] = []
         return self.x.copy()
+
+    def truth(self) -> InertialTruth | None:
+        """Return the plant's inertial states now (None for the CWH plant)."""
+        return self.plant.truth()
 
     @property
     def done(self) -> bool:
@@ -183,9 +198,9 @@ class Simulator:
         k = self.k
         xi = sc.model.samplers[k](self._rng, 1)[0]
         b = sc.model.matrix(k, xi)
-        x_next = sc.a[k] @ self.x + b @ applied
-        if self._noise_factors is not None:
-            x_next = x_next + self._rng.standard_normal(sc.n) @ self._noise_factors[k]
+        w = (None if self._noise_factors is None
+             else self._rng.standard_normal(sc.n) @ self._noise_factors[k])
+        x_next = self.plant.advance(k, self.x, b, applied, w)
         held = sc.g[k] @ x_next <= sc.h[k]
         rec = StepRecord(k, self.x.copy(), u.copy(), applied, saturated, xi, b, x_next.copy(),
                          held)

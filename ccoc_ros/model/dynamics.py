@@ -43,19 +43,37 @@ class InputModel(enum.Enum):
 @dataclass(frozen=True)
 class Orbit:
     """
-    Circular reference orbit of the chief.
+    The chief's orbit: the circular one the CWH model linearises about, and what the world adds.
+
+    The planner's CWH matrices use the mean motion of a circular orbit of radius ``radius``
+    alone. ``eccentricity``, ``inclination`` and ``j2`` describe the orbit a plant that is not
+    the model flies (:mod:`ccoc_ros.closed_loop.plant_basilisk`): ``radius`` is then its
+    semi-major axis, the chief starts at perigee, and the orbit is inclined about the
+    inertial x axis (the line of nodes); J2's pole is the inertial z axis.
 
     Parameters
     ----------
     mu : float
         Gravitational parameter, m^3/s^2.
     radius : float
-        Orbital radius R0, m.
+        Orbital radius R0 (semi-major axis of an eccentric orbit), m.
+    eccentricity : float
+        In [0, 0.9); the perigee ``radius (1 - e)`` must clear ``equatorial_radius``.
+    inclination : float
+        Degrees, in [0, 180].
+    j2 : float
+        Second zonal harmonic of the central body, ``|J2| < 0.1`` (0: point mass).
+    equatorial_radius : float
+        Reference radius of ``j2``, m (needed, positive, when ``j2`` is not 0).
 
     """
 
     mu: float
     radius: float
+    eccentricity: float = 0.0
+    inclination: float = 0.0
+    j2: float = 0.0
+    equatorial_radius: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ('mu', 'radius'):
@@ -68,6 +86,26 @@ class Orbit:
             raise ConfigError('dynamics.radius', f'mu = {self.mu:g} and R0 = {self.radius:g} '
                               f'give a mean motion sqrt(mu / R0^3) of {omega:g} rad/s: the CWH '
                               'dynamics need a positive finite rate')
+        checks = (('eccentricity', 0.0 <= self.eccentricity < 0.9, 'a number in [0, 0.9)'),
+                  ('inclination', 0.0 <= self.inclination <= 180.0, 'degrees in [0, 180]'),
+                  ('j2', abs(self.j2) < 0.1, 'a number with |J2| < 0.1'),
+                  ('equatorial_radius', self.equatorial_radius >= 0.0, 'a length >= 0 m'))
+        for name, ok, expected in checks:
+            if not (np.isfinite(getattr(self, name)) and ok):
+                raise ConfigError(f'dynamics.{name}',
+                                  f'expected {expected}, got {getattr(self, name)!r}')
+        if self.j2 != 0.0 and self.equatorial_radius <= 0.0:
+            raise ConfigError('dynamics.equatorial_radius', 'missing; j2 needs the central '
+                              "body's equatorial radius (m, positive)")
+        if self.radius * (1.0 - self.eccentricity) <= self.equatorial_radius:
+            raise ConfigError('dynamics.eccentricity', f'the perigee radius '
+                              f'{self.radius * (1.0 - self.eccentricity):g} m is inside the '
+                              f'central body (equatorial radius {self.equatorial_radius:g} m)')
+
+    @property
+    def circular(self) -> bool:
+        """Tell whether the orbit is the model's: circular, point-mass gravity."""
+        return self.eccentricity == 0.0 and self.j2 == 0.0
 
     @property
     def mean_motion(self) -> float:

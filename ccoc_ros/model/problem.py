@@ -28,6 +28,7 @@ import hashlib
 
 from ccoc_ros.bounds import get_bound, TailBound
 from ccoc_ros.errors import ConfigError, DimensionError
+from ccoc_ros.model.dynamics import InputModel, Orbit
 from ccoc_ros.model.random_model import psd_factor, RandomControlMatrix
 import numpy as np
 
@@ -218,6 +219,11 @@ class Scenario:
         Sampling period, s (for the nodes and reports).
     step_offset : int
         Index of the first step in the original scenario (non-zero after :meth:`tail`).
+    orbit : Orbit, optional
+        The chief's orbit of a ``cwh`` scenario (None for ``linear`` dynamics): what a plant
+        other than the model flies (the planner uses ``a`` and ``model`` only).
+    input_model : InputModel, optional
+        How the input enters a ``cwh`` scenario (impulsive or zero-order hold).
 
     """
 
@@ -236,6 +242,8 @@ class Scenario:
     delta: float = 1e-8
     period: float = 60.0
     step_offset: int = 0
+    orbit: Orbit | None = None
+    input_model: InputModel | None = None
 
     def __post_init__(self) -> None:
         a = np.asarray(self.a, dtype=float)

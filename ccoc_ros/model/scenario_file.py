@@ -241,12 +241,17 @@ def _gib(size: int) -> str:
     return f'{size / 2 ** 30:.3g} GiB'
 
 
+#: The chief-orbit keys of a ``cwh`` scenario that only a plant other than the model flies.
+_ORBIT_KEYS = ('eccentricity', 'inclination', 'j2', 'equatorial_radius')
+
+
 def _dynamics(cfg: Mapping[str, Any], horizon: int,
-              limits: Limits) -> tuple[np.ndarray, np.ndarray, float]:
+              limits: Limits) -> tuple[np.ndarray, np.ndarray, float, Orbit | None,
+                                       InputModel | None]:
     model = cfg.get('model', 'cwh')
     if model == 'cwh':
         _keys(cfg, {'model', 'mu', 'gravitational_constant', 'central_mass', 'radius', 'period',
-                    'input'}, 'dynamics')
+                    'input', *_ORBIT_KEYS}, 'dynamics')
         if 'mu' in cfg:
             if 'gravitational_constant' in cfg or 'central_mass' in cfg:
                 raise ConfigError('dynamics.mu', 'give either mu or gravitational_constant and '
@@ -277,9 +282,12 @@ def _dynamics(cfg: Mapping[str, Any], horizon: int,
                 'dynamics.input',
                 f'unknown input model {cfg.get("input")!r}; expected '
                 'impulsive or zoh') from None
-        a, b = cwh_discrete(Orbit(mu, radius).mean_motion, period, input_model)
+        orbit = Orbit(mu, radius, **{key: finite_number(cfg.get(key, 0.0), f'dynamics.{key}')
+                                     for key in _ORBIT_KEYS})
+        a, b = cwh_discrete(orbit.mean_motion, period, input_model)
         _check_size(limits, horizon, 6, 3, 1, 1, 'horizon')
-        return np.repeat(a[None], horizon, 0), np.repeat(b[None], horizon, 0), period
+        return (np.repeat(a[None], horizon, 0), np.repeat(b[None], horizon, 0), period, orbit,
+                input_model)
     if model == 'linear':
         _keys(cfg, {'model', 'A', 'B', 'period'}, 'dynamics')
         for key in ('A', 'B'):
@@ -299,7 +307,7 @@ def _dynamics(cfg: Mapping[str, Any], horizon: int,
         _check_size(limits, horizon, n, m, 1, 1, 'horizon')
         a = _per_step(cfg['A'], 'dynamics.A', (n, n), horizon)
         b = _per_step(cfg['B'], 'dynamics.B', (n, m), horizon)
-        return a, b, period
+        return a, b, period, None, None
     raise ConfigError('dynamics.model', f'unknown model {model!r}; expected cwh or linear')
 
 
@@ -490,7 +498,8 @@ def _build(cfg: Mapping[str, Any], limits: Limits) -> Scenario:
             raise ConfigError(key, 'missing (required)')
     horizon = integer(cfg['horizon'], 'horizon', low=1)
     random_cfg = mapping(cfg['random_model'], 'random_model')
-    a, b_nominal, period = _dynamics(mapping(cfg['dynamics'], 'dynamics'), horizon, limits)
+    a, b_nominal, period, orbit, input_model = _dynamics(mapping(cfg['dynamics'], 'dynamics'),
+                                                         horizon, limits)
     n, m = b_nominal.shape[1], b_nominal.shape[2]
     x0 = _array(cfg['initial_state'], 'initial_state', (n,))
     entries = _target_entries(cfg['targets'], horizon, n)
@@ -529,4 +538,5 @@ def _build(cfg: Mapping[str, Any], limits: Limits) -> Scenario:
     if not isinstance(name, str) or not name:
         raise ConfigError('name', f'expected a non-empty string, got {kind_of(name)}')
     return Scenario(name=name, a=a, model=model, x0=x0, inputs=inputs, g=g, h=h, alpha=alpha,
-                    bound=bound, cost=cost, noise_cov=noise, acs=acs, delta=delta, period=period)
+                    bound=bound, cost=cost, noise_cov=noise, acs=acs, delta=delta, period=period,
+                    orbit=orbit, input_model=input_model)

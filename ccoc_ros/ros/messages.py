@@ -111,6 +111,27 @@ def multipliers(step: int, xi: np.ndarray) -> Float64MultiArray:
     return msg
 
 
+def inertial_truth(chief: np.ndarray, deputy: np.ndarray) -> Float64MultiArray:
+    """
+    Build the message of the plant's inertial states: rows chief and deputy.
+
+    Parameters
+    ----------
+    chief, deputy : ndarray, shape (6,)
+        Position (m) and velocity (m/s) in the central body's inertial frame.
+
+    Returns
+    -------
+    Float64MultiArray
+        2 x 6, row-major; dimensions labelled ``chief,deputy`` and ``x,y,z,vx,vy,vz``.
+
+    """
+    msg = Float64MultiArray(data=[float(v) for v in np.r_[chief, deputy]])
+    msg.layout.dim = [MultiArrayDimension(label='chief,deputy', size=2, stride=12),
+                      MultiArrayDimension(label='x,y,z,vx,vy,vz', size=6, stride=6)]
+    return msg
+
+
 def path(predicted: np.ndarray, stamp: TimeMsg, period: float, frame_id: str) -> Path:
     """
     Build the Path of a predicted mean trajectory, one pose a step.

@@ -72,6 +72,8 @@ PARAMS = [
     Param('initial_state', [0.0], 'Initial state override (n numbers); [0.0] for the '
           "scenario's", read_only=True),
     Param('mode', 'lockstep', 'lockstep or realtime (SimMode)', read_only=True),
+    Param('plant', 'cwh', "What is flown: cwh (the planner's model) or basilisk (chief and "
+          'deputy integrated by Basilisk; the same draws of B(k))', read_only=True),
     Param('real_time_factor', 10.0, 'Simulated seconds per wall second in realtime mode',
           0.001, 1e6, read_only=True),
     Param('command_timeout', 5.0, 'Lockstep: coast with zero input after this many wall '
@@ -124,6 +126,7 @@ class SimNode(ManagedNode):
         self.applied_pub: Any = None
         self.final_pub: Any = None
         self.xi_pub: Any = None
+        self.truth_pub: Any = None
         self.cmd_sub: Any = None
         self.timer: Any = None
         self._subs: dict[str, Any] = {}
@@ -199,7 +202,7 @@ class SimNode(ManagedNode):
             from ccoc_ros.errors import DimensionError
             raise DimensionError('initial_state',
                                  f'expected {scenario.n} numbers, got {len(x0)}')
-        self._sim = Simulator(scenario, self.values['seed'])
+        self._sim = Simulator(scenario, self.values['seed'], plant=self.values['plant'])
         self._forget()
         # Every entity from the table, under its relative name: rcl applies the remapping rules
         # at creation, and the entity tells the name it resolved to (the name it is logged as).
@@ -209,6 +212,7 @@ class SimNode(ManagedNode):
         self.state_pub, self.clock_pub = pubs[topics.STATE.key], pubs[topics.CLOCK.key]
         self.applied_pub, self.final_pub = pubs[topics.APPLIED.key], pubs[topics.FINAL_STATE.key]
         self.xi_pub = pubs[topics.MULTIPLIERS.key]
+        self.truth_pub = pubs[topics.TRUTH.key]
         self.cmd_sub = topics.create_subscription(self, topics.COMMAND, self._on_command)
         self._subs = {topics.COMMAND.key: self.cmd_sub}
         log_on = self.values['log_file'] != 'none'
@@ -229,9 +233,9 @@ class SimNode(ManagedNode):
     def _release(self) -> None:
         """Destroy what configure made (safe on a partial configure)."""
         self._destroy(self.timer, *self._subs.values(), self.state_pub, self.clock_pub,
-                      self.applied_pub, self.final_pub, self.xi_pub)
+                      self.applied_pub, self.final_pub, self.xi_pub, self.truth_pub)
         self.timer = self.cmd_sub = self.state_pub = self.clock_pub = None
-        self.applied_pub = self.final_pub = self.xi_pub = None
+        self.applied_pub = self.final_pub = self.xi_pub = self.truth_pub = None
         self._subs = {}
         self._sim = None
 
@@ -242,7 +246,7 @@ class SimNode(ManagedNode):
                                    f'{self.episode}')
         else:
             self.get_logger().info(f'sim ready: {self.scenario.name}, {self.values["mode"]}, '
-                                   f'seed {self.values["seed"]}')
+                                   f'seed {self.values["seed"]}, plant {self.values["plant"]}')
         self._publish_diagnostics()
 
     def _deactivated(self) -> None:
@@ -269,6 +273,7 @@ class SimNode(ManagedNode):
         source = resolve_scenario_path(self.values['scenario']).read_text()
         metadata = {'scenario': self.values['scenario'], 'scenario_source': source,
                     'seed': self.values['seed'], 'mode': self.values['mode'],
+                    'plant': self.values['plant'],
                     'topics': json.dumps(self.topic_names, sort_keys=True)}
         # An existing file, a bad path: configuration errors; a failing medium: no log.
         self.log.open(path, [(self.topic_names[t.key], t.msg_type, t.profile)
@@ -359,6 +364,16 @@ class SimNode(ManagedNode):
         self.pacer.sent(resend)
         self._publish(self.state_pub, msg)
         self._log(topics.STATE.key, msg, t)
+        if not resend:
+            self._publish_truth(t)
+
+    def _publish_truth(self, t: float) -> None:
+        """Publish and log the plant's inertial states (a plant that has them)."""
+        truth = self.sim.truth()
+        if truth is not None:
+            msg = messages.inertial_truth(truth.chief, truth.deputy)
+            self._publish(self.truth_pub, msg)
+            self._log(topics.TRUTH.key, msg, t)
 
     def _matched(self) -> bool:
         # Both directions matched (not merely known): first state and command go at once.
@@ -410,6 +425,7 @@ class SimNode(ManagedNode):
                                   self.values['child_frame_id'])
         self._publish(self.final_pub, final)
         self._log(topics.FINAL_STATE.key, final, t)
+        self._publish_truth(t)
         self.log.flush()
         steps = self._per_step()
         self.results.append(episode_record(self.episode, self.values['seed'], res,

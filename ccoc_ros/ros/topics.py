@@ -148,10 +148,13 @@ MULTIPLIERS = Topic('multipliers', 'sim/b_multipliers', Float64MultiArray, 'reli
                     (), True, 'Sampled coordinates of B(k), label step_<k>')
 FINAL_STATE = Topic('final_state', 'sim/final_state', Odometry, 'reliable', (SIM,), (), True,
                     'Final state x(N) of an episode')
+TRUTH = Topic('truth', 'sim/inertial_truth', Float64MultiArray, 'reliable', (SIM,), (), True,
+              'Basilisk plant only: inertial position and velocity of chief and deputy '
+              '(m, m/s; rows chief, deputy) at every state')
 
 #: The table, in the order of the documentation.
 TOPICS: tuple[Topic, ...] = (STATE, COMMAND, PATH, TARGETS, DIAGNOSTICS, CLOCK, APPLIED,
-                             MULTIPLIERS, FINAL_STATE)
+                             MULTIPLIERS, FINAL_STATE, TRUTH)
 
 
 def by_key(key: str) -> Topic:

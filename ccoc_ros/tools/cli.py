@@ -138,6 +138,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--spread', type=_float, nargs='+', metavar='W',
                    help='per state component: half-widths (uniform) or standard deviations '
                    '(normal), in m and m/s')
+    p.add_argument('--plant', choices=['cwh', 'basilisk'], default='cwh',
+                   help="what the simulator flies: cwh (the planner's model) or basilisk "
+                   '(chief and deputy integrated by Basilisk, the same draws of B(k))')
     p.add_argument('--json', action='store_true')
     p = sub.add_parser('campaign', help='Monte Carlo campaign on dask.distributed (resumable)')
     p.add_argument('file', help='campaign YAML file or shipped name (paper_beta_dispersed)')
@@ -317,12 +320,12 @@ def _closed_loop(args: argparse.Namespace) -> int:
         raise ConfigError('--spread', 'needs --dispersion uniform or normal')
     config = from_args(args)
     res = closed_loop(sc, episodes=args.episodes, seed=args.seed, config=config,
-                      dispersion=dispersion, draws=_draws(args, sc))
+                      dispersion=dispersion, draws=_draws(args, sc), plant=args.plant)
     if args.json:
         print(json.dumps(asdict(res)))
         return 0
     print(f'scenario       {sc.name}, {res.episodes} episodes, {config.method.value}/'
-          f'{config.allocation.value}, risk {config.risk_mode.value}')
+          f'{config.allocation.value}, risk {config.risk_mode.value}, plant {res.plant}')
     print(f'satisfaction   {res.satisfaction:.4f} [{res.ci_low:.4f}, {res.ci_high:.4f}] (95% CI)')
     if dispersion is not None:
         print(f'initial state  {sc.x0.tolist()} + {args.dispersion} '
@@ -335,6 +338,8 @@ def _closed_loop(args: argparse.Namespace) -> int:
           f'open loop {res.open_loop_cost:.4e}')
     print(f'solve time     median {res.solve_time_ms["median"]:.2f} ms, '
           f'max {res.solve_time_ms["max"]:.2f} ms')
+    print(f'step time      median {res.step_time_ms["median"]:.3f} ms, '
+          f'max {res.step_time_ms["max"]:.3f} ms (simulator: draw and plant)')
     if config.solve_deadline is not None:
         worst = ('' if res.worst_overrun_s is None
                  else f', worst overrun {res.worst_overrun_s * 1e3:.2f} ms')

@@ -78,7 +78,8 @@ def _stop(proc: subprocess.Popen, timeout: float = 10.0) -> int:
 
 
 def run_demo(scenario: str, out: Path, *, seed: int = 0, timeout: float = 300.0,
-             domain: int | None = None, quiet: bool = False, method: str = 'vp') -> dict:
+             domain: int | None = None, quiet: bool = False, method: str = 'vp',
+             plant: str = 'cwh') -> dict:
     """
     Fly one closed-loop episode with two node processes.
 
@@ -98,6 +99,8 @@ def run_demo(scenario: str, out: Path, *, seed: int = 0, timeout: float = 300.0,
         Do not print the table.
     method : str
         The planner's ``method`` parameter (``vp``, ``sampled``, ...).
+    plant : str
+        The simulator's ``plant`` parameter (``cwh``, ``basilisk``).
 
     Returns
     -------
@@ -120,7 +123,7 @@ def run_demo(scenario: str, out: Path, *, seed: int = 0, timeout: float = 300.0,
         [sys.executable, '-m', 'ccoc_ros.ros.sim_node', '--ros-args',
          '--params-file', str(cfg / 'sim.yaml'), '-p', f'scenario:={scenario}',
          '-p', f'seed:={seed}', '-p', f'result_file:={episode_file}',
-         '-p', f'log_file:={log_file}'], env=env)
+         '-p', f'log_file:={log_file}', '-p', f'plant:={plant}'], env=env)
     start = time.monotonic()
     try:
         sim.wait(timeout)
@@ -137,7 +140,8 @@ def run_demo(scenario: str, out: Path, *, seed: int = 0, timeout: float = 300.0,
     solve = [d['solve_time_ms'] for d in decisions]
     lat = [s['latency_ms'] for s in episode['per_step'] if s['latency_ms'] is not None]
     summary = {
-        'scenario': scenario, 'seed': seed, 'ros_domain_id': int(env['ROS_DOMAIN_ID']),
+        'scenario': scenario, 'seed': seed, 'plant': plant,
+        'ros_domain_id': int(env['ROS_DOMAIN_ID']),
         'success': bool(episode['success']), 'docked': bool(episode['docked']),
         'steps': episode['steps'], 'cost': episode['cost'],
         'constraints_held': episode['constraints_held'],
@@ -192,16 +196,21 @@ def format_table(episode: dict, decisions: list[dict], summary: dict) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``python -m ccoc_ros.tools.demo`` (``make demo``)."""
     parser = argparse.ArgumentParser(prog='ccoc-demo', description=__doc__.splitlines()[1])
-    parser.add_argument('--scenario', default='paper_gamma')
+    parser.add_argument('--scenario', default=None,
+                        help='shipped name or YAML path (default: paper_gamma; with --plant '
+                        'basilisk paper_beta, whose B(k) reads as a scaled impulse)')
     parser.add_argument('--out', type=Path, default=Path('runs/demo'))
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--timeout', type=float, default=300.0)
     parser.add_argument('--method', default='vp', choices=bound_names(),
                         help="the planner's method (sampled: certified by fresh draws)")
+    parser.add_argument('--plant', default='cwh', choices=['cwh', 'basilisk'],
+                        help="what the simulator flies: cwh (the planner's model) or basilisk")
     args = parser.parse_args(argv)
+    scenario = args.scenario or ('paper_beta' if args.plant == 'basilisk' else 'paper_gamma')
     try:
-        summary = run_demo(args.scenario, args.out, seed=args.seed, timeout=args.timeout,
-                           method=args.method)
+        summary = run_demo(scenario, args.out, seed=args.seed, timeout=args.timeout,
+                           method=args.method, plant=args.plant)
     except (RuntimeError, OSError) as exc:
         sys.stderr.write(f'demo failed: {exc}\n')
         return 1

@@ -51,6 +51,7 @@ GROUPS: dict[str, tuple[str, ...]] = {
     'matplotlib': ('matplotlib',),
     'convex': ('cvxpy', 'clarabel'),
     'dask': ('dask', 'distributed'),
+    'basilisk': ('Basilisk',),
 }
 
 # Mode of an allowed import.
@@ -81,7 +82,7 @@ class Layer(NamedTuple):
 
 
 _A, _D, _N = ANYWHERE, DEFERRED, NEVER
-_NO_ROS_MCAP_PLOTS = {'ros': _N, 'mcap': _N, 'matplotlib': _N, 'dask': _N}
+_NO_ROS_MCAP_PLOTS = {'ros': _N, 'mcap': _N, 'matplotlib': _N, 'dask': _N, 'basilisk': _N}
 
 # THE table of the package's layers, bottom to top: rank, the other units a unit may import
 # (A: anywhere, D: only inside functions) and the third-party groups it may not load (N: never,
@@ -92,17 +93,24 @@ LAYERS: dict[str, Layer] = {
     'model': Layer(2, {'foundation': _A, 'bounds': _A}, _NO_ROS_MCAP_PLOTS),
     'solvers': Layer(3, {'foundation': _A, 'bounds': _A, 'model': _A}, _NO_ROS_MCAP_PLOTS),
     'analysis': Layer(3, {'foundation': _A, 'bounds': _A, 'model': _A}, _NO_ROS_MCAP_PLOTS),
+    # the simulator's plants: Basilisk (which loads matplotlib) only inside the functions
+    # that build its plant
+    'plants': Layer(3, {'foundation': _A, 'model': _A},
+                    {**_NO_ROS_MCAP_PLOTS, 'matplotlib': _D, 'basilisk': _D}),
     'closed_loop': Layer(4, {'foundation': _A, 'bounds': _A, 'model': _A, 'solvers': _A,
-                             'analysis': _A}, _NO_ROS_MCAP_PLOTS),
-    'logs': Layer(5, {'foundation': _A}, {'ros': _D, 'matplotlib': _N, 'dask': _N}),
+                             'analysis': _A, 'plants': _A}, _NO_ROS_MCAP_PLOTS),
+    'logs': Layer(5, {'foundation': _A},
+                  {'ros': _D, 'matplotlib': _N, 'dask': _N, 'basilisk': _N}),
     'campaign': Layer(5, {'foundation': _A, 'bounds': _A, 'model': _A, 'solvers': _A,
-                          'analysis': _A, 'closed_loop': _A},
-                      {'ros': _N, 'mcap': _N, 'matplotlib': _D}),
+                          'analysis': _A, 'plants': _A, 'closed_loop': _A},
+                      {'ros': _N, 'mcap': _N, 'matplotlib': _D, 'basilisk': _N}),
     'ros': Layer(6, {'foundation': _A, 'bounds': _A, 'model': _A, 'solvers': _A, 'analysis': _A,
-                     'closed_loop': _A, 'logs': _A}, {'dask': _N}),
+                     'plants': _A, 'closed_loop': _A, 'logs': _A},
+                 {'dask': _N, 'basilisk': _N}),
     'tools': Layer(7, {'foundation': _A, 'bounds': _A, 'model': _A, 'solvers': _A,
-                       'analysis': _A, 'closed_loop': _A, 'logs': _A, 'campaign': _D, 'ros': _D},
-                   {'ros': _D, 'dask': _D}),
+                       'analysis': _A, 'plants': _A, 'closed_loop': _A, 'logs': _A,
+                       'campaign': _D, 'ros': _D},
+                   {'ros': _D, 'dask': _D, 'basilisk': _N}),
 }
 
 # The subpackages of the numerical core (no ROS, mcap or matplotlib anywhere in them).

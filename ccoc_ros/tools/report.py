@@ -108,7 +108,7 @@ def load_run(path: str | os.PathLike[str]) -> RunLog:
     period = sc.period
     # Topic names as the simulator resolved them (remapped or not); older logs used the defaults.
     names = {'final_state': '/sim/final_state', 'applied': '/sim/cmd_applied',
-             **json.loads(meta.get('topics', '{}'))}
+             'multipliers': '/sim/b_multipliers', **json.loads(meta.get('topics', '{}'))}
     states: dict[int, np.ndarray] = {}
     received: dict[int, np.ndarray] = {}
     applied: dict[int, np.ndarray] = {}
@@ -145,7 +145,7 @@ def load_run(path: str | os.PathLike[str]) -> RunLog:
             vec = np.array([msg.vector.x, msg.vector.y, msg.vector.z])
             target = applied if m.topic == names['applied'] else received
             target.setdefault(step_of(msg.header.stamp), vec)
-        elif m.type_name == 'std_msgs/msg/Float64MultiArray':
+        elif m.topic == names['multipliers']:     # (the inertial truth is another)
             msg = decode(m)
             k = int(msg.layout.dim[0].label.split('_')[-1]) if msg.layout.dim else len(xi)
             xi.setdefault(k, np.array(msg.data))

@@ -157,7 +157,8 @@ def summarize(campaign: Campaign, episodes: pa.Table, timings: pa.Table, *,
         ``final_position_vs_cell0_m`` (median and max distance of the final position from
         cell 0's on the same episode), ``step_time_ms`` (the simulator's step, median, p99,
         max) and the books (:func:`_books`): ``books_bound``
-        (the closed-loop bound on the violation probability, next to ``1 - satisfaction``),
+        (the closed-loop bound on the violation probability, next to ``1 - satisfaction``;
+        a bound only on the plant it rests on, ``cwh``),
         ``mean_booked_risk``, ``episodes_books_exceeded`` (books past alpha: a fallback's
         bound), ``episodes_books_void`` and ``certified_by`` (certified steps by
         certificate).
@@ -263,13 +264,14 @@ def markdown(summary: dict[str, Any]) -> str:
               '|---|---|---|---|---|---|---|---|---|---|---|---|']
     for c in s['cells']:
         rate = None if c['satisfaction'] is None else 1.0 - c['satisfaction']
+        believed = '' if c.get('plant', 'cwh') == 'cwh' else " (the model's)"
         lines.append(f'| {c["cell"]} | {c["label"]} | {c["episodes"]} | '
                      f'{num(c["satisfaction"], ".4f")} | [{num(c["ci_low"], ".4f")}, '
                      f'{num(c["ci_high"], ".4f")}] | {c["target"]:.4f} | '
                      f'{num(c["mean_cost"], ".4e")} | '
                      f'{num(_percent(c.get("fuel_vs_cell0")), "+.2f")}% | '
                      f'{c["fallback_steps"]} | {num(rate, ".4f")} | '
-                     f'{num(c.get("books_bound"), ".4f")} | '
+                     f'{num(c.get("books_bound"), ".4f")}{believed} | '
                      f'{c.get("episodes_books_exceeded", 0)} |')
     lines += ['', '| cell | plant | terminal excess max(G x_N - h): median / p99 | final '
               'position vs cell 0 (same episodes): median / max | simulator step: median / p99 '
@@ -286,5 +288,7 @@ def markdown(summary: dict[str, Any]) -> str:
               'each step flown booked given the state it was flown from, plus the error '
               'probability of the sampled bounds (T per episode, each at 1 - beta); it bounds '
               'the violation rate whenever no episode has void books (a step flown that nothing '
-              'bounded).']
+              'bounded) and the plant is the model the bounds rest on (plant cwh). On another '
+              'plant (basilisk) it is what the planner believed, not a guarantee: the measured '
+              'rate says how far the world departs from the model.']
     return '\n'.join(lines) + '\n'

@@ -168,8 +168,8 @@ def impulse_reading(scenario: Scenario) -> np.ndarray:
 
     Returns
     -------
-    ndarray, shape (N, n, m)
-        The nominal impulsive matrices ``Phi(T) [0; I]`` of each step.
+    ndarray, shape (n, m)
+        The nominal impulsive matrix ``Phi(T) [0; I]`` (the same at every step).
 
     Raises
     ------
@@ -197,7 +197,7 @@ def impulse_reading(scenario: Scenario) -> np.ndarray:
                           'delta-v scaled per axis: every column must be a multiple of the '
                           f'nominal Phi(T) [0; I] column (off by {worst:.3g} of it here: '
                           'multipliers on some rows only, or a general covariance)')
-    return np.repeat(nominal[None], scenario.horizon, axis=0)
+    return nominal
 
 
 def impulse_gains(nominal: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -242,7 +242,7 @@ class BasiliskPlant(Plant):
         om = self._bsk.om
         rc, vc = self._rv(0)
         rd, vd = self._rv(1)
-        dv_hill = impulse_gains(self._nominal[k], b) * np.asarray(u, dtype=float)
+        dv_hill = impulse_gains(self._nominal, b) * np.asarray(u, dtype=float)
         hn = np.asarray(om.hillFrame(rc, vc), dtype=float)
         self._states[1][1].setState((vd + hn.T @ dv_hill).tolist())
         self._sim.ConfigureStopTime((k + 1) * self._period_ns)

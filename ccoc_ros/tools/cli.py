@@ -110,13 +110,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--latency-runs', type=_int, default=3, metavar='N',
                    help='closed-loop demo runs (two node processes) for the latency '
                    'figures; 0 skips')
-    p.add_argument('--only', choices=['all', 'solve', 'campaign', 'compare', 'prove'],
+    p.add_argument('--only', choices=['all', 'solve', 'campaign', 'compare', 'prove',
+                                      'plant'],
                    default='all',
                    help='solve: the solve-time and latency figures; campaign: the campaign '
                    'throughput (in process, 1 and 2 workers); compare: the cells of a sweep '
                    'campaign on the same episodes (sampled against VP, about a minute); '
-                   'prove: the proofs of the paper cases (about 3 minutes); all: solve, '
-                   'campaign and compare')
+                   'prove: the proofs of the paper cases (about 3 minutes); plant: the '
+                   'Basilisk plant (step time, agreement with CWH, drift; about 20 s); all: '
+                   'solve, campaign, compare and plant')
     p.add_argument('--campaign', default='paper_beta_dispersed', metavar='FILE',
                    help='campaign of the throughput figures (file or shipped name)')
     p.add_argument('--campaign-episodes', type=_positive_int, default=400, metavar='N',
@@ -364,6 +366,10 @@ def _bench(args: argparse.Namespace) -> int:
         from ccoc_ros.campaign.bench import campaign_comparison, format_comparison
         result['comparison'] = campaign_comparison(args.compare, episodes=args.compare_episodes)
         text.append(format_comparison(result['comparison']))
+    if args.only in ('all', 'plant'):
+        from ccoc_ros.tools.bench_plant import format_plant, plant_figures
+        result['plant'] = plant_figures()
+        text.append(format_plant(result['plant']))
     if args.only == 'prove':
         from ccoc_ros.tools.bench import format_proofs, prove_figures
         result['proofs'] = prove_figures()

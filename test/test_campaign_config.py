@@ -168,6 +168,10 @@ def test_normal_dispersion_and_a_scenario_path_relative_to_the_file(tmp_path):
     ('sweep.horizon', [3, 4], 'campaign.sweep.horizon', 'unknown key'),
     ('sweep.method', ['vp', 'nope'], 'campaign.sweep.method[1]', 'unknown method'),
     ('sweep.dispersion_scale', [-1], 'campaign.sweep.dispersion_scale[0]', '>= 0'),
+    ('plant', 'mujoco', 'campaign.plant', 'expected cwh or basilisk'),
+    ('plant', 3, 'campaign.plant', 'expected a name'),
+    ('sweep.plant', ['cwh', 'nope'], 'campaign.sweep.plant[1]', 'unknown plant'),
+    ('sweep.plant', ['cwh', 'CWH'], 'campaign.sweep.plant[1]', 'listed twice'),
 ])
 def test_a_bad_field_is_named(path, value, field, words):
     with pytest.raises(ConfigError) as err:
@@ -350,3 +354,23 @@ def test_a_bad_value_from_the_command_line_is_one_line_exit_2(tmp_path, entries,
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert words in proc.stderr and 'Traceback' not in proc.stderr and 'root:' not in proc.stderr
     assert not (tmp_path / 'out').exists()
+
+
+def test_a_plant_per_cell_flies_the_same_episodes_and_joins_the_identity():
+    """``plant`` (issue 26): swept per cell; cwh stays out of the identity (old folders resume)."""
+    from ccoc_ros.plants import PlantKind
+    campaign = parse_campaign(with_('sweep', {'plant': ['cwh', 'basilisk']}))
+    assert [c.plant for c in campaign.cells] == [PlantKind.CWH, PlantKind.BASILISK]
+    cells = campaign.identity()['cells']
+    assert 'plant' not in cells['0'] and cells['1']['plant'] == 'basilisk'
+    assert parse_campaign(with_('plant', 'basilisk')).cells[0].plant is PlantKind.BASILISK
+    assert parse_campaign(BASE).identity() == parse_campaign(with_('plant', 'cwh')).identity()
+
+
+def test_a_scenario_basilisk_cannot_fly_is_refused_at_load():
+    cfg = with_('plant', 'basilisk')
+    cfg['scenario'] = 'paper_gamma'
+    with pytest.raises(ConfigError) as err:
+        parse_campaign(cfg)
+    assert err.value.field == 'campaign.plant' and 'random_model' in str(err.value)
+    assert '\n' not in str(err.value)

@@ -215,3 +215,43 @@ def test_cwh_plant_is_the_model_bit_for_bit(beta):
     rec = sim.make_step(np.array([0.01, -0.02, 0.005]))
     np.testing.assert_array_equal(rec.next_state, beta.a[0] @ beta.x0 + rec.b @ rec.applied)
     assert sim.truth() is None
+
+
+def test_a_basilisk_episode_over_dds_logs_the_inertial_truth(tmp_path):
+    """Two node processes over DDS, the deputy on Basilisk; rosbags reads the log back.
+
+    The logged truth, read in the chief's Hill frame by the independent ``to_hill``, is the
+    state ``/deputy/odom`` published (to the round-off), the chief stays on its circle, and
+    the replayed run's one-step residual against CWH is the plant's departure from the model.
+    """
+    pytest.importorskip('rclpy')
+    import os
+
+    from ccoc_ros.tools.demo import run_demo
+    from ccoc_ros.tools.report import load_run
+    from rosbags.highlevel import AnyReader
+    from support.relative_motion import to_hill
+    summary = run_demo('paper_beta', tmp_path, quiet=True, plant='basilisk',
+                       domain=int(os.environ['ROS_DOMAIN_ID']))
+    assert summary['plant'] == 'basilisk' and summary['steps'] == 5
+    assert summary['success'] and summary['all_certified']
+    assert summary['exit_codes'] == {'sim': 0, 'planner': 0}
+    truth, odom = [], []
+    with AnyReader([tmp_path / 'log.mcap']) as reader:
+        for c, t, raw in reader.messages():
+            if c.topic == '/sim/inertial_truth':
+                msg = reader.deserialize(raw, c.msgtype)
+                assert [d.label for d in msg.layout.dim] == ['chief,deputy', 'x,y,z,vx,vy,vz']
+                truth.append((t, np.asarray(msg.data).reshape(2, 6)))
+            elif c.topic in ('/deputy/odom', '/sim/final_state'):
+                msg = reader.deserialize(raw, c.msgtype)
+                p, v = msg.pose.pose.position, msg.twist.twist.linear
+                odom.append((t, np.array([p.x, p.y, p.z, v.x, v.y, v.z])))
+    assert len(truth) == 6 and len(odom) == 6           # x(0) .. x(5), each once
+    sc = load_scenario('paper_beta')
+    for (_, both), (_, state) in zip(sorted(truth, key=lambda p: p[0]),
+                                     sorted(odom, key=lambda p: p[0])):
+        assert np.max(np.abs(to_hill(both[0], both[1])[:3] - state[:3])) <= 10 * ULP_GEO
+        assert abs(np.linalg.norm(both[0][:3]) - sc.orbit.radius) < 1e-3
+    run = load_run(tmp_path / 'log.mcap')
+    assert 0.0 < run.audit_error <= 10 * ULP_GEO + _linearisation_bound(sc, 15.0)

@@ -139,7 +139,7 @@ def parse_plant(value: PlantKind | str, where: str = 'plant') -> PlantKind:
     Parameters
     ----------
     value : PlantKind or str
-        ``cwh`` or ``basilisk``.
+        ``cwh`` or ``basilisk`` (any case).
     where : str
         Field named in the error.
 
@@ -151,7 +151,7 @@ def parse_plant(value: PlantKind | str, where: str = 'plant') -> PlantKind:
     if isinstance(value, PlantKind):
         return value
     try:
-        return PlantKind(value)
+        return PlantKind(value.lower() if isinstance(value, str) else value)
     except (ValueError, TypeError):
         raise ConfigError(where, f'unknown plant {value!r}; expected '
                           + ' or '.join(k.value for k in PlantKind)) from None

@@ -255,3 +255,37 @@ def test_a_basilisk_episode_over_dds_logs_the_inertial_truth(tmp_path):
         assert abs(np.linalg.norm(both[0][:3]) - sc.orbit.radius) < 1e-3
     run = load_run(tmp_path / 'log.mcap')
     assert 0.0 < run.audit_error <= 10 * ULP_GEO + _linearisation_bound(sc, 15.0)
+
+
+def test_a_basilisk_plant_reaches_for_no_network_and_spawns_nothing():
+    """Built and flown in a fresh interpreter under an audit hook: no socket, no shell."""
+    import subprocess
+    import sys
+    code = '''
+import sys
+seen = []
+def hook(event, args):
+    if event.startswith(('socket.', 'os.system', 'subprocess.Popen', 'urllib.Request')):
+        seen.append(event)
+sys.addaudithook(hook)
+import numpy as np
+from ccoc_ros import load_scenario
+from ccoc_ros.closed_loop.simulator import Simulator
+sim = Simulator(load_scenario('paper_beta'), 0, plant='basilisk')
+while not sim.done:
+    sim.make_step(np.zeros(3))
+print(sorted(set(seen)), 'requests' in sys.modules, 'pooch' in sys.modules)
+'''
+    run = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         timeout=120, env={**__import__('os').environ, 'MPLBACKEND': 'Agg'})
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.split('\n')[-2] == '[] False False'
+
+
+def test_the_environment_is_consistent_with_basilisk_pins():
+    """``pip check``: bsk 2.12.1's pins (tqdm, matplotlib, pillow) met without --no-deps."""
+    import subprocess
+    import sys
+    run = subprocess.run([sys.executable, '-m', 'pip', 'check'], capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode == 0, run.stdout + run.stderr

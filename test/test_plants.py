@@ -218,7 +218,8 @@ def test_cwh_plant_is_the_model_bit_for_bit(beta):
 
 
 def test_a_basilisk_episode_over_dds_logs_the_inertial_truth(tmp_path):
-    """Two node processes over DDS, the deputy on Basilisk; rosbags reads the log back.
+    """
+    Fly two node processes over DDS, the deputy on Basilisk; rosbags reads the log back.
 
     The logged truth, read in the chief's Hill frame by the independent ``to_hill``, is the
     state ``/deputy/odom`` published (to the round-off), the chief stays on its circle, and
@@ -261,7 +262,7 @@ def test_a_basilisk_plant_reaches_for_no_network_and_spawns_nothing():
     """Built and flown in a fresh interpreter under an audit hook: no socket, no shell."""
     import subprocess
     import sys
-    code = '''
+    code = """
 import sys
 seen = []
 def hook(event, args):
@@ -275,7 +276,7 @@ sim = Simulator(load_scenario('paper_beta'), 0, plant='basilisk')
 while not sim.done:
     sim.make_step(np.zeros(3))
 print(sorted(set(seen)), 'requests' in sys.modules, 'pooch' in sys.modules)
-'''
+"""
     run = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          timeout=120, env={**__import__('os').environ, 'MPLBACKEND': 'Agg'})
     assert run.returncode == 0, run.stderr

@@ -233,3 +233,13 @@ def test_parameter_of_the_wrong_type_is_a_one_line_error():
     proc = start('sim_node', 'seed:=lots')
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 2 and 'seed' in out and 'Traceback' not in out
+
+
+@pytest.mark.parametrize('params,words', [
+    (['plant:=mujoco'], 'plant: unknown plant'),
+    (['plant:=basilisk', 'scenario:=paper_gamma'], 'random_model: a physical plant')])
+def test_a_plant_the_scenario_cannot_have_exits_with_a_one_line_error(params, words):
+    proc = start('sim_node', *params, 'log_file:=none')
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 2 and 'Traceback' not in out
+    assert len([line for line in out.splitlines() if words in line]) == 1, out

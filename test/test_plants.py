@@ -290,3 +290,27 @@ def test_the_environment_is_consistent_with_basilisk_pins():
     run = subprocess.run([sys.executable, '-m', 'pip', 'check'], capture_output=True, text=True,
                          timeout=120)
     assert run.returncode == 0, run.stdout + run.stderr
+
+
+def test_closed_loop_on_basilisk_is_the_model_at_geo_and_breaks_where_the_model_is_wrong():
+    """
+    Seeded small versions of the campaign figures (doc/results.md).
+
+    Dispersed paper_beta, VP: the same episodes succeed on both plants, at the same fuel to
+    1e-6 (the worlds agree to ~1e-8 m). leo_beta_eccentric: the certified planner keeps its
+    promise on its own model and breaks on the orbit flown (CWH is ~1.4 cm a step off in x).
+    """
+    from ccoc_ros.closed_loop.dispersion import Dispersion
+    from ccoc_ros.closed_loop.episode import closed_loop
+    spread = Dispersion('uniform', [0.5, 0.5, 0.5, 1e-3, 1e-3, 1e-3])
+    beta = load_scenario('paper_beta')
+    cwh = closed_loop(beta, episodes=30, dispersion=spread, plant='cwh')
+    bsk = closed_loop(beta, episodes=30, dispersion=spread, plant='basilisk')
+    assert bsk.plant == 'basilisk' and bsk.satisfaction == cwh.satisfaction
+    assert abs(bsk.mean_cost / cwh.mean_cost - 1.0) < 1e-6
+    assert bsk.step_time_ms['median'] > cwh.step_time_ms['median']
+    leo = load_scenario('leo_beta_eccentric')
+    cwh = closed_loop(leo, episodes=40, dispersion=spread, plant='cwh')
+    bsk = closed_loop(leo, episodes=40, dispersion=spread, plant='basilisk')
+    assert cwh.satisfaction >= 0.9 and cwh.ci_low > 1.0 - leo.alpha - 0.1
+    assert bsk.satisfaction <= 0.4 and bsk.ci_high < 1.0 - leo.alpha

@@ -8,6 +8,11 @@ sim:
     initial_state: [0.0]         # [0.0]: the scenario's; else n numbers
     mode: lockstep               # lockstep | realtime
     plant: cwh                   # cwh (the planner's model) | basilisk (Basilisk integrates)
+    fault_efficiency: 1.0        # world fault: multipliers scaled (0.9: 10% less delta-v)
+    fault_variance: 1.0          # world fault: their variance about the mean scaled
+    fault_stuck_axis: -1         # world fault: this input column delivers nothing; -1 none
+    fault_family: model          # world fault: model | uniform | two_point (same moments)
+    fault_step: 0                # world fault: first step (0-based) it acts on
     real_time_factor: 10.0       # realtime mode: simulated seconds per wall second
     command_timeout: 5.0         # lockstep: wall s before coasting with zero input
     resend_interval: 0.5         # lockstep: wall s before publishing the state again

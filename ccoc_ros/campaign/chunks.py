@@ -305,20 +305,20 @@ def timing_table(cell: int, records: list[EpisodeRecord], deadline: float | None
         'step_times_ms': [r.step_times_ms for r in records]}, schema=timing_schema())
 
 
-#: Per worker process: (scenario digest, cell settings, plant) -> (scenario, planner, simulator).
+#: Per worker process: (scenario digest, settings, plant, fault) -> (scenario, planner, simulator).
 _Loop = tuple[Scenario, RecedingHorizonPlanner, Simulator]
-_WORKER_CACHE: OrderedDict[tuple[str, str, str], _Loop] = OrderedDict()
+_WORKER_CACHE: OrderedDict[tuple[str, str, str, str], _Loop] = OrderedDict()
 _CACHE_SIZE = 8
 
 
 def _loop_of(context: CampaignContext,
              cell: Cell) -> tuple[Scenario, RecedingHorizonPlanner, Simulator]:
-    key = (context.scenario_digest, repr(cell.planner), cell.plant.value)
+    key = (context.scenario_digest, repr(cell.planner), cell.plant.value, repr(cell.fault))
     entry = _WORKER_CACHE.get(key)
     if entry is None:
         scenario = load_scenario(context.scenario_config)
         entry = (scenario, RecedingHorizonPlanner(scenario, cell.planner),
-                 Simulator(scenario, context.seed, plant=cell.plant))
+                 Simulator(scenario, context.seed, plant=cell.plant, fault=cell.fault))
         _WORKER_CACHE[key] = entry
         while len(_WORKER_CACHE) > _CACHE_SIZE:
             _WORKER_CACHE.popitem(last=False)

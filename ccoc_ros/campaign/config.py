@@ -27,6 +27,7 @@ A campaign file is YAML read by the package's one safe reader
       # or {distribution: normal, std: [...]}
     planner: {method: vp, allocation: joint, risk_mode: carry}
     plant: cwh                      # what the simulator flies: cwh (the model) or basilisk
+    fault: {efficiency: 0.9, step: 1}   # optional: the world's B(k) departs from the model
     sweep: {alpha: [0.05, 0.1, 0.15]}    # optional grid of cells
 
 The sweep is the Cartesian product of its lists, in the order written (the last key varies
@@ -53,6 +54,7 @@ from typing import Any, Mapping
 from ccoc_ros.closed_loop.dispersion import Dispersion
 from ccoc_ros.closed_loop.planner import check_config, StateEnvelope
 from ccoc_ros.closed_loop.settings import PlannerConfig, settings_of
+from ccoc_ros.closed_loop.world import WorldFault
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.scenario_file import config_dir, load_scenario, resolve_scenario_path
@@ -62,7 +64,10 @@ from ccoc_ros.yaml_reader import load_yaml_file
 import numpy as np
 
 #: Keys of a campaign file.
-KEYS = ('scenario', 'episodes', 'seed', 'chunk_size', 'dispersion', 'planner', 'plant', 'sweep')
+KEYS = ('scenario', 'episodes', 'seed', 'chunk_size', 'dispersion', 'planner', 'plant', 'fault',
+        'sweep')
+#: Keys of ``fault:`` (:class:`~ccoc_ros.closed_loop.world.WorldFault`'s fields).
+FAULT_KEYS = ('efficiency', 'variance', 'stuck_axis', 'family', 'step')
 #: Planner settings a campaign may set (``planner:``) or sweep.
 
 
@@ -104,6 +109,8 @@ class Cell:
         The initial-state dispersion, its widths times the cell's ``dispersion_scale``.
     plant : PlantKind
         What the simulator flies (the campaign's ``plant``, or the cell's swept one).
+    fault : WorldFault
+        How the world's ``B(k)`` departs from the model (the campaign's ``fault``).
 
     """
 
@@ -112,6 +119,7 @@ class Cell:
     planner: PlannerConfig
     dispersion: Dispersion | None
     plant: PlantKind = PlantKind.CWH
+    fault: WorldFault = field(default_factory=WorldFault)
 
     @property
     def label(self) -> str:
@@ -205,6 +213,7 @@ class Campaign:
                 'time_limit': cfg.time_limit, 'dispersion': disp,
                 # listed when not the model, so that folders flown before the key resume
                 **({'plant': cell.plant.value} if cell.plant is not PlantKind.CWH else {}),
+                **({'fault': cell.fault.describe()} if not cell.fault.none else {}),
                 **({'confidence': cfg.confidence, 'samples': cfg.samples}
                    if cfg.method.value == 'sampled' else {}),
                 # The timing table's deadline columns: listed when set, so that folders
@@ -400,6 +409,21 @@ def _sweep(cfg: Mapping[str, Any] | None) -> dict[str, tuple[Any, ...]]:
     return sweep
 
 
+def _fault(cfg: Mapping[str, Any] | None, scenario: Scenario) -> WorldFault:
+    """Build and check the campaign's ``fault:`` (errors name ``campaign.fault.<key>``)."""
+    if cfg is None:
+        return WorldFault()
+    if 'family' in cfg and not isinstance(cfg['family'], str):
+        raise ConfigError('campaign.fault.family',
+                          f'expected a name, got {kind_of(cfg["family"])}')
+    try:
+        fault = WorldFault(**dict(cfg))
+        fault.check(scenario)
+    except ConfigError as exc:
+        raise ConfigError(f'campaign.{exc.field}', exc.detail) from None
+    return fault
+
+
 def _plant(value: Any, where: str, scenario: Scenario) -> PlantKind:
     """Check a plant name and that the scenario has the physical reading it needs."""
     kind = parse_plant(_setting('plant', value, where), where)
@@ -413,7 +437,8 @@ def _plant(value: Any, where: str, scenario: Scenario) -> PlantKind:
 
 
 def _cells(scenario: Scenario, planner: Mapping[str, Any], sweep: dict[str, tuple[Any, ...]],
-           dispersion: Dispersion | None, plant: PlantKind = PlantKind.CWH) -> tuple[Cell, ...]:
+           dispersion: Dispersion | None, plant: PlantKind = PlantKind.CWH,
+           fault: WorldFault | None = None) -> tuple[Cell, ...]:
     count = 1
     for values in sweep.values():
         count *= len(values)
@@ -442,7 +467,7 @@ def _cells(scenario: Scenario, planner: Mapping[str, Any], sweep: dict[str, tupl
         if 'plant' in settings:
             at = sweep['plant'].index(settings['plant'])
             kind = _plant(settings['plant'], f'campaign.sweep.plant[{at}]', scenario)
-        cells.append(Cell(index, settings, config, disp, kind))
+        cells.append(Cell(index, settings, config, disp, kind, fault or WorldFault()))
     return tuple(cells)
 
 
@@ -560,7 +585,8 @@ def parse_campaign(cfg: Any, *, name: str = 'campaign', base_dir: Path | None = 
     scenario_config, scenario = _load_scenario(_scenario_path(source, base_dir), limits)
     dispersion = _dispersion(cfg.get('dispersion'), scenario)
     plant = _plant(cfg.get('plant', 'cwh'), 'campaign.plant', scenario)
-    cells = _cells(scenario, planner, sweep, dispersion, plant)
+    cells = _cells(scenario, planner, sweep, dispersion, plant,
+                   _fault(_optional_mapping(cfg, 'fault', FAULT_KEYS), scenario))
     if count * len(cells) > MAX_EPISODES:
         raise ConfigError('campaign.episodes' if episodes is None else '--episodes',
                           f'{count} episodes x {len(cells)} cells is more than '

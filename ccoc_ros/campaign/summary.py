@@ -199,7 +199,8 @@ def summarize(campaign: Campaign, episodes: pa.Table, timings: pa.Table, *,
         out['cells'].append({'cell': cell.index, 'label': cell.label,
                              'settings': cell.settings, 'alpha': alpha, 'target': 1.0 - alpha,
                              'solve_deadline_ms': None if deadline is None else deadline * 1e3,
-                             'plant': cell.plant.value, **stats, 'fuel_vs_cell0': vs_first,
+                             'plant': cell.plant.value, 'fault': cell.fault.describe(),
+                             **stats, 'fuel_vs_cell0': vs_first,
                              **_terminal(rows, campaign.scenario),
                              'final_position_vs_cell0_m': _final_gap(rows, first_rows,
                                                                      campaign.scenario.n),
@@ -273,13 +274,15 @@ def markdown(summary: dict[str, Any]) -> str:
                      f'{c["fallback_steps"]} | {num(rate, ".4f")} | '
                      f'{num(c.get("books_bound"), ".4f")}{believed} | '
                      f'{c.get("episodes_books_exceeded", 0)} |')
-    lines += ['', '| cell | plant | terminal excess max(G x_N - h): median / p99 | final '
-              'position vs cell 0 (same episodes): median / max | simulator step: median / p99 '
-              '|', '|---|---|---|---|---|']
+    lines += ['', '| cell | world (plant, fault) | terminal excess max(G x_N - h): median / p99 '
+              '| final position vs cell 0 (same episodes): median / max | simulator step: '
+              'median / p99 |', '|---|---|---|---|---|']
     for c in s['cells']:
         term, gap, step = c.get('terminal_excess'), c.get('final_position_vs_cell0_m'), \
             c.get('step_time_ms')
-        lines.append(f'| {c["cell"]} | {c.get("plant", "cwh")} | '
+        world = c.get('plant', 'cwh') + ('' if c.get('fault', 'none') == 'none'
+                                         else f', fault: {c["fault"]}')
+        lines.append(f'| {c["cell"]} | {world} | '
                      + ('-' if not term else f'{term["median"]:.4g} / {term["p99"]:.4g}')
                      + ' | ' + ('-' if not gap else f'{gap["median"]:.3g} / {gap["max"]:.3g} m')
                      + ' | ' + ('-' if not step else

@@ -33,6 +33,7 @@ from ccoc_ros.analysis.stats import clopper_pearson, median_max
 from ccoc_ros.closed_loop.dispersion import Dispersion
 from ccoc_ros.closed_loop.planner import RecedingHorizonPlanner
 from ccoc_ros.closed_loop.simulator import Simulator
+from ccoc_ros.closed_loop.world import WorldFault
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.plants import PlantKind
 from ccoc_ros.solvers.result import Status
@@ -284,7 +285,8 @@ class ClosedLoopResult:
 
 def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
                 config=None, dispersion=None, draws=None,
-                plant: PlantKind | str = PlantKind.CWH) -> ClosedLoopResult:
+                plant: PlantKind | str = PlantKind.CWH,
+                fault: WorldFault | None = None) -> ClosedLoopResult:
     """
     Fly the scenario many times with the receding-horizon planner and sampled ``B(k)``.
 
@@ -309,6 +311,8 @@ def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
         Recorded multipliers for the ``sampled`` method (default: the model's).
     plant : PlantKind or str
         What the simulator flies: ``cwh`` (the model, default) or ``basilisk``.
+    fault : WorldFault, optional
+        How the world's ``B(k)`` departs from the model (default: it does not).
 
     Returns
     -------
@@ -320,7 +324,7 @@ def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
     if dispersion is not None:
         dispersion.check(scenario.n)
     planner = RecedingHorizonPlanner(scenario, config, draws=draws)
-    sim = Simulator(scenario, seed, plant=plant)
+    sim = Simulator(scenario, seed, plant=plant, fault=fault)
     records = [fly_episode(planner, sim, seed=seed, episode=e, dispersion=dispersion)
                for e in range(episodes)]
     ok = sum(r.success for r in records)

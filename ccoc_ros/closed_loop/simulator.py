@@ -28,12 +28,23 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ccoc_ros.closed_loop.world import WorldFault
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.problem import plan_cost, Scenario
 from ccoc_ros.model.random_model import psd_factor
 from ccoc_ros.plants import make_plant, Plant, PlantKind
 from ccoc_ros.plants.base import InertialTruth
 import numpy as np
+
+
+#: ``spawn_key`` suffix of the stream of a fault's own draws (apart from the model's).
+FAULT_STREAM = 0xFA17
+
+
+def _fault_stream(seed: int | np.random.SeedSequence | None) -> np.random.SeedSequence:
+    if isinstance(seed, np.random.SeedSequence):
+        return np.random.SeedSequence(seed.entropy, spawn_key=(*seed.spawn_key, FAULT_STREAM))
+    return np.random.SeedSequence(seed, spawn_key=(FAULT_STREAM,))
 
 
 @dataclass(frozen=True)
@@ -53,7 +64,8 @@ class StepRecord:
         Command after saturation to the admissible set.
     saturated : bool
     xi : ndarray, shape (p,)
-        Sampled random coordinates of ``B(k)`` (column multipliers for the paper's models).
+        Sampled random coordinates of ``B(k)`` (column multipliers for the paper's models):
+        the world's, after a fault.
     b : ndarray, shape (n, m)
         The sampled control matrix.
     next_state : ndarray, shape (n,)
@@ -120,16 +132,23 @@ class Simulator:
         What is flown: ``cwh`` (default, ``x(k+1) = A(k) x(k) + B(k) u(k) (+ w(k))``) or
         ``basilisk``; the draws do not depend on it, so two plants of one seed fly the same
         realisation of ``B(k)``.
+    fault : WorldFault, optional
+        The world's ``B(k)`` departs from the model this way (:mod:`.world`); its own draws
+        come from a stream of the seed apart from the model's.
 
     """
 
     def __init__(self, scenario: Scenario,
                  seed: int | np.random.SeedSequence | None = 0,
-                 plant: PlantKind | str | Plant = PlantKind.CWH) -> None:
+                 plant: PlantKind | str | Plant = PlantKind.CWH,
+                 fault: WorldFault | None = None) -> None:
         self.scenario = scenario
+        self.fault = fault or WorldFault()
+        self.fault.check(scenario)
         self.plant = plant if isinstance(plant, Plant) else make_plant(plant, scenario)
         self.seed = seed
         self._rng = np.random.default_rng(seed)
+        self._fault_rng = np.random.default_rng(_fault_stream(seed))
         self._noise_factors = (None if scenario.noise_cov is None
                                else [psd_factor(c) for c in scenario.noise_cov])
         self.reset()
@@ -153,6 +172,7 @@ class Simulator:
         """
         if seed is not None:
             self._rng = np.random.default_rng(seed)
+            self._fault_rng = np.random.default_rng(_fault_stream(seed))
         x = self.scenario.x0 if x0 is None else np.asarray(x0, dtype=float)
         if x.shape != (self.scenario.n,) or not np.all(np.isfinite(x)):
             raise ConfigError('x0', f'expected {self.scenario.n} finite numbers')
@@ -196,7 +216,7 @@ class Simulator:
         applied = sc.inputs.project(finite)
         saturated = bool(not np.all(np.isfinite(u)) or np.any(np.abs(applied - finite) > 1e-12))
         k = self.k
-        xi = sc.model.samplers[k](self._rng, 1)[0]
+        xi = self.fault.apply(sc, k, sc.model.samplers[k](self._rng, 1)[0], self._fault_rng)
         b = sc.model.matrix(k, xi)
         w = (None if self._noise_factors is None
              else self._rng.standard_normal(sc.n) @ self._noise_factors[k])

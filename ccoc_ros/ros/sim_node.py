@@ -51,6 +51,7 @@ from ccoc_ros.closed_loop.lockstep import Action, Pacer, Pacing, SimMode
 from ccoc_ros.closed_loop.result_file import (
     episode_record, held_lines, ResultFile, step_records)
 from ccoc_ros.closed_loop.simulator import Simulator
+from ccoc_ros.closed_loop.world import WorldFault
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.logs.failsoft import FailSoftLog
 from ccoc_ros.model.problem import Scenario
@@ -74,6 +75,15 @@ PARAMS = [
     Param('mode', 'lockstep', 'lockstep or realtime (SimMode)', read_only=True),
     Param('plant', 'cwh', "What is flown: cwh (the planner's model) or basilisk (chief and "
           'deputy integrated by Basilisk; the same draws of B(k))', read_only=True),
+    Param('fault_efficiency', 1.0, 'World fault: every multiplier of B(k) scaled (0.9: the '
+          'thrusters deliver 10% less); 1: none', read_only=True),
+    Param('fault_variance', 1.0, 'World fault: the variance of the multipliers about their mean '
+          'scaled; 1: none', read_only=True),
+    Param('fault_stuck_axis', -1, 'World fault: this input column delivers nothing; -1: none',
+          read_only=True),
+    Param('fault_family', 'model', 'World fault: the law of the multipliers, model (none), '
+          'uniform or two_point (the same mean and variance)', read_only=True),
+    Param('fault_step', 0, 'World fault: the first step (0-based) it acts on', read_only=True),
     Param('real_time_factor', 10.0, 'Simulated seconds per wall second in realtime mode',
           0.001, 1e6, read_only=True),
     Param('command_timeout', 5.0, 'Lockstep: coast with zero input after this many wall '
@@ -202,7 +212,11 @@ class SimNode(ManagedNode):
             from ccoc_ros.errors import DimensionError
             raise DimensionError('initial_state',
                                  f'expected {scenario.n} numbers, got {len(x0)}')
-        self._sim = Simulator(scenario, self.values['seed'], plant=self.values['plant'])
+        v = self.values
+        fault = WorldFault(efficiency=v['fault_efficiency'], variance=v['fault_variance'],
+                           stuck_axis=v['fault_stuck_axis'], family=v['fault_family'],
+                           step=v['fault_step'])
+        self._sim = Simulator(scenario, v['seed'], plant=v['plant'], fault=fault)
         self._forget()
         # Every entity from the table, under its relative name: rcl applies the remapping rules
         # at creation, and the entity tells the name it resolved to (the name it is logged as).
@@ -246,7 +260,8 @@ class SimNode(ManagedNode):
                                    f'{self.episode}')
         else:
             self.get_logger().info(f'sim ready: {self.scenario.name}, {self.values["mode"]}, '
-                                   f'seed {self.values["seed"]}, plant {self.values["plant"]}')
+                                   f'seed {self.values["seed"]}, plant {self.values["plant"]}, '
+                                   f'fault {self.sim.fault.describe()}')
         self._publish_diagnostics()
 
     def _deactivated(self) -> None:
@@ -273,7 +288,7 @@ class SimNode(ManagedNode):
         source = resolve_scenario_path(self.values['scenario']).read_text()
         metadata = {'scenario': self.values['scenario'], 'scenario_source': source,
                     'seed': self.values['seed'], 'mode': self.values['mode'],
-                    'plant': self.values['plant'],
+                    'plant': self.values['plant'], 'fault': self.sim.fault.describe(),
                     'topics': json.dumps(self.topic_names, sort_keys=True)}
         # An existing file, a bad path: configuration errors; a failing medium: no log.
         self.log.open(path, [(self.topic_names[t.key], t.msg_type, t.profile)

@@ -143,6 +143,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--plant', choices=['cwh', 'basilisk'], default='cwh',
                    help="what the simulator flies: cwh (the planner's model) or basilisk "
                    '(chief and deputy integrated by Basilisk, the same draws of B(k))')
+    p.add_argument('--thruster-efficiency', '--fault-efficiency', dest='fault_efficiency',
+                   type=_float, default=1.0, metavar='E',
+                   help='world fault: every multiplier of B(k) scaled (0.9: 10%% less delta-v)')
+    p.add_argument('--fault-variance', type=_float, default=1.0, metavar='V',
+                   help='world fault: the variance of the multipliers scaled')
+    p.add_argument('--stuck-axis', type=_int, default=-1, metavar='J',
+                   help='world fault: input column J delivers nothing')
+    p.add_argument('--fault-family', default='model', choices=['model', 'uniform', 'two_point'],
+                   help='world fault: the law of the multipliers (the same mean and variance)')
+    p.add_argument('--fault-step', type=_int, default=0, metavar='K',
+                   help='world fault: the first step (0-based) it acts on')
     p.add_argument('--json', action='store_true')
     p = sub.add_parser('campaign', help='Monte Carlo campaign on dask.distributed (resumable)')
     p.add_argument('file', help='campaign YAML file or shipped name (paper_beta_dispersed)')
@@ -303,6 +314,28 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _fault(args: argparse.Namespace, sc: Any) -> Any:
+    """Build the world fault of the closed-loop flags; errors name the flag."""
+    from ccoc_ros.closed_loop.world import WorldFault
+    from ccoc_ros.errors import ConfigError
+    flags = {'fault.efficiency': '--thruster-efficiency', 'fault.variance': '--fault-variance',
+             'fault.stuck_axis': '--stuck-axis', 'fault.family': '--fault-family',
+             'fault.step': '--fault-step'}
+    try:
+        fault = WorldFault(efficiency=args.fault_efficiency, variance=args.fault_variance,
+                           stuck_axis=args.stuck_axis, family=args.fault_family,
+                           step=args.fault_step)
+        fault.check(sc)
+    except ConfigError as exc:
+        given = [flag for flag, value, default in (
+            ('--thruster-efficiency', args.fault_efficiency, 1.0),
+            ('--fault-variance', args.fault_variance, 1.0), ('--stuck-axis', args.stuck_axis, -1),
+            ('--fault-family', args.fault_family, 'model')) if value != default]
+        where = flags.get(exc.field, exc.field) if exc.field != 'fault' else ', '.join(given)
+        raise ConfigError(where, exc.detail) from None
+    return fault
+
+
 def _closed_loop(args: argparse.Namespace) -> int:
     from dataclasses import asdict
 
@@ -321,13 +354,16 @@ def _closed_loop(args: argparse.Namespace) -> int:
     elif args.spread:
         raise ConfigError('--spread', 'needs --dispersion uniform or normal')
     config = from_args(args)
+    fault = _fault(args, sc)
     res = closed_loop(sc, episodes=args.episodes, seed=args.seed, config=config,
-                      dispersion=dispersion, draws=_draws(args, sc), plant=args.plant)
+                      dispersion=dispersion, draws=_draws(args, sc), plant=args.plant,
+                      fault=fault)
     if args.json:
         print(json.dumps(asdict(res)))
         return 0
     print(f'scenario       {sc.name}, {res.episodes} episodes, {config.method.value}/'
-          f'{config.allocation.value}, risk {config.risk_mode.value}, plant {res.plant}')
+          f'{config.allocation.value}, risk {config.risk_mode.value}, plant {res.plant}, '
+          f'fault {fault.describe()}')
     print(f'satisfaction   {res.satisfaction:.4f} [{res.ci_low:.4f}, {res.ci_high:.4f}] (95% CI)')
     if dispersion is not None:
         print(f'initial state  {sc.x0.tolist()} + {args.dispersion} '

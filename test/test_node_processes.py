@@ -237,7 +237,9 @@ def test_parameter_of_the_wrong_type_is_a_one_line_error():
 
 @pytest.mark.parametrize('params,words', [
     (['plant:=mujoco'], 'plant: unknown plant'),
-    (['plant:=basilisk', 'scenario:=paper_gamma'], 'random_model: a physical plant')])
+    (['plant:=basilisk', 'scenario:=paper_gamma'], 'random_model: a physical plant'),
+    (['fault_efficiency:=3.0', 'scenario:=paper_beta'], 'fault.efficiency: expected'),
+    (['fault_stuck_axis:=1'], 'fault: paper_gamma: a fault scales')])
 def test_a_plant_the_scenario_cannot_have_exits_with_a_one_line_error(params, words):
     proc = start('sim_node', *params, 'log_file:=none')
     out, _ = proc.communicate(timeout=60)

@@ -457,3 +457,14 @@ def test_a_managed_sim_process(tmp_path):
         summary = make_reader(f).get_summary()
     assert summary is not None and {c.topic for c in summary.channels.values()} >= {
         '/deputy/odom', '/deputy/cmd_dv', '/sim/cmd_applied'}
+
+
+def test_a_world_fault_flies_over_dds_and_the_record_holds_the_worlds_multipliers(ros_context):
+    """``fault_efficiency`` 0.9 from step 2: the same draws as the nominal run, then 0.9 x."""
+    nominal, _ = fly(ros_context, {'scenario': 'paper_beta', 'seed': 4}, command=[0.01, 0, 0])
+    faulty, _ = fly(ros_context, {'scenario': 'paper_beta', 'seed': 4, 'fault_efficiency': 0.9,
+                                  'fault_step': 2}, command=[0.01, 0, 0])
+    xi = [np.array(s['multipliers']) for s in nominal.results[0]['per_step']]
+    xf = [np.array(s['multipliers']) for s in faulty.results[0]['per_step']]
+    assert all(np.array_equal(a, b) for a, b in zip(xi[:2], xf[:2]))
+    assert all(np.allclose(b, 0.9 * a, rtol=1e-15) for a, b in zip(xi[2:], xf[2:]))

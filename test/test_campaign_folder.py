@@ -166,6 +166,26 @@ def test_damaged_parts_are_flown_again(finished, tmp_path):
     assert json.loads(proc.stdout)['chunks_resumed'] == 5
 
 
+def test_a_folder_flown_before_the_step_time_columns_resumes_without_flying_again(
+        finished, tmp_path):
+    """Issue 26 added the simulator's step times to the timing table: older parts are kept."""
+    from ccoc_ros.campaign.store import read_timings
+    path, done, reference = finished
+    out = tmp_path / 'out'
+    shutil.copytree(done, out)
+    (out / 'summary.json').unlink()
+    for part in sorted((out / 'timings.parquet').iterdir())[:3]:
+        pq.write_table(pq.read_table(part).drop_columns(['step_time_median_ms',
+                                                          'step_times_ms']), part)
+    proc = cli('campaign', path, '--out', out, '--workers', 1, '--json')
+    assert proc.returncode == 0 and 'damaged' not in proc.stderr, proc.stderr
+    summary = json.loads(proc.stdout)
+    assert summary['chunks_resumed'] == summary['chunks']
+    assert read_episodes(out).equals(reference)
+    steps = read_timings(out)['step_time_median_ms'].to_pylist()
+    assert None in steps and any(v is not None for v in steps)
+
+
 def test_a_foreign_file_in_a_dataset_is_named_and_kept(finished, tmp_path):
     path, done, _ = finished
     out = tmp_path / 'out'

@@ -186,6 +186,11 @@ def episode_schema(n: int, m: int) -> pa.Schema:
     return pa.schema(fields)
 
 
+#: Columns the timing table gained after folders were flown without them (issue 26): a part
+#: saved before has all the others and is kept on a resume, read with these as nulls.
+TIMING_COLUMNS_ADDED = ('step_time_median_ms', 'step_times_ms')
+
+
 def timing_schema() -> pa.Schema:
     """
     Columns of ``timings.parquet``: what depends on the machine, not on the seed.

@@ -42,7 +42,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from ccoc_ros.campaign.chunks import ChunkResult
+from ccoc_ros.campaign.chunks import ChunkResult, TIMING_COLUMNS_ADDED, timing_schema
 from ccoc_ros.errors import ConfigError, WriterError
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -383,7 +383,9 @@ def read_table(out: Path, name: str) -> pa.Table:
     pyarrow.Table
 
     """
-    table = pq.read_table(Path(out) / name)
+    # the timing table read with its current columns: parts saved before a column was added
+    # give nulls there
+    table = pq.read_table(Path(out) / name, schema=timing_schema() if name == TIMINGS else None)
     return table.sort_by([('cell', 'ascending'), ('episode', 'ascending')])
 
 
@@ -397,6 +399,14 @@ def read_timings(out: Path) -> pa.Table:
     return read_table(out, TIMINGS)
 
 
+def _earlier(found: pa.Schema, schema: pa.Schema) -> bool:
+    """Tell whether a part has the timing columns of before :data:`TIMING_COLUMNS_ADDED`."""
+    if not all(name in schema.names for name in TIMING_COLUMNS_ADDED):
+        return False
+    older = pa.schema([f for f in schema if f.name not in TIMING_COLUMNS_ADDED])
+    return found.equals(older, check_metadata=False)
+
+
 def _part_problem(path: Path, rows: int, schema: pa.Schema) -> str | None:
     """Say what is wrong with a saved part, from its footer (None: nothing)."""
     try:
@@ -404,7 +414,7 @@ def _part_problem(path: Path, rows: int, schema: pa.Schema) -> str | None:
         found = meta.schema.to_arrow_schema()
     except (OSError, pa.ArrowException) as exc:
         return f'unreadable ({(str(exc).strip() or type(exc).__name__).splitlines()[0][:120]})'
-    if not found.equals(schema, check_metadata=False):
+    if not found.equals(schema, check_metadata=False) and not _earlier(found, schema):
         return 'not the columns of this campaign'
     if meta.num_rows != rows:
         return f'{meta.num_rows} rows instead of {rows}'

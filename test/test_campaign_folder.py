@@ -175,8 +175,8 @@ def test_a_folder_flown_before_the_step_time_columns_resumes_without_flying_agai
     shutil.copytree(done, out)
     (out / 'summary.json').unlink()
     for part in sorted((out / 'timings.parquet').iterdir())[:3]:
-        pq.write_table(pq.read_table(part).drop_columns(['step_time_median_ms',
-                                                          'step_times_ms']), part)
+        old = pq.read_table(part).drop_columns(['step_time_median_ms', 'step_times_ms'])
+        pq.write_table(old, part)
     proc = cli('campaign', path, '--out', out, '--workers', 1, '--json')
     assert proc.returncode == 0 and 'damaged' not in proc.stderr, proc.stderr
     summary = json.loads(proc.stdout)

@@ -426,7 +426,7 @@ def _fault(cfg: Mapping[str, Any] | None, scenario: Scenario) -> WorldFault:
 
 def _plant(value: Any, where: str, scenario: Scenario) -> PlantKind:
     """Check a plant name and that the scenario has the physical reading it needs."""
-    kind = parse_plant(_setting('plant', value, where), where)
+    kind = PlantKind(_setting('plant', value, where))     # checked and canonical there
     if kind is not PlantKind.CWH:
         try:
             impulse_reading(scenario)

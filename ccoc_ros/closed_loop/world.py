@@ -137,7 +137,7 @@ class WorldFault:
         if self.none:
             return
         model = scenario.model
-        n, m, p = model.dims
+        _, m, p = model.dims
         support = np.abs(model.basis).sum(axis=2) > 0            # (N, p, m): columns touched
         whole = (p == m and np.all(support == np.eye(m, dtype=bool)[None])
                  and not np.any(model.offset))

@@ -190,6 +190,7 @@ class BasiliskPlant(Plant):
             sim.AddModelToTask('dynamics', sc)
             craft.append(sc)
         sim.InitializeSimulation()
+        # body and spacecraft are SWIG objects the simulation refers to: kept alive with it
         self._sim, self._body_ref, self._craft, self._k = sim, body, craft, 0
         self._states = [(sc.dynManager.getStateObject(sc.hub.nameOfHubPosition),
                          sc.dynManager.getStateObject(sc.hub.nameOfHubVelocity))

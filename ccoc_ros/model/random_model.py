@@ -187,6 +187,11 @@ class RandomControlMatrix:
         provably unimodal.
     description : str
         Human-readable summary.
+    laws : tuple of tuple, optional
+        ``laws[k][l]``: the frozen scipy.stats law of ``xi_{k,l}`` when the coordinates of
+        every step are independent scalars (column multipliers), the very objects the
+        samplers draw from; None otherwise (the model check of :mod:`ccoc_ros.closed_loop`
+        tests observed multipliers against them).
 
     """
 
@@ -198,6 +203,7 @@ class RandomControlMatrix:
     gaussian: bool = False
     log_concave: bool = False
     description: str = ''
+    laws: tuple[tuple[Any, ...], ...] | None = None
 
     def __post_init__(self) -> None:
         horizon, n, m = self.offset.shape
@@ -211,6 +217,9 @@ class RandomControlMatrix:
         if len(self.samplers) != horizon:
             raise DimensionError('random_model',
                                  f'{len(self.samplers)} samplers for {horizon} steps')
+        if self.laws is not None and (len(self.laws) != horizon
+                                      or any(len(step) != p for step in self.laws)):
+            raise DimensionError('random_model', f'laws must be {horizon} steps x {p} coordinates')
         check_covariance(self.cov, 'random_model.covariance')
 
     @property
@@ -283,7 +292,8 @@ class RandomControlMatrix:
         """Restrict the model to steps ``start .. N-1`` (for a shrinking horizon)."""
         return RandomControlMatrix(self.offset[start:], self.basis[start:], self.mean[start:],
                                    self.cov[start:], self.samplers[start:], self.gaussian,
-                                   self.log_concave, self.description)
+                                   self.log_concave, self.description,
+                                   None if self.laws is None else self.laws[start:])
 
 
 def _slow_reason(family: Any, shapes: tuple[Any, ...]) -> str:
@@ -378,6 +388,7 @@ def column_multipliers(nominal: np.ndarray, rows: Sequence[int],
     mean = np.zeros((horizon, m))
     cov = np.zeros((horizon, m, m))
     samplers = []
+    laws = []
     cache: dict[Distribution, tuple[Any, float, float]] = {}
     for k in range(horizon):
         frozen = []
@@ -389,13 +400,15 @@ def column_multipliers(nominal: np.ndarray, rows: Sequence[int],
             frozen.append(f)
             basis[k, i, :, i] = nominal[k, :, i] * mask[:, 0]
         samplers.append(_scalar_sampler(frozen))
+        laws.append(tuple(frozen))
     flat = [d for step in distributions for d in step]
     return RandomControlMatrix(
         offset, basis, mean, cov, tuple(samplers),
         gaussian=all(d.scipy_name == 'norm' for d in flat),
         log_concave=all(d.log_concave for d in flat),
         description=f'column multipliers on rows {rows}: ' + ', '.join(sorted({
-            f'{d.scipy_name}({", ".join(f"{k}={v:g}" for k, v in d.params)})' for d in flat})))
+            f'{d.scipy_name}({", ".join(f"{k}={v:g}" for k, v in d.params)})' for d in flat})),
+        laws=tuple(laws))
 
 
 def covariance_model(mean_matrix: np.ndarray, covariance: np.ndarray) -> RandomControlMatrix:

@@ -1,0 +1,189 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The model check's two loops, compiled by numba (:mod:`.model_check` is the statement).
+
+A planner step of the paper's problems takes about half a millisecond; the check must add at
+most 5% of it. In numpy its few dozen calls on arrays of three to six entries cost ~200 us of
+overhead; one compiled call each for the innovation and the detector costs ~2 us. Compiled
+once and cached on disk (``cache=True``), as :mod:`ccoc_ros.solvers.newton_kernels`.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+import numpy as np
+
+#: A direction whose largest possible contribution is below this share of the band is ignored.
+IGNORED = 0.1
+#: A direction must stand this many times above the band for its multiplier to be observed
+#: (an error the size of the band then moves it by at most 1/100 of its standard deviation).
+SEEN = 100.0
+
+
+@njit(cache=True)
+def innovation(dyn, abs_dyn, columns, z, x_next, m, tol, law, pinv, full, std, index):
+    """
+    Estimate one step's multipliers from its innovation and standardize the observed ones.
+
+    Parameters
+    ----------
+    dyn, abs_dyn : ndarray, shape (n, n + m)
+        ``[A(k) | E B(k)]`` and its absolute values.
+    columns : ndarray, shape (n, p)
+        ``b_l`` of ``B_l = b_l e_l^T`` (``p = m``).
+    z : ndarray, shape (n + m,)
+        ``[x; u]``.
+    x_next : ndarray, shape (n,)
+        The state seen after the step.
+    m : int
+        Inputs.
+    tol : float
+        Relative band.
+    law : ndarray, shape (7, p)
+        Rows, of each coordinate's law: mean, largest ``|xi - mean|``, standard deviation,
+        scipy's ``loc`` and ``scale``, and the support's ends in scipy's standard units.
+    pinv : ndarray, shape (2^p, p, n)
+        Least-squares map of the columns of each subset (bit ``l``: column ``l`` kept; rows of
+        the others zero).
+    full : ndarray of bool, shape (2^p,)
+        The subset's columns are independent.
+    std : ndarray, shape (p,)
+        Out: ``(xi_hat - loc) / scale`` of the observed coordinates, first ``q`` entries.
+    index : ndarray of int64, shape (p,)
+        Out: the observed coordinates, first ``q`` entries.
+
+    Returns
+    -------
+    float
+        Largest out-of-span innovation, in bands.
+    int
+        ``q``, the coordinates observed.
+    bool
+        One of them is outside its law's support (or on its end).
+
+    """
+    n = x_next.shape[0]
+    p = columns.shape[1]
+    e = np.empty(n)
+    band = np.empty(n)
+    top = 0.0
+    for i in range(n):
+        acc = 0.0
+        sc = 0.0
+        for j in range(n + m):
+            acc += dyn[i, j] * z[j]
+            sc += abs_dyn[i, j] * abs(z[j])
+        e[i] = x_next[i] - acc
+        band[i] = sc
+        top = max(top, sc)
+    for i in range(n):
+        band[i] = tol * (band[i] + 1e-3 * top) + 1e-300
+    mask = 0
+    seen = np.zeros(p, dtype=np.bool_)
+    for col in range(p):
+        u = z[n + col]
+        best = 0.0
+        for i in range(n):
+            best = max(best, abs(columns[i, col] * u) / band[i])
+        if best * law[1, col] > IGNORED:
+            mask |= 1 << col
+            seen[col] = best * law[2, col] >= SEEN
+    delta = np.zeros(p)
+    for col in range(p):
+        if mask & (1 << col):
+            acc = 0.0
+            for i in range(n):
+                acc += pinv[mask, col, i] * e[i]
+            delta[col] = acc / z[n + col]
+    worst = 0.0
+    for i in range(n):
+        r = e[i]
+        for col in range(p):
+            r -= columns[i, col] * z[n + col] * delta[col]
+        worst = max(worst, abs(r) / band[i])
+    q = 0
+    outside = False
+    if full[mask]:                       # directions told apart: the seen ones are observed
+        for col in range(p):
+            if seen[col]:
+                s = (law[0, col] + delta[col] - law[3, col]) / law[4, col]
+                std[q] = s
+                index[q] = col
+                outside = outside or not law[5, col] < s < law[6, col]
+                q += 1
+    return worst, q, outside
+
+
+@njit(cache=True)
+def detect(cusum, cdf, sf, index, previous, const, coef, serial, rho):
+    """
+    Add one step's observations to every component's CUSUM (in place).
+
+    Parameters
+    ----------
+    cusum : ndarray, shape (J,)
+        Log CUSUM statistics, updated.
+    cdf, sf : ndarray, shape (q,)
+        ``U`` and ``1 - U`` of the step's PITs (each accurate in its own tail; a value
+        below 1e-320 counts as 1e-320).
+    index : ndarray of int64, shape (q,)
+        Their coordinates.
+    previous : ndarray, shape (p,)
+        Each coordinate's last PIT (nan: none yet), updated.
+    const : ndarray, shape (J,)
+        A linear component's log e-value of one observation is
+        ``const + coef @ (log u, log (1 - u), log v, log w)``.
+    coef : ndarray, shape (J, 4)
+        Ditto (rows of the serial components zero).
+    serial : ndarray of int64, shape (S,)
+        Components that are serial bets, ``log(1 + rho h(u) h(u'))``.
+    rho : ndarray, shape (S,)
+        Their ``rho``.
+
+    Returns
+    -------
+    float
+        The largest statistic (0 when none is positive).
+    int
+        Its component.
+
+    """
+    jn = cusum.shape[0]
+    q = cdf.shape[0]
+    step = np.zeros(jn)
+    log2 = math.log(2.0)
+    for t in range(q):
+        lu, l1 = math.log(max(cdf[t], 1e-320)), math.log(max(sf[t], 1e-320))
+        lv = log2 + min(lu, l1)
+        lw = math.log(max(-math.expm1(lv), 1e-320))
+        for j in range(jn):
+            step[j] += const[j] + coef[j, 0] * lu + coef[j, 1] * l1 + coef[j, 2] * lv \
+                + coef[j, 3] * lw
+        u = math.exp(lu)
+        before = previous[index[t]]
+        if not math.isnan(before):
+            pair = 3.0 * (2.0 * u - 1.0) * (2.0 * before - 1.0)
+            for s in range(serial.shape[0]):
+                step[serial[s]] += math.log1p(rho[s] * pair)
+        previous[index[t]] = u
+    best, leader = 0.0, 0
+    for j in range(jn):
+        cusum[j] = max(cusum[j], 0.0) + step[j]
+        if cusum[j] > best:
+            best, leader = cusum[j], j
+    return best, leader

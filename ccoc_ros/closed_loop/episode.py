@@ -28,6 +28,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 import time
+from typing import Any
 
 from ccoc_ros.analysis.stats import clopper_pearson, median_max
 from ccoc_ros.closed_loop.dispersion import Dispersion
@@ -125,6 +126,16 @@ class EpisodeRecord:
         nothing.
     step_times_ms : ndarray, shape (N,)
         Per-step wall time of the simulator's step (the draw and the plant), ms.
+    model_check : str
+        The model check's verdict after the last transition (``ok``, ``suspect``,
+        ``rejected``, ``off``); the check starts afresh every episode, so that an episode
+        flies the same way in any order.
+    model_rejected_after : int
+        Transitions flown when the model was rejected (0: not rejected).
+    model_cause : str
+        What the rejection is of (``mean low``, ``dynamics``, ...), empty when not rejected.
+    model_statistic : float
+        The check's evidence at the end, nats.
 
     """
 
@@ -150,6 +161,10 @@ class EpisodeRecord:
     certificates: str = ''
     books_void: bool = False
     step_times_ms: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    model_check: str = 'off'
+    model_rejected_after: int = 0
+    model_cause: str = ''
+    model_statistic: float = 0.0
 
 
 def fly_episode(planner: RecedingHorizonPlanner, simulator: Simulator, *, seed: int,
@@ -181,6 +196,7 @@ def fly_episode(planner: RecedingHorizonPlanner, simulator: Simulator, *, seed: 
     # and of sample_seed) the sampled method's calibration and validation draws
     planner.reset(seed=int(np.random.SeedSequence(seed, spawn_key=(episode, BOOKS_STREAM))
                            .generate_state(1)[0]))
+    planner.reset_model_check()
     x0 = None if dispersion is None else sc.x0 + dispersion.sample(seed, episode)
     x = simulator.reset(seed=episode_streams(seed, episode), x0=x0)
     times: list[float] = []
@@ -213,6 +229,7 @@ def fly_episode(planner: RecedingHorizonPlanner, simulator: Simulator, *, seed: 
         if sc.g[k].shape[0]:
             margin = min(margin, float(np.min(sc.h[k] - sc.g[k] @ x)))
     planner.close_books(sc.horizon)
+    checked = planner.observe(sc.horizon, x)
     res = simulator.result()
     violated = next((i + 1 for i, held in enumerate(res.constraints_held) if not held), 0)
     return EpisodeRecord(
@@ -224,7 +241,10 @@ def fly_episode(planner: RecedingHorizonPlanner, simulator: Simulator, *, seed: 
         open_loop_lower_bound=bounded, open_loop_gap=gap,
         books_exceeded_step=planner.books_exceeded_step, sampled_steps=planner.sampled_steps,
         certificates=','.join(f'{name}={count}' for name, count in sorted(by_certificate.items())),
-        books_void=planner.history_lost, step_times_ms=np.asarray(step_times, dtype=float))
+        books_void=planner.history_lost, step_times_ms=np.asarray(step_times, dtype=float),
+        model_check=checked.verdict.value, model_rejected_after=checked.rejected_after,
+        model_cause=checked.cause if checked.rejected_after else '',
+        model_statistic=checked.statistic)
 
 
 @dataclass(frozen=True)
@@ -262,6 +282,11 @@ class ClosedLoopResult:
         What the simulator flew (``cwh``, ``basilisk``).
     step_time_ms : dict
         ``median`` and ``max`` of the simulator's step times (the plant's share of a step).
+    model_check : dict
+        What the model check said of the episodes (each checked afresh): ``checked``
+        (episodes not ``off``), ``rejected``, ``suspect``, ``rejected_after`` (median and
+        95th percentile of the transitions flown at the rejection, None without one),
+        ``causes`` (rejected episodes by cause) and ``off`` (why it is off, if it is).
 
     """
 
@@ -281,6 +306,7 @@ class ClosedLoopResult:
     worst_overrun_s: float | None = None
     plant: str = 'cwh'
     step_time_ms: dict[str, float | None] = field(default_factory=dict)
+    model_check: dict[str, Any] = field(default_factory=dict)
 
 
 def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
@@ -337,4 +363,35 @@ def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
         median_max(np.concatenate([r.solve_times_ms for r in records])), reasons,
         sum(r.fallback_proven for r in records), planner.deadline.solves,
         planner.deadline.misses, planner.deadline.worst_overrun, sim.plant.kind.value,
-        median_max(np.concatenate([r.step_times_ms for r in records])))
+        median_max(np.concatenate([r.step_times_ms for r in records])),
+        model_summary(records, planner.model_check.why_off))
+
+
+def model_summary(records: list[EpisodeRecord], why_off: str = '') -> dict[str, Any]:
+    """
+    Say what the model check said of some episodes (:attr:`ClosedLoopResult.model_check`).
+
+    Parameters
+    ----------
+    records : list of EpisodeRecord
+        The episodes.
+    why_off : str
+        Why the check is off ('' when on).
+
+    Returns
+    -------
+    dict
+
+    """
+    after = np.array([r.model_rejected_after for r in records if r.model_rejected_after])
+    causes: dict[str, int] = {}
+    for r in records:
+        if r.model_rejected_after:
+            name = r.model_cause.split(':')[0]
+            causes[name] = causes.get(name, 0) + 1
+    return {'checked': sum(r.model_check != 'off' for r in records),
+            'rejected': sum(r.model_check == 'rejected' for r in records),
+            'suspect': sum(r.model_check == 'suspect' for r in records),
+            'rejected_after': ({'median': float(np.median(after)),
+                                'p95': float(np.percentile(after, 95))} if after.size else None),
+            'causes': dict(sorted(causes.items())), 'off': why_off}

@@ -31,6 +31,12 @@ where every step was certified within the budget left, ``B <= alpha``. A fallbac
 ``RiskMode.FRESH`` gives every re-plan the full ``alpha`` (the per-plan guarantee only).
 The settings (:class:`PlannerConfig`, :class:`RiskMode`) are declared in :mod:`.settings`.
 
+Every certificate rests on the random model. The planner tests it against each transition it
+flew (the state it planned from, the command it sent, the state that came back:
+:mod:`.model_check`), across episodes until :meth:`RecedingHorizonPlanner.reset_model_check`;
+:attr:`PlanStep.model_check` says what the test says when the plan is made, so that a plan
+certified under a rejected model says so next to its certificate.
+
 :class:`StateEnvelope` tells plausible states from broken inputs (a position of ``1e300`` m) so
 that a caller can refuse them before they reach the solver.
 """
@@ -46,7 +52,8 @@ from typing import Any
 from ccoc_ros.bounds import parse_bound
 from ccoc_ros.closed_loop.books import step_risk, StepRisk
 from ccoc_ros.closed_loop.deadline import DeadlineBook
-from ccoc_ros.closed_loop.settings import LowerBoundMode, PlannerConfig, RiskMode
+from ccoc_ros.closed_loop.model_check import CheckStatus, ModelCheck, Verdict
+from ccoc_ros.closed_loop.settings import CheckMode, LowerBoundMode, PlannerConfig, RiskMode
 from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.model.problem import InputSetKind, Scenario
 from ccoc_ros.solvers.compiled import compile_problem, CompiledProblem
@@ -247,6 +254,8 @@ class PlanStep:
     books_exceeded : float
         How far the books (``risk_spent + risk_booked``) pass ``alpha`` once this step is flown
         (0: within; only a fallback's booking can pass it).
+    model_check : CheckStatus
+        The model check when the plan was made (every transition flown up to this state).
 
     """
 
@@ -264,11 +273,17 @@ class PlanStep:
     risk_booked: float = float('nan')
     certificate: str = ''
     books_exceeded: float = 0.0
+    model_check: CheckStatus = field(default_factory=CheckStatus)
 
     @property
     def certified(self) -> bool:
         """Tell whether the command comes from a certified plan computed for this step."""
         return self.fallback is Fallback.NONE
+
+    @property
+    def model_rejected(self) -> bool:
+        """Tell whether the plan was made under a model the check has rejected."""
+        return self.model_check.verdict is Verdict.REJECTED
 
 
 @dataclass
@@ -288,8 +303,15 @@ class _State:
     history_lost: bool = False  # a step was flown that the books do not cover
     last_step: int = -1
     booked: dict[int, StepRisk] = field(default_factory=dict)   # by target step, not flown
+    last_x: np.ndarray | None = None            # state of ``last_step`` (the model check's)
+    last_command: np.ndarray | None = None      # the command sent from it
     sampled_steps: int = 0      # steps flown whose booked bound rests on draws (T)
     exceeded_step: int = 0      # first target step whose booking took the books past alpha
+
+
+#: The settings of the model check (a change of one of them starts it anew).
+_CHECK_SETTINGS = ('model_check', 'model_check_rate', 'model_check_window',
+                   'model_check_tolerance')
 
 
 class RecedingHorizonPlanner:
@@ -336,12 +358,20 @@ class RecedingHorizonPlanner:
         self._state = _State()
         #: Deadline misses of the re-plans since the planner was made (:mod:`.deadline`).
         self.deadline = DeadlineBook(self.config.solve_deadline)
+        #: The sequential test of the random model (:mod:`.model_check`).
+        self.model_check = self._check_of(self.config)
         if precompile:
             self.warm_up()
+
+    def _check_of(self, config: PlannerConfig) -> ModelCheck:
+        return ModelCheck(self.scenario, config.model_check_rate, config.model_check_window,
+                          config.model_check_tolerance, config.model_check is CheckMode.ON)
 
     def reconfigure(self, config: PlannerConfig) -> None:
         """
         Switch to new settings mid-episode, keeping the risk accounting and compiled problems.
+
+        A change of a model-check setting starts the check anew (its evidence is forgotten).
 
         Parameters
         ----------
@@ -356,6 +386,9 @@ class RecedingHorizonPlanner:
         """
         alpha = self.scenario.alpha if config.alpha is None else float(config.alpha)
         self._check(config, alpha)
+        check = [getattr(c, name) for c in (self.config, config) for name in _CHECK_SETTINGS]
+        if check[:len(_CHECK_SETTINGS)] != check[len(_CHECK_SETTINGS):]:
+            self.model_check = self._check_of(config)     # new settings: the test starts anew
         self.config, self.alpha = config, alpha
         self.deadline.deadline = config.solve_deadline   # the counts so far are kept
 
@@ -448,7 +481,10 @@ class RecedingHorizonPlanner:
 
     def reset(self, seed: int | None = None) -> None:
         """
-        Forget the episode (risk spent, last certified plan); the deadline counts stay.
+        Forget the episode (risk spent, last certified plan).
+
+        The deadline counts and the model check's evidence stay (:meth:`reset_model_check`
+        forgets the latter).
 
         Parameters
         ----------
@@ -466,6 +502,36 @@ class RecedingHorizonPlanner:
             words = np.random.SeedSequence(self.config.sample_seed,
                                            spawn_key=(SAMPLED_STREAM, self.seed))
             self.sample_seed = int.from_bytes(words.generate_state(2).tobytes(), 'little')
+
+    def observe(self, k: int, x: np.ndarray) -> CheckStatus:
+        """
+        Test the transition into state ``x`` of step ``k`` against the model (once).
+
+        :meth:`make_step` calls it; call it for a state no plan is made from (the last one of
+        an episode, step ``N``). Only a transition from the last state planned from, by the
+        command sent from it, is tested.
+
+        Parameters
+        ----------
+        k : int
+            Step of ``x``, ``1 <= k <= N``.
+        x : ndarray, shape (n,)
+            The state seen at step ``k``.
+
+        Returns
+        -------
+        CheckStatus
+
+        """
+        st = self._state
+        if st.last_step == k - 1 and st.last_command is not None and st.last_x is not None:
+            self.model_check.observe(k - 1, st.last_x, st.last_command, np.asarray(x, float))
+            st.last_command = None                       # each transition once
+        return self.model_check.status()
+
+    def reset_model_check(self) -> None:
+        """Forget the model check's evidence (a node's ``~/reset``; episodes keep it)."""
+        self.model_check.reset()
 
     def _account(self, k: int) -> None:
         """Add what the steps flown up to ``k`` booked when they were commanded."""
@@ -561,8 +627,9 @@ class RecedingHorizonPlanner:
             # Steps were flown without a command from here (a state lost or rejected): their
             # inputs were not the plan's, so its risk no longer bounds them.
             st.history_lost = True
+        checked = self.observe(k, x)
         self._account(k)
-        st.last_step = k
+        st.last_step, st.last_x, st.last_command = k, x.copy(), None
         budget = self.alpha - st.spent if self.config.risk_mode is RiskMode.CARRY else self.alpha
         tail = self._tails[k]
         start = time.perf_counter()
@@ -588,23 +655,28 @@ class RecedingHorizonPlanner:
             command = self.scenario.inputs.project(plan[0])
             name = sol.certificate_name or self.config.method.value
             booked = self._book(k, x, command, StepRisk(float(risk_by_step[0]), name))
+            st.last_command = command
             return PlanStep(k, command, Fallback.NONE, sol, plan,
                             tail.mean_trajectory(plan, x), budget, st.spent, sol.risk_bound,
                             elapsed, risk_booked=booked.risk, certificate=name,
-                            books_exceeded=self._exceeded(booked))
+                            books_exceeded=self._exceeded(booked), model_check=checked)
         if sol is not None and not reason:
             reason = sol.status.value
         if st.active is not None and k - st.active.start < st.active.inputs.shape[0]:
             rest = st.active.inputs[k - st.active.start:]
             command = self.scenario.inputs.project(rest[0])
             booked = self._book(k, x, command)
+            st.last_command = command
             return PlanStep(k, command, Fallback.PREVIOUS_PLAN, sol, rest,
                             tail.mean_trajectory(rest, x), budget, st.spent, booked.risk,
                             elapsed, reason, risk_booked=booked.risk,
-                            certificate=booked.certificate, books_exceeded=self._exceeded(booked))
+                            certificate=booked.certificate, books_exceeded=self._exceeded(booked),
+                            model_check=checked)
         st.active = None
         zero = self.scenario.inputs.project(np.zeros(self.scenario.m))
         booked = self._book(k, x, zero)
+        st.last_command = zero
         return PlanStep(k, zero, Fallback.ZERO, sol, None, None, budget, st.spent, booked.risk,
                         elapsed, reason, risk_booked=booked.risk,
-                        certificate=booked.certificate, books_exceeded=self._exceeded(booked))
+                        certificate=booked.certificate, books_exceeded=self._exceeded(booked),
+                        model_check=checked)

@@ -62,6 +62,16 @@ class LowerBoundMode(enum.Enum):
     """Every re-plan."""
 
 
+class CheckMode(enum.Enum):
+    """Whether the planner tests its random model against the innovations it sees."""
+
+    ON = 'on'
+    """Test every transition (:mod:`.model_check`; the default)."""
+
+    OFF = 'off'
+    """Do not (the status says ``off``)."""
+
+
 @dataclass(frozen=True)
 class Setting:
     """
@@ -314,6 +324,16 @@ class PlannerConfig:
         ``off`` (default), ``first`` or ``every``: the re-plans that also get a sound lower
         bound on the global optimum (VP and Cantelli joint solves; about 1.5 s each on the
         paper cases, counted in the solve time).
+    model_check : CheckMode or str
+        ``on`` (default) or ``off``: the sequential test of the innovations against the
+        random model (:mod:`.model_check`), across episodes until a reset of the check.
+    model_check_rate : float
+        False alarms the check allows per ``model_check_window`` steps.
+    model_check_window : int
+        Steps the false-alarm rate is stated for.
+    model_check_tolerance : float
+        Relative band of an innovation's part outside the model's span (Basilisk's GEO
+        plant departs from the linear model by ~2e-9 of the state, rounding by ~1e-16).
 
     """
 
@@ -345,6 +365,18 @@ class PlannerConfig:
     lower_bound: LowerBoundMode = setting(
         LowerBoundMode.OFF, 'Re-plans that also get a lower bound on the global optimum (VP, '
         'Cantelli; ~1.5 s each): off, first (the first state), every', LowerBoundMode)
+    model_check: CheckMode = setting(
+        CheckMode.ON, 'Test the random model against the innovations seen (on, off)',
+        CheckMode)
+    model_check_rate: float = setting(
+        1e-3, 'False alarms the model check allows per model_check_window steps', float,
+        low=0.0, high=0.5, strict_low=True)
+    model_check_window: int = setting(
+        10_000, 'Steps the false-alarm rate of the model check is stated for', int, low=1,
+        high=10**12)
+    model_check_tolerance: float = setting(
+        1e-7, "Relative band of an innovation's part outside the model's span", float,
+        low=0.0, high=1.0, strict_low=True)
 
     def __post_init__(self) -> None:
         for spec in settings_of(self):

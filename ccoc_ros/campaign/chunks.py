@@ -163,7 +163,8 @@ def episode_schema(n: int, m: int) -> pa.Schema:
         fallback_proven, violated_step, min_margin, risk_spent, open_loop_cost,
         open_loop_lower_bound, open_loop_gap, fallback_reason, books_exceeded_step,
         sampled_steps, certificates, books_void, x0_0 .. x0_{n-1}, xf_0 .. xf_{n-1}, states,
-        inputs`` (the books' fields: :class:`~ccoc_ros.closed_loop.episode.EpisodeRecord`;
+        inputs, model_check, model_rejected_after, model_cause, model_statistic`` (the
+        books' and the model check's fields: :class:`~ccoc_ros.closed_loop.episode.EpisodeRecord`;
         ``states``: the flown trajectory, ``(N + 1) * n`` values
         row by row; ``inputs``: ``N * m``). ``open_loop_cost`` is null when the first solve
         failed, the lower bound and gap unless the cell's planner has ``lower_bound: first``
@@ -183,12 +184,20 @@ def episode_schema(n: int, m: int) -> pa.Schema:
     fields += [(f'x0_{i}', pa.float64()) for i in range(n)]
     fields += [(f'xf_{i}', pa.float64()) for i in range(n)]
     fields += [('states', pa.list_(pa.float64())), ('inputs', pa.list_(pa.float64()))]
-    return pa.schema(fields)
+    return pa.schema(fields + MODEL_FIELDS)
+
+
+#: The model check's columns of the episode table (issue 27): a part saved before them is
+#: kept on a resume and read with nulls there, as the timing table's of issue 26.
+MODEL_FIELDS = [('model_check', pa.string()), ('model_rejected_after', pa.int32()),
+                ('model_cause', pa.string()), ('model_statistic', pa.float64())]
 
 
 #: Columns the timing table gained after folders were flown without them (issue 26): a part
 #: saved before has all the others and is kept on a resume, read with these as nulls.
 TIMING_COLUMNS_ADDED = ('step_time_median_ms', 'step_times_ms')
+#: Columns the episode table gained the same way (issue 27).
+EPISODE_COLUMNS_ADDED = tuple(name for name, _ in MODEL_FIELDS)
 
 
 def timing_schema() -> pa.Schema:
@@ -269,6 +278,10 @@ def episode_table(cell: int, seed: int, records: list[EpisodeRecord], n: int,
         columns[f'xf_{i}'] = xf[:, i]
     columns['states'] = [r.states.ravel() for r in records]
     columns['inputs'] = [r.inputs.ravel() for r in records]
+    columns['model_check'] = [r.model_check for r in records]
+    columns['model_rejected_after'] = [r.model_rejected_after for r in records]
+    columns['model_cause'] = [r.model_cause for r in records]
+    columns['model_statistic'] = [r.model_statistic for r in records]
     return pa.Table.from_pydict(columns, schema=episode_schema(n, m))
 
 

@@ -42,7 +42,8 @@ import os
 from pathlib import Path
 from typing import Any
 
-from ccoc_ros.campaign.chunks import ChunkResult, TIMING_COLUMNS_ADDED, timing_schema
+from ccoc_ros.campaign.chunks import (ChunkResult, EPISODE_COLUMNS_ADDED, MODEL_FIELDS,
+                                      TIMING_COLUMNS_ADDED, timing_schema)
 from ccoc_ros.errors import ConfigError, WriterError
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -383,10 +384,21 @@ def read_table(out: Path, name: str) -> pa.Table:
     pyarrow.Table
 
     """
-    # the timing table read with its current columns: parts saved before a column was added
-    # give nulls there
-    table = pq.read_table(Path(out) / name, schema=timing_schema() if name == TIMINGS else None)
+    # each table read with its current columns: parts saved before a column was added give
+    # nulls there
+    table = pq.read_table(Path(out) / name, schema=timing_schema() if name == TIMINGS
+                          else _episode_schema(Path(out) / name))
     return table.sort_by([('cell', 'ascending'), ('episode', 'ascending')])
+
+
+def _episode_schema(folder: Path) -> pa.Schema | None:
+    """Give the episode table's current columns, from a part of it (None: no part yet)."""
+    parts = sorted(folder.glob('*.parquet'))
+    if not parts:
+        return None
+    found = pq.read_schema(parts[0])
+    older = pa.schema([f for f in found if f.name not in EPISODE_COLUMNS_ADDED])
+    return pa.schema(list(older) + [pa.field(name, kind) for name, kind in MODEL_FIELDS])
 
 
 def read_episodes(out: Path) -> pa.Table:
@@ -400,11 +412,18 @@ def read_timings(out: Path) -> pa.Table:
 
 
 def _earlier(found: pa.Schema, schema: pa.Schema) -> bool:
-    """Tell whether a part has the timing columns of before :data:`TIMING_COLUMNS_ADDED`."""
-    if not all(name in schema.names for name in TIMING_COLUMNS_ADDED):
-        return False
-    older = pa.schema([f for f in schema if f.name not in TIMING_COLUMNS_ADDED])
-    return found.equals(older, check_metadata=False)
+    """
+    Tell whether a part was saved before columns were added to its table.
+
+    Those of :data:`TIMING_COLUMNS_ADDED` or :data:`EPISODE_COLUMNS_ADDED`: the part has
+    every other column, in order.
+    """
+    for added in (TIMING_COLUMNS_ADDED, EPISODE_COLUMNS_ADDED):
+        if all(name in schema.names for name in added):
+            older = pa.schema([f for f in schema if f.name not in added])
+            if found.equals(older, check_metadata=False):
+                return True
+    return False
 
 
 def _part_problem(path: Path, rows: int, schema: pa.Schema) -> str | None:

@@ -58,6 +58,36 @@ def _books(episodes: pa.Table, alpha: float, beta: float) -> dict[str, Any]:
             'episodes_books_void': void, 'certified_by': dict(sorted(by.items()))}
 
 
+def _model(episodes: pa.Table) -> dict[str, Any]:
+    """
+    Give what the model check said of the episodes (each checked afresh).
+
+    ``episodes_model_checked``: episodes with a verdict other than ``off`` (parts saved
+    before the check have none); ``episodes_model_rejected`` and ``episodes_model_suspect``;
+    ``model_rejected_after``: median and 95th percentile of the transitions flown at the
+    rejection, over the rejected episodes; ``model_causes``: rejected episodes by cause
+    (its first words: ``mean low``, ``dynamics``, ...).
+    """
+    if 'model_check' not in episodes.column_names or not episodes.num_rows:
+        return {'episodes_model_checked': 0, 'episodes_model_rejected': 0,
+                'episodes_model_suspect': 0, 'model_rejected_after': None, 'model_causes': {}}
+    verdicts = [v or 'off' for v in episodes['model_check'].to_pylist()]
+    after = np.array([a or 0 for a in episodes['model_rejected_after'].to_pylist()])
+    causes: dict[str, int] = {}
+    for verdict, cause in zip(verdicts, episodes['model_cause'].to_pylist()):
+        if verdict == 'rejected':
+            name = (cause or '').split(':')[0] or 'unknown'
+            causes[name] = causes.get(name, 0) + 1
+    hit = after[after > 0]
+    return {'episodes_model_checked': sum(v != 'off' for v in verdicts),
+            'episodes_model_rejected': sum(v == 'rejected' for v in verdicts),
+            'episodes_model_suspect': sum(v == 'suspect' for v in verdicts),
+            'model_rejected_after': ({'median': float(np.median(hit)),
+                                      'p95': float(np.percentile(hit, 95))}
+                                     if hit.size else None),
+            'model_causes': dict(sorted(causes.items()))}
+
+
 def _stats(episodes: pa.Table, timings: pa.Table) -> dict[str, Any]:
     count = episodes.num_rows
     ok = int(pc.sum(episodes['success']).as_py() or 0) if count else 0
@@ -88,6 +118,7 @@ def _stats(episodes: pa.Table, timings: pa.Table) -> dict[str, Any]:
         'deadline_misses': misses,
         'deadline_miss_rate': misses / timed_plans if timed_plans else None,
         'step_time_ms': _median_p99(timings, 'step_times_ms'),
+        **_model(episodes),
     }
 
 
@@ -161,7 +192,9 @@ def summarize(campaign: Campaign, episodes: pa.Table, timings: pa.Table, *,
         a bound only on the plant it rests on, ``cwh``),
         ``mean_booked_risk``, ``episodes_books_exceeded`` (books past alpha: a fallback's
         bound), ``episodes_books_void`` and ``certified_by`` (certified steps by
-        certificate).
+        certificate); overall and per cell, the model check's (:func:`_model`):
+        ``episodes_model_checked``, ``episodes_model_rejected``, ``episodes_model_suspect``,
+        ``model_rejected_after`` and ``model_causes``.
 
     """
     def number(run: dict[str, Any], key: str) -> float:
@@ -213,6 +246,12 @@ def _costs(episodes: pa.Table, cell_col: np.ndarray, cell: int) -> dict[int, flo
     mask = cell_col == cell
     return dict(zip(episodes['episode'].to_numpy()[mask].tolist(),
                     episodes['cost'].to_numpy()[mask].tolist()))
+
+
+def _rejected(cell: dict[str, Any]) -> str:
+    """Say the rejected episodes of a cell (``-`` when none was checked)."""
+    checked = cell.get('episodes_model_checked', 0)
+    return f'{cell.get("episodes_model_rejected", 0)} of {checked}' if checked else '-'
 
 
 def _percent(value: Any) -> float | None:
@@ -276,7 +315,8 @@ def markdown(summary: dict[str, Any]) -> str:
                      f'{c.get("episodes_books_exceeded", 0)} |')
     lines += ['', '| cell | world (plant, fault) | terminal excess max(G x_N - h): median / p99 '
               '| final position vs cell 0 (same episodes): median / max | simulator step: '
-              'median / p99 |', '|---|---|---|---|---|']
+              'median / p99 | model rejected (episodes) | transitions to rejection: median / '
+              'p95 | causes |', '|---|---|---|---|---|---|---|---|']
     for c in s['cells']:
         term, gap, step = c.get('terminal_excess'), c.get('final_position_vs_cell0_m'), \
             c.get('step_time_ms')
@@ -286,12 +326,20 @@ def markdown(summary: dict[str, Any]) -> str:
                      + ('-' if not term else f'{term["median"]:.4g} / {term["p99"]:.4g}')
                      + ' | ' + ('-' if not gap else f'{gap["median"]:.3g} / {gap["max"]:.3g} m')
                      + ' | ' + ('-' if not step else
-                                f'{step["median"]:.3f} / {step["p99"]:.3f} ms') + ' |')
+                                f'{step["median"]:.3f} / {step["p99"]:.3f} ms')
+                     + f' | {_rejected(c)} | ' + ('-' if not c.get('model_rejected_after') else
+                                                  '{median:g} / {p95:g}'.format(
+                                                      **c['model_rejected_after']))
+                     + ' | ' + (', '.join(f'{k} {v}' for k, v in c.get('model_causes', {})
+                                          .items()) or '-') + ' |')
     lines += ['', 'The bound of the books is E[B] + E[T] beta: the mean over episodes of the risk '
               'each step flown booked given the state it was flown from, plus the error '
               'probability of the sampled bounds (T per episode, each at 1 - beta); it bounds '
               'the violation rate whenever no episode has void books (a step flown that nothing '
               'bounded) and the plant is the model the bounds rest on (plant cwh). On another '
               'plant (basilisk) it is what the planner believed, not a guarantee: the measured '
-              'rate says how far the world departs from the model.']
+              'rate says how far the world departs from the model. The model check tests '
+              'every episode afresh against the random model (at most model_check_rate false '
+              'alarms per model_check_window transitions); a rejected episode flew plans whose '
+              'certificates rest on a model its own innovations refute.']
     return '\n'.join(lines) + '\n'

@@ -45,6 +45,7 @@ import sys
 import time
 from typing import Any, TextIO
 
+from ccoc_ros.closed_loop.model_check import Verdict
 from ccoc_ros.closed_loop.planner import (
     PlannerConfig, PlanStep, RecedingHorizonPlanner, StateEnvelope)
 from ccoc_ros.errors import CcocError, ConfigError
@@ -136,6 +137,7 @@ class PlannerNode(ManagedNode):
         self.state_sub: Any = None
         self._report_file: TextIO | None = None
         self._reject_throttle = ReasonThrottle(self.get_logger().warn)
+        self._model_throttle = ReasonThrottle(self.get_logger().warn)
         self._forget()
         self.add_on_set_parameters_callback(self._on_set)
         # Every entity from the tables, under its relative name: rcl applies the remapping
@@ -225,10 +227,13 @@ class PlannerNode(ManagedNode):
             response.message = f'{self.lifecycle}: nothing to reset (configure the planner)'
             return response
         spent, alpha = self.planner.risk_spent, self.planner.alpha
+        check = self.planner.model_check.status()
         self._new_episode()
+        self.planner.reset_model_check()
         response.success = True
         response.message = (f'new episode: risk books cleared ({spent:.6g} of alpha {alpha:g} '
-                            'had been spent)')
+                            f'had been spent); model check restarted (it said: '
+                            f'{check.describe()})')
         self.get_logger().info(response.message)
         self._publish_diagnostics(DiagnosticStatus.OK, 'reset: new episode')
         return response
@@ -288,6 +293,8 @@ class PlannerNode(ManagedNode):
         if abs(t - k * period) > 1e-3 * period:
             self._reject('stamp', f'stamp {t:.3f} s is not on a step (period {period:g} s)')
             return None
+        if k == scenario.horizon and self.planner is not None:
+            self.planner.observe(k, x)          # the last transition is tested all the same
         if k >= scenario.horizon or k < 0:
             self._reject('after_final_step', f'stamp {t:.3f} s is step {k}, the horizon has '
                          f'{scenario.horizon} steps')
@@ -358,6 +365,13 @@ class PlannerNode(ManagedNode):
             level = max(level, DiagnosticStatus.WARN)
             message += (f'; closed-loop bound exceeded: the books pass alpha by '
                         f'{step.books_exceeded:.3g} once step {k + 1} is flown')
+        checked = step.model_check
+        if checked.verdict is not Verdict.OK and checked.verdict is not Verdict.OFF:
+            # a certificate resting on a model the innovations refute (or put in doubt)
+            level = max(level, DiagnosticStatus.WARN)
+            message += f'; {checked.describe()}'
+            if checked.verdict is Verdict.REJECTED:
+                self._model_throttle.warn('rejected', f'step {k}: {checked.describe()}')
         self._publish_diagnostics(level, message)
         if not step.certified:
             self.get_logger().error(f'step {k}: {message}', throttle_duration_sec=5.0)
@@ -371,7 +385,7 @@ class PlannerNode(ManagedNode):
                 'risk_budget': step.risk_budget, 'risk_spent': step.risk_spent,
                 'risk_planned': step.risk_planned, 'risk_booked': step.risk_booked,
                 'booked_on': step.certificate, 'books_exceeded': step.books_exceeded,
-                'reason': step.reason}) + '\n')
+                'reason': step.reason, **step.model_check.to_dict()}) + '\n')
             self._report_file.flush()
 
     # -- messages ---------------------------------------------------------------------------

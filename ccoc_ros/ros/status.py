@@ -128,7 +128,9 @@ def planner_values(step: PlanStep | None, planner: RecedingHorizonPlanner | None
         Key -> value (``status``, ``certified``, ``fallback``, ``cost``, ..., ``lower_bound``,
         ``gap``, ..., ``deadline``,
         ``deadline_misses``, ``last_overrun``, ``worst_overrun``, ..., ``lifecycle``,
-        ``states_ignored``).
+        ``states_ignored``, and the model check's now: ``model_check`` (ok, suspect,
+        rejected, off), ``model_statistic`` and ``model_threshold`` (nats), ``model_steps``
+        (the transitions it rests on), ``model_rejected_after``, ``model_cause``).
 
     """
     sol = None if step is None else step.solution
@@ -173,4 +175,29 @@ def planner_values(step: PlanStep | None, planner: RecedingHorizonPlanner | None
         **{f'rejected_{k}': str(v) for k, v in sorted(rejected.items())},
         'lifecycle': lifecycle.value,
         'states_ignored': str(ignored),
+        **model_values(planner),
     }
+
+
+def model_values(planner: RecedingHorizonPlanner | None) -> dict[str, str]:
+    """
+    Return the model check's values of the planner's status (its state now).
+
+    Parameters
+    ----------
+    planner : RecedingHorizonPlanner or None
+        The planner (None while unconfigured: every value '').
+
+    Returns
+    -------
+    dict
+
+    """
+    keys = ('model_check', 'model_statistic', 'model_threshold', 'model_steps',
+            'model_rejected_after', 'model_cause')
+    if planner is None:
+        return dict.fromkeys(keys, '')
+    check = planner.model_check.status()
+    values = check.to_dict()
+    return {key: (f'{values[key]:.6g}' if isinstance(values[key], float)
+                  else str(values[key])) for key in keys}

@@ -298,6 +298,8 @@ def _replan(args: argparse.Namespace) -> int:
                   f'{" ".join(f"{v:+.6f}" for v in r["replanned"]):>36} {r["difference"]:9.2e}')
         same = sum(r['match'] for r in rows)
         print(f'{same} of {len(rows)} commands identical within {args.tol:g} m/s')
+        from ccoc_ros.tools.report import model_check_log
+        print(f'logged world:  {model_check_log(run, from_args(args))[-1].describe()}')
     return 0 if all(r['match'] for r in rows) else 1
 
 
@@ -378,6 +380,16 @@ def _closed_loop(args: argparse.Namespace) -> int:
           f'max {res.solve_time_ms["max"]:.2f} ms')
     print(f'step time      median {res.step_time_ms["median"]:.3f} ms, '
           f'max {res.step_time_ms["max"]:.3f} ms (simulator: draw and plant)')
+    check = res.model_check
+    if check['off']:
+        print(f'model check    off: {check["off"]}')
+    else:
+        after = check['rejected_after']
+        print(f'model check    rejected in {check["rejected"]} of {check["checked"]} episodes'
+              + (f' after {after["median"]:g} transitions (median; 95th percentile '
+                 f'{after["p95"]:g})' if after else '')
+              + (': ' + ', '.join(f'{k} {v}' for k, v in check['causes'].items())
+                 if check['causes'] else '') + f'; suspect in {check["suspect"]}')
     if config.solve_deadline is not None:
         worst = ('' if res.worst_overrun_s is None
                  else f', worst overrun {res.worst_overrun_s * 1e3:.2f} ms')

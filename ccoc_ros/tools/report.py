@@ -206,11 +206,15 @@ def replan(run: RunLog, config=None, tol: float = 1e-7) -> list[dict[str, Any]]:
     Returns
     -------
     list of dict
-        Per step: ``step``, ``logged``, ``replanned``, ``difference``, ``match``.
+        Per step: ``step``, ``logged``, ``replanned``, ``difference``, ``match``,
+        ``certified``, and the model check of the logged transitions up to the step's state
+        (:func:`model_check_log`'s, ``model_check`` and the other keys of
+        :meth:`~ccoc_ros.closed_loop.model_check.CheckStatus.to_dict`).
 
     """
     from ccoc_ros.closed_loop.planner import RecedingHorizonPlanner
     planner = RecedingHorizonPlanner(run.scenario, config)
+    checks = model_check_log(run, planner.config)
     rows = []
     for k in range(run.steps):
         step = planner.make_step(k, run.states[k])
@@ -219,8 +223,41 @@ def replan(run: RunLog, config=None, tol: float = 1e-7) -> list[dict[str, Any]]:
         rows.append({'step': k, 'logged': None if logged is None else logged.tolist(),
                      'replanned': step.command.tolist(), 'difference': diff,
                      'match': logged is not None and diff <= tol,
-                     'certified': step.certified})
+                     'certified': step.certified, **checks[k].to_dict()})
     return rows
+
+
+def model_check_log(run: RunLog, config=None) -> list[Any]:
+    """
+    Run the planner's model check on a log's transitions, with the inputs the world applied.
+
+    The same test as the planner's (:mod:`ccoc_ros.closed_loop.model_check`), fed the logged
+    state of each step, the input the simulator applied and the next logged state, so that
+    a log says whether its world was the model whatever planner flew it.
+
+    Parameters
+    ----------
+    run : RunLog
+        The decoded log.
+    config : PlannerConfig, optional
+        The check's settings (default: the planner's defaults).
+
+    Returns
+    -------
+    list of CheckStatus
+        ``steps + 1`` entries: the check after the transitions into each logged state (the
+        first: none yet).
+
+    """
+    from ccoc_ros.closed_loop.model_check import ModelCheck
+    from ccoc_ros.closed_loop.settings import CheckMode, PlannerConfig
+    cfg = config or PlannerConfig()
+    check = ModelCheck(run.scenario, cfg.model_check_rate, cfg.model_check_window,
+                       cfg.model_check_tolerance, cfg.model_check is CheckMode.ON)
+    out = [check.status()]
+    for k in range(run.steps):
+        out.append(check.observe(k, run.states[k], run.applied[k], run.states[k + 1]))
+    return out
 
 
 def summary(run: RunLog) -> dict[str, Any]:
@@ -256,6 +293,8 @@ def summary(run: RunLog) -> dict[str, Any]:
         'solve_time_ms': median_max(solve),
         'final_state': run.states[-1].tolist(),
         'audit_error': run.audit_error,
+        # the planner's test of the random model, on the logged transitions
+        **model_check_log(run)[-1].to_dict(),
     }
 
 

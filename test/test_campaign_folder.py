@@ -186,6 +186,29 @@ def test_a_folder_flown_before_the_step_time_columns_resumes_without_flying_agai
     assert None in steps and any(v is not None for v in steps)
 
 
+def test_a_folder_flown_before_the_model_check_resumes_and_says_so(finished, tmp_path):
+    """Issue 27 added the model check's columns to the episode table: older parts are kept."""
+    from ccoc_ros.campaign.chunks import EPISODE_COLUMNS_ADDED
+    path, done, reference = finished
+    out = tmp_path / 'out'
+    shutil.copytree(done, out)
+    (out / 'summary.json').unlink()
+    parts = sorted((out / 'episodes.parquet').iterdir())
+    for part in parts[:2]:                      # the first part (the schema's) is an old one
+        pq.write_table(pq.read_table(part).drop_columns(list(EPISODE_COLUMNS_ADDED)), part)
+    proc = cli('campaign', path, '--out', out, '--workers', 1, '--json')
+    assert proc.returncode == 0 and 'damaged' not in proc.stderr, proc.stderr
+    summary = json.loads(proc.stdout)
+    assert summary['chunks_resumed'] == summary['chunks']
+    episodes = read_episodes(out)
+    assert episodes.drop_columns(list(EPISODE_COLUMNS_ADDED)).equals(
+        reference.drop_columns(list(EPISODE_COLUMNS_ADDED)))
+    verdicts = episodes['model_check'].to_pylist()
+    assert None in verdicts and 'ok' in verdicts
+    assert 0 < summary['episodes_model_checked'] < summary['episodes']
+    assert summary['episodes_model_rejected'] == 0
+
+
 def test_a_foreign_file_in_a_dataset_is_named_and_kept(finished, tmp_path):
     path, done, _ = finished
     out = tmp_path / 'out'

@@ -246,3 +246,22 @@ def test_basilisk_in_geo_is_the_model_and_in_an_eccentric_leo_it_is_not(beta):
                       Simulator(leo, 0, plant='basilisk'), seed=0, episode=0)
     assert rec.model_check == 'rejected' and rec.model_rejected_after == 1
     assert rec.model_cause.startswith('dynamics')
+
+
+def test_a_campaign_reports_the_check_per_cell(tmp_path):
+    """A small dispersed paper_beta campaign, 0.9 efficiency: VP and the check off."""
+    from ccoc_ros.campaign.config import parse_campaign
+    from ccoc_ros.campaign.runner import run_campaign
+    from support.campaigns import SMALL
+    campaign = parse_campaign({**SMALL, 'episodes': 9, 'fault': {'efficiency': 0.9},
+                               'sweep': {'model_check': ['on', 'off']}})
+    summary = run_campaign(campaign, tmp_path / 'out', workers=1, quiet=True).summary
+    on, off = summary['cells']
+    assert on['episodes_model_checked'] == 9 and off['episodes_model_checked'] == 0
+    rejected = on['episodes_model_rejected']
+    assert rejected >= 7 and on['model_causes'] == {'mean low': rejected}
+    assert on['model_rejected_after']['median'] <= 2
+    assert off['episodes_model_rejected'] == 0 and off['model_rejected_after'] is None
+    assert on['satisfaction'] == off['satisfaction']           # report only: the same flight
+    md = (tmp_path / 'out' / 'summary.md').read_text()
+    assert f'{rejected} of 9' in md and f'mean low {rejected}' in md

@@ -604,3 +604,38 @@ def test_a_managed_planner_process(tmp_path):
         ex.shutdown()
         probe.node.destroy_node()
         ctx.try_shutdown()
+
+
+def test_a_world_off_the_model_is_rejected_on_the_diagnostics(ros_context, beta):
+    """The probe flies the commands at 0.8 x the mean multiplier: rejected, WARN, and reset."""
+    planner = PlannerNode(context=ros_context, parameter_overrides=[
+        Parameter('use_sim_time', value=True), Parameter('scenario', value='paper_beta')])
+    probe = Probe(ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(planner)
+    ex.add_node(probe.node)
+    try:
+        assert spin_until(ex, lambda: probe.state.get_subscription_count() > 0
+                          and len(probe.markers) > 0)
+        probe.send(0.0, beta.x0)
+        assert spin_until(ex, lambda: len(probe.commands) == 1 and any(
+            d.status[0].message == 'certified plan' for d in probe.diagnostics))
+        assert probe.last_diagnostic()['model_check'] == 'ok'
+        c = probe.commands[-1].vector
+        u = np.array([c.x, c.y, c.z])
+        x1 = beta.a[0] @ beta.x0 + 0.8 * beta.model.mean_matrix()[0] @ u
+        probe.send(beta.period, x1)
+        assert spin_until(ex, lambda: len(probe.commands) == 2
+                          and probe.last_diagnostic()['model_check'] == 'rejected')
+        last = probe.last_diagnostic()
+        assert last['model_check'] == 'rejected' and last['model_cause'] == 'mean low'
+        assert last['level'] == 1 and 'model rejected' in last['message']    # WARN
+        assert planner.last.model_rejected and planner.last.certified
+        reply = probe.reset(ex)
+        assert reply.success and 'model check restarted' in reply.message
+        assert 'model rejected' in reply.message
+        assert spin_until(ex, lambda: probe.last_diagnostic()['model_check'] == 'ok')
+    finally:
+        ex.shutdown()
+        planner.destroy_node()
+        probe.node.destroy_node()

@@ -54,6 +54,7 @@ def test_report_matches_the_episode(demo, tmp_path):
                                atol=1e-12)
     assert data['audit_error'] < 1e-9
     assert data['certified_steps'] == 5
+    assert data['model_check'] == 'ok' and data['model_steps'] == 5   # the logged world
     applied = np.array([s['applied'] for s in episode['per_step']])
     np.testing.assert_allclose(data['delta_v_per_axis'], np.abs(applied).sum(axis=0))
     for name in ('trajectory.png', 'steps.png'):
@@ -71,6 +72,10 @@ def test_replan_reproduces_the_logged_commands(demo):
     assert run.returncode == 0, run.stdout + run.stderr
     rows = json.loads(run.stdout)
     assert len(rows) == 5 and all(r['match'] and r['certified'] for r in rows)
+    assert [r['model_steps'] for r in rows] == [0, 1, 2, 3, 4]
+    assert all(r['model_check'] == 'ok' for r in rows)
+    text = ccoc('replan', str(out / 'log.mcap'))
+    assert 'logged world:  model ok (5 steps' in text.stdout
 
 
 def test_replan_detects_other_settings(demo):

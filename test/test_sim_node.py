@@ -459,12 +459,27 @@ def test_a_managed_sim_process(tmp_path):
         '/deputy/odom', '/deputy/cmd_dv', '/sim/cmd_applied'}
 
 
-def test_a_world_fault_flies_over_dds_and_the_record_holds_the_worlds_multipliers(ros_context):
-    """``fault_efficiency`` 0.9 from step 2: the same draws as the nominal run, then 0.9 x."""
-    nominal, _ = fly(ros_context, {'scenario': 'paper_beta', 'seed': 4}, command=[0.01, 0, 0])
+def test_a_world_fault_flies_over_dds_and_the_record_holds_the_worlds_multipliers(ros_context,
+                                                                                  tmp_path):
+    """
+    ``fault_efficiency`` 0.9 from step 2: the same draws as the nominal run, then 0.9 x.
+
+    The logs tell the two worlds apart: the model check run on each logged transition (as
+    ``ccoc replan`` and ``ccoc report`` do) passes the nominal log and rejects the faulty one
+    at the first faulty transition.
+    """
+    from ccoc_ros.tools.report import load_run, model_check_log
+    logs = tmp_path / 'nominal.mcap', tmp_path / 'faulty.mcap'
+    nominal, _ = fly(ros_context, {'scenario': 'paper_beta', 'seed': 4,
+                                   'log_file': str(logs[0])}, command=[0.01, 0.02, -0.01])
     faulty, _ = fly(ros_context, {'scenario': 'paper_beta', 'seed': 4, 'fault_efficiency': 0.9,
-                                  'fault_step': 2}, command=[0.01, 0, 0])
+                                  'fault_step': 2, 'log_file': str(logs[1])},
+                    command=[0.01, 0.02, -0.01])
     xi = [np.array(s['multipliers']) for s in nominal.results[0]['per_step']]
     xf = [np.array(s['multipliers']) for s in faulty.results[0]['per_step']]
     assert all(np.array_equal(a, b) for a, b in zip(xi[:2], xf[:2]))
     assert all(np.allclose(b, 0.9 * a, rtol=1e-15) for a, b in zip(xi[2:], xf[2:]))
+    ok, bad = (model_check_log(load_run(log))[-1] for log in logs)
+    assert ok.verdict.value == 'ok' and ok.steps == 5 and ok.observations == 15
+    assert bad.verdict.value == 'rejected' and bad.rejected_after == 3
+    assert bad.cause == 'mean low'

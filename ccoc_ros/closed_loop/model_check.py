@@ -65,9 +65,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 import enum
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
-from ccoc_ros.closed_loop.check_kernels import detect, innovation
+from ccoc_ros.closed_loop.check_kernels import detect, innovation, pack_step
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.validation import finite_number, integer
@@ -138,10 +138,12 @@ COMPONENTS: tuple[Component, ...] = (
 )
 
 
-@dataclass(frozen=True)
-class CheckStatus:
+class CheckStatus(NamedTuple):
     """
     The model check's state after a step: what ``/diagnostics`` and the records carry.
+
+    Immutable, and a named tuple rather than a dataclass: the planner makes one every step
+    (0.4 us against a frozen dataclass's 3 us).
 
     Attributes
     ----------
@@ -213,6 +215,24 @@ class _Law:
         #: Largest ``|xi - mean|`` the law reaches (its support, or its 1e-15 quantiles).
         self.reach = float(max(abs(lo - mean), abs(hi - mean)))
         self.mean, self.sigma = mean, math.sqrt(max(var, 0.0))
+        #: Standard value past which ``1 - F`` is below 1e-10.
+        self.upper = float((frozen.isf(1e-10) - loc) / scale)
+
+    def cdf(self, z: np.ndarray) -> np.ndarray:
+        """
+        Give ``F`` at standardized multipliers strictly inside the support.
+
+        Parameters
+        ----------
+        z : ndarray, shape (q,)
+            ``(xi - loc) / scale``.
+
+        Returns
+        -------
+        ndarray, shape (q,)
+
+        """
+        return self._dist._cdf(z, *self._shapes)
 
     def cdf_sf(self, z: np.ndarray, inside: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """
@@ -232,11 +252,7 @@ class _Law:
         """
         dist, shapes = self._dist, self._shapes
         if inside:
-            cdf = dist._cdf(z, *shapes)
-            sf = 1.0 - cdf
-            if sf.min() < 1e-10:               # the upper tail, where 1 - F loses digits
-                sf = dist._sf(z, *shapes)
-            return cdf, sf
+            return dist._cdf(z, *shapes), dist._sf(z, *shapes)
         low, high = self.low, self.high
         clipped = np.clip(z, low, high)
         with np.errstate(all='ignore'):
@@ -270,18 +286,17 @@ class Detector:
         self.suspect = max(self.threshold - math.log(100.0), 0.0)
         # Every bet but the serial ones is linear in the features (log u, log(1-u), log v,
         # log w) of an observation.
-        self.const = np.zeros(j)
-        self.coef = np.zeros((j, 4))
+        #: Per component: const, the coefficients of the features, rho (check_kernels.detect).
+        self.bets = np.zeros((j, 6))
         for i, c in enumerate(COMPONENTS):
             if c.kind in ('low', 'high', 'two_sided'):
-                self.const[i] = math.log(c.a)
-                self.coef[i, {'low': 0, 'high': 1, 'two_sided': 2}[c.kind]] = c.a - 1.0
+                self.bets[i, 0] = math.log(c.a)
+                self.bets[i, 1 + {'low': 0, 'high': 1, 'two_sided': 2}[c.kind]] = c.a - 1.0
             elif c.kind == 'shell':          # beta(a, b) of w, and 1 - w = v
-                self.const[i] = -float(scipy.special.betaln(c.a, c.b))
-                self.coef[i, 3], self.coef[i, 2] = c.a - 1.0, c.b - 1.0
-        self.serial = np.array([i for i, c in enumerate(COMPONENTS) if c.kind == 'serial'],
-                               dtype=np.int64)
-        self.rho = np.array([COMPONENTS[i].a for i in self.serial])
+                self.bets[i, 0] = -float(scipy.special.betaln(c.a, c.b))
+                self.bets[i, 4], self.bets[i, 3] = c.a - 1.0, c.b - 1.0
+            else:
+                self.bets[i, 5] = c.a
         self.previous = np.full(coordinates, np.nan)
         self.cusum = np.zeros(j)
         self.reset()
@@ -290,11 +305,17 @@ class Detector:
         """Forget all evidence."""
         self.cusum[:] = 0.0
         self.previous[:] = np.nan
-        #: The largest component's statistic now (0 when none is positive), and its name.
+        #: The largest component's statistic now (0 when none is positive).
         self.statistic = 0.0
-        self.leader = ''
+        self._best = -1
 
-    def update(self, cdf: np.ndarray, sf: np.ndarray, index: np.ndarray) -> None:
+    @property
+    def leader(self) -> str:
+        """Name the component of the largest statistic ('' before any evidence)."""
+        return COMPONENTS[self._best].name if self.statistic > 0.0 else ''
+
+    def update(self, cdf: np.ndarray, sf: np.ndarray, index: np.ndarray,
+               exact_sf: bool = True) -> None:
         """
         Add one step's PITs to the CUSUM statistics.
 
@@ -304,11 +325,13 @@ class Detector:
             ``U`` and ``1 - U`` of the step's observations (``q`` may be 0).
         index : ndarray of int64, shape (q,)
             Their coordinates (for the serial bets).
+        exact_sf : bool
+            False: ``sf`` is not read, ``1 - U`` is taken from ``U`` (every ``U`` is at most
+            ``1 - 1e-10``).
 
         """
-        self.statistic, best = detect(self.cusum, cdf, sf, index, self.previous, self.const,
-                                      self.coef, self.serial, self.rho)
-        self.leader = COMPONENTS[best].name
+        self.statistic, self._best = detect(self.cusum, cdf, sf, exact_sf, index,
+                                            self.previous, self.bets)
 
 
 def check_unavailable(scenario: Scenario) -> str:
@@ -368,16 +391,17 @@ class ModelCheck:
         if not self.why_off:
             self.why_off = check_unavailable(scenario)
         horizon = model.horizon
-        n, m = scenario.n, scenario.m
-        self._m = m
+        n = scenario.n
         self._dyn = np.concatenate([scenario.a, model.mean_matrix()], axis=2)  # (N, n, n+m)
         self._abs_dyn = np.abs(self._dyn)
-        self._law = np.zeros((horizon, 7, p))       # check_kernels.innovation's ``law``
+        self._law = np.zeros((horizon, 8, p))       # check_kernels.innovation's ``law``
         self._columns = np.zeros((horizon, n, p))
         subsets = 2 ** min(p, MAX_COORDINATES)
         self._pinv = np.zeros((horizon, subsets, p, n))
         self._full = np.ones((horizon, subsets), dtype=bool)
         self._groups: list[list[tuple[_Law, np.ndarray]]] = []
+        #: Per step, the arrays the innovation kernel reads, packed once.
+        self._steps: list[np.ndarray] = []
         self._std = np.zeros(p)
         self._index = np.zeros(p, dtype=np.int64)
         self.reset()
@@ -387,7 +411,7 @@ class ModelCheck:
         for k, step in enumerate(model.laws or ()):
             laws = [cache.setdefault(id(f), _Law(f)) for f in step]
             self._law[k] = np.array([[law.mean, law.reach, law.sigma, law.loc, law.scale,
-                                      law.low, law.high] for law in laws]).T
+                                      law.low, law.high, law.upper] for law in laws]).T
             cols = _rank_one_columns(model.basis[k])
             assert cols is not None           # check_unavailable said so
             self._columns[k] = cols
@@ -396,6 +420,8 @@ class ModelCheck:
                 sub = cols[:, kept]
                 self._pinv[k, mask][kept] = np.linalg.pinv(sub)
                 self._full[k, mask] = np.linalg.matrix_rank(sub) == sub.shape[1]
+            self._steps.append(pack_step(self._dyn[k], self._abs_dyn[k], self._columns[k],
+                                         self._law[k], self._pinv[k], self._full[k]))
             groups: dict[int, tuple[_Law, list[int]]] = {}
             for i, law in enumerate(laws):
                 groups.setdefault(id(law), (law, []))[1].append(i)
@@ -407,6 +433,8 @@ class ModelCheck:
         self.steps = self.observations = self.rejected_after = 0
         self.cause = ''
         self.residual = 0.0
+        #: The PITs ``F(xi_hat)`` of the last transition's observed multipliers.
+        self.last_pits = _NONE
 
     @property
     def enabled(self) -> bool:
@@ -451,11 +479,9 @@ class ModelCheck:
         """
         if self.why_off:
             return self.status()
-        z = np.concatenate((np.asarray(x, dtype=float), np.asarray(u, dtype=float)))
-        residual, q, outside = innovation(
-            self._dyn[k], self._abs_dyn[k], self._columns[k], z, np.asarray(x_next, dtype=float),
-            self._m, self.tolerance, self._law[k], self._pinv[k], self._full[k], self._std,
-            self._index)
+        residual, q, outside, upper = innovation(
+            self._steps[k], np.asarray(x, dtype=float), np.asarray(u, dtype=float),
+            np.asarray(x_next, dtype=float), self.tolerance, self._std, self._index)
         self.residual = float(residual)
         self.steps += 1
         if self.residual > 1.0 and not self.rejected_after:
@@ -467,17 +493,23 @@ class ModelCheck:
         if q:
             std = self._std[:q]
             groups = self._groups[k]
-            if len(groups) == 1:
+            exact = True
+            if len(groups) == 1 and not (outside or upper):
+                cdf = sf = groups[0][0].cdf(std)     # 1 - F from F: it is above 1e-10
+                exact = False
+            elif len(groups) == 1:
                 cdf, sf = groups[0][0].cdf_sf(std, not outside)
             else:
                 cdf, sf = np.empty(q), np.empty(q)
-                for law, where in groups:
+                for one, where in groups:
                     take = np.isin(index, where)
-                    cdf[take], sf[take] = law.cdf_sf(std[take], False)
+                    cdf[take], sf[take] = one.cdf_sf(std[take], False)
             self.observations += q
         else:
             cdf = sf = _NONE
-        self.detector.update(cdf, sf, index)
+            exact = True
+        self.last_pits = cdf
+        self.detector.update(cdf, sf, index, exact)
         if not self.rejected_after and self.detector.statistic >= self.detector.threshold:
             self.rejected_after = self.steps
             self.cause = self.detector.leader

@@ -525,8 +525,8 @@ class RecedingHorizonPlanner:
         """
         st = self._state
         if st.last_step == k - 1 and st.last_command is not None and st.last_x is not None:
-            self.model_check.observe(k - 1, st.last_x, st.last_command, np.asarray(x, float))
-            st.last_command = None                       # each transition once
+            command, st.last_command = st.last_command, None     # each transition once
+            return self.model_check.observe(k - 1, st.last_x, command, x)
         return self.model_check.status()
 
     def reset_model_check(self) -> None:

@@ -1,0 +1,346 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+``ccoc bench --only model_check``: the model check's false alarms, detection delays and cost.
+
+Four figures (issue 27's acceptance), each printed by :func:`format_model_check`:
+
+- **False alarms of the detector**: windows of ``window`` steps of three exactly uniform PITs
+  each (what the check sees of a world that is the model), through the detector's own
+  compiled kernel, at the default rate and at looser ones: the share of windows with a
+  rejection, with its Clopper-Pearson interval, next to the stated rate.
+- **False alarms in the closed loop**: nominal lives of the planner (VP, dispersed
+  ``paper_beta``, the check carried from episode to episode as a node's is) on the CWH plant
+  and on Basilisk's, with the number of transitions they rest on; and the check's observed
+  multipliers' PITs against uniform (Kolmogorov-Smirnov), the premise of the first figure.
+- **Detection**: for each fault of :mod:`ccoc_ros.closed_loop.world`, lives flown from the
+  fault's start until the model is rejected (or ``cap`` transitions): the median and 95th
+  percentile of the transitions to rejection, the lives not rejected within the cap, and the
+  causes.
+- **Cost**: the planner's step (``make_step``) with the check on and off, interleaved on the
+  same states, medians.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from ccoc_ros.analysis.stats import clopper_pearson
+from ccoc_ros.closed_loop.check_kernels import detect
+from ccoc_ros.closed_loop.dispersion import Dispersion
+from ccoc_ros.closed_loop.model_check import Detector, Verdict
+from ccoc_ros.closed_loop.planner import RecedingHorizonPlanner
+from ccoc_ros.closed_loop.settings import CheckMode, PlannerConfig
+from ccoc_ros.closed_loop.simulator import Simulator
+from ccoc_ros.closed_loop.world import FaultFamily, WorldFault
+from ccoc_ros.model.scenario_file import load_scenario
+from numba import njit
+import numpy as np
+import scipy.stats
+
+#: The dispersion of the shipped ``paper_beta_dispersed`` campaign.
+DISPERSION = Dispersion('uniform', [0.5, 0.5, 0.5, 1e-3, 1e-3, 1e-3])
+
+#: The faults measured, by label.
+FAULTS: dict[str, WorldFault] = {
+    'efficiency 0.9': WorldFault(efficiency=0.9),
+    'efficiency 0.98': WorldFault(efficiency=0.98),
+    'variance x4': WorldFault(variance=4.0),
+    'variance x0.25': WorldFault(variance=0.25),
+    'axis 1 stuck': WorldFault(stuck_axis=1),
+    'two_point law': WorldFault(family=FaultFamily.TWO_POINT),
+    'uniform law': WorldFault(family=FaultFamily.UNIFORM),
+}
+
+
+@njit(cache=True)
+def _windows(windows, steps, coords, seed, bets, threshold):
+    """Count the windows whose detector reaches the threshold on uniform PITs."""
+    np.random.seed(seed)
+    alarms = 0
+    index = np.arange(coords)
+    cdf = np.empty(coords)
+    sf = np.empty(coords)
+    for _ in range(windows):
+        cusum = np.zeros(bets.shape[0])
+        previous = np.full(coords, np.nan)
+        for _ in range(steps):
+            for c in range(coords):
+                cdf[c] = np.random.random()
+                sf[c] = 1.0 - cdf[c]
+            best, _ = detect(cusum, cdf, sf, True, index, previous, bets)
+            if best >= threshold:
+                alarms += 1
+                break
+    return alarms
+
+
+def detector_false_alarms(windows: int = 10_000, window: int = 10_000,
+                          rates: tuple[float, ...] = (1e-3, 0.1, 0.5), coords: int = 3,
+                          seed: int = 0) -> list[dict[str, Any]]:
+    """
+    Measure the detector's false-alarm rate on exactly uniform PITs.
+
+    Parameters
+    ----------
+    windows : int
+        Windows flown per rate.
+    window : int
+        Steps per window (the rate's ``model_check_window``).
+    rates : tuple of float
+        Stated rates measured.
+    coords : int
+        PITs per step (three: every axis fired).
+    seed : int
+        Seed of the PITs.
+
+    Returns
+    -------
+    list of dict
+        Per rate: ``rate``, ``windows``, ``alarms``, ``measured``, ``ci`` (95%).
+
+    """
+    out = []
+    for i, rate in enumerate(rates):
+        det = Detector(rate, window, coords)
+        alarms = int(_windows(windows, window, coords, seed + i, det.bets, det.threshold))
+        low, high = clopper_pearson(alarms, windows, 0.95)
+        out.append({'rate': rate, 'window': window, 'windows': windows, 'alarms': alarms,
+                    'measured': alarms / windows, 'ci': [low, high]})
+    return out
+
+
+def _life(planner: RecedingHorizonPlanner, sim: Simulator, life: int, cap: int,
+          seed: int, pits: list[float] | None = None) -> tuple[int, str, int]:
+    """
+    Fly dispersed episodes with the check carried until it rejects or ``cap`` transitions.
+
+    Returns
+    -------
+    tuple
+        Transitions at the rejection (0: none within the cap), its cause, transitions flown.
+
+    """
+    planner.reset_model_check()
+    sc = sim.scenario
+    flown = episode = 0
+    while flown < cap:
+        e = life * 100_000 + episode
+        x = sim.reset(seed=np.random.SeedSequence(seed, spawn_key=(e,)),
+                      x0=sc.x0 + DISPERSION.sample(seed, e))
+        planner.reset()
+        episode += 1
+        while not sim.done and flown < cap:
+            rec = sim.make_step(planner.make_step(sim.k, x).command)
+            x = rec.next_state
+            status = planner.observe(sim.k, x)
+            flown += 1
+            if pits is not None:
+                pits.extend(planner.model_check.last_pits.tolist())
+            if status.verdict is Verdict.REJECTED:
+                return status.rejected_after, status.cause.split(':')[0], flown
+    return 0, '', flown
+
+
+def closed_loop_false_alarms(lives: int = 4, transitions: int = 25_000, plant: str = 'cwh',
+                             seed: int = 0) -> dict[str, Any]:
+    """
+    Fly nominal lives of the planner (VP, dispersed ``paper_beta``) and count rejections.
+
+    Parameters
+    ----------
+    lives : int
+        Lives (the check restarted at each).
+    transitions : int
+        Transitions per life.
+    plant : str
+        ``cwh`` or ``basilisk``.
+    seed : int
+        Seed of the lives' episodes.
+
+    Returns
+    -------
+    dict
+        ``plant``, ``lives``, ``transitions`` (in all), ``rejections``, ``pits`` (observed)
+        and ``ks_pvalue`` (their Kolmogorov-Smirnov test against uniform).
+
+    """
+    sc = load_scenario('paper_beta')
+    planner = RecedingHorizonPlanner(sc)
+    sim = Simulator(sc, seed, plant=plant)
+    pits: list[float] = []
+    rejections = flown = 0
+    for life in range(lives):
+        after, _, count = _life(planner, sim, life, transitions, seed, pits)
+        rejections += int(after > 0)
+        flown += count
+    ks = scipy.stats.kstest(pits, 'uniform') if pits else None
+    return {'plant': plant, 'lives': lives, 'transitions': flown, 'rejections': rejections,
+            'pits': len(pits), 'ks_pvalue': None if ks is None else float(ks.pvalue)}
+
+
+def detection(lives: int = 1000, cap: int = 300, seed: int = 0,
+              faults: dict[str, WorldFault] | None = None) -> list[dict[str, Any]]:
+    """
+    Measure the transitions to rejection of each fault (from step 0 of each life).
+
+    Parameters
+    ----------
+    lives : int
+        Lives per fault.
+    cap : int
+        Transitions a life flies at most.
+    seed : int
+        Seed of the lives' episodes (the same for every fault: common random numbers).
+    faults : dict, optional
+        Label -> fault (default :data:`FAULTS`).
+
+    Returns
+    -------
+    list of dict
+        Per fault: ``fault``, ``lives``, ``rejected``, ``median``, ``p95`` (over the lives,
+        a life not rejected counting as ``cap``: a lower bound then), ``not_within_cap``,
+        ``causes``.
+
+    """
+    sc = load_scenario('paper_beta')
+    planner = RecedingHorizonPlanner(sc)
+    out = []
+    for label, fault in (faults or FAULTS).items():
+        sim = Simulator(sc, seed, fault=fault)
+        delays: list[int] = []
+        causes: dict[str, int] = {}
+        for life in range(lives):
+            after, cause, _ = _life(planner, sim, life, cap, seed)
+            delays.append(after or cap)
+            if after:
+                causes[cause] = causes.get(cause, 0) + 1
+        arr = np.array(delays)
+        out.append({'fault': label, 'lives': lives, 'cap': cap,
+                    'rejected': sum(causes.values()),
+                    'median': float(np.median(arr)), 'p95': float(np.percentile(arr, 95)),
+                    'not_within_cap': lives - sum(causes.values()),
+                    'causes': dict(sorted(causes.items()))})
+    return out
+
+
+def overhead(episodes: int = 400, seed: int = 0) -> dict[str, Any]:
+    """
+    Time the planner's step with the check on and off, interleaved on the same states.
+
+    Parameters
+    ----------
+    episodes : int
+        Dispersed ``paper_beta`` episodes (VP).
+    seed : int
+        Their seed.
+
+    Returns
+    -------
+    dict
+        ``steps``, ``on_ms`` and ``off_ms`` (medians of ``make_step``), ``overhead``
+        (``on / off - 1``).
+
+    """
+    sc = load_scenario('paper_beta')
+    on = RecedingHorizonPlanner(sc)
+    off = RecedingHorizonPlanner(sc, PlannerConfig(model_check=CheckMode.OFF))
+    sim = Simulator(sc, seed)
+    t_on: list[float] = []
+    t_off: list[float] = []
+    for e in range(episodes):
+        x = sim.reset(seed=e, x0=sc.x0 + DISPERSION.sample(seed, e))
+        on.reset()
+        off.reset()
+        while not sim.done:
+            pair = [(on, t_on), (off, t_off)]
+            for planner, times in (pair if e % 2 else pair[::-1]):
+                began = time.perf_counter()
+                step = planner.make_step(sim.k, x)
+                times.append(time.perf_counter() - began)
+            x = sim.make_step(step.command).next_state
+    a, b = float(np.median(t_on)) * 1e3, float(np.median(t_off)) * 1e3
+    return {'steps': len(t_on), 'on_ms': a, 'off_ms': b, 'overhead': a / b - 1.0}
+
+
+def model_check_figures(*, windows: int = 10_000, lives: int = 1000, cap: int = 300,
+                        nominal_transitions: int = 25_000,
+                        basilisk_transitions: int = 2_500) -> dict[str, Any]:
+    """
+    Measure every figure of the module docstring.
+
+    Parameters
+    ----------
+    windows : int
+        Windows of ``10^4`` steps per stated rate (detector false alarms).
+    lives : int
+        Lives per fault (detection).
+    cap : int
+        Transitions a detection life flies at most.
+    nominal_transitions : int
+        Transitions of each of the 4 nominal CWH lives.
+    basilisk_transitions : int
+        Transitions of each of the 4 nominal Basilisk lives.
+
+    Returns
+    -------
+    dict
+
+    """
+    return {'detector': detector_false_alarms(windows),
+            'nominal': [closed_loop_false_alarms(4, nominal_transitions, 'cwh'),
+                        closed_loop_false_alarms(4, basilisk_transitions, 'basilisk')],
+            'detection': detection(lives, cap), 'overhead': overhead()}
+
+
+def format_model_check(result: dict[str, Any]) -> str:
+    """
+    Print the figures of :func:`model_check_figures`.
+
+    Parameters
+    ----------
+    result : dict
+        Its result.
+
+    Returns
+    -------
+    str
+
+    """
+    lines = ['model check: false alarms of the detector on uniform PITs (3 a step)',
+             f'  {"stated rate":>12} {"window":>7} {"windows":>8} {"alarms":>7} '
+             f'{"measured":>10} {"95% CI":>22}']
+    for r in result['detector']:
+        lines.append(f'  {r["rate"]:12.3g} {r["window"]:7d} {r["windows"]:8d} {r["alarms"]:7d} '
+                     f'{r["measured"]:10.3g} [{r["ci"][0]:.3g}, {r["ci"][1]:.3g}]')
+    lines.append('model check: nominal closed loop (VP, dispersed paper_beta, check carried '
+                 'across episodes)')
+    for r in result['nominal']:
+        ks = '-' if r['ks_pvalue'] is None else f'{r["ks_pvalue"]:.3g}'
+        lines.append(f'  {r["plant"]:>8}: {r["rejections"]} rejections in {r["lives"]} lives, '
+                     f'{r["transitions"]} transitions; {r["pits"]} PITs, KS p-value vs '
+                     f'uniform {ks}')
+    lines.append("model check: transitions to rejection from the fault's start")
+    lines.append(f'  {"fault":>16} {"lives":>6} {"median":>7} {"p95":>7} {"not within cap":>15}'
+                 '  causes')
+    for r in result['detection']:
+        causes = ', '.join(f'{k} {v}' for k, v in r['causes'].items()) or '-'
+        lines.append(f'  {r["fault"]:>16} {r["lives"]:6d} {r["median"]:7g} {r["p95"]:7g} '
+                     f'{r["not_within_cap"]:>8} of {r["cap"]:<4d}  {causes}')
+    o = result['overhead']
+    lines.append(f'model check: make_step median {o["on_ms"]:.4f} ms on, {o["off_ms"]:.4f} ms '
+                 f'off over {o["steps"]} steps: {100 * o["overhead"]:+.2f}%')
+    return '\n'.join(lines)

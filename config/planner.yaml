@@ -20,6 +20,8 @@ planner:
     model_check_rate: 0.001      # false alarms allowed per model_check_window transitions
     model_check_window: 10000    # transitions the rate is stated for
     model_check_tolerance: 1.0e-7   # relative band of an innovation outside the model's span
+    on_model_rejected: report    # report | widen: plan under the multipliers observed, bounded
+    widen_delta: 0.001           # widen: probability its confidence bounds fail (booked)
     max_state_age: 90.0          # s of the node clock; 0: accept any age
     max_position: 0.0            # m from the chief; 0: 10 x the initial distance + 1000 m
     max_speed: 0.0               # m/s; 0: 10 x (initial speed + what the inputs can add) + 1 m/s

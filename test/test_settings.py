@@ -58,7 +58,7 @@ def test_every_setting_is_a_parameter_a_flag_and_where_allowed_a_campaign_key():
     assert names == ['method', 'allocation', 'alpha', 'risk_mode', 'max_iterations',
                      'time_limit', 'solve_deadline', 'confidence', 'samples', 'sample_seed',
                      'lower_bound', 'model_check', 'model_check_rate', 'model_check_window',
-                     'model_check_tolerance']
+                     'model_check_tolerance', 'on_model_rejected', 'widen_delta']
     assert [p.name for p in setting_params(PlannerConfig)] == [s.parameter for s in specs]
     assert PLANNER_KEYS == tuple(s.name for s in specs if s.campaign)
     assert 'time_limit' not in PLANNER_KEYS       # wall-clock: tables must be reproducible

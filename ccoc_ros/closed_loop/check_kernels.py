@@ -188,7 +188,7 @@ def innovation(step, x, u, x_next, tol, std, index):
 
 
 @njit(cache=True)
-def detect(cusum, cdf, sf, exact_sf, index, previous, bets):
+def detect(cusum, start, t, cdf, sf, exact_sf, index, previous, bets):
     """
     Add one step's observations to every component's CUSUM (in place).
 
@@ -196,6 +196,11 @@ def detect(cusum, cdf, sf, exact_sf, index, previous, bets):
     ----------
     cusum : ndarray, shape (J,)
         Log CUSUM statistics, updated.
+    start : ndarray of int64, shape (J,)
+        Updated: the transition each statistic's window starts at (CUSUM's estimate of the
+        change: the last transition its statistic restarted from zero).
+    t : int
+        This transition's number (from 1).
     cdf, sf : ndarray, shape (q,)
         ``U`` and ``1 - U`` of the step's PITs (each accurate in its own tail; a value
         below 1e-320 counts as 1e-320).
@@ -239,6 +244,8 @@ def detect(cusum, cdf, sf, exact_sf, index, previous, bets):
         previous[index[t]] = u
     best, leader = 0.0, 0
     for j in range(jn):
+        if cusum[j] <= 0.0:
+            start[j] = t
         cusum[j] = max(cusum[j], 0.0) + step[j]
         if cusum[j] > best:
             best, leader = cusum[j], j

@@ -62,12 +62,14 @@ multipliers are not independent scalars with a known law).
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 import enum
 import math
 from typing import Any, NamedTuple
 
 from ccoc_ros.closed_loop.check_kernels import detect, innovation, pack_step
+from ccoc_ros.closed_loop.widen import Estimate, estimate
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.validation import finite_number, integer
@@ -78,6 +80,8 @@ import scipy.special
 #: multiplier outside the law's support) is evidence the size of a double's range, not inf.
 _TINY = 1e-320
 _NONE = np.zeros(0)
+#: Transitions whose observed multipliers a check keeps for :meth:`ModelCheck.estimate`.
+HISTORY = 100_000
 #: Most multipliers a step the check takes (it keeps a least-squares map per subset of them).
 MAX_COORDINATES = 10
 #: Tail probability whose quantile bounds an unbounded law's multiplier (its "reach").
@@ -299,12 +303,16 @@ class Detector:
                 self.bets[i, 5] = c.a
         self.previous = np.full(coordinates, np.nan)
         self.cusum = np.zeros(j)
+        self.start = np.ones(j, dtype=np.int64)
         self.reset()
 
     def reset(self) -> None:
         """Forget all evidence."""
         self.cusum[:] = 0.0
+        self.start[:] = 1
         self.previous[:] = np.nan
+        #: Transitions added since the reset.
+        self.transitions = 0
         #: The largest component's statistic now (0 when none is positive).
         self.statistic = 0.0
         self._best = -1
@@ -313,6 +321,11 @@ class Detector:
     def leader(self) -> str:
         """Name the component of the largest statistic ('' before any evidence)."""
         return COMPONENTS[self._best].name if self.statistic > 0.0 else ''
+
+    @property
+    def change(self) -> int:
+        """Give the transition the leading statistic's window starts at (1 before evidence)."""
+        return int(self.start[self._best]) if self.statistic > 0.0 else 1
 
     def update(self, cdf: np.ndarray, sf: np.ndarray, index: np.ndarray,
                exact_sf: bool = True) -> None:
@@ -330,8 +343,9 @@ class Detector:
             ``1 - 1e-10``).
 
         """
-        self.statistic, self._best = detect(self.cusum, cdf, sf, exact_sf, index,
-                                            self.previous, self.bets)
+        self.transitions += 1
+        self.statistic, self._best = detect(self.cusum, self.start, self.transitions, cdf, sf,
+                                            exact_sf, index, self.previous, self.bets)
 
 
 def check_unavailable(scenario: Scenario) -> str:
@@ -376,11 +390,14 @@ class ModelCheck:
         Relative band of an innovation's out-of-span part (module docstring).
     enabled : bool
         False: the check is off (every status says so).
+    history : bool
+        Keep the observed multipliers (the last :data:`HISTORY` transitions'), for
+        :meth:`estimate` (``on_model_rejected: widen``).
 
     """
 
     def __init__(self, scenario: Scenario, rate: float = 1e-3, window: int = 10_000,
-                 tolerance: float = 1e-7, enabled: bool = True) -> None:
+                 tolerance: float = 1e-7, enabled: bool = True, history: bool = False) -> None:
         self.scenario = scenario
         self.tolerance = finite_number(tolerance, 'model_check_tolerance', low=0.0,
                                        strict_low=True, high=1.0)
@@ -402,6 +419,9 @@ class ModelCheck:
         self._groups: list[list[tuple[_Law, np.ndarray]]] = []
         #: Per step, the arrays the innovation kernel reads, packed once.
         self._steps: list[np.ndarray] = []
+        self._history: deque[tuple[int, int, np.ndarray, np.ndarray]] | None = (
+            deque(maxlen=HISTORY) if history else None)
+        self._p = p
         self._std = np.zeros(p)
         self._index = np.zeros(p, dtype=np.int64)
         self.reset()
@@ -431,6 +451,9 @@ class ModelCheck:
         """Forget all evidence (a node's ``~/reset``; not an episode's start)."""
         self.detector.reset()
         self.steps = self.observations = self.rejected_after = 0
+        self.change = 0           # the detector's change when it rejected (0: not rejected)
+        if self._history is not None:
+            self._history.clear()
         self.cause = ''
         self.residual = 0.0
         #: The PITs ``F(xi_hat)`` of the last transition's observed multipliers.
@@ -492,6 +515,10 @@ class ModelCheck:
         index = self._index[:q]
         if q:
             std = self._std[:q]
+            if self._history is not None:
+                law = self._law[k]
+                self._history.append((self.steps, k, index.copy(),
+                                      law[3, index] + law[4, index] * std))
             groups = self._groups[k]
             exact = True
             if len(groups) == 1 and not (outside or upper):
@@ -513,7 +540,40 @@ class ModelCheck:
         if not self.rejected_after and self.detector.statistic >= self.detector.threshold:
             self.rejected_after = self.steps
             self.cause = self.detector.leader
+            self.change = self.detector.change
         return self.status()
+
+    def estimate(self, delta: float) -> Estimate | str:
+        """
+        Estimate the world's multipliers from what was observed since the change.
+
+        Parameters
+        ----------
+        delta : float
+            Failure probability of all the confidence bounds together.
+
+        Returns
+        -------
+        Estimate or str
+            :func:`~.widen.estimate` of the multipliers observed from the transition the
+            detector located the change at, or why there is none (not rejected, rejected for
+            the dynamics, no history kept, too few observations).
+
+        """
+        if not self.rejected_after:
+            return 'the model is not rejected'
+        if self.cause.startswith('dynamics'):
+            return ('cannot widen: the dynamics, not the multipliers, depart from the model '
+                    '(a wider law of B(k) does not cover them)')
+        if self._history is None:
+            return 'no observations kept (on_model_rejected is not widen)'
+        since = self.change or 1
+        values: list[list[float]] = [[] for _ in range(self._p)]
+        for transition, _, index, xi in self._history:
+            if transition >= since:
+                for axis, value in zip(index.tolist(), xi.tolist()):
+                    values[axis].append(value)
+        return estimate([np.array(v) for v in values], since, delta)
 
 
 def _rank_one_columns(basis: np.ndarray) -> np.ndarray | None:

@@ -43,7 +43,7 @@ that a caller can refuse them before they reach the solver.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import enum
 import math
 import time
@@ -53,7 +53,9 @@ from ccoc_ros.bounds import parse_bound
 from ccoc_ros.closed_loop.books import step_risk, StepRisk
 from ccoc_ros.closed_loop.deadline import DeadlineBook
 from ccoc_ros.closed_loop.model_check import CheckStatus, ModelCheck, Verdict
-from ccoc_ros.closed_loop.settings import CheckMode, LowerBoundMode, PlannerConfig, RiskMode
+from ccoc_ros.closed_loop.settings import (
+    CheckMode, LowerBoundMode, OnRejected, PlannerConfig, RiskMode)
+from ccoc_ros.closed_loop.widen import Estimate, reach_tries, widened
 from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.model.problem import InputSetKind, Scenario
 from ccoc_ros.solvers.compiled import compile_problem, CompiledProblem
@@ -74,6 +76,10 @@ class Fallback(enum.Enum):
 
     ZERO = 'zero'
     """No certified plan was ever available: coast (zero input)."""
+
+    ESTIMATE = 'estimate'
+    """``widen`` found no plan certified under the observed law: the first input of a plan
+    under its point estimate (its means without their margin), which certifies nothing."""
 
 
 def check_config(scenario: Scenario, config: PlannerConfig,
@@ -256,6 +262,8 @@ class PlanStep:
         (0: within; only a fallback's booking can pass it).
     model_check : CheckStatus
         The model check when the plan was made (every transition flown up to this state).
+    widened : str
+        The estimate a widened plan rests on (``on_model_rejected: widen``), empty otherwise.
 
     """
 
@@ -274,6 +282,7 @@ class PlanStep:
     certificate: str = ''
     books_exceeded: float = 0.0
     model_check: CheckStatus = field(default_factory=CheckStatus)
+    widened: str = ''
 
     @property
     def certified(self) -> bool:
@@ -311,7 +320,7 @@ class _State:
 
 #: The settings of the model check (a change of one of them starts it anew).
 _CHECK_SETTINGS = ('model_check', 'model_check_rate', 'model_check_window',
-                   'model_check_tolerance')
+                   'model_check_tolerance', 'on_model_rejected')
 
 
 class RecedingHorizonPlanner:
@@ -365,7 +374,8 @@ class RecedingHorizonPlanner:
 
     def _check_of(self, config: PlannerConfig) -> ModelCheck:
         return ModelCheck(self.scenario, config.model_check_rate, config.model_check_window,
-                          config.model_check_tolerance, config.model_check is CheckMode.ON)
+                          config.model_check_tolerance, config.model_check is CheckMode.ON,
+                          history=config.on_model_rejected is OnRejected.WIDEN)
 
     def reconfigure(self, config: PlannerConfig) -> None:
         """
@@ -529,6 +539,76 @@ class RecedingHorizonPlanner:
             return self.model_check.observe(k - 1, st.last_x, command, x)
         return self.model_check.status()
 
+    def _solve_widened(self, k: int, x: np.ndarray, budget: float, est: Estimate) -> tuple[
+            Solution, CompiledProblem, Scenario, Estimate]:
+        """
+        Plan from ``x`` under the multipliers observed since the change (:mod:`.widen`).
+
+        The bound is VP (Cantelli when the settings' is, or when the dip test doubts the
+        observed law's unimodality); the budget less ``widen_delta``; the input reach tried
+        from the last plan's up to the box (each a problem compiled for it).
+
+        Raises
+        ------
+        ConfigError
+            ``widen_delta``: no budget left for it.
+
+        """
+        cfg = self.config
+        left = budget - est.delta
+        if left <= 0.0:
+            raise ConfigError('widen_delta', f'{est.delta:g} is more than the risk budget '
+                              f'left ({budget:.3g})')
+        method = 'cantelli' if cfg.method.value == 'cantelli' or not est.unimodal else 'vp'
+        tail, active = self._tails[k], self._state.active
+        rest = (None if active is None or k - active.start >= active.inputs.shape[0]
+                else active.inputs[k - active.start:])
+        if rest is None:             # the scenario's plan from here: a first reach to try
+            first = self._problem(k).solve(**self._options(k), x0=x, alpha=left)
+            rest = first.inputs if first.ok else None
+        for ubar in reach_tries(rest, tail.inputs.box()):
+            planned = widened(tail, est, ubar)
+            problem = compile_problem(planned)
+            sol = problem.solve(method=method, allocation=cfg.allocation, x0=x, alpha=left,
+                                max_iterations=cfg.max_iterations, time_limit=cfg.time_limit,
+                                split_first=cfg.risk_mode is RiskMode.CARRY)
+            if sol.ok:
+                break
+        return sol, problem, planned, est
+
+    def _solve_estimate(self, k: int, x: np.ndarray, budget: float, est: Estimate,
+                        failed: Solution, began: float) -> PlanStep | None:
+        """
+        Plan under the estimate's point values when no widened plan is certified.
+
+        The observed law's means without their margin (the variance bound kept), the full
+        input box: the command of a world that is the estimate, certifying nothing
+        (:attr:`Fallback.ESTIMATE`; it books what a fallback books). None when even that has
+        no plan (the caller then plans under the rejected model).
+        """
+        cfg, st = self.config, self._state
+        point = widened(self._tails[k], replace(est, radius=np.zeros_like(est.radius)),
+                        np.full(self.scenario.m, np.inf))
+        sol = compile_problem(point).solve(method='vp' if est.unimodal else 'cantelli',
+                                           allocation=cfg.allocation, x0=x, alpha=budget,
+                                           max_iterations=cfg.max_iterations,
+                                           time_limit=cfg.time_limit)
+        if not sol.ok or sol.inputs is None:
+            return None
+        elapsed = time.perf_counter() - began
+        self.deadline.record(elapsed)
+        command = self.scenario.inputs.project(sol.inputs[0])
+        booked = self._book(k, x, command)
+        st.last_command = command
+        why = ('no plan certified under the widened model '
+               f'({failed.reason or failed.status.value}); planned under the estimate without '
+               'its margin, certifying nothing')
+        return PlanStep(k, command, Fallback.ESTIMATE, sol, sol.inputs,
+                        point.mean_trajectory(sol.inputs, x), budget, st.spent, booked.risk,
+                        elapsed, why, risk_booked=booked.risk,
+                        certificate=booked.certificate, books_exceeded=self._exceeded(booked),
+                        model_check=self.model_check.status(), widened=est.describe())
+
     def reset_model_check(self) -> None:
         """Forget the model check's evidence (a node's ``~/reset``; episodes keep it)."""
         self.model_check.reset()
@@ -635,13 +715,30 @@ class RecedingHorizonPlanner:
         start = time.perf_counter()
         sol: Solution | None = None
         reason = ''
+        problem, planned, est, unwidened = self._problem(k), tail, None, ''
         try:
             if budget <= 0.0:
                 raise ConfigError('alpha', f'risk budget exhausted ({budget:.3g} left)')
-            sol = self._problem(k).solve(
-                **self._options(k), x0=x, alpha=budget,
-                max_iterations=self.config.max_iterations, time_limit=self.config.time_limit,
-                start=self._shifted(k))
+            if (self.config.on_model_rejected is OnRejected.WIDEN
+                    and checked.verdict is Verdict.REJECTED):
+                found = self.model_check.estimate(self.config.widen_delta)
+                if isinstance(found, str):
+                    unwidened = f'not widened ({found}): planned under the rejected model'
+                else:
+                    sol, problem, planned, est = self._solve_widened(k, x, budget, found)
+                    if not sol.ok:
+                        guess = self._solve_estimate(k, x, budget, found, sol, start)
+                        if guess is not None:
+                            return guess
+                        unwidened = (f'not widened (no plan under the widened model nor its '
+                                     f'estimate: {sol.reason or sol.status.value}; '
+                                     f'{found.describe()}): planned under the rejected model')
+                        sol, problem, planned, est = None, self._problem(k), tail, None
+            if sol is None:
+                sol = problem.solve(
+                    **self._options(k), x0=x, alpha=budget,
+                    max_iterations=self.config.max_iterations,
+                    time_limit=self.config.time_limit, start=self._shifted(k))
             reason = sol.reason
         except CcocError as exc:   # e.g. a budget the bound cannot certify
             reason = str(exc)
@@ -649,17 +746,22 @@ class RecedingHorizonPlanner:
         self.deadline.record(elapsed)
         if sol is not None and sol.ok and sol.inputs is not None:
             plan = sol.inputs
-            risk_by_step = np.bincount(self._problem(k).moments.step - 1, weights=sol.risk,
+            risk_by_step = np.bincount(problem.moments.step - 1, weights=sol.risk,
                                        minlength=tail.horizon)
             st.active = _Active(k, plan, risk_by_step)
             command = self.scenario.inputs.project(plan[0])
             name = sol.certificate_name or self.config.method.value
-            booked = self._book(k, x, command, StepRisk(float(risk_by_step[0]), name))
+            first = float(risk_by_step[0])
+            if est is not None:       # the estimate's bounds fail with probability delta
+                name, first = f'{name}-widened', first + est.delta
+            booked = self._book(k, x, command, StepRisk(first, name))
             st.last_command = command
             return PlanStep(k, command, Fallback.NONE, sol, plan,
-                            tail.mean_trajectory(plan, x), budget, st.spent, sol.risk_bound,
+                            planned.mean_trajectory(plan, x), budget, st.spent,
+                            sol.risk_bound + (0.0 if est is None else est.delta),
                             elapsed, risk_booked=booked.risk, certificate=name,
-                            books_exceeded=self._exceeded(booked), model_check=checked)
+                            books_exceeded=self._exceeded(booked), model_check=checked,
+                            widened=unwidened if est is None else est.describe())
         if sol is not None and not reason:
             reason = sol.status.value
         if st.active is not None and k - st.active.start < st.active.inputs.shape[0]:

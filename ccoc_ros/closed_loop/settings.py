@@ -72,6 +72,16 @@ class CheckMode(enum.Enum):
     """Do not (the status says ``off``)."""
 
 
+class OnRejected(enum.Enum):
+    """What the planner does once the model check has rejected the random model."""
+
+    REPORT = 'report'
+    """Say so (diagnostics, records) and plan under the scenario's model all the same."""
+
+    WIDEN = 'widen'
+    """Plan under what was observed, with confidence bounds (:mod:`.widen`)."""
+
+
 @dataclass(frozen=True)
 class Setting:
     """
@@ -334,6 +344,12 @@ class PlannerConfig:
     model_check_tolerance : float
         Relative band of an innovation's part outside the model's span (Basilisk's GEO
         plant departs from the linear model by ~2e-9 of the state, rounding by ~1e-16).
+    on_model_rejected : OnRejected or str
+        ``report`` (default: plan under the scenario's model, say it is rejected) or
+        ``widen`` (plan under the multipliers observed since the change, with confidence
+        bounds, :mod:`.widen`).
+    widen_delta : float
+        Probability that the confidence bounds of a widened plan fail, booked with its risk.
 
     """
 
@@ -377,6 +393,12 @@ class PlannerConfig:
     model_check_tolerance: float = setting(
         1e-7, "Relative band of an innovation's part outside the model's span", float,
         low=0.0, high=1.0, strict_low=True)
+    on_model_rejected: OnRejected = setting(
+        OnRejected.REPORT, 'Once the model is rejected: report (say so) or widen (plan under '
+        'the multipliers observed, with confidence bounds)', OnRejected)
+    widen_delta: float = setting(
+        1e-3, 'Probability that the confidence bounds of a widened plan fail (booked)', float,
+        low=0.0, high=0.1, strict_low=True)
 
     def __post_init__(self) -> None:
         for spec in settings_of(self):

@@ -365,6 +365,8 @@ class PlannerNode(ManagedNode):
             level = max(level, DiagnosticStatus.WARN)
             message += (f'; closed-loop bound exceeded: the books pass alpha by '
                         f'{step.books_exceeded:.3g} once step {k + 1} is flown')
+        if step.widened:
+            message += f'; {step.widened}'
         checked = step.model_check
         if checked.verdict is not Verdict.OK and checked.verdict is not Verdict.OFF:
             # a certificate resting on a model the innovations refute (or put in doubt)
@@ -385,7 +387,8 @@ class PlannerNode(ManagedNode):
                 'risk_budget': step.risk_budget, 'risk_spent': step.risk_spent,
                 'risk_planned': step.risk_planned, 'risk_booked': step.risk_booked,
                 'booked_on': step.certificate, 'books_exceeded': step.books_exceeded,
-                'reason': step.reason, **step.model_check.to_dict()}) + '\n')
+                'reason': step.reason, 'widened': step.widened,
+                **step.model_check.to_dict()}) + '\n')
             self._report_file.flush()
 
     # -- messages ---------------------------------------------------------------------------

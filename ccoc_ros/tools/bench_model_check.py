@@ -43,10 +43,11 @@ from ccoc_ros.closed_loop.check_kernels import detect
 from ccoc_ros.closed_loop.dispersion import Dispersion
 from ccoc_ros.closed_loop.model_check import Detector, Verdict
 from ccoc_ros.closed_loop.planner import RecedingHorizonPlanner
-from ccoc_ros.closed_loop.settings import CheckMode, PlannerConfig
+from ccoc_ros.closed_loop.settings import CheckMode, OnRejected, PlannerConfig
 from ccoc_ros.closed_loop.simulator import Simulator
 from ccoc_ros.closed_loop.world import FaultFamily, WorldFault
 from ccoc_ros.model.scenario_file import load_scenario
+from ccoc_ros.solvers.result import Method
 from numba import njit
 import numpy as np
 import scipy.stats
@@ -76,12 +77,13 @@ def _windows(windows, steps, coords, seed, bets, threshold):
     sf = np.empty(coords)
     for _ in range(windows):
         cusum = np.zeros(bets.shape[0])
+        start = np.ones(bets.shape[0], dtype=np.int64)
         previous = np.full(coords, np.nan)
-        for _ in range(steps):
+        for t in range(steps):
             for c in range(coords):
                 cdf[c] = np.random.random()
                 sf[c] = 1.0 - cdf[c]
-            best, _ = detect(cusum, cdf, sf, True, index, previous, bets)
+            best, _ = detect(cusum, start, t + 1, cdf, sf, True, index, previous, bets)
             if best >= threshold:
                 alarms += 1
                 break
@@ -276,6 +278,112 @@ def overhead(episodes: int = 400, seed: int = 0) -> dict[str, Any]:
     return {'steps': len(t_on), 'on_ms': a, 'off_ms': b, 'overhead': a / b - 1.0}
 
 
+def widen_lives(lives: int = 10, episodes: int = 100, burn_in: int = 50, fault_step: int = 0,
+                methods: tuple[str, ...] = ('vp', 'sampled'), seed: int = 0,
+                samples: int = 20_000) -> list[dict[str, Any]]:
+    """
+    Fly node lives under a 10% efficiency loss, ``report`` against ``widen``, same episodes.
+
+    Each life flies ``episodes`` dispersed ``paper_beta`` episodes in a row with the check
+    (and, for ``widen``, its observations) carried from one to the next, as a node does; the
+    figures are over the episodes after ``burn_in`` (when ``widen`` has data to plan with).
+
+    Parameters
+    ----------
+    lives : int
+        Lives per cell.
+    episodes : int
+        Episodes per life.
+    burn_in : int
+        First episodes of each life left out of the figures.
+    fault_step : int
+        Step of every episode the loss starts at (0: a degraded thruster; 1: the issue's
+        "from step 1", which makes the world after the change a mixture of two laws).
+    methods : tuple of str
+        Planner methods.
+    seed : int
+        Seed of the episodes (the same for every cell: common random numbers).
+    samples : int
+        The sampled method's validation draws per plan.
+
+    Returns
+    -------
+    list of dict
+        Per cell: ``method``, ``on_model_rejected``, ``episodes``, ``satisfaction``, ``ci``
+        (Clopper-Pearson 95%), ``mean_cost``, ``mean_booked_risk``, ``widened_steps`` (share
+        of the steps flown from a widened plan) and ``step_ms`` (median re-plan).
+
+    """
+    sc = load_scenario('paper_beta')
+    fault = WorldFault(efficiency=0.9, step=fault_step)
+    out = []
+    for method in methods:
+        for mode in ('report', 'widen'):
+            planner = RecedingHorizonPlanner(sc, PlannerConfig(
+                method=Method(method), on_model_rejected=OnRejected(mode), samples=samples))
+            sim = Simulator(sc, seed, fault=fault)
+            ok, costs, books, times = [], [], [], []
+            widened = steps = 0
+            for life in range(lives):
+                planner.reset_model_check()
+                for episode in range(episodes):
+                    e = life * 100_000 + episode
+                    x = sim.reset(seed=np.random.SeedSequence(seed, spawn_key=(e,)),
+                                  x0=sc.x0 + DISPERSION.sample(seed, e))
+                    planner.reset(seed=e)
+                    names = []
+                    while not sim.done:
+                        step = planner.make_step(sim.k, x)
+                        names.append(step.certificate)
+                        times.append(step.solve_time_s)
+                        x = sim.make_step(step.command).next_state
+                        planner.observe(sim.k, x)
+                    planner.close_books(sc.horizon)
+                    if episode < burn_in:
+                        continue
+                    res = sim.result()
+                    ok.append(res.success)
+                    costs.append(res.cost)
+                    books.append(planner.risk_spent)
+                    widened += sum(name.endswith('-widened') for name in names)
+                    steps += len(names)
+            low, high = clopper_pearson(int(sum(ok)), len(ok), 0.95)
+            out.append({'method': method, 'on_model_rejected': mode, 'fault_step': fault_step,
+                        'episodes': len(ok), 'satisfaction': float(np.mean(ok)),
+                        'ci': [low, high], 'mean_cost': float(np.mean(costs)),
+                        'mean_booked_risk': float(np.mean(books)),
+                        'widened_steps': widened / steps if steps else 0.0,
+                        'step_ms': float(np.median(times)) * 1e3})
+    return out
+
+
+def format_widen(rows: list[dict[str, Any]]) -> str:
+    """
+    Print the figures of :func:`widen_lives`.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Its result.
+
+    Returns
+    -------
+    str
+
+    """
+    lines = ['model check, report against widen: 10% efficiency loss from step '
+             f'{rows[0]["fault_step"]} of every episode, node lives (VP: alpha 0.15, target '
+             '0.85)',
+             f'  {"method":>8} {"on rejected":>11} {"episodes":>8} {"satisfaction":>12} '
+             f'{"95% CI":>18} {"mean cost":>10} {"books":>7} {"widened":>8} {"re-plan":>8}']
+    for r in rows:
+        lines.append(f'  {r["method"]:>8} {r["on_model_rejected"]:>11} {r["episodes"]:8d} '
+                     f'{r["satisfaction"]:12.4f} [{r["ci"][0]:.4f}, {r["ci"][1]:.4f}] '
+                     f'{r["mean_cost"]:10.4e} {r["mean_booked_risk"]:7.4f} '
+                     f'{100 * r["widened_steps"]:7.1f}% {r["step_ms"]:6.2f}ms')
+    return '\n'.join(lines)
+
+
 def model_check_figures(*, windows: int = 10_000, lives: int = 1000, cap: int = 300,
                         nominal_transitions: int = 25_000,
                         basilisk_transitions: int = 2_500) -> dict[str, Any]:
@@ -334,12 +442,12 @@ def format_model_check(result: dict[str, Any]) -> str:
                      f'{r["transitions"]} transitions; {r["pits"]} PITs, KS p-value vs '
                      f'uniform {ks}')
     lines.append("model check: transitions to rejection from the fault's start")
-    lines.append(f'  {"fault":>16} {"lives":>6} {"median":>7} {"p95":>7} {"not within cap":>15}'
-                 '  causes')
+    lines.append(f'  {"fault":>16} {"lives":>6} {"median":>7} {"p95":>7} '
+                 f'{"lives not rejected within the cap":>34}  causes')
     for r in result['detection']:
         causes = ', '.join(f'{k} {v}' for k, v in r['causes'].items()) or '-'
         lines.append(f'  {r["fault"]:>16} {r["lives"]:6d} {r["median"]:7g} {r["p95"]:7g} '
-                     f'{r["not_within_cap"]:>8} of {r["cap"]:<4d}  {causes}')
+                     f'{r["not_within_cap"]:>24} (cap {r["cap"]:4d})  {causes}')
     o = result['overhead']
     lines.append(f'model check: make_step median {o["on_ms"]:.4f} ms on, {o["off_ms"]:.4f} ms '
                  f'off over {o["steps"]} steps: {100 * o["overhead"]:+.2f}%')

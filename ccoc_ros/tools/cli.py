@@ -111,7 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help='closed-loop demo runs (two node processes) for the latency '
                    'figures; 0 skips')
     p.add_argument('--only', choices=['all', 'solve', 'campaign', 'compare', 'prove',
-                                      'plant', 'model_check'],
+                                      'plant', 'model_check', 'widen'],
                    default='all',
                    help='solve: the solve-time and latency figures; campaign: the campaign '
                    'throughput (in process, 1 and 2 workers); compare: the cells of a sweep '
@@ -119,7 +119,9 @@ def build_parser() -> argparse.ArgumentParser:
                    'prove: the proofs of the paper cases (about 3 minutes); plant: the '
                    'Basilisk plant (step time, agreement with CWH, drift; about 20 s); '
                    'model_check: its false alarms, detection delays and cost (--lives; about '
-                   '25 minutes at 1000); all: solve, campaign, compare and plant')
+                   '10 minutes at 1000); widen: report against widen under a 10% efficiency '
+                   'loss, node lives (--lives, default 10 here; about 15 minutes); all: solve, '
+                   'campaign, compare and plant')
     p.add_argument('--campaign', default='paper_beta_dispersed', metavar='FILE',
                    help='campaign of the throughput figures (file or shipped name)')
     p.add_argument('--campaign-episodes', type=_positive_int, default=400, metavar='N',
@@ -128,8 +130,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help='campaign of the comparison figures (file or shipped name)')
     p.add_argument('--compare-episodes', type=_positive_int, default=200, metavar='N',
                    help='episodes per cell of the comparison')
-    p.add_argument('--lives', type=_positive_int, default=1000, metavar='N',
-                   help='model_check: lives per fault of the detection figures')
+    p.add_argument('--lives', type=_positive_int, metavar='N',
+                   help='model_check: lives per fault of the detection figures (default '
+                   '1000); widen: lives per cell (default 10)')
+    p.add_argument('--fault-step', type=_int, default=0, metavar='K',
+                   help='widen: the step of every episode the efficiency loss starts at')
     p.add_argument('--json', action='store_true')
     p = sub.add_parser('closed-loop', help='Monte Carlo of the receding-horizon planner (no ROS)')
     p.add_argument('scenario', help='YAML file or shipped name')
@@ -423,8 +428,12 @@ def _bench(args: argparse.Namespace) -> int:
         text.append(format_plant(result['plant']))
     if args.only == 'model_check':
         from ccoc_ros.tools.bench_model_check import format_model_check, model_check_figures
-        result['model_check'] = model_check_figures(lives=args.lives)
+        result['model_check'] = model_check_figures(lives=args.lives or 1000)
         text.append(format_model_check(result['model_check']))
+    if args.only == 'widen':
+        from ccoc_ros.tools.bench_model_check import format_widen, widen_lives
+        result['widen'] = widen_lives(lives=args.lives or 10, fault_step=args.fault_step)
+        text.append(format_widen(result['widen']))
     if args.only == 'prove':
         from ccoc_ros.tools.bench import format_proofs, prove_figures
         result['proofs'] = prove_figures()

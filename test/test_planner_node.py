@@ -116,6 +116,9 @@ def test_both_nodes_in_one_process_dock(ros_context, tmp_path):
     assert res['success'] and res['docked'] and all(res['constraints_held'])
     assert planner.decisions == 5 and planner.rejected == {}
     assert all(s['latency_ms'] is not None and not s['timed_out'] for s in res['per_step'])
+    # the simulator applied what the planner sent: every transition is the model's
+    check = planner.planner.model_check.status()
+    assert check.verdict.value == 'ok' and check.steps >= 4 and check.residual < 1e-3
     ex.shutdown()
     planner.destroy_node()
     sim.destroy_node()

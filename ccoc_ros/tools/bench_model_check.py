@@ -311,7 +311,9 @@ def widen_lives(lives: int = 10, episodes: int = 100, burn_in: int = 50, fault_s
     list of dict
         Per cell: ``method``, ``on_model_rejected``, ``episodes``, ``satisfaction``, ``ci``
         (Clopper-Pearson 95%), ``mean_cost``, ``mean_booked_risk``, ``widened_steps`` (share
-        of the steps flown from a widened plan) and ``step_ms`` (median re-plan).
+        of the steps flown from a widened plan), ``all_widened`` (the episodes every step of
+        which was widened: their count, satisfaction and interval; the others flew a step whose
+        bound rests on the rejected model or on nothing) and ``step_ms`` (median re-plan).
 
     """
     sc = load_scenario('paper_beta')
@@ -324,6 +326,7 @@ def widen_lives(lives: int = 10, episodes: int = 100, burn_in: int = 50, fault_s
             sim = Simulator(sc, seed, fault=fault)
             ok, costs, books, times = [], [], [], []
             widened = steps = 0
+            every: list[bool] = []          # episodes whose every step was widened: success
             for life in range(lives):
                 planner.reset_model_check()
                 for episode in range(episodes):
@@ -347,12 +350,20 @@ def widen_lives(lives: int = 10, episodes: int = 100, burn_in: int = 50, fault_s
                     books.append(planner.risk_spent)
                     widened += sum(name.endswith('-widened') for name in names)
                     steps += len(names)
+                    if all(name.endswith('-widened') for name in names):
+                        every.append(res.success)
             low, high = clopper_pearson(int(sum(ok)), len(ok), 0.95)
+            w_low, w_high = (clopper_pearson(int(sum(every)), len(every), 0.95) if every
+                             else (float('nan'), float('nan')))
             out.append({'method': method, 'on_model_rejected': mode, 'fault_step': fault_step,
                         'episodes': len(ok), 'satisfaction': float(np.mean(ok)),
                         'ci': [low, high], 'mean_cost': float(np.mean(costs)),
                         'mean_booked_risk': float(np.mean(books)),
                         'widened_steps': widened / steps if steps else 0.0,
+                        'all_widened': {'episodes': len(every),
+                                        'satisfaction': (float(np.mean(every)) if every
+                                                         else None),
+                                        'ci': [w_low, w_high]},
                         'step_ms': float(np.median(times)) * 1e3})
     return out
 
@@ -375,13 +386,23 @@ def format_widen(rows: list[dict[str, Any]]) -> str:
              f'{rows[0]["fault_step"]} of every episode, node lives (VP: alpha 0.15, target '
              '0.85)',
              f'  {"method":>8} {"on rejected":>11} {"episodes":>8} {"satisfaction":>12} '
-             f'{"95% CI":>18} {"mean cost":>10} {"books":>7} {"widened":>8} {"re-plan":>8}']
+             f'{"95% CI":>18} {"mean cost":>10} {"books":>7} {"widened":>8} {"re-plan":>8}  '
+             'episodes widened at every step: satisfaction [95% CI]']
     for r in rows:
         lines.append(f'  {r["method"]:>8} {r["on_model_rejected"]:>11} {r["episodes"]:8d} '
                      f'{r["satisfaction"]:12.4f} [{r["ci"][0]:.4f}, {r["ci"][1]:.4f}] '
                      f'{r["mean_cost"]:10.4e} {r["mean_booked_risk"]:7.4f} '
-                     f'{100 * r["widened_steps"]:7.1f}% {r["step_ms"]:6.2f}ms')
+                     f'{100 * r["widened_steps"]:7.1f}% {r["step_ms"]:6.2f}ms  '
+                     + _widened_text(r['all_widened']))
     return '\n'.join(lines)
+
+
+def _widened_text(every: dict[str, Any]) -> str:
+    """Say the satisfaction of the episodes widened at every step (``-`` without one)."""
+    if not every['episodes']:
+        return '-'
+    low, high = every['ci']
+    return f'{every["episodes"]}: {every["satisfaction"]:.4f} [{low:.4f}, {high:.4f}]'
 
 
 def model_check_figures(*, windows: int = 10_000, lives: int = 1000, cap: int = 300,

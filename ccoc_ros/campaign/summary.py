@@ -26,6 +26,7 @@ from typing import Any
 
 from ccoc_ros.analysis.stats import clopper_pearson
 from ccoc_ros.campaign.config import Campaign
+from ccoc_ros.closed_loop.model_check import verdict_counts
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
@@ -68,24 +69,16 @@ def _model(episodes: pa.Table) -> dict[str, Any]:
     rejection, over the rejected episodes; ``model_causes``: rejected episodes by cause
     (its first words: ``mean low``, ``dynamics``, ...).
     """
-    if 'model_check' not in episodes.column_names or not episodes.num_rows:
-        return {'episodes_model_checked': 0, 'episodes_model_rejected': 0,
-                'episodes_model_suspect': 0, 'model_rejected_after': None, 'model_causes': {}}
-    verdicts = [v or 'off' for v in episodes['model_check'].to_pylist()]
-    after = np.array([a or 0 for a in episodes['model_rejected_after'].to_pylist()])
-    causes: dict[str, int] = {}
-    for verdict, cause in zip(verdicts, episodes['model_cause'].to_pylist()):
-        if verdict == 'rejected':
-            name = (cause or '').split(':')[0] or 'unknown'
-            causes[name] = causes.get(name, 0) + 1
-    hit = after[after > 0]
-    return {'episodes_model_checked': sum(v != 'off' for v in verdicts),
-            'episodes_model_rejected': sum(v == 'rejected' for v in verdicts),
-            'episodes_model_suspect': sum(v == 'suspect' for v in verdicts),
-            'model_rejected_after': ({'median': float(np.median(hit)),
-                                      'p95': float(np.percentile(hit, 95))}
-                                     if hit.size else None),
-            'model_causes': dict(sorted(causes.items()))}
+    has = 'model_check' in episodes.column_names
+    counts = verdict_counts(
+        [v or 'off' for v in episodes['model_check'].to_pylist()] if has else [],
+        [a or 0 for a in episodes['model_rejected_after'].to_pylist()] if has else [],
+        [c or '' for c in episodes['model_cause'].to_pylist()] if has else [])
+    return {'episodes_model_checked': counts['checked'],
+            'episodes_model_rejected': counts['rejected'],
+            'episodes_model_suspect': counts['suspect'],
+            'model_rejected_after': counts['rejected_after'],
+            'model_causes': counts['causes']}
 
 
 def _stats(episodes: pa.Table, timings: pa.Table) -> dict[str, Any]:

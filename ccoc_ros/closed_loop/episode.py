@@ -32,6 +32,7 @@ from typing import Any
 
 from ccoc_ros.analysis.stats import clopper_pearson, median_max
 from ccoc_ros.closed_loop.dispersion import Dispersion
+from ccoc_ros.closed_loop.model_check import verdict_counts
 from ccoc_ros.closed_loop.planner import RecedingHorizonPlanner
 from ccoc_ros.closed_loop.simulator import Simulator
 from ccoc_ros.closed_loop.world import WorldFault
@@ -383,15 +384,6 @@ def model_summary(records: list[EpisodeRecord], why_off: str = '') -> dict[str, 
     dict
 
     """
-    after = np.array([r.model_rejected_after for r in records if r.model_rejected_after])
-    causes: dict[str, int] = {}
-    for r in records:
-        if r.model_rejected_after:
-            name = r.model_cause.split(':')[0]
-            causes[name] = causes.get(name, 0) + 1
-    return {'checked': sum(r.model_check != 'off' for r in records),
-            'rejected': sum(r.model_check == 'rejected' for r in records),
-            'suspect': sum(r.model_check == 'suspect' for r in records),
-            'rejected_after': ({'median': float(np.median(after)),
-                                'p95': float(np.percentile(after, 95))} if after.size else None),
-            'causes': dict(sorted(causes.items())), 'off': why_off}
+    return {**verdict_counts([r.model_check for r in records],
+                             [r.model_rejected_after for r in records],
+                             [r.model_cause for r in records]), 'off': why_off}

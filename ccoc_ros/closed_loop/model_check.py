@@ -366,7 +366,7 @@ def check_unavailable(scenario: Scenario) -> str:
         return ('the scenario has process noise: an innovation is then a convolution the '
                 'check has no exact law of')
     model = scenario.model
-    if model.laws is None or any(_rank_one_columns(b) is None for b in model.basis):
+    if model.laws is None or model.columns() is None:
         return ('its multipliers are not independent column multipliers of a known law (only '
                 'column_multipliers models are checked)')
     if model.dims[2] > MAX_COORDINATES:
@@ -407,19 +407,12 @@ class ModelCheck:
         self.why_off = '' if enabled else 'switched off (model_check: off)'
         if not self.why_off:
             self.why_off = check_unavailable(scenario)
-        horizon = model.horizon
-        n = scenario.n
-        self._dyn = np.concatenate([scenario.a, model.mean_matrix()], axis=2)  # (N, n, n+m)
-        self._abs_dyn = np.abs(self._dyn)
-        self._law = np.zeros((horizon, 8, p))       # check_kernels.innovation's ``law``
-        self._columns = np.zeros((horizon, n, p))
-        subsets = 2 ** min(p, MAX_COORDINATES)
-        self._pinv = np.zeros((horizon, subsets, p, n))
-        self._full = np.ones((horizon, subsets), dtype=bool)
-        self._groups: list[list[tuple[_Law, np.ndarray]]] = []
-        #: Per step, the arrays the innovation kernel reads, packed once.
+        #: Per step: the law table of check_kernels.innovation (loc, scale: rows 3, 4), the
+        #: arrays the kernel reads, packed once, and the coordinates sharing each law.
+        self._law = np.zeros((model.horizon, 8, p))
         self._steps: list[np.ndarray] = []
-        self._history: deque[tuple[int, int, np.ndarray, np.ndarray]] | None = (
+        self._groups: list[list[tuple[_Law, np.ndarray]]] = []
+        self._history: deque[tuple[int, np.ndarray, np.ndarray]] | None = (
             deque(maxlen=HISTORY) if history else None)
         self._p = p
         self._std = np.zeros(p)
@@ -427,21 +420,24 @@ class ModelCheck:
         self.reset()
         if self.why_off:
             return
+        dyn = np.concatenate([scenario.a, model.mean_matrix()], axis=2)   # (N, n, n + m)
+        columns = model.columns()
+        assert columns is not None                # check_unavailable said so
         cache: dict[int, _Law] = {}
         for k, step in enumerate(model.laws or ()):
             laws = [cache.setdefault(id(f), _Law(f)) for f in step]
             self._law[k] = np.array([[law.mean, law.reach, law.sigma, law.loc, law.scale,
                                       law.low, law.high, law.upper] for law in laws]).T
-            cols = _rank_one_columns(model.basis[k])
-            assert cols is not None           # check_unavailable said so
-            self._columns[k] = cols
-            for mask in range(1, subsets):
+            cols = columns[k]
+            pinv = np.zeros((2 ** p, p, scenario.n))
+            full = np.ones(2 ** p, dtype=bool)
+            for mask in range(1, 2 ** p):
                 kept = [(mask >> col) & 1 == 1 for col in range(p)]
                 sub = cols[:, kept]
-                self._pinv[k, mask][kept] = np.linalg.pinv(sub)
-                self._full[k, mask] = np.linalg.matrix_rank(sub) == sub.shape[1]
-            self._steps.append(pack_step(self._dyn[k], self._abs_dyn[k], self._columns[k],
-                                         self._law[k], self._pinv[k], self._full[k]))
+                pinv[mask][kept] = np.linalg.pinv(sub)
+                full[mask] = np.linalg.matrix_rank(sub) == sub.shape[1]
+            self._steps.append(pack_step(dyn[k], np.abs(dyn[k]), cols, self._law[k], pinv,
+                                         full))
             groups: dict[int, tuple[_Law, list[int]]] = {}
             for i, law in enumerate(laws):
                 groups.setdefault(id(law), (law, []))[1].append(i)
@@ -458,11 +454,6 @@ class ModelCheck:
         self.residual = 0.0
         #: The PITs ``F(xi_hat)`` of the last transition's observed multipliers.
         self.last_pits = _NONE
-
-    @property
-    def enabled(self) -> bool:
-        """Tell whether the check tests anything."""
-        return not self.why_off
 
     def status(self) -> CheckStatus:
         """Give the check's state now."""
@@ -517,7 +508,7 @@ class ModelCheck:
             std = self._std[:q]
             if self._history is not None:
                 law = self._law[k]
-                self._history.append((self.steps, k, index.copy(),
+                self._history.append((self.steps, index.copy(),
                                       law[3, index] + law[4, index] * std))
             groups = self._groups[k]
             exact = True
@@ -569,41 +560,44 @@ class ModelCheck:
             return 'no observations kept (on_model_rejected is not widen)'
         since = self.change or 1
         values: list[list[float]] = [[] for _ in range(self._p)]
-        for transition, _, index, xi in self._history:
+        for transition, index, xi in self._history:
             if transition >= since:
                 for axis, value in zip(index.tolist(), xi.tolist()):
                     values[axis].append(value)
         return estimate([np.array(v) for v in values], since, delta)
 
 
-def _rank_one_columns(basis: np.ndarray) -> np.ndarray | None:
+def verdict_counts(verdicts: list[str], rejected_after: list[int],
+                   causes: list[str]) -> dict[str, Any]:
     """
-    Give ``b_l`` when every ``B_l = b_l e_l^T`` (column multipliers), else None.
+    Count what the model check said of some episodes (each checked afresh).
 
     Parameters
     ----------
-    basis : ndarray, shape (p, n, m)
-        The model's ``B_l`` of one step.
+    verdicts : list of str
+        Each episode's verdict at its end (``ok``, ``suspect``, ``rejected``, ``off``).
+    rejected_after : list of int
+        The transition each rejected at (0: not rejected).
+    causes : list of str
+        What each rejection was of (``mean low``, ``dynamics: ...``).
 
     Returns
     -------
-    ndarray, shape (n, p), or None
+    dict
+        ``checked`` (verdicts other than ``off``), ``rejected``, ``suspect``,
+        ``rejected_after`` (median and 95th percentile over the rejected, None without one)
+        and ``causes`` (rejected episodes by the cause's first words).
 
     """
-    p, n, m = basis.shape
-    if p != m:
-        return None
-    cols = np.stack([basis[c, :, c] for c in range(p)], axis=1)
-    rebuilt = np.zeros_like(basis)
-    for c in range(p):
-        rebuilt[c, :, c] = cols[:, c]
-    return cols if np.array_equal(rebuilt, basis) else None
-
-
-def parse_check(enabled: Any, where: str = 'model_check') -> bool:
-    """Read an on/off setting (``on``, ``off``, a bool)."""
-    if isinstance(enabled, bool):
-        return enabled
-    if isinstance(enabled, str) and enabled.lower() in ('on', 'off'):
-        return enabled.lower() == 'on'
-    raise ConfigError(where, f'expected on or off, got {enabled!r}')
+    after = np.array([a for a in rejected_after if a])
+    named: dict[str, int] = {}
+    for verdict, cause in zip(verdicts, causes):
+        if verdict == Verdict.REJECTED.value:
+            name = cause.split(':')[0] or 'unknown'
+            named[name] = named.get(name, 0) + 1
+    return {'checked': sum(v != Verdict.OFF.value for v in verdicts),
+            'rejected': sum(v == Verdict.REJECTED.value for v in verdicts),
+            'suspect': sum(v == Verdict.SUSPECT.value for v in verdicts),
+            'rejected_after': ({'median': float(np.median(after)),
+                                'p95': float(np.percentile(after, 95))} if after.size else None),
+            'causes': dict(sorted(named.items()))}

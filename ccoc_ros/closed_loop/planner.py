@@ -396,8 +396,7 @@ class RecedingHorizonPlanner:
         """
         alpha = self.scenario.alpha if config.alpha is None else float(config.alpha)
         self._check(config, alpha)
-        check = [getattr(c, name) for c in (self.config, config) for name in _CHECK_SETTINGS]
-        if check[:len(_CHECK_SETTINGS)] != check[len(_CHECK_SETTINGS):]:
+        if any(getattr(self.config, name) != getattr(config, name) for name in _CHECK_SETTINGS):
             self.model_check = self._check_of(config)     # new settings: the test starts anew
         self.config, self.alpha = config, alpha
         self.deadline.deadline = config.solve_deadline   # the counts so far are kept
@@ -539,8 +538,8 @@ class RecedingHorizonPlanner:
             return self.model_check.observe(k - 1, st.last_x, command, x)
         return self.model_check.status()
 
-    def _solve_widened(self, k: int, x: np.ndarray, budget: float, est: Estimate) -> tuple[
-            Solution, CompiledProblem, Scenario, Estimate]:
+    def _solve_widened(self, k: int, x: np.ndarray, budget: float,
+                       est: Estimate) -> tuple[Solution, CompiledProblem, Scenario]:
         """
         Plan from ``x`` under the multipliers observed since the change (:mod:`.widen`).
 
@@ -574,10 +573,11 @@ class RecedingHorizonPlanner:
                                 split_first=cfg.risk_mode is RiskMode.CARRY)
             if sol.ok:
                 break
-        return sol, problem, planned, est
+        return sol, problem, planned
 
     def _solve_estimate(self, k: int, x: np.ndarray, budget: float, est: Estimate,
-                        failed: Solution, began: float) -> PlanStep | None:
+                        failed: Solution, began: float,
+                        checked: CheckStatus) -> PlanStep | None:
         """
         Plan under the estimate's point values when no widened plan is certified.
 
@@ -607,7 +607,7 @@ class RecedingHorizonPlanner:
                         point.mean_trajectory(sol.inputs, x), budget, st.spent, booked.risk,
                         elapsed, why, risk_booked=booked.risk,
                         certificate=booked.certificate, books_exceeded=self._exceeded(booked),
-                        model_check=self.model_check.status(), widened=est.describe())
+                        model_check=checked, widened=est.describe())
 
     def reset_model_check(self) -> None:
         """Forget the model check's evidence (a node's ``~/reset``; episodes keep it)."""
@@ -725,9 +725,10 @@ class RecedingHorizonPlanner:
                 if isinstance(found, str):
                     unwidened = f'not widened ({found}): planned under the rejected model'
                 else:
-                    sol, problem, planned, est = self._solve_widened(k, x, budget, found)
+                    sol, problem, planned = self._solve_widened(k, x, budget, found)
+                    est = found
                     if not sol.ok:
-                        guess = self._solve_estimate(k, x, budget, found, sol, start)
+                        guess = self._solve_estimate(k, x, budget, found, sol, start, checked)
                         if guess is not None:
                             return guess
                         unwidened = (f'not widened (no plan under the widened model nor its '

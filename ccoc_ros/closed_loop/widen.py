@@ -162,8 +162,8 @@ def margins(tail: Scenario, radius: np.ndarray, ubar: np.ndarray) -> list[np.nda
         ``margins[t-1]``, shape (q_t,): of the half-spaces of target step ``t``.
 
     """
-    basis = tail.model.basis                                   # (N, p, n, m)
-    cols = np.stack([basis[:, c, :, c] for c in range(tail.m)], axis=2)   # (N, n, p)
+    cols = tail.model.columns()                                # (N, n, p): b_l(j)
+    assert cols is not None                    # the model check widens column multipliers
     phi = transition_products(tail.a)                          # phi[t, j] = A(t-1) .. A(j)
     out = []
     for t, g in enumerate(tail.g, start=1):

@@ -136,10 +136,9 @@ class WorldFault:
         """
         if self.none:
             return
-        model = scenario.model
-        _, m, p = model.dims
-        support = np.abs(model.basis).sum(axis=2) > 0            # (N, p, m): columns touched
-        whole = (p == m and np.all(support == np.eye(m, dtype=bool)[None])
+        model, m = scenario.model, scenario.m
+        cols = model.columns()                                   # (N, n, p): b_l(k)
+        whole = (cols is not None and np.all(np.any(cols != 0.0, axis=1))
                  and not np.any(model.offset))
         if not whole:
             raise ConfigError('fault', f'{scenario.name}: a fault scales multipliers of whole '

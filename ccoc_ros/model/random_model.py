@@ -288,6 +288,29 @@ class RandomControlMatrix:
         """
         return self.offset[k] + np.einsum('l,lnm->nm', xi, self.basis[k])
 
+    def columns(self) -> np.ndarray | None:
+        """
+        Give the column of each coordinate when every ``B_l(k) = b_l(k) e_l^T``, else None.
+
+        Column multipliers (the paper's cases) have this form: coordinate ``l`` scales the
+        (masked) input column ``l`` and nothing else.
+
+        Returns
+        -------
+        ndarray, shape (N, n, p), or None
+            ``b_l(k)``: the column coordinate ``l`` multiplies at step ``k``.
+
+        """
+        _, n, m = self.offset.shape
+        p = self.basis.shape[1]
+        if p != m:
+            return None
+        cols = np.stack([self.basis[:, c, :, c] for c in range(p)], axis=2)
+        rebuilt = np.zeros_like(self.basis)
+        for c in range(p):
+            rebuilt[:, c, :, c] = cols[:, :, c]
+        return cols if np.array_equal(rebuilt, self.basis) else None
+
     def tail(self, start: int) -> 'RandomControlMatrix':
         """Restrict the model to steps ``start .. N-1`` (for a shrinking horizon)."""
         return RandomControlMatrix(self.offset[start:], self.basis[start:], self.mean[start:],

@@ -26,7 +26,7 @@ from typing import Any
 
 from ccoc_ros.analysis.stats import clopper_pearson
 from ccoc_ros.campaign.config import Campaign
-from ccoc_ros.closed_loop.model_check import verdict_counts
+from ccoc_ros.closed_loop.episode import verdict_counts
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc

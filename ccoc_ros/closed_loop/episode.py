@@ -32,7 +32,6 @@ from typing import Any
 
 from ccoc_ros.analysis.stats import clopper_pearson, median_max
 from ccoc_ros.closed_loop.dispersion import Dispersion
-from ccoc_ros.closed_loop.model_check import verdict_counts
 from ccoc_ros.closed_loop.planner import RecedingHorizonPlanner
 from ccoc_ros.closed_loop.simulator import Simulator
 from ccoc_ros.closed_loop.world import WorldFault
@@ -387,3 +386,39 @@ def model_summary(records: list[EpisodeRecord], why_off: str = '') -> dict[str, 
     return {**verdict_counts([r.model_check for r in records],
                              [r.model_rejected_after for r in records],
                              [r.model_cause for r in records]), 'off': why_off}
+
+
+def verdict_counts(verdicts: list[str], rejected_after: list[int],
+                   causes: list[str]) -> dict[str, Any]:
+    """
+    Count what the model check said of some episodes (each checked afresh).
+
+    Parameters
+    ----------
+    verdicts : list of str
+        Each episode's verdict at its end (``ok``, ``suspect``, ``rejected``, ``off``).
+    rejected_after : list of int
+        The transition each rejected at (0: not rejected).
+    causes : list of str
+        What each rejection was of (``mean low``, ``dynamics: ...``).
+
+    Returns
+    -------
+    dict
+        ``checked`` (verdicts other than ``off``), ``rejected``, ``suspect``,
+        ``rejected_after`` (median and 95th percentile over the rejected, None without one)
+        and ``causes`` (rejected episodes by the cause's first words).
+
+    """
+    after = np.array([a for a in rejected_after if a])
+    named: dict[str, int] = {}
+    for verdict, cause in zip(verdicts, causes):
+        if verdict == 'rejected':
+            name = cause.split(':')[0] or 'unknown'
+            named[name] = named.get(name, 0) + 1
+    return {'checked': sum(v != 'off' for v in verdicts),
+            'rejected': sum(v == 'rejected' for v in verdicts),
+            'suspect': sum(v == 'suspect' for v in verdicts),
+            'rejected_after': ({'median': float(np.median(after)),
+                                'p95': float(np.percentile(after, 95))} if after.size else None),
+            'causes': dict(sorted(named.items()))}

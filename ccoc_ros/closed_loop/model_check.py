@@ -565,39 +565,3 @@ class ModelCheck:
                 for axis, value in zip(index.tolist(), xi.tolist()):
                     values[axis].append(value)
         return estimate([np.array(v) for v in values], since, delta)
-
-
-def verdict_counts(verdicts: list[str], rejected_after: list[int],
-                   causes: list[str]) -> dict[str, Any]:
-    """
-    Count what the model check said of some episodes (each checked afresh).
-
-    Parameters
-    ----------
-    verdicts : list of str
-        Each episode's verdict at its end (``ok``, ``suspect``, ``rejected``, ``off``).
-    rejected_after : list of int
-        The transition each rejected at (0: not rejected).
-    causes : list of str
-        What each rejection was of (``mean low``, ``dynamics: ...``).
-
-    Returns
-    -------
-    dict
-        ``checked`` (verdicts other than ``off``), ``rejected``, ``suspect``,
-        ``rejected_after`` (median and 95th percentile over the rejected, None without one)
-        and ``causes`` (rejected episodes by the cause's first words).
-
-    """
-    after = np.array([a for a in rejected_after if a])
-    named: dict[str, int] = {}
-    for verdict, cause in zip(verdicts, causes):
-        if verdict == Verdict.REJECTED.value:
-            name = cause.split(':')[0] or 'unknown'
-            named[name] = named.get(name, 0) + 1
-    return {'checked': sum(v != Verdict.OFF.value for v in verdicts),
-            'rejected': sum(v == Verdict.REJECTED.value for v in verdicts),
-            'suspect': sum(v == Verdict.SUSPECT.value for v in verdicts),
-            'rejected_after': ({'median': float(np.median(after)),
-                                'p95': float(np.percentile(after, 95))} if after.size else None),
-            'causes': dict(sorted(named.items()))}

@@ -20,7 +20,8 @@ from ccoc_ros.closed_loop.dispersion import Dispersion
 from ccoc_ros.closed_loop.planner import Fallback, RecedingHorizonPlanner
 from ccoc_ros.closed_loop.settings import PlannerConfig
 from ccoc_ros.closed_loop.simulator import Simulator
-from ccoc_ros.closed_loop.widen import Estimate, estimate, margins, MIN_OBSERVATIONS, widened
+from ccoc_ros.closed_loop.widen import (_variance_bound, Estimate, estimate, margins,
+                                        MIN_OBSERVATIONS, widened)
 from ccoc_ros.closed_loop.world import WorldFault
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.solvers.compiled import compile_problem
@@ -43,6 +44,21 @@ def test_the_bounds_cover_the_law_at_their_confidence(law):
                    and np.all(est.variance >= law.var()))
         misses += not covered
     assert misses / 2000 <= delta + 3 * np.sqrt(delta * (1 - delta) / 2000), misses
+
+
+def test_heavy_tails_widen_the_variance_bound():
+    """A Laplace law (excess kurtosis 3): the chi-square bound alone misses far too often."""
+    rng = np.random.default_rng(5)
+    law, each, trials = scipy.stats.laplace(0.855, 0.011), 1e-2, 2000
+    chi_miss = bound_miss = 0
+    for _ in range(trials):
+        x = law.rvs(300, random_state=rng)
+        s2 = float(np.var(x, ddof=1))
+        chi_miss += (299 * s2 / scipy.stats.chi2.ppf(each, 299)) < law.var()
+        bound_miss += _variance_bound(x, s2, each) < law.var()
+    assert chi_miss / trials > 3 * each                 # the normal-theory bound alone
+    assert bound_miss / trials < 0.5 * chi_miss / trials and bound_miss / trials < 2.5 * each
+    assert _variance_bound(np.full(50, 0.9), 0.0, each) == 0.0        # a stuck axis
 
 
 def test_too_few_observations_or_a_mixture_say_so():
@@ -79,7 +95,7 @@ def test_a_widened_plan_holds_for_laws_within_its_bounds(beta):
     """Brute-force sampling of worlds at the corners of the estimate: risk <= its bound."""
     tail = beta.tail(0)
     est = Estimate(np.full(3, 0.8552), np.full(3, 0.0023), np.full(3, 0.017 ** 2),
-                   np.full(3, 700), 2, 1e-3, True)
+                   np.full(3, 0.016 ** 2), np.full(3, 700), 2, 1e-3, True)
     ubar = np.full(3, 0.025)
     sol = compile_problem(widened(tail, est, ubar)).solve(method='vp', x0=beta.x0,
                                                           alpha=0.149)

@@ -558,7 +558,7 @@ class RecedingHorizonPlanner:
         if left <= 0.0:
             raise ConfigError('widen_delta', f'{est.delta:g} is more than the risk budget '
                               f'left ({budget:.3g})')
-        method = 'cantelli' if cfg.method.value == 'cantelli' or not est.unimodal else 'vp'
+        method = self._widen_bound(est)
         tail, active = self._tails[k], self._state.active
         rest = (None if active is None or k - active.start >= active.inputs.shape[0]
                 else active.inputs[k - active.start:])
@@ -575,21 +575,27 @@ class RecedingHorizonPlanner:
                 break
         return sol, problem, planned
 
+    def _widen_bound(self, est: Estimate) -> str:
+        """Name the bound a plan under the observed law uses: Cantelli if set or if in doubt."""
+        return ('cantelli' if self.config.method.value == 'cantelli' or not est.unimodal
+                else 'vp')
+
     def _solve_estimate(self, k: int, x: np.ndarray, budget: float, est: Estimate,
                         failed: Solution, began: float,
                         checked: CheckStatus) -> PlanStep | None:
         """
         Plan under the estimate's point values when no widened plan is certified.
 
-        The observed law's means without their margin (the variance bound kept), the full
-        input box: the command of a world that is the estimate, certifying nothing
-        (:attr:`Fallback.ESTIMATE`; it books what a fallback books). None when even that has
-        no plan (the caller then plans under the rejected model).
+        The observed law's sample means and variances (no interval, no bound), the full input
+        box, the bound of :meth:`_widen_bound`: the command of a world that is the estimate,
+        certifying nothing (:attr:`Fallback.ESTIMATE`; it books what a fallback books). None
+        when even that has no plan (the caller then plans under the rejected model).
         """
         cfg, st = self.config, self._state
-        point = widened(self._tails[k], replace(est, radius=np.zeros_like(est.radius)),
+        point = widened(self._tails[k], replace(est, radius=np.zeros_like(est.radius),
+                                                variance=est.sample_variance),
                         np.full(self.scenario.m, np.inf))
-        sol = compile_problem(point).solve(method='vp' if est.unimodal else 'cantelli',
+        sol = compile_problem(point).solve(method=self._widen_bound(est),
                                            allocation=cfg.allocation, x0=x, alpha=budget,
                                            max_iterations=cfg.max_iterations,
                                            time_limit=cfg.time_limit)

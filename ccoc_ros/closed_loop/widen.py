@@ -20,9 +20,10 @@ under it certifies nothing. ``widen`` plans under the multipliers the planner sa
 
 1. **Estimate** (:func:`estimate`). The multipliers observed since the change the detector
    located (the start of its leading window) give, per input axis ``l``, a mean ``m_l`` with
-   a Student-t interval of half-width ``r_l`` and a chi-square upper bound ``v_l`` on the
-   variance, each at confidence ``1 - delta / (2 p)`` (so all of them hold together with
-   probability ``1 - delta``), from at least :data:`MIN_OBSERVATIONS` observations per axis
+   a two-sided Student-t interval of half-width ``r_l`` and a one-sided upper bound ``v_l``
+   on the variance (chi-square or, when the tails are heavy, kurtosis-adjusted), each at
+   confidence ``1 - delta / (2 p)`` (so all of them hold together with probability
+   ``1 - delta``), from at least :data:`MIN_OBSERVATIONS` observations per axis
    (every step's pooled: the world after the change is taken to be one law per axis).
    Hartigan's dip test (``diptest``) on them says whether unimodality, which VP needs, is in
    doubt; then the bound is Cantelli's, which does not need it.
@@ -75,6 +76,8 @@ class Estimate:
         Half-width of its Student-t interval.
     variance : ndarray, shape (p,)
         Chi-square upper confidence bound on the variance.
+    sample_variance : ndarray, shape (p,)
+        The variance's point estimate (unbiased sample variance).
     count : ndarray of int, shape (p,)
         Observations of each axis.
     since : int
@@ -89,6 +92,7 @@ class Estimate:
     mean: np.ndarray
     radius: np.ndarray
     variance: np.ndarray
+    sample_variance: np.ndarray
     count: np.ndarray
     since: int
     delta: float
@@ -124,7 +128,7 @@ def estimate(values: Sequence[np.ndarray], since: int, delta: float) -> Estimate
     """
     p = len(values)
     each = delta / (2 * p)
-    mean, radius, variance, count = (np.zeros(p) for _ in range(4))
+    mean, radius, variance, point, count = (np.zeros(p) for _ in range(5))
     unimodal = True
     for axis in range(p):
         x = np.asarray(values[axis], dtype=float)
@@ -135,12 +139,51 @@ def estimate(values: Sequence[np.ndarray], since: int, delta: float) -> Estimate
         s2 = float(np.var(x, ddof=1))
         mean[axis] = float(np.mean(x))
         radius[axis] = float(scipy.stats.t.ppf(1.0 - each / 2.0, n - 1) * np.sqrt(s2 / n))
-        variance[axis] = (n - 1) * s2 / float(scipy.stats.chi2.ppf(each / 2.0, n - 1))
+        variance[axis] = _variance_bound(x, s2, each)
+        point[axis] = s2
         count[axis] = n
         if n >= 10:
             import diptest
             unimodal = unimodal and float(diptest.diptest(x)[1]) >= DIP_LEVEL
-    return Estimate(mean, radius, variance, count.astype(int), since, float(delta), unimodal)
+    return Estimate(mean, radius, variance, point, count.astype(int), since, float(delta),
+                    unimodal)
+
+
+def _variance_bound(x: np.ndarray, s2: float, each: float) -> float:
+    """
+    Bound a variance from above at confidence ``1 - each``, allowing for heavy tails.
+
+    The larger of the normal-theory chi-square bound and Bonett's (2006) kurtosis-adjusted
+    one (log scale, the kurtosis estimated about a trimmed mean): the chi-square bound alone
+    holds for normal data but misses far more often than stated when the law's tails are
+    heavier (a Laplace law, 300 observations: 0.126 against 0.033; with the adjustment 0.051).
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,)
+        The observations.
+    s2 : float
+        Their sample variance.
+    each : float
+        Probability that the bound fails, in (0, 1).
+
+    Returns
+    -------
+    float
+        The bound (0 when every observation is the same).
+
+    """
+    n = x.size
+    chi2 = (n - 1) * s2 / float(scipy.stats.chi2.ppf(each, n - 1))      # one-sided
+    z = float(scipy.stats.norm.ppf(1.0 - each))
+    if n <= z + 1.0 or s2 <= 0.0:
+        return chi2
+    trim = min(0.25, 1.0 / (2.0 * np.sqrt(n - 4.0)))
+    centred = x - float(scipy.stats.trim_mean(x, trim))
+    kurtosis = n * float(np.sum(centred ** 4)) / float(np.sum(centred ** 2)) ** 2
+    c = n / (n - z)
+    se = c * np.sqrt(max(kurtosis - (n - 3.0) / n, 0.0) / (n - 1.0))
+    return max(chi2, float(c * s2 * np.exp(z * se)))
 
 
 def margins(tail: Scenario, radius: np.ndarray, ubar: np.ndarray) -> list[np.ndarray]:

@@ -51,8 +51,8 @@ import os
 from pathlib import Path
 from typing import Any, Mapping
 
+from ccoc_ros.closed_loop.admission import check_config, StateEnvelope
 from ccoc_ros.closed_loop.dispersion import Dispersion
-from ccoc_ros.closed_loop.planner import check_config, StateEnvelope
 from ccoc_ros.closed_loop.settings import PlannerConfig, settings_of
 from ccoc_ros.closed_loop.world import WorldFault
 from ccoc_ros.errors import ConfigError

@@ -37,262 +37,37 @@ flew (the state it planned from, the command it sent, the state that came back:
 :attr:`PlanStep.model_check` says what the test says when the plan is made, so that a plan
 certified under a rejected model says so next to its certificate.
 
-:class:`StateEnvelope` tells plausible states from broken inputs (a position of ``1e300`` m) so
-that a caller can refuse them before they reach the solver.
+What a step decided is a :class:`~.plan_step.PlanStep`; the settings and states a planner
+accepts are checked by :mod:`.admission` (both re-exported here).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-import enum
-import math
 import time
 from typing import Any
 
-from ccoc_ros.bounds import parse_bound
+from ccoc_ros.closed_loop.admission import check_config, StateEnvelope
 from ccoc_ros.closed_loop.books import step_risk, StepRisk
 from ccoc_ros.closed_loop.deadline import DeadlineBook
 from ccoc_ros.closed_loop.model_check import CheckStatus, ModelCheck, Verdict
+from ccoc_ros.closed_loop.plan_step import Fallback, PlanStep
 from ccoc_ros.closed_loop.settings import (
     CheckMode, LowerBoundMode, OnRejected, PlannerConfig, RiskMode)
 from ccoc_ros.closed_loop.widen import Estimate, reach_tries, widened
 from ccoc_ros.errors import CcocError, ConfigError
-from ccoc_ros.model.problem import InputSetKind, Scenario
+from ccoc_ros.model.problem import Scenario
 from ccoc_ros.solvers.compiled import compile_problem, CompiledProblem
 from ccoc_ros.solvers.result import Solution
 from ccoc_ros.solvers.sampled import check_episode_draws, replan_draws
-from ccoc_ros.validation import finite_number, integer
+from ccoc_ros.validation import integer
 import numpy as np
 
+__all__ = ['check_config', 'Fallback', 'PlannerConfig', 'PlanStep', 'RecedingHorizonPlanner',
+           'StateEnvelope']
 
-class Fallback(enum.Enum):
-    """Where a command came from when the solve did not give a certified plan."""
-
-    NONE = 'none'
-    """The command is the first input of a certified plan computed for this step."""
-
-    PREVIOUS_PLAN = 'previous_plan'
-    """The next input of the last certified plan."""
-
-    ZERO = 'zero'
-    """No certified plan was ever available: coast (zero input)."""
-
-    ESTIMATE = 'estimate'
-    """``widen`` found no plan certified under the observed law: the first input of a plan
-    under its point estimate (its means without their margin), which certifies nothing."""
-
-
-def check_config(scenario: Scenario, config: PlannerConfig,
-                 alpha: float | None = None) -> float:
-    """
-    Check planner settings against a scenario, without compiling anything.
-
-    Parameters
-    ----------
-    scenario : Scenario
-        The problem.
-    config : PlannerConfig
-        The settings.
-    alpha : float, optional
-        Joint violation level (default: ``config.alpha``, else the scenario's).
-
-    Returns
-    -------
-    float
-        The violation level the planner will use.
-
-    Raises
-    ------
-    ConfigError
-        The bound does not hold at that level (e.g. VP with alpha >= 1/6) or needs a Gaussian
-        model the scenario does not have.
-
-    """
-    if alpha is None:
-        alpha = scenario.alpha if config.alpha is None else float(config.alpha)
-    bound = parse_bound(config.method.value, 'method')
-    bound.check_alpha(alpha)
-    if bound.gaussian_only and not scenario.model.gaussian:
-        raise ConfigError('method', f'the {bound.name} bound needs a Gaussian model')
-    return alpha
-
-
-#: Derived envelope: ``POSITION_FACTOR * ||p(0)|| + POSITION_MARGIN`` metres, and
-#: ``SPEED_FACTOR * (||v(0)|| + reach) + SPEED_MARGIN`` m/s with ``reach`` the speed the inputs
-#: can add over the horizon.
-POSITION_FACTOR, POSITION_MARGIN = 10.0, 1000.0
-SPEED_FACTOR, SPEED_MARGIN = 10.0, 1.0
 #: ``spawn_key`` head of an episode's stream of ``sample_seed`` (``RecedingHorizonPlanner.reset``).
 SAMPLED_STREAM = 0x5A5D
-
-
-@dataclass(frozen=True)
-class StateEnvelope:
-    """
-    The states a planner accepts as plausible: bounds on the norms of position and velocity.
-
-    ``||position|| <= max_position`` and ``||velocity|| <= max_speed``. A state outside is not
-    a hard problem to solve but a broken input (a sensor fault, a unit error, ``1e300``): it is
-    refused instead of being handed to the solver. States are ``(position, velocity)``, the
-    first and second halves of ``x`` (the Hill frame of the nodes: m and m/s).
-
-    Parameters
-    ----------
-    max_position : float
-        Largest Euclidean norm of the position (m), > 0.
-    max_speed : float
-        Largest Euclidean norm of the velocity (m/s), > 0.
-
-    """
-
-    max_position: float
-    max_speed: float
-
-    def __post_init__(self) -> None:
-        finite_number(self.max_position, 'max_position', low=0.0, strict_low=True)
-        finite_number(self.max_speed, 'max_speed', low=0.0, strict_low=True)
-
-    @classmethod
-    def of(cls, scenario: Scenario, max_position: float | None = None,
-           max_speed: float | None = None) -> 'StateEnvelope':
-        """
-        Build the envelope of a scenario; a bound not given is derived from it.
-
-        ``max_position`` defaults to ``10 ||p(0)|| + 1000`` m (a multiple of the initial
-        distance plus a margin); ``max_speed`` to ``10 (||v(0)|| + reach) + 1`` m/s, where
-        ``reach = sum_k ||E[B(k)]_v|| max_{u in U} ||u||`` is the most speed the admissible
-        inputs can add over the horizon (``_v`` the velocity rows, ``||.||`` the spectral norm).
-
-        Parameters
-        ----------
-        scenario : Scenario
-            The problem (its initial state, input set and mean control matrices).
-        max_position : float, optional
-            Position bound, m (default: derived).
-        max_speed : float, optional
-            Speed bound, m/s (default: derived).
-
-        Returns
-        -------
-        StateEnvelope
-
-        """
-        half = scenario.n // 2
-        x0 = scenario.x0
-        if max_position is None:
-            max_position = POSITION_FACTOR * float(np.linalg.norm(x0[:half])) + POSITION_MARGIN
-        if max_speed is None:
-            b_mean = scenario.model.mean_matrix()
-            reach = _largest_input(scenario) * sum(
-                float(np.linalg.norm(b[half:], 2)) for b in b_mean)
-            max_speed = SPEED_FACTOR * (float(np.linalg.norm(x0[half:])) + reach) + SPEED_MARGIN
-        return cls(float(max_position), float(max_speed))
-
-    def violation(self, x: np.ndarray) -> str:
-        """
-        Say why ``x`` lies outside the envelope ('' when it lies inside).
-
-        Parameters
-        ----------
-        x : ndarray, shape (n,)
-            A finite state.
-
-        Returns
-        -------
-        str
-
-        """
-        x = np.asarray(x, dtype=float)
-        half = x.size // 2
-        # hypot does not overflow where the sum of squares would (positions of 1e300).
-        position, speed = math.hypot(*x[:half]), math.hypot(*x[half:])
-        if not position <= self.max_position:
-            return f'|position| {position:.6g} m > max_position {self.max_position:.6g} m'
-        if not speed <= self.max_speed:
-            return f'|velocity| {speed:.6g} m/s > max_speed {self.max_speed:.6g} m/s'
-        return ''
-
-
-def _largest_input(scenario: Scenario) -> float:
-    """Largest Euclidean norm of an admissible input."""
-    inputs = scenario.inputs
-    if inputs.kind is InputSetKind.BOX:
-        lower, upper = inputs.box()
-        return float(np.linalg.norm(np.maximum(np.abs(lower), np.abs(upper))))
-    if inputs.order == np.inf:
-        return float(inputs.bound * math.sqrt(scenario.m))
-    return float(inputs.bound)          # l1 and l2 balls: the bound itself
-
-
-@dataclass(frozen=True)
-class PlanStep:
-    """
-    What the planner decided at one step.
-
-    Attributes
-    ----------
-    step : int
-        Index ``k`` of the step whose input is commanded (0-based).
-    command : ndarray, shape (m,)
-        Input to apply, always in the admissible set.
-    fallback : Fallback
-    solution : Solution or None
-        The solve of this step (None when the step was past the horizon).
-    plan : ndarray, shape (N - k, m) or None
-        Remaining plan the command comes from.
-    predicted : ndarray, shape (N - k + 1, n) or None
-        Mean trajectory of that plan from ``x(k)``.
-    risk_budget : float
-        Alpha given to this solve.
-    risk_spent : float
-        Risk given by earlier plans to the steps flown so far.
-    risk_planned : float
-        Risk the commanded plan gives to the remaining steps (a fallback: the bound of the
-        commanded step at the current state, :attr:`risk_booked`).
-    solve_time_s : float
-    reason : str
-        Why the solve failed, if it did.
-    risk_booked : float
-        What the commanded step spends once flown: a bound on missing its targets given the
-        state it is flown from (:mod:`.books`); ``nan`` for a step the books do not cover.
-    certificate : str
-        What :attr:`risk_booked` rests on (``vp``, ``cantelli``, ``gaussian``, ``sampled``).
-    books_exceeded : float
-        How far the books (``risk_spent + risk_booked``) pass ``alpha`` once this step is flown
-        (0: within; only a fallback's booking can pass it).
-    model_check : CheckStatus
-        The model check when the plan was made (every transition flown up to this state).
-    widened : str
-        The estimate a widened plan rests on (``on_model_rejected: widen``), empty otherwise.
-
-    """
-
-    step: int
-    command: np.ndarray
-    fallback: Fallback
-    solution: Solution | None
-    plan: np.ndarray | None
-    predicted: np.ndarray | None
-    risk_budget: float
-    risk_spent: float
-    risk_planned: float
-    solve_time_s: float
-    reason: str = ''
-    risk_booked: float = float('nan')
-    certificate: str = ''
-    books_exceeded: float = 0.0
-    model_check: CheckStatus = field(default_factory=CheckStatus)
-    widened: str = ''
-
-    @property
-    def certified(self) -> bool:
-        """Tell whether the command comes from a certified plan computed for this step."""
-        return self.fallback is Fallback.NONE
-
-    @property
-    def model_rejected(self) -> bool:
-        """Tell whether the plan was made under a model the check has rejected."""
-        return self.model_check.verdict is Verdict.REJECTED
 
 
 @dataclass

@@ -21,7 +21,7 @@ from ccoc_ros.closed_loop.planner import Fallback, RecedingHorizonPlanner
 from ccoc_ros.closed_loop.settings import PlannerConfig
 from ccoc_ros.closed_loop.simulator import Simulator
 from ccoc_ros.closed_loop.widen import (_variance_bound, Estimate, estimate, margins,
-                                        MIN_OBSERVATIONS, widened)
+                                        MIN_OBSERVATIONS, observed_draws, widened)
 from ccoc_ros.closed_loop.world import WorldFault
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.solvers.compiled import compile_problem
@@ -167,3 +167,55 @@ def test_widen_settings_are_checked():
         PlannerConfig(widen_delta=0.5)
     with pytest.raises(ConfigError, match='on_model_rejected'):
         PlannerConfig(on_model_rejected='ignore')
+
+
+def test_observed_rows_are_each_used_once():
+    """Every re-plan of an episode reads a block of its own, every value in one row at most."""
+    values = [np.arange(300.0) + 1000 * axis for axis in range(3)]
+    seen = []
+    for k in range(5):
+        rows = observed_draws(values, 5, k)
+        assert rows.shape == (20, 5 - k, 3)
+        assert np.all(rows[:, :, 1] - rows[:, :, 0] == 1000)     # one value per axis
+        seen.append(rows[:, :, 0].ravel())
+    everything = np.concatenate(seen)
+    assert everything.size == np.unique(everything).size == 300
+    assert observed_draws([np.arange(10.0)] * 3, 5, 0).shape == (0, 5, 3)
+
+
+def test_sampled_widen_certifies_on_observed_multipliers_alone(beta):
+    """
+    Sampled with widen: a plan certified on multipliers observed after the rejection.
+
+    A degraded thruster (efficiency 0.9) flown for 2000 dispersed episodes of random commands
+    feeds the check; the next episode's first plan is certified on the odd transitions' rows
+    (the even ones only estimate and calibrate), without the estimate's delta; an independent
+    Monte Carlo of the world (2e5 draws of the true law) misses less than its bound.
+    """
+    cfg = PlannerConfig(method='sampled', on_model_rejected='widen')
+    planner = RecedingHorizonPlanner(beta, cfg, precompile=False)
+    sim = Simulator(beta, 7, fault=WorldFault(efficiency=0.9))
+    rng, check = np.random.default_rng(8), planner.model_check
+    few = None
+    for e in range(2000):
+        x = sim.reset(seed=e, x0=beta.x0 + DISPERSED.sample(0, e))
+        while not sim.done:
+            k, u = sim.k, rng.uniform(-0.02, 0.02, 3)
+            after = sim.make_step(u).next_state
+            check.observe(k, x, u, after)
+            x = after
+        if e == 50:                                   # too few rows yet: another plan
+            planner.reset()
+            few = planner.make_step(0, beta.x0)
+    assert few.certificate != 'sampled-widened' and few.widened, few.widened   # too few rows
+    assert check.rejected_after <= 2
+    planner.reset()
+    step = planner.make_step(0, beta.x0)
+    assert step.certificate == 'sampled-widened', step.widened
+    assert 'validation rows of multipliers observed after the rejection' in step.widened
+    sol = step.solution
+    assert sol.extra['draws_from'] == 'data' and sol.extra['samples'] >= 300
+    assert step.risk_planned == sol.risk_bound <= 0.15           # no delta: not the estimate's
+    world = 0.9 * beta.model.sample(np.random.default_rng(9), 200_000)
+    assert _miss_rate(beta.tail(0), step.plan, world) <= sol.risk_bound
+    assert planner.sampled_steps == 0 and planner.model_check.observed(1, parity=1)[0].size

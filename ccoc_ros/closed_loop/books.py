@@ -74,7 +74,7 @@ class StepRisk:
     @property
     def sampled(self) -> bool:
         """Tell whether the bound rests on draws (it holds with probability ``1 - beta``)."""
-        return self.certificate == 'sampled'
+        return self.certificate.split('-')[0] == 'sampled'      # 'sampled-widened' too
 
 
 def _first_step(problem: CompiledScenario, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

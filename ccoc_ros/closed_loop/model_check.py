@@ -534,7 +534,35 @@ class ModelCheck:
             self.change = self.detector.change
         return self.status()
 
-    def estimate(self, delta: float) -> Estimate | str:
+    def observed(self, since: int, until: int | None = None,
+                 parity: int | None = None) -> list[np.ndarray]:
+        """
+        Give each axis's multipliers observed over transitions ``since .. until``.
+
+        Parameters
+        ----------
+        since, until : int
+            First and last transition (counted from 1 since the check's reset; ``until``
+            None: the last one).
+        parity : int, optional
+            Only the transitions of that parity (0: even, 1: odd; a split that does not
+            depend on the values).
+
+        Returns
+        -------
+        list of ndarray
+            One per input axis (empty without a history).
+
+        """
+        values: list[list[float]] = [[] for _ in range(self._p)]
+        for transition, index, xi in self._history or ():
+            if (since <= transition and (until is None or transition <= until)
+                    and (parity is None or transition % 2 == parity)):
+                for axis, value in zip(index.tolist(), xi.tolist()):
+                    values[axis].append(value)
+        return [np.array(v) for v in values]
+
+    def estimate(self, delta: float, parity: int | None = None) -> Estimate | str:
         """
         Estimate the world's multipliers from what was observed since the change.
 
@@ -542,6 +570,9 @@ class ModelCheck:
         ----------
         delta : float
             Failure probability of all the confidence bounds together.
+        parity : int, optional
+            Only the transitions of that parity (:meth:`observed`): the others are kept to
+            certify on (``sampled`` with ``widen``).
 
         Returns
         -------
@@ -559,9 +590,4 @@ class ModelCheck:
         if self._history is None:
             return 'no observations kept (on_model_rejected is not widen)'
         since = self.change or 1
-        values: list[list[float]] = [[] for _ in range(self._p)]
-        for transition, index, xi in self._history:
-            if transition >= since:
-                for axis, value in zip(index.tolist(), xi.tolist()):
-                    values[axis].append(value)
-        return estimate([np.array(v) for v in values], since, delta)
+        return estimate(self.observed(since, parity=parity), since, delta)

@@ -54,7 +54,7 @@ from ccoc_ros.closed_loop.model_check import CheckStatus, ModelCheck, Verdict
 from ccoc_ros.closed_loop.plan_step import Fallback, PlanStep
 from ccoc_ros.closed_loop.settings import (
     CheckMode, LowerBoundMode, OnRejected, PlannerConfig, RiskMode)
-from ccoc_ros.closed_loop.widen import Estimate, reach_tries, widened
+from ccoc_ros.closed_loop.widen import Estimate, solve_observed, solve_widened, widened
 from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.solvers.compiled import compile_problem, CompiledProblem
@@ -140,6 +140,7 @@ class RecedingHorizonPlanner:
         self._tails = [scenario.tail(k) for k in range(scenario.horizon)]
         self._problems: list[CompiledProblem | None] = [None] * scenario.horizon
         self._state = _State()
+        self._episode_start, self._observed_why = 0, ''
         #: Deadline misses of the re-plans since the planner was made (:mod:`.deadline`).
         self.deadline = DeadlineBook(self.config.solve_deadline)
         #: The sequential test of the random model (:mod:`.model_check`).
@@ -281,6 +282,8 @@ class RecedingHorizonPlanner:
 
         """
         self._state = _State()
+        #: The check's transitions before this episode (rows to certify on come from them).
+        self._episode_start = self.model_check.steps
         if seed is not None:
             self.seed = integer(seed, 'seed', low=0)
             words = np.random.SeedSequence(self.config.sample_seed,
@@ -314,13 +317,18 @@ class RecedingHorizonPlanner:
         return self.model_check.status()
 
     def _solve_widened(self, k: int, x: np.ndarray, budget: float,
-                       est: Estimate) -> tuple[Solution, CompiledProblem, Scenario]:
+                       est: Estimate) -> tuple[Solution, CompiledProblem, Scenario, str]:
         """
         Plan from ``x`` under the multipliers observed since the change (:mod:`.widen`).
 
         The bound is VP (Cantelli when the settings' is, or when the dip test doubts the
         observed law's unimodality); the budget less ``widen_delta``; the input reach tried
-        from the last plan's up to the box (each a problem compiled for it).
+        from the last plan's up to the box (each a problem compiled for it). With ``sampled``
+        also a plan certified on the multipliers set aside (:func:`~.widen.solve_observed`:
+        the odd transitions after the rejection, of the episodes before this one) at the
+        whole budget; the cheaper of the two certified plans is flown. The last item says
+        what the plan rests on: '' the estimate's bounds (``widen_delta`` booked), else the
+        observed rows.
 
         Raises
         ------
@@ -337,18 +345,31 @@ class RecedingHorizonPlanner:
         tail, active = self._tails[k], self._state.active
         rest = (None if active is None or k - active.start >= active.inputs.shape[0]
                 else active.inputs[k - active.start:])
-        if rest is None:             # the scenario's plan from here: a first reach to try
-            first = self._problem(k).solve(**self._options(k), x0=x, alpha=left)
+        if rest is None:          # the scenario's VP plan from here: a first reach to try
+            first = self._problem(k).solve(**{**self._options(k, bound=False), 'method': 'vp'},
+                                           x0=x, alpha=left)
             rest = first.inputs if first.ok else None
-        for ubar in reach_tries(rest, tail.inputs.box()):
-            planned = widened(tail, est, ubar)
-            problem = compile_problem(planned)
-            sol = problem.solve(method=method, allocation=cfg.allocation, x0=x, alpha=left,
-                                max_iterations=cfg.max_iterations, time_limit=cfg.time_limit,
-                                split_first=cfg.risk_mode is RiskMode.CARRY)
-            if sol.ok:
-                break
-        return sol, problem, planned
+        carry = {'allocation': cfg.allocation, 'max_iterations': cfg.max_iterations,
+                 'time_limit': cfg.time_limit, 'split_first': cfg.risk_mode is RiskMode.CARRY}
+        sol, problem, planned = solve_widened(tail, est, rest, method, x, left, **carry)
+        self._observed_why = ''
+        if cfg.method.value != 'sampled':
+            return sol, problem, planned, ''
+        mc = self.model_check
+        found = solve_observed(
+            tail, est, mc.observed(mc.rejected_after + 1, self._episode_start, parity=1),
+            mc.observed(est.since, parity=0), k, x, budget, confidence=cfg.confidence,
+            samples=cfg.samples, seed=self.sample_seed, **carry)
+        if isinstance(found, str):
+            self._observed_why = f'not certified on observed rows: {found}'
+            return sol, problem, planned, ''
+        if sol.ok and sol.cost < found[0].cost:
+            self._observed_why = (f'the plan certified on {found[0].extra["samples"]} observed '
+                                  'rows costs more than the widened one')
+            return sol, problem, planned, ''
+        return (found[0], found[1], found[1].scenario,
+                f'{found[0].extra["samples"]} validation rows of multipliers observed after '
+                f'the rejection, {found[0].extra["violations"]} violating')
 
     def _widen_bound(self, est: Estimate) -> str:
         """Name the bound a plan under the observed law uses: Cantelli if set or if in doubt."""
@@ -362,18 +383,27 @@ class RecedingHorizonPlanner:
         Plan under the estimate's point values when no widened plan is certified.
 
         The observed law's sample means and variances (no interval, no bound), the full input
-        box, the bound of :meth:`_widen_bound`: the command of a world that is the estimate,
-        certifying nothing (:attr:`Fallback.ESTIMATE`; it books what a fallback books). None
-        when even that has no plan (the caller then plans under the rejected model).
+        box, the bound of :meth:`_widen_bound` (else VP's: a Cantelli plan is often infeasible
+        where VP's is not; else VP's least-risk plan, where the budget is out of reach): the
+        command of a world that is the estimate, certifying nothing (:attr:`Fallback.ESTIMATE`;
+        it books what a fallback books). None when even that has no plan (the caller then
+        plans under the rejected model).
         """
         cfg, st = self.config, self._state
         point = widened(self._tails[k], replace(est, radius=np.zeros_like(est.radius),
                                                 variance=est.sample_variance),
                         np.full(self.scenario.m, np.inf))
-        sol = compile_problem(point).solve(method=self._widen_bound(est),
-                                           allocation=cfg.allocation, x0=x, alpha=budget,
-                                           max_iterations=cfg.max_iterations,
-                                           time_limit=cfg.time_limit)
+        problem, least = compile_problem(point), float('nan')
+        for bound in dict.fromkeys((self._widen_bound(est), 'vp', 'vp-least')):
+            level = budget if bound != 'vp-least' else 1.01 * least   # it certifies nothing
+            if not level < 1.0 / 6.0:
+                break
+            sol = problem.solve(method=bound.split('-')[0], allocation=cfg.allocation, x0=x,
+                                alpha=level, max_iterations=cfg.max_iterations,
+                                time_limit=cfg.time_limit)
+            if sol.ok and sol.inputs is not None:
+                break
+            least = sol.least_risk if bound == 'vp' else least
         if not sol.ok or sol.inputs is None:
             return None
         elapsed = time.perf_counter() - began
@@ -496,17 +526,19 @@ class RecedingHorizonPlanner:
         start = time.perf_counter()
         sol: Solution | None = None
         reason = ''
-        problem, planned, est, unwidened = self._problem(k), tail, None, ''
+        problem, planned, est, unwidened, on_rows = self._problem(k), tail, None, '', ''
         try:
             if budget <= 0.0:
                 raise ConfigError('alpha', f'risk budget exhausted ({budget:.3g} left)')
             if (self.config.on_model_rejected is OnRejected.WIDEN
                     and checked.verdict is Verdict.REJECTED):
-                found = self.model_check.estimate(self.config.widen_delta)
+                found = self.model_check.estimate(
+                    self.config.widen_delta,
+                    parity=0 if self.config.method.value == 'sampled' else None)
                 if isinstance(found, str):
                     unwidened = f'not widened ({found}): planned under the rejected model'
                 else:
-                    sol, problem, planned = self._solve_widened(k, x, budget, found)
+                    sol, problem, planned, on_rows = self._solve_widened(k, x, budget, found)
                     est = found
                     if not sol.ok:
                         guess = self._solve_estimate(k, x, budget, found, sol, start, checked)
@@ -535,15 +567,16 @@ class RecedingHorizonPlanner:
             name = sol.certificate_name or self.config.method.value
             first = float(risk_by_step[0])
             if est is not None:       # the estimate's bounds fail with probability delta
-                name, first = f'{name}-widened', first + est.delta
+                name, first = f'{name}-widened', first + (0.0 if on_rows else est.delta)
             booked = self._book(k, x, command, StepRisk(first, name))
             st.last_command = command
             return PlanStep(k, command, Fallback.NONE, sol, plan,
                             planned.mean_trajectory(plan, x), budget, st.spent,
-                            sol.risk_bound + (0.0 if est is None else est.delta),
+                            sol.risk_bound + (0.0 if est is None or on_rows else est.delta),
                             elapsed, risk_booked=booked.risk, certificate=name,
                             books_exceeded=self._exceeded(booked), model_check=checked,
-                            widened=unwidened if est is None else est.describe())
+                            widened=unwidened if est is None else on_rows or '; '.join(
+                                filter(None, (est.describe(), self._observed_why))))
         if sol is not None and not reason:
             reason = sol.status.value
         if st.active is not None and k - st.active.start < st.active.inputs.shape[0]:

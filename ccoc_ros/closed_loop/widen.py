@@ -50,17 +50,25 @@ step's risk (:mod:`.books`: a union bound over the re-plans that use an estimate
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Sequence
+from typing import Any, Sequence
 
+from ccoc_ros.errors import CcocError
 from ccoc_ros.model.dynamics import transition_products
 from ccoc_ros.model.problem import InputSet, InputSetKind, Scenario
+from ccoc_ros.solvers.compiled import compile_problem, CompiledProblem
+from ccoc_ros.solvers.result import Solution
+from ccoc_ros.solvers.sampled import _key, solve_sampled
 import numpy as np
 import scipy.stats
 
 #: Fewest observations per axis an estimate is made of.
 MIN_OBSERVATIONS = 5
-#: Level of the dip test below which unimodality is taken to be in doubt.
+#: Level of the dip tests (all axes together, Bonferroni) below which unimodality is in doubt.
 DIP_LEVEL = 0.05
+#: Fewest calibration rows of a plan certified on observed multipliers (resampled; as many as
+#: the validation rows otherwise: the candidates' margins are in the calibration's standard
+#: errors, which must not be far below the validation's own spread or candidates fail it).
+CALIBRATION_ROWS = 200
 
 
 @dataclass(frozen=True)
@@ -85,7 +93,7 @@ class Estimate:
     delta : float
         Probability that some interval or bound fails (under the stated assumptions).
     unimodal : bool
-        The dip test does not reject unimodality of any axis (at :data:`DIP_LEVEL`).
+        The dip test does not reject unimodality of any axis (at :data:`DIP_LEVEL` ``/ p``).
 
     """
 
@@ -144,7 +152,7 @@ def estimate(values: Sequence[np.ndarray], since: int, delta: float) -> Estimate
         count[axis] = n
         if n >= 10:
             import diptest
-            unimodal = unimodal and float(diptest.diptest(x)[1]) >= DIP_LEVEL
+            unimodal = unimodal and float(diptest.diptest(x)[1]) >= DIP_LEVEL / p
     return Estimate(mean, radius, variance, point, count.astype(int), since, float(delta),
                     unimodal)
 
@@ -279,3 +287,141 @@ def reach_tries(plan: np.ndarray | None, box: tuple[np.ndarray, np.ndarray]) -> 
     base = np.minimum(1.25 * np.max(np.abs(plan), axis=0) + 0.01 * full, full)
     tries = [base, np.minimum(2.0 * base, full), np.minimum(4.0 * base, full), full]
     return [t for i, t in enumerate(tries) if not any(np.array_equal(t, s) for s in tries[:i])]
+
+
+def observed_draws(values: Sequence[np.ndarray], horizon: int, k: int) -> np.ndarray:
+    """
+    Arrange observed multipliers as draws of the re-plan at step ``k``, each used once.
+
+    Each axis's observations are cut into ``horizon`` consecutive blocks, block ``j`` of a
+    share ``(N - j) / (N (N + 1) / 2)`` (so every re-plan of an episode gets as many rows);
+    the re-plan at step ``k`` reads only block ``k``, row ``r`` step ``t`` its value
+    ``r (N - k) + t``. No value is in two rows, and no re-plan of an episode reads another's
+    block: the rows of step ``k`` played no part in the plans flown before it.
+
+    Parameters
+    ----------
+    values : sequence of ndarray
+        ``values[l]``: the multipliers of axis ``l`` set aside to certify on.
+    horizon : int
+        Steps of an episode (N).
+    k : int
+        Step planned for, ``0 <= k < N``.
+
+    Returns
+    -------
+    ndarray, shape (S, N - k, p)
+        ``S`` the fewest whole rows any axis's block holds (possibly 0).
+
+    """
+    total = horizon * (horizon + 1) // 2
+    done = horizon * k - k * (k - 1) // 2             # sum_{j < k} (N - j)
+    steps = horizon - k
+    rows = []
+    for x in values:
+        size = x.size // total                         # values of one row-step, per block
+        block = x[done * size:(done + steps) * size]
+        rows.append(block)
+    count = min(b.size for b in rows) // steps if rows else 0
+    return np.stack([b[:count * steps].reshape(count, steps) for b in rows], axis=2)
+
+
+def solve_widened(tail: Scenario, est: Estimate, rest: np.ndarray | None, bound: str,
+                  x: np.ndarray, alpha: float,
+                  **options: Any) -> tuple[Solution, CompiledProblem, Scenario]:
+    """
+    Plan from ``x`` under :func:`widened`, the input reaches of :func:`reach_tries` in turn.
+
+    Parameters
+    ----------
+    tail : Scenario
+        The remaining horizon (a box input set).
+    est : Estimate
+        The observed law.
+    rest : ndarray, shape (N - k, m), optional
+        A plan of the remaining inputs (the first reach tried is its own, with room).
+    bound : str
+        ``vp`` or ``cantelli``.
+    x : ndarray, shape (n,)
+        The state planned from.
+    alpha : float
+        Joint violation level.
+    **options
+        ``allocation``, ``max_iterations``, ``time_limit``, ``split_first`` of the solves.
+
+    Returns
+    -------
+    tuple of Solution, CompiledProblem and Scenario
+        The first certified solve (else the last), its compiled problem and its problem.
+
+    """
+    for ubar in reach_tries(rest, tail.inputs.box()):
+        planned = widened(tail, est, ubar)
+        problem = compile_problem(planned)
+        sol = problem.solve(method=bound, x0=x, alpha=alpha, **options)
+        if sol.ok:
+            break
+    return sol, problem, planned
+
+
+def solve_observed(tail: Scenario, est: Estimate, values: Sequence[np.ndarray],
+                   calibrate: Sequence[np.ndarray], k: int, x: np.ndarray, alpha: float,
+                   **options: Any) -> tuple[Solution, CompiledProblem] | str:
+    """
+    Plan ``sampled`` from ``x``, certified on multipliers observed and set aside.
+
+    The surrogate's moments are the estimate's point values (sample means and variances) and
+    its calibration draws are resampled from the observations *not* set aside (with
+    replacement, per axis; as many rows as validate, at least :data:`CALIBRATION_ROWS`):
+    both only choose the candidates. The certificate is the sampled method's
+    Clopper-Pearson bound on the rows :func:`observed_draws` gives step ``k``, every one of
+    which validates: it rests on the world's multipliers being independent and identically
+    distributed per axis, not on any normal-theory interval, and holds with probability
+    ``1 - beta`` (the settings' ``confidence``) over the rows.
+
+    Parameters
+    ----------
+    tail : Scenario
+        The remaining horizon from step ``k`` (a box input set).
+    est : Estimate
+        The estimate of the observations *not* set aside.
+    values : sequence of ndarray
+        ``values[l]``: axis ``l``'s multipliers set aside (:meth:`.ModelCheck.observed`).
+    calibrate : sequence of ndarray
+        ``calibrate[l]``: axis ``l``'s other multipliers (those ``est`` was made of).
+    k : int
+        Step planned for.
+    x : ndarray, shape (n,)
+        State at step ``k``.
+    alpha : float
+        Joint violation level of the plan.
+    **options
+        ``allocation``, ``confidence``, ``samples``, ``seed``, ``split_first``,
+        ``max_iterations``, ``time_limit`` of the sampled solve.
+
+    Returns
+    -------
+    tuple of Solution and CompiledProblem, or str
+        The sample-certified plan and the problem it was solved on, or why there is none
+        (too few rows, no candidate certified).
+
+    """
+    draws = observed_draws(values, tail.horizon + k, k)
+    if draws.shape[0] < 2:
+        return f'{draws.shape[0]} rows of observed multipliers for step {k}: none to certify on'
+    point = widened(tail, replace(est, radius=np.zeros_like(est.radius),
+                                  variance=est.sample_variance),
+                    np.full(tail.m, np.inf))
+    problem = compile_problem(point)
+    rng = np.random.default_rng(_key(options.get('seed'), 'observed', k, np.asarray(x)))
+    size = max(CALIBRATION_ROWS, draws.shape[0])
+    rows = np.stack([rng.choice(c, (size, tail.horizon)) for c in calibrate], axis=2)
+    try:
+        sol = solve_sampled(problem, x0=x, alpha=alpha, draws=draws, calibration_draws=rows,
+                            **options)
+    except CcocError as exc:
+        return f'{draws.shape[0]} rows of observed multipliers for step {k}: {exc}'
+    if not sol.ok or sol.certificate != 'sampled':
+        return (f'{draws.shape[0]} rows of observed multipliers for step {k}: '
+                f'{sol.reason or sol.status.value}')
+    return sol, problem

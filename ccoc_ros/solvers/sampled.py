@@ -159,17 +159,22 @@ def _model_draws(problem: CompiledScenario, rng: np.random.Generator, count: int
 
 
 def _data_draws(problem: CompiledScenario, draws: np.ndarray, rng: np.random.Generator,
-                ) -> tuple[SampleDraws, SampleDraws]:
-    """Split recorded draws: the first quarter calibrates, the rest validates."""
+                calibration: np.ndarray | None = None) -> tuple[SampleDraws, SampleDraws]:
+    """Split recorded draws: the first quarter calibrates, the rest validates (or all do)."""
     sc = problem.scenario
-    data = np.asarray(draws, dtype=float)
     shape = (sc.horizon, sc.model.dims[2])
-    if data.ndim != 3 or data.shape[1:] != shape:
-        raise ConfigError('draws', f'expected recorded multipliers of shape (S, {shape[0]}, '
-                          f'{shape[1]}), got {data.shape}')
-    if not np.all(np.isfinite(data)):
-        raise ConfigError('draws', 'recorded multipliers must be finite')
-    xi = data - sc.model.mean[None]
+    parts = []
+    for name, given in (('draws', draws), ('calibration', calibration)):
+        data = np.asarray(given if given is not None else draws, dtype=float)
+        if data.ndim != 3 or data.shape[1:] != shape or not np.all(np.isfinite(data)):
+            raise ConfigError(name, f'expected finite recorded multipliers of shape (S, '
+                              f'{shape[0]}, {shape[1]}), got {data.shape}')
+        parts.append(data - sc.model.mean[None])
+    xi, cal = parts
+    if calibration is not None:        # other draws choose the plan: every one validates
+        noise = sc.sample_noise(rng, xi.shape[0] + cal.shape[0])
+        return (SampleDraws(cal, None if noise is None else noise[xi.shape[0]:]),
+                SampleDraws(xi, None if noise is None else noise[:xi.shape[0]]))
     cut = max(1, int(round(DATA_CALIBRATION_SHARE * xi.shape[0])))
     noise = sc.sample_noise(rng, xi.shape[0])     # recorded multipliers carry no noise
     if noise is None:
@@ -392,8 +397,8 @@ class _Search:
 def solve_sampled(problem: CompiledScenario, *, x0: np.ndarray, alpha: float,
                   allocation: Allocation, confidence: float, samples: int,
                   seed: int | None, draws: np.ndarray | None = None,
-                  split_first: bool = False, max_iterations: int | None = None,
-                  time_limit: float | None = None,
+                  calibration_draws: np.ndarray | None = None, split_first: bool = False,
+                  max_iterations: int | None = None, time_limit: float | None = None,
                   start: np.ndarray | None = None) -> Solution:
     """
     Find a sample-certified plan no costlier than VP's, or fall back to the VP plan.
@@ -417,6 +422,9 @@ def solve_sampled(problem: CompiledScenario, *, x0: np.ndarray, alpha: float,
     draws : ndarray, shape (S, N, p), optional
         Recorded multipliers (not centred) read as independent draws instead of the model:
         the first quarter calibrates, the rest validate.
+    calibration_draws : ndarray, shape (S', N, p), optional
+        With ``draws``: multipliers that only choose the plan (e.g. resampled from other
+        observations); then every one of ``draws`` validates.
     split_first : bool
         Certify step 1 apart from the rest of the horizon (:func:`parts_of`): the books of a
         receding horizon with ``risk_mode: carry``. Default: one joint bound.
@@ -469,7 +477,7 @@ def solve_sampled(problem: CompiledScenario, *, x0: np.ndarray, alpha: float,
         source = 'model'
     else:
         val_rng = np.random.default_rng(_key(seed, 'noise', np.asarray(x0), float(alpha)))
-        calibration, validation = _data_draws(problem, draws, val_rng)
+        calibration, validation = _data_draws(problem, draws, val_rng, calibration_draws)
         n_val, n_cal = validation.size, calibration.size
         source = 'data'
     needed = draws_needed(alpha, beta / len(LADDER), n_parts)

@@ -171,16 +171,21 @@ def test_widen_settings_are_checked():
 
 def test_observed_rows_are_each_used_once():
     """Every re-plan of an episode reads a block of its own, every value in one row at most."""
-    values = [np.arange(300.0) + 1000 * axis for axis in range(3)]
+    odd = np.arange(1, 601, 2)                                # 300 odd transitions
+    values = [np.column_stack([odd, odd + 1000.0 * axis]) for axis in range(3)]
     seen = []
     for k in range(5):
         rows = observed_draws(values, 5, k)
         assert rows.shape == (20, 5 - k, 3)
-        assert np.all(rows[:, :, 1] - rows[:, :, 0] == 1000)     # one value per axis
+        assert np.all(rows[:, :, 1] - rows[:, :, 0] == 1000)     # one transition per row-step
         seen.append(rows[:, :, 0].ravel())
     everything = np.concatenate(seen)
     assert everything.size == np.unique(everything).size == 300
-    assert observed_draws([np.arange(10.0)] * 3, 5, 0).shape == (0, 5, 3)
+    # a block is the same transitions however many came after: membership by number alone
+    longer = [np.column_stack([np.arange(1, 1201, 2), np.arange(1, 1201, 2.0)])] * 3
+    assert np.array_equal(observed_draws(longer, 5, 2)[:20],
+                          observed_draws([v[:300] for v in longer], 5, 2))
+    assert observed_draws([values[0][:4]] * 3, 5, 0).shape == (0, 5, 3)       # 4 values
 
 
 def test_sampled_widen_certifies_on_observed_multipliers_alone(beta):
@@ -188,11 +193,12 @@ def test_sampled_widen_certifies_on_observed_multipliers_alone(beta):
     Sampled with widen: a plan certified on multipliers observed after the rejection.
 
     A degraded thruster (efficiency 0.9) flown for 2000 dispersed episodes of random commands
-    feeds the check; the next episode's first plan is certified on the odd transitions' rows
+    feeds the check; the next episode's first plan is certified (at 1 - 1e-4: the default
+    1 - 1e-6 needs about twice the data) on the odd transitions' rows
     (the even ones only estimate and calibrate), without the estimate's delta; an independent
     Monte Carlo of the world (2e5 draws of the true law) misses less than its bound.
     """
-    cfg = PlannerConfig(method='sampled', on_model_rejected='widen')
+    cfg = PlannerConfig(method='sampled', on_model_rejected='widen', confidence=1 - 1e-4)
     planner = RecedingHorizonPlanner(beta, cfg, precompile=False)
     sim = Simulator(beta, 7, fault=WorldFault(efficiency=0.9))
     rng, check = np.random.default_rng(8), planner.model_check
@@ -218,4 +224,15 @@ def test_sampled_widen_certifies_on_observed_multipliers_alone(beta):
     assert step.risk_planned == sol.risk_bound <= 0.15           # no delta: not the estimate's
     world = 0.9 * beta.model.sample(np.random.default_rng(9), 200_000)
     assert _miss_rate(beta.tail(0), step.plan, world) <= sol.risk_bound
-    assert planner.sampled_steps == 0 and planner.model_check.observed(1, parity=1)[0].size
+    assert planner.model_check.observed(1, parity=1, when=True)[0].shape[1] == 2
+
+
+def test_the_calibration_bench_runs_small():
+    """``ccoc bench --only widen --warm``, seeded and small: both cells, their figures."""
+    from ccoc_ros.tools.bench_model_check import format_warm, widen_warm
+    rows = widen_warm(warm=60, episodes=3)
+    assert [r['method'] for r in rows] == ['vp', 'sampled']
+    for r in rows:
+        assert r['episodes'] == 3 and 0.0 <= r['satisfaction'] <= 1.0
+        assert r['widened_steps'] > 0.5 and r['on_rows'] == 0.0     # too few rows yet
+    assert 'calibration of 60 episodes' in format_warm(rows)

@@ -534,8 +534,8 @@ class ModelCheck:
             self.change = self.detector.change
         return self.status()
 
-    def observed(self, since: int, until: int | None = None,
-                 parity: int | None = None) -> list[np.ndarray]:
+    def observed(self, since: int, until: int | None = None, parity: int | None = None,
+                 when: bool = False) -> list[np.ndarray]:
         """
         Give each axis's multipliers observed over transitions ``since .. until``.
 
@@ -547,20 +547,22 @@ class ModelCheck:
         parity : int, optional
             Only the transitions of that parity (0: even, 1: odd; a split that does not
             depend on the values).
+        when : bool
+            Give ``(transition, value)`` pairs instead of values.
 
         Returns
         -------
         list of ndarray
-            One per input axis (empty without a history).
+            One per input axis, shape (count,) or (count, 2) (empty without a history).
 
         """
-        values: list[list[float]] = [[] for _ in range(self._p)]
+        values: list[list[Any]] = [[] for _ in range(self._p)]
         for transition, index, xi in self._history or ():
             if (since <= transition and (until is None or transition <= until)
                     and (parity is None or transition % 2 == parity)):
                 for axis, value in zip(index.tolist(), xi.tolist()):
-                    values[axis].append(value)
-        return [np.array(v) for v in values]
+                    values[axis].append((transition, value) if when else value)
+        return [np.array(v, dtype=float).reshape((-1, 2) if when else (-1,)) for v in values]
 
     def estimate(self, delta: float, parity: int | None = None) -> Estimate | str:
         """

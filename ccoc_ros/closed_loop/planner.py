@@ -357,7 +357,7 @@ class RecedingHorizonPlanner:
             return sol, problem, planned, ''
         mc = self.model_check
         found = solve_observed(
-            tail, est, mc.observed(mc.rejected_after + 1, self._episode_start, parity=1),
+            tail, est, mc.observed(mc.rejected_after + 1, self._episode_start, 1, when=True),
             mc.observed(est.since, parity=0), k, x, budget, confidence=cfg.confidence,
             samples=cfg.samples, seed=self.sample_seed, **carry)
         if isinstance(found, str):

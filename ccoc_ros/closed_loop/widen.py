@@ -52,12 +52,13 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import Any, Sequence
 
+from ccoc_ros.bounds.sampled import draws_needed
 from ccoc_ros.errors import CcocError
 from ccoc_ros.model.dynamics import transition_products
 from ccoc_ros.model.problem import InputSet, InputSetKind, Scenario
 from ccoc_ros.solvers.compiled import compile_problem, CompiledProblem
 from ccoc_ros.solvers.result import Solution
-from ccoc_ros.solvers.sampled import _key, solve_sampled
+from ccoc_ros.solvers.sampled import _key, LADDER, solve_sampled
 import numpy as np
 import scipy.stats
 
@@ -293,16 +294,20 @@ def observed_draws(values: Sequence[np.ndarray], horizon: int, k: int) -> np.nda
     """
     Arrange observed multipliers as draws of the re-plan at step ``k``, each used once.
 
-    Each axis's observations are cut into ``horizon`` consecutive blocks, block ``j`` of a
-    share ``(N - j) / (N (N + 1) / 2)`` (so every re-plan of an episode gets as many rows);
-    the re-plan at step ``k`` reads only block ``k``, row ``r`` step ``t`` its value
-    ``r (N - k) + t``. No value is in two rows, and no re-plan of an episode reads another's
-    block: the rows of step ``k`` played no part in the plans flown before it.
+    Every transition belongs to one block of ``horizon`` by its number alone (a cycle of
+    ``N (N + 1) / 2`` slots, of which block ``j`` owns ``N - j``: every re-plan of an episode
+    gets about as many rows); the re-plan at step ``k`` reads only block ``k``'s values, row
+    ``r`` step ``t`` its ``r (N - k) + t``-th in the order observed. No value is in two rows,
+    and no re-plan of an episode reads another's block: the rows of step ``k`` played no part
+    in the plans flown before it. Which transitions a block holds does not depend on any
+    value (each value is drawn after the command that reveals it), so a block's values in
+    order are independent draws; only how many there are depends on which axes were fired.
 
     Parameters
     ----------
-    values : sequence of ndarray
-        ``values[l]``: the multipliers of axis ``l`` set aside to certify on.
+    values : sequence of ndarray, shape (count, 2)
+        ``values[l]``: the ``(transition, multiplier)`` pairs of axis ``l`` set aside to
+        certify on (:meth:`.ModelCheck.observed` with ``when``), in the order observed.
     horizon : int
         Steps of an episode (N).
     k : int
@@ -315,15 +320,14 @@ def observed_draws(values: Sequence[np.ndarray], horizon: int, k: int) -> np.nda
 
     """
     total = horizon * (horizon + 1) // 2
-    done = horizon * k - k * (k - 1) // 2             # sum_{j < k} (N - j)
+    first = horizon * k - k * (k - 1) // 2             # sum_{j < k} (N - j)
     steps = horizon - k
-    rows = []
-    for x in values:
-        size = x.size // total                         # values of one row-step, per block
-        block = x[done * size:(done + steps) * size]
-        rows.append(block)
-    count = min(b.size for b in rows) // steps if rows else 0
-    return np.stack([b[:count * steps].reshape(count, steps) for b in rows], axis=2)
+    blocks = []
+    for pairs in values:
+        slot = (np.asarray(pairs[:, 0], dtype=np.int64) // 2) % total
+        blocks.append(pairs[(slot >= first) & (slot < first + steps), 1])
+    count = min(b.size for b in blocks) // steps if blocks else 0
+    return np.stack([b[:count * steps].reshape(count, steps) for b in blocks], axis=2)
 
 
 def solve_widened(tail: Scenario, est: Estimate, rest: np.ndarray | None, bound: str,
@@ -385,8 +389,8 @@ def solve_observed(tail: Scenario, est: Estimate, values: Sequence[np.ndarray],
         The remaining horizon from step ``k`` (a box input set).
     est : Estimate
         The estimate of the observations *not* set aside.
-    values : sequence of ndarray
-        ``values[l]``: axis ``l``'s multipliers set aside (:meth:`.ModelCheck.observed`).
+    values : sequence of ndarray, shape (count, 2)
+        ``values[l]``: axis ``l``'s ``(transition, multiplier)`` pairs set aside.
     calibrate : sequence of ndarray
         ``calibrate[l]``: axis ``l``'s other multipliers (those ``est`` was made of).
     k : int
@@ -407,8 +411,11 @@ def solve_observed(tail: Scenario, est: Estimate, values: Sequence[np.ndarray],
 
     """
     draws = observed_draws(values, tail.horizon + k, k)
-    if draws.shape[0] < 2:
-        return f'{draws.shape[0]} rows of observed multipliers for step {k}: none to certify on'
+    beta = (1.0 - options['confidence']) / len(LADDER)
+    needed = draws_needed(alpha, beta, 2 if options.get('split_first') else 1)
+    if draws.shape[0] < needed:
+        return (f'{draws.shape[0]} rows of observed multipliers for step {k}; even with no '
+                f'violation {needed} are needed')
     point = widened(tail, replace(est, radius=np.zeros_like(est.radius),
                                   variance=est.sample_variance),
                     np.full(tail.m, np.inf))

@@ -397,6 +397,99 @@ def format_widen(rows: list[dict[str, Any]]) -> str:
     return '\n'.join(lines)
 
 
+def widen_warm(warm: int = 2000, episodes: int = 200, seed: int = 0) -> list[dict[str, Any]]:
+    """
+    Fly ``sampled`` and VP with ``widen`` after a thruster calibration the check has seen.
+
+    A degraded thruster (efficiency 0.9 from step 0): ``warm`` dispersed ``paper_beta``
+    episodes of random commands (uniform, 0.02 m/s a side) are fed to the check first, as
+    a calibration campaign of burns would be, then ``episodes`` dispersed episodes are flown
+    (the same for both cells), the check carried as a node's is.
+
+    Parameters
+    ----------
+    warm : int
+        Calibration episodes fed to the check.
+    episodes : int
+        Episodes flown after them.
+    seed : int
+        Seed of the episodes and of the calibration commands.
+
+    Returns
+    -------
+    list of dict
+        Per method: ``method``, ``warm``, ``episodes``, ``satisfaction``, ``ci``, ``mean_cost``,
+        ``on_rows`` (share of the steps flown from a plan certified on observed rows),
+        ``widened_steps`` (share from any widened plan), ``step_ms`` (median re-plan).
+
+    """
+    sc = load_scenario('paper_beta')
+    out = []
+    for method in ('vp', 'sampled'):
+        planner = RecedingHorizonPlanner(sc, PlannerConfig(
+            method=Method(method), on_model_rejected=OnRejected.WIDEN))
+        sim = Simulator(sc, seed, fault=WorldFault(efficiency=0.9))
+        rng = np.random.default_rng(seed)
+        for e in range(warm):
+            x = sim.reset(seed=np.random.SeedSequence(seed, spawn_key=(1, e)),
+                          x0=sc.x0 + DISPERSION.sample(seed, 10 ** 6 + e))
+            while not sim.done:
+                k, u = sim.k, rng.uniform(-0.02, 0.02, sc.m)
+                after = sim.make_step(u).next_state
+                planner.model_check.observe(k, x, u, after)
+                x = after
+        ok, costs, times = [], [], []
+        rows = widened = steps = 0
+        for e in range(episodes):
+            x = sim.reset(seed=np.random.SeedSequence(seed, spawn_key=(e,)),
+                          x0=sc.x0 + DISPERSION.sample(seed, e))
+            planner.reset(seed=e)
+            while not sim.done:
+                step = planner.make_step(sim.k, x)
+                times.append(step.solve_time_s)
+                rows += 'validation rows' in step.widened and step.certified
+                widened += step.certificate.endswith('-widened')
+                steps += 1
+                x = sim.make_step(step.command).next_state
+                planner.observe(sim.k, x)
+            planner.close_books(sc.horizon)
+            res = sim.result()
+            ok.append(res.success)
+            costs.append(res.cost)
+        low, high = clopper_pearson(int(sum(ok)), len(ok), 0.95)
+        out.append({'method': method, 'warm': warm, 'episodes': len(ok),
+                    'satisfaction': float(np.mean(ok)), 'ci': [low, high],
+                    'mean_cost': float(np.mean(costs)), 'on_rows': rows / steps,
+                    'widened_steps': widened / steps, 'step_ms': float(np.median(times)) * 1e3})
+    return out
+
+
+def format_warm(rows: list[dict[str, Any]]) -> str:
+    """
+    Print the figures of :func:`widen_warm`.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Its result.
+
+    Returns
+    -------
+    str
+
+    """
+    lines = [f'widen after a calibration of {rows[0]["warm"]} episodes the check saw (10% '
+             'efficiency loss from step 0; alpha 0.15, target 0.85)',
+             f'  {"method":>8} {"episodes":>8} {"satisfaction":>12} {"95% CI":>18} '
+             f'{"mean cost":>10} {"on rows":>8} {"widened":>8} {"re-plan":>8}']
+    for r in rows:
+        lines.append(f'  {r["method"]:>8} {r["episodes"]:8d} {r["satisfaction"]:12.4f} '
+                     f'[{r["ci"][0]:.4f}, {r["ci"][1]:.4f}] {r["mean_cost"]:10.4e} '
+                     f'{100 * r["on_rows"]:7.1f}% {100 * r["widened_steps"]:7.1f}% '
+                     f'{r["step_ms"]:6.1f}ms')
+    return '\n'.join(lines)
+
+
 def _widened_text(every: dict[str, Any]) -> str:
     """Say the satisfaction of the episodes widened at every step (``-`` without one)."""
     if not every['episodes']:

@@ -135,6 +135,10 @@ def build_parser() -> argparse.ArgumentParser:
                    '1000); widen: lives per cell (default 10)')
     p.add_argument('--fault-step', type=_int, default=0, metavar='K',
                    help='widen: the step of every episode the efficiency loss starts at')
+    p.add_argument('--warm', type=_positive_int, metavar='N',
+                   help='widen: feed the check N calibration episodes of random commands '
+                   'first, then fly 200 episodes, VP and sampled (sampled certifies on '
+                   'observed rows once it has enough; about 10 minutes at 2000)')
     p.add_argument('--json', action='store_true')
     p = sub.add_parser('closed-loop', help='Monte Carlo of the receding-horizon planner (no ROS)')
     p.add_argument('scenario', help='YAML file or shipped name')
@@ -430,7 +434,11 @@ def _bench(args: argparse.Namespace) -> int:
         from ccoc_ros.tools.bench_model_check import format_model_check, model_check_figures
         result['model_check'] = model_check_figures(lives=args.lives or 1000)
         text.append(format_model_check(result['model_check']))
-    if args.only == 'widen':
+    if args.only == 'widen' and args.warm:
+        from ccoc_ros.tools.bench_model_check import format_warm, widen_warm
+        result['widen_warm'] = widen_warm(warm=args.warm)
+        text.append(format_warm(result['widen_warm']))
+    elif args.only == 'widen':
         from ccoc_ros.tools.bench_model_check import format_widen, widen_lives
         result['widen'] = widen_lives(lives=args.lives or 10, fault_step=args.fault_step)
         text.append(format_widen(result['widen']))

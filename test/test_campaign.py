@@ -182,6 +182,29 @@ def test_a_lower_bound_cell_fills_the_open_loop_gap_columns(tmp_path):
         assert bounded['cost'] == plain['cost']
 
 
+def test_a_life_carries_the_check_and_widen_learns_from_it(tmp_path):
+    """``model_check_life``: a degraded thruster is widened for within a life, not across."""
+    campaign = load_campaign(write_campaign(
+        tmp_path, episodes=12, chunk_size=6, model_check_life=6,
+        fault={'efficiency': 0.9}, sweep={'on_model_rejected': ['report', 'widen']}))
+    assert campaign.identity()['model_check_life'] == 6
+    context = context_of(campaign)
+    table = pa.concat_tables([run_chunk(context, c).episodes for c in plan_chunks(campaign)])
+    rows = {c: sorted(table.filter(pa.array(table['cell'].to_numpy() == c)).to_pylist(),
+                      key=lambda r: r['episode']) for c in (0, 1)}
+    widened = ['-widened' in r['certificates'] for r in rows[1]]
+    assert not any('-widened' in r['certificates'] for r in rows[0])        # report
+    assert widened[0] is False and widened[6] is False     # a life's first episode: afresh
+    assert all(widened[2:6]) and all(widened[8:])          # once it has seen enough
+    assert all(r['model_check'] == 'rejected' for r in rows[0] + rows[1])
+    assert sum(r['success'] for r in rows[1]) > sum(r['success'] for r in rows[0])
+    # one life in a chunk of its own: the same episodes whatever the order they are flown in
+    again = pa.concat_tables([run_chunk(context, c).episodes
+                              for c in reversed(plan_chunks(campaign))])
+    assert again.sort_by([('cell', 'ascending'), ('episode', 'ascending')]).equals(
+        table.sort_by([('cell', 'ascending'), ('episode', 'ascending')]))
+
+
 def test_the_summary_and_figures_are_written(flown):
     _, _, runs, base = flown
     out = base / 'w1'

@@ -111,6 +111,8 @@ def test_normal_dispersion_and_a_scenario_path_relative_to_the_file(tmp_path):
     ('episodes', 10**30, 'campaign.episodes', 'more than'),
     ('seed', 1.5, 'campaign.seed', 'integer'),
     ('chunk_size', 0, 'campaign.chunk_size', 'integer >= 1'),
+    ('model_check_life', 0, 'campaign.model_check_life', 'integer >= 1'),
+    ('model_check_life', 7, 'campaign.model_check_life', 'divisor of chunk_size'),
     ('scenario', 'no_such', 'campaign.scenario', 'no scenario file'),
     ('scenario', 12, 'campaign.scenario', 'shipped name or a path'),
     ('planner.metod', 'vp', 'campaign.planner.metod', 'unknown key'),

@@ -111,6 +111,8 @@ class CampaignContext:
         Settings of every cell.
     seed : int
         Campaign seed.
+    model_check_life : int
+        Episodes the model check carries over (a life starts at every multiple).
 
     """
 
@@ -118,12 +120,13 @@ class CampaignContext:
     scenario_digest: str
     cells: tuple[Cell, ...]
     seed: int
+    model_check_life: int = 1
 
 
 def context_of(campaign: Campaign) -> CampaignContext:
     """Build the worker context of ``campaign``: its scenario, cells and seed."""
     return CampaignContext(campaign.scenario_config, campaign.scenario_digest(), campaign.cells,
-                           campaign.seed)
+                           campaign.seed, campaign.model_check_life)
 
 
 @dataclass(frozen=True)
@@ -368,7 +371,8 @@ def run_chunk(context: CampaignContext, chunk: Chunk) -> ChunkResult:
         for e in range(chunk.start, chunk.stop):
             before = planner.deadline.misses          # the planner's book spans its episodes
             records.append(fly_episode(planner, sim, seed=context.seed, episode=e,
-                                       dispersion=cell.dispersion))
+                                       dispersion=cell.dispersion,
+                                       fresh_check=e % context.model_check_life == 0))
             misses.append(planner.deadline.misses - before)
     return ChunkResult(chunk, episode_table(chunk.cell, context.seed, records, scenario.n,
                                             scenario.m),

@@ -22,6 +22,7 @@ A campaign file is YAML read by the package's one safe reader
     episodes: 10000                 # per cell
     seed: 0
     chunk_size: 50                  # episodes per chunk: the unit of work, of saving, of resuming
+    model_check_life: 1             # episodes the model check carries over (divides the chunk)
     dispersion:
       initial_state: {distribution: uniform, half_width: [0.5, 0.5, 0.5, 0.001, 0.001, 0.001]}
       # or {distribution: normal, std: [...]}
@@ -64,7 +65,8 @@ from ccoc_ros.yaml_reader import load_yaml_file
 import numpy as np
 
 #: Keys of a campaign file.
-KEYS = ('scenario', 'episodes', 'seed', 'chunk_size', 'dispersion', 'planner', 'plant', 'fault',
+KEYS = ('scenario', 'episodes', 'seed', 'chunk_size', 'model_check_life', 'dispersion', 'planner',
+        'plant', 'fault',
         'sweep')
 #: Keys of ``fault:`` (:class:`~ccoc_ros.closed_loop.world.WorldFault`'s fields).
 FAULT_KEYS = ('efficiency', 'variance', 'stuck_axis', 'family', 'step')
@@ -157,6 +159,10 @@ class Campaign:
         Swept key -> tuple of values (validated; numbers as written, option names in their
         canonical lower-case spelling).
     cells : tuple of Cell
+    model_check_life : int
+        Episodes in a row the model check carries its evidence over, as a node's life does
+        (1: every episode afresh). A life is flown in order within one chunk, so episodes
+        depend only on the earlier ones of their life, whatever the workers and the order.
 
     """
 
@@ -171,6 +177,7 @@ class Campaign:
     planner: dict[str, Any]
     sweep: dict[str, tuple[Any, ...]]
     cells: tuple[Cell, ...]
+    model_check_life: int = 1
 
     @property
     def total_episodes(self) -> int:
@@ -222,6 +229,9 @@ class Campaign:
                    if cfg.solve_deadline is not None else {})}
         return {'scenario': self.scenario.name, 'scenario_sha256': self.scenario_digest(),
                 'episodes': self.episodes, 'seed': self.seed, 'chunk_size': self.chunk_size,
+                # listed when set, so that folders flown before the key resume
+                **({'model_check_life': self.model_check_life}
+                   if self.model_check_life != 1 else {}),
                 'cells': cells}
 
 
@@ -573,6 +583,10 @@ def parse_campaign(cfg: Any, *, name: str = 'campaign', base_dir: Path | None = 
         count = _episodes(episodes, '--episodes')
     seed = file_seed if seed is None else _seed(seed, '--seed')
     chunk = integer(cfg.get('chunk_size', DEFAULT_CHUNK_SIZE), 'campaign.chunk_size', low=1)
+    life = integer(cfg.get('model_check_life', 1), 'campaign.model_check_life', low=1)
+    if chunk % life:
+        raise ConfigError('campaign.model_check_life', f'expected a divisor of chunk_size '
+                          f'{chunk} (a life is flown within one chunk), got {life}')
     planner_cfg = _optional_mapping(cfg, 'planner', PLANNER_KEYS)
     planner = {} if planner_cfg is None else dict(planner_cfg)
     planner_config(planner, 'campaign.planner')
@@ -594,7 +608,8 @@ def parse_campaign(cfg: Any, *, name: str = 'campaign', base_dir: Path | None = 
     _check_chunks(count, len(cells), chunk, 'campaign.chunk_size')
     return Campaign(name=name, scenario_source=source, scenario_config=scenario_config,
                     scenario=scenario, episodes=count, seed=seed, chunk_size=chunk,
-                    dispersion=dispersion, planner=planner, sweep=sweep, cells=cells)
+                    dispersion=dispersion, planner=planner, sweep=sweep, cells=cells,
+                    model_check_life=life)
 
 
 def load_campaign(path: str | os.PathLike[str], *, episodes: int | None = None,

@@ -168,7 +168,8 @@ class EpisodeRecord:
 
 
 def fly_episode(planner: RecedingHorizonPlanner, simulator: Simulator, *, seed: int,
-                episode: int, dispersion: Dispersion | None = None) -> EpisodeRecord:
+                episode: int, dispersion: Dispersion | None = None,
+                fresh_check: bool = True) -> EpisodeRecord:
     """
     Fly one episode of the receding-horizon loop.
 
@@ -185,6 +186,9 @@ def fly_episode(planner: RecedingHorizonPlanner, simulator: Simulator, *, seed: 
         Episode index.
     dispersion : Dispersion, optional
         Offset of the initial state from the scenario's ``x0`` (its own stream of ``seed``).
+    fresh_check : bool
+        Start the model check anew (default); False carries it from the planner's last
+        episode, as a node's life does (a campaign's ``model_check_life``).
 
     Returns
     -------
@@ -196,7 +200,8 @@ def fly_episode(planner: RecedingHorizonPlanner, simulator: Simulator, *, seed: 
     # and of sample_seed) the sampled method's calibration and validation draws
     planner.reset(seed=int(np.random.SeedSequence(seed, spawn_key=(episode, BOOKS_STREAM))
                            .generate_state(1)[0]))
-    planner.reset_model_check()
+    if fresh_check:
+        planner.reset_model_check()
     x0 = None if dispersion is None else sc.x0 + dispersion.sample(seed, episode)
     x = simulator.reset(seed=episode_streams(seed, episode), x0=x0)
     times: list[float] = []

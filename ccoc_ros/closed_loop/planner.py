@@ -423,6 +423,7 @@ class RecedingHorizonPlanner:
     def reset_model_check(self) -> None:
         """Forget the model check's evidence (a node's ``~/reset``; episodes keep it)."""
         self.model_check.reset()
+        self._episode_start = 0             # no transition of the check's is before this one
 
     def _account(self, k: int) -> None:
         """Add what the steps flown up to ``k`` booked when they were commanded."""

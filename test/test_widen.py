@@ -130,7 +130,7 @@ def test_the_planner_widens_once_it_has_seen_enough(beta):
     planner = RecedingHorizonPlanner(beta, PlannerConfig(on_model_rejected='widen'),
                                      precompile=False)
     sim = Simulator(beta, 0, fault=WorldFault(efficiency=0.9))
-    seen = []
+    seen, met = [], []
     for e in range(30):
         x = sim.reset(seed=e, x0=beta.x0 + DISPERSED.sample(0, e))
         planner.reset()
@@ -139,6 +139,10 @@ def test_the_planner_widens_once_it_has_seen_enough(beta):
             seen.append(step)
             x = sim.make_step(step.command).next_state
             planner.observe(sim.k, x)
+        met.append(sim.result().success)
+    # the README's figure, small: the targets met again once the loop has seen enough
+    # (`ccoc bench --only widen`: 0.990 over episodes 50-99 of 10 lives; report: 0)
+    assert np.mean(met[15:]) >= 0.85 and not any(met[:1])
     widened_steps = [s for s in seen if s.certificate.endswith('-widened')]
     assert len(widened_steps) > 20
     first = widened_steps[0]

@@ -199,7 +199,7 @@ def summarize(campaign: Campaign, episodes: pa.Table, timings: pa.Table, *,
     out: dict[str, Any] = {
         'campaign': campaign.name, 'scenario': campaign.scenario.name,
         'seed': campaign.seed, 'episodes_per_cell': campaign.episodes,
-        **_stats(episodes, timings),
+        'model_check_life': campaign.model_check_life, **_stats(episodes, timings),
         'wall_time_s': sum(number(r, 'wall_time_s') for r in runs), 'runs': len(runs),
         'workers': int(number(last, 'workers')),
         'episodes_per_s': number(last, 'episodes') / last_time if last_time > 0 else None,
@@ -332,7 +332,10 @@ def markdown(summary: dict[str, Any]) -> str:
               'bounded) and the plant is the model the bounds rest on (plant cwh). On another '
               'plant (basilisk) it is what the planner believed, not a guarantee: the measured '
               'rate says how far the world departs from the model. The model check tests '
-              'every episode afresh against the random model (at most model_check_rate false '
+              + ('every episode afresh' if s.get('model_check_life', 1) == 1 else
+                 f'lives of {s["model_check_life"]} episodes (carried from episode to episode '
+                 'within each; transitions counted from its start)')
+              + ' against the random model (at most model_check_rate false '
               'alarms per model_check_window transitions); a rejected episode flew plans whose '
               'certificates rest on a model its own innovations refute.']
     return '\n'.join(lines) + '\n'

@@ -42,6 +42,15 @@ def test_solve_json_has_every_field():
     assert len(out['inputs']) == 5 and len(out['inputs'][0]) == 3 and len(out['lambdas']) == 32
     assert set(out['mc']) == {'samples', 'satisfaction', 'ci_low', 'ci_high'}
     assert out['mc']['samples'] == 20000 and out['mc']['satisfaction'] >= 0.85
+    # the default lower bound, time-boxed at 2 s: its figures, and whether the box ended it
+    assert 0.0 <= out['gap'] < 0.1 and isinstance(out['lower_bound_stopped'], bool)
+
+
+def test_solve_says_when_the_time_box_stopped_the_bound():
+    run = ccoc('solve', 'paper_gamma', '--lower-bound-time', '0.05')
+    assert run.returncode == 0, run.stderr
+    line = next(x for x in run.stdout.splitlines() if x.startswith('lower bound'))
+    assert 'stopped by the --lower-bound-time box' in line
 
 
 @pytest.mark.parametrize('method,allocation', [('cantelli', 'paper'), ('scenario', 'improved'),
@@ -76,6 +85,7 @@ def test_solve_other_methods(method, allocation):
      'argument --solve-deadline: expected a number in (0, 3600], got -1'),
     (['closed-loop', 'paper_gamma', '--solve-deadline', 'soon'],
      "argument --solve-deadline: expected a number in (0, 3600], got 'soon'"),
+    (['solve', 'paper_gamma', '--lower-bound-time', '0'], 'expected a positive number of sec'),
     ([], 'required'),
 ])
 def test_bad_input_is_one_line_without_traceback(args, match):

@@ -71,6 +71,24 @@ def test_tightening_only_raises_the_bound():
     assert (sol.cost - values[0]) / sol.cost == pytest.approx(0.096, abs=0.003)
 
 
+def test_a_time_boxed_bound_stops_early_says_so_and_keeps_what_it_narrowed():
+    """The time box ends the tightening; the ranges narrowed by then still raise the bound."""
+    sc = load_scenario('paper_beta')
+    problem = compile_problem(sc)
+    sol = problem.solve()
+    vp = get_bound('vp')
+    root, full = (relaxation.lower_bound(problem, sc.x0, vp, sc.alpha, sol.cost, rounds=r)
+                  for r in (0, 1))
+    boxed = relaxation.lower_bound(problem, sc.x0, vp, sc.alpha, sol.cost,
+                                   time_limit=0.6 * full.time_s)
+    assert boxed.stopped and not full.stopped and not root.stopped
+    assert root.value < boxed.value < full.value <= sol.cost      # partial, sound, looser
+    assert boxed.time_s < full.time_s
+    capped = problem.solve(lower_bound=True, lower_bound_time=1e-3)   # the API's box
+    assert capped.extra['lower_bound_stopped'] and capped.lower_bound <= sol.cost
+    assert capped.to_dict()['lower_bound_stopped'] is True
+
+
 @pytest.mark.parametrize('name,count', [('gamma/vp/a0.15', 2), ('beta/vp/a0.15', 2),
                                         ('gamma/cantelli/a0.10', 1), ('gamma/vp/a0.05', 1)])
 def test_the_bound_is_below_every_certified_plan_of_ipopt_and_the_package(name, count):

@@ -36,7 +36,8 @@ def solve(scenario: Scenario | str | os.PathLike[str] | Mapping[str, Any], *,
           x0: np.ndarray | None = None, alpha: float | None = None, seed: int | None = 0,
           max_iterations: int | None = None, time_limit: float | None = None,
           confidence: float = 1.0 - 1e-6, samples: int = 20_000,
-          draws: np.ndarray | None = None, lower_bound: bool = False) -> Solution:
+          draws: np.ndarray | None = None, lower_bound: bool = False,
+          lower_bound_time: float | None = None) -> Solution:
     """
     Solve the chance-constrained problem of a scenario.
 
@@ -71,6 +72,8 @@ def solve(scenario: Scenario | str | os.PathLike[str] | Mapping[str, Any], *,
     lower_bound : bool
         VP and Cantelli joint solves: also a sound lower bound on the global optimum
         (``Solution.lower_bound``, ``gap``).
+    lower_bound_time : float, optional
+        Time box of the bound's tightening, s (None: none; ``ccoc solve`` boxes it at 2 s).
 
     Returns
     -------
@@ -83,4 +86,5 @@ def solve(scenario: Scenario | str | os.PathLike[str] | Mapping[str, Any], *,
     return compile_problem(sc).solve(method=method, allocation=allocation, x0=x0, alpha=alpha,
                                      seed=seed, max_iterations=max_iterations,
                                      time_limit=time_limit, confidence=confidence,
-                                     samples=samples, draws=draws, lower_bound=lower_bound)
+                                     samples=samples, draws=draws, lower_bound=lower_bound,
+                                     lower_bound_time=lower_bound_time)

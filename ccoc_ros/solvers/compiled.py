@@ -107,7 +107,8 @@ class CompiledProblem(CompiledScenario):
               max_iterations: int | None = None, time_limit: float | None = None,
               confidence: float = 1.0 - 1e-6, samples: int = 20_000,
               draws: np.ndarray | None = None, split_first: bool = False,
-              start: np.ndarray | None = None, lower_bound: bool = False) -> Solution:
+              start: np.ndarray | None = None, lower_bound: bool = False,
+              lower_bound_time: float | None = None) -> Solution:
         """
         Solve the chance-constrained problem.
 
@@ -151,6 +152,9 @@ class CompiledProblem(CompiledScenario):
             optimum from below (``Solution.lower_bound`` and ``gap``, a convex relaxation:
             :mod:`ccoc_ros.solvers.relaxation`; about 1.5 s on the paper cases, not in
             ``solve_time_s``). Other methods ignore it.
+        lower_bound_time : float, optional
+            Time box of the bound's tightening, s (``extra['lower_bound_stopped']`` says when
+            it ended it early; the bound is then looser, still sound). None: no box.
 
         Returns
         -------
@@ -187,7 +191,11 @@ class CompiledProblem(CompiledScenario):
         sol = self.solve_acs(bound=bound, allocation=req.allocation, x0=req.x0,
                              alpha=req.alpha, max_iterations=req.max_iterations,
                              time_limit=req.time_limit, start=start)
-        return with_lower_bound(self, sol, bound, req.x0, req.alpha) if lower_bound else sol
+        if not lower_bound:
+            return sol
+        box = None if lower_bound_time is None else finite_number(
+            lower_bound_time, 'lower_bound_time', low=0.0, strict_low=True)
+        return with_lower_bound(self, sol, bound, req.x0, req.alpha, box)
 
     def _check_model(self, bound: TailBound) -> None:
         """Refuse a bound that needs a Gaussian model on another model."""

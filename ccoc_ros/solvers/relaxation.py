@@ -98,6 +98,9 @@ class LowerBound:
         Conic programs solved.
     time_s : float
         Wall time, s.
+    stopped : bool
+        The time limit ended the tightening before its rounds were done (the bound is then
+        that of the ranges tightened by then: sound, looser).
 
     """
 
@@ -107,6 +110,7 @@ class LowerBound:
     rounds: int
     solves: int
     time_s: float
+    stopped: bool = False
 
 
 def relative_gap(cost: float, value: float) -> float:
@@ -516,7 +520,9 @@ class Relaxation:
                 if not (self.narrow(chosen, s=False, t=True)
                         and self.narrow(range(k), w=False)):       # and every s range
                     break                   # a range came out empty: no plan (see empty)
+                self.deadline = None        # the ranges narrowed by now count, past it too
                 best = max(best, self.solve()[0])
+                self.deadline = deadline
                 solves += 1
                 done += 1
         finally:
@@ -650,6 +656,8 @@ class Relaxation:
         linear_only = objectives is not None
         first = None if objectives is None else objectives[0]
         p, q, a, b, cones, (low, high), (linear, soc) = self._program(first)
+        if self.deadline is not None and time.perf_counter() > self.deadline:
+            return [-math.inf] * (1 if objectives is None else len(objectives))
         solver = clarabel.DefaultSolver(p, q, a, b, cones, self._settings())
         out = []
         for objective in ([q] if objectives is None else objectives):
@@ -952,8 +960,9 @@ def lower_bound(problem: CompiledScenario, x0: np.ndarray, bound: RationalTailBo
     relax = Relaxation(problem, x0, bound, alpha, cost)
     deadline = None if time_limit is None else start + time_limit
     best, solves, done = relax.tighten(rounds, rows, deadline)
+    stopped = deadline is not None and time.perf_counter() > deadline and rounds > 0
     return LowerBound(value=best, cost=float(cost), gap=relative_gap(cost, best), rounds=done,
-                      solves=solves, time_s=time.perf_counter() - start)
+                      solves=solves, time_s=time.perf_counter() - start, stopped=stopped)
 
 
 def has_lower_bound(problem: CompiledScenario, bound: TailBound, sol: Solution) -> bool:
@@ -964,7 +973,7 @@ def has_lower_bound(problem: CompiledScenario, bound: TailBound, sol: Solution) 
 
 
 def with_lower_bound(problem: CompiledScenario, sol: Solution, bound: TailBound,
-                     x0: np.ndarray, alpha: float) -> Solution:
+                     x0: np.ndarray, alpha: float, time_limit: float | None = None) -> Solution:
     """
     Return ``sol`` with ``lower_bound`` and ``gap`` (and the bound's time in ``extra``).
 
@@ -980,17 +989,22 @@ def with_lower_bound(problem: CompiledScenario, sol: Solution, bound: TailBound,
         Initial state.
     alpha : float
         Joint violation probability allowed.
+    time_limit : float, optional
+        Tightening time box, s (:func:`lower_bound`; the bound's last relaxation solve may
+        run past it). None: the tightening's rounds run to their end.
 
     Returns
     -------
     Solution
-        Unchanged where no bound applies (see :func:`has_lower_bound`).
+        Unchanged where no bound applies (see :func:`has_lower_bound`); ``extra`` gains
+        ``lower_bound_time_s``, ``lower_bound_solves`` and ``lower_bound_stopped`` (the time
+        box ended the tightening early).
 
     """
     if not has_lower_bound(problem, bound, sol):
         return sol
     assert isinstance(bound, RationalTailBound)
-    found = lower_bound(problem, x0, bound, alpha, sol.cost)
+    found = lower_bound(problem, x0, bound, alpha, sol.cost, time_limit=time_limit)
     extra = {**sol.extra, 'lower_bound_time_s': found.time_s,
-             'lower_bound_solves': found.solves}
+             'lower_bound_solves': found.solves, 'lower_bound_stopped': found.stopped}
     return replace(sol, lower_bound=found.value, gap=found.gap, extra=extra)

@@ -62,6 +62,11 @@ _seconds = _typed(float, 'a positive number of seconds',
                   lambda value: np.isfinite(value) and value > 0.0)
 
 
+def _seconds_or_none(text: str) -> float | None:
+    """Parse a positive number of seconds, or ``none``."""
+    return None if text.strip().lower() == 'none' else _seconds(text)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Build the ``ccoc`` argument parser."""
     from ccoc_ros.closed_loop.settings import add_flags
@@ -78,6 +83,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help='VP and Cantelli joint plans: a sound lower bound on the global '
                    'optimum and the gap (convex relaxation, ~1.5 s on the paper cases; '
                    'default: on)')
+    p.add_argument('--lower-bound-time', type=_seconds_or_none, default=2.0, metavar='S',
+                   help='time box of the tightening of the bound, s (default: 2; none: run its '
+                   'rounds to the end): past it the bound is looser, still sound, and says so')
     p.add_argument('--samples-from', type=Path, metavar='FILE',
                    help='recorded multipliers for the sampled method: an MCAP log of sim_node '
                    '(/sim/b_multipliers), a .npy array or a Parquet table')
@@ -221,7 +229,7 @@ def _solve(args: argparse.Namespace) -> int:
     sol = solve(sc, method=args.method, allocation=cfg.allocation, alpha=cfg.alpha,
                 seed=args.seed, max_iterations=cfg.max_iterations, time_limit=cfg.time_limit,
                 confidence=cfg.confidence, samples=cfg.samples, draws=_draws(args, sc),
-                lower_bound=bounded)
+                lower_bound=bounded, lower_bound_time=args.lower_bound_time)
     out = sol.to_dict()
     if args.mc and sol.ok:
         out['mc'] = monte_carlo(sc, sol.inputs, samples=args.mc, seed=args.seed).to_dict()
@@ -242,9 +250,11 @@ def _solve(args: argparse.Namespace) -> int:
             print(f'cost       {sol.cost:.6e}')
             print(f'risk bound {sol.risk_bound:.6g} ({_certificate_text(sol)})')
             if np.isfinite(sol.lower_bound):
+                stopped = ('; stopped by the --lower-bound-time box: looser than its rounds '
+                           'would give' if sol.extra.get('lower_bound_stopped') else '')
                 print(f'lower bound {sol.lower_bound:.6e} on the global optimum: the plan is '
                       f'within {100 * sol.gap:.2f}% of it (convex relaxation, '
-                      f"{sol.extra['lower_bound_time_s']:.2f} s)")
+                      f"{sol.extra['lower_bound_time_s']:.2f} s{stopped})")
             print(f'iterations {sol.iterations}')
             print(f'solve time {sol.solve_time_s * 1e3:.2f} ms')
             print(

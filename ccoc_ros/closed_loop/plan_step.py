@@ -43,7 +43,8 @@ class Fallback(enum.Enum):
 
     ESTIMATE = 'estimate'
     """``widen`` found no plan certified under the observed law: the first input of a plan
-    under its point estimate (its means without their margin), which certifies nothing."""
+    under its point estimate (sample means and variances, no margin), which certifies
+    nothing."""
 
 
 @dataclass(frozen=True)

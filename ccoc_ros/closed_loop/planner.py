@@ -43,7 +43,7 @@ accepts are checked by :mod:`.admission` (both re-exported here).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 import time
 from typing import Any
 
@@ -54,7 +54,7 @@ from ccoc_ros.closed_loop.model_check import CheckStatus, ModelCheck, Verdict
 from ccoc_ros.closed_loop.plan_step import Fallback, PlanStep
 from ccoc_ros.closed_loop.settings import (
     CheckMode, LowerBoundMode, OnRejected, PlannerConfig, RiskMode)
-from ccoc_ros.closed_loop.widen import Estimate, solve_observed, solve_widened, widened
+from ccoc_ros.closed_loop.widen import Estimate, solve_observed, solve_widened
 from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.solvers.compiled import compile_problem, CompiledProblem
@@ -140,7 +140,7 @@ class RecedingHorizonPlanner:
         self._tails = [scenario.tail(k) for k in range(scenario.horizon)]
         self._problems: list[CompiledProblem | None] = [None] * scenario.horizon
         self._state = _State()
-        self._episode_start, self._observed_why = 0, ''
+        self._episode_start = 0
         #: Deadline misses of the re-plans since the planner was made (:mod:`.deadline`).
         self.deadline = DeadlineBook(self.config.solve_deadline)
         #: The sequential test of the random model (:mod:`.model_check`).
@@ -327,8 +327,9 @@ class RecedingHorizonPlanner:
         also a plan certified on the multipliers set aside (:func:`~.widen.solve_observed`:
         the odd transitions after the rejection, of the episodes before this one) at the
         whole budget; the cheaper of the two certified plans is flown. The last item says
-        what the plan rests on: '' the estimate's bounds (``widen_delta`` booked), else the
-        observed rows.
+        what the plan rests on when it is certified on observed rows (its solution's
+        ``draws_from`` is ``data``; no ``widen_delta`` booked), else why no such plan was flown
+        ('' without ``sampled``).
 
         Raises
         ------
@@ -352,21 +353,18 @@ class RecedingHorizonPlanner:
         carry = {'allocation': cfg.allocation, 'max_iterations': cfg.max_iterations,
                  'time_limit': cfg.time_limit, 'split_first': cfg.risk_mode is RiskMode.CARRY}
         sol, problem, planned = solve_widened(tail, est, rest, method, x, left, **carry)
-        self._observed_why = ''
         if cfg.method.value != 'sampled':
             return sol, problem, planned, ''
         mc = self.model_check
         found = solve_observed(
             tail, est, mc.observed(mc.rejected_after + 1, self._episode_start, 1, when=True),
-            mc.observed(est.since, parity=0), k, x, budget, confidence=cfg.confidence,
-            samples=cfg.samples, seed=self.sample_seed, **carry)
+            k, x, budget, confidence=cfg.confidence, samples=cfg.samples,
+            seed=self.sample_seed, **carry)
         if isinstance(found, str):
-            self._observed_why = f'not certified on observed rows: {found}'
-            return sol, problem, planned, ''
+            return sol, problem, planned, f'not certified on observed rows: {found}'
         if sol.ok and sol.cost < found[0].cost:
-            self._observed_why = (f'the plan certified on {found[0].extra["samples"]} observed '
-                                  'rows costs more than the widened one')
-            return sol, problem, planned, ''
+            return sol, problem, planned, (f'the plan certified on {found[0].extra["samples"]} '
+                                           'observed rows costs more than the widened one')
         return (found[0], found[1], found[1].scenario,
                 f'{found[0].extra["samples"]} validation rows of multipliers observed after '
                 f'the rejection, {found[0].extra["violations"]} violating')
@@ -390,20 +388,16 @@ class RecedingHorizonPlanner:
         plans under the rejected model).
         """
         cfg, st = self.config, self._state
-        point = widened(self._tails[k], replace(est, radius=np.zeros_like(est.radius),
-                                                variance=est.sample_variance),
-                        np.full(self.scenario.m, np.inf))
-        problem, least = compile_problem(point), float('nan')
-        for bound in dict.fromkeys((self._widen_bound(est), 'vp', 'vp-least')):
-            level = budget if bound != 'vp-least' else 1.01 * least   # it certifies nothing
-            if not level < 1.0 / 6.0:
-                break
-            sol = problem.solve(method=bound.split('-')[0], allocation=cfg.allocation, x0=x,
-                                alpha=level, max_iterations=cfg.max_iterations,
-                                time_limit=cfg.time_limit)
+        point = est.point(self._tails[k])
+        problem = compile_problem(point)
+        tries = [(bound, budget) for bound in dict.fromkeys((self._widen_bound(est), 'vp'))]
+        for i, (bound, level) in enumerate(tries):              # it certifies nothing
+            sol = problem.solve(method=bound, allocation=cfg.allocation, x0=x, alpha=level,
+                                max_iterations=cfg.max_iterations, time_limit=cfg.time_limit)
             if sol.ok and sol.inputs is not None:
                 break
-            least = sol.least_risk if bound == 'vp' else least
+            if i == len(tries) - 1 and level == budget and 1.01 * sol.least_risk < 1.0 / 6.0:
+                tries.append(('vp', 1.01 * sol.least_risk))      # VP's least-risk plan
         if not sol.ok or sol.inputs is None:
             return None
         elapsed = time.perf_counter() - began
@@ -527,7 +521,7 @@ class RecedingHorizonPlanner:
         start = time.perf_counter()
         sol: Solution | None = None
         reason = ''
-        problem, planned, est, unwidened, on_rows = self._problem(k), tail, None, '', ''
+        problem, planned, est, unwidened, note = self._problem(k), tail, None, '', ''
         try:
             if budget <= 0.0:
                 raise ConfigError('alpha', f'risk budget exhausted ({budget:.3g} left)')
@@ -539,7 +533,7 @@ class RecedingHorizonPlanner:
                 if isinstance(found, str):
                     unwidened = f'not widened ({found}): planned under the rejected model'
                 else:
-                    sol, problem, planned, on_rows = self._solve_widened(k, x, budget, found)
+                    sol, problem, planned, note = self._solve_widened(k, x, budget, found)
                     est = found
                     if not sol.ok:
                         guess = self._solve_estimate(k, x, budget, found, sol, start, checked)
@@ -567,6 +561,7 @@ class RecedingHorizonPlanner:
             command = self.scenario.inputs.project(plan[0])
             name = sol.certificate_name or self.config.method.value
             first = float(risk_by_step[0])
+            on_rows = sol.extra.get('draws_from') == 'data'      # not on the estimate's bounds
             if est is not None:       # the estimate's bounds fail with probability delta
                 name, first = f'{name}-widened', first + (0.0 if on_rows else est.delta)
             booked = self._book(k, x, command, StepRisk(first, name))
@@ -576,8 +571,8 @@ class RecedingHorizonPlanner:
                             sol.risk_bound + (0.0 if est is None or on_rows else est.delta),
                             elapsed, risk_booked=booked.risk, certificate=name,
                             books_exceeded=self._exceeded(booked), model_check=checked,
-                            widened=unwidened if est is None else on_rows or '; '.join(
-                                filter(None, (est.describe(), self._observed_why))))
+                            widened=(unwidened if est is None else note if on_rows else
+                                     '; '.join(filter(None, (est.describe(), note)))))
         if sol is not None and not reason:
             reason = sol.status.value
         if st.active is not None and k - st.active.start < st.active.inputs.shape[0]:

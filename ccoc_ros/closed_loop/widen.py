@@ -95,6 +95,8 @@ class Estimate:
         Probability that some interval or bound fails (under the stated assumptions).
     unimodal : bool
         The dip test does not reject unimodality of any axis (at :data:`DIP_LEVEL` ``/ p``).
+    values : tuple of ndarray
+        The observations of each axis it was made of.
 
     """
 
@@ -106,6 +108,25 @@ class Estimate:
     since: int
     delta: float
     unimodal: bool
+    values: tuple[np.ndarray, ...] = ()
+
+    def point(self, tail: Scenario) -> Scenario:
+        """
+        Build the remaining-horizon problem of a world that is the estimate itself.
+
+        Parameters
+        ----------
+        tail : Scenario
+            The remaining horizon (a box input set).
+
+        Returns
+        -------
+        Scenario
+            :func:`widened` with the sample means and variances, no margin, the full box.
+
+        """
+        return widened(tail, replace(self, radius=np.zeros_like(self.radius),
+                                     variance=self.sample_variance), np.full(tail.m, np.inf))
 
     def describe(self) -> str:
         """Say the estimate in one line."""
@@ -155,7 +176,7 @@ def estimate(values: Sequence[np.ndarray], since: int, delta: float) -> Estimate
             import diptest
             unimodal = unimodal and float(diptest.diptest(x)[1]) >= DIP_LEVEL / p
     return Estimate(mean, radius, variance, point, count.astype(int), since, float(delta),
-                    unimodal)
+                    unimodal, tuple(np.asarray(v, dtype=float) for v in values))
 
 
 def _variance_bound(x: np.ndarray, s2: float, each: float) -> float:
@@ -368,14 +389,15 @@ def solve_widened(tail: Scenario, est: Estimate, rest: np.ndarray | None, bound:
     return sol, problem, planned
 
 
-def solve_observed(tail: Scenario, est: Estimate, values: Sequence[np.ndarray],
-                   calibrate: Sequence[np.ndarray], k: int, x: np.ndarray, alpha: float,
+def solve_observed(tail: Scenario, est: Estimate, values: Sequence[np.ndarray], k: int,
+                   x: np.ndarray, alpha: float,
                    **options: Any) -> tuple[Solution, CompiledProblem] | str:
     """
     Plan ``sampled`` from ``x``, certified on multipliers observed and set aside.
 
     The surrogate's moments are the estimate's point values (sample means and variances) and
-    its calibration draws are resampled from the observations *not* set aside (with
+    its calibration draws are resampled from the observations it was made of, *not* those set
+    aside (with
     replacement, per axis; as many rows as validate, at least :data:`CALIBRATION_ROWS`):
     both only choose the candidates. The certificate is the sampled method's
     Clopper-Pearson bound on the rows :func:`observed_draws` gives step ``k``, every one of
@@ -388,11 +410,9 @@ def solve_observed(tail: Scenario, est: Estimate, values: Sequence[np.ndarray],
     tail : Scenario
         The remaining horizon from step ``k`` (a box input set).
     est : Estimate
-        The estimate of the observations *not* set aside.
+        The estimate of the observations *not* set aside (:attr:`Estimate.values`).
     values : sequence of ndarray, shape (count, 2)
         ``values[l]``: axis ``l``'s ``(transition, multiplier)`` pairs set aside.
-    calibrate : sequence of ndarray
-        ``calibrate[l]``: axis ``l``'s other multipliers (those ``est`` was made of).
     k : int
         Step planned for.
     x : ndarray, shape (n,)
@@ -416,13 +436,10 @@ def solve_observed(tail: Scenario, est: Estimate, values: Sequence[np.ndarray],
     if draws.shape[0] < needed:
         return (f'{draws.shape[0]} rows of observed multipliers for step {k}; even with no '
                 f'violation {needed} are needed')
-    point = widened(tail, replace(est, radius=np.zeros_like(est.radius),
-                                  variance=est.sample_variance),
-                    np.full(tail.m, np.inf))
-    problem = compile_problem(point)
+    problem = compile_problem(est.point(tail))
     rng = np.random.default_rng(_key(options.get('seed'), 'observed', k, np.asarray(x)))
     size = max(CALIBRATION_ROWS, draws.shape[0])
-    rows = np.stack([rng.choice(c, (size, tail.horizon)) for c in calibrate], axis=2)
+    rows = np.stack([rng.choice(c, (size, tail.horizon)) for c in est.values], axis=2)
     try:
         sol = solve_sampled(problem, x0=x, alpha=alpha, draws=draws, calibration_draws=rows,
                             **options)

@@ -183,6 +183,8 @@ class Relaxation:
         #: ``time.perf_counter()`` value past which :meth:`solve` solves nothing more (each
         #: program left gives ``-inf``: no bound, so no range changes); None: no limit.
         self.deadline: float | None = None
+        #: A program was skipped for the deadline in the last :meth:`tighten`.
+        self.cut_short = False
         self.t_max = (1.0 / bound.least_lam(alpha)) * (1.0 + _WIDEN)
         radius = math.sqrt(self.cap)            # inf without a cap
         reach = np.maximum(np.abs(self.lower), np.abs(self.upper))
@@ -510,9 +512,11 @@ class Relaxation:
         solves, done = 1, 0
         k = self.random.size
         keep, self.deadline = self.deadline, deadline
+        self.cut_short = False
         try:
             for _ in range(rounds):
                 if deadline is not None and time.perf_counter() > deadline:
+                    self.cut_short = True
                     break
                 width = self.w_high - self.w_low
                 chosen = np.argsort(-width / np.maximum(np.abs(self.w_high), 1e-300))[:rows]
@@ -657,11 +661,13 @@ class Relaxation:
         first = None if objectives is None else objectives[0]
         p, q, a, b, cones, (low, high), (linear, soc) = self._program(first)
         if self.deadline is not None and time.perf_counter() > self.deadline:
+            self.cut_short = True
             return [-math.inf] * (1 if objectives is None else len(objectives))
         solver = clarabel.DefaultSolver(p, q, a, b, cones, self._settings())
         out = []
         for objective in ([q] if objectives is None else objectives):
             if self.deadline is not None and time.perf_counter() > self.deadline:
+                self.cut_short = True
                 out.append(-math.inf)               # past the deadline: no bound, no change
                 continue
             if linear_only:
@@ -960,9 +966,9 @@ def lower_bound(problem: CompiledScenario, x0: np.ndarray, bound: RationalTailBo
     relax = Relaxation(problem, x0, bound, alpha, cost)
     deadline = None if time_limit is None else start + time_limit
     best, solves, done = relax.tighten(rounds, rows, deadline)
-    stopped = deadline is not None and time.perf_counter() > deadline and rounds > 0
     return LowerBound(value=best, cost=float(cost), gap=relative_gap(cost, best), rounds=done,
-                      solves=solves, time_s=time.perf_counter() - start, stopped=stopped)
+                      solves=solves, time_s=time.perf_counter() - start,
+                      stopped=relax.cut_short)
 
 
 def has_lower_bound(problem: CompiledScenario, bound: TailBound, sol: Solution) -> bool:

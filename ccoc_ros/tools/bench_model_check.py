@@ -447,7 +447,8 @@ def widen_warm(warm: int = 2000, episodes: int = 200, seed: int = 0) -> list[dic
             while not sim.done:
                 step = planner.make_step(sim.k, x)
                 times.append(step.solve_time_s)
-                rows += 'validation rows' in step.widened and step.certified
+                rows += (step.certified and step.solution is not None
+                         and step.solution.extra.get('draws_from') == 'data')
                 widened += step.certificate.endswith('-widened')
                 steps += 1
                 x = sim.make_step(step.command).next_state

@@ -187,13 +187,15 @@ def test_re_plans_that_fail_on_drifted_states_stay_within_what_the_books_bound()
 
 def test_a_sampled_loop_with_few_draws_books_its_fallbacks_by_draws():
     """
-    The scenario of ``ccoc campaign paper_beta_books``, small: 400 draws per sampled plan.
+    The scenario of ``ccoc campaign paper_beta_books``, small: 300 draws per sampled plan.
 
     Too few to certify the budget left after the first steps, so re-plans fail; each fallback
-    books a bound on fresh draws (``T`` counts them) and the books add up.
+    books a bound on fresh draws (``T`` counts them) and the books add up. (The campaign's 400
+    fail in a tenth of its episodes, too few of 12 for a test; with 300, 24-32 fallback steps
+    on three seeds.)
     """
     sc = load_scenario('paper_beta')
-    cfg = PlannerConfig(method='sampled', samples=400)
+    cfg = PlannerConfig(method='sampled', samples=300)
     planner = RecedingHorizonPlanner(sc, cfg)
     disp = Dispersion('uniform', [0.5, 0.5, 0.5, 1e-3, 1e-3, 1e-3])
     recs = [fly_episode(planner, Simulator(sc), seed=1, episode=e, dispersion=disp)

@@ -33,7 +33,7 @@ import math
 
 from ccoc_ros.bounds.gaussian import Gaussian
 from ccoc_ros.errors import BoundError
-from scipy.stats import beta as beta_law
+from scipy.special import betainccinv
 
 
 class SampledSurrogate(Gaussian):
@@ -78,7 +78,9 @@ def clopper_pearson_upper(violations: int, samples: int, beta: float) -> float:
         return 1.0
     if k == 0:      # closed form: 1 - beta^(1/n)
         return float(-math.expm1(math.log(beta) / n))
-    return float(beta_law.isf(beta, k + 1, n - k))     # exact in the tail (ppf(1 - beta) rounds)
+    # the upper beta quantile, inverted in the tail (ppf(1 - beta) rounds): scipy.stats.beta.isf
+    # calls the same Boost routine with ~0.1 ms of argument checks around it
+    return float(betainccinv(k + 1, n - k, beta))
 
 
 def draws_needed(alpha: float, beta: float, parts: int = 1) -> int:

@@ -151,7 +151,7 @@ def sampled_step_risk(problem: CompiledScenario, x: np.ndarray, u: np.ndarray, *
     StepRisk
 
     """
-    from ccoc_ros.solvers.sampled import _model_draws, check, parts_of
+    from ccoc_ros.solvers.sample_check import check, model_draws, parts_of
     plan, _ = _first_step(problem, u)
     key = None
     if seed is not None:
@@ -159,7 +159,7 @@ def sampled_step_risk(problem: CompiledScenario, x: np.ndarray, u: np.ndarray, *
                                                                  dtype=float).tobytes(),
                                  digest_size=8).digest()
         key = [int(seed), int.from_bytes(digest, 'little')]
-    draws = _model_draws(problem, np.random.default_rng(key), int(samples))
+    draws = model_draws(problem, np.random.default_rng(key), int(samples), keep=False)
     part = parts_of(problem.scenario.horizon, True)
     c = check(problem, plan, x, draws, part)
     bound = clopper_pearson_upper(int(c.per_part[0]), c.samples, 1.0 - confidence)

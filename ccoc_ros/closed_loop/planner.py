@@ -59,7 +59,7 @@ from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.solvers.compiled import compile_problem, CompiledProblem
 from ccoc_ros.solvers.result import Solution
-from ccoc_ros.solvers.sampled import check_episode_draws, replan_draws
+from ccoc_ros.solvers.sampled import check_episode_draws, replan_draws, SearchHint
 from ccoc_ros.validation import integer
 import numpy as np
 
@@ -91,6 +91,7 @@ class _State:
     last_command: np.ndarray | None = None      # the command sent from it
     sampled_steps: int = 0      # steps flown whose booked bound rests on draws (T)
     exceeded_step: int = 0      # first target step whose booking took the books past alpha
+    hint: SearchHint | None = None      # where the episode's last sampled search ended
 
 
 #: The settings of the model check (a change of one of them starts it anew).
@@ -211,6 +212,7 @@ class RecedingHorizonPlanner:
         cfg = self.config
         return {'method': cfg.method, 'allocation': cfg.allocation,
                 'confidence': cfg.confidence, 'samples': cfg.samples, 'seed': self.sample_seed,
+                'calibration_seed': cfg.sample_seed,
                 'draws': None if self.draws is None else self.draws_for(k),
                 'split_first': cfg.risk_mode is RiskMode.CARRY,
                 'lower_bound': bound and (cfg.lower_bound is LowerBoundMode.EVERY
@@ -547,7 +549,9 @@ class RecedingHorizonPlanner:
                 sol = problem.solve(
                     **self._options(k), x0=x, alpha=budget,
                     max_iterations=self.config.max_iterations,
-                    time_limit=self.config.time_limit, start=self._shifted(k))
+                    time_limit=self.config.time_limit, start=self._shifted(k),
+                    search_hint=st.hint)
+                st.hint = SearchHint.of(sol) or st.hint
             reason = sol.reason
         except CcocError as exc:   # e.g. a budget the bound cannot certify
             reason = str(exc)

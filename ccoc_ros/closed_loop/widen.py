@@ -58,7 +58,8 @@ from ccoc_ros.model.dynamics import transition_products
 from ccoc_ros.model.problem import InputSet, InputSetKind, Scenario
 from ccoc_ros.solvers.compiled import compile_problem, CompiledProblem
 from ccoc_ros.solvers.result import Solution
-from ccoc_ros.solvers.sampled import _key, LADDER, solve_sampled
+from ccoc_ros.solvers.sample_check import draw_key
+from ccoc_ros.solvers.sampled import LADDER, solve_sampled
 import numpy as np
 import scipy.stats
 
@@ -437,7 +438,7 @@ def solve_observed(tail: Scenario, est: Estimate, values: Sequence[np.ndarray], 
         return (f'{draws.shape[0]} rows of observed multipliers for step {k}; even with no '
                 f'violation {needed} are needed')
     problem = compile_problem(est.point(tail))
-    rng = np.random.default_rng(_key(options.get('seed'), 'observed', k, np.asarray(x)))
+    rng = np.random.default_rng(draw_key(options.get('seed'), 'observed', k, np.asarray(x)))
     size = max(CALIBRATION_ROWS, draws.shape[0])
     rows = np.stack([rng.choice(c, (size, tail.horizon)) for c in est.values], axis=2)
     try:

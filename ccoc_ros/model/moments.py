@@ -207,6 +207,24 @@ class Moments:
         """``f`` stacked (M N p, N m) and stored sparse: a half-space reads only its own steps."""
         return sp.csr_matrix(self.f.reshape(-1, self.f.shape[2]))
 
+    def sample_map(self, u: np.ndarray) -> np.ndarray:
+        """
+        Coefficients of the centred multipliers in every ``g_i`` under a plan.
+
+        Parameters
+        ----------
+        u : ndarray, shape (N, m) or (N m,)
+            Plan, one row per step (input units, m/s for impulses).
+
+        Returns
+        -------
+        ndarray, shape (N p, M)
+            ``g_i = E[g_i] + sum_c xi_c q[c, i]`` (plus the process noise's part).
+
+        """
+        u = np.asarray(u, float).reshape(self.w.shape[1], self.w.shape[3])
+        return np.einsum('ijlm,jm->jli', self.w, u).reshape(-1, self.size)
+
     def realised(self, u: np.ndarray, x0: np.ndarray, xi_centered: np.ndarray,
                  noise: np.ndarray | None = None) -> np.ndarray:
         """
@@ -228,10 +246,8 @@ class Moments:
         ndarray, shape (S, M)
 
         """
-        u = np.asarray(u, float).reshape(self.w.shape[1], self.w.shape[3])
-        q = np.einsum('ijlm,jm->jli', self.w, u).reshape(-1, self.size)  # (N p, M)
         s = xi_centered.shape[0]
-        out = xi_centered.reshape(s, -1) @ q
+        out = xi_centered.reshape(s, -1) @ self.sample_map(u)
         out += self.mean(u, x0)
         if noise is not None:
             out += noise.reshape(s, -1) @ self.noise_map.reshape(self.size, -1).T

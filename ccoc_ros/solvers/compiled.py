@@ -39,7 +39,7 @@ from ccoc_ros.solvers.parts import CompiledParts, CompiledScenario
 from ccoc_ros.solvers.relaxation import with_lower_bound
 from ccoc_ros.solvers.result import (
     Allocation, Method, parse_allocation, parse_method, Solution)
-from ccoc_ros.solvers.sampled import solve_sampled
+from ccoc_ros.solvers.sampled import SearchHint, solve_sampled
 from ccoc_ros.solvers.scenario_approach import solve_scenario
 from ccoc_ros.solvers.uniform import solve_uniform
 from ccoc_ros.validation import finite_number, integer
@@ -108,7 +108,9 @@ class CompiledProblem(CompiledScenario):
               confidence: float = 1.0 - 1e-6, samples: int = 20_000,
               draws: np.ndarray | None = None, split_first: bool = False,
               start: np.ndarray | None = None, lower_bound: bool = False,
-              lower_bound_time: float | None = None) -> Solution:
+              lower_bound_time: float | None = None,
+              calibration_seed: int | None = None,
+              search_hint: SearchHint | None = None) -> Solution:
         """
         Solve the chance-constrained problem.
 
@@ -155,6 +157,13 @@ class CompiledProblem(CompiledScenario):
         lower_bound_time : float, optional
             Time box of the bound's tightening, s (``extra['lower_bound_stopped']`` says when
             it ended it early; the bound is then looser, still sound). None: no box.
+        calibration_seed : int, optional
+            ``sampled``: seed of the calibration draws that choose the plan, when they should
+            not follow ``seed`` (a campaign's episodes share one calibration per compiled
+            problem, each with validation draws of its own). Default: ``seed``.
+        search_hint : SearchHint, optional
+            ``sampled``: where an earlier search ended (a receding horizon passes its last
+            re-plan's, :meth:`SearchHint.of`), the first level tried.
 
         Returns
         -------
@@ -187,7 +196,8 @@ class CompiledProblem(CompiledScenario):
                                  confidence=req.confidence, samples=req.samples, seed=req.seed,
                                  draws=req.draws, split_first=req.split_first,
                                  max_iterations=req.max_iterations, time_limit=req.time_limit,
-                                 start=start)
+                                 start=start, calibration_seed=calibration_seed,
+                                 hint=search_hint)
         sol = self.solve_acs(bound=bound, allocation=req.allocation, x0=req.x0,
                              alpha=req.alpha, max_iterations=req.max_iterations,
                              time_limit=req.time_limit, start=start)

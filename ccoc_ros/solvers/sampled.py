@@ -29,12 +29,23 @@ its own part, the rest stays booked.
 How a plan is found (measured on the paper cases and dispersed states, see the README): the
 joint solve of :mod:`ccoc_ros.solvers.default` with the Gaussian-shaped surrogate of
 :mod:`ccoc_ros.bounds.sampled` at a level ``alpha'``, with ``alpha'`` set by a secant search on
-*calibration* draws (drawn once for the compiled problem and seed; a campaign gives each
-episode a seed of its own) so that the bound predicted for
-the validation draws, with a margin for the calibration's own error, is just below ``alpha``.
-The candidates are then checked on the *validation* draws, drawn afresh for every solve from a
-stream keyed by the seed, the state and the level (reproducible, and new for every re-plan).
-When no candidate passes, the best VP plan is returned and the result says so.
+*calibration* draws (drawn once for the compiled problem and calibration seed, kept as
+float32: a campaign's episodes share the campaign's, as a node's re-plans share the node's) so
+that the bound predicted for the validation draws, with a margin for the calibration's own
+error, is just below ``alpha``; a receding horizon starts the search where its last re-plan's
+ended (:class:`SearchHint`). The candidates are then checked on the *validation* draws, drawn
+afresh for every solve from a stream keyed by the seed, the state and the level
+(reproducible, and new for every re-plan; each episode of a campaign has a seed of its own).
+The plan depends on the calibration draws and the state only, never on the validation draws,
+so each certificate holds given the calibration. When no candidate passes, the best VP plan
+is returned and the result says so.
+
+Where the time goes (paper states, this 2-core machine, ~13 ms a solve): the validation draws
+(20 000 x N p values by the exact bins of :mod:`ccoc_ros.model.bin_sampler`, ~5 ms; numpy's
+beta variates took 15-17 ms), two or three surrogate solves and the VP solve (~1.3 ms each),
+two calibration checks of 50 000 draws (~1.2 ms each) and the validation check (~0.8 ms): the
+checks are one BLAS product each, on draws laid out coordinate-major in buffers kept per
+thread (a fresh 5-13 MB array per check cost milliseconds of page faults).
 
 A sample-certified plan is never returned when the VP plan of the same state and budget is
 cheaper: the VP plan is solved too (about a millisecond) and the cheaper of the two certified
@@ -48,25 +59,26 @@ alone.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-import hashlib
 import math
 import time
-from typing import Any
 
 from ccoc_ros.bounds import get_bound
-from ccoc_ros.bounds.sampled import BOUND as SURROGATE, clopper_pearson_upper, draws_needed
+from ccoc_ros.bounds.sampled import BOUND as SURROGATE, draws_needed
 from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.solvers.acs import acs_settings, AcsSettings
 from ccoc_ros.solvers.default import solve_allocation
 from ccoc_ros.solvers.parts import CompiledScenario
 from ccoc_ros.solvers.result import Allocation, Method, Solution, Status
+from ccoc_ros.solvers.sample_check import (  # noqa: F401 (the draws' names, re-exported)
+    Check, check, DATA_CALIBRATION_SHARE, data_draws, draw_key, model_draws, part_bounds,
+    parts_of, replan_draws, SampleDraws)
 import numpy as np
 from scipy.stats import norm as norm_law
 
 #: Margins, in standard errors of the calibration estimate, of the candidates checked in turn.
 LADDER = (2.0, 5.0)
 #: Calibration draws (drawn once per compiled problem and seed): at least 50 000 (data: a quarter).
-CALIBRATION_SHARE, CALIBRATION_MIN, DATA_CALIBRATION_SHARE = 1.0, 50_000, 0.25
+CALIBRATION_SHARE, CALIBRATION_MIN = 1.0, 50_000
 #: The search stops when the predicted bound is within this share below alpha.
 TOLERANCE = 0.03
 #: Surrogate levels searched: the surrogate's risk stays below 1/2.
@@ -75,134 +87,34 @@ MAX_SOLVES = 7
 
 
 @dataclass(frozen=True)
-class SampleDraws:
+class SearchHint:
     """
-    Centred multipliers (and process noise) of one set of draws over a horizon.
+    Where the calibration search of an earlier solve ended: its first guess for the next.
+
+    A receding horizon re-plans a similar problem at every step (one step shorter, a budget
+    a little smaller): starting where the last search ended, with its slope, saves the one or
+    two surrogate solves of a cold first guess. The plan found is checked as any other.
 
     Attributes
     ----------
-    xi : ndarray, shape (S, N, p)
-        ``xi - E[xi]`` of each draw.
-    noise : ndarray, shape (S, N, n) or None
-        Process noise of each draw.
+    ratio : float
+        Surrogate level over alpha of the plan chosen.
+    slope : float
+        Growth of the predicted bound with the level, in (0.3, 3).
 
     """
 
-    xi: np.ndarray
-    noise: np.ndarray | None
+    ratio: float
+    slope: float
 
-    @property
-    def size(self) -> int:
-        """Count the draws (S)."""
-        return int(self.xi.shape[0])
-
-
-@dataclass(frozen=True)
-class Check:
-    """
-    Violations of one plan on one set of draws.
-
-    Attributes
-    ----------
-    per_part : ndarray, shape (P,)
-        Draws that violate some half-space of each part of the horizon (:func:`parts_of`).
-    joint : int
-        Draws that violate some half-space of some step.
-    samples : int
-        Draws.
-
-    """
-
-    per_part: np.ndarray
-    joint: int
-    samples: int
-
-
-def parts_of(steps: int, split_first: bool) -> np.ndarray:
-    """
-    Part of the horizon each step's targets are certified in.
-
-    Parameters
-    ----------
-    steps : int
-        Steps of the horizon (K).
-    split_first : bool
-        Certify step 1 apart from steps 2 .. K (the books of a receding horizon that carries
-        its risk: the step flown spends its own part); else one joint part.
-
-    Returns
-    -------
-    ndarray of int, shape (K,)
-        0 for every step, or 0 for step 1 and 1 for the others.
-
-    """
-    part = np.zeros(steps, dtype=np.int64)
-    if split_first and steps > 1:
-        part[1:] = 1
-    return part
-
-
-def _key(seed: int | None, *parts: Any) -> np.random.SeedSequence:
-    if seed is None:
-        return np.random.SeedSequence()
-    digest = hashlib.blake2b(repr(parts).encode() + b''.join(
-        np.ascontiguousarray(p, dtype=float).tobytes() for p in parts
-        if isinstance(p, np.ndarray)), digest_size=16).digest()
-    words = tuple(int.from_bytes(digest[i:i + 4], 'little') for i in range(0, 16, 4))
-    return np.random.SeedSequence(int(seed), spawn_key=(0x5A17, *words))
-
-
-def _model_draws(problem: CompiledScenario, rng: np.random.Generator, count: int) -> SampleDraws:
-    sc = problem.scenario
-    xi = sc.model.sample(rng, count) - sc.model.mean[None]
-    return SampleDraws(xi, sc.sample_noise(rng, count))
-
-
-def _data_draws(problem: CompiledScenario, draws: np.ndarray, rng: np.random.Generator,
-                calibration: np.ndarray | None = None) -> tuple[SampleDraws, SampleDraws]:
-    """Split recorded draws: the first quarter calibrates, the rest validates (or all do)."""
-    sc = problem.scenario
-    shape = (sc.horizon, sc.model.dims[2])
-    parts = []
-    for name, given in (('draws', draws), ('calibration', calibration)):
-        data = np.asarray(given if given is not None else draws, dtype=float)
-        if data.ndim != 3 or data.shape[1:] != shape or not np.all(np.isfinite(data)):
-            raise ConfigError(name, f'expected finite recorded multipliers of shape (S, '
-                              f'{shape[0]}, {shape[1]}), got {data.shape}')
-        parts.append(data - sc.model.mean[None])
-    xi, cal = parts
-    if calibration is not None:        # other draws choose the plan: every one validates
-        noise = sc.sample_noise(rng, xi.shape[0] + cal.shape[0])
-        return (SampleDraws(cal, None if noise is None else noise[xi.shape[0]:]),
-                SampleDraws(xi, None if noise is None else noise[:xi.shape[0]]))
-    cut = max(1, int(round(DATA_CALIBRATION_SHARE * xi.shape[0])))
-    noise = sc.sample_noise(rng, xi.shape[0])     # recorded multipliers carry no noise
-    if noise is None:
-        return SampleDraws(xi[:cut], None), SampleDraws(xi[cut:], None)
-    return SampleDraws(xi[:cut], noise[:cut]), SampleDraws(xi[cut:], noise[cut:])
-
-
-def replan_draws(draws: np.ndarray, horizon: int, k: int) -> np.ndarray:
-    """
-    Give the re-plan at step ``k`` of an episode rows of recorded draws no other re-plan sees.
-
-    Parameters
-    ----------
-    draws : ndarray, shape (S, N, p)
-        Recorded multipliers of the whole horizon.
-    horizon : int
-        Steps of the episode (N).
-    k : int
-        Step planned for, ``0 <= k < N``.
-
-    Returns
-    -------
-    ndarray, shape (S // N, N - k, p)
-        Rows ``k S/N .. (k+1) S/N``, their steps ``k ..``.
-
-    """
-    per = draws.shape[0] // horizon
-    return draws[k * per:(k + 1) * per, k:]
+    @classmethod
+    def of(cls, solution: Solution) -> 'SearchHint | None':
+        """Read the hint a sampled solve leaves in its extra (None from any other)."""
+        extra = solution.extra
+        level, alpha = extra.get('surrogate_alpha'), solution.alpha
+        if level is None or not alpha or not math.isfinite(float(level)):
+            return None
+        return cls(float(level) / float(alpha), float(extra.get('search_slope', 1.0)))
 
 
 def check_episode_draws(draws: np.ndarray, horizon: int, alpha: float, confidence: float,
@@ -242,59 +154,6 @@ def check_episode_draws(draws: np.ndarray, horizon: int, alpha: float, confidenc
                           f're-plan, {rows * horizon} for the episode')
 
 
-def check(problem: CompiledScenario, u: np.ndarray, x0: np.ndarray, draws: SampleDraws,
-          part: np.ndarray) -> Check:
-    """
-    Count the draws under which a plan violates the targets of each part of the horizon.
-
-    Parameters
-    ----------
-    problem : CompiledScenario
-        Moment maps of the scenario (steps ``1 .. K``).
-    u : ndarray, shape (N, m)
-        The plan.
-    x0 : ndarray, shape (n,)
-        Initial state.
-    draws : SampleDraws
-        The draws.
-    part : ndarray of int, shape (K,)
-        Part of each step (:func:`parts_of`).
-
-    Returns
-    -------
-    Check
-
-    """
-    mo = problem.moments
-    bad = mo.realised(u, x0, draws.xi, draws.noise) > mo.h[None]
-    of_row = part[mo.step - 1]
-    count = int(part.max(initial=0)) + 1
-    per_part = np.array([np.count_nonzero(bad[:, of_row == j].any(axis=1))
-                         for j in range(count)], dtype=np.int64)
-    return Check(per_part, int(np.count_nonzero(bad.any(axis=1))), draws.size)
-
-
-def part_bounds(violations: np.ndarray, samples: int, beta: float) -> np.ndarray:
-    """
-    Clopper-Pearson bound of every part at confidence ``1 - beta`` each.
-
-    Parameters
-    ----------
-    violations : ndarray of int, shape (P,)
-        Violating draws of each part.
-    samples : int
-        Draws.
-    beta : float
-        Error probability of each bound.
-
-    Returns
-    -------
-    ndarray, shape (P,)
-
-    """
-    return np.array([clopper_pearson_upper(int(v), samples, beta) for v in violations])
-
-
 @dataclass
 class _Point:
     level: float
@@ -315,6 +174,9 @@ class _Search:
         self.points: list[_Point] = []
         self.solves = 0
         self.reasons: list[str] = []
+        self.hint: SearchHint | None = None
+        #: Growth of the predicted bound with the level (learnt from two points).
+        self.slope = 1.0
 
     def at(self, level: float) -> _Point | None:
         for p in self.points:
@@ -354,6 +216,8 @@ class _Search:
             z = float(norm_law.isf(self.beta_each))
             need = spread * (z / math.sqrt(self.n_val) + margin / math.sqrt(self.cal.size))
             level = min(max(alpha - need, 0.5 * alpha, LEVEL_MIN), LEVEL_MAX)
+            if self.hint is not None:      # where the last search of this plan's line ended
+                level = min(max(self.hint.ratio * alpha, LEVEL_MIN), LEVEL_MAX)
             point = self.at(level)
             while point is None and level < LEVEL_MAX and self.solves < MAX_SOLVES:
                 level = min(2.0 * level, LEVEL_MAX)      # more risk: an easier surrogate
@@ -372,10 +236,11 @@ class _Search:
                 break
             ref = seen[-1]
             others = [x for x in seen[:-1] if x[0] != ref[0]]
-            slope = 1.0
+            slope = self.slope          # one point: the hint's, or about 1
             if others:
                 near = min(others, key=lambda x: abs(x[0] - ref[0]))
                 slope = min(max((ref[1] - near[1]) / (ref[0] - near[0]), 0.3), 3.0)
+                self.slope = slope
             level = ref[0] + (target - ref[1]) / slope
             if lo is not None and hi is not None:
                 width = hi[0] - lo[0]
@@ -399,7 +264,9 @@ def solve_sampled(problem: CompiledScenario, *, x0: np.ndarray, alpha: float,
                   seed: int | None, draws: np.ndarray | None = None,
                   calibration_draws: np.ndarray | None = None, split_first: bool = False,
                   max_iterations: int | None = None, time_limit: float | None = None,
-                  start: np.ndarray | None = None) -> Solution:
+                  start: np.ndarray | None = None,
+                  calibration_seed: int | None = None,
+                  hint: SearchHint | None = None) -> Solution:
     """
     Find a sample-certified plan no costlier than VP's, or fall back to the VP plan.
 
@@ -434,6 +301,13 @@ def solve_sampled(problem: CompiledScenario, *, x0: np.ndarray, alpha: float,
         Wall-time budget of each surrogate solve, s.
     start : ndarray, shape (N, m), optional
         Start plan of the VP solve (a receding horizon's last plan, shifted).
+    calibration_seed : int, optional
+        Seed of the calibration draws when it is not ``seed``: they only choose the plan, so
+        many solves may share them (a campaign's episodes do, each validating on draws of its
+        own); the certificate holds given them. Default: ``seed``.
+    hint : SearchHint, optional
+        Where an earlier search ended (a receding horizon's last re-plan): its first level
+        and slope (default: a guess from the margins).
 
     Returns
     -------
@@ -462,22 +336,25 @@ def solve_sampled(problem: CompiledScenario, *, x0: np.ndarray, alpha: float,
     if draws is None:
         n_val = int(samples)
         n_cal = max(CALIBRATION_MIN, int(CALIBRATION_SHARE * n_val))
-        # one calibration set kept per compiled problem: a campaign's episodes have seeds of
-        # their own, a node's run one seed
+        # one calibration set kept per compiled problem and seed (a node's run has one seed,
+        # a campaign's episodes share the campaign's), held as float32: it only predicts
+        cal_seed = seed if calibration_seed is None else calibration_seed
         cache = problem.local_cache
         kept = cache.get('sampled_calibration')
-        if seed is not None and kept is not None and kept[:2] == (seed, n_cal):
+        if cal_seed is not None and kept is not None and kept[:2] == (cal_seed, n_cal):
             calibration = kept[2]
         else:
-            calibration = _model_draws(problem, np.random.default_rng(_key(seed, 'cal')), n_cal)
-            if seed is not None:
-                cache['sampled_calibration'] = (seed, n_cal, calibration)
-        val_rng = np.random.default_rng(_key(seed, 'val', np.asarray(x0), float(alpha), steps))
+            drawn = model_draws(problem, np.random.default_rng(draw_key(cal_seed, 'cal')), n_cal,
+                                keep=True)
+            calibration = SampleDraws(drawn.xi.astype(np.float32), drawn.noise)
+            if cal_seed is not None:
+                cache['sampled_calibration'] = (cal_seed, n_cal, calibration)
+        val_rng = np.random.default_rng(draw_key(seed, 'val', np.asarray(x0), float(alpha), steps))
         validation: SampleDraws | None = None
         source = 'model'
     else:
-        val_rng = np.random.default_rng(_key(seed, 'noise', np.asarray(x0), float(alpha)))
-        calibration, validation = _data_draws(problem, draws, val_rng, calibration_draws)
+        val_rng = np.random.default_rng(draw_key(seed, 'noise', np.asarray(x0), float(alpha)))
+        calibration, validation = data_draws(problem, draws, val_rng, calibration_draws)
         n_val, n_cal = validation.size, calibration.size
         source = 'data'
     needed = draws_needed(alpha, beta / len(LADDER), n_parts)
@@ -490,6 +367,8 @@ def solve_sampled(problem: CompiledScenario, *, x0: np.ndarray, alpha: float,
     settings = acs_settings(problem, SURROGATE, allocation, x0=x0, alpha=alpha,
                             max_iterations=max_iterations, time_limit=time_limit)
     search = _Search(problem, x0, alpha, settings, calibration, n_val, beta_each, part)
+    if hint is not None:
+        search.hint, search.slope = hint, min(max(hint.slope, 0.3), 3.0)
     checked = 0
     last = ''
     for margin in LADDER:
@@ -499,7 +378,7 @@ def solve_sampled(problem: CompiledScenario, *, x0: np.ndarray, alpha: float,
                 ('; '.join(search.reasons[-2:]) or 'none below alpha') + ')'
             break
         if validation is None:
-            validation = _model_draws(problem, val_rng, n_val)
+            validation = model_draws(problem, val_rng, n_val, keep=False)
         sol = point.solution
         if sol.inputs is None:      # pragma: no cover - points hold plans only
             break
@@ -509,7 +388,7 @@ def solve_sampled(problem: CompiledScenario, *, x0: np.ndarray, alpha: float,
         total = float(np.sum(bounds))
         if total <= alpha:
             found = _certified(problem, sol, c, bounds, part, total, alpha, confidence,
-                               point.level, n_cal, checked, search.solves, source,
+                               point.level, n_cal, checked, search, source,
                                time.perf_counter() - began)
             if not problem.scenario.model.log_concave:   # VP rests on unimodality: no swap
                 return _cheaper(found, ('a model not provably unimodal', 0.0))
@@ -523,7 +402,7 @@ def solve_sampled(problem: CompiledScenario, *, x0: np.ndarray, alpha: float,
 
 def _certified(problem: CompiledScenario, sol: Solution, c: Check, bounds: np.ndarray,
                part: np.ndarray, total: float, alpha: float, confidence: float, level: float,
-               n_cal: int, checked: int, solves: int, source: str,
+               n_cal: int, checked: int, search: _Search, source: str,
                elapsed: float) -> Solution:
     """Return the surrogate's plan with the sampled certificate in place of its own."""
     mo = problem.moments
@@ -543,7 +422,8 @@ def _certified(problem: CompiledScenario, sol: Solution, c: Check, bounds: np.nd
     extra = {**sol.extra, 'certificate': 'sampled', 'confidence': confidence,
              'samples': c.samples, 'violations': c.joint, 'surrogate_alpha': level,
              'calibration_samples': n_cal, 'candidates_checked': checked,
-             'surrogate_solves': solves, 'draws_from': source,
+             'surrogate_solves': search.solves, 'search_slope': search.slope,
+             'draws_from': source,
              'violation_estimate': c.joint / c.samples,
              'bound_parts': ','.join(repr(float(b)) for b in bounds)}
     return replace(sol, certified=True, status=Status.SOLVED, method=Method('sampled'),
@@ -579,7 +459,9 @@ def _cheaper(found: Solution, vp_solve: tuple[Solution | str, float]) -> Solutio
             f'(cost {found.cost:.6g}): the VP plan')
     return replace(vp, method=Method('sampled'), solve_time_s=elapsed, certificate='vp',
                    reason=note, extra={**vp.extra, 'certificate': 'vp', 'chosen': 'vp',
-                                       'sampled_cost': float(found.cost), 'note': note})
+                                       'sampled_cost': float(found.cost), 'note': note,
+                                       'surrogate_alpha': found.extra['surrogate_alpha'],
+                                       'search_slope': found.extra['search_slope']})
 
 
 def _fallback(vp: Solution | str, why: str, alpha: float, allocation: Allocation,

@@ -105,6 +105,7 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
     out['dispersion'] = _dispersion_set(dispersed)
     out['port'] = port_figures(max(5, repeats // 2), dispersed)
     out['sampled'] = _sampled(max(5, repeats // 5), dispersed)
+    out['sampled_loop'] = sampled_loop(max(10, repeats // 2))
     if latency_runs > 0:
         from ccoc_ros.tools.bench_ros import latency, logging_overhead   # the ROS half
         out['latency'] = latency(latency_runs)
@@ -219,6 +220,51 @@ def _sampled(repeats: int, count: int) -> list[dict[str, Any]]:
     return rows
 
 
+def sampled_loop(episodes: int) -> dict[str, Any]:
+    """
+    Fly dispersed beta episodes with sampled plans (alpha 0.15, carry), in one process.
+
+    The closed-loop figure of the sampled method: the median re-plan (the shrinking horizon's
+    problems are compiled on the first episode, timed apart) and the episodes per second of
+    the loop, planner, simulator and books included.
+
+    Parameters
+    ----------
+    episodes : int
+        Episodes after the first.
+
+    Returns
+    -------
+    dict
+        ``episodes``, ``step_median_ms``, ``step_p90_ms``, ``episodes_per_s``,
+        ``satisfaction``, ``mean_cost``, ``sample_certified`` (steps flown on a sampled plan).
+
+    """
+    from ccoc_ros.closed_loop.dispersion import Dispersion
+    from ccoc_ros.closed_loop.episode import fly_episode
+    from ccoc_ros.closed_loop.planner import RecedingHorizonPlanner
+    from ccoc_ros.closed_loop.settings import PlannerConfig, RiskMode
+    from ccoc_ros.closed_loop.simulator import Simulator
+    from ccoc_ros.solvers.result import Method
+    sc = paper_scenario('beta')
+    disp = Dispersion('uniform', [0.5, 0.5, 0.5, 1e-3, 1e-3, 1e-3])
+    planner = RecedingHorizonPlanner(sc, PlannerConfig(method=Method('sampled'),
+                                                       risk_mode=RiskMode.CARRY))
+    sim = Simulator(sc)
+    fly_episode(planner, sim, seed=0, episode=episodes, dispersion=disp)     # compiles
+    start = time.perf_counter()
+    recs = [fly_episode(planner, sim, seed=0, episode=e, dispersion=disp)
+            for e in range(episodes)]
+    elapsed = time.perf_counter() - start
+    times = np.concatenate([r.solve_times_ms for r in recs])
+    return {'episodes': episodes, 'step_median_ms': float(np.median(times)),
+            'step_p90_ms': float(np.percentile(times, 90)),
+            'episodes_per_s': episodes / elapsed,
+            'satisfaction': sum(r.success for r in recs) / episodes,
+            'mean_cost': float(np.mean([r.cost for r in recs])),
+            'sample_certified': sum(r.sampled_steps for r in recs)}
+
+
 def _table(lines: list[str], rows: list[dict[str, Any]] | None, title: str, header: str,
            row: Callable[[dict[str, Any]], str]) -> None:
     """Append a titled table of ``rows`` (one line each by ``row``) to ``lines``; none: nothing."""
@@ -272,6 +318,13 @@ def format_bench(result: dict[str, Any]) -> str:
                      f'{r["count"]:<3d}   {r["cost"]:11.4e} {100 * r["saved_mean"]:10.1f}% '
                      f'{r["median_ms"]:8.2f} {r["p90_ms"]:8.2f} {r["max_ms"]:8.2f} '
                      f'{r["first_solve_ms"]:8.1f}')
+    loop = result.get('sampled_loop')
+    if loop:
+        lines += ['', f'Sampled method in the closed loop ({loop["episodes"]} dispersed beta '
+                  f'episodes, alpha 0.15, carry, one process): re-plan median '
+                  f'{loop["step_median_ms"]:.2f} ms, p90 {loop["step_p90_ms"]:.2f} ms; '
+                  f'{loop["episodes_per_s"]:.1f} episodes/s; satisfaction '
+                  f'{loop["satisfaction"]:.3f}, mean fuel {loop["mean_cost"]:.4e}']
     lat = result.get('latency')
     if lat:
         lines += ['', f'Planner latency, state stamp to command receipt, {lat["runs"]} demo runs '

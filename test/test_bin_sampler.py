@@ -1,0 +1,121 @@
+# Copyright 2026 ccoc_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Exact draws by equal-probability bins: the hat and squeeze hold, the draws follow the law."""
+
+from ccoc_ros.model.bin_sampler import _Work, BinTable, model_sampler, ModelSampler
+from ccoc_ros.model.random_model import column_multipliers, covariance_model, Distribution
+import numpy as np
+import pytest
+from scipy import stats
+
+# Log-concave laws of every family the package calls log-concave, at ordinary and edge
+# parameters (flat, a density that is infinite-free but steep at an end, heavy skew).
+LAWS = [('beta', {'a': 152, 'b': 8}), ('gamma', {'a': 1000, 'scale': 1e-3}),
+        ('beta', {'a': 1, 'b': 1}), ('beta', {'a': 1, 'b': 40}), ('beta', {'a': 3, 'b': 2}),
+        ('gamma', {'a': 1}), ('gamma', {'a': 2.5, 'scale': 7}), ('norm', {'loc': 2, 'scale': 3}),
+        ('uniform', {'loc': -1, 'scale': 2}), ('laplace', {}), ('expon', {'scale': 0.2}),
+        ('logistic', {}), ('truncnorm', {'a': -0.5, 'b': 2.0})]
+
+
+def _law(family, params):
+    dist = Distribution(family, params)
+    assert dist.log_concave
+    return dist.frozen()
+
+
+@pytest.mark.parametrize('family,params', LAWS)
+def test_the_hat_and_squeeze_bound_the_density_on_every_bin(family, params):
+    """The inequality the exactness rests on, on a fine grid of every interior bin."""
+    law = _law(family, params)
+    tab = BinTable.build(law)
+    k = tab.bins
+    t = np.linspace(0.0, 1.0, 33)
+    x = tab.knots[1:k - 1, None] + t[None] * tab.width[1:k - 1, None]
+    dens = law.pdf(x)
+    hat = tab.hat[1:k - 1, None]
+    assert np.all(dens <= hat)
+    assert np.all(tab.ratio[1:k - 1, None] * hat <= dens * (1 + 1e-12))
+    # equal probability: each bin holds 1/K of the law
+    assert np.allclose(np.diff(law.cdf(tab.knots)), 1.0 / k, atol=1e-9)
+
+
+@pytest.mark.parametrize('family,params', LAWS)
+def test_draws_follow_the_law_in_the_bulk_and_in_both_tails(family, params):
+    law = _law(family, params)
+    tab = BinTable.build(law)
+    out = np.empty(400_000)
+    tab.fill(np.random.default_rng(7), out, _Work.of(out.size))
+    assert np.all(np.isfinite(out))
+    lo, hi = law.support()
+    assert np.all((out >= lo) & (out <= hi))
+    # Kolmogorov-Smirnov against scipy's cdf (independent of the table): 13 laws at 1e-4 each
+    assert stats.kstest(out, law.cdf).pvalue > 1e-4
+    # the outer bins (drawn by inversion) and the first interior bins hold their share
+    for q in (1.0 / 8192, 3.0 / 4096, 1.0 - 3.0 / 4096, 1.0 - 1.0 / 8192):
+        share = np.count_nonzero(out <= law.ppf(q))
+        low, high = stats.binom.ppf([1e-5, 1 - 1e-5], out.size, q)
+        assert low <= share <= high, (q, share / out.size)
+
+
+def test_the_paper_laws_match_numpy_draws_in_mean_variance_and_quantiles():
+    """An independent sampler (numpy's gamma ratio) against the bins, two-sample."""
+    for law, ref in ((stats.beta(152, 8), lambda r, s: r.beta(152, 8, s)),
+                     (stats.gamma(1000, scale=1e-3), lambda r, s: r.gamma(1000, 1e-3, s))):
+        out = np.empty(300_000)
+        BinTable.build(law).fill(np.random.default_rng(1), out, _Work.of(out.size))
+        other = ref(np.random.default_rng(2), out.size)
+        assert stats.ks_2samp(out, other).pvalue > 1e-3
+        assert out.mean() == pytest.approx(law.mean(), abs=5 * law.std() / np.sqrt(out.size))
+        assert out.var() == pytest.approx(law.var(), rel=0.02)
+
+
+def test_a_model_sampler_centres_each_coordinate_and_keeps_them_apart():
+    nominal = np.tile(np.eye(6, 3), (4, 1, 1))
+    laws = [[Distribution('beta', {'a': 152, 'b': 8}), Distribution('gamma', {'a': 1000,
+                                                                              'scale': 1e-3}),
+             Distribution('norm', {'loc': 5.0, 'scale': 0.1})] for _ in range(4)]
+    model = column_multipliers(nominal, [0, 1, 2], laws)
+    sampler = model_sampler(model)
+    assert isinstance(sampler, ModelSampler) and len(sampler.groups) == 3
+    xi = sampler.draw(np.random.default_rng(0), 100_000)
+    assert xi.shape == (100_000, 4, 3)
+    assert xi.reshape(100_000, -1).T.flags['C_CONTIGUOUS']      # the layout the check reads
+    assert np.allclose(xi.mean(axis=0), 0.0, atol=2e-3)
+    assert np.allclose(xi.var(axis=0), model.cov[:, [0, 1, 2], [0, 1, 2]], rtol=0.03)
+    # column 1 is the gamma law (right-skewed), column 0 the beta (left-skewed)
+    assert np.all(stats.skew(xi[:, :, 1], axis=0) > 0)
+    assert np.all(stats.skew(xi[:, :, 0], axis=0) < 0)
+
+
+def test_a_reused_buffer_is_overwritten_and_a_kept_draw_is_not():
+    model = column_multipliers(np.tile(np.eye(6, 3), (2, 1, 1)), [0, 1, 2],
+                               [[Distribution('beta', {'a': 152, 'b': 8})] * 3] * 2)
+    sampler = model_sampler(model)
+    rng = np.random.default_rng(0)
+    kept = sampler.draw(rng, 1000)
+    first = sampler.draw(rng, 1000, reuse=True)
+    copy = first.copy()
+    second = sampler.draw(rng, 1000, reuse=True)
+    assert np.shares_memory(first, second) and not np.array_equal(copy, second)
+    assert not np.shares_memory(kept, second)
+
+
+def test_models_the_bins_cannot_serve_use_their_own_sampler():
+    nominal = np.tile(np.eye(6, 3), (2, 1, 1))
+    skewed = column_multipliers(nominal, [0, 1, 2],
+                                [[Distribution('lognorm', {'s': 0.5})] * 3] * 2)
+    assert not skewed.log_concave and model_sampler(skewed) is None
+    gauss = covariance_model(nominal, np.tile(np.eye(18) * 1e-4, (2, 1, 1)))
+    assert model_sampler(gauss) is None

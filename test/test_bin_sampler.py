@@ -52,6 +52,23 @@ def test_the_hat_and_squeeze_bound_the_density_on_every_bin(family, params):
 
 
 @pytest.mark.parametrize('family,params', LAWS)
+def test_the_exponential_hats_bound_the_density_over_both_outer_bins(family, params):
+    """The chord of log f over the next bin lies above log f all the way to the support's end."""
+    law = _law(family, params)
+    tab = BinTable.build(law)
+    k = tab.bins
+    assert np.all(np.isfinite(tab.slope))       # every log-concave law here gets its hats
+    for side, inner, end in ((0, tab.knots[1], tab.knots[0]), (1, tab.knots[k - 1],
+                                                               tab.knots[k])):
+        far = end if np.isfinite(end) else inner + (inner - law.mean()) * 40 + (
+            -1 if side == 0 else 1) * 40 * law.std()
+        x = inner + (far - inner) * np.linspace(0.0, 1.0, 2001)[1:] ** 2
+        log_f = law.logpdf(x)
+        hat = tab.edge[side] + tab.slope[side] * (x - inner)
+        assert np.all(log_f <= hat + 1e-9), family
+
+
+@pytest.mark.parametrize('family,params', LAWS)
 def test_draws_follow_the_law_in_the_bulk_and_in_both_tails(family, params):
     law = _law(family, params)
     tab = BinTable.build(law)

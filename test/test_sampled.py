@@ -443,11 +443,12 @@ def test_the_planner_seed_setting_reaches_the_sampled_draws():
 
 def test_every_episode_of_a_campaign_has_draws_of_its_own():
     """
-    Issue 25: ``fly_episode`` gives each episode its own calibration and validation draws.
+    Issue 25: ``fly_episode`` gives each episode validation draws of its own.
 
     Same state, same budget: episodes 0 and 1 certify on other draws (other violation counts),
     episode 0 flown again reproduces itself, and a planner not reset with a seed (a node's run)
-    uses ``sample_seed`` alone; one calibration set is kept per compiled problem.
+    uses ``sample_seed`` alone; one calibration set is kept per compiled problem (drawn on
+    ``sample_seed``, shared by the episodes: :mod:`test_sample_check`).
     """
     from ccoc_ros.closed_loop.episode import fly_episode
     from ccoc_ros.closed_loop.planner import PlannerConfig, RecedingHorizonPlanner

@@ -26,8 +26,10 @@ refused), so its density is exactly ``f``. For a unimodal law the density on a b
 or peaks at the mode, so the hat (the larger end, or the mode) and the squeeze (the smaller
 end) bound it: a point under the squeeze is kept without evaluating ``f`` (all but ~0.3 % on
 the paper's laws). The two outer bins, where the law may have an infinite tail, are drawn by
-inversion (``ppf`` / ``isf`` of a uniform in their probability). Only laws known to be
-log-concave (hence unimodal) use it; any other model keeps scipy's own sampler.
+rejection from an exponential hat: the chord of ``log f`` over the next bin, which bounds a
+log-concave density beyond it (the construction of transformed density rejection, Hoermann,
+Leydold and Derflinger, *Automatic Nonuniform Random Variate Generation*, 2004). Only laws
+known to be log-concave use it; any other model keeps scipy's own sampler.
 
 Draws come in coordinate-major order (one contiguous row per coordinate), the layout in which
 the sampled method's check multiplies them, into buffers kept per thread: a fresh 5 MB array
@@ -48,6 +50,8 @@ from scipy.optimize import minimize_scalar
 BINS = 4096
 #: Relative slack of the hat over the density at the ends of a bin (pdf rounding).
 HAT_SLACK = 1e-9
+#: Draws made per pass (scratch arrays of this size stay in the cache).
+CHUNK = 32_768
 #: Proposals drawn at once for each draw refused by its first density test.
 TRIES = 8
 
@@ -72,6 +76,11 @@ class BinTable:
         Squeeze over hat of each bin (-1 for the outer bins: never kept without a test).
     hat : ndarray, shape (K,)
         Upper bound of the density on each bin.
+    edge : ndarray, shape (2,)
+        ``log f`` at the inner knots of the outer bins (``knots[1]``, ``knots[K - 1]``).
+    slope : ndarray, shape (2,)
+        Slope of the exponential hat of each outer bin: the chord of ``log f`` over the
+        neighbouring bin (NaN where the outer bin is drawn by inversion instead).
 
     """
 
@@ -80,6 +89,8 @@ class BinTable:
     width: np.ndarray
     ratio: np.ndarray
     hat: np.ndarray
+    edge: np.ndarray
+    slope: np.ndarray
 
     @classmethod
     def build(cls, law: Any, bins: int = BINS) -> 'BinTable':
@@ -117,7 +128,19 @@ class BinTable:
         ratio = np.divide(lo, hi, out=np.zeros(bins), where=hi > 0)
         width[[0, -1]] = 0.0
         ratio[[0, -1]] = -1.0
-        return cls(law, knots, width, ratio, hi)
+        # exponential hats of the outer bins: log f is concave, so the chord over the next
+        # bin lies above it beyond that bin (its slope is at most the derivative on the left
+        # end and at least it on the right one)
+        logs = np.asarray(law.logpdf(knots[[1, 2, bins - 2, bins - 1]]), dtype=float)
+        edge = logs[[0, 3]]
+        slope = np.array([(logs[1] - logs[0]) / (knots[2] - knots[1]),
+                          (logs[3] - logs[2]) / (knots[bins - 1] - knots[bins - 2])])
+        # an infinite tail needs a hat that decays towards it; else inversion
+        slope[0] = slope[0] if np.isfinite(slope[0]) and (
+            slope[0] > 0 or np.isfinite(knots[0])) else np.nan
+        slope[1] = slope[1] if np.isfinite(slope[1]) and (
+            slope[1] < 0 or np.isfinite(knots[-1])) else np.nan
+        return cls(law, knots, width, ratio, hi, edge, slope)
 
     @property
     def bins(self) -> int:
@@ -135,45 +158,107 @@ class BinTable:
         out : ndarray of float64, shape (S,)
             Contiguous; overwritten.
         work : _Work
-            Scratch arrays of at least ``S`` entries.
+            Scratch arrays of at least ``min(S, CHUNK)`` entries.
 
         """
-        size = out.size
         k = self.bins
-        u, j, v = work.u[:size], work.j[:size], work.v[:size]
-        rng.random(out=u)
-        u *= k
-        np.copyto(j, u, casting='unsafe')              # bin: floor (u >= 0)
-        np.subtract(u, j, out=u)                       # position in the bin, uniform [0, 1)
-        np.take(self.width, j, out=out, mode='clip')
-        out *= u
-        np.take(self.knots, j, out=v, mode='clip')
-        out += v
-        rng.random(out=v)
-        np.take(self.ratio, j, out=u, mode='clip')
-        refused = np.flatnonzero(v > u)                # over the squeeze, or an outer bin
-        if refused.size:
-            self._refine(rng, out, j[refused], v[refused], refused)
+        refused, tests, bins = [], [], []
+        # in chunks that stay in the cache, refining every refused draw at the end
+        for begin in range(0, out.size, CHUNK):
+            part = out[begin:begin + CHUNK]
+            size = part.size
+            u, j, v = work.u[:size], work.j[:size], work.v[:size]
+            rng.random(out=u)
+            u *= k
+            np.copyto(j, u, casting='unsafe')              # bin: floor (u >= 0)
+            np.subtract(u, j, out=u)                       # position in the bin, [0, 1)
+            np.take(self.width, j, out=part, mode='clip')
+            part *= u
+            np.take(self.knots, j, out=v, mode='clip')
+            part += v
+            rng.random(out=v)
+            np.take(self.ratio, j, out=u, mode='clip')
+            over = np.flatnonzero(v > u)                   # over the squeeze, or outer
+            refused.append(over + begin)
+            tests.append(v[over])
+            bins.append(j[over])
+        where = np.concatenate(refused)
+        if where.size:
+            self._refine(rng, out, np.concatenate(bins), np.concatenate(tests), where)
 
     def _refine(self, rng: np.random.Generator, out: np.ndarray, bins: np.ndarray,
                 test: np.ndarray, where: np.ndarray) -> None:
         """Finish the draws over the squeeze: test them on the density, redraw the refused."""
         k = self.bins
         outer = (bins == 0) | (bins == k - 1)
-        if outer.any():                                # inversion within the outer bins
-            w = (1.0 - rng.random(int(np.count_nonzero(outer)))) / k   # (0, 1/K]
-            low = bins[outer] == 0
-            out[where[outer]] = np.where(low, self.law.ppf(w), self.law.isf(w))
-        bins, test, where = bins[~outer], test[~outer], where[~outer]
-        keep = test * self.hat[bins] <= self.law.pdf(out[where])
-        bins, where = bins[~keep], where[~keep]
-        while where.size:          # redraw in the same bins, TRIES proposals each at a time
-            x = self.knots[bins, None] + rng.random((bins.size, TRIES)) * self.width[bins, None]
-            ok = rng.random(x.shape) * self.hat[bins, None] <= self.law.pdf(x)
+        inverted = outer & np.isnan(self.slope[np.minimum(bins, 1)])
+        if inverted.any():                             # inversion within an outer bin
+            w = (1.0 - rng.random(int(np.count_nonzero(inverted)))) / k   # (0, 1/K]
+            low = bins[inverted] == 0
+            out[where[inverted]] = np.where(low, self.law.ppf(w), self.law.isf(w))
+        # the first proposal of an inner bin is tested as drawn; the outer bins propose anew
+        inner = ~outer
+        x = out[where]
+        log_hat = np.log(self.hat[np.minimum(bins, k - 1)])
+        log_test = np.log(test)
+        tail = outer & ~inverted
+        if tail.any():
+            x[tail], log_hat[tail] = self._tail(rng, bins[tail] == 0)
+            log_test[tail] = np.log(1.0 - rng.random(int(np.count_nonzero(tail))))
+        todo = inner | tail
+        arrays = (bins, where, x, log_hat, log_test)
+        bins, where, x, log_hat, log_test = (a[todo] for a in arrays)
+        while where.size:
+            keep = log_test + log_hat <= self.law.logpdf(x)
+            out[where[keep]] = x[keep]
+            bins, where = bins[~keep], where[~keep]
+            if not where.size:
+                break
+            # redraw the refused in their own bins, TRIES proposals each at a time
+            many = np.repeat(bins, TRIES)
+            x, log_hat = self._propose(rng, many)
+            log_test = np.log(1.0 - rng.random(many.size))
+            ok = (log_test + log_hat <= self.law.logpdf(x)).reshape(-1, TRIES)
             first = np.argmax(ok, axis=1)
             done = ok[np.arange(bins.size), first]
-            out[where[done]] = x[done, first[done]]
+            pick = np.arange(bins.size) * TRIES + first
+            out[where[done]] = x[pick[done]]
             bins, where = bins[~done], where[~done]
+            x = np.empty(0)
+            log_hat = log_test = x
+
+    def _propose(self, rng: np.random.Generator, bins: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """Propose a point in each of ``bins`` from its hat; the points and ``log`` of the hat."""
+        k = self.bins
+        x = self.knots[bins] + rng.random(bins.size) * self.width[bins]
+        log_hat = np.log(self.hat[bins])
+        outer = (bins == 0) | (bins == k - 1)
+        if outer.any():
+            inverted = outer & np.isnan(self.slope[np.minimum(bins, 1)])
+            if inverted.any():         # pragma: no cover - refused draws of inverted bins
+                raise AssertionError('an inverted outer bin has no hat')
+            x[outer], log_hat[outer] = self._tail(rng, bins[outer] == 0)
+        return x, log_hat
+
+    def _tail(self, rng: np.random.Generator, low: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """Draw from the exponential hats of the outer bins (``low``: the first bin)."""
+        k = self.bins
+        side = np.where(low, 0, 1)
+        slope = self.slope[side]
+        inner = np.where(low, self.knots[1], self.knots[k - 1])
+        # distance from the inner knot towards the support's end, <= 0 on the first bin's
+        # side; mirrored on the last bin's so both read t <= 0 with the hat e^(rate t)
+        span = np.where(low, self.knots[0] - self.knots[1], self.knots[k - 1] - self.knots[k])
+        rate = np.where(low, slope, -slope)
+        u = 1.0 - rng.random(low.size)                          # (0, 1]
+        with np.errstate(over='ignore', invalid='ignore', divide='ignore'):
+            t = np.where(rate != 0.0, np.log1p(u * np.expm1(rate * span)) / rate, u * span)
+        t = np.maximum(t, span)                                 # rounding at a finite end
+        x = np.where(low, inner + t, inner - t)
+        log_hat = self.edge[side] + rate * t + HAT_SLACK
+        return x, log_hat
 
 
 def table(law: Any) -> BinTable:
@@ -255,7 +340,7 @@ class ModelSampler:
         """
         coords = self.mean.shape[0]
         out = self._buffer(coords, size) if reuse else np.empty((coords, size))
-        work = self._work(size * max(rows.size for _, rows in self.groups))
+        work = self._work(min(size * max(rows.size for _, rows in self.groups), CHUNK))
         for tab, rows in self.groups:
             if rows.size == coords:                   # one law for every coordinate
                 tab.fill(rng, out.reshape(-1), work)

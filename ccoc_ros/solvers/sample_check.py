@@ -269,7 +269,8 @@ def check(problem: CompiledScenario, u: np.ndarray, x0: np.ndarray, draws: Sampl
     # one row per half-space, one column per draw: the matrix product is one BLAS call on the
     # coordinate-major draws of the bins, and each part's "any half-space" a reduction along
     # rows (vectorised over draws)
-    np.matmul(mo.sample_map(u).T.astype(values.dtype), draws.xi.reshape(size, -1).T, out=values)
+    np.matmul(mo.sample_map(u).T.astype(values.dtype), draws.xi.reshape(size, -1).T, out=values,
+              casting='no')
     if draws.noise is not None:
         values += mo.noise_map.reshape(mo.size, -1) @ draws.noise.reshape(size, -1).T
     bad = _scratch(problem, 'bad', (mo.size, size), np.bool_)
@@ -293,7 +294,7 @@ def check(problem: CompiledScenario, u: np.ndarray, x0: np.ndarray, draws: Sampl
 def _scratch(problem: CompiledScenario, name: str, shape: tuple[int, ...],
              dtype: Any) -> np.ndarray:
     """Give an array of this thread kept on the problem (a fresh 5 MB array faults its pages)."""
-    key = ('sampled_scratch', threading.get_ident(), name, shape)
+    key = ('sampled_scratch', threading.get_ident(), name, shape, np.dtype(dtype).str)
     found = problem.local_cache.get(key)
     if found is None:
         found = problem.local_cache[key] = np.empty(shape, dtype=dtype)

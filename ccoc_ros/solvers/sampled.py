@@ -77,8 +77,10 @@ from scipy.stats import norm as norm_law
 
 #: Margins, in standard errors of the calibration estimate, of the candidates checked in turn.
 LADDER = (2.0, 5.0)
-#: Calibration draws (drawn once per compiled problem and seed): at least 50 000 (data: a quarter).
-CALIBRATION_SHARE, CALIBRATION_MIN = 1.0, 50_000
+#: Calibration draws (drawn once per compiled problem and seed): as many as validate, at least
+#: 20 000 (data: a quarter). 50 000 or 100 000 moved the mean cost of 40 dispersed beta states
+#: by 0.03% and cost a millisecond more per check.
+CALIBRATION_SHARE, CALIBRATION_MIN = 1.0, 20_000
 #: The search stops when the predicted bound is within this share below alpha.
 TOLERANCE = 0.03
 #: Surrogate levels searched: the surrogate's risk stays below 1/2.

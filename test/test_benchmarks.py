@@ -92,3 +92,14 @@ def test_bench_warm_started_replan(benchmark, gamma):
     x1 = gamma.mean_trajectory(sol.inputs)[1]
     warm = benchmark(problem.solve, x0=x1, start=sol.inputs[1:])
     assert warm.certified
+
+
+def test_bench_sampled_closed_loop(benchmark):
+    """The closed-loop figure of ``ccoc bench``: sampled re-plans of dispersed beta episodes."""
+    from ccoc_ros.tools.bench import format_bench, sampled_loop
+    loop = benchmark.pedantic(sampled_loop, args=(4,), rounds=1, iterations=1)
+    assert loop['episodes'] == 4 and loop['sample_certified'] > 0
+    assert 0.0 < loop['step_median_ms'] <= loop['step_p90_ms'] and loop['episodes_per_s'] > 0
+    assert 0.0 <= loop['satisfaction'] <= 1.0 and loop['mean_cost'] > 0
+    text = format_bench({'methods': [], 'monte_carlo': [], 'horizon': [], 'sampled_loop': loop})
+    assert 'Sampled method in the closed loop (4 dispersed beta episodes' in text

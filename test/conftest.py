@@ -15,6 +15,7 @@
 """Shared fixtures: the paper's scenarios, and a private rclpy context per test."""
 
 import os
+from pathlib import Path
 import random
 
 from ccoc_ros import load_scenario
@@ -77,6 +78,43 @@ SLOW_MODULES = frozenset({
 })
 
 
+# Tests of other modules that start processes, DDS participants, clusters or long proofs
+# (module -> test function names): ``slow`` too, each still run by ``make test``. The rest of
+# their modules (unit tests of the same code) stays in ``make test-fast``.
+SLOW_TESTS = {
+    'test_newton_kernels': (
+        'test_a_read_only_install_moves_the_kernel_cache_to_the_temporary_folder',
+        'test_no_writable_folder_at_all_runs_the_numpy_phases_with_one_warning'),
+    'test_plants': ('test_a_basilisk_episode_over_dds_logs_the_inertial_truth',
+                    'test_a_basilisk_plant_reaches_for_no_network_and_spawns_nothing'),
+    'test_prove': ('test_gamma_is_proven_to_the_issue_gap_below_ipopts_plan',
+                   'test_a_wide_state_without_a_plan_is_proven_infeasible_and_ipopt_finds_none',
+                   'test_the_search_for_a_plan_never_calls_a_feasible_state_infeasible',
+                   'test_the_search_closes_what_the_root_leaves',
+                   'test_a_short_horizon_is_proven_below_every_random_allocation'),
+    'test_relaxation': ('test_tightening_only_raises_the_bound',),
+    'test_widen': ('test_the_bounds_cover_the_law_at_their_confidence',),
+    'test_sampled': ('test_hostile_recorded_draws_files_get_one_line_and_exit_2',),
+    'test_campaign_config': ('test_a_hostile_file_is_one_line_exit_2',
+                             'test_a_bad_value_from_the_command_line_is_one_line_exit_2'),
+    'test_world': ('test_the_closed_loop_flags_and_the_campaign_key',
+                   'test_another_family_keeps_the_mean_and_variance'),
+    'test_planner': ('test_the_first_plan_is_bounded_from_below_when_asked',),
+    'test_model_check': ('test_a_campaign_reports_the_check_per_cell',),
+    'test_logs_writer': ('test_rosbag2_layout', 'test_independent_reader_rosbags'),
+    'test_logs_reader': ('test_interrupted_run_leaves_a_valid_file',
+                         'test_hard_killed_run_is_readable_up_to_its_last_chunk'),
+    'test_logs_recover': ('test_a_killed_log_is_recovered_for_the_mcap_library_and_rosbags',),
+    'test_input_files': ('test_ccoc_solve_refuses_in_one_line_under_two_seconds',
+                         'test_a_node_refuses_a_bad_scenario_parameter_in_one_line'),
+}
+
+for _name, _tests in SLOW_TESTS.items():       # a renamed test must not leave the list silently
+    _text = (Path(__file__).parent / f'{_name}.py').read_text()
+    _missing = [t for t in _tests if f'def {t}(' not in _text]
+    assert not _missing, f'SLOW_TESTS names tests {_name} does not define: {_missing}'
+
+
 # The longest modules (seconds of test time on this 2-core machine, most first). They are
 # collected first, so that the xdist workers, which take whole files in collection order, start
 # on them and end on short ones (longest first: neither worker is left with a long file at the
@@ -95,9 +133,10 @@ def _module(item) -> str:
 
 
 def pytest_collection_modifyitems(config, items):
-    """Mark the tests of :data:`SLOW_MODULES` ``slow``; put :data:`LONGEST_FIRST` first."""
+    """Mark :data:`SLOW_MODULES` and :data:`SLOW_TESTS` slow; put :data:`LONGEST_FIRST` first."""
     for item in items:
-        if _module(item) in SLOW_MODULES:
+        name = getattr(item, 'originalname', item.name)
+        if _module(item) in SLOW_MODULES or name in SLOW_TESTS.get(_module(item), ()):
             item.add_marker(pytest.mark.slow)
     rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
     items.sort(key=lambda item: rank.get(_module(item), len(rank)))    # stable: files keep order

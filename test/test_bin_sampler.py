@@ -47,8 +47,9 @@ def test_the_hat_and_squeeze_bound_the_density_on_every_bin(family, params):
     hat = tab.hat[1:k - 1, None]
     assert np.all(dens <= hat)
     assert np.all(tab.ratio[1:k - 1, None] * hat <= dens * (1 + 1e-12))
-    # equal probability: each bin holds 1/K of the law
-    assert np.allclose(np.diff(law.cdf(tab.knots)), 1.0 / k, atol=1e-9)
+    # equal probability: each bin holds 1/K of the law, so that the draws' law is within half
+    # the summed deviation (total variation) of the law itself: far below any certified bound
+    assert np.sum(np.abs(np.diff(law.cdf(tab.knots)) - 1.0 / k)) <= 1e-10
 
 
 @pytest.mark.parametrize('family,params', LAWS)

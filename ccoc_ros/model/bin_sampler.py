@@ -29,7 +29,10 @@ the paper's laws). The two outer bins, where the law may have an infinite tail, 
 rejection from an exponential hat: the chord of ``log f`` over the next bin, which bounds a
 log-concave density beyond it (the construction of transformed density rejection, Hoermann,
 Leydold and Derflinger, *Automatic Nonuniform Random Variate Generation*, 2004). Only laws
-known to be log-concave use it; any other model keeps scipy's own sampler.
+known to be log-concave use it; any other model keeps scipy's own sampler. What the draws
+rest on: scipy's ``ppf`` and ``pdf``/``logpdf`` of the law (the bins hold 1/K each to ~1e-15;
+the tests hold their summed deviation below 1e-10, a bound on the total variation between the
+draws' law and the model's per coordinate) and its log-concavity (the hats).
 
 Draws come in coordinate-major order (one contiguous row per coordinate), the layout in which
 the sampled method's check multiplies them, into buffers kept per thread: a fresh 5 MB array

@@ -16,6 +16,7 @@
 
 from ccoc_ros import load_scenario
 from ccoc_ros.closed_loop.dispersion import Dispersion
+from ccoc_ros.errors import ConfigError
 from ccoc_ros.solvers.compiled import compile_problem
 from ccoc_ros.solvers.sample_check import (
     check, data_draws, model_draws, parts_of, SampleDraws)
@@ -88,3 +89,11 @@ def test_a_campaign_shares_one_calibration_and_validates_each_episode_apart():
         seeds.append(planner.sample_seed)
     assert kept[0] is kept[1] and kept[0][0] == 4           # drawn once, on the base seed
     assert seeds[0] != seeds[1]                              # validation streams apart
+
+
+@pytest.mark.parametrize('field, value', [('calibration_seed', -1), ('calibration_seed', 'x'),
+                                          ('calibration_seed', 1.5), ('search_hint', 0.4)])
+def test_a_bad_calibration_seed_or_hint_is_an_error_naming_it(field, value):
+    problem = compile_problem(load_scenario('paper_beta'))
+    with pytest.raises(ConfigError, match=field):
+        problem.solve(method='sampled', **{field: value})

@@ -192,6 +192,11 @@ class CompiledProblem(CompiledScenario):
         bound = parse_bound(chosen.value, 'method')
         self._check_model(bound)
         if bound.sample_certified:
+            if calibration_seed is not None:
+                calibration_seed = integer(calibration_seed, 'calibration_seed', low=0)
+            if search_hint is not None and not isinstance(search_hint, SearchHint):
+                raise ConfigError('search_hint', f'expected a SearchHint (or None), got '
+                                  f'{type(search_hint).__name__}')
             return solve_sampled(self, x0=req.x0, alpha=req.alpha, allocation=req.allocation,
                                  confidence=req.confidence, samples=req.samples, seed=req.seed,
                                  draws=req.draws, split_first=req.split_first,

@@ -20,8 +20,10 @@ One run over the whole package; the errors are then reported per layer unit, so 
 clean stays clean while another is being fixed.
 """
 
+import os
 from pathlib import Path
 import re
+import sys
 
 from ccoc_ros.tools import layers
 import pytest
@@ -35,10 +37,31 @@ _ERROR = re.compile(r'^(?P<path>[^:\s]+\.py):\d+(:\d+)?: error: ')
 _OPEN: dict[str, str] = {}   # unit -> why it is not clean yet (none today)
 
 
+def _cache_dir(tmp_path_factory) -> Path:
+    """
+    Keep mypy's cache across runs and clones (40 s cold, 1 s warm): the user's cache folder.
+
+    mypy re-checks every file whose content changed and what depends on it, so a cache left by
+    another checkout costs time, never a wrong result. ``CCOC_MYPY_CACHE`` moves it; where the
+    folder cannot be written (a read-only home), a fresh temporary one.
+    """
+    base = os.environ.get('CCOC_MYPY_CACHE') or str(
+        Path(os.environ.get('XDG_CACHE_HOME') or Path.home() / '.cache') / 'ccoc_ros' /
+        f'mypy-py{sys.version_info[0]}{sys.version_info[1]}')
+    try:
+        Path(base).mkdir(parents=True, exist_ok=True)
+        probe = Path(base) / f'.probe-{os.getpid()}'
+        probe.write_text('')
+        probe.unlink()
+        return Path(base)
+    except OSError:
+        return tmp_path_factory.mktemp('mypy_cache')
+
+
 @pytest.fixture(scope='module')
 def errors(tmp_path_factory):
     """Run mypy once; its error lines by layer unit."""
-    cache = tmp_path_factory.mktemp('mypy_cache')
+    cache = _cache_dir(tmp_path_factory)
     with pytest.MonkeyPatch.context() as mp:
         mp.chdir(ROOT)
         stdout, stderr, status = mypy_api.run(

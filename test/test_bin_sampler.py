@@ -137,3 +137,24 @@ def test_models_the_bins_cannot_serve_use_their_own_sampler():
     assert not skewed.log_concave and model_sampler(skewed) is None
     gauss = covariance_model(nominal, np.tile(np.eye(18) * 1e-4, (2, 1, 1)))
     assert model_sampler(gauss) is None
+
+
+@pytest.mark.parametrize('family,params', LAWS[:2] + [LAWS[3], LAWS[9]])
+def test_every_refused_draw_is_redrawn_until_kept_and_the_tails_follow_the_law(
+        family, params, monkeypatch):
+    """One proposal a round (many rounds): no draw left unfilled, each tail its own law."""
+    import ccoc_ros.model.bin_sampler as bins_module
+    monkeypatch.setattr(bins_module, 'TRIES', 1)
+    law = _law(family, params)
+    tab = BinTable.build(law)
+    k, n = tab.bins, 40_000
+    rng = np.random.default_rng(3)
+    out = np.full(n, np.nan)
+    side = np.where(np.arange(n) % 2 == 0, 0, k - 1)
+    tab._refine(rng, out, side, rng.random(n), np.arange(n))
+    assert np.all(np.isfinite(out))
+    low, high = out[side == 0], out[side == k - 1]
+    assert np.all(low <= tab.knots[1]) and np.all(high >= tab.knots[k - 1])
+    # the law conditioned on each outer bin (probability 1/K each), against an exact cdf
+    assert stats.kstest(low, lambda x: law.cdf(x) * k).pvalue > 1e-4
+    assert stats.kstest(high, lambda x: 1.0 - law.sf(x) * k).pvalue > 1e-4

@@ -202,22 +202,17 @@ class BinTable:
         # the first proposal of an inner bin is tested as drawn; the outer bins propose anew
         inner = ~outer
         x = out[where]
-        log_hat = np.log(self.hat[np.minimum(bins, k - 1)])
+        log_hat = np.log(self.hat[bins])
         log_test = np.log(test)
         tail = outer & ~inverted
         if tail.any():
             x[tail], log_hat[tail] = self._tail(rng, bins[tail] == 0)
             log_test[tail] = np.log(1.0 - rng.random(int(np.count_nonzero(tail))))
         todo = inner | tail
-        arrays = (bins, where, x, log_hat, log_test)
-        bins, where, x, log_hat, log_test = (a[todo] for a in arrays)
-        while where.size:
-            keep = log_test + log_hat <= self.law.logpdf(x)
-            out[where[keep]] = x[keep]
-            bins, where = bins[~keep], where[~keep]
-            if not where.size:
-                break
-            # redraw the refused in their own bins, TRIES proposals each at a time
+        keep = log_test[todo] + log_hat[todo] <= self.law.logpdf(x[todo])
+        out[where[todo][keep]] = x[todo][keep]
+        bins, where = bins[todo][~keep], where[todo][~keep]
+        while where.size:      # redraw the refused in their own bins, TRIES proposals at a time
             many = np.repeat(bins, TRIES)
             x, log_hat = self._propose(rng, many)
             log_test = np.log(1.0 - rng.random(many.size))
@@ -227,8 +222,6 @@ class BinTable:
             pick = np.arange(bins.size) * TRIES + first
             out[where[done]] = x[pick[done]]
             bins, where = bins[~done], where[~done]
-            x = np.empty(0)
-            log_hat = log_test = x
 
     def _propose(self, rng: np.random.Generator, bins: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray]:
@@ -236,11 +229,8 @@ class BinTable:
         k = self.bins
         x = self.knots[bins] + rng.random(bins.size) * self.width[bins]
         log_hat = np.log(self.hat[bins])
-        outer = (bins == 0) | (bins == k - 1)
+        outer = (bins == 0) | (bins == k - 1)     # never an inverted one (see _refine)
         if outer.any():
-            inverted = outer & np.isnan(self.slope[np.minimum(bins, 1)])
-            if inverted.any():         # pragma: no cover - refused draws of inverted bins
-                raise AssertionError('an inverted outer bin has no hat')
             x[outer], log_hat[outer] = self._tail(rng, bins[outer] == 0)
         return x, log_hat
 

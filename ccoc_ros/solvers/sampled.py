@@ -169,16 +169,16 @@ class _Search:
     def __init__(self, problem: CompiledScenario, x0: np.ndarray, alpha: float,
                  settings: AcsSettings,
                  calibration: SampleDraws, n_val: int, beta_each: float,
-                 part: np.ndarray) -> None:
+                 part: np.ndarray, hint: SearchHint | None = None) -> None:
         self.problem, self.x0, self.alpha, self.part = problem, x0, alpha, part
         self.settings, self.cal = settings, calibration
         self.n_val, self.beta_each = n_val, beta_each
         self.points: list[_Point] = []
         self.solves = 0
         self.reasons: list[str] = []
-        self.hint: SearchHint | None = None
-        #: Growth of the predicted bound with the level (learnt from two points).
-        self.slope = 1.0
+        self.hint = hint
+        #: Growth of the predicted bound with the level (the hint's, then learnt from points).
+        self.slope = 1.0 if hint is None else min(max(hint.slope, 0.3), 3.0)
 
     def at(self, level: float) -> _Point | None:
         for p in self.points:
@@ -212,14 +212,15 @@ class _Search:
         target = alpha * (1.0 - 0.5 * TOLERANCE)
         seen = [(p.level, self.predicted(p, margin)) for p in self.points]
         if not seen:
-            # First level: alpha less the margin the bound will need (the validation's
-            # confidence margin and this candidate's calibration margin, near alpha).
-            spread = math.sqrt(alpha * (1.0 - alpha))
-            z = float(norm_law.isf(self.beta_each))
-            need = spread * (z / math.sqrt(self.n_val) + margin / math.sqrt(self.cal.size))
-            level = min(max(alpha - need, 0.5 * alpha, LEVEL_MIN), LEVEL_MAX)
             if self.hint is not None:      # where the last search of this plan's line ended
                 level = min(max(self.hint.ratio * alpha, LEVEL_MIN), LEVEL_MAX)
+            else:
+                # alpha less the margin the bound will need (the validation's confidence
+                # margin and this candidate's calibration margin, near alpha)
+                spread = math.sqrt(alpha * (1.0 - alpha))
+                z = float(norm_law.isf(self.beta_each))
+                need = spread * (z / math.sqrt(self.n_val) + margin / math.sqrt(self.cal.size))
+                level = min(max(alpha - need, 0.5 * alpha, LEVEL_MIN), LEVEL_MAX)
             point = self.at(level)
             while point is None and level < LEVEL_MAX and self.solves < MAX_SOLVES:
                 level = min(2.0 * level, LEVEL_MAX)      # more risk: an easier surrogate
@@ -368,9 +369,7 @@ def solve_sampled(problem: CompiledScenario, *, x0: np.ndarray, alpha: float,
                           f'violation it needs at least {needed}')
     settings = acs_settings(problem, SURROGATE, allocation, x0=x0, alpha=alpha,
                             max_iterations=max_iterations, time_limit=time_limit)
-    search = _Search(problem, x0, alpha, settings, calibration, n_val, beta_each, part)
-    if hint is not None:
-        search.hint, search.slope = hint, min(max(hint.slope, 0.3), 3.0)
+    search = _Search(problem, x0, alpha, settings, calibration, n_val, beta_each, part, hint)
     checked = 0
     last = ''
     for margin in LADDER:

@@ -117,17 +117,18 @@ def test_a_model_sampler_centres_each_coordinate_and_keeps_them_apart():
     assert np.all(stats.skew(xi[:, :, 0], axis=0) < 0)
 
 
-def test_a_reused_buffer_is_overwritten_and_a_kept_draw_is_not():
+def test_a_given_buffer_is_overwritten_and_a_kept_draw_is_not():
     model = column_multipliers(np.tile(np.eye(6, 3), (2, 1, 1)), [0, 1, 2],
                                [[Distribution('beta', {'a': 152, 'b': 8})] * 3] * 2)
     sampler = model_sampler(model)
     rng = np.random.default_rng(0)
+    buffer = np.empty((6, 1000))
     kept = sampler.draw(rng, 1000)
-    first = sampler.draw(rng, 1000, reuse=True)
+    first = sampler.draw(rng, 1000, buffer)
     copy = first.copy()
-    second = sampler.draw(rng, 1000, reuse=True)
+    second = sampler.draw(rng, 1000, buffer)
     assert np.shares_memory(first, second) and not np.array_equal(copy, second)
-    assert not np.shares_memory(kept, second)
+    assert np.shares_memory(second, buffer) and not np.shares_memory(kept, second)
 
 
 def test_models_the_bins_cannot_serve_use_their_own_sampler():

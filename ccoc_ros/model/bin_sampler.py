@@ -35,8 +35,9 @@ the tests hold their summed deviation below 1e-10, a bound on the total variatio
 draws' law and the model's per coordinate) and its log-concavity (the hats).
 
 Draws come in coordinate-major order (one contiguous row per coordinate), the layout in which
-the sampled method's check multiplies them, into buffers kept per thread: a fresh 5 MB array
-per solve costs a millisecond of page faults on these machines.
+the sampled method's check multiplies them, into an array the caller may keep (the sampled
+method keeps one per thread: a fresh 5 MB array per solve costs a millisecond of page faults on
+these machines), through scratch arrays of cache size kept per thread here.
 """
 
 from __future__ import annotations
@@ -112,8 +113,8 @@ class BinTable:
         BinTable
 
         """
+        # the 0/K and K/K quantiles are the ends of the support
         knots = np.asarray(law.ppf(np.linspace(0.0, 1.0, bins + 1)), dtype=float)
-        knots[0], knots[-1] = law.ppf(0.0), law.isf(0.0)
         dens = np.zeros(bins + 1)
         finite = np.isfinite(knots)
         dens[finite] = law.pdf(knots[finite])
@@ -311,7 +312,8 @@ class ModelSampler:
         self.groups = [(table(flat[rows[0]]), np.array(rows)) for rows in groups.values()]
         self._local = threading.local()
 
-    def draw(self, rng: np.random.Generator, size: int, *, reuse: bool = False) -> np.ndarray:
+    def draw(self, rng: np.random.Generator, size: int, out: np.ndarray | None = None
+             ) -> np.ndarray:
         """
         Draw ``size`` centred multiplier sets.
 
@@ -321,9 +323,8 @@ class ModelSampler:
             The stream.
         size : int
             Draws (S).
-        reuse : bool
-            Fill this thread's buffer, overwritten by its next ``reuse`` draw of the same size
-            (default: a new array).
+        out : ndarray of float64, shape (N p, S), optional
+            Contiguous array to fill (a buffer the caller keeps; default: a new array).
 
         Returns
         -------
@@ -332,7 +333,8 @@ class ModelSampler:
 
         """
         coords = self.mean.shape[0]
-        out = self._buffer(coords, size) if reuse else np.empty((coords, size))
+        if out is None:
+            out = np.empty((coords, size))
         work = self._work(min(size * max(rows.size for _, rows in self.groups), CHUNK))
         for tab, rows in self.groups:
             if rows.size == coords:                   # one law for every coordinate
@@ -343,12 +345,6 @@ class ModelSampler:
                 out[rows] = block
         out -= self.mean
         return out.T.reshape(size, *self.shape)
-
-    def _buffer(self, coords: int, size: int) -> np.ndarray:
-        kept = getattr(self._local, 'out', None)
-        if kept is None or kept.shape != (coords, size):
-            kept = self._local.out = np.empty((coords, size))
-        return kept
 
     def _work(self, size: int) -> _Work:
         work = getattr(self._local, 'work', None)
@@ -374,6 +370,6 @@ def model_sampler(model: Any) -> ModelSampler | None:
         ``model.sample``).
 
     """
-    if getattr(model, 'laws', None) is None or not model.log_concave:
+    if model.laws is None or not model.log_concave:
         return None
     return ModelSampler(model.laws, model.mean)

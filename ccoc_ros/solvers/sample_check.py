@@ -165,7 +165,9 @@ def model_draws(problem: CompiledScenario, rng: np.random.Generator, count: int,
     if fast is None:
         xi = sc.model.sample(rng, count) - sc.model.mean[None]
     else:
-        xi = fast.draw(rng, count, reuse=not keep)
+        coords = sc.horizon * sc.model.dims[2]
+        xi = fast.draw(rng, count, None if keep else _scratch(problem, 'draws', (coords, count),
+                                                              np.float64))
     return SampleDraws(xi, sc.sample_noise(rng, count))
 
 

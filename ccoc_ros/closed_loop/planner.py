@@ -392,14 +392,18 @@ class RecedingHorizonPlanner:
         cfg, st = self.config, self._state
         point = est.point(self._tails[k])
         problem = compile_problem(point)
-        tries = [(bound, budget) for bound in dict.fromkeys((self._widen_bound(est), 'vp'))]
-        for i, (bound, level) in enumerate(tries):              # it certifies nothing
-            sol = problem.solve(method=bound, allocation=cfg.allocation, x0=x, alpha=level,
-                                max_iterations=cfg.max_iterations, time_limit=cfg.time_limit)
+
+        def plan(bound: str, level: float) -> Solution:         # it certifies nothing
+            return problem.solve(method=bound, allocation=cfg.allocation, x0=x, alpha=level,
+                                 max_iterations=cfg.max_iterations, time_limit=cfg.time_limit)
+
+        for bound in dict.fromkeys((self._widen_bound(est), 'vp')):
+            sol = plan(bound, budget)
             if sol.ok and sol.inputs is not None:
                 break
-            if i == len(tries) - 1 and level == budget and 1.01 * sol.least_risk < 1.0 / 6.0:
-                tries.append(('vp', 1.01 * sol.least_risk))      # VP's least-risk plan
+        else:       # the last was VP's: its least-risk plan, the budget being out of reach
+            if 1.01 * sol.least_risk < 1.0 / 6.0:
+                sol = plan('vp', 1.01 * sol.least_risk)
         if not sol.ok or sol.inputs is None:
             return None
         elapsed = time.perf_counter() - began

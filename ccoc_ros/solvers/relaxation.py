@@ -659,10 +659,10 @@ class Relaxation:
         import clarabel
         linear_only = objectives is not None
         first = None if objectives is None else objectives[0]
-        p, q, a, b, cones, (low, high), (linear, soc) = self._program(first)
         if self.deadline is not None and time.perf_counter() > self.deadline:
-            self.cut_short = True
+            self.cut_short = True           # past the deadline: not even the program is built
             return [-math.inf] * (1 if objectives is None else len(objectives))
+        p, q, a, b, cones, (low, high), (linear, soc) = self._program(first)
         solver = clarabel.DefaultSolver(p, q, a, b, cones, self._settings())
         out = []
         for objective in ([q] if objectives is None else objectives):

@@ -22,7 +22,7 @@ machine runs it; the paper's table reports 1.87 s (VP, gamma) to 39.6 s (scenari
 from __future__ import annotations
 
 import time
-from typing import Any, Callable
+from typing import Any, Callable, TYPE_CHECKING
 
 from ccoc_ros.analysis.montecarlo import monte_carlo
 from ccoc_ros.analysis.stats import spread
@@ -32,6 +32,15 @@ from ccoc_ros.solvers.api import solve
 from ccoc_ros.solvers.compiled import compile_problem
 from ccoc_ros.tools.paper import paper_scenario
 import numpy as np
+
+if TYPE_CHECKING:
+    from ccoc_ros.closed_loop.dispersion import Dispersion
+
+
+def bench_dispersion() -> 'Dispersion':
+    """Give the dispersion of the bench's dispersed states: uniform +-0.5 m, +-1 mm/s."""
+    from ccoc_ros.closed_loop.dispersion import Dispersion
+    return Dispersion('uniform', [0.5, 0.5, 0.5, 1e-3, 1e-3, 1e-3])
 
 
 def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
@@ -115,9 +124,8 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
 
 def _dispersion_set(count: int) -> list[dict[str, Any]]:
     """Time the default solve over seeded dispersed initial states (+-0.5 m, +-1 mm/s)."""
-    from ccoc_ros.closed_loop.dispersion import Dispersion
     rows = []
-    disp = Dispersion('uniform', [0.5, 0.5, 0.5, 1e-3, 1e-3, 1e-3])
+    disp = bench_dispersion()
     for case in ('gamma', 'beta'):
         sc = paper_scenario(case)
         for alpha in (0.05, 0.15):
@@ -154,9 +162,8 @@ def port_figures(repeats: int, count: int, *, n_long: int = 40) -> list[dict[str
         ``port_median_ms``, ``port_certified``.
 
     """
-    from ccoc_ros.closed_loop.dispersion import Dispersion
     from ccoc_ros.tools.port import compile_port, solve_port
-    disp = Dispersion('uniform', [0.5, 0.5, 0.5, 1e-3, 1e-3, 1e-3])
+    disp = bench_dispersion()
     gamma, beta = paper_scenario('gamma'), paper_scenario('beta')
     spread_states = [beta.x0 + disp.sample(0, i) for i in range(count)]
     long = paper_scenario('gamma', n_long)
@@ -195,8 +202,7 @@ def _sampled(repeats: int, count: int) -> list[dict[str, Any]]:
     the first solve of a compiled problem also draws its calibration set (timed apart). The
     VP plan of the same states gives the fuel saved.
     """
-    from ccoc_ros.closed_loop.dispersion import Dispersion
-    disp = Dispersion('uniform', [0.5, 0.5, 0.5, 1e-3, 1e-3, 1e-3])
+    disp = bench_dispersion()
     rows = []
     for case in ('gamma', 'beta'):
         sc = paper_scenario(case)
@@ -240,14 +246,13 @@ def sampled_loop(episodes: int) -> dict[str, Any]:
         ``satisfaction``, ``mean_cost``, ``sample_certified`` (steps flown on a sampled plan).
 
     """
-    from ccoc_ros.closed_loop.dispersion import Dispersion
     from ccoc_ros.closed_loop.episode import fly_episode
     from ccoc_ros.closed_loop.planner import RecedingHorizonPlanner
     from ccoc_ros.closed_loop.settings import PlannerConfig, RiskMode
     from ccoc_ros.closed_loop.simulator import Simulator
     from ccoc_ros.solvers.result import Method
     sc = paper_scenario('beta')
-    disp = Dispersion('uniform', [0.5, 0.5, 0.5, 1e-3, 1e-3, 1e-3])
+    disp = bench_dispersion()
     planner = RecedingHorizonPlanner(sc, PlannerConfig(method=Method('sampled'),
                                                        risk_mode=RiskMode.CARRY))
     sim = Simulator(sc)

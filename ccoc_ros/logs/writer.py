@@ -48,10 +48,10 @@ import time
 from typing import Any, cast, IO, TYPE_CHECKING
 
 from ccoc_ros.errors import WriterError
+from ccoc_ros.logs.bag_info import bag_information, FileRecord
 from ccoc_ros.logs.qos import qos_yaml
 from ccoc_ros.logs.schemas import schema_text, type_hash, type_name_of
 from mcap.writer import CompressionType, Writer
-import yaml
 
 if TYPE_CHECKING:
     from rclpy.qos import QoSProfile
@@ -115,46 +115,58 @@ class _Sink:
     def flush(self) -> None:
         """Nothing is buffered here (:meth:`BagWriter.flush` fsyncs the descriptor)."""
 
+    @classmethod
+    def create(cls, path: Path) -> _Sink:
+        """Create ``path`` for writing, never an existing one; OSError as the system raises it."""
+        return cls(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o666))
 
-def bag_metadata(name: str, topics: list[dict[str, Any]], first: int | None,
-                 last: int) -> str:
+    def cut(self, length: int) -> None:
+        """Cut the file back to ``length`` bytes (a full disk allows it) and close it."""
+        try:
+            os.ftruncate(self.fd, length)   # drop the torn record
+        except OSError:
+            pass                            # the reader stops at a torn record anyway
+        self.close()
+
+    def close(self) -> None:
+        """Close the descriptor (once)."""
+        if self.fd >= 0:
+            try:
+                os.close(self.fd)
+            except OSError:
+                pass
+            self.fd = -1
+
+
+def describe_topic(msg_type: type, qos: QoSProfile) -> tuple[str, str, dict[str, str]]:
     """
-    Write the ``rosbag2`` bag metadata YAML (``serialized_metadata``) of one MCAP file.
+    Describe a topic as its channel records it: type name, ``ros2msg`` schema, metadata.
 
     Parameters
     ----------
-    name : str
-        The file's name (``relative_file_paths``).
-    topics : list of dict
-        Per topic: ``name``, ``type``, ``offered_qos_profiles``, ``type_description_hash`` and
-        ``message_count``.
-    first : int or None
-        Log time of the first message, ns (None: no message).
-    last : int
-        Log time of the last message, ns.
+    msg_type : type
+        Generated message class.
+    qos : QoSProfile
+        The QoS it is offered with.
 
     Returns
     -------
-    str
+    type_name : str
+        ``pkg/msg/Type``.
+    schema : str
+        The schema text.
+    metadata : dict
+        ``offered_qos_profiles`` and ``topic_type_hash``.
+
+    Raises
+    ------
+    WriterError
+        When the type is not installed.
 
     """
-    start = first or 0
-    duration = {'nanoseconds': max(last - start, 0)}
-    count = sum(int(t['message_count']) for t in topics)
-    entries = [{'topic_metadata': {'name': t['name'], 'type': t['type'],
-                                   'serialization_format': 'cdr',
-                                   'offered_qos_profiles': t['offered_qos_profiles'],
-                                   'type_description_hash': t['type_description_hash']},
-                'message_count': int(t['message_count'])} for t in topics]
-    info = {'rosbag2_bagfile_information': {
-        'version': 9, 'storage_identifier': 'mcap', 'duration': duration,
-        'starting_time': {'nanoseconds_since_epoch': start}, 'message_count': count,
-        'topics_with_message_count': entries, 'compression_format': '',
-        'compression_mode': '', 'relative_file_paths': [name],
-        'files': [{'path': name, 'starting_time': {'nanoseconds_since_epoch': start},
-                   'duration': duration, 'message_count': count}],
-        'custom_data': {}, 'ros_distro': 'jazzy'}}
-    return yaml.safe_dump(info, sort_keys=False)
+    name = type_name_of(msg_type)
+    return name, schema_text(name), {'offered_qos_profiles': qos_yaml(qos),
+                                     'topic_type_hash': type_hash(name)}
 
 
 class BagWriter:
@@ -210,6 +222,11 @@ class BagWriter:
         return self._created
 
     @property
+    def size(self) -> int:
+        """Bytes written to the file so far (0 before :meth:`open`)."""
+        return 0 if self._sink is None else self._sink.position
+
+    @property
     def kept(self) -> int:
         """Return how many messages the file holds in complete records (all of them, so far)."""
         return self._kept
@@ -230,18 +247,17 @@ class BagWriter:
             raise WriterError(f'{self.path} is already {self._state.value}; open it only once')
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise self._medium(exc, WriterError(
-                f'cannot create {self.path}: {exc.strerror or exc} ({exc.filename})')) from exc
-        try:
-            fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o666)
-        except FileExistsError:
+            self._sink = _Sink.create(self.path)
+        except FileExistsError as exc:
+            if exc.filename not in (None, str(self.path)):     # a parent is a file
+                raise WriterError(f'cannot create {self.path}: {exc.filename} is not a '
+                                  'directory') from None
             raise WriterError(f'{self.path} exists; refusing to overwrite it') from None
         except OSError as exc:
+            where = f' ({exc.filename})' if exc.filename not in (None, str(self.path)) else ''
             raise self._medium(exc, WriterError(
-                f'cannot create {self.path}: {exc.strerror or exc}')) from exc
+                f'cannot create {self.path}: {exc.strerror or exc}{where}')) from exc
         self._created = True
-        self._sink = _Sink(fd)
         self._writer = Writer(cast(IO[Any], self._sink), compression=CompressionType.NONE)
         self._state = _State.OPEN
         self._writer.start(profile='ros2', library='ccoc_ros')
@@ -268,15 +284,13 @@ class BagWriter:
 
         """
         self._open_writer()
-        name = type_name_of(msg_type)
+        name, schema, metadata = describe_topic(msg_type, qos)
         if topic in self._channels:
             if self._channels[topic].type_name != name:
                 raise WriterError(f'{topic} is already logged as '
                                   f'{self._channels[topic].type_name}')
             return
-        self.add_channel(topic, name, schema_text(name),
-                         {'offered_qos_profiles': qos_yaml(qos),
-                          'topic_type_hash': type_hash(name)})
+        self.add_channel(topic, name, schema, metadata)
 
     def add_channel(self, topic: str, type_name: str, schema: str,
                     metadata: dict[str, str]) -> None:
@@ -431,7 +445,8 @@ class BagWriter:
         try:
             writer.flush()     # the chunk in progress first: kept even if the summary is not
             self._check('writing a chunk')
-            writer.add_metadata('rosbag2', {'serialized_metadata': self._bag_metadata()})
+            info = bag_information([self.record()])
+            writer.add_metadata('rosbag2', {'serialized_metadata': info})
             writer.finish()
             self._check('finalising (the rosbag2 metadata, summary and index)')
             try:
@@ -439,15 +454,16 @@ class BagWriter:
             except OSError as exc:
                 sink.error = exc
                 self._check('syncing to the disk')
-            self._release()
+            self._opened_sink().close()
         finally:
             self._state = _State.CLOSED
 
-    def _bag_metadata(self) -> str:
-        topics = [{'name': t, 'type': c.type_name, 'offered_qos_profiles': c.qos,
-                   'type_description_hash': c.type_hash, 'message_count': c.count}
-                  for t, c in self._channels.items()]
-        return bag_metadata(self.path.name, topics, self._first, self._last)
+    def record(self) -> FileRecord:
+        """Return what the bag metadata says of this file (its topics and times so far)."""
+        topics = tuple({'name': t, 'type': c.type_name, 'offered_qos_profiles': c.qos,
+                        'type_description_hash': c.type_hash, 'message_count': c.count}
+                       for t, c in self._channels.items())
+        return FileRecord(self.path.name, topics, self._first, self._last)
 
     def _check(self, during: str, chunked: bool = True) -> None:
         """
@@ -473,25 +489,12 @@ class BagWriter:
         return error
 
     def _fail(self, during: str, reason: str) -> None:
-        sink = self._opened_sink()
-        try:
-            os.ftruncate(sink.fd, self._good)   # drop the torn record; a full disk allows it
-        except OSError:
-            pass                                # the reader stops at a torn record anyway
-        self._release()
+        self._opened_sink().cut(self._good)
         self._state = _State.FAILED
         self.error = WriterError(
             f'{self.path}: {during} failed: {reason}; logging stopped (the file keeps the '
             f'{self._kept} messages written before)')
         raise self.error
-
-    def _release(self) -> None:
-        if self._sink is not None and self._sink.fd >= 0:
-            try:
-                os.close(self._sink.fd)
-            except OSError:
-                pass
-            self._sink.fd = -1
 
     def _opened_sink(self) -> _Sink:
         assert self._sink is not None

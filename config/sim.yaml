@@ -25,4 +25,6 @@ sim:
     child_frame_id: deputy
     result_file: ''
     log_file: ''                 # MCAP log; '': runs/sim-<time>.mcap, none: no log
+    max_bag_size: 0              # bytes; > 0: a split log, <log_file>/<name>_<k>.mcap + metadata.yaml
+    max_bag_duration: 0.0        # s of log time per file; > 0: split (0: no limit)
     autostart: true              # configure and activate at start-up; false: wait for change_state

@@ -72,9 +72,9 @@ def ros_context():
 SLOW_MODULES = frozenset({
     'test_benchmarks', 'test_campaign', 'test_docs', 'test_campaign_bench', 'test_campaign_faults',
     'test_campaign_figures', 'test_campaign_folder', 'test_campaign_scheduler', 'test_cli',
-    'test_envelope', 'test_flake8', 'test_layers', 'test_logs_failures', 'test_malformed_fuzz',
-    'test_mypy', 'test_node_processes', 'test_pep257', 'test_planner_node', 'test_replay',
-    'test_report', 'test_sim_disk_full', 'test_sim_node', 'test_topics',
+    'test_envelope', 'test_flake8', 'test_layers', 'test_logs_failures', 'test_logs_split',
+    'test_malformed_fuzz', 'test_mypy', 'test_node_processes', 'test_pep257', 'test_planner_node',
+    'test_replay', 'test_report', 'test_sim_disk_full', 'test_sim_node', 'test_topics',
 })
 
 

@@ -91,6 +91,21 @@ def test_every_message_in_order_with_relative_timing(ros_context, timed_log, rat
     assert got[-1][0] - got[0][0] >= span - TOLERANCE
 
 
+def test_a_split_log_replays_every_message_of_every_file_in_order(ros_context, tmp_path):
+    from ccoc_ros.logs.split import SplitBagWriter, SplitPolicy
+    with SplitBagWriter(tmp_path / 'split', SplitPolicy(max_bag_size=1)) as bag:
+        bag.add_topic('/chatter', String, RELIABLE)
+        for i in range(50):
+            bag.write('/chatter', String(data=f'msg {i}'), log_time_ns=10 ** 12 + i * 10 ** 7)
+            if i % 10 == 9:
+                bag.flush()                       # a full file: the next message splits
+    assert len(list((tmp_path / 'split').glob('split_*.mcap'))) == 5
+    proc = replay(tmp_path / 'split', '--rate', '10')
+    got, out = listen(ros_context, '/chatter', String, proc, 50)
+    assert proc.returncode == 0, out
+    assert [m.data for _, m in got] == [f'msg {i}' for i in range(50)]
+
+
 def test_rosbag2_fixture_replays(ros_context):
     fixture = shared_fixture('fixtures', 'rosbag2', 'talker', 'talker.mcap')
     proc = replay(fixture, '--rate', '10', '--topics', '/topic')

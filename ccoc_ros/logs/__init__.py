@@ -16,15 +16,18 @@
 Run logs in rosbag2's MCAP format: writer, reader, schemas, QoS.
 
 Owns the files the simulator records and every tool reads: :mod:`.writer` (``BagWriter``),
+:mod:`.split` (``SplitBagWriter``: a bag directory of numbered files, split like rosbag2's) with
+:mod:`.bag_info` (rosbag2's bag metadata and ``metadata.yaml``),
 :mod:`.failsoft` (``FailSoftLog``: a log that stops, keeping what it wrote, when the disk fails),
 :mod:`.recover` (``recover``: a finalised copy of a cut-off log), :mod:`.multipliers`
 (``load_multipliers``: recorded ``B(k)`` draws for the sampled method),
 :mod:`.reader` (``Reader`` and ``read_messages`` / ``read_metadata`` / ``decode``) over a
-:mod:`.storage` protocol whose one implementation is :mod:`.storage_mcap`, :mod:`.schemas`
-(``ros2msg`` text, type hashes) and :mod:`.qos` (QoS profiles to and from rosbag2's YAML); its
-errors are ``ReaderError`` and ``WriterError``. It may import :mod:`ccoc_ros.errors`, the
-``mcap`` library and PyYAML; rclpy and generated message classes only inside the functions that
-serialise or decode messages or build a ``QoSProfile``; never matplotlib. The names below are
+:mod:`.storage` protocol implemented by :mod:`.storage_mcap` (one file) and
+:mod:`.storage_split` (a bag directory), :mod:`.schemas` (``ros2msg`` text, type hashes)
+and :mod:`.qos` (QoS profiles to and from rosbag2's YAML); its errors are ``ReaderError`` and
+``WriterError``. It may import :mod:`ccoc_ros.errors`, the ``mcap`` library and PyYAML; rclpy
+and generated message classes only inside the functions that serialise or decode messages or
+build a ``QoSProfile``; never matplotlib. The names below are
 imported on first use (PEP 562), so ``import ccoc_ros.logs`` loads none of them.
 """
 
@@ -35,6 +38,9 @@ from ccoc_ros.lazy import lazy_exports
 # Public name -> module that defines it.
 _EXPORTS = {
     'BagWriter': 'ccoc_ros.logs.writer',
+    'SplitBagWriter': 'ccoc_ros.logs.split',
+    'SplitPolicy': 'ccoc_ros.logs.split',
+    'SplitStorage': 'ccoc_ros.logs.storage_split',
     'recover': 'ccoc_ros.logs.recover',
     'Recovered': 'ccoc_ros.logs.recover',
     'Reader': 'ccoc_ros.logs.reader',

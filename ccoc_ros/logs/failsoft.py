@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable
 
 from ccoc_ros.errors import WriterError
+from ccoc_ros.logs.split import SplitBagWriter, SplitPolicy
 from ccoc_ros.logs.writer import BagWriter
 
 
@@ -63,7 +64,7 @@ class FailSoftLog:
         #: Steps flushed to the file.
         self.steps = 0
         #: The open writer (None: not logging, or logging stopped).
-        self.bag: BagWriter | None = None
+        self.bag: BagWriter | SplitBagWriter | None = None
 
     @property
     def active(self) -> bool:
@@ -71,18 +72,21 @@ class FailSoftLog:
         return self.bag is not None
 
     def open(self, path: Path, topics: Iterable[tuple[str, type, Any]],  # noqa: A003
-             metadata: dict[str, Any]) -> bool:
+             metadata: dict[str, Any], split: SplitPolicy | None = None) -> bool:
         """
         Create the file, register the topics and write the ``ccoc_ros`` metadata record.
 
         Parameters
         ----------
         path : Path
-            The file to create.
+            The file to create (a split log: its bag directory, :func:`.split.bag_directory`).
         topics : iterable of (str, type, QoSProfile)
             Name, message class and QoS of every topic to be logged.
         metadata : dict
             The values of the ``ccoc_ros`` metadata record.
+        split : SplitPolicy, optional
+            When to start the next file of a split log (default, or one that never splits:
+            one MCAP file).
 
         Returns
         -------
@@ -97,7 +101,9 @@ class FailSoftLog:
         """
         self.reset()
         self.path = path
-        bag = BagWriter(path)
+        bag: BagWriter | SplitBagWriter = SplitBagWriter(path, split) \
+            if split is not None and split.splits else BagWriter(path)
+        self.path = bag.path
         try:
             bag.open()
             for name, msg_type, profile in topics:
@@ -217,7 +223,7 @@ class FailSoftLog:
             self.error = str(exc)
             n = self.steps
             kept = (f'it holds the first {n} step{"s" if n > 1 else ""} (`ccoc report` reads '
-                    f'it as it is; `ccoc log recover {self.path} OUT.mcap` writes a '
+                    f'it as it is; `ccoc log recover {self.path} OUT` writes a '
                     'finalised copy)') if n else 'it holds no step'
             self._error(f'{exc}; {kept}; the flight goes on without logging')
         bag, self.bag = self.bag, None

@@ -17,9 +17,10 @@ Recorded multipliers of B(k) as draws for the sampled certificate (``--samples-f
 
 Three kinds of file, told by their suffix:
 
-- ``.mcap``: a log of ``sim_node``. Its ``/sim/b_multipliers`` messages
-  (``std_msgs/Float64MultiArray``, label ``step_<k>``) are read in order; every episode whose
-  steps ``0 .. N-1`` are all there is one draw (a cut-short episode is left out).
+- ``.mcap`` (or the bag directory of a split log): a log of ``sim_node``. Its
+  ``/sim/b_multipliers`` messages (``std_msgs/Float64MultiArray``, label ``step_<k>``) are
+  read in order; every episode whose steps ``0 .. N-1`` are all there is one draw (a
+  cut-short episode is left out).
 - ``.npy``: an array of shape ``(S, N, p)`` or ``(S, N p)`` (numpy, no pickles).
 - ``.parquet``: a table of ``N p`` number columns, one row per draw (step-major: the ``p``
   coordinates of step 0 first), read with pyarrow.
@@ -49,7 +50,7 @@ def load_multipliers(path: str | os.PathLike[str], horizon: int, coordinates: in
     Parameters
     ----------
     path : str or Path
-        ``.mcap``, ``.npy`` or ``.parquet`` file.
+        ``.mcap``, ``.npy`` or ``.parquet`` file, or the bag directory of a split log.
     horizon : int
         Steps per draw (N).
     coordinates : int
@@ -73,18 +74,21 @@ def load_multipliers(path: str | os.PathLike[str], horizon: int, coordinates: in
     file = Path(path)
     suffix = file.suffix.lower()
     shape = (int(horizon), int(coordinates))
-    if not file.is_file():
+    if not file.exists():
         raise ConfigError(field, f'{file}: no such file')
     try:
-        if suffix == '.npy':
+        if file.is_dir():
+            data = _mcap(file, shape, field, topic)
+        elif suffix == '.npy':
             data = _npy(file, shape, field)
         elif suffix == '.parquet':
             data = _parquet(file, shape, field)
         elif suffix == '.mcap':
             data = _mcap(file, shape, field, topic)
         else:
-            raise ConfigError(field, f'{file}: expected a .mcap log, a .npy array or a '
-                              f'.parquet table, got {suffix or "no suffix"}')
+            raise ConfigError(field, f'{file}: expected a .mcap log (or the directory of a split '
+                              f'one), a .npy array or a .parquet table, got '
+                              f'{suffix or "no suffix"}')
     except (OSError, EOFError, ValueError, ReaderError) as exc:   # EOFError: an empty .npy
         if isinstance(exc, ConfigError):
             raise

@@ -43,7 +43,10 @@ _TYPE_NAME = re.compile(r'[A-Za-z_]\w*/msg/[A-Za-z_]\w*')
 
 
 def _storage_for(path: Path) -> Storage:
-    """Pick the storage of a log (a rosbag2 directory with ``metadata.yaml`` would go here)."""
+    """Pick the storage of a log: a bag directory (a split log) or one MCAP file."""
+    if path.is_dir():
+        from ccoc_ros.logs.storage_split import SplitStorage
+        return SplitStorage(path)
     return McapStorage(path)
 
 
@@ -54,7 +57,7 @@ class Reader:
     Parameters
     ----------
     path : str or Path
-        The log (an MCAP file).
+        The log: an MCAP file, or a bag directory of them (a split log, :mod:`.split`).
     storage : Storage, optional
         The storage to read through (default: chosen from ``path``).
 
@@ -120,11 +123,12 @@ class Reader:
 
 def read_messages(path: str | os.PathLike[str]) -> Iterator[LoggedMessage]:
     """
-    Yield every message of the MCAP file ``path`` in log-time order (:meth:`Reader.messages`).
+    Yield every message of the log ``path`` in log-time order (:meth:`Reader.messages`).
 
     Uses the summary and index when the file was closed properly; a file without them (a
-    hard-killed run) is read sequentially up to its last complete record. A file that is
-    missing or not an MCAP file is a :class:`~ccoc_ros.errors.ReaderError`.
+    hard-killed run) is read sequentially up to its last complete record; a bag directory (a
+    split log) is read as one log. A file that is missing or not an MCAP file is a
+    :class:`~ccoc_ros.errors.ReaderError`.
 
     """
     with Reader(path) as reader:
@@ -133,7 +137,7 @@ def read_messages(path: str | os.PathLike[str]) -> Iterator[LoggedMessage]:
 
 def read_metadata(path: str | os.PathLike[str], name: str) -> dict[str, str]:
     """
-    Read the metadata record ``name`` of the MCAP file ``path`` (:meth:`Reader.metadata`).
+    Read the metadata record ``name`` of the log ``path`` (:meth:`Reader.metadata`).
 
     Empty when there is no such record; a file that is missing or not an MCAP file is a
     :class:`~ccoc_ros.errors.ReaderError`.

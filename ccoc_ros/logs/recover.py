@@ -25,6 +25,10 @@ recorded CDR bytes and times, in the input's order) and metadata records (``ccoc
 scenario, so ``ccoc report`` and ``replay`` work on the copy), then a fresh ``rosbag2`` record
 for what was kept, the summary and the index. The input is only read, so the output may go to
 another filesystem when the input's is full. rclpy is not needed.
+
+A split log (a bag directory, :mod:`.split`) is recovered file by file into a new bag directory
+(files ``<output name>_<k>.mcap`` in the input's order, the file a kill left open among them)
+with a ``metadata.yaml`` listing them all.
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ from pathlib import Path
 from typing import Iterator
 
 from ccoc_ros.errors import ReaderError, WriterError
+from ccoc_ros.logs.bag_info import bag_directory, bag_files, FileRecord, write_bag_yaml
 from ccoc_ros.logs.storage_mcap import McapStorage
 from ccoc_ros.logs.writer import BagWriter
 from mcap.records import Channel, Footer, McapRecord, Message, Metadata, Schema
@@ -54,7 +59,7 @@ class Recovered:
     Attributes
     ----------
     source, output : Path
-        The input and the file written.
+        The input and the file (or bag directory) written.
     messages : int
         Messages copied.
     topics : dict
@@ -66,6 +71,8 @@ class Recovered:
         Whether the input was finalised already (it ended with its footer).
     skipped : int
         Messages left out: on a channel never described, or with no ``cdr`` encoding.
+    files : int
+        MCAP files written (more than one: a split log).
 
     """
 
@@ -76,6 +83,7 @@ class Recovered:
     steps: int | None = None
     finalised: bool = False
     skipped: int = 0
+    files: int = 1
 
     def summary(self) -> str:
         """Return one line for the command line."""
@@ -83,8 +91,9 @@ class Recovered:
         state = 'was finalised already' if self.finalised else 'was cut off'
         skipped = f'; {self.skipped} messages left out (no usable channel)' if self.skipped \
             else ''
+        files = f' in {self.files} files' if self.files != 1 else ''
         return (f'recovered {self.source} -> {self.output}: kept {self.messages} messages on '
-                f'{len(self.topics)} topics{steps} (the input {state}){skipped}')
+                f'{len(self.topics)} topics{files}{steps} (the input {state}){skipped}')
 
 
 def recover(source: str | os.PathLike[str], output: str | os.PathLike[str]) -> Recovered:
@@ -94,9 +103,10 @@ def recover(source: str | os.PathLike[str], output: str | os.PathLike[str]) -> R
     Parameters
     ----------
     source : str or Path
-        The MCAP log to read (left as it is).
+        The MCAP log to read (left as it is), or the bag directory of a split log.
     output : str or Path
-        The file to write; never overwritten.
+        The file to write (a split log: the bag directory, a ``.mcap`` suffix dropped);
+        never overwritten.
 
     Returns
     -------
@@ -111,6 +121,13 @@ def recover(source: str | os.PathLike[str], output: str | os.PathLike[str]) -> R
 
     """
     src, dst = Path(source), Path(output)
+    if src.is_dir():
+        return _recover_bag(src, bag_directory(dst))
+    return _recover_file(src, dst)[0]
+
+
+def _recover_file(src: Path, dst: Path) -> tuple[Recovered, FileRecord]:
+    """Recover one MCAP file; what was kept and the bag metadata of the copy."""
     bag = BagWriter(dst)                      # refuses an existing output before anything
     storage = McapStorage(src)
     storage.open()
@@ -125,7 +142,40 @@ def recover(source: str | os.PathLike[str], output: str | os.PathLike[str]) -> R
             raise
     finally:
         storage.close()
-    return result
+    return result, bag.record()
+
+
+def _recover_bag(src: Path, dst: Path) -> Recovered:
+    """Recover every file of a bag directory into a new one, with its ``metadata.yaml``."""
+    files = bag_files(src)                    # ReaderError when it is not a bag
+    try:
+        dst.mkdir(parents=True)
+    except FileExistsError:
+        raise WriterError(f'{dst} exists; refusing to overwrite it') from None
+    except OSError as exc:
+        raise WriterError(f'cannot create {dst}: {exc.strerror or exc}') from exc
+    total = Recovered(src, dst, finalised=True, files=len(files))
+    written: list[FileRecord] = []
+    try:
+        for k, path in enumerate(files):
+            part, record = _recover_file(path, dst / f'{dst.name}_{k}.mcap')
+            written.append(record)
+            total.messages += part.messages
+            total.skipped += part.skipped
+            total.finalised = total.finalised and part.finalised
+            for topic, n in part.topics.items():
+                total.topics[topic] = total.topics.get(topic, 0) + n
+            if part.steps is not None:
+                total.steps = (total.steps or 0) + part.steps
+        write_bag_yaml(dst, written)
+    except BaseException as exc:
+        for path in dst.iterdir():            # everything in it was written by this call
+            path.unlink(missing_ok=True)
+        dst.rmdir()
+        if isinstance(exc, OSError):
+            raise WriterError(f'{dst}: writing the bag failed: {exc.strerror or exc}') from exc
+        raise
+    return total
 
 
 def _copy(records: Iterator[McapRecord], bag: BagWriter, result: Recovered) -> Recovered:

@@ -18,9 +18,9 @@ What :class:`~ccoc_ros.logs.reader.Reader` needs of a storage, and the records i
 A storage is one kind of log on disk. :class:`Storage` is the protocol: ``open`` (check the
 file and raise :class:`~ccoc_ros.errors.ReaderError` when it is not one of its kind),
 ``messages`` (every message as a :class:`LoggedMessage`: topic, type, CDR bytes, times and the
-channel's offered QoS), ``metadata`` (a named key-value record) and ``close``. The MCAP file is
-the one implementation (:mod:`.storage_mcap`); a rosbag2 directory with ``metadata.yaml`` would
-be one more module implementing the same four methods.
+channel's offered QoS), ``metadata`` (a named key-value record) and ``close``. Two implement
+it: one MCAP file (:mod:`.storage_mcap`) and a rosbag2 bag directory of them, a split log
+(:mod:`.storage_split`).
 """
 
 from __future__ import annotations

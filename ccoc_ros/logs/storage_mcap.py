@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-The MCAP file storage: the one :class:`~ccoc_ros.logs.storage.Storage` there is today.
+The MCAP file storage: one file as a :class:`~ccoc_ros.logs.storage.Storage`.
 
 A file that was closed properly is read through its summary and index, in log-time order. A
 file without them (a hard-killed run) is read sequentially and stops at the first incomplete

@@ -13,7 +13,9 @@
 # limitations under the License.
 
 """
-Replay an MCAP log (this project's or any rosbag2 recording) on its topics, like ros2 bag play.
+Replay an MCAP log (this project's or a rosbag2 recording) on its topics, like ros2 bag play.
+
+The log is one file or a bag directory of them (a split log).
 
 ``replay LOG.mcap [--rate R] [--topics T ...] [--start S] [--duration D] [--loop] [--clock]``
 
@@ -43,7 +45,7 @@ from rclpy.duration import Duration
 def build_parser() -> argparse.ArgumentParser:
     """Build the ``replay`` argument parser."""
     p = argparse.ArgumentParser(prog='replay', description='Replay an MCAP log on its topics.')
-    p.add_argument('log', type=Path, help='MCAP file')
+    p.add_argument('log', type=Path, help='MCAP file, or a bag directory of them (a split log)')
     p.add_argument('--rate', type=float, default=1.0, help='playback speed factor (> 0)')
     p.add_argument('--topics', nargs='+', help='only these topics')
     p.add_argument('--start', type=float, default=0.0, help='skip the first S seconds of the log')
@@ -92,7 +94,7 @@ def replay(log: Path, *, rate: float = 1.0, topics: Sequence[str] | None = None,
 
     if not (rate > 0.0):
         raise CcocError(f'--rate must be positive, got {rate}')
-    if not log.is_file():
+    if not log.exists():
         raise CcocError(f'no such log file: {log}')
     messages = list(read_messages(log))
     if not messages:

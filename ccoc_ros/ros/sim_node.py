@@ -54,6 +54,7 @@ from ccoc_ros.closed_loop.simulator import Simulator
 from ccoc_ros.closed_loop.world import WorldFault
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.logs.failsoft import FailSoftLog
+from ccoc_ros.logs.split import SplitPolicy
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.scenario_file import load_scenario, resolve_scenario_path
 from ccoc_ros.ros import messages, status, topics
@@ -103,6 +104,12 @@ PARAMS = [
           read_only=True),
     Param('log_file', '', 'MCAP log of the run (rosbag2 format); empty: runs/sim-<time>.mcap, '
           '"none": no log', read_only=True),
+    Param('max_bag_size', 0, "Split the log (rosbag2's --max-bag-size): start the next file "
+          'of a bag directory <log_file without .mcap>/<name>_<k>.mcap when one reaches this '
+          'many bytes; 0: one file', 0, 2 ** 62, read_only=True),
+    Param('max_bag_duration', 0.0, "Split the log (rosbag2's --max-bag-duration): start the "
+          'next file when one spans this many seconds of log time; 0: no limit', 0.0, 1e9,
+          read_only=True),
     Param('autostart', True, 'Configure and activate at start-up; false: stay unconfigured '
           'until told through the lifecycle services (change_state)', read_only=True),
     *topics.retired_parameters(topics.SIM),
@@ -293,7 +300,8 @@ class SimNode(ManagedNode):
         # An existing file, a bad path: configuration errors; a failing medium: no log.
         self.log.open(path, [(self.topic_names[t.key], t.msg_type, t.profile)
                              for t in topics.TOPICS if t.logged and t.key in self.topic_names],
-                      metadata)
+                      metadata, SplitPolicy(self.values['max_bag_size'],
+                                            float(self.values['max_bag_duration'])))
 
     def _log(self, key: str, msg, sim_time: float | None = None) -> None:
         """Write a message of the table topic ``key`` under the name its entity resolved to."""

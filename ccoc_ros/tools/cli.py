@@ -190,19 +190,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--quiet', action='store_true', help='no progress bar, no status lines')
     p.add_argument('--json', action='store_true', help='print summary.json')
     p = sub.add_parser('replan', help='re-plan the logged states offline, compare the commands')
-    p.add_argument('log', type=Path, help='MCAP log written by sim_node')
+    p.add_argument('log', type=Path, help='MCAP log written by sim_node (a file, or the bag '
+                   'directory of a split log)')
     add_flags(p)
     p.add_argument('--tol', type=_float, default=1e-7, help='largest difference accepted, m/s')
     p.add_argument('--json', action='store_true')
     p = sub.add_parser('report', help='figures and summary of a logged run')
-    p.add_argument('log', type=Path, help='MCAP log written by sim_node')
+    p.add_argument('log', type=Path, help='MCAP log written by sim_node (a file, or the bag '
+                   'directory of a split log)')
     p.add_argument('--out', type=Path, help='output folder (default: beside the log)')
     p = sub.add_parser('log', help='run logs: recover a cut-off one')
     log = p.add_subparsers(dest='log_command', required=True, parser_class=_Parser)
     p = log.add_parser('recover', help='rewrite a cut-off log (hard kill, full disk) as a '
                        'finalised rosbag2 MCAP file')
-    p.add_argument('input', type=Path, help='the MCAP log (only read)')
-    p.add_argument('output', type=Path, help='the file to write (never overwritten)')
+    p.add_argument('input', type=Path, help='the MCAP log, or the bag directory of a split log '
+                   '(only read)')
+    p.add_argument('output', type=Path, help='the file (a split log: the bag directory) to '
+                   'write (never overwritten)')
     return parser
 
 

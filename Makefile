@@ -25,7 +25,7 @@ $(STAMP): requirements.txt setup.py
 	$(PY) -m pip install -q -r requirements.txt
 	$(PY) -m pip install -q --no-deps -e .
 	@# numba compiles the default solve's Newton phases once (~20-40 s), into its disk cache
-	$(PY) -m ccoc_ros.solvers.newton_kernels
+	$(PY) -m ccoc_ros.solvers.joint.kernels
 	touch $(STAMP)
 
 venv: $(STAMP)

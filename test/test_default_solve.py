@@ -17,8 +17,8 @@
 from ccoc_ros import load_scenario, monte_carlo, solve, Status
 from ccoc_ros.bounds import get_bound
 from ccoc_ros.solvers.compiled import compile_problem
-from ccoc_ros.solvers.default import reduced_risk
-from ccoc_ros.solvers.joint import feasibility, JointProblem, optimality
+from ccoc_ros.solvers.joint.default import reduced_risk
+from ccoc_ros.solvers.joint.newton import feasibility, JointProblem, optimality
 from ccoc_ros.solvers.result import Allocation
 from ccoc_ros.tools.paper import paper_config, paper_scenario
 import numpy as np
@@ -181,7 +181,7 @@ def test_the_fused_risk_evaluation_matches_the_plain_one(beta, method):
 
 def test_the_positive_definite_modifications():
     """Kept (less the floor) when positive definite; else the eigenvalue or shift modification."""
-    from ccoc_ros.solvers import joint
+    from ccoc_ros.solvers.joint import newton as joint
     rng = np.random.default_rng(4)
     for shift in (1.0, -0.5, 1e-12):     # well posed, indefinite, below the floor
         a = rng.standard_normal((15, 15))
@@ -228,7 +228,7 @@ class _PlainRisk:
                                         ('paper_beta', 0.05)])
 def test_the_fast_path_reaches_the_costs_of_the_plain_path(monkeypatch, name, alpha):
     """Dispersed states: the compiled phases and the numpy ones (plain evaluation), same costs."""
-    from ccoc_ros.solvers import joint
+    from ccoc_ros.solvers.joint import newton as joint
     sc = load_scenario(name)
     states = _dispersed(sc, 6)
     fast = compile_problem(sc, cache=None)
@@ -297,8 +297,8 @@ def test_gaussian_shaped_tails_reach_the_nlp_optimum_on_every_tail_and_budget(
     still there (issue 24: 100 times the cost at one step left).
     """
     from ccoc_ros.bounds.sampled import BOUND as SURROGATE
-    from ccoc_ros.solvers.acs import acs_settings
-    from ccoc_ros.solvers.default import solve_allocation
+    from ccoc_ros.solvers.joint.default import solve_allocation
+    from ccoc_ros.solvers.paper.acs import acs_settings
     from support.nlp_reference import certify_plan, solve_joint_nlp
     sc, states = flown_states[name]
     k = sc.horizon - left

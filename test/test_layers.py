@@ -64,7 +64,14 @@ def _cases(names, xfails):
 def test_the_table_says_what_the_layers_are():
     order = sorted(layers.LAYERS, key=lambda u: layers.LAYERS[u].rank)
     assert order == ['foundation', 'bounds', 'model', 'solvers', 'analysis', 'plants',
-                     'closed_loop', 'logs', 'campaign', 'ros', 'tools']
+                     'solvers.paper', 'solvers.proofs', 'solvers.joint', 'solvers.sampled',
+                     'solvers.front', 'closed_loop', 'logs', 'campaign', 'ros', 'tools']
+    # the solvers' rooms: the shared modules below every room, the front door above them all
+    assert layers.unit_of('ccoc_ros.solvers.result') == 'solvers'
+    assert layers.unit_of('ccoc_ros.solvers.compiled') == 'solvers.front'
+    assert layers.unit_of('ccoc_ros.solvers.proofs.prove') == 'solvers.proofs'
+    assert 'solvers.joint' not in layers.LAYERS['solvers.proofs'].imports
+    assert 'solvers.proofs' not in layers.LAYERS['solvers.joint'].imports
     for unit, layer in layers.LAYERS.items():
         for target in layer.imports:                  # never an edge upward
             assert layers.LAYERS[target].rank < layer.rank, (unit, target)
@@ -118,7 +125,7 @@ def test_the_check_catches_each_kind_of_bad_import(tmp_path):
         'errors.py': '',
         'bounds/__init__.py': 'from ccoc_ros.solvers import api\n',            # upward
         'bounds/b.py': 'import cvxpy\n',                                       # external
-        'analysis/a.py': 'def f():\n    from ccoc_ros import solve\n',         # sideways
+        'analysis/a.py': 'def f():\n    from ccoc_ros.solvers import result\n',  # sideways
         'logs/w.py': 'from ..model import problem\nimport rclpy\n',            # forbidden x2
         'logs/ok.py': 'def f():\n    import rclpy.serialization\n',
         'tools/t.py': 'from ccoc_ros.ros import sim_node\n'                    # deferred-only
@@ -197,7 +204,7 @@ def test_the_command_prints_the_graph_and_fails_on_a_violation():
     assert res.stdout.startswith('Import graph of ccoc_ros')
     for unit in layers.LAYERS:
         assert f': {unit} ' in res.stdout
-    assert 'tools       -> ' in res.stdout and 'ros (deferred)' in res.stdout
+    assert f'{"tools":15} -> ' in res.stdout and 'ros (deferred)' in res.stdout
     violations = layers.check(layers.scan()) + layers.circles(layers.scan())
     assert res.returncode == (1 if violations else 0), res.stdout + res.stderr
     assert f'{len(violations)} import(s) against the layer table' in res.stdout

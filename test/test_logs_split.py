@@ -183,7 +183,8 @@ def test_an_existing_directory_is_refused_and_misuse_raises(tmp_path):
 
 
 @pytest.mark.parametrize('text,match', [
-    ('{', 'not YAML'), ('[1, 2]', 'not rosbag2 bag metadata'),
+    ('{', 'not valid YAML'), ('a: 1\na: 2', 'duplicate key'),
+    ('[1, 2]', 'not rosbag2 bag metadata'),
     ('rosbag2_bagfile_information: {relative_file_paths: x}', 'not rosbag2 bag metadata'),
     ('rosbag2_bagfile_information: {relative_file_paths: [gone_0.mcap]}', 'missing: gone_0'),
     ('rosbag2_bagfile_information: {relative_file_paths: [..]}', 'expected the name of an MCAP'),

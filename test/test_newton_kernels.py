@@ -26,10 +26,10 @@ from ccoc_ros import load_scenario
 from ccoc_ros.bounds import get_bound
 from ccoc_ros.bounds.base import TailBound
 from ccoc_ros.closed_loop.dispersion import Dispersion
-from ccoc_ros.solvers import joint, newton_kernels
 from ccoc_ros.solvers.compiled import compile_problem
-from ccoc_ros.solvers.default import reduced_risk
-from ccoc_ros.solvers.joint import feasibility, JointProblem, optimality
+from ccoc_ros.solvers.joint import kernels as newton_kernels, newton, risk
+from ccoc_ros.solvers.joint.default import reduced_risk
+from ccoc_ros.solvers.joint.newton import feasibility, JointProblem, optimality
 import numpy as np
 import pytest
 from support.plain_risk import plain_evaluate
@@ -48,8 +48,8 @@ def _states(sc, count, seed=5):
 
 
 def test_the_kernels_share_the_constants_of_the_numpy_phases():
-    assert newton_kernels.NEGLIGIBLE == joint._NEGLIGIBLE
-    assert newton_kernels.BUDGET == joint._BUDGET
+    assert newton_kernels.NEGLIGIBLE == risk._NEGLIGIBLE
+    assert newton_kernels.BUDGET == newton._BUDGET
 
 
 @pytest.mark.parametrize('method', ['vp', 'cantelli', 'gaussian'])
@@ -120,7 +120,7 @@ def test_the_compiled_phases_are_the_numpy_phases(case, method, alpha, horizon):
                 assert abs(o1.iterations - o2.iterations) == 1 and 0.99e-9 < first.kkt <= 1e-9
             rel = 1e-11 if o1.iterations == o2.iterations else 1e-9
             assert float(o1.u @ o1.u) == pytest.approx(float(o2.u @ o2.u), rel=rel)
-            assert o1.phi <= alpha * joint._BUDGET and o2.phi <= alpha * joint._BUDGET
+            assert o1.phi <= alpha * newton._BUDGET and o2.phi <= alpha * newton._BUDGET
 
 
 def test_a_deadline_runs_the_phases_an_iteration_a_call_to_the_same_end():
@@ -259,7 +259,7 @@ def test_a_plan_of_negligible_risk_is_left_by_the_cost_step_in_both(case):
         fast, slow = _joint(tail, x0, 'gaussian', 0.05), _joint(tail, x0, 'gaussian', 0.05, False)
         start = np.clip(fast.risk.start_plan(x0), fast.lower, fast.upper)
         # negligible risk (below 1e-13 alpha: no gradient) or none at all (underflow)
-        assert fast.rho(start)[0] <= joint._NEGLIGIBLE * 0.05
+        assert fast.rho(start)[0] <= risk._NEGLIGIBLE * 0.05
         o1, o2 = optimality(fast, start), optimality(slow, start)
         assert float(o1.u @ o1.u) == pytest.approx(float(o2.u @ o2.u), rel=1e-9, abs=1e-300)
         if not np.any(o2.u):
@@ -267,7 +267,7 @@ def test_a_plan_of_negligible_risk_is_left_by_the_cost_step_in_both(case):
             continue
         thrust += 1
         for out in (o1, o2):
-            assert 0.05 * (1.0 - 1e-6) <= out.phi <= 0.05 * joint._BUDGET   # budget spent
+            assert 0.05 * (1.0 - 1e-6) <= out.phi <= 0.05 * newton._BUDGET   # budget spent
             assert float(out.u @ out.u) < 0.1 * float(start @ start)
             # a first-order point: the phase started there stops at once, where it is
             again = optimality(fast, out.u)

@@ -186,12 +186,12 @@ def colcon_install(tmp_path_factory):
     # numba's cache is per source file: the installed copy compiles its kernels once, as
     # README says to do after an install (else its first start spends that time configuring)
     site = next((prefix / 'lib').glob('python3*/site-packages'))
-    warm = subprocess.run([sys.executable, '-m', 'ccoc_ros.solvers.newton_kernels'],
+    warm = subprocess.run([sys.executable, '-m', 'ccoc_ros.solvers.joint.kernels'],
                           env=dict(env, PYTHONPATH=f'{site}:{os.environ.get("PYTHONPATH", "")}'),
                           cwd=ws, capture_output=True, text=True, timeout=600)
     assert warm.returncode == 0 and 'kernels ready' in warm.stdout, warm.stdout + warm.stderr
     assert str(site) in subprocess.run(
-        [sys.executable, '-c', 'import ccoc_ros.solvers.newton_kernels as k; print(k.__file__)'],
+        [sys.executable, '-c', 'import ccoc_ros.solvers.joint.kernels as k; print(k.__file__)'],
         env=dict(env, PYTHONPATH=f'{site}:{os.environ.get("PYTHONPATH", "")}'), cwd=ws,
         capture_output=True, text=True).stdout
     return prefix

@@ -28,9 +28,9 @@ import math
 from ccoc_ros import compile_problem, ConfigError, load_scenario
 from ccoc_ros.bounds import get_bound
 from ccoc_ros.closed_loop.dispersion import Dispersion
-from ccoc_ros.solvers import prove as prove_module
-from ccoc_ros.solvers.prove import ProofStatus, prove
-from ccoc_ros.solvers.relaxation import lower_bound
+from ccoc_ros.solvers.proofs import prove as prove_module
+from ccoc_ros.solvers.proofs.prove import ProofStatus, prove
+from ccoc_ros.solvers.proofs.relaxation import lower_bound
 from ccoc_ros.tools.paper import paper_config, paper_scenario
 import numpy as np
 import pytest
@@ -184,8 +184,8 @@ def _faulty(monkeypatch, fault, every=1):
     answer whose Farkas ray does not verify (no bound instead of ``inf``); ``nan``: NaN data
     back (bound and point).
     """
-    from ccoc_ros.solvers import relaxation
-    real = relaxation._bound_of
+    from ccoc_ros.solvers.proofs import relaxation
+    real = relaxation.bound_of
     calls = iter(range(10**9))
 
     def broken(*args):
@@ -198,7 +198,7 @@ def _faulty(monkeypatch, fault, every=1):
             return (-math.inf, None) if value == math.inf else (value, x)
         return math.nan, None if x is None else np.full_like(x, math.nan)
 
-    monkeypatch.setattr(relaxation, '_bound_of', broken)
+    monkeypatch.setattr(relaxation, 'bound_of', broken)
 
 
 @pytest.mark.parametrize('fault', ['failed', 'unverified', 'nan'])
@@ -260,7 +260,7 @@ def test_an_infeasibility_the_solver_claims_is_checked_on_the_true_program(monke
     A U-step that says infeasible where a plan exists gets no proof; a state out of reach
     gets a verified one.
     """
-    from ccoc_ros.solvers import default
+    from ccoc_ros.solvers.joint import default
     from ccoc_ros.solvers.ustep import StepResult, StepStatus
     sc = load_scenario('paper_gamma')
     problem = compile_problem(sc)

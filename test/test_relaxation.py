@@ -25,7 +25,8 @@ import math
 
 from ccoc_ros import compile_problem, load_scenario, solve
 from ccoc_ros.bounds import get_bound
-from ccoc_ros.solvers import relaxation
+from ccoc_ros.solvers.dual_bound import dual_bound
+from ccoc_ros.solvers.proofs import relaxation
 from ccoc_ros.tools.paper import paper_scenario
 from hypothesis import given, HealthCheck, settings
 from hypothesis import strategies as st
@@ -137,12 +138,12 @@ def test_the_dual_bound_is_sound_for_any_dual_point():
     p, q, a, b = _small_program()
     low, high = np.full(2, -2.0), np.full(2, 2.0)
     exact = np.array([1.0, 0.0, 0.0, 0.0])      # the multiplier of x1 + x2 >= 1
-    value = relaxation.dual_bound(p, q, a, b, exact, 1, [3], low, high)
+    value = dual_bound(p, q, a, b, exact, 1, [3], low, high)
     assert value == pytest.approx(0.5, rel=1e-14) and value <= 0.5
     rng = np.random.default_rng(3)
     for _ in range(2000):
         z = exact + rng.normal(0.0, rng.choice([1e-12, 1e-6, 1e-2, 1.0]), 4)
-        assert relaxation.dual_bound(p, q, a, b, z, 1, [3], low, high) <= 0.5
+        assert dual_bound(p, q, a, b, z, 1, [3], low, high) <= 0.5
 
 
 def test_the_risk_cuts_are_below_the_risk_on_their_interval():

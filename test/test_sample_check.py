@@ -18,7 +18,7 @@ from ccoc_ros import load_scenario
 from ccoc_ros.closed_loop.dispersion import Dispersion
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.solvers.compiled import compile_problem
-from ccoc_ros.solvers.sample_check import (
+from ccoc_ros.solvers.sampled.draws import (
     check, data_draws, model_draws, parts_of, SampleDraws)
 import numpy as np
 import pytest

@@ -29,7 +29,7 @@ from ccoc_ros.bounds import get_bound, parse_bound
 from ccoc_ros.bounds.sampled import clopper_pearson_upper, draws_needed
 from ccoc_ros.errors import BoundError, ConfigError
 from ccoc_ros.solvers.compiled import compile_problem
-from ccoc_ros.solvers.sampled import LADDER
+from ccoc_ros.solvers.sampled.search import LADDER
 import numpy as np
 import pytest
 from scipy.stats import binom, binomtest
@@ -229,8 +229,8 @@ def test_a_plan_certified_by_recorded_draws_says_so():
 
 
 def test_carry_books_stay_a_union_bound_in_closed_loop():
-    from ccoc_ros.closed_loop.planner import PlannerConfig, RecedingHorizonPlanner
     from ccoc_ros.closed_loop.episode import closed_loop
+    from ccoc_ros.closed_loop.planner import PlannerConfig, RecedingHorizonPlanner
 
     sc = load_scenario('paper_beta')
     planner = RecedingHorizonPlanner(sc, PlannerConfig(method='sampled'), precompile=False)
@@ -270,8 +270,8 @@ def test_at_alpha_005_sampled_plans_exist_where_vp_finds_none():
 
 
 def test_a_closed_loop_certifies_every_re_plan_from_recorded_draws():
-    from ccoc_ros.closed_loop.planner import PlannerConfig, RecedingHorizonPlanner
     from ccoc_ros.closed_loop.episode import closed_loop
+    from ccoc_ros.closed_loop.planner import PlannerConfig, RecedingHorizonPlanner
 
     sc = load_scenario('paper_gamma')
     draws = _model_draws(sc, 40_000, 21)     # whole horizons; the plan at step k uses k ..
@@ -302,8 +302,8 @@ def test_a_sample_certified_plan_costlier_than_vp_is_never_returned(monkeypatch)
     pass the samples, but cost more than the VP plan of the same state and budget, which comes
     back instead, saying so. Untouched, the sampled plan comes back with the VP cost beside it.
     """
-    from ccoc_ros.solvers import default
-    from ccoc_ros.solvers.joint import PhaseResult
+    from ccoc_ros.solvers.joint import default
+    from ccoc_ros.solvers.joint.newton import PhaseResult
 
     sc = load_scenario('paper_beta')
     tail = sc.tail(sc.horizon - 1)

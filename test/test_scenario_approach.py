@@ -17,7 +17,7 @@
 from ccoc_ros import monte_carlo, solve, Status
 from ccoc_ros.model.moments import Moments
 from ccoc_ros.model.published import PUBLISHED, SCENARIO_COST_RTOL
-from ccoc_ros.solvers.scenario_approach import _constraint_generation, sample_count
+from ccoc_ros.solvers.paper.scenario_approach import _constraint_generation, sample_count
 import cvxpy as cp
 import numpy as np
 import pytest

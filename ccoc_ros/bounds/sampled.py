@@ -24,7 +24,7 @@ confidence ``1 - beta / (P J)`` for ``P`` parts and ``J`` candidate plans checke
 draws. The sum is at most ``alpha`` for a certified plan; it bounds the joint violation
 probability with probability at least ``1 - beta`` over the draws, under the random model the
 draws come from.
-The search itself is :mod:`ccoc_ros.solvers.sampled`.
+The search itself is :mod:`ccoc_ros.solvers.sampled.search`.
 """
 
 from __future__ import annotations

@@ -151,7 +151,7 @@ def sampled_step_risk(problem: CompiledScenario, x: np.ndarray, u: np.ndarray, *
     StepRisk
 
     """
-    from ccoc_ros.solvers.sample_check import check, model_draws, parts_of
+    from ccoc_ros.solvers.sampled.draws import check, model_draws, parts_of
     plan, _ = _first_step(problem, u)
     key = None
     if seed is not None:

@@ -18,7 +18,7 @@ The model check's two loops, compiled by numba (:mod:`.model_check` is the state
 A planner step of the paper's problems takes about half a millisecond; the check must add at
 most 5% of it. In numpy its few dozen calls on arrays of three to six entries cost ~200 us of
 overhead; one compiled call each for the innovation and the detector costs ~2 us. Compiled
-once and cached on disk (``cache=True``), as :mod:`ccoc_ros.solvers.newton_kernels`.
+once and cached on disk (``cache=True``), as :mod:`ccoc_ros.solvers.joint.kernels`.
 """
 
 from __future__ import annotations

@@ -59,7 +59,7 @@ from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.solvers.compiled import compile_problem, CompiledProblem
 from ccoc_ros.solvers.result import Solution
-from ccoc_ros.solvers.sampled import check_episode_draws, replan_draws, SearchHint
+from ccoc_ros.solvers.sampled.search import check_episode_draws, replan_draws, SearchHint
 from ccoc_ros.validation import integer
 import numpy as np
 

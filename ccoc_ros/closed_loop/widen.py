@@ -58,8 +58,8 @@ from ccoc_ros.model.dynamics import transition_products
 from ccoc_ros.model.problem import InputSet, InputSetKind, Scenario
 from ccoc_ros.solvers.compiled import compile_problem, CompiledProblem
 from ccoc_ros.solvers.result import Solution
-from ccoc_ros.solvers.sample_check import draw_key
-from ccoc_ros.solvers.sampled import LADDER, solve_sampled
+from ccoc_ros.solvers.sampled.draws import draw_key
+from ccoc_ros.solvers.sampled.search import LADDER, solve_sampled
 import numpy as np
 import scipy.stats
 

@@ -35,7 +35,8 @@ from pathlib import Path
 import re
 from typing import Any, Sequence
 
-from ccoc_ros.errors import ReaderError
+from ccoc_ros.errors import ConfigError, ReaderError
+from ccoc_ros.yaml_reader import load_yaml_file
 import yaml
 
 #: File name of a split bag's metadata.
@@ -227,19 +228,12 @@ def bag_files(directory: Path) -> list[Path]:
 def _listed(directory: Path) -> list[str]:
     """Return the file names ``metadata.yaml`` lists (none when there is no such file)."""
     path = directory / METADATA_YAML
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
+    if not path.exists():
         return []
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ReaderError(f'cannot read {path}: {getattr(exc, "strerror", None) or exc}') \
-            from exc
     try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, 'problem_mark', None)
-        where = f' (line {mark.line + 1})' if mark is not None else ''
-        raise ReaderError(f'{path} is not YAML{where}') from exc
+        doc = load_yaml_file(path)      # the package's safe reader: bounded, one line errors
+    except ConfigError as exc:
+        raise ReaderError(f"{exc} (the bag directory's metadata)") from None
     info = doc.get('rosbag2_bagfile_information') if isinstance(doc, dict) else None
     paths = info.get('relative_file_paths') if isinstance(info, dict) else None
     if not isinstance(paths, list) or not all(isinstance(p, str) for p in paths):

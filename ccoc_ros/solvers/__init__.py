@@ -13,15 +13,17 @@
 # limitations under the License.
 
 """
-Solvers: the compiled problem, U-step, lambda-step strategies, ACS, baselines, results.
+Solvers: the compiled problem, the rooms of each method, the shared records and certificates.
 
-Owns *how* a scenario is solved: :class:`~ccoc_ros.solvers.compiled.CompiledProblem` (moment maps
-and U-step built once per scenario, re-solved for any initial state and alpha; the solvers below
-it read only :class:`~ccoc_ros.solvers.parts.CompiledScenario`, so imports go one way), the
-convex U-step (:mod:`.ustep`), the risk-allocation strategies (:mod:`.lambda_steps`), alternate
-convex search (:mod:`.acs`), the default joint solve (:mod:`.default`), the floating-point
-certificate (:mod:`.certificate`), the sample-certified method (:mod:`.sampled`), the baselines
-(scenario approach, uniform allocation) and the result records (:mod:`.result`). It may import
+Owns *how* a scenario is solved, in rooms by role (the order data flow through a solve):
+the front door, :mod:`.api` (``solve``) and :mod:`.compiled` (``CompiledProblem``: moment maps
+and U-step built once per scenario, re-solved for any initial state and alpha); the methods'
+rooms :mod:`.sampled` (sample certification), :mod:`.joint` (the default joint solve and its
+compiled Newton phases), :mod:`.paper` (the paper's ACS and allocations, the baselines) and
+:mod:`.proofs` (lower bounds, global optimality, infeasibility); and what they all share,
+reading only :class:`~ccoc_ros.solvers.parts.CompiledScenario`: the convex U-step
+(:mod:`.ustep`), the floating-point certificate (:mod:`.certificate`, with the sound dual bound
+of :mod:`.dual_bound`) and the result records (:mod:`.result`). It may import
 :mod:`ccoc_ros.model`, :mod:`ccoc_ros.bounds`, :mod:`ccoc_ros.errors` and
 :mod:`ccoc_ros.validation`, plus numpy, scipy, cvxpy and clarabel; never ROS, mcap or matplotlib.
 """

@@ -101,7 +101,7 @@ def infeasibility_verified(moments: Moments, x0: np.ndarray, lam: float, low: np
     ``A U + s = b``, ``s`` in the nonnegative cone (the deterministic half-spaces, the box) and
     one second-order cone per random half-space, ``((h_i - E_i(U)) / lam, F_i U, c_i)``.
     Clarabel's dual point (whatever its status says) is a Farkas ray when the sound dual bound
-    of the feasibility problem at it (:func:`~ccoc_ros.solvers.relaxation.dual_bound`) is
+    of the feasibility problem at it (:func:`~ccoc_ros.solvers.dual_bound.dual_bound`) is
     positive: then no ``U`` in the box satisfies the constraints.
 
     Parameters
@@ -123,7 +123,7 @@ def infeasibility_verified(moments: Moments, x0: np.ndarray, lam: float, low: np
     """
     import clarabel
     import scipy.sparse as sp
-    from ccoc_ros.solvers.relaxation import dual_bound
+    from ccoc_ros.solvers.dual_bound import dual_bound
     if not (lam > 0.0 and np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
         return False
     big_m, n = moments.e_u.shape

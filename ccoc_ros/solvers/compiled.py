@@ -33,15 +33,15 @@ from ccoc_ros.bounds import parse_bound
 from ccoc_ros.bounds.base import TailBound
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.problem import Cost, InputSetKind, Scenario
-from ccoc_ros.solvers.acs import acs_settings, AcsSettings
-from ccoc_ros.solvers.default import honest, reduced_risk, solve_allocation
+from ccoc_ros.solvers.joint.default import honest, reduced_risk, solve_allocation
+from ccoc_ros.solvers.paper.acs import acs_settings, AcsSettings
+from ccoc_ros.solvers.paper.scenario_approach import solve_scenario
+from ccoc_ros.solvers.paper.uniform import solve_uniform
 from ccoc_ros.solvers.parts import CompiledParts, CompiledScenario
-from ccoc_ros.solvers.relaxation import with_lower_bound
+from ccoc_ros.solvers.proofs.relaxation import with_lower_bound
 from ccoc_ros.solvers.result import (
     Allocation, Method, parse_allocation, parse_method, Solution)
-from ccoc_ros.solvers.sampled import SearchHint, solve_sampled
-from ccoc_ros.solvers.scenario_approach import solve_scenario
-from ccoc_ros.solvers.uniform import solve_uniform
+from ccoc_ros.solvers.sampled.search import SearchHint, solve_sampled
 from ccoc_ros.validation import finite_number, integer
 import numpy as np
 
@@ -152,7 +152,7 @@ class CompiledProblem(CompiledScenario):
         lower_bound : bool
             VP and Cantelli joint solves (box inputs, quadratic cost): also bound the global
             optimum from below (``Solution.lower_bound`` and ``gap``, a convex relaxation:
-            :mod:`ccoc_ros.solvers.relaxation`; about 1.5 s on the paper cases, not in
+            :mod:`ccoc_ros.solvers.proofs.relaxation`; about 1.5 s on the paper cases, not in
             ``solve_time_s``). Other methods ignore it.
         lower_bound_time : float, optional
             Time box of the bound's tightening, s (``extra['lower_bound_stopped']`` says when

@@ -190,8 +190,8 @@ class Solution:
         the method's own (its tail bound: ``vp``, ``cantelli``, ...; ``scenario``).
     lower_bound : float
         A sound lower bound on the global optimum of the joint problem (no certified plan
-        costs less: :mod:`ccoc_ros.solvers.relaxation`); ``nan`` where not asked or not known
-        (VP and Cantelli joint solves with box inputs and the quadratic cost have one).
+        costs less: :mod:`ccoc_ros.solvers.proofs.relaxation`); ``nan`` where not asked or not
+        known (VP and Cantelli joint solves with box inputs and the quadratic cost have one).
     gap : float
         ``(cost - lower_bound) / cost``: the plan is within this share of the global optimum.
 

@@ -360,7 +360,7 @@ WIDE = (12, 120.0)
 
 def prove_figures() -> list[dict[str, Any]]:
     """
-    Run :func:`ccoc_ros.solvers.prove.prove` on :data:`PROOFS` and the :data:`WIDE` states.
+    Run :func:`ccoc_ros.solvers.proofs.prove.prove` on :data:`PROOFS` and the :data:`WIDE` states.
 
     The wide states are ``paper_beta`` from ``x0 + Dispersion('uniform', [2, 2, 2, 5e-3,
     5e-3, 5e-3]).sample(0, j)`` (scenario ``beta_wide_j``), at the default gap.
@@ -373,7 +373,7 @@ def prove_figures() -> list[dict[str, Any]]:
 
     """
     from ccoc_ros.closed_loop.dispersion import Dispersion
-    from ccoc_ros.solvers.prove import prove
+    from ccoc_ros.solvers.proofs.prove import prove
     runs = [(name, compile_problem(load_scenario(name)), None, method, gap, limit, target)
             for name, method, gap, limit, target in PROOFS]
     beta = compile_problem(load_scenario('paper_beta'))

@@ -275,7 +275,7 @@ def _solve(args: argparse.Namespace) -> int:
 
 def _prove(args: argparse.Namespace) -> int:
     from ccoc_ros import compile_problem, load_scenario
-    from ccoc_ros.solvers.prove import prove, ProofStatus
+    from ccoc_ros.solvers.proofs.prove import prove, ProofStatus
     sc = load_scenario(args.scenario)
     proof = prove(compile_problem(sc), method=args.method, alpha=args.alpha, gap=args.gap,
                   time_limit=args.time_limit)
@@ -369,8 +369,8 @@ def _closed_loop(args: argparse.Namespace) -> int:
 
     from ccoc_ros import load_scenario
     from ccoc_ros.closed_loop.dispersion import Dispersion
-    from ccoc_ros.closed_loop.settings import from_args
     from ccoc_ros.closed_loop.episode import closed_loop
+    from ccoc_ros.closed_loop.settings import from_args
     from ccoc_ros.errors import ConfigError
     sc = load_scenario(args.scenario)
     dispersion = None

@@ -84,6 +84,15 @@ class Layer(NamedTuple):
 _A, _D, _N = ANYWHERE, DEFERRED, NEVER
 _NO_ROS_MCAP_PLOTS = {'ros': _N, 'mcap': _N, 'matplotlib': _N, 'dask': _N, 'basilisk': _N}
 
+# The solvers' rooms: a unit of their own each (``solvers.<room>``); the front door's two
+# modules at the top level of ``solvers/`` are the unit ``solvers.front``, the rest of the top
+# level (results, compiled parts, U-step, certificates) the unit ``solvers``.
+SOLVER_ROOMS = ('paper', 'proofs', 'joint', 'sampled')
+FRONT = ('api', 'compiled')
+# What the layers above the solvers may import of them: every room.
+_SOLVERS = dict.fromkeys(('solvers', 'solvers.paper', 'solvers.proofs', 'solvers.joint',
+                          'solvers.sampled', 'solvers.front'), ANYWHERE)
+
 # THE table of the package's layers, bottom to top: rank, the other units a unit may import
 # (A: anywhere, D: only inside functions) and the third-party groups it may not load (N: never,
 # D: only inside functions). A unit may always import itself; nothing else is allowed.
@@ -91,25 +100,40 @@ LAYERS: dict[str, Layer] = {
     'foundation': Layer(0, {}, {**_NO_ROS_MCAP_PLOTS, 'convex': _N}),
     'bounds': Layer(1, {'foundation': _A}, {**_NO_ROS_MCAP_PLOTS, 'convex': _N}),
     'model': Layer(2, {'foundation': _A, 'bounds': _A}, _NO_ROS_MCAP_PLOTS),
+    # the solvers' rooms, by role (see SOLVER_ROOMS): what every method shares, then the
+    # paper's methods and the proofs, the default joint solve, sample certification, and the
+    # front door that compiles a problem and dispatches a solve to the room of its method
     'solvers': Layer(3, {'foundation': _A, 'bounds': _A, 'model': _A}, _NO_ROS_MCAP_PLOTS),
     'analysis': Layer(3, {'foundation': _A, 'bounds': _A, 'model': _A}, _NO_ROS_MCAP_PLOTS),
     # the simulator's plants: Basilisk (which loads matplotlib) only inside the functions
     # that build its plant
     'plants': Layer(3, {'foundation': _A, 'model': _A},
                     {**_NO_ROS_MCAP_PLOTS, 'matplotlib': _D, 'basilisk': _D}),
-    'closed_loop': Layer(4, {'foundation': _A, 'bounds': _A, 'model': _A, 'solvers': _A,
+    'solvers.paper': Layer(4, {'foundation': _A, 'bounds': _A, 'model': _A, 'solvers': _A},
+                           _NO_ROS_MCAP_PLOTS),
+    'solvers.proofs': Layer(4, {'foundation': _A, 'bounds': _A, 'model': _A, 'solvers': _A},
+                            _NO_ROS_MCAP_PLOTS),
+    'solvers.joint': Layer(5, {'foundation': _A, 'bounds': _A, 'model': _A, 'solvers': _A,
+                               'solvers.paper': _A}, _NO_ROS_MCAP_PLOTS),
+    'solvers.sampled': Layer(6, {'foundation': _A, 'bounds': _A, 'model': _A, 'solvers': _A,
+                                 'solvers.paper': _A, 'solvers.joint': _A}, _NO_ROS_MCAP_PLOTS),
+    'solvers.front': Layer(7, {'foundation': _A, 'bounds': _A, 'model': _A, 'solvers': _A,
+                               **dict.fromkeys(('solvers.paper', 'solvers.proofs',
+                                                'solvers.joint', 'solvers.sampled'), _A)},
+                           _NO_ROS_MCAP_PLOTS),
+    'closed_loop': Layer(8, {'foundation': _A, 'bounds': _A, 'model': _A, **_SOLVERS,
                              'analysis': _A, 'plants': _A}, _NO_ROS_MCAP_PLOTS),
-    'logs': Layer(5, {'foundation': _A},
+    'logs': Layer(9, {'foundation': _A},
                   {'ros': _D, 'matplotlib': _N, 'dask': _N, 'basilisk': _N}),
-    'campaign': Layer(5, {'foundation': _A, 'bounds': _A, 'model': _A, 'solvers': _A,
+    'campaign': Layer(9, {'foundation': _A, 'bounds': _A, 'model': _A, **_SOLVERS,
                           'analysis': _A, 'plants': _A, 'closed_loop': _A},
                       {'ros': _N, 'mcap': _N, 'matplotlib': _D, 'basilisk': _N}),
-    'ros': Layer(6, {'foundation': _A, 'bounds': _A, 'model': _A, 'solvers': _A, 'analysis': _A,
-                     'plants': _A, 'closed_loop': _A, 'logs': _A},
+    'ros': Layer(10, {'foundation': _A, 'bounds': _A, 'model': _A, **_SOLVERS, 'analysis': _A,
+                      'plants': _A, 'closed_loop': _A, 'logs': _A},
                  {'dask': _N, 'basilisk': _N}),
-    'tools': Layer(7, {'foundation': _A, 'bounds': _A, 'model': _A, 'solvers': _A,
-                       'analysis': _A, 'plants': _A, 'closed_loop': _A, 'logs': _A,
-                       'campaign': _D, 'ros': _D},
+    'tools': Layer(11, {'foundation': _A, 'bounds': _A, 'model': _A, **_SOLVERS,
+                        'analysis': _A, 'plants': _A, 'closed_loop': _A, 'logs': _A,
+                        'campaign': _D, 'ros': _D},
                    {'ros': _D, 'dask': _D, 'basilisk': _N}),
 }
 
@@ -206,7 +230,7 @@ def module_name(path: Path, root: Path) -> str:
 
 def unit_of(module: str) -> str | None:
     """
-    Layer unit of a module of the package: a subpackage name or ``foundation``.
+    Layer unit of a module of the package: a subpackage name, a solvers' room or ``foundation``.
 
     Parameters
     ----------
@@ -224,6 +248,11 @@ def unit_of(module: str) -> str | None:
         return 'foundation'
     if parts[1] in FOUNDATION:
         return 'foundation'
+    if parts[1] == 'solvers' and len(parts) > 2:
+        if parts[2] in SOLVER_ROOMS:
+            return f'solvers.{parts[2]}'
+        if parts[2] in FRONT:
+            return 'solvers.front'
     return parts[1] if parts[1] in LAYERS and parts[1] != 'foundation' else None
 
 
@@ -523,7 +552,7 @@ def format_graph(imports: Sequence[Import], *, modules: bool = False) -> str:
         for target in targets:
             deferred = all(i.deferred for i in edges[unit, target])
             shown.append(target + (' (deferred)' if deferred else ''))
-        lines.append(f'  {LAYERS[unit].rank}: {unit:11} -> {", ".join(shown) or "-"}')
+        lines.append(f'  {LAYERS[unit].rank:2}: {unit:15} -> {", ".join(shown) or "-"}')
         if modules:
             for target in targets:
                 for pair in sorted({(i.module, i.target, i.deferred)
@@ -555,10 +584,16 @@ def layer_table(root: Path | None = None) -> str:
     root = package_root() if root is None else root
     rows = ['| layer | unit | owns | may import | may not load |', '|---|---|---|---|---|']
     for unit, layer in sorted(LAYERS.items(), key=lambda item: (-item[1].rank, item[0])):
-        init = root / unit / '__init__.py'
+        init = root.joinpath(*unit.split('.'), '__init__.py')
+        if unit == 'solvers.front':
+            init = root / 'solvers' / f'{FRONT[0]}.py'
         owns = (', '.join(f'`{name}.py`' for name in FOUNDATION) if unit == 'foundation'
                 else (ast.get_docstring(ast.parse(init.read_text())) or '').strip()
                 .splitlines()[0].rstrip('.') if init.exists() else '')
+        if unit == 'solvers.front':
+            owns = ', '.join(f'`solvers/{name}.py`' for name in FRONT) + f': {owns}'
+        elif unit == 'solvers':
+            owns += ' (the modules of `solvers/` outside its rooms and front door)'
         imports = ', '.join(f'{u}{"*" if mode == DEFERRED else ""}'
                             for u, mode in sorted(layer.imports.items(),
                                                   key=lambda item: _order(item[0]))) or '-'

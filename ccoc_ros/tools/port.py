@@ -20,8 +20,8 @@ ACS loop of the ``paper`` allocation, the U-step as the cvxpy program
 :class:`~ccoc_ros.solvers.ustep.CvxpyUStep` (solved by Clarabel through cvxpy at every iteration,
 no stored solver data, no working set) and the authors' lambda-step as it was first written
 (:func:`plain_paper_step`, frozen here so that the reference does not move with the package's
-faster :func:`~ccoc_ros.solvers.lambda_steps.paper_step`). Timed by ``ccoc bench --only solve``
-beside the default solve; it is not a solver of the package.
+faster :func:`~ccoc_ros.solvers.paper.lambda_steps.paper_step`). Timed by ``ccoc bench --only
+solve`` beside the default solve; it is not a solver of the package.
 """
 
 from __future__ import annotations
@@ -30,11 +30,11 @@ from dataclasses import replace
 
 from ccoc_ros.bounds import parse_bound
 from ccoc_ros.model.problem import Scenario
-from ccoc_ros.solvers.acs import acs_settings, run_acs
-from ccoc_ros.solvers.lambda_steps import _solve_nu, paper_start, RiskBudget
+from ccoc_ros.solvers.paper.acs import acs_settings, run_acs
+from ccoc_ros.solvers.paper.lambda_steps import _solve_nu, paper_start, RiskBudget
+from ccoc_ros.solvers.paper.strategies import PaperStrategy
 from ccoc_ros.solvers.parts import CompiledParts, CompiledScenario
 from ccoc_ros.solvers.result import Allocation, Certificate, Solution
-from ccoc_ros.solvers.strategies import PaperStrategy
 from ccoc_ros.solvers.ustep import CvxpyUStep, StepResult
 import numpy as np
 

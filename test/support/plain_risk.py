@@ -21,7 +21,7 @@ kept, without its fused layout; the tests check the fast path against it.
 """
 
 from ccoc_ros.bounds.base import TailBound
-from ccoc_ros.solvers.joint import _NEGLIGIBLE, ReducedRisk, RiskEval
+from ccoc_ros.solvers.joint.risk import _NEGLIGIBLE, ReducedRisk, RiskEval
 import numpy as np
 
 

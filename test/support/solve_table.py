@@ -83,8 +83,8 @@ def tail_table() -> list[dict]:
     from ccoc_ros.solvers.result import Allocation
     from ccoc_ros.tools.paper import paper_scenario
     try:
-        from ccoc_ros.solvers.acs import acs_settings
-        from ccoc_ros.solvers.default import solve_allocation
+        from ccoc_ros.solvers.paper.acs import acs_settings
+        from ccoc_ros.solvers.joint.default import solve_allocation
 
         def replan(problem, bound, x0, alpha):
             return solve_allocation(problem, acs_settings(problem, bound, Allocation.JOINT,

@@ -37,7 +37,7 @@ from typing import Any
 from ccoc_ros.bounds.base import RationalTailBound
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.problem import Cost, InputSetKind
-from ccoc_ros.solvers.relaxation import has_lower_bound, relative_gap, Relaxation
+from ccoc_ros.solvers.proofs.relaxation import has_lower_bound, relative_gap, Relaxation
 from ccoc_ros.solvers.result import Solution, Status
 import numpy as np
 

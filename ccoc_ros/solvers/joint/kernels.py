@@ -15,19 +15,19 @@
 """
 The two Newton phases of :mod:`ccoc_ros.solvers.joint`, compiled by numba.
 
-The same algorithm as :func:`~ccoc_ros.solvers.joint.feasibility` and
-:func:`~ccoc_ros.solvers.joint.optimality` (which stay the reference and the path of a bound
+The same algorithm as :func:`~ccoc_ros.solvers.joint.newton.feasibility` and
+:func:`~ccoc_ros.solvers.joint.newton.optimality` (which stay the reference and the path of a bound
 with no compiled tail), written as loops over the half-spaces so that one call runs a whole
 phase: the numpy version spends its time in the overhead of a few hundred small array calls
 per iteration (arrays of a few dozen rows), which compiled code does not have.
 
-Imported only by :func:`ccoc_ros.solvers.joint.kernels` (numba takes ~0.4 s to import); the
+Imported only by :func:`ccoc_ros.solvers.joint.risk.kernels` (numba takes ~0.4 s to import); the
 functions are compiled once and cached on disk (``cache=True``), so a later process only
 loads them.
 
 Tails: ``tail = (kind, a, b, lam_min)``, kind 0 a rational bound ``a / (b (lam^2 + 1))`` (VP,
 Cantelli), kind 1 the Gaussian ``1 - Phi(lam)``; below ``lam_min`` both are continued by their
-second-order Taylor polynomial, as in :meth:`~ccoc_ros.solvers.joint.ReducedRisk.evaluate`.
+second-order Taylor polynomial, as in :meth:`~ccoc_ros.solvers.joint.risk.ReducedRisk.evaluate`.
 The problem arrays: ``e_u`` (M, n) mean map of the plan, ``base`` (M,) right-hand sides less
 the margin and the initial state's mean, ``c2`` (M,) squared noise std, ``p4`` (M, N, m, m)
 the std factor ``P_ij`` by step, ``width`` (M,) int64 the columns of the plan a half-space
@@ -54,7 +54,7 @@ _GEMM = _BLAS().numba_xxgemm(types.float64)
 _KIND, _UPPER, _VECTORS = ord('d'), ord('U'), ord('V')
 _PLAIN, _TRANSPOSED = ord('N'), ord('T')
 PARTS = 3
-# The constants of joint.py (kept equal by test_newton_kernels).
+# The constants of newton.py and risk.py (kept equal by test_newton_kernels).
 NEGLIGIBLE = 1e-13
 BUDGET = 1.0 - 1e-9
 _INV_SQRT2 = 1.0 / math.sqrt(2.0)
@@ -286,7 +286,7 @@ def _chol_solve(low, b):
 @njit(cache=True)
 def _pd(h, shift):
     """
-    Return ``(ok, factor)``: the Cholesky factor of the modification of :func:`..joint._pd`.
+    Return ``(ok, factor)``: the Cholesky factor of the modification of :func:`.newton._pd`.
 
     ``ok`` is False where the numpy version raises (a non-finite ``h``, no shift found).
     """
@@ -331,7 +331,7 @@ def _pd(h, shift):
 def feasibility(e_u, base, c2, p4, width, tail, alpha, u0, lower, upper, target,
                 max_iterations):
     """
-    Run the feasibility phase (see :func:`ccoc_ros.solvers.joint.feasibility`).
+    Run the feasibility phase (see :func:`ccoc_ros.solvers.joint.newton.feasibility`).
 
     Returns ``(u, phi, iterations, done)``: ``done`` is False when the phase stopped only
     because ``max_iterations`` ran out (the caller may go on from ``u``).
@@ -389,7 +389,7 @@ def _residual(g, a, nu, free, phi, cap):
 
 @njit(cache=True)
 def _log_gradient(grad, phi):
-    """Gradient of ``log phi``; zero where ``phi`` is (see :func:`..joint._log_gradient`)."""
+    """Gradient of ``log phi``; zero where ``phi`` is (see :func:`.newton._log_gradient`)."""
     if phi > 0.0:
         return grad / phi
     return np.zeros(grad.size)
@@ -397,7 +397,7 @@ def _log_gradient(grad, phi):
 
 @njit(cache=True)
 def _search(e_u, base, c2, p4, width, tail, alpha, u, d, z, curv, cap, cost, lower, upper, t0):
-    """Backtrack along ``d`` from ``t0``: ``(ok, plan, step)`` as :func:`..joint._search`."""
+    """Backtrack along ``d`` from ``t0``: ``(ok, plan, step)`` as :func:`.newton._search`."""
     aim = math.log(cap * (1.0 - 1e-9))
     t = t0
     for _ in range(12):
@@ -428,7 +428,7 @@ def _search(e_u, base, c2, p4, width, tail, alpha, u, d, z, curv, cap, cost, low
 def optimality(e_u, base, c2, p4, width, tail, alpha, u0, lower, upper, max_iterations,
                tolerance, nu0, step0):
     """
-    Run the optimality phase (see :func:`ccoc_ros.solvers.joint.optimality`).
+    Run the optimality phase (see :func:`ccoc_ros.solvers.joint.newton.optimality`).
 
     ``nu0`` is the multiplier to go on with (``nan``: the least-squares estimate at ``u0``),
     ``step0`` the last step accepted (1 to begin with).
@@ -509,7 +509,7 @@ def warm_up() -> float:
     Compile (or load from the disk cache) every kernel, on a small made-up problem.
 
     numba compiles a function at its first call for the argument types (float64 arrays of
-    these dimensions, as :meth:`~ccoc_ros.solvers.joint.ReducedRisk.kernel_args` gives), or
+    these dimensions, as :meth:`~ccoc_ros.solvers.joint.risk.ReducedRisk.kernel_args` gives), or
     loads it from its cache next to this file: one call of each phase, one iteration each.
 
     Returns

@@ -19,7 +19,7 @@ The default solve: certified plans wherever the local search finds one, at a KKT
 
 1. the feasibility phase of :mod:`ccoc_ros.solvers.joint` from the start plan if one is given
    (``AcsSettings.start``, a receding horizon's last certified plan shifted by one step), then
-   from the closed-form plan of :meth:`~ccoc_ros.solvers.joint.ReducedRisk.start_plan`; the
+   from the closed-form plan of :meth:`~ccoc_ros.solvers.joint.risk.ReducedRisk.start_plan`; the
    first to reach a total risk at most alpha is the certified start, and no program is solved;
 2. only if neither does: the lam_min program, every multiplier at the least any certified
    allocation can give (``max(lam_min, r^-1(alpha))``): its feasible set holds every certified
@@ -42,9 +42,10 @@ from dataclasses import replace
 import time
 
 from ccoc_ros.model.problem import Cost, InputSetKind, plan_cost
-from ccoc_ros.solvers.acs import AcsSettings, run_acs
 from ccoc_ros.solvers.certificate import certify, infeasibility_verified, proof_reason
-from ccoc_ros.solvers.joint import feasibility, JointProblem, optimality, ReducedRisk
+from ccoc_ros.solvers.joint.newton import feasibility, JointProblem, optimality
+from ccoc_ros.solvers.joint.risk import ReducedRisk
+from ccoc_ros.solvers.paper.acs import AcsSettings, run_acs
 from ccoc_ros.solvers.parts import CompiledScenario
 from ccoc_ros.solvers.result import Allocation, Method, Solution, Status
 from ccoc_ros.solvers.ustep import StepStatus

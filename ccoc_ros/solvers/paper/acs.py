@@ -16,7 +16,8 @@
 Alternate convex search (ACS) for the Boole + tail-bound reformulation (the paper's Algorithm 1).
 
 The U-step (:mod:`ccoc_ros.solvers.ustep`) and the lambda-step of an allocation strategy
-(:mod:`ccoc_ros.solvers.strategies`) alternate until the strategy says the plan has converged.
+(:mod:`ccoc_ros.solvers.paper.strategies`) alternate until the strategy says the plan has
+converged.
 Every plan is checked by :func:`~ccoc_ros.solvers.certificate.certify` in floating point on the
 final ``U``; only certified plans are returned.
 """
@@ -29,10 +30,10 @@ import time
 from ccoc_ros.bounds.base import TailBound
 from ccoc_ros.model.problem import plan_cost
 from ccoc_ros.solvers.certificate import certify, proof_reason
-from ccoc_ros.solvers.lambda_steps import lam_cap, RiskBudget
+from ccoc_ros.solvers.paper.lambda_steps import lam_cap, RiskBudget
+from ccoc_ros.solvers.paper.strategies import PaperStrategy, Plan, STRATEGIES
 from ccoc_ros.solvers.parts import CompiledScenario
 from ccoc_ros.solvers.result import Allocation, Certificate, Method, Solution, Status
-from ccoc_ros.solvers.strategies import PaperStrategy, Plan, STRATEGIES
 from ccoc_ros.solvers.ustep import StepResult, StepStatus
 import numpy as np
 

@@ -17,8 +17,8 @@ Risk-allocation strategies of the alternate convex search: one small class per `
 
 Each strategy decides, between two U-steps, when the search has converged and which
 multipliers ``lam`` the next U-step gets (using the numerical lambda-steps of
-:mod:`ccoc_ros.solvers.lambda_steps`), and may polish the final certified plan. The loop that
-calls them is :mod:`ccoc_ros.solvers.acs`.
+:mod:`ccoc_ros.solvers.paper.lambda_steps`), and may polish the final certified plan. The loop that
+calls them is :mod:`ccoc_ros.solvers.paper.acs`.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from typing import ClassVar
 
 from ccoc_ros.model.problem import plan_cost
 from ccoc_ros.solvers.certificate import certify
-from ccoc_ros.solvers.lambda_steps import improved_step, paper_step, RiskBudget
+from ccoc_ros.solvers.paper.lambda_steps import improved_step, paper_step, RiskBudget
 from ccoc_ros.solvers.parts import CompiledScenario
 from ccoc_ros.solvers.result import Allocation, Certificate
 from ccoc_ros.solvers.ustep import StepResult, StepStatus

@@ -27,7 +27,7 @@ carries its risk (``split_first``) the horizon is certified in two parts, step 1
 its own part, the rest stays booked.
 
 How a plan is found (measured on the paper cases and dispersed states, see the README): the
-joint solve of :mod:`ccoc_ros.solvers.default` with the Gaussian-shaped surrogate of
+joint solve of :mod:`ccoc_ros.solvers.joint.default` with the Gaussian-shaped surrogate of
 :mod:`ccoc_ros.bounds.sampled` at a level ``alpha'``, with ``alpha'`` set by a secant search on
 *calibration* draws (drawn once for the compiled problem and calibration seed, kept as
 float32: a campaign's episodes share the campaign's, as a node's re-plans share the node's) so
@@ -65,11 +65,11 @@ import time
 from ccoc_ros.bounds import get_bound
 from ccoc_ros.bounds.sampled import BOUND as SURROGATE, draws_needed
 from ccoc_ros.errors import CcocError, ConfigError
-from ccoc_ros.solvers.acs import acs_settings, AcsSettings
-from ccoc_ros.solvers.default import solve_allocation
+from ccoc_ros.solvers.joint.default import solve_allocation
+from ccoc_ros.solvers.paper.acs import acs_settings, AcsSettings
 from ccoc_ros.solvers.parts import CompiledScenario
 from ccoc_ros.solvers.result import Allocation, Method, Solution, Status
-from ccoc_ros.solvers.sample_check import (  # noqa: F401 (the draws' names, re-exported)
+from ccoc_ros.solvers.sampled.draws import (  # noqa: F401 (the draws' names, re-exported)
     Check, check, DATA_CALIBRATION_SHARE, data_draws, draw_key, model_draws, part_bounds,
     parts_of, replan_draws, SampleDraws)
 import numpy as np

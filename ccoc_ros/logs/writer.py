@@ -76,6 +76,50 @@ class _Channel:
     count: int = 0
 
 
+class _Registry:
+    """The file's schemas and channels, and what its messages were: counts and times."""
+
+    def __init__(self) -> None:
+        self.schemas: dict[str, int] = {}
+        self.channels: dict[str, _Channel] = {}
+        self.first: int | None = None
+        self.last = 0
+        self.count = 0                      # messages given to the writer
+
+    def register(self, writer: Writer, topic: str, type_name: str, schema: str,
+                 metadata: dict[str, str]) -> None:
+        """Register a topic's schema (once per type) and channel with the mcap writer."""
+        if topic in self.channels:
+            raise WriterError(f'{topic} is already registered')
+        if type_name not in self.schemas:
+            self.schemas[type_name] = writer.register_schema(
+                name=type_name, encoding='ros2msg', data=schema.encode())
+        cid = writer.register_channel(topic=topic, message_encoding='cdr',
+                                      schema_id=self.schemas[type_name], metadata=dict(metadata))
+        self.channels[topic] = _Channel(cid, type_name, metadata.get('offered_qos_profiles', ''),
+                                        metadata.get('topic_type_hash', ''))
+
+    def channel(self, topic: str) -> _Channel:
+        """Return a registered topic's channel."""
+        if topic not in self.channels:
+            raise WriterError(f'{topic} was not registered')
+        return self.channels[topic]
+
+    def counted(self, channel: _Channel, log_time: int) -> None:
+        """Count a message of ``channel`` written at ``log_time``."""
+        channel.count += 1
+        self.count += 1
+        self.first = log_time if self.first is None else min(self.first, log_time)
+        self.last = max(self.last, log_time)
+
+    def record(self, name: str) -> FileRecord:
+        """Return what the bag metadata says of the file ``name`` (its topics and times)."""
+        topics = tuple({'name': t, 'type': c.type_name, 'offered_qos_profiles': c.qos,
+                        'type_description_hash': c.type_hash, 'message_count': c.count}
+                       for t, c in self.channels.items())
+        return FileRecord(name, topics, self.first, self.last)
+
+
 class _Sink:
     """
     The file under the mcap writer: every byte goes to the descriptor or the failure is kept.
@@ -127,6 +171,15 @@ class _Sink:
         except OSError:
             pass                            # the reader stops at a torn record anyway
         self.close()
+
+    def sync(self) -> bool:
+        """Push the file to the disk; tell whether it was removed (a failure kept in error)."""
+        try:
+            os.fsync(self.fd)
+            return os.fstat(self.fd).st_nlink == 0
+        except OSError as exc:
+            self.error = exc
+            return False
 
     def close(self) -> None:
         """Close the descriptor (once)."""
@@ -192,14 +245,12 @@ class BagWriter:
         self._state = _State.NEW
         self._sink: _Sink | None = None
         self._writer: Writer | None = None
-        self._schemas: dict[str, int] = {}
-        self._channels: dict[str, _Channel] = {}
-        self._first: int | None = None
-        self._last = 0
-        self._count = 0          # messages given to write()
+        self._reg = _Registry()
         self._good = 0           # bytes of the file that end on a record boundary
-        self._kept = 0           # messages in those bytes
-        self._created = False
+        #: Messages the file holds in complete records (all of them, so far).
+        self.kept = 0
+        #: Whether :meth:`open` created the file (it is this writer's, not someone else's).
+        self.created = False
         #: The failure that stopped the writing (None while it goes well).
         self.error: WriterError | None = None
 
@@ -217,19 +268,9 @@ class BagWriter:
         return self.error is not None
 
     @property
-    def created(self) -> bool:
-        """Whether :meth:`open` created the file (it is this writer's, not someone else's)."""
-        return self._created
-
-    @property
     def size(self) -> int:
         """Bytes written to the file so far (0 before :meth:`open`)."""
         return 0 if self._sink is None else self._sink.position
-
-    @property
-    def kept(self) -> int:
-        """Return how many messages the file holds in complete records (all of them, so far)."""
-        return self._kept
 
     def open(self) -> None:  # noqa: A003 (the lifecycle name rosbags uses too)
         """
@@ -257,7 +298,7 @@ class BagWriter:
             where = f' ({exc.filename})' if exc.filename not in (None, str(self.path)) else ''
             raise self._medium(exc, WriterError(
                 f'cannot create {self.path}: {exc.strerror or exc}{where}')) from exc
-        self._created = True
+        self.created = True
         self._writer = Writer(cast(IO[Any], self._sink), compression=CompressionType.NONE)
         self._state = _State.OPEN
         self._writer.start(profile='ros2', library='ccoc_ros')
@@ -285,12 +326,11 @@ class BagWriter:
         """
         self._open_writer()
         name, schema, metadata = describe_topic(msg_type, qos)
-        if topic in self._channels:
-            if self._channels[topic].type_name != name:
-                raise WriterError(f'{topic} is already logged as '
-                                  f'{self._channels[topic].type_name}')
-            return
-        self.add_channel(topic, name, schema, metadata)
+        known = self._reg.channels.get(topic)
+        if known is not None and known.type_name != name:
+            raise WriterError(f'{topic} is already logged as {known.type_name}')
+        if known is None:
+            self.add_channel(topic, name, schema, metadata)
 
     def add_channel(self, topic: str, type_name: str, schema: str,
                     metadata: dict[str, str]) -> None:
@@ -314,18 +354,7 @@ class BagWriter:
             When the topic is registered already or the writer is not open.
 
         """
-        writer = self._open_writer()
-        if topic in self._channels:
-            raise WriterError(f'{topic} is already registered')
-        if type_name not in self._schemas:
-            self._schemas[type_name] = writer.register_schema(
-                name=type_name, encoding='ros2msg', data=schema.encode())
-        cid = writer.register_channel(topic=topic, message_encoding='cdr',
-                                      schema_id=self._schemas[type_name],
-                                      metadata=dict(metadata))
-        self._channels[topic] = _Channel(cid, type_name,
-                                         metadata.get('offered_qos_profiles', ''),
-                                         metadata.get('topic_type_hash', ''))
+        self._reg.register(self._open_writer(), topic, type_name, schema, metadata)
         self._check(f'registering {topic}')
 
     def write(self, topic: str, msg: Any, log_time_ns: int | None = None,
@@ -339,8 +368,7 @@ class BagWriter:
         from rclpy.serialization import serialize_message
 
         self._open_writer()
-        if topic not in self._channels:
-            raise WriterError(f'{topic} was not registered')
+        self._reg.channel(topic)
         self.write_serialized(topic, serialize_message(msg), log_time_ns, publish_time_ns)
 
     def write_serialized(self, topic: str, data: bytes, log_time_ns: int | None = None,
@@ -366,17 +394,12 @@ class BagWriter:
 
         """
         writer = self._open_writer()
-        channel = self._channels.get(topic)
-        if channel is None:
-            raise WriterError(f'{topic} was not registered')
+        channel = self._reg.channel(topic)
         log_time = time.time_ns() if log_time_ns is None else int(log_time_ns)
         writer.add_message(channel.channel_id, log_time=log_time, data=bytes(data),
                            publish_time=log_time if publish_time_ns is None
                            else int(publish_time_ns))
-        channel.count += 1
-        self._count += 1
-        self._first = log_time if self._first is None else min(self._first, log_time)
-        self._last = max(self._last, log_time)
+        self._reg.counted(channel, log_time)
         self._check(f'writing a message of {topic}')
 
     def add_metadata(self, name: str, values: dict[str, Any]) -> None:
@@ -412,15 +435,9 @@ class BagWriter:
         """
         self._open_writer().flush()
         self._check('writing a chunk')
-        self._kept = self._count
-        sink = self._opened_sink()
-        try:
-            os.fsync(sink.fd)
-            removed = os.fstat(sink.fd).st_nlink == 0
-        except OSError as exc:
-            sink.error = exc
-            self._check('syncing to the disk')
-            return
+        self.kept = self._reg.count
+        removed = self._opened_sink().sync()
+        self._check('syncing to the disk')
         if removed:
             self._fail('writing', 'the file was removed')
 
@@ -449,21 +466,15 @@ class BagWriter:
             writer.add_metadata('rosbag2', {'serialized_metadata': info})
             writer.finish()
             self._check('finalising (the rosbag2 metadata, summary and index)')
-            try:
-                os.fsync(sink.fd)
-            except OSError as exc:
-                sink.error = exc
-                self._check('syncing to the disk')
-            self._opened_sink().close()
+            sink.sync()
+            self._check('syncing to the disk')
+            sink.close()
         finally:
             self._state = _State.CLOSED
 
     def record(self) -> FileRecord:
         """Return what the bag metadata says of this file (its topics and times so far)."""
-        topics = tuple({'name': t, 'type': c.type_name, 'offered_qos_profiles': c.qos,
-                        'type_description_hash': c.type_hash, 'message_count': c.count}
-                       for t, c in self._channels.items())
-        return FileRecord(self.path.name, topics, self._first, self._last)
+        return self._reg.record(self.path.name)
 
     def _check(self, during: str, chunked: bool = True) -> None:
         """
@@ -480,7 +491,7 @@ class BagWriter:
         if sink.position != self._good:
             self._good = sink.position
             if chunked:
-                self._kept = self._count
+                self.kept = self._reg.count
 
     def _medium(self, exc: OSError, error: WriterError) -> WriterError:
         """Mark the writer failed when ``exc`` is the medium's (a full disk), not the path's."""
@@ -493,7 +504,7 @@ class BagWriter:
         self._state = _State.FAILED
         self.error = WriterError(
             f'{self.path}: {during} failed: {reason}; logging stopped (the file keeps the '
-            f'{self._kept} messages written before)')
+            f'{self.kept} messages written before)')
         raise self.error
 
     def _opened_sink(self) -> _Sink:

@@ -96,27 +96,8 @@ class Relaxation(Envelope):
     """
     The convex relaxation of one joint problem (initial state, bound, alpha, cost cap).
 
-    Its data and ranges are those of :class:`~ccoc_ros.solvers.proofs.program.Envelope` (the
-    parameters are its); this adds the solves, and the tightening of :mod:`.tightening`.
-
-    Parameters
-    ----------
-    problem : CompiledScenario
-        Moment maps, right-hand sides and input box.
-    x0 : ndarray, shape (state dimension,)
-        Initial state.
-    bound : RationalTailBound
-        VP or Cantelli.
-    alpha : float
-        Joint violation probability allowed.
-    cost_cap : float
-        Cost of a certified plan: the relaxation keeps ``U^T U <= cost_cap`` (``inf``: no
-        cap, as when there is no plan yet).
-    budget : bool
-        Keep ``sum_i r_i <= alpha`` (False: the relaxation of the least-risk problem, whose
-        bound on ``sum_i r_i`` above alpha proves that no plan exists).
-    chord : bool
-        Also bound each risk by ``s`` and ``w`` alone, a rotated cone (see :func:`.program.build`).
+    Built as its :class:`~ccoc_ros.solvers.proofs.program.Envelope` (the data and the ranges;
+    the same parameters); this adds the solves, and the tightening of :mod:`.tightening`.
 
     """
 

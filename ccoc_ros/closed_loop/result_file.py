@@ -90,9 +90,10 @@ def episode_record(episode: int, seed: int, result: EpisodeResult, commands_igno
             'per_step': per_step}
 
 
-def held_lines(episode: int, per_step: list[dict[str, Any]]) -> list[str]:
+def held_lines(episode: int, per_step: list[dict[str, Any]],
+               result: EpisodeResult | None = None) -> list[str]:
     """
-    Say per step of an episode which half-spaces held, one line a step.
+    Say per step of an episode which half-spaces held, one line a step (then the episode's).
 
     Parameters
     ----------
@@ -100,6 +101,8 @@ def held_lines(episode: int, per_step: list[dict[str, Any]]) -> list[str]:
         Its index.
     per_step : list of dict
         :func:`step_records` of the episode.
+    result : EpisodeResult, optional
+        Its outcome: one more line, ``episode e: success=... docked=... cost=...``.
 
     Returns
     -------
@@ -112,6 +115,9 @@ def held_lines(episode: int, per_step: list[dict[str, Any]]) -> list[str]:
         broken = [i for i, h in enumerate(s['held']) if not h]
         held = f'half-spaces {broken} violated' if broken else 'all half-spaces held'
         lines.append(f'episode {episode} step {s["step"] + 1}: {held}')
+    if result is not None:
+        lines.append(f'episode {episode}: success={result.success} docked={result.docked} '
+                     f'cost={result.cost:.6e}')
     return lines
 
 

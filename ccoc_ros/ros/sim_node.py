@@ -31,6 +31,15 @@ logging (the log keeps every step flushed before). A result file that cannot be 
 ERROR too, and exit status 1. SIGINT and SIGTERM end the process as ``shutdown`` does: the log
 is finalised and the result file written (an episode cut short under ``unfinished``).
 
+The node is a managed (lifecycle) node, as the planner is. *Unconfigured*: parameters and the
+``/diagnostics`` publisher only. ``configure`` loads the scenario, creates the topic entities
+(lifecycle publishers) and opens the log: *inactive*, nothing is stepped or published but
+diagnostics. ``activate`` starts (or resumes) stepping; ``deactivate`` pauses at the step in
+flight (the log stays open; a lockstep state is sent again on resuming); ``cleanup`` and
+``shutdown`` finalise the log and write the result file (an episode cut short under
+``unfinished``), then release what ``configure`` made; after ``shutdown`` the process exits.
+With ``autostart`` (default) it configures and activates itself at start-up.
+
 This module is the ROS plumbing of pieces without ROS: :mod:`ccoc_ros.closed_loop.simulator`
 (the numerics), :mod:`~ccoc_ros.closed_loop.lockstep` (the pacing), the log
 (:mod:`~ccoc_ros.logs.failsoft`) and the result file (:mod:`~ccoc_ros.closed_loop.result_file`).
@@ -44,7 +53,7 @@ import os
 from pathlib import Path
 import sys
 import time
-from typing import Any
+from typing import Any, cast
 
 from ccoc_ros.closed_loop.episode import episode_streams
 from ccoc_ros.closed_loop.lockstep import Action, Pacer, Pacing, SimMode
@@ -52,7 +61,7 @@ from ccoc_ros.closed_loop.result_file import (
     episode_record, held_lines, ResultFile, step_records)
 from ccoc_ros.closed_loop.simulator import Simulator
 from ccoc_ros.closed_loop.world import WorldFault
-from ccoc_ros.errors import ConfigError
+from ccoc_ros.errors import ConfigError, DimensionError
 from ccoc_ros.logs.failsoft import FailSoftLog
 from ccoc_ros.logs.split import SplitPolicy
 from ccoc_ros.model.problem import Scenario
@@ -116,19 +125,108 @@ PARAMS = [
 ]
 
 
+#: The node's attributes that hold what configure makes (reset by cleanup).
+_ENTITIES = ('timer', 'cmd_sub', 'state_pub', 'clock_pub', 'applied_pub', 'final_pub', 'xi_pub',
+             'truth_pub')
+
+
+def _entities(node: Any, on_command: Any, on_logged: Any,
+              log_on: bool) -> tuple[dict[str, Any], dict[str, Any]]:
+    """
+    Create the simulator's publishers and subscriptions from the topic table.
+
+    Every entity under its relative name: rcl applies the remapping rules at creation, and the
+    entity tells the name it resolved to (the name it is logged as). What the simulator
+    publishes goes out only while it is active (lifecycle publishers).
+
+    Parameters
+    ----------
+    node : SimNode
+        The node.
+    on_command : callable
+        Callback of the command subscription.
+    on_logged : callable
+        ``on_logged(key, msg)``: callback of the planner's logged topics (subscribed only
+        with ``log_on``: the planner's plan and diagnostics go into the same log).
+    log_on : bool
+        Whether the run is logged.
+
+    Returns
+    -------
+    pubs, subs : dict
+        Table key -> entity.
+
+    """
+    pubs = {t.key: topics.create_publisher(node, t, managed=True)
+            for t in topics.published_by(topics.SIM) if t is not topics.DIAGNOSTICS}
+    subs = {topics.COMMAND.key: topics.create_subscription(node, topics.COMMAND, on_command)}
+    for t in topics.subscribed_by(topics.SIM):
+        if t.key not in subs and t.logged and log_on:
+            subs[t.key] = topics.create_subscription(node, t, partial(on_logged, t.key))
+    return pubs, subs
+
+
+def _simulator(values: dict[str, Any]) -> tuple[Simulator, np.ndarray | None]:
+    """
+    Build the simulator the parameters describe, and the initial state they override.
+
+    Parameters
+    ----------
+    values : dict
+        The node's parameters (``scenario``, ``initial_state``, ``seed``, ``plant``, the
+        ``fault_*`` ones).
+
+    Returns
+    -------
+    simulator : Simulator
+    x0 : ndarray, shape (n,), or None
+        The override (None: the scenario's own initial state).
+
+    Raises
+    ------
+    ConfigError
+        A scenario or a value that is not valid (a frame other than the chief's Hill frame,
+        an initial state of the wrong size, a fault out of range).
+
+    """
+    scenario = load_scenario(values['scenario'])
+    check_hill_frame(scenario)
+    x0 = list(values['initial_state'])
+    if x0 != [0.0] and len(x0) != scenario.n:
+        raise DimensionError('initial_state', f'expected {scenario.n} numbers, got {len(x0)}')
+    fault = WorldFault(efficiency=values['fault_efficiency'], variance=values['fault_variance'],
+                       stuck_axis=values['fault_stuck_axis'], family=values['fault_family'],
+                       step=values['fault_step'])
+    return (Simulator(scenario, values['seed'], plant=values['plant'], fault=fault),
+            None if x0 == [0.0] else np.array(x0, dtype=float))
+
+
+def _log_metadata(values: dict[str, Any], names: dict[str, str], fault: str) -> dict[str, Any]:
+    """Return the ``ccoc_ros`` record of the log: the scenario (its text), seed, mode, topics."""
+    source = resolve_scenario_path(values['scenario']).read_text()
+    return {'scenario': values['scenario'], 'scenario_source': source, 'seed': values['seed'],
+            'mode': values['mode'], 'plant': values['plant'], 'fault': fault,
+            'topics': json.dumps(names, sort_keys=True)}
+
+
+def _read_command(msg: Vector3Stamped, frame_id: str) -> tuple[Any, Any]:
+    """Read a command as ``(u, stamp s)``, or say why it is ignored: ``(reason, why)``."""
+    try:
+        u = np.array([msg.vector.x, msg.vector.y, msg.vector.z], dtype=float)
+        t = from_stamp(msg.header.stamp)
+    except Exception as exc:   # never crash on a malformed message
+        return 'malformed', f'malformed: {exc}'
+    if msg.header.frame_id != frame_id:
+        return 'frame', f'in frame {msg.header.frame_id!r}, expected {frame_id!r}'
+    return u, t
+
+
 class SimNode(ManagedNode):
     """
     Thin adapter around :class:`Simulator` with a lockstep or real-time clock.
 
-    A managed (lifecycle) node, as the planner is. *Unconfigured*: parameters and the
-    ``/diagnostics`` publisher only. ``configure`` loads the scenario, creates the topic
-    entities (lifecycle publishers) and opens the log: *inactive*, nothing is stepped or
-    published but diagnostics. ``activate`` starts (or resumes) stepping; ``deactivate``
-    pauses at the step in flight (the log stays open; a lockstep state is sent again on
-    resuming); ``cleanup`` and ``shutdown`` finalise the log and write the result file (an
-    episode cut short under ``unfinished``), then release what ``configure`` made; after
-    ``shutdown`` the process exits. With ``autostart`` (default) it configures and activates
-    itself at start-up. Constructed as :class:`ManagedNode` says.
+    A managed (lifecycle) node (its states: the module's documentation), constructed as
+    :class:`ManagedNode` says.
     """
 
     os_error_field = 'log_file'
@@ -138,18 +236,13 @@ class SimNode(ManagedNode):
         self.mode = SimMode.LOCKSTEP           # set from the parameter by configure
         self._sim: Simulator | None = None
         self.x0: np.ndarray | None = None
-        self.state_pub: Any = None
-        self.clock_pub: Any = None
-        self.applied_pub: Any = None
-        self.final_pub: Any = None
-        self.xi_pub: Any = None
-        self.truth_pub: Any = None
-        self.cmd_sub: Any = None
-        self.timer: Any = None
+        # What configure makes and cleanup destroys (None while unconfigured).
+        self.state_pub = self.clock_pub = self.applied_pub = self.final_pub = cast(Any, None)
+        self.xi_pub = self.truth_pub = self.cmd_sub = self.timer = cast(Any, None)
         self._subs: dict[str, Any] = {}
         logger = self.get_logger()
         #: The MCAP log (open from configure to cleanup or shutdown).
-        self.log = FailSoftLog(logger.error, logger.info, changed=self._publish_diagnostics)
+        self.log = FailSoftLog(logger.error, logger.info, changed=self._report)
         #: The JSON result file (written after every episode and on winding up).
         self.result_file = ResultFile(self.values['result_file'], logger.error, logger.info)
         self.results: list[dict] = []
@@ -161,7 +254,7 @@ class SimNode(ManagedNode):
         self._forget()
         self.start('sim')
         if not self.values['autostart']:
-            self._publish_diagnostics()
+            self._report()
 
     def _forget(self) -> None:
         """Start the flight afresh: no episode flown, nothing waited for."""
@@ -194,10 +287,6 @@ class SimNode(ManagedNode):
         return (self.pacer.flown and self.values['exit_on_done']) or self.shut_down
 
     # -- lifecycle --------------------------------------------------------------------------
-    def _report(self, failure: str | None = None) -> None:
-        """Say the log's health and the lifecycle state (and a failure) on ``/diagnostics``."""
-        self._publish_diagnostics(failure)
-
     def _recover(self) -> None:
         """Finalise the log and the result file, then release what configure made."""
         self.close()
@@ -207,41 +296,19 @@ class SimNode(ManagedNode):
         return self._sim is not None
 
     def _configure(self) -> None:
-        scenario = load_scenario(self.values['scenario'])
-        check_hill_frame(scenario)
         if self.get_parameter('use_sim_time').value:
             raise ConfigError('use_sim_time', 'the simulator is the source of /clock: run it '
                               'with use_sim_time false')
         self.mode = parse_enum(SimMode, self.values['mode'], 'mode')
-        x0 = list(self.values['initial_state'])
-        self.x0 = None if x0 == [0.0] else np.array(x0, dtype=float)
-        if self.x0 is not None and self.x0.shape != (scenario.n,):
-            from ccoc_ros.errors import DimensionError
-            raise DimensionError('initial_state',
-                                 f'expected {scenario.n} numbers, got {len(x0)}')
-        v = self.values
-        fault = WorldFault(efficiency=v['fault_efficiency'], variance=v['fault_variance'],
-                           stuck_axis=v['fault_stuck_axis'], family=v['fault_family'],
-                           step=v['fault_step'])
-        self._sim = Simulator(scenario, v['seed'], plant=v['plant'], fault=fault)
+        self._sim, self.x0 = _simulator(self.values)
+        scenario = self._sim.scenario
         self._forget()
-        # Every entity from the table, under its relative name: rcl applies the remapping rules
-        # at creation, and the entity tells the name it resolved to (the name it is logged as).
-        # What the simulator publishes goes out only while it is active (lifecycle publishers).
-        pubs = {t.key: topics.create_publisher(self, t, managed=True)
-                for t in topics.published_by(topics.SIM) if t is not topics.DIAGNOSTICS}
+        pubs, self._subs = _entities(self, self._on_command, self._log_received,
+                                     self.values['log_file'] != 'none')
         self.state_pub, self.clock_pub = pubs[topics.STATE.key], pubs[topics.CLOCK.key]
         self.applied_pub, self.final_pub = pubs[topics.APPLIED.key], pubs[topics.FINAL_STATE.key]
-        self.xi_pub = pubs[topics.MULTIPLIERS.key]
-        self.truth_pub = pubs[topics.TRUTH.key]
-        self.cmd_sub = topics.create_subscription(self, topics.COMMAND, self._on_command)
-        self._subs = {topics.COMMAND.key: self.cmd_sub}
-        log_on = self.values['log_file'] != 'none'
-        for t in topics.subscribed_by(topics.SIM):
-            if t.key not in self._subs and t.logged and log_on:
-                # The planner's plan and diagnostics go into the same log.
-                self._subs[t.key] = topics.create_subscription(
-                    self, t, partial(self._log_received, t.key))
+        self.xi_pub, self.truth_pub = pubs[topics.MULTIPLIERS.key], pubs[topics.TRUTH.key]
+        self.cmd_sub = self._subs[topics.COMMAND.key]
         self.topic_names = {topics.DIAGNOSTICS.key: self.diag_pub.topic_name,
                             **{key: e.topic_name for key, e in {**pubs, **self._subs}.items()}}
         self.received = dict.fromkeys(self._subs, 0)
@@ -255,8 +322,8 @@ class SimNode(ManagedNode):
         """Destroy what configure made (safe on a partial configure)."""
         self._destroy(self.timer, *self._subs.values(), self.state_pub, self.clock_pub,
                       self.applied_pub, self.final_pub, self.xi_pub, self.truth_pub)
-        self.timer = self.cmd_sub = self.state_pub = self.clock_pub = None
-        self.applied_pub = self.final_pub = self.xi_pub = self.truth_pub = None
+        for name in _ENTITIES:
+            setattr(self, name, None)
         self._subs = {}
         self._sim = None
 
@@ -269,14 +336,14 @@ class SimNode(ManagedNode):
             self.get_logger().info(f'sim ready: {self.scenario.name}, {self.values["mode"]}, '
                                    f'seed {self.values["seed"]}, plant {self.values["plant"]}, '
                                    f'fault {self.sim.fault.describe()}')
-        self._publish_diagnostics()
+        self._report()
 
     def _deactivated(self) -> None:
         """Pause at the step in flight: nothing is stepped or published; the log stays open."""
         self.pacer.pause()
         self.get_logger().info(f'sim deactivated: paused at step {self.sim.k} of episode '
                                f'{self.episode}; the log stays open')
-        self._publish_diagnostics()
+        self._report()
 
     def close(self) -> None:
         """Finalise the log, then write the result file (with ``unfinished``); safe twice."""
@@ -292,16 +359,12 @@ class SimNode(ManagedNode):
             self.log.reset()
             return
         path = Path(name or f'runs/sim-{time.strftime("%Y%m%d-%H%M%S")}-{os.getpid()}.mcap')
-        source = resolve_scenario_path(self.values['scenario']).read_text()
-        metadata = {'scenario': self.values['scenario'], 'scenario_source': source,
-                    'seed': self.values['seed'], 'mode': self.values['mode'],
-                    'plant': self.values['plant'], 'fault': self.sim.fault.describe(),
-                    'topics': json.dumps(self.topic_names, sort_keys=True)}
         # An existing file, a bad path: configuration errors; a failing medium: no log.
         self.log.open(path, [(self.topic_names[t.key], t.msg_type, t.profile)
                              for t in topics.TOPICS if t.logged and t.key in self.topic_names],
-                      metadata, SplitPolicy(self.values['max_bag_size'],
-                                            float(self.values['max_bag_duration'])))
+                      _log_metadata(self.values, self.topic_names, self.sim.fault.describe()),
+                      SplitPolicy(self.values['max_bag_size'],
+                                  float(self.values['max_bag_duration'])))
 
     def _log(self, key: str, msg, sim_time: float | None = None) -> None:
         """Write a message of the table topic ``key`` under the name its entity resolved to."""
@@ -315,19 +378,15 @@ class SimNode(ManagedNode):
             self.received[key] += 1
         self._log(key, msg)
 
-    def _publish_diagnostics(self, failure: str | None = None) -> None:
-        """Publish the health of the log and the state of the simulation (:mod:`.status`)."""
-        if not self.context.ok():
-            return              # a signal shut the context down: the process is ending
-        configured = self._sim is not None
-        statuses = status.sim_statuses(
-            self.lifecycle, self.log, 'not logging (log_file none)'
-            if self.values['log_file'] == 'none' else f'{self.lifecycle}: no log open',
-            self.pacer, (self.episode, self.sim.k if configured else None), len(self.results),
-            self.values['mode'], self._ignored, failure)
-        stamp = (to_stamp(self.sim.k * self.scenario.period) if configured
-                 else self.get_clock().now().to_msg())
-        self._publish(self.diag_pub, messages.diagnostics(stamp, topics.SIM, statuses))
+    def _report(self, failure: str | None = None) -> None:
+        """Say the log's health and the simulation's state (and a failure) (:mod:`.status`)."""
+        if self.context.ok():   # else a signal shut the context down: the process is ending
+            self._publish(self.diag_pub, status.sim_diagnostics(self, failure))
+
+    def _out(self, pub: Any, key: str, msg: Any, t: float) -> None:
+        """Publish ``msg`` (simulated time ``t``) and log it under the table topic ``key``."""
+        self._publish(pub, msg)
+        self._log(key, msg, t)
 
     def _publish(self, pub: Any, msg: Any) -> None:
         """Publish, unless a signal shut the context down meanwhile (the step goes on)."""
@@ -340,34 +399,25 @@ class SimNode(ManagedNode):
 
     def _check_logged(self) -> None:
         """Warn when the planner's topics never arrived although its commands did."""
-        if not self.log.active or not self.received.get(topics.COMMAND.key):
-            return
         missing = [self.topic_names[k] for k, n in self.received.items() if n == 0]
-        if missing:
-            self.get_logger().warn(
-                f'nothing received on {", ".join(missing)}, so not logged: if the planner '
-                'publishes them, give both nodes the same remapping rules (--ros-args -r ...)')
+        if self.log.active and self.received.get(topics.COMMAND.key) and missing:
+            self.get_logger().warn(f'nothing received on {", ".join(missing)}, so not logged: '
+                                   'if the planner publishes them, give both nodes the same '
+                                   'remapping rules (--ros-args -r ...)')
 
     # -- commands ---------------------------------------------------------------------------
     def _on_command(self, msg: Vector3Stamped) -> None:
         self.received[topics.COMMAND.key] += 1
         self._log(topics.COMMAND.key, msg)
-        try:
-            u = np.array([msg.vector.x, msg.vector.y, msg.vector.z], dtype=float)
-            t = from_stamp(msg.header.stamp)
-        except Exception as exc:   # never crash on a malformed message
-            self._ignore('malformed', f'malformed: {exc}')
+        read = _read_command(msg, self.values['frame_id'])
+        if isinstance(read[0], str):
+            self._ignore(*read)
             return
-        if msg.header.frame_id != self.values['frame_id']:
-            self._ignore('frame', f'in frame {msg.header.frame_id!r}, expected '
-                         f'{self.values["frame_id"]!r}')
-            return
-        period = self.scenario.period
-        expected = self.sim.k * period
-        if not self.pacer.accept(u, t, expected, period):
+        u, t = read
+        expected = self.sim.k * self.scenario.period
+        if not self.pacer.accept(u, t, expected, self.scenario.period):
             self._ignore('stamp', f'stamped {t:.3f} s, waiting for {expected:.3f} s')
-            return
-        if not np.all(np.isfinite(u)):
+        elif not np.all(np.isfinite(u)):
             self.get_logger().warn('non-finite command: applying zero on those axes',
                                    throttle_duration_sec=5.0)
 
@@ -380,13 +430,11 @@ class SimNode(ManagedNode):
     def _publish_state(self, resend: bool = False) -> None:
         t = self.sim.k * self.scenario.period
         clock = Clock(clock=to_stamp(t))
-        self._publish(self.clock_pub, clock)
-        self._log(topics.CLOCK.key, clock, t)
+        self._out(self.clock_pub, topics.CLOCK.key, clock, t)
         msg = messages.odometry(t, self.sim.x, self.values['frame_id'],
                                 self.values['child_frame_id'])
         self.pacer.sent(resend)
-        self._publish(self.state_pub, msg)
-        self._log(topics.STATE.key, msg, t)
+        self._out(self.state_pub, topics.STATE.key, msg, t)
         if not resend:
             self._publish_truth(t)
 
@@ -395,22 +443,18 @@ class SimNode(ManagedNode):
         truth = self.sim.truth()
         if truth is not None:
             msg = messages.inertial_truth(truth.chief, truth.deputy)
-            self._publish(self.truth_pub, msg)
-            self._log(topics.TRUTH.key, msg, t)
-
-    def _matched(self) -> bool:
-        # Both directions matched (not merely known): first state and command go at once.
-        return (self.state_pub.get_subscription_count() > 0
-                and self.cmd_sub.get_publisher_count() > 0)
+            self._out(self.truth_pub, topics.TRUTH.key, msg, t)
 
     def _tick(self) -> None:
         if self.lifecycle is not Lifecycle.ACTIVE:
             return                  # paused (inactive): nothing is stepped or published
-        decision = self.pacer.next_action(self._matched)
+        # both directions matched (not merely known): first state and command go at once
+        decision = self.pacer.next_action(lambda: self.state_pub.get_subscription_count() > 0
+                                          and self.cmd_sub.get_publisher_count() > 0)
         if decision.action is Action.DRAINED:
             self._check_logged()
             self.timer.cancel()
-            self._publish_diagnostics()
+            self._report()
         elif decision.action in (Action.SEND, Action.RESEND):
             self._publish_state(resend=decision.action is Action.RESEND)
         elif decision.action is Action.STEP:
@@ -426,12 +470,10 @@ class SimNode(ManagedNode):
         t = rec.step * self.scenario.period
         applied = messages.vector3(to_stamp(t), rec.applied, self.values['frame_id'])
         xi = messages.multipliers(rec.step, rec.xi)
-        self._publish(self.applied_pub, applied)
-        self._publish(self.xi_pub, xi)
-        self._log(topics.APPLIED.key, applied, t)
-        self._log(topics.MULTIPLIERS.key, xi, t)
+        self._out(self.applied_pub, topics.APPLIED.key, applied, t)
+        self._out(self.xi_pub, topics.MULTIPLIERS.key, xi, t)
         self.log.keep_step()              # this step is on disk before the next one starts
-        self._publish_diagnostics()
+        self._report()
         if rec.saturated:
             self.get_logger().warn(f'step {rec.step}: command {rec.requested.tolist()} saturated '
                                    f'to {rec.applied.tolist()}')
@@ -446,17 +488,14 @@ class SimNode(ManagedNode):
         # x(N): not for the planner, for the log and viewers.
         final = messages.odometry(t, self.sim.x, self.values['frame_id'],
                                   self.values['child_frame_id'])
-        self._publish(self.final_pub, final)
-        self._log(topics.FINAL_STATE.key, final, t)
+        self._out(self.final_pub, topics.FINAL_STATE.key, final, t)
         self._publish_truth(t)
         self.log.flush()
         steps = self._per_step()
         self.results.append(episode_record(self.episode, self.values['seed'], res,
                                            self._ignored, steps))
-        for line in held_lines(self.episode, steps):
+        for line in held_lines(self.episode, steps, res):
             self.get_logger().info(line)
-        self.get_logger().info(f'episode {self.episode}: success={res.success} '
-                               f'docked={res.docked} cost={res.cost:.6e}')
         self._write_results()
         self.episode += 1
         if self.episode >= self.values['episodes']:

@@ -27,8 +27,9 @@ from typing import Any
 from ccoc_ros.closed_loop.lockstep import Pacer
 from ccoc_ros.closed_loop.planner import PlanStep, RecedingHorizonPlanner
 from ccoc_ros.logs.failsoft import FailSoftLog
-from ccoc_ros.ros.common import Lifecycle
-from diagnostic_msgs.msg import DiagnosticStatus
+from ccoc_ros.ros import messages, topics
+from ccoc_ros.ros.common import Lifecycle, to_stamp
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
 
 #: Names of the simulator's statuses: its log, and its lifecycle and step.
@@ -36,6 +37,35 @@ LOG_STATUS = 'sim_node: log'
 SIM_STATUS = 'sim_node: simulation'
 #: Name of the planner's status.
 PLANNER_STATUS = 'ccoc_ros/planner'
+
+
+def sim_diagnostics(node: Any, failure: str | None = None) -> DiagnosticArray:
+    """
+    Return the simulator node's ``/diagnostics`` message: :func:`sim_statuses` of its state.
+
+    Parameters
+    ----------
+    node : SimNode
+        The simulator node (configured or not).
+    failure : str, optional
+        A failure to report (ERROR).
+
+    Returns
+    -------
+    DiagnosticArray
+        Stamped with the simulated time of the step in flight (configured), else the node's
+        clock.
+
+    """
+    configured = node._sim is not None
+    idle = ('not logging (log_file none)' if node.values['log_file'] == 'none'
+            else f'{node.lifecycle}: no log open')
+    statuses = sim_statuses(node.lifecycle, node.log, idle, node.pacer,
+                            (node.episode, node.sim.k if configured else None),
+                            len(node.results), node.values['mode'], node._ignored, failure)
+    stamp = (to_stamp(node.sim.k * node.scenario.period) if configured
+             else node.get_clock().now().to_msg())
+    return messages.diagnostics(stamp, topics.SIM, statuses)
 
 
 def sim_statuses(lifecycle: Lifecycle, log: FailSoftLog, log_idle: str, pacer: Pacer,

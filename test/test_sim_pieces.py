@@ -114,3 +114,33 @@ def test_the_result_file_is_replaced_whole_and_a_failed_write_is_said_once(tmp_p
     assert ResultFile.unfinished(0, 4, 0, False, []) is None      # nothing flown yet
     assert ResultFile.unfinished(0, 4, 5, True, []) is None       # flown to its end
     assert not ResultFile('', errors.append, infos.append).write('x', [], log)   # no file
+
+
+def test_the_result_file_serialises_each_episode_once_as_json_would_and_writes_when_due(
+        tmp_path):
+    import time
+    results = ResultFile(tmp_path / 'result.json', print, print)
+    log = {'file': 'runs/x', 'error': None, 'steps': 3}
+    episodes = []
+    assert results.due()                                # nothing written yet
+    for k in range(4):
+        episodes.append({'episode': k, 'per_step': [{'step': j, 'x': [0.5 * j, None]}
+                                                    for j in range(k)], 'success': k % 2 == 0})
+        unfinished = {'episode': k + 1, 'steps': 1} if k == 2 else None
+        assert results.write('paper_gamma', episodes, log, unfinished)
+        record = {'scenario': 'paper_gamma', 'episodes': episodes, 'log': log}
+        if unfinished:
+            record['unfinished'] = unfinished
+        # the same text json.dumps(record, indent=1) writes, only each episode's part is cached
+        assert results.path.read_text() == json.dumps(record, indent=1)
+    other = [dict(episodes[0]), *episodes[1:]]          # another first record: not reused
+    other[0]['success'] = 'changed'
+    results.write('paper_gamma', other, log)
+    assert json.loads(results.path.read_text())['episodes'] == other
+    results.write('paper_gamma', [], log)
+    assert json.loads(results.path.read_text())['episodes'] == []
+    # Right after a write the next is not due; it is once 20 times the write's time passed.
+    results.write('paper_gamma', episodes, log)
+    assert not results.due()
+    time.sleep(20.0 * results._took + 0.01)
+    assert results.due()

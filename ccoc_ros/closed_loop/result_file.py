@@ -27,7 +27,9 @@ unless a later write succeeds; the flight goes on. :func:`step_records` and
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
+import time
 from typing import Any, Callable, Sequence
 
 from ccoc_ros.closed_loop.simulator import EpisodeResult, StepRecord
@@ -123,7 +125,9 @@ def held_lines(episode: int, per_step: list[dict[str, Any]],
 
 class ResultFile:
     """
-    The JSON result file of the simulator: written after every episode and when it stops.
+    The JSON result file of the simulator: after episodes, after the last one, on stopping.
+
+    An episode's write is made as often as :meth:`due` says.
 
     Parameters
     ----------
@@ -142,6 +146,21 @@ class ResultFile:
         self._error, self._info = error, info
         #: Why the last write failed (None: it did not, or there is no file).
         self.error: str | None = None
+        # The text of each episode written so far, with the episode it is of: an episode's
+        # record never changes once flown, so a run of E episodes serialises each once (the
+        # whole file every episode took O(E^2): minutes for a 10^4-step run).
+        self._texts: list[tuple[dict[str, Any], str]] = []
+        self._written_at, self._took = -math.inf, 0.0
+
+    def due(self) -> bool:
+        """
+        Tell whether an episode's write is due: the writes take at most 1/20 of the run.
+
+        A file of many episodes takes long to write (8 MB, ~50 ms at 2000 paper episodes):
+        after one, the next episode's write waits until 20 times as long has passed. The
+        last episode and the ending (``close``) write in any case.
+        """
+        return time.monotonic() - self._written_at >= 20.0 * self._took
 
     @property
     def exit_status(self) -> int:
@@ -175,6 +194,26 @@ class ResultFile:
             return None
         return {'episode': episode, 'seed': seed, 'steps': steps, 'per_step': per_step}
 
+    def _dump(self, record: dict[str, Any]) -> str:
+        """Return ``json.dumps(record, indent=1)``, each episode's text serialised only once."""
+        episodes = record['episodes']
+        kept = 0
+        while (kept < min(len(self._texts), len(episodes))
+               and self._texts[kept][0] is episodes[kept]):
+            kept += 1
+        del self._texts[kept:]
+        self._texts += [(ep, '\n'.join('  ' + line for line in
+                                       json.dumps(ep, indent=1).split('\n')))
+                        for ep in episodes[kept:]]
+        parts = []
+        for key, value in record.items():
+            if key == 'episodes' and episodes:
+                text = '[\n' + ',\n'.join(t for _, t in self._texts) + '\n ]'
+            else:
+                text = '\n '.join(json.dumps(value, indent=1).split('\n'))
+            parts.append(f' {json.dumps(key)}: {text}')
+        return '{\n' + ',\n'.join(parts) + '\n}'
+
     def write(self, scenario: str, episodes: list[dict[str, Any]], log: dict[str, Any],
               unfinished: dict[str, Any] | None = None) -> bool:
         """
@@ -199,6 +238,7 @@ class ResultFile:
         """
         if self.path is None:
             return False
+        began = time.monotonic()
         path = self.path
         tmp = path.with_suffix(path.suffix + '.tmp')
         try:
@@ -206,7 +246,7 @@ class ResultFile:
             record: dict[str, Any] = {'scenario': scenario, 'episodes': episodes, 'log': log}
             if unfinished is not None:
                 record['unfinished'] = unfinished
-            tmp.write_text(json.dumps(record, indent=1))
+            tmp.write_text(self._dump(record))
             tmp.replace(path)
         except OSError as exc:
             try:
@@ -221,4 +261,6 @@ class ResultFile:
         if self.error is not None:
             self._info(f'result file {path} written after all')
             self.error = None
+        self._written_at = time.monotonic()
+        self._took = self._written_at - began
         return True

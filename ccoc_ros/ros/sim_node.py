@@ -243,7 +243,7 @@ class SimNode(ManagedNode):
         logger = self.get_logger()
         #: The MCAP log (open from configure to cleanup or shutdown).
         self.log = FailSoftLog(logger.error, logger.info, changed=self._report)
-        #: The JSON result file (written after every episode and on winding up).
+        #: The JSON result file (after an episode when due, the last one, and on winding up).
         self.result_file = ResultFile(self.values['result_file'], logger.error, logger.info)
         self.results: list[dict] = []
         self._ignore_throttle = ReasonThrottle(logger.warn)
@@ -329,13 +329,11 @@ class SimNode(ManagedNode):
 
     def _activated(self) -> None:
         """Start stepping and publishing the state, or resume at the step in flight."""
-        if self.pacer.start():
-            self.get_logger().info(f'sim resumed at step {self.sim.k} of episode '
-                                   f'{self.episode}')
-        else:
-            self.get_logger().info(f'sim ready: {self.scenario.name}, {self.values["mode"]}, '
-                                   f'seed {self.values["seed"]}, plant {self.values["plant"]}, '
-                                   f'fault {self.sim.fault.describe()}')
+        v = self.values
+        self.get_logger().info(
+            f'sim resumed at step {self.sim.k} of episode {self.episode}' if self.pacer.start()
+            else f'sim ready: {self.scenario.name}, {v["mode"]}, seed {v["seed"]}, plant '
+            f'{v["plant"]}, fault {self.sim.fault.describe()}')
         self._report()
 
     def _deactivated(self) -> None:
@@ -496,9 +494,11 @@ class SimNode(ManagedNode):
                                            self._ignored, steps))
         for line in held_lines(self.episode, steps, res):
             self.get_logger().info(line)
-        self._write_results()
         self.episode += 1
-        if self.episode >= self.values['episodes']:
+        last = self.episode >= self.values['episodes']
+        if last or self.result_file.due():
+            self._write_results()
+        if last:
             # Keep listening a moment so that the planner's path and diagnostics of the last
             # step, published just after its command, reach the log too.
             self.pacer.drain()

@@ -130,6 +130,25 @@ def mapping(value: Any, where: str) -> Mapping[str, Any]:
     return value
 
 
+def keyed_mapping(value: Any, where: str, allowed: tuple[str, ...]) -> Mapping[str, Any]:
+    """
+    Check that a field holds a key-value table whose keys are names among ``allowed``.
+
+    Raises
+    ------
+    ConfigError
+        Naming the field (a key that is not a name, or not one of ``allowed``).
+
+    """
+    for key in mapping(value, where):
+        if not isinstance(key, str):
+            raise ConfigError(f'{where}.{key!r}', f'a key must be a name, got {kind_of(key)}')
+        if key not in allowed:
+            raise ConfigError(f'{where}.{key}', f'unknown key; expected one of '
+                              f'{", ".join(allowed)}')
+    return value
+
+
 def parse_enum(kind: type[E], value: Any, where: str, *, noun: str | None = None) -> E:
     """
     Turn a name into a member of an option enum (case-insensitive), or pass a member through.

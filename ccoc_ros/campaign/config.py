@@ -52,7 +52,8 @@ import os
 from pathlib import Path
 from typing import Any, Mapping
 
-from ccoc_ros.closed_loop.admission import check_config, StateEnvelope
+from ccoc_ros.campaign.dispersion_config import check_scales, parse_dispersion
+from ccoc_ros.closed_loop.admission import check_config
 from ccoc_ros.closed_loop.dispersion import Dispersion
 from ccoc_ros.closed_loop.settings import PlannerConfig, settings_of
 from ccoc_ros.closed_loop.world import WorldFault
@@ -60,7 +61,7 @@ from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.model.scenario_file import config_dir, load_scenario, resolve_scenario_path
 from ccoc_ros.plants.base import impulse_reading, parse_plant, PlantKind
-from ccoc_ros.validation import finite_number, integer, kind_of, Limits, mapping, shown
+from ccoc_ros.validation import finite_number, integer, keyed_mapping, kind_of, Limits, shown
 from ccoc_ros.yaml_reader import load_yaml_file
 import numpy as np
 
@@ -235,21 +236,11 @@ class Campaign:
                 'cells': cells}
 
 
-def _keyed(value: Any, where: str, allowed: tuple[str, ...]) -> Mapping[str, Any]:
-    for key in mapping(value, where):
-        if not isinstance(key, str):
-            raise ConfigError(f'{where}.{key!r}', f'a key must be a name, got {kind_of(key)}')
-        if key not in allowed:
-            raise ConfigError(f'{where}.{key}', f'unknown key; expected one of '
-                              f'{", ".join(allowed)}')
-    return value
-
-
 def _optional_mapping(cfg: Mapping[str, Any], key: str,
                       allowed: tuple[str, ...]) -> Mapping[str, Any] | None:
     """Return ``cfg[key]`` checked as a mapping, or None when absent or null."""
     value = cfg.get(key)
-    return None if value is None else _keyed(value, f'campaign.{key}', allowed)
+    return None if value is None else keyed_mapping(value, f'campaign.{key}', allowed)
 
 
 def _seed(value: Any, where: str) -> int:
@@ -264,69 +255,6 @@ def _episodes(value: Any, where: str) -> int:
     if count > MAX_EPISODES:
         raise ConfigError(where, f'{count} episodes per cell is more than {MAX_EPISODES:.0e}')
     return count
-
-
-def _envelope_widths(scenario: Scenario) -> tuple[np.ndarray, StateEnvelope]:
-    """Largest width per state component: the planner's state envelope (m, then m/s)."""
-    envelope = StateEnvelope.of(scenario)
-    half = scenario.n // 2
-    bound = np.full(scenario.n, envelope.max_speed)
-    bound[:half] = envelope.max_position
-    return bound, envelope
-
-
-def _dispersion(value: Any, scenario: Scenario) -> Dispersion | None:
-    if value is None:
-        return None
-    n = scenario.n
-    cfg = _keyed(value, 'campaign.dispersion', ('initial_state',))
-    if 'initial_state' not in cfg:
-        raise ConfigError('campaign.dispersion.initial_state', 'missing')
-    where = 'campaign.dispersion.initial_state'
-    state = _keyed(cfg['initial_state'], where, ('distribution', 'half_width', 'std'))
-    kind = state.get('distribution')
-    width_key = {'uniform': 'half_width', 'normal': 'std'}.get(kind if isinstance(kind, str)
-                                                               else '')
-    if width_key is None or not isinstance(kind, str):
-        raise ConfigError(f'{where}.distribution', f'expected uniform or normal, got '
-                          f'{kind_of(kind)}')
-    other = 'std' if width_key == 'half_width' else 'half_width'
-    if other in state:
-        raise ConfigError(f'{where}.{other}', f'a {kind} dispersion takes {width_key}, not '
-                          f'{other}')
-    if width_key not in state:
-        raise ConfigError(f'{where}.{width_key}', f'missing: {n} values, one per state '
-                          'component (m, m/s)')
-    width = state[width_key]
-    if not isinstance(width, (list, tuple)):
-        raise ConfigError(f'{where}.{width_key}', f'expected a list of {n} numbers, got '
-                          f'{kind_of(width)}')
-    if len(width) != n:
-        raise ConfigError(f'{where}.{width_key}', f'expected {n} values (one per state '
-                          f'component), got {len(width)}')
-    bound, _ = _envelope_widths(scenario)
-    for i, w in enumerate(width):
-        number = finite_number(w, f'{where}.{width_key}[{i}]', low=0.0)
-        if number > bound[i]:
-            unit = 'm' if i < n // 2 else 'm/s'
-            raise ConfigError(f'{where}.{width_key}[{i}]', f'expected at most {bound[i]:.6g} '
-                              f"{unit} (the planner's state envelope of {scenario.name}), got "
-                              f'{number:g}')
-    return Dispersion(kind, width)
-
-
-def _check_scales(scales: tuple[Any, ...], dispersion: Dispersion, scenario: Scenario) -> None:
-    """Refuse a ``dispersion_scale`` that takes a width beyond the state envelope."""
-    bound, _ = _envelope_widths(scenario)
-    largest = float(np.max(dispersion.width / bound))      # <= 1: checked by _dispersion
-    for j, scale in enumerate(scales):
-        if float(scale) * largest > 1.0:
-            i = int(np.argmax(dispersion.width / bound))
-            unit = 'm' if i < scenario.n // 2 else 'm/s'
-            raise ConfigError(f'campaign.sweep.dispersion_scale[{j}]', f'expected at most '
-                              f'{1.0 / largest:.6g}: {float(scale):g} x the widths puts '
-                              f"component {i} beyond the planner's state envelope of "
-                              f'{scenario.name} ({bound[i]:.6g} {unit})')
 
 
 def _canonical(key: str, value: Any) -> Any:
@@ -457,7 +385,7 @@ def _cells(scenario: Scenario, planner: Mapping[str, Any], sweep: dict[str, tupl
     if 'dispersion_scale' in sweep:
         if dispersion is None:
             raise ConfigError('campaign.sweep.dispersion_scale', 'needs a dispersion: section')
-        _check_scales(sweep['dispersion_scale'], dispersion, scenario)
+        check_scales(sweep['dispersion_scale'], dispersion, scenario)
     cells = []
     for index, combo in enumerate(itertools.product(*sweep.values())):
         settings = dict(zip(sweep, combo))
@@ -572,7 +500,7 @@ def parse_campaign(cfg: Any, *, name: str = 'campaign', base_dir: Path | None = 
         Naming the field (``campaign.<key>...``) and what was expected.
 
     """
-    cfg = _keyed(cfg, 'campaign', KEYS)
+    cfg = keyed_mapping(cfg, 'campaign', KEYS)
     for key in ('scenario', 'episodes'):
         if key not in cfg:
             raise ConfigError(f'campaign.{key}', 'missing')
@@ -597,7 +525,7 @@ def parse_campaign(cfg: Any, *, name: str = 'campaign', base_dir: Path | None = 
                           f'{kind_of(source)}')
     limits = Limits.from_env() if limits is None else limits
     scenario_config, scenario = _load_scenario(_scenario_path(source, base_dir), limits)
-    dispersion = _dispersion(cfg.get('dispersion'), scenario)
+    dispersion = parse_dispersion(cfg.get('dispersion'), scenario)
     plant = _plant(cfg.get('plant', 'cwh'), 'campaign.plant', scenario)
     cells = _cells(scenario, planner, sweep, dispersion, plant,
                    _fault(_optional_mapping(cfg, 'fault', FAULT_KEYS), scenario))

@@ -41,6 +41,7 @@ import numpy as np
 from scipy.sparse import csr_array
 from scipy.sparse.csgraph import breadth_first_order, connected_components
 
+
 @dataclass(frozen=True)
 class Import:
     """

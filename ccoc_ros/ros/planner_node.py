@@ -62,7 +62,6 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from std_srvs.srv import Trigger
-from visualization_msgs.msg import MarkerArray
 
 PARAMS = [
     Param('scenario', 'paper_gamma', 'Scenario YAML path or shipped name (structural)',
@@ -164,10 +163,8 @@ class PlannerNode(ManagedNode):
     # -- lifecycle --------------------------------------------------------------------------
     def _report(self, failure: str | None = None) -> None:
         """Say a configure (or transition) failure, or the state a transition ended in."""
-        if failure is not None:
-            self._publish_diagnostics(DiagnosticStatus.ERROR, failure)
-        else:
-            self._publish_diagnostics(DiagnosticStatus.WARN, _NOT_COMMANDING[self.lifecycle])
+        self._publish_diagnostics(*((DiagnosticStatus.ERROR, failure) if failure is not None
+                                    else (DiagnosticStatus.WARN, _NOT_COMMANDING[self.lifecycle])))
 
     def _configure(self) -> None:
         scenario = load_scenario(self.values['scenario'])
@@ -188,7 +185,8 @@ class PlannerNode(ManagedNode):
         self.path_pub = topics.create_publisher(self, topics.PATH, managed=True)
         self.marker_pub = topics.create_publisher(self, topics.TARGETS)
         self.state_sub = topics.create_subscription(self, topics.STATE, self._on_state)
-        self.marker_pub.publish(self._markers(scenario))
+        from ccoc_ros.ros.markers import target_markers   # line-of-sight cone, final box
+        self.marker_pub.publish(target_markers(scenario, self.values['frame_id']))
         if self.values['max_state_age'] > 0 and not self.get_parameter('use_sim_time').value:
             self.get_logger().warn('use_sim_time is false: state stamps (simulated time) are '
                                    'compared with the wall clock by max_state_age')
@@ -392,11 +390,6 @@ class PlannerNode(ManagedNode):
             self._report_file.flush()
 
     # -- messages ---------------------------------------------------------------------------
-    def _markers(self, scenario: Scenario) -> MarkerArray:
-        """Line-of-sight cone (steps before the last) and the final box, as line lists."""
-        from ccoc_ros.ros.markers import target_markers
-        return target_markers(scenario, self.values['frame_id'])
-
     def _publish_diagnostics(self, level: int, message: str) -> None:
         values = status.planner_values(self.last, self.planner, self.rejected, self.lifecycle,
                                        self.ignored)

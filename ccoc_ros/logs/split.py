@@ -143,14 +143,14 @@ class SplitBagWriter:
         self.close()
 
     @property
-    def failed(self) -> bool:
-        """Whether a failure of the medium stopped the writing (see :attr:`error`)."""
-        return self.error is not None
-
-    @property
     def created(self) -> bool:
         """Whether :meth:`open` created the directory."""
         return self._created
+
+    @property
+    def failed(self) -> bool:
+        """Whether a failure of the medium stopped the bag's writing (see :attr:`error`)."""
+        return self.error is not None
 
     @property
     def kept(self) -> int:

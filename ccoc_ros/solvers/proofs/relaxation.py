@@ -197,14 +197,10 @@ def lower_bound(problem: CompiledScenario, x0: np.ndarray, bound: RationalTailBo
 
     Parameters
     ----------
-    problem : CompiledScenario
-        The compiled problem (box inputs).
-    x0 : ndarray, shape (state dimension,)
-        Initial state.
-    bound : RationalTailBound
-        VP or Cantelli.
-    alpha : float
-        Joint violation probability allowed.
+    problem, x0, bound, alpha
+        The compiled problem (box inputs), the initial state, the tail bound (VP or
+        Cantelli) and the joint violation probability allowed, as :class:`Relaxation` takes
+        them.
     cost : float
         Cost ``U^T U`` of a certified plan (the relaxation's cap).
     rounds : int

@@ -50,16 +50,17 @@ from typing import Any
 from ccoc_ros.closed_loop.admission import check_config, StateEnvelope
 from ccoc_ros.closed_loop.books import step_risk, StepRisk
 from ccoc_ros.closed_loop.deadline import DeadlineBook
+from ccoc_ros.closed_loop.horizons import Horizons
 from ccoc_ros.closed_loop.model_check import CheckStatus, ModelCheck, Verdict
+from ccoc_ros.closed_loop.observed_law import plan_under_point, solve_widened_plan
 from ccoc_ros.closed_loop.plan_step import Fallback, PlanStep
-from ccoc_ros.closed_loop.settings import (
-    CheckMode, LowerBoundMode, OnRejected, PlannerConfig, RiskMode)
-from ccoc_ros.closed_loop.widen import Estimate, solve_observed, solve_widened
+from ccoc_ros.closed_loop.settings import CheckMode, OnRejected, PlannerConfig, RiskMode
+from ccoc_ros.closed_loop.widen import Estimate
 from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.model.problem import Scenario
-from ccoc_ros.solvers.compiled import compile_problem, CompiledProblem
+from ccoc_ros.solvers.compiled import CompiledProblem
 from ccoc_ros.solvers.result import Solution
-from ccoc_ros.solvers.sampled.search import check_episode_draws, replan_draws, SearchHint
+from ccoc_ros.solvers.sampled.search import SearchHint
 from ccoc_ros.validation import integer
 import numpy as np
 
@@ -131,15 +132,15 @@ class RecedingHorizonPlanner:
         self.scenario = scenario
         self.seed = integer(seed, 'seed', low=0)
         self.warm_start = warm_start
-        self.draws = None if draws is None else np.asarray(draws, dtype=float)
         self.config = config or PlannerConfig()
         #: Seed of the sampled method's draws: ``sample_seed``, or the episode's stream of it.
         self.sample_seed = self.config.sample_seed
         self.alpha = scenario.alpha if self.config.alpha is None else float(self.config.alpha)
         self._check(self.config, self.alpha)
-        self._check_draws()
-        self._tails = [scenario.tail(k) for k in range(scenario.horizon)]
-        self._problems: list[CompiledProblem | None] = [None] * scenario.horizon
+        #: The problems of every remaining horizon (:mod:`.horizons`).
+        self.horizons = Horizons(scenario, draws)
+        self.horizons.check_draws(self.config, self.alpha)
+        self._tails = self.horizons.tails
         self._state = _State()
         self._episode_start = 0
         #: Deadline misses of the re-plans since the planner was made (:mod:`.deadline`).
@@ -182,64 +183,18 @@ class RecedingHorizonPlanner:
         check_config(self.scenario, config, alpha)
 
     def _problem(self, k: int) -> CompiledProblem:
-        """Compiled problem of the remaining horizon from step ``k`` (compiled on first use)."""
-        problem = self._problems[k]
-        if problem is None:
-            problem = self._problems[k] = compile_problem(self._tails[k])
-        return problem
+        return self.horizons.problem(k)
 
     def warm_up(self) -> None:
-        """
-        Compile every remaining-horizon problem and solve each once (start-up, not first state).
-
-        The solves start from the mean trajectory of the first plan; their answers are
-        discarded and the episode state is left untouched.
-        """
-        x = self.scenario.x0
-        first = self._problem(0).solve(**self._options(0, bound=False), alpha=self.alpha)
-        path = (self.scenario.mean_trajectory(first.inputs)
-                if first.ok and first.inputs is not None
-                else np.repeat(x[None], self.horizon + 1, axis=0))
-        for k in range(1, self.horizon):
-            problem = self._problem(k)
-            try:
-                problem.solve(**self._options(k, bound=False), x0=path[k], alpha=self.alpha)
-            except CcocError:
-                pass
+        """Compile and solve every remaining-horizon problem once (start-up, not first state)."""
+        self.horizons.warm_up(self.config, self.alpha, self.sample_seed)
 
     def _options(self, k: int, *, bound: bool = True) -> dict[str, Any]:
-        """Solve options of the settings for the plan made at step ``k`` (``bound``: as set)."""
-        cfg = self.config
-        return {'method': cfg.method, 'allocation': cfg.allocation,
-                'confidence': cfg.confidence, 'samples': cfg.samples, 'seed': self.sample_seed,
-                'calibration_seed': cfg.sample_seed,
-                'draws': None if self.draws is None else self.draws_for(k),
-                'split_first': cfg.risk_mode is RiskMode.CARRY,
-                'lower_bound': bound and (cfg.lower_bound is LowerBoundMode.EVERY
-                                          or (cfg.lower_bound is LowerBoundMode.FIRST
-                                              and k == 0))}
+        return self.horizons.options(k, self.config, self.sample_seed, bound=bound)
 
     def draws_for(self, k: int) -> np.ndarray | None:
-        """
-        Give the recorded draws of the re-plan at step ``k``: rows no other re-plan sees.
-
-        Parameters
-        ----------
-        k : int
-            Step planned for, ``0 <= k < N``.
-
-        Returns
-        -------
-        ndarray, shape (S // N, N - k, p), or None without recorded draws
-
-        """
-        return None if self.draws is None else replan_draws(self.draws, self.horizon, k)
-
-    def _check_draws(self) -> None:
-        """Refuse recorded draws too few to certify the first plan once shared out."""
-        if self.draws is not None and self.config.method.value == 'sampled':
-            check_episode_draws(self.draws, self.horizon, self.alpha, self.config.confidence,
-                                2 if self.config.risk_mode is RiskMode.CARRY else 1)
+        """Give the recorded draws of the re-plan at step ``k`` (:meth:`.Horizons.draws_for`)."""
+        return self.horizons.draws_for(k)
 
     @property
     def horizon(self) -> int:
@@ -320,61 +275,16 @@ class RecedingHorizonPlanner:
 
     def _solve_widened(self, k: int, x: np.ndarray, budget: float,
                        est: Estimate) -> tuple[Solution, CompiledProblem, Scenario, str]:
-        """
-        Plan from ``x`` under the multipliers observed since the change (:mod:`.widen`).
-
-        The bound is VP (Cantelli when the settings' is, or when the dip test doubts the
-        observed law's unimodality); the budget less ``widen_delta``; the input reach tried
-        from the last plan's up to the box (each a problem compiled for it). With ``sampled``
-        also a plan certified on the multipliers set aside (:func:`~.widen.solve_observed`:
-        the odd transitions after the rejection, of the episodes before this one) at the
-        whole budget; the cheaper of the two certified plans is flown. The last item says
-        what the plan rests on when it is certified on observed rows (its solution's
-        ``draws_from`` is ``data``; no ``widen_delta`` booked), else why no such plan was flown
-        ('' without ``sampled``).
-
-        Raises
-        ------
-        ConfigError
-            ``widen_delta``: no budget left for it.
-
-        """
-        cfg = self.config
-        left = budget - est.delta
-        if left <= 0.0:
-            raise ConfigError('widen_delta', f'{est.delta:g} is more than the risk budget '
-                              f'left ({budget:.3g})')
-        method = self._widen_bound(est)
-        tail, active = self._tails[k], self._state.active
+        """Plan under the observed law (:func:`.observed_law.solve_widened_plan`)."""
+        active, mc = self._state.active, self.model_check
         rest = (None if active is None or k - active.start >= active.inputs.shape[0]
                 else active.inputs[k - active.start:])
-        if rest is None:          # the scenario's VP plan from here: a first reach to try
-            first = self._problem(k).solve(**{**self._options(k, bound=False), 'method': 'vp'},
-                                           x0=x, alpha=left)
-            rest = first.inputs if first.ok else None
-        carry = {'allocation': cfg.allocation, 'max_iterations': cfg.max_iterations,
-                 'time_limit': cfg.time_limit, 'split_first': cfg.risk_mode is RiskMode.CARRY}
-        sol, problem, planned = solve_widened(tail, est, rest, method, x, left, **carry)
-        if cfg.method.value != 'sampled':
-            return sol, problem, planned, ''
-        mc = self.model_check
-        found = solve_observed(
-            tail, est, mc.observed(mc.rejected_after + 1, self._episode_start, 1, when=True),
-            k, x, budget, confidence=cfg.confidence, samples=cfg.samples,
-            seed=self.sample_seed, **carry)
-        if isinstance(found, str):
-            return sol, problem, planned, f'not certified on observed rows: {found}'
-        if sol.ok and sol.cost < found[0].cost:
-            return sol, problem, planned, (f'the plan certified on {found[0].extra["samples"]} '
-                                           'observed rows costs more than the widened one')
-        return (found[0], found[1], found[1].scenario,
-                f'{found[0].extra["samples"]} validation rows of multipliers observed after '
-                f'the rejection, {found[0].extra["violations"]} violating')
-
-    def _widen_bound(self, est: Estimate) -> str:
-        """Name the bound a plan under the observed law uses: Cantelli if set or if in doubt."""
-        return ('cantelli' if self.config.method.value == 'cantelli' or not est.unimodal
-                else 'vp')
+        return solve_widened_plan(
+            self.config, self._tails[k], est, rest,
+            lambda level: self._problem(k).solve(
+                **{**self._options(k, bound=False), 'method': 'vp'}, x0=x, alpha=level),
+            lambda: mc.observed(mc.rejected_after + 1, self._episode_start, 1, when=True),
+            k, x, budget, self.sample_seed)
 
     def _solve_estimate(self, k: int, x: np.ndarray, budget: float, est: Estimate,
                         failed: Solution, began: float,
@@ -382,41 +292,26 @@ class RecedingHorizonPlanner:
         """
         Plan under the estimate's point values when no widened plan is certified.
 
-        The observed law's sample means and variances (no interval, no bound), the full input
-        box, the bound of :meth:`_widen_bound` (else VP's: a Cantelli plan is often infeasible
-        where VP's is not; else VP's least-risk plan, where the budget is out of reach): the
-        command of a world that is the estimate, certifying nothing (:attr:`Fallback.ESTIMATE`;
-        it books what a fallback books). None when even that has no plan (the caller then
-        plans under the rejected model).
+        :func:`.observed_law.plan_under_point`: the command of a world that is the estimate,
+        certifying nothing (:attr:`Fallback.ESTIMATE`; it books what a fallback books). None
+        when even that has no plan (the caller then plans under the rejected model).
         """
-        cfg, st = self.config, self._state
-        point = est.point(self._tails[k])
-        problem = compile_problem(point)
-
-        def plan(bound: str, level: float) -> Solution:         # it certifies nothing
-            return problem.solve(method=bound, allocation=cfg.allocation, x0=x, alpha=level,
-                                 max_iterations=cfg.max_iterations, time_limit=cfg.time_limit)
-
-        for bound in dict.fromkeys((self._widen_bound(est), 'vp')):
-            sol = plan(bound, budget)
-            if sol.ok and sol.inputs is not None:
-                break
-        else:       # the last was VP's: its least-risk plan, the budget being out of reach
-            if 1.01 * sol.least_risk < 1.0 / 6.0:
-                sol = plan('vp', 1.01 * sol.least_risk)
-        if not sol.ok or sol.inputs is None:
+        found = plan_under_point(self.config, self._tails[k], est, x, budget)
+        if found is None:
             return None
+        sol, point = found
+        assert sol.inputs is not None
         elapsed = time.perf_counter() - began
         self.deadline.record(elapsed)
         command = self.scenario.inputs.project(sol.inputs[0])
         booked = self._book(k, x, command)
-        st.last_command = command
+        self._state.last_command = command
         why = ('no plan certified under the widened model '
                f'({failed.reason or failed.status.value}); planned under the estimate without '
                'its margin, certifying nothing')
         return PlanStep(k, command, Fallback.ESTIMATE, sol, sol.inputs,
-                        point.mean_trajectory(sol.inputs, x), budget, st.spent, booked.risk,
-                        elapsed, why, risk_booked=booked.risk,
+                        point.mean_trajectory(sol.inputs, x), budget, self._state.spent,
+                        booked.risk, elapsed, why, risk_booked=booked.risk,
                         certificate=booked.certificate, books_exceeded=self._exceeded(booked),
                         model_check=checked, widened=est.describe())
 

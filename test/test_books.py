@@ -204,3 +204,23 @@ def test_a_sampled_loop_with_few_draws_books_its_fallbacks_by_draws():
     for r in recs:
         assert not r.books_void and r.sampled_steps >= r.fallback_steps
         assert (r.books_exceeded_step > 0) == (r.risk_spent > 0.15)
+
+
+def test_the_ledger_books_what_was_commanded_and_loses_the_history_it_cannot_cover():
+    from ccoc_ros.closed_loop.books import Ledger, StepRisk
+    books = Ledger()
+    books.joined(-1, 0)                          # the episode's first state: nothing lost
+    books.book(0, StepRisk(0.04, 'vp'))
+    books.account(1, alpha=0.1)
+    assert books.spent == 0.04 and books.accounted == 1 and not books.history_lost
+    books.book(1, StepRisk(0.07, 'sampled', samples=1000, violations=3))
+    assert books.exceeded(StepRisk(0.07, 'vp'), 0.1) == pytest.approx(0.01)
+    books.account(3, alpha=0.1)                  # step 3 flown without a command from here
+    assert books.spent == pytest.approx(0.11) and books.sampled_steps == 1
+    assert books.exceeded_step == 2 and books.history_lost
+    late = Ledger()
+    late.joined(-1, 3)                           # joined mid-episode: steps 1..3 not on the books
+    assert late.accounted == 3 and late.history_lost
+    skipped = Ledger()
+    skipped.joined(1, 3)                         # a state of step 2 never planned from
+    assert skipped.history_lost and skipped.accounted == 0

@@ -36,7 +36,7 @@ a planner joined mid-episode) voids the books
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import hashlib
 
 from ccoc_ros.bounds import parse_bound
@@ -75,6 +75,73 @@ class StepRisk:
     def sampled(self) -> bool:
         """Tell whether the bound rests on draws (it holds with probability ``1 - beta``)."""
         return self.certificate.split('-')[0] == 'sampled'      # 'sampled-widened' too
+
+
+@dataclass
+class Ledger:
+    """
+    The books of an episode: what the steps flown booked, and what is booked for the next.
+
+    Attributes
+    ----------
+    spent : float
+        Risk booked by the steps flown so far (``B`` of the closed-loop statement).
+    accounted : int
+        Steps whose booking has been added to ``spent``.
+    booked : dict
+        Target step -> the :class:`StepRisk` booked for it, not flown yet.
+    history_lost : bool
+        A step was flown that the books do not cover (the closed-loop bound is void).
+    sampled_steps : int
+        Steps flown whose booked bound rests on draws (``T``).
+    exceeded_step : int
+        First target step whose booking took the books past alpha (0: none).
+
+    """
+
+    spent: float = 0.0
+    accounted: int = 0
+    booked: dict[int, StepRisk] = field(default_factory=dict)
+    history_lost: bool = False
+    sampled_steps: int = 0
+    exceeded_step: int = 0
+
+    def joined(self, last_step: int, k: int) -> None:
+        """
+        Note the steps flown without a command of these books before step ``k``.
+
+        Joined mid-episode (``last_step`` -1, e.g. a restarted planner): the steps flown are
+        not on the books. A step skipped (a state lost or rejected): its input was not the
+        plan's, so the plan's risk no longer bounds it. Either way the history is lost.
+        """
+        if last_step < 0 and k > 0:
+            self.accounted = k
+            self.history_lost = True
+        elif 0 <= last_step < k - 1:
+            self.history_lost = True
+
+    def account(self, k: int, alpha: float) -> None:
+        """Add what the steps flown up to ``k`` booked when they were commanded."""
+        while self.accounted < k:
+            flown = self.accounted + 1            # target step just reached
+            booked = self.booked.pop(flown, None)
+            if booked is None:                    # flown without a command from here
+                self.history_lost = True
+            else:
+                self.spent += booked.risk
+                self.sampled_steps += int(booked.sampled)
+                if self.spent > alpha and not self.exceeded_step:
+                    self.exceeded_step = flown
+            self.accounted += 1
+
+    def book(self, k: int, risk: StepRisk) -> StepRisk:
+        """Book ``risk`` for the step commanded at ``k`` (its target ``k + 1``)."""
+        self.booked = {k + 1: risk}
+        return risk
+
+    def exceeded(self, risk: StepRisk, alpha: float) -> float:
+        """Return by how much booking ``risk`` takes the books past ``alpha`` (0: it does not)."""
+        return max(0.0, self.spent + risk.risk - alpha)
 
 
 def _first_step(problem: CompiledScenario, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

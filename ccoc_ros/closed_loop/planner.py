@@ -48,7 +48,7 @@ import time
 from typing import Any
 
 from ccoc_ros.closed_loop.admission import check_config, StateEnvelope
-from ccoc_ros.closed_loop.books import step_risk, StepRisk
+from ccoc_ros.closed_loop.books import Ledger, step_risk, StepRisk
 from ccoc_ros.closed_loop.deadline import DeadlineBook
 from ccoc_ros.closed_loop.horizons import Horizons
 from ccoc_ros.closed_loop.model_check import CheckStatus, ModelCheck, Verdict
@@ -82,16 +82,11 @@ class _Active:
 
 @dataclass
 class _State:
-    spent: float = 0.0
-    accounted: int = 0          # steps whose risk has been added to ``spent``
+    books: Ledger = field(default_factory=Ledger)    # the episode's risk accounting
     active: _Active | None = None
-    history_lost: bool = False  # a step was flown that the books do not cover
     last_step: int = -1
-    booked: dict[int, StepRisk] = field(default_factory=dict)   # by target step, not flown
     last_x: np.ndarray | None = None            # state of ``last_step`` (the model check's)
     last_command: np.ndarray | None = None      # the command sent from it
-    sampled_steps: int = 0      # steps flown whose booked bound rests on draws (T)
-    exceeded_step: int = 0      # first target step whose booking took the books past alpha
     hint: SearchHint | None = None      # where the episode's last sampled search ended
 
 
@@ -204,22 +199,22 @@ class RecedingHorizonPlanner:
     @property
     def risk_spent(self) -> float:
         """Risk given by earlier plans to the steps flown so far."""
-        return self._state.spent
+        return self._state.books.spent
 
     @property
     def history_lost(self) -> bool:
         """Tell whether a step was flown that the books do not cover (closed-loop bound void)."""
-        return self._state.history_lost
+        return self._state.books.history_lost
 
     @property
     def sampled_steps(self) -> int:
         """Count the steps flown whose booked bound rests on draws (``T`` of the statement)."""
-        return self._state.sampled_steps
+        return self._state.books.sampled_steps
 
     @property
     def books_exceeded_step(self) -> int:
         """Give the first target step whose booking took the books past alpha (0: none)."""
-        return self._state.exceeded_step
+        return self._state.books.exceeded_step
 
     def reset(self, seed: int | None = None) -> None:
         """
@@ -310,7 +305,7 @@ class RecedingHorizonPlanner:
                f'({failed.reason or failed.status.value}); planned under the estimate without '
                'its margin, certifying nothing')
         return PlanStep(k, command, Fallback.ESTIMATE, sol, sol.inputs,
-                        point.mean_trajectory(sol.inputs, x), budget, self._state.spent,
+                        point.mean_trajectory(sol.inputs, x), budget, self._state.books.spent,
                         booked.risk, elapsed, why, risk_booked=booked.risk,
                         certificate=booked.certificate, books_exceeded=self._exceeded(booked),
                         model_check=checked, widened=est.describe())
@@ -319,21 +314,6 @@ class RecedingHorizonPlanner:
         """Forget the model check's evidence (a node's ``~/reset``; episodes keep it)."""
         self.model_check.reset()
         self._episode_start = 0             # no transition of the check's is before this one
-
-    def _account(self, k: int) -> None:
-        """Add what the steps flown up to ``k`` booked when they were commanded."""
-        st = self._state
-        while st.accounted < k:
-            flown = st.accounted + 1          # target step just reached
-            booked = st.booked.pop(flown, None)
-            if booked is None:                # flown without a command from here
-                st.history_lost = True
-            else:
-                st.spent += booked.risk
-                st.sampled_steps += int(booked.sampled)
-                if st.spent > self.alpha and not st.exceeded_step:
-                    st.exceeded_step = flown
-            st.accounted += 1
 
     def close_books(self, k: int) -> None:
         """
@@ -347,7 +327,7 @@ class RecedingHorizonPlanner:
             Steps flown, ``0 <= k <= N``.
 
         """
-        self._account(integer(k, 'step', low=0))
+        self._state.books.account(integer(k, 'step', low=0), self.alpha)
 
     def _book(self, k: int, x: np.ndarray, command: np.ndarray,
               risk: StepRisk | None = None) -> StepRisk:
@@ -357,11 +337,10 @@ class RecedingHorizonPlanner:
             risk = step_risk(self._problem(k), x, command, cfg.method.value,
                              samples=cfg.samples, confidence=cfg.confidence,
                              seed=self.seed + k)
-        self._state.booked = {k + 1: risk}
-        return risk
+        return self._state.books.book(k, risk)
 
     def _exceeded(self, risk: StepRisk) -> float:
-        return max(0.0, self._state.spent + risk.risk - self.alpha)
+        return self._state.books.exceeded(risk, self.alpha)
 
     def _shifted(self, k: int) -> np.ndarray | None:
         """Return the last certified plan's inputs from step ``k`` on, the warm start (or None)."""
@@ -406,18 +385,12 @@ class RecedingHorizonPlanner:
         if k < self._state.last_step or (k == 0 and self._state.last_step >= 0):
             self.reset()            # a state of an earlier step: a new episode, new books
         st = self._state
-        if st.last_step < 0 and k > 0:
-            # Joined mid-episode (e.g. restarted): the risk of the steps flown is unknown.
-            st.accounted = k
-            st.history_lost = True
-        elif 0 <= st.last_step < k - 1:
-            # Steps were flown without a command from here (a state lost or rejected): their
-            # inputs were not the plan's, so its risk no longer bounds them.
-            st.history_lost = True
+        st.books.joined(st.last_step, k)          # a join mid-episode, a step skipped
         checked = self.observe(k, x)
-        self._account(k)
+        st.books.account(k, self.alpha)
         st.last_step, st.last_x, st.last_command = k, x.copy(), None
-        budget = self.alpha - st.spent if self.config.risk_mode is RiskMode.CARRY else self.alpha
+        budget = (self.alpha - st.books.spent if self.config.risk_mode is RiskMode.CARRY
+                  else self.alpha)
         tail = self._tails[k]
         start = time.perf_counter()
         sol: Solution | None = None
@@ -470,7 +443,7 @@ class RecedingHorizonPlanner:
             booked = self._book(k, x, command, StepRisk(first, name))
             st.last_command = command
             return PlanStep(k, command, Fallback.NONE, sol, plan,
-                            planned.mean_trajectory(plan, x), budget, st.spent,
+                            planned.mean_trajectory(plan, x), budget, st.books.spent,
                             sol.risk_bound + (0.0 if est is None or on_rows else est.delta),
                             elapsed, risk_booked=booked.risk, certificate=name,
                             books_exceeded=self._exceeded(booked), model_check=checked,
@@ -484,7 +457,7 @@ class RecedingHorizonPlanner:
             booked = self._book(k, x, command)
             st.last_command = command
             return PlanStep(k, command, Fallback.PREVIOUS_PLAN, sol, rest,
-                            tail.mean_trajectory(rest, x), budget, st.spent, booked.risk,
+                            tail.mean_trajectory(rest, x), budget, st.books.spent, booked.risk,
                             elapsed, reason, risk_booked=booked.risk,
                             certificate=booked.certificate, books_exceeded=self._exceeded(booked),
                             model_check=checked)
@@ -492,7 +465,7 @@ class RecedingHorizonPlanner:
         zero = self.scenario.inputs.project(np.zeros(self.scenario.m))
         booked = self._book(k, x, zero)
         st.last_command = zero
-        return PlanStep(k, zero, Fallback.ZERO, sol, None, None, budget, st.spent, booked.risk,
-                        elapsed, reason, risk_booked=booked.risk,
+        return PlanStep(k, zero, Fallback.ZERO, sol, None, None, budget, st.books.spent,
+                        booked.risk, elapsed, reason, risk_booked=booked.risk,
                         certificate=booked.certificate, books_exceeded=self._exceeded(booked),
                         model_check=checked)

@@ -17,7 +17,9 @@ The receding-horizon loop without ROS: planner and simulator classes.
 
 Owns the two loop roles the ROS nodes wrap:
 :class:`~ccoc_ros.closed_loop.planner.RecedingHorizonPlanner`
-(re-solves over the remaining horizon, carries the risk books, falls back safely) and
+(re-solves over the remaining horizon, carries the risk books, falls back safely; its
+problems per remaining horizon in :mod:`.horizons`, its ledger in :mod:`.books`, its plans
+under an observed law in :mod:`.observed_law`) and
 :class:`~ccoc_ros.closed_loop.simulator.Simulator` (propagates the dynamics with ``B(k)`` sampled
 every step), the in-process closed-loop Monte Carlo (:mod:`.episode`), the simulator's lockstep
 pacing (:class:`~ccoc_ros.closed_loop.lockstep.Pacer`), its result file

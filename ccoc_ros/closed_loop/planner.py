@@ -268,48 +268,6 @@ class RecedingHorizonPlanner:
             return self.model_check.observe(k - 1, st.last_x, command, x)
         return self.model_check.status()
 
-    def _solve_widened(self, k: int, x: np.ndarray, budget: float,
-                       est: Estimate) -> tuple[Solution, CompiledProblem, Scenario, str]:
-        """Plan under the observed law (:func:`.observed_law.solve_widened_plan`)."""
-        active, mc = self._state.active, self.model_check
-        rest = (None if active is None or k - active.start >= active.inputs.shape[0]
-                else active.inputs[k - active.start:])
-        return solve_widened_plan(
-            self.config, self._tails[k], est, rest,
-            lambda level: self._problem(k).solve(
-                **{**self._options(k, bound=False), 'method': 'vp'}, x0=x, alpha=level),
-            lambda: mc.observed(mc.rejected_after + 1, self._episode_start, 1, when=True),
-            k, x, budget, self.sample_seed)
-
-    def _solve_estimate(self, k: int, x: np.ndarray, budget: float, est: Estimate,
-                        failed: Solution, began: float,
-                        checked: CheckStatus) -> PlanStep | None:
-        """
-        Plan under the estimate's point values when no widened plan is certified.
-
-        :func:`.observed_law.plan_under_point`: the command of a world that is the estimate,
-        certifying nothing (:attr:`Fallback.ESTIMATE`; it books what a fallback books). None
-        when even that has no plan (the caller then plans under the rejected model).
-        """
-        found = plan_under_point(self.config, self._tails[k], est, x, budget)
-        if found is None:
-            return None
-        sol, point = found
-        assert sol.inputs is not None
-        elapsed = time.perf_counter() - began
-        self.deadline.record(elapsed)
-        command = self.scenario.inputs.project(sol.inputs[0])
-        booked = self._book(k, x, command)
-        self._state.last_command = command
-        why = ('no plan certified under the widened model '
-               f'({failed.reason or failed.status.value}); planned under the estimate without '
-               'its margin, certifying nothing')
-        return PlanStep(k, command, Fallback.ESTIMATE, sol, sol.inputs,
-                        point.mean_trajectory(sol.inputs, x), budget, self._state.books.spent,
-                        booked.risk, elapsed, why, risk_booked=booked.risk,
-                        certificate=booked.certificate, books_exceeded=self._exceeded(booked),
-                        model_check=checked, widened=est.describe())
-
     def reset_model_check(self) -> None:
         """Forget the model check's evidence (a node's ``~/reset``; episodes keep it)."""
         self.model_check.reset()
@@ -391,81 +349,153 @@ class RecedingHorizonPlanner:
         st.last_step, st.last_x, st.last_command = k, x.copy(), None
         budget = (self.alpha - st.books.spent if self.config.risk_mode is RiskMode.CARRY
                   else self.alpha)
-        tail = self._tails[k]
-        start = time.perf_counter()
+        return _Replan(self, k, x, budget, checked).step()
+
+
+class _Replan:
+    """
+    One re-plan of :meth:`RecedingHorizonPlanner.make_step`: the plan flown from ``x`` at ``k``.
+
+    A method object: the decision's working values (step, state, budget, the model check's
+    status, the solve's start) are its fields; it solves, books and commands through its
+    planner. The plan is the scenario's (under the widened model or the estimate when the
+    check rejected the model and the settings say ``widen``), else the last certified plan's
+    rest, else zero input.
+    """
+
+    def __init__(self, planner: RecedingHorizonPlanner, k: int, x: np.ndarray, budget: float,
+                 checked: CheckStatus) -> None:
+        self.planner, self.k, self.x, self.budget, self.checked = planner, k, x, budget, checked
+        self.tail = planner._tails[k]
+        self.start = time.perf_counter()
+
+    def step(self) -> PlanStep:
+        """Solve, then fly the certified plan or a fallback; never raises for a bad solve."""
+        p, k, x, budget, checked = self.planner, self.k, self.x, self.budget, self.checked
+        st, tail = p._state, self.tail
         sol: Solution | None = None
         reason = ''
-        problem, planned, est, unwidened, note = self._problem(k), tail, None, '', ''
+        problem, planned, est, unwidened, note = p._problem(k), tail, None, '', ''
         try:
             if budget <= 0.0:
                 raise ConfigError('alpha', f'risk budget exhausted ({budget:.3g} left)')
-            if (self.config.on_model_rejected is OnRejected.WIDEN
+            if (p.config.on_model_rejected is OnRejected.WIDEN
                     and checked.verdict is Verdict.REJECTED):
-                found = self.model_check.estimate(
-                    self.config.widen_delta,
-                    parity=0 if self.config.method.value == 'sampled' else None)
+                found = p.model_check.estimate(
+                    p.config.widen_delta,
+                    parity=0 if p.config.method.value == 'sampled' else None)
                 if isinstance(found, str):
                     unwidened = f'not widened ({found}): planned under the rejected model'
                 else:
-                    sol, problem, planned, note = self._solve_widened(k, x, budget, found)
+                    sol, problem, planned, note = self._widened(found)
                     est = found
                     if not sol.ok:
-                        guess = self._solve_estimate(k, x, budget, found, sol, start, checked)
+                        guess = self._estimate(found, sol)
                         if guess is not None:
                             return guess
                         unwidened = (f'not widened (no plan under the widened model nor its '
                                      f'estimate: {sol.reason or sol.status.value}; '
                                      f'{found.describe()}): planned under the rejected model')
-                        sol, problem, planned, est = None, self._problem(k), tail, None
+                        sol, problem, planned, est = None, p._problem(k), tail, None
             if sol is None:
                 sol = problem.solve(
-                    **self._options(k), x0=x, alpha=budget,
-                    max_iterations=self.config.max_iterations,
-                    time_limit=self.config.time_limit, start=self._shifted(k),
+                    **p._options(k), x0=x, alpha=budget,
+                    max_iterations=p.config.max_iterations,
+                    time_limit=p.config.time_limit, start=p._shifted(k),
                     search_hint=st.hint)
                 st.hint = SearchHint.of(sol) or st.hint
             reason = sol.reason
         except CcocError as exc:   # e.g. a budget the bound cannot certify
             reason = str(exc)
-        elapsed = time.perf_counter() - start
-        self.deadline.record(elapsed)
+        elapsed = time.perf_counter() - self.start
+        p.deadline.record(elapsed)
         if sol is not None and sol.ok and sol.inputs is not None:
-            plan = sol.inputs
-            risk_by_step = np.bincount(problem.moments.step - 1, weights=sol.risk,
-                                       minlength=tail.horizon)
-            st.active = _Active(k, plan, risk_by_step)
-            command = self.scenario.inputs.project(plan[0])
-            name = sol.certificate_name or self.config.method.value
-            first = float(risk_by_step[0])
-            on_rows = sol.extra.get('draws_from') == 'data'      # not on the estimate's bounds
-            if est is not None:       # the estimate's bounds fail with probability delta
-                name, first = f'{name}-widened', first + (0.0 if on_rows else est.delta)
-            booked = self._book(k, x, command, StepRisk(first, name))
-            st.last_command = command
-            return PlanStep(k, command, Fallback.NONE, sol, plan,
-                            planned.mean_trajectory(plan, x), budget, st.books.spent,
-                            sol.risk_bound + (0.0 if est is None or on_rows else est.delta),
-                            elapsed, risk_booked=booked.risk, certificate=name,
-                            books_exceeded=self._exceeded(booked), model_check=checked,
-                            widened=(unwidened if est is None else note if on_rows else
-                                     '; '.join(filter(None, (est.describe(), note)))))
+            return self._certified(sol, problem, planned, est, unwidened, note, elapsed)
         if sol is not None and not reason:
             reason = sol.status.value
+        return self._fallback(sol, reason, elapsed)
+
+    def _certified(self, sol: Solution, problem: CompiledProblem, planned: Scenario,
+                   est: Estimate | None, unwidened: str, note: str, elapsed: float) -> PlanStep:
+        """Fly the first input of a certified plan, booking its step-1 risk."""
+        p, k, x, st = self.planner, self.k, self.x, self.planner._state
+        assert sol.inputs is not None
+        plan = sol.inputs
+        risk_by_step = np.bincount(problem.moments.step - 1, weights=sol.risk,
+                                   minlength=self.tail.horizon)
+        st.active = _Active(k, plan, risk_by_step)
+        command = p.scenario.inputs.project(plan[0])
+        name = sol.certificate_name or p.config.method.value
+        first = float(risk_by_step[0])
+        on_rows = sol.extra.get('draws_from') == 'data'      # not on the estimate's bounds
+        if est is not None:       # the estimate's bounds fail with probability delta
+            name, first = f'{name}-widened', first + (0.0 if on_rows else est.delta)
+        booked = p._book(k, x, command, StepRisk(first, name))
+        st.last_command = command
+        return PlanStep(k, command, Fallback.NONE, sol, plan,
+                        planned.mean_trajectory(plan, x), self.budget, st.books.spent,
+                        sol.risk_bound + (0.0 if est is None or on_rows else est.delta),
+                        elapsed, risk_booked=booked.risk, certificate=name,
+                        books_exceeded=p._exceeded(booked), model_check=self.checked,
+                        widened=(unwidened if est is None else note if on_rows else
+                                 '; '.join(filter(None, (est.describe(), note)))))
+
+    def _fallback(self, sol: Solution | None, reason: str, elapsed: float) -> PlanStep:
+        """Fly the last certified plan's rest, else zero input, booking the bound at ``x``."""
+        p, k, x, st = self.planner, self.k, self.x, self.planner._state
         if st.active is not None and k - st.active.start < st.active.inputs.shape[0]:
-            rest = st.active.inputs[k - st.active.start:]
-            command = self.scenario.inputs.project(rest[0])
-            booked = self._book(k, x, command)
-            st.last_command = command
-            return PlanStep(k, command, Fallback.PREVIOUS_PLAN, sol, rest,
-                            tail.mean_trajectory(rest, x), budget, st.books.spent, booked.risk,
-                            elapsed, reason, risk_booked=booked.risk,
-                            certificate=booked.certificate, books_exceeded=self._exceeded(booked),
-                            model_check=checked)
-        st.active = None
-        zero = self.scenario.inputs.project(np.zeros(self.scenario.m))
-        booked = self._book(k, x, zero)
-        st.last_command = zero
-        return PlanStep(k, zero, Fallback.ZERO, sol, None, None, budget, st.books.spent,
+            rest: np.ndarray | None = st.active.inputs[k - st.active.start:]
+            assert rest is not None
+            command, fallback = p.scenario.inputs.project(rest[0]), Fallback.PREVIOUS_PLAN
+            path = self.tail.mean_trajectory(rest, x)
+        else:
+            st.active = None
+            rest, path, fallback = None, None, Fallback.ZERO
+            command = p.scenario.inputs.project(np.zeros(p.scenario.m))
+        booked = p._book(k, x, command)
+        st.last_command = command
+        return PlanStep(k, command, fallback, sol, rest, path, self.budget, st.books.spent,
                         booked.risk, elapsed, reason, risk_booked=booked.risk,
-                        certificate=booked.certificate, books_exceeded=self._exceeded(booked),
-                        model_check=checked)
+                        certificate=booked.certificate, books_exceeded=p._exceeded(booked),
+                        model_check=self.checked)
+
+    def _widened(self, est: Estimate) -> tuple[Solution, CompiledProblem, Scenario, str]:
+        """Plan under the observed law (:func:`.observed_law.solve_widened_plan`)."""
+        p, k, x = self.planner, self.k, self.x
+        active, mc = p._state.active, p.model_check
+        rest = (None if active is None or k - active.start >= active.inputs.shape[0]
+                else active.inputs[k - active.start:])
+        return solve_widened_plan(
+            p.config, self.tail, est, rest,
+            lambda level: p._problem(k).solve(
+                **{**p._options(k, bound=False), 'method': 'vp'}, x0=x, alpha=level),
+            lambda: mc.observed(mc.rejected_after + 1, p._episode_start, 1, when=True),
+            k, x, self.budget, p.sample_seed)
+
+    def _estimate(self, est: Estimate, failed: Solution) -> PlanStep | None:
+        """
+        Plan under the estimate's point values when no widened plan is certified.
+
+        :func:`.observed_law.plan_under_point`: the command of a world that is the estimate,
+        certifying nothing (:attr:`Fallback.ESTIMATE`; it books what a fallback books). None
+        when even that has no plan (the caller then plans under the rejected model).
+        """
+        p, k, x = self.planner, self.k, self.x
+        found = plan_under_point(p.config, self.tail, est, x, self.budget)
+        if found is None:
+            return None
+        sol, point = found
+        assert sol.inputs is not None
+        elapsed = time.perf_counter() - self.start
+        p.deadline.record(elapsed)
+        command = p.scenario.inputs.project(sol.inputs[0])
+        booked = p._book(k, x, command)
+        p._state.last_command = command
+        why = ('no plan certified under the widened model '
+               f'({failed.reason or failed.status.value}); planned under the estimate without '
+               'its margin, certifying nothing')
+        return PlanStep(k, command, Fallback.ESTIMATE, sol, sol.inputs,
+                        point.mean_trajectory(sol.inputs, x), self.budget, p._state.books.spent,
+                        booked.risk, elapsed, why, risk_booked=booked.risk,
+                        certificate=booked.certificate, books_exceeded=p._exceeded(booked),
+                        model_check=self.checked, widened=est.describe())

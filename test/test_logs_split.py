@@ -24,7 +24,6 @@ import json
 import os
 from pathlib import Path
 import random
-import shutil
 import signal
 import subprocess
 import sys
@@ -42,6 +41,7 @@ from nav_msgs.msg import Odometry
 import pytest
 from rclpy.serialization import serialize_message
 from std_msgs.msg import String
+from support.disk import tmpfs_or_skip
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -280,20 +280,6 @@ def test_a_sigkill_mid_split_loses_at_most_the_open_chunk(tmp_path):
         assert len(steps) <= kept + 1                # the step in flight at most, once flushed
 
 
-def _namespace_or_skip(tmp_path):
-    if os.geteuid() != 0:
-        pytest.skip('needs root: a tmpfs is mounted in a private mount namespace')
-    if shutil.which('unshare') is None:
-        pytest.skip('needs unshare (util-linux) for a private mount namespace')
-    probe = tmp_path / 'probe'
-    probe.mkdir()
-    run = subprocess.run(['unshare', '-m', '--', 'sh', '-c',
-                          f'mount -t tmpfs -o size=4096 tmpfs {probe} && umount {probe}'],
-                         capture_output=True, text=True, timeout=60)
-    if run.returncode != 0:
-        pytest.skip(f'cannot mount a tmpfs in a private mount namespace: {run.stderr.strip()}')
-
-
 FILL = r"""
 import json, shutil, subprocess, sys
 from pathlib import Path
@@ -313,7 +299,7 @@ for room in rooms:
 
 
 def test_a_full_disk_mid_split_keeps_every_flushed_step_in_readable_files(tmp_path):
-    _namespace_or_skip(tmp_path)
+    tmpfs_or_skip(tmp_path)
     rooms = list(range(1, 31))                    # pages of the tmpfs under the bag
     run = subprocess.run(['unshare', '-m', '--', sys.executable, '-c', FILL, json.dumps(rooms),
                           str(tmp_path), WRITER], cwd=ROOT, capture_output=True, text=True,

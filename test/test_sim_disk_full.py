@@ -24,7 +24,6 @@ fills mid-flight, has discovery on: this test process listens to its ``/diagnost
 import json
 import os
 from pathlib import Path
-import shutil
 import subprocess
 import sys
 
@@ -32,6 +31,7 @@ from ccoc_ros.logs.reader import decode, read_messages
 from ccoc_ros.tools.cli import main
 from mcap.reader import make_reader
 import pytest
+from support.disk import tmpfs_or_skip
 
 pytest.importorskip('rclpy')
 ROOT = Path(__file__).resolve().parents[1]
@@ -77,20 +77,6 @@ for name, (proc, out) in procs.items():
 """
 
 
-def _namespace_or_skip(tmp_path):
-    if os.geteuid() != 0:
-        pytest.skip('needs root: a tmpfs is mounted in a private mount namespace')
-    if shutil.which('unshare') is None:
-        pytest.skip('needs unshare (util-linux) for a private mount namespace')
-    probe = tmp_path / 'probe'
-    probe.mkdir()
-    run = subprocess.run(['unshare', '-m', '--', 'sh', '-c',
-                          f'mount -t tmpfs -o size={PAGE} tmpfs {probe} && umount {probe}'],
-                         capture_output=True, text=True, timeout=60)
-    if run.returncode != 0:
-        pytest.skip(f'cannot mount a tmpfs in a private mount namespace: {run.stderr.strip()}')
-
-
 class Listener:
     """A node of this process that hears the simulator's log status on /diagnostics."""
 
@@ -134,7 +120,7 @@ class Listener:
 def flown(tmp_path_factory):
     """Fly one simulator per fill level (and one with its result file on the full disk)."""
     base = tmp_path_factory.mktemp('full')
-    _namespace_or_skip(base)
+    tmpfs_or_skip(base)
     cases = {f'room{r}': {'room': r, 'result_on_disk': False} for r in ROOMS}
     cases['result_on_disk'] = {'room': 0, 'result_on_disk': True}
     # Discovery on loopback for this one: it waits for the listener, then flies 5 steps in ~1 s.

@@ -13,10 +13,34 @@
 # limitations under the License.
 
 
-"""A disk that fills up, for real writes: the ``os`` module as the MCAP writer sees it."""
+"""
+A disk that fills up, for real writes: the ``os`` module as the MCAP writer sees it.
+
+And the real thing: :func:`tmpfs_or_skip`, whether a tiny tmpfs can be mounted in a private
+mount namespace here (the tests that fill one skip with the reason otherwise).
+"""
 
 import errno
 import os
+import shutil
+import subprocess
+
+import pytest
+
+
+def tmpfs_or_skip(tmp_path):
+    """Skip unless root can mount a one-page tmpfs in a private mount namespace (unshare -m)."""
+    if os.geteuid() != 0:
+        pytest.skip('needs root: a tmpfs is mounted in a private mount namespace')
+    if shutil.which('unshare') is None:
+        pytest.skip('needs unshare (util-linux) for a private mount namespace')
+    probe = tmp_path / 'probe'
+    probe.mkdir()
+    run = subprocess.run(['unshare', '-m', '--', 'sh', '-c',
+                          f'mount -t tmpfs -o size=4096 tmpfs {probe} && umount {probe}'],
+                         capture_output=True, text=True, timeout=60)
+    if run.returncode != 0:
+        pytest.skip(f'cannot mount a tmpfs in a private mount namespace: {run.stderr.strip()}')
 
 
 class Disk:

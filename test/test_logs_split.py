@@ -157,6 +157,19 @@ def read_messages_of(messages, tmp_path):
     return read_messages(tmp_path / 'plain.mcap')
 
 
+def test_a_second_flush_of_a_full_file_starts_no_empty_file(tmp_path):
+    # the simulator flushes at every step and again at an episode's end
+    with SplitBagWriter(tmp_path / 'b', SplitPolicy(max_bag_size=1)) as bag:
+        bag.add_topic('/s', String, RELIABLE)
+        for k in range(3):
+            bag.write('/s', String(data=str(k)), log_time_ns=k + 1)
+            bag.flush()
+            bag.flush()
+    files = bag_files(tmp_path / 'b')
+    assert [p.name for p in files] == ['b_0.mcap', 'b_1.mcap', 'b_2.mcap']
+    assert [summary(p)[0].statistics.message_count for p in files] == [1, 1, 1]
+
+
 @pytest.mark.parametrize('field,kwargs', [
     ('max_bag_size', {'max_bag_size': -1}), ('max_bag_size', {'max_bag_size': 1.5}),
     ('max_bag_size', {'max_bag_size': True}), ('max_bag_duration', {'max_bag_duration': -2.0}),

@@ -196,7 +196,7 @@ class SplitBagWriter:
     def add_channel(self, topic: str, type_name: str, schema: str,
                     metadata: dict[str, str]) -> None:
         """Register a recorded topic in every file (:meth:`BagWriter.add_channel`)."""
-        self._writer().add_channel(topic, type_name, schema, metadata)
+        self._call(self._writer().add_channel, topic, type_name, schema, metadata)
         self._channels.append((topic, type_name, schema, dict(metadata)))
 
     def write(self, topic: str, msg: Any, log_time_ns: int | None = None,
@@ -229,7 +229,10 @@ class SplitBagWriter:
             :attr:`failed`; every file keeps what was flushed to it).
 
         """
-        bag = self._writer()
+        self._usable()
+        if self._full or self._bag is None:
+            return                  # flushed when found full; nothing was written since
+        bag = self._bag
         self._call(bag.flush)
         self._full = self.policy.due(bag.record(), bag.size)
 

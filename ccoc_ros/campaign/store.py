@@ -42,6 +42,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from ccoc_ros.atomic_file import replace_file
 from ccoc_ros.campaign.chunks import (ChunkResult, EPISODE_COLUMNS_ADDED, MODEL_FIELDS,
                                       TIMING_COLUMNS_ADDED, timing_schema)
 from ccoc_ros.errors import ConfigError, WriterError
@@ -65,14 +66,6 @@ def _differences(old: Any, new: Any, where: str = '') -> list[str]:
             out += _differences(old.get(key), new.get(key), f'{where}.{key}' if where else key)
         return out
     return [] if old == new else [f'{where} ({json.dumps(old)} there, {json.dumps(new)} now)']
-
-
-def _fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
 
 
 class CampaignStore:
@@ -313,19 +306,9 @@ class CampaignStore:
         tmp = self.out / '.tmp' / (path.name + '.part')
         tmp.parent.mkdir(exist_ok=True)
         try:
-            if isinstance(data, pa.Table):
-                pq.write_table(data, tmp, compression='zstd')
-            else:
-                tmp.write_bytes(data)
-            fd = os.open(tmp, os.O_RDONLY)
-            try:
-                os.fsync(fd)
-            finally:
-                os.close(fd)
-            os.replace(tmp, path)
-            _fsync_dir(path.parent)
+            replace_file(path, lambda t: pq.write_table(data, t, compression='zstd')
+                         if isinstance(data, pa.Table) else t.write_bytes(data), tmp)
         except OSError as exc:
-            tmp.unlink(missing_ok=True)
             raise WriterError(f'cannot write {path}: {exc.strerror or exc}') from None
 
     def save(self, result: ChunkResult) -> None:

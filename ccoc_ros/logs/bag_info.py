@@ -35,6 +35,7 @@ from pathlib import Path
 import re
 from typing import Any, Sequence
 
+from ccoc_ros.atomic_file import replace_file
 from ccoc_ros.errors import ConfigError, ReaderError
 from ccoc_ros.yaml_reader import load_yaml_file
 import yaml
@@ -148,27 +149,8 @@ def write_bag_yaml(directory: Path, files: Sequence[FileRecord]) -> None:
 
     """
     text = bag_information(files).encode()
-    tmp = directory / f'.{METADATA_YAML}.tmp'
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_CLOEXEC, 0o666)
-    try:
-        view = memoryview(text)
-        while view:
-            n = os.write(fd, view)
-            if n == 0:
-                raise OSError(28, os.strerror(28))           # ENOSPC: nothing was taken
-            view = view[n:]
-        os.fsync(fd)
-    except OSError:
-        os.close(fd)
-        tmp.unlink(missing_ok=True)
-        raise
-    os.close(fd)
-    os.replace(tmp, directory / METADATA_YAML)
-    dfd = os.open(directory, os.O_RDONLY | os.O_CLOEXEC)
-    try:
-        os.fsync(dfd)
-    finally:
-        os.close(dfd)
+    replace_file(directory / METADATA_YAML, lambda tmp: tmp.write_bytes(text),
+                 directory / f'.{METADATA_YAML}.tmp')
 
 
 def bag_files(directory: Path) -> list[Path]:

@@ -26,7 +26,7 @@ from typing import NamedTuple
 PACKAGE = 'ccoc_ros'
 
 # The foundation: top-level modules every layer may import.
-FOUNDATION = ('errors', 'validation', 'yaml_reader', 'lazy', '__init__')
+FOUNDATION = ('errors', 'validation', 'yaml_reader', 'lazy', 'atomic_file', '__init__')
 
 # Third-party groups a layer may be kept from, by the top-level names that make them up.
 # 'ros' is rclpy with the rest of the ROS client and message packages (see :func:`group_of`).

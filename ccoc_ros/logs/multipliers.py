@@ -77,14 +77,12 @@ def load_multipliers(path: str | os.PathLike[str], horizon: int, coordinates: in
     if not file.exists():
         raise ConfigError(field, f'{file}: no such file')
     try:
-        if file.is_dir():
+        if file.is_dir() or suffix == '.mcap':        # a bag directory: a split log
             data = _mcap(file, shape, field, topic)
         elif suffix == '.npy':
             data = _npy(file, shape, field)
         elif suffix == '.parquet':
             data = _parquet(file, shape, field)
-        elif suffix == '.mcap':
-            data = _mcap(file, shape, field, topic)
         else:
             raise ConfigError(field, f'{file}: expected a .mcap log (or the directory of a split '
                               f'one), a .npy array or a .parquet table, got '

@@ -320,8 +320,8 @@ class SimNode(ManagedNode):
 
     def _release(self) -> None:
         """Destroy what configure made (safe on a partial configure)."""
-        self._destroy(self.timer, *self._subs.values(), self.state_pub, self.clock_pub,
-                      self.applied_pub, self.final_pub, self.xi_pub, self.truth_pub)
+        made = [getattr(self, name) for name in _ENTITIES if name != 'cmd_sub']  # in _subs
+        self._destroy(*made, *self._subs.values())
         for name in _ENTITIES:
             setattr(self, name, None)
         self._subs = {}

@@ -135,7 +135,6 @@ class RecedingHorizonPlanner:
         #: The problems of every remaining horizon (:mod:`.horizons`).
         self.horizons = Horizons(scenario, draws)
         self.horizons.check_draws(self.config, self.alpha)
-        self._tails = self.horizons.tails
         self._state = _State()
         self._episode_start = 0
         #: Deadline misses of the re-plans since the planner was made (:mod:`.deadline`).
@@ -366,7 +365,7 @@ class _Replan:
     def __init__(self, planner: RecedingHorizonPlanner, k: int, x: np.ndarray, budget: float,
                  checked: CheckStatus) -> None:
         self.planner, self.k, self.x, self.budget, self.checked = planner, k, x, budget, checked
-        self.tail = planner._tails[k]
+        self.tail = planner.horizons.tails[k]
         self.start = time.perf_counter()
 
     def step(self) -> PlanStep:
@@ -430,15 +429,12 @@ class _Replan:
         on_rows = sol.extra.get('draws_from') == 'data'      # not on the estimate's bounds
         if est is not None:       # the estimate's bounds fail with probability delta
             name, first = f'{name}-widened', first + (0.0 if on_rows else est.delta)
-        booked = p._book(k, x, command, StepRisk(first, name))
-        st.last_command = command
-        return PlanStep(k, command, Fallback.NONE, sol, plan,
-                        planned.mean_trajectory(plan, x), self.budget, st.books.spent,
-                        sol.risk_bound + (0.0 if est is None or on_rows else est.delta),
-                        elapsed, risk_booked=booked.risk, certificate=name,
-                        books_exceeded=p._exceeded(booked), model_check=self.checked,
-                        widened=(unwidened if est is None else note if on_rows else
-                                 '; '.join(filter(None, (est.describe(), note)))))
+        return self._fly(command, Fallback.NONE, sol, plan, planned.mean_trajectory(plan, x),
+                         elapsed, '', StepRisk(first, name),
+                         planned_risk=sol.risk_bound + (0.0 if est is None or on_rows
+                                                        else est.delta),
+                         widened=(unwidened if est is None else note if on_rows else
+                                  '; '.join(filter(None, (est.describe(), note)))))
 
     def _fallback(self, sol: Solution | None, reason: str, elapsed: float) -> PlanStep:
         """Fly the last certified plan's rest, else zero input, booking the bound at ``x``."""
@@ -452,12 +448,7 @@ class _Replan:
             st.active = None
             rest, path, fallback = None, None, Fallback.ZERO
             command = p.scenario.inputs.project(np.zeros(p.scenario.m))
-        booked = p._book(k, x, command)
-        st.last_command = command
-        return PlanStep(k, command, fallback, sol, rest, path, self.budget, st.books.spent,
-                        booked.risk, elapsed, reason, risk_booked=booked.risk,
-                        certificate=booked.certificate, books_exceeded=p._exceeded(booked),
-                        model_check=self.checked)
+        return self._fly(command, fallback, sol, rest, path, elapsed, reason)
 
     def _widened(self, est: Estimate) -> tuple[Solution, CompiledProblem, Scenario, str]:
         """Plan under the observed law (:func:`.observed_law.solve_widened_plan`)."""
@@ -480,7 +471,7 @@ class _Replan:
         certifying nothing (:attr:`Fallback.ESTIMATE`; it books what a fallback books). None
         when even that has no plan (the caller then plans under the rejected model).
         """
-        p, k, x = self.planner, self.k, self.x
+        p, x = self.planner, self.x
         found = plan_under_point(p.config, self.tail, est, x, self.budget)
         if found is None:
             return None
@@ -488,14 +479,28 @@ class _Replan:
         assert sol.inputs is not None
         elapsed = time.perf_counter() - self.start
         p.deadline.record(elapsed)
-        command = p.scenario.inputs.project(sol.inputs[0])
-        booked = p._book(k, x, command)
-        p._state.last_command = command
         why = ('no plan certified under the widened model '
                f'({failed.reason or failed.status.value}); planned under the estimate without '
                'its margin, certifying nothing')
-        return PlanStep(k, command, Fallback.ESTIMATE, sol, sol.inputs,
-                        point.mean_trajectory(sol.inputs, x), self.budget, p._state.books.spent,
-                        booked.risk, elapsed, why, risk_booked=booked.risk,
-                        certificate=booked.certificate, books_exceeded=p._exceeded(booked),
-                        model_check=self.checked, widened=est.describe())
+        return self._fly(p.scenario.inputs.project(sol.inputs[0]), Fallback.ESTIMATE, sol,
+                         sol.inputs, point.mean_trajectory(sol.inputs, x), elapsed, why,
+                         widened=est.describe())
+
+    def _fly(self, command: np.ndarray, fallback: Fallback, sol: Solution | None,
+             plan: np.ndarray | None, path: np.ndarray | None, elapsed: float, reason: str,
+             risk: StepRisk | None = None, *, planned_risk: float | None = None,
+             widened: str = '') -> PlanStep:
+        """
+        Book and command ``command`` (the plan's step-1 risk, else its bound at ``x``).
+
+        The step's record: its risk planned is ``planned_risk`` (default: what was booked).
+        """
+        p = self.planner
+        booked = p._book(self.k, self.x, command, risk)
+        p._state.last_command = command
+        return PlanStep(self.k, command, fallback, sol, plan, path, self.budget,
+                        p._state.books.spent,
+                        booked.risk if planned_risk is None else planned_risk, elapsed, reason,
+                        risk_booked=booked.risk, certificate=booked.certificate,
+                        books_exceeded=p._exceeded(booked), model_check=self.checked,
+                        widened=widened)

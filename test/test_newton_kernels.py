@@ -32,6 +32,7 @@ from ccoc_ros.solvers.joint.default import reduced_risk
 from ccoc_ros.solvers.joint.newton import feasibility, JointProblem, optimality
 import numpy as np
 import pytest
+from support.kernel_cache import seed_cache_dir
 from support.plain_risk import plain_evaluate
 
 
@@ -209,6 +210,10 @@ def _read_only_run(tmp_path, also_tmp):
     script = ' && '.join(f'mount --bind {m} {m} && mount -o remount,bind,ro {m}' for m in mounts)
     env = dict(os.environ, HOME=str(home), TMPDIR=str(tmp), PYTHONPATH=str(pkg))
     env.pop('NUMBA_CACHE_DIR', None)
+    if not also_tmp:
+        # where the cache moves, the checkout's entries but one: the run loads them and
+        # compiles (and writes) feasibility alone, not all sixteen kernels (~20 s of CPU)
+        seed_cache_dir(tmp / f'ccoc_ros-numba-{os.getuid()}', pkg, skip=('feasibility',))
     # with /tmp read-only too, no temporary directory is usable (TMPDIR, /tmp, /var/tmp, cwd)
     extra = (' && mount --bind /tmp /tmp && mount -o remount,bind,ro /tmp'
              ' && mount --bind /var/tmp /var/tmp && mount -o remount,bind,ro /var/tmp'
@@ -226,7 +231,8 @@ def test_a_read_only_install_moves_the_kernel_cache_to_the_temporary_folder(tmp_
     status, cost, folder = run.stdout.split()
     assert status == 'solved' and float(cost) == pytest.approx(0.8929650810e-3, rel=1e-9)
     assert folder == f'cache={tmp}/ccoc_ros-numba-{os.getuid()}'
-    assert any((tmp / f'ccoc_ros-numba-{os.getuid()}').rglob('*.nbi')), 'nothing cached'
+    written = (tmp / f'ccoc_ros-numba-{os.getuid()}').rglob('kernels.feasibility-*.nbi')
+    assert any(written), 'nothing cached'
     assert 'Warning' not in run.stderr
 
 

@@ -24,6 +24,7 @@ import sys
 import time
 
 import pytest
+from support.kernel_cache import seed_in_tree
 from support.processes import ROOT, start, stop, wait_for_line
 
 pytest.importorskip('rclpy')
@@ -183,9 +184,11 @@ def colcon_install(tmp_path_factory):
                          capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stdout + run.stderr
     prefix = ws / 'install' / 'ccoc_ros'
-    # numba's cache is per source file: the installed copy compiles its kernels once, as
-    # README says to do after an install (else its first start spends that time configuring)
+    # numba's cache is per source file: the installed copy warms its kernels once, as README
+    # says to do after an install (else its first start spends that time configuring); seeded
+    # with the checkout's entries (same source, same content hash) it loads them
     site = next((prefix / 'lib').glob('python3*/site-packages'))
+    seed_in_tree(site)
     warm = subprocess.run([sys.executable, '-m', 'ccoc_ros.solvers.joint.kernels'],
                           env=dict(env, PYTHONPATH=f'{site}:{os.environ.get("PYTHONPATH", "")}'),
                           cwd=ws, capture_output=True, text=True, timeout=600)

@@ -20,8 +20,10 @@ while the summary and figures are written.
 
 Each run flies a campaign long enough to be hit mid-way (20 chunks of 3 episodes), in a fresh
 ``ccoc campaign`` process; the test waits until some chunks are saved, strikes, and then checks
-that every saved chunk is intact and that the same command finishes the campaign with the table
-of an uninterrupted run (computed in this process, chunk by chunk).
+that every saved chunk is intact and that the same campaign finishes in the folder with the table
+of an uninterrupted run (computed in this process, chunk by chunk). The runs that do not test a
+LocalCluster of their own (its start, its workers, its scratch folder) fly on the module's
+running cluster (``--scheduler``), and the finishing runs are made in this process.
 """
 
 import json
@@ -33,11 +35,13 @@ import sys
 import time
 
 from ccoc_ros.campaign.config import load_campaign
+from ccoc_ros.campaign.runner import run_campaign
 from ccoc_ros.campaign.store import read_episodes
 import psutil
 import pyarrow.parquet as pq
 import pytest
 from support.campaigns import reference_table, write_campaign
+from support.dask_cluster import shared_cluster
 
 LONG = {'episodes': 30, 'chunk_size': 3}        # 2 cells x 10 chunks
 CHUNKS = 20
@@ -48,6 +52,13 @@ def long_campaign(tmp_path_factory):
     base = tmp_path_factory.mktemp('long')
     path = write_campaign(base, **LONG)
     return path, reference_table(load_campaign(path))
+
+
+@pytest.fixture(scope='module')
+def scheduler(tmp_path_factory):
+    """Return the address of the module's running cluster (two worker processes)."""
+    with shared_cluster(tmp_path_factory.mktemp('cluster')) as address:
+        yield address
 
 
 SHORT = {'episodes': 6, 'chunk_size': 3}         # 2 cells x 2 chunks: for the summary stage
@@ -83,7 +94,15 @@ def saved_parts_are_intact(out):
         assert pq.read_table(part).num_rows == 3, part
 
 
-def finish(path, out, reference, workers=1, env=None):
+def finish(path, out, reference, scheduler):
+    """Finish the campaign in ``out`` on the running cluster; return its summary."""
+    run = run_campaign(load_campaign(path), out, scheduler=scheduler, quiet=True)
+    assert read_episodes(out).equals(reference)
+    return run.summary
+
+
+def finish_cli(path, out, reference, workers, env):
+    """Finish the campaign with the command that was struck, on a LocalCluster of its own."""
     proc = subprocess.run([sys.executable, '-m', 'ccoc_ros.tools.cli', 'campaign', str(path),
                            '--out', str(out), '--quiet', '--workers', str(workers), '--json'],
                           capture_output=True, text=True, timeout=300, env=env)
@@ -111,12 +130,13 @@ def gone(pids, timeout=30.0):
     return False
 
 
-@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize('sig,cluster', [(signal.SIGINT, 'local'), (signal.SIGTERM, 'running')])
 def test_a_signal_keeps_every_completed_chunk_and_the_same_command_resumes(
-        long_campaign, tmp_path, sig):
+        long_campaign, scheduler, tmp_path, sig, cluster):
     path, reference = long_campaign
     out = tmp_path / 'out'
-    proc = start(path, out, '--workers', 2)
+    proc = start(path, out, *(['--workers', 1] if cluster == 'local'
+                              else ['--scheduler', scheduler]))
     wait_for_chunks(out, 3, proc)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
@@ -127,7 +147,7 @@ def test_a_signal_keeps_every_completed_chunk_and_the_same_command_resumes(
                    'run the same command to resume\n')
     assert 3 <= saved < CHUNKS
     saved_parts_are_intact(out)
-    summary = finish(path, out, reference)
+    summary = finish(path, out, reference, scheduler)
     assert summary['chunks_resumed'] == saved
 
 
@@ -145,7 +165,7 @@ def test_a_killed_client_loses_nothing_saved_and_leaves_no_worker(long_campaign,
     assert gone(family), 'worker processes outlived their client'
     assert (out / '.tmp').exists()          # what was half-written stays out of the dataset
     assert len(list(scratch.glob('ccoc-dask-*'))) == 1     # the killed run's scratch folder
-    summary = finish(path, out, reference, workers=2, env=env)
+    summary = finish_cli(path, out, reference, workers=1, env=env)
     assert 3 <= summary['chunks_resumed'] < CHUNKS
     assert list(scratch.iterdir()) == []    # the next run removed it (its process is gone)
 
@@ -177,9 +197,11 @@ def _namespace_or_skip(tmp_path):
         pytest.skip(f'cannot mount a tmpfs in a mount namespace here: {probe.stderr.strip()}')
 
 
-def on_tmpfs(path, size, tmp_path):
+def on_tmpfs(path, size, tmp_path, scheduler):
     """
     Run the campaign once with ``--out`` on a tmpfs of ``size`` in a private mount namespace.
+
+    It flies on the running cluster at ``scheduler`` (the workers write nothing; this process does).
 
     Return its exit status (text), its stderr and a copy of what it left, ``tmp_path/kept``.
     """
@@ -187,7 +209,7 @@ def on_tmpfs(path, size, tmp_path):
     disk.mkdir()
     script = (f'mount -t tmpfs -o size={size} tmpfs {disk} && '
               f'{sys.executable} -m ccoc_ros.tools.cli campaign {path} --out {disk}/out '
-              f'--quiet --workers 1 2> {tmp_path}/err; echo $? > {tmp_path}/rc; '
+              f'--quiet --scheduler {scheduler} 2> {tmp_path}/err; echo $? > {tmp_path}/rc; '
               f'cp -r {disk}/out {tmp_path}/kept; umount {disk}')
     subprocess.run(['unshare', '-m', '--propagation', 'private', 'sh', '-c', script],
                    check=True, timeout=300)
@@ -195,18 +217,19 @@ def on_tmpfs(path, size, tmp_path):
             tmp_path / 'kept')
 
 
-def test_a_full_disk_stops_with_one_line_and_keeps_the_saved_chunks(long_campaign, tmp_path):
+def test_a_full_disk_stops_with_one_line_and_keeps_the_saved_chunks(long_campaign, scheduler,
+                                                                   tmp_path):
     path, reference = long_campaign
     _namespace_or_skip(tmp_path)
     # ~10 chunk parts fit (a part is ~8 KiB, its timings ~5 KiB): the disk fills mid-campaign.
-    rc, err, kept = on_tmpfs(path, '160k', tmp_path)
+    rc, err, kept = on_tmpfs(path, '160k', tmp_path, scheduler)
     assert rc == '1', err
     assert err.strip().splitlines() == [err.strip()], err
     assert 'No space left on device' in err and 'run the same command to resume' in err
     saved = len(list((kept / 'episodes.parquet').glob('*.parquet')))
     assert 1 <= saved < CHUNKS
     saved_parts_are_intact(kept)
-    summary = finish(path, kept, reference)
+    summary = finish(path, kept, reference, scheduler)
     assert summary['chunks_resumed'] == saved
 
 
@@ -237,10 +260,11 @@ def test_a_signal_while_the_cluster_starts_is_one_line_and_leaves_nothing(
     assert list(scratch.iterdir()) == []
 
 
-def test_a_signal_while_the_summary_is_written_keeps_the_chunks(short_campaign, tmp_path):
+def test_a_signal_while_the_summary_is_written_keeps_the_chunks(short_campaign, scheduler,
+                                                                tmp_path):
     path, reference = short_campaign
     out = tmp_path / 'out'
-    proc = start(path, out, '--workers', 1)
+    proc = start(path, out, '--scheduler', scheduler)
     wait_for_chunks(out, 4, proc, timeout=300)
     proc.send_signal(signal.SIGTERM)            # all chunks saved: summary and figures now
     _, err = proc.communicate(timeout=60)
@@ -250,27 +274,27 @@ def test_a_signal_while_the_summary_is_written_keeps_the_chunks(short_campaign, 
     assert err == (f'ccoc: interrupted (SIGTERM): 4 of 4 chunks saved in {out}; run the '
                    'same command to resume\n')
     assert not (out / 'summary.json').exists()
-    summary = finish(path, out, reference)
+    summary = finish(path, out, reference, scheduler)
     assert summary['chunks_resumed'] == 4 and (out / 'trajectories.png').exists()
 
 
-def test_a_full_disk_while_the_figures_are_written_is_exit_1(short_campaign, tmp_path):
+def test_a_full_disk_while_the_figures_are_written_is_exit_1(short_campaign, scheduler, tmp_path):
     path, reference = short_campaign
     _namespace_or_skip(tmp_path)
     # what the chunks take on a tmpfs (whole pages), and 8 KiB more: no figure fits
     measured = tmp_path / 'measured'
-    finish(path, measured, reference)
+    finish(path, measured, reference, scheduler)
     pages = sum(-(-p.stat().st_size // 4096) * 4096 for p in measured.rglob('*') if p.is_file()
                 if p.suffix != '.png' and p.name not in ('summary.json', 'summary.md'))
     size = pages + 8 * 1024
     assert min(p.stat().st_size for p in measured.glob('*.png')) > 12 * 1024
-    rc, err, kept = on_tmpfs(path, size, tmp_path)
+    rc, err, kept = on_tmpfs(path, size, tmp_path, scheduler)
     assert rc == '1', err
     assert err.strip().splitlines() == [err.strip()], err
     assert 'No space left on device' in err and '4 of 4 chunks saved' in err, err
     saved_parts_are_intact(kept)
     assert not (kept / 'summary.json').exists()
-    summary = finish(path, kept, reference)        # room now: summary and figures written
+    summary = finish(path, kept, reference, scheduler)     # room now: summary and figures written
     assert summary['chunks_resumed'] == 4
     assert (kept / 'summary.json').exists() and (kept / 'trajectories.png').exists()
 

@@ -201,7 +201,8 @@ def on_tmpfs(path, size, tmp_path, scheduler):
     """
     Run the campaign once with ``--out`` on a tmpfs of ``size`` in a private mount namespace.
 
-    It flies on the running cluster at ``scheduler`` (the workers write nothing; this process does).
+    It flies on the running cluster at ``scheduler`` (the workers write nothing, the client
+    does).
 
     Return its exit status (text), its stderr and a copy of what it left, ``tmp_path/kept``.
     """
@@ -217,8 +218,8 @@ def on_tmpfs(path, size, tmp_path, scheduler):
             tmp_path / 'kept')
 
 
-def test_a_full_disk_stops_with_one_line_and_keeps_the_saved_chunks(long_campaign, scheduler,
-                                                                   tmp_path):
+def test_a_full_disk_stops_with_one_line_and_keeps_the_saved_chunks(
+        long_campaign, scheduler, tmp_path):
     path, reference = long_campaign
     _namespace_or_skip(tmp_path)
     # ~10 chunk parts fit (a part is ~8 KiB, its timings ~5 KiB): the disk fills mid-campaign.

@@ -18,13 +18,13 @@ import datetime
 from pathlib import Path
 import subprocess
 import sys
-import time
 
 from ccoc_ros.campaign.chunks import plan_chunks
 from ccoc_ros.campaign.config import load_campaign, parse_campaign
 from ccoc_ros.errors import ConfigError
 import numpy as np
 import pytest
+from support.command import cli_here
 import yaml
 
 BASE = {'scenario': 'paper_beta', 'episodes': 10, 'seed': 0,
@@ -220,14 +220,11 @@ def test_too_many_cells():
 def test_a_hostile_file_is_one_line_exit_2(tmp_path, text, words):
     path = tmp_path / 'c.yaml'
     path.write_bytes(text)
-    start = time.monotonic()
-    proc = subprocess.run([sys.executable, '-m', 'ccoc_ros.tools.cli', 'campaign', str(path),
-                           '--out', str(tmp_path / 'out')], capture_output=True, text=True,
-                          timeout=60)
-    assert proc.returncode == 2, proc.stderr
-    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
-    assert words in proc.stderr and 'Traceback' not in proc.stderr
-    assert time.monotonic() - start < 20           # an interpreter start-up, not a hang
+    status, _, err, cpu = cli_here('campaign', path, '--out', tmp_path / 'out')
+    assert status == 2, err
+    assert len(err.strip().splitlines()) == 1, err
+    assert words in err and 'Traceback' not in err
+    assert cpu < 10                                # a refusal, not a hang
     assert not (tmp_path / 'out').exists()         # nothing made before the file is valid
 
 
@@ -349,12 +346,16 @@ def test_a_bad_value_from_the_command_line_is_one_line_exit_2(tmp_path, entries,
     cfg.update(entries)
     path = tmp_path / 'c.yaml'
     path.write_text(yaml.safe_dump(cfg))
-    proc = subprocess.run([sys.executable, '-m', 'ccoc_ros.tools.cli', 'campaign', str(path),
-                           '--out', str(tmp_path / 'out'), *args], capture_output=True,
-                          text=True, timeout=120)
-    assert proc.returncode == 2, proc.stderr
-    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
-    assert words in proc.stderr and 'Traceback' not in proc.stderr and 'root:' not in proc.stderr
+    if args == ['--seed', 'x']:         # the console script itself, in a fresh interpreter
+        proc = subprocess.run([sys.executable, '-m', 'ccoc_ros.tools.cli', 'campaign',
+                               str(path), '--out', str(tmp_path / 'out'), *args],
+                              capture_output=True, text=True, timeout=120)
+        status, err = proc.returncode, proc.stderr
+    else:
+        status, _, err, _ = cli_here('campaign', path, '--out', tmp_path / 'out', *args)
+    assert status == 2, err
+    assert len(err.strip().splitlines()) == 1, err
+    assert words in err and 'Traceback' not in err and 'root:' not in err
     assert not (tmp_path / 'out').exists()
 
 

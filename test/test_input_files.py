@@ -15,9 +15,10 @@
 """
 Input files: the safe YAML reader, YAML's own types, ranges and budgets (issue 10, items 3, 7).
 
-Every malformed class goes through ``ccoc solve`` as a subprocess and must exit 2 with one line
-on stderr, no traceback, in under 2 s of CPU; both nodes get the same through their ``scenario``
-parameter.
+Every malformed class goes through ``ccoc solve`` and must exit 2 with one line on stderr, no
+traceback, in under 2 s of CPU: in this process (what the command's ``main`` returns and prints),
+and for one class as a subprocess, the console script itself; both nodes get the same through
+their ``scenario`` parameter.
 """
 
 import os
@@ -37,6 +38,7 @@ from ccoc_ros.validation import finite_number, Limits
 from ccoc_ros.yaml_reader import load_yaml_file, parse_yaml
 import numpy as np
 import pytest
+from support.command import cli_here
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -116,16 +118,33 @@ def startup():
     return min(ccoc('solve', 'no_such_file.yaml')[1] for _ in range(2))
 
 
-@pytest.mark.parametrize('case', CASES)
-def test_ccoc_solve_refuses_in_one_line_under_two_seconds(tmp_path, case, startup):
+def _bad_file(tmp_path, case):
     content, extra, match = CASES[case]
     path = tmp_path / 'bad.yaml'
     path.write_bytes(content if isinstance(content, bytes) else content.encode())
-    run, cpu = ccoc('solve', str(path), *extra)
-    lines = run.stderr.splitlines()
-    assert run.returncode == 2, run.stderr[-2000:]
-    assert len(lines) == 1 and 'Traceback' not in run.stderr and run.stdout == ''
+    return (path, *extra), match
+
+
+def _one_line(status, out, err, match):
+    lines = err.splitlines()
+    assert status == 2, err[-2000:]
+    assert len(lines) == 1 and 'Traceback' not in err and out == ''
     assert match in lines[0] and lines[0].startswith('ccoc: error: ')
+
+
+@pytest.mark.parametrize('case', CASES)
+def test_ccoc_solve_refuses_in_one_line_under_two_seconds(tmp_path, case):
+    args, match = _bad_file(tmp_path, case)
+    status, out, err, cpu = cli_here('solve', *args)
+    _one_line(status, out, err, match)
+    assert cpu < 2.0, cpu           # the refusal's own work: the package is imported already
+
+
+@pytest.mark.parametrize('case', ['alias bomb'])
+def test_the_console_script_refuses_as_main_does(tmp_path, case, startup):
+    args, match = _bad_file(tmp_path, case)
+    run, cpu = ccoc('solve', *args)
+    _one_line(run.returncode, run.stdout, run.stderr, match)
     # Under 2 s of CPU beyond what starting the interpreter takes.
     assert cpu - startup < 2.0, (cpu, startup)
 

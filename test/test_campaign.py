@@ -40,6 +40,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 from support.campaigns import cli, free_port, reference_table, write_campaign
+from support.command import cli_run
 
 
 @pytest.fixture(scope='module')
@@ -249,10 +250,10 @@ def test_another_campaign_in_the_folder_is_refused(flown, tmp_path):
     _, _, _, base = flown
     out = base / 'w1'
     before = sorted(p.name for p in (out / 'episodes.parquet').iterdir())
-    proc = cli('campaign', write_campaign(tmp_path, seed=6), '--out', out, '--workers', 1)
+    proc = cli_run('campaign', write_campaign(tmp_path, seed=6), '--out', out, '--workers', 1)
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.count('\n') == 1 and 'seed (5 there, 6 now)' in proc.stderr
-    proc = cli('campaign', write_campaign(tmp_path), '--out', out, '--episodes', 13)
+    proc = cli_run('campaign', write_campaign(tmp_path), '--out', out, '--episodes', 13)
     assert proc.returncode == 2 and 'episodes (12 there, 13 now)' in proc.stderr
     assert sorted(p.name for p in (out / 'episodes.parquet').iterdir()) == before
 
@@ -311,7 +312,7 @@ def test_the_cli_prints_the_summary(flown, tmp_path):
     assert summary == json.loads((base / 'w2' / 'summary.json').read_text())
     assert summary['episodes'] == 24 and summary['chunks_resumed'] == 0
     assert summary['workers'] == 2 and summary['wall_time_s'] > 0
-    proc = cli('campaign', write_campaign(tmp_path), '--out', base / 'w2')
+    proc = cli_run('campaign', write_campaign(tmp_path), '--out', base / 'w2')
     assert proc.returncode == 0 and 'satisfaction' in proc.stdout and 'alpha=0.1' in proc.stdout
     assert 'nothing to do: all 8 chunks' in proc.stderr
     assert '%|' not in proc.stderr            # no progress bar without a terminal

@@ -39,6 +39,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 from support.campaigns import cli, reference_table, ROOT, write_campaign
+from support.command import cli_run
 
 
 @pytest.fixture(scope='module')
@@ -72,7 +73,7 @@ def test_an_ordinary_folder_is_refused_and_left_as_it_was(finished, tmp_path):
     (out / 'summary.json').write_text('{"mine": 1}\n')
     (out / 'fuel.png').write_bytes(b'my figure')
     before = tree(out)
-    proc = cli('campaign', path, '--out', out, '--workers', 1, timeout=120)
+    proc = cli_run('campaign', path, '--out', out, '--workers', 1)
     assert proc.returncode == 2, proc.stderr
     err = one_line(proc)
     assert err.startswith(f'ccoc: error: --out: {out} is not empty and holds no campaign')
@@ -96,18 +97,17 @@ def test_an_empty_out_is_refused(finished, tmp_path, args):
 def test_a_bad_scheduler_is_refused_before_anything_is_written(finished, tmp_path):
     path, done, _ = finished
     new = tmp_path / 'new'
-    proc = cli('campaign', path, '--out', new, '--scheduler', 'tcp://127.0.0.1:notaport',
-               timeout=120)
+    proc = cli_run('campaign', path, '--out', new, '--scheduler', 'tcp://127.0.0.1:notaport')
     assert proc.returncode == 2 and 'expected an address' in one_line(proc)
     assert not new.exists()
-    proc = cli('campaign', path, '--out', new, '--scheduler', 'tcp://127.0.0.1:8786',
-               '--workers', 2, timeout=120)
+    proc = cli_run('campaign', path, '--out', new, '--scheduler', 'tcp://127.0.0.1:8786',
+                   '--workers', 2)
     assert proc.returncode == 2, proc.stderr
     assert one_line(proc).startswith('ccoc: error: --workers: ')
     assert not new.exists()
     # a finished folder: the address is checked all the same, and nothing changes
     before = tree(done)
-    proc = cli('campaign', path, '--out', done, '--scheduler', 'inproc://foo', timeout=120)
+    proc = cli_run('campaign', path, '--out', done, '--scheduler', 'inproc://foo')
     assert proc.returncode == 2 and 'expected an address' in one_line(proc)
     assert tree(done) == before
 
@@ -136,7 +136,7 @@ def test_a_server_that_is_not_dask_is_one_line_exit_2(finished, tmp_path):
     try:
         out = tmp_path / 'o'
         proc = cli('campaign', finished[0], '--out', out, '--scheduler',
-                   f'tcp://127.0.0.1:{server.getsockname()[1]}', timeout=120)
+                   f'tcp://127.0.0.1:{server.getsockname()[1]}')
     finally:
         stop.set()
         thread.join()
@@ -157,7 +157,7 @@ def test_damaged_parts_are_flown_again(finished, tmp_path):
     pq.write_table(pq.read_table(parts[3]).slice(0, 2), parts[3])     # rows missing
     timings = out / 'timings.parquet' / parts[5].name
     pq.write_table(pa.table({'x': [1, 2, 3]}), timings)                # not its columns
-    proc = cli('campaign', path, '--out', out, '--workers', 1, '--json')
+    proc = cli_run('campaign', path, '--out', out, '--workers', 1, '--json')
     assert proc.returncode == 0, proc.stderr
     assert 'Traceback' not in proc.stderr
     [line] = [x for x in proc.stderr.splitlines() if 'damaged parts' in x]
@@ -177,7 +177,7 @@ def test_a_folder_flown_before_the_step_time_columns_resumes_without_flying_agai
     for part in sorted((out / 'timings.parquet').iterdir())[:3]:
         old = pq.read_table(part).drop_columns(['step_time_median_ms', 'step_times_ms'])
         pq.write_table(old, part)
-    proc = cli('campaign', path, '--out', out, '--workers', 1, '--json')
+    proc = cli_run('campaign', path, '--out', out, '--workers', 1, '--json')
     assert proc.returncode == 0 and 'damaged' not in proc.stderr, proc.stderr
     summary = json.loads(proc.stdout)
     assert summary['chunks_resumed'] == summary['chunks']
@@ -196,7 +196,7 @@ def test_a_folder_flown_before_the_model_check_resumes_and_says_so(finished, tmp
     parts = sorted((out / 'episodes.parquet').iterdir())
     for part in parts[:2]:                      # the first part (the schema's) is an old one
         pq.write_table(pq.read_table(part).drop_columns(list(EPISODE_COLUMNS_ADDED)), part)
-    proc = cli('campaign', path, '--out', out, '--workers', 1, '--json')
+    proc = cli_run('campaign', path, '--out', out, '--workers', 1, '--json')
     assert proc.returncode == 0 and 'damaged' not in proc.stderr, proc.stderr
     summary = json.loads(proc.stdout)
     assert summary['chunks_resumed'] == summary['chunks']
@@ -215,7 +215,7 @@ def test_a_foreign_file_in_a_dataset_is_named_and_kept(finished, tmp_path):
     shutil.copytree(done, out)
     (out / 'episodes.parquet' / 'notes.txt').write_text('mine')
     before = tree(out)
-    proc = cli('campaign', path, '--out', out, '--workers', 1, timeout=120)
+    proc = cli_run('campaign', path, '--out', out, '--workers', 1)
     assert proc.returncode == 2, proc.stderr
     err = one_line(proc)
     assert 'episodes.parquet/notes.txt' in err and 'move them out' in err

@@ -12,7 +12,13 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The ``ccoc`` command: JSON output, one-line errors, paper report files."""
+"""
+The ``ccoc`` command: JSON output, one-line errors, paper report files.
+
+The console script runs in a fresh interpreter for its JSON and one of its refusals; the other
+commands run its ``main`` in this process (``support.command``): the same status and output,
+without ~2.5 s of imports each.
+"""
 
 import json
 import os
@@ -21,18 +27,25 @@ import subprocess
 import sys
 
 import pytest
+from support.command import cli_run
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def ccoc(*args, timeout=300):
+def ccoc_process(*args, timeout=300):
+    """Run the console script in a fresh interpreter."""
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     return subprocess.run([sys.executable, '-m', 'ccoc_ros.tools.cli', *args], capture_output=True,
                           text=True, timeout=timeout, env=env, cwd=ROOT)
 
 
+def ccoc(*args):
+    """Run the command in this process."""
+    return cli_run(*args)
+
+
 def test_solve_json_has_every_field():
-    run = ccoc('solve', 'paper_gamma', '--json', '--mc', '20000', '--seed', '3')
+    run = ccoc_process('solve', 'paper_gamma', '--json', '--mc', '20000', '--seed', '3')
     assert run.returncode == 0, run.stderr
     out = json.loads(run.stdout)
     for key in ('status', 'certified', 'cost', 'inputs', 'lambdas', 'risk_bound', 'iterations',
@@ -89,7 +102,7 @@ def test_solve_other_methods(method, allocation):
     ([], 'required'),
 ])
 def test_bad_input_is_one_line_without_traceback(args, match):
-    run = ccoc(*args)
+    run = (ccoc_process if args[-1:] == ['1.2'] else ccoc)(*args)
     assert run.returncode == 2
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and match in lines[0] and 'Traceback' not in run.stderr

@@ -24,6 +24,7 @@ import time
 
 import numpy as np
 import pytest
+from support.command import cli_run
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -36,14 +37,20 @@ def demo(tmp_path_factory):
     return out, summary, json.loads((out / 'episode.json').read_text())['episodes'][0]
 
 
-def ccoc(*args):
+def ccoc_process(*args):
+    """Run the console script in a fresh interpreter."""
     return subprocess.run([sys.executable, '-m', 'ccoc_ros.tools.cli', *args], capture_output=True,
                           text=True, timeout=300, cwd=ROOT)
 
 
+def ccoc(*args):
+    """Run the command in this process (``support.command``)."""
+    return cli_run(*args)
+
+
 def test_report_matches_the_episode(demo, tmp_path):
     out, summary, episode = demo
-    run = ccoc('report', str(out / 'log.mcap'), '--out', str(tmp_path))
+    run = ccoc_process('report', str(out / 'log.mcap'), '--out', str(tmp_path))
     assert run.returncode == 0, run.stderr
     data = json.loads((tmp_path / 'report.json').read_text())
     assert data['steps'] == episode['steps'] == 5

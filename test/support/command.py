@@ -18,11 +18,13 @@
 
 The console script is ``sys.exit(main())``: what ``main`` returns and prints is what the command
 exits with and prints. A fresh interpreter costs ~2.5 s of CPU (the imports); the tests that
-check the entry point itself run it that way (``support.campaigns.cli``), the many refusals here.
+check the entry point itself, or what a library logs to the process's stderr (dask's client),
+run it that way (``support.campaigns.cli``), the others here.
 """
 
 import contextlib
 import io
+import subprocess
 import time
 
 from ccoc_ros.tools.cli import main
@@ -52,3 +54,22 @@ def cli_here(*args):
         except SystemExit as exc:                 # argparse refuses this way
             status = exc.code
     return status, out.getvalue(), err.getvalue(), time.process_time() - start
+
+
+def cli_run(*args):
+    """
+    Run ``ccoc`` with ``args`` in this process, as :func:`subprocess.run` reports a command.
+
+    Parameters
+    ----------
+    *args
+        The command line after ``ccoc`` (made strings).
+
+    Returns
+    -------
+    subprocess.CompletedProcess
+        ``returncode``, ``stdout`` and ``stderr`` (text) of the command.
+
+    """
+    status, out, err, _ = cli_here(*args)
+    return subprocess.CompletedProcess(['ccoc', *map(str, args)], status, out, err)

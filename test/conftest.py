@@ -12,11 +12,14 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Shared fixtures: the paper's scenarios, and a private rclpy context per test."""
+"""Shared fixtures: the paper's scenarios, a private rclpy context per test, one demo run."""
 
+import fcntl
+import json
 import os
 from pathlib import Path
 import random
+import shutil
 
 from ccoc_ros import load_scenario
 import pytest
@@ -69,6 +72,35 @@ def ros_context():
 # Modules whose tests start processes, clusters, DDS participants, linters or long Monte Carlo
 # runs: marked ``slow``, so ``make test-fast`` (-m "not slow") keeps the edit loop short while
 # ``make test`` (CI) runs everything.
+@pytest.fixture(scope='session')
+def demo_run(tmp_path_factory):
+    """
+    Give one closed-loop demo (two node processes over DDS) of the whole suite, to read only.
+
+    The xdist workers share it: the first to ask flies it under a lock in the run's common
+    temporary folder, the others wait and read it (a failed run is flown again by the next).
+
+    Returns
+    -------
+    tuple
+        The demo's folder, its ``summary.json`` and its episode record.
+
+    """
+    pytest.importorskip('rclpy')
+    from ccoc_ros.tools.demo import run_demo
+    base = tmp_path_factory.getbasetemp()
+    shared = base.parent if os.environ.get('PYTEST_XDIST_WORKER') else base
+    out = shared / 'demo-paper_gamma'
+    with open(shared / 'demo-paper_gamma.lock', 'w') as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (out / 'episode.json').exists() or not (out / 'summary.json').exists():
+            shutil.rmtree(out, ignore_errors=True)
+            out.mkdir()
+            run_demo('paper_gamma', out, quiet=True, domain=int(os.environ['ROS_DOMAIN_ID']))
+    summary = json.loads((out / 'summary.json').read_text())
+    return out, summary, json.loads((out / 'episode.json').read_text())['episodes'][0]
+
+
 SLOW_MODULES = frozenset({
     'test_benchmarks', 'test_campaign', 'test_docs', 'test_campaign_bench', 'test_campaign_faults',
     'test_campaign_figures', 'test_campaign_folder', 'test_campaign_scheduler', 'test_cli',
@@ -95,17 +127,14 @@ SLOW_TESTS = {
     'test_relaxation': ('test_tightening_only_raises_the_bound',),
     'test_widen': ('test_the_bounds_cover_the_law_at_their_confidence',),
     'test_sampled': ('test_hostile_recorded_draws_files_get_one_line_and_exit_2',),
-    'test_campaign_config': ('test_a_hostile_file_is_one_line_exit_2',
-                             'test_a_bad_value_from_the_command_line_is_one_line_exit_2'),
-    'test_world': ('test_the_closed_loop_flags_and_the_campaign_key',
-                   'test_another_family_keeps_the_mean_and_variance'),
+    'test_world': ('test_the_closed_loop_flags_and_the_campaign_key',),
     'test_planner': ('test_the_first_plan_is_bounded_from_below_when_asked',),
     'test_model_check': ('test_a_campaign_reports_the_check_per_cell',),
     'test_logs_writer': ('test_rosbag2_layout', 'test_independent_reader_rosbags'),
     'test_logs_reader': ('test_interrupted_run_leaves_a_valid_file',
                          'test_hard_killed_run_is_readable_up_to_its_last_chunk'),
     'test_logs_recover': ('test_a_killed_log_is_recovered_for_the_mcap_library_and_rosbags',),
-    'test_input_files': ('test_ccoc_solve_refuses_in_one_line_under_two_seconds',
+    'test_input_files': ('test_the_console_script_refuses_as_main_does',
                          'test_a_node_refuses_a_bad_scenario_parameter_in_one_line'),
 }
 
@@ -120,11 +149,11 @@ for _name, _tests in SLOW_TESTS.items():       # a renamed test must not leave t
 # on them and end on short ones (longest first: neither worker is left with a long file at the
 # end while the other idles). Only the order changes; every test still runs.
 LONGEST_FIRST = (
-    'test_node_processes', 'test_campaign_faults', 'test_cli', 'test_input_files', 'test_prove',
-    'test_campaign', 'test_campaign_folder', 'test_report', 'test_campaign_config', 'test_mypy',
-    'test_relaxation', 'test_sim_disk_full', 'test_envelope', 'test_campaign_scheduler',
-    'test_replay', 'test_newton_kernels', 'test_sim_node', 'test_layers', 'test_planner_node',
-    'test_sampled', 'test_logs_reader',
+    'test_node_processes', 'test_campaign_faults', 'test_prove', 'test_campaign',
+    'test_campaign_folder', 'test_widen', 'test_relaxation', 'test_logs_split',
+    'test_sim_disk_full', 'test_report', 'test_envelope', 'test_replay', 'test_sampled',
+    'test_campaign_bench', 'test_newton_kernels', 'test_plants', 'test_logs_reader', 'test_mypy',
+    'test_sim_node', 'test_layers', 'test_model_check', 'test_planner_node', 'test_logs_writer',
 )
 
 

@@ -14,8 +14,6 @@
 
 """logs.writer: rosbag2's MCAP layout, read back by the mcap library and by rosbags; lifecycle."""
 
-import json
-import os
 
 from ccoc_ros import CcocError
 from ccoc_ros.errors import WriterError
@@ -36,16 +34,6 @@ TOPICS = {'/clock': 'rosgraph_msgs/msg/Clock', '/deputy/odom': 'nav_msgs/msg/Odo
           '/sim/b_multipliers': 'std_msgs/msg/Float64MultiArray',
           '/planner/path': 'nav_msgs/msg/Path',
           '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray'}
-
-
-@pytest.fixture(scope='module')
-def demo_run(tmp_path_factory):
-    """One closed-loop demo (two processes) with its log, episode record and summary."""
-    from ccoc_ros.tools.demo import run_demo
-    out = tmp_path_factory.mktemp('demo')
-    summary = run_demo('paper_gamma', out, quiet=True, domain=int(os.environ['ROS_DOMAIN_ID']))
-    episode = json.loads((out / 'episode.json').read_text())['episodes'][0]
-    return out, summary, episode
 
 
 def test_rosbag2_layout(demo_run, gamma):

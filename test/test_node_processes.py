@@ -30,16 +30,14 @@ from support.processes import ROOT, start, stop, wait_for_line
 pytest.importorskip('rclpy')
 
 
-def test_demo_two_processes(tmp_path):
-    from ccoc_ros.tools.demo import run_demo
-    summary = run_demo('paper_gamma', tmp_path, quiet=True,
-                       domain=int(os.environ['ROS_DOMAIN_ID']))
+def test_demo_two_processes(demo_run):
+    out, summary, _ = demo_run              # the suite's one demo run (conftest)
     assert summary['success'] and summary['all_certified'] and summary['steps'] == 5
     assert summary['exit_codes'] == {'sim': 0, 'planner': 0}
     for key in ('cost', 'constraints_held', 'solve_time_ms', 'latency_ms'):
         assert key in summary
     assert summary['latency_ms']['max'] < 5000 and summary['timed_out_steps'] == 0
-    saved = json.loads((tmp_path / 'summary.json').read_text())
+    saved = json.loads((out / 'summary.json').read_text())
     assert saved['success'] is True
 
 

@@ -14,7 +14,6 @@
 
 """replay: every message, in order, with the recorded relative timing; rosbag2 recordings too."""
 
-import os
 from pathlib import Path
 import subprocess
 import sys
@@ -114,11 +113,9 @@ def test_rosbag2_fixture_replays(ros_context):
     assert [m.data for _, m in got] == [f'Hello, world! {i}' for i in range(10)]
 
 
-def test_demo_log_at_rate_10_is_delivered_completely(ros_context, tmp_path):
+def test_demo_log_at_rate_10_is_delivered_completely(ros_context, demo_run):
     from ccoc_ros.logs.reader import message_class
-    from ccoc_ros.tools.demo import run_demo
-    run_demo('paper_gamma', tmp_path, quiet=True, domain=int(os.environ['ROS_DOMAIN_ID']))
-    log = tmp_path / 'log.mcap'
+    log = demo_run[0] / 'log.mcap'
     recorded = {}
     for m in read_messages(log):
         recorded.setdefault(m.topic, (m.type_name, []))[1].append(m.data)

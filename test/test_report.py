@@ -15,7 +15,6 @@
 """ccoc report and ccoc replan on a recorded demo: numbers match the simulator's own result."""
 
 import json
-import os
 from pathlib import Path
 import signal
 import subprocess
@@ -29,14 +28,6 @@ from support.command import cli_run
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.fixture(scope='module')
-def demo(tmp_path_factory):
-    from ccoc_ros.tools.demo import run_demo
-    out = tmp_path_factory.mktemp('demo')
-    summary = run_demo('paper_gamma', out, quiet=True, domain=int(os.environ['ROS_DOMAIN_ID']))
-    return out, summary, json.loads((out / 'episode.json').read_text())['episodes'][0]
-
-
 def ccoc_process(*args):
     """Run the console script in a fresh interpreter."""
     return subprocess.run([sys.executable, '-m', 'ccoc_ros.tools.cli', *args], capture_output=True,
@@ -48,8 +39,8 @@ def ccoc(*args):
     return cli_run(*args)
 
 
-def test_report_matches_the_episode(demo, tmp_path):
-    out, summary, episode = demo
+def test_report_matches_the_episode(demo_run, tmp_path):
+    out, summary, episode = demo_run
     run = ccoc_process('report', str(out / 'log.mcap'), '--out', str(tmp_path))
     assert run.returncode == 0, run.stderr
     data = json.loads((tmp_path / 'report.json').read_text())
@@ -73,8 +64,8 @@ def test_report_matches_the_episode(demo, tmp_path):
     assert summary['report']['trajectory_png'].endswith('trajectory.png')
 
 
-def test_replan_reproduces_the_logged_commands(demo):
-    out, _, _ = demo
+def test_replan_reproduces_the_logged_commands(demo_run):
+    out, _, _ = demo_run
     run = ccoc('replan', str(out / 'log.mcap'), '--json')
     assert run.returncode == 0, run.stdout + run.stderr
     rows = json.loads(run.stdout)
@@ -85,8 +76,8 @@ def test_replan_reproduces_the_logged_commands(demo):
     assert 'logged world:  model ok (5 steps' in text.stdout
 
 
-def test_replan_detects_other_settings(demo):
-    out, _, _ = demo
+def test_replan_detects_other_settings(demo_run):
+    out, _, _ = demo_run
     run = ccoc('replan', str(out / 'log.mcap'), '--allocation', 'paper', '--json')
     assert run.returncode == 1
     assert not all(r['match'] for r in json.loads(run.stdout))

@@ -25,6 +25,7 @@ from ccoc_ros.closed_loop.world import FaultFamily, WorldFault
 from ccoc_ros.errors import ConfigError
 import numpy as np
 import pytest
+from support.command import cli_run
 
 
 def _draws(sc, fault, steps=5, seed=0):
@@ -47,11 +48,16 @@ def test_each_fault_changes_the_law_from_its_step_and_shares_the_draws_before(be
 
 @pytest.mark.parametrize('family', ['uniform', 'two_point'])
 def test_another_family_keeps_the_mean_and_variance(beta, family):
-    """2e5 draws: the model's mean and variance within 5 standard errors; two_point is bimodal."""
+    """
+    5e4 draws: the mean within 5 standard errors, the variance within 2%, two_point bimodal.
+
+    2% is 5 standard errors of a uniform law's sample variance at 5e4 draws (its excess kurtosis
+    is -1.2: sd = sqrt(0.8 / n)); the draws go through ``apply``, one step at a time.
+    """
     fault = WorldFault(family=family)
     sim = Simulator(beta, 1, fault=fault)
     rng = np.random.default_rng(9)
-    draws = np.array([fault.apply(beta, 0, np.zeros(3), rng) for _ in range(200_000)])
+    draws = np.array([fault.apply(beta, 0, np.zeros(3), rng) for _ in range(50_000)])
     mu, var = beta.model.mean[0], np.diag(beta.model.cov[0])
     assert np.all(np.abs(draws.mean(0) - mu) < 5 * np.sqrt(var / len(draws)))
     assert np.all(np.abs(draws.var(0) / var - 1.0) < 0.02)
@@ -100,9 +106,7 @@ def test_the_closed_loop_flags_and_the_campaign_key():
     for flags, name in ((['--thruster-efficiency', '3'], '--thruster-efficiency'),
                         (['--stuck-axis', '7'], '--stuck-axis'),
                         (['--fault-step', '9', '--fault-variance', '2'], '--fault-step')):
-        run = subprocess.run([sys.executable, '-m', 'ccoc_ros.tools.cli', 'closed-loop',
-                              'paper_beta', '--episodes', '1', *flags],
-                             capture_output=True, text=True, timeout=120)
+        run = cli_run('closed-loop', 'paper_beta', '--episodes', '1', *flags)
         assert run.returncode == 2 and run.stderr.startswith(f'ccoc: error: {name}:'), run.stderr
         assert len(run.stderr.strip().splitlines()) == 1
     base = {'scenario': 'paper_beta', 'episodes': 10}

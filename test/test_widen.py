@@ -21,7 +21,7 @@ from ccoc_ros.closed_loop.planner import Fallback, RecedingHorizonPlanner
 from ccoc_ros.closed_loop.settings import PlannerConfig
 from ccoc_ros.closed_loop.simulator import Simulator
 from ccoc_ros.closed_loop.widen import (_variance_bound, Estimate, estimate, margins,
-                                        MIN_OBSERVATIONS, observed_draws, widened)
+                                        MIN_OBSERVATIONS, observed_draws, trimmed_mean, widened)
 from ccoc_ros.closed_loop.world import WorldFault
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.solvers.compiled import compile_problem
@@ -44,6 +44,20 @@ def test_the_bounds_cover_the_law_at_their_confidence(law):
                    and np.all(est.variance >= law.var()))
         misses += not covered
     assert misses / 2000 <= delta + 3 * np.sqrt(delta * (1 - delta) / 2000), misses
+
+
+def test_the_quantiles_and_the_trimmed_mean_are_scipy_stats_to_the_bit():
+    """The estimate calls scipy.special (what scipy.stats calls) and its own trimmed mean."""
+    import scipy.special
+    rng = np.random.default_rng(11)
+    for _ in range(2000):
+        x = rng.standard_normal(int(rng.integers(1, 400))) * rng.uniform(1e-3, 10.0)
+        cut = float(rng.uniform(0.0, 0.4999))
+        assert trimmed_mean(x, cut) == float(scipy.stats.trim_mean(x, cut))
+        each, df = float(10 ** rng.uniform(-9, -0.5)), int(rng.integers(1, 2000))
+        assert scipy.special.stdtrit(df, 1 - each / 2) == scipy.stats.t.ppf(1 - each / 2, df)
+        assert 2 * scipy.special.gammaincinv(df / 2, each) == scipy.stats.chi2.ppf(each, df)
+        assert scipy.special.ndtri(1 - each) == scipy.stats.norm.ppf(1 - each)
 
 
 def test_heavy_tails_widen_the_variance_bound():

@@ -61,7 +61,7 @@ from ccoc_ros.solvers.result import Solution
 from ccoc_ros.solvers.sampled.draws import draw_key
 from ccoc_ros.solvers.sampled.search import LADDER, solve_sampled
 import numpy as np
-import scipy.stats
+import scipy.special
 
 #: Fewest observations per axis an estimate is made of.
 MIN_OBSERVATIONS = 5
@@ -169,7 +169,7 @@ def estimate(values: Sequence[np.ndarray], since: int, delta: float) -> Estimate
                     f'{since} (at least {MIN_OBSERVATIONS})')
         s2 = float(np.var(x, ddof=1))
         mean[axis] = float(np.mean(x))
-        radius[axis] = float(scipy.stats.t.ppf(1.0 - each / 2.0, n - 1) * np.sqrt(s2 / n))
+        radius[axis] = float(scipy.special.stdtrit(n - 1, 1.0 - each / 2.0) * np.sqrt(s2 / n))
         variance[axis] = _variance_bound(x, s2, each)
         point[axis] = s2
         count[axis] = n
@@ -205,16 +205,39 @@ def _variance_bound(x: np.ndarray, s2: float, each: float) -> float:
 
     """
     n = x.size
-    chi2 = (n - 1) * s2 / float(scipy.stats.chi2.ppf(each, n - 1))      # one-sided
-    z = float(scipy.stats.norm.ppf(1.0 - each))
+    chi2 = (n - 1) * s2 / (2.0 * float(scipy.special.gammaincinv((n - 1) / 2.0, each)))
+    z = float(scipy.special.ndtri(1.0 - each))
     if n <= z + 1.0 or s2 <= 0.0:
         return chi2
     trim = min(0.25, 1.0 / (2.0 * np.sqrt(n - 4.0)))
-    centred = x - float(scipy.stats.trim_mean(x, trim))
+    centred = x - trimmed_mean(x, trim)
     kurtosis = n * float(np.sum(centred ** 4)) / float(np.sum(centred ** 2)) ** 2
     c = n / (n - z)
     se = c * np.sqrt(max(kurtosis - (n - 3.0) / n, 0.0) / (n - 1.0))
     return max(chi2, float(c * s2 * np.exp(z * se)))
+
+
+def trimmed_mean(x: np.ndarray, proportion: float) -> float:
+    """
+    Give the mean of ``x`` without its ``int(proportion * n)`` smallest and largest values.
+
+    ``scipy.stats.trim_mean``'s definition and algorithm (a partition about both cuts) without
+    its argument handling, which cost ~1 ms a call: five times the rest of an estimate.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,)
+        The observations (n >= 1).
+    proportion : float
+        Share cut off each end, in [0, 0.5).
+
+    Returns
+    -------
+    float
+
+    """
+    cut = int(proportion * x.size)
+    return float(np.mean(np.partition(x, (cut, x.size - cut - 1))[cut:x.size - cut]))
 
 
 def margins(tail: Scenario, radius: np.ndarray, ubar: np.ndarray) -> list[np.ndarray]:

@@ -14,8 +14,8 @@
 
 """sim_node over real rclpy: saturation, timeouts, bad commands, real-time mode, episodes."""
 
-from ccoc_ros.closed_loop.episode import episode_streams
 from ccoc_ros.closed_loop.simulator import Simulator
+from ccoc_ros.closed_loop.streams import episode_streams
 from ccoc_ros.model.scenario_file import load_scenario
 from ccoc_ros.ros.common import RELIABLE
 from ccoc_ros.ros.sim_node import SimNode

@@ -21,7 +21,8 @@ One closed-loop episode: the loop every Monte Carlo of this package flies.
 there is one implementation of the loop.
 
 An episode's random streams depend on the campaign seed and the episode index alone
-(:func:`episode_streams`): the same episode flies the same way in any process, in any order.
+(:func:`~ccoc_ros.closed_loop.streams.episode_streams`): the same episode flies the same way in
+any process, in any order.
 """
 
 from __future__ import annotations
@@ -34,38 +35,13 @@ from ccoc_ros.analysis.stats import clopper_pearson, median_max
 from ccoc_ros.closed_loop.dispersion import Dispersion
 from ccoc_ros.closed_loop.planner import RecedingHorizonPlanner
 from ccoc_ros.closed_loop.simulator import Simulator
+from ccoc_ros.closed_loop.streams import BOOKS_STREAM, episode_streams
 from ccoc_ros.closed_loop.world import WorldFault
 from ccoc_ros.model.problem import Scenario
 from ccoc_ros.plants import PlantKind
 from ccoc_ros.solvers.result import Status
 from ccoc_ros.validation import integer
 import numpy as np
-
-#: ``spawn_key`` suffix of each random stream of an episode (``(episode, suffix)``).
-SIMULATOR_STREAM = 0
-DISPERSION_STREAM = 1
-BOOKS_STREAM = 2
-
-
-def episode_streams(seed: int, episode: int) -> np.random.SeedSequence:
-    """
-    Seed of the simulator's draws (``B(k)``, process noise) for one episode.
-
-    Parameters
-    ----------
-    seed : int
-        Campaign seed (>= 0).
-    episode : int
-        Episode index (>= 0).
-
-    Returns
-    -------
-    numpy.random.SeedSequence
-        ``SeedSequence(seed, spawn_key=(episode, 0))``; the initial-state dispersion uses
-        ``spawn_key=(episode, 1)`` (:meth:`Dispersion.sample`).
-
-    """
-    return np.random.SeedSequence(seed, spawn_key=(episode, SIMULATOR_STREAM))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -179,7 +155,8 @@ def fly_episode(planner: RecedingHorizonPlanner, simulator: Simulator, *, seed: 
         Reset at the start of the episode with the episode's own seed (a stream of ``seed``
         and ``episode``): no two episodes share a sampled draw.
     simulator : Simulator
-        Re-seeded from :func:`episode_streams`; its scenario is the planner's.
+        Re-seeded from :func:`~ccoc_ros.closed_loop.streams.episode_streams`; the planner's
+        scenario.
     seed : int
         Campaign seed.
     episode : int
@@ -332,7 +309,7 @@ def closed_loop(scenario: Scenario, *, episodes: int = 500, seed: int = 0,
         Number of episodes.
     seed : int
         Campaign seed; episode ``e`` draws from its own streams of it
-        (:func:`episode_streams`).
+        (:func:`~ccoc_ros.closed_loop.streams.episode_streams`).
     config : PlannerConfig, optional
         Planner settings.
     dispersion : Dispersion, optional

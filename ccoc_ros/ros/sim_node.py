@@ -55,11 +55,11 @@ import sys
 import time
 from typing import Any, cast
 
-from ccoc_ros.closed_loop.episode import episode_streams
 from ccoc_ros.closed_loop.lockstep import Action, Pacer, Pacing, SimMode
 from ccoc_ros.closed_loop.result_file import (
     episode_record, held_lines, ResultFile, step_records)
 from ccoc_ros.closed_loop.simulator import Simulator
+from ccoc_ros.closed_loop.streams import episode_streams
 from ccoc_ros.closed_loop.world import WorldFault
 from ccoc_ros.errors import ConfigError, DimensionError
 from ccoc_ros.logs.failsoft import FailSoftLog

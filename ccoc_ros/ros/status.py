@@ -22,15 +22,17 @@ The nodes publish them (:func:`ccoc_ros.ros.messages.diagnostics`); the keys are
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, TYPE_CHECKING
 
 from ccoc_ros.closed_loop.lockstep import Pacer
-from ccoc_ros.closed_loop.planner import PlanStep, RecedingHorizonPlanner
 from ccoc_ros.logs.failsoft import FailSoftLog
 from ccoc_ros.ros import messages, topics
 from ccoc_ros.ros.common import Lifecycle, to_stamp
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
+
+if TYPE_CHECKING:       # the simulator node reports through here and needs no planner
+    from ccoc_ros.closed_loop.planner import PlanStep, RecedingHorizonPlanner
 
 #: Names of the simulator's statuses: its log, and its lifecycle and step.
 LOG_STATUS = 'sim_node: log'

@@ -10,6 +10,14 @@ unexport ROS_STATIC_PEERS ROS_LOCALHOST_ONLY
 
 .PHONY: all venv test test-fast docs demo paper bench clean
 
+# The package is installed editable, so pip compiles none of it; where PYTHONDONTWRITEBYTECODE is
+# set (as in many containers) every process would compile its ~130 modules again (0.25 s of CPU
+# a node or command; the suite starts ~150), and each pytest worker would rewrite every test
+# module (3.4 s a worker). Compiled here, up to date after any edit, and cached by Python
+# (__pycache__/, ignored by git) for the runs of this Makefile.
+BYTECODE = $(PY) -m compileall -q ccoc_ros > /dev/null
+unexport PYTHONDONTWRITEBYTECODE
+
 all: test
 
 $(STAMP): requirements.txt setup.py
@@ -36,6 +44,7 @@ venv: $(STAMP)
 # (test/conftest.py). XDIST= runs the suite in one process.
 XDIST ?= -n 3 --dist loadfile
 test: $(STAMP)
+	@$(BYTECODE)
 	@domain=$${ROS_DOMAIN_ID:-$$($(PY) -c 'import random; print(random.SystemRandom().randrange(1, 100))')}; \
 	echo "ROS_DOMAIN_ID=$$domain ROS_AUTOMATIC_DISCOVERY_RANGE=$$ROS_AUTOMATIC_DISCOVERY_RANGE"; \
 	cmd="ROS_DOMAIN_ID=$$domain $(PY) -m pytest $(XDIST) $(PYTEST_ARGS)"; \
@@ -60,6 +69,7 @@ docs: $(STAMP)
 # PLANT=basilisk flies the deputy on Basilisk instead of the planner's CWH model.
 PLANT ?= cwh
 demo: $(STAMP)
+	@$(BYTECODE)
 	$(PY) -m ccoc_ros.tools.demo --out runs/demo --plant $(PLANT)
 
 paper: $(STAMP)

@@ -257,7 +257,13 @@ def test_importing_a_module_loads_nothing_its_layer_forbids(module, loaded):
     assert sorted(set(_absent(module)) & loaded[module]) == []
 
 
+def test_the_nodes_start_without_what_they_do_not_use():
+    """The planner loads no cvxpy (only a program written in it does), the simulator no numba."""
+    assert 'cvxpy' not in _loaded('ccoc_ros.ros.planner_node')
+    assert not {'cvxpy', 'numba'} & _loaded('ccoc_ros.ros.sim_node')
+
+
 def test_the_probe_sees_what_an_import_loads_and_names_the_module_of_a_failing_group():
     found = _probe_group(['ccoc_ros.errors', 'ccoc_ros.solvers.ustep'])
-    assert {'ccoc_ros', 'numpy', 'scipy', 'cvxpy'} <= found['ccoc_ros.solvers.ustep']
-    assert 'cvxpy' not in found['ccoc_ros.errors']
+    assert {'ccoc_ros', 'numpy', 'scipy', 'clarabel'} <= found['ccoc_ros.solvers.ustep']
+    assert 'clarabel' not in found['ccoc_ros.errors']

@@ -48,7 +48,6 @@ from ccoc_ros.errors import SolverError
 from ccoc_ros.model.moments import Moments
 from ccoc_ros.model.problem import Cost, InputSetKind, Scenario
 import clarabel
-import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 
@@ -158,6 +157,7 @@ class CvxpyUStep(UStep):
     """Compiled U-step of one scenario in cvxpy (fixed horizon, targets and model)."""
 
     def __init__(self, scenario: Scenario, moments: Moments) -> None:
+        import cvxpy as cp      # on use: a planner on box inputs never builds one (0.27 s)
         super().__init__(scenario, moments)
         horizon, m = scenario.horizon, scenario.m
         big_m = moments.size
@@ -220,6 +220,7 @@ class CvxpyUStep(UStep):
     def solve(self, lam: np.ndarray, x0: np.ndarray,
               working: np.ndarray | None = None) -> StepResult:
         """Solve the cvxpy program (``working`` is ignored: it holds every half-space)."""
+        import cvxpy as cp
         lam = np.asarray(lam, dtype=float)
         self._set(lam, x0)
         start = time.perf_counter()

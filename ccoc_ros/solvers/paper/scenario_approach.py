@@ -30,7 +30,6 @@ from ccoc_ros.model.moments import Moments
 from ccoc_ros.model.problem import Cost, InputSetKind, plan_cost, Scenario
 from ccoc_ros.solvers.result import Method, Solution, Status
 import clarabel
-import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 
@@ -108,6 +107,7 @@ def solve_scenario(scenario: Scenario, moments: Moments, *, x0: np.ndarray | Non
             rows, rhs, np.tile(low, horizon), np.tile(high, horizon))
         extra['working_set_rounds'] = rounds
         return _finish(scenario, moments, found, detail, rows, rhs, alpha, start, extra)
+    import cvxpy as cp      # here: importing the package must not import cvxpy (0.27 s)
     u = cp.Variable(horizon * m)
     uk = cp.reshape(u, (horizon, m), order='C')
     cons = [rows @ u <= rhs]

@@ -32,7 +32,7 @@ from ccoc_ros.solvers.joint.default import reduced_risk
 from ccoc_ros.solvers.joint.newton import feasibility, JointProblem, optimality
 import numpy as np
 import pytest
-from support.kernel_cache import seed_cache_dir
+from support.kernel_cache import seed
 from support.plain_risk import plain_evaluate
 
 
@@ -213,7 +213,7 @@ def _read_only_run(tmp_path, also_tmp):
     if not also_tmp:
         # where the cache moves, the checkout's entries but one: the run loads them and
         # compiles (and writes) feasibility alone, not all sixteen kernels (~20 s of CPU)
-        seed_cache_dir(tmp / f'ccoc_ros-numba-{os.getuid()}', pkg, skip=('feasibility',))
+        seed(pkg, tmp / f'ccoc_ros-numba-{os.getuid()}', skip=('feasibility',))
     # with /tmp read-only too, no temporary directory is usable (TMPDIR, /tmp, /var/tmp, cwd)
     extra = (' && mount --bind /tmp /tmp && mount -o remount,bind,ro /tmp'
              ' && mount --bind /var/tmp /var/tmp && mount -o remount,bind,ro /var/tmp'

@@ -24,7 +24,7 @@ import sys
 import time
 
 import pytest
-from support.kernel_cache import seed_in_tree
+from support.kernel_cache import seed
 from support.processes import ROOT, start, stop, wait_for_line
 
 pytest.importorskip('rclpy')
@@ -186,7 +186,7 @@ def colcon_install(tmp_path_factory):
     # says to do after an install (else its first start spends that time configuring); seeded
     # with the checkout's entries (same source, same content hash) it loads them
     site = next((prefix / 'lib').glob('python3*/site-packages'))
-    seed_in_tree(site)
+    seed(site)
     warm = subprocess.run([sys.executable, '-m', 'ccoc_ros.solvers.joint.kernels'],
                           env=dict(env, PYTHONPATH=f'{site}:{os.environ.get("PYTHONPATH", "")}'),
                           cwd=ws, capture_output=True, text=True, timeout=600)

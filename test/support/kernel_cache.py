@@ -30,14 +30,17 @@ ROOT = Path(__file__).resolve().parents[2]
 CACHED = ('ccoc_ros/solvers/joint/kernels.py', 'ccoc_ros/closed_loop/check_kernels.py')
 
 
-def seed_in_tree(package_root, skip=()):
+def seed(package_root, cache_dir=None, skip=()):
     """
-    Copy the checkout's cache into ``__pycache__`` next to each cached module of a copy.
+    Copy the checkout's cache where numba looks for the entries of a copy of the package.
 
     Parameters
     ----------
     package_root : path
         The folder that holds the copy's ``ccoc_ros/`` (a source copy, or site-packages).
+    cache_dir : path, optional
+        The folder numba is told to use (``NUMBA_CACHE_DIR``); None: ``__pycache__`` next to
+        each cached module of the copy.
     skip : tuple of str
         Function names whose entries are left out (the copy compiles them itself).
 
@@ -47,35 +50,16 @@ def seed_in_tree(package_root, skip=()):
         Files copied.
 
     """
-    return sum(_copy(ROOT / module, Path(package_root) / Path(module).parent / '__pycache__',
-                     skip) for module in CACHED)
-
-
-def seed_cache_dir(cache_dir, package_root, skip=()):
-    """
-    Copy the checkout's cache where numba looks for a copy's entries under ``NUMBA_CACHE_DIR``.
-
-    Parameters
-    ----------
-    cache_dir : path
-        The folder numba is told to use (``numba.config.CACHE_DIR``).
-    package_root : path
-        The folder that holds the copy's ``ccoc_ros/``.
-    skip : tuple of str
-        Function names whose entries are left out (the copy compiles them itself).
-
-    Returns
-    -------
-    int
-        Files copied.
-
-    """
-    from numba.core.caching import UserProvidedCacheLocator
     count = 0
     for module in CACHED:
-        sub = UserProvidedCacheLocator.get_suitable_cache_subpath(
-            str(Path(package_root) / module))
-        count += _copy(ROOT / module, Path(cache_dir) / sub, skip)
+        copy = Path(package_root) / module
+        if cache_dir is None:
+            dest = copy.parent / '__pycache__'
+        else:
+            from numba.core.caching import UserProvidedCacheLocator
+            dest = Path(cache_dir) / UserProvidedCacheLocator.get_suitable_cache_subpath(
+                str(copy))
+        count += _copy(ROOT / module, dest, skip)
     return count
 
 

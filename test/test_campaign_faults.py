@@ -55,9 +55,9 @@ def long_campaign(tmp_path_factory):
 
 
 @pytest.fixture(scope='module')
-def scheduler(tmp_path_factory):
+def scheduler():
     """Return the address of the module's running cluster (two worker processes)."""
-    with shared_cluster(tmp_path_factory.mktemp('cluster')) as address:
+    with shared_cluster() as address:
         yield address
 
 

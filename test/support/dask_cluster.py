@@ -22,20 +22,17 @@ not test the LocalCluster itself borrow these workers, as a campaign on a set of
 """
 
 import contextlib
-import logging
 
 
 @contextlib.contextmanager
-def shared_cluster(folder, workers=2):
+def shared_cluster(workers=2):
     """
-    Run a scheduler in this process and ``workers`` single-threaded worker processes.
+    Run the campaign runner's own LocalCluster (its settings, its scratch folder) until closed.
 
     Parameters
     ----------
-    folder : path
-        Scratch space of the scheduler and the workers.
     workers : int
-        Worker processes.
+        Worker processes (single-threaded).
 
     Yields
     ------
@@ -43,17 +40,9 @@ def shared_cluster(folder, workers=2):
         The scheduler's address, ``tcp://127.0.0.1:PORT``.
 
     """
-    import dask
-    from distributed import Client, LocalCluster
-    with dask.config.set({'temporary-directory': str(folder),
-                          'distributed.worker.profile.enabled': False,
-                          'distributed.scheduler.http.routes': [],
-                          'distributed.worker.http.routes': []}):
-        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                          dashboard_address=None, host='127.0.0.1', local_directory=str(folder),
-                          silence_logs=logging.CRITICAL,
-                          scheduler_kwargs={'dashboard': False,
-                                            'dashboard_address': '127.0.0.1:0'}) as cluster:
-            with Client(cluster, set_as_default=False) as client:
-                client.wait_for_workers(workers, timeout=120)
-            yield cluster.scheduler_address
+    from ccoc_ros.campaign.runner import _Cluster
+    cluster = _Cluster(workers, None)
+    try:
+        yield cluster.cluster.scheduler_address
+    finally:
+        cluster.close()

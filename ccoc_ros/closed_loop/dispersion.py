@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import enum
 from typing import Any
 
+from ccoc_ros.closed_loop.streams import DISPERSION_STREAM
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.validation import finite_number, parse_enum
 import numpy as np
@@ -95,7 +96,8 @@ class Dispersion:
         ndarray, shape (n,)
 
         """
-        rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(episode, 1)))
+        rng = np.random.default_rng(
+            np.random.SeedSequence(seed, spawn_key=(episode, DISPERSION_STREAM)))
         if self.distribution is Spread.UNIFORM:
             return rng.uniform(-1.0, 1.0, self.width.size) * self.width
         return rng.standard_normal(self.width.size) * self.width

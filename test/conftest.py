@@ -69,9 +69,6 @@ def ros_context():
     ctx.try_shutdown()
 
 
-# Modules whose tests start processes, clusters, DDS participants, linters or long Monte Carlo
-# runs: marked ``slow``, so ``make test-fast`` (-m "not slow") keeps the edit loop short while
-# ``make test`` (CI) runs everything.
 @pytest.fixture(scope='session')
 def demo_run(tmp_path_factory):
     """
@@ -101,6 +98,9 @@ def demo_run(tmp_path_factory):
     return out, summary, json.loads((out / 'episode.json').read_text())['episodes'][0]
 
 
+# Modules whose tests start processes, clusters, DDS participants, linters or long Monte Carlo
+# runs: marked ``slow``, so ``make test-fast`` (-m "not slow") keeps the edit loop short while
+# ``make test`` (CI) runs everything.
 SLOW_MODULES = frozenset({
     'test_benchmarks', 'test_campaign', 'test_docs', 'test_campaign_bench', 'test_campaign_faults',
     'test_campaign_figures', 'test_campaign_folder', 'test_campaign_scheduler', 'test_cli',

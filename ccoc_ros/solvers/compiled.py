@@ -39,10 +39,9 @@ from ccoc_ros.solvers.paper.scenario_approach import solve_scenario
 from ccoc_ros.solvers.paper.uniform import solve_uniform
 from ccoc_ros.solvers.parts import CompiledParts, CompiledScenario
 from ccoc_ros.solvers.proofs.relaxation import with_lower_bound
-from ccoc_ros.solvers.result import (
-    Allocation, Method, parse_allocation, parse_method, Solution)
+from ccoc_ros.solvers.result import Allocation, Method, Solution
 from ccoc_ros.solvers.sampled.search import SearchHint, solve_sampled
-from ccoc_ros.validation import finite_number, integer
+from ccoc_ros.validation import finite_number, integer, parse_enum
 import numpy as np
 
 
@@ -178,9 +177,9 @@ class CompiledProblem(CompiledScenario):
 
         """
         sc = self.scenario
-        chosen = parse_method(method)
+        chosen = parse_enum(Method, method, 'method')
         req = SolveRequest(
-            allocation=parse_allocation(allocation),
+            allocation=parse_enum(Allocation, allocation, 'allocation'),
             x0=sc.x0 if x0 is None else self.initial_state(x0),
             alpha=sc.alpha if alpha is None else finite_number(alpha, 'alpha'), seed=seed,
             max_iterations=max_iterations, time_limit=time_limit,
@@ -254,7 +253,8 @@ class CompiledProblem(CompiledScenario):
 
         """
         settings = acs_settings(
-            self, parse_bound(bound, 'bound', tail_only=True), parse_allocation(allocation),
+            self, parse_bound(bound, 'bound', tail_only=True),
+            parse_enum(Allocation, allocation, 'allocation'),
             x0=x0, alpha=alpha, max_iterations=max_iterations, tolerance=tolerance,
             cost_tolerance=cost_tolerance, time_limit=time_limit, start=start)
         return solve_allocation(self, settings)

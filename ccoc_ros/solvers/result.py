@@ -20,7 +20,6 @@ from dataclasses import dataclass, field
 import enum
 from typing import Any
 
-from ccoc_ros.validation import parse_enum
 import numpy as np
 
 
@@ -84,40 +83,6 @@ class Allocation(enum.Enum):
     REFINED = 'refined'
     """``improved``, then trust-region exchanges of risk between binding half-spaces: a trial
     allocation is kept only if its plan is certified and cheaper (slower, cheaper plans)."""
-
-
-def parse_method(value: Any) -> Method:
-    """
-    Parse a method name (case-insensitive); the error lists the accepted names.
-
-    Parameters
-    ----------
-    value : str or Method
-        A name or a member.
-
-    Returns
-    -------
-    Method
-
-    """
-    return parse_enum(Method, value, 'method')
-
-
-def parse_allocation(value: Any) -> Allocation:
-    """
-    Parse an allocation name (case-insensitive); the error lists the accepted names.
-
-    Parameters
-    ----------
-    value : str or Allocation
-        A name or a member.
-
-    Returns
-    -------
-    Allocation
-
-    """
-    return parse_enum(Allocation, value, 'allocation')
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -31,7 +31,11 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
 import numpy as np
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension
+
+
+def _header(stamp: TimeMsg, frame_id: str) -> Header:
+    return Header(stamp=stamp, frame_id=frame_id)
 
 
 def odometry(t: float, x: np.ndarray, frame_id: str, child_frame_id: str) -> Odometry:
@@ -54,10 +58,7 @@ def odometry(t: float, x: np.ndarray, frame_id: str, child_frame_id: str) -> Odo
     Odometry
 
     """
-    msg = Odometry()
-    msg.header.stamp = to_stamp(t)
-    msg.header.frame_id = frame_id
-    msg.child_frame_id = child_frame_id
+    msg = Odometry(header=_header(to_stamp(t), frame_id), child_frame_id=child_frame_id)
     p, v = msg.pose.pose.position, msg.twist.twist.linear
     p.x, p.y, p.z = float(x[0]), float(x[1]), float(x[2])
     msg.pose.pose.orientation.w = 1.0
@@ -83,9 +84,7 @@ def vector3(stamp: TimeMsg, u: np.ndarray, frame_id: str) -> Vector3Stamped:
     Vector3Stamped
 
     """
-    msg = Vector3Stamped()
-    msg.header.stamp = stamp
-    msg.header.frame_id = frame_id
+    msg = Vector3Stamped(header=_header(stamp, frame_id))
     msg.vector.x, msg.vector.y, msg.vector.z = (float(v) for v in u)
     return msg
 
@@ -145,21 +144,17 @@ def path(predicted: np.ndarray, stamp: TimeMsg, period: float, frame_id: str) ->
     period : float
         The period ``T``, s.
     frame_id : str
-        The chief's Hill frame.
+        The chief's Hill frame, of the path and of every pose.
 
     Returns
     -------
     Path
 
     """
-    out = Path()
-    out.header.stamp = stamp
-    out.header.frame_id = frame_id
+    out = Path(header=_header(stamp, frame_id))
     base = from_stamp(stamp)
     for j, x in enumerate(predicted):
-        pose = PoseStamped()
-        pose.header.stamp = to_stamp(base + j * period)
-        pose.header.frame_id = frame_id
+        pose = PoseStamped(header=_header(to_stamp(base + j * period), frame_id))
         pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = (
             float(x[0]), float(x[1]), float(x[2]))
         pose.pose.orientation.w = 1.0
@@ -186,8 +181,7 @@ def diagnostics(stamp: TimeMsg, hardware_id: str,
     DiagnosticArray
 
     """
-    arr = DiagnosticArray()
-    arr.header.stamp = stamp
+    arr = DiagnosticArray(header=Header(stamp=stamp))
     for name, level, message, values in statuses:
         arr.status.append(DiagnosticStatus(
             level=level, name=name, message=message, hardware_id=hardware_id,

@@ -32,7 +32,7 @@ activating and deactivating, and how it reports.
 from __future__ import annotations
 
 import time
-from typing import Any, ClassVar, Sequence
+from typing import Any, Callable, ClassVar, Sequence
 
 from ccoc_ros.errors import CcocError, ConfigError
 from ccoc_ros.ros import topics
@@ -172,20 +172,19 @@ class ManagedNode(LifecycleNode):
         """Enable the lifecycle publishers and start working (:meth:`_activated`)."""
         if not self._configured():
             return TransitionCallbackReturn.FAILURE      # not configured (rcl prevents it)
-        result = super().on_activate(state)
-        if result != TransitionCallbackReturn.SUCCESS:
-            return result
-        self.lifecycle = Lifecycle.ACTIVE
-        self._activated()
-        return TransitionCallbackReturn.SUCCESS
+        return self._switch(super().on_activate(state), Lifecycle.ACTIVE, self._activated)
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Disable the lifecycle publishers and stop working (:meth:`_deactivated`)."""
-        result = super().on_deactivate(state)
-        if result != TransitionCallbackReturn.SUCCESS:
-            return result
-        self.lifecycle = Lifecycle.INACTIVE
-        self._deactivated()
+        return self._switch(super().on_deactivate(state), Lifecycle.INACTIVE, self._deactivated)
+
+    def _switch(self, publishers: TransitionCallbackReturn, lifecycle: Lifecycle,
+                then: Callable[[], None]) -> TransitionCallbackReturn:
+        """Enter ``lifecycle`` and run ``then`` once the publishers switched (``publishers``)."""
+        if publishers != TransitionCallbackReturn.SUCCESS:
+            return publishers
+        self.lifecycle = lifecycle
+        then()
         return TransitionCallbackReturn.SUCCESS
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:

@@ -277,6 +277,13 @@ def _table(lines: list[str], rows: list[dict[str, Any]] | None, title: str, head
         lines += ['', title, header, *(row(r) for r in rows)]
 
 
+def _paragraph(lines: list[str], item: dict[str, Any] | None,
+               text: Callable[[dict[str, Any]], str]) -> None:
+    """Append ``text(item)`` after a blank line to ``lines``; no item: nothing."""
+    if item:
+        lines += ['', text(item)]
+
+
 def format_bench(result: dict[str, Any]) -> str:
     """Plain-text tables of :func:`run_bench` output."""
     lines = ['Solve time of the compiled problem (ms): median [p10, p90], max',
@@ -323,27 +330,21 @@ def format_bench(result: dict[str, Any]) -> str:
                      f'{r["count"]:<3d}   {r["cost"]:11.4e} {100 * r["saved_mean"]:10.1f}% '
                      f'{r["median_ms"]:8.2f} {r["p90_ms"]:8.2f} {r["max_ms"]:8.2f} '
                      f'{r["first_solve_ms"]:8.1f}')
-    loop = result.get('sampled_loop')
-    if loop:
-        lines += ['', f'Sampled method in the closed loop ({loop["episodes"]} dispersed beta '
-                  f'episodes, alpha 0.15, carry, one process): re-plan median '
-                  f'{loop["step_median_ms"]:.2f} ms, p90 {loop["step_p90_ms"]:.2f} ms; '
-                  f'{loop["episodes_per_s"]:.1f} episodes/s; satisfaction '
-                  f'{loop["satisfaction"]:.3f}, mean fuel {loop["mean_cost"]:.4e}']
-    lat = result.get('latency')
-    if lat:
-        lines += ['', f'Planner latency, state stamp to command receipt, {lat["runs"]} demo runs '
-                  f'({lat["steps"]} steps, two processes over DDS): median '
-                  f'{lat["latency_median_ms"]:.2f} ms, max {lat["latency_max_ms"]:.2f} ms; solve '
-                  f'median {lat["solve_median_ms"]:.2f} ms, max {lat["solve_max_ms"]:.2f} ms; '
-                  f'{lat["successful_certified_runs"]}/{lat["runs"]} runs docked with every plan '
-                  'certified']
-    logging = result.get('logging')
-    if logging:
-        lines += [f'Simulator steps per second (lockstep, zero-command responder): '
-                  f'{logging["without_log"]:.0f} without the MCAP log, '
-                  f'{logging["with_log"]:.0f} with it (one chunk and fsync per step): '
-                  f'{logging["overhead_percent"]:.0f}% slower']
+    _paragraph(lines, result.get('sampled_loop'), lambda loop: (
+        f'Sampled method in the closed loop ({loop["episodes"]} dispersed beta episodes, alpha '
+        f'0.15, carry, one process): re-plan median {loop["step_median_ms"]:.2f} ms, p90 '
+        f'{loop["step_p90_ms"]:.2f} ms; {loop["episodes_per_s"]:.1f} episodes/s; satisfaction '
+        f'{loop["satisfaction"]:.3f}, mean fuel {loop["mean_cost"]:.4e}'))
+    _paragraph(lines, result.get('latency'), lambda lat: (
+        f'Planner latency, state stamp to command receipt, {lat["runs"]} demo runs '
+        f'({lat["steps"]} steps, two processes over DDS): median {lat["latency_median_ms"]:.2f} '
+        f'ms, max {lat["latency_max_ms"]:.2f} ms; solve median {lat["solve_median_ms"]:.2f} ms, '
+        f'max {lat["solve_max_ms"]:.2f} ms; {lat["successful_certified_runs"]}/{lat["runs"]} '
+        'runs docked with every plan certified'))
+    _paragraph(lines, result.get('logging'), lambda log: (
+        'Simulator steps per second (lockstep, zero-command responder): '
+        f'{log["without_log"]:.0f} without the MCAP log, {log["with_log"]:.0f} with it (one '
+        f'chunk and fsync per step): {log["overhead_percent"]:.0f}% slower'))
     return '\n'.join(lines)
 
 

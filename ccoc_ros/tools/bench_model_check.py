@@ -369,19 +369,7 @@ def widen_lives(lives: int = 10, episodes: int = 100, burn_in: int = 50, fault_s
 
 
 def format_widen(rows: list[dict[str, Any]]) -> str:
-    """
-    Print the figures of :func:`widen_lives`.
-
-    Parameters
-    ----------
-    rows : list of dict
-        Its result.
-
-    Returns
-    -------
-    str
-
-    """
+    """Plain-text table of the figures of :func:`widen_lives` (its output ``rows``)."""
     lines = ['model check, report against widen: 10% efficiency loss from step '
              f'{rows[0]["fault_step"]} of every episode, node lives (VP: alpha 0.15, target '
              '0.85)',
@@ -466,19 +454,7 @@ def widen_warm(warm: int = 2000, episodes: int = 200, seed: int = 0) -> list[dic
 
 
 def format_warm(rows: list[dict[str, Any]]) -> str:
-    """
-    Print the figures of :func:`widen_warm`.
-
-    Parameters
-    ----------
-    rows : list of dict
-        Its result.
-
-    Returns
-    -------
-    str
-
-    """
+    """Plain-text table of the figures of :func:`widen_warm` (its output ``rows``)."""
     lines = [f'widen after a calibration of {rows[0]["warm"]} episodes the check saw (10% '
              'efficiency loss from step 0; alpha 0.15, target 0.85)',
              f'  {"method":>8} {"episodes":>8} {"satisfaction":>12} {"95% CI":>18} '
@@ -530,19 +506,7 @@ def model_check_figures(*, windows: int = 10_000, lives: int = 1000, cap: int = 
 
 
 def format_model_check(result: dict[str, Any]) -> str:
-    """
-    Print the figures of :func:`model_check_figures`.
-
-    Parameters
-    ----------
-    result : dict
-        Its result.
-
-    Returns
-    -------
-    str
-
-    """
+    """Plain-text table of the figures of :func:`model_check_figures` (its output ``result``)."""
     lines = ['model check: false alarms of the detector on uniform PITs (3 a step)',
              f'  {"stated rate":>12} {"window":>7} {"windows":>8} {"alarms":>7} '
              f'{"measured":>10} {"95% CI":>22}']

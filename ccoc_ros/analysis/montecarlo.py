@@ -39,19 +39,22 @@ _BATCH_FLOATS = 1 << 23         # at most 64 MiB of draws and values per batch
 @dataclass(frozen=True)
 class MonteCarloResult:
     """
-    Empirical joint constraint satisfaction of a plan.
+    Empirical joint constraint satisfaction of a plan, by brute-force sampling.
 
     Attributes
     ----------
     samples : int
+        Trajectories drawn.
     satisfaction : float
         Fraction of sampled trajectories meeting every half-space.
     ci_low, ci_high : float
         Clopper-Pearson interval at ``confidence``.
     confidence : float
+        Level of the interval.
     violation : ndarray, shape (M,)
         Empirical violation frequency of each half-space.
     seed : int or None
+        Seed of the draws (None: fresh entropy).
 
     """
 

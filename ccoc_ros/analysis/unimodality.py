@@ -66,16 +66,13 @@ def unimodality(scenario: Scenario, inputs: np.ndarray, *, samples: int = 20_000
 
     Parameters
     ----------
-    scenario : Scenario
-        The problem.
-    inputs : ndarray, shape (N, m)
-        The open-loop plan.
+    scenario, inputs
+        The problem and its open-loop plan (as in
+        :func:`~ccoc_ros.analysis.montecarlo.monte_carlo`).
     samples : int
         Draws per half-space (>= 4).
-    seed : int or None
-        Seed of the random draws (None: fresh entropy).
-    x0 : ndarray, shape (n,), optional
-        Initial state (default: the scenario's).
+    seed, x0
+        As in :func:`~ccoc_ros.analysis.montecarlo.monte_carlo`.
     level : float
         Significance level of the dip test.
     moments : Moments, optional

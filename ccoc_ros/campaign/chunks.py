@@ -132,7 +132,7 @@ def context_of(campaign: Campaign) -> CampaignContext:
 @dataclass(frozen=True)
 class ChunkResult:
     """
-    A flown chunk.
+    A flown chunk: its tables of episodes and timings.
 
     Attributes
     ----------

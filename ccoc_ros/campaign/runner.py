@@ -71,7 +71,7 @@ _NAME = re.compile(r'^(?=.{1,253}$)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?'
 @dataclass(frozen=True)
 class CampaignRun:
     """
-    A completed campaign.
+    A completed campaign: its summary and the files it wrote.
 
     Attributes
     ----------

@@ -200,12 +200,8 @@ def sampled_step_risk(problem: CompiledScenario, x: np.ndarray, u: np.ndarray, *
 
     Parameters
     ----------
-    problem : CompiledScenario
-        The compiled problem of the remaining horizon.
-    x : ndarray, shape (n,)
-        State the step is flown from.
-    u : ndarray, shape (m,)
-        Input flown.
+    problem, x, u
+        The step, as in :func:`step_risk`.
     samples : int
         Draws, >= 1.
     confidence : float

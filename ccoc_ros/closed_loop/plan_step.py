@@ -50,7 +50,7 @@ class Fallback(enum.Enum):
 @dataclass(frozen=True)
 class PlanStep:
     """
-    What the planner decided at one step.
+    What the planner decided at one step, with the plan and the risk it rests on.
 
     Attributes
     ----------

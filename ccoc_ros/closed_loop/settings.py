@@ -85,7 +85,7 @@ class OnRejected(enum.Enum):
 @dataclass(frozen=True)
 class Setting:
     """
-    What is declared of one planner setting.
+    What is declared of one planner setting: its documentation, type, range and names.
 
     Attributes
     ----------

@@ -89,7 +89,7 @@ class StepRecord:
 @dataclass(frozen=True)
 class EpisodeResult:
     """
-    Outcome of one episode.
+    Outcome of one episode: the constraints held, the cost and the trajectory flown.
 
     Attributes
     ----------

@@ -353,10 +353,8 @@ def observed_draws(values: Sequence[np.ndarray], horizon: int, k: int) -> np.nda
     values : sequence of ndarray, shape (count, 2)
         ``values[l]``: the ``(transition, multiplier)`` pairs of axis ``l`` set aside to
         certify on (:meth:`.ModelCheck.observed` with ``when``), in the order observed.
-    horizon : int
-        Steps of an episode (N).
-    k : int
-        Step planned for, ``0 <= k < N``.
+    horizon, k
+        As in :func:`~ccoc_ros.solvers.sampled.draws.replan_draws`.
 
     Returns
     -------

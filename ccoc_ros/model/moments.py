@@ -214,7 +214,7 @@ class Moments:
         Parameters
         ----------
         u : ndarray, shape (N, m) or (N m,)
-            Plan, one row per step (input units, m/s for impulses).
+            Plan, as in :meth:`std`.
 
         Returns
         -------

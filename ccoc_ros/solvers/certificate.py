@@ -106,10 +106,8 @@ def infeasibility_verified(moments: Moments, x0: np.ndarray, lam: float, low: np
 
     Parameters
     ----------
-    moments : Moments
-        Moment maps of the scenario.
-    x0 : ndarray, shape (n,)
-        Initial state.
+    moments, x0
+        As in :func:`certify`.
     lam : float
         The multiplier of every half-space, > 0.
     low, high : ndarray, shape (N m,)

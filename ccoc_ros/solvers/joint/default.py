@@ -81,7 +81,7 @@ def lam_min_program(problem: CompiledScenario, x0: np.ndarray,
     Parameters
     ----------
     problem : CompiledScenario
-        The compiled problem.
+        The compiled problem, whose moments and U-step are used.
     x0 : ndarray, shape (n,)
         Initial state.
     lam : float

@@ -208,7 +208,7 @@ class JointProblem:
         Parameters
         ----------
         u : ndarray, shape (n,)
-            Stacked plan.
+            Stacked plan, as :meth:`rho` takes it.
 
         Returns
         -------

@@ -296,15 +296,18 @@ def test_a_sigkill_mid_split_loses_at_most_the_open_chunk(tmp_path):
 FILL = r"""
 import json, shutil, subprocess, sys
 from pathlib import Path
+sys.path.insert(0, str(Path.cwd() / 'test'))
+from support.forked import spawn, wait
+import ccoc_ros.logs.split, ccoc_ros.ros.common, std_msgs.msg   # WRITER's imports, done once
 rooms, base, writer = json.loads(sys.argv[1]), Path(sys.argv[2]), sys.argv[3]
 for room in rooms:
     disk = base / f'room{room}'
     disk.mkdir()
     subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={room * 4096}', 'tmpfs', str(disk)],
                    check=True)
-    run = subprocess.run([sys.executable, '-c', writer, str(disk / 'bag'), '9000', '100000'],
-                         capture_output=True, text=True)
-    (base / f'out{room}.txt').write_text(run.stdout + run.stderr)
+    pid = spawn(lambda argv: exec(writer, {'__name__': '__main__'}),
+                ['writer', str(disk / 'bag'), '9000', '100000'], base / f'out{room}.txt')
+    assert wait(pid, 120) == 0, (base / f'out{room}.txt').read_text()
     if (disk / 'bag').exists():
         shutil.copytree(disk / 'bag', base / f'room{room}-copy' / 'bag')
     subprocess.run(['umount', str(disk)], check=True)

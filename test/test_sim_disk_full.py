@@ -16,8 +16,9 @@
 A full disk under the simulator's log: a tiny tmpfs at every fill level, in a mount namespace.
 
 Needs root (``unshare -m`` and ``mount -t tmpfs``); skipped with the reason otherwise. The
-simulators fly without a planner (real-time mode, zero input), all at once, each with its log on
-a tmpfs of its own with from 0 pages free to room enough. One more simulator, on a disk that
+simulators fly without a planner (real-time mode, zero input), all at once, each a process with
+its log on a tmpfs of its own with from 0 pages free to room enough (forked from one that
+imported the node once: :mod:`support.forked`). One more simulator, on a disk that
 fills mid-flight, has discovery on: this test process listens to its ``/diagnostics`` over DDS.
 """
 
@@ -43,6 +44,9 @@ HEARD_ROOM = 5                          # the simulator heard over DDS: its disk
 HELPER = r"""
 import json, os, shutil, subprocess, sys
 from pathlib import Path
+sys.path.insert(0, str(Path.cwd() / 'test'))
+from support.forked import spawn, wait
+from ccoc_ros.ros.sim_node import main        # imported once: every simulator is a fork
 cases, base = json.loads(sys.argv[1]), Path(sys.argv[2])
 procs = {}
 for name, case in cases.items():
@@ -52,22 +56,14 @@ for name, case in cases.items():
                     'tmpfs', str(disk)], check=True)
     (disk / 'fill').write_bytes(b'\0' * 4096)          # the one page more: the disk is full
     result = (disk if case['result_on_disk'] else base / name) / 'result.json'
-    out = open(base / name / 'out.txt', 'w')
     params = {'mode': 'realtime', 'real_time_factor': '3000.0', 'startup_timeout': '0.0',
               'drain_time': '0.0', 'log_file': disk / 'log.mcap', 'result_file': result,
               **case.get('params', {})}
-    env = dict(os.environ, **case.get('env', {}))
-    procs[name] = (subprocess.Popen(
-        [sys.executable, '-m', 'ccoc_ros.ros.sim_node', '--ros-args',
-         *(a for k, v in params.items() for a in ('-p', f'{k}:={v}'))],
-        stdout=out, stderr=subprocess.STDOUT, env=env), out)
-for name, (proc, out) in procs.items():
-    try:
-        rc = proc.wait(180)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        rc = 'timeout'
-    out.close()
+    procs[name] = spawn(main, ['sim_node', '--ros-args',
+                               *(a for k, v in params.items() for a in ('-p', f'{k}:={v}'))],
+                        base / name / 'out.txt', case.get('env'))
+for name, pid in procs.items():
+    rc = wait(pid, 180)
     disk = base / name / 'disk'
     for f in ('log.mcap', 'result.json'):
         if (disk / f).exists():

@@ -88,6 +88,11 @@ def test_a_time_boxed_bound_stops_early_says_so_and_keeps_what_it_narrowed():
     capped = problem.solve(lower_bound=True, lower_bound_time=1e-3)   # the API's box
     assert capped.extra['lower_bound_stopped'] and capped.lower_bound <= sol.cost
     assert capped.to_dict()['lower_bound_stopped'] is True
+    # A box shorter than one program holds it too (a long horizon's first relaxation alone
+    # took 100 s past a 2 s box): Clarabel stops at the box, its iterate still bounds soundly.
+    tiny = relaxation.lower_bound(problem, sc.x0, vp, sc.alpha, sol.cost, time_limit=1e-4)
+    assert tiny.stopped and tiny.solves == 1 and tiny.rounds == 0
+    assert 0.0 <= tiny.value < root.value
 
 
 @pytest.mark.parametrize('name,count', [('gamma/vp/a0.15', 2), ('beta/vp/a0.15', 2),

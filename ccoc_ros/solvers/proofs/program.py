@@ -120,7 +120,12 @@ class Envelope:
         #: ``time.perf_counter()`` value past which ``solve`` solves nothing more (each
         #: program left gives ``-inf``: no bound, so no range changes); None: no limit.
         self.deadline: float | None = None
-        #: A program was skipped for the deadline in the last :func:`~.tightening.tighten`.
+        #: Seconds one program of the cost may take (Clarabel's ``time_limit``; its iterate
+        #: at the limit still gives a sound bound, a looser one); None: no limit. The
+        #: tightening's programs are held to the ``deadline`` the same way.
+        self.cost_time_limit: float | None = None
+        #: A program was skipped for the deadline, or stopped by a time limit, in the last
+        #: :func:`~.tightening.tighten`.
         self.cut_short = False
         self.t_max = (1.0 / bound.least_lam(alpha)) * (1.0 + WIDEN)
         radius = math.sqrt(self.cap)            # inf without a cap

@@ -146,7 +146,13 @@ class Relaxation(Envelope):
             self.cut_short = True           # past the deadline: not even the program is built
             return [-math.inf] * (1 if objectives is None else len(objectives))
         p, q, a, b, cones, (low, high), (linear, soc) = self._program(first)
-        solver = clarabel.DefaultSolver(p, q, a, b, cones, self._settings())
+        # A program may not run past the box either: the tightening's ones stop at the
+        # deadline, the cost's after cost_time_limit (a large horizon's one solve can take
+        # minutes). Clarabel's iterate at its time limit still gives a sound bound.
+        limit = (None if self.deadline is None else
+                 max(self.deadline - time.perf_counter(), 1e-3)) if linear_only \
+            else self.cost_time_limit
+        solver = clarabel.DefaultSolver(p, q, a, b, cones, self._settings(limit))
         out = []
         for objective in ([q] if objectives is None else objectives):
             if self.deadline is not None and time.perf_counter() > self.deadline:
@@ -155,8 +161,10 @@ class Relaxation(Envelope):
                 continue
             if linear_only:
                 solver.update(q=objective)
-            out.append(sane(*bound_of(solver.solve(), p, objective, a, b, linear, soc, low,
-                                      high))[0])
+            found = solver.solve()
+            if found.status == clarabel.SolverStatus.MaxTime:
+                self.cut_short = True
+            out.append(sane(*bound_of(found, p, objective, a, b, linear, soc, low, high))[0])
         return out
 
     def solve_point(self, objective: np.ndarray | None = None) -> tuple[float, np.ndarray | None]:
@@ -177,12 +185,14 @@ class Relaxation(Envelope):
                                                      self._settings()).solve(),
                               p, q, a, b, linear, soc, low, high))
 
-    def _settings(self) -> Any:
+    def _settings(self, time_limit: float | None = None) -> Any:
         """Clarabel's settings: quiet, no presolve (objective updates), ``tolerance``."""
         import clarabel
         settings = clarabel.DefaultSettings()
         settings.verbose = False
         settings.presolve_enable = False
+        if time_limit is not None:
+            settings.time_limit = float(time_limit)
         if self.tolerance is not None:
             for name in ('tol_gap_abs', 'tol_gap_rel', 'tol_feas'):
                 setattr(settings, name, self.tolerance)
@@ -209,7 +219,10 @@ def lower_bound(problem: CompiledScenario, x0: np.ndarray, bound: RationalTailBo
         Half-spaces whose bounds each round tightens: those of the widest ``w`` range
         ``wU - wL`` relative to ``wU`` (see Notes).
     time_limit : float, optional
-        No new tightening solve starts after it, s.
+        Time box, s: no tightening program starts after it or runs past it, and each
+        program of the cost (the first, and a round's last) may take as long (Clarabel's
+        time limit; a bound stopped by it is looser, still sound, and says ``stopped``).
+        At most about twice the box, plus the programs' set-up.
 
     Returns
     -------
@@ -229,8 +242,11 @@ def lower_bound(problem: CompiledScenario, x0: np.ndarray, bound: RationalTailBo
     """
     start = time.perf_counter()
     relax = Relaxation(problem, x0, bound, alpha, cost)
+    relax.cost_time_limit = time_limit
     deadline = None if time_limit is None else start + time_limit
     best, solves, done = relax.tighten(rounds, rows, deadline)
+    if math.isfinite(best):
+        best = max(best, 0.0)   # U^T U >= 0: a solve stopped early may bound below even that
     return LowerBound(value=best, cost=float(cost), gap=relative_gap(cost, best), rounds=done,
                       solves=solves, time_s=time.perf_counter() - start,
                       stopped=relax.cut_short)
@@ -261,8 +277,8 @@ def with_lower_bound(problem: CompiledScenario, sol: Solution, bound: TailBound,
     alpha : float
         Joint violation probability allowed.
     time_limit : float, optional
-        Tightening time box, s (:func:`lower_bound`; the bound's last relaxation solve may
-        run past it). None: the tightening's rounds run to their end.
+        Time box, s (:func:`lower_bound`: the tightening stops at it, and a relaxation of
+        the cost may take as long again). None: the rounds run to their end.
 
     Returns
     -------

@@ -64,11 +64,11 @@ def tighten(env: Envelope, solve: Solve, rounds: int, rows: int,
         The best bound on the cost, the programs solved, the rounds run.
 
     """
+    env.cut_short = False
     best = solve(None)[0]
     solves, done = 1, 0
     k = env.random.size
     keep, env.deadline = env.deadline, deadline
-    env.cut_short = False
     try:
         for _ in range(rounds):
             if deadline is not None and time.perf_counter() > deadline:

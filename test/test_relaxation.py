@@ -112,6 +112,13 @@ def test_the_bound_is_below_every_certified_plan_of_ipopt_and_the_package(name, 
         if ref.certified:
             assert sol.lower_bound <= ref.cost
         assert 0.0 <= sol.gap < 0.2
+        # boxes that stop Clarabel mid-solve: its iterates still bound soundly
+        for box in (1e-4, 2e-3):
+            boxed = solve(es.scenario, x0=x0, alpha=es.alpha, method=es.bound,
+                          lower_bound=True, lower_bound_time=box)
+            assert boxed.extra['lower_bound_stopped'], box
+            assert 0.0 <= boxed.lower_bound <= min(sol.cost, ref.cost if ref.certified
+                                                   else math.inf)
     assert bounded
 
 

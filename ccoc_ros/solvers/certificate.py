@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from ccoc_ros.bounds.base import TailBound
 from ccoc_ros.model.moments import Moments
+from ccoc_ros.solvers import conic
 from ccoc_ros.solvers.result import Certificate
 import numpy as np
 
@@ -144,8 +145,7 @@ def infeasibility_verified(moments: Moments, x0: np.ndarray, lam: float, low: np
     b = np.concatenate(rhs)
     linear = fixed.size + 2 * n
     cones = [clarabel.NonnegativeConeT(linear)] + [clarabel.SecondOrderConeT(d) for d in soc]
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
+    settings = conic.settings()
     zero = np.zeros(n)
     try:
         sol = clarabel.DefaultSolver(sp.csc_matrix((n, n)), zero, a, b, cones, settings).solve()

@@ -47,6 +47,7 @@ import warnings
 from ccoc_ros.errors import SolverError
 from ccoc_ros.model.moments import Moments
 from ccoc_ros.model.problem import Cost, InputSetKind, Scenario
+from ccoc_ros.solvers import conic
 import clarabel
 import numpy as np
 import scipy.sparse as sp
@@ -330,10 +331,8 @@ class ClarabelUStep(UStep):
         self._f_owner = np.repeat(np.arange(big_m), [f.shape[0] for f in factors])
         self._p = sp.triu(2.0 * sp.identity(nvar, format='csc'), format='csc')
         self._q = np.zeros(nvar)
-        self._settings = clarabel.DefaultSettings()
-        self._settings.verbose = False
+        self._settings = conic.settings()
         self._settings.presolve_enable = False   # keeps data updates allowed
-        self._settings.max_threads = 1
         # Without equilibration a re-solve keeps no state from the previous data (with it,
         # Clarabel's update() reuses the first scaling, so answers would depend on history);
         # the data are already scaled (inputs to the box, cones by 1/lam). A failed solve is
@@ -401,8 +400,8 @@ class ClarabelUStep(UStep):
             self._solvers.pop(next(iter(self._solvers)))
         sol = solver.solve()
         if str(sol.status) not in ('Solved', 'AlmostSolved', 'PrimalInfeasible'):
-            retry = clarabel.DefaultSettings()
-            retry.verbose, retry.presolve_enable, retry.max_threads = False, False, 1
+            retry = conic.settings()
+            retry.presolve_enable = False
             sol = clarabel.DefaultSolver(self._p, self._q, pattern, b, cones, retry).solve()
         return sol, rows
 

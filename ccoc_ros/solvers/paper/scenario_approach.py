@@ -28,6 +28,7 @@ import warnings
 
 from ccoc_ros.model.moments import Moments
 from ccoc_ros.model.problem import Cost, InputSetKind, plan_cost, Scenario
+from ccoc_ros.solvers import conic
 from ccoc_ros.solvers.result import Method, Solution, Status
 import clarabel
 import numpy as np
@@ -149,9 +150,7 @@ def _constraint_generation(rows: np.ndarray, rhs: np.ndarray, lower: np.ndarray,
     nvar = rows.shape[1]
     scale = float(max(np.max(np.abs(lower)), np.max(np.abs(upper)), 1e-12))
     tol = 1e-9 * max(1.0, float(np.max(np.abs(rhs))))
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    settings.max_threads = 1
+    settings = conic.settings()
     p = sp.triu(2.0 * sp.identity(nvar, format='csc'), format='csc')
     box = sp.vstack([sp.identity(nvar), -sp.identity(nvar)], format='csr')
     box_b = np.concatenate([upper, -lower]) / scale

@@ -43,6 +43,7 @@ from typing import Any
 
 from ccoc_ros.bounds.base import RationalTailBound, TailBound
 from ccoc_ros.model.problem import Cost, InputSetKind
+from ccoc_ros.solvers import conic
 from ccoc_ros.solvers.dual_bound import bound_of, sane
 from ccoc_ros.solvers.parts import CompiledScenario
 from ccoc_ros.solvers.proofs.program import build, Envelope
@@ -187,9 +188,7 @@ class Relaxation(Envelope):
 
     def _settings(self, time_limit: float | None = None) -> Any:
         """Clarabel's settings: quiet, no presolve (objective updates), ``tolerance``."""
-        import clarabel
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
+        settings = conic.settings()
         settings.presolve_enable = False
         if time_limit is not None:
             settings.time_limit = float(time_limit)

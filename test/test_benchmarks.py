@@ -103,3 +103,21 @@ def test_bench_sampled_closed_loop(benchmark):
     assert 0.0 <= loop['satisfaction'] <= 1.0 and loop['mean_cost'] > 0
     text = format_bench({'methods': [], 'monte_carlo': [], 'horizon': [], 'sampled_loop': loop})
     assert 'Sampled method in the closed loop (4 dispersed beta episodes' in text
+
+
+def test_bench_bound_by_horizon_boxes_as_ccoc_solve_does(benchmark):
+    """The bench's bound figure: the root relaxation and the boxed bound of ``ccoc solve``."""
+    import inspect
+
+    from ccoc_ros.tools import bench, cli
+    box = inspect.signature(bench._bound_at).parameters['box'].default
+    assert box == cli.LOWER_BOUND_BOX == cli.build_parser().parse_args(
+        ['solve', 'paper_gamma']).lower_bound_time
+    sc = paper_scenario('gamma', 5)
+    cost = solve(sc).cost
+    row = benchmark.pedantic(bench._bound_at, args=(sc, cost), rounds=1, iterations=1)
+    assert row['N'] == 5 and row['box_s'] == box
+    assert 0.0 <= row['boxed_gap'] <= row['root_gap'] < 0.1     # a round tightens it (7.8%)
+    text = bench.format_bench({'methods': [], 'monte_carlo': [], 'horizon': [],
+                               'bound_horizon': [row]})
+    assert 'Lower bound of the joint plan by horizon' in text

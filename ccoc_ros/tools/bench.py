@@ -111,6 +111,7 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
                                    'cost': sol.cost, 'iterations': sol.iterations,
                                    'compile_ms': compile_ms,
                                    **spread(times, scale=1e3, suffix='_ms')})
+        out.setdefault('bound_horizon', []).append(_bound_at(sc, sol.cost))
     out['dispersion'] = _dispersion_set(dispersed)
     out['port'] = port_figures(max(5, repeats // 2), dispersed)
     out['sampled'] = _sampled(max(5, repeats // 5), dispersed)
@@ -120,6 +121,19 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
         out['latency'] = latency(latency_runs)
         out['logging'] = logging_overhead()
     return out
+
+
+def _bound_at(sc: Scenario, cost: float, box: float = 2.0) -> dict[str, Any]:
+    """Time the bound of a plan: the root relaxation, and boxed at ``ccoc solve``'s ``box``."""
+    from ccoc_ros.bounds.base import RationalTailBound
+    from ccoc_ros.solvers.proofs.relaxation import lower_bound
+    problem, bound = compile_problem(sc), sc.bound
+    assert isinstance(bound, RationalTailBound)          # the gamma case's VP
+    root = lower_bound(problem, sc.x0, bound, sc.alpha, cost, rounds=0)
+    boxed = lower_bound(problem, sc.x0, bound, sc.alpha, cost, time_limit=box)
+    return {'N': sc.horizon, 'root_ms': root.time_s * 1e3, 'root_gap': root.gap,
+            'boxed_ms': boxed.time_s * 1e3, 'boxed_gap': boxed.gap, 'stopped': boxed.stopped,
+            'box_s': box}
 
 
 def _dispersion_set(count: int) -> list[dict[str, Any]]:
@@ -307,6 +321,13 @@ def format_bench(result: dict[str, Any]) -> str:
             f'{r["N"]:3d} {r["halfspaces"]:4d} {r["allocation"]:9} {r["status"]:10} '
             f'{r["cost"]:11.4e} {r["iterations"]:3d} {r["compile_ms"]:8.1f} '
             f'{r["median_ms"]:8.2f} {r["max_ms"]:8.2f}')
+    _table(lines, result.get('bound_horizon'),
+           'Lower bound of the joint plan by horizon (gamma; the root relaxation, and boxed as '
+           'ccoc solve does by default; ms, relative gap)',
+           f'{"N":>3} {"root":>9} {"gap":>8} {"boxed":>9} {"gap":>8} stopped',
+           lambda r: f'{r["N"]:3d} {r["root_ms"]:9.1f} {100 * r["root_gap"]:7.2f}% '
+                     f'{r["boxed_ms"]:9.1f} {100 * r["boxed_gap"]:7.2f}% '
+                     f'{"yes" if r["stopped"] else "no"}')
     _table(lines, result.get('dispersion'),
            'Default solve over dispersed initial states (uniform +-0.5 m, +-1 mm/s; ms)',
            f'{"case":6} {"alpha":>5} {"certified":>10} {"median":>8} {"p90":>8} {"max":>8}',

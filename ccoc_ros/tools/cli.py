@@ -30,6 +30,9 @@ from typing import Any, Callable, NoReturn, Sequence
 from ccoc_ros.errors import CcocError
 import numpy as np
 
+#: ``ccoc solve``'s time box of the lower bound, s (``--lower-bound-time``).
+LOWER_BOUND_BOX = 2.0
+
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:  # one line, exit 2
@@ -83,9 +86,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help='VP and Cantelli joint plans: a sound lower bound on the global '
                    'optimum and the gap (convex relaxation, ~1.5 s on the paper cases; '
                    'default: on)')
-    p.add_argument('--lower-bound-time', type=_seconds_or_none, default=2.0, metavar='S',
-                   help='time box of the tightening of the bound, s (default: 2; none: run its '
-                   'rounds to the end): past it the bound is looser, still sound, and says so')
+    p.add_argument('--lower-bound-time', type=_seconds_or_none, default=LOWER_BOUND_BOX,
+                   metavar='S', help=f'time box of the bound, s (default: {LOWER_BOUND_BOX:g}; '
+                   'none: run its rounds to the end): past it the bound is looser, still sound, '
+                   'and says so')
     p.add_argument('--samples-from', type=Path, metavar='FILE',
                    help='recorded multipliers for the sampled method: an MCAP log of sim_node '
                    '(/sim/b_multipliers), a .npy array or a Parquet table')

@@ -305,7 +305,8 @@ def prove(problem: Any, *, method: str = 'vp', x0: np.ndarray | None = None,
             return replace(found, time_s=time.perf_counter() - start)
         best = found
     relax = Relaxation(problem, x0, bound, alpha, best.cost)
-    root, _, _ = relax.tighten(rounds, rows, deadline)
+    # no round past the one whose bound already proves the gap asked (the search confirms it)
+    root, _, _ = relax.tighten(rounds, rows, deadline, enough=best.cost * (1.0 - gap))
     n, k = relax.n, relax.random.size
     shape = best.inputs.shape if best.inputs is not None else None
     relax.tolerance = TOLERANCE

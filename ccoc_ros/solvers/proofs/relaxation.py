@@ -111,10 +111,10 @@ class Relaxation(Envelope):
         slope, intercept = self.cut_table(np.array([t_low]), np.array([t_high]))
         return list(zip(slope[0].tolist(), intercept[0].tolist()))
 
-    def tighten(self, rounds: int, rows: int,
-                deadline: float | None = None) -> tuple[float, int, int]:
+    def tighten(self, rounds: int, rows: int, deadline: float | None = None,
+                enough: float = math.inf) -> tuple[float, int, int]:
         """Tighten the ranges for ``rounds`` rounds (:func:`.tightening.tighten`)."""
-        return tighten(self, self.solve, rounds, rows, deadline)
+        return tighten(self, self.solve, rounds, rows, deadline, enough)
 
     def narrow(self, rows: Any, into: Envelope | None = None, *, s: bool = True,
                w: bool = True, t: bool = False) -> bool:
@@ -190,6 +190,10 @@ class Relaxation(Envelope):
         """Clarabel's settings: quiet, no presolve (objective updates), ``tolerance``."""
         settings = conic.settings()
         settings.presolve_enable = False
+        # No iterative refinement of the KKT solves: a third faster (9.5 -> 6.2 ms a paper
+        # program, 93 -> 58 ms at N = 20), objectives within ~1e-8, and any dual point bounds
+        # soundly (dual_bound); the U-step, whose points are plans, keeps it.
+        settings.iterative_refinement_enable = False
         if time_limit is not None:
             settings.time_limit = float(time_limit)
         if self.tolerance is not None:
@@ -236,7 +240,7 @@ def lower_bound(problem: CompiledScenario, x0: np.ndarray, bound: RationalTailBo
     new bound is a sound bound of a relaxation of the same problem, so none is lost, and the
     best value of the rounds is returned. On the paper cases (VP) one round of 16 takes the
     gap from 7.8% / 9.6% (the a-priori bounds, which give every ``lam_i`` its least value) to
-    0.18% / 0.49% (gamma / beta), about 1.5 s; two rounds 0.018% / 0.055% in ~3.7 s.
+    0.18% / 0.49% (gamma / beta), about 0.9 s; two rounds 0.018% / 0.064% in ~2.1 s.
 
     """
     start = time.perf_counter()

@@ -39,7 +39,7 @@ Solve = Callable[[Any], list]
 
 
 def tighten(env: Envelope, solve: Solve, rounds: int, rows: int,
-            deadline: float | None = None) -> tuple[float, int, int]:
+            deadline: float | None = None, enough: float = math.inf) -> tuple[float, int, int]:
     """
     Tighten the ``w``, ``t`` and ``s`` bounds in place and bound the cost after each round.
 
@@ -57,6 +57,8 @@ def tighten(env: Envelope, solve: Solve, rounds: int, rows: int,
     deadline : float, optional
         ``time.perf_counter()`` value after which no new program is solved (the bounds
         found so far are kept).
+    enough : float
+        A bound on the cost at which no further round is started (a proof's target).
 
     Returns
     -------
@@ -71,6 +73,8 @@ def tighten(env: Envelope, solve: Solve, rounds: int, rows: int,
     keep, env.deadline = env.deadline, deadline
     try:
         for _ in range(rounds):
+            if best >= enough:
+                break
             if deadline is not None and time.perf_counter() > deadline:
                 env.cut_short = True
                 break

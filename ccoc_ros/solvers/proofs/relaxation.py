@@ -150,9 +150,12 @@ class Relaxation(Envelope):
         # A program may not run past the box either: the tightening's ones stop at the
         # deadline, the cost's after cost_time_limit (a large horizon's one solve can take
         # minutes). Clarabel's iterate at its time limit still gives a sound bound.
-        limit = (None if self.deadline is None else
-                 max(self.deadline - time.perf_counter(), 1e-3)) if linear_only \
-            else self.cost_time_limit
+        if not linear_only:
+            limit = self.cost_time_limit
+        elif self.deadline is not None:
+            limit = max(self.deadline - time.perf_counter(), 1e-3)
+        else:
+            limit = None
         solver = clarabel.DefaultSolver(p, q, a, b, cones, self._settings(limit))
         out = []
         for objective in ([q] if objectives is None else objectives):

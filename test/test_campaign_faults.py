@@ -28,7 +28,6 @@ running cluster (``--scheduler``), and the finishing runs are made in this proce
 
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -42,6 +41,7 @@ import pyarrow.parquet as pq
 import pytest
 from support.campaigns import reference_table, write_campaign
 from support.dask_cluster import shared_cluster
+from support.disk import tmpfs_or_skip
 
 LONG = {'episodes': 30, 'chunk_size': 3}        # 2 cells x 10 chunks
 CHUNKS = 20
@@ -185,18 +185,6 @@ def test_a_killed_worker_has_its_chunk_flown_elsewhere(long_campaign, tmp_path):
     assert json.loads(stdout)['chunks_resumed'] == 0
 
 
-def _namespace_or_skip(tmp_path):
-    if os.geteuid() != 0:
-        pytest.skip('needs root: a tmpfs is mounted in a private mount namespace')
-    if shutil.which('unshare') is None:
-        pytest.skip('needs unshare (util-linux) for a private mount namespace')
-    probe = subprocess.run(['unshare', '-m', '--propagation', 'private', 'sh', '-c',
-                            f'mount -t tmpfs -o size=4096 tmpfs {tmp_path} && umount {tmp_path}'],
-                           capture_output=True, text=True)
-    if probe.returncode:
-        pytest.skip(f'cannot mount a tmpfs in a mount namespace here: {probe.stderr.strip()}')
-
-
 def on_tmpfs(path, size, tmp_path, scheduler):
     """
     Run the campaign once with ``--out`` on a tmpfs of ``size`` in a private mount namespace.
@@ -221,7 +209,7 @@ def on_tmpfs(path, size, tmp_path, scheduler):
 def test_a_full_disk_stops_with_one_line_and_keeps_the_saved_chunks(
         long_campaign, scheduler, tmp_path):
     path, reference = long_campaign
-    _namespace_or_skip(tmp_path)
+    tmpfs_or_skip(tmp_path)
     # ~10 chunk parts fit (a part is ~8 KiB, its timings ~5 KiB): the disk fills mid-campaign.
     rc, err, kept = on_tmpfs(path, '160k', tmp_path, scheduler)
     assert rc == '1', err
@@ -281,7 +269,7 @@ def test_a_signal_while_the_summary_is_written_keeps_the_chunks(short_campaign, 
 
 def test_a_full_disk_while_the_figures_are_written_is_exit_1(short_campaign, scheduler, tmp_path):
     path, reference = short_campaign
-    _namespace_or_skip(tmp_path)
+    tmpfs_or_skip(tmp_path)
     # what the chunks take on a tmpfs (whole pages), and 8 KiB more: no figure fits
     measured = tmp_path / 'measured'
     finish(path, measured, reference, scheduler)

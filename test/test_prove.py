@@ -56,12 +56,12 @@ def test_gamma_is_proven_to_the_issue_gap_below_ipopts_plan():
 
 
 def test_the_search_closes_what_the_root_leaves():
-    """One round at the root leaves gamma at ~0.18%: the branch-and-bound takes it to 1e-3."""
+    """One round without balls at the root leaves gamma above 1e-3: the search takes it there."""
     sc = load_scenario('paper_gamma')
     problem = compile_problem(sc)
-    proof = prove(problem, gap=1e-3, rounds=1, time_limit=60.0)
+    proof = prove(problem, gap=1e-3, rounds=1, steps=0, time_limit=60.0)
     root = lower_bound(problem, sc.x0, get_bound('vp'), sc.alpha, proof.solution.cost,
-                       rounds=1)
+                       rounds=1, steps=0, gap=0.0)
     assert root.gap > 1e-3
     assert proof.status is ProofStatus.OPTIMAL and proof.nodes > 1 and proof.gap <= 1e-3
     assert root.value <= proof.lower_bound <= proof.solution.cost
@@ -185,7 +185,7 @@ def _faulty(monkeypatch, fault, every=1):
     back (bound and point).
     """
     from ccoc_ros.solvers.proofs import relaxation
-    real = relaxation.bound_of
+    real, real_ball = relaxation.bound_of, relaxation.ball_of
     calls = iter(range(10**9))
 
     def broken(*args):
@@ -198,7 +198,19 @@ def _faulty(monkeypatch, fault, every=1):
             return (-math.inf, None) if value == math.inf else (value, x)
         return math.nan, None if x is None else np.full_like(x, math.nan)
 
+    def broken_ball(*args):          # the cost's programs (a bound and a ball of plans)
+        value, centre, radius = real_ball(*args)
+        if next(calls) % every:
+            return value, centre, radius
+        if fault == 'failed':
+            return -math.inf, None, math.inf
+        if fault == 'unverified':
+            return (-math.inf, None, math.inf) if value == math.inf else (value, centre, radius)
+        return (math.nan, None if centre is None else np.full_like(centre, math.nan),
+                math.nan)
+
     monkeypatch.setattr(relaxation, 'bound_of', broken)
+    monkeypatch.setattr(relaxation, 'ball_of', broken_ball)
 
 
 @pytest.mark.parametrize('fault', ['failed', 'unverified', 'nan'])

@@ -25,15 +25,15 @@ import math
 
 from ccoc_ros import compile_problem, load_scenario, solve
 from ccoc_ros.bounds import get_bound
-from ccoc_ros.solvers.dual_bound import dual_bound
-from ccoc_ros.solvers.proofs import relaxation
+from ccoc_ros.solvers.dual_bound import dual_ball, dual_bound
+from ccoc_ros.solvers.proofs import relaxation, tightening
 from ccoc_ros.tools.paper import paper_scenario
 from hypothesis import given, HealthCheck, settings
 from hypothesis import strategies as st
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from support.allocations import allocation_plans
+from support.allocations import allocation_inputs, allocation_plans
 from support.envelope_sets import build, spec
 from support.nlp_reference import solve_joint_nlp
 
@@ -62,19 +62,47 @@ def test_the_paper_plans_come_with_a_bound_within_the_issue_gap(name, method, ga
 
 
 def test_tightening_only_raises_the_bound():
+    """Rounds of range programs (no balls): each bound at least the last, none above the plan."""
     sc = load_scenario('paper_beta')
     problem = compile_problem(sc)
     sol = problem.solve()
     values = [relaxation.lower_bound(problem, sc.x0, get_bound('vp'), sc.alpha, sol.cost,
-                                     rounds=r).value for r in (0, 1, 2)]
+                                     rounds=r, steps=0, gap=0.0).value for r in (0, 1, 2)]
     assert values[0] <= values[1] <= values[2] <= sol.cost
     # rounds 0 is every lam_i at its least value: the lam_min program's cost, from below
     assert (sol.cost - values[0]) / sol.cost == pytest.approx(0.096, abs=0.003)
     # a proof's target ends the rounds once a round's bound meets it, and only then
     for enough, done in ((values[0], 0), (values[1], 1), (values[2], 2), (math.inf, 2)):
         relax = relaxation.Relaxation(problem, sc.x0, get_bound('vp'), sc.alpha, sol.cost)
-        best, _, rounds = relax.tighten(2, 16, None, enough=enough)
+        relax.cuts_even, relax.cuts_geometric = relaxation.BALL_CUTS
+        best, _, rounds = relax.tighten(2, 16, None, enough=enough, steps=0)
         assert rounds == done and best >= min(enough, values[2]) * (1 - 1e-12), enough
+
+
+def test_each_ball_step_raises_the_bound_until_the_gap_asked():
+    """
+    The balls (one program a step) take the paper states past a round of range programs.
+
+    Each step's bound is at least the last's and below the plan; the gap asked ends the
+    steps at the first bound that meets it; four steps beat one round of 114 programs.
+    """
+    for name in ('paper_gamma', 'paper_beta'):
+        sc = load_scenario(name)
+        problem = compile_problem(sc)
+        sol = problem.solve()
+        vp = get_bound('vp')
+        bounds = [relaxation.lower_bound(problem, sc.x0, vp, sc.alpha, sol.cost, steps=s,
+                                         gap=0.0) for s in range(5)]
+        values = [b.value for b in bounds]
+        assert values == sorted(values) and values[-1] <= sol.cost, values
+        assert [b.solves for b in bounds] == [1, 2, 3, 4, 5]
+        rounds = relaxation.lower_bound(problem, sc.x0, vp, sc.alpha, sol.cost, rounds=1,
+                                        steps=0, gap=0.0)
+        assert rounds.solves > 100 and bounds[4].gap < rounds.gap / 2, (bounds[4], rounds)
+        for gap in (5e-2, 5e-3, 1e-3):
+            found = relaxation.lower_bound(problem, sc.x0, vp, sc.alpha, sol.cost, gap=gap)
+            first = next(i for i, b in enumerate(bounds) if b.gap <= gap)
+            assert found.solves == first + 1 and found.gap <= gap, (name, gap)
 
 
 def test_a_time_boxed_bound_stops_early_says_so_and_keeps_what_it_narrowed():
@@ -83,10 +111,10 @@ def test_a_time_boxed_bound_stops_early_says_so_and_keeps_what_it_narrowed():
     problem = compile_problem(sc)
     sol = problem.solve()
     vp = get_bound('vp')
-    root, full = (relaxation.lower_bound(problem, sc.x0, vp, sc.alpha, sol.cost, rounds=r)
-                  for r in (0, 1))
-    boxed = relaxation.lower_bound(problem, sc.x0, vp, sc.alpha, sol.cost,
-                                   time_limit=0.6 * full.time_s)
+    root, full = (relaxation.lower_bound(problem, sc.x0, vp, sc.alpha, sol.cost, rounds=r,
+                                         steps=0, gap=0.0) for r in (0, 1))
+    boxed = relaxation.lower_bound(problem, sc.x0, vp, sc.alpha, sol.cost, rounds=1,
+                                   steps=0, gap=0.0, time_limit=0.6 * full.time_s)
     assert boxed.stopped and not full.stopped and not root.stopped
     assert root.value < boxed.value < full.value <= sol.cost      # partial, sound, looser
     assert boxed.time_s < full.time_s
@@ -161,6 +189,96 @@ def test_the_dual_bound_is_sound_for_any_dual_point():
     for _ in range(2000):
         z = exact + rng.normal(0.0, rng.choice([1e-12, 1e-6, 1e-2, 1.0]), 4)
         assert dual_bound(p, q, a, b, z, 1, [3], low, high) <= 0.5
+
+
+@settings(max_examples=200, deadline=None)
+@given(scale=st.sampled_from([0.0, 1e-12, 1e-6, 1e-2, 1.0, 10.0]), seed=st.integers(0, 10**6),
+       cap=st.floats(0.5, 4.0))
+def test_the_ball_holds_every_point_within_the_cap_at_any_dual_point(scale, seed, cap):
+    """
+    The ball holds every point within the cap, at any dual point.
+
+    ``dual_ball`` at any dual point, even one outside the cone: no point of the small
+    program of objective at most the cap is outside its ball (points on a grid, checked here).
+    """
+    p, q, a, b = _small_program()
+    low, high = np.full(2, -2.0), np.full(2, 2.0)
+    rng = np.random.default_rng(seed)
+    z = np.array([1.0, 0.0, 0.0, 0.0]) + rng.normal(0.0, 1.0, 4) * scale
+    value, centre, radius = dual_ball(p, q, a, b, z, 1, [3], low, high, cap)
+    assert value <= 0.5
+    grid = np.stack(np.meshgrid(np.linspace(-2, 2, 81), np.linspace(-2, 2, 81)), -1)
+    x = grid.reshape(-1, 2)
+    inside = (x.sum(axis=1) >= 1.0) & (np.linalg.norm(x, axis=1) <= 2.0)
+    kept = x[inside & (np.sum(x * x, axis=1) <= cap)]
+    assert kept.size
+    if math.isfinite(radius):
+        assert np.all(np.linalg.norm(kept - centre, axis=1) <= radius)
+
+
+def _broken_duals(monkeypatch, seed):
+    """Replace every relaxation program's dual point by a perturbed one (a solver gone bad)."""
+    from types import SimpleNamespace
+    real = relaxation.Relaxation._solved
+    rng = np.random.default_rng(seed)
+
+    def broken(self, solver):
+        found = real(self, solver)
+        z = np.asarray(found.z, float)
+        kind = rng.integers(4)
+        if kind == 1:
+            z = z * np.exp(rng.normal(0.0, 1.0, z.size))            # every entry off
+        elif kind == 2:
+            z = z + rng.normal(0.0, 1e-3, z.size) * np.max(np.abs(z), initial=1.0)
+        elif kind == 3:
+            z = -z                                                   # out of the cone
+        return SimpleNamespace(status=found.status, z=z, x=found.x)
+
+    monkeypatch.setattr(relaxation.Relaxation, '_solved', broken)
+
+
+@pytest.mark.parametrize('case,horizon,seed', [('beta', 3, 0), ('gamma', 5, 1),
+                                               ('beta', 5, 2), ('gamma', 8, 3)])
+def test_every_ball_holds_every_certified_plan_even_at_broken_dual_points(case, horizon, seed,
+                                                                          monkeypatch):
+    """
+    Each ball holds every certified plan within the cap, even at broken dual points.
+
+    Plans found without the relaxation: the package's, IPOPT's and 30 seeded allocations'
+    (each certified on its own), all within the cap (the dearest). Each step's ball holds
+    every one (distance checked here), and with the ranges it narrows each stays a point of
+    every row and bound, also when every program's dual point is broken on purpose (scaled
+    entries, noise, sign flipped).
+    """
+    sc = paper_scenario(case, horizon)
+    problem = compile_problem(sc)
+    vp = get_bound('vp')
+    sol = problem.solve()
+    plans = [u for _, u in allocation_inputs(problem, sc.x0, vp, sc.alpha, sol.risk, 30)]
+    plans.append(sol.inputs.ravel())
+    ref = solve_joint_nlp(sc, sc.x0, sc.alpha, 'vp')
+    if ref.certified:
+        plans.append(ref.inputs.ravel())
+    assert len(plans) >= 10
+    cap = max(float(u @ u) for u in plans)
+    for broken in (False, True):
+        if broken:
+            _broken_duals(monkeypatch, seed)
+        relax = relaxation.Relaxation(problem, sc.x0, vp, sc.alpha, cap)
+        relax.cuts_even, relax.cuts_geometric = relaxation.BALL_CUTS
+        shrunk = 0
+        for _ in range(6):
+            value, centre, radius, point = relax.solve_ball()
+            assert value <= min(float(u @ u) for u in plans)
+            if centre is None:
+                continue
+            assert all(np.linalg.norm(u - centre) <= radius for u in plans)
+            assert tightening.narrow_ball(relax, centre, radius)
+            shrunk += 1
+            relax.focus = point
+            for u in plans:
+                assert _violation(relax, _plan_point(relax, u)) <= 1e-12
+        assert shrunk == 6 or (broken and shrunk >= 3), (broken, shrunk)
 
 
 def test_the_risk_cuts_are_below_the_risk_on_their_interval():
@@ -245,7 +363,9 @@ def _plan_point(relax: relaxation.Relaxation, u: np.ndarray) -> np.ndarray:
 
 def _violation(relax: relaxation.Relaxation, x: np.ndarray) -> float:
     """Return the worst relative violation of the program's rows and bounds at ``x``."""
-    _, _, a, b, _, (low, high), (linear, soc) = relax._program(None)
+    # a linear objective's program: every row, the cost cap's cone too (the cost's leaves
+    # it out), and the same bounds
+    _, _, a, b, _, (low, high), (linear, soc) = relax._program(np.zeros(x.size))
     slack = b - a @ x
     scale = np.abs(b) + abs(a) @ np.abs(x) + 1e-300
     worst = float(np.max(-slack[:linear] / scale[:linear], initial=0.0))
@@ -267,8 +387,9 @@ def test_every_row_of_the_relaxation_holds_at_each_certified_plan(name, count):
 
     At the plan's own ``(U, t = sigma / w, s = sigma, r = f(t))``, computed here: every row
     of the program (McCormick, tangents, chord cones, the pairs' ``t_a + t_b >= 4 s / W``,
-    the fractions' envelopes with the tightened ``s`` ranges) and every bound holds, with the
-    cost capped at the dearer plan and (least risk) with no cap, after a round of
+    the fractions' envelopes with the tightened ``s`` ranges) and every bound (the ``U``,
+    ``s`` and ``r`` boxes the dual bound minimises over) holds, with the cost capped at the
+    dearer plan and (least risk) with no cap, after the ball steps and a round of
     tightening. Then through the solver: the least-risk relaxation bounds the plan's own risk.
     """
     es = build(spec(name), count)
@@ -282,7 +403,7 @@ def test_every_row_of_the_relaxation_holds_at_each_certified_plan(name, count):
         cap = max(float(u @ u) for u in plans)
         for cost in (cap, math.inf):
             tight = relaxation.Relaxation(problem, x0, bound, es.alpha, cost)
-            tight.tighten(1, 16)
+            tight.tighten(1, 16)                # the balls (with a cap) and a round
             assert np.all(np.isfinite(tight.s_high)) and tight.pairs.shape == (6, 2)
             for u in plans:
                 x = _plan_point(tight, u)

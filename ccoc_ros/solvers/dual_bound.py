@@ -18,8 +18,10 @@ Sound bounds in floating point: a solver's answer turned into a bound that holds
 :func:`dual_bound` bounds a conic program from below at any dual point (moved into the dual
 cone first, so the solver's accuracy does not matter), less an a-priori bound of every rounding
 error of its own evaluation; :func:`bound_of` reads a Clarabel solution that way (a Farkas ray
-of an infeasible one proves infeasibility); :func:`down` and :func:`up` widen every computed
-bound that enters a relaxation by a relative ``1e-12``, past its rounding.
+of an infeasible one proves infeasibility); :func:`dual_ball` and :func:`ball_of` add the
+ball that every point of objective at most a cap lies in (the Lagrangian is strongly convex
+in the curved coordinates); :func:`down` and :func:`up` widen every computed bound that
+enters a relaxation by a relative ``1e-12``, past its rounding.
 """
 
 from __future__ import annotations
@@ -66,6 +68,28 @@ def bound_of(sol: Any, p: sp.csc_matrix, q: np.ndarray, a: sp.csc_matrix, b: np.
     return value, (x if x.size == q.size and np.all(np.isfinite(x)) else None)
 
 
+def ball_of(sol: Any, p: sp.csc_matrix, q: np.ndarray, a: sp.csc_matrix, b: np.ndarray,
+            linear: int, soc: list[int], low: np.ndarray, high: np.ndarray,
+            cap: float) -> tuple[float, np.ndarray | None, float]:
+    """
+    Turn a Clarabel solution of a cost program into a sound bound and a ball of its points.
+
+    As :func:`bound_of` for the bound (a verified Farkas ray: ``inf``, no ball); the ball is
+    :func:`dual_ball`'s at the solution's dual point (None and ``inf`` without one): every
+    point within ``[low, high]`` of objective at most ``cap`` is in it.
+    """
+    import clarabel
+    z = np.asarray(sol.z, float)
+    if (sol.status in (clarabel.SolverStatus.PrimalInfeasible,
+                       clarabel.SolverStatus.AlmostPrimalInfeasible)
+            or z.size != b.size or not np.all(np.isfinite(z))):
+        return bound_of(sol, p, q, a, b, linear, soc, low, high)[0], None, math.inf
+    value, centre, radius = dual_ball(p.diagonal(), q, a, b, z, linear, soc, low, high, cap)
+    if not (math.isfinite(value) and math.isfinite(radius) and np.all(np.isfinite(centre))):
+        return value, None, math.inf
+    return value, centre, radius
+
+
 def dual_bound(p_diag: np.ndarray, q: np.ndarray, a: sp.csc_matrix, b: np.ndarray,
                z: np.ndarray, linear: int, soc: list[int], low: np.ndarray,
                high: np.ndarray) -> float:
@@ -105,21 +129,68 @@ def dual_bound(p_diag: np.ndarray, q: np.ndarray, a: sp.csc_matrix, b: np.ndarra
 
     """
     with np.errstate(over='ignore', invalid='ignore'):
-        return _dual_value(p_diag, q, a, b, z, linear, soc, low, high)
+        return _dual_value(p_diag, q, a, b, z, linear, soc, low, high)[0]
+
+
+def dual_ball(p_diag: np.ndarray, q: np.ndarray, a: sp.csc_matrix, b: np.ndarray,
+              z: np.ndarray, linear: int, soc: list[int], low: np.ndarray,
+              high: np.ndarray, cap: float) -> tuple[float, np.ndarray, float]:
+    """
+    Bound the program as :func:`dual_bound` does, and every point of value ``<= cap`` too.
+
+    With ``p_diag = c > 0`` on the curved coordinates ``u`` (the cost ``c u^T u / 2``), the
+    Lagrangian at the dual point is ``c``-strongly convex in ``u`` and minimised over the
+    bounds at ``u*`` (closed form), so every ``x`` within them that is feasible has
+    ``objective(x) >= L(x) >= value + c ||u - u*||^2 / 2``: a point of objective at most
+    ``cap`` has ``||u - u*|| <= sqrt(2 (cap - value) / c)``. The centre is the computed
+    ``u*``; the radius adds how far the rounding of ``q + A^T z`` can move it (``|g err| /
+    c`` a coordinate), and is widened past its own.
+
+    Parameters
+    ----------
+    p_diag, q, a, b, z, linear, soc, low, high
+        As :func:`dual_bound` takes them; ``p_diag`` is one ``c > 0`` or 0 on each
+        coordinate.
+    cap : float
+        The objective the points bounded keep (the cost cap, in the program's scale).
+
+    Returns
+    -------
+    tuple
+        The sound bound (:func:`dual_bound`), the centre ``u*`` (ndarray, shape (number of
+        curved coordinates,)) and the radius (``inf`` where there is no bound below ``cap``).
+
+    """
+    curved = p_diag > 0.0
+    c = float(p_diag[curved][0]) if np.any(curved) else 0.0
+    if not (c > 0.0 and np.all(p_diag[curved] == c)):
+        raise ValueError('dual_ball takes one curvature c > 0 (p_diag c or 0)')
+    with np.errstate(over='ignore', invalid='ignore'):
+        value, x_star, g_err = _dual_value(p_diag, q, a, b, z, linear, soc, low, high)
+        shift = float(np.linalg.norm(g_err[curved])) / c
+        room = 2.0 * (cap - value) / c
+        if not (math.isfinite(room) and math.isfinite(shift)):
+            return value, x_star[curved], math.inf
+        radius = (math.sqrt(max(room, 0.0)) + shift) * (1.0 + 1e-9) + 1e-300
+    return value, x_star[curved], radius
 
 
 def _dual_value(p_diag: np.ndarray, q: np.ndarray, a: sp.csc_matrix, b: np.ndarray,
                 z: np.ndarray, linear: int, soc: list[int], low: np.ndarray,
-                high: np.ndarray) -> float:
-    """Evaluate :func:`dual_bound` (its overflows give ``-inf``)."""
+                high: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """Evaluate :func:`dual_bound` (overflows give ``-inf``), its minimiser and ``g``'s error."""
     y = z.copy()
     y[:linear] = np.maximum(y[:linear], 0.0)
-    start = linear
-    for size in soc:
-        head, tail = start, y[start + 1:start + size]
-        norm = float(np.linalg.norm(tail)) * (1.0 + 4.0 * (size + 2) * EPS)
-        y[head] = max(y[head], norm)
-        start += size
+    if soc:
+        # each cone's head up to the norm of its tail (sqrt of the tail's sum of squares,
+        # widened past that sum's and the root's rounding)
+        sizes = np.asarray(soc, int)
+        heads = linear + np.concatenate(([0], np.cumsum(sizes[:-1])))
+        square = y[linear:] * y[linear:]
+        square[heads - linear] = 0.0
+        widen = 1.0 + 4.0 * (sizes + 2) * EPS
+        norm = np.sqrt(np.add.reduceat(square, heads - linear)) * widen
+        y[heads] = np.maximum(y[heads], norm)
     g = q + a.T @ y
     # |fl(g) - g| <= gamma_k (|q| + |A|^T |y|), k the longest column plus one
     k = int(np.max(np.diff(a.indptr), initial=0)) + 2
@@ -138,7 +209,7 @@ def _dual_value(p_diag: np.ndarray, q: np.ndarray, a: sp.csc_matrix, b: np.ndarr
              + float(np.sum(g_err * reach)))
     terms = part.size + by.size + reach.size
     value -= 2.0 * (terms + 8) * EPS * total
-    return value if math.isfinite(value) else -math.inf
+    return (value if math.isfinite(value) else -math.inf), x_star, g_err
 
 
 def down(x: np.ndarray | float) -> np.ndarray:

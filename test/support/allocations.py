@@ -88,10 +88,15 @@ def allocation_plans(problem, x0, bound, alpha, risk, count, seed=15):
     Each draw moves every half-space's share of ``risk`` by a log-normal factor (std 0.02, 0.05
     or 0.15 in turn) and rescales the total to just under ``alpha``.
     """
+    return [cost for cost, _ in allocation_inputs(problem, x0, bound, alpha, risk, count, seed)]
+
+
+def allocation_inputs(problem, x0, bound, alpha, risk, count, seed=15):
+    """Return ``(cost, U)`` of the certified plans of :func:`allocation_plans`' allocations."""
     rng = np.random.default_rng(seed)
     lo = bound.least_lam(alpha)
     program = allocation_program(problem, x0)
-    costs = []
+    plans = []
     for k in range(count):
         share = risk * np.exp(rng.normal(0.0, (0.02, 0.05, 0.15)[k % 3], risk.size))
         share *= alpha * (1.0 - 1e-6) / share.sum()      # room for the solver's tolerance
@@ -99,8 +104,8 @@ def allocation_plans(problem, x0, bound, alpha, risk, count, seed=15):
         u = solve_allocation(program, lam)
         cost = None if u is None else certified_cost(problem, x0, u, bound, alpha)
         if cost is not None:
-            costs.append(cost)
-    return costs
+            plans.append((cost, u))
+    return plans
 
 
 def grid_optimum(problem, x0, bound, alpha, levels=(40, 8, 8)):

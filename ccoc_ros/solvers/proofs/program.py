@@ -98,12 +98,31 @@ class Envelope:
         low, high = sc.inputs.box()
         self.lower, self.upper = np.tile(low, sc.horizon), np.tile(high, sc.horizon)
         self.cap = float(cost_cap) * (1.0 + WIDEN)
+        #: The cost's program minimises ``U^T U / cost_scale``: a power of two near the cap
+        #: (exact to divide and multiply back), so its optimum is near 1 and Clarabel's
+        #: absolute tolerances are relative ones (a cost of 5e-8 under a 1e-8 gap
+        #: tolerance was "solved" 20% away); 1 without a cap.
+        self.cost_scale = (2.0 ** round(math.log2(self.cap))
+                           if math.isfinite(self.cap) and self.cap > 0.0 else 1.0)
         f = mo.f.reshape(big_m, -1, n)
         self.c = np.asarray(mo.c, float)
         # Half-spaces with a random part (a std factor or noise); the others are e_i U <= h_i.
         self.random = np.flatnonzero(np.any(f != 0.0, axis=(1, 2)) | (self.c > 0.0))
         self.fixed = np.setdiff1d(np.arange(big_m), self.random)
         self.factors = [f[i][np.any(f[i] != 0.0, axis=1)] for i in self.random]
+        #: Upper bounds of ``||e_i||_2`` and of ``||F_i||_2`` (the least of the Frobenius
+        #: norm and ``sqrt(||F||_1 ||F||_inf)``, both above the spectral norm), widened past
+        #: their rounding: how far ``w_i`` and ``sigma_i`` move when ``U`` moves by 1.
+        self.e_norm = np.linalg.norm(self.e_u[self.random], axis=1) * (1.0 + 1e-9)
+        self.f_norm = np.array([min(float(np.linalg.norm(fi)), math.sqrt(
+            float(np.abs(fi).sum(axis=0).max(initial=0.0))
+            * float(np.abs(fi).sum(axis=1).max(initial=0.0)))) for fi in self.factors])
+        self.f_norm = self.f_norm * (1.0 + 1e-9)
+        #: The factors stacked (rows of half-space ``q`` from ``f_start[q]``) and their sizes.
+        self.f_stack = (np.concatenate(self.factors) if self.factors
+                        else np.zeros((0, n)))
+        self.f_size = np.array([fi.shape[0] for fi in self.factors], int)
+        self.f_start = np.concatenate(([0], np.cumsum(self.f_size)[:-1])).astype(int)
         self.pairs, self.pair_width = pairs(self.e_u[self.random], self.factors,
                                             self.c[self.random], self.base[self.random])
         #: The rows no range changes (:func:`static_rows`), built on first use.
@@ -142,6 +161,10 @@ class Envelope:
         self.w_high = up(np.minimum(base + ball, base + box_hi))
         # w_i >= lam_lo sigma_i >= lam_lo c_i
         self.w_low = np.maximum(self.w_low, down(self.c[self.random] / self.t_max))
+        #: Bounds of ``U`` at every plan within the cap: the box, ``|U| <= sqrt(J)`` and
+        #: the balls (:func:`~ccoc_ros.solvers.proofs.tightening.narrow_ball`).
+        self.u_low = np.maximum(self.lower, -self.u_abs)
+        self.u_high = np.minimum(self.upper, self.u_abs)
         self.t_low = np.zeros(self.random.size)
         self.t_high = np.full(self.random.size, self.t_max)
         #: Bounds of ``s_i`` at every plan (``sigma_i`` there): the fraction's envelope uses
@@ -159,8 +182,9 @@ class Envelope:
         self.w_low, self.w_high, self.s_low, self.s_high = (np.array(v, float) for v in value)
 
     def empty(self) -> bool:
-        """Tell whether a ``w`` or ``s`` range is empty: no plan within these bounds."""
-        return bool(np.any(self.w_low > self.w_high) or np.any(self.s_low > self.s_high))
+        """Tell whether a ``w``, ``s`` or ``U`` range is empty: no plan within these bounds."""
+        return bool(np.any(self.w_low > self.w_high) or np.any(self.s_low > self.s_high)
+                    or np.any(self.u_low > self.u_high))
 
     def risk(self, t: np.ndarray) -> np.ndarray:
         """Return the risk bound ``f(t)`` of ``t = 1 / lam`` (:func:`.cuts.risk`, any shape)."""
@@ -238,11 +262,12 @@ def build(env: Envelope, objective: np.ndarray | None) -> tuple[Any, ...]:
     """
     Build ``min 1/2 x^T P x + q^T x  s.t.  A x + s = b, s in K`` of the relaxation.
 
-    ``x = (U, t, s, r)``; ``objective`` None is the cost ``U^T U``, else the linear
-    objective ``q``. Returns ``(P, q, A, b, cones, bounds, (linear rows, cone sizes))``
-    with ``bounds`` the ``(low, high)`` every feasible ``x`` keeps. The rows the bounds
-    change (the ``t`` bounds, the McCormick envelope, the risk's tangents) are built
-    here; the rest once (:func:`static_rows`).
+    ``x = (U, t, s, r)``; ``objective`` None is the cost ``U^T U / cost_scale`` (without
+    the cap's cone: see below), else the linear objective ``q``. Returns ``(P, q, A, b,
+    cones, bounds, (linear rows, cone sizes))`` with ``bounds`` the ``(low, high)`` every
+    plan's point keeps (a bound over the program within them bounds every plan). The rows
+    the bounds change (the ``t`` bounds, the McCormick envelope, the risk's tangents) are
+    built here; the rest once (:func:`static_rows`).
     """
     import clarabel
     n, k = env.n, env.random.size
@@ -298,6 +323,14 @@ def build(env: Envelope, objective: np.ndarray | None) -> tuple[Any, ...]:
             rhs.append(np.zeros(npair))
             count += npair
     linear = count
+    if objective is None and math.isfinite(env.cap):
+        # The cost's program leaves the cap out (the last cone): its minimum is the same
+        # wherever it is below the cap (and a bound at or above the cap proves the gap
+        # either way), while a cap almost met leaves the program a sliver an interior point
+        # method stalls in. Its box still keeps |U| <= sqrt(J), and every plan meets both.
+        keep = cr < ccount - (n + 1)
+        cr, cc, cv, cb, ccount, soc = (cr[keep], cc[keep], cv[keep], cb[:ccount - (n + 1)],
+                                       ccount - (n + 1), soc[:-1])
     rows.append(cr + count)
     cols.append(cc)
     vals.append(cv)
@@ -364,16 +397,24 @@ def build(env: Envelope, objective: np.ndarray | None) -> tuple[Any, ...]:
     cones = [clarabel.NonnegativeConeT(linear)]
     cones += [clarabel.SecondOrderConeT(d) for d in soc]
     if objective is None:
-        p = sp.diags(np.r_[np.full(n, 2.0), np.zeros(3 * k)]).tocsc()
+        p = sp.diags(np.r_[np.full(n, 2.0 / env.cost_scale), np.zeros(3 * k)]).tocsc()
         qv = np.zeros(nv)
     else:
         p = sp.csc_matrix((nv, nv))
         qv = objective
-    low = np.r_[np.maximum(env.lower, -env.u_abs), tl, np.zeros(k), np.zeros(k)]
-    # r_i <= alpha within the budget; without it, r_i <= f(tU) at every plan's own r
-    r_high = (np.full(k, env.alpha) if env.budget
-              else up(risk(env.scale, tu)))
-    high = np.r_[np.minimum(env.upper, env.u_abs), tu, up(tu * wu), r_high]
+    # Bounds of every plan's point (U, t = 1 / lam, s = sigma, r = f(t)): its U in the box
+    # (and the balls), s in the s range and below tU wU, r between f(tL) and f(tU) (f
+    # rises), and within alpha under the budget. The dual bound minimises over them, so a
+    # narrow box also keeps a dual point's residuals from costing much.
+    s_top = up(tu * wu)
+    s_low = np.maximum(env.s_low, 0.0)
+    s_high = np.minimum(np.where(np.isfinite(env.s_high), env.s_high, s_top), s_top)
+    r_low = np.maximum(down(risk(env.scale, tl) * (1.0 - 8.0 * EPS)), 0.0)
+    r_high = up(risk(env.scale, tu) * (1.0 + 8.0 * EPS))
+    if env.budget:
+        r_high = np.minimum(r_high, env.alpha)
+    low = np.r_[env.u_low, tl, s_low, r_low]
+    high = np.r_[env.u_high, tu, s_high, r_high]
     b = np.concatenate(rhs)
     # Each linear row's data were rounded (products such as tU wL, e U's coefficients):
     # its right-hand side is raised past what that rounding can move a point of the box

@@ -38,6 +38,7 @@ from ccoc_ros.bounds.base import RationalTailBound
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.problem import Cost, InputSetKind
 from ccoc_ros.solvers.proofs.relaxation import has_lower_bound, relative_gap, Relaxation
+from ccoc_ros.solvers.proofs.tightening import BALL_STEPS
 from ccoc_ros.solvers.result import Solution, Status
 import numpy as np
 
@@ -248,7 +249,7 @@ def _split(relax: Relaxation, x: np.ndarray | None, t_low: np.ndarray,
 
 def prove(problem: Any, *, method: str = 'vp', x0: np.ndarray | None = None,
           alpha: float | None = None, gap: float = 1e-3, time_limit: float = 60.0,
-          rounds: int = 3, rows: int = 16) -> Proof:
+          rounds: int = 3, rows: int = 16, steps: int = BALL_STEPS) -> Proof:
     """
     Prove a certified plan globally optimal to within ``gap``, or say how far it got.
 
@@ -266,8 +267,9 @@ def prove(problem: Any, *, method: str = 'vp', x0: np.ndarray | None = None,
         Relative gap at which the search stops, in (0, 1).
     time_limit : float
         Wall time, s.
-    rounds, rows : int
-        Bound tightening at the root (see :func:`.relaxation.lower_bound`).
+    rounds, rows, steps : int
+        Bound tightening at the root (see :func:`.relaxation.lower_bound`): rounds of
+        range programs, their rows, and ball steps at most after each bound of the cost.
 
     Returns
     -------
@@ -306,7 +308,8 @@ def prove(problem: Any, *, method: str = 'vp', x0: np.ndarray | None = None,
         best = found
     relax = Relaxation(problem, x0, bound, alpha, best.cost)
     # no round past the one whose bound already proves the gap asked (the search confirms it)
-    root, _, _ = relax.tighten(rounds, rows, deadline, enough=best.cost * (1.0 - gap))
+    root, _, _ = relax.tighten(rounds, rows, deadline, enough=best.cost * (1.0 - gap),
+                               steps=steps)
     n, k = relax.n, relax.random.size
     shape = best.inputs.shape if best.inputs is not None else None
     relax.tolerance = TOLERANCE

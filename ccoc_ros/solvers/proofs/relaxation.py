@@ -44,10 +44,10 @@ from typing import Any
 from ccoc_ros.bounds.base import RationalTailBound, TailBound
 from ccoc_ros.model.problem import Cost, InputSetKind
 from ccoc_ros.solvers import conic
-from ccoc_ros.solvers.dual_bound import bound_of, sane
+from ccoc_ros.solvers.dual_bound import ball_of, bound_of, sane
 from ccoc_ros.solvers.parts import CompiledScenario
 from ccoc_ros.solvers.proofs.program import build, Envelope
-from ccoc_ros.solvers.proofs.tightening import cap_t, narrow, tighten
+from ccoc_ros.solvers.proofs.tightening import BALL_STEPS, cap_t, narrow, tighten
 from ccoc_ros.solvers.result import Allocation, Solution
 import numpy as np
 
@@ -93,6 +93,13 @@ def relative_gap(cost: float, value: float) -> float:
     return max(cost - value, 0.0) / cost
 
 
+#: The relative gap at which :func:`lower_bound` starts no further program.
+GAP = 2e-3
+#: The risk's tangents of :func:`lower_bound`'s programs: evenly spaced, geometric (and
+#: three at and around the last program's ``t``, once there is one).
+BALL_CUTS = (6, np.geomspace(1e-2, 1.0, 4))
+
+
 class Relaxation(Envelope):
     """
     The convex relaxation of one joint problem (initial state, bound, alpha, cost cap).
@@ -112,9 +119,10 @@ class Relaxation(Envelope):
         return list(zip(slope[0].tolist(), intercept[0].tolist()))
 
     def tighten(self, rounds: int, rows: int, deadline: float | None = None,
-                enough: float = math.inf) -> tuple[float, int, int]:
-        """Tighten the ranges for ``rounds`` rounds (:func:`.tightening.tighten`)."""
-        return tighten(self, self.solve, rounds, rows, deadline, enough)
+                enough: float = math.inf, steps: int = BALL_STEPS) -> tuple[float, int, int]:
+        """Tighten the ranges: balls, ``rounds`` rounds (:func:`.tightening.tighten`)."""
+        return tighten(self, self.solve, rounds, rows, deadline, enough, self.solve_ball,
+                       steps)
 
     def narrow(self, rows: Any, into: Envelope | None = None, *, s: bool = True,
                w: bool = True, t: bool = False) -> bool:
@@ -140,36 +148,85 @@ class Relaxation(Envelope):
         list of float
 
         """
-        import clarabel
-        linear_only = objectives is not None
-        first = None if objectives is None else objectives[0]
+        if objectives is None:
+            return [self.solve_ball()[0]]
+        if self._past():
+            return [-math.inf] * len(objectives)
+        p, q, a, b, cones, (low, high), (linear, soc) = self._program(objectives[0])
+        solver = self._solver(p, q, a, b, cones, linear_only=True)
+        out = []
+        for objective in objectives:
+            if self._past():
+                out.append(-math.inf)               # past the deadline: no bound, no change
+                continue
+            solver.update(q=objective)
+            found = self._solved(solver)
+            out.append(sane(*bound_of(found, p, objective, a, b, linear, soc, low, high))[0])
+        return out
+
+    def solve_ball(self) -> tuple[float, np.ndarray | None, float, np.ndarray | None]:
+        """
+        Bound the cost, and find the ball every plan within the cap is in.
+
+        Returns
+        -------
+        tuple
+            The sound bound of :meth:`solve` (``-inf``: none); the ball of
+            :func:`~ccoc_ros.solvers.dual_bound.dual_ball` at the same dual point: its centre
+            ``U*`` (ndarray, shape (n,); None without one) and radius (``inf``: no ball), every
+            certified plan of cost at most the cap having ``||U - U*|| <= radius``; and the
+            ``t`` of the solver's point (ndarray, shape (k,); None without one), where the
+            next programs' tangents go (``focus``).
+
+        """
+        if self._past():
+            return -math.inf, None, math.inf, None
+        p, q, a, b, cones, (low, high), (linear, soc) = self._program(None)
+        found = self._solved(self._solver(p, q, a, b, cones, linear_only=False))
+        scale = self.cost_scale                      # a power of two: exact both ways
+        value, centre, radius = ball_of(found, p, q, a, b, linear, soc, low, high,
+                                        self.cap / scale)
+        value = sane(value, None)[0] * scale
+        x = np.asarray(found.x, float)
+        k = self.random.size
+        point = (x[self.n:self.n + k] if x.size == q.size and np.all(np.isfinite(x))
+                 else None)
+        if not math.isfinite(value) or centre is None:
+            return value, None, math.inf, point
+        return value, centre, radius, point
+
+    def _past(self) -> bool:
+        """Tell whether the deadline has passed (and say so: the bound was cut short)."""
         if self.deadline is not None and time.perf_counter() > self.deadline:
-            self.cut_short = True           # past the deadline: not even the program is built
-            return [-math.inf] * (1 if objectives is None else len(objectives))
-        p, q, a, b, cones, (low, high), (linear, soc) = self._program(first)
-        # A program may not run past the box either: the tightening's ones stop at the
-        # deadline, the cost's after cost_time_limit (a large horizon's one solve can take
-        # minutes). Clarabel's iterate at its time limit still gives a sound bound.
+            self.cut_short = True
+            return True
+        return False
+
+    def _solver(self, p: Any, q: np.ndarray, a: Any, b: np.ndarray, cones: list[Any], *,
+                linear_only: bool) -> Any:
+        """
+        Set up Clarabel on one program, held to the box.
+
+        A program may not run past the box: the tightening's ones stop at the deadline, the
+        cost's after ``cost_time_limit`` (a large horizon's one solve can take minutes).
+        Clarabel's iterate at its time limit still gives a sound bound.
+        """
+        import clarabel
         if not linear_only:
             limit = self.cost_time_limit
         elif self.deadline is not None:
             limit = max(self.deadline - time.perf_counter(), 1e-3)
         else:
             limit = None
-        solver = clarabel.DefaultSolver(p, q, a, b, cones, self._settings(limit))
-        out = []
-        for objective in ([q] if objectives is None else objectives):
-            if self.deadline is not None and time.perf_counter() > self.deadline:
-                self.cut_short = True
-                out.append(-math.inf)               # past the deadline: no bound, no change
-                continue
-            if linear_only:
-                solver.update(q=objective)
-            found = solver.solve()
-            if found.status == clarabel.SolverStatus.MaxTime:
-                self.cut_short = True
-            out.append(sane(*bound_of(found, p, objective, a, b, linear, soc, low, high))[0])
-        return out
+        return clarabel.DefaultSolver(p, q, a, b, cones, self._settings(limit))
+
+    def _solved(self, solver: Any) -> Any:
+        """Solve, and note a program its time limit stopped."""
+        import clarabel
+        found = solver.solve()
+        if found.status == clarabel.SolverStatus.MaxTime:
+            self.cut_short = True
+        return found
 
     def solve_point(self, objective: np.ndarray | None = None) -> tuple[float, np.ndarray | None]:
         """
@@ -185,9 +242,11 @@ class Relaxation(Envelope):
         """
         import clarabel
         p, q, a, b, cones, (low, high), (linear, soc) = self._program(objective)
-        return sane(*bound_of(clarabel.DefaultSolver(p, q, a, b, cones,
-                                                     self._settings()).solve(),
-                              p, q, a, b, linear, soc, low, high))
+        value, x = sane(*bound_of(clarabel.DefaultSolver(p, q, a, b, cones,
+                                                         self._settings()).solve(),
+                                  p, q, a, b, linear, soc, low, high))
+        # the cost's program is scaled by a power of two (exact); a linear objective is not
+        return (value * self.cost_scale if objective is None else value), x
 
     def _settings(self, time_limit: float | None = None) -> Any:
         """Clarabel's settings: quiet, no presolve (objective updates), ``tolerance``."""
@@ -206,8 +265,9 @@ class Relaxation(Envelope):
 
 
 def lower_bound(problem: CompiledScenario, x0: np.ndarray, bound: RationalTailBound,
-                alpha: float, cost: float, *, rounds: int = 1, rows: int = 16,
-                time_limit: float | None = None) -> LowerBound:
+                alpha: float, cost: float, *, rounds: int = 0, rows: int = 16,
+                time_limit: float | None = None, gap: float = GAP,
+                steps: int = BALL_STEPS) -> LowerBound:
     """
     Bound the joint problem's global optimum from below, given a certified plan's cost.
 
@@ -220,15 +280,20 @@ def lower_bound(problem: CompiledScenario, x0: np.ndarray, bound: RationalTailBo
     cost : float
         Cost ``U^T U`` of a certified plan (the relaxation's cap).
     rounds : int
-        Bound-tightening rounds (0: the relaxation with the a-priori bounds only).
+        Rounds of range programs after the ball steps (0: none, the default; see Notes).
     rows : int
-        Half-spaces whose bounds each round tightens: those of the widest ``w`` range
-        ``wU - wL`` relative to ``wU`` (see Notes).
+        Half-spaces whose ``w`` and ``t`` ranges each round tightens: those of the widest
+        ``w`` range ``wU - wL`` relative to ``wU``.
     time_limit : float, optional
         Time box, s: no tightening program starts after it or runs past it, and each
         program of the cost (the first, and a round's last) may take as long (Clarabel's
         time limit; a bound stopped by it is looser, still sound, and says ``stopped``).
         At most about twice the box, plus the programs' set-up.
+    gap : float
+        The relative gap at which no further program starts (the bound is as sound at any;
+        0: run the steps and rounds to their end).
+    steps : int
+        Ball steps at most after each bound of the cost (:func:`.tightening.shrink`).
 
     Returns
     -------
@@ -236,21 +301,27 @@ def lower_bound(problem: CompiledScenario, x0: np.ndarray, bound: RationalTailBo
 
     Notes
     -----
-    Every round solves ``min w_i``, ``max w_i`` and ``max t_i`` over the current relaxation
-    for the ``rows`` half-spaces of the widest ``w`` ranges, then ``min s_i`` and ``max s_i``
-    for every half-space, then the relaxation itself with the new bounds (the McCormick
-    envelope, the fraction's envelope and the risk's convex envelope narrow with them); each
-    new bound is a sound bound of a relaxation of the same problem, so none is lost, and the
-    best value of the rounds is returned. On the paper cases (VP) one round of 16 takes the
-    gap from 7.8% / 9.6% (the a-priori bounds, which give every ``lam_i`` its least value) to
-    0.18% / 0.49% (gamma / beta), about 0.9 s; two rounds 0.018% / 0.064% in ~2.1 s.
+    The relaxation with the a-priori ranges (which give every ``lam_i`` its least value)
+    bounds the paper cases (VP) within 7.8% / 9.6% (gamma / beta). Each ball step then
+    narrows every ``w``, ``s`` and ``t`` range to the ball that the last program's dual point
+    puts every plan within the cap in (closed form, :func:`.tightening.narrow_ball`), with
+    the risk's tangents at that program's point, and solves the relaxation again: one
+    program a step, the gap about 5 times smaller each, 0.02% / 0.11% after four programs
+    (~40 ms) where one round of range programs (``rounds=1`` without the balls: 114
+    programs, 0.9 s) gave 0.18% / 0.49%. A round solves ``min w_i``, ``max w_i`` and ``max
+    t_i`` for the ``rows`` half-spaces of the widest ``w`` ranges, then ``min s_i`` and ``max
+    s_i`` for every half-space, then the relaxation with the new ranges, then its balls.
+    Every new range is a sound bound of a relaxation of the same problem, so none is lost,
+    and the best value found is returned.
 
     """
     start = time.perf_counter()
     relax = Relaxation(problem, x0, bound, alpha, cost)
     relax.cost_time_limit = time_limit
+    relax.cuts_even, relax.cuts_geometric = BALL_CUTS
     deadline = None if time_limit is None else start + time_limit
-    best, solves, done = relax.tighten(rounds, rows, deadline)
+    best, solves, done = relax.tighten(rounds, rows, deadline, enough=cost * (1.0 - gap),
+                                       steps=steps)
     if math.isfinite(best):
         best = max(best, 0.0)   # U^T U >= 0: a solve stopped early may bound below even that
     return LowerBound(value=best, cost=float(cost), gap=relative_gap(cost, best), rounds=done,

@@ -36,10 +36,18 @@ import numpy as np
 
 #: Sound lower bounds of linear objectives over a relaxation (``None``: its cost).
 Solve = Callable[[Any], list]
+#: The cost's sound bound over a relaxation, the ball of plans and the relaxation's point's
+#: ``t``: ``(value, centre, radius, t)`` (see :func:`shrink`).
+Cost = Callable[[], tuple]
+#: Ball steps at most after each bound of the cost (see :func:`shrink`).
+BALL_STEPS = 8
+#: A ball step that leaves more than this share of the gap to the cap is the last.
+SHRINK = 0.5
 
 
 def tighten(env: Envelope, solve: Solve, rounds: int, rows: int,
-            deadline: float | None = None, enough: float = math.inf) -> tuple[float, int, int]:
+            deadline: float | None = None, enough: float = math.inf,
+            cost: Cost | None = None, steps: int = BALL_STEPS) -> tuple[float, int, int]:
     """
     Tighten the ``w``, ``t`` and ``s`` bounds in place and bound the cost after each round.
 
@@ -50,7 +58,7 @@ def tighten(env: Envelope, solve: Solve, rounds: int, rows: int,
     solve : callable
         Its sound bounds of linear objectives (``None``: of the cost).
     rounds : int
-        Rounds (0: the cost's bound with the bounds as they are).
+        Rounds of programs (0: the cost's bound, and its balls, only).
     rows : int
         Half-spaces whose ``w`` and ``t`` bounds each round tightens (the widest relative
         ``w`` ranges); then every ``s`` range (:func:`narrow`).
@@ -59,6 +67,12 @@ def tighten(env: Envelope, solve: Solve, rounds: int, rows: int,
         found so far are kept).
     enough : float
         A bound on the cost at which no further round is started (a proof's target).
+    cost : callable, optional
+        The cost's bound, ball and point (``() -> (value, centre, radius, t)``, as
+        :meth:`~ccoc_ros.solvers.proofs.relaxation.Relaxation.solve_ball`); without it, the
+        cost's bound of ``solve``, no ball and no point.
+    steps : int
+        Ball steps at most after each bound of the cost (:func:`shrink`; 0: none).
 
     Returns
     -------
@@ -66,12 +80,17 @@ def tighten(env: Envelope, solve: Solve, rounds: int, rows: int,
         The best bound on the cost, the programs solved, the rounds run.
 
     """
+    if cost is None:
+        def cost() -> tuple[float, np.ndarray | None, float, np.ndarray | None]:
+            return solve(None)[0], None, math.inf, None
     env.cut_short = False
-    best = solve(None)[0]
-    solves, done = 1, 0
+    found = cost()
+    best, solves, done = found[0], 1, 0
     k = env.random.size
     keep, env.deadline = env.deadline, deadline
     try:
+        best, more = shrink(env, cost, best, found, steps, enough)
+        solves += more
         for _ in range(rounds):
             if best >= enough:
                 break
@@ -85,13 +104,144 @@ def tighten(env: Envelope, solve: Solve, rounds: int, rows: int,
                     and narrow(env, solve, range(k), w=False)):       # and every s range
                 break                   # a range came out empty: no plan (see empty)
             env.deadline = None        # the ranges narrowed by now count, past it too
-            best = max(best, solve(None)[0])
+            found = cost()
             env.deadline = deadline
+            best = max(best, found[0])
             solves += 1
             done += 1
+            best, more = shrink(env, cost, best, found, steps, enough)
+            solves += more
     finally:
         env.deadline = keep
     return best, solves, done
+
+
+def shrink(env: Envelope, cost: Cost, best: float, found: tuple[Any, ...], steps: int,
+           enough: float = math.inf) -> tuple[float, int]:
+    """
+    Narrow the ranges to the cost's ball and bound the cost again, while the gap shrinks.
+
+    Every plan within the cap is in the ball of the last cost program (its dual point's
+    Lagrangian is strongly convex in ``U``: :func:`~ccoc_ros.solvers.dual_bound.dual_ball`),
+    so each range narrows to what the ball allows (:func:`narrow_ball`), the relaxation
+    tightens with them, its bound rises, and the next ball is smaller: one program a step,
+    no range program. The risk's tangents of each step are also placed at and around the
+    ``t`` of the last program's point (``focus``: any tangent of the envelope is below it,
+    so this only tightens). Stops after ``steps``, at ``enough``, at the deadline, on a
+    range come out empty, or once a step no longer halves the gap to the cap.
+
+    Parameters
+    ----------
+    env : Envelope
+        The relaxation's ranges (changed in place; ``env.deadline`` holds each program).
+    cost : callable
+        The cost's bound and ball (see :func:`tighten`).
+    best : float
+        The best bound so far.
+    found : tuple
+        The last cost program's ``(value, centre, radius, t)``.
+    steps : int
+        Steps at most.
+    enough : float
+        A bound at which no step starts.
+
+    Returns
+    -------
+    tuple
+        The best bound, and the programs solved.
+
+    """
+    solves = 0
+    _, centre, radius, point = found
+    for _ in range(steps):
+        if best >= enough or centre is None or not math.isfinite(radius):
+            break
+        if env.deadline is not None and time.perf_counter() > env.deadline:
+            env.cut_short = True
+            break
+        if not narrow_ball(env, centre, radius):
+            break                       # no plan in the ball (a range came out empty)
+        if point is not None:
+            env.focus = point
+        before = env.cap - best
+        value, centre, radius, point = cost()
+        solves += 1
+        best = max(best, value)
+        if not env.cap - best <= SHRINK * before:
+            break
+    return best, solves
+
+
+def narrow_ball(env: Envelope, centre: np.ndarray, radius: float) -> bool:
+    """
+    Narrow every ``w`` and ``s`` range, and the ``t`` ranges with them, to a ball of plans.
+
+    Every plan has ``||U - centre|| <= radius``, so each ``U_j`` is within ``radius`` of the
+    centre's, ``w_i = h_i - e_i U`` within
+    ``||e_i|| radius`` of its value at the centre, ``||F_i U||`` within ``||F_i|| radius``
+    (a norm of a linear map moves by at most the map's norm) and ``sigma_i(U) = ||(F_i U,
+    c_i)||`` with it (it rises with ``||F_i U||``), ``t_i >=
+    sigma_i / w_i >= sL_i / wU_i`` (``lam_i sigma_i <= w_i``), and each ``t_i``'s upper end
+    follows by :func:`cap_t`. Every end is widened past the rounding of its evaluation.
+
+    Parameters
+    ----------
+    env : Envelope
+        The relaxation's ranges (narrowed in place).
+    centre : ndarray, shape (n,)
+        The ball's centre, ``U``.
+    radius : float
+        Its radius (finite).
+
+    Returns
+    -------
+    bool
+        False when a range came out empty: no plan in the ball.
+
+    """
+    rows, base = env.e_u[env.random], env.base[env.random]
+    n = centre.size
+    u_slack = 4.0 * EPS * (np.abs(centre) + radius)
+    env.u_low = np.maximum(env.u_low, down(centre - radius - u_slack))
+    env.u_high = np.minimum(env.u_high, up(centre + radius + u_slack))
+    gamma = (n + 4) * EPS / (1.0 - (n + 4) * EPS)
+    w_mid = base - rows @ centre
+    w_reach = env.e_norm * radius
+    # |fl(w_mid) - w_mid| <= gamma (|h| + |e| |U|), then the sums below
+    w_slack = (gamma * (np.abs(base) + np.abs(rows) @ np.abs(centre))
+               + 4.0 * EPS * (np.abs(w_mid) + w_reach))
+    env.w_low = np.maximum(env.w_low, down(w_mid - w_reach - w_slack))
+    env.w_high = np.minimum(env.w_high, up(w_mid + w_reach + w_slack))
+    # sigma_i = ||(F_i U, c_i)|| rises with ||F_i U||, which is within ||F_i|| radius of
+    # its value at the centre
+    c = np.abs(env.c[env.random])
+    norm_low, norm_high = np.zeros(c.size), np.zeros(c.size)
+    some = env.f_size > 0
+    if env.f_stack.shape[0]:
+        starts = env.f_start[some]
+        moved = env.f_stack @ centre
+        mid = np.sqrt(np.add.reduceat(moved * moved, starts))
+        # |fl(F U) - F U| <= gamma |F| |U| by entry, then the root of the sum of squares
+        # (relative, a few ulps an entry)
+        size = np.abs(env.f_stack) @ np.abs(centre)
+        slack = (2.0 * gamma * np.sqrt(np.add.reduceat(size * size, starts))
+                 + 4.0 * (env.f_size[some] + 4) * EPS * mid)
+        reach = env.f_norm[some] * radius
+        slack += 4.0 * EPS * (mid + reach)
+        norm_low[some] = np.maximum(mid - reach - slack, 0.0)
+        norm_high[some] = mid + reach + slack
+    s_low = np.sqrt(norm_low * norm_low + c * c) * (1.0 - 8.0 * EPS)
+    s_high = np.sqrt(norm_high * norm_high + c * c) * (1.0 + 8.0 * EPS)
+    env.s_low = np.maximum(env.s_low, down(s_low))
+    env.s_high = np.minimum(env.s_high, up(s_high))
+    if env.empty():
+        return False
+    # t_i >= s_i / w_i at every plan, with s_i >= sL_i and 0 < w_i <= wU_i
+    with np.errstate(divide='ignore', invalid='ignore'):
+        floor = np.where(env.w_high > 0.0, env.s_low / env.w_high, 0.0)
+    floor = np.where(np.isfinite(floor), down(floor * (1.0 - 4.0 * EPS)), 0.0)
+    env.t_low = np.maximum(env.t_low, np.maximum(floor, 0.0))
+    return cap_t(env) and bool(np.all(env.t_low <= env.t_high))
 
 
 def narrow(env: Envelope, solve: Solve, rows: Any, into: Envelope | None = None, *,

@@ -105,6 +105,20 @@ def test_bench_sampled_closed_loop(benchmark):
     assert 'Sampled method in the closed loop (4 dispersed beta episodes' in text
 
 
+def test_bench_bound_on_the_paper_states_next_to_a_round_of_range_programs(benchmark):
+    """The bench's paper-state bound: the balls within the gap asked, tighter than a round."""
+    from ccoc_ros.solvers.proofs.relaxation import GAP
+    from ccoc_ros.tools import bench
+    rows = benchmark.pedantic(bench.bound_figures, args=(3,), rounds=1, iterations=1)
+    assert [r['case'] for r in rows] == ['gamma', 'beta']
+    for r in rows:
+        assert 0.0 <= r['gap'] <= GAP < r['round_gap'] and r['solves'] <= 6
+        assert r['round_solves'] > 100 and r['median_ms'] > 0.0
+    text = bench.format_bench({'methods': [], 'monte_carlo': [], 'horizon': [],
+                               'bound_paper': rows})
+    assert 'Lower bound with every plan, paper states' in text
+
+
 def test_bench_bound_by_horizon_boxes_as_ccoc_solve_does(benchmark):
     """The bench's bound figure: the root relaxation and the boxed bound of ``ccoc solve``."""
     import inspect
@@ -117,7 +131,7 @@ def test_bench_bound_by_horizon_boxes_as_ccoc_solve_does(benchmark):
     cost = solve(sc).cost
     row = benchmark.pedantic(bench._bound_at, args=(sc, cost), rounds=1, iterations=1)
     assert row['N'] == 5 and row['box_s'] == box
-    assert 0.0 <= row['boxed_gap'] <= row['root_gap'] < 0.1     # a round tightens it (7.8%)
+    assert 0.0 <= row['boxed_gap'] <= row['root_gap'] < 0.1     # the balls tighten it (7.8%)
     text = bench.format_bench({'methods': [], 'monte_carlo': [], 'horizon': [],
                                'bound_horizon': [row]})
     assert 'Lower bound of the joint plan by horizon' in text

@@ -112,6 +112,7 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
                                    'compile_ms': compile_ms,
                                    **spread(times, scale=1e3, suffix='_ms')})
         out.setdefault('bound_horizon', []).append(_bound_at(sc, sol.cost))
+    out['bound_paper'] = bound_figures(max(5, repeats // 2))
     out['dispersion'] = _dispersion_set(dispersed)
     out['port'] = port_figures(max(5, repeats // 2), dispersed)
     out['sampled'] = _sampled(max(5, repeats // 5), dispersed)
@@ -123,13 +124,38 @@ def run_bench(*, repeats: int = 50, horizons: tuple[int, ...] = (5, 10, 20, 40),
     return out
 
 
+def bound_figures(repeats: int) -> list[dict[str, Any]]:
+    """
+    Time the lower bound that comes with every plan, on the paper states (VP).
+
+    The default (ball steps to the gap asked) over ``repeats`` runs, next to one round of
+    range programs without balls (the default before the balls), once.
+    """
+    from ccoc_ros.bounds.base import RationalTailBound
+    from ccoc_ros.solvers.proofs.relaxation import lower_bound
+    rows = []
+    for case in ('gamma', 'beta'):
+        sc = paper_scenario(case)
+        problem, bound = compile_problem(sc), sc.bound
+        assert isinstance(bound, RationalTailBound)          # the paper's VP
+        cost = problem.solve().cost
+        runs = [lower_bound(problem, sc.x0, bound, sc.alpha, cost) for _ in range(repeats)]
+        before = lower_bound(problem, sc.x0, bound, sc.alpha, cost, rounds=1, steps=0,
+                             gap=0.0)
+        rows.append({'case': case, 'gap': runs[-1].gap, 'solves': runs[-1].solves,
+                     **spread([r.time_s for r in runs], scale=1e3, suffix='_ms'),
+                     'round_ms': before.time_s * 1e3, 'round_gap': before.gap,
+                     'round_solves': before.solves})
+    return rows
+
+
 def _bound_at(sc: Scenario, cost: float, box: float = 2.0) -> dict[str, Any]:
     """Time the bound of a plan: the root relaxation, and boxed at ``ccoc solve``'s ``box``."""
     from ccoc_ros.bounds.base import RationalTailBound
     from ccoc_ros.solvers.proofs.relaxation import lower_bound
     problem, bound = compile_problem(sc), sc.bound
     assert isinstance(bound, RationalTailBound)          # the gamma case's VP
-    root = lower_bound(problem, sc.x0, bound, sc.alpha, cost, rounds=0)
+    root = lower_bound(problem, sc.x0, bound, sc.alpha, cost, steps=0)
     boxed = lower_bound(problem, sc.x0, bound, sc.alpha, cost, time_limit=box)
     return {'N': sc.horizon, 'root_ms': root.time_s * 1e3, 'root_gap': root.gap,
             'boxed_ms': boxed.time_s * 1e3, 'boxed_gap': boxed.gap, 'stopped': boxed.stopped,
@@ -328,6 +354,14 @@ def format_bench(result: dict[str, Any]) -> str:
            lambda r: f'{r["N"]:3d} {r["root_ms"]:9.1f} {100 * r["root_gap"]:7.2f}% '
                      f'{r["boxed_ms"]:9.1f} {100 * r["boxed_gap"]:7.2f}% '
                      f'{"yes" if r["stopped"] else "no"}')
+    _table(lines, result.get('bound_paper'),
+           'Lower bound with every plan, paper states (VP; ms): the default (ball steps to '
+           'the gap asked) next to one round of range programs (the default before)',
+           f'{"case":6} {"median":>8} {"p90":>8} {"gap":>8} {"programs":>8} {"round":>9} '
+           f'{"gap":>8} {"programs":>8}',
+           lambda r: f'{r["case"]:6} {r["median_ms"]:8.1f} {r["p90_ms"]:8.1f} '
+                     f'{100 * r["gap"]:7.3f}% {r["solves"]:8d} {r["round_ms"]:9.1f} '
+                     f'{100 * r["round_gap"]:7.3f}% {r["round_solves"]:8d}')
     _table(lines, result.get('dispersion'),
            'Default solve over dispersed initial states (uniform +-0.5 m, +-1 mm/s; ms)',
            f'{"case":6} {"alpha":>5} {"certified":>10} {"median":>8} {"p90":>8} {"max":>8}',

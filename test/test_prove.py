@@ -55,6 +55,15 @@ def test_gamma_is_proven_to_the_issue_gap_below_ipopts_plan():
     assert doc['gap'] == pytest.approx(1.0 - doc['lower_bound'] / doc['cost'], rel=1e-9)
 
 
+def test_gamma_at_twenty_steps_is_proven_at_its_root_below_ipopts_plan():
+    """Issue 28: ``prove`` at N = 20 (130 s, then 18.5 s) now closes at the root's balls."""
+    sc = paper_scenario('gamma', 20)
+    proof = prove(compile_problem(sc), gap=1e-3, time_limit=60.0)
+    assert proof.status is ProofStatus.OPTIMAL and proof.nodes == 1 and proof.gap <= 1e-3
+    ref = solve_joint_nlp(sc, sc.x0, sc.alpha, 'vp')
+    assert ref.certified and proof.lower_bound <= min(ref.cost, proof.solution.cost)
+
+
 def test_the_search_closes_what_the_root_leaves():
     """One round without balls at the root leaves gamma above 1e-3: the search takes it there."""
     sc = load_scenario('paper_gamma')

@@ -45,18 +45,19 @@ SCIP = {('paper_gamma', 'vp'): (0.892965e-3, 0.891964e-3),
         ('paper_gamma', 'cantelli'): (1.005419e-3, 0.998278e-3)}
 
 
-# The issue asked for 4% / 7%; one round of tightening gives 0.18% / 0.49% / 0.55%.
-@pytest.mark.parametrize('name,method,gap', [('paper_gamma', 'vp', 0.004),
-                                             ('paper_beta', 'vp', 0.008),
-                                             ('paper_gamma', 'cantelli', 0.008)])
-def test_the_paper_plans_come_with_a_bound_within_the_issue_gap(name, method, gap):
+# The issue asked for 4% / 7%, issue 28 for 0.5% in tens of ms; the README says 0.17% / 0.11%
+# in 3-4 programs (Cantelli gamma: 0.09% in 5), the ball steps stopping at the gap asked.
+@pytest.mark.parametrize('name,method,gap,programs', [('paper_gamma', 'vp', 0.0018, 3),
+                                                      ('paper_beta', 'vp', 0.0012, 4),
+                                                      ('paper_gamma', 'cantelli', 0.001, 5)])
+def test_the_paper_plans_come_with_a_bound_within_the_readme_gap(name, method, gap, programs):
     sol = solve(name, method=method, lower_bound=True)
     cost, proven = SCIP[(name, method)]
     assert sol.cost == pytest.approx(cost, rel=2e-6)
     assert proven < sol.cost and sol.lower_bound <= sol.cost
     assert sol.gap == pytest.approx((sol.cost - sol.lower_bound) / sol.cost, rel=1e-12)
     assert sol.gap <= gap
-    assert sol.extra['lower_bound_solves'] > 1
+    assert 1 < sol.extra['lower_bound_solves'] <= programs
     doc = sol.to_dict()
     assert doc['lower_bound'] == sol.lower_bound and doc['gap'] == sol.gap
 
@@ -103,6 +104,9 @@ def test_each_ball_step_raises_the_bound_until_the_gap_asked():
             found = relaxation.lower_bound(problem, sc.x0, vp, sc.alpha, sol.cost, gap=gap)
             first = next(i for i, b in enumerate(bounds) if b.gap <= gap)
             assert found.solves == first + 1 and found.gap <= gap, (name, gap)
+        # to the end (README: 0.0001% in eight programs on gamma)
+        end = relaxation.lower_bound(problem, sc.x0, vp, sc.alpha, sol.cost, gap=0.0)
+        assert end.gap <= 5e-6 and end.solves <= 10 and end.value <= sol.cost, end
 
 
 def test_a_time_boxed_bound_stops_early_says_so_and_keeps_what_it_narrowed():

@@ -73,7 +73,7 @@ def solve(scenario: Scenario | str | os.PathLike[str] | Mapping[str, Any], *,
         VP and Cantelli joint solves: also a sound lower bound on the global optimum
         (``Solution.lower_bound``, ``gap``).
     lower_bound_time : float, optional
-        Time box of the bound's tightening, s (None: none; ``ccoc solve`` boxes it at 2 s).
+        Time box of the bound's steps, s (None: none; ``ccoc solve`` boxes it at 2 s).
 
     Returns
     -------

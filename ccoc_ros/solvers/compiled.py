@@ -151,10 +151,10 @@ class CompiledProblem(CompiledScenario):
         lower_bound : bool
             VP and Cantelli joint solves (box inputs, quadratic cost): also bound the global
             optimum from below (``Solution.lower_bound`` and ``gap``, a convex relaxation:
-            :mod:`ccoc_ros.solvers.proofs.relaxation`; about 0.9 s on the paper cases, not in
-            ``solve_time_s``). Other methods ignore it.
+            :mod:`ccoc_ros.solvers.proofs.relaxation`; about 35-50 ms on the paper cases, not
+            in ``solve_time_s``). Other methods ignore it.
         lower_bound_time : float, optional
-            Time box of the bound's tightening, s (``extra['lower_bound_stopped']`` says when
+            Time box of the bound's steps, s (``extra['lower_bound_stopped']`` says when
             it ended it early; the bound is then looser, still sound). None: no box.
         calibration_seed : int, optional
             ``sampled``: seed of the calibration draws that choose the plan, when they should

@@ -84,11 +84,11 @@ def build_parser() -> argparse.ArgumentParser:
     add_flags(p, skip=('method', 'risk_mode', 'lower_bound'))
     p.add_argument('--lower-bound', choices=['on', 'off'], default='on', dest='bound_plan',
                    help='VP and Cantelli joint plans: a sound lower bound on the global '
-                   'optimum and the gap (convex relaxation, ~0.9 s on the paper cases; '
+                   'optimum and the gap (convex relaxation, ~35-50 ms on the paper cases; '
                    'default: on)')
     p.add_argument('--lower-bound-time', type=_seconds_or_none, default=LOWER_BOUND_BOX,
                    metavar='S', help=f'time box of the bound, s (default: {LOWER_BOUND_BOX:g}; '
-                   'none: run its rounds to the end): past it the bound is looser, still sound, '
+                   'none: no box): past it the bound is looser, still sound, '
                    'and says so')
     p.add_argument('--samples-from', type=Path, metavar='FILE',
                    help='recorded multipliers for the sampled method: an MCAP log of sim_node '
@@ -258,7 +258,7 @@ def _solve(args: argparse.Namespace) -> int:
             print(f'cost       {sol.cost:.6e}')
             print(f'risk bound {sol.risk_bound:.6g} ({_certificate_text(sol)})')
             if np.isfinite(sol.lower_bound):
-                stopped = ('; stopped by the --lower-bound-time box: looser than its rounds '
+                stopped = ('; stopped by the --lower-bound-time box: looser than its steps '
                            'would give' if sol.extra.get('lower_bound_stopped') else '')
                 print(f'lower bound {sol.lower_bound:.6e} on the global optimum: the plan is '
                       f'within {100 * sol.gap:.2f}% of it (convex relaxation, '

@@ -397,7 +397,9 @@ def build(env: Envelope, objective: np.ndarray | None) -> tuple[Any, ...]:
     cones = [clarabel.NonnegativeConeT(linear)]
     cones += [clarabel.SecondOrderConeT(d) for d in soc]
     if objective is None:
-        p = sp.diags(np.r_[np.full(n, 2.0 / env.cost_scale), np.zeros(3 * k)]).tocsc()
+        curve = np.arange(n)                  # diag(2 / cost_scale) on U, 0 elsewhere
+        p = sp.csc_matrix((np.full(n, 2.0 / env.cost_scale), curve,
+                           np.r_[curve, np.full(nv - n + 1, n)]), shape=(nv, nv))
         qv = np.zeros(nv)
     else:
         p = sp.csc_matrix((nv, nv))
@@ -422,6 +424,6 @@ def build(env: Envelope, objective: np.ndarray | None) -> tuple[Any, ...]:
     # plan stays inside the program as written in floating point.
     reach = np.maximum(np.abs(low), np.abs(high))
     with np.errstate(invalid='ignore', over='ignore'):
-        margin = 8.0 * EPS * (abs(a[:linear]) @ reach + np.abs(b[:linear])) + 1e-300
+        margin = 8.0 * EPS * ((abs(a) @ reach)[:linear] + np.abs(b[:linear])) + 1e-300
     b[:linear] += np.where(np.isfinite(margin), margin, 0.0)
     return p, qv, a, b, cones, (low, high), (linear, soc)

@@ -18,9 +18,9 @@ A lower bound on the joint problem's global optimum: a convex relaxation, bounde
 :class:`Relaxation` is the program of :mod:`.program` over the ranges of its
 :class:`~ccoc_ros.solvers.proofs.program.Envelope` (the formulation is there), solved by
 Clarabel and bounded by :mod:`.dual_bound`; :func:`lower_bound` tightens its ranges
-(:mod:`.tightening`, optimisation-based bound tightening: each round narrows the envelopes the
-next round solves with) and returns the best bound of the rounds; :func:`with_lower_bound`
-puts it on a solution.
+(:mod:`.tightening`: ball steps, each narrowing every range to the ball every plan within the
+cap lies in, and optionally rounds of range programs) and returns the best bound found;
+:func:`with_lower_bound` puts it on a solution.
 
 Soundness in floating point: a value from the solver is never used as the bound. The bound is
 the Lagrangian dual function at the solver's dual point projected into the dual cone (so it is
@@ -29,9 +29,10 @@ variables' bounds (the cost is separable), less an a-priori bound of every round
 in evaluating it (``gamma_k`` of the dot products). Tangent cuts are shifted down by a margin
 above their coefficients' rounding, the envelopes' and the pairs' coefficients lowered by a
 relative ``1e-9`` (far above theirs), and every bound that enters the relaxation (``lam_lo``,
-the ``w``, ``t`` and ``s`` bounds) is itself such a sound bound, widened by a relative
-``1e-12``. What remains assumed: the moment maps and the right-hand sides as computed are the
-problem (as they are for the certificate itself).
+the ``w``, ``t``, ``s`` and ``U`` bounds) is itself such a sound bound (a dual bound, or a
+ball's from the same dual point), widened by a relative ``1e-12``. What remains assumed: the
+moment maps and the right-hand sides as computed are the problem (as they are for the
+certificate itself).
 """
 
 from __future__ import annotations
@@ -72,7 +73,7 @@ class LowerBound:
     time_s : float
         Wall time, s.
     stopped : bool
-        The time limit ended the tightening before its rounds were done (the bound is then
+        The time limit ended the tightening before its steps were done (the bound is then
         that of the ranges tightened by then: sound, looser).
 
     """

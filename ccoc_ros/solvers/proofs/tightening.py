@@ -13,12 +13,14 @@
 # limitations under the License.
 
 """
-Range tightening: the ``w``, ``t`` and ``s`` ranges a relaxation is built on, narrowed.
+Range tightening: the ``w``, ``t``, ``s`` and ``U`` ranges a relaxation is built on, narrowed.
 
-Optimisation-based bound tightening (:func:`narrow`: each range's least and greatest value over
-the relaxation itself, every plan a point of it), the closed-form cap of each ``t_i`` by the
-budget the others leave (:func:`cap_t`), and the rounds of both with the cost's bound after
-each (:func:`tighten`). Each function takes the relaxation's ranges (an
+Ball steps (:func:`shrink`: every plan within the cap lies in a ball the cost program's dual
+point gives, and :func:`narrow_ball` narrows every range to it in closed form, one program a
+step), optimisation-based bound tightening (:func:`narrow`: each range's least and greatest
+value over the relaxation itself, every plan a point of it), the closed-form cap of each
+``t_i`` by the budget the others leave (:func:`cap_t`), and the steps and rounds with the
+cost's bound after each (:func:`tighten`). Each function takes the relaxation's ranges (an
 :class:`~ccoc_ros.solvers.proofs.program.Envelope`) and its ``solve`` (sound bounds of linear
 objectives over it); every range it sets is a sound bound, widened past its rounding.
 """

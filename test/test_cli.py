@@ -60,7 +60,8 @@ def test_solve_json_has_every_field():
 
 
 def test_solve_says_when_the_time_box_stopped_the_bound():
-    run = ccoc('solve', 'paper_gamma', '--lower-bound-time', '0.05')
+    # the default bound takes ~35 ms (3 programs of ~10 ms): a 2 ms box stops its first
+    run = ccoc('solve', 'paper_gamma', '--lower-bound-time', '0.002')
     assert run.returncode == 0, run.stderr
     line = next(x for x in run.stdout.splitlines() if x.startswith('lower bound'))
     assert 'stopped by the --lower-bound-time box' in line

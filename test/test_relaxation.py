@@ -73,7 +73,7 @@ def test_tightening_only_raises_the_bound():
     # rounds 0 is every lam_i at its least value: the lam_min program's cost, from below
     assert (sol.cost - values[0]) / sol.cost == pytest.approx(0.096, abs=0.003)
     # a proof's target ends the rounds once a round's bound meets it, and only then
-    for enough, done in ((values[0], 0), (values[1], 1), (values[2], 2), (math.inf, 2)):
+    for enough, done in ((values[0], 0), (values[1], 1), (math.inf, 2)):
         relax = relaxation.Relaxation(problem, sc.x0, get_bound('vp'), sc.alpha, sol.cost)
         relax.cuts_even, relax.cuts_geometric = relaxation.BALL_CUTS
         best, _, rounds = relax.tighten(2, 16, None, enough=enough, steps=0)

@@ -357,12 +357,12 @@ def test_a_failed_solve_and_other_methods_carry_no_bound():
 
 
 def _plan_point(relax: relaxation.Relaxation, u: np.ndarray) -> np.ndarray:
-    """Return a plan's own point ``(U, t = sigma / w, s = sigma, r = f(t))``, computed here."""
+    """Return a plan's own point ``(U, t = sigma / w, s = sigma, r = f(t), w)``, computed here."""
     w = relax.base[relax.random] - relax.e_u[relax.random] @ u
     sigma = np.array([math.hypot(np.linalg.norm(f @ u), relax.c[i])
                       for f, i in zip(relax.factors, relax.random)])
     t = sigma / w
-    return np.r_[u, t, sigma, relax.scale * t * t / (1.0 + t * t)]
+    return np.r_[u, t, sigma, relax.scale * t * t / (1.0 + t * t), w]
 
 
 def _violation(relax: relaxation.Relaxation, x: np.ndarray) -> float:
@@ -418,8 +418,8 @@ def test_every_row_of_the_relaxation_holds_at_each_certified_plan(name, count):
         least = relaxation.Relaxation(problem, x0, bound, es.alpha, math.inf, budget=False)
         least.t_low, least.t_high = tight.t_low, tight.t_high
         least.ranges = tight.ranges
-        objective = np.zeros(least.n + 3 * least.random.size)
-        objective[least.n + 2 * least.random.size:] = 1.0
+        objective = np.zeros(least.nv)
+        objective[least.n + 2 * least.random.size:least.n + 3 * least.random.size] = 1.0
         value, _ = least.solve_point(objective)
         for u in plans:
             assert _violation(least, _plan_point(least, u)) <= 1e-12

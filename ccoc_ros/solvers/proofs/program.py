@@ -21,8 +21,9 @@ The joint problem of a rational tail bound ``r(lam) = a / (b (lam^2 + 1))`` (VP,
                                     sum_i r(lam_i) <= alpha,
 
 ``sigma_i(U) = ||(F_i U, c_i)||`` and ``lam_lo = max(lam_min, r^-1(alpha))``. With ``t_i =
-1 / lam_i`` in ``(0, 1 / lam_lo]`` (exact), ``w_i = h_i - e_i U`` and ``s_i >= sigma_i(U)``
-(a second-order cone), the only nonconvex constraint is the product ``s_i <= t_i w_i``, and
+1 / lam_i`` in ``(0, 1 / lam_lo]`` (exact), ``w_i = h_i - e_i U`` (a variable of its own,
+``x = (U, t, s, r, w)``) and ``s_i >= sigma_i(U)`` (a second-order cone), the only nonconvex
+constraint is the product ``s_i <= t_i w_i``, and
 the risk is ``f(t_i) = (a / b) t_i^2 / (1 + t_i^2)``, convex up to ``t = 1 / sqrt(3)``. The
 relaxation replaces the product by its McCormick envelope over bounds ``[tL, tU] x [wL, wU]``
 and ``f`` by tangents below its convex envelope on ``[tL, tU]`` (:mod:`.cuts`), and adds the
@@ -173,6 +174,11 @@ class Envelope:
         self.s_high = np.full(self.random.size, math.inf)
 
     @property
+    def nv(self) -> int:
+        """Return the number of the relaxation's variables, ``x = (U, t, s, r, w)``."""
+        return self.n + 4 * self.random.size
+
+    @property
     def ranges(self) -> np.ndarray:
         """Return a copy of the ``w`` and ``s`` bounds (rows w_low, w_high, s_low, s_high)."""
         return np.stack((self.w_low, self.w_high, self.s_low, self.s_high))
@@ -200,14 +206,14 @@ def static_rows(env: Envelope) -> tuple[Any, ...]:
     """
     Build the rows that no bound changes, once: ``(linear, cones)`` as COO triplets.
 
-    ``linear``: the box, the deterministic half-spaces, ``r >= 0`` and the budget;
-    ``cones``: every ``s_i >= ||(F_i U, c_i)||`` and the cost cap ``||U|| <= sqrt(J)``.
-    Also the ``e_i`` of each random half-space as (columns, values).
+    ``linear``: the box, the deterministic half-spaces, ``r >= 0``, the budget and ``w_i =
+    h_i - e_i U`` (two rows each); ``cones``: every ``s_i >= ||(F_i U, c_i)||`` and the cost
+    cap ``||U|| <= sqrt(J)``.
     """
     if env.static is not None:
         return env.static
     n, k = env.n, env.random.size
-    iu, is_, ir = 0, n + k, n + 2 * k
+    iu, is_, ir, iw = 0, n + k, n + 2 * k, n + 3 * k
     rows: list[Any] = []
     cols: list[Any] = []
     vals: list[Any] = []
@@ -231,6 +237,15 @@ def static_rows(env: Envelope) -> tuple[Any, ...]:
     block(np.arange(k), ir + np.arange(k), -np.ones(k), np.zeros(k))   # r >= 0
     if env.budget:
         block(np.zeros(k, int), ir + np.arange(k), np.ones(k), np.array([env.alpha]))
+    # w_i = h_i - e_i U, as two rows: every other row reads w_i as one variable, not e_i's
+    # coefficients again (gamma: 3358 -> 2348 nonzeros at N = 5, 95 734 -> 38 510 at N = 40,
+    # where a program took 0.57 s and takes 0.36)
+    e_q, e_c = np.nonzero(env.e_u[env.random])
+    e_v = env.e_u[env.random][e_q, e_c]
+    base = env.base[env.random]
+    for sign in (1.0, -1.0):
+        block(np.r_[np.arange(k), e_q], np.r_[iw + np.arange(k), iu + e_c],
+              sign * np.r_[np.ones(k), e_v], sign * base)
     linear = (np.concatenate(rows), np.concatenate(cols), np.concatenate(vals),
               np.concatenate(rhs), count)
     rows, cols, vals, rhs, count = [], [], [], [], 0
@@ -252,9 +267,7 @@ def static_rows(env: Envelope) -> tuple[Any, ...]:
         soc.append(n + 1)
     cones = (np.concatenate(rows), np.concatenate(cols), np.concatenate(vals),
              np.concatenate(rhs), count, soc)
-    # the e_i of the random half-spaces as triplets (half-space, column, value)
-    e_q, e_c = np.nonzero(env.e_u[env.random])
-    env.static = (linear, cones, (e_q, e_c, env.e_u[env.random][e_q, e_c]))
+    env.static = (linear, cones)
     return env.static
 
 
@@ -262,7 +275,7 @@ def build(env: Envelope, objective: np.ndarray | None) -> tuple[Any, ...]:
     """
     Build ``min 1/2 x^T P x + q^T x  s.t.  A x + s = b, s in K`` of the relaxation.
 
-    ``x = (U, t, s, r)``; ``objective`` None is the cost ``U^T U / cost_scale`` (without
+    ``x = (U, t, s, r, w)``; ``objective`` None is the cost ``U^T U / cost_scale`` (without
     the cap's cone: see below), else the linear objective ``q``. Returns ``(P, q, A, b,
     cones, bounds, (linear rows, cone sizes))`` with ``bounds`` the ``(low, high)`` every
     plan's point keeps (a bound over the program within them bounds every plan). The rows
@@ -271,34 +284,26 @@ def build(env: Envelope, objective: np.ndarray | None) -> tuple[Any, ...]:
     """
     import clarabel
     n, k = env.n, env.random.size
-    nv = n + 3 * k
-    it, is_, ir = n, n + k, n + 2 * k
-    (lr, lc, lv, lb, lcount), (cr, cc, cv, cb, ccount, soc), e_rows = static_rows(env)
+    nv = env.nv
+    it, is_, ir, iw = n, n + k, n + 2 * k, n + 3 * k
+    (lr, lc, lv, lb, lcount), (cr, cc, cv, cb, ccount, soc) = static_rows(env)
     rows, cols, vals, rhs = [lr], [lc], [lv], [lb]
     count = lcount
     qs = np.arange(k)
     tl, tu, wl, wu = env.t_low, env.t_high, env.w_low, env.w_high
-    base = env.base[env.random]
-    for sign, bound in ((1.0, tu), (-1.0, -tl)):                    # tL <= t <= tU
-        rows.append(count + qs)
-        cols.append(it + qs)
-        vals.append(np.full(k, sign))
-        rhs.append(bound)
-        count += k
-    e_q, e_c, e_v = e_rows
-    # wL <= w <= wU, w = h - e U: e U <= h - wL and -e U <= wU - h
-    for sign, end in ((1.0, base - wl), (-1.0, wu - base)):
-        rows.append(count + e_q)
-        cols.append(e_c)
-        vals.append(sign * e_v)
-        rhs.append(end)
-        count += k
-    # McCormick: s <= tU w + t wL - tU wL and s <= tL w + t wU - tL wU (w = h - e U)
+    for column, high, low in ((it, tu, tl), (iw, wu, wl)):        # tL <= t <= tU, w too
+        for sign, end in ((1.0, high), (-1.0, -low)):
+            rows.append(count + qs)
+            cols.append(column + qs)
+            vals.append(np.full(k, sign))
+            rhs.append(end)
+            count += k
+    # McCormick: s <= tU w + t wL - tU wL and s <= tL w + t wU - tL wU
     for t_end, w_end in ((tu, wl), (tl, wu)):
-        rows += [count + qs, count + qs, count + e_q]
-        cols += [is_ + qs, it + qs, e_c]
-        vals += [np.ones(k), -w_end, t_end[e_q] * e_v]
-        rhs.append(t_end * (base - w_end))
+        rows += [count + qs, count + qs, count + qs]
+        cols += [is_ + qs, it + qs, iw + qs]
+        vals += [np.ones(k), -w_end, -t_end]
+        rhs.append(-t_end * w_end)
         count += k
     slope, intercept = env.cut_table(tl, tu)              # r >= slope t + intercept
     m = slope.shape[1]
@@ -339,18 +344,18 @@ def build(env: Envelope, objective: np.ndarray | None) -> tuple[Any, ...]:
     # The risk against s and w, no t: f(t) = g(t^2) with g(v) = s v / (1 + v) concave,
     # so above its chord on [tL^2, tU^2]: r >= d + m t^2 >= d + m s^2 / (w wU) (as
     # t >= s / w and w <= wU), the rotated cone a w >= s^2 with a = (wU / m) (r - d),
-    # i.e. ||(2 s, a - w)|| <= a + w, w = h - e U (m, d taken low, wU / m high, the
-    # head raised past its rounding: each cone a little looser, never tighter).
+    # i.e. ||(2 s, a - w)|| <= a + w (m, d taken low, wU / m high, the head raised past
+    # its rounding: each cone a little looser, never tighter).
     if env.chord:
         m_chord, d_chord = chords(env.scale, tl, tu)
         ratio = up(wu / m_chord)
         # the head raised past the rounding of the right-hand sides: a looser cone
-        slack = 8.0 * EPS * (np.abs(base) + np.abs(ratio * d_chord)) + 1e-300
+        slack = 8.0 * EPS * np.abs(ratio * d_chord) + 1e-300
         cone_rhs = np.empty(3 * k)
-        for part, (r_val, s_val, e_sign, const) in enumerate(
-                ((-ratio, 0.0, 1.0, base - ratio * d_chord + slack),
+        for part, (r_val, s_val, w_val, const) in enumerate(
+                ((-ratio, 0.0, -1.0, -ratio * d_chord + slack),
                  (None, -2.0, 0.0, np.zeros(k)),
-                 (-ratio, 0.0, -1.0, -ratio * d_chord - base))):
+                 (-ratio, 0.0, 1.0, -ratio * d_chord))):
             at = count + 3 * qs + part
             if r_val is not None:
                 rows.append(at)
@@ -360,10 +365,10 @@ def build(env: Envelope, objective: np.ndarray | None) -> tuple[Any, ...]:
                 rows.append(at)
                 cols.append(is_ + qs)
                 vals.append(np.full(k, s_val))
-            if e_sign:
-                rows.append(count + 3 * e_q + part)
-                cols.append(e_c)
-                vals.append(e_sign * e_v)
+            if w_val:
+                rows.append(at)
+                cols.append(iw + qs)
+                vals.append(np.full(k, w_val))
             cone_rhs[part::3] = const
         rhs.append(cone_rhs)
         count += 3 * k
@@ -377,18 +382,13 @@ def build(env: Envelope, objective: np.ndarray | None) -> tuple[Any, ...]:
         root_l, root_u = np.sqrt(np.maximum(env.s_low[fe], 0.0)), np.sqrt(env.s_high[fe])
         slope_env = (1.0 - 1e-9) / (root_l + root_u)
         offset_env = root_l * root_u * slope_env
-        e_mask = np.isin(e_q, fe)
-        where = np.full(k, -1)
-        where[fe] = np.arange(fe.size)
-        at0 = count + 3 * where[e_q[e_mask]]
         at = count + 3 * np.arange(fe.size)
-        rows += [at, at0, at + 1, at + 2, at0 + 2]
-        cols += [it + fe, e_c[e_mask], is_ + fe, it + fe, e_c[e_mask]]
-        vals += [-np.ones(fe.size), e_v[e_mask], -2.0 * slope_env, -np.ones(fe.size),
-                 -e_v[e_mask]]
-        env_rhs = np.empty(3 * fe.size)
-        env_rhs[0::3], env_rhs[1::3], env_rhs[2::3] = (base[fe], 2.0 * offset_env,
-                                                       -base[fe])
+        ones = np.ones(fe.size)
+        rows += [at, at, at + 1, at + 2, at + 2]
+        cols += [it + fe, iw + fe, is_ + fe, it + fe, iw + fe]
+        vals += [-ones, -ones, -2.0 * slope_env, -ones, ones]
+        env_rhs = np.zeros(3 * fe.size)
+        env_rhs[1::3] = 2.0 * offset_env
         rhs.append(env_rhs)
         count += 3 * fe.size
         soc = list(soc) + [3] * fe.size
@@ -404,7 +404,8 @@ def build(env: Envelope, objective: np.ndarray | None) -> tuple[Any, ...]:
     else:
         p = sp.csc_matrix((nv, nv))
         qv = objective
-    # Bounds of every plan's point (U, t = 1 / lam, s = sigma, r = f(t)): its U in the box
+    # Bounds of every plan's point (U, t = 1 / lam, s = sigma, r = f(t), w = h - e U): its
+    # U in the box
     # (and the balls), s in the s range and below tU wU, r between f(tL) and f(tU) (f
     # rises), and within alpha under the budget. The dual bound minimises over them, so a
     # narrow box also keeps a dual point's residuals from costing much.
@@ -415,8 +416,8 @@ def build(env: Envelope, objective: np.ndarray | None) -> tuple[Any, ...]:
     r_high = up(risk(env.scale, tu) * (1.0 + 8.0 * EPS))
     if env.budget:
         r_high = np.minimum(r_high, env.alpha)
-    low = np.r_[env.u_low, tl, s_low, r_low]
-    high = np.r_[env.u_high, tu, s_high, r_high]
+    low = np.r_[env.u_low, tl, s_low, r_low, wl]
+    high = np.r_[env.u_high, tu, s_high, r_high, wu]
     b = np.concatenate(rhs)
     # Each linear row's data were rounded (products such as tU wL, e U's coefficients):
     # its right-hand side is raised past what that rounding can move a point of the box

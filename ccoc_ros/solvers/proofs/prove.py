@@ -143,9 +143,9 @@ def _no_plan(problem: Any, method: str, bound: RationalTailBound, x0: np.ndarray
         return Proof(ProofStatus.INFEASIBLE, failure, math.inf, math.inf, 0, 0.0, math.inf)
     relax = Relaxation(problem, x0, bound, alpha, math.inf, budget=False)
     n, k = relax.n, relax.random.size
-    nv = n + 3 * k
+    nv = relax.nv
     risk = np.zeros(nv)
-    risk[n + 2 * k:] = 1.0
+    risk[n + 2 * k:n + 3 * k] = 1.0
     shape = (problem.scenario.horizon, problem.scenario.m)
     for rx in (relax, tight):
         rx.tolerance = TOLERANCE
@@ -233,7 +233,7 @@ def _split(relax: Relaxation, x: np.ndarray | None, t_low: np.ndarray,
         q = int(np.argmax(width))
         return q, float(t_low[q] + 0.5 * width[q])
     n, k = relax.n, relax.random.size
-    u, t, s, r = x[:n], x[n:n + k], x[n + k:n + 2 * k], x[n + 2 * k:]
+    u, t, s, r = x[:n], x[n:n + k], x[n + k:n + 2 * k], x[n + 2 * k:n + 3 * k]
     w = relax.base[relax.random] - relax.e_u[relax.random] @ u
     need = np.where(w > 0.0, s / np.maximum(w, 1e-300), relax.t_max)
     need = np.clip(need, t_low, t_high)

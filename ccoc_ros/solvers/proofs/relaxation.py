@@ -140,8 +140,8 @@ class Relaxation(Envelope):
 
         Parameters
         ----------
-        objectives : list of ndarray, shape (n + 3k,), optional
-            Linear objectives over ``(U, t, s, r)``, one program each (the same constraints:
+        objectives : list of ndarray, shape (n + 4k,), optional
+            Linear objectives over ``(U, t, s, r, w)``, one program each (the same constraints:
             one factorisation pattern, the objective updated); default: the cost ``U^T U``.
 
         Returns
@@ -237,7 +237,7 @@ class Relaxation(Envelope):
         -------
         tuple
             The bound (``inf`` when the relaxation is proven infeasible: no certified plan
-            within these bounds; ``-inf`` without a bound), and ``x = (U, t, s, r)`` (None
+            within these bounds; ``-inf`` without a bound), and ``x = (U, t, s, r, w)`` (None
             when the solver has none).
 
         """

@@ -279,20 +279,17 @@ def narrow(env: Envelope, solve: Solve, rows: Any, into: Envelope | None = None,
     """
     target = env if into is None else into
     rows = [int(q) for q in rows]
-    k = env.random.size
+    n, k = env.n, env.random.size
     objectives = []
     for q in rows:
-        if s:
-            grad = np.zeros(env.n + 3 * k)
-            grad[env.n + k + q] = 1.0
-            objectives += [grad, -grad]                    # min s_i, -max s_i
-        if w:
-            grad = np.zeros(env.n + 3 * k)
-            grad[:env.n] = env.e_u[env.random[q]]
-            objectives += [-grad, grad]   # min w_i = h_i + min(-e_i U); max w_i = h_i - min
+        for on, column in ((s, n + k + q), (w, n + 3 * k + q)):
+            if on:
+                grad = np.zeros(env.nv)
+                grad[column] = 1.0
+                objectives += [grad, -grad]                # min s_i, -max s_i; w_i too
         if t:
-            grad = np.zeros(env.n + 3 * k)
-            grad[env.n + q] = -1.0
+            grad = np.zeros(env.nv)
+            grad[n + q] = -1.0
             objectives.append(grad)                        # -max t_i
     found = iter(solve(objectives) if objectives else [])
     for q in rows:
@@ -303,12 +300,11 @@ def narrow(env: Envelope, solve: Solve, rows: Any, into: Envelope | None = None,
             if math.isfinite(high):
                 target.s_high[q] = min(target.s_high[q], float(up(-high)))
         if w:
-            i = env.random[q]
             low, high = next(found), next(found)
             if not math.isnan(low):         # -inf: no bound, no change; inf: empty
-                target.w_low[q] = max(target.w_low[q], float(down(env.base[i] + low)))
+                target.w_low[q] = max(target.w_low[q], float(down(low)))
             if not math.isnan(high):
-                target.w_high[q] = min(target.w_high[q], float(up(env.base[i] - high)))
+                target.w_high[q] = min(target.w_high[q], float(up(-high)))
         if t:
             high = next(found)
             if math.isfinite(high):

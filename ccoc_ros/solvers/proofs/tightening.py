@@ -44,7 +44,7 @@ Cost = Callable[[], tuple]
 #: Ball steps at most after each bound of the cost (see :func:`shrink`).
 BALL_STEPS = 8
 #: A ball step that leaves more than this share of the gap to the cap is the last.
-SHRINK = 0.5
+SHRINK = 0.75
 
 
 def tighten(env: Envelope, solve: Solve, rounds: int, rows: int,
@@ -130,7 +130,7 @@ def shrink(env: Envelope, cost: Cost, best: float, found: tuple[Any, ...], steps
     no range program. The risk's tangents of each step are also placed at and around the
     ``t`` of the last program's point (``focus``: any tangent of the envelope is below it,
     so this only tightens). Stops after ``steps``, at ``enough``, at the deadline, on a
-    range come out empty, or once a step no longer halves the gap to the cap.
+    range come out empty, or once a step leaves more than ``SHRINK`` of the gap to the cap.
 
     Parameters
     ----------

@@ -220,6 +220,73 @@ def test_the_ball_holds_every_point_within_the_cap_at_any_dual_point(scale, seed
         assert np.all(np.linalg.norm(kept - centre, axis=1) <= radius)
 
 
+@pytest.fixture(scope='module')
+def beta_problem():
+    """Compile the paper's beta once for the property tests of the ball's ranges."""
+    sc = load_scenario('paper_beta')
+    return sc, compile_problem(sc)
+
+
+@settings(max_examples=60, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 10**6), radius=st.sampled_from([1e-9, 1e-5, 1e-3, 1e-2, 0.1]))
+def test_every_point_of_a_ball_is_within_the_ranges_it_narrows(beta_problem, seed, radius):
+    """
+    Narrowing to a ball drops no plan of the ball that the ranges held.
+
+    ``narrow_ball`` over its whole domain: a centre at, near or far from the plan (in the
+    input box), any radius, the points that reach each range's ends (along ``e_i``, along
+    ``F_i``'s top singular vector, both signs) and random ones, a hair inside the sphere:
+    every one the ranges held before (box, a-priori ``w`` and ``s``) has its ``U_j``,
+    ``w_i`` and ``sigma_i`` within the narrowed ranges, and ``t_i``'s new lower end below
+    ``sigma_i / w_i``.
+    """
+    sc, problem = beta_problem
+    relax = relaxation.Relaxation(problem, sc.x0, get_bound('vp'), sc.alpha, math.inf)
+    rng = np.random.default_rng(seed)
+    # a centre near the package's plan or anywhere in the input box
+    plan = problem.solve().inputs.ravel()
+    spread = rng.choice([0.0, 1e-4, 1e-2, 1.0])
+    centre = np.clip(plan + spread * (relax.upper - relax.lower) * rng.normal(size=relax.n),
+                     relax.lower, relax.upper)
+    directions = [rng.normal(size=relax.n) for _ in range(8)]
+    for q in rng.choice(relax.random.size, 6, replace=False):
+        directions.append(relax.e_u[relax.random[q]])
+        fi = relax.factors[q]
+        if fi.size:
+            directions.append(np.linalg.svd(fi)[2][0])
+    points = [centre]
+    for d in directions:
+        d = d / np.linalg.norm(d)
+        points += [centre + radius * (1.0 - 1e-9) * d, centre - radius * (1.0 - 1e-9) * d]
+    # a point a hair inside the sphere may land a hair outside once rounded (a small ball
+    # far from 0): only the points in the ball as stored are claimed
+    k = relax.random.size
+
+    def kept(u):
+        """Return the point's sigma and w when it is a plan within the ranges as they are."""
+        x = _plan_point(relax, u)
+        t, sigma = x[relax.n:relax.n + k], x[relax.n + k:relax.n + 2 * k]
+        w = x[relax.n + 3 * k:]
+        inside = (np.all(relax.u_low <= u) and np.all(u <= relax.u_high)
+                  and np.all(relax.w_low <= w) and np.all(w <= relax.w_high)
+                  and np.all(relax.s_low <= sigma) and np.all(sigma <= relax.s_high)
+                  and np.all(w > 0.0) and np.all(relax.t_low <= t) and np.all(t <= relax.t_high)
+                  and np.sum(relax.risk(t)) <= relax.alpha)   # a plan: its least risk in budget
+        return (sigma, w) if inside else None
+
+    # the claim: narrowing drops no point of the ball that the ranges held before
+    points = [u for u in points if np.linalg.norm(u - centre) <= radius and kept(u)]
+    if not points:
+        return
+    assert tightening.narrow_ball(relax, centre, radius)
+    for u in points:
+        sigma, w = kept(u) or (None, None)
+        assert sigma is not None, u
+        positive = w > 0.0
+        assert np.all(relax.t_low[positive] <= sigma[positive] / w[positive])
+
+
 def _broken_duals(monkeypatch, seed):
     """Replace every relaxation program's dual point by a perturbed one (a solver gone bad)."""
     from types import SimpleNamespace

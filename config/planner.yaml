@@ -15,7 +15,7 @@ planner:
     confidence: 0.999999         # sampled: confidence 1 - beta of each plan's certificate
     samples: 20000               # sampled: fresh draws of B(k) that check each plan
     sample_seed: 0               # sampled: seed of the calibration and validation draws
-    lower_bound: 'off'           # off | first | every: re-plans bounded from below (~35-50 ms each)
+    lower_bound: 'off'           # off | first | every: re-plans bounded from below (~25-45 ms each)
     model_check: 'on'            # on | off: test the random model against the innovations seen
     model_check_rate: 0.001      # false alarms allowed per model_check_window transitions
     model_check_window: 10000    # transitions the rate is stated for

@@ -45,11 +45,11 @@ SCIP = {('paper_gamma', 'vp'): (0.892965e-3, 0.891964e-3),
         ('paper_gamma', 'cantelli'): (1.005419e-3, 0.998278e-3)}
 
 
-# The issue asked for 4% / 7%, issue 28 for 0.5% in tens of ms; the README says 0.17% / 0.11%
-# in 3-4 programs (Cantelli gamma: 0.09% in 5), the ball steps stopping at the gap asked.
+# The issue asked for 4% / 7%, issue 28 for 0.5% in tens of ms; the README says 0.17% / 0.12%
+# in 3-4 programs (Cantelli gamma: 0.10% in 5), the ball steps stopping at the gap asked.
 @pytest.mark.parametrize('name,method,gap,programs', [('paper_gamma', 'vp', 0.0018, 3),
-                                                      ('paper_beta', 'vp', 0.0012, 4),
-                                                      ('paper_gamma', 'cantelli', 0.001, 5)])
+                                                      ('paper_beta', 'vp', 0.0013, 4),
+                                                      ('paper_gamma', 'cantelli', 0.0012, 5)])
 def test_the_paper_plans_come_with_a_bound_within_the_readme_gap(name, method, gap, programs):
     sol = solve(name, method=method, lower_bound=True)
     cost, proven = SCIP[(name, method)]

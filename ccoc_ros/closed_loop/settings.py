@@ -50,7 +50,7 @@ class RiskMode(enum.Enum):
 
 
 class LowerBoundMode(enum.Enum):
-    """Which plans the planner bounds from below (a convex relaxation, ~35-50 ms each)."""
+    """Which plans the planner bounds from below (a convex relaxation, ~25-45 ms each)."""
 
     OFF = 'off'
     """None (the default: the hot path stays a millisecond)."""
@@ -332,7 +332,7 @@ class PlannerConfig:
         no two episodes share a draw.
     lower_bound : LowerBoundMode or str
         ``off`` (default), ``first`` or ``every``: the re-plans that also get a sound lower
-        bound on the global optimum (VP and Cantelli joint solves; about 35-50 ms each on
+        bound on the global optimum (VP and Cantelli joint solves; about 25-45 ms each on
         the paper cases, counted in the solve time).
     model_check : CheckMode or str
         ``on`` (default) or ``off``: the sequential test of the innovations against the
@@ -380,7 +380,7 @@ class PlannerConfig:
                                'draws', int, low=0, high=2**62)
     lower_bound: LowerBoundMode = setting(
         LowerBoundMode.OFF, 'Re-plans that also get a lower bound on the global optimum (VP, '
-        'Cantelli; ~35-50 ms each): off, first (the first state), every', LowerBoundMode)
+        'Cantelli; ~25-45 ms each): off, first (the first state), every', LowerBoundMode)
     model_check: CheckMode = setting(
         CheckMode.ON, 'Test the random model against the innovations seen (on, off)',
         CheckMode)

@@ -151,7 +151,7 @@ class CompiledProblem(CompiledScenario):
         lower_bound : bool
             VP and Cantelli joint solves (box inputs, quadratic cost): also bound the global
             optimum from below (``Solution.lower_bound`` and ``gap``, a convex relaxation:
-            :mod:`ccoc_ros.solvers.proofs.relaxation`; about 35-50 ms on the paper cases, not
+            :mod:`ccoc_ros.solvers.proofs.relaxation`; about 25-45 ms on the paper cases, not
             in ``solve_time_s``). Other methods ignore it.
         lower_bound_time : float, optional
             Time box of the bound's steps, s (``extra['lower_bound_stopped']`` says when

@@ -132,7 +132,7 @@ def bound_figures(repeats: int) -> list[dict[str, Any]]:
     range programs without balls (the default before the balls), once.
     """
     from ccoc_ros.bounds.base import RationalTailBound
-    from ccoc_ros.solvers.proofs.relaxation import lower_bound
+    from ccoc_ros.solvers.proofs.relaxation import lower_bound, relative_gap, Relaxation
     rows = []
     for case in ('gamma', 'beta'):
         sc = paper_scenario(case)
@@ -140,12 +140,13 @@ def bound_figures(repeats: int) -> list[dict[str, Any]]:
         assert isinstance(bound, RationalTailBound)          # the paper's VP
         cost = problem.solve().cost
         runs = [lower_bound(problem, sc.x0, bound, sc.alpha, cost) for _ in range(repeats)]
-        before = lower_bound(problem, sc.x0, bound, sc.alpha, cost, rounds=1, steps=0,
-                             gap=0.0)
+        start = time.perf_counter()          # the default before: its tangents, no balls
+        value, solves, _ = Relaxation(problem, sc.x0, bound, sc.alpha, cost).tighten(
+            1, 16, steps=0)
         rows.append({'case': case, 'gap': runs[-1].gap, 'solves': runs[-1].solves,
                      **spread([r.time_s for r in runs], scale=1e3, suffix='_ms'),
-                     'round_ms': before.time_s * 1e3, 'round_gap': before.gap,
-                     'round_solves': before.solves})
+                     'round_ms': (time.perf_counter() - start) * 1e3,
+                     'round_gap': relative_gap(cost, max(value, 0.0)), 'round_solves': solves})
     return rows
 
 

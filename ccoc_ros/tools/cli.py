@@ -84,7 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_flags(p, skip=('method', 'risk_mode', 'lower_bound'))
     p.add_argument('--lower-bound', choices=['on', 'off'], default='on', dest='bound_plan',
                    help='VP and Cantelli joint plans: a sound lower bound on the global '
-                   'optimum and the gap (convex relaxation, ~35-50 ms on the paper cases; '
+                   'optimum and the gap (convex relaxation, ~25-45 ms on the paper cases; '
                    'default: on)')
     p.add_argument('--lower-bound-time', type=_seconds_or_none, default=LOWER_BOUND_BOX,
                    metavar='S', help=f'time box of the bound, s (default: {LOWER_BOUND_BOX:g}; '

@@ -98,7 +98,7 @@ def relative_gap(cost: float, value: float) -> float:
 GAP = 2e-3
 #: The risk's tangents of :func:`lower_bound`'s programs: evenly spaced, geometric (and
 #: three at and around the last program's ``t``, once there is one).
-BALL_CUTS = (6, np.geomspace(1e-2, 1.0, 4))
+BALL_CUTS = (4, np.geomspace(1e-2, 1.0, 3))
 
 
 class Relaxation(Envelope):

@@ -68,7 +68,8 @@ def test_tightening_only_raises_the_bound():
     problem = compile_problem(sc)
     sol = problem.solve()
     values = [relaxation.lower_bound(problem, sc.x0, get_bound('vp'), sc.alpha, sol.cost,
-                                     rounds=r, steps=0, gap=0.0).value for r in (0, 1, 2)]
+                                     rounds=r, rows=8, steps=0, gap=0.0).value
+              for r in (0, 1, 2)]
     assert values[0] <= values[1] <= values[2] <= sol.cost
     # rounds 0 is every lam_i at its least value: the lam_min program's cost, from below
     assert (sol.cost - values[0]) / sol.cost == pytest.approx(0.096, abs=0.003)
@@ -76,16 +77,17 @@ def test_tightening_only_raises_the_bound():
     for enough, done in ((values[0], 0), (values[1], 1), (math.inf, 2)):
         relax = relaxation.Relaxation(problem, sc.x0, get_bound('vp'), sc.alpha, sol.cost)
         relax.cuts_even, relax.cuts_geometric = relaxation.BALL_CUTS
-        best, _, rounds = relax.tighten(2, 16, None, enough=enough, steps=0)
+        best, _, rounds = relax.tighten(2, 8, None, enough=enough, steps=0)
         assert rounds == done and best >= min(enough, values[2]) * (1 - 1e-12), enough
 
 
 def test_each_ball_step_raises_the_bound_until_the_gap_asked():
     """
-    The balls (one program a step) take the paper states past a round of range programs.
+    The balls (one program a step) raise the bound on the paper states to the gap asked.
 
     Each step's bound is at least the last's and below the plan; the gap asked ends the
-    steps at the first bound that meets it; four steps beat one round of 114 programs.
+    steps at the first bound that meets it (the bench's test has them against a round of
+    range programs).
     """
     for name in ('paper_gamma', 'paper_beta'):
         sc = load_scenario(name)
@@ -97,9 +99,6 @@ def test_each_ball_step_raises_the_bound_until_the_gap_asked():
         values = [b.value for b in bounds]
         assert values == sorted(values) and values[-1] <= sol.cost, values
         assert [b.solves for b in bounds] == [1, 2, 3, 4, 5]
-        rounds = relaxation.lower_bound(problem, sc.x0, vp, sc.alpha, sol.cost, rounds=1,
-                                        steps=0, gap=0.0)
-        assert rounds.solves > 100 and bounds[4].gap < rounds.gap / 2, (bounds[4], rounds)
         for gap in (5e-2, 5e-3, 1e-3):
             found = relaxation.lower_bound(problem, sc.x0, vp, sc.alpha, sol.cost, gap=gap)
             first = next(i for i, b in enumerate(bounds) if b.gap <= gap)

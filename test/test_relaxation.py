@@ -26,7 +26,7 @@ import math
 from ccoc_ros import compile_problem, load_scenario, solve
 from ccoc_ros.bounds import get_bound
 from ccoc_ros.solvers.dual_bound import dual_ball, dual_bound
-from ccoc_ros.solvers.proofs import relaxation, tightening
+from ccoc_ros.solvers.proofs import program, relaxation, tightening
 from ccoc_ros.tools.paper import paper_scenario
 from hypothesis import given, HealthCheck, settings
 from hypothesis import strategies as st
@@ -284,6 +284,13 @@ def test_every_point_of_a_ball_is_within_the_ranges_it_narrows(beta_problem, see
         assert sigma is not None, u
         positive = w > 0.0
         assert np.all(relax.t_low[positive] <= sigma[positive] / w[positive])
+    # the tangent planes at the centre, as stored: below sigma at every point of the box
+    rows, cols, vals, rhs = program.tangent_rows(relax, centre)
+    plane = sp.csr_matrix((vals, (rows, cols)), shape=(k, relax.nv))
+    for u in points + [relax.u_low + (relax.u_high - relax.u_low) * rng.random(relax.n)
+                       for _ in range(20)]:
+        x = _plan_point(relax, u)
+        assert np.all(plane @ x <= rhs), u
 
 
 def _broken_duals(monkeypatch, seed):
@@ -345,7 +352,7 @@ def test_every_ball_holds_every_certified_plan_even_at_broken_dual_points(case, 
             assert all(np.linalg.norm(u - centre) <= radius for u in plans)
             assert tightening.narrow_ball(relax, centre, radius)
             shrunk += 1
-            relax.focus = point
+            relax.focus, relax.tangent_at = point, centre        # as the steps set them
             for u in plans:
                 assert _violation(relax, _plan_point(relax, u)) <= 1e-12
         assert shrunk == 6 or (broken and shrunk >= 3), (broken, shrunk)
@@ -432,10 +439,15 @@ def _plan_point(relax: relaxation.Relaxation, u: np.ndarray) -> np.ndarray:
 
 
 def _violation(relax: relaxation.Relaxation, x: np.ndarray) -> float:
-    """Return the worst relative violation of the program's rows and bounds at ``x``."""
-    # a linear objective's program: every row, the cost cap's cone too (the cost's leaves
-    # it out), and the same bounds
-    _, _, a, b, _, (low, high), (linear, soc) = relax._program(np.zeros(x.size))
+    """Return the worst relative violation of the programs' rows and bounds at ``x``."""
+    # a linear objective's program (every row, the cost cap's cone too) and the cost's (no
+    # cap; its s cones as tangent planes once the balls have set a point)
+    return max(_program_violation(relax, x, np.zeros(x.size)), _program_violation(relax, x, None))
+
+
+def _program_violation(relax, x, objective):
+    """Return the worst relative violation of one program's rows and bounds at ``x``."""
+    _, _, a, b, _, (low, high), (linear, soc) = relax._program(objective)
     slack = b - a @ x
     scale = np.abs(b) + abs(a) @ np.abs(x) + 1e-300
     worst = float(np.max(-slack[:linear] / scale[:linear], initial=0.0))

@@ -131,6 +131,11 @@ class Envelope:
         #: The risk's tangents: evenly spaced, geometric towards 0, around ``focus`` (k,).
         self.cuts_even, self.cuts_geometric = CUTS, GEOMETRIC
         self.focus: np.ndarray | None = None
+        #: Where the cost's program replaces each ``s_i >= ||(F_i U, c_i)||`` cone by its
+        #: tangent plane (``U``, shape (n,); None: the cones). Set by the ball steps to the
+        #: last ball's centre: with ``U`` within a small ball of it the plane is within
+        #: second order of the cone, and the program has no large cone left.
+        self.tangent_at: np.ndarray | None = None
         #: Keep the chord cones (the risk against ``s`` and ``w`` alone; False: without them,
         #: as before they were found, for comparison).
         self.chord = chord
@@ -271,6 +276,39 @@ def static_rows(env: Envelope) -> tuple[Any, ...]:
     return env.static
 
 
+def tangent_rows(env: Envelope, point: np.ndarray) -> tuple[np.ndarray, ...]:
+    """
+    Return the tangent plane of each ``s_i >= sigma_i(U)`` cone at ``point``.
+
+    The rows ``s_i >= v_i . (F_i U, c_i)``, ``v_i`` the unit direction of ``(F_i U, c_i)``
+    at ``point``: below ``sigma_i(U)`` for every ``U`` (Cauchy-Schwarz, ``||v_i|| <= 1``).
+    ``v_i`` is scaled to a norm a little below 1 (past its rounding), and the right-hand
+    side raised past the rounding of ``F_i^T v_i`` over the ``U`` box, so each row as stored
+    holds at every plan. Returns COO triplets ``(rows, columns, values, rhs)``, one row a
+    half-space (``0 >= -s_i`` where ``sigma_i`` is 0 at the point).
+    """
+    n, k = env.n, env.random.size
+    is_ = n + k
+    c = env.c[env.random]
+    moved = env.f_stack @ point
+    seg = np.repeat(np.arange(k), env.f_size)
+    norm = np.sqrt(np.bincount(seg, weights=moved * moved, minlength=k) + c * c)
+    scale = np.where(norm > 0.0, 1.0 / (norm * (1.0 + 8.0 * (env.f_size + 4) * EPS)), 0.0)
+    v = moved * scale[seg]                                   # v_F, and v_c = c * scale
+    coef = np.zeros((k, n))
+    np.add.at(coef, seg, env.f_stack * v[:, None])           # F_i^T v_F, a row each
+    bound = np.zeros((k, n))
+    np.add.at(bound, seg, np.abs(env.f_stack) * np.abs(v)[:, None])
+    reach = np.maximum(np.abs(env.u_low), np.abs(env.u_high))
+    gamma = (int(env.f_size.max(initial=0)) + 4) * EPS * 2.0
+    rhs = -c * (c * scale) + gamma * (bound @ reach + c * c * scale) + 1e-300
+    q, j = np.nonzero(coef)
+    rows = np.r_[np.arange(k), q]
+    cols = np.r_[is_ + np.arange(k), j]
+    vals = np.r_[-np.ones(k), coef[q, j]]
+    return rows, cols, vals, rhs
+
+
 def build(env: Envelope, objective: np.ndarray | None) -> tuple[Any, ...]:
     """
     Build ``min 1/2 x^T P x + q^T x  s.t.  A x + s = b, s in K`` of the relaxation.
@@ -336,6 +374,19 @@ def build(env: Envelope, objective: np.ndarray | None) -> tuple[Any, ...]:
         keep = cr < ccount - (n + 1)
         cr, cc, cv, cb, ccount, soc = (cr[keep], cc[keep], cv[keep], cb[:ccount - (n + 1)],
                                        ccount - (n + 1), soc[:-1])
+    if objective is None and env.tangent_at is not None:
+        # each s_i >= sigma_i(U) cone (the first k) as its tangent plane at a point
+        drop = int(np.sum(soc[:k]))
+        keep = cr >= drop
+        cr, cc, cv, cb, ccount, soc = (cr[keep] - drop, cc[keep], cv[keep], cb[drop:],
+                                       ccount - drop, list(soc[k:]))
+        planes = tangent_rows(env, env.tangent_at)
+        rows.append(count + planes[0])
+        cols.append(planes[1])
+        vals.append(planes[2])
+        rhs.append(planes[3])
+        count += k
+        linear = count
     rows.append(cr + count)
     cols.append(cc)
     vals.append(cv)

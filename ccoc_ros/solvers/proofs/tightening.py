@@ -165,6 +165,7 @@ def shrink(env: Envelope, cost: Cost, best: float, found: tuple[Any, ...], steps
             break                       # no plan in the ball (a range came out empty)
         if point is not None:
             env.focus = point
+        env.tangent_at = centre
         before = env.cap - best
         value, centre, radius, point = cost()
         solves += 1

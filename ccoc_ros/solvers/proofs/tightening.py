@@ -129,8 +129,11 @@ def shrink(env: Envelope, cost: Cost, best: float, found: tuple[Any, ...], steps
     tightens with them, its bound rises, and the next ball is smaller: one program a step,
     no range program. The risk's tangents of each step are also placed at and around the
     ``t`` of the last program's point (``focus``: any tangent of the envelope is below it,
-    so this only tightens). Stops after ``steps``, at ``enough``, at the deadline, on a
-    range come out empty, or once a step leaves more than ``SHRINK`` of the gap to the cap.
+    so this only tightens), and the cost's program takes each ``s_i >= sigma_i(U)`` cone as
+    its tangent plane at the ball's centre (``tangent_at``: below the cone everywhere, within
+    second order of it in the ball; :func:`~.program.tangent_rows`). Stops after ``steps``,
+    at ``enough``, at the deadline, on a range come out empty, or once a step leaves more
+    than ``SHRINK`` of the gap to the cap.
 
     Parameters
     ----------

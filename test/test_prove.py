@@ -64,6 +64,24 @@ def test_gamma_at_twenty_steps_is_proven_at_its_root_below_ipopts_plan():
     assert ref.certified and proof.lower_bound <= min(ref.cost, proof.solution.cost)
 
 
+def test_a_wide_state_with_a_plan_is_proven_at_its_root_below_ipopts_plan():
+    """
+    ``beta_wide_9`` (the bench's wide state 9): optimal to 1e-3 at its root.
+
+    With the root's tangent planes kept in the nodes it ran out of its 120 s after 4063
+    nodes (the nodes' points lie far from the root's tangent point): the nodes solve the
+    cones. The proven bound is below IPOPT's certified plan.
+    """
+    sc = load_scenario('paper_beta')
+    problem = compile_problem(sc)
+    x0 = sc.x0 + WIDE.sample(0, 9)
+    proof = prove(problem, x0=x0, gap=1e-3, time_limit=60.0)
+    assert proof.status is ProofStatus.OPTIMAL and proof.gap <= 1e-3 and proof.nodes <= 25
+    ref = solve_joint_nlp(sc, x0, sc.alpha, 'vp')
+    if ref.certified:
+        assert proof.lower_bound <= ref.cost
+
+
 def test_the_search_closes_what_the_root_leaves():
     """One round without balls at the root leaves gamma above 1e-3: the search takes it there."""
     sc = load_scenario('paper_gamma')

@@ -138,8 +138,10 @@ def bound_figures(repeats: int) -> list[dict[str, Any]]:
         sc = paper_scenario(case)
         problem, bound = compile_problem(sc), sc.bound
         assert isinstance(bound, RationalTailBound)          # the paper's VP
-        cost = problem.solve().cost
-        runs = [lower_bound(problem, sc.x0, bound, sc.alpha, cost) for _ in range(repeats)]
+        sol = problem.solve()
+        cost, plan = sol.cost, sol.inputs
+        runs = [lower_bound(problem, sc.x0, bound, sc.alpha, cost, plan=plan)
+                for _ in range(repeats)]
         start = time.perf_counter()          # the default before: its tangents, no balls
         value, solves, _ = Relaxation(problem, sc.x0, bound, sc.alpha, cost).tighten(
             1, 16, steps=0)

@@ -307,9 +307,15 @@ def prove(problem: Any, *, method: str = 'vp', x0: np.ndarray | None = None,
             return replace(found, time_s=time.perf_counter() - start)
         best = found
     relax = Relaxation(problem, x0, bound, alpha, best.cost)
+    if best.inputs is not None:          # the first cost program's tangent planes (any U)
+        relax.tangent_at = np.asarray(best.inputs, float).ravel()
     # no round past the one whose bound already proves the gap asked (the search confirms it)
     root, _, _ = relax.tighten(rounds, rows, deadline, enough=best.cost * (1.0 - gap),
                                steps=steps)
+    # The nodes solve the cones themselves: a node's point may lie anywhere the root's ranges
+    # allow, far from the root's tangent point (beta_wide_9 ran out of its 120 s after 4063
+    # nodes with the root's planes; without them it is proven at its root).
+    relax.tangent_at = None
     n, k = relax.n, relax.random.size
     shape = best.inputs.shape if best.inputs is not None else None
     relax.tolerance = TOLERANCE

@@ -119,11 +119,11 @@ class Envelope:
             float(np.abs(fi).sum(axis=0).max(initial=0.0))
             * float(np.abs(fi).sum(axis=1).max(initial=0.0)))) for fi in self.factors])
         self.f_norm = self.f_norm * (1.0 + 1e-9)
-        #: The factors stacked (rows of half-space ``q`` from ``f_start[q]``) and their sizes.
+        #: The factors stacked, their sizes, and the half-space of each stacked row.
         self.f_stack = (np.concatenate(self.factors) if self.factors
                         else np.zeros((0, n)))
         self.f_size = np.array([fi.shape[0] for fi in self.factors], int)
-        self.f_start = np.concatenate(([0], np.cumsum(self.f_size)[:-1])).astype(int)
+        self.f_row = np.repeat(np.arange(self.random.size), self.f_size)
         self.pairs, self.pair_width = pairs(self.e_u[self.random], self.factors,
                                             self.c[self.random], self.base[self.random])
         #: The rows no range changes (:func:`static_rows`), built on first use.
@@ -177,6 +177,10 @@ class Envelope:
         #: them (see :func:`build`); ``sigma_i >= c_i``, and no upper bound until found.
         self.s_low = down(self.c[self.random])
         self.s_high = np.full(self.random.size, math.inf)
+
+    def by_factor(self, values: np.ndarray) -> np.ndarray:
+        """Sum ``values`` (one per stacked factor row) over each half-space's rows, shape (k,)."""
+        return np.bincount(self.f_row, weights=values, minlength=self.random.size)
 
     @property
     def nv(self) -> int:
@@ -291,8 +295,8 @@ def tangent_rows(env: Envelope, point: np.ndarray) -> tuple[np.ndarray, ...]:
     is_ = n + k
     c = env.c[env.random]
     moved = env.f_stack @ point
-    seg = np.repeat(np.arange(k), env.f_size)
-    norm = np.sqrt(np.bincount(seg, weights=moved * moved, minlength=k) + c * c)
+    seg = env.f_row
+    norm = np.sqrt(env.by_factor(moved * moved) + c * c)
     scale = np.where(norm > 0.0, 1.0 / (norm * (1.0 + 8.0 * (env.f_size + 4) * EPS)), 0.0)
     v = moved * scale[seg]                                   # v_F, and v_c = c * scale
     coef = np.zeros((k, n))

@@ -219,23 +219,18 @@ def narrow_ball(env: Envelope, centre: np.ndarray, radius: float) -> bool:
     env.w_low = np.maximum(env.w_low, down(w_mid - w_reach - w_slack))
     env.w_high = np.minimum(env.w_high, up(w_mid + w_reach + w_slack))
     # sigma_i = ||(F_i U, c_i)|| rises with ||F_i U||, which is within ||F_i|| radius of
-    # its value at the centre
+    # its value at the centre (a half-space without factor rows: 0 either way)
     c = np.abs(env.c[env.random])
-    norm_low, norm_high = np.zeros(c.size), np.zeros(c.size)
-    some = env.f_size > 0
-    if env.f_stack.shape[0]:
-        starts = env.f_start[some]
-        moved = env.f_stack @ centre
-        mid = np.sqrt(np.add.reduceat(moved * moved, starts))
-        # |fl(F U) - F U| <= gamma |F| |U| by entry, then the root of the sum of squares
-        # (relative, a few ulps an entry)
-        size = np.abs(env.f_stack) @ np.abs(centre)
-        slack = (2.0 * gamma * np.sqrt(np.add.reduceat(size * size, starts))
-                 + 4.0 * (env.f_size[some] + 4) * EPS * mid)
-        reach = env.f_norm[some] * radius
-        slack += 4.0 * EPS * (mid + reach)
-        norm_low[some] = np.maximum(mid - reach - slack, 0.0)
-        norm_high[some] = mid + reach + slack
+    moved = env.f_stack @ centre
+    mid = np.sqrt(env.by_factor(moved * moved))
+    # |fl(F U) - F U| <= gamma |F| |U| by entry, then the root of the sum of squares
+    # (relative, a few ulps an entry)
+    size = np.abs(env.f_stack) @ np.abs(centre)
+    reach = env.f_norm * radius
+    slack = (2.0 * gamma * np.sqrt(env.by_factor(size * size))
+             + 4.0 * (env.f_size + 4) * EPS * mid + 4.0 * EPS * (mid + reach))
+    norm_low = np.maximum(mid - reach - slack, 0.0)
+    norm_high = mid + reach + slack
     s_low = np.sqrt(norm_low * norm_low + c * c) * (1.0 - 8.0 * EPS)
     s_high = np.sqrt(norm_high * norm_high + c * c) * (1.0 + 8.0 * EPS)
     env.s_low = np.maximum(env.s_low, down(s_low))

@@ -54,12 +54,10 @@ def bound_of(sol: Any, p: sp.csc_matrix, q: np.ndarray, a: sp.csc_matrix, b: np.
     feasibility problem (no objective) at that ray is positive, no point satisfies the
     constraints, and the bound is ``inf``.
     """
-    import clarabel
     z = np.asarray(sol.z, float)
     if z.size != b.size or not np.all(np.isfinite(z)):
         return -math.inf, None
-    if sol.status in (clarabel.SolverStatus.PrimalInfeasible,
-                      clarabel.SolverStatus.AlmostPrimalInfeasible):
+    if _claims_infeasible(sol):
         zero = np.zeros(q.size)
         ray = dual_bound(zero, zero, a, b, z, linear, soc, low, high)
         return (math.inf if ray > 0.0 else -math.inf), None
@@ -78,16 +76,20 @@ def ball_of(sol: Any, p: sp.csc_matrix, q: np.ndarray, a: sp.csc_matrix, b: np.n
     :func:`dual_ball`'s at the solution's dual point (None and ``inf`` without one): every
     point within ``[low, high]`` of objective at most ``cap`` is in it.
     """
-    import clarabel
     z = np.asarray(sol.z, float)
-    if (sol.status in (clarabel.SolverStatus.PrimalInfeasible,
-                       clarabel.SolverStatus.AlmostPrimalInfeasible)
-            or z.size != b.size or not np.all(np.isfinite(z))):
+    if _claims_infeasible(sol) or z.size != b.size or not np.all(np.isfinite(z)):
         return bound_of(sol, p, q, a, b, linear, soc, low, high)[0], None, math.inf
     value, centre, radius = dual_ball(p.diagonal(), q, a, b, z, linear, soc, low, high, cap)
     if not (math.isfinite(value) and math.isfinite(radius) and np.all(np.isfinite(centre))):
         return value, None, math.inf
     return value, centre, radius
+
+
+def _claims_infeasible(sol: Any) -> bool:
+    """Tell whether Clarabel says the program is (almost) primal infeasible: ``z`` a ray."""
+    import clarabel
+    return sol.status in (clarabel.SolverStatus.PrimalInfeasible,
+                          clarabel.SolverStatus.AlmostPrimalInfeasible)
 
 
 def dual_bound(p_diag: np.ndarray, q: np.ndarray, a: sp.csc_matrix, b: np.ndarray,

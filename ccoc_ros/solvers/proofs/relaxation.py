@@ -187,14 +187,12 @@ class Relaxation(Envelope):
         scale = self.cost_scale                      # a power of two: exact both ways
         value, centre, radius = ball_of(found, p, q, a, b, linear, soc, low, high,
                                         self.cap / scale)
-        value = sane(value, None)[0] * scale
         x = np.asarray(found.x, float)
         k = self.random.size
         point = (x[self.n:self.n + k] if x.size == q.size and np.all(np.isfinite(x))
                  else None)
-        if not math.isfinite(value) or centre is None:
-            return value, None, math.inf, point
-        return value, centre, radius, point
+        # ball_of gives no centre (radius inf) wherever its bound is not finite
+        return sane(value, None)[0] * scale, centre, radius, point
 
     def _past(self) -> bool:
         """Tell whether the deadline has passed (and say so: the bound was cut short)."""

@@ -459,11 +459,10 @@ def build(env: Envelope, objective: np.ndarray | None) -> tuple[Any, ...]:
     else:
         p = sp.csc_matrix((nv, nv))
         qv = objective
-    # Bounds of every plan's point (U, t = 1 / lam, s = sigma, r = f(t), w = h - e U): its
-    # U in the box
-    # (and the balls), s in the s range and below tU wU, r between f(tL) and f(tU) (f
-    # rises), and within alpha under the budget. The dual bound minimises over them, so a
-    # narrow box also keeps a dual point's residuals from costing much.
+    # Bounds of every plan's point (U, t = 1 / lam, s = sigma, r = f(t), w = h - e U): U in
+    # the box (and the balls), t, s and w in their ranges (s below tU wU), r between f(tL)
+    # and f(tU) (f rises), and within alpha under the budget. The dual bound minimises over
+    # them, so a narrow box also keeps a dual point's residuals from costing much.
     s_top = up(tu * wu)
     s_low = np.maximum(env.s_low, 0.0)
     s_high = np.minimum(np.where(np.isfinite(env.s_high), env.s_high, s_top), s_top)

@@ -305,13 +305,14 @@ def lower_bound(problem: CompiledScenario, x0: np.ndarray, bound: RationalTailBo
     Notes
     -----
     The relaxation with the a-priori ranges (which give every ``lam_i`` its least value)
-    bounds the paper cases (VP) within 7.8% / 9.6% (gamma / beta). Each ball step then
-    narrows every ``w``, ``s`` and ``t`` range to the ball that the last program's dual point
-    puts every plan within the cap in (closed form, :func:`.tightening.narrow_ball`), with
-    the risk's tangents at that program's point, and solves the relaxation again: one
-    program a step, the gap about 5 times smaller each, 0.02% / 0.11% after four programs
-    (~40 ms) where one round of range programs (``rounds=1`` without the balls: 114
-    programs, 0.9 s) gave 0.18% / 0.49%. A round solves ``min w_i``, ``max w_i`` and ``max
+    bounds the paper cases (VP) within 7.8% / 9.7% (gamma / beta). Each ball step then
+    narrows every ``U``, ``w``, ``s`` and ``t`` range to the ball that the last program's
+    dual point puts every plan within the cap in (closed form,
+    :func:`.tightening.narrow_ball`), with the risk's tangents at that program's point, and
+    solves the relaxation again: one program a step, the gap 4-8 times smaller each, 0.17% /
+    0.58% after three programs and 0.021% / 0.12% after four (the default stops at 3 / 4,
+    ~20-35 ms), where one round of range programs (``rounds=1`` without the balls: 114
+    programs, ~1 s) gave 0.18% / 0.49%. A round solves ``min w_i``, ``max w_i`` and ``max
     t_i`` for the ``rows`` half-spaces of the widest ``w`` ranges, then ``min s_i`` and ``max
     s_i`` for every half-space, then the relaxation with the new ranges, then its balls.
     Every new range is a sound bound of a relaxation of the same problem, so none is lost,

@@ -180,15 +180,15 @@ def shrink(env: Envelope, cost: Cost, best: float, found: tuple[Any, ...], steps
 
 def narrow_ball(env: Envelope, centre: np.ndarray, radius: float) -> bool:
     """
-    Narrow every ``w`` and ``s`` range, and the ``t`` ranges with them, to a ball of plans.
+    Narrow every ``U``, ``w`` and ``s`` range, and the ``t`` ranges with them, to a ball.
 
     Every plan has ``||U - centre|| <= radius``, so each ``U_j`` is within ``radius`` of the
-    centre's, ``w_i = h_i - e_i U`` within
-    ``||e_i|| radius`` of its value at the centre, ``||F_i U||`` within ``||F_i|| radius``
-    (a norm of a linear map moves by at most the map's norm) and ``sigma_i(U) = ||(F_i U,
-    c_i)||`` with it (it rises with ``||F_i U||``), ``t_i >=
-    sigma_i / w_i >= sL_i / wU_i`` (``lam_i sigma_i <= w_i``), and each ``t_i``'s upper end
-    follows by :func:`cap_t`. Every end is widened past the rounding of its evaluation.
+    centre's, ``w_i = h_i - e_i U`` within ``||e_i|| radius`` of its value at the centre,
+    ``||F_i U||`` within ``||F_i|| radius`` (a norm of a linear map moves by at most the
+    map's norm) and ``sigma_i(U) = ||(F_i U, c_i)||`` with it (it rises with ``||F_i U||``),
+    ``t_i >= sigma_i / w_i >= sL_i / wU_i`` (``lam_i sigma_i <= w_i``), and each ``t_i``'s
+    upper end follows by :func:`cap_t`. Every end is widened past the rounding of its
+    evaluation.
 
     Parameters
     ----------

@@ -32,8 +32,10 @@ $(STAMP): requirements.txt setup.py
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -r requirements.txt
 	$(PY) -m pip install -q --no-deps -e .
-	@# numba compiles the default solve's Newton phases once (~20-40 s), into its disk cache
+	@# numba compiles the default solve's Newton phases once (~20-40 s) and the sampled draws'
+	@# bulk pass (~1 s), into its disk cache
 	$(PY) -m ccoc_ros.solvers.joint.kernels
+	$(PY) -m ccoc_ros.model.bin_kernels
 	touch $(STAMP)
 
 venv: $(STAMP)

@@ -14,7 +14,9 @@
 
 """Exact draws by equal-probability bins: the hat and squeeze hold, the draws follow the law."""
 
-from ccoc_ros.model.bin_sampler import _Work, BinTable, model_sampler, ModelSampler
+from ccoc_ros.model.bin_kernels import flat_fill
+from ccoc_ros.model.bin_sampler import (
+    _Work, BinTable, flat_fill_numpy, model_sampler, ModelSampler)
 from ccoc_ros.model.random_model import column_multipliers, covariance_model, Distribution
 import numpy as np
 import pytest
@@ -46,7 +48,10 @@ def test_the_hat_and_squeeze_bound_the_density_on_every_bin(family, params):
     dens = law.pdf(x)
     hat = tab.hat[1:k - 1, None]
     assert np.all(dens <= hat)
-    assert np.all(tab.ratio[1:k - 1, None] * hat <= dens * (1 + 1e-12))
+    assert np.all(tab.floor[1:k - 1, None] <= dens)
+    # the flat part holds its share of the bin: floor x width of the bin's 1/K, never more
+    assert np.allclose(tab.share, tab.floor * tab.width * k, rtol=1e-12, atol=0.0)
+    assert np.all((tab.share >= 0) & (tab.share <= 1)) and tab.share[0] == tab.share[-1] == 0
     # equal probability: each bin holds 1/K of the law, so that the draws' law is within half
     # the summed deviation (total variation) of the law itself: far below any certified bound
     assert np.sum(np.abs(np.diff(law.cdf(tab.knots)) - 1.0 / k)) <= 1e-10
@@ -152,10 +157,48 @@ def test_every_refused_draw_is_redrawn_until_kept_and_the_tails_follow_the_law(
     rng = np.random.default_rng(3)
     out = np.full(n, np.nan)
     side = np.where(np.arange(n) % 2 == 0, 0, k - 1)
-    tab._refine(rng, out, side, rng.random(n), np.arange(n))
+    tab._refine(rng, out, side, np.arange(n))
     assert np.all(np.isfinite(out))
     low, high = out[side == 0], out[side == k - 1]
     assert np.all(low <= tab.knots[1]) and np.all(high >= tab.knots[k - 1])
     # the law conditioned on each outer bin (probability 1/K each), against an exact cdf
     assert stats.kstest(low, lambda x: law.cdf(x) * k).pvalue > 1e-4
     assert stats.kstest(high, lambda x: 1.0 - law.sf(x) * k).pvalue > 1e-4
+
+
+@pytest.mark.parametrize('family,params', [LAWS[0], LAWS[3], LAWS[9], LAWS[10]])
+def test_the_draws_outside_a_flat_share_follow_the_density_above_the_squeeze(family, params):
+    """
+    The rejection part of an inner bin draws f - floor there (with the flat part: f itself).
+
+    Bins at the steep shoulder, at the mode and at both ends of the interior, against the exact
+    cdf of ``f - floor`` on the bin (scipy's cdf, independent of the table).
+    """
+    law = _law(family, params)
+    tab = BinTable.build(law)
+    k, n = tab.bins, 20_000
+    mode = int(np.argmax(tab.hat[1:k - 1])) + 1
+    for j in sorted({1, k // 8, mode, k - 2}):
+        out = np.full(n, np.nan)
+        tab._refine(np.random.default_rng(j), out, np.full(n, j), np.arange(n))
+        left, right = tab.knots[j], tab.knots[j + 1]
+        assert np.all((out >= left) & (out <= right))
+        mass = law.cdf(right) - law.cdf(left) - tab.floor[j] * (right - left)
+
+        def cdf(x, j=j, left=left, mass=mass):
+            return (law.cdf(x) - law.cdf(left) - tab.floor[j] * (x - left)) / mass
+        assert stats.kstest(out, cdf).pvalue > 1e-4, (family, j)
+
+
+def test_the_compiled_bulk_pass_is_the_numpy_arithmetic_to_the_bit():
+    tab = BinTable.build(stats.beta(152, 8))
+    u = np.random.default_rng(0).random(50_000)
+    u[:3] = [0.0, np.nextafter(1.0, 0.0), 0.5]       # the first and last bins, a knot
+    outs, refused = [np.full(u.size, np.nan) for _ in range(2)], []
+    for fill, out in zip((flat_fill, flat_fill_numpy), outs):
+        where = np.empty(u.size, dtype=np.int64)
+        refused.append(where[:fill(u, tab.flat, out, where)])
+    assert np.array_equal(refused[0], refused[1]) and refused[0][:2].tolist() == [0, 1]
+    kept = np.setdiff1d(np.arange(u.size), refused[0])
+    assert np.array_equal(outs[0][kept], outs[1][kept])
+    assert 0 < refused[0].size < 0.003 * u.size      # the outer bins and ~0.14 % of the rest

@@ -20,12 +20,14 @@ paper's problem): numpy draws a Beta(152, 8) as the ratio of two gamma variates,
 here, most of a sampled solve. This module draws from the same law by the table method
 (Devroye, *Non-Uniform Random Variate Generation*, 1986, ch. VIII): the support is cut at the
 law's own ``1/K, 2/K, ...`` quantiles (scipy's ``ppf``) into ``K`` bins of probability
-``1/K``; a draw picks a bin uniformly, a point uniformly in it, and keeps it with probability
-``f(x) / hat`` (rejection from the flat hat over the bin, redrawn in the same bin when
-refused), so its density is exactly ``f``. For a unimodal law the density on a bin is monotone
-or peaks at the mode, so the hat (the larger end, or the mode) and the squeeze (the smaller
-end) bound it: a point under the squeeze is kept without evaluating ``f`` (all but ~0.3 % on
-the paper's laws). The two outer bins, where the law may have an infinite tail, are drawn by
+``1/K``. On a bin the density splits into a flat part, the squeeze (the density's least value on
+the bin: an end, for a unimodal law), and the rest above it. One uniform picks the bin and, with
+the probability of the flat part (all but ~0.3 % on the paper's laws), a point uniformly in the
+bin: its fraction below that probability, rescaled, is itself uniform and independent of the
+choice (Devroye's re-use of a uniform), so a draw costs one uniform and no density. The rest is
+drawn by rejection from the flat hat over the bin (the density's largest value: an end, or the
+mode) above the squeeze, in the same bin until kept; the density of every draw is exactly ``f``.
+The two outer bins, where the law may have an infinite tail, are drawn by
 rejection from an exponential hat: the chord of ``log f`` over the next bin, which bounds a
 log-concave density beyond it (the construction of transformed density rejection, Hoermann,
 Leydold and Derflinger, *Automatic Nonuniform Random Variate Generation*, 2004). Only laws
@@ -33,6 +35,10 @@ known to be log-concave use it; any other model keeps scipy's own sampler. What 
 rest on: scipy's ``ppf`` and ``pdf``/``logpdf`` of the law (the bins hold 1/K each to ~1e-15;
 the tests hold their summed deviation below 1e-10, a bound on the total variation between the
 draws' law and the model's per coordinate) and its log-concavity (the hats).
+
+The bulk pass is compiled (:mod:`ccoc_ros.model.bin_kernels`, numba; the same arithmetic in
+numpy where it cannot load): 1.3 ms for the 300 000 values of a paper validation set, against
+~4.7 ms for the two-uniform squeeze pass it replaced, most of which was numpy's uniforms.
 
 Draws come in coordinate-major order (one contiguous row per coordinate), the layout in which
 the sampled method's check multiplies them, into an array the caller may keep (the sampled
@@ -44,19 +50,21 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import threading
-from typing import Any
+from typing import Any, Callable
 import weakref
 
+from ccoc_ros.lazy import compiled_module
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-#: Bins per law (probability 2^-12 each).
+#: Bins per law (probability 2^-12 each; ~0.14 % of the paper laws' draws miss the flat parts).
 BINS = 4096
 #: Relative slack of the hat over the density at the ends of a bin (pdf rounding).
 HAT_SLACK = 1e-9
 #: Draws made per pass (scratch arrays of this size stay in the cache).
 CHUNK = 32_768
-#: Proposals drawn at once for each draw refused by its first density test.
+#: Proposals drawn at once for each draw outside a flat part (half or more are kept, so one or
+#: two rounds of scipy's logpdf, ~0.2 ms a call, finish them).
 TRIES = 8
 
 _TABLES: 'weakref.WeakKeyDictionary[Any, BinTable]' = weakref.WeakKeyDictionary()
@@ -76,8 +84,11 @@ class BinTable:
         Its ``j / K`` quantiles (the outer two may be infinite).
     width : ndarray, shape (K,)
         ``knots[j + 1] - knots[j]`` (0 for the outer bins, drawn by inversion).
-    ratio : ndarray, shape (K,)
-        Squeeze over hat of each bin (-1 for the outer bins: never kept without a test).
+    floor : ndarray, shape (K,)
+        Lower bound of the density on each bin, the squeeze (0 for the outer bins).
+    flat : ndarray, shape (K, 3)
+        Per bin, side by side for the compiled pass: :attr:`share`, the left knot and
+        :attr:`scale`.
     hat : ndarray, shape (K,)
         Upper bound of the density on each bin.
     edge : ndarray, shape (2,)
@@ -91,10 +102,29 @@ class BinTable:
     law: Any
     knots: np.ndarray
     width: np.ndarray
-    ratio: np.ndarray
+    floor: np.ndarray
+    flat: np.ndarray
     hat: np.ndarray
     edge: np.ndarray
     slope: np.ndarray
+
+    @property
+    def share(self) -> np.ndarray:
+        """
+        Give each bin's probability of its flat part, ``K floor width``, shape (K,).
+
+        At most 1; 0 for the outer bins (always drawn by rejection).
+        """
+        return self.flat[:, 0]
+
+    @property
+    def scale(self) -> np.ndarray:
+        """
+        Give ``width / share`` of each bin (0 where the share is 0), shape (K,).
+
+        A uniform's fraction below the share, times this, is a uniform point of the bin.
+        """
+        return self.flat[:, 2]
 
     @classmethod
     def build(cls, law: Any, bins: int = BINS) -> 'BinTable':
@@ -129,9 +159,14 @@ class BinTable:
         hi[near] = np.maximum(hi[near], peak)
         hi *= 1.0 + HAT_SLACK
         width = np.diff(knots)
-        ratio = np.divide(lo, hi, out=np.zeros(bins), where=hi > 0)
         width[[0, -1]] = 0.0
-        ratio[[0, -1]] = -1.0
+        floor = lo * (1.0 - HAT_SLACK)
+        floor[[0, -1]] = 0.0
+        # each bin holds 1/K to ~1e-15 and floor <= f on it, so the share is below 1 but for
+        # rounding; a share of 1 draws the whole bin flat
+        share = np.minimum(floor * width * bins, 1.0)
+        scale = np.divide(width, share, out=np.zeros(bins), where=share > 0)
+        flat = np.ascontiguousarray(np.stack([share, knots[:-1], scale], axis=1))
         # exponential hats of the outer bins: log f is concave, so the chord over the next
         # bin lies above it beyond that bin (its slope is at most the derivative on the left
         # end and at least it on the right one)
@@ -144,7 +179,7 @@ class BinTable:
             slope[0] > 0 or np.isfinite(knots[0])) else np.nan
         slope[1] = slope[1] if np.isfinite(slope[1]) and (
             slope[1] < 0 or np.isfinite(knots[-1])) else np.nan
-        return cls(law, knots, width, ratio, hi, edge, slope)
+        return cls(law, knots, width, floor, flat, hi, edge, slope)
 
     @property
     def bins(self) -> int:
@@ -166,33 +201,24 @@ class BinTable:
 
         """
         k = self.bins
-        refused, tests, bins = [], [], []
-        # in chunks that stay in the cache, refining every refused draw at the end
+        kernel = _bulk()
+        wheres, bins = [], []
+        # in chunks that stay in the cache, drawing every refused value at the end
         for begin in range(0, out.size, CHUNK):
             part = out[begin:begin + CHUNK]
-            size = part.size
-            u, j, v = work.u[:size], work.j[:size], work.v[:size]
+            u, refused = work.u[:part.size], work.j[:part.size]
             rng.random(out=u)
-            u *= k
-            np.copyto(j, u, casting='unsafe')              # bin: floor (u >= 0)
-            np.subtract(u, j, out=u)                       # position in the bin, [0, 1)
-            np.take(self.width, j, out=part, mode='clip')
-            part *= u
-            np.take(self.knots, j, out=v, mode='clip')
-            part += v
-            rng.random(out=v)
-            np.take(self.ratio, j, out=u, mode='clip')
-            over = np.flatnonzero(v > u)                   # over the squeeze, or outer
-            refused.append(over + begin)
-            tests.append(v[over])
-            bins.append(j[over])
-        where = np.concatenate(refused)
+            count = kernel(u, self.flat, part, refused)
+            where = refused[:count]
+            bins.append(np.minimum((u[where] * k).astype(np.intp), k - 1))
+            wheres.append(where + begin)
+        where = np.concatenate(wheres)
         if where.size:
-            self._refine(rng, out, np.concatenate(bins), np.concatenate(tests), where)
+            self._refine(rng, out, np.concatenate(bins), where)
 
     def _refine(self, rng: np.random.Generator, out: np.ndarray, bins: np.ndarray,
-                test: np.ndarray, where: np.ndarray) -> None:
-        """Finish the draws over the squeeze: test them on the density, redraw the refused."""
+                where: np.ndarray) -> None:
+        """Draw the values outside the flat shares: the part of the density above the squeeze."""
         k = self.bins
         outer = (bins == 0) | (bins == k - 1)
         inverted = outer & np.isnan(self.slope[np.minimum(bins, 1)])
@@ -200,24 +226,19 @@ class BinTable:
             w = (1.0 - rng.random(int(np.count_nonzero(inverted)))) / k   # (0, 1/K]
             low = bins[inverted] == 0
             out[where[inverted]] = np.where(low, self.law.ppf(w), self.law.isf(w))
-        # the first proposal of an inner bin is tested as drawn; the outer bins propose anew
-        inner = ~outer
-        x = out[where]
-        log_hat = np.log(self.hat[bins])
-        log_test = np.log(test)
-        tail = outer & ~inverted
-        if tail.any():
-            x[tail], log_hat[tail] = self._tail(rng, bins[tail] == 0)
-            log_test[tail] = np.log(1.0 - rng.random(int(np.count_nonzero(tail))))
-        todo = inner | tail
-        keep = log_test[todo] + log_hat[todo] <= self.law.logpdf(x[todo])
-        out[where[todo][keep]] = x[todo][keep]
-        bins, where = bins[todo][~keep], where[todo][~keep]
-        while where.size:      # redraw the refused in their own bins, TRIES proposals at a time
+        bins, where = bins[~inverted], where[~inverted]
+        while where.size:      # rejection in their own bins, TRIES proposals at a time
             many = np.repeat(bins, TRIES)
             x, log_hat = self._propose(rng, many)
-            log_test = np.log(1.0 - rng.random(many.size))
-            ok = (log_test + log_hat <= self.law.logpdf(x)).reshape(-1, TRIES)
+            u = 1.0 - rng.random(many.size)                      # (0, 1]
+            # accept under f: floor + u (hat - floor) <= f(x) draws f - floor on an inner
+            # bin (its flat part is drawn by fill); u hat <= f on an outer one (floor 0)
+            floor = self.floor[many]
+            level = np.log(u) + log_hat
+            above = floor > 0
+            level[above] = np.log(floor[above] + u[above] * (self.hat[many[above]]
+                                                             - floor[above]))
+            ok = (level <= self.law.logpdf(x)).reshape(-1, TRIES)
             first = np.argmax(ok, axis=1)
             done = ok[np.arange(bins.size), first]
             pick = np.arange(bins.size) * TRIES + first
@@ -282,11 +303,44 @@ def table(law: Any) -> BinTable:
 class _Work:
     u: np.ndarray
     j: np.ndarray
-    v: np.ndarray
 
     @classmethod
     def of(cls, size: int) -> '_Work':
-        return cls(np.empty(size), np.empty(size, dtype=np.intp), np.empty(size))
+        return cls(np.empty(size), np.empty(size, dtype=np.int64))
+
+
+def flat_fill_numpy(u: np.ndarray, flat: np.ndarray, out: np.ndarray,
+                    refused: np.ndarray) -> int:
+    """
+    Draw the flat shares with numpy: :func:`ccoc_ros.model.bin_kernels.flat_fill`'s arithmetic.
+
+    Parameters
+    ----------
+    u, flat, out, refused
+        As :func:`ccoc_ros.model.bin_kernels.flat_fill`.
+
+    Returns
+    -------
+    int
+        How many positions were refused.
+
+    """
+    k = flat.shape[0]
+    x = u * k
+    j = np.minimum(x.astype(np.intp), k - 1)
+    v = x - j
+    kept = v < flat[j, 0]
+    np.copyto(out, flat[j, 1] + v * flat[j, 2], where=kept)
+    bad = np.flatnonzero(~kept)
+    refused[:bad.size] = bad
+    return int(bad.size)
+
+
+def _bulk() -> Callable[..., int]:
+    """Give the compiled bulk pass, or its numpy version where numba's cache cannot load."""
+    module = compiled_module('ccoc_ros.model.bin_kernels',
+                             "the sampled method's draws run in numpy (~3x slower)")
+    return flat_fill_numpy if module is None else module.flat_fill
 
 
 class ModelSampler:

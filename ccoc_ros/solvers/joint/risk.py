@@ -26,15 +26,11 @@ mirror (:mod:`.kernels`, numba), which reads the arrays :meth:`ReducedRisk.kerne
 from __future__ import annotations
 
 from dataclasses import dataclass
-import importlib
-import os
-import sys
-import tempfile
 from types import ModuleType
 from typing import Any
-import warnings
 
 from ccoc_ros.bounds.base import RationalTailBound, TailBound
+from ccoc_ros.lazy import compiled_module
 from ccoc_ros.model.moments import Moments
 import numpy as np
 
@@ -325,43 +321,14 @@ def _risk_fast(lam: np.ndarray, bound: TailBound,
 
 def kernels() -> ModuleType | None:
     """
-    Import the compiled phases (numba; on first use, so that ``import ccoc_ros`` stays light).
-
-    numba caches the machine code next to the module, or else under the user's cache folder;
-    where neither is writable (a read-only install, no writable home) it refuses to import a
-    cached function, so the cache moves to a folder of the system's temporary directory. Where
-    no folder can hold it, the numpy phases run (with one warning).
+    Import the compiled phases (:func:`ccoc_ros.lazy.compiled_module`).
 
     Returns
     -------
     module or None
-        :mod:`ccoc_ros.solvers.joint.kernels`, or None when it cannot be loaded.
+        :mod:`ccoc_ros.solvers.joint.kernels`, or None when it cannot be loaded (no writable
+        folder for numba's cache: the numpy phases run, with one warning).
 
     """
-    name = 'ccoc_ros.solvers.joint.kernels'
-    if name in sys.modules or not _KERNEL_FAILURE:
-        try:
-            return importlib.import_module(name)
-        except RuntimeError as exc:             # numba: "cannot cache function ..."
-            if 'cannot cache' not in str(exc):
-                raise
-            sys.modules.pop(name, None)
-            import numba
-            folder = f'ccoc_ros-numba-{os.getuid()}'
-            try:
-                folder = os.path.join(tempfile.gettempdir(), folder)
-                os.makedirs(folder, exist_ok=True)
-                numba.config.CACHE_DIR = folder  # type: ignore[attr-defined]
-                return importlib.import_module(name)
-            except (OSError, RuntimeError) as again:
-                sys.modules.pop(name, None)
-                _KERNEL_FAILURE.append(f'{exc}; {folder}: {again}')
-                warnings.warn("ccoc_ros: no writable folder for numba's cache "
-                              f'({_KERNEL_FAILURE[0]}); the default solve runs its numpy '
-                              'phases (5-10x slower). Set NUMBA_CACHE_DIR to a writable folder.',
-                              RuntimeWarning, stacklevel=2)
-    return None
-
-
-#: Why the compiled phases could not be loaded (empty: they can, or were not tried).
-_KERNEL_FAILURE: list[str] = []
+    return compiled_module('ccoc_ros.solvers.joint.kernels',
+                           'the default solve runs its numpy phases (5-10x slower)')

@@ -99,6 +99,19 @@ def test_every_bound_is_a_valid_tail_bound_by_sampling(bound):
         assert np.all(tail <= bound.risk(lam) + 3e-3), (bound.name, tail, bound.risk(lam))
 
 
+def test_the_gaussian_tail_is_scipy_stats_norm_to_the_bit():
+    """scipy.special's functions in place of scipy.stats.norm's checks: the same values."""
+    from scipy.stats import norm
+    lam = np.concatenate([np.linspace(-40.0, 40.0, 20_001), [np.inf, -np.inf, np.nan, 0.0]])
+    risk = np.concatenate([np.geomspace(1e-300, 0.5, 5_000), [0.0, 0.5, 1.0, np.nan]])
+    with np.errstate(invalid='ignore'):             # -inf x 0 at the infinite ends, as scipy
+        pairs = ((GAUSSIAN.risk(lam), norm.sf(lam)), (GAUSSIAN.slope(lam), norm.pdf(lam)),
+                 (GAUSSIAN.slope_derivative(lam), -lam * norm.pdf(lam)),
+                 (GAUSSIAN.lam_for_risk(risk), norm.isf(risk)))
+    for ours, theirs in pairs:
+        assert np.array_equal(ours, theirs, equal_nan=True)
+
+
 def test_gaussian_bound_is_only_for_gaussian_models():
     assert GAUSSIAN.gaussian_only and not VP.gaussian_only and GAUSSIAN.tail is None
     assert VP.tail == pytest.approx((8 / 9, 4 / 9)) and CANTELLI.tail == (2.0, 1.0)

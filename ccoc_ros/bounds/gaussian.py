@@ -14,9 +14,11 @@
 
 """Exact Gaussian quantile (Gaussian models only: normal multipliers or the covariance form)."""
 
+import math
+
 from ccoc_ros.bounds.base import TailBound
 import numpy as np
-from scipy.stats import norm
+from scipy.special import ndtr, ndtri
 
 
 class Gaussian(TailBound):
@@ -24,6 +26,8 @@ class Gaussian(TailBound):
     ``r(lam) = 1 - Phi(lam)`` for ``lam >= 0``: exact when ``G x(k)`` is Gaussian.
 
     The array functions take and return what :class:`~ccoc_ros.bounds.base.TailBound` documents.
+    They call scipy.special's ``ndtr``/``ndtri``, the functions ``scipy.stats.norm`` evaluates
+    (the same values), without its argument checks (~0.1 ms a call, several per solve).
     """
 
     name = 'gaussian'
@@ -37,20 +41,20 @@ class Gaussian(TailBound):
 
     def risk(self, lam: np.ndarray) -> np.ndarray:
         """Upper tail ``1 - Phi(lam)``."""
-        return norm.sf(np.asarray(lam, dtype=float))
+        return ndtr(-np.asarray(lam, dtype=float))
 
     def slope(self, lam: np.ndarray) -> np.ndarray:
         """Magnitude of the derivative, the normal density ``phi(lam)``."""
-        return norm.pdf(np.asarray(lam, dtype=float))
+        return _density(np.asarray(lam, dtype=float))
 
     def slope_derivative(self, lam: np.ndarray) -> np.ndarray:
         """Differentiate :meth:`slope`: ``-lam phi(lam)``."""
         lam = np.asarray(lam, dtype=float)
-        return -lam * norm.pdf(lam)
+        return -lam * _density(lam)
 
     def lam_for_risk(self, risk: np.ndarray) -> np.ndarray:
         """Inverse of :meth:`risk` on ``(0, 1/2]``: the upper quantile ``Phi^-1(1 - risk)``."""
-        return norm.isf(np.asarray(risk, dtype=float))
+        return -ndtri(np.asarray(risk, dtype=float))
 
     def slope_inverse(self, y: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
         """Invert ``phi(lam) = y`` exactly, ``sqrt(-2 log(y sqrt(2 pi)))`` (``guess`` unused)."""
@@ -58,4 +62,10 @@ class Gaussian(TailBound):
         return np.sqrt(np.maximum(-2.0 * np.log(y * np.sqrt(2.0 * np.pi)), 0.0))
 
 
+def _density(lam: np.ndarray) -> np.ndarray:
+    """Evaluate the normal density ``exp(-lam^2 / 2) / sqrt(2 pi)`` (scipy.stats.norm's)."""
+    return np.exp(-lam ** 2 / 2.0) / _SQRT_2PI
+
+
+_SQRT_2PI = math.sqrt(2.0 * math.pi)
 BOUND = Gaussian()

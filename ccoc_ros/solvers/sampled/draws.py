@@ -125,7 +125,10 @@ def draw_key(seed: int | None, *parts: Any) -> np.random.SeedSequence:
     """
     if seed is None:
         return np.random.SeedSequence()
-    digest = hashlib.blake2b(repr(parts).encode() + b''.join(
+    # the arrays by their shape in the repr and their bytes after it (an array's repr costs
+    # ~0.3 ms, a sizeable share of a sampled solve)
+    named = tuple(('array', p.shape) if isinstance(p, np.ndarray) else p for p in parts)
+    digest = hashlib.blake2b(repr(named).encode() + b''.join(
         np.ascontiguousarray(p, dtype=float).tobytes() for p in parts
         if isinstance(p, np.ndarray)), digest_size=16).digest()
     words = tuple(int.from_bytes(digest[i:i + 4], 'little') for i in range(0, 16, 4))

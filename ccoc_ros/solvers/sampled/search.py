@@ -73,7 +73,7 @@ from ccoc_ros.solvers.sampled.draws import (  # noqa: F401 (the draws' names, re
     Check, check, DATA_CALIBRATION_SHARE, data_draws, draw_key, model_draws, part_bounds,
     parts_of, replan_draws, SampleDraws)
 import numpy as np
-from scipy.stats import norm as norm_law
+from scipy.special import ndtri
 
 #: Margins, in standard errors of the calibration estimate, of the candidates checked in turn.
 LADDER = (2.0, 5.0)
@@ -185,7 +185,11 @@ class _Search:
             if p.level == level:
                 return p
         self.solves += 1
-        sol = solve_allocation(self.problem, replace(self.settings, alpha=level))
+        settings = replace(self.settings, alpha=level)
+        if self.points:      # from the plan of the nearest level solved: fewer Newton steps
+            near = min(self.points, key=lambda p: abs(p.level - level)).solution.inputs
+            settings = replace(settings, start=near)
+        sol = solve_allocation(self.problem, settings)
         if not sol.ok or sol.inputs is None:
             self.reasons.append(f"alpha' {level:.4g}: {sol.status.value}")
             return None
@@ -218,7 +222,7 @@ class _Search:
                 # alpha less the margin the bound will need (the validation's confidence
                 # margin and this candidate's calibration margin, near alpha)
                 spread = math.sqrt(alpha * (1.0 - alpha))
-                z = float(norm_law.isf(self.beta_each))
+                z = -float(ndtri(self.beta_each))
                 need = spread * (z / math.sqrt(self.n_val) + margin / math.sqrt(self.cal.size))
                 level = min(max(alpha - need, 0.5 * alpha, LEVEL_MIN), LEVEL_MAX)
             point = self.at(level)

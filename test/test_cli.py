@@ -164,3 +164,17 @@ def test_solve_sampled_from_recorded_draws_and_too_few(tmp_path):
     run = ccoc('solve', 'paper_beta', '--method', 'sampled', '--samples-from',
                str(tmp_path / 'missing.npy'))
     assert run.returncode == 2 and 'no such file' in run.stderr
+
+
+def test_every_command_prints_its_help(capsys):
+    """Every help string is %-formatted by argparse: a bare percent sign crashed --help."""
+    import argparse
+    from ccoc_ros.tools.cli import build_parser
+    parser = build_parser()
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    assert len(commands.choices) > 5
+    for name in [None, *commands.choices]:
+        with pytest.raises(SystemExit) as exc:
+            parser.parse_args(['--help'] if name is None else [name, '--help'])
+        assert exc.value.code == 0, name
+        assert capsys.readouterr().out.startswith('usage:'), name

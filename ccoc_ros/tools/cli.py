@@ -131,7 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
                    'prove: the proofs of the paper cases (about 3 minutes); plant: the '
                    'Basilisk plant (step time, agreement with CWH, drift; about 20 s); '
                    'model_check: its false alarms, detection delays and cost (--lives; about '
-                   '10 minutes at 1000); widen: report against widen under a 10% efficiency '
+                   '10 minutes at 1000); widen: report against widen under a 10%% efficiency '
                    'loss, node lives (--lives, default 10 here; about 15 minutes); all: solve, '
                    'campaign, compare and plant')
     p.add_argument('--campaign', default='paper_beta_dispersed', metavar='FILE',

@@ -243,19 +243,26 @@ def _sampled(repeats: int, count: int) -> list[dict[str, Any]]:
 
     The paper state ``repeats`` times, then ``count`` dispersed states (+-0.5 m, +-1 mm/s);
     the first solve of a compiled problem also draws its calibration set (timed apart). The
-    VP plan of the same states gives the fuel saved.
+    VP plan of the same states gives the fuel saved, and the cvxpy port's VP plan of each
+    state, solved right after its sampled plan, the time to compare with on this machine
+    (whose speed drifts by up to 2x within an hour).
     """
+    from ccoc_ros.tools.port import compile_port, solve_port
     disp = bench_dispersion()
     rows = []
     for case in ('gamma', 'beta'):
         sc = paper_scenario(case)
-        problem = compile_problem(sc)
+        problem, port = compile_problem(sc), compile_port(sc)
+        solve_port(port, sc.x0, None)                     # the port's lazily built data
         start = time.perf_counter()
         problem.solve(method='sampled')
         first_ms = (time.perf_counter() - start) * 1e3
         for name, states in (('paper', [sc.x0] * repeats),
                              ('dispersed', [sc.x0 + disp.sample(0, i) for i in range(count)])):
-            sols = [problem.solve(method='sampled', x0=x) for x in states]
+            sols, port_ms = [], []
+            for x in states:
+                sols.append(problem.solve(method='sampled', x0=x))
+                port_ms.append(1e3 * solve_port(port, x, None).solve_time_s)
             vps = [problem.solve(method='vp', x0=x) for x in states]
             pairs = [(s, v) for s, v in zip(sols, vps) if s.ok and v.ok]
             saved = [1.0 - s.cost / v.cost for s, v in pairs]
@@ -264,7 +271,7 @@ def _sampled(repeats: int, count: int) -> list[dict[str, Any]]:
                          'vp_plans': sum(v.ok for v in vps),
                          'cost': sols[-1].cost, 'vp_cost': vps[-1].cost,
                          'saved_mean': sum(saved) / len(saved) if saved else float('nan'),
-                         'first_solve_ms': first_ms,
+                         'first_solve_ms': first_ms, 'port_median_ms': float(np.median(port_ms)),
                          **spread([s.solve_time_s for s in sols], scale=1e3, suffix='_ms')})
     return rows
 
@@ -381,13 +388,13 @@ def format_bench(result: dict[str, Any]) -> str:
                      f'{r["port_certified"]:10d}')
     _table(lines, result.get('sampled'),
            'Sampled method per plan, compiled problem (ms; confidence 1 - 1e-6, 20 000 fresh '
-           'draws per plan)',
+           "draws per plan; port: the cvxpy port's VP plan of the same states, in turn)",
            f'{"case":6} {"states":9} {"certified":>12} {"cost":>11} {"saved vs VP":>11} '
-           f'{"median":>8} {"p90":>8} {"max":>8} {"first":>8}',
+           f'{"median":>8} {"p90":>8} {"max":>8} {"first":>8} {"port":>8}',
            lambda r: f'{r["case"]:6} {r["states"]:9} {r["sample_certified"]:4d} of '
                      f'{r["count"]:<3d}   {r["cost"]:11.4e} {100 * r["saved_mean"]:10.1f}% '
                      f'{r["median_ms"]:8.2f} {r["p90_ms"]:8.2f} {r["max_ms"]:8.2f} '
-                     f'{r["first_solve_ms"]:8.1f}')
+                     f'{r["first_solve_ms"]:8.1f} {r["port_median_ms"]:8.2f}')
     _paragraph(lines, result.get('sampled_loop'), lambda loop: (
         f'Sampled method in the closed loop ({loop["episodes"]} dispersed beta episodes, alpha '
         f'0.15, carry, one process): re-plan median {loop["step_median_ms"]:.2f} ms, p90 '

@@ -71,7 +71,7 @@ from ccoc_ros.solvers.parts import CompiledScenario
 from ccoc_ros.solvers.result import Allocation, Method, Solution, Status
 from ccoc_ros.solvers.sampled.draws import (  # noqa: F401 (the draws' names, re-exported)
     Check, check, DATA_CALIBRATION_SHARE, data_draws, draw_key, model_draws, part_bounds,
-    parts_of, replan_draws, SampleDraws)
+    parts_of, replan_draws, SampleDraws, stream)
 import numpy as np
 from scipy.special import ndtri
 
@@ -351,16 +351,16 @@ def solve_sampled(problem: CompiledScenario, *, x0: np.ndarray, alpha: float,
         if cal_seed is not None and kept is not None and kept[:2] == (cal_seed, n_cal):
             calibration = kept[2]
         else:
-            drawn = model_draws(problem, np.random.default_rng(draw_key(cal_seed, 'cal')), n_cal,
-                                keep=True)
+            # drawn into the thread's buffer: its float32 copy is what is kept
+            drawn = model_draws(problem, stream(cal_seed, 'cal'), n_cal, keep=False)
             calibration = SampleDraws(drawn.xi.astype(np.float32), drawn.noise)
             if cal_seed is not None:
                 cache['sampled_calibration'] = (cal_seed, n_cal, calibration)
-        val_rng = np.random.default_rng(draw_key(seed, 'val', np.asarray(x0), float(alpha), steps))
+        val_rng = stream(seed, 'val', np.asarray(x0), float(alpha), steps)
         validation: SampleDraws | None = None
         source = 'model'
     else:
-        val_rng = np.random.default_rng(draw_key(seed, 'noise', np.asarray(x0), float(alpha)))
+        val_rng = stream(seed, 'noise', np.asarray(x0), float(alpha))
         calibration, validation = data_draws(problem, draws, val_rng, calibration_draws)
         n_val, n_cal = validation.size, calibration.size
         source = 'data'

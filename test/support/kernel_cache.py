@@ -27,7 +27,8 @@ import shutil
 
 ROOT = Path(__file__).resolve().parents[2]
 #: The modules with cached numba functions, relative to the package root.
-CACHED = ('ccoc_ros/solvers/joint/kernels.py', 'ccoc_ros/closed_loop/check_kernels.py')
+CACHED = ('ccoc_ros/solvers/joint/kernels.py', 'ccoc_ros/closed_loop/check_kernels.py',
+          'ccoc_ros/model/bin_kernels.py')
 
 
 def seed(package_root, cache_dir=None, skip=()):

@@ -22,7 +22,7 @@ here, most of a sampled solve. This module draws from the same law by the table 
 law's own ``1/K, 2/K, ...`` quantiles (scipy's ``ppf``) into ``K`` bins of probability
 ``1/K``. On a bin the density splits into a flat part, the squeeze (the density's least value on
 the bin: an end, for a unimodal law), and the rest above it. One uniform picks the bin and, with
-the probability of the flat part (all but ~0.3 % on the paper's laws), a point uniformly in the
+the probability of the flat part (all but ~0.14 % on the paper's laws), a point uniformly in the
 bin: its fraction below that probability, rescaled, is itself uniform and independent of the
 choice (Devroye's re-use of a uniform), so a draw costs one uniform and no density. The rest is
 drawn by rejection from the flat hat over the bin (the density's largest value: an end, or the
@@ -34,11 +34,14 @@ Leydold and Derflinger, *Automatic Nonuniform Random Variate Generation*, 2004).
 known to be log-concave use it; any other model keeps scipy's own sampler. What the draws
 rest on: scipy's ``ppf`` and ``pdf``/``logpdf`` of the law (the bins hold 1/K each to ~1e-15;
 the tests hold their summed deviation below 1e-10, a bound on the total variation between the
-draws' law and the model's per coordinate) and its log-concavity (the hats).
+draws' law and the model's per coordinate), its unimodality (the squeeze and the flat hats)
+and its log-concavity (the exponential hats).
 
 The bulk pass is compiled (:mod:`ccoc_ros.model.bin_kernels`, numba; the same arithmetic in
-numpy where it cannot load): 1.3 ms for the 300 000 values of a paper validation set, against
-~4.7 ms for the two-uniform squeeze pass it replaced, most of which was numpy's uniforms.
+numpy where it cannot load): the 300 000 values of a paper validation set take about half the
+time of the two-uniform squeeze pass in numpy it replaced (2.3-2.9 ms against 4.5-5 ms here,
+most of which were the uniforms; the bins' rejection part, ~0.14 % of the values, is a tenth
+of it, in scipy's ``logpdf``).
 
 Draws come in coordinate-major order (one contiguous row per coordinate), the layout in which
 the sampled method's check multiplies them, into an array the caller may keep (the sampled

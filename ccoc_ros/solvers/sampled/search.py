@@ -40,12 +40,16 @@ The plan depends on the calibration draws and the state only, never on the valid
 so each certificate holds given the calibration. When no candidate passes, the best VP plan
 is returned and the result says so.
 
-Where the time goes (paper states, this 2-core machine, ~13 ms a solve): the validation draws
-(20 000 x N p values by the exact bins of :mod:`ccoc_ros.model.bin_sampler`, ~5 ms; numpy's
-beta variates took 15-17 ms), two or three surrogate solves and the VP solve (~1.3 ms each),
-two calibration checks of 50 000 draws (~1.2 ms each) and the validation check (~0.8 ms): the
-checks are one BLAS product each, on draws laid out coordinate-major in buffers kept per
-thread (a fresh 5-13 MB array per check cost milliseconds of page faults).
+Where the time goes (paper states, this 2-core machine, 8-13 ms a solve as its speed drifts,
+1.8-2.1x the cvxpy port's VP solve of the same states in the same run, 2.5-2.7x before the
+draws below): the validation draws, about a third (20 000 x N p values by the exact bins of
+:mod:`ccoc_ros.model.bin_sampler`: one SFC64 uniform a value and one compiled pass);
+the three checks, a quarter (one BLAS product each, on draws laid out coordinate-major in
+buffers kept per thread: a fresh 5-13 MB array per check cost milliseconds of page faults; a
+compiled fused count was no faster); the two surrogate solves, a quarter (the second starts
+from the first's plan: 8 Newton steps instead of 19-23); the VP solve, a tenth. Drawing the
+validation set on a second thread while the search runs gained nothing (the search is Python
+between its compiled phases and holds the GIL).
 
 A sample-certified plan is never returned when the VP plan of the same state and budget is
 cheaper: the VP plan is solved too (about a millisecond) and the cheaper of the two certified

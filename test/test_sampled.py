@@ -298,12 +298,15 @@ def test_a_sample_certified_plan_costlier_than_vp_is_never_returned(monkeypatch)
     """
     The guard, with the failure of issue 24 put back: the optimality phase skipped.
 
-    The surrogate's candidates are then the unoptimised feasibility-phase plans; they still
-    pass the samples, but cost more than the VP plan of the same state and budget, which comes
-    back instead, saying so. Untouched, the sampled plan comes back with the VP cost beside it.
+    The surrogate's candidates are then the unoptimised feasibility-phase plans of the
+    closed-form start (the search's own first start, the VP plan, is taken away too: from it
+    the feasibility phase has nothing to do); they still pass the samples, but cost more than
+    the VP plan of the same state and budget, which comes back instead, saying so. Untouched,
+    the sampled plan comes back with the VP cost beside it.
     """
     from ccoc_ros.solvers.joint import default
     from ccoc_ros.solvers.joint.newton import PhaseResult
+    from ccoc_ros.solvers.sampled import search
 
     sc = load_scenario('paper_beta')
     tail = sc.tail(sc.horizon - 1)
@@ -323,7 +326,13 @@ def test_a_sample_certified_plan_costlier_than_vp_is_never_returned(monkeypatch)
             return PhaseResult(np.asarray(u0, dtype=float), joint.rho(u0)[0], 0)
         return real(joint, u0, **kwargs)
 
+    class Cold(search._Search):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self.start = None
+
     monkeypatch.setattr(default, 'optimality', skipped)
+    monkeypatch.setattr(search, '_Search', Cold)
     sol = problem.solve(method='sampled', x0=x, alpha=0.0548)
     assert sol.ok and sol.certificate_name == 'vp' and sol.extra['chosen'] == 'vp'
     assert 'fallback' not in sol.extra

@@ -47,16 +47,19 @@ draws below): the validation draws, about a third (20 000 x N p values by the ex
 the three checks, a quarter (one BLAS product each, on draws laid out coordinate-major in
 buffers kept per thread: a fresh 5-13 MB array per check cost milliseconds of page faults; a
 compiled fused count was no faster); the two surrogate solves, a quarter (the second starts
-from the first's plan: 8 Newton steps instead of 19-23); the VP solve, a tenth. Drawing the
+from the first's plan: 8 Newton steps instead of 19-23; the first from the VP plan); the VP
+solve, a tenth. Drawing the
 validation set on a second thread while the search runs gained nothing (the search is Python
 between its compiled phases and holds the GIL).
 
 A sample-certified plan is never returned when the VP plan of the same state and budget is
-cheaper: the VP plan is solved too (about a millisecond) and the cheaper of the two certified
-plans comes back, with ``extra['chosen']`` saying which and why (the guard against a surrogate
-solve that goes wrong, as the cold start of 49180dd did on Gaussian tails). Where VP cannot
-certify the budget (alpha >= 1/6, or no VP plan), or where the model is not provably unimodal
-(VP's assumption: independent log-concave multipliers), the sample-certified plan stands
+cheaper: the VP plan is solved too (about a millisecond; first, exactly as ``method='vp'``
+solves it, so that it starts the first surrogate solve where no receding horizon's plan does:
+11-14 Newton steps a surrogate solve on average instead of 15) and the cheaper of the two
+certified plans comes back, with ``extra['chosen']`` saying which and why (the guard against
+a surrogate solve that goes wrong, as the cold start of 49180dd did on Gaussian tails). Where
+VP cannot certify the budget (alpha >= 1/6, or no VP plan), or where the model is not provably
+unimodal (VP's assumption: independent log-concave multipliers), the sample-certified plan stands
 alone.
 """
 
@@ -381,8 +384,18 @@ def solve_sampled(problem: CompiledScenario, *, x0: np.ndarray, alpha: float,
                           f'violation it needs at least {needed}')
     settings = acs_settings(problem, SURROGATE, allocation, x0=x0, alpha=alpha,
                             max_iterations=max_iterations, time_limit=time_limit)
+    # The VP plan first where it is compared with (every plan is), solved exactly as
+    # method='vp' solves it: it starts the first surrogate solve when no receding horizon's
+    # plan does (a certified VP plan is a plan of the surrogate's too; fewer Newton steps).
+    vp_solve: tuple[Solution | str, float] | None = None
+    first = start
+    if problem.scenario.model.log_concave:
+        vp_solve = _vp_plan(problem, x0, alpha, allocation, max_iterations, time_limit, start)
+        vp_first = vp_solve[0]
+        if first is None and isinstance(vp_first, Solution) and vp_first.ok:
+            first = vp_first.inputs
     search = _Search(problem, x0, alpha, settings, calibration, n_val, beta_each, part, hint,
-                     start)
+                     first)
     checked = 0
     last = ''
     for margin in LADDER:
@@ -404,14 +417,14 @@ def solve_sampled(problem: CompiledScenario, *, x0: np.ndarray, alpha: float,
             found = _certified(problem, sol, c, bounds, part, total, alpha, confidence,
                                point.level, n_cal, checked, search, source,
                                time.perf_counter() - began)
-            if not problem.scenario.model.log_concave:   # VP rests on unimodality: no swap
+            if vp_solve is None:     # VP rests on unimodality: no swap
                 return _cheaper(found, ('a model not provably unimodal', 0.0))
-            return _cheaper(found, _vp_plan(problem, x0, alpha, allocation, max_iterations,
-                                            time_limit, start))
+            return _cheaper(found, (vp_solve[0], 0.0))    # its time is in found's already
         last = (f"candidate {checked} (alpha' {point.level:.4g}): bound {total:.4g} > alpha "
                 f'{alpha:g} on {c.samples} validation draws')
-    vp = _vp_plan(problem, x0, alpha, allocation, max_iterations, time_limit, start)[0]
-    return _fallback(vp, last, alpha, allocation, time.perf_counter() - began)
+    if vp_solve is None:
+        vp_solve = _vp_plan(problem, x0, alpha, allocation, max_iterations, time_limit, start)
+    return _fallback(vp_solve[0], last, alpha, allocation, time.perf_counter() - began)
 
 
 def _certified(problem: CompiledScenario, sol: Solution, c: Check, bounds: np.ndarray,

@@ -58,6 +58,25 @@ def test_the_hat_and_squeeze_bound_the_density_on_every_bin(family, params):
 
 
 @pytest.mark.parametrize('family,params', LAWS)
+def test_the_chords_of_log_f_bound_it_on_every_inner_bin(family, params):
+    """Its own chord below, the neighbours' chords extended above: what _decide trusts."""
+    from ccoc_ros.model.bin_sampler import LOG_SLACK
+    law = _law(family, params)
+    tab = BinTable.build(law)
+    k = tab.bins
+    j = np.arange(1, k - 1)[:, None]
+    x = tab.knots[j] + np.linspace(0.0, 1.0, 33)[None] * tab.width[j]
+    log_f = law.logpdf(x)
+    left, right = x - tab.knots[j], x - tab.knots[j + 1]
+    below = tab.log_knot[j] + tab.chord[j] * left
+    over = np.fmin(tab.log_knot[j] + tab.chord[j - 1] * left,
+                   tab.log_knot[j + 1] + tab.chord[j + 1] * right)
+    assert np.all(below <= log_f + LOG_SLACK)
+    assert np.all(log_f <= over + LOG_SLACK)
+    assert np.all(np.isfinite(over[1:-1]))      # both neighbours' chords inside the interior
+
+
+@pytest.mark.parametrize('family,params', LAWS)
 def test_the_exponential_hats_bound_the_density_over_both_outer_bins(family, params):
     """The chord of log f over the next bin lies above log f all the way to the support's end."""
     law = _law(family, params)
@@ -182,6 +201,7 @@ def test_the_draws_outside_a_flat_share_follow_the_density_above_the_squeeze(fam
         out = np.full(n, np.nan)
         tab._refine(np.random.default_rng(j), out, np.full(n, j), np.arange(n))
         left, right = tab.knots[j], tab.knots[j + 1]
+        assert len(np.unique(out)) == n
         assert np.all((out >= left) & (out <= right))
         mass = law.cdf(right) - law.cdf(left) - tab.floor[j] * (right - left)
 
@@ -202,3 +222,19 @@ def test_the_compiled_bulk_pass_is_the_numpy_arithmetic_to_the_bit():
     kept = np.setdiff1d(np.arange(u.size), refused[0])
     assert np.array_equal(outs[0][kept], outs[1][kept])
     assert 0 < refused[0].size < 0.003 * u.size      # the outer bins and ~0.14 % of the rest
+
+
+@pytest.mark.parametrize('family,params', LAWS)
+def test_the_chord_decisions_are_the_density_test_itself(family, params):
+    """On random proposals of every kind of bin, _decide says what level <= log f(x) says."""
+    law = _law(family, params)
+    tab = BinTable.build(law)
+    k, rng = tab.bins, np.random.default_rng(11)
+    bins = np.concatenate([rng.integers(1, k - 1, 50_000), np.full(2_000, 0),
+                           np.full(2_000, k - 1)])
+    x, log_hat = tab._propose(rng, bins)
+    log_f = law.logpdf(x)
+    # levels spread around log f: most far from it (decided by the chords), some within 1e-6
+    level = log_f + np.concatenate([rng.normal(0.0, 0.05, bins.size // 2),
+                                    rng.normal(0.0, 1e-6, bins.size - bins.size // 2)])
+    assert np.array_equal(tab._decide(bins, x, level), level <= log_f)

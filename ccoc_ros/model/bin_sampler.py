@@ -40,8 +40,10 @@ and its log-concavity (the exponential hats).
 The bulk pass is compiled (:mod:`ccoc_ros.model.bin_kernels`, numba; the same arithmetic in
 numpy where it cannot load): the 300 000 values of a paper validation set take about half the
 time of the two-uniform squeeze pass in numpy it replaced (2.3-2.9 ms against 4.5-5 ms here,
-most of which were the uniforms; the bins' rejection part, ~0.14 % of the values, is a tenth
-of it, in scipy's ``logpdf``).
+most of which were the uniforms). The bins' rejection part, ~0.14 % of the values, decides
+its proposals on inner bins by chords of ``log f`` (:meth:`BinTable._decide`) and calls scipy's
+``logpdf`` for the outer bins' and a sliver of the rest: 0.3-0.4 ms less a validation set than
+a ``logpdf`` of every proposal.
 
 Draws come in coordinate-major order (one contiguous row per coordinate), the layout in which
 the sampled method's check multiplies them, into an array the caller may keep (the sampled
@@ -64,6 +66,8 @@ from scipy.optimize import minimize_scalar
 BINS = 4096
 #: Relative slack of the hat over the density at the ends of a bin (pdf rounding).
 HAT_SLACK = 1e-9
+#: Absolute slack of the chords of ``log f`` (scipy's ``logpdf`` at the knots, rounded).
+LOG_SLACK = 1e-9
 #: Draws made per pass (scratch arrays of this size stay in the cache).
 CHUNK = 32_768
 #: Proposals drawn at once for each draw outside a flat part (half or more are kept, so one or
@@ -94,6 +98,13 @@ class BinTable:
         :attr:`scale`.
     hat : ndarray, shape (K,)
         Upper bound of the density on each bin.
+    log_knot : ndarray, shape (K + 1,)
+        ``log f`` at the knots (NaN at the two ends).
+    chord : ndarray, shape (K,)
+        Slope of the chord of ``log f`` over each inner bin (NaN for the outer bins). By
+        log-concavity ``log f`` lies above its chord on the bin and below the chords of the
+        neighbouring bins extended over it: the rejection part decides all but a sliver of its
+        proposals between the two without evaluating the density.
     edge : ndarray, shape (2,)
         ``log f`` at the inner knots of the outer bins (``knots[1]``, ``knots[K - 1]``).
     slope : ndarray, shape (2,)
@@ -108,6 +119,8 @@ class BinTable:
     floor: np.ndarray
     flat: np.ndarray
     hat: np.ndarray
+    log_knot: np.ndarray
+    chord: np.ndarray
     edge: np.ndarray
     slope: np.ndarray
 
@@ -182,7 +195,11 @@ class BinTable:
             slope[0] > 0 or np.isfinite(knots[0])) else np.nan
         slope[1] = slope[1] if np.isfinite(slope[1]) and (
             slope[1] < 0 or np.isfinite(knots[-1])) else np.nan
-        return cls(law, knots, width, floor, flat, hi, edge, slope)
+        log_knot = np.full(bins + 1, np.nan)
+        log_knot[1:-1] = law.logpdf(knots[1:-1])
+        chord = np.full(bins, np.nan)
+        chord[1:-1] = np.diff(log_knot[1:-1]) / width[1:-1]
+        return cls(law, knots, width, floor, flat, hi, log_knot, chord, edge, slope)
 
     @property
     def bins(self) -> int:
@@ -241,12 +258,39 @@ class BinTable:
             above = floor > 0
             level[above] = np.log(floor[above] + u[above] * (self.hat[many[above]]
                                                              - floor[above]))
-            ok = (level <= self.law.logpdf(x)).reshape(-1, TRIES)
+            ok = self._decide(many, x, level).reshape(-1, TRIES)
             first = np.argmax(ok, axis=1)
             done = ok[np.arange(bins.size), first]
             pick = np.arange(bins.size) * TRIES + first
             out[where[done]] = x[pick[done]]
             bins, where = bins[~done], where[~done]
+
+    def _decide(self, bins: np.ndarray, x: np.ndarray, level: np.ndarray) -> np.ndarray:
+        """
+        Tell which proposals have ``level <= log f(x)``, evaluating f only where the chords fail.
+
+        On an inner bin ``log f`` is at least its chord over the bin and at most the chords of
+        the two neighbouring bins extended over it (log-concavity), each to the rounding of
+        scipy's ``logpdf`` at the knots (:data:`LOG_SLACK`); a level outside that sliver is
+        decided by it. The outer bins' proposals (and the sliver's) get scipy's ``logpdf``.
+        """
+        k = self.bins
+        ok = np.zeros(bins.size, dtype=bool)
+        unsure = np.ones(bins.size, dtype=bool)
+        inner = (bins > 0) & (bins < k - 1)
+        if inner.any():
+            j, at = bins[inner], x[inner]
+            left, right = at - self.knots[j], at - self.knots[j + 1]
+            below = self.log_knot[j] + self.chord[j] * left
+            over = np.fmin(self.log_knot[j] + self.chord[j - 1] * left,
+                           self.log_knot[j + 1] + self.chord[j + 1] * right)
+            lev = level[inner]
+            sure = lev <= below - LOG_SLACK
+            ok[inner] = sure
+            unsure[inner] = ~sure & ~(lev > over + LOG_SLACK)
+        if unsure.any():
+            ok[unsure] = level[unsure] <= self.law.logpdf(x[unsure])
+        return ok
 
     def _propose(self, rng: np.random.Generator, bins: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray]:

@@ -41,9 +41,10 @@ so each certificate holds given the calibration. When no candidate passes, the b
 is returned and the result says so.
 
 Where the time goes (paper states, this 2-core machine, 8-13 ms a solve as its speed drifts,
-1.8-2.1x the cvxpy port's VP solve of the same states in the same run, 2.5-2.7x before the
-draws below): the validation draws, about a third (20 000 x N p values by the exact bins of
-:mod:`ccoc_ros.model.bin_sampler`: one SFC64 uniform a value and one compiled pass);
+1.6-1.9x the cvxpy port's VP solve of the same states in the same run, 2.3-2.85x before the
+draws and starts below): the validation draws, about a third (20 000 x N p values by the
+exact bins of :mod:`ccoc_ros.model.bin_sampler`: one SFC64 uniform a value, one compiled
+pass);
 the three checks, a quarter (one BLAS product each, on draws laid out coordinate-major in
 buffers kept per thread: a fresh 5-13 MB array per check cost milliseconds of page faults; a
 compiled fused count was no faster); the two surrogate solves, a quarter (the second starts

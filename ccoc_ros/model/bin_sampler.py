@@ -196,7 +196,8 @@ class BinTable:
         slope[1] = slope[1] if np.isfinite(slope[1]) and (
             slope[1] < 0 or np.isfinite(knots[-1])) else np.nan
         log_knot = np.full(bins + 1, np.nan)
-        log_knot[1:-1] = law.logpdf(knots[1:-1])
+        with np.errstate(divide='ignore'):          # the log of the densities above (a
+            log_knot[1:-1] = np.log(dens[1:-1])      # second logpdf pass cost ~1 ms)
         chord = np.full(bins, np.nan)
         chord[1:-1] = np.diff(log_knot[1:-1]) / width[1:-1]
         return cls(law, knots, width, floor, flat, hi, log_knot, chord, edge, slope)

@@ -98,11 +98,14 @@ def paper():
     return out
 
 
-@pytest.mark.parametrize('name, ceiling', [('paper_gamma', 0.835e-3), ('paper_beta', 0.910e-3)])
-def test_paper_states_are_sample_certified_below_the_inflated_vp_cost(paper, name, ceiling):
+@pytest.mark.parametrize('name, ceiling, readme', [('paper_gamma', 0.835e-3, 0.8319e-3),
+                                                   ('paper_beta', 0.910e-3, 0.9092e-3)])
+def test_paper_states_are_sample_certified_below_the_inflated_vp_cost(paper, name, ceiling,
+                                                                      readme):
     sc, sol = paper[name]
     assert sol.ok and sol.certificate_name == 'sampled'
     assert sol.cost <= ceiling
+    assert sol.cost == pytest.approx(readme, rel=1e-3)        # the README's results table
     _recheck(sol, ALPHA)
     d = sol.to_dict()
     assert {d['certificate'], d['confidence'], d['samples']} == {'sampled', CONFIDENCE, 20000}

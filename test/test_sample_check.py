@@ -57,6 +57,45 @@ def test_counts_match_a_plain_float64_count_on_model_and_recorded_draws(name):
         assert (list(mine.per_part), mine.joint) == _plain(problem, sol.inputs, x0, val, part)
 
 
+@pytest.mark.parametrize('name', ['paper_beta', 'paper_gamma'])
+def test_the_rows_left_out_are_rows_no_draw_violates_and_the_counts_do_not_move(name):
+    """
+    The screening of check, against the plain count on plans that make many rows near-active.
+
+    Random plans in the box, the sampled plans and plans scaled to put half-spaces at their
+    bounds; float64 draws (the plain count) and float32 ones (a float32 count of every row).
+    """
+    sc = load_scenario(name)
+    problem = compile_problem(sc)
+    mo = problem.moments
+    rng = np.random.default_rng(17)
+    drawn = model_draws(problem, rng, 5_000, keep=True)
+    single = SampleDraws(drawn.xi.astype(np.float32), None)
+    low, high = sc.inputs.box()
+    sampled = problem.solve(method='sampled').inputs
+    plans = [rng.uniform(low, high, size=sampled.shape) * rng.uniform(0.0, 1.0)
+             for _ in range(12)] + [sampled * f for f in (0.9, 1.0, 1.1, 1.3)]
+    left_out = 0
+    for u in plans:
+        for split in (False, True):
+            part = parts_of(sc.horizon, split)
+            mine = check(problem, u, sc.x0, drawn, part)
+            assert (list(mine.per_part), mine.joint) == _plain(problem, u, sc.x0, drawn, part)
+            # float32: every row's values in float32, the same tests
+            values = (mo.sample_map(u).T.astype(np.float32)
+                      @ single.xi.reshape(single.size, -1).T)
+            bad = values > (mo.h - mo.mean(u, sc.x0)).astype(np.float32)[:, None]
+            of_row = part[mo.step - 1]
+            per = [int(np.count_nonzero(bad[of_row == j].any(axis=0)))
+                   for j in range(part.max() + 1)]
+            ours = check(problem, u, sc.x0, single, part)
+            assert (list(ours.per_part), ours.joint) == (per, int(np.count_nonzero(
+                bad.any(axis=0))))
+        bound = np.abs(mo.sample_map(u).T) @ drawn.reach
+        left_out += int(np.count_nonzero(mo.h - mo.mean(u, sc.x0) > bound * 1.001))
+    assert left_out > 0           # the screening was exercised, not only the full product
+
+
 def test_a_reused_validation_buffer_is_the_next_draw_and_kept_draws_stay():
     sc = load_scenario('paper_beta')
     problem = compile_problem(sc)
@@ -97,3 +136,32 @@ def test_a_bad_calibration_seed_or_hint_is_an_error_naming_it(field, value):
     problem = compile_problem(load_scenario('paper_beta'))
     with pytest.raises(ConfigError, match=field):
         problem.solve(method='sampled', **{field: value})
+
+
+@pytest.mark.parametrize('dtype, hair', [
+    (np.float64, 1e-12), (np.float64, -1e-12), (np.float64, -1e-14), (np.float64, 1e-6),
+    (np.float64, -1e-6), (np.float32, 1e-4), (np.float32, -1e-4)])
+def test_a_draw_at_the_screening_bound_is_counted_as_the_plain_count_counts_it(dtype, hair):
+    """
+    One draw puts a half-space a hair past, or a hair short of, its right-hand side.
+
+    The draw attains the row's screening bound, so the row is left out only when the hair
+    is short by more than the slack (-1e-14 is inside it: the row is computed). A hair within
+    the rounding of the product itself (an exact tie) may go either way in any float count.
+    """
+    sc = load_scenario('paper_beta')
+    problem = compile_problem(sc)
+    mo = problem.moments
+    u = problem.solve(method='sampled').inputs
+    coef, limit = mo.sample_map(u).T, mo.h - mo.mean(u, sc.x0)
+    row = int(np.argmax(np.where(limit > 0, np.abs(coef).sum(axis=1) / limit, -np.inf)))
+    t = limit[row] * (1.0 + hair) / np.abs(coef[row]).sum()
+    xi = np.zeros((50, coef.shape[1]))
+    xi[7] = np.sign(coef[row]) * t          # the draw that attains sum |coef| t, its reach
+    draws = SampleDraws(xi.reshape(50, sc.horizon, -1).astype(dtype), None)
+    part = parts_of(sc.horizon, False)
+    values = coef.astype(dtype) @ draws.xi.reshape(50, -1).T
+    bad = values > limit.astype(dtype)[:, None]
+    mine = check(problem, u, sc.x0, draws, part)
+    assert mine.joint == int(np.count_nonzero(bad.any(axis=0)))
+    assert mine.joint == (1 if bad[row, 7] else 0)

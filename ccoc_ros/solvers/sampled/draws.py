@@ -25,6 +25,7 @@ product of the plan's coefficients with the coordinate-major draws, in buffers k
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 import hashlib
 import threading
 from typing import Any
@@ -60,6 +61,19 @@ class SampleDraws:
     def size(self) -> int:
         """Count the draws (S)."""
         return int(self.xi.shape[0])
+
+    @cached_property
+    def reach(self) -> np.ndarray:
+        """
+        Give the largest ``|xi - E[xi]|`` of each coordinate over these draws, shape (N p,).
+
+        What :func:`check` bounds a half-space's values by, to leave out the rows no draw can
+        violate (computed once per set: a kept calibration set keeps it).
+        """
+        flat = self.xi.reshape(self.size, -1).T          # coordinate-major, contiguous rows
+        if flat.shape[1] == 0:
+            return np.zeros(flat.shape[0])
+        return np.maximum(flat.max(axis=1), -flat.min(axis=1)).astype(float)
 
 
 @dataclass(frozen=True)
@@ -291,17 +305,29 @@ def check(problem: CompiledScenario, u: np.ndarray, x0: np.ndarray, draws: Sampl
     """
     mo = problem.moments
     size = draws.size
-    values = _scratch(problem, 'values', (mo.size, size), draws.xi.dtype)
-    # one row per half-space, one column per draw: the matrix product is one BLAS call on the
-    # coordinate-major draws of the bins, and each part's "any half-space" a reduction along
-    # rows (vectorised over draws)
-    np.matmul(mo.sample_map(u).T.astype(values.dtype), draws.xi.reshape(size, -1).T, out=values,
-              casting='no')
+    dtype = draws.xi.dtype
+    coef = mo.sample_map(u).T                          # (M, N p): value per unit multiplier
+    limit = mo.h - mo.mean(u, x0)
+    # Rows no draw can violate are left out: a value is at most sum_c |coef| reach_c, and where
+    # that bound, widened past the rounding of an n-term product in the draws' precision
+    # (4 (n + 2) eps: the sum, the rounded coefficients and right-hand side), is below the
+    # right-hand side, the row's tests are all false, computed or not (on the paper's plans
+    # 23-28 of the 32 rows). With process noise every row is computed.
+    rows = np.arange(mo.size)
+    if draws.noise is None and size:
+        slack = 4.0 * (coef.shape[1] + 2) * float(np.finfo(dtype).eps)
+        rows = np.flatnonzero(~(limit > (np.abs(coef) @ draws.reach) * (1.0 + slack)))
+    used = rows.size
+    values = _scratch(problem, 'values', (mo.size, size), dtype)[:used]
+    # one row per half-space kept, one column per draw: the matrix product is one BLAS call on
+    # the coordinate-major draws of the bins, and each part's "any half-space" a reduction
+    # along rows (vectorised over draws)
+    np.matmul(coef[rows].astype(dtype), draws.xi.reshape(size, -1).T, out=values, casting='no')
     if draws.noise is not None:
         values += mo.noise_map.reshape(mo.size, -1) @ draws.noise.reshape(size, -1).T
-    bad = _scratch(problem, 'bad', (mo.size, size), np.bool_)
-    np.greater(values, (mo.h - mo.mean(u, x0)).astype(values.dtype)[:, None], out=bad)
-    of_row = part[mo.step - 1]
+    bad = _scratch(problem, 'bad', (mo.size, size), np.bool_)[:used]
+    np.greater(values, limit[rows].astype(dtype)[:, None], out=bad)
+    of_row = part[mo.step - 1][rows]
     count = int(part.max(initial=0)) + 1
     hit = _scratch(problem, 'hit', (count + 1, size), np.bool_)
     hit[count] = False

@@ -40,16 +40,15 @@ The plan depends on the calibration draws and the state only, never on the valid
 so each certificate holds given the calibration. When no candidate passes, the best VP plan
 is returned and the result says so.
 
-Where the time goes (paper states, this 2-core machine, 8-13 ms a solve as its speed drifts,
-1.6-1.9x the cvxpy port's VP solve of the same states in the same run, 2.3-2.85x before the
-draws and starts below): the validation draws, about a third (20 000 x N p values by the
-exact bins of :mod:`ccoc_ros.model.bin_sampler`: one SFC64 uniform a value, one compiled
-pass);
-the three checks, a quarter (one BLAS product each, on draws laid out coordinate-major in
-buffers kept per thread: a fresh 5-13 MB array per check cost milliseconds of page faults; a
-compiled fused count was no faster); the two surrogate solves, a quarter (the second starts
-from the first's plan: 8 Newton steps instead of 19-23; the first from the VP plan); the VP
-solve, a tenth. Drawing the
+Where the time goes (paper states, this 2-core machine, 7-13 ms a solve as its speed drifts,
+1.4-1.5x the cvxpy port's VP solve of the same states in the same run, 2.2-2.8x before the
+draws, starts and screening below): the validation draws, about a third (20 000 x N p values
+by the exact bins of :mod:`ccoc_ros.model.bin_sampler`: one SFC64 uniform a value, one
+compiled pass); the two surrogate solves, a third (the second starts from the first's plan:
+8 Newton steps instead of 19-23; the first from the VP plan); the VP solve, a tenth; the three
+checks, a tenth (one BLAS product each of only the rows some draw could violate, 5-9 of the
+32, on draws laid out coordinate-major in buffers kept per thread: a fresh 5-13 MB array per
+check cost milliseconds of page faults; a compiled fused count was no faster). Drawing the
 validation set on a second thread while the search runs gained nothing (the search is Python
 between its compiled phases and holds the GIL).
 

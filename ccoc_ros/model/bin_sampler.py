@@ -387,7 +387,7 @@ def flat_fill_numpy(u: np.ndarray, flat: np.ndarray, out: np.ndarray,
 def _bulk() -> Callable[..., int]:
     """Give the compiled bulk pass, or its numpy version where numba's cache cannot load."""
     module = compiled_module('ccoc_ros.model.bin_kernels',
-                             "the sampled method's draws run in numpy (~3x slower)")
+                             "the sampled method's draws run in numpy (~2x slower)")
     return flat_fill_numpy if module is None else module.flat_fill
 
 

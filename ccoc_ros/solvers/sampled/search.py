@@ -387,13 +387,12 @@ def solve_sampled(problem: CompiledScenario, *, x0: np.ndarray, alpha: float,
     # The VP plan first where it is compared with (every plan is), solved exactly as
     # method='vp' solves it: it starts the first surrogate solve when no receding horizon's
     # plan does (a certified VP plan is a plan of the surrogate's too; fewer Newton steps).
-    vp_solve: tuple[Solution | str, float] | None = None
+    vp: Solution | str | None = None
     first = start
     if problem.scenario.model.log_concave:
-        vp_solve = _vp_plan(problem, x0, alpha, allocation, max_iterations, time_limit, start)
-        vp_first = vp_solve[0]
-        if first is None and isinstance(vp_first, Solution) and vp_first.ok:
-            first = vp_first.inputs
+        vp = _vp_plan(problem, x0, alpha, allocation, max_iterations, time_limit, start)
+        if first is None and isinstance(vp, Solution) and vp.ok:
+            first = vp.inputs
     search = _Search(problem, x0, alpha, settings, calibration, n_val, beta_each, part, hint,
                      first)
     checked = 0
@@ -417,14 +416,13 @@ def solve_sampled(problem: CompiledScenario, *, x0: np.ndarray, alpha: float,
             found = _certified(problem, sol, c, bounds, part, total, alpha, confidence,
                                point.level, n_cal, checked, search, source,
                                time.perf_counter() - began)
-            if vp_solve is None:     # VP rests on unimodality: no swap
-                return _cheaper(found, ('a model not provably unimodal', 0.0))
-            return _cheaper(found, (vp_solve[0], 0.0))    # its time is in found's already
+            # (found's time has the VP solve's already); VP rests on unimodality: no swap
+            return _cheaper(found, 'a model not provably unimodal' if vp is None else vp)
         last = (f"candidate {checked} (alpha' {point.level:.4g}): bound {total:.4g} > alpha "
                 f'{alpha:g} on {c.samples} validation draws')
-    if vp_solve is None:
-        vp_solve = _vp_plan(problem, x0, alpha, allocation, max_iterations, time_limit, start)
-    return _fallback(vp_solve[0], last, alpha, allocation, time.perf_counter() - began)
+    if vp is None:
+        vp = _vp_plan(problem, x0, alpha, allocation, max_iterations, time_limit, start)
+    return _fallback(vp, last, alpha, allocation, time.perf_counter() - began)
 
 
 def _certified(problem: CompiledScenario, sol: Solution, c: Check, bounds: np.ndarray,
@@ -460,22 +458,20 @@ def _certified(problem: CompiledScenario, sol: Solution, c: Check, bounds: np.nd
 
 def _vp_plan(problem: CompiledScenario, x0: np.ndarray, alpha: float, allocation: Allocation,
              max_iterations: int | None, time_limit: float | None,
-             start: np.ndarray | None) -> tuple[Solution | str, float]:
-    """Solve the VP plan of the same state and budget: the plan, or why there is none; seconds."""
-    began = time.perf_counter()
+             start: np.ndarray | None) -> Solution | str:
+    """Solve the VP plan of the same state and budget: the plan, or why there is none."""
     try:
         sol: Solution | str = solve_allocation(problem, acs_settings(
             problem, get_bound('vp'), allocation, x0=x0, alpha=alpha,
             max_iterations=max_iterations, time_limit=time_limit, start=start))
     except CcocError as exc:       # e.g. alpha >= 1/6: VP cannot certify at that level
         sol = str(exc)
-    return sol, time.perf_counter() - began
+    return sol
 
 
-def _cheaper(found: Solution, vp_solve: tuple[Solution | str, float]) -> Solution:
-    """Return the cheaper of a sample-certified plan and the VP plan, saying which."""
-    vp, seconds = vp_solve
-    elapsed = found.solve_time_s + seconds
+def _cheaper(found: Solution, vp: Solution | str) -> Solution:
+    """Return the cheaper of a sampled plan and ``vp`` (the VP plan, or why none), saying which."""
+    elapsed = found.solve_time_s
     if isinstance(vp, str) or not vp.ok or vp.inputs is None:
         return replace(found, solve_time_s=elapsed,
                        extra={**found.extra, 'vp_cost': float('nan'), 'chosen': 'sampled'})

@@ -183,23 +183,23 @@ class BinTable:
         share = np.minimum(floor * width * bins, 1.0)
         scale = np.divide(width, share, out=np.zeros(bins), where=share > 0)
         flat = np.ascontiguousarray(np.stack([share, knots[:-1], scale], axis=1))
+        # log f at the inner knots (the log of the densities above: a second logpdf pass cost
+        # ~1 ms) and its chord over each inner bin
+        log_knot = np.full(bins + 1, np.nan)
+        with np.errstate(divide='ignore'):
+            log_knot[1:-1] = np.log(dens[1:-1])
+        chord = np.full(bins, np.nan)
+        chord[1:-1] = np.diff(log_knot[1:-1]) / width[1:-1]
         # exponential hats of the outer bins: log f is concave, so the chord over the next
         # bin lies above it beyond that bin (its slope is at most the derivative on the left
         # end and at least it on the right one)
-        logs = np.asarray(law.logpdf(knots[[1, 2, bins - 2, bins - 1]]), dtype=float)
-        edge = logs[[0, 3]]
-        slope = np.array([(logs[1] - logs[0]) / (knots[2] - knots[1]),
-                          (logs[3] - logs[2]) / (knots[bins - 1] - knots[bins - 2])])
+        edge = log_knot[[1, bins - 1]]
+        slope = chord[[1, bins - 2]]
         # an infinite tail needs a hat that decays towards it; else inversion
         slope[0] = slope[0] if np.isfinite(slope[0]) and (
             slope[0] > 0 or np.isfinite(knots[0])) else np.nan
         slope[1] = slope[1] if np.isfinite(slope[1]) and (
             slope[1] < 0 or np.isfinite(knots[-1])) else np.nan
-        log_knot = np.full(bins + 1, np.nan)
-        with np.errstate(divide='ignore'):          # the log of the densities above (a
-            log_knot[1:-1] = np.log(dens[1:-1])      # second logpdf pass cost ~1 ms)
-        chord = np.full(bins, np.nan)
-        chord[1:-1] = np.diff(log_knot[1:-1]) / width[1:-1]
         return cls(law, knots, width, floor, flat, hi, log_knot, chord, edge, slope)
 
     @property

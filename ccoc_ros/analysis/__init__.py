@@ -18,6 +18,8 @@ Validation of plans: Monte Carlo, unimodality, shared statistics.
 Owns the checks of a plan against the true random model: joint-constraint Monte Carlo with a
 Clopper-Pearson interval (:mod:`.montecarlo`), Hartigan's dip test of every ``G_ki x(k)``
 (:mod:`.unimodality`), and the statistics every summary uses (:mod:`.stats`: median/max
-summaries, Clopper-Pearson). It may import :mod:`ccoc_ros.model`, :mod:`ccoc_ros.errors` and
+summaries, Clopper-Pearson), and the
+sample-average optimum that measures how far a plan is from the cheapest the draws admit
+(:mod:`.headroom`, scipy's SLSQP). It may import :mod:`ccoc_ros.model`, :mod:`ccoc_ros.errors` and
 :mod:`ccoc_ros.validation`, plus numpy, scipy and diptest; never ROS, mcap or matplotlib.
 """

@@ -123,17 +123,19 @@ def build_parser() -> argparse.ArgumentParser:
                    help='closed-loop demo runs (two node processes) for the latency '
                    'figures; 0 skips')
     p.add_argument('--only', choices=['all', 'solve', 'campaign', 'compare', 'prove',
-                                      'plant', 'model_check', 'widen'],
+                                      'plant', 'headroom', 'model_check', 'widen'],
                    default='all',
                    help='solve: the solve-time and latency figures; campaign: the campaign '
                    'throughput (in process, 1 and 2 workers); compare: the cells of a sweep '
                    'campaign on the same episodes (sampled against VP, about a minute); '
                    'prove: the proofs of the paper cases (about 3 minutes); plant: the '
                    'Basilisk plant (step time, agreement with CWH, drift; about 20 s); '
-                   'model_check: its false alarms, detection delays and cost (--lives; about '
-                   '10 minutes at 1000); widen: report against widen under a 10%% efficiency '
-                   'loss, node lives (--lives, default 10 here; about 15 minutes); all: solve, '
-                   'campaign, compare and plant')
+                   'headroom: the sampled plans against the sample-average optimum of a '
+                   'general NLP solver (about 2 minutes); model_check: its false alarms, '
+                   'detection delays and cost (--lives; about 10 minutes at 1000); widen: '
+                   'report against widen under a 10%% efficiency loss, node lives (--lives, '
+                   'default 10 here; about 15 minutes); all: solve, campaign, compare, plant '
+                   'and headroom')
     p.add_argument('--campaign', default='paper_beta_dispersed', metavar='FILE',
                    help='campaign of the throughput figures (file or shipped name)')
     p.add_argument('--campaign-episodes', type=_positive_int, default=400, metavar='N',
@@ -448,6 +450,10 @@ def _bench(args: argparse.Namespace) -> int:
         from ccoc_ros.tools.bench_plant import format_plant, plant_figures
         result['plant'] = plant_figures()
         text.append(format_plant(result['plant']))
+    if args.only in ('all', 'headroom'):
+        from ccoc_ros.tools.bench_headroom import format_headroom, headroom_figures
+        result['headroom'] = headroom_figures()
+        text.append(format_headroom(result['headroom']))
     if args.only == 'model_check':
         from ccoc_ros.tools.bench_model_check import format_model_check, model_check_figures
         result['model_check'] = model_check_figures(lives=args.lives or 1000)

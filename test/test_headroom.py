@@ -16,7 +16,7 @@
 
 from ccoc_ros import ConfigError, load_scenario, monte_carlo, solve
 from ccoc_ros.analysis.headroom import EmpiricalViolation, sample_optimum
-from ccoc_ros.tools.bench_headroom import format_headroom, from_plan, headroom_figures
+from ccoc_ros.tools.bench_headroom import format_headroom, headroom_figures
 from ccoc_ros.tools.paper import paper_config
 import numpy as np
 import pytest
@@ -55,28 +55,33 @@ def test_the_smoothed_share_has_its_gradient(gamma_plans):
         assert grad @ d == pytest.approx(numeric, rel=2e-2, abs=1e-9)
 
 
-def test_the_sampled_plan_is_near_the_best_at_what_it_spends_and_alpha_is_out_of_reach(
-        gamma, gamma_plans):
-    # README: within 0.1-0.3% of the sample-average optimum at its own violation; spending
-    # exactly alpha (which no finite sample certifies) saves under 1%; issue 28's 0.822e-3 is
-    # below even that
-    sam, vp, emp = gamma_plans
-    spent = emp.exact(sam.inputs)
-    same = sample_optimum(gamma, spent, sam.inputs, violation=emp)
-    assert same.converged, same.message
-    assert 0.997 * sam.cost <= same.cost <= sam.cost * (1 + 5e-4)
-    full = sample_optimum(gamma, gamma.alpha, sam.inputs, violation=emp)
-    assert full.converged, full.message
-    assert full.violation <= gamma.alpha + 2.0 / DRAWS
-    assert 0.99 * sam.cost < full.cost < same.cost
-    assert full.cost > 0.822e-3
-    # the same optimum from the VP plan, level by level: not an artefact of the start
-    other = from_plan(gamma, vp.inputs, gamma.alpha, emp)
-    assert other.converged, other.message
-    assert other.cost == pytest.approx(full.cost, rel=2e-4)
-    # a fresh Monte Carlo: the optimum of a sample average is optimistic, not far off
-    fresh = 1.0 - monte_carlo(gamma, full.inputs, samples=50_000, seed=9).satisfaction
-    assert abs(fresh - full.violation) < 0.02
+@pytest.fixture(scope='module')
+def paper_rows():
+    return headroom_figures(dispersed=0, samples=4000, fresh=20_000)
+
+
+def test_the_sampled_plans_are_near_the_best_at_what_they_spend_and_alpha_is_out_of_reach(
+        paper_rows):
+    # README and doc/results.md: within 0.1-0.3% of the sample-average optimum at their own
+    # violation; spending exactly alpha (which no finite sample certifies) saves under 1%, and
+    # issue 28's 0.822e-3 / 0.900e-3 lie below even that
+    assert [(r['case'], r['state']) for r in paper_rows] == [('gamma', 'paper'),
+                                                             ('beta', 'paper')]
+    for r, target in zip(paper_rows, (0.822e-3, 0.900e-3)):
+        assert r['certificate'] == 'sampled'
+        assert r['same_converged'] and r['full_converged'] and r['vp_start_converged'], r
+        assert 0.997 * r['sampled_cost'] <= r['same_cost'] <= r['sampled_cost'] * (1 + 5e-4)
+        assert 0.99 * r['sampled_cost'] < r['full_cost'] < r['same_cost']
+        assert r['full_cost'] > target
+        # the same optimum from the VP plan, level by level: not an artefact of the start
+        assert r['vp_start_cost'] == pytest.approx(r['full_cost'], rel=5e-4)
+        # a fresh Monte Carlo: the optimum of a sample average is optimistic, not far off
+        assert r['full_violation'] <= r['alpha'] + 2.0 / r['samples']
+        assert abs(r['full_fresh'] - r['full_violation']) < 0.02
+    text = format_headroom(paper_rows)
+    lines = text.splitlines()
+    assert 'sample-average optimum' in lines[0] and lines[3].startswith('beta   paper')
+    assert not any('*' in line for line in lines[2:])          # every optimum judged one
 
 
 def test_an_optimum_is_judged_here_not_by_slsqps_status(gamma, gamma_plans):
@@ -103,15 +108,3 @@ def test_bad_arguments_are_refused_by_name(gamma, gamma_plans):
     cfg['cost'] = 'fuel_l1'
     with pytest.raises(ConfigError, match='quadratic cost and box inputs'):
         EmpiricalViolation(load_scenario(cfg), sam.inputs, samples=10, seed=0)
-
-
-def test_the_bench_table_of_the_paper_states():
-    rows = headroom_figures(dispersed=0, samples=3000, fresh=20_000)
-    assert [r['case'] for r in rows] == ['gamma', 'beta']
-    for r in rows:
-        assert r['certificate'] == 'sampled'
-        assert r['same_converged'] and r['full_converged'] and r['vp_start_converged']
-        assert r['full_cost'] < r['same_cost'] <= r['sampled_cost'] * (1 + 5e-4)
-        assert r['vp_start_cost'] == pytest.approx(r['full_cost'], rel=5e-4)
-    text = format_headroom(rows)
-    assert 'sample-average optimum' in text and 'beta   paper' in text

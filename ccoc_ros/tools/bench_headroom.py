@@ -75,8 +75,8 @@ def from_plan(sc: Scenario, start: np.ndarray, level: float, emp: EmpiricalViola
     return best
 
 
-def headroom_figures(dispersed: int = 10, samples: int = 20_000,
-                     fresh: int = 200_000) -> list[dict[str, Any]]:
+def headroom_figures(dispersed: int = 10, samples: int = 20_000, fresh: int = 200_000,
+                     continuation: int = CONTINUATION) -> list[dict[str, Any]]:
     """
     Compare every sampled plan with the sample-average optimum at its violation and at alpha.
 
@@ -88,6 +88,8 @@ def headroom_figures(dispersed: int = 10, samples: int = 20_000,
         Draws of the sample average.
     fresh : int
         Monte Carlo trajectories judging the optimum at alpha.
+    continuation : int
+        Levels of the continuation from the VP plan (:func:`from_plan`).
 
     Returns
     -------
@@ -113,7 +115,8 @@ def headroom_figures(dispersed: int = 10, samples: int = 20_000,
             spent = emp.exact(sam.inputs)
             same = sample_optimum(sc, spent, sam.inputs, violation=emp)
             full = sample_optimum(sc, sc.alpha, sam.inputs, violation=emp)
-            other = from_plan(sc, vp.inputs, sc.alpha, emp) if vp.inputs is not None else None
+            other = (from_plan(sc, vp.inputs, sc.alpha, emp, continuation)
+                     if vp.inputs is not None else None)
             mc = monte_carlo(sc, full.inputs, samples=fresh, seed=11, x0=x)
             rows.append({'case': case, 'state': name, 'alpha': sc.alpha,
                          'sampled_cost': sam.cost, 'certificate': sam.certificate_name,

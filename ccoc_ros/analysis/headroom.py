@@ -241,18 +241,10 @@ def sample_optimum(scenario: Scenario, level: float, start: np.ndarray, *,
         Joint violation share allowed, in (0, 1).
     start : ndarray, shape (N, m)
         Start plan of SLSQP (its stds scale the half-spaces).
-    samples : int
-        Draws (of the model's own sampler).
-    seed : int
-        Seed of the draws.
-    x0 : ndarray, shape (n,), optional
-        Initial state (default: the scenario's).
-    width : float
-        Smoothing width, in stds.
-    moments : Moments, optional
-        Precomputed moment maps.
+    samples, seed, x0, width, moments
+        The draws, as :class:`EmpiricalViolation` takes them (unused with ``violation``).
     violation : EmpiricalViolation, optional
-        Draws already laid out (then ``samples``, ``seed``, ``x0``, ``width`` are theirs).
+        Draws already laid out.
     trust : float
         Half-width of the trust box around the start, as a share of its largest impulse.
 

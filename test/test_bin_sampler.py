@@ -14,7 +14,7 @@
 
 """Exact draws by equal-probability bins: the hat and squeeze hold, the draws follow the law."""
 
-from ccoc_ros.model.bin_kernels import flat_fill
+from ccoc_ros.model.bin_kernels import flat_fill, sfc64_flat_fill
 from ccoc_ros.model.bin_sampler import (
     _Work, BinTable, flat_fill_numpy, model_sampler, ModelSampler)
 from ccoc_ros.model.random_model import column_multipliers, covariance_model, Distribution
@@ -222,6 +222,49 @@ def test_the_compiled_bulk_pass_is_the_numpy_arithmetic_to_the_bit():
     kept = np.setdiff1d(np.arange(u.size), refused[0])
     assert np.array_equal(outs[0][kept], outs[1][kept])
     assert 0 < refused[0].size < 0.003 * u.size      # the outer bins and ~0.14 % of the rest
+
+
+def test_the_fused_pass_draws_numpys_sfc64_stream_to_the_bit():
+    """sfc64_flat_fill's uniforms are Generator(SFC64).random's, and it leaves the same state."""
+    tab = BinTable.build(stats.beta(152, 8))
+    for seed, size in ((0, 1), (1, 7), (2, 50_003)):
+        ours = np.random.Generator(np.random.SFC64(seed))
+        numpys = np.random.Generator(np.random.SFC64(seed))
+        numpys.random(3)
+        ours.random(3)                       # any earlier use of the stream
+        state = ours.bit_generator.state['state']['state'].copy()
+        out, where, chosen = np.full(size, np.nan), np.empty(size, np.int64), np.empty(size)
+        count = sfc64_flat_fill(state, tab.flat, out, where, chosen)
+        u = numpys.random(size)
+        out2, where2 = np.full(size, np.nan), np.empty(size, np.int64)
+        assert count == flat_fill(u, tab.flat, out2, where2)
+        assert np.array_equal(where[:count], where2[:count])
+        assert np.array_equal(chosen[:count], u[where[:count]])
+        assert np.array_equal(out, out2, equal_nan=True)
+        assert np.array_equal(state, numpys.bit_generator.state['state']['state'])
+
+
+def test_a_sampler_draws_the_same_values_fused_or_not(monkeypatch):
+    """The SFC64 path (fused) and any other generator's (uniforms first) give the same draws."""
+    import ccoc_ros.model.bin_sampler as bins_module
+    laws = tuple(tuple(stats.beta(152, 8) for _ in range(3)) for _ in range(4))
+    sampler = ModelSampler(laws, np.full((4, 3), 152 / 160))
+    fused = sampler.draw(np.random.Generator(np.random.SFC64(9)), 30_000).copy()
+    after = []
+
+    class Plain(np.random.SFC64):
+        """An SFC64 that is not numpy's own type: fill takes the uniforms-first path."""
+
+    for gen in (np.random.Generator(np.random.SFC64(9)), np.random.Generator(Plain(9))):
+        if isinstance(gen.bit_generator, Plain):
+            plain = sampler.draw(gen, 30_000).copy()
+        else:
+            sampler.draw(gen, 30_000)
+        after.append(gen.random(5))
+    assert np.array_equal(fused, plain)
+    assert np.array_equal(after[0], after[1])       # the stream goes on alike
+    monkeypatch.setattr(bins_module, '_kernels', lambda: None)
+    assert np.array_equal(sampler.draw(np.random.Generator(np.random.SFC64(9)), 30_000), fused)
 
 
 @pytest.mark.parametrize('family,params', LAWS)

@@ -66,9 +66,65 @@ def flat_fill(u: np.ndarray, flat: np.ndarray, out: np.ndarray, refused: np.ndar
     return count
 
 
+#: 2^-53: numpy's double from the top 53 bits of a 64-bit output.
+_TO_UNIT = 1.0 / 9007199254740992.0
+
+
+@njit(cache=True, nogil=True)
+def sfc64_flat_fill(state: np.ndarray, flat: np.ndarray, out: np.ndarray,
+                    refused: np.ndarray, refused_u: np.ndarray) -> int:
+    """
+    :func:`flat_fill` on the uniforms of numpy's SFC64 stream, drawn here from its state.
+
+    The uniforms are exactly those ``numpy.random.Generator(SFC64).random`` would give from
+    ``state`` (numpy's SFC64: ``tmp = a + b + counter``, then ``a = b ^ (b >> 11)``, ``b = c +
+    (c << 3)``, ``c = rotl(c, 24) + tmp``; its double ``(tmp >> 11) 2^-53``), and ``state`` is
+    advanced as numpy would advance it: the caller writes it back to the generator, whose
+    stream then goes on as if numpy had drawn them. One pass, no array of uniforms.
+
+    Parameters
+    ----------
+    state : ndarray of uint64, shape (4,)
+        SFC64's ``a, b, c, counter``; advanced in place by ``out.size`` outputs.
+    flat, out, refused
+        As :func:`flat_fill` (``out.size`` values are drawn).
+    refused_u : ndarray of float64, shape (S,)
+        Receives the uniform of each refused position, in order.
+
+    Returns
+    -------
+    int
+        How many positions were refused.
+
+    """
+    k = flat.shape[0]
+    a, b, c, n = state[0], state[1], state[2], state[3]
+    one, s11, s3 = np.uint64(1), np.uint64(11), np.uint64(3)
+    s24, s40 = np.uint64(24), np.uint64(40)
+    count = 0
+    for s in range(out.shape[0]):
+        tmp = a + b + n
+        n += one
+        a = b ^ (b >> s11)
+        b = c + (c << s3)
+        c = ((c << s24) | (c >> s40)) + tmp
+        u = float(tmp >> s11) * _TO_UNIT
+        x = u * k
+        j = min(int(x), k - 1)
+        v = x - j
+        if v < flat[j, 0]:
+            out[s] = flat[j, 1] + v * flat[j, 2]
+        else:
+            refused[count] = s
+            refused_u[count] = u
+            count += 1
+    state[0], state[1], state[2], state[3] = a, b, c, n
+    return count
+
+
 def warm_up() -> float:
     """
-    Compile (or load from numba's cache) the bulk pass: one call on a few uniforms.
+    Compile (or load from numba's cache) the bulk passes: one call each on a few values.
 
     Returns
     -------
@@ -80,6 +136,8 @@ def warm_up() -> float:
     start = time.perf_counter()
     flat = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 1.0], [1.0, 1.0, 1.0], [0.0, 2.0, 0.0]])
     flat_fill(np.linspace(0.0, 0.9, 8), flat, np.empty(8), np.empty(8, dtype=np.int64))
+    sfc64_flat_fill(np.arange(4, dtype=np.uint64), flat, np.empty(8),
+                    np.empty(8, dtype=np.int64), np.empty(8))
     return time.perf_counter() - start
 
 

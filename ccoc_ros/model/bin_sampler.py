@@ -40,10 +40,14 @@ and its log-concavity (the exponential hats).
 The bulk pass is compiled (:mod:`ccoc_ros.model.bin_kernels`, numba; the same arithmetic in
 numpy where it cannot load): the 300 000 values of a paper validation set take about half the
 time of the two-uniform squeeze pass in numpy it replaced (2.3-2.9 ms against 4.5-5 ms here,
-most of which were the uniforms). The bins' rejection part, ~0.14 % of the values, decides
-its proposals on inner bins by chords of ``log f`` (:meth:`BinTable._decide`) and calls scipy's
-``logpdf`` for the outer bins' and a sliver of the rest: 0.3-0.4 ms less a validation set than
-a ``logpdf`` of every proposal.
+most of which were the uniforms). With numpy's SFC64 (the sampled method's streams) the pass
+draws the generator's own uniforms itself from its state, which it writes back
+(:func:`~ccoc_ros.model.bin_kernels.sfc64_flat_fill`): the same values and the same stream
+after them as ``Generator.random`` (tested), without an array of uniforms written and read
+again: a paper validation set 1.2-1.3 ms instead of 1.7-1.9. The bins' rejection part, ~0.14 %
+of the values, decides its proposals on inner bins by chords of ``log f``
+(:meth:`BinTable._decide`) and calls scipy's ``logpdf`` for the outer bins' and a sliver of the
+rest: 0.3-0.4 ms less a validation set than a ``logpdf`` of every proposal.
 
 Draws come in coordinate-major order (one contiguous row per coordinate), the layout in which
 the sampled method's check multiplies them, into an array the caller may keep (the sampled
@@ -55,7 +59,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import threading
-from typing import Any, Callable
+from types import ModuleType
+from typing import Any
 import weakref
 
 from ccoc_ros.lazy import compiled_module
@@ -222,17 +227,34 @@ class BinTable:
 
         """
         k = self.bins
-        kernel = _bulk()
+        module = _kernels()
+        generator = rng.bit_generator
+        fused = None if module is None or type(generator) is not np.random.SFC64 else \
+            module.sfc64_flat_fill
+        if fused is not None:
+            # numpy's SFC64 stream drawn inside the pass (no array of uniforms: ~0.5 ms less a
+            # validation set), its state advanced there and written back, so the values and the
+            # stream after them are exactly those of rng.random (tested)
+            kept = generator.state
+            state = np.array(kept['state']['state'], dtype=np.uint64)
         wheres, bins = [], []
         # in chunks that stay in the cache, drawing every refused value at the end
         for begin in range(0, out.size, CHUNK):
             part = out[begin:begin + CHUNK]
             u, refused = work.u[:part.size], work.j[:part.size]
-            rng.random(out=u)
-            count = kernel(u, self.flat, part, refused)
-            where = refused[:count]
-            bins.append(np.minimum((u[where] * k).astype(np.intp), k - 1))
-            wheres.append(where + begin)
+            if fused is not None:
+                count = fused(state, self.flat, part, refused, u)
+                chosen = u[:count]
+            else:
+                rng.random(out=u)
+                count = (flat_fill_numpy if module is None else module.flat_fill)(
+                    u, self.flat, part, refused)
+                chosen = u[refused[:count]]
+            bins.append(np.minimum((chosen * k).astype(np.intp), k - 1))
+            wheres.append(refused[:count] + begin)
+        if fused is not None:
+            kept['state']['state'] = state
+            generator.state = kept
         where = np.concatenate(wheres)
         if where.size:
             self._refine(rng, out, np.concatenate(bins), where)
@@ -384,11 +406,10 @@ def flat_fill_numpy(u: np.ndarray, flat: np.ndarray, out: np.ndarray,
     return int(bad.size)
 
 
-def _bulk() -> Callable[..., int]:
-    """Give the compiled bulk pass, or its numpy version where numba's cache cannot load."""
-    module = compiled_module('ccoc_ros.model.bin_kernels',
-                             "the sampled method's draws run in numpy (~2x slower)")
-    return flat_fill_numpy if module is None else module.flat_fill
+def _kernels() -> ModuleType | None:
+    """Give the compiled bulk passes, or None where numba's cache cannot load (numpy's then)."""
+    return compiled_module('ccoc_ros.model.bin_kernels',
+                           "the sampled method's draws run in numpy (~2x slower)")
 
 
 class ModelSampler:

@@ -23,7 +23,8 @@ compiled Newton phases), :mod:`.paper` (the paper's ACS and allocations, the bas
 :mod:`.proofs` (lower bounds, global optimality, infeasibility); and what they all share,
 reading only :class:`~ccoc_ros.solvers.parts.CompiledScenario`: the convex U-step
 (:mod:`.ustep`), the floating-point certificate (:mod:`.certificate`, with the sound dual bound
-of :mod:`.dual_bound`) and the result records (:mod:`.result`). It may import
+of :mod:`.dual_bound`), the result records (:mod:`.result`) and the one BLAS thread a solve
+runs on (:mod:`.threads`). It may import
 :mod:`ccoc_ros.model`, :mod:`ccoc_ros.bounds`, :mod:`ccoc_ros.errors` and
 :mod:`ccoc_ros.validation`, plus numpy, scipy, cvxpy and clarabel; never ROS, mcap or matplotlib.
 """

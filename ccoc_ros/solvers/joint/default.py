@@ -48,13 +48,9 @@ from ccoc_ros.solvers.joint.risk import ReducedRisk
 from ccoc_ros.solvers.paper.acs import AcsSettings, run_acs
 from ccoc_ros.solvers.parts import CompiledScenario
 from ccoc_ros.solvers.result import Allocation, Method, Solution, Status
+from ccoc_ros.solvers.threads import one_blas_thread
 from ccoc_ros.solvers.ustep import StepStatus
 import numpy as np
-from threadpoolctl import ThreadpoolController
-
-# BLAS threads only slow the small dense algebra of the Newton phases (and fight the other
-# processes of a loaded machine): the phases run on one thread.
-_THREADS = ThreadpoolController()
 
 
 def _above(value: float, limit: float) -> str:
@@ -175,7 +171,7 @@ def solve_joint(problem: CompiledScenario, settings: AcsSettings) -> Solution:
     starts = [] if s.start is None else [('warm start', s.start.ravel())]
     starts.append(('', risk.start_plan(x0)))
     feas, least, iterations = None, float('inf'), 0
-    with _THREADS.limit(limits=1, user_api='blas'):
+    with one_blas_thread():      # the Newton phases' small dense algebra
         for label, plan in starts:
             u_try = np.clip(plan, joint.lower, joint.upper)
             if not np.isfinite(joint.rho(u_try)[0]):      # a sure violation: no Newton start

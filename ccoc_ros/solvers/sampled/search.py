@@ -40,17 +40,19 @@ The plan depends on the calibration draws and the state only, never on the valid
 so each certificate holds given the calibration. When no candidate passes, the best VP plan
 is returned and the result says so.
 
-Where the time goes (paper states, this 2-core machine, 7-13 ms a solve as its speed drifts,
-1.4-1.5x the cvxpy port's VP solve of the same states in the same run, 2.2-2.8x before the
-draws, starts and screening below): the validation draws, about a third (20 000 x N p values
-by the exact bins of :mod:`ccoc_ros.model.bin_sampler`: one SFC64 uniform a value, one
-compiled pass); the two surrogate solves, a third (the second starts from the first's plan:
-8 Newton steps instead of 19-23; the first from the VP plan); the VP solve, a tenth; the three
-checks, a tenth (one BLAS product each of only the rows some draw could violate, 5-9 of the
-32, on draws laid out coordinate-major in buffers kept per thread: a fresh 5-13 MB array per
-check cost milliseconds of page faults; a compiled fused count was no faster). Drawing the
-validation set on a second thread while the search runs gained nothing (the search is Python
-between its compiled phases and holds the GIL).
+Where the time goes (paper states, this 2-core machine, 4-13 ms a solve as its speed drifts,
+1.2-1.3x the cvxpy port's VP solve of the same states in the same run, 2.2-2.8x before the
+draws, starts and screening below): the validation draws, about a quarter (20 000 x N p values
+by the exact bins of :mod:`ccoc_ros.model.bin_sampler`: one SFC64 uniform a value, drawn
+inside one compiled pass); the two surrogate solves, a third (the second starts from the
+first's plan: 8 Newton steps instead of 19-23; the first from the VP plan); the VP solve, a
+tenth; the three checks, a sixth (one BLAS product each of only the rows some draw could
+violate, 5-9 of the 32, on draws laid out coordinate-major in buffers kept per thread: a fresh
+5-13 MB array per check cost milliseconds of page faults; a compiled fused count was no
+faster). The whole solve runs on one BLAS thread (:mod:`ccoc_ros.solvers.threads`): with
+numpy's two, a paper solve beside a BLAS-heavy process took 13-24 ms instead of 4.5-12. Drawing
+the validation set on a second thread while the search runs gained nothing (the search is
+Python between its compiled phases and holds the GIL).
 
 A sample-certified plan is never returned when the VP plan of the same state and budget is
 cheaper: the VP plan is solved too (about a millisecond; first, exactly as ``method='vp'``
@@ -79,6 +81,7 @@ from ccoc_ros.solvers.result import Allocation, Method, Solution, Status
 from ccoc_ros.solvers.sampled.draws import (  # noqa: F401 (the draws' names, re-exported)
     Check, check, DATA_CALIBRATION_SHARE, data_draws, draw_key, model_draws, part_bounds,
     parts_of, replan_draws, SampleDraws, stream)
+from ccoc_ros.solvers.threads import one_blas_thread
 import numpy as np
 from scipy.special import ndtri
 
@@ -276,6 +279,7 @@ class _Search:
         return next(p for p in self.points if p.level == best)
 
 
+@one_blas_thread()     # the checks' products too; the VP and surrogate solves take this one
 def solve_sampled(problem: CompiledScenario, *, x0: np.ndarray, alpha: float,
                   allocation: Allocation, confidence: float, samples: int,
                   seed: int | None, draws: np.ndarray | None = None,

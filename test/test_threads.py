@@ -28,15 +28,20 @@ def _blas_threads():
 
 @pytest.fixture
 def two_threads():
-    """BLAS at two threads (the machine's default may be one) for the test, restored after."""
-    if not _blas_threads():
-        pytest.skip('no BLAS library loaded that threadpoolctl can see')
+    """
+    Give the BLAS thread counts with every library asked for two (the default may be one).
+
+    A single-threaded BLAS another test loaded stays at one: the counts are compared with these.
+    """
     with threadpool_limits(2, user_api='blas'):
-        yield
+        counts = _blas_threads()
+        if 2 not in counts:
+            pytest.skip('no BLAS library loaded that runs two threads')
+        yield counts
 
 
 def test_nested_blocks_keep_one_thread_and_the_outermost_restores(two_threads):
-    assert set(_blas_threads()) == {2}
+    assert _blas_threads() == two_threads
     with one_blas_thread():
         assert set(_blas_threads()) == {1}
         with one_blas_thread():
@@ -44,7 +49,7 @@ def test_nested_blocks_keep_one_thread_and_the_outermost_restores(two_threads):
                 assert set(_blas_threads()) == {1}
             assert set(_blas_threads()) == {1}       # an inner block leaves it alone
         assert set(_blas_threads()) == {1}
-    assert set(_blas_threads()) == {2}
+    assert _blas_threads() == two_threads
 
 
 def test_a_block_left_by_an_exception_restores_the_threads(two_threads):
@@ -52,7 +57,7 @@ def test_a_block_left_by_an_exception_restores_the_threads(two_threads):
         with one_blas_thread():
             with one_blas_thread():
                 1 / 0
-    assert set(_blas_threads()) == {2}
+    assert _blas_threads() == two_threads
     with one_blas_thread():                           # and the next block limits again
         assert set(_blas_threads()) == {1}
 
@@ -69,5 +74,5 @@ def test_a_sampled_solve_checks_its_plans_on_one_blas_thread(gamma, two_threads,
     sol = solve(gamma, method='sampled')
     assert sol.certificate_name == 'sampled' and len(seen) >= 2
     assert all(set(threads) == {1} for threads in seen), seen
-    assert set(_blas_threads()) == {2}
+    assert _blas_threads() == two_threads
     assert np.isfinite(sol.cost)

@@ -16,12 +16,12 @@
 One BLAS thread while a solve runs (threadpoolctl), entered once however deeply solves nest.
 
 The solves' dense algebra is small (15 x 15 Newton systems, the sampled check's 7 x 15 by
-15 x 20 000 product): BLAS threads only add their start-up and, on a loaded machine, fight the
-other processes for the cores. Measured on this 2-core machine with a BLAS-heavy process beside
-it: a paper sampled solve 13-24 ms with numpy's two OpenBLAS threads, 4.5-12 ms with one (3.8-4.8
-ms either way on an idle machine). threadpoolctl's limit costs ~60 us to enter and leave, a
-tenth of a default solve: a solve inside another (the sampled method's VP and surrogate solves)
-takes the outer one's.
+15 x 20 000 product): BLAS threads only add their start-up and, on a loaded machine, fight
+the other processes for the cores. Measured on this 2-core machine with a BLAS-heavy process
+beside it: a paper sampled solve 13-24 ms with numpy's two OpenBLAS threads, 4.5-12 ms with
+one (3.8-4.8 ms either way on an idle machine). threadpoolctl's limit costs ~20-60 us to
+enter and leave, a tenth of a default solve: a solve inside another (the sampled method's VP
+and surrogate solves) takes the outer one's.
 """
 
 from __future__ import annotations

@@ -475,16 +475,16 @@ def _vp_plan(problem: CompiledScenario, x0: np.ndarray, alpha: float, allocation
 
 def _cheaper(found: Solution, vp: Solution | str) -> Solution:
     """Return the cheaper of a sampled plan and ``vp`` (the VP plan, or why none), saying which."""
-    elapsed = found.solve_time_s
     if isinstance(vp, str) or not vp.ok or vp.inputs is None:
-        return replace(found, solve_time_s=elapsed,
-                       extra={**found.extra, 'vp_cost': float('nan'), 'chosen': 'sampled'})
+        return replace(found, extra={**found.extra, 'vp_cost': float('nan'), 'chosen': 'sampled'})
     if found.cost <= vp.cost:
-        return replace(found, solve_time_s=elapsed,
-                       extra={**found.extra, 'vp_cost': float(vp.cost), 'chosen': 'sampled'})
+        return replace(found, extra={**found.extra, 'vp_cost': float(vp.cost),
+                                     'chosen': 'sampled'})
     note = (f'the VP plan (cost {vp.cost:.6g}) is cheaper than the sample-certified plan '
             f'(cost {found.cost:.6g}): the VP plan')
-    return replace(vp, method=Method('sampled'), solve_time_s=elapsed, certificate='vp',
+    # the sampled solve's time, which holds the VP solve's (solved first)
+    return replace(vp, method=Method('sampled'), solve_time_s=found.solve_time_s,
+                   certificate='vp',
                    reason=note, extra={**vp.extra, 'certificate': 'vp', 'chosen': 'vp',
                                        'sampled_cost': float(found.cost), 'note': note,
                                        'surrogate_alpha': found.extra['surrogate_alpha'],

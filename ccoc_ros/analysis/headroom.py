@@ -37,7 +37,7 @@ near it, not that no cheaper plan exists.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable
 
 from ccoc_ros.errors import ConfigError
 from ccoc_ros.model.moments import Moments
@@ -306,7 +306,7 @@ def sample_optimum(scenario: Scenario, level: float, start: np.ndarray, *,
                        bounds=Bounds(lo, hi), constraints=constraints, method='SLSQP',
                        options={'ftol': 1e-12, 'maxiter': MAX_ITERATIONS})
         u = np.asarray(out.x, dtype=float)
-        smoothed, residual, edge = _judge(emp, u, lower, upper, lo, hi, reach)
+        smoothed, residual, edge = _judge(share, u, lower, upper, lo, hi, reach)
         converged = smoothed <= level * (1.0 + FEASIBLE) and residual <= STATIONARY and not edge
         if converged:
             break
@@ -315,8 +315,9 @@ def sample_optimum(scenario: Scenario, level: float, start: np.ndarray, *,
                          float(level), emp.samples, converged, residual, message)
 
 
-def _judge(emp: EmpiricalViolation, u: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-           lo: np.ndarray, hi: np.ndarray, reach: float) -> tuple[float, float, bool]:
+def _judge(share: Callable[[np.ndarray], tuple[float, np.ndarray]], u: np.ndarray,
+           lower: np.ndarray, upper: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+           reach: float) -> tuple[float, float, bool]:
     """
     Judge a plan here, not by SLSQP's status: its smoothed share, first-order residual, edge.
 
@@ -324,7 +325,7 @@ def _judge(emp: EmpiricalViolation, u: np.ndarray, lower: np.ndarray, upper: np.
     bound holds, the multiplier fitted by least squares (and kept >= 0); ``edge`` is True when
     a coordinate sits on the trust box and not on an input bound.
     """
-    smoothed, grad = emp.smoothed(u)
+    smoothed, grad = share(u)        # SLSQP's last evaluation, where it was at u
     tol = 1e-12 * reach
     edge = bool(np.any(((u <= lo + tol) & (lo > lower)) | ((u >= hi - tol) & (hi < upper))))
     free = ~(((u <= lower + tol) & (grad < 0.0)) | ((u >= upper - tol) & (grad > 0.0)))
